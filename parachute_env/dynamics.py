@@ -1,0 +1,211 @@
+"""The corrected 5-DOF equations of motion of the gliding parachute (SPEC section 1.3).
+
+This module holds the one implementation of the physics in the repository. :func:`rhs` is written
+with elementwise array operations only, so the same source runs
+
+* on numpy arrays (a whole batch at once: :func:`state_derivative`, the numpy integrator),
+* on complex arrays (complex-step derivatives: :mod:`parachute_env.stability`), and
+* on scalars inside the numba kernels of :mod:`parachute_env._kernels`, which compile it.
+
+State vector (nondimensional, earth axes z1 positive down, angles in radians)::
+
+    index  name   meaning
+    0      theta  pitch angle (3-2-1 Euler angles)
+    1      phi    roll angle
+    2      psi    yaw angle
+    3      x1     payload position, earth axes
+    4      y1
+    5      z1     (positive down: z1 grows as the parachute falls)
+    6      u      velocity of the mass centre O relative to the air, body axes
+    7      v
+    8      w
+    9      p      body angular rates (r = 0: no spin about the symmetry axis)
+    10     q
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import GlideParams
+
+__all__ = ["STATE_NAMES", "N_STATES", "rhs", "state_derivative", "initial_state", "dcm"]
+
+STATE_NAMES: tuple[str, ...] = ("theta", "phi", "psi", "x1", "y1", "z1", "u", "v", "w", "p", "q")
+N_STATES = len(STATE_NAMES)
+THETA, PHI, PSI, X1, Y1, Z1, U, V, W, P, Q = range(N_STATES)
+
+
+def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
+        R1, R2, k, i, alpha0, CT0, CTalpha, CNalpha):
+    """Time derivative of the 11 states, elementwise (SPEC 1.3, the corrected Eq. 3).
+
+    The positions x1, y1, z1 enter only through the wind values (V_w and its partial derivatives at
+    the payload), which the caller evaluates. ``Mp`` and ``Mq`` are steering angular accelerations
+    added to dp/dt and dq/dt (zero: the paper's uncontrolled parachute). Returns the 11 derivatives
+    in :data:`STATE_NAMES` order.
+    """
+    d = 1.0 / (1.0 + R1)
+    e = R1 * d
+    inv2k = 0.5 / k
+    inv2I = 0.5 / (i * (1.0 + R1))
+
+    st, ct = np.sin(theta), np.cos(theta)
+    sf, cf = np.sin(phi), np.cos(phi)
+    sp, cp = np.sin(psi), np.cos(psi)
+    # Earth-to-body direction cosines, 3-2-1 sequence: body = L @ earth.
+    l11, l12, l13 = ct * cp, ct * sp, -st
+    l21, l22, l23 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
+    l31, l32, l33 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct
+
+    # Canopy air velocity (Eq. 6-7): the canopy sits at z = -d on the symmetry axis.
+    uc = u - q * d
+    vc = v + p * d
+    s2 = uc * uc + vc * vc
+    s = np.sqrt(s2)
+    Vc2 = s2 + w * w
+    Vc = np.sqrt(Vc2)
+    # alpha = atan2(s, w) through the half-angle identity, which stays complex-analytic (for the
+    # complex-step Jacobians); for w < 0 the denominator Vc + w is rewritten as s^2 / (Vc - w) to
+    # avoid cancellation.
+    fwd = w.real >= 0.0
+    den = fwd * (Vc + w) + (1 - fwd) * s2 / (Vc - w + fwd)
+    alpha = 2.0 * np.arctan(s / (den + (den == 0.0)))
+    # Eq. 8a divided by s: n = C_N(alpha) Vc^2 / s, with n = 0 where s = 0 (then C_N(0) = 0).
+    n = CNalpha * (alpha / (s + (s == 0.0))) * (alpha / alpha0 - 1.0) * Vc2
+    # Eq. 8b with C_Talpha as the slope factor (SPEC 1.4 item 6).
+    CT = CT0 + 0.5 * CTalpha * alpha0 * (alpha * alpha / (alpha0 * alpha0) - 1.0)
+
+    # Payload velocity relative to the air, v_O + omega x (0, 0, e), rotated to earth axes.
+    b1 = u + q * e
+    b2 = v - p * e
+    dx1 = l11 * b1 + l21 * b2 + l31 * w + Vw
+    dy1 = l12 * b1 + l22 * b2 + l32 * w
+    dz1 = l13 * b1 + l23 * b2 + l33 * w
+    # Material derivative of the wind felt along the payload's path (the paper's DV_w/Dt).
+    aw = dVw_dx1 * dx1 + dVw_dz1 * dz1 + dVw_dt
+
+    g = CT0 * inv2k
+    du = -n * uc * inv2k - g * st - q * w - aw * l11
+    dv = -n * vc * inv2k + g * ct * sf + p * w - aw * l21
+    dw = -CT * Vc2 * inv2k + g * ct * cf + q * u - p * v - aw * l31
+    # Normal force at the canopy, gravity at the real-mass centre R2/(1+R1) below O.
+    dp = -n * vc * inv2I - CT0 * R2 * ct * sf * inv2I + Mp
+    dq = n * uc * inv2I - CT0 * R2 * st * inv2I + Mq
+
+    dtheta = q * cf
+    dphi = p + q * sf * st / ct
+    dpsi = q * sf / ct
+    return dtheta, dphi, dpsi, dx1, dy1, dz1, du, dv, dw, dp, dq
+
+
+def dcm(theta, phi, psi) -> np.ndarray:
+    """Earth-to-body direction-cosine matrix L_BV (3-2-1), shape ``theta.shape + (3, 3)``."""
+    theta, phi, psi = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (theta, phi, psi)))
+    st, ct, sf, cf, sp, cp = (np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi),
+                              np.sin(psi), np.cos(psi))
+    return np.stack([
+        np.stack([ct * cp, ct * sp, -st], -1),
+        np.stack([sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct], -1),
+        np.stack([cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct], -1),
+    ], -2)
+
+
+def _check_state(x, name: str = "x") -> np.ndarray:
+    arr = np.asarray(x)
+    if arr.dtype.kind not in "fiuc":
+        raise ValueError(f"{name} must be a numeric array, got dtype {arr.dtype}")
+    if arr.ndim not in (1, 2) or arr.shape[-1] != N_STATES:
+        raise ValueError(f"{name} must have shape (11,) or (N, 11), got {arr.shape}")
+    return arr
+
+
+def _check_params(params) -> GlideParams:
+    if params is None:
+        return GlideParams()
+    if not isinstance(params, GlideParams):
+        raise ValueError(f"params must be a GlideParams, got {type(params).__name__}")
+    return params
+
+
+def evaluate_wind(wind, x1, z1, t):
+    """Call a wind on the numpy path, checking what it returns. Calm air (None) gives zeros."""
+    if wind is None:
+        zero = 0.0 * x1
+        return zero, zero, zero, zero
+    out = wind(x1, z1, t)
+    if not isinstance(out, tuple) or len(out) != 4:
+        raise ValueError(f"wind {wind!r} must return (V_w, dV_w/dx1, dV_w/dz1, dV_w/dt)")
+    vals = tuple(np.broadcast_to(np.asarray(o), np.shape(x1)) for o in out)
+    for label, val in zip(("V_w", "dV_w/dx1", "dV_w/dz1", "dV_w/dt"), vals):
+        if not np.all(np.isfinite(val)):
+            raise ValueError(f"wind {wind!r} returned a non-finite {label}")
+    return vals
+
+
+def state_derivative(t, x, params: GlideParams | None = None, wind=None, control=None) -> np.ndarray:
+    """dx/dt of the corrected Eq. (3) for one state or a batch.
+
+    Parameters
+    ----------
+    t : float or array_like, shape (N,)
+        Time (nondimensional); only time-dependent winds use it.
+    x : array_like, shape (11,) or (N, 11)
+        States in :data:`STATE_NAMES` order.
+    params : GlideParams, optional
+        Defaults to ``GlideParams()`` (the paper's stable case).
+    wind : callable or None
+        A wind of :mod:`parachute_env.wind` or any callable of the wind protocol; None is calm air.
+    control : array_like, shape (2,) or (N, 2), optional
+        Steering angular accelerations added to dp/dt and dq/dt; None is the uncontrolled parachute.
+
+    Returns
+    -------
+    numpy.ndarray
+        Same shape as ``x``.
+    """
+    x = _check_state(x)
+    params = _check_params(params)
+    cols = np.moveaxis(x, -1, 0)
+    if control is None:
+        Mp = Mq = 0.0
+    else:
+        control = np.asarray(control)
+        if control.shape not in ((2,), x.shape[:-1] + (2,)):
+            raise ValueError(f"control must have shape (2,) or {x.shape[:-1] + (2,)}, got {control.shape}")
+        Mp, Mq = np.moveaxis(control, -1, 0)
+    Vw = evaluate_wind(wind, cols[X1], cols[Z1], t)
+    out = rhs(cols[THETA], cols[PHI], cols[PSI], cols[U], cols[V], cols[W], cols[P], cols[Q],
+              *Vw, Mp, Mq, *params.as_array())
+    return np.stack(np.broadcast_arrays(*out), axis=-1)
+
+
+def initial_state(theta0, params: GlideParams | None = None) -> np.ndarray:
+    """The paper's drop condition (Eq. 22) for pitch angle(s) ``theta0`` (radians).
+
+    phi0 = psi0 = p0 = q0 = 0; the mass centre O at the earth origin, so the payload is at
+    L^T (0, 0, e) = (e sin theta0, 0, e cos theta0); the air velocity is (sin alpha0, 0, cos alpha0)
+    in earth axes, i.e. (u, v, w) = L (sin alpha0, 0, cos alpha0) in body axes. With theta0 = 0 this is
+    exactly the steady glide.
+
+    Returns shape (11,) for a scalar ``theta0`` and (N, 11) for an array of N values.
+    """
+    params = _check_params(params)
+    th = np.asarray(theta0, dtype=float)
+    if th.ndim > 1:
+        raise ValueError(f"theta0 must be a scalar or a 1-D array, got shape {th.shape}")
+    if not np.all(np.isfinite(th)):
+        raise ValueError("theta0 must be finite, got non-finite values")
+    if np.any(np.abs(th) >= np.pi / 2):
+        raise ValueError("theta0 must lie in (-pi/2, pi/2) radians (the Euler-angle singularity)")
+    e = params.e
+    sa, ca = np.sin(params.alpha0), np.cos(params.alpha0)
+    st, ct = np.sin(th), np.cos(th)
+    x = np.zeros(th.shape + (N_STATES,))
+    x[..., THETA] = th
+    x[..., X1] = e * st
+    x[..., Z1] = e * ct
+    # Body = L @ earth with phi = psi = 0: rows (ct, 0, -st), (0, 1, 0), (st, 0, ct).
+    x[..., U] = ct * sa - st * ca
+    x[..., W] = st * sa + ct * ca
+    return x

@@ -1,0 +1,330 @@
+"""Batch integration of the glide model: fixed-step RK4 histories and full descents to the ground.
+
+Two backends run the same physics (:func:`parachute_env.dynamics.rhs`):
+
+* ``"numba"``: compiled, one trajectory per parallel iteration, for calm air and the built-in winds
+  of :mod:`parachute_env.wind`;
+* ``"numpy"``: vectorised over the batch, for any wind callable of the wind protocol.
+
+``backend="auto"`` (the default) picks numba when the wind allows it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import warnings
+
+import numpy as np
+
+from . import _interp, _kernels
+from .dynamics import N_STATES, THETA, X1, Y1, Z1, _check_params, _check_state, evaluate_wind, rhs
+from .params import GlideParams
+from .wind import kernel_spec
+
+__all__ = ["Status", "Descent", "integrate", "descend", "advance",
+           "DEFAULT_THETA_LIMIT", "DEFAULT_DIVERGENCE_LIMIT"]
+
+#: |theta| at which a trajectory is stopped as SINGULAR: the 3-2-1 Euler angles are singular at
+#: +/- 90 deg (dphi/dt and dpsi/dt carry 1 / cos(theta)).
+DEFAULT_THETA_LIMIT = math.radians(89.0)
+#: |u|, |v|, |w|, |p| or |q| beyond this (steady glide: speed 1, no rates) counts as divergence.
+DEFAULT_DIVERGENCE_LIMIT = 100.0
+
+
+class Status(enum.IntEnum):
+    """Why a trajectory stopped."""
+
+    RUNNING = _kernels.RUNNING
+    LANDED = _kernels.LANDED
+    DIVERGED = _kernels.DIVERGED
+    SINGULAR = _kernels.SINGULAR
+    TIMEOUT = _kernels.TIMEOUT
+
+
+@dataclasses.dataclass(frozen=True)
+class Descent:
+    """Result of :func:`descend` for N trajectories.
+
+    Attributes
+    ----------
+    t_land : ndarray, shape (N,)
+        Landing time (crossing of z1 = z_ground, interpolated inside the last step). For a failed
+        trajectory: the time of its last valid state.
+    x_land : ndarray, shape (N, 11)
+        State at the crossing (for a failed trajectory: its last valid state).
+    status : ndarray of int8, shape (N,)
+        A :class:`Status` per trajectory.
+    max_abs_theta : ndarray, shape (N,)
+        Largest |theta| seen along each trajectory (radians, at step ends).
+    """
+
+    t_land: np.ndarray
+    x_land: np.ndarray
+    status: np.ndarray
+    max_abs_theta: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        """True where the trajectory landed; False where it diverged, hit the Euler-angle
+        singularity or had not landed by ``max_time``."""
+        return self.status == Status.LANDED
+
+    @property
+    def n_failed(self) -> int:
+        return int(np.count_nonzero(~self.ok))
+
+    @property
+    def landing_point(self) -> np.ndarray:
+        """(x1, y1) at touchdown, shape (N, 2)."""
+        return self.x_land[:, [X1, Y1]]
+
+    def counts(self) -> dict[str, int]:
+        """Number of trajectories per outcome, e.g. ``{"LANDED": 998, "DIVERGED": 2, ...}``."""
+        return {s.name: int(np.count_nonzero(self.status == s)) for s in Status if s != Status.RUNNING}
+
+
+def _positive(name: str, value) -> float:
+    value = float(value)
+    if not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{name} must be finite and > 0, got {value}")
+    return value
+
+
+def _as_batch(x0) -> tuple[np.ndarray, bool]:
+    x0 = _check_state(x0, "x0")
+    if np.iscomplexobj(x0):
+        raise ValueError("x0 must be real")
+    if not np.all(np.isfinite(x0)):
+        raise ValueError("x0 must be finite, got non-finite entries")
+    single = x0.ndim == 1
+    return np.ascontiguousarray(np.atleast_2d(x0), dtype=np.float64), single
+
+
+def _select_backend(backend: str, wind):
+    spec = kernel_spec(wind)
+    if backend not in ("auto", "numba", "numpy"):
+        raise ValueError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
+    if backend == "numba" and spec is None:
+        raise ValueError(f"the numba backend runs calm air and the built-in winds only, got {wind!r}")
+    if backend == "numpy" or spec is None:
+        return "numpy", None
+    return "numba", spec
+
+
+# --- numpy backend: the same physics on (11, N) columns -----------------------------------------
+
+def _f_cols(t, c, P, wind, Mp, Mq):
+    """rhs on a column-major batch c of shape (11, n)."""
+    Vw = evaluate_wind(wind, c[X1], c[Z1], t)
+    return np.array(rhs(c[0], c[1], c[2], c[6], c[7], c[8], c[9], c[10], *Vw, Mp, Mq, *P))
+
+
+def _rk4_cols(t, c, dt, P, wind, Mp, Mq):
+    k1 = _f_cols(t, c, P, wind, Mp, Mq)
+    k2 = _f_cols(t + 0.5 * dt, c + 0.5 * dt * k1, P, wind, Mp, Mq)
+    k3 = _f_cols(t + 0.5 * dt, c + 0.5 * dt * k2, P, wind, Mp, Mq)
+    k4 = _f_cols(t + dt, c + dt * k3, P, wind, Mp, Mq)
+    return c + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), k1
+
+
+def _diverged_cols(c, div_limit):
+    return ~np.all(np.isfinite(c), axis=0) | np.any(np.abs(c[6:]) > div_limit, axis=0)
+
+
+def _advance_numpy(X, T, dt, n_steps, z_ground, P, wind, control, theta_limit, div_limit, max_abs_theta):
+    N = X.shape[0]
+    C = np.ascontiguousarray(X.T)
+    T = T.copy()
+    status = np.full(N, Status.RUNNING, dtype=np.int8)
+    for _ in range(n_steps):
+        idx = np.flatnonzero(status == Status.RUNNING)
+        if idx.size == 0:
+            break
+        c, t = C[:, idx], T[idx]
+        Mp, Mq = control[idx, 0], control[idx, 1]
+        cn, k1 = _rk4_cols(t, c, dt, P, wind, Mp, Mq)
+        bad = _diverged_cols(cn, div_limit)
+        status[idx[bad]] = Status.DIVERGED
+        good = ~bad
+        cross = good & (cn[Z1] >= z_ground)
+        if np.any(cross):
+            j = np.flatnonzero(cross)
+            c0, c1, m0 = c[:, j], cn[:, j], k1[:, j]
+            m1 = _f_cols(t[j] + dt, c1, P, wind, Mp[j], Mq[j])
+            tau = _interp.crossing_fraction(c0[Z1], m0[Z1], c1[Z1], m1[Z1], dt, z_ground)
+            xl = _interp.hermite(c0, m0, c1, m1, tau, dt)
+            xl[Z1] = z_ground
+            C[:, idx[j]] = xl
+            T[idx[j]] = t[j] + tau * dt
+            status[idx[j]] = Status.LANDED
+        move = good & ~cross
+        j = idx[move]
+        C[:, j] = cn[:, move]
+        T[j] += dt
+        sing = np.abs(C[THETA, j]) >= theta_limit
+        status[j[sing]] = Status.SINGULAR
+        moved = idx[good]
+        max_abs_theta[moved] = np.maximum(max_abs_theta[moved], np.abs(C[THETA, moved]))
+    return np.ascontiguousarray(C.T), T, status
+
+
+# --- public API ----------------------------------------------------------------------------------
+
+def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0.05, n_steps: int = 1,
+            z_ground: float = 60.0, control=None, theta_limit: float = DEFAULT_THETA_LIMIT,
+            divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT, max_abs_theta=None,
+            backend: str = "auto"):
+    """Advance a batch by up to ``n_steps`` RK4 steps of ``dt``, stopping each trajectory at the
+    ground (interpolated crossing) or at a failure. The building block of :func:`descend` and of
+    the environments.
+
+    Parameters
+    ----------
+    x : array_like, shape (N, 11)
+    t : array_like, shape (N,) or scalar
+        Current time of each trajectory.
+    control : array_like, shape (N, 2), optional
+        Steering angular accelerations (dp/dt, dq/dt increments), held over the whole call.
+    max_abs_theta : ndarray, shape (N,), optional
+        Running maximum of |theta|, updated in place when given.
+
+    Returns
+    -------
+    x_new : ndarray (N, 11), t_new : ndarray (N,), status : ndarray of int8 (N,), max_abs_theta
+        ``status`` is RUNNING for trajectories still airborne after n_steps.
+    """
+    params = _check_params(params)
+    X, _ = _as_batch(x)
+    N = X.shape[0]
+    dt = _positive("dt", dt)
+    n_steps = int(n_steps)
+    if n_steps < 0:
+        raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+    T = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), (N,)))
+    if control is None:
+        control = np.zeros((N, 2))
+    else:
+        control = np.ascontiguousarray(control, dtype=np.float64)
+        if control.shape != (N, 2):
+            raise ValueError(f"control must have shape ({N}, 2), got {control.shape}")
+        if not np.all(np.isfinite(control)):
+            raise ValueError("control must be finite, got non-finite entries")
+    mat = (np.abs(X[:, THETA]) if max_abs_theta is None
+           else np.asarray(max_abs_theta, dtype=np.float64))
+    kind, spec = _select_backend(backend, wind)
+    P = params.as_array()
+    if kind == "numba":
+        X_out, T_out = np.empty_like(X), np.empty(N)
+        status = np.empty(N, dtype=np.int8)
+        _kernels.advance(X, T, dt, n_steps, float(z_ground), P, spec[0], spec[1], control,
+                         float(theta_limit), float(divergence_limit), X_out, T_out, status, mat)
+    else:
+        X_out, T_out, status = _advance_numpy(X, T, dt, n_steps, float(z_ground), tuple(P), wind,
+                                              control, float(theta_limit), float(divergence_limit), mat)
+    return X_out, T_out, status, mat
+
+
+def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 60.0, dt: float = 0.05,
+            max_time: float | None = None, *, theta_limit: float = DEFAULT_THETA_LIMIT,
+            divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT, backend: str = "auto") -> Descent:
+    """Integrate every trajectory until its payload reaches z1 = z_ground.
+
+    Memory is O(N): no history is kept.
+
+    Parameters
+    ----------
+    x0 : array_like, shape (N, 11) or (11,)
+        Start states, payload above the ground (z1 < z_ground).
+    params : GlideParams, optional
+    wind : wind callable or None
+    z_ground : float
+        Ground level (z1 positive down), default 60 as in the paper.
+    dt : float
+        RK4 step.
+    max_time : float, optional
+        Time after which a trajectory still airborne is stopped as TIMEOUT. Default: five times
+        the steady-glide descent time from the highest start, 5 (z_ground - min z1(0)) / cos(alpha0).
+    theta_limit, divergence_limit : float
+        Failure thresholds, see :data:`DEFAULT_THETA_LIMIT` and :data:`DEFAULT_DIVERGENCE_LIMIT`.
+
+    Returns
+    -------
+    Descent
+        ``t_land``, ``x_land``, ``ok``, ``status``, ``max_abs_theta``; for a single start (11,) the
+        arrays still have a leading axis of length 1.
+    """
+    params = _check_params(params)
+    X, _ = _as_batch(x0)
+    z_ground = float(z_ground)
+    if not math.isfinite(z_ground):
+        raise ValueError(f"z_ground must be finite, got {z_ground}")
+    if np.any(X[:, Z1] >= z_ground):
+        raise ValueError(f"every start must be above the ground (z1 < z_ground = {z_ground}); "
+                         f"{int(np.count_nonzero(X[:, Z1] >= z_ground))} are not")
+    dt = _positive("dt", dt)
+    if max_time is None:
+        max_time = 5.0 * (z_ground - float(X[:, Z1].min())) / math.cos(params.alpha0)
+    max_time = _positive("max_time", max_time)
+    n_steps = int(math.ceil(max_time / dt - 1e-9))
+    X_out, T_out, status, mat = advance(X, 0.0, params, wind, dt=dt, n_steps=n_steps, z_ground=z_ground,
+                                        theta_limit=theta_limit, divergence_limit=divergence_limit,
+                                        backend=backend)
+    status[status == Status.RUNNING] = Status.TIMEOUT
+    return Descent(t_land=T_out, x_land=X_out, status=status, max_abs_theta=mat)
+
+
+def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt: float = 0.05,
+              record_every: int = 1, *, t0: float = 0.0, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+              backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+    """Fixed-step RK4 over a batch from ``t0`` to ``t0 + t_end``, recording every k-th step.
+
+    The step used is ``t_end / ceil(t_end / dt)`` (at most ``dt``), so the run ends exactly at
+    ``t0 + t_end``. A trajectory that diverges (non-finite, or |u, v, w, p, q| > divergence_limit)
+    is recorded as NaN from then on and a RuntimeWarning says how many did.
+
+    Returns
+    -------
+    t : ndarray, shape (T,)
+        Recorded times, steps 0, k, 2k, ... (k = record_every).
+    x : ndarray, shape (T,) + x0.shape
+        Recorded states: (T, N, 11) for a batch, (T, 11) for one start.
+    """
+    params = _check_params(params)
+    X, single = _as_batch(x0)
+    t_end = _positive("t_end", t_end)
+    dt = _positive("dt", dt)
+    if int(record_every) != record_every or record_every < 1:
+        raise ValueError(f"record_every must be an integer >= 1, got {record_every}")
+    record_every = int(record_every)
+    n_steps = int(math.ceil(t_end / dt - 1e-9))
+    h = t_end / n_steps
+    n_rec = n_steps // record_every + 1
+    t = float(t0) + h * record_every * np.arange(n_rec)
+    kind, spec = _select_backend(backend, wind)
+    N = X.shape[0]
+    if kind == "numba":
+        out = np.empty((n_rec, N, N_STATES))
+        diverged = np.zeros(N, dtype=np.bool_)
+        _kernels.integrate(X, float(t0), h, n_steps, record_every, params.as_array(), spec[0], spec[1],
+                           float(divergence_limit), out, diverged)
+    else:
+        P = tuple(params.as_array())
+        out = np.empty((n_rec, N_STATES, N))
+        c = np.ascontiguousarray(X.T)
+        out[0] = c
+        diverged = np.zeros(N, dtype=bool)
+        for s in range(1, n_steps + 1):
+            cn, _ = _rk4_cols(float(t0) + (s - 1) * h, c, h, P, wind, 0.0, 0.0)
+            diverged |= _diverged_cols(cn, divergence_limit)
+            cn[:, diverged] = np.nan
+            c = cn
+            if s % record_every == 0:
+                out[s // record_every] = c
+        out = np.ascontiguousarray(out.transpose(0, 2, 1))
+    n_div = int(np.count_nonzero(diverged))
+    if n_div:
+        warnings.warn(f"{n_div} of {N} trajectories diverged; they are NaN in the record from then on",
+                      RuntimeWarning, stacklevel=2)
+    return t, (out[:, 0] if single else out)

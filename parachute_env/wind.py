@@ -1,0 +1,191 @@
+"""Horizontal winds along +x1 (paper Sec. V and VI; SPEC section 1.7).
+
+The wind protocol
+-----------------
+A wind is any callable ``wind(x1, z1, t) -> (V_w, dV_w/dx1, dV_w/dz1, dV_w/dt)``. ``x1`` and ``z1``
+are the payload's earth coordinates (z1 positive down) as arrays of one shape, ``t`` is the time (a
+scalar or an array of the same shape), and the four returned arrays broadcast like ``x1``. Every
+quantity is nondimensional (velocities in V0*, lengths in L, time in L/V0*). The wind blows along
++x1 only, and the equations of motion feel it through its value (ground track) and its material
+derivative DV_w/Dt (attitude and air velocity), so a constant wind only shifts the ground track.
+Calm air is ``None``.
+
+The three built-in winds below also carry a compact description that the compiled integrator
+reads; any other callable runs on the numpy path of :mod:`parachute_env.simulate`.
+
+The formula functions (``altitude_periodic``, ...) are written with array operations that mean the
+same for numpy arrays and for scalars, so that one source serves numpy and the numba kernels.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = [
+    "Wind",
+    "AltitudePeriodicWind",
+    "TimePeriodicWind",
+    "ShearWind",
+    "altitude_periodic",
+    "time_periodic",
+    "shear",
+]
+
+# Kernel codes for the compiled integrator (parachute_env._kernels.wind_eval).
+CALM, ALTITUDE_PERIODIC, TIME_PERIODIC, SHEAR = 0, 1, 2, 3
+N_WIND_PARAMS = 4
+
+
+@runtime_checkable
+class Wind(Protocol):
+    """What the integrators accept as a wind: ``wind(x1, z1, t) -> (V, dV/dx1, dV/dz1, dV/dt)``."""
+
+    def __call__(self, x1, z1, t): ...
+
+
+def altitude_periodic(x1, z1, t, mean, amplitude, omega, phase):
+    """V_w = mean + amplitude * sin(omega * z1 + phase) and its partial derivatives."""
+    arg = omega * z1 + phase
+    zero = 0.0 * x1
+    return (mean + amplitude * np.sin(arg) + zero, zero, amplitude * omega * np.cos(arg) + zero, zero)
+
+
+def time_periodic(x1, z1, t, mean, amplitude, omega, phase):
+    """V_w = mean + amplitude * sin(omega * t + phase) and its partial derivatives."""
+    arg = omega * t + phase
+    zero = 0.0 * x1
+    return (mean + amplitude * np.sin(arg) + zero, zero, zero, amplitude * omega * np.cos(arg) + zero)
+
+
+def shear(x1, z1, t, scale, x_gradient, exponent, z_ground):
+    """V_w = scale (1 + x_gradient x1) (z_ground - z1)^exponent above the ground, 0 at and below it.
+
+    The z-gradient grows like (z_ground - z1)^(exponent - 1): unbounded at the ground for
+    exponent < 1 but integrable, so velocities stay continuous (SPEC 1.7). At and below the
+    ground every output is exactly 0 (no 0 * inf).
+    """
+    depth = z_ground - z1
+    above = depth.real > 0.0
+    # Where the payload is at or below the ground, raise 1 (not 0) to the power, then mask to 0.
+    safe = depth * above + (1 - above)
+    power = safe**exponent * above
+    slope = 1.0 + x_gradient * x1
+    return (
+        scale * slope * power,
+        scale * x_gradient * power,
+        -exponent * scale * slope * safe ** (exponent - 1.0) * above,
+        0.0 * x1,
+    )
+
+
+def _finite(cls_name: str, **values: float) -> tuple[float, ...]:
+    out = []
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{cls_name}: {name} must be a real number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"{cls_name}: {name} must be finite, got {value}")
+        out.append(value)
+    return tuple(out)
+
+
+@dataclasses.dataclass(frozen=True)
+class AltitudePeriodicWind:
+    """Wind varying periodically with altitude: V_w = mean + amplitude sin(omega z1 + phase).
+
+    Defaults are the paper's Sec. V law 1 + 0.1 sin(0.1 z1); the paper also runs omega = 0.4817
+    and 2.0 (near and far from the characteristic frequencies 0.1942 and 0.4817).
+    """
+
+    mean: float = 1.0
+    amplitude: float = 0.1
+    omega: float = 0.1
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, value in zip(("mean", "amplitude", "omega", "phase"),
+                               _finite(type(self).__name__, mean=self.mean, amplitude=self.amplitude,
+                                       omega=self.omega, phase=self.phase)):
+            object.__setattr__(self, name, value)
+
+    def __call__(self, x1, z1, t):
+        return altitude_periodic(np.asarray(x1, dtype=float), np.asarray(z1, dtype=float), t,
+                                 self.mean, self.amplitude, self.omega, self.phase)
+
+    @property
+    def kernel_spec(self) -> tuple[int, np.ndarray]:
+        return ALTITUDE_PERIODIC, np.array([self.mean, self.amplitude, self.omega, self.phase])
+
+
+@dataclasses.dataclass(frozen=True)
+class TimePeriodicWind:
+    """Wind varying periodically with time: V_w = mean + amplitude sin(omega t + phase).
+
+    The paper (Sec. V) ran 1 + 0.1 sin(Omega_t t) without giving Omega_t; the default omega = 0.1
+    mirrors the altitude law's default.
+    """
+
+    mean: float = 1.0
+    amplitude: float = 0.1
+    omega: float = 0.1
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, value in zip(("mean", "amplitude", "omega", "phase"),
+                               _finite(type(self).__name__, mean=self.mean, amplitude=self.amplitude,
+                                       omega=self.omega, phase=self.phase)):
+            object.__setattr__(self, name, value)
+
+    def __call__(self, x1, z1, t):
+        return time_periodic(np.asarray(x1, dtype=float), np.asarray(z1, dtype=float), t,
+                             self.mean, self.amplitude, self.omega, self.phase)
+
+    @property
+    def kernel_spec(self) -> tuple[int, np.ndarray]:
+        return TIME_PERIODIC, np.array([self.mean, self.amplitude, self.omega, self.phase])
+
+
+@dataclasses.dataclass(frozen=True)
+class ShearWind:
+    """Shear wind of the group drop (Sec. VI): V_w = scale (1 + x_gradient x1) (z_ground - z1)^exponent.
+
+    Defaults are the paper's 0.23 (1 + 0.03 x1) (60 - z1)^0.7, zero at and below z1 = z_ground.
+    """
+
+    scale: float = 0.23
+    x_gradient: float = 0.03
+    exponent: float = 0.7
+    z_ground: float = 60.0
+
+    def __post_init__(self) -> None:
+        for name, value in zip(("scale", "x_gradient", "exponent", "z_ground"),
+                               _finite(type(self).__name__, scale=self.scale, x_gradient=self.x_gradient,
+                                       exponent=self.exponent, z_ground=self.z_ground)):
+            object.__setattr__(self, name, value)
+        if self.exponent <= 0.0:
+            raise ValueError(f"ShearWind: exponent must be > 0 (a wind continuous at the ground), "
+                             f"got {self.exponent}")
+
+    def __call__(self, x1, z1, t):
+        return shear(np.asarray(x1, dtype=float), np.asarray(z1, dtype=float), t,
+                     self.scale, self.x_gradient, self.exponent, self.z_ground)
+
+    @property
+    def kernel_spec(self) -> tuple[int, np.ndarray]:
+        return SHEAR, np.array([self.scale, self.x_gradient, self.exponent, self.z_ground])
+
+
+def kernel_spec(wind) -> tuple[int, np.ndarray] | None:
+    """(code, params) for the compiled integrator, or None for a callable it cannot compile."""
+    if wind is None:
+        return CALM, np.zeros(N_WIND_PARAMS)
+    if isinstance(wind, (AltitudePeriodicWind, TimePeriodicWind, ShearWind)):
+        return wind.kernel_spec
+    if not callable(wind):
+        raise ValueError(f"wind must be None or a callable wind(x1, z1, t), got {wind!r}")
+    return None

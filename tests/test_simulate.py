@@ -1,0 +1,146 @@
+import numpy as np
+import pytest
+
+from parachute_env import GlideParams
+from parachute_env.dynamics import initial_state
+from parachute_env.simulate import Status, descend, integrate
+from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind
+
+BACKENDS = ["numba", "numpy"]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_steady_glide_lands_at_the_closed_form(params, backend):
+    r = descend(initial_state(0.0, params), params, backend=backend)
+    e = params.R1 / (1 + params.R1)
+    assert r.ok.all()
+    assert r.x_land[0, 3] == pytest.approx((60 - e) * np.tan(params.alpha0), abs=1e-10)
+    assert r.t_land[0] == pytest.approx((60 - e) / np.cos(params.alpha0), abs=1e-10)
+    assert r.x_land[0, 5] == 60.0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_descent_matches_an_independent_integrator(params, backend, reference_solution):
+    wind = AltitudePeriodicWind(omega=0.4817)
+    theta0 = np.deg2rad([2.0, 10.0])
+    r = descend(initial_state(theta0, params), params, wind, dt=0.05, backend=backend)
+    for k, th in enumerate(theta0):
+        ev = lambda t, y: y[5] - 60.0
+        ev.terminal = True
+        sol = reference_solution(initial_state(th, params), 200.0, params, wind, events=ev)
+        assert r.t_land[k] == pytest.approx(sol.t_events[0][0], abs=1e-6)
+        np.testing.assert_allclose(r.x_land[k], sol.y_events[0][0], atol=2e-6)
+
+
+def test_rk4_converges_at_fourth_order(params, reference_solution):
+    x0 = initial_state(np.deg2rad(8.0), params)
+    wind = AltitudePeriodicWind(omega=0.4817)
+    ref = reference_solution(x0, 20.0, params, wind).sol(20.0)
+    errs = [np.max(np.abs(integrate(x0, 20.0, params, wind, dt=dt)[1][-1] - ref)) for dt in (0.2, 0.1, 0.05)]
+    ratios = np.array(errs[:-1]) / np.array(errs[1:])
+    assert np.all((ratios > 13) & (ratios < 19)), ratios
+
+
+def test_planar_start_stays_planar_exactly(params):
+    t, x = integrate(initial_state(np.deg2rad([5.0, 20.0]), params), 60.0, params,
+                     AltitudePeriodicWind(omega=0.4817), record_every=10)
+    assert np.all(x[..., [1, 2, 4, 7, 9]] == 0.0)
+    assert np.ptp(x[..., 0]) > 0.1
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_mirror_image_gives_the_mirrored_trajectory(params, backend):
+    x0 = initial_state(0.1, params)
+    x0[[1, 2, 4, 7, 9]] = [0.2, 0.1, 0.5, 0.05, -0.03]
+    mirror = x0.copy()
+    odd = [1, 2, 4, 7, 9]  # phi, psi, y1, v, p change sign under y -> -y
+    mirror[odd] *= -1
+    _, a = integrate(np.stack([x0, mirror]), 40.0, params, backend=backend)
+    expect = a[:, 0].copy()
+    expect[:, odd] *= -1
+    np.testing.assert_allclose(a[:, 1], expect, atol=1e-12)
+    assert np.max(np.abs(a[:, 0, 4])) > 0.4
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_constant_wind_only_shifts_x1(params, backend):
+    x0 = initial_state(np.deg2rad([3.0, 9.0]), params)
+    t, calm = integrate(x0, 50.0, params, None, backend=backend)
+    _, windy = integrate(x0, 50.0, params, AltitudePeriodicWind(mean=0.7, amplitude=0.0), backend=backend)
+    others = [j for j in range(11) if j != 3]
+    np.testing.assert_allclose(windy[..., others], calm[..., others], atol=1e-13)
+    np.testing.assert_allclose(windy[..., 3] - calm[..., 3], np.broadcast_to(0.7 * t[:, None], calm[..., 3].shape),
+                               atol=1e-11)
+
+
+def test_custom_callable_wind_runs_on_numpy_and_matches_builtin(params):
+    builtin = TimePeriodicWind(omega=0.3)
+    custom = lambda x1, z1, t: builtin(x1, z1, t)  # noqa: E731
+    x0 = initial_state(np.deg2rad([1.0, 7.0]), params)
+    a = descend(x0, params, builtin)
+    b = descend(x0, params, custom)
+    np.testing.assert_allclose(b.x_land, a.x_land, atol=1e-12)
+    with pytest.raises(ValueError, match="numba backend"):
+        descend(x0, params, custom, backend="numba")
+
+
+def test_shear_wind_landing_converges(params):
+    # The shear's z-gradient is unbounded at the ground but integrable: halving dt still converges.
+    x0 = initial_state(0.0, params)
+    xs = [descend(x0, params, ShearWind(), dt=dt).x_land[0, 3] for dt in (0.1, 0.05, 0.025, 0.0125)]
+    d = np.abs(np.diff(xs))
+    assert np.all(d[1:] < d[:-1]) and d[-1] < 1e-4
+    # The wind carries the glide downwind of the calm landing point (Fig. 8c is shifted).
+    assert xs[-1] > descend(x0, params).x_land[0, 3] + 5
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_failures_are_flagged_and_counted(params, backend):
+    x0 = initial_state(np.deg2rad([2.0, 5.0, 8.0]), params)
+    x0[1, [8, 10]] = [-3.0, 5.0]  # a violent pitch-up: theta runs into the Euler singularity
+    r = descend(x0, params, backend=backend)
+    assert list(r.status) == [Status.LANDED, Status.SINGULAR, Status.LANDED]
+    assert r.n_failed == 1 and r.counts() == {"LANDED": 2, "DIVERGED": 0, "SINGULAR": 1, "TIMEOUT": 0}
+    assert abs(r.x_land[1, 0]) >= np.deg2rad(89.0) and np.all(np.isfinite(r.x_land))
+    # dt = 6 lies outside RK4's stability region for the fast longitudinal mode: it diverges.
+    r = descend(x0[[0, 2]], params, dt=6.0, backend=backend)
+    assert list(r.status) == [Status.DIVERGED, Status.DIVERGED] and not r.ok.any()
+    assert np.all(np.isfinite(r.x_land)) and np.all(np.isfinite(r.t_land))
+
+
+def test_timeout_is_a_failure(params):
+    r = descend(initial_state(0.0, params), params, max_time=10.0)
+    assert r.status[0] == Status.TIMEOUT and not r.ok[0]
+    assert r.t_land[0] == pytest.approx(10.0)
+
+
+def test_integrate_shapes_and_record_every(params):
+    x0 = initial_state(np.zeros(3), params)
+    t, x = integrate(x0, 1.0, params, dt=0.1, record_every=3)
+    assert x.shape == (4, 3, 11) and t.shape == (4,)
+    np.testing.assert_allclose(t, [0.0, 0.3, 0.6, 0.9])
+    t1, x1 = integrate(x0[0], 1.0, params, dt=0.1)
+    assert x1.shape == (11, 11) and t1[-1] == pytest.approx(1.0)
+
+
+def test_bad_input(params):
+    x0 = initial_state(0.0, params)
+    with pytest.raises(ValueError, match="dt must be finite and > 0"):
+        descend(x0, params, dt=0.0)
+    with pytest.raises(ValueError, match="above the ground"):
+        descend(x0, params, z_ground=0.01)
+    with pytest.raises(ValueError, match="x0 must be finite"):
+        descend(np.full(11, np.nan), params)
+    with pytest.raises(ValueError, match="record_every"):
+        integrate(x0, 1.0, params, record_every=0)
+    with pytest.raises(ValueError, match="backend"):
+        integrate(x0, 1.0, params, backend="fortran")
+    with pytest.raises(ValueError, match="wind must be None or a callable"):
+        descend(x0, params, wind=3.0)
+
+
+def test_integrate_warns_on_divergence(params):
+    x0 = initial_state(np.deg2rad([5.0, 30.0]), params)
+    with pytest.warns(RuntimeWarning, match="2 of 2 trajectories diverged"):
+        _, x = integrate(x0, 120.0, params, dt=6.0)
+    assert np.isnan(x[-1]).all() and np.isfinite(x[0]).all()
