@@ -1,0 +1,145 @@
+"""Throughput of full descents: the compiled batch integrator against two baselines, in one run.
+
+    python scripts/bench.py                 # N = 10^5, baselines, and peak memory at N = 10^6
+    python scripts/bench.py --n 20000 --memory-n 0
+
+The workload (issue 2): theta0 = 10 deg * s, s ~ Beta(3, 3) (the paper's a = b = 2), Eq. 22
+starts, ground at z1 = 60, dt = 0.05, altitude-periodic wind at Omega_z = 0.4817. Printed:
+descents per second for
+
+* ``descend`` (numba backend) over the batch,
+* (a) ``scipy.integrate.solve_ivp`` (RK45 with a terminal ground event) looping over a subset of
+  the trajectories, at tolerances chosen to match the RK4 landing accuracy (both are printed
+  against a DOP853 reference at rtol = atol = 1e-12),
+* (b) the plain numpy-vectorised RK4 over the same batch (``descend(..., backend="numpy")``),
+
+the ratios, and the peak memory of ``descend`` at ``--memory-n`` (measured in a fresh process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from parachute_env import GlideParams
+from parachute_env.dynamics import initial_state, state_derivative
+from parachute_env.simulate import descend
+from parachute_env.wind import AltitudePeriodicWind
+
+Z_GROUND = 60.0
+DT = 0.05
+
+
+def workload(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return initial_state(np.deg2rad(10.0) * rng.beta(3.0, 3.0, n), GlideParams())
+
+
+def ivp_landing(x0, params, wind, rtol, atol):
+    def ground(t, y):
+        return y[5] - Z_GROUND
+    ground.terminal = True
+    sol = solve_ivp(lambda t, y: state_derivative(t, y, params, wind), (0.0, 1e3), x0, method="RK45" if rtol > 1e-10
+                    else "DOP853", rtol=rtol, atol=atol, events=ground)
+    return sol.y_events[0][0]
+
+
+def memory_probe(n: int, seed: int) -> dict:
+    """Peak memory of one descend() call, in this (fresh) process."""
+    import resource
+    import tracemalloc
+
+    params, wind = GlideParams(), AltitudePeriodicWind(omega=0.4817)
+    descend(workload(10, seed), params, wind)  # compile / load the kernel before measuring
+    x0 = workload(n, seed)
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    tracemalloc.start()
+    t = time.perf_counter()
+    r = descend(x0, params, wind, z_ground=Z_GROUND, dt=DT)
+    elapsed = time.perf_counter() - t
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {"n": n, "seconds": elapsed, "descents_per_s": n / elapsed, "n_failed": r.n_failed,
+            "tracemalloc_peak_MiB": peak / 2**20, "input_MiB": x0.nbytes / 2**20,
+            "max_rss_MiB": rss1 / 1024, "rss_growth_MiB": (rss1 - rss0) / 1024}
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=100_000, help="batch size for descend and the numpy baseline")
+    ap.add_argument("--numpy-n", type=int, default=None, help="batch for the numpy baseline (default: --n)")
+    ap.add_argument("--ivp-n", type=int, default=20, help="trajectories for the solve_ivp loop")
+    ap.add_argument("--ivp-rtol", type=float, default=1e-7)
+    ap.add_argument("--ivp-atol", type=float, default=1e-9)
+    ap.add_argument("--memory-n", type=int, default=1_000_000, help="0 skips the memory probe")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", type=str, default=None, help="write the figures to this file")
+    ap.add_argument("--_memory-probe", type=int, default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args._memory_probe is not None:
+        print(json.dumps(memory_probe(args._memory_probe, args.seed)))
+        return {}
+
+    import numba
+
+    params, wind = GlideParams(), AltitudePeriodicWind(omega=0.4817)
+    x0 = workload(args.n, args.seed)
+    out: dict = {"n": args.n, "threads": numba.get_num_threads(), "dt": DT}
+    descend(x0[:10], params, wind)  # compile (or load the cached kernel) outside the timing
+
+    t = time.perf_counter()
+    fast = descend(x0, params, wind, z_ground=Z_GROUND, dt=DT)
+    out["numba_s"] = time.perf_counter() - t
+    out["numba_per_s"] = args.n / out["numba_s"]
+    print(f"descend (numba, {out['threads']} threads)  N={args.n:>8}: {out['numba_s']:8.2f} s  "
+          f"{out['numba_per_s']:10.0f} descents/s  failed={fast.n_failed}")
+
+    n_np = args.numpy_n or args.n
+    t = time.perf_counter()
+    slow = descend(x0[:n_np], params, wind, z_ground=Z_GROUND, dt=DT, backend="numpy")
+    out["numpy_s"] = time.perf_counter() - t
+    out["numpy_per_s"] = n_np / out["numpy_s"]
+    out["numpy_max_diff"] = float(np.max(np.abs(slow.x_land - fast.x_land[:n_np])))
+    print(f"(b) numpy-vectorised RK4        N={n_np:>8}: {out['numpy_s']:8.2f} s  "
+          f"{out['numpy_per_s']:10.0f} descents/s  (max |difference| {out['numpy_max_diff']:.1e})")
+
+    sub = x0[: args.ivp_n]
+    t = time.perf_counter()
+    ivp = np.array([ivp_landing(x, params, wind, args.ivp_rtol, args.ivp_atol) for x in sub])
+    out["ivp_s"] = time.perf_counter() - t
+    out["ivp_per_s"] = args.ivp_n / out["ivp_s"]
+    ref = np.array([ivp_landing(x, params, wind, 1e-12, 1e-12) for x in sub])
+    out["ivp_landing_error"] = float(np.max(np.abs(ivp - ref)))
+    out["rk4_landing_error"] = float(np.max(np.abs(fast.x_land[: args.ivp_n] - ref)))
+    print(f"(a) solve_ivp RK45 loop         N={args.ivp_n:>8}: {out['ivp_s']:8.2f} s  "
+          f"{out['ivp_per_s']:10.1f} descents/s  (rtol={args.ivp_rtol:g}, atol={args.ivp_atol:g})")
+    print(f"    landing-state error against DOP853 at 1e-12: RK4 dt={DT} {out['rk4_landing_error']:.1e}, "
+          f"solve_ivp {out['ivp_landing_error']:.1e}")
+
+    out["speedup_vs_ivp"] = out["numba_per_s"] / out["ivp_per_s"]
+    out["speedup_vs_numpy"] = out["numba_per_s"] / out["numpy_per_s"]
+    print(f"speed-up: {out['speedup_vs_ivp']:.0f}x solve_ivp loop, {out['speedup_vs_numpy']:.1f}x numpy RK4")
+
+    if args.memory_n:
+        res = subprocess.run([sys.executable, __file__, "--_memory-probe", str(args.memory_n),
+                              "--seed", str(args.seed)], capture_output=True, text=True, check=True)
+        mem = json.loads(res.stdout.strip().splitlines()[-1])
+        out["memory"] = mem
+        print(f"memory of descend at N={mem['n']}: tracemalloc peak {mem['tracemalloc_peak_MiB']:.0f} MiB "
+              f"(input states {mem['input_MiB']:.0f} MiB), process max RSS {mem['max_rss_MiB']:.0f} MiB; "
+              f"{mem['descents_per_s']:.0f} descents/s")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+    return out
+
+
+if __name__ == "__main__":
+    main()
