@@ -78,13 +78,15 @@ def is_diverged(x, div_limit):
 
 
 @nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
-def advance(X, T, dt, n_steps, z_ground, P, code, wp, control, theta_limit, div_limit,
+def advance(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
             X_out, T_out, status, max_abs_theta):
     """Advance every trajectory up to n_steps RK4 steps, stopping it at the ground or a failure.
 
-    On return ``status`` is RUNNING (still airborne), LANDED (X_out, T_out interpolated at the
-    crossing of z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit: X_out is the last
-    good state) or SINGULAR (|theta| >= theta_limit). ``max_abs_theta`` is updated in place.
+    Trajectory i flies in wind ``codes[i]`` with parameters ``wp[i]`` under the constant steering
+    ``control[i]``. On return ``status`` is RUNNING (still airborne), LANDED (X_out, T_out
+    interpolated at the crossing of z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit:
+    X_out is the last good state) or SINGULAR (|theta| >= theta_limit or |phi| >= phi_limit).
+    ``max_abs_theta`` is updated in place.
     """
     N = X.shape[0]
     for i in nb.prange(N):
@@ -96,17 +98,19 @@ def advance(X, T, dt, n_steps, z_ground, P, code, wp, control, theta_limit, div_
         k3 = np.empty(11)
         k4 = np.empty(11)
         t = T[i]
+        code = codes[i]
+        wpi = wp[i]
         Mp = control[i, 0]
         Mq = control[i, 1]
         st = RUNNING
         mt = max_abs_theta[i]
         for _ in range(n_steps):
-            rk4_step(t, x, dt, P, code, wp, Mp, Mq, k1, k2, k3, k4, xt, xn)
+            rk4_step(t, x, dt, P, code, wpi, Mp, Mq, k1, k2, k3, k4, xt, xn)
             if is_diverged(xn, div_limit):
                 st = DIVERGED
                 break
             if xn[5] >= z_ground:
-                deriv(t + dt, xn, P, code, wp, Mp, Mq, k4)
+                deriv(t + dt, xn, P, code, wpi, Mp, Mq, k4)
                 tau = crossing_fraction(x[5], k1[5], xn[5], k4[5], dt, z_ground)
                 for j in range(11):
                     x[j] = hermite(x[j], k1[j], xn[j], k4[j], tau, dt)
@@ -119,7 +123,7 @@ def advance(X, T, dt, n_steps, z_ground, P, code, wp, control, theta_limit, div_
                 x[j] = xn[j]
             t += dt
             mt = max(mt, abs(x[0]))
-            if abs(x[0]) >= theta_limit:
+            if abs(x[0]) >= theta_limit or abs(x[1]) >= phi_limit:
                 st = SINGULAR
                 break
         for j in range(11):

@@ -19,7 +19,7 @@ import warnings
 import numpy as np
 
 from . import _interp, _kernels
-from .dynamics import N_STATES, THETA, X1, Y1, Z1, _check_params, _check_state, evaluate_wind, rhs
+from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_params, _check_state, evaluate_wind, rhs
 from .params import GlideParams
 from .wind import kernel_spec
 
@@ -102,22 +102,55 @@ def _as_batch(x0) -> tuple[np.ndarray, bool]:
     return np.ascontiguousarray(np.atleast_2d(x0), dtype=np.float64), single
 
 
-def _select_backend(backend: str, wind):
-    spec = kernel_spec(wind)
+class _WindBatch:
+    """One wind for a whole batch, or one wind per trajectory (a sequence of N winds)."""
+
+    def __init__(self, wind, n: int):
+        self.per_trajectory = isinstance(wind, (list, tuple))
+        winds = list(wind) if self.per_trajectory else [wind]
+        if self.per_trajectory and len(winds) != n:
+            raise ValueError(f"a sequence of winds must hold one wind per trajectory ({n}), got {len(winds)}")
+        specs = [kernel_spec(w) for w in winds]  # validates: None or callable
+        self.winds = winds
+        self.compilable = all(sp is not None for sp in specs)
+        if self.compilable:
+            self.codes = np.array([sp[0] for sp in specs], dtype=np.int64)
+            self.params = np.array([sp[1] for sp in specs], dtype=np.float64)
+            if not self.per_trajectory:
+                self.codes = np.repeat(self.codes, n)
+                self.params = np.repeat(self.params, n, axis=0)
+
+    def __call__(self, x1, z1, t, idx):
+        """(V_w, dV_w/dx1, dV_w/dz1, dV_w/dt) for the trajectories ``idx`` on the numpy path."""
+        if not self.per_trajectory:
+            return evaluate_wind(self.winds[0], x1, z1, t)
+        out = [np.zeros_like(x1) for _ in range(4)]
+        groups: dict[int, list[int]] = {}
+        for k, i in enumerate(idx):
+            groups.setdefault(id(self.winds[i]), []).append(k)
+        t = np.broadcast_to(t, np.shape(x1))
+        for members in groups.values():
+            m = np.array(members)
+            vals = evaluate_wind(self.winds[idx[m[0]]], x1[m], z1[m], t[m])
+            for o, v in zip(out, vals):
+                o[m] = v
+        return tuple(out)
+
+
+def _select_backend(backend: str, winds: _WindBatch) -> str:
     if backend not in ("auto", "numba", "numpy"):
         raise ValueError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
-    if backend == "numba" and spec is None:
-        raise ValueError(f"the numba backend runs calm air and the built-in winds only, got {wind!r}")
-    if backend == "numpy" or spec is None:
-        return "numpy", None
-    return "numba", spec
+    if backend == "numba" and not winds.compilable:
+        raise ValueError("the numba backend runs calm air and the built-in winds only, got "
+                         f"{[w for w in winds.winds if kernel_spec(w) is None][0]!r}")
+    return "numba" if backend != "numpy" and winds.compilable else "numpy"
 
 
 # --- numpy backend: the same physics on (11, N) columns -----------------------------------------
 
 def _f_cols(t, c, P, wind, Mp, Mq):
-    """rhs on a column-major batch c of shape (11, n)."""
-    Vw = evaluate_wind(wind, c[X1], c[Z1], t)
+    """rhs on a column-major batch c of shape (11, n); ``wind(x1, z1, t)`` gives the wind values."""
+    Vw = wind(c[X1], c[Z1], t)
     return np.array(rhs(c[0], c[1], c[2], c[6], c[7], c[8], c[9], c[10], *Vw, Mp, Mq, *P))
 
 
@@ -133,9 +166,10 @@ def _diverged_cols(c, div_limit):
     return ~np.all(np.isfinite(c), axis=0) | np.any(np.abs(c[6:]) > div_limit, axis=0)
 
 
-def _advance_numpy(X, T, dt, n_steps, z_ground, P, wind, control, theta_limit, div_limit, max_abs_theta):
+def _advance_numpy(X, T, dt, n_steps, z_ground, P, winds, control, theta_limit, phi_limit, div_limit,
+                   max_abs_theta):
     N = X.shape[0]
-    C = np.ascontiguousarray(X.T)
+    C = X.T.copy()  # never a view: for N = 1, X.T is already contiguous and would alias x0
     T = T.copy()
     status = np.full(N, Status.RUNNING, dtype=np.int8)
     for _ in range(n_steps):
@@ -144,6 +178,10 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, wind, control, theta_limit, d
             break
         c, t = C[:, idx], T[idx]
         Mp, Mq = control[idx, 0], control[idx, 1]
+
+        def wind(x1, z1, tt, idx=idx):
+            return winds(x1, z1, tt, idx)
+
         cn, k1 = _rk4_cols(t, c, dt, P, wind, Mp, Mq)
         bad = _diverged_cols(cn, div_limit)
         status[idx[bad]] = Status.DIVERGED
@@ -152,7 +190,7 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, wind, control, theta_limit, d
         if np.any(cross):
             j = np.flatnonzero(cross)
             c0, c1, m0 = c[:, j], cn[:, j], k1[:, j]
-            m1 = _f_cols(t[j] + dt, c1, P, wind, Mp[j], Mq[j])
+            m1 = _f_cols(t[j] + dt, c1, P, lambda x1, z1, tt: winds(x1, z1, tt, idx[j]), Mp[j], Mq[j])
             tau = _interp.crossing_fraction(c0[Z1], m0[Z1], c1[Z1], m1[Z1], dt, z_ground)
             xl = _interp.hermite(c0, m0, c1, m1, tau, dt)
             xl[Z1] = z_ground
@@ -163,7 +201,7 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, wind, control, theta_limit, d
         j = idx[move]
         C[:, j] = cn[:, move]
         T[j] += dt
-        sing = np.abs(C[THETA, j]) >= theta_limit
+        sing = (np.abs(C[THETA, j]) >= theta_limit) | (np.abs(C[PHI, j]) >= phi_limit)
         status[j[sing]] = Status.SINGULAR
         moved = idx[good]
         max_abs_theta[moved] = np.maximum(max_abs_theta[moved], np.abs(C[THETA, moved]))
@@ -174,8 +212,8 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, wind, control, theta_limit, d
 
 def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0.05, n_steps: int = 1,
             z_ground: float = 60.0, control=None, theta_limit: float = DEFAULT_THETA_LIMIT,
-            divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT, max_abs_theta=None,
-            backend: str = "auto"):
+            phi_limit: float = math.inf, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+            max_abs_theta=None, backend: str = "auto"):
     """Advance a batch by up to ``n_steps`` RK4 steps of ``dt``, stopping each trajectory at the
     ground (interpolated crossing) or at a failure. The building block of :func:`descend` and of
     the environments.
@@ -185,6 +223,9 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     x : array_like, shape (N, 11)
     t : array_like, shape (N,) or scalar
         Current time of each trajectory.
+    wind : wind, None, or a sequence of N winds (one per trajectory)
+    theta_limit, phi_limit : float
+        A trajectory stops as SINGULAR once |theta| or |phi| reaches its limit.
     control : array_like, shape (N, 2), optional
         Steering angular accelerations (dp/dt, dq/dt increments), held over the whole call.
     max_abs_theta : ndarray, shape (N,), optional
@@ -213,22 +254,24 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
             raise ValueError("control must be finite, got non-finite entries")
     mat = (np.abs(X[:, THETA]) if max_abs_theta is None
            else np.asarray(max_abs_theta, dtype=np.float64))
-    kind, spec = _select_backend(backend, wind)
+    winds = _WindBatch(wind, N)
+    kind = _select_backend(backend, winds)
     P = params.as_array()
     if kind == "numba":
         X_out, T_out = np.empty_like(X), np.empty(N)
         status = np.empty(N, dtype=np.int8)
-        _kernels.advance(X, T, dt, n_steps, float(z_ground), P, spec[0], spec[1], control,
-                         float(theta_limit), float(divergence_limit), X_out, T_out, status, mat)
+        _kernels.advance(X, T, dt, n_steps, float(z_ground), P, winds.codes, winds.params, control,
+                         float(theta_limit), float(phi_limit), float(divergence_limit), X_out, T_out, status, mat)
     else:
-        X_out, T_out, status = _advance_numpy(X, T, dt, n_steps, float(z_ground), tuple(P), wind,
-                                              control, float(theta_limit), float(divergence_limit), mat)
+        X_out, T_out, status = _advance_numpy(X, T, dt, n_steps, float(z_ground), tuple(P), winds, control,
+                                              float(theta_limit), float(phi_limit), float(divergence_limit), mat)
     return X_out, T_out, status, mat
 
 
 def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 60.0, dt: float = 0.05,
             max_time: float | None = None, *, theta_limit: float = DEFAULT_THETA_LIMIT,
-            divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT, backend: str = "auto") -> Descent:
+            phi_limit: float = math.inf, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+            backend: str = "auto") -> Descent:
     """Integrate every trajectory until its payload reaches z1 = z_ground.
 
     Memory is O(N): no history is kept.
@@ -238,7 +281,7 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     x0 : array_like, shape (N, 11) or (11,)
         Start states, payload above the ground (z1 < z_ground).
     params : GlideParams, optional
-    wind : wind callable or None
+    wind : wind callable, None, or a sequence of N winds (one per trajectory)
     z_ground : float
         Ground level (z1 positive down), default 60 as in the paper.
     dt : float
@@ -246,8 +289,9 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     max_time : float, optional
         Time after which a trajectory still airborne is stopped as TIMEOUT. Default: five times
         the steady-glide descent time from the highest start, 5 (z_ground - min z1(0)) / cos(alpha0).
-    theta_limit, divergence_limit : float
-        Failure thresholds, see :data:`DEFAULT_THETA_LIMIT` and :data:`DEFAULT_DIVERGENCE_LIMIT`.
+    theta_limit, phi_limit, divergence_limit : float
+        Failure thresholds, see :data:`DEFAULT_THETA_LIMIT` and :data:`DEFAULT_DIVERGENCE_LIMIT`
+        (no roll limit by default).
 
     Returns
     -------
@@ -269,8 +313,8 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     max_time = _positive("max_time", max_time)
     n_steps = int(math.ceil(max_time / dt - 1e-9))
     X_out, T_out, status, mat = advance(X, 0.0, params, wind, dt=dt, n_steps=n_steps, z_ground=z_ground,
-                                        theta_limit=theta_limit, divergence_limit=divergence_limit,
-                                        backend=backend)
+                                        theta_limit=theta_limit, phi_limit=phi_limit,
+                                        divergence_limit=divergence_limit, backend=backend)
     status[status == Status.RUNNING] = Status.TIMEOUT
     return Descent(t_land=T_out, x_land=X_out, status=status, max_abs_theta=mat)
 
@@ -302,21 +346,25 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
     h = t_end / n_steps
     n_rec = n_steps // record_every + 1
     t = float(t0) + h * record_every * np.arange(n_rec)
-    kind, spec = _select_backend(backend, wind)
     N = X.shape[0]
+    winds = _WindBatch(wind, N)
+    if winds.per_trajectory:
+        raise ValueError("integrate takes one wind for the whole batch")
+    kind = _select_backend(backend, winds)
     if kind == "numba":
         out = np.empty((n_rec, N, N_STATES))
         diverged = np.zeros(N, dtype=np.bool_)
-        _kernels.integrate(X, float(t0), h, n_steps, record_every, params.as_array(), spec[0], spec[1],
-                           float(divergence_limit), out, diverged)
+        _kernels.integrate(X, float(t0), h, n_steps, record_every, params.as_array(), int(winds.codes[0]),
+                           winds.params[0], float(divergence_limit), out, diverged)
     else:
         P = tuple(params.as_array())
         out = np.empty((n_rec, N_STATES, N))
-        c = np.ascontiguousarray(X.T)
+        c = X.T.copy()
         out[0] = c
         diverged = np.zeros(N, dtype=bool)
         for s in range(1, n_steps + 1):
-            cn, _ = _rk4_cols(float(t0) + (s - 1) * h, c, h, P, wind, 0.0, 0.0)
+            cn, _ = _rk4_cols(float(t0) + (s - 1) * h, c, h, P, lambda x1, z1, tt: evaluate_wind(wind, x1, z1, tt),
+                              0.0, 0.0)
             diverged |= _diverged_cols(cn, divergence_limit)
             cn[:, diverged] = np.nan
             c = cn

@@ -144,3 +144,35 @@ def test_integrate_warns_on_divergence(params):
     with pytest.warns(RuntimeWarning, match="2 of 2 trajectories diverged"):
         _, x = integrate(x0, 120.0, params, dt=6.0)
     assert np.isnan(x[-1]).all() and np.isfinite(x[0]).all()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_one_wind_per_trajectory_equals_separate_runs(params, backend):
+    winds = [None, AltitudePeriodicWind(omega=2.0), ShearWind(), TimePeriodicWind(omega=0.4817, phase=1.0)]
+    x0 = initial_state(np.deg2rad([1.0, 4.0, 7.0, 9.0]), params)
+    mixed = descend(x0, params, winds, backend=backend)
+    for k, w in enumerate(winds):
+        alone = descend(x0[k], params, w, backend=backend)
+        np.testing.assert_allclose(mixed.x_land[k], alone.x_land[0], atol=1e-13)
+    with pytest.raises(ValueError, match="one wind per trajectory"):
+        descend(x0, params, winds[:3], backend=backend)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_roll_limit_stops_the_trajectory(params, backend):
+    x0 = initial_state(0.05, params)
+    x0[9] = 0.3  # a roll rate: the lateral pendulum swings to |phi| ~ 0.3 / 0.178 rad
+    free = descend(x0, params, backend=backend)
+    stopped = descend(x0, params, phi_limit=0.5, backend=backend)
+    assert free.ok[0] and stopped.status[0] == Status.SINGULAR
+    assert 0.5 <= abs(stopped.x_land[0, 1]) < 0.55
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("n", [1, 3])
+def test_inputs_are_not_modified(params, backend, n):
+    x0 = initial_state(np.full(n, 0.1), params)
+    keep = x0.copy()
+    descend(x0, params, backend=backend)
+    integrate(x0, 2.0, params, backend=backend)
+    np.testing.assert_array_equal(x0, keep)
