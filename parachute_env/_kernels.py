@@ -77,60 +77,86 @@ def is_diverged(x, div_limit):
     return False
 
 
+@_jit
+def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                X_out, T_out, status, max_abs_theta):
+    """Advance trajectory i up to n_steps RK4 steps, stopping it at the ground or a failure.
+
+    Trajectory i flies in wind ``codes[i]`` with parameters ``wp[i]`` under the constant steering
+    ``control[i]``. On return ``status[i]`` is RUNNING (still airborne), LANDED (X_out, T_out
+    interpolated at the crossing of z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit:
+    X_out is the last good state) or SINGULAR (|theta| >= theta_limit or |phi| >= phi_limit).
+    ``max_abs_theta[i]`` is updated in place.
+    """
+    x = X[i].copy()
+    xn = np.empty(11)
+    xt = np.empty(11)
+    k1 = np.empty(11)
+    k2 = np.empty(11)
+    k3 = np.empty(11)
+    k4 = np.empty(11)
+    t = T[i]
+    code = codes[i]
+    wpi = wp[i]
+    Mp = control[i, 0]
+    Mq = control[i, 1]
+    st = RUNNING
+    mt = max_abs_theta[i]
+    for _ in range(n_steps):
+        rk4_step(t, x, dt, P, code, wpi, Mp, Mq, k1, k2, k3, k4, xt, xn)
+        if is_diverged(xn, div_limit):
+            st = DIVERGED
+            break
+        if xn[5] >= z_ground:
+            deriv(t + dt, xn, P, code, wpi, Mp, Mq, k4)
+            tau = crossing_fraction(x[5], k1[5], xn[5], k4[5], dt, z_ground)
+            for j in range(11):
+                x[j] = hermite(x[j], k1[j], xn[j], k4[j], tau, dt)
+            x[5] = z_ground
+            t += tau * dt
+            mt = max(mt, abs(x[0]))
+            st = LANDED
+            break
+        for j in range(11):
+            x[j] = xn[j]
+        t += dt
+        mt = max(mt, abs(x[0]))
+        if abs(x[0]) >= theta_limit or abs(x[1]) >= phi_limit:
+            st = SINGULAR
+            break
+    for j in range(11):
+        X_out[i, j] = x[j]
+    T_out[i] = t
+    status[i] = st
+    max_abs_theta[i] = mt
+
+
 @nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
 def advance(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
             X_out, T_out, status, max_abs_theta):
-    """Advance every trajectory up to n_steps RK4 steps, stopping it at the ground or a failure.
+    """advance_one over the batch, one trajectory per parallel iteration."""
+    for i in nb.prange(X.shape[0]):
+        advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                    X_out, T_out, status, max_abs_theta)
 
-    Trajectory i flies in wind ``codes[i]`` with parameters ``wp[i]`` under the constant steering
-    ``control[i]``. On return ``status`` is RUNNING (still airborne), LANDED (X_out, T_out
-    interpolated at the crossing of z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit:
-    X_out is the last good state) or SINGULAR (|theta| >= theta_limit or |phi| >= phi_limit).
-    ``max_abs_theta`` is updated in place.
-    """
-    N = X.shape[0]
-    for i in nb.prange(N):
-        x = X[i].copy()
-        xn = np.empty(11)
-        xt = np.empty(11)
-        k1 = np.empty(11)
-        k2 = np.empty(11)
-        k3 = np.empty(11)
-        k4 = np.empty(11)
-        t = T[i]
-        code = codes[i]
-        wpi = wp[i]
-        Mp = control[i, 0]
-        Mq = control[i, 1]
-        st = RUNNING
-        mt = max_abs_theta[i]
-        for _ in range(n_steps):
-            rk4_step(t, x, dt, P, code, wpi, Mp, Mq, k1, k2, k3, k4, xt, xn)
-            if is_diverged(xn, div_limit):
-                st = DIVERGED
-                break
-            if xn[5] >= z_ground:
-                deriv(t + dt, xn, P, code, wpi, Mp, Mq, k4)
-                tau = crossing_fraction(x[5], k1[5], xn[5], k4[5], dt, z_ground)
-                for j in range(11):
-                    x[j] = hermite(x[j], k1[j], xn[j], k4[j], tau, dt)
-                x[5] = z_ground
-                t += tau * dt
-                mt = max(mt, abs(x[0]))
-                st = LANDED
-                break
-            for j in range(11):
-                x[j] = xn[j]
-            t += dt
-            mt = max(mt, abs(x[0]))
-            if abs(x[0]) >= theta_limit or abs(x[1]) >= phi_limit:
-                st = SINGULAR
-                break
-        for j in range(11):
-            X_out[i, j] = x[j]
-        T_out[i] = t
-        status[i] = st
-        max_abs_theta[i] = mt
+
+@_jit
+def advance_serial(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                   X_out, T_out, status, max_abs_theta):
+    """advance_one over a small batch on the calling thread: for one trajectory (a single
+    environment) waking the thread pool costs more than the step."""
+    for i in range(X.shape[0]):
+        advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                    X_out, T_out, status, max_abs_theta)
+
+
+@_jit
+def wind_batch(codes, wp, x1, z1, t, out):
+    """Wind values (V_w, dV_w/dx1, dV_w/dz1, dV_w/dt) of trajectory i into out[i]."""
+    for i in range(x1.shape[0]):
+        r = wind_eval(codes[i], wp[i], x1[i], z1[i], t[i])
+        for j in range(4):
+            out[i, j] = r[j]
 
 
 @nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")

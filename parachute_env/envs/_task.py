@@ -1,0 +1,315 @@
+"""The steering task behind ParachuteGlide-v0, written once for a batch of n parachutes.
+
+The single environment runs it with n = 1 and the native vector environment with n = num_envs, so
+the two share every line of the start, physics, observation, reward and termination logic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from .. import _kernels
+from ..dynamics import PHI, PSI, THETA, U, X1, Y1, Z1, initial_state
+from ..params import GlideParams
+from ..simulate import DEFAULT_DIVERGENCE_LIMIT, Status, _WindBatch, advance, descend
+from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
+
+OBS_NAMES = ("theta", "phi", "sin_psi", "cos_psi", "u", "v", "w", "p", "q",
+             "dx_target", "dy_target", "height", "wind", "wind_dz")
+N_OBS = len(OBS_NAMES)
+#: Observed wind speed and shear are clipped to this (the shear law's gradient is unbounded at the ground).
+WIND_OBS_CLIP = 20.0
+
+REASONS = ("landed", "attitude_failure", "diverged", "out_of_bounds", "time_limit")
+LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS, TIME_LIMIT = range(len(REASONS))
+RUNNING = -1
+
+DEFAULT_CONFIG: dict[str, Any] = {
+    "params": GlideParams(),
+    "z_ground": 60.0,
+    "control_dt": 0.5,
+    "substep_dt": 0.05,
+    "theta0_range": (0.0, math.radians(10.0)),
+    "beta_a": 2.0,
+    "beta_b": 2.0,
+    "wind": AltitudePeriodicWind(),
+    "wind_omega_range": None,
+    "wind_amplitude_range": None,
+    "wind_phase_range": None,
+    "target_radius": 0.5,
+    "control_authority": 0.05,
+    "effort_cost": 0.01,
+    "failure_penalty": 1.0,
+    "theta_limit": math.radians(80.0),
+    "phi_limit": math.radians(80.0),
+    "rate_limit": 5.0,
+    "position_limit": 500.0,
+    "max_episode_steps": 400,
+}
+
+
+def _number(key: str, value, *, positive=False, nonneg=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"config[{key!r}] must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"config[{key!r}] must be finite, got {value}")
+    if positive and value <= 0:
+        raise ValueError(f"config[{key!r}] must be > 0, got {value}")
+    if nonneg and value < 0:
+        raise ValueError(f"config[{key!r}] must be >= 0, got {value}")
+    return value
+
+
+def _range(key: str, value, *, optional=False):
+    if value is None and optional:
+        return None
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise ValueError(f"config[{key!r}] must be a pair (low, high), got {value!r}") from None
+    lo, hi = _number(key, lo), _number(key, hi)
+    if not lo <= hi:
+        raise ValueError(f"config[{key!r}] must have low <= high, got {value!r}")
+    return lo, hi
+
+
+def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
+    """DEFAULT_CONFIG updated by ``config`` and keyword overrides, validated."""
+    cfg = dict(DEFAULT_CONFIG)
+    for source in (config or {}, overrides):
+        for key, value in source.items():
+            if key not in DEFAULT_CONFIG:
+                raise ValueError(f"unknown config key {key!r}; known keys: {sorted(DEFAULT_CONFIG)}")
+            cfg[key] = value
+    if not isinstance(cfg["params"], GlideParams):
+        raise ValueError(f"config['params'] must be a GlideParams, got {cfg['params']!r}")
+    for key in ("z_ground", "control_dt", "substep_dt", "position_limit", "rate_limit"):
+        cfg[key] = _number(key, cfg[key], positive=True)
+    for key in ("beta_a", "beta_b"):
+        cfg[key] = _number(key, cfg[key])
+        if cfg[key] <= -1:
+            raise ValueError(f"config[{key!r}] must be > -1 (Beta(a+1, b+1)), got {cfg[key]}")
+    for key in ("target_radius", "control_authority", "effort_cost", "failure_penalty"):
+        cfg[key] = _number(key, cfg[key], nonneg=True)
+    for key in ("theta_limit", "phi_limit"):
+        cfg[key] = _number(key, cfg[key], positive=True)
+        if cfg[key] >= math.pi / 2:
+            raise ValueError(f"config[{key!r}] must be below pi/2 (the Euler-angle singularity), got {cfg[key]}")
+    lo, hi = cfg["theta0_range"] = _range("theta0_range", cfg["theta0_range"])
+    if max(abs(lo), abs(hi)) >= cfg["theta_limit"]:
+        raise ValueError(f"config['theta0_range'] {cfg['theta0_range']} must lie inside +/- theta_limit")
+    for key in ("wind_omega_range", "wind_amplitude_range", "wind_phase_range"):
+        cfg[key] = _range(key, cfg[key], optional=True)
+        if cfg[key] is not None and not isinstance(cfg["wind"], (AltitudePeriodicWind, TimePeriodicWind)):
+            raise ValueError(f"config[{key!r}] randomises a periodic wind; config['wind'] is {cfg['wind']!r}")
+    kernel_spec(cfg["wind"])  # None or a callable
+    ratio = cfg["control_dt"] / cfg["substep_dt"]
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ValueError(f"config['control_dt'] must be a whole multiple of config['substep_dt'], "
+                         f"got {cfg['control_dt']} and {cfg['substep_dt']}")
+    steps = cfg["max_episode_steps"]
+    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
+        raise ValueError(f"config['max_episode_steps'] must be an integer >= 1, got {steps!r}")
+    cfg["max_episode_steps"] = int(steps)
+    return cfg
+
+
+def observation_bounds(cfg: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Finite bounds of the observation Box, in OBS_NAMES order."""
+    r, pos, zg = cfg["rate_limit"], cfg["position_limit"], cfg["z_ground"]
+    margin = cfg["control_dt"] * (math.sqrt(3.0) * 2.0 * r + 2.0 * WIND_OBS_CLIP)
+    high = np.array([math.pi / 2, math.pi / 2, 1, 1, r, r, r, r, r, pos + margin, pos + margin,
+                     zg + pos + margin, WIND_OBS_CLIP, WIND_OBS_CLIP], dtype=np.float32)
+    low = -high
+    low[11] = -1.0
+    return low, high
+
+
+@dataclasses.dataclass
+class StepResult:
+    reward: np.ndarray
+    terminated: np.ndarray
+    reason: np.ndarray  # RUNNING or an index into REASONS
+
+
+class GlideTask:
+    """State and rules of n parachutes steering toward their targets."""
+
+    def __init__(self, cfg: dict, n: int):
+        self.cfg = cfg
+        self.n = n
+        self.params: GlideParams = cfg["params"]
+        self.P = self.params.as_array()
+        self.n_sub = int(round(cfg["control_dt"] / cfg["substep_dt"]))
+        self.reach = cfg["z_ground"] * self.params.glide_ratio  # reward length scale
+        self.X = np.zeros((n, 11))
+        self.T = np.zeros(n)
+        self.target = np.zeros((n, 2))
+        self.dist = np.zeros(n)
+        self.max_abs_theta = np.zeros(n)
+        self.effort = np.zeros(n)
+        self.winds: list = [None] * n
+        self.codes = np.zeros(n, dtype=np.int64)
+        self.wp = np.zeros((n, 4))
+        self.compilable = np.ones(n, dtype=bool)
+        # Preallocated kernel outputs.
+        self._X_out = np.empty((n, 11))
+        self._T_out = np.empty(n)
+        self._status = np.empty(n, dtype=np.int8)
+        self._wind_vals = np.empty((n, 4))
+        self._kernel = _kernels.advance_serial if n <= 16 else _kernels.advance
+
+    # --- starts --------------------------------------------------------------------------------
+
+    def _draw_wind(self, rng: np.random.Generator):
+        base, cfg = self.cfg["wind"], self.cfg
+        if base is None or all(cfg[k] is None for k in ("wind_omega_range", "wind_amplitude_range",
+                                                        "wind_phase_range")):
+            return base
+        changes = {}
+        for key, field in (("wind_omega_range", "omega"), ("wind_amplitude_range", "amplitude"),
+                           ("wind_phase_range", "phase")):
+            if cfg[key] is not None:
+                changes[field] = rng.uniform(*cfg[key])
+        return dataclasses.replace(base, **changes)
+
+    def reset(self, idx: np.ndarray, rngs: list[np.random.Generator], options: list[dict | None]) -> None:
+        """Start parachutes ``idx`` anew; rngs[k] and options[k] belong to idx[k]."""
+        lo, hi = self.cfg["theta0_range"]
+        a, b = self.cfg["beta_a"], self.cfg["beta_b"]
+        need_center, polar = [], {}
+        for k, i in enumerate(idx):
+            opts = options[k] or {}
+            unknown = set(opts) - {"theta0", "wind", "target"}
+            if unknown:
+                raise ValueError(f"unknown reset options {sorted(unknown)}; known: theta0, wind, target")
+            rng = rngs[k]
+            if "theta0" in opts:
+                theta0 = _number("theta0", opts["theta0"])
+                if abs(theta0) >= self.cfg["theta_limit"]:
+                    raise ValueError(f"options['theta0'] must lie inside +/- theta_limit, got {theta0}")
+            else:
+                theta0 = lo + (hi - lo) * rng.beta(a + 1.0, b + 1.0)
+            wind = opts["wind"] if "wind" in opts else self._draw_wind(rng)
+            spec = kernel_spec(wind)
+            self.winds[i] = wind
+            self.compilable[i] = spec is not None
+            if spec is not None:
+                self.codes[i], self.wp[i] = spec
+            self.X[i] = initial_state(theta0, self.params)
+            self.T[i] = 0.0
+            self.max_abs_theta[i] = abs(theta0)
+            self.effort[i] = 0.0
+            if "target" in opts:
+                tgt = np.asarray(opts["target"], dtype=float)
+                if tgt.shape != (2,) or not np.all(np.isfinite(tgt)):
+                    raise ValueError(f"options['target'] must be a finite (x, y) pair, got {opts['target']!r}")
+                self.target[i] = tgt
+            else:
+                # Uniform in a disc of radius target_radius * reach around the drift point.
+                polar[i] = (self.cfg["target_radius"] * self.reach * math.sqrt(rng.uniform()),
+                            2.0 * math.pi * rng.uniform())
+                need_center.append(i)
+        if need_center:
+            centers = self._drift_points(np.array(need_center))
+            for i, c in zip(need_center, centers):
+                rho, ang = polar[i]
+                self.target[i] = c + rho * np.array([math.cos(ang), math.sin(ang)])
+        self.dist[idx] = self._distance(idx)
+
+    def _drift_points(self, idx: np.ndarray) -> np.ndarray:
+        """Centre of the reachable region: where the steady glide from the drop point lands in the
+        episode's wind, less the glide's own run along +x1 (the wind drift alone)."""
+        x0 = initial_state(np.zeros(idx.size), self.params)
+        r = descend(x0, self.params, [self.winds[i] for i in idx], z_ground=self.cfg["z_ground"],
+                    dt=self.cfg["substep_dt"])
+        run = (self.cfg["z_ground"] - x0[0, Z1]) * self.params.glide_ratio
+        return r.x_land[:, [X1, Y1]] - np.array([run, 0.0])
+
+    # --- dynamics --------------------------------------------------------------------------------
+
+    def _distance(self, idx) -> np.ndarray:
+        return np.hypot(self.X[idx, X1] - self.target[idx, 0], self.X[idx, Y1] - self.target[idx, 1])
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Advance all n parachutes by one control interval under ``actions`` (n, 2)."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.n, 2):
+            raise ValueError(f"action must have shape {(2,) if self.n == 1 else (self.n, 2)}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {actions!r}")
+        a = np.clip(a, -1.0, 1.0)
+        control = a * self.cfg["control_authority"]
+        cfg = self.cfg
+        args = (cfg["substep_dt"], self.n_sub, cfg["z_ground"], self.P)
+        limits = (cfg["theta_limit"], cfg["phi_limit"], cfg["rate_limit"])
+        if self.compilable.all():
+            self._kernel(self.X, self.T, *args, self.codes, self.wp, control, *limits,
+                         self._X_out, self._T_out, self._status, self.max_abs_theta)
+            X_new, T_new, status = self._X_out, self._T_out, self._status
+        else:
+            X_new, T_new, status, _ = advance(self.X, self.T, self.params, list(self.winds), dt=args[0],
+                                              n_steps=self.n_sub, z_ground=args[2], control=control,
+                                              theta_limit=limits[0], phi_limit=limits[1],
+                                              divergence_limit=limits[2], max_abs_theta=self.max_abs_theta,
+                                              backend="numpy")
+        self.X[:] = X_new
+        self.T[:] = T_new
+        everyone = np.arange(self.n)
+        dist = self._distance(everyone)
+        effort = np.sum(a * a, axis=1)
+        self.effort += effort * cfg["control_dt"]
+        reward = (self.dist - dist) / self.reach - cfg["effort_cost"] * effort
+        self.dist = dist
+        reason = np.full(self.n, RUNNING, dtype=np.int64)
+        reason[status == Status.LANDED] = LANDED
+        reason[status == Status.SINGULAR] = ATTITUDE
+        reason[status == Status.DIVERGED] = DIVERGED
+        far = (np.abs(self.X[:, X1] - self.target[:, 0]) > cfg["position_limit"]) | \
+              (np.abs(self.X[:, Y1] - self.target[:, 1]) > cfg["position_limit"]) | \
+              (cfg["z_ground"] - self.X[:, Z1] > cfg["z_ground"] + cfg["position_limit"])
+        reason[(reason == RUNNING) & far] = OUT_OF_BOUNDS
+        terminated = reason != RUNNING
+        reward[reason == LANDED] -= dist[reason == LANDED] / self.reach
+        failed = terminated & (reason != LANDED)
+        reward[failed] -= dist[failed] / self.reach + cfg["failure_penalty"]
+        return StepResult(reward=reward, terminated=terminated, reason=reason)
+
+    # --- observation -----------------------------------------------------------------------------
+
+    def observe(self) -> np.ndarray:
+        X = self.X
+        if self.compilable.all():
+            _kernels.wind_batch(self.codes, self.wp, X[:, X1], X[:, Z1], self.T, self._wind_vals)
+            Vw, dVdz = self._wind_vals[:, 0], self._wind_vals[:, 2]
+        else:
+            vals = _WindBatch(list(self.winds), self.n)(X[:, X1], X[:, Z1], self.T, np.arange(self.n))
+            Vw, dVdz = vals[0], vals[2]
+        obs = np.empty((self.n, N_OBS), dtype=np.float32)
+        obs[:, 0] = X[:, THETA]
+        obs[:, 1] = X[:, PHI]
+        obs[:, 2] = np.sin(X[:, PSI])
+        obs[:, 3] = np.cos(X[:, PSI])
+        obs[:, 4:9] = X[:, U:]
+        obs[:, 9] = X[:, X1] - self.target[:, 0]
+        obs[:, 10] = X[:, Y1] - self.target[:, 1]
+        obs[:, 11] = self.cfg["z_ground"] - X[:, Z1]
+        obs[:, 12] = np.clip(Vw, -WIND_OBS_CLIP, WIND_OBS_CLIP)
+        obs[:, 13] = np.clip(dVdz, -WIND_OBS_CLIP, WIND_OBS_CLIP)
+        return obs
+
+    def end_info(self, i: int, reason: int) -> dict[str, Any]:
+        """What an episode reports when it ends (see the env's docstring)."""
+        return {
+            "landing_point": self.X[i, [X1, Y1]].copy(),
+            "miss_distance": float(self.dist[i]),
+            "flight_time": float(self.T[i]),
+            "max_abs_theta": float(self.max_abs_theta[i]),
+            "control_effort": float(self.effort[i]),
+            "termination_reason": REASONS[reason],
+        }

@@ -1,0 +1,180 @@
+"""ParachuteGlide-v0: steer the gliding parachute of de Matteis and de Socio onto a landing target."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ._task import N_OBS, REASONS, TIME_LIMIT, GlideTask, make_config, observation_bounds
+
+
+class ParachuteGlideEnv(gym.Env):
+    r"""
+    ## Description
+
+    A symmetric parachute with its payload glides down from z1 ~ 0 to the ground at z1 = 60 (earth
+    axes, z1 positive down, lengths in units of the canopy-payload distance L) in a horizontal wind
+    along +x1. The model is the 5-degree-of-freedom glide model of G. de Matteis and L. M. de Socio,
+    *Effects of Random Initial Conditions and Deterministic Winds on Simulated Parachute Motion*,
+    with the corrected equations of ``SPEC.md`` (``parachute_env.dynamics``). The drop starts with a
+    random pitch angle theta0 drawn from the paper's beta law; the agent pulls the risers (two
+    steering moments) to land as close as possible to a target on the ground. With a zero action
+    the parachute is exactly the paper's uncontrolled one.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: steering angular accelerations about the body x axis (roll,
+    added to dp/dt) and the body y axis (pitch, added to dq/dt), each equal to
+    ``action * control_authority`` (nondimensional, default 0.05; the gravity restoring moment at
+    theta = 10 deg is about 0.0055). Out-of-range actions are clipped; NaN or infinite actions raise
+    ``ValueError``. The action is held over the control interval ``control_dt``.
+
+    ## Observation Space
+
+    ``Box(low, high, (14,), float32)`` with finite bounds (``env.observation_space``):
+
+    | Num | Observation                               | Min            | Max           | Unit          |
+    |-----|-------------------------------------------|----------------|---------------|---------------|
+    | 0   | pitch angle theta                         | -pi/2          | pi/2          | rad           |
+    | 1   | roll angle phi                            | -pi/2          | pi/2          | rad           |
+    | 2   | sin(yaw angle psi)                        | -1             | 1             |               |
+    | 3   | cos(yaw angle psi)                        | -1             | 1             |               |
+    | 4-6 | air velocity u, v, w of the mass centre   | -rate_limit    | rate_limit    | V0* (body)    |
+    | 7-8 | body rates p, q                           | -rate_limit    | rate_limit    | V0*/L         |
+    | 9   | x1 - target x (payload)                   | -bound         | bound         | L             |
+    | 10  | y1 - target y                             | -bound         | bound         | L             |
+    | 11  | height above ground z_ground - z1         | -1             | z_ground+bound| L             |
+    | 12  | wind speed V_w at the payload, clipped    | -20            | 20            | V0*           |
+    | 13  | wind shear dV_w/dz1, clipped              | -20            | 20            | V0*/L         |
+
+    ``bound = position_limit`` plus the distance one control interval can cover. Observations never
+    contain NaN and never leave the space: an episode ends (attitude failure, divergence or out of
+    bounds) before a state could.
+
+    ## Rewards
+
+    With d the horizontal distance from the payload to the target and R = z_ground tan(alpha0) the
+    reach of a steady glide (27.98 L by default), each step gives the potential-based shaping
+    ``(d_prev - d) / R`` minus ``effort_cost * |action|^2`` (default 0.01). Touchdown adds
+    ``-miss / R``; a failure adds ``-d / R - failure_penalty`` (default 1). The return of a landed
+    episode is therefore ``(d0 - 2 miss) / R - effort``: for a given start it falls linearly with
+    the landing miss.
+
+    ## Starting State
+
+    Eq. 22 of the paper: mass centre at the origin, the air velocity (sin alpha0, 0, cos alpha0) in
+    earth axes, phi = psi = p = q = 0, and theta0 = lo + (hi - lo) s with s ~ Beta(a + 1, b + 1)
+    (defaults: ``theta0_range`` = (0, 10 deg), a = b = 2, the paper's small-perturbation case). The
+    wind is ``config["wind"]`` (default: the paper's 1 + 0.1 sin(0.1 z1)), with its omega, amplitude
+    and phase drawn uniformly per episode from ``wind_omega_range`` etc. when these are set. The
+    target is drawn uniformly in a disc of radius ``target_radius * R`` (default 0.5 R) around the
+    drift point: where the steady glide would land in this wind, less the glide's own run.
+    ``reset(options=...)`` accepts ``{"theta0": float (rad), "wind": wind or None, "target": (x, y)}``
+    to replay the paper's exact cases.
+
+    ## Episode End
+
+    Termination: touchdown (``termination_reason`` "landed", the state interpolated at the ground
+    crossing, not the last sub-step), |theta| or |phi| reaching ``theta_limit`` / ``phi_limit``
+    (80 deg; "attitude_failure"), a speed or rate beyond ``rate_limit`` ("diverged"), or the payload
+    farther than ``position_limit`` from the target ("out_of_bounds"). Truncation: the registered
+    ``max_episode_steps`` (400 control steps; a descent takes about 130), reason "time_limit".
+    The final ``info`` holds ``landing_point`` (x1, y1), ``miss_distance``, ``flight_time``,
+    ``max_abs_theta``, ``control_effort`` (integral of |action|^2 dt) and ``termination_reason``.
+
+    ## Arguments
+
+    ``gym.make("ParachuteGlide-v0", render_mode=None, config=None, **overrides)``; ``config`` and
+    keyword overrides update ``parachute_env.envs.DEFAULT_CONFIG``: ``params`` (GlideParams),
+    ``z_ground``, ``control_dt`` (0.5) and ``substep_dt`` (0.05, the RK4 step), ``theta0_range``,
+    ``beta_a``, ``beta_b``, ``wind``, ``wind_omega_range``, ``wind_amplitude_range``,
+    ``wind_phase_range``, ``target_radius``, ``control_authority``, ``effort_cost``,
+    ``failure_penalty``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``.
+
+    >>> import gymnasium as gym, parachute_env
+    >>> env = gym.make("ParachuteGlide-v0", control_authority=0.03)
+    >>> obs, info = env.reset(seed=0, options={"theta0": 0.1, "wind": None})
+    >>> obs.shape
+    (14,)
+
+    ## Vectorized environment
+
+    ``gym.make_vec("ParachuteGlide-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+    returns :class:`parachute_env.envs.ParachuteGlideVectorEnv`, which steps all N parachutes in one
+    batched call of the same physics (autoreset mode NEXT_STEP).
+
+    >>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    >>> obs, infos = envs.reset(seed=0)
+    >>> obs.shape
+    (8, 14)
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+
+    def __init__(self, render_mode: str | None = None, config: dict | None = None, **overrides: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.config = make_config(config, **overrides)
+        self.render_mode = render_mode
+        self._task = GlideTask(self.config, 1)
+        low, high = observation_bounds(self.config)
+        self.observation_space = spaces.Box(low, high, shape=(N_OBS,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self._steps = 0
+        self._done = True
+        self._renderer = None
+        self._history: list[np.ndarray] = []
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self._task.reset(np.array([0]), [self.np_random], [options])
+        self._steps = 0
+        self._done = False
+        self._history = [self._task.X[0].copy()]
+        if self.render_mode == "human":
+            self.render()
+        return self._task.observe()[0], {"distance": float(self._task.dist[0])}
+
+    def step(self, action):
+        if self._done:
+            raise RuntimeError("step() called on an ended episode: call reset() first")
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {action.shape}")
+        res = self._task.step(action[None, :])
+        self._steps += 1
+        terminated = bool(res.terminated[0])
+        limit = self.spec.max_episode_steps if self.spec is not None and self.spec.max_episode_steps else None
+        truncated = not terminated and limit is not None and self._steps >= limit
+        info: dict[str, Any] = {"distance": float(self._task.dist[0])}
+        if terminated or truncated:
+            info.update(self._task.end_info(0, int(res.reason[0]) if terminated else TIME_LIMIT))
+            self._done = True
+        self._history.append(self._task.X[0].copy())
+        if self.render_mode == "human":
+            self.render()
+        return self._task.observe()[0], float(res.reward[0]), terminated, truncated, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._renderer is None:
+            from ..rendering import GlideRenderer
+
+            self._renderer = GlideRenderer(self.config, human=self.render_mode == "human",
+                                           fps=self.metadata["render_fps"])
+        frame = self._renderer.draw(np.array(self._history), self._task.target[0], self._task.winds[0],
+                                    float(self._task.T[0]))
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+__all__ = ["ParachuteGlideEnv", "REASONS"]

@@ -1,0 +1,244 @@
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import parachute_env
+from parachute_env import GlideParams
+from parachute_env.dynamics import initial_state
+from parachute_env.envs import ParachuteGlideEnv, ParachuteGlideVectorEnv
+from parachute_env.simulate import descend
+from parachute_env.wind import AltitudePeriodicWind, ShearWind
+
+ALL_IDS = [env_id for env_id in gym.registry if env_id in parachute_env.ENV_IDS]
+
+
+def run_episode(env, policy, seed=None, options=None):
+    obs, info = env.reset(seed=seed, options=options)
+    total, n = 0.0, 0
+    while True:
+        obs, r, term, trunc, info = env.step(policy(obs))
+        total += r
+        n += 1
+        assert env.observation_space.contains(obs)
+        if term or trunc:
+            return total, n, info
+
+
+def zero(obs):
+    return np.zeros(2, np.float32)
+
+
+def test_registered_ids():
+    assert ALL_IDS == ["ParachuteGlide-v0"]
+    parachute_env.register_envs()  # idempotent
+    assert gym.spec("ParachuteGlide-v0").max_episode_steps == 400
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = gym.make(env_id)
+        gym_check_env(env.unwrapped)
+        sb3_check_env(ParachuteGlideEnv(), warn=True)
+        env = gym.make(env_id, render_mode="rgb_array")
+        gym_check_env(env.unwrapped, skip_render_check=False)
+
+
+def test_make_without_import_string():
+    env = gym.make("parachute_env:ParachuteGlide-v0")
+    assert isinstance(env.unwrapped, ParachuteGlideEnv)
+
+
+def test_uncontrolled_episode_lands_where_descend_says():
+    env = gym.make("ParachuteGlide-v0")
+    theta0 = np.deg2rad(6.0)
+    _, n, info = run_episode(env, zero, seed=3, options={"theta0": theta0, "wind": None})
+    ref = descend(initial_state(theta0, GlideParams()), GlideParams(), None)
+    assert info["termination_reason"] == "landed"
+    np.testing.assert_allclose(info["landing_point"], ref.x_land[0, [3, 4]], atol=1e-10)
+    assert info["flight_time"] == pytest.approx(ref.t_land[0], abs=1e-10)
+    assert 100 <= n <= 200
+    # In the paper's wind too (the kernel takes each wind the same way).
+    wind = AltitudePeriodicWind(omega=0.4817)
+    _, _, info = run_episode(env, zero, seed=3, options={"theta0": theta0, "wind": wind})
+    np.testing.assert_allclose(info["landing_point"], descend(initial_state(theta0), None, wind).landing_point[0],
+                               atol=1e-10)
+
+
+def test_return_tracks_the_miss():
+    env = gym.make("ParachuteGlide-v0", effort_cost=0.0)
+    R = 60.0 * np.tan(GlideParams().alpha0)
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        d0 = info["distance"]
+        total, _, end = run_episode(env, zero, seed=seed)
+        assert total == pytest.approx((d0 - 2 * end["miss_distance"]) / R, abs=1e-6)
+
+
+def test_seeded_resets_are_reproducible():
+    env = gym.make("ParachuteGlide-v0", wind_omega_range=(0.1, 2.0), wind_phase_range=(0.0, 6.28))
+    a = [env.reset(seed=11)[0] for _ in range(2)]
+    np.testing.assert_array_equal(a[0], a[1])
+    assert not np.array_equal(env.reset(seed=12)[0], a[0])
+
+
+def test_theta0_follows_the_beta_law():
+    env = ParachuteGlideEnv(theta0_range=(0.0, 0.2), beta_a=1.0, beta_b=3.0)
+    env.reset(seed=0)
+    th = np.array([env.reset()[0][0] for _ in range(3000)])
+    s = th / 0.2  # Beta(2, 4): mean 1/3, variance 2 * 4 / (36 * 7)
+    assert abs(s.mean() - 1 / 3) < 4 * np.sqrt(8 / 252 / 3000)
+    assert abs(s.var() - 8 / 252) < 0.004
+
+
+def test_targets_are_reachable_by_steering():
+    env = ParachuteGlideEnv()
+    R = 60.0 * np.tan(GlideParams().alpha0)
+    env.reset(seed=0)
+    for _ in range(20):
+        _, info = env.reset()
+        assert info["distance"] < 80 + R  # the start is at the drop point
+    # The uncontrolled landing lies R (the glide's run) from the drift point: the target disc
+    # (radius R/2) never contains it.
+    _, _, end = run_episode(env, zero)
+    assert R / 2 - 1 < end["miss_distance"] < 1.5 * R + 1
+
+
+def test_bad_actions_and_options():
+    env = gym.make("ParachuteGlide-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be finite"):
+        env.step(np.array([np.nan, 0.0], np.float32))
+    with pytest.raises(ValueError, match="action must have shape"):
+        env.step(np.zeros(3, np.float32))
+    with pytest.raises(ValueError, match="unknown reset options"):
+        env.reset(options={"theta": 0.1})
+    with pytest.raises(ValueError, match="theta0"):
+        env.reset(options={"theta0": 2.0})
+    with pytest.raises(ValueError, match="target"):
+        env.reset(options={"target": (np.nan, 0.0)})
+    with pytest.raises(ValueError, match="unknown config key"):
+        gym.make("ParachuteGlide-v0", gravity=9.8)
+    with pytest.raises(ValueError, match="control_dt"):
+        gym.make("ParachuteGlide-v0", control_dt=0.12)
+    with pytest.raises(ValueError, match="wind_omega_range"):
+        gym.make("ParachuteGlide-v0", wind=None, wind_omega_range=(0.1, 1.0))
+
+
+def test_out_of_range_actions_are_clipped():
+    env = gym.make("ParachuteGlide-v0")
+    env.reset(seed=5)
+    a = env.step(np.array([7.0, -3.0], np.float32))[0]
+    env.reset(seed=5)
+    b = env.step(np.array([1.0, -1.0], np.float32))[0]
+    np.testing.assert_array_equal(a, b)
+
+
+def test_custom_wind_option_runs_on_the_numpy_path():
+    env = gym.make("ParachuteGlide-v0")
+    shear = ShearWind()
+    _, _, a = run_episode(env, zero, seed=1, options={"theta0": 0.05, "wind": shear, "target": (60.0, 0.0)})
+    _, _, b = run_episode(env, zero, seed=1, options={"theta0": 0.05, "wind": lambda x, z, t: shear(x, z, t),
+                                                      "target": (60.0, 0.0)})
+    np.testing.assert_allclose(a["landing_point"], b["landing_point"], atol=1e-10)
+
+
+def test_attitude_failure_ends_the_episode_inside_the_space():
+    env = gym.make("ParachuteGlide-v0", control_authority=1.0)
+    _, _, info = run_episode(env, lambda obs: np.array([1.0, 1.0], np.float32), seed=0)
+    assert info["termination_reason"] in ("attitude_failure", "diverged")
+
+
+def test_rgb_array_rendering_and_record_video(tmp_path):
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(gym.make("ParachuteGlide-v0", render_mode="rgb_array"), str(tmp_path),
+                      episode_trigger=lambda k: True, disable_logger=True)
+    run_episode(env, zero, seed=0)
+    env.close()
+    assert list(tmp_path.glob("*.mp4"))
+
+
+def test_rgb_array_frame():
+    pytest.importorskip("matplotlib")
+    env = gym.make("ParachuteGlide-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(2, np.float32))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 10  # something is drawn
+
+
+# --- vector env ----------------------------------------------------------------------------------
+
+def test_make_vec_returns_the_native_vector_env():
+    envs = gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert isinstance(envs.unwrapped, ParachuteGlideVectorEnv)
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (3, 14) and envs.observation_space.contains(obs)
+
+
+def test_vector_env_reproduces_the_single_env_step_for_step():
+    n, seed = 4, 100
+    cfg = {"wind_omega_range": (0.1, 2.0), "wind_amplitude_range": (0.0, 0.2)}
+    envs = ParachuteGlideVectorEnv(num_envs=n, max_episode_steps=150, config=cfg)
+    singles = [gym.make("ParachuteGlide-v0", max_episode_steps=150, config=cfg) for _ in range(n)]
+    rng = np.random.default_rng(0)
+    vobs, _ = envs.reset(seed=seed)
+    sobs = [e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]
+    np.testing.assert_array_equal(vobs, np.array(sobs))
+    done = [False] * n
+    episodes = 0
+    for _ in range(450):
+        actions = rng.uniform(-1.2, 1.2, size=(n, 2)).astype(np.float32)
+        vobs, vrew, vterm, vtrunc, vinfo = envs.step(actions)
+        for i, e in enumerate(singles):
+            if done[i]:  # NEXT_STEP autoreset: this step restarts env i
+                o, _ = e.reset()
+                r, te, tr = 0.0, False, False
+                done[i] = False
+            else:
+                o, r, te, tr, info = e.step(actions[i])
+                done[i] = te or tr
+                if done[i]:
+                    episodes += 1
+                    assert vinfo["_termination_reason"][i]
+                    assert vinfo["termination_reason"][i] == info["termination_reason"]
+                    np.testing.assert_array_equal(vinfo["landing_point"][i], info["landing_point"])
+            np.testing.assert_array_equal(vobs[i], o)
+            assert vrew[i] == r and vterm[i] == te and vtrunc[i] == tr
+    assert episodes >= 6
+
+
+def test_vector_env_truncates():
+    envs = ParachuteGlideVectorEnv(num_envs=2, max_episode_steps=5)
+    envs.reset(seed=0)
+    for _ in range(4):
+        assert not envs.step(np.zeros((2, 2)))[3].any()
+    _, _, term, trunc, info = envs.step(np.zeros((2, 2)))
+    assert trunc.all() and not term.any()
+    assert list(info["termination_reason"]) == ["time_limit", "time_limit"]
+    obs, rew, term, trunc, _ = envs.step(np.zeros((2, 2)))
+    assert np.all(rew == 0) and not (term | trunc).any() and np.all(obs[:, 11] > 59)
+
+
+def test_vector_env_bad_input():
+    envs = ParachuteGlideVectorEnv(num_envs=2)
+    with pytest.raises(RuntimeError):
+        envs.step(np.zeros((2, 2)))
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match="actions must have shape"):
+        envs.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="action must be finite"):
+        envs.step(np.array([[0.0, np.inf], [0.0, 0.0]]))
+    with pytest.raises(ValueError, match="num_envs"):
+        ParachuteGlideVectorEnv(num_envs=0)
