@@ -31,6 +31,14 @@ __all__ = ["Status", "Descent", "integrate", "descend", "advance",
 DEFAULT_THETA_LIMIT = math.radians(89.0)
 #: |u|, |v|, |w|, |p| or |q| beyond this (steady glide: speed 1, no rates) counts as divergence.
 DEFAULT_DIVERGENCE_LIMIT = 100.0
+#: Batches smaller than this run on the calling thread: for a handful of trajectories, waking the
+#: thread pool costs more than the integration (measured: 8 ms against 0.6 ms for one descent).
+SERIAL_BELOW = 64
+
+
+def batch_kernel(n: int):
+    """The compiled advance kernel for a batch of n trajectories (serial or parallel)."""
+    return _kernels.advance_serial if n < SERIAL_BELOW else _kernels.advance
 
 
 class Status(enum.IntEnum):
@@ -260,7 +268,7 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     if kind == "numba":
         X_out, T_out = np.empty_like(X), np.empty(N)
         status = np.empty(N, dtype=np.int8)
-        _kernels.advance(X, T, dt, n_steps, float(z_ground), P, winds.codes, winds.params, control,
+        batch_kernel(N)(X, T, dt, n_steps, float(z_ground), P, winds.codes, winds.params, control,
                          float(theta_limit), float(phi_limit), float(divergence_limit), X_out, T_out, status, mat)
     else:
         X_out, T_out, status = _advance_numpy(X, T, dt, n_steps, float(z_ground), tuple(P), winds, control,

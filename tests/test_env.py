@@ -160,11 +160,14 @@ def test_rgb_array_rendering_and_record_video(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers import RecordVideo
 
-    env = RecordVideo(gym.make("ParachuteGlide-v0", render_mode="rgb_array"), str(tmp_path),
-                      episode_trigger=lambda k: True, disable_logger=True)
-    run_episode(env, zero, seed=0)
+    env = RecordVideo(gym.make("ParachuteGlide-v0", render_mode="rgb_array"), str(tmp_path / "videos"),
+                      episode_trigger=lambda k: True, video_length=15, disable_logger=True)
+    env.reset(seed=0)
+    for _ in range(15):
+        env.step(np.zeros(2, np.float32))
     env.close()
-    assert list(tmp_path.glob("*.mp4"))
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert videos and videos[0].stat().st_size > 1000
 
 
 def test_rgb_array_frame():

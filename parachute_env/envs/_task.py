@@ -15,7 +15,7 @@ import numpy as np
 from .. import _kernels
 from ..dynamics import PHI, PSI, THETA, U, X1, Y1, Z1, initial_state
 from ..params import GlideParams
-from ..simulate import DEFAULT_DIVERGENCE_LIMIT, Status, _WindBatch, advance, descend
+from ..simulate import Status, _WindBatch, advance, batch_kernel, descend
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 
 OBS_NAMES = ("theta", "phi", "sin_psi", "cos_psi", "u", "v", "w", "p", "q",
@@ -162,7 +162,8 @@ class GlideTask:
         self._T_out = np.empty(n)
         self._status = np.empty(n, dtype=np.int8)
         self._wind_vals = np.empty((n, 4))
-        self._kernel = _kernels.advance_serial if n <= 16 else _kernels.advance
+        self._kernel = batch_kernel(n)
+        self._drift_cache: dict = {}
 
     # --- starts --------------------------------------------------------------------------------
 
@@ -224,12 +225,30 @@ class GlideTask:
 
     def _drift_points(self, idx: np.ndarray) -> np.ndarray:
         """Centre of the reachable region: where the steady glide from the drop point lands in the
-        episode's wind, less the glide's own run along +x1 (the wind drift alone)."""
-        x0 = initial_state(np.zeros(idx.size), self.params)
-        r = descend(x0, self.params, [self.winds[i] for i in idx], z_ground=self.cfg["z_ground"],
-                    dt=self.cfg["substep_dt"])
-        run = (self.cfg["z_ground"] - x0[0, Z1]) * self.params.glide_ratio
-        return r.x_land[:, [X1, Y1]] - np.array([run, 0.0])
+        episode's wind, less the glide's own run along +x1 (the wind drift alone). Cached per wind
+        (the built-in winds are frozen and hashable), so a fixed wind costs one descent in all."""
+        out = np.empty((idx.size, 2))
+        todo = []
+        for k, i in enumerate(idx):
+            try:
+                out[k] = self._drift_cache[self.winds[i]]
+            except (KeyError, TypeError):
+                todo.append(k)
+        if todo:
+            x0 = initial_state(np.zeros(len(todo)), self.params)
+            winds = [self.winds[idx[k]] for k in todo]
+            r = descend(x0, self.params, winds, z_ground=self.cfg["z_ground"], dt=self.cfg["substep_dt"])
+            run = (self.cfg["z_ground"] - x0[0, Z1]) * self.params.glide_ratio
+            centers = r.x_land[:, [X1, Y1]] - np.array([run, 0.0])
+            if len(self._drift_cache) > 4096:
+                self._drift_cache.clear()
+            for k, w, c in zip(todo, winds, centers):
+                out[k] = c
+                try:
+                    self._drift_cache[w] = c
+                except TypeError:  # an unhashable custom wind: no caching
+                    pass
+        return out
 
     # --- dynamics --------------------------------------------------------------------------------
 
