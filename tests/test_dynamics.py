@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 
-from parachute_env import GlideParams
 from parachute_env.dynamics import N_STATES, STATE_NAMES, dcm, initial_state, state_derivative
 from parachute_env.wind import AltitudePeriodicWind
 

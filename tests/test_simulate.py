@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 
-from parachute_env import GlideParams
 from parachute_env.dynamics import initial_state
 from parachute_env.simulate import Status, descend, integrate
 from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind

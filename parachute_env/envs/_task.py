@@ -13,9 +13,10 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from ..dynamics import PHI, PSI, THETA, U, X1, Y1, Z1, initial_state
+from ..dynamics import X1, Y1, Z1, initial_state
 from ..params import GlideParams
-from ..simulate import Status, _WindBatch, advance, batch_kernel, descend
+from ..simulate import SERIAL_BELOW, _WindBatch, advance, descend
+from . import _task_kernels as _tk
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 
 OBS_NAMES = ("theta", "phi", "sin_psi", "cos_psi", "u", "v", "w", "p", "q",
@@ -27,6 +28,8 @@ WIND_OBS_CLIP = 20.0
 REASONS = ("landed", "attitude_failure", "diverged", "out_of_bounds", "time_limit")
 LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS, TIME_LIMIT = range(len(REASONS))
 RUNNING = -1
+assert (LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS) == (_tk.R_LANDED, _tk.R_ATTITUDE, _tk.R_DIVERGED,
+                                                     _tk.R_OUT_OF_BOUNDS)
 
 DEFAULT_CONFIG: dict[str, Any] = {
     "params": GlideParams(),
@@ -132,6 +135,7 @@ def observation_bounds(cfg: dict) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclasses.dataclass
 class StepResult:
+    obs: np.ndarray  # (n, N_OBS) float32
     reward: np.ndarray
     terminated: np.ndarray
     reason: np.ndarray  # RUNNING or an index into REASONS
@@ -157,12 +161,26 @@ class GlideTask:
         self.codes = np.zeros(n, dtype=np.int64)
         self.wp = np.zeros((n, 4))
         self.compilable = np.ones(n, dtype=bool)
+        self._all_compilable = True
         # Preallocated kernel outputs.
         self._X_out = np.empty((n, 11))
         self._T_out = np.empty(n)
         self._status = np.empty(n, dtype=np.int8)
         self._wind_vals = np.empty((n, 4))
-        self._kernel = batch_kernel(n)
+        self._step_kernel = _tk.step_all_serial if n < SERIAL_BELOW else _tk.step_all
+        self._control = np.zeros((n, 2))
+        self._reward = np.zeros(n)
+        self._reason = np.full(n, RUNNING, dtype=np.int64)
+        self._obs = np.zeros((n, N_OBS), dtype=np.float32)
+        self.C = np.zeros(8)
+        self.C[_tk.AUTHORITY] = cfg["control_authority"]
+        self.C[_tk.CONTROL_DT] = cfg["control_dt"]
+        self.C[_tk.EFFORT_COST] = cfg["effort_cost"]
+        self.C[_tk.FAILURE_PENALTY] = cfg["failure_penalty"]
+        self.C[_tk.REACH] = self.reach
+        self.C[_tk.POSITION_LIMIT] = cfg["position_limit"]
+        self.C[_tk.Z_GROUND] = cfg["z_ground"]
+        self.C[_tk.WIND_CLIP] = WIND_OBS_CLIP
         self._drift_cache: dict = {}
 
     # --- starts --------------------------------------------------------------------------------
@@ -221,6 +239,7 @@ class GlideTask:
             for i, c in zip(need_center, centers):
                 rho, ang = polar[i]
                 self.target[i] = c + rho * np.array([math.cos(ang), math.sin(ang)])
+        self._all_compilable = bool(self.compilable.all())
         self.dist[idx] = self._distance(idx)
 
     def _drift_points(self, idx: np.ndarray) -> np.ndarray:
@@ -260,67 +279,44 @@ class GlideTask:
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.n, 2):
             raise ValueError(f"action must have shape {(2,) if self.n == 1 else (self.n, 2)}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {actions!r}")
-        a = np.clip(a, -1.0, 1.0)
-        control = a * self.cfg["control_authority"]
         cfg = self.cfg
-        args = (cfg["substep_dt"], self.n_sub, cfg["z_ground"], self.P)
-        limits = (cfg["theta_limit"], cfg["phi_limit"], cfg["rate_limit"])
-        if self.compilable.all():
-            self._kernel(self.X, self.T, *args, self.codes, self.wp, control, *limits,
-                         self._X_out, self._T_out, self._status, self.max_abs_theta)
-            X_new, T_new, status = self._X_out, self._T_out, self._status
+        if self._all_compilable:
+            self._step_kernel(self.X, self.T, cfg["substep_dt"], self.n_sub, self.P, self.codes, self.wp, a,
+                              self.C, cfg["theta_limit"], cfg["phi_limit"], cfg["rate_limit"], self.target,
+                              self.dist, self.max_abs_theta, self.effort, self._X_out, self._T_out, self._status,
+                              self._control, self._reward, self._reason, self._obs)
         else:
-            X_new, T_new, status, _ = advance(self.X, self.T, self.params, list(self.winds), dt=args[0],
-                                              n_steps=self.n_sub, z_ground=args[2], control=control,
-                                              theta_limit=limits[0], phi_limit=limits[1],
-                                              divergence_limit=limits[2], max_abs_theta=self.max_abs_theta,
-                                              backend="numpy")
-        self.X[:] = X_new
-        self.T[:] = T_new
-        everyone = np.arange(self.n)
-        dist = self._distance(everyone)
-        effort = np.sum(a * a, axis=1)
-        self.effort += effort * cfg["control_dt"]
-        reward = (self.dist - dist) / self.reach - cfg["effort_cost"] * effort
-        self.dist = dist
-        reason = np.full(self.n, RUNNING, dtype=np.int64)
-        reason[status == Status.LANDED] = LANDED
-        reason[status == Status.SINGULAR] = ATTITUDE
-        reason[status == Status.DIVERGED] = DIVERGED
-        far = (np.abs(self.X[:, X1] - self.target[:, 0]) > cfg["position_limit"]) | \
-              (np.abs(self.X[:, Y1] - self.target[:, 1]) > cfg["position_limit"]) | \
-              (cfg["z_ground"] - self.X[:, Z1] > cfg["z_ground"] + cfg["position_limit"])
-        reason[(reason == RUNNING) & far] = OUT_OF_BOUNDS
-        terminated = reason != RUNNING
-        reward[reason == LANDED] -= dist[reason == LANDED] / self.reach
-        failed = terminated & (reason != LANDED)
-        reward[failed] -= dist[failed] / self.reach + cfg["failure_penalty"]
-        return StepResult(reward=reward, terminated=terminated, reason=reason)
+            control = np.clip(a, -1.0, 1.0) * cfg["control_authority"]
+            X_new, T_new, status, _ = advance(self.X, self.T, self.params, list(self.winds), dt=cfg["substep_dt"],
+                                              n_steps=self.n_sub, z_ground=cfg["z_ground"], control=control,
+                                              theta_limit=cfg["theta_limit"], phi_limit=cfg["phi_limit"],
+                                              divergence_limit=cfg["rate_limit"],
+                                              max_abs_theta=self.max_abs_theta, backend="numpy")
+            self.X[:] = X_new
+            self.T[:] = T_new
+            self._status[:] = status
+            _tk.finish_all(self.X, self._status, a, self.target, self.dist, self.effort, self.C,
+                           self._wind_values(), self._reward, self._reason, self._obs)
+        return StepResult(obs=self._obs.copy(), reward=self._reward.copy(), terminated=self._reason != RUNNING,
+                          reason=self._reason.copy())
 
     # --- observation -----------------------------------------------------------------------------
 
-    def observe(self) -> np.ndarray:
+    def _wind_values(self) -> np.ndarray:
         X = self.X
-        if self.compilable.all():
+        if self._all_compilable:
             _kernels.wind_batch(self.codes, self.wp, X[:, X1], X[:, Z1], self.T, self._wind_vals)
-            Vw, dVdz = self._wind_vals[:, 0], self._wind_vals[:, 2]
         else:
             vals = _WindBatch(list(self.winds), self.n)(X[:, X1], X[:, Z1], self.T, np.arange(self.n))
-            Vw, dVdz = vals[0], vals[2]
-        obs = np.empty((self.n, N_OBS), dtype=np.float32)
-        obs[:, 0] = X[:, THETA]
-        obs[:, 1] = X[:, PHI]
-        obs[:, 2] = np.sin(X[:, PSI])
-        obs[:, 3] = np.cos(X[:, PSI])
-        obs[:, 4:9] = X[:, U:]
-        obs[:, 9] = X[:, X1] - self.target[:, 0]
-        obs[:, 10] = X[:, Y1] - self.target[:, 1]
-        obs[:, 11] = self.cfg["z_ground"] - X[:, Z1]
-        obs[:, 12] = np.clip(Vw, -WIND_OBS_CLIP, WIND_OBS_CLIP)
-        obs[:, 13] = np.clip(dVdz, -WIND_OBS_CLIP, WIND_OBS_CLIP)
-        return obs
+            self._wind_vals[:] = np.stack(vals, axis=-1)
+        return self._wind_vals
+
+    def observe(self) -> np.ndarray:
+        """The current observations, shape (n, N_OBS), float32."""
+        _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)
+        return self._obs.copy()
 
     def end_info(self, i: int, reason: int) -> dict[str, Any]:
         """What an episode reports when it ends (see the env's docstring)."""

@@ -156,7 +156,7 @@ class ParachuteGlideEnv(gym.Env):
         self._history.append(self._task.X[0].copy())
         if self.render_mode == "human":
             self.render()
-        return self._task.observe()[0], float(res.reward[0]), terminated, truncated, info
+        return res.obs[0], float(res.reward[0]), terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:

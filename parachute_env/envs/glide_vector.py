@@ -120,7 +120,8 @@ class ParachuteGlideVectorEnv(VectorEnv):
         infos["distance"] = self._task.dist.copy()
         infos["_distance"] = np.ones(self.num_envs, dtype=bool)
         self._prev_done = ended
-        return self._task.observe(), rewards, terminated, truncated, infos
+        obs = self._task.observe() if restart.any() else res.obs
+        return obs, rewards, terminated, truncated, infos
 
 
 __all__ = ["ParachuteGlideVectorEnv", "REASONS"]

@@ -1,0 +1,114 @@
+"""Compiled per-step rules of the steering task (observation, reward, termination).
+
+Written once and called by both environments through :class:`parachute_env.envs._task.GlideTask`:
+``step_all`` chains the physics kernel (:func:`parachute_env._kernels.advance_one`) with
+``finish_one`` for every parachute; on the numpy path (a custom wind callable) the physics runs in
+numpy and ``finish_all`` applies the same rules.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from .. import _kernels as K
+
+_jit = nb.njit(cache=True, error_model="numpy")
+
+# Reasons (indices into _task.REASONS); RUNNING = -1.
+RUNNING, R_LANDED, R_ATTITUDE, R_DIVERGED, R_OUT_OF_BOUNDS = -1, 0, 1, 2, 3
+# Layout of the constants array C.
+AUTHORITY, CONTROL_DT, EFFORT_COST, FAILURE_PENALTY, REACH, POSITION_LIMIT, Z_GROUND, WIND_CLIP = range(8)
+
+
+@_jit
+def observe_one(i, X, target, C, wind_v, wind_dz, obs):
+    clip = C[WIND_CLIP]
+    obs[i, 0] = X[i, 0]
+    obs[i, 1] = X[i, 1]
+    obs[i, 2] = math.sin(X[i, 2])
+    obs[i, 3] = math.cos(X[i, 2])
+    for j in range(5):
+        obs[i, 4 + j] = X[i, 6 + j]
+    obs[i, 9] = X[i, 3] - target[i, 0]
+    obs[i, 10] = X[i, 4] - target[i, 1]
+    obs[i, 11] = C[Z_GROUND] - X[i, 5]
+    obs[i, 12] = min(max(wind_v, -clip), clip)
+    obs[i, 13] = min(max(wind_dz, -clip), clip)
+
+
+@_jit
+def finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_v, wind_dz, reward, reason, obs):
+    """Distance, reward and reason of parachute i after its control interval, and its observation."""
+    dx = X[i, 3] - target[i, 0]
+    dy = X[i, 4] - target[i, 1]
+    d = math.sqrt(dx * dx + dy * dy)
+    e = a0 * a0 + a1 * a1
+    effort[i] += e * C[CONTROL_DT]
+    r = (dist[i] - d) / C[REACH] - C[EFFORT_COST] * e
+    dist[i] = d
+    st = status[i]
+    lim = C[POSITION_LIMIT]
+    rs = RUNNING
+    if st == K.LANDED:
+        rs = R_LANDED
+        r -= d / C[REACH]
+    elif st == K.SINGULAR:
+        rs = R_ATTITUDE
+    elif st == K.DIVERGED:
+        rs = R_DIVERGED
+    elif abs(dx) > lim or abs(dy) > lim or C[Z_GROUND] - X[i, 5] > C[Z_GROUND] + lim:
+        rs = R_OUT_OF_BOUNDS
+    if rs != RUNNING and rs != R_LANDED:
+        r -= d / C[REACH] + C[FAILURE_PENALTY]
+    reward[i] = r
+    reason[i] = rs
+    observe_one(i, X, target, C, wind_v, wind_dz, obs)
+
+
+@_jit
+def _step_one(i, X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
+              max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
+    a0 = min(max(actions[i, 0], -1.0), 1.0)
+    a1 = min(max(actions[i, 1], -1.0), 1.0)
+    control[i, 0] = a0 * C[AUTHORITY]
+    control[i, 1] = a1 * C[AUTHORITY]
+    K.advance_one(i, X, T, dt, n_sub, C[Z_GROUND], P, codes, wp, control, theta_limit, phi_limit, rate_limit,
+                  X_out, T_out, status, max_abs_theta)
+    for j in range(11):
+        X[i, j] = X_out[i, j]
+    T[i] = T_out[i]
+    w = K.wind_eval(codes[i], wp[i], X[i, 3], X[i, 5], T[i])
+    finish_one(i, X, status, a0, a1, target, dist, effort, C, w[0], w[2], reward, reason, obs)
+
+
+@_jit
+def step_all_serial(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
+                    max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
+    for i in range(X.shape[0]):
+        _step_one(i, X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
+                  max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs)
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def step_all(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
+             max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
+    for i in nb.prange(X.shape[0]):
+        _step_one(i, X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
+                  max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs)
+
+
+@_jit
+def finish_all(X, status, actions, target, dist, effort, C, wind_vals, reward, reason, obs):
+    for i in range(X.shape[0]):
+        a0 = min(max(actions[i, 0], -1.0), 1.0)
+        a1 = min(max(actions[i, 1], -1.0), 1.0)
+        finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_vals[i, 0], wind_vals[i, 2],
+                   reward, reason, obs)
+
+
+@_jit
+def observe_all(X, target, C, wind_vals, obs):
+    for i in range(X.shape[0]):
+        observe_one(i, X, target, C, wind_vals[i, 0], wind_vals[i, 2], obs)
