@@ -1,7 +1,8 @@
-"""Throughput of full descents: the compiled batch integrator against two baselines, in one run.
+"""Throughput of the batch integrator and of the environments, each against a baseline run beside it.
 
-    python scripts/bench.py                 # N = 10^5, baselines, and peak memory at N = 10^6
+    python scripts/bench.py                 # everything: descents at N = 10^5, memory at N = 10^6, envs
     python scripts/bench.py --n 20000 --memory-n 0
+    python scripts/bench.py --only env      # the environments alone
 
 The workload (issue 2): theta0 = 10 deg * s, s ~ Beta(3, 3) (the paper's a = b = 2), Eq. 22
 starts, ground at z1 = 60, dt = 0.05, altitude-periodic wind at Omega_z = 0.4817. Printed:
@@ -14,6 +15,10 @@ descents per second for
 * (b) the plain numpy-vectorised RK4 over the same batch (``descend(..., backend="numpy")``),
 
 the ratios, and the peak memory of ``descend`` at ``--memory-n`` (measured in a fresh process).
+
+Environments: the time of one ``ParachuteGlide-v0`` step (``gym.make``, zero action, resets
+included) against Gymnasium's own ``CartPole-v1`` in the same run, and the env-steps per second of
+the native vector env with ``--vec-n`` (4096) parachutes against the single env.
 """
 
 from __future__ import annotations
@@ -81,6 +86,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--memory-n", type=int, default=1_000_000, help="0 skips the memory probe")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=str, default=None, help="write the figures to this file")
+    ap.add_argument("--only", choices=["descend", "env"], default=None, help="run one part of the benchmark")
+    ap.add_argument("--env-steps", type=int, default=20_000, help="single-env steps timed")
+    ap.add_argument("--vec-n", type=int, default=4096, help="parachutes in the vector env")
+    ap.add_argument("--vec-steps", type=int, default=300, help="vector-env steps timed")
     ap.add_argument("--_memory-probe", type=int, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args._memory_probe is not None:
@@ -89,16 +98,74 @@ def main(argv=None) -> dict:
 
     import numba
 
+    out: dict = {"threads": numba.get_num_threads()}
+    if args.only != "env":
+        out.update(bench_descend(args))
+    if args.only != "descend":
+        out["env"] = bench_env(args)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+    return out
+
+
+def time_steps(env, action, n: int, seed: int) -> float:
+    """Seconds per step over n steps of a single env, resets included."""
+    env.reset(seed=seed)
+    t = time.perf_counter()
+    for _ in range(n):
+        _, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            env.reset()
+    return (time.perf_counter() - t) / n
+
+
+def bench_env(args) -> dict:
+    import gymnasium as gym
+
+    import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
+
+    out: dict = {}
+    glide = gym.make("ParachuteGlide-v0")
+    zero = np.zeros(2, dtype=np.float32)
+    time_steps(glide, zero, 200, args.seed)  # compile / load the kernels
+    cart = gym.make("CartPole-v1")
+    out["cartpole_step_us"] = 1e6 * time_steps(cart, 0, args.env_steps, args.seed)
+    out["glide_step_us"] = 1e6 * time_steps(glide, zero, args.env_steps, args.seed)
+    out["glide_over_cartpole"] = out["glide_step_us"] / out["cartpole_step_us"]
+    print(f"single env step: ParachuteGlide-v0 {out['glide_step_us']:.1f} us, CartPole-v1 "
+          f"{out['cartpole_step_us']:.1f} us  -> {out['glide_over_cartpole']:.2f}x CartPole "
+          f"(each step: {int(round(0.5 / 0.05))} RK4 steps of the 11-state model)")
+
+    envs = gym.make_vec("ParachuteGlide-v0", num_envs=args.vec_n, vectorization_mode="vector_entry_point")
+    actions = np.zeros((args.vec_n, 2), dtype=np.float32)
+    envs.reset(seed=args.seed)
+    for _ in range(5):
+        envs.step(actions)
+    t = time.perf_counter()
+    for _ in range(args.vec_steps):
+        envs.step(actions)
+    elapsed = time.perf_counter() - t
+    out["vec_n"] = args.vec_n
+    out["vec_env_steps_per_s"] = args.vec_n * args.vec_steps / elapsed
+    out["single_env_steps_per_s"] = 1e6 / out["glide_step_us"]
+    out["vec_over_single"] = out["vec_env_steps_per_s"] / out["single_env_steps_per_s"]
+    print(f"vector env, {args.vec_n} parachutes: {out['vec_env_steps_per_s']:.0f} env-steps/s against "
+          f"{out['single_env_steps_per_s']:.0f} for the single env -> {out['vec_over_single']:.1f}x")
+    return out
+
+
+def bench_descend(args) -> dict:
     params, wind = GlideParams(), AltitudePeriodicWind(omega=0.4817)
     x0 = workload(args.n, args.seed)
-    out: dict = {"n": args.n, "threads": numba.get_num_threads(), "dt": DT}
+    out: dict = {"n": args.n, "dt": DT}
     descend(x0[:10], params, wind)  # compile (or load the cached kernel) outside the timing
 
     t = time.perf_counter()
     fast = descend(x0, params, wind, z_ground=Z_GROUND, dt=DT)
     out["numba_s"] = time.perf_counter() - t
     out["numba_per_s"] = args.n / out["numba_s"]
-    print(f"descend (numba, {out['threads']} threads)  N={args.n:>8}: {out['numba_s']:8.2f} s  "
+    print(f"descend (numba)                N={args.n:>8}: {out['numba_s']:8.2f} s  "
           f"{out['numba_per_s']:10.0f} descents/s  failed={fast.n_failed}")
 
     n_np = args.numpy_n or args.n
@@ -135,9 +202,6 @@ def main(argv=None) -> dict:
         print(f"memory of descend at N={mem['n']}: tracemalloc peak {mem['tracemalloc_peak_MiB']:.0f} MiB "
               f"(input states {mem['input_MiB']:.0f} MiB), process max RSS {mem['max_rss_MiB']:.0f} MiB; "
               f"{mem['descents_per_s']:.0f} descents/s")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
     return out
 
 

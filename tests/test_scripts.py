@@ -26,7 +26,13 @@ def test_reproduce_paper_writes_the_papers_numbers(tmp_path):
 
 
 def test_bench_runs_and_backends_agree(tmp_path):
-    out = load("bench").main(["--n", "40", "--ivp-n", "2", "--memory-n", "0", "--json", str(tmp_path / "b.json")])
+    out = load("bench").main(["--only", "descend", "--n", "40", "--ivp-n", "2", "--memory-n", "0",
+                              "--json", str(tmp_path / "b.json")])
     assert out["numpy_max_diff"] < 1e-8
     assert out["rk4_landing_error"] < 1e-4 and out["ivp_landing_error"] < 1e-3
     assert json.loads((tmp_path / "b.json").read_text())["n"] == 40
+
+
+def test_bench_env_part_runs():
+    out = load("bench").main(["--only", "env", "--env-steps", "300", "--vec-n", "64", "--vec-steps", "20"])["env"]
+    assert out["glide_step_us"] > 0 and out["cartpole_step_us"] > 0 and out["vec_env_steps_per_s"] > 0
