@@ -97,17 +97,26 @@ def test_theta0_follows_the_beta_law():
     assert abs(s.var() - 8 / 252) < 0.004
 
 
-def test_targets_are_reachable_by_steering():
+def test_targets_fill_the_disc_around_the_wind_drift():
+    # Closed form of the drift point for the default wind 1 + 0.1 sin(0.1 z1), gliding down at the
+    # steady rate cos(alpha0): x_drift = int V_w dz1 / cos(alpha0) from z1(0) = e to 60.
+    p = GlideParams()
+    drift = ((60 - p.e) + (np.cos(0.1 * p.e) - np.cos(6.0))) / np.cos(p.alpha0)
+    R = 60.0 * np.tan(p.alpha0)
     env = ParachuteGlideEnv()
-    R = 60.0 * np.tan(GlideParams().alpha0)
     env.reset(seed=0)
-    for _ in range(20):
-        _, info = env.reset()
-        assert info["distance"] < 80 + R  # the start is at the drop point
-    # The uncontrolled landing lies R (the glide's run) from the drift point: the target disc
-    # (radius R/2) never contains it.
+    targets = []
+    for _ in range(400):
+        env.reset()
+        targets.append(env._task.target[0].copy())
+    targets = np.array(targets)
+    r = np.hypot(targets[:, 0] - drift, targets[:, 1])
+    assert r.max() < R / 2 + 0.5 and r.max() > 0.45 * R
+    # Uniform in a disc of radius R/2: E[r^2] = (R/2)^2 / 2.
+    assert np.mean(r**2) == pytest.approx((R / 2) ** 2 / 2, rel=0.15)
+    # The uncontrolled parachute glides R beyond the drift point: it misses every target.
     _, _, end = run_episode(env, zero)
-    assert R / 2 - 1 < end["miss_distance"] < 1.5 * R + 1
+    assert end["miss_distance"] > R / 2 - 1
 
 
 def test_bad_actions_and_options():
