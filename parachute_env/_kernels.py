@@ -2,34 +2,124 @@
 
 Nothing here restates the equations: :func:`parachute_env.dynamics.rhs`, the wind formulas of
 :mod:`parachute_env.wind` and the crossing interpolation of :mod:`parachute_env._interp` are
-compiled as they are. Each trajectory runs on its own (one prange iteration), so a descent keeps
-only its current state: memory is O(N), not O(N x steps).
+compiled as they are. The elementary functions they call (:mod:`parachute_env._math`) compile to
+branch-free polynomial code (the overloads below), so the whole right-hand side inlines into a loop
+without calls or branches.
+
+Two layouts
+-----------
+*Scalar* (:func:`advance_one`, :func:`advance_serial`): one trajectory at a time, for the small
+batches of the environments (a block of 32 lanes would waste 31 on a single parachute).
+
+*Lane blocks* (:func:`advance`, :func:`integrate`): each prange iteration integrates a block of :data:`LANES` trajectories together, in
+structure-of-arrays layout: one flat scratch array per block, slot ``k`` of lane ``l`` at
+``k * LANES + l``. Every right-hand-side evaluation is a loop over the lanes with constant trip
+count and no calls or branches, which LLVM's loop vectoriser turns into SIMD code (each
+trajectory on its own is a serial chain; a block of them fills the vector registers). A
+trajectory that lands or fails is frozen: the block keeps computing on its frozen state (finite,
+so harmless) but never commits it, and the block stops when every lane has stopped. The per-lane
+bookkeeping (failure tests, ground crossing, Hermite interpolation) is scalar and identical in
+meaning to a one-trajectory-at-a-time integrator. Memory stays O(N): no history is kept.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+import pathlib
 
 import numba as nb
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
-from . import _interp, dynamics, wind as _wind
+from . import _interp, _math, dynamics, wind as _wind
 
-_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+def _drop_stale_caches() -> None:
+    """Delete the on-disk numba caches of the kernels when any source they compile has changed.
+
+    numba checks only the file that defines a cached function, so an edit of the physics
+    (dynamics.py), the winds or the elementary functions would otherwise keep running the old
+    compiled code. The stamp is a hash of every source the kernels compile.
+    """
+    pkg = pathlib.Path(__file__).resolve().parent
+    sources = ["dynamics.py", "wind.py", "_math.py", "_interp.py", "_kernels.py", "envs/_task_kernels.py"]
+    digest = hashlib.sha256(b"".join((pkg / f).read_bytes() for f in sources)).hexdigest()
+    caches = [pkg / "__pycache__", pkg / "envs" / "__pycache__"]
+    stamp = caches[0] / "kernels.sources.sha256"
+    try:
+        if stamp.read_text() == digest:
+            return
+    except OSError:
+        pass
+    try:
+        for folder in caches:
+            for f in folder.glob("*.nb[ic]"):
+                f.unlink()
+        caches[0].mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only install: numba then caches in its user-wide folder, keyed the same way
+        pass
+
+
+_drop_stale_caches()
+
+# Not 'nnan' / 'ninf' (divergence detection relies on isfinite), not 'reassoc' / 'arcp' (they would
+# change rounding against the numpy backend and can undo the compensated arithmetic of _math).
+_FASTMATH = {"nsz", "contract"}
 _jit = nb.njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+# Callees are compiled (not cached) into the cached kernels below, so that a change to _math or to
+# this file can never be linked against stale cached callees.
+_inner = nb.njit(fastmath=_FASTMATH, error_model="numpy")
+# The physics is inlined at numba-IR level into the lane loops: LLVM's inliner would leave rhs (too
+# large) as a call, and a call in the loop body blocks vectorisation.
+_inline = nb.njit(fastmath=_FASTMATH, error_model="numpy", inline="always")
 
-rhs = _jit(dynamics.rhs)
-altitude_periodic = _jit(_wind.altitude_periodic)
-time_periodic = _jit(_wind.time_periodic)
-shear = _jit(_wind.shear)
-hermite = _jit(_interp.hermite)
-crossing_fraction = _jit(_interp.crossing_fraction)
+
+# The polynomial functions need the order of their operations kept: 'contract' only.
+@overload(_math.sincos, jit_options={"fastmath": {"contract"}, "error_model": "numpy"},
+          inline="never")
+def _sincos_impl(x):
+    if isinstance(x, types.Float):
+        return _math.sincos_poly
+    return None
+
+
+@overload(_math.arctan, jit_options={"fastmath": {"contract"}, "error_model": "numpy"},
+          inline="never")
+def _arctan_impl(x):
+    if isinstance(x, types.Float):
+        return _math.arctan_poly
+    return None
+
+
+sincos = _inner(_math.sincos)
+arctan = _inner(_math.arctan)
+rhs = _inline(dynamics.rhs)
+altitude_periodic = _inline(_wind.altitude_periodic)
+time_periodic = _inline(_wind.time_periodic)
+shear = _inline(_wind.shear)
+hermite = _inner(_interp.hermite)
+crossing_fraction = _inner(_interp.crossing_fraction)
 
 # Trajectory status codes (parachute_env.simulate.Status).
 RUNNING, LANDED, DIVERGED, SINGULAR, TIMEOUT = -1, 0, 1, 2, 3
+_PADDING, _CROSSING = -3, -2  # block-internal lane states
+
+#: Trajectories per block. LLVM vectorises the lane loops 4 wide (ymm; it prefers 256-bit vectors
+#: on AVX-512 parts) and interleaves several vectors per iteration: 32 lanes measured ~30% faster
+#: than 8 (more independent chains in flight), and a block's scratch (84 x 32 doubles) stays in L1.
+LANES = 32
+# Scratch slots of a block (each LANES wide): states, stage state, next state, RK4 stages, wind
+# values, time, control, wind parameters.
+_X, _XT, _XN, _K1, _K2, _K3, _K4 = 0, 11, 22, 33, 44, 55, 66
+_WIND, _T, _CTL, _WP = 77, 81, 82, 84
+_NSLOT = 88
 
 
-@_jit
+
+@_inner
 def wind_eval(code, wp, x1, z1, t):
     if code == _wind.ALTITUDE_PERIODIC:
         return altitude_periodic(x1, z1, t, wp[0], wp[1], wp[2], wp[3])
@@ -40,7 +130,9 @@ def wind_eval(code, wp, x1, z1, t):
     return 0.0, 0.0, 0.0, 0.0
 
 
-@_jit
+# --- scalar layout ---------------------------------------------------------------------------------
+
+@_inner
 def deriv(t, x, P, code, wp, Mp, Mq, out):
     Vw, dVdx, dVdz, dVdt = wind_eval(code, wp, x[3], x[5], t)
     r = rhs(x[0], x[1], x[2], x[6], x[7], x[8], x[9], x[10], Vw, dVdx, dVdz, dVdt, Mp, Mq,
@@ -49,7 +141,7 @@ def deriv(t, x, P, code, wp, Mp, Mq, out):
         out[j] = r[j]
 
 
-@_jit
+@_inner
 def rk4_step(t, x, dt, P, code, wp, Mp, Mq, k1, k2, k3, k4, xt, xn):
     """One classical RK4 step from (t, x) into xn; k1 is left holding f(t, x)."""
     deriv(t, x, P, code, wp, Mp, Mq, k1)
@@ -66,7 +158,7 @@ def rk4_step(t, x, dt, P, code, wp, Mp, Mq, k1, k2, k3, k4, xt, xn):
         xn[j] = x[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
-@_jit
+@_inner
 def is_diverged(x, div_limit):
     for j in range(11):
         if not math.isfinite(x[j]):
@@ -77,7 +169,7 @@ def is_diverged(x, div_limit):
     return False
 
 
-@_jit
+@_inner
 def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
                 X_out, T_out, status, max_abs_theta):
     """Advance trajectory i up to n_steps RK4 steps, stopping it at the ground or a failure.
@@ -131,20 +223,11 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
     max_abs_theta[i] = mt
 
 
-@nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
-def advance(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
-            X_out, T_out, status, max_abs_theta):
-    """advance_one over the batch, one trajectory per parallel iteration."""
-    for i in nb.prange(X.shape[0]):
-        advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
-                    X_out, T_out, status, max_abs_theta)
-
-
 @_jit
 def advance_serial(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
                    X_out, T_out, status, max_abs_theta):
-    """advance_one over a small batch on the calling thread: for one trajectory (a single
-    environment) waking the thread pool costs more than the step."""
+    """advance_one over a small batch on the calling thread: for a handful of trajectories (a single
+    environment) waking the thread pool, or filling a block of lanes, costs more than the step."""
     for i in range(X.shape[0]):
         advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
                     X_out, T_out, status, max_abs_theta)
@@ -159,35 +242,220 @@ def wind_batch(codes, wp, x1, z1, t, out):
             out[i, j] = r[j]
 
 
+# --- lane blocks -------------------------------------------------------------------------------------
+
+@_inner
+def _wind_lanes(S, src, tofs, code):
+    """Wind values at the payload of every lane of state slot src, time T + tofs, into _WIND.
+
+    The wind kind is the block's (one branch outside the lane loop); its parameters are per lane."""
+    W = _WP * LANES
+    if code == _wind.ALTITUDE_PERIODIC:
+        for l in range(LANES):
+            r = altitude_periodic(S[(src + 3) * LANES + l], S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
+                                  S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
+            for j in range(4):
+                S[(_WIND + j) * LANES + l] = r[j]
+    elif code == _wind.TIME_PERIODIC:
+        for l in range(LANES):
+            r = time_periodic(S[(src + 3) * LANES + l], S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
+                              S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
+            for j in range(4):
+                S[(_WIND + j) * LANES + l] = r[j]
+    elif code == _wind.SHEAR:
+        for l in range(LANES):
+            r = shear(S[(src + 3) * LANES + l], S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
+                      S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
+            for j in range(4):
+                S[(_WIND + j) * LANES + l] = r[j]
+    else:
+        for l in range(LANES * 4):
+            S[_WIND * LANES + l] = 0.0
+
+
+@_inner
+def _deriv_lanes(S, src, dst, tofs, P, code):
+    """dst = f(T + tofs, src) for every lane of the block (slots of 11)."""
+    _wind_lanes(S, src, tofs, code)
+    p0, p1, p2, p3, p4, p5, p6, p7 = P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7]
+    for l in range(LANES):
+        r = rhs(S[(src + 0) * LANES + l], S[(src + 1) * LANES + l], S[(src + 2) * LANES + l],
+                S[(src + 6) * LANES + l], S[(src + 7) * LANES + l], S[(src + 8) * LANES + l],
+                S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
+                S[(_WIND + 0) * LANES + l], S[(_WIND + 1) * LANES + l], S[(_WIND + 2) * LANES + l],
+                S[(_WIND + 3) * LANES + l], S[(_CTL + 0) * LANES + l], S[(_CTL + 1) * LANES + l],
+                p0, p1, p2, p3, p4, p5, p6, p7)
+        for j in range(11):
+            S[(dst + j) * LANES + l] = r[j]
+
+
+@_inner
+def _stage_state(S, h, k):
+    """_XT = _X + h * k for every lane."""
+    for m in range(11 * LANES):
+        S[_XT * LANES + m] = S[_X * LANES + m] + h * S[k * LANES + m]
+
+
+@_inner
+def _rk4_lanes(S, dt, P, code):
+    """One classical RK4 step of every lane from (_T, _X) into _XN; _K1 is left holding f(t, x)."""
+    _deriv_lanes(S, _X, _K1, 0.0, P, code)
+    _stage_state(S, 0.5 * dt, _K1)
+    _deriv_lanes(S, _XT, _K2, 0.5 * dt, P, code)
+    _stage_state(S, 0.5 * dt, _K2)
+    _deriv_lanes(S, _XT, _K3, 0.5 * dt, P, code)
+    _stage_state(S, dt, _K3)
+    _deriv_lanes(S, _XT, _K4, dt, P, code)
+    for m in range(11 * LANES):
+        S[_XN * LANES + m] = S[_X * LANES + m] + dt / 6.0 * (
+            S[_K1 * LANES + m] + 2.0 * S[_K2 * LANES + m] + 2.0 * S[_K3 * LANES + m] + S[_K4 * LANES + m])
+
+
+@_inner
+def _lane_diverged(S, src, l, div_limit):
+    for j in range(11):
+        if not math.isfinite(S[(src + j) * LANES + l]):
+            return True
+    for j in range(6, 11):
+        if abs(S[(src + j) * LANES + l]) > div_limit:
+            return True
+    return False
+
+
+@_inner
+def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                  X_out, T_out, status, max_abs_theta):
+    """:func:`advance_one` for trajectories b*LANES ... b*LANES + LANES - 1 at once, in lanes.
+
+    A block whose trajectories fly in winds of different kinds runs them one by one instead."""
+    N = X.shape[0]
+    i0 = b * LANES
+    n = min(LANES, N - i0)
+    code = codes[i0]
+    for i in range(i0 + 1, i0 + n):
+        if codes[i] != code:
+            for k in range(i0, i0 + n):
+                advance_one(k, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit,
+                            div_limit, X_out, T_out, status, max_abs_theta)
+            return
+    S = np.empty(_NSLOT * LANES)
+    st = np.empty(LANES, dtype=np.int64)
+    mt = np.empty(LANES)
+    for l in range(LANES):
+        i = i0 + min(l, n - 1)  # padding lanes run a copy of the block's last trajectory
+        for j in range(11):
+            S[(_X + j) * LANES + l] = X[i, j]
+        for j in range(4):
+            S[(_WP + j) * LANES + l] = wp[i, j]
+        S[_T * LANES + l] = T[i]
+        S[_CTL * LANES + l] = control[i, 0]
+        S[(_CTL + 1) * LANES + l] = control[i, 1]
+        mt[l] = max_abs_theta[i]
+        st[l] = RUNNING if l < n else _PADDING
+    running = n
+    for _ in range(n_steps):
+        if running == 0:
+            break
+        _rk4_lanes(S, dt, P, code)
+        crossing = 0
+        for l in range(LANES):
+            if st[l] != RUNNING:
+                continue
+            if _lane_diverged(S, _XN, l, div_limit):
+                st[l] = DIVERGED
+                running -= 1
+            elif S[(_XN + 5) * LANES + l] >= z_ground:
+                st[l] = _CROSSING
+                crossing += 1
+            else:
+                for j in range(11):
+                    S[(_X + j) * LANES + l] = S[(_XN + j) * LANES + l]
+                S[_T * LANES + l] += dt
+                th = abs(S[_X * LANES + l])
+                mt[l] = max(mt[l], th)
+                if th >= theta_limit or abs(S[(_X + 1) * LANES + l]) >= phi_limit:
+                    st[l] = SINGULAR
+                    running -= 1
+        if crossing > 0:
+            # f(t + dt, x_next) for the Hermite interpolation (k1 still holds f(t, x)).
+            _deriv_lanes(S, _XN, _K4, dt, P, code)
+            for l in range(LANES):
+                if st[l] != _CROSSING:
+                    continue
+                tau = crossing_fraction(S[(_X + 5) * LANES + l], S[(_K1 + 5) * LANES + l],
+                                        S[(_XN + 5) * LANES + l], S[(_K4 + 5) * LANES + l], dt, z_ground)
+                for j in range(11):
+                    m = j * LANES + l
+                    S[_X * LANES + m] = hermite(S[_X * LANES + m], S[_K1 * LANES + m],
+                                                S[_XN * LANES + m], S[_K4 * LANES + m], tau, dt)
+                S[(_X + 5) * LANES + l] = z_ground
+                S[_T * LANES + l] += tau * dt
+                mt[l] = max(mt[l], abs(S[_X * LANES + l]))
+                st[l] = LANDED
+                running -= 1
+    for l in range(n):
+        i = i0 + l
+        for j in range(11):
+            X_out[i, j] = S[(_X + j) * LANES + l]
+        T_out[i] = S[_T * LANES + l]
+        status[i] = st[l]
+        max_abs_theta[i] = mt[l]
+
+
+@nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
+def advance(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+            X_out, T_out, status, max_abs_theta):
+    """:func:`advance_one` over a batch, in blocks of LANES trajectories, blocks in parallel."""
+    n_blocks = (X.shape[0] + LANES - 1) // LANES
+    for b in nb.prange(n_blocks):
+        advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                      X_out, T_out, status, max_abs_theta)
+
+
 @nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
 def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, diverged):
-    """Fixed-step RK4 from X0 for n_steps, writing every record_every-th state into out.
-
-    A trajectory that diverges is recorded as NaN from then on and flagged in ``diverged``.
+    """Fixed-step RK4 from X0 for n_steps (one wind ``code``, ``wp`` for all), writing every
+    record_every-th state into out. A trajectory that diverges is recorded as NaN from then on and
+    flagged in ``diverged``.
     """
     N = X0.shape[0]
-    for i in nb.prange(N):
-        x = X0[i].copy()
-        xn = np.empty(11)
-        xt = np.empty(11)
-        k1 = np.empty(11)
-        k2 = np.empty(11)
-        k3 = np.empty(11)
-        k4 = np.empty(11)
-        for j in range(11):
-            out[0, i, j] = x[j]
+    n_blocks = (N + LANES - 1) // LANES
+    for b in nb.prange(n_blocks):
+        S = np.empty(_NSLOT * LANES)
+        dead = np.zeros(LANES, dtype=np.bool_)
+        i0 = b * LANES
+        n = min(LANES, N - i0)
+        for l in range(LANES):
+            i = i0 + min(l, n - 1)
+            for j in range(11):
+                S[(_X + j) * LANES + l] = X0[i, j]
+            for j in range(4):
+                S[(_WP + j) * LANES + l] = wp[j]
+            S[_CTL * LANES + l] = 0.0
+            S[(_CTL + 1) * LANES + l] = 0.0
+        for l in range(n):
+            for j in range(11):
+                out[0, i0 + l, j] = S[(_X + j) * LANES + l]
+        n_dead = 0
         r = 1
-        dead = False
         for s in range(1, n_steps + 1):
-            if not dead:
-                rk4_step(t0 + (s - 1) * dt, x, dt, P, code, wp, 0.0, 0.0, k1, k2, k3, k4, xt, xn)
-                if is_diverged(xn, div_limit):
-                    dead = True
-                else:
-                    for j in range(11):
-                        x[j] = xn[j]
+            if n_dead < n:
+                for l in range(LANES):
+                    S[_T * LANES + l] = t0 + (s - 1) * dt
+                _rk4_lanes(S, dt, P, code)
+                for l in range(n):
+                    if dead[l]:
+                        continue
+                    if _lane_diverged(S, _XN, l, div_limit):
+                        dead[l] = True
+                        n_dead += 1
+                    else:
+                        for j in range(11):
+                            S[(_X + j) * LANES + l] = S[(_XN + j) * LANES + l]
             if s % record_every == 0:
-                for j in range(11):
-                    out[r, i, j] = np.nan if dead else x[j]
+                for l in range(n):
+                    for j in range(11):
+                        out[r, i0 + l, j] = np.nan if dead[l] else S[(_X + j) * LANES + l]
                 r += 1
-        diverged[i] = dead
+        for l in range(n):
+            diverged[i0 + l] = dead[l]

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._math import arctan, sincos
 from .params import GlideParams
 
 __all__ = ["STATE_NAMES", "N_STATES", "rhs", "state_derivative", "initial_state", "dcm"]
@@ -50,9 +51,9 @@ def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
     inv2k = 0.5 / k
     inv2I = 0.5 / (i * (1.0 + R1))
 
-    st, ct = np.sin(theta), np.cos(theta)
-    sf, cf = np.sin(phi), np.cos(phi)
-    sp, cp = np.sin(psi), np.cos(psi)
+    st, ct = sincos(theta)
+    sf, cf = sincos(phi)
+    sp, cp = sincos(psi)
     # Earth-to-body direction cosines, 3-2-1 sequence: body = L @ earth.
     l11, l12, l13 = ct * cp, ct * sp, -st
     l21, l22, l23 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
@@ -70,11 +71,12 @@ def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
     # avoid cancellation.
     fwd = w.real >= 0.0
     den = fwd * (Vc + w) + (1 - fwd) * s2 / (Vc - w + fwd)
-    alpha = 2.0 * np.arctan(s / (den + (den == 0.0)))
+    alpha = 2.0 * arctan(s / (den + (den == 0.0)))
     # Eq. 8a divided by s: n = C_N(alpha) Vc^2 / s, with n = 0 where s = 0 (then C_N(0) = 0).
-    n = CNalpha * (alpha / (s + (s == 0.0))) * (alpha / alpha0 - 1.0) * Vc2
+    ra = alpha * (1.0 / alpha0)  # alpha / alpha0 (the reciprocal is loop-invariant in the kernels)
+    n = CNalpha * (alpha / (s + (s == 0.0))) * (ra - 1.0) * Vc2
     # Eq. 8b with C_Talpha as the slope factor (SPEC 1.4 item 6).
-    CT = CT0 + 0.5 * CTalpha * alpha0 * (alpha * alpha / (alpha0 * alpha0) - 1.0)
+    CT = CT0 + 0.5 * CTalpha * alpha0 * (ra * ra - 1.0)
 
     # Payload velocity relative to the air, v_O + omega x (0, 0, e), rotated to earth axes.
     b1 = u + q * e
@@ -94,8 +96,8 @@ def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
     dq = n * uc * inv2I - CT0 * R2 * st * inv2I + Mq
 
     dtheta = q * cf
-    dphi = p + q * sf * st / ct
     dpsi = q * sf / ct
+    dphi = p + dpsi * st
     return dtheta, dphi, dpsi, dx1, dy1, dz1, du, dv, dw, dp, dq
 
 

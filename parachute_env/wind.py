@@ -25,6 +25,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ._math import sincos
+
 __all__ = [
     "Wind",
     "AltitudePeriodicWind",
@@ -51,14 +53,16 @@ def altitude_periodic(x1, z1, t, mean, amplitude, omega, phase):
     """V_w = mean + amplitude * sin(omega * z1 + phase) and its partial derivatives."""
     arg = omega * z1 + phase
     zero = 0.0 * x1
-    return (mean + amplitude * np.sin(arg) + zero, zero, amplitude * omega * np.cos(arg) + zero, zero)
+    sa, ca = sincos(arg)
+    return (mean + amplitude * sa + zero, zero, amplitude * omega * ca + zero, zero)
 
 
 def time_periodic(x1, z1, t, mean, amplitude, omega, phase):
     """V_w = mean + amplitude * sin(omega * t + phase) and its partial derivatives."""
     arg = omega * t + phase
     zero = 0.0 * x1
-    return (mean + amplitude * np.sin(arg) + zero, zero, zero, amplitude * omega * np.cos(arg) + zero)
+    sa, ca = sincos(arg)
+    return (mean + amplitude * sa + zero, zero, zero, amplitude * omega * ca + zero)
 
 
 def shear(x1, z1, t, scale, x_gradient, exponent, z_ground):

@@ -199,8 +199,10 @@ def test_make_vec_returns_the_native_vector_env():
     assert obs.shape == (3, 14) and envs.observation_space.contains(obs)
 
 
-def test_vector_env_reproduces_the_single_env_step_for_step():
-    n, seed = 4, 100
+@pytest.mark.parametrize("n", [4, 70])  # 70: the batched lane-block kernel (n >= 64) rather than the serial one
+def test_vector_env_reproduces_the_single_env_step_for_step(n):
+    seed = 100
+    tol_obs, tol_rew = (0.0, 0.0) if n < 64 else (1e-5, 1e-12)
     cfg = {"wind_omega_range": (0.1, 2.0), "wind_amplitude_range": (0.0, 0.2)}
     envs = ParachuteGlideVectorEnv(num_envs=n, max_episode_steps=150, config=cfg)
     singles = [gym.make("ParachuteGlide-v0", max_episode_steps=150, config=cfg) for _ in range(n)]
@@ -225,9 +227,12 @@ def test_vector_env_reproduces_the_single_env_step_for_step():
                     episodes += 1
                     assert vinfo["_termination_reason"][i]
                     assert vinfo["termination_reason"][i] == info["termination_reason"]
-                    np.testing.assert_array_equal(vinfo["landing_point"][i], info["landing_point"])
-            np.testing.assert_array_equal(vobs[i], o)
-            assert vrew[i] == r and vterm[i] == te and vtrunc[i] == tr
+                    np.testing.assert_allclose(vinfo["landing_point"][i], info["landing_point"], rtol=0,
+                                               atol=1e3 * tol_rew)
+            # The serial kernel is the single env's own: bit for bit. The lane-block kernel compiles the
+            # same source into SIMD code, whose fused multiply-adds may round the last bit otherwise.
+            np.testing.assert_allclose(vobs[i], o, rtol=0, atol=tol_obs)
+            assert vrew[i] == pytest.approx(r, abs=tol_rew, rel=0) and vterm[i] == te and vtrunc[i] == tr
     assert episodes >= 6
 
 

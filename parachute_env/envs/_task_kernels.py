@@ -1,8 +1,9 @@
 """Compiled per-step rules of the steering task (observation, reward, termination).
 
 Written once and called by both environments through :class:`parachute_env.envs._task.GlideTask`:
-``step_all`` chains the physics kernel (:func:`parachute_env._kernels.advance_one`) with
-``finish_one`` for every parachute; on the numpy path (a custom wind callable) the physics runs in
+``step_all`` (lane blocks, :func:`parachute_env._kernels.advance_block`) and ``step_all_serial``
+(one by one, :func:`parachute_env._kernels.advance_one`) chain the physics with ``finish_one`` for
+every parachute; on the numpy path (a custom wind callable) the physics runs in
 numpy and ``finish_all`` applies the same rules.
 """
 
@@ -68,14 +69,16 @@ def finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_v, wind_dz, r
 
 
 @_jit
-def _step_one(i, X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
-              max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
+def _controls(i, actions, C, control):
     a0 = min(max(actions[i, 0], -1.0), 1.0)
     a1 = min(max(actions[i, 1], -1.0), 1.0)
     control[i, 0] = a0 * C[AUTHORITY]
     control[i, 1] = a1 * C[AUTHORITY]
-    K.advance_one(i, X, T, dt, n_sub, C[Z_GROUND], P, codes, wp, control, theta_limit, phi_limit, rate_limit,
-                  X_out, T_out, status, max_abs_theta)
+    return a0, a1
+
+
+@_jit
+def _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason, obs):
     for j in range(11):
         X[i, j] = X_out[i, j]
     T[i] = T_out[i]
@@ -86,17 +89,31 @@ def _step_one(i, X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_lim
 @_jit
 def step_all_serial(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
                     max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
+    """One control interval for a few parachutes, one after the other (the single env)."""
     for i in range(X.shape[0]):
-        _step_one(i, X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
-                  max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs)
+        a0, a1 = _controls(i, actions, C, control)
+        K.advance_one(i, X, T, dt, n_sub, C[Z_GROUND], P, codes, wp, control, theta_limit, phi_limit, rate_limit,
+                      X_out, T_out, status, max_abs_theta)
+        _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason, obs)
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def step_all(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
              max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
-    for i in nb.prange(X.shape[0]):
-        _step_one(i, X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
-                  max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs)
+    """One control interval for a large batch: the physics in lane blocks, blocks in parallel."""
+    N = X.shape[0]
+    for b in nb.prange((N + K.LANES - 1) // K.LANES):
+        i0 = b * K.LANES
+        i1 = min(N, i0 + K.LANES)
+        for i in range(i0, i1):
+            _controls(i, actions, C, control)
+        K.advance_block(b, X, T, dt, n_sub, C[Z_GROUND], P, codes, wp, control, theta_limit, phi_limit,
+                        rate_limit, X_out, T_out, status, max_abs_theta)
+        for i in range(i0, i1):
+            a0 = min(max(actions[i, 0], -1.0), 1.0)
+            a1 = min(max(actions[i, 1], -1.0), 1.0)
+            _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason,
+                    obs)
 
 
 @_jit
