@@ -177,7 +177,8 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
     Trajectory i flies in wind ``codes[i]`` with parameters ``wp[i]`` under the constant steering
     ``control[i]``. On return ``status[i]`` is RUNNING (still airborne), LANDED (X_out, T_out
     interpolated at the crossing of z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit:
-    X_out is the last good state) or SINGULAR (|theta| >= theta_limit or |phi| >= phi_limit).
+    X_out is the last good state) or SINGULAR (the next step would reach |theta| >= theta_limit or
+    |phi| >= phi_limit: X_out is the last state inside the limits).
     ``max_abs_theta[i]`` is updated in place.
     """
     x = X[i].copy()
@@ -209,13 +210,13 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
             mt = max(mt, abs(x[0]))
             st = LANDED
             break
+        if abs(xn[0]) >= theta_limit or abs(xn[1]) >= phi_limit:
+            st = SINGULAR  # keep the last state inside the attitude limits
+            break
         for j in range(11):
             x[j] = xn[j]
         t += dt
         mt = max(mt, abs(x[0]))
-        if abs(x[0]) >= theta_limit or abs(x[1]) >= phi_limit:
-            st = SINGULAR
-            break
     for j in range(11):
         X_out[i, j] = x[j]
     T_out[i] = t
@@ -367,15 +368,14 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
             elif S[(_XN + 5) * LANES + l] >= z_ground:
                 st[l] = _CROSSING
                 crossing += 1
+            elif abs(S[_XN * LANES + l]) >= theta_limit or abs(S[(_XN + 1) * LANES + l]) >= phi_limit:
+                st[l] = SINGULAR  # keep the last state inside the attitude limits
+                running -= 1
             else:
                 for j in range(11):
                     S[(_X + j) * LANES + l] = S[(_XN + j) * LANES + l]
                 S[_T * LANES + l] += dt
-                th = abs(S[_X * LANES + l])
-                mt[l] = max(mt[l], th)
-                if th >= theta_limit or abs(S[(_X + 1) * LANES + l]) >= phi_limit:
-                    st[l] = SINGULAR
-                    running -= 1
+                mt[l] = max(mt[l], abs(S[_X * LANES + l]))
         if crossing > 0:
             # f(t + dt, x_next) for the Hermite interpolation (k1 still holds f(t, x)).
             _deriv_lanes(S, _XN, _K4, dt, P, code)

@@ -205,13 +205,14 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, winds, control, theta_limit, 
             C[:, idx[j]] = xl
             T[idx[j]] = t[j] + tau * dt
             status[idx[j]] = Status.LANDED
-        move = good & ~cross
+        # Stopped at the Euler-angle limits: keep the last state inside them.
+        sing = good & ~cross & ((np.abs(cn[THETA]) >= theta_limit) | (np.abs(cn[PHI]) >= phi_limit))
+        status[idx[sing]] = Status.SINGULAR
+        move = good & ~cross & ~sing
         j = idx[move]
         C[:, j] = cn[:, move]
         T[j] += dt
-        sing = (np.abs(C[THETA, j]) >= theta_limit) | (np.abs(C[PHI, j]) >= phi_limit)
-        status[j[sing]] = Status.SINGULAR
-        moved = idx[good]
+        moved = idx[good & ~sing]
         max_abs_theta[moved] = np.maximum(max_abs_theta[moved], np.abs(C[THETA, moved]))
     return np.ascontiguousarray(C.T), T, status
 
@@ -242,7 +243,8 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     Returns
     -------
     x_new : ndarray (N, 11), t_new : ndarray (N,), status : ndarray of int8 (N,), max_abs_theta
-        ``status`` is RUNNING for trajectories still airborne after n_steps.
+        ``status`` is RUNNING for trajectories still airborne after n_steps; a DIVERGED or SINGULAR
+        trajectory keeps its last valid state (inside the limits).
     """
     params = _check_params(params)
     X, _ = _as_batch(x)

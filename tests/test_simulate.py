@@ -85,12 +85,16 @@ def test_custom_callable_wind_runs_on_numpy_and_matches_builtin(params):
 
 def test_shear_wind_landing_converges(params):
     # The shear's z-gradient is unbounded at the ground but integrable: halving dt still converges.
+    # (A weaker law than the paper's 0.23 (1 + 0.03 x1) (60 - z1)^0.7: that one, whose x-gradient
+    # makes the wind grow exponentially along the drift, tumbles the parachute; see the README.)
     x0 = initial_state(0.0, params)
-    xs = [descend(x0, params, ShearWind(), dt=dt).x_land[0, 3] for dt in (0.1, 0.05, 0.025, 0.0125)]
-    d = np.abs(np.diff(xs))
-    assert np.all(d[1:] < d[:-1]) and d[-1] < 1e-4
-    # The wind carries the glide downwind of the calm landing point (Fig. 8c is shifted).
-    assert xs[-1] > descend(x0, params).x_land[0, 3] + 5
+    wind = ShearWind(scale=0.1, x_gradient=0.01)
+    runs = [descend(x0, params, wind, dt=dt) for dt in (0.1, 0.05, 0.025, 0.0125)]
+    assert all(r.ok[0] for r in runs)
+    xs = np.array([r.x_land[0, 3] for r in runs])
+    assert np.all(np.abs(np.diff(xs))[1:] < 1e-4)
+    # The wind carries the glide downwind of the calm landing point.
+    assert xs[-1] > descend(x0, params).x_land[0, 3] + 50
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -100,7 +104,8 @@ def test_failures_are_flagged_and_counted(params, backend):
     r = descend(x0, params, backend=backend)
     assert list(r.status) == [Status.LANDED, Status.SINGULAR, Status.LANDED]
     assert r.n_failed == 1 and r.counts() == {"LANDED": 2, "DIVERGED": 0, "SINGULAR": 1, "TIMEOUT": 0}
-    assert abs(r.x_land[1, 0]) >= np.deg2rad(89.0) and np.all(np.isfinite(r.x_land))
+    # The last state inside the limit is kept: one step (0.05) short of 89 deg.
+    assert np.deg2rad(85.0) < abs(r.x_land[1, 0]) < np.deg2rad(89.0) and np.all(np.isfinite(r.x_land))
     # dt = 6 lies outside RK4's stability region for the fast longitudinal mode: it diverges.
     r = descend(x0[[0, 2]], params, dt=6.0, backend=backend)
     assert list(r.status) == [Status.DIVERGED, Status.DIVERGED] and not r.ok.any()
@@ -164,7 +169,7 @@ def test_roll_limit_stops_the_trajectory(params, backend):
     free = descend(x0, params, backend=backend)
     stopped = descend(x0, params, phi_limit=0.5, backend=backend)
     assert free.ok[0] and stopped.status[0] == Status.SINGULAR
-    assert 0.5 <= abs(stopped.x_land[0, 1]) < 0.55
+    assert 0.45 < abs(stopped.x_land[0, 1]) < 0.5
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
