@@ -201,7 +201,9 @@ class GlideTask:
         """Start parachutes ``idx`` anew; rngs[k] and options[k] belong to idx[k]."""
         lo, hi = self.cfg["theta0_range"]
         a, b = self.cfg["beta_a"], self.cfg["beta_b"]
-        need_center, polar = [], {}
+        idx = np.asarray(idx)
+        theta0 = np.empty(idx.size)
+        polar = np.full((idx.size, 2), np.nan)  # (radius, angle) of targets still to place
         for k, i in enumerate(idx):
             opts = options[k] or {}
             unknown = set(opts) - {"theta0", "wind", "target"}
@@ -209,21 +211,18 @@ class GlideTask:
                 raise ValueError(f"unknown reset options {sorted(unknown)}; known: theta0, wind, target")
             rng = rngs[k]
             if "theta0" in opts:
-                theta0 = _number("theta0", opts["theta0"])
-                if abs(theta0) >= self.cfg["theta_limit"]:
-                    raise ValueError(f"options['theta0'] must lie inside +/- theta_limit, got {theta0}")
+                theta0[k] = _number("theta0", opts["theta0"])
+                if abs(theta0[k]) >= self.cfg["theta_limit"]:
+                    raise ValueError(f"options['theta0'] must lie inside +/- theta_limit, got {theta0[k]}")
             else:
-                theta0 = lo + (hi - lo) * rng.beta(a + 1.0, b + 1.0)
+                theta0[k] = lo + (hi - lo) * rng.beta(a + 1.0, b + 1.0)
             wind = opts["wind"] if "wind" in opts else self._draw_wind(rng)
-            spec = kernel_spec(wind)
-            self.winds[i] = wind
-            self.compilable[i] = spec is not None
-            if spec is not None:
-                self.codes[i], self.wp[i] = spec
-            self.X[i] = initial_state(theta0, self.params)
-            self.T[i] = 0.0
-            self.max_abs_theta[i] = abs(theta0)
-            self.effort[i] = 0.0
+            if wind is not self.winds[i]:
+                spec = kernel_spec(wind)
+                self.winds[i] = wind
+                self.compilable[i] = spec is not None
+                if spec is not None:
+                    self.codes[i], self.wp[i] = spec
             if "target" in opts:
                 tgt = np.asarray(opts["target"], dtype=float)
                 if tgt.shape != (2,) or not np.all(np.isfinite(tgt)):
@@ -231,14 +230,17 @@ class GlideTask:
                 self.target[i] = tgt
             else:
                 # Uniform in a disc of radius target_radius * reach around the drift point.
-                polar[i] = (self.cfg["target_radius"] * self.reach * math.sqrt(rng.uniform()),
+                polar[k] = (self.cfg["target_radius"] * self.reach * math.sqrt(rng.uniform()),
                             2.0 * math.pi * rng.uniform())
-                need_center.append(i)
-        if need_center:
-            centers = self._drift_points(np.array(need_center))
-            for i, c in zip(need_center, centers):
-                rho, ang = polar[i]
-                self.target[i] = c + rho * np.array([math.cos(ang), math.sin(ang)])
+        self.X[idx] = initial_state(theta0, self.params)
+        self.T[idx] = 0.0
+        self.max_abs_theta[idx] = np.abs(theta0)
+        self.effort[idx] = 0.0
+        place = ~np.isnan(polar[:, 0])
+        if place.any():
+            j = idx[place]
+            rho, ang = polar[place, 0], polar[place, 1]
+            self.target[j] = self._drift_points(j) + rho[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
         self._all_compilable = bool(self.compilable.all())
         self.dist[idx] = self._distance(idx)
 
