@@ -459,3 +459,97 @@ def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, di
                 r += 1
         for l in range(n):
             diverged[i0 + l] = dead[l]
+
+
+@_inner
+def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit, div_limit, fields,
+                out, t_out, reached, status, max_abs_theta):
+    """Integrate trajectories b*LANES ... in lanes until each has crossed every level z1 = levels[k]
+    (ascending), recording the ``fields`` of the state and the time at each first crossing
+    (interpolated inside the step like the ground crossing of advance_block)."""
+    N = X.shape[0]
+    K = levels.shape[0]
+    F = fields.shape[0]
+    i0 = b * LANES
+    n = min(LANES, N - i0)
+    code = codes[i0]
+    S = np.empty(_NSLOT * LANES)
+    st = np.empty(LANES, dtype=np.int64)
+    mt = np.empty(LANES)
+    nxt = np.zeros(LANES, dtype=np.int64)
+    pending = np.zeros(LANES, dtype=np.bool_)
+    for l in range(LANES):
+        i = i0 + min(l, n - 1)
+        for j in range(11):
+            S[(_X + j) * LANES + l] = X[i, j]
+        for j in range(4):
+            S[(_WP + j) * LANES + l] = wp[i, j]
+        S[_T * LANES + l] = 0.0
+        S[_CTL * LANES + l] = 0.0
+        S[(_CTL + 1) * LANES + l] = 0.0
+        mt[l] = abs(X[i, 0])
+        st[l] = RUNNING if l < n else _PADDING
+    running = n
+    for _ in range(n_steps):
+        if running == 0:
+            break
+        _rk4_lanes(S, dt, P, code)
+        any_pending = False
+        for l in range(LANES):
+            pending[l] = False
+            if st[l] != RUNNING:
+                continue
+            if _lane_diverged(S, _XN, l, div_limit):
+                st[l] = DIVERGED
+                running -= 1
+            elif S[(_XN + 5) * LANES + l] >= levels[nxt[l]]:
+                pending[l] = True
+                any_pending = True
+        if any_pending:
+            _deriv_lanes(S, _XN, _K4, dt, P, code)
+            for l in range(LANES):
+                if not pending[l]:
+                    continue
+                i = i0 + l
+                z0 = S[(_X + 5) * LANES + l]
+                z1 = S[(_XN + 5) * LANES + l]
+                while nxt[l] < K and z1 >= levels[nxt[l]]:
+                    k = nxt[l]
+                    tau = crossing_fraction(z0, S[(_K1 + 5) * LANES + l], z1, S[(_K4 + 5) * LANES + l], dt,
+                                            levels[k])
+                    for f in range(F):
+                        m = fields[f] * LANES + l
+                        out[i, k, f] = hermite(S[_X * LANES + m], S[_K1 * LANES + m], S[_XN * LANES + m],
+                                               S[_K4 * LANES + m], tau, dt)
+                        if fields[f] == 5:
+                            out[i, k, f] = levels[k]
+                    t_out[i, k] = S[_T * LANES + l] + tau * dt
+                    reached[i, k] = True
+                    nxt[l] += 1
+                if nxt[l] == K:
+                    st[l] = LANDED
+                    running -= 1
+        for l in range(LANES):
+            if st[l] != RUNNING:
+                continue
+            if abs(S[_XN * LANES + l]) >= theta_limit or abs(S[(_XN + 1) * LANES + l]) >= phi_limit:
+                st[l] = SINGULAR
+                running -= 1
+            else:
+                for j in range(11):
+                    S[(_X + j) * LANES + l] = S[(_XN + j) * LANES + l]
+                S[_T * LANES + l] += dt
+                mt[l] = max(mt[l], abs(S[_X * LANES + l]))
+    for l in range(n):
+        status[i0 + l] = st[l]
+        max_abs_theta[i0 + l] = mt[l]
+
+
+@nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
+def cross_levels(X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit, div_limit, fields,
+                 out, t_out, reached, status, max_abs_theta):
+    """:func:`cross_block` over a batch, blocks in parallel (one wind kind for all)."""
+    n_blocks = (X.shape[0] + LANES - 1) // LANES
+    for b in nb.prange(n_blocks):
+        cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit, div_limit, fields,
+                    out, t_out, reached, status, max_abs_theta)

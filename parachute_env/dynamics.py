@@ -190,20 +190,23 @@ def initial_state(theta0, params: GlideParams | None = None) -> np.ndarray:
     in earth axes, i.e. (u, v, w) = L (sin alpha0, 0, cos alpha0) in body axes. With theta0 = 0 this is
     exactly the steady glide.
 
-    Returns shape (11,) for a scalar ``theta0`` and (N, 11) for an array of N values.
+    Returns shape (11,) for a scalar ``theta0`` and (N, 11) for an array of N values. A complex
+    ``theta0`` (a complex-step perturbation, theta0 + i h) gives a complex state whose imaginary part
+    is h d x(0) / d theta0.
     """
     params = _check_params(params)
-    th = np.asarray(theta0, dtype=float)
+    th = np.asarray(theta0)
+    th = th.astype(complex if np.iscomplexobj(th) else float)
     if th.ndim > 1:
         raise ValueError(f"theta0 must be a scalar or a 1-D array, got shape {th.shape}")
     if not np.all(np.isfinite(th)):
         raise ValueError("theta0 must be finite, got non-finite values")
-    if np.any(np.abs(th) >= np.pi / 2):
+    if np.any(np.abs(th.real) >= np.pi / 2):
         raise ValueError("theta0 must lie in (-pi/2, pi/2) radians (the Euler-angle singularity)")
     e = params.e
     sa, ca = np.sin(params.alpha0), np.cos(params.alpha0)
     st, ct = np.sin(th), np.cos(th)
-    x = np.zeros(th.shape + (N_STATES,))
+    x = np.zeros(th.shape + (N_STATES,), dtype=th.dtype)
     x[..., THETA] = th
     x[..., X1] = e * st
     x[..., Z1] = e * ct

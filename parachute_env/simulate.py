@@ -23,7 +23,7 @@ from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_params, _check_st
 from .params import GlideParams
 from .wind import kernel_spec
 
-__all__ = ["Status", "Descent", "integrate", "descend", "advance",
+__all__ = ["Status", "Descent", "LevelCrossings", "integrate", "descend", "advance", "cross_levels",
            "DEFAULT_THETA_LIMIT", "DEFAULT_DIVERGENCE_LIMIT"]
 
 #: |theta| at which a trajectory is stopped as SINGULAR: the 3-2-1 Euler angles are singular at
@@ -386,3 +386,177 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
         warnings.warn(f"{n_div} of {N} trajectories diverged; they are NaN in the record from then on",
                       RuntimeWarning, stacklevel=2)
     return t, (out[:, 0] if single else out)
+
+
+@dataclasses.dataclass(frozen=True)
+class LevelCrossings:
+    """Result of :func:`cross_levels` for N trajectories and K altitude levels.
+
+    Attributes
+    ----------
+    levels : ndarray (K,)
+        The levels z1 (ascending: the parachute falls through them in this order).
+    fields : tuple of int
+        The state indices recorded (see :data:`parachute_env.dynamics.STATE_NAMES`).
+    x : ndarray (N, K, len(fields))
+        The recorded fields at the first crossing of each level, interpolated inside the step
+        (cubic Hermite, like the ground crossing of :func:`descend`). NaN where ``reached`` is False.
+    t : ndarray (N, K)
+        Crossing times (NaN where not reached).
+    reached : ndarray of bool (N, K)
+    status : ndarray of int8 (N,)
+        LANDED once the last level is crossed; DIVERGED, SINGULAR or TIMEOUT otherwise.
+    max_abs_theta : ndarray (N,)
+    """
+
+    levels: np.ndarray
+    fields: tuple
+    x: np.ndarray
+    t: np.ndarray
+    reached: np.ndarray
+    status: np.ndarray
+    max_abs_theta: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        """True where the trajectory crossed every level."""
+        return self.status == Status.LANDED
+
+    @property
+    def n_failed(self) -> int:
+        return int(np.count_nonzero(~self.ok))
+
+
+def _check_levels(levels, z_start) -> np.ndarray:
+    levels = np.atleast_1d(np.asarray(levels, dtype=float))
+    if levels.ndim != 1 or levels.size == 0:
+        raise ValueError(f"levels must be a non-empty 1-D array, got shape {levels.shape}")
+    if not np.all(np.isfinite(levels)):
+        raise ValueError("levels must be finite")
+    if np.any(np.diff(levels) <= 0):
+        raise ValueError("levels must be strictly increasing (z1 grows downward)")
+    if levels[0] <= z_start:
+        raise ValueError(f"every level must lie below the highest start (z1 > {z_start}), got {levels[0]}")
+    return levels
+
+
+def _cross_levels_numpy(X, levels, P, wind, dt, n_steps, theta_limit, phi_limit, div_limit, fields):
+    """numpy backend of cross_levels. X may be complex (complex-step derivatives): the crossing
+    fraction is then refined by complex Newton steps, so its imaginary part carries d tau."""
+    N, K = X.shape[0], levels.size
+    dtype = X.dtype
+    C = X.T.copy()
+    T = np.zeros(N, dtype=dtype)
+    out = np.full((N, K, len(fields)), np.nan, dtype=dtype)
+    t_out = np.full((N, K), np.nan, dtype=dtype)
+    reached = np.zeros((N, K), dtype=bool)
+    nxt = np.zeros(N, dtype=np.int64)
+    status = np.full(N, Status.RUNNING, dtype=np.int8)
+    mat = np.abs(X[:, THETA].real)
+    fields = np.asarray(fields)
+
+    def f(t, c):
+        return _f_cols(t, c, P, lambda x1, z1, tt: evaluate_wind(wind, x1, z1, tt), 0.0, 0.0)
+
+    for _ in range(n_steps):
+        idx = np.flatnonzero(status == Status.RUNNING)
+        if idx.size == 0:
+            break
+        c, t = C[:, idx], T[idx]
+        cn, k1 = _rk4_cols(t, c, dt, P, lambda x1, z1, tt: evaluate_wind(wind, x1, z1, tt), 0.0, 0.0)
+        bad = _diverged_cols(cn, div_limit)
+        status[idx[bad]] = Status.DIVERGED
+        good = ~bad
+        cross = good & (cn[Z1].real >= levels[np.minimum(nxt[idx], K - 1)])
+        if np.any(cross):
+            j = np.flatnonzero(cross)
+            c0, c1, m0 = c[:, j], cn[:, j], k1[:, j]
+            m1 = f(t[j] + dt, c1)
+            for jj, ii in enumerate(idx[j]):
+                while nxt[ii] < K and c1[Z1, jj].real >= levels[nxt[ii]]:
+                    k = nxt[ii]
+                    lev = levels[k]
+                    tau = _interp.crossing_fraction(c0[Z1, jj].real, m0[Z1, jj].real, c1[Z1, jj].real,
+                                                    m1[Z1, jj].real, dt, lev)
+                    if np.iscomplexobj(c1):
+                        for _ in range(2):  # Newton in complex arithmetic: the imaginary part is d tau
+                            val = _interp.hermite(c0[Z1, jj], m0[Z1, jj], c1[Z1, jj], m1[Z1, jj], tau, dt) - lev
+                            h = 1e-7
+                            der = (_interp.hermite(c0[Z1, jj].real, m0[Z1, jj].real, c1[Z1, jj].real,
+                                                   m1[Z1, jj].real, tau.real + h, dt)
+                                   - _interp.hermite(c0[Z1, jj].real, m0[Z1, jj].real, c1[Z1, jj].real,
+                                                     m1[Z1, jj].real, tau.real - h, dt)) / (2 * h)
+                            tau = tau - val / der
+                    state = _interp.hermite(c0[:, jj], m0[:, jj], c1[:, jj], m1[:, jj], tau, dt)
+                    state[Z1] = lev
+                    out[ii, k] = state[fields]
+                    t_out[ii, k] = t[j[jj]] + tau * dt
+                    reached[ii, k] = True
+                    nxt[ii] += 1
+                if nxt[ii] == K:
+                    status[ii] = Status.LANDED
+        live = good & (status[idx] == Status.RUNNING)
+        sing = live & ((np.abs(cn[THETA].real) >= theta_limit) | (np.abs(cn[PHI].real) >= phi_limit))
+        status[idx[sing]] = Status.SINGULAR
+        move = live & ~sing
+        jm = idx[move]
+        C[:, jm] = cn[:, move]
+        T[jm] += dt
+        mat[jm] = np.maximum(mat[jm], np.abs(C[THETA, jm].real))
+    return out, t_out, reached, status, mat
+
+
+def cross_levels(x0, levels, params: GlideParams | None = None, wind=None, *, dt: float = 0.05,
+                 max_time: float | None = None, fields=None, theta_limit: float = DEFAULT_THETA_LIMIT,
+                 phi_limit: float = math.inf, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+                 backend: str = "auto") -> LevelCrossings:
+    """Integrate each trajectory down through the altitude ``levels`` and record the state at the
+    first crossing of each: the paper's densities are taken "at altitude z1", where trajectories of
+    different theta0 arrive at different times.
+
+    Parameters
+    ----------
+    x0 : array_like (N, 11) or (11,)
+    levels : array_like (K,)
+        Strictly increasing z1 values below every start.
+    fields : sequence of int, optional
+        State indices to record (default: all 11). Recording only theta keeps a 10^6-trajectory
+        Monte Carlo at 8 bytes per trajectory and level.
+    max_time : float, optional
+        Default: five times the steady-glide time to the last level.
+
+    Returns
+    -------
+    LevelCrossings
+    """
+    params = _check_params(params)
+    X, _ = _as_batch(x0)
+    levels = _check_levels(levels, float(X[:, Z1].max()))
+    fields = tuple(range(N_STATES)) if fields is None else tuple(int(f) for f in fields)
+    if not fields or any(not 0 <= f < N_STATES for f in fields):
+        raise ValueError(f"fields must be state indices in [0, 11), got {fields}")
+    dt = _positive("dt", dt)
+    if max_time is None:
+        max_time = 5.0 * (levels[-1] - float(X[:, Z1].min())) / math.cos(params.alpha0)
+    n_steps = int(math.ceil(_positive("max_time", max_time) / dt - 1e-9))
+    N = X.shape[0]
+    winds = _WindBatch(wind, N)
+    if winds.per_trajectory:
+        raise ValueError("cross_levels takes one wind for the whole batch")
+    kind = _select_backend(backend, winds)
+    if kind == "numba":
+        out = np.full((N, levels.size, len(fields)), np.nan)
+        t_out = np.full((N, levels.size), np.nan)
+        reached = np.zeros((N, levels.size), dtype=np.bool_)
+        status = np.empty(N, dtype=np.int8)
+        mat = np.empty(N)
+        _kernels.cross_levels(X, dt, n_steps, levels, params.as_array(), winds.codes, winds.params,
+                              float(theta_limit), float(phi_limit), float(divergence_limit),
+                              np.array(fields, dtype=np.int64), out, t_out, reached, status, mat)
+    else:
+        out, t_out, reached, status, mat = _cross_levels_numpy(
+            X, levels, tuple(params.as_array()), wind, dt, n_steps, float(theta_limit), float(phi_limit),
+            float(divergence_limit), fields)
+    status[status == Status.RUNNING] = Status.TIMEOUT
+    return LevelCrossings(levels=levels, fields=fields, x=out, t=t_out, reached=reached, status=status,
+                          max_abs_theta=mat)
