@@ -1,4 +1,16 @@
-"""The paper's stochastic analysis (densities, moments, group drop) on top of :mod:`parachute_env`.
+"""The paper's stochastic analysis on top of :mod:`parachute_env`: the density of theta at altitude
+levels by the exact change of variables, the paper's Liouville method and Monte Carlo; the mean and
+variance where the density method breaks down; resonance with the wind; the falling sphere of
+Sec. III and the group drop of Sec. VI."""
 
-Built in a later issue; the package exists so the layout of the project is in place.
-"""
+from .beta import BetaLaw
+from .density import ThetaDensity, kolmogorov_smirnov, theta_density, total_variation
+from .flow import LevelMap, liouville_map, tangent_map
+from .moments import ThetaMoments, moments_from_rollouts, theta_moments
+from .resonance import WindSweep, wind_sweep
+
+__all__ = [
+    "BetaLaw", "ThetaDensity", "theta_density", "total_variation", "kolmogorov_smirnov", "LevelMap",
+    "tangent_map", "liouville_map", "ThetaMoments", "theta_moments", "moments_from_rollouts", "WindSweep",
+    "wind_sweep",
+]

@@ -142,7 +142,7 @@ def _edges(values: np.ndarray, n_bins: int) -> np.ndarray:
 def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = None, wind=None,
                   method: str = "exact", *, n_theta0: int = 801, n_samples: int = 1_000_000, seed: int = 0,
                   n_bins: int = 80, edges=None, dt: float = 0.05, z_ground: float = 60.0,
-                  rollouts=None) -> ThetaDensity:
+                  rollouts=None, rollout_pdf=None) -> ThetaDensity:
     """Density of theta at each altitude level z1 for theta0 ~ the paper's beta law on theta0_range.
 
     Parameters
@@ -165,6 +165,10 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         Recorded rollouts from any source: theta0 (M,) and theta at the K levels (M, K), NaN where a
         rollout failed. "monte_carlo" histograms them as they are; "exact" uses them as the sampled
         map (sorted by theta0, d theta / d theta0 by finite differences).
+    rollout_pdf : callable, optional
+        Density of the law the rollouts' theta0 were drawn from, when it is not the beta law:
+        the Monte Carlo histogram is then importance-weighted by P0 / rollout_pdf (self-normalised),
+        so one set of rollouts (say uniform theta0) serves several beta laws.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -188,6 +192,13 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
             raise ValueError("the Liouville method integrates its own augmented system; rollouts cannot feed it")
         failed = ~np.all(np.isfinite(thz), axis=1)
         n_failed = int(failed.sum())
+        if rollout_pdf is not None:
+            q = np.asarray(rollout_pdf(th0), dtype=float)
+            if np.any(~np.isfinite(q)) or np.any(q <= 0):
+                raise ValueError("rollout_pdf must be finite and > 0 at every rollout's theta0")
+            weights = law.pdf(th0) / q
+            extra["weights_total"] = float(weights.sum())
+            weights = weights[~failed]
         th0, thz = th0[~failed], thz[~failed]
     else:
         n_failed = 0
@@ -203,7 +214,12 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         edges = edges if edges is not None else [_edges(thz[:, k], n_bins) for k in range(K)]
         n = thz.shape[0] + n_failed
         # Probabilities over all draws: a failed draw belongs to no bin (its mass is n_failed / n).
-        mass = [np.histogram(thz[:, k], bins=edges[k])[0] / n for k in range(K)]
+        if rollouts is not None and rollout_pdf is not None:
+            mass = [np.histogram(thz[:, k], bins=edges[k], weights=weights)[0] / extra["weights_total"]
+                    for k in range(K)]
+            extra["effective_samples"] = float(weights.sum() ** 2 / np.sum(weights**2))
+        else:
+            mass = [np.histogram(thz[:, k], bins=edges[k])[0] / n for k in range(K)]
         # Fold detection from samples: sort by theta0 and look for a change of direction.
         folded = np.zeros(K, dtype=bool)
         return ThetaDensity(levels, method, list(edges), mass, folded, n_failed, law, n_samples=n)
