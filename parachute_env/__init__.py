@@ -22,7 +22,8 @@ def register_envs() -> None:
             id="ParachuteGlide-v0",
             entry_point="parachute_env.envs.glide:ParachuteGlideEnv",
             vector_entry_point="parachute_env.envs.glide_vector:ParachuteGlideVectorEnv",
-            max_episode_steps=400,
+            # No TimeLimit wrapper: the envs truncate themselves after config["max_episode_steps"]
+            # (400) steps, so that the final info can say "time_limit" like every other ending.
         )
 
 

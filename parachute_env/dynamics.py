@@ -71,7 +71,8 @@ def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
     # avoid cancellation.
     fwd = w.real >= 0.0
     den = fwd * (Vc + w) + (1 - fwd) * s2 / (Vc - w + fwd)
-    alpha = 2.0 * arctan(s / (den + (den == 0.0)))
+    # s = 0 with w < 0 (air straight along -z): atan2(0, w) = pi, which the half-angle form misses.
+    alpha = 2.0 * arctan(s / (den + (den == 0.0))) + np.pi * ((s == 0.0) * (1 - fwd))
     # Eq. 8a divided by s: n = C_N(alpha) Vc^2 / s, with n = 0 where s = 0 (then C_N(0) = 0).
     ra = alpha * (1.0 / alpha0)  # alpha / alpha0 (the reciprocal is loop-invariant in the kernels)
     n = CNalpha * (alpha / (s + (s == 0.0))) * (ra - 1.0) * Vc2
@@ -135,7 +136,18 @@ def evaluate_wind(wind, x1, z1, t):
     if wind is None:
         zero = 0.0 * x1
         return zero, zero, zero, zero
+    finite = np.isfinite(x1) & np.isfinite(z1)
+    if np.ndim(finite) and not finite.all():
+        # A diverged state (overflow inside an RK4 stage): the integrator flags it; the wind is not
+        # asked about positions that are not numbers.
+        vals = [np.zeros_like(x1) for _ in range(4)]
+        tt = np.broadcast_to(t, np.shape(x1))[finite]
+        for v, o in zip(vals, evaluate_wind(wind, x1[finite], z1[finite], tt)):
+            v[finite] = o
+        return tuple(vals)
     out = wind(x1, z1, t)
+    if isinstance(out, list):
+        out = tuple(out)
     if not isinstance(out, tuple) or len(out) != 4:
         raise ValueError(f"wind {wind!r} must return (V_w, dV_w/dx1, dV_w/dz1, dV_w/dt)")
     vals = tuple(np.broadcast_to(np.asarray(o), np.shape(x1)) for o in out)

@@ -100,6 +100,26 @@ def _positive(name: str, value) -> float:
     return value
 
 
+def _finite_number(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    return value
+
+
+def _check_limits(theta_limit, phi_limit, divergence_limit) -> tuple[float, float, float]:
+    theta_limit = _finite_number("theta_limit", theta_limit)
+    if not 0.0 < theta_limit <= math.pi / 2:
+        raise ValueError(f"theta_limit must lie in (0, pi/2] (the Euler-angle singularity), got {theta_limit}")
+    phi_limit = float(phi_limit)
+    if math.isnan(phi_limit) or phi_limit <= 0.0:
+        raise ValueError(f"phi_limit must be > 0 (math.inf: no roll limit), got {phi_limit}")
+    divergence_limit = _positive("divergence_limit", divergence_limit)
+    return theta_limit, phi_limit, divergence_limit
+
+
 def _as_batch(x0) -> tuple[np.ndarray, bool]:
     x0 = _check_state(x0, "x0")
     if np.iscomplexobj(x0):
@@ -107,6 +127,8 @@ def _as_batch(x0) -> tuple[np.ndarray, bool]:
     if not np.all(np.isfinite(x0)):
         raise ValueError("x0 must be finite, got non-finite entries")
     single = x0.ndim == 1
+    if x0.shape[0] == 0:
+        raise ValueError("x0 must hold at least one state, got an empty batch")
     return np.ascontiguousarray(np.atleast_2d(x0), dtype=np.float64), single
 
 
@@ -174,6 +196,7 @@ def _diverged_cols(c, div_limit):
     return ~np.all(np.isfinite(c), axis=0) | np.any(np.abs(c[6:]) > div_limit, axis=0)
 
 
+@np.errstate(over="ignore", invalid="ignore")  # a diverging row overflows; it is flagged, not used
 def _advance_numpy(X, T, dt, n_steps, z_ground, P, winds, control, theta_limit, phi_limit, div_limit,
                    max_abs_theta):
     N = X.shape[0]
@@ -250,9 +273,11 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     X, _ = _as_batch(x)
     N = X.shape[0]
     dt = _positive("dt", dt)
+    z_ground = _finite_number("z_ground", z_ground)
+    theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
+    if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0:
+        raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
     n_steps = int(n_steps)
-    if n_steps < 0:
-        raise ValueError(f"n_steps must be >= 0, got {n_steps}")
     T = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), (N,)))
     if control is None:
         control = np.zeros((N, 2))
@@ -262,8 +287,14 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
             raise ValueError(f"control must have shape ({N}, 2), got {control.shape}")
         if not np.all(np.isfinite(control)):
             raise ValueError("control must be finite, got non-finite entries")
-    mat = (np.abs(X[:, THETA]) if max_abs_theta is None
-           else np.asarray(max_abs_theta, dtype=np.float64))
+    if max_abs_theta is None:
+        mat = np.abs(X[:, THETA])
+    else:
+        mat = max_abs_theta
+        # Updated in place by the kernel, which does not check bounds: insist on the exact layout.
+        if not (isinstance(mat, np.ndarray) and mat.dtype == np.float64 and mat.shape == (N,)
+                and mat.flags.c_contiguous and mat.flags.writeable):
+            raise ValueError(f"max_abs_theta must be a writeable, C-contiguous float64 array of shape ({N},)")
     winds = _WindBatch(wind, N)
     kind = _select_backend(backend, winds)
     P = params.as_array()
@@ -297,7 +328,8 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     dt : float
         RK4 step.
     max_time : float, optional
-        Time after which a trajectory still airborne is stopped as TIMEOUT. Default: five times
+        Time after which a trajectory still airborne is stopped as TIMEOUT (rounded up to a whole
+        number of steps; a landing inside that last step counts). Default: five times
         the steady-glide descent time from the highest start, 5 (z_ground - min z1(0)) / cos(alpha0).
     theta_limit, phi_limit, divergence_limit : float
         Failure thresholds, see :data:`DEFAULT_THETA_LIMIT` and :data:`DEFAULT_DIVERGENCE_LIMIT`
@@ -311,9 +343,8 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     """
     params = _check_params(params)
     X, _ = _as_batch(x0)
-    z_ground = float(z_ground)
-    if not math.isfinite(z_ground):
-        raise ValueError(f"z_ground must be finite, got {z_ground}")
+    z_ground = _finite_number("z_ground", z_ground)
+    theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
     if np.any(X[:, Z1] >= z_ground):
         raise ValueError(f"every start must be above the ground (z1 < z_ground = {z_ground}); "
                          f"{int(np.count_nonzero(X[:, Z1] >= z_ground))} are not")
@@ -349,10 +380,11 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
     X, single = _as_batch(x0)
     t_end = _positive("t_end", t_end)
     dt = _positive("dt", dt)
-    if int(record_every) != record_every or record_every < 1:
+    divergence_limit = _positive("divergence_limit", divergence_limit)
+    if isinstance(record_every, (bool, str)) or int(record_every) != record_every or record_every < 1:
         raise ValueError(f"record_every must be an integer >= 1, got {record_every}")
     record_every = int(record_every)
-    n_steps = int(math.ceil(t_end / dt - 1e-9))
+    n_steps = max(1, int(math.ceil(t_end / dt - 1e-9)))
     h = t_end / n_steps
     n_rec = n_steps // record_every + 1
     t = float(t0) + h * record_every * np.arange(n_rec)
@@ -373,8 +405,9 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
         out[0] = c
         diverged = np.zeros(N, dtype=bool)
         for s in range(1, n_steps + 1):
-            cn, _ = _rk4_cols(float(t0) + (s - 1) * h, c, h, P, lambda x1, z1, tt: evaluate_wind(wind, x1, z1, tt),
-                              0.0, 0.0)
+            with np.errstate(over="ignore", invalid="ignore"):
+                cn, _ = _rk4_cols(float(t0) + (s - 1) * h, c, h, P, lambda x1, z1, tt: evaluate_wind(wind, x1, z1, tt),
+                                  0.0, 0.0)
             diverged |= _diverged_cols(cn, divergence_limit)
             cn[:, diverged] = np.nan
             c = cn
@@ -440,6 +473,7 @@ def _check_levels(levels, z_start) -> np.ndarray:
     return levels
 
 
+@np.errstate(over="ignore", invalid="ignore")
 def _cross_levels_numpy(X, levels, P, wind, dt, n_steps, theta_limit, phi_limit, div_limit, fields):
     """numpy backend of cross_levels. X may be complex (complex-step derivatives): the crossing
     fraction is then refined by complex Newton steps, so its imaginary part carries d tau."""
@@ -532,6 +566,7 @@ def cross_levels(x0, levels, params: GlideParams | None = None, wind=None, *, dt
     params = _check_params(params)
     X, _ = _as_batch(x0)
     levels = _check_levels(levels, float(X[:, Z1].max()))
+    theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
     fields = tuple(range(N_STATES)) if fields is None else tuple(int(f) for f in fields)
     if not fields or any(not 0 <= f < N_STATES for f in fields):
         raise ValueError(f"fields must be state indices in [0, 11), got {fields}")

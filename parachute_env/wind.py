@@ -86,6 +86,12 @@ def shear(x1, z1, t, scale, x_gradient, exponent, z_ground):
     )
 
 
+def _real_or_complex(a) -> np.ndarray:
+    """float64, or complex128 for complex-step derivatives (which a float cast would silently drop)."""
+    a = np.asarray(a)
+    return a.astype(complex) if np.iscomplexobj(a) else a.astype(float)
+
+
 def _finite(cls_name: str, **values: float) -> tuple[float, ...]:
     out = []
     for name, value in values.items():
@@ -118,7 +124,7 @@ class AltitudePeriodicWind:
             object.__setattr__(self, name, value)
 
     def __call__(self, x1, z1, t):
-        return altitude_periodic(np.asarray(x1, dtype=float), np.asarray(z1, dtype=float), t,
+        return altitude_periodic(_real_or_complex(x1), _real_or_complex(z1), t,
                                  self.mean, self.amplitude, self.omega, self.phase)
 
     @property
@@ -146,7 +152,7 @@ class TimePeriodicWind:
             object.__setattr__(self, name, value)
 
     def __call__(self, x1, z1, t):
-        return time_periodic(np.asarray(x1, dtype=float), np.asarray(z1, dtype=float), t,
+        return time_periodic(_real_or_complex(x1), _real_or_complex(z1), t,
                              self.mean, self.amplitude, self.omega, self.phase)
 
     @property
@@ -176,7 +182,7 @@ class ShearWind:
                              f"got {self.exponent}")
 
     def __call__(self, x1, z1, t):
-        return shear(np.asarray(x1, dtype=float), np.asarray(z1, dtype=float), t,
+        return shear(_real_or_complex(x1), _real_or_complex(z1), t,
                      self.scale, self.x_gradient, self.exponent, self.z_ground)
 
     @property

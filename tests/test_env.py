@@ -34,7 +34,9 @@ def zero(obs):
 def test_registered_ids():
     assert ALL_IDS == ["ParachuteGlide-v0"]
     parachute_env.register_envs()  # idempotent
-    assert gym.spec("ParachuteGlide-v0").max_episode_steps == 400
+    # The env truncates itself (so that the final info carries the reason): no TimeLimit wrapper.
+    assert gym.spec("ParachuteGlide-v0").max_episode_steps is None
+    assert gym.make("ParachuteGlide-v0").unwrapped.config["max_episode_steps"] == 400
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
@@ -205,7 +207,7 @@ def test_vector_env_reproduces_the_single_env_step_for_step(n):
     tol_obs, tol_rew = (0.0, 0.0) if n < 64 else (1e-5, 1e-12)
     cfg = {"wind_omega_range": (0.1, 2.0), "wind_amplitude_range": (0.0, 0.2)}
     envs = ParachuteGlideVectorEnv(num_envs=n, max_episode_steps=150, config=cfg)
-    singles = [gym.make("ParachuteGlide-v0", max_episode_steps=150, config=cfg) for _ in range(n)]
+    singles = [gym.make("ParachuteGlide-v0", config={**cfg, "max_episode_steps": 150}) for _ in range(n)]
     rng = np.random.default_rng(0)
     vobs, _ = envs.reset(seed=seed)
     sobs = [e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]
@@ -259,3 +261,60 @@ def test_vector_env_bad_input():
         envs.step(np.array([[0.0, np.inf], [0.0, 0.0]]))
     with pytest.raises(ValueError, match="num_envs"):
         ParachuteGlideVectorEnv(num_envs=0)
+
+
+def test_single_env_truncates_with_a_reason():
+    # A ground far below: the descent outlasts the step limit.
+    env = gym.make("ParachuteGlide-v0", config={"z_ground": 1e3, "position_limit": 1e4, "max_episode_steps": 30})
+    _, n, info = run_episode(env, zero, seed=0)
+    assert n == 30 and info["termination_reason"] == "time_limit"
+    assert set(info) >= {"landing_point", "miss_distance", "flight_time", "max_abs_theta", "control_effort"}
+
+
+def test_reset_refuses_starts_outside_the_space():
+    env = gym.make("ParachuteGlide-v0")
+    with pytest.raises(ValueError, match=r"options\['target'\]"):
+        env.reset(options={"target": (1e4, 0.0)})
+    with pytest.raises(ValueError, match="rate_limit"):
+        gym.make("ParachuteGlide-v0", rate_limit=0.5).reset(seed=0)
+    with pytest.raises(ValueError, match="position_limit"):
+        gym.make("ParachuteGlide-v0", position_limit=5.0).reset(seed=0)
+    # The paper's shear law: the steady glide tumbles, so there is no reachable region.
+    with pytest.raises(ValueError, match="does not land"):
+        gym.make("ParachuteGlide-v0", wind=ShearWind()).reset(seed=0)
+
+
+def test_strong_wind_keeps_observations_in_the_space():
+    env = gym.make("ParachuteGlide-v0")
+    obs, _ = env.reset(seed=0, options={"wind": AltitudePeriodicWind(mean=300.0), "target": (0.0, 0.0)})
+    for _ in range(10):
+        obs, _, term, trunc, info = env.step(np.zeros(2, np.float32))
+        assert env.observation_space.contains(obs)
+        if term or trunc:
+            break
+    assert info["termination_reason"] == "out_of_bounds"
+
+
+def test_vector_env_with_a_custom_wind_on_a_reset_mask():
+    n = 5
+    wind = lambda x1, z1, t: AltitudePeriodicWind(omega=0.3)(x1, z1, t)  # noqa: E731
+    envs = ParachuteGlideVectorEnv(num_envs=n)
+    single = gym.make("ParachuteGlide-v0")
+    envs.reset(seed=7)
+    mask = np.array([False, True, False, True, False])
+    obs, _ = envs.reset(options={"wind": wind, "theta0": 0.05, "target": (50.0, 3.0), "reset_mask": mask})
+    ref, _ = single.reset(options={"wind": wind, "theta0": 0.05, "target": (50.0, 3.0)})
+    np.testing.assert_array_equal(obs[1], ref)
+    a = np.full((n, 2), 0.3, np.float32)
+    for _ in range(20):
+        obs, *_ = envs.step(a)
+        ref, *_ = single.step(a[1])
+    np.testing.assert_allclose(obs[1], ref, rtol=0, atol=1e-6)
+    assert envs.observation_space.contains(obs)
+
+
+def test_render_before_reset_is_an_error():
+    pytest.importorskip("matplotlib")
+    env = ParachuteGlideEnv(render_mode="rgb_array")
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.render()

@@ -16,13 +16,21 @@ def load(name):
     return mod
 
 
-def test_reproduce_paper_writes_the_papers_numbers(tmp_path):
-    res = load("reproduce_paper").main(["--out", str(tmp_path)])
+def test_reproduce_paper_quick_run_writes_every_output(tmp_path):
+    res = load("reproduce_paper").main(["--out", str(tmp_path), "--quick"])
     saved = json.loads((tmp_path / "results.json").read_text())
-    assert saved == json.loads(json.dumps(res))
-    assert saved["stability_boundary_CNalpha"]["measured"] == pytest.approx(0.352, abs=1e-3)
-    assert saved["characteristic_frequencies"]["measured"] == [0.1942, 0.4817]
-    assert "| stability boundary" in (tmp_path / "report.md").read_text()
+    model = saved["model"]
+    assert model["stability_boundary_CNalpha"]["measured"] == pytest.approx(0.352, abs=1e-3)
+    assert model["characteristic_frequencies"]["measured"] == [0.1942, 0.4817]
+    report = (tmp_path / "report.md").read_text()
+    assert "| stability boundary" in report and "Verdict" in report
+    for name in ("fig4a", "fig4b", "fig4c", "fig5a", "fig5b", "fig6a", "fig6b", "fig7a", "fig7b", "fig7c"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 5000, name
+    # Even on the quick samples the exact method sits at Monte Carlo noise and the paper's does not.
+    rows = saved["densities"]["fig4b"]["table"]
+    assert max(r["tv"] for r in rows if r["method"] == "exact") < 0.05
+    assert max(r["tv"] for r in rows if r["method"] == "liouville") > 0.1
+    assert res["settings"]["quick"] is True
 
 
 def test_bench_runs_and_backends_agree(tmp_path):

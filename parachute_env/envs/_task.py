@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from ..dynamics import X1, Y1, Z1, initial_state
+from ..dynamics import U, X1, Y1, Z1, initial_state
 from ..params import GlideParams
-from ..simulate import SERIAL_BELOW, _WindBatch, advance, descend
+from ..simulate import SERIAL_BELOW, Status, _WindBatch, advance, descend
 from . import _task_kernels as _tk
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 
@@ -172,7 +172,7 @@ class GlideTask:
         self._reward = np.zeros(n)
         self._reason = np.full(n, RUNNING, dtype=np.int64)
         self._obs = np.zeros((n, N_OBS), dtype=np.float32)
-        self.C = np.zeros(8)
+        self.C = np.zeros(10)
         self.C[_tk.AUTHORITY] = cfg["control_authority"]
         self.C[_tk.CONTROL_DT] = cfg["control_dt"]
         self.C[_tk.EFFORT_COST] = cfg["effort_cost"]
@@ -181,6 +181,9 @@ class GlideTask:
         self.C[_tk.POSITION_LIMIT] = cfg["position_limit"]
         self.C[_tk.Z_GROUND] = cfg["z_ground"]
         self.C[_tk.WIND_CLIP] = WIND_OBS_CLIP
+        _, high = observation_bounds(cfg)
+        self.C[_tk.POS_BOUND] = high[9]
+        self.C[_tk.H_BOUND] = high[11]
         self._drift_cache: dict = {}
 
     # --- starts --------------------------------------------------------------------------------
@@ -211,7 +214,11 @@ class GlideTask:
                 raise ValueError(f"unknown reset options {sorted(unknown)}; known: theta0, wind, target")
             rng = rngs[k]
             if "theta0" in opts:
-                theta0[k] = _number("theta0", opts["theta0"])
+                v = opts["theta0"]
+                if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                        or not math.isfinite(float(v)):
+                    raise ValueError(f"options['theta0'] must be a finite number (radians), got {v!r}")
+                theta0[k] = float(v)
                 if abs(theta0[k]) >= self.cfg["theta_limit"]:
                     raise ValueError(f"options['theta0'] must lie inside +/- theta_limit, got {theta0[k]}")
             else:
@@ -241,6 +248,18 @@ class GlideTask:
             j = idx[place]
             rho, ang = polar[place, 0], polar[place, 1]
             self.target[j] = self._drift_points(j) + rho[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        # The first observation must lie in the space like every other.
+        lim = self.cfg["position_limit"]
+        off = np.abs(self.X[idx][:, [X1, Y1]] - self.target[idx])
+        if np.any(off > lim):
+            k = int(np.argmax(off.max(axis=1)))
+            source = "options['target']" if "target" in (options[k] or {}) else "config['position_limit']"
+            raise ValueError(f"{source}: the target lies {off[k].max():.1f} L from the drop point along an axis, "
+                             f"beyond position_limit = {lim}")
+        speed = np.abs(self.X[idx][:, U:]).max(axis=1)
+        if np.any(speed > self.cfg["rate_limit"]):
+            raise ValueError(f"config['rate_limit'] = {self.cfg['rate_limit']} is below the start's air speed "
+                             f"components ({speed.max():.3f}): every episode would end at once")
         self._all_compilable = bool(self.compilable.all())
         self.dist[idx] = self._distance(idx)
 
@@ -259,6 +278,11 @@ class GlideTask:
             x0 = initial_state(np.zeros(len(todo)), self.params)
             winds = [self.winds[idx[k]] for k in todo]
             r = descend(x0, self.params, winds, z_ground=self.cfg["z_ground"], dt=self.cfg["substep_dt"])
+            if not r.ok.all():
+                bad = winds[int(np.argmin(r.ok))]
+                raise ValueError(f"the steady glide does not land in the wind {bad!r} "
+                                 f"({Status(r.status[~r.ok][0]).name}): no reachable region to draw a target in; "
+                                 "give options['target'] or a milder wind")
             run = (self.cfg["z_ground"] - x0[0, Z1]) * self.params.glide_ratio
             centers = r.x_land[:, [X1, Y1]] - np.array([run, 0.0])
             if len(self._drift_cache) > 4096:

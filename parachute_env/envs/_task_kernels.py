@@ -20,7 +20,8 @@ _jit = nb.njit(cache=True, error_model="numpy")
 # Reasons (indices into _task.REASONS); RUNNING = -1.
 RUNNING, R_LANDED, R_ATTITUDE, R_DIVERGED, R_OUT_OF_BOUNDS = -1, 0, 1, 2, 3
 # Layout of the constants array C.
-AUTHORITY, CONTROL_DT, EFFORT_COST, FAILURE_PENALTY, REACH, POSITION_LIMIT, Z_GROUND, WIND_CLIP = range(8)
+(AUTHORITY, CONTROL_DT, EFFORT_COST, FAILURE_PENALTY, REACH, POSITION_LIMIT, Z_GROUND, WIND_CLIP, POS_BOUND,
+ H_BOUND) = range(10)
 
 
 @_jit
@@ -32,9 +33,12 @@ def observe_one(i, X, target, C, wind_v, wind_dz, obs):
     obs[i, 3] = math.cos(X[i, 2])
     for j in range(5):
         obs[i, 4 + j] = X[i, 6 + j]
-    obs[i, 9] = X[i, 3] - target[i, 0]
-    obs[i, 10] = X[i, 4] - target[i, 1]
-    obs[i, 11] = C[Z_GROUND] - X[i, 5]
+    # Positions can outrun their bounds only in a wind beyond WIND_CLIP, and only on the step that
+    # ends the episode out of bounds: clipped there.
+    pb = C[POS_BOUND]
+    obs[i, 9] = min(max(X[i, 3] - target[i, 0], -pb), pb)
+    obs[i, 10] = min(max(X[i, 4] - target[i, 1], -pb), pb)
+    obs[i, 11] = min(max(C[Z_GROUND] - X[i, 5], -1.0), C[H_BOUND])
     obs[i, 12] = min(max(wind_v, -clip), clip)
     obs[i, 13] = min(max(wind_dz, -clip), clip)
 

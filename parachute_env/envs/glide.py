@@ -50,9 +50,10 @@ class ParachuteGlideEnv(gym.Env):
     | 12  | wind speed V_w at the payload, clipped    | -20            | 20            | V0*           |
     | 13  | wind shear dV_w/dz1, clipped              | -20            | 20            | V0*/L         |
 
-    ``bound = position_limit`` plus the distance one control interval can cover. Observations never
-    contain NaN and never leave the space: an episode ends (attitude failure, divergence or out of
-    bounds) before a state could.
+    ``bound = position_limit`` plus the distance one control interval can cover at the rate limit
+    and a 20 V0* wind. Observations never contain NaN and never leave the space: an episode ends
+    (attitude failure, divergence or out of bounds) before a state could, and the position entries
+    are clipped to the bounds in the one case that can outrun them (a wind stronger than 20 V0*).
 
     ## Rewards
 
@@ -80,8 +81,11 @@ class ParachuteGlideEnv(gym.Env):
     Termination: touchdown (``termination_reason`` "landed", the state interpolated at the ground
     crossing, not the last sub-step), |theta| or |phi| reaching ``theta_limit`` / ``phi_limit``
     (80 deg; "attitude_failure"), a speed or rate beyond ``rate_limit`` ("diverged"), or the payload
-    farther than ``position_limit`` from the target ("out_of_bounds"). Truncation: the registered
-    ``max_episode_steps`` (400 control steps; a descent takes about 130), reason "time_limit".
+    farther than ``position_limit`` from the target along x1 or y1 ("out_of_bounds"). Truncation:
+    after ``max_episode_steps`` control steps (config, default 400; a descent takes about 130),
+    reason "time_limit". (The env truncates itself, so it is registered without a TimeLimit
+    wrapper; ``gym.make(..., max_episode_steps=N)`` would add one whose truncation carries no
+    reason.)
     The final ``info`` holds ``landing_point`` (x1, y1), ``miss_distance``, ``flight_time``,
     ``max_abs_theta``, ``control_effort`` (integral of |action|^2 dt) and ``termination_reason``.
 
@@ -92,7 +96,8 @@ class ParachuteGlideEnv(gym.Env):
     ``z_ground``, ``control_dt`` (0.5) and ``substep_dt`` (0.05, the RK4 step), ``theta0_range``,
     ``beta_a``, ``beta_b``, ``wind``, ``wind_omega_range``, ``wind_amplitude_range``,
     ``wind_phase_range``, ``target_radius``, ``control_authority``, ``effort_cost``,
-    ``failure_penalty``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``.
+    ``failure_penalty``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
+    ``max_episode_steps``.
 
     >>> import gymnasium as gym, parachute_env
     >>> env = gym.make("ParachuteGlide-v0", control_authority=0.03)
@@ -147,8 +152,7 @@ class ParachuteGlideEnv(gym.Env):
         res = self._task.step(action[None, :])
         self._steps += 1
         terminated = bool(res.terminated[0])
-        limit = self.spec.max_episode_steps if self.spec is not None and self.spec.max_episode_steps else None
-        truncated = not terminated and limit is not None and self._steps >= limit
+        truncated = not terminated and self._steps >= self.config["max_episode_steps"]
         info: dict[str, Any] = {"distance": float(self._task.dist[0])}
         if terminated or truncated:
             info.update(self._task.end_info(0, int(res.reason[0]) if terminated else TIME_LIMIT))
@@ -162,6 +166,8 @@ class ParachuteGlideEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
+        if self._done and not self._history:
+            raise RuntimeError("render() called before reset()")
         if self._renderer is None:
             from ..rendering import GlideRenderer
 

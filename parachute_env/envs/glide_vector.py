@@ -59,10 +59,11 @@ class ParachuteGlideVectorEnv(VectorEnv):
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
-        super().reset(seed=seed if isinstance(seed, int) else None)
+        is_int = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
+        super().reset(seed=int(seed) if is_int else None)
         if seed is None:
             seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
+        elif is_int:
             seeds = [int(seed) + i for i in range(self.num_envs)]
         else:
             seeds = list(seed)
@@ -80,7 +81,7 @@ class ParachuteGlideVectorEnv(VectorEnv):
         self._task.reset(idx, [self._rngs[i] for i in idx], [options] * idx.size)
         self._steps[idx] = 0
         self._prev_done[idx] = False
-        return self._task.observe(), {"distance": self._task.dist.copy()}
+        return self._task.observe(), {"distance": self._task.dist.copy(), "_distance": np.ones(self.num_envs, bool)}
 
     def step(self, actions):
         if self._rngs is None:
