@@ -20,7 +20,7 @@ from scipy import stats
 
 from parachute_env import GlideParams
 from parachute_env.dynamics import THETA, _check_params, initial_state
-from parachute_env.simulate import cross_levels
+from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
 
 from .beta import BetaLaw
 from .density import check_levels, make_law
@@ -48,8 +48,9 @@ class ThetaMoments:
     std_ci: np.ndarray | None = None
 
 
-def _theta_at(theta0, levels, params, wind, dt):
-    cr = cross_levels(initial_state(theta0, params), levels, params, wind, dt=dt, fields=(THETA,))
+def _theta_at(theta0, levels, params, wind, dt, theta_limit):
+    cr = cross_levels(initial_state(theta0, params), levels, params, wind, dt=dt, fields=(THETA,),
+                      theta_limit=theta_limit)
     return cr.x[..., 0]  # NaN where a level was not reached
 
 
@@ -79,7 +80,7 @@ def _composite_rule(law: BetaLaw, panels: int, order: int = 8):
 def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = None, wind=None,
                   method: str = "quadrature", *, tol: float = 1e-4, max_nodes: int = 256,
                   max_points: int = 16384, n_samples: int = 100_000, seed: int = 0, dt: float = 0.05,
-                  z_ground: float = 60.0) -> ThetaMoments:
+                  z_ground: float = 60.0, theta_limit: float = DEFAULT_THETA_LIMIT) -> ThetaMoments:
     """Mean and standard deviation of theta at each level z1 for theta0 ~ the paper's beta law.
 
     Parameters
@@ -91,6 +92,9 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         Quadrature: the Gauss-Jacobi orders tried (8, 16, ... max_nodes), then the composite rule
         up to max_points nodes.
     n_samples, seed : Monte Carlo draws through ``numpy.random.default_rng(seed)``.
+    theta_limit : float
+        |theta| at which a trajectory counts as failed (default 89 deg: the Euler-angle singularity);
+        a lower value models an attitude envelope.
     """
     if method not in ("quadrature", "monte_carlo"):
         raise ValueError(f"method must be 'quadrature' or 'monte_carlo', got {method!r}")
@@ -105,7 +109,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         if int(n_samples) != n_samples or n_samples < 2:
             raise ValueError(f"n_samples must be an integer >= 2, got {n_samples!r}")
         rng = np.random.default_rng(seed)
-        theta = _theta_at(law.sample(int(n_samples), rng), levels, params, wind, dt)
+        theta = _theta_at(law.sample(int(n_samples), rng), levels, params, wind, dt, theta_limit)
         return moments_from_rollouts(theta, levels)
 
     prev = None
@@ -116,7 +120,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
             x, w = law.gauss_jacobi(n)
         else:
             x, w = _composite_rule(law, n // 8)
-        mean, std, failed = _weighted(_theta_at(x, levels, params, wind, dt), w)
+        mean, std, failed = _weighted(_theta_at(x, levels, params, wind, dt, theta_limit), w)
         if prev is not None:
             err = float(np.nanmax(np.abs(np.concatenate([mean - prev[0], std - prev[1]]))))
             if err < tol:
