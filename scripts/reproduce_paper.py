@@ -23,7 +23,7 @@ from parachute_env.simulate import cross_levels, descend
 from parachute_env.stability import lateral_eigenvalues, longitudinal_eigenvalues, stability_boundary
 from parachute_env.wind import AltitudePeriodicWind
 from stochastic import kolmogorov_smirnov, theta_density, theta_moments, total_variation, wind_sweep
-from stochastic import plots
+from stochastic import plots, sphere
 
 
 class Progress:
@@ -103,7 +103,7 @@ def main(argv=None) -> dict:
         args.mc, args.mc_moments, args.n_theta0, args.n_liouville, args.n_omega = 20_000, 5_000, 201, 101, 8
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    progress = Progress(12)
+    progress = Progress(10)
     results: dict = {"settings": {k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in vars(args).items()}}
     figures: dict = {}
 
@@ -116,6 +116,25 @@ def main(argv=None) -> dict:
 
     results["model"] = model_results()
     progress("stability analysis (Sec. IV-V numbers)")
+
+    # Sec. III: the falling sphere, Figs. 2 and 3.
+    sph = {}
+    for panel in ("a", "b"):
+        fig, res = sphere.plot_fig2(panel, n_mc=args.mc, seed=args.seed)
+        save(f"fig2{panel}", fig)
+        sph[f"fig2{panel}"] = res.summary()
+    fig, res3a = sphere.plot_fig3a()
+    save("fig3a", fig)
+    fig, res3b = sphere.plot_fig3b(n_mc=min(args.mc, 200_000), rng=args.seed)
+    save("fig3b", fig)
+    sph["fig3a"] = res3a.summary()
+    sph["fig3b"] = {"t": res3b.t.tolist(), "mean": res3b.mean.tolist(), "std": res3b.std.tolist(),
+                    "converged": bool(np.all(res3b.converged)), "max_error": float(max(res3b.mean_err.max(),
+                                                                                      res3b.std_err.max())),
+                    "mc_mean_inside_ci": float(np.mean((res3b.mean >= res3b.mc_mean_ci[:, 0])
+                                                       & (res3b.mean <= res3b.mc_mean_ci[:, 1])))}
+    results["sphere"] = sph
+    progress("Sec. III: the falling sphere (Figs. 2a, 2b, 3a, 3b)")
 
     stable, unstable = GlideParams.stable(), GlideParams.unstable()
     small = (0.0, math.radians(args.small_deg))
@@ -212,6 +231,25 @@ def report(r: dict, figures: dict) -> str:
          f"| lateral pendulum (SPEC 1.6) | +/- 0.178i | +/- {m['lateral_pendulum_frequency']['measured']:.4f}i |",
          f"| steady-glide landing x1 | (60 - e) tan(alpha0) = {m['steady_glide_landing_x1']['closed_form']:.6f} | "
          f"{m['steady_glide_landing_x1']['measured']:.6f} |", ""]
+    sp = r["sphere"]
+    L += ["## The falling sphere (Sec. III, Figs. 2-3)", "",
+          "The paper's Liouville density P0 J and the exact one-dimensional change of variables coincide for the "
+          "sphere (J = 1/(d xi'/d xi0')), and both match a Monte Carlo histogram:", "",
+          "| figure | t | TV Liouville | TV exact | TV expected from MC noise | speed of max. probability |",
+          "|---|---|---|---|---|---|"]
+    for name in ("fig2a", "fig2b"):
+        f = sp[name]
+        for i, t in enumerate(f["times"]):
+            L.append(f"| {name} | {t:g} | {f['tv_liouville_mc'][i]:.4f} | {f['tv_exact_mc'][i]:.4f} | "
+                     f"{f['tv_noise'][i]:.4f} | {f['mode_speed'][i]:.3f} |")
+    f3 = sp["fig3a"]
+    L += ["", f"Paper (Fig. 2): the speed of maximum probability moves towards the limit speed 1 — measured above. "
+          f"Fig. 3: the trajectories switch to the higher drag between t = {f3['t_q_min']:.4f} and "
+          f"{f3['t_q_max']:.4f}; the map xi0' -> xi'(t) is not one-to-one exactly inside that window and one-to-one "
+          "(reversed) after it, so the paper's 'for t > t_q' holds only while the switches happen. "
+          f"Fig. 3b: mean {sp['fig3b']['mean'][-1]:.6f} and std {sp['fig3b']['std'][-1]:.2e} at t = "
+          f"{sp['fig3b']['t'][-1]:g} (paper: mean -> 0.5, std -> 0); quadrature converged: {sp['fig3b']['converged']}.",
+          ""]
     L += ["## Densities of theta at altitude (Figs. 4b, 4c, 7b)", "",
           "Each method against a Monte Carlo of "
           f"{r['settings']['mc']} draws on the same bins: total variation (TV) and Kolmogorov-Smirnov (KS). "
