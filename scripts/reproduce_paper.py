@@ -23,7 +23,7 @@ from parachute_env.simulate import cross_levels, descend
 from parachute_env.stability import lateral_eigenvalues, longitudinal_eigenvalues, stability_boundary
 from parachute_env.wind import AltitudePeriodicWind
 from stochastic import kolmogorov_smirnov, theta_density, theta_moments, total_variation, wind_sweep
-from stochastic import plots, sphere
+from stochastic import group, plots, sphere
 
 
 class Progress:
@@ -97,10 +97,18 @@ def main(argv=None) -> dict:
     ap.add_argument("--small-deg", type=float, default=10.0, help="small perturbations: theta0 in [0, this] deg")
     ap.add_argument("--large-deg", type=float, default=60.0, help="large perturbations: theta0 in [0, this] deg")
     ap.add_argument("--n-omega", type=int, default=50, help="Omega_z values of the wind sweep in [0.05, 2.5]")
+    ap.add_argument("--mc-group", type=int, default=100_000, help="Monte Carlo drops per case of Fig. 8")
+    ap.add_argument("--group-mean-z", type=float, default=40.0, help="Fig. 8: mean drop altitude z1(0)")
+    ap.add_argument("--group-half-width", type=float, default=5.0,
+                    help="Fig. 8: half-width of the beta laws of y1(0) and z1(0)")
+    ap.add_argument("--group-wind-scale", type=float, default=-0.23,
+                    help="Fig. 8c: scale of the shear law scale (1 + 0.03 x1) (60 - z1)^0.7 (the paper prints "
+                         "0.23; the default -0.23 blows against the glide, see the report)")
     ap.add_argument("--quick", action="store_true", help="small samples everywhere (smoke test)")
     args = ap.parse_args(argv)
     if args.quick:
         args.mc, args.mc_moments, args.n_theta0, args.n_liouville, args.n_omega = 20_000, 5_000, 201, 101, 8
+        args.mc_group = 5_000
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     progress = Progress(10)
@@ -211,6 +219,21 @@ def main(argv=None) -> dict:
                              "characteristic": sweep.characteristic.tolist(), "n_failed": sweep.n_failed.tolist()}
     progress(f"wind sweep over {args.n_omega} values of Omega_z")
 
+    # Sec. VI: the group drop.
+    drop = group.GroupDrop(half_width_y=args.group_half_width, mean_z=args.group_mean_z,
+                           half_width_z=args.group_half_width)
+    from parachute_env.wind import ShearWind
+
+    gwind = ShearWind(scale=args.group_wind_scale)
+    gres = group.group_drop(np.random.default_rng(args.seed), drop, gwind, n_mc=args.mc_group)
+    save("fig8a", group.plot_fig8a(drop))
+    save("fig8b", group.plot_fig8b(gres))
+    save("fig8c", group.plot_fig8c(gres))
+    results["group"] = gres.as_dict()
+    lit = descend(initial_state(0.0, stable), stable, ShearWind())
+    results["group"]["paper_shear_from_z0"] = {"status": int(lit.status[0]), "t": float(lit.t_land[0])}
+    progress(f"Sec. VI: group drop (Figs. 8a-c), {args.mc_group} Monte Carlo drops per case")
+
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     (out / "report.md").write_text(report(results, figures))
     progress(f"wrote {out / 'results.json'} and {out / 'report.md'}")
@@ -285,6 +308,29 @@ def report(r: dict, figures: dict) -> str:
           f"{s['peak_std_omega']:.3f} (forcing {s['peak_std_forcing']:.3f}), the largest mean response at Omega_z = "
           f"{s['peak_mean_omega']:.3f}: resonance with the 0.4817 mode when the forcing frequency, not Omega_z itself, "
           "matches it. The heavily damped 0.1942 mode shows no peak.", ""]
+    g = r["group"]
+    c, w = g["calm"], g["windy"]
+    L += ["## The group drop (Sec. VI, Figs. 8a-c)", "",
+          f"Drop points on the plane x1(0) = 0.5 y1(0) with y1(0) and z1(0) beta-distributed (a = b = 2, "
+          f"half-width {g['drop']['half_width_y']:g}) around y1 = {g['drop']['mean_y']:g}, z1 = {g['drop']['mean_z']:g}; "
+          "theta0 = 0; landing at z1f = 60. Ground density by the exact 2-D Jacobian of (y1(0), z1(0)) -> (x1f, y1f) "
+          "and by Monte Carlo.", "",
+          "| case | TV exact vs MC (MC noise floor) | mean x1f | CEP50 | CEP90 | 1/2/3-sigma coverage | failed |",
+          "|---|---|---|---|---|---|---|"]
+    for label, case in (("calm (8b)", c), ("shear wind (8c)", w)):
+        st = case["stats"]
+        cov = "/".join(f"{100 * e['coverage']:.1f}" for e in st["ellipses"])
+        L.append(f"| {label} | {case['tv_exact_vs_mc']:.4f} ({case['tv_mc_noise_floor']:.4f}) | {st['mean'][0]:.2f} | "
+                 f"{st['cep50']:.2f} | {st['cep90']:.2f} | {cov} % | {case['n_failed_mc']} |")
+    L += ["", f"Paper (8b): in calm air the ground density keeps the functional form of P0 — measured: it is the affine "
+          f"image of P0 exactly (x1f = x1(0) + (60 - z1(0)) tan alpha0). Paper (8c): the wind spreads the landings along "
+          f"x1f and makes shorter landings more probable — measured with the wind {w['wind']}: spread x "
+          f"{g['spreading_x']:.2f}, fraction of landings short of the calm mean {g['p_short_of_calm_mean']:.2f}.", "",
+          "The law as printed, 0.23 (1 + 0.03 x1) (60 - z1)^0.7 along +x1, is a tailwind of up to 4 times the glide "
+          "speed: it can only lengthen the landings, and from z1 = 0 the steady glide pitches into the Euler-angle "
+          f"limit (status {g['paper_shear_from_z0']['status']} = SINGULAR at t = {g['paper_shear_from_z0']['t']:.1f}). "
+          "Only the same law blowing against the glide gives both of the paper's claims, so that is the default "
+          "here (`--group-wind-scale 0.23` runs the printed sign).", ""]
     L += ["## Figures", ""] + [f"![{k}]({v})" for k, v in figures.items()] + [""]
     return "\n".join(L)
 

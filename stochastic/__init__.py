@@ -7,10 +7,11 @@ from .beta import BetaLaw
 from .density import ThetaDensity, kolmogorov_smirnov, theta_density, total_variation
 from .flow import LevelMap, liouville_map, tangent_map
 from .moments import ThetaMoments, moments_from_rollouts, theta_moments
+from .group import GroupDrop, group_drop, ground_density_exact, ground_density_mc, landing_statistics
 from .resonance import WindSweep, wind_sweep
 
 __all__ = [
     "BetaLaw", "ThetaDensity", "theta_density", "total_variation", "kolmogorov_smirnov", "LevelMap",
     "tangent_map", "liouville_map", "ThetaMoments", "theta_moments", "moments_from_rollouts", "WindSweep",
-    "wind_sweep",
+    "wind_sweep", "GroupDrop", "group_drop", "ground_density_exact", "ground_density_mc", "landing_statistics",
 ]
