@@ -67,9 +67,10 @@ def theta_curves(theta0_deg, params, wind, z_max=60.0):
 
 def density_table(results: dict, judge) -> list[dict]:
     rows = []
+    folded = results["exact"].folded
     for label, res in results.items():
         for k, z in enumerate(judge.levels):
-            rows.append({"method": label, "z1": float(z), "folded": bool(judge.folded[k]),
+            rows.append({"method": label, "z1": float(z), "folded": bool(folded[k]),
                          "tv": total_variation(res.mass[k], judge.mass[k]),
                          "ks": kolmogorov_smirnov(res.mass[k], judge.mass[k])})
     return rows
@@ -91,9 +92,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("results"), help="output folder")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mc", type=int, default=1_000_000, help="Monte Carlo draws judging the densities")
-    ap.add_argument("--mc-moments", type=int, default=100_000, help="Monte Carlo draws for mean / std")
+    ap.add_argument("--mc-moments", type=int, default=50_000, help="Monte Carlo draws for mean / std")
     ap.add_argument("--n-theta0", type=int, default=801, help="theta0 samples of the exact method")
-    ap.add_argument("--n-liouville", type=int, default=401, help="theta0 samples of the Liouville method")
+    ap.add_argument("--n-liouville", type=int, default=201, help="theta0 samples of the Liouville method")
     ap.add_argument("--small-deg", type=float, default=10.0, help="small perturbations: theta0 in [0, this] deg")
     ap.add_argument("--large-deg", type=float, default=60.0, help="large perturbations: theta0 in [0, this] deg")
     ap.add_argument("--n-omega", type=int, default=50, help="Omega_z values of the wind sweep in [0.05, 2.5]")
@@ -190,7 +191,8 @@ def main(argv=None) -> dict:
         rng_rad = (0.0, math.radians(rng_deg))
         z, th0, curves = theta_curves(np.linspace(rng_deg / 5, rng_deg, 5), params, None)
         save(f"{fig}a", plots.plot_theta_curves(z, th0, curves, f"Fig. {fig[3:]}a  theta(z1; theta0), {label}"))
-        q = theta_moments(zl, rng_rad, 2, 2, params)
+        # tol 2.5e-4 rad (0.014 deg): a tenth of the Monte Carlo interval's half-width here.
+        q = theta_moments(zl, rng_rad, 2, 2, params, tol=2.5e-4)
         m = theta_moments(zl, rng_rad, 2, 2, params, method="monte_carlo", n_samples=args.mc_moments, seed=args.seed)
         mom[fig] = (q, m)
         save(f"{fig}b", plots.plot_moments(q, m, f"Fig. {fig[3:]}b  mean and std of theta, {label}, "

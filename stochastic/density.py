@@ -221,8 +221,9 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         else:
             mass = [np.histogram(thz[:, k], bins=edges[k])[0] / n for k in range(K)]
         # Fold detection from samples: sort by theta0 and look for a change of direction.
+        # Samples carry no derivative: fold detection belongs to the deterministic methods.
         folded = np.zeros(K, dtype=bool)
-        return ThetaDensity(levels, method, list(edges), mass, folded, n_failed, law, n_samples=n)
+        return ThetaDensity(levels, method, list(edges), mass, folded, n_failed, law, n_samples=n, extra=extra)
 
     if method == "exact":
         if rollouts is None:
