@@ -58,13 +58,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from typing import ClassVar
 
 import numpy as np
 from scipy import interpolate, optimize
 
 from parachute_env import GlideParams
-from parachute_env import wind as _wind
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
 from parachute_env.simulate import DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, Status, _cross_levels_numpy, descend
 from parachute_env.wind import ShearWind
@@ -247,26 +245,6 @@ def _resolve(drop) -> GroupDrop:
 
 # --- complex step through the landing map ---------------------------------------------------------
 
-class _ComplexWind:
-    """A built-in wind evaluated without the float cast of its ``__call__`` (complex step)."""
-
-    _FORMULAS: ClassVar[dict] = {_wind.ALTITUDE_PERIODIC: _wind.altitude_periodic,
-                                 _wind.TIME_PERIODIC: _wind.time_periodic, _wind.SHEAR: _wind.shear}
-
-    def __init__(self, wind):
-        code, prm = wind.kernel_spec
-        self.formula, self.prm = self._FORMULAS[code], tuple(float(v) for v in prm)
-
-    def __call__(self, x1, z1, t):
-        return self.formula(x1, z1, t, *self.prm)
-
-
-def _complex_safe(wind):
-    if isinstance(wind, (_wind.AltitudePeriodicWind, _wind.TimePeriodicWind, _wind.ShearWind)):
-        return _ComplexWind(wind)
-    return wind  # None, or a user callable that must accept complex arrays itself
-
-
 def _landing_complex(drop: GroupDrop, wind, y0: np.ndarray, z0: np.ndarray, directions: Sequence[str]):
     """Landing point and its derivatives along ``directions`` ("y": y1(0), moving x1(0) = x_per_y y1(0)
     with it; "z": z1(0)) by complex step, one batch for all directions."""
@@ -279,7 +257,7 @@ def _landing_complex(drop: GroupDrop, wind, y0: np.ndarray, z0: np.ndarray, dire
     max_time = 5.0 * (drop.z_ground - float(X[:, Z1].real.min())) / math.cos(p.alpha0)
     n_steps = math.ceil(max_time / drop.dt - 1e-9)
     out, t_out, _, status, _ = _cross_levels_numpy(
-        X, np.array([drop.z_ground]), tuple(p.as_array()), _complex_safe(wind), drop.dt, n_steps,
+        X, np.array([drop.z_ground]), tuple(p.as_array()), wind, drop.dt, n_steps,
         DEFAULT_THETA_LIMIT, math.inf, DEFAULT_DIVERGENCE_LIMIT, (X1, Y1))
     status = status.copy()
     status[status == Status.RUNNING] = Status.TIMEOUT
