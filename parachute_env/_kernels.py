@@ -112,10 +112,10 @@ _PADDING, _CROSSING = -3, -2  # block-internal lane states
 #: than 8 (more independent chains in flight), and a block's scratch (84 x 32 doubles) stays in L1.
 LANES = 32
 # Scratch slots of a block (each LANES wide): states, stage state, next state, RK4 stages, wind
-# values, time, control, wind parameters.
+# values, time, control, wind parameters, model parameters (GlideParams.as_array, per lane).
 _X, _XT, _XN, _K1, _K2, _K3, _K4 = 0, 11, 22, 33, 44, 55, 66
-_WIND, _T, _CTL, _WP = 77, 81, 82, 84
-_NSLOT = 88
+_WIND, _T, _CTL, _WP, _PP = 77, 81, 82, 84, 88
+_NSLOT = 96
 
 
 
@@ -174,8 +174,8 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
                 X_out, T_out, status, max_abs_theta):
     """Advance trajectory i up to n_steps RK4 steps, stopping it at the ground or a failure.
 
-    Trajectory i flies in wind ``codes[i]`` with parameters ``wp[i]`` under the constant steering
-    ``control[i]``. On return ``status[i]`` is RUNNING (still airborne), LANDED (X_out, T_out
+    Trajectory i has model parameters ``P[i]`` and flies in wind ``codes[i]`` with parameters
+    ``wp[i]`` under the constant steering ``control[i]``. On return ``status[i]`` is RUNNING (still airborne), LANDED (X_out, T_out
     interpolated at the crossing of z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit:
     X_out is the last good state) or SINGULAR (the next step would reach |theta| >= theta_limit or
     |phi| >= phi_limit: X_out is the last state inside the limits).
@@ -191,17 +191,18 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
     t = T[i]
     code = codes[i]
     wpi = wp[i]
+    Pi = P[i]
     Mp = control[i, 0]
     Mq = control[i, 1]
     st = RUNNING
     mt = max_abs_theta[i]
     for _ in range(n_steps):
-        rk4_step(t, x, dt, P, code, wpi, Mp, Mq, k1, k2, k3, k4, xt, xn)
+        rk4_step(t, x, dt, Pi, code, wpi, Mp, Mq, k1, k2, k3, k4, xt, xn)
         if is_diverged(xn, div_limit):
             st = DIVERGED
             break
         if xn[5] >= z_ground:
-            deriv(t + dt, xn, P, code, wpi, Mp, Mq, k4)
+            deriv(t + dt, xn, Pi, code, wpi, Mp, Mq, k4)
             tau = crossing_fraction(x[5], k1[5], xn[5], k4[5], dt, z_ground)
             for j in range(11):
                 x[j] = hermite(x[j], k1[j], xn[j], k4[j], tau, dt)
@@ -275,11 +276,13 @@ def _wind_lanes(S, src, tofs, code):
 
 
 @_inner
-def _deriv_lanes(S, src, dst, tofs, P, code):
+def _deriv_lanes(S, src, dst, tofs, code):
     """dst = f(T + tofs, src) for every lane of the block (slots of 11)."""
     _wind_lanes(S, src, tofs, code)
-    p0, p1, p2, p3, p4, p5, p6, p7 = P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7]
+    Q = _PP * LANES
     for l in range(LANES):
+        p0, p1, p2, p3 = S[Q + l], S[Q + LANES + l], S[Q + 2 * LANES + l], S[Q + 3 * LANES + l]
+        p4, p5, p6, p7 = S[Q + 4 * LANES + l], S[Q + 5 * LANES + l], S[Q + 6 * LANES + l], S[Q + 7 * LANES + l]
         r = rhs(S[(src + 0) * LANES + l], S[(src + 1) * LANES + l], S[(src + 2) * LANES + l],
                 S[(src + 6) * LANES + l], S[(src + 7) * LANES + l], S[(src + 8) * LANES + l],
                 S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
@@ -298,15 +301,15 @@ def _stage_state(S, h, k):
 
 
 @_inner
-def _rk4_lanes(S, dt, P, code):
+def _rk4_lanes(S, dt, code):
     """One classical RK4 step of every lane from (_T, _X) into _XN; _K1 is left holding f(t, x)."""
-    _deriv_lanes(S, _X, _K1, 0.0, P, code)
+    _deriv_lanes(S, _X, _K1, 0.0, code)
     _stage_state(S, 0.5 * dt, _K1)
-    _deriv_lanes(S, _XT, _K2, 0.5 * dt, P, code)
+    _deriv_lanes(S, _XT, _K2, 0.5 * dt, code)
     _stage_state(S, 0.5 * dt, _K2)
-    _deriv_lanes(S, _XT, _K3, 0.5 * dt, P, code)
+    _deriv_lanes(S, _XT, _K3, 0.5 * dt, code)
     _stage_state(S, dt, _K3)
-    _deriv_lanes(S, _XT, _K4, dt, P, code)
+    _deriv_lanes(S, _XT, _K4, dt, code)
     for m in range(11 * LANES):
         S[_XN * LANES + m] = S[_X * LANES + m] + dt / 6.0 * (
             S[_K1 * LANES + m] + 2.0 * S[_K2 * LANES + m] + 2.0 * S[_K3 * LANES + m] + S[_K4 * LANES + m])
@@ -348,6 +351,8 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
             S[(_X + j) * LANES + l] = X[i, j]
         for j in range(4):
             S[(_WP + j) * LANES + l] = wp[i, j]
+        for j in range(8):
+            S[(_PP + j) * LANES + l] = P[i, j]
         S[_T * LANES + l] = T[i]
         S[_CTL * LANES + l] = control[i, 0]
         S[(_CTL + 1) * LANES + l] = control[i, 1]
@@ -357,7 +362,7 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
     for _ in range(n_steps):
         if running == 0:
             break
-        _rk4_lanes(S, dt, P, code)
+        _rk4_lanes(S, dt, code)
         crossing = 0
         for l in range(LANES):
             if st[l] != RUNNING:
@@ -378,7 +383,7 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
                 mt[l] = max(mt[l], abs(S[_X * LANES + l]))
         if crossing > 0:
             # f(t + dt, x_next) for the Hermite interpolation (k1 still holds f(t, x)).
-            _deriv_lanes(S, _XN, _K4, dt, P, code)
+            _deriv_lanes(S, _XN, _K4, dt, code)
             for l in range(LANES):
                 if st[l] != _CROSSING:
                     continue
@@ -431,6 +436,8 @@ def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, di
                 S[(_X + j) * LANES + l] = X0[i, j]
             for j in range(4):
                 S[(_WP + j) * LANES + l] = wp[j]
+            for j in range(8):
+                S[(_PP + j) * LANES + l] = P[j]
             S[_CTL * LANES + l] = 0.0
             S[(_CTL + 1) * LANES + l] = 0.0
         for l in range(n):
@@ -442,7 +449,7 @@ def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, di
             if n_dead < n:
                 for l in range(LANES):
                     S[_T * LANES + l] = t0 + (s - 1) * dt
-                _rk4_lanes(S, dt, P, code)
+                _rk4_lanes(S, dt, code)
                 for l in range(n):
                     if dead[l]:
                         continue
@@ -484,6 +491,8 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
             S[(_X + j) * LANES + l] = X[i, j]
         for j in range(4):
             S[(_WP + j) * LANES + l] = wp[i, j]
+        for j in range(8):
+            S[(_PP + j) * LANES + l] = P[i, j]
         S[_T * LANES + l] = 0.0
         S[_CTL * LANES + l] = 0.0
         S[(_CTL + 1) * LANES + l] = 0.0
@@ -493,7 +502,7 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
     for _ in range(n_steps):
         if running == 0:
             break
-        _rk4_lanes(S, dt, P, code)
+        _rk4_lanes(S, dt, code)
         any_pending = False
         for l in range(LANES):
             pending[l] = False
@@ -506,7 +515,7 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
                 pending[l] = True
                 any_pending = True
         if any_pending:
-            _deriv_lanes(S, _XN, _K4, dt, P, code)
+            _deriv_lanes(S, _XN, _K4, dt, code)
             for l in range(LANES):
                 if not pending[l]:
                     continue

@@ -100,6 +100,18 @@ def _positive(name: str, value) -> float:
     return value
 
 
+def _params_rows(params, n: int) -> np.ndarray:
+    """(n, 8) kernel layout of one GlideParams for all, or of a sequence of n (one per trajectory)."""
+    if isinstance(params, (list, tuple)):
+        if len(params) != n:
+            raise ValueError(f"a sequence of params must hold one GlideParams per trajectory ({n}), got {len(params)}")
+        for k, p in enumerate(params):
+            if not isinstance(p, GlideParams):
+                raise ValueError(f"params[{k}] must be a GlideParams, got {type(p).__name__}")
+        return np.array([p.as_array() for p in params], dtype=np.float64)
+    return np.ascontiguousarray(np.tile(_check_params(params).as_array(), (n, 1)))
+
+
 def _finite_number(name: str, value) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a real number, got {value!r}")
@@ -209,11 +221,12 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, winds, control, theta_limit, 
             break
         c, t = C[:, idx], T[idx]
         Mp, Mq = control[idx, 0], control[idx, 1]
+        Pi = tuple(P[idx].T)
 
         def wind(x1, z1, tt, idx=idx):
             return winds(x1, z1, tt, idx)
 
-        cn, k1 = _rk4_cols(t, c, dt, P, wind, Mp, Mq)
+        cn, k1 = _rk4_cols(t, c, dt, Pi, wind, Mp, Mq)
         bad = _diverged_cols(cn, div_limit)
         status[idx[bad]] = Status.DIVERGED
         good = ~bad
@@ -221,7 +234,8 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, winds, control, theta_limit, 
         if np.any(cross):
             j = np.flatnonzero(cross)
             c0, c1, m0 = c[:, j], cn[:, j], k1[:, j]
-            m1 = _f_cols(t[j] + dt, c1, P, lambda x1, z1, tt: winds(x1, z1, tt, idx[j]), Mp[j], Mq[j])
+            m1 = _f_cols(t[j] + dt, c1, tuple(P[idx[j]].T), lambda x1, z1, tt: winds(x1, z1, tt, idx[j]),
+                         Mp[j], Mq[j])
             tau = _interp.crossing_fraction(c0[Z1], m0[Z1], c1[Z1], m1[Z1], dt, z_ground)
             xl = _interp.hermite(c0, m0, c1, m1, tau, dt)
             xl[Z1] = z_ground
@@ -255,6 +269,7 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     x : array_like, shape (N, 11)
     t : array_like, shape (N,) or scalar
         Current time of each trajectory.
+    params : GlideParams, None, or a sequence of N GlideParams (one per trajectory)
     wind : wind, None, or a sequence of N winds (one per trajectory)
     theta_limit, phi_limit : float
         A trajectory stops as SINGULAR once |theta| or |phi| reaches its limit.
@@ -269,9 +284,9 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
         ``status`` is RUNNING for trajectories still airborne after n_steps; a DIVERGED or SINGULAR
         trajectory keeps its last valid state (inside the limits).
     """
-    params = _check_params(params)
     X, _ = _as_batch(x)
     N = X.shape[0]
+    P = _params_rows(params, N)
     dt = _positive("dt", dt)
     z_ground = _finite_number("z_ground", z_ground)
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
@@ -297,14 +312,13 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
             raise ValueError(f"max_abs_theta must be a writeable, C-contiguous float64 array of shape ({N},)")
     winds = _WindBatch(wind, N)
     kind = _select_backend(backend, winds)
-    P = params.as_array()
     if kind == "numba":
         X_out, T_out = np.empty_like(X), np.empty(N)
         status = np.empty(N, dtype=np.int8)
         batch_kernel(N)(X, T, dt, n_steps, float(z_ground), P, winds.codes, winds.params, control,
                          float(theta_limit), float(phi_limit), float(divergence_limit), X_out, T_out, status, mat)
     else:
-        X_out, T_out, status = _advance_numpy(X, T, dt, n_steps, float(z_ground), tuple(P), winds, control,
+        X_out, T_out, status = _advance_numpy(X, T, dt, n_steps, float(z_ground), P, winds, control,
                                               float(theta_limit), float(phi_limit), float(divergence_limit), mat)
     return X_out, T_out, status, mat
 
@@ -321,7 +335,8 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     ----------
     x0 : array_like, shape (N, 11) or (11,)
         Start states, payload above the ground (z1 < z_ground).
-    params : GlideParams, optional
+    params : GlideParams, None, or a sequence of N GlideParams (one per trajectory, e.g. a
+        distribution of C_Nalpha)
     wind : wind callable, None, or a sequence of N winds (one per trajectory)
     z_ground : float
         Ground level (z1 positive down), default 60 as in the paper.
@@ -341,8 +356,8 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
         ``t_land``, ``x_land``, ``ok``, ``status``, ``max_abs_theta``; for a single start (11,) the
         arrays still have a leading axis of length 1.
     """
-    params = _check_params(params)
     X, _ = _as_batch(x0)
+    P = _params_rows(params, X.shape[0])
     z_ground = _finite_number("z_ground", z_ground)
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
     if np.any(X[:, Z1] >= z_ground):
@@ -350,7 +365,7 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
                          f"{int(np.count_nonzero(X[:, Z1] >= z_ground))} are not")
     dt = _positive("dt", dt)
     if max_time is None:
-        max_time = 5.0 * (z_ground - float(X[:, Z1].min())) / math.cos(params.alpha0)
+        max_time = 5.0 * (z_ground - float(X[:, Z1].min())) / math.cos(float(P[:, 4].max()))
     max_time = _positive("max_time", max_time)
     n_steps = int(math.ceil(max_time / dt - 1e-9))
     X_out, T_out, status, mat = advance(X, 0.0, params, wind, dt=dt, n_steps=n_steps, z_ground=z_ground,
@@ -585,7 +600,7 @@ def cross_levels(x0, levels, params: GlideParams | None = None, wind=None, *, dt
         reached = np.zeros((N, levels.size), dtype=np.bool_)
         status = np.empty(N, dtype=np.int8)
         mat = np.empty(N)
-        _kernels.cross_levels(X, dt, n_steps, levels, params.as_array(), winds.codes, winds.params,
+        _kernels.cross_levels(X, dt, n_steps, levels, _params_rows(params, N), winds.codes, winds.params,
                               float(theta_limit), float(phi_limit), float(divergence_limit),
                               np.array(fields, dtype=np.int64), out, t_out, reached, status, mat)
     else:

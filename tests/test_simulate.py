@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from parachute_env import GlideParams
 from parachute_env.dynamics import initial_state
 from parachute_env.simulate import Status, descend, integrate
 from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind
@@ -180,3 +181,18 @@ def test_inputs_are_not_modified(params, backend, n):
     descend(x0, params, backend=backend)
     integrate(x0, 2.0, params, backend=backend)
     np.testing.assert_array_equal(x0, keep)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_one_params_per_trajectory_equals_separate_runs(backend):
+    ps = [GlideParams(CNalpha=c) for c in (0.4, 0.552, 0.8)] + [GlideParams.unstable(), GlideParams(k=1.3)]
+    x0 = initial_state(np.deg2rad([3.0, 6.0, 9.0, 2.0, 5.0]))
+    mixed = descend(x0, ps, AltitudePeriodicWind(omega=0.4817), backend=backend)
+    for k, p in enumerate(ps):
+        alone = descend(x0[k], p, AltitudePeriodicWind(omega=0.4817), backend=backend)
+        np.testing.assert_allclose(mixed.x_land[k], alone.x_land[0], atol=1e-12)
+    assert len({round(float(v), 6) for v in mixed.x_land[:, 3]}) == 5
+    with pytest.raises(ValueError, match="one GlideParams per trajectory"):
+        descend(x0, ps[:2], backend=backend)
+    with pytest.raises(ValueError, match=r"params\[1\] must be a GlideParams"):
+        descend(x0[:2], [ps[0], {"k": 1}], backend=backend)

@@ -148,7 +148,7 @@ class GlideTask:
         self.cfg = cfg
         self.n = n
         self.params: GlideParams = cfg["params"]
-        self.P = self.params.as_array()
+        self.P = np.ascontiguousarray(np.tile(self.params.as_array(), (n, 1)))  # the kernels' per-trajectory rows
         self.n_sub = int(round(cfg["control_dt"] / cfg["substep_dt"]))
         self.reach = cfg["z_ground"] * self.params.glide_ratio  # reward length scale
         self.X = np.zeros((n, 11))
