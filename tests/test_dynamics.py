@@ -98,3 +98,18 @@ def test_zero_control_is_the_uncontrolled_parachute(params):
     f = state_derivative(0.0, x, params, control=np.tile([0.01, -0.02], (5, 1)))
     np.testing.assert_allclose(f[:, 9] - state_derivative(0.0, x, params)[:, 9], 0.01, atol=1e-16)
     np.testing.assert_allclose(f[:, 10] - state_derivative(0.0, x, params)[:, 10], -0.02, atol=1e-16)
+
+
+def test_dcm_is_the_3_2_1_rotation_product():
+    # L_BV = R_x(phi) R_y(theta) R_z(psi), each a frame rotation (earth -> body).
+    def rx(a):
+        return np.array([[1, 0, 0], [0, np.cos(a), np.sin(a)], [0, -np.sin(a), np.cos(a)]])
+
+    def ry(a):
+        return np.array([[np.cos(a), 0, -np.sin(a)], [0, 1, 0], [np.sin(a), 0, np.cos(a)]])
+
+    def rz(a):
+        return np.array([[np.cos(a), np.sin(a), 0], [-np.sin(a), np.cos(a), 0], [0, 0, 1]])
+
+    for theta, phi, psi in [(0.3, -0.2, 1.1), (-1.0, 0.7, -2.5), (0.0, 0.0, 0.4)]:
+        np.testing.assert_allclose(dcm(theta, phi, psi), rx(phi) @ ry(theta) @ rz(psi), atol=1e-15)
