@@ -6,6 +6,7 @@ Sec. III and the group drop of Sec. VI."""
 from .beta import BetaLaw
 from .density import ThetaDensity, kolmogorov_smirnov, theta_density, total_variation
 from .flow import LevelMap, liouville_map, tangent_map
+from .footprint import Fixed, Footprint, FootprintInputs, Normal, Uniform, landing_footprint, plot_footprint
 from .moments import ThetaMoments, moments_from_rollouts, theta_moments
 from .group import GroupDrop, group_drop, ground_density_exact, ground_density_mc, landing_statistics
 from .resonance import WindSweep, wind_sweep
@@ -13,5 +14,6 @@ from .resonance import WindSweep, wind_sweep
 __all__ = [
     "BetaLaw", "ThetaDensity", "theta_density", "total_variation", "kolmogorov_smirnov", "LevelMap",
     "tangent_map", "liouville_map", "ThetaMoments", "theta_moments", "moments_from_rollouts", "WindSweep",
-    "wind_sweep", "GroupDrop", "group_drop", "ground_density_exact", "ground_density_mc", "landing_statistics",
+    "wind_sweep", "landing_footprint", "Footprint", "FootprintInputs", "Fixed", "Uniform", "Normal",
+    "plot_footprint", "GroupDrop", "group_drop", "ground_density_exact", "ground_density_mc", "landing_statistics",
 ]

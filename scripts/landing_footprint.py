@@ -1,0 +1,163 @@
+"""Landing footprint of a random drop ensemble, in-process or on Dask (stochastic.footprint).
+
+    python scripts/landing_footprint.py --samples 100000 --seed 1 --out results/footprint
+    python scripts/landing_footprint.py --samples 1000000 --scheduler local:2 --streaming
+    python scripts/landing_footprint.py --samples 100000000 --scheduler tcp://10.0.0.5:8786 --streaming \\
+        --theta0-deg 0 10 --omega 0.4817 --cnalpha-normal 0.552 0.03
+
+Writes OUT.npz (landings unless --streaming, counts, histogram, summary, chunk metadata), OUT.csv
+(the summary: counts by outcome, mean, covariance, CEP50/90, ellipses) and OUT.png (the ground
+density, CEP circles and 1-2-3 sigma ellipses).
+
+--scheduler: ``none`` (this process, the default), ``local:K`` (a LocalCluster of K single-threaded
+worker processes started here), or the address of a running Dask scheduler, whose workers must
+have this package importable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from stochastic.beta import BetaLaw
+from stochastic.footprint import Fixed, FootprintInputs, Normal, Uniform, landing_footprint, plot_footprint
+
+
+def _dist(fixed, uniform=None, normal=None):
+    if normal is not None:
+        return Normal(*normal)
+    if uniform is not None:
+        return Uniform(*uniform)
+    return Fixed(fixed)
+
+
+def build_inputs(a: argparse.Namespace) -> FootprintInputs:
+    lo, hi = (math.radians(v) for v in a.theta0_deg)
+    theta0 = BetaLaw(a.theta0_beta[0], a.theta0_beta[1], lo, hi) if lo != hi else Fixed(lo)
+    return FootprintInputs(theta0=theta0, x0=_dist(0.0, a.x0_uniform, a.x0_normal),
+                           y0=_dist(0.0, a.y0_uniform, a.y0_normal),
+                           wind_mean=_dist(a.wind_mean, a.wind_mean_uniform),
+                           wind_amplitude=_dist(a.amplitude, a.amplitude_uniform),
+                           wind_omega=_dist(a.omega, a.omega_uniform), wind_phase=_dist(a.phase, a.phase_uniform),
+                           CNalpha=_dist(a.cnalpha, a.cnalpha_uniform, a.cnalpha_normal), z_ground=a.z_ground,
+                           dt=a.dt, max_time=a.max_time)
+
+
+def parse(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--samples", type=int, required=True)
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--scheduler", default="none", help="none | local:K | ADDRESS (default none)")
+    p.add_argument("--chunk-size", type=int, default=50_000)
+    p.add_argument("--streaming", action="store_true", help="histogram + moments per chunk, no per-drop arrays")
+    p.add_argument("--bins", type=int, default=200)
+    p.add_argument("--extent", type=float, nargs=4, metavar=("XLO", "XHI", "YLO", "YHI"))
+    p.add_argument("--theta0-deg", type=float, nargs=2, default=(0.0, 10.0), metavar=("LO", "HI"),
+                   help="theta0 ~ BetaLaw(a, b, LO, HI) in degrees (LO == HI: fixed); default 0 10")
+    p.add_argument("--theta0-beta", type=float, nargs=2, default=(2.0, 2.0), metavar=("A", "B"))
+    for name in ("x0", "y0"):
+        p.add_argument(f"--{name}-uniform", type=float, nargs=2, metavar=("LO", "HI"))
+        p.add_argument(f"--{name}-normal", type=float, nargs=2, metavar=("MEAN", "STD"))
+    p.add_argument("--wind-mean", type=float, default=1.0)
+    p.add_argument("--wind-mean-uniform", type=float, nargs=2, metavar=("LO", "HI"))
+    p.add_argument("--amplitude", type=float, default=0.1)
+    p.add_argument("--amplitude-uniform", type=float, nargs=2, metavar=("LO", "HI"))
+    p.add_argument("--omega", type=float, default=0.1, help="Omega_z of the altitude-periodic wind")
+    p.add_argument("--omega-uniform", type=float, nargs=2, metavar=("LO", "HI"))
+    p.add_argument("--phase", type=float, default=0.0)
+    p.add_argument("--phase-uniform", type=float, nargs=2, metavar=("LO", "HI"))
+    p.add_argument("--cnalpha", type=float, default=0.552)
+    p.add_argument("--cnalpha-uniform", type=float, nargs=2, metavar=("LO", "HI"))
+    p.add_argument("--cnalpha-normal", type=float, nargs=2, metavar=("MEAN", "STD"))
+    p.add_argument("--z-ground", type=float, default=60.0)
+    p.add_argument("--dt", type=float, default=0.05)
+    p.add_argument("--max-time", type=float)
+    p.add_argument("--out", default="footprint", help="output stem: OUT.npz, OUT.csv, OUT.png")
+    p.add_argument("--no-progress", action="store_true")
+    return p.parse_args(argv)
+
+
+def _client(scheduler: str):
+    """(client, cluster) for --scheduler; (None, None) for in-process."""
+    if scheduler == "none":
+        return None, None
+    from distributed import Client, LocalCluster
+
+    if scheduler.startswith("local:"):
+        k = int(scheduler.split(":", 1)[1])
+        if k < 1:
+            raise ValueError(f"--scheduler local:K needs K >= 1, got {k}")
+        cluster = LocalCluster(n_workers=k, threads_per_worker=1, processes=True, dashboard_address=None)
+        return Client(cluster), cluster
+    return Client(scheduler), None
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return None, None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        def report(done, n):
+            print(f"\r{done}/{n} drops", end="", file=sys.stderr, flush=True)
+        return report, None
+    bar = tqdm(total=total, unit="drop", unit_scale=True)
+    last = [0]
+
+    def report(done, n):
+        bar.update(done - last[0])
+        last[0] = done
+    return report, bar
+
+
+def write_csv(fp, path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["key", "value"])
+        w.writerow(["n_samples", fp.n_samples])
+        w.writerow(["seed", fp.seed])
+        w.writerow(["chunks", fp.n_chunks])
+        w.writerow(["wall_s", f"{fp.wall_s:.3f}"])
+        for k, v in fp.counts.items():
+            w.writerow([k, v])
+        w.writerow(["hist_outside", fp.hist_outside])
+        for k, v in fp.summary.as_dict().items():
+            w.writerow([k, v])
+
+
+def main(argv=None):
+    a = parse(argv)
+    inputs = build_inputs(a)
+    extent = None if a.extent is None else ((a.extent[0], a.extent[1]), (a.extent[2], a.extent[3]))
+    client, cluster = _client(a.scheduler)
+    progress, bar = _progress(a.samples, not a.no_progress)
+    try:
+        fp = landing_footprint(a.samples, seed=a.seed, client=client, chunk_size=a.chunk_size, inputs=inputs,
+                               streaming=a.streaming, bins=a.bins, extent=extent, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fp.save_npz(out.with_suffix(".npz"))
+    write_csv(fp, out.with_suffix(".csv"))
+    plot_footprint(fp).savefig(out.with_suffix(".png"), dpi=120)
+    s = fp.summary
+    print(f"{fp.n_samples} drops in {fp.wall_s:.1f} s ({fp.n_samples / fp.wall_s:.0f}/s): {fp.counts}")
+    print(f"mean ({s.mean[0]:.4f}, {s.mean[1]:.4f})  std ({s.std[0]:.4f}, {s.std[1]:.4f})  "
+          f"CEP50 {s.cep50:.4f}  CEP90 {s.cep90:.4f}  (+/- {s.cep_resolution:.2g})")
+    print(f"wrote {out.with_suffix('.npz')}, .csv, .png")
+    return fp
+
+
+if __name__ == "__main__":
+    main()

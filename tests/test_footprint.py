@@ -1,0 +1,290 @@
+"""Tests of stochastic.footprint: in-process vs Dask equivalence, a worker killed mid-run, streaming
+against the samples, the calm-air closed form, the documented seed protocol, and bad input."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from parachute_env import GlideParams
+from parachute_env.dynamics import X1, initial_state
+from parachute_env.simulate import Status, descend
+from parachute_env.wind import AltitudePeriodicWind
+from stochastic.beta import BetaLaw
+from stochastic.footprint import (
+    STATUS_NAMES,
+    Fixed,
+    FootprintInputs,
+    Normal,
+    Uniform,
+    landing_footprint,
+    plot_footprint,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+# Every input random, so the equivalence tests cover every draw and both per-trajectory paths
+# (a list of winds, a list of GlideParams).
+RANDOM = FootprintInputs(theta0=Uniform(-0.3, 0.3), x0=Normal(0.0, 1.0), y0=Uniform(-2.0, 2.0),
+                         wind_mean=Uniform(0.5, 1.5), wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.5),
+                         wind_phase=Uniform(0.0, 2 * math.pi), CNalpha=Uniform(0.4, 0.7))
+CALM = {"wind_mean": Fixed(0.0), "wind_amplitude": Fixed(0.0)}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    # The workers are fresh processes: they must import the package from this checkout.
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c, \
+            distributed.Client(c) as client:
+        yield c, client
+
+
+def _same(a, b):
+    np.testing.assert_array_equal(a.x, b.x)  # NaN == NaN for assert_array_equal
+    np.testing.assert_array_equal(a.y, b.y)
+    np.testing.assert_array_equal(a.status, b.status)
+    assert a.counts == b.counts
+
+
+# --- equivalence and reproducibility -----------------------------------------------------------------
+
+def test_two_workers_bit_identical_to_in_process(cluster):
+    _, client = cluster
+    kw = {"seed": 11, "chunk_size": 300, "inputs": RANDOM}
+    local = landing_footprint(1000, **kw)
+    remote = landing_footprint(1000, client=client, **kw)
+    _same(local, remote)
+    assert len(set(remote.chunk_workers)) == 2  # both workers took part
+    assert sum(local.counts.values()) == 1000
+    # Streaming: the merge (integer histograms, fsum of per-chunk sums) does not depend on arrival order.
+    ls = landing_footprint(1000, streaming=True, bins=40, **kw)
+    rs = landing_footprint(1000, streaming=True, bins=40, client=client, **kw)
+    np.testing.assert_array_equal(ls.hist, rs.hist)
+    np.testing.assert_array_equal(ls.summary.mean, rs.summary.mean)
+    np.testing.assert_array_equal(ls.summary.cov, rs.summary.cov)
+    assert (ls.summary.cep50, ls.summary.cep90) == (rs.summary.cep50, rs.summary.cep90)
+
+
+def test_seed_reproducible_and_seeds_differ():
+    kw = {"chunk_size": 150, "inputs": RANDOM}
+    a, b = landing_footprint(400, seed=5, **kw), landing_footprint(400, seed=5, **kw)
+    _same(a, b)
+    c = landing_footprint(400, seed=6, **kw)
+    assert not np.any(a.x == c.x)
+    # A SeedSequence object can be passed twice: the call does not consume its children.
+    ss = np.random.SeedSequence(5)
+    _same(landing_footprint(400, seed=ss, **kw), landing_footprint(400, seed=ss, **kw))
+    _same(a, landing_footprint(400, seed=ss, **kw))
+
+
+def test_documented_seed_protocol_and_per_drop_cnalpha():
+    """Chunk i draws from default_rng(SeedSequence(seed).spawn(n_chunks)[i]) in the field order; each
+    drop is then an ordinary descent with its own GlideParams, checked one by one."""
+    inputs = FootprintInputs(theta0=BetaLaw(2, 2, 0.0, math.radians(10.0)), CNalpha=Uniform(0.36, 0.8))
+    fp = landing_footprint(250, seed=21, chunk_size=100, inputs=inputs)
+    children = np.random.SeedSequence(21).spawn(3)
+    for i, j in ((0, 0), (1, 57), (2, 49)):
+        rng = np.random.default_rng(children[i])
+        size = (100, 100, 50)[i]
+        theta0 = 0.0 + math.radians(10.0) * rng.beta(3.0, 3.0, size)
+        cn = rng.uniform(0.36, 0.8, size)
+        p = GlideParams(CNalpha=cn[j])
+        d = descend(initial_state(theta0[j:j + 1], p), p, AltitudePeriodicWind(1.0, 0.1, 0.1, 0.0),
+                    max_time=5 * 60 / math.cos(p.alpha0))
+        assert d.status[0] == Status.LANDED
+        assert fp.x[100 * i + j] == d.x_land[0, X1]
+    # The C_Nalpha spread matters: the footprint is far wider than with C_Nalpha fixed.
+    fixed = landing_footprint(250, seed=21, chunk_size=100, inputs=FootprintInputs(theta0=inputs.theta0))
+    assert fp.summary.cov[0, 0] > 4 * fixed.summary.cov[0, 0]
+
+
+def test_chunk_size_changes_the_samples_not_the_law():
+    """Another chunk size gives another (equally valid) ensemble: samples differ, statistics agree
+    within the Monte Carlo error (5 standard errors of the difference of two independent means)."""
+    inputs = FootprintInputs(y0=Uniform(-1.0, 1.0))
+    a = landing_footprint(3000, seed=3, chunk_size=1000, inputs=inputs)
+    b = landing_footprint(3000, seed=3, chunk_size=700, inputs=inputs)
+    assert not np.array_equal(a.x, b.x)
+    for k in (0, 1):
+        se = math.sqrt((a.summary.cov[k, k] + b.summary.cov[k, k]) / 3000)
+        assert abs(a.summary.mean[k] - b.summary.mean[k]) < 5 * se
+
+
+# --- nothing lost ------------------------------------------------------------------------------------------
+
+def test_worker_killed_mid_run_is_retried(cluster):
+    """SIGKILL a worker while it runs chunks: Dask reruns them elsewhere; the counts still sum to
+    n_samples and every number equals the in-process run."""
+    _c, client = cluster
+    pids = client.run(os.getpid)
+    killed = {}
+
+    def progress(done, total):
+        if killed:
+            return
+        busy = {addr: keys for addr, keys in client.processing().items() if keys}
+        addr = min(busy)
+        killed.update(addr=addr, pid=pids[addr], chunks=[int(str(k).rsplit("-", 1)[1]) for k in busy[addr]])
+        os.kill(pids[addr], signal.SIGKILL)
+
+    kw = {"seed": 99, "chunk_size": 2500, "inputs": FootprintInputs(theta0=Uniform(0.0, 0.3))}
+    remote = landing_footprint(25_000, client=client, progress=progress, **kw)
+    assert killed["chunks"], "no chunk was running on the killed worker"
+    with pytest.raises(ProcessLookupError):
+        os.kill(killed["pid"], 0)
+    dead = f"{os.uname().nodename}:{killed['pid']}"
+    for i in killed["chunks"]:
+        assert remote.chunk_workers[i] != dead  # rerun by another process
+    assert sum(remote.counts.values()) == 25_000
+    np.testing.assert_array_equal(remote.chunk_sizes, np.full(10, 2500))
+    _same(landing_footprint(25_000, **kw), remote)
+    client.wait_for_workers(2, timeout=60)  # the nanny restarts it
+
+
+def test_every_drop_accounted_for_with_failures():
+    # Steady-glide descent time from z1 = 0 is 60 / cos(25 deg) = 66.2: with max_time = 30 no drop lands.
+    fp = landing_footprint(130, seed=1, chunk_size=50, inputs=FootprintInputs(max_time=30.0))
+    assert fp.counts == {"LANDED": 0, "DIVERGED": 0, "SINGULAR": 0, "TIMEOUT": 130}
+    assert np.all(np.isnan(fp.x)) and fp.summary.n_failed == 130 and math.isnan(fp.summary.cep50)
+    # Pitching starts near the Euler-angle limit with an unstable parachute: a mix of outcomes.
+    mix = landing_footprint(600, seed=2, chunk_size=250, inputs=FootprintInputs(theta0=Uniform(-1.3, 1.3),
+                                                                                CNalpha=Normal(0.3, 0.2)))
+    assert sum(mix.counts.values()) == 600
+    assert 0 < mix.counts["LANDED"] < 600
+    for name in STATUS_NAMES:
+        assert mix.counts[name] == np.count_nonzero(mix.status == Status[name])
+    assert np.array_equal(np.isfinite(mix.x), mix.ok)
+    assert mix.summary.n_failed == 600 - mix.counts["LANDED"] == mix.n_failed
+    assert mix.summary.n_landed == mix.counts["LANDED"]
+
+
+def test_chunks_and_progress():
+    calls = []
+    fp = landing_footprint(1050, seed=4, chunk_size=500, progress=lambda d, t: calls.append((d, t)))
+    np.testing.assert_array_equal(fp.chunk_sizes, [500, 500, 50])
+    assert calls == [(500, 1050), (1000, 1050), (1050, 1050)]
+    assert fp.n_chunks == 3 and len(fp.chunk_workers) == 3 and np.all(fp.chunk_wall_s > 0)
+
+
+# --- statistics --------------------------------------------------------------------------------------------
+
+def test_calm_air_closed_form():
+    """theta0 = 0 in calm air is the steady glide: x1f = x0 + (60 - e) tan(alpha0) exactly, y1f = y0.
+    The population law is then known: mean (0.3 + (60 - e) tan alpha0, 0), cov diag(0.25, 4/3)."""
+    n = 4000
+    inputs = FootprintInputs(theta0=Fixed(0.0), x0=Normal(0.3, 0.5), y0=Uniform(-2.0, 2.0), **CALM)
+    fp = landing_footprint(n, seed=8, chunk_size=1500, inputs=inputs)
+    p = GlideParams()
+    glide = (60.0 - p.e) * math.tan(p.alpha0)
+    assert fp.counts["LANDED"] == n
+    # The drawn offsets, by the documented protocol (theta0 fixed: x0 then y0 from each chunk's stream).
+    x0, y0 = [], []
+    for child, size in zip(np.random.SeedSequence(8).spawn(3), (1500, 1500, 1000)):
+        rng = np.random.default_rng(child)
+        x0.append(rng.normal(0.3, 0.5, size))
+        y0.append(rng.uniform(-2.0, 2.0, size))
+    x0, y0 = np.concatenate(x0), np.concatenate(y0)
+    np.testing.assert_allclose(fp.x, x0 + glide, rtol=0, atol=1e-9)
+    # dy1/dt = 0 exactly in the planar glide; the Hermite crossing interpolation rounds.
+    np.testing.assert_allclose(fp.y, y0, rtol=1e-14, atol=1e-14)
+    s = fp.summary
+    mean, var = np.array([0.3 + glide, 0.0]), np.array([0.25, 4.0 / 3.0])
+    assert np.all(np.abs(s.mean - mean) < 5 * np.sqrt(var / n))
+    # Var of a sample variance: (mu4 - sigma^4) / n; normal mu4 = 3 sigma^4, uniform(-a, a) mu4 = a^4 / 5.
+    se_var = np.sqrt(np.array([2 * 0.25**2, 16 / 5 - (4 / 3) ** 2]) / n)
+    assert np.all(np.abs(np.diag(s.cov) - var) < 5 * se_var)
+    assert abs(s.cov[0, 1]) < 5 * math.sqrt(0.25 * 4 / 3 / n)
+
+
+def test_streaming_matches_the_samples():
+    inputs = FootprintInputs(y0=Uniform(-1.0, 1.0), wind_omega=Uniform(0.05, 0.5))
+    kw = {"seed": 17, "chunk_size": 700, "inputs": inputs, "bins": (60, 50)}
+    full = landing_footprint(2000, **kw)
+    stream = landing_footprint(2000, streaming=True, **kw)  # extent from the pilot
+    assert stream.x is None and stream.status is None and stream.counts == full.counts
+    assert stream.hist.sum() + stream.hist_outside == full.counts["LANDED"]
+    np.testing.assert_allclose(stream.summary.mean, full.summary.mean, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(stream.summary.cov, full.summary.cov, rtol=1e-9, atol=1e-13)
+    # Every landing moves to its bin centre by at most half the bin diagonal h, so does every order
+    # statistic of the distances, so does the CEP.
+    h = 0.5 * math.hypot(np.diff(stream.x_edges)[0], np.diff(stream.y_edges)[0])
+    assert stream.summary.cep_resolution == pytest.approx(h)
+    if stream.hist_outside == 0:
+        for q in ("cep50", "cep90"):
+            assert abs(getattr(stream.summary, q) - getattr(full.summary, q)) <= h + 1e-12
+    # The histogram holds exactly the landings of the sample run in those bins.
+    ref, _, _ = np.histogram2d(full.x[full.ok], full.y[full.ok], bins=(stream.x_edges, stream.y_edges))
+    np.testing.assert_array_equal(stream.hist, ref)
+    for e_s, e_f in zip(stream.summary.ellipses, full.summary.ellipses):
+        assert e_s.semi_major == pytest.approx(e_f.semi_major, rel=1e-9)
+        assert e_s.semi_minor == pytest.approx(e_f.semi_minor, rel=1e-9)
+    # A too-small extent loses nothing: the landings outside are counted, the moments stay exact.
+    m = full.summary.mean
+    tight = landing_footprint(2000, streaming=True, extent=((m[0] - 0.05, m[0] + 0.05), (-0.3, 0.3)), **kw)
+    inside = (np.abs(full.x - m[0]) <= 0.05) & (np.abs(full.y) <= 0.3)
+    assert tight.hist.sum() == np.count_nonzero(inside) and tight.hist_outside == np.count_nonzero(full.ok & ~inside)
+    np.testing.assert_allclose(tight.summary.cov, full.summary.cov, rtol=1e-9, atol=1e-13)
+
+
+# --- bad input -------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kwargs, culprit", [
+    ({"n_samples": 0}, "n_samples"), ({"n_samples": -5}, "n_samples"), ({"n_samples": 2.5}, "n_samples"),
+    ({"n_samples": True}, "n_samples"), ({"chunk_size": 0}, "chunk_size"), ({"chunk_size": 1.5}, "chunk_size"),
+    ({"seed": None}, "seed"), ({"seed": -1}, "seed"), ({"inputs": "calm"}, "inputs"),
+    ({"client": "tcp://x"}, "client"), ({"bins": 0}, "bins"), ({"bins": (10, 10, 10)}, "bins"),
+    ({"extent": ((1.0, 0.0), (0.0, 1.0))}, "extent"), ({"extent": (0.0, 1.0)}, "extent"),
+    ({"extent": ((0.0, np.nan), (0.0, 1.0))}, "extent"), ({"progress": 3}, "progress"),
+    ({"streaming": "yes"}, "streaming"),
+])
+def test_bad_arguments(kwargs, culprit):
+    args = {"n_samples": 10, "seed": 0, "chunk_size": 5}
+    args.update(kwargs)
+    n = args.pop("n_samples")
+    with pytest.raises(ValueError, match=culprit):
+        landing_footprint(n, **args)
+
+
+@pytest.mark.parametrize("make, culprit", [
+    (lambda: Uniform(1.0, 1.0), "lo < hi"), (lambda: Uniform(0.0, math.inf), "Uniform.hi"),
+    (lambda: Normal(0.0, 0.0), "Normal.std"), (lambda: Normal(math.nan, 1.0), "Normal.mean"),
+    (lambda: Fixed("1"), "Fixed.value"), (lambda: Fixed(math.inf), "Fixed.value"),
+    (lambda: BetaLaw(-1.0, 2.0, 0.0, 1.0), "a must be > -1"),
+    (lambda: FootprintInputs(theta0=Normal(0.0, 0.1)), "theta0"),
+    (lambda: FootprintInputs(theta0=Uniform(0.0, 2.0)), "theta0"),
+    (lambda: FootprintInputs(CNalpha=0.552), "CNalpha"), (lambda: FootprintInputs(wind_omega=None), "wind_omega"),
+    (lambda: FootprintInputs(z_ground=0.05), "z_ground"), (lambda: FootprintInputs(dt=0.0), "dt"),
+    (lambda: FootprintInputs(max_time=-1.0), "max_time"), (lambda: FootprintInputs(params={}), "params"),
+])
+def test_bad_distributions(make, culprit):
+    with pytest.raises(ValueError, match=culprit):
+        make()
+
+
+# --- CLI -------------------------------------------------------------------------------------------------------
+
+def test_cli_writes_npz_csv_png(tmp_path):
+    out = tmp_path / "fp"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "landing_footprint.py"), "--samples", "300",
+                        "--seed", "2", "--chunk-size", "100", "--theta0-deg", "0", "10", "--omega", "0.4817",
+                        "--cnalpha-normal", "0.552", "0.02", "--out", str(out), "--no-progress"],
+                       check=False, capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    data = np.load(out.with_suffix(".npz"))
+    assert int(data["counts"].sum()) == 300 and data["x"].shape == (300,)
+    csv = out.with_suffix(".csv").read_text().splitlines()
+    assert csv[0].startswith("key,value") and any(line.startswith("LANDED,") for line in csv)
+    assert out.with_suffix(".png").stat().st_size > 10_000
+    assert fp_plot_smoke()
+
+
+def fp_plot_smoke() -> bool:
+    fig = plot_footprint(landing_footprint(50, seed=0, chunk_size=50, inputs=FootprintInputs(y0=Uniform(-1, 1))))
+    return len(fig.axes[0].patches) == 5  # two CEP circles, three ellipses
