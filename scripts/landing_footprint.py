@@ -1,8 +1,8 @@
 """Landing footprint of a random drop ensemble, in-process or on Dask (stochastic.footprint).
 
     python scripts/landing_footprint.py --samples 100000 --seed 1 --out results/footprint
-    python scripts/landing_footprint.py --samples 1000000 --scheduler local:2 --streaming
-    python scripts/landing_footprint.py --samples 100000000 --scheduler tcp://10.0.0.5:8786 --streaming \\
+    python scripts/landing_footprint.py --samples 1000000 --seed 1 --scheduler local:2 --streaming
+    python scripts/landing_footprint.py --samples 100000000 --seed 1 --scheduler tcp://scheduler-host:8786 --streaming \\
         --theta0-deg 0 10 --omega 0.4817 --cnalpha-normal 0.552 0.03
 
 Writes OUT.npz (landings unless --streaming, counts, histogram, summary, chunk metadata), OUT.csv
