@@ -54,11 +54,25 @@ def _drop_stale_caches() -> None:
     except OSError:
         pass
     try:
-        for folder in caches:
-            for f in folder.glob("*.nb[ic]"):
-                f.unlink()
         caches[0].mkdir(exist_ok=True)
-        stamp.write_text(digest)
+        with open(caches[0] / "kernels.lock", "w") as lock:
+            # Processes importing at once (vector-env or Dask workers) take turns, so none deletes a
+            # cache another has just written for the new sources.
+            try:
+                import fcntl
+
+                fcntl.flock(lock, fcntl.LOCK_EX)
+            except ImportError:  # pragma: no cover - not POSIX
+                pass
+            try:
+                if stamp.read_text() == digest:
+                    return
+            except OSError:
+                pass
+            for folder in caches:
+                for f in folder.glob("*.nb[ic]"):
+                    f.unlink(missing_ok=True)
+            stamp.write_text(digest)
     except OSError:  # a read-only install: numba then caches in its user-wide folder, keyed the same way
         pass
 
