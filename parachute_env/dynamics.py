@@ -7,6 +7,21 @@ with elementwise array operations only, so the same source runs
 * on complex arrays (complex-step derivatives: :mod:`parachute_env.stability`), and
 * on scalars inside the numba kernels of :mod:`parachute_env._kernels`, which compile it.
 
+The equations correct the OCR copy of the paper's Eq. (3), whose signs and subscripts are garbled:
+
+1. dw/dt carries +C_T0/(2k) cos(theta) cos(phi): with the printed minus sign no steady glide exists
+   (at theta = 0, alpha = alpha0 the tangential force and the weight must cancel).
+2. dq/dt carries +n u_c/(2 i (1 + R1)): the normal force acts at the canopy, z = -d, so its moment
+   is r x F with that sign; the printed one makes the paper's stable case C_Nalpha = 0.552 unstable.
+3. The cross terms of dw/dt are +q u - p v (rigid-body kinematics), not -p w + q u.
+4. The payload velocity is (u + q e, v - p e, w) = v_O + omega x (0, 0, e).
+5. phi is a state: the paper's phi = atan(cos(theta) psi' / theta') is an identity of the
+   kinematics and cannot determine it (in the paper's cases phi stays 0).
+6. Eq. (8b) has C_Talpha, not C_T0, as its slope factor.
+
+With these the linearised model gives the paper's stability boundary and characteristic
+frequencies (:mod:`parachute_env.stability`).
+
 State vector (nondimensional, earth axes z1 positive down, angles in radians)::
 
     index  name   meaning
