@@ -337,13 +337,34 @@ class _ChunkResult:
     y: np.ndarray | None = None
     status: np.ndarray | None = None
     hist: np.ndarray | None = None
-    sums: np.ndarray | None = None  # n, sx, sy, sxx, sxy, syy about the origin
+    sums: np.ndarray | None = None  # n, mean x, mean y (about the origin), Mxx, Mxy, Myy (about the mean)
 
 
 def _moment_sums(x: np.ndarray, y: np.ndarray, origin) -> np.ndarray:
+    """Count, mean (relative to ``origin``) and central co-moment sums of one chunk: central sums
+    do not cancel however far the origin is from the landings (raw sums about the origin would)."""
+    n = x.size
+    if n == 0:
+        return np.zeros(6)
     dx, dy = x - origin[0], y - origin[1]
-    return np.array([float(x.size), math.fsum(dx), math.fsum(dy), math.fsum(dx * dx), math.fsum(dx * dy),
-                     math.fsum(dy * dy)])
+    mx, my = math.fsum(dx) / n, math.fsum(dy) / n
+    cx, cy = dx - mx, dy - my
+    return np.array([float(n), mx, my, math.fsum(cx * cx), math.fsum(cx * cy), math.fsum(cy * cy)])
+
+
+def _merge_moments(parts: np.ndarray) -> np.ndarray:
+    """Chan et al.'s pairwise update over the chunks in index order (deterministic wherever the
+    chunks ran): the (n, mean, co-moment) of the union."""
+    n, mx, my, sxx, sxy, syy = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    for nb, bx, by, bxx, bxy, byy in parts:
+        if nb == 0:
+            continue
+        tot = n + nb
+        dx, dy = bx - mx, by - my
+        f = n * nb / tot
+        sxx, sxy, syy = sxx + bxx + dx * dx * f, sxy + bxy + dx * dy * f, syy + byy + dy * dy * f
+        mx, my, n = mx + dx * nb / tot, my + dy * nb / tot, tot
+    return np.array([n, mx, my, sxx, sxy, syy])
 
 
 def _run_chunk(index: int, size: int, seed: np.random.SeedSequence, inputs: FootprintInputs,
@@ -504,9 +525,8 @@ class Footprint:
 # --- statistics from a histogram and moment sums ----------------------------------------------------------
 
 def _moments(sums: np.ndarray, origin) -> tuple[np.ndarray, np.ndarray]:
-    n, sx, sy, sxx, sxy, syy = sums
-    mx, my = sx / n, sy / n
-    cov = np.array([[sxx - n * mx * mx, sxy - n * mx * my], [sxy - n * mx * my, syy - n * my * my]]) / (n - 1.0)
+    n, mx, my, sxx, sxy, syy = sums
+    cov = np.array([[sxx, sxy], [sxy, syy]]) / (n - 1.0)
     return np.array([origin[0] + mx, origin[1] + my]), cov
 
 
@@ -523,7 +543,10 @@ def _hist_quantile(r_sorted: np.ndarray, cum: np.ndarray, n: int, q: float) -> f
         return float(r_sorted[np.searchsorted(cum, j + 1)])
 
     lo = order_stat(k)
-    return lo if frac == 0.0 else lo + frac * (order_stat(min(k + 1, n - 1)) - lo)
+    if frac == 0.0 or math.isinf(lo):
+        return lo
+    hi = order_stat(min(k + 1, n - 1))
+    return math.inf if math.isinf(hi) else lo + frac * (hi - lo)
 
 
 def _ellipse_axes(cov: np.ndarray) -> tuple[float, float, float]:
@@ -603,7 +626,10 @@ def _check_seed(seed) -> np.random.SeedSequence:
     if isinstance(seed, np.random.SeedSequence):
         # A fresh copy: spawn() advances the object's child counter, so reusing the caller's own
         # SeedSequence would give other children on a second call.
-        return np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key, pool_size=seed.pool_size)
+        # The chunks hang under a dedicated branch of the caller's tree (spawn key + (2**32 - 1,)), so
+        # they never coincide with the children the caller spawns from the same object for itself.
+        return np.random.SeedSequence(seed.entropy, spawn_key=tuple(seed.spawn_key) + (2**32 - 1,),
+                                      pool_size=seed.pool_size)
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0 (or a numpy.random.SeedSequence), got {seed!r}")
     return np.random.SeedSequence(int(seed))
@@ -767,7 +793,7 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
     n_failed = n_samples - count_dict["LANDED"]
 
     if streaming:
-        total = np.array([math.fsum(sums[:, k]) for k in range(6)])
+        total = _merge_moments(sums)
         if int(total[0]) != count_dict["LANDED"]:
             raise RuntimeError(f"moment count {int(total[0])} != landed count {count_dict['LANDED']}")
         summary = _histogram_summary(hist, spec.x_edges, spec.y_edges, total, spec.origin, n_failed)

@@ -77,10 +77,29 @@ def test_seed_reproducible_and_seeds_differ():
     _same(a, b)
     c = landing_footprint(400, seed=6, **kw)
     assert not np.any(a.x == c.x)
-    # A SeedSequence object can be passed twice: the call does not consume its children.
+    # A SeedSequence object can be passed twice: the call does not consume its children, and its
+    # chunks never share a stream with children the caller spawns from it for other uses.
     ss = np.random.SeedSequence(5)
+    mine = ss.spawn(2)
     _same(landing_footprint(400, seed=ss, **kw), landing_footprint(400, seed=ss, **kw))
-    _same(a, landing_footprint(400, seed=ss, **kw))
+    chunk0 = np.random.SeedSequence(5, spawn_key=(2**32 - 1,)).spawn(1)[0]
+    ours = np.random.default_rng(chunk0).random(4)
+    assert not any(np.array_equal(ours, np.random.default_rng(m).random(4)) for m in mine)
+
+
+def test_streaming_quantiles_and_moments_are_robust():
+    # More than half of the landings outside a tight extent: CEP is infinite (with a warning), not NaN.
+    with pytest.warns(RuntimeWarning):
+        fp = landing_footprint(1000, seed=1, chunk_size=500, streaming=True, extent=((94.0, 94.05), (-1.0, 1.0)))
+    assert fp.hist_outside > 500 and math.isinf(fp.summary.cep50)
+    # An extent centred far from the landings: central moment sums do not cancel.
+    inputs = FootprintInputs(theta0=Fixed(0.0), x0=Normal(0.0, 1e-3), y0=Uniform(-1e-3, 1e-3), **CALM)
+    ref = landing_footprint(2000, seed=3, chunk_size=700, inputs=inputs)
+    m = ref.summary.mean[0]
+    far = landing_footprint(2000, seed=3, chunk_size=700, inputs=inputs, streaming=True,
+                            extent=((m - 2000.0, m + 0.01), (-0.01, 0.01)))
+    assert far.hist_outside == 0
+    np.testing.assert_allclose(far.summary.cov, ref.summary.cov, rtol=1e-9, atol=1e-18)
 
 
 def test_documented_seed_protocol_and_per_drop_cnalpha():
