@@ -278,6 +278,10 @@ class FootprintInputs:
         if not isinstance(self.params, GlideParams):
             raise ValueError(f"FootprintInputs.params must be a GlideParams, got {type(self.params).__name__}")  # noqa: TRY004 (SPEC 3: ValueError)
         object.__setattr__(self, "z_ground", _real("FootprintInputs.z_ground", self.z_ground))
+        if isinstance(self.CNalpha, Fixed) and self.CNalpha.value != self.params.CNalpha:
+            # The CNalpha input is what the drops fly; a different params.CNalpha would be ignored.
+            raise ValueError(f"FootprintInputs: params.CNalpha = {self.params.CNalpha} is replaced by the CNalpha input "
+                             f"({self.CNalpha}); pass CNalpha=Fixed({self.params.CNalpha}) (or a distribution)")
         if self.z_ground <= self.params.e:
             raise ValueError(f"FootprintInputs.z_ground must lie below every start (> e = {self.params.e}), "
                              f"got {self.z_ground}")

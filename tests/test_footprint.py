@@ -307,3 +307,9 @@ def test_cli_writes_npz_csv_png(tmp_path):
 def fp_plot_smoke() -> bool:
     fig = plot_footprint(landing_footprint(50, seed=0, chunk_size=50, inputs=FootprintInputs(y0=Uniform(-1, 1))))
     return len(fig.axes[0].patches) == 5  # two CEP circles, three ellipses
+
+
+def test_a_params_cnalpha_that_would_be_ignored_is_refused():
+    with pytest.raises(ValueError, match="params.CNalpha"):
+        FootprintInputs(params=GlideParams(CNalpha=0.3))
+    assert FootprintInputs(params=GlideParams(CNalpha=0.3), CNalpha=Fixed(0.3)).CNalpha == Fixed(0.3)
