@@ -1,4 +1,5 @@
 """Steering controllers and Stable-Baselines3 training on top of the ParachuteGlide environments.
 
-Built in a later issue; the package exists so the layout of the project is in place.
+* :class:`agents.vec_adapter.NativeVecEnvAdapter`: SB3's ``VecEnv`` over the native Gymnasium
+  vector env, so SB3 trains on the batched physics.
 """

@@ -1,0 +1,125 @@
+"""Stable-Baselines3's ``VecEnv`` interface over a native Gymnasium ``VectorEnv``.
+
+SB3 steps its own ``VecEnv`` type and cannot use a Gymnasium ``VectorEnv`` directly; wrapping the
+single env in SB3's ``DummyVecEnv`` would step the parachutes one by one in Python. This adapter
+keeps the batched physics (:class:`parachute_env.envs.ParachuteGlideVectorEnv`, one compiled call
+for all parachutes) and translates the two contracts:
+
+* Gymnasium's native env autoresets on the NEXT step; SB3 expects the SAME step: when an episode
+  ends, ``step_wait`` returns the first observation of the next episode, the last one in
+  ``infos[i]["terminal_observation"]``, and ``infos[i]["TimeLimit.truncated"]`` True when the end
+  was a truncation. The adapter restarts the ended parachutes at once with
+  ``reset(options={"reset_mask": ended})``, so no action is ever spent on a restart step.
+* ``reset()`` returns observations only; seeds set with ``seed(s)`` (sub-env i gets s + i) and
+  options set with ``set_options`` go to the next reset, as SB3 documents.
+
+The end-of-episode entries of the native env's info (``landing_point``, ``miss_distance``,
+``termination_reason``, ...) are passed on in ``infos[i]`` for the env that ended.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
+
+__all__ = ["NativeVecEnvAdapter"]
+
+
+class NativeVecEnvAdapter(VecEnv):
+    """SB3 ``VecEnv`` over a Gymnasium ``VectorEnv`` with autoreset mode NEXT_STEP.
+
+    Parameters
+    ----------
+    venv : gymnasium.vector.VectorEnv
+        For instance ``gym.make_vec("ParachuteGlide-v0", num_envs=64,
+        vectorization_mode="vector_entry_point")``.
+
+    >>> import gymnasium as gym, parachute_env
+    >>> venv = gym.make_vec("ParachuteGlide-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    >>> env = NativeVecEnvAdapter(venv)
+    >>> env.reset().shape
+    (4, 14)
+    """
+
+    def __init__(self, venv):
+        self.venv = venv
+        base = venv.unwrapped if hasattr(venv, "unwrapped") else venv
+        mode = base.metadata.get("autoreset_mode")
+        if mode is not None and getattr(mode, "value", mode) != "NextStep":
+            raise ValueError(f"the adapter needs a vector env with autoreset mode NEXT_STEP, got {mode!r}")
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._actions: np.ndarray | None = None
+        self._obs: np.ndarray | None = None
+
+    # --- the SB3 contract ------------------------------------------------------------------------
+
+    def reset(self) -> np.ndarray:
+        seeds = self._seeds if any(s is not None for s in self._seeds) else None
+        options = self._options[0] if self._options and self._options[0] else None
+        obs, info = self.venv.reset(seed=seeds, options=options)
+        self.reset_infos = [self._row(info, i) for i in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        self._obs = obs
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+        self._actions = None
+        ended = np.asarray(terminated) | np.asarray(truncated)
+        infos = [self._row(info, i) for i in range(self.num_envs)]
+        if ended.any():
+            for i in np.flatnonzero(ended):
+                infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            # SB3 restarts at once (same step): start the ended parachutes anew now.
+            reset_obs, _ = self.venv.reset(options={"reset_mask": ended})
+            obs = np.where(ended[:, None], reset_obs, obs)
+        self._obs = obs
+        return obs, np.asarray(rewards, dtype=np.float32), ended, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        value = getattr(self.venv.unwrapped if hasattr(self.venv, "unwrapped") else self.venv, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.venv.unwrapped if hasattr(self.venv, "unwrapped") else self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        raise NotImplementedError(f"a native vector env has no sub-env objects to call {method_name!r} on")
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self):
+        raise NotImplementedError("the native vector env does not render; render a single env")
+
+    # --- helpers ---------------------------------------------------------------------------------
+
+    def _get_indices(self, indices):
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return indices
+
+    def _row(self, info: dict, i: int) -> dict:
+        """Env i's entries of a Gymnasium vector info dict (keys with their "_key" mask set)."""
+        row = {}
+        for key, value in info.items():
+            if key.startswith("_"):
+                continue
+            mask = info.get("_" + key)
+            if mask is None or mask[i]:
+                row[key] = value[i]
+        return row

@@ -1,0 +1,78 @@
+"""The SB3 VecEnv adapter over the native vector env: SB3's contract, checked against single envs."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import parachute_env  # noqa: F401
+from agents.vec_adapter import NativeVecEnvAdapter
+
+
+def make(n, **cfg):
+    return NativeVecEnvAdapter(gym.make_vec("ParachuteGlide-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                                            **cfg))
+
+
+def test_same_step_autoreset_matches_single_envs():
+    n, seed, limit = 3, 40, 60
+    cfg = {"max_episode_steps": limit}
+    env = make(n, **cfg)
+    env.seed(seed)
+    obs = env.reset()
+    singles = [gym.make("ParachuteGlide-v0", config=cfg) for _ in range(n)]
+    ref = np.array([s.reset(seed=seed + i)[0] for i, s in enumerate(singles)])
+    np.testing.assert_array_equal(obs, ref)
+    rng = np.random.default_rng(1)
+    ends = {"landed": 0, "time_limit": 0}
+    for _ in range(400):
+        a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        obs, rew, done, infos = env.step(a)
+        for i, s in enumerate(singles):
+            o, r, te, tr, info = s.step(a[i])
+            assert rew[i] == pytest.approx(r, abs=1e-6) and done[i] == (te or tr)
+            if te or tr:
+                # SB3's contract: the last observation in the info, the next episode's first in obs.
+                np.testing.assert_array_equal(infos[i]["terminal_observation"], o)
+                assert infos[i]["TimeLimit.truncated"] == (tr and not te)
+                assert infos[i]["termination_reason"] == info["termination_reason"]
+                np.testing.assert_array_equal(infos[i]["landing_point"], info["landing_point"])
+                ends[info["termination_reason"]] = ends.get(info["termination_reason"], 0) + 1
+                o, _ = s.reset()
+            np.testing.assert_array_equal(obs[i], o)
+    assert ends["time_limit"] > 0  # 60 steps are shorter than a descent: every episode truncates
+
+
+def test_landing_is_not_a_truncation():
+    env = make(2)
+    env.seed(0)
+    env.reset()
+    while True:
+        _, _, done, infos = env.step(np.zeros((2, 2), np.float32))
+        if done.any():
+            i = int(np.flatnonzero(done)[0])
+            assert infos[i]["termination_reason"] == "landed" and infos[i]["TimeLimit.truncated"] is False
+            break
+
+
+def test_vecenv_interface_and_sb3_training_smoke():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    env = make(8)
+    assert env.env_is_wrapped(gym.Wrapper) == [False] * 8
+    assert env.get_attr("num_envs") == [8] * 8
+    with pytest.raises(NotImplementedError):
+        env.env_method("render")
+    venv = VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=True)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=2, seed=0, device="cpu")
+    model.learn(1024)
+    obs = venv.reset()
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (8, 2) and np.all(np.isfinite(action))
+
+
+def test_refuses_a_same_step_vector_env():
+    venv = gym.make_vec("CartPole-v1", num_envs=2, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP})
+    with pytest.raises(ValueError, match="NEXT_STEP"):
+        NativeVecEnvAdapter(venv)
