@@ -1,0 +1,98 @@
+"""Landing-miss statistics of a steering policy on ParachuteGlide-v0 (issue: evaluation).
+
+:func:`evaluate` flies ``episodes`` parachutes from seed ``seed`` in one native vector env (sub-env
+i replays the single env reset with ``seed + i``), each exactly one episode, under a batched policy
+``policy(obs (N, 14)) -> actions (N, 2)``, and reports the miss statistics. The same seed gives the
+same starts, winds and targets to every policy, so their numbers compare episode for episode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+
+import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
+
+__all__ = ["Evaluation", "evaluate", "zero_policy"]
+
+
+def zero_policy(obs: np.ndarray) -> np.ndarray:
+    """The paper's uncontrolled parachute."""
+    return np.zeros((np.shape(obs)[0], 2), dtype=np.float32)
+
+
+@dataclasses.dataclass
+class Evaluation:
+    """Per-episode results (``miss`` (N,), ``offset`` (N, 2) landing point minus target,
+    ``reason`` (N,), ``effort`` (N,)) and their statistics (:meth:`summary`). Failed episodes
+    (any end but "landed") count in ``failure_rate`` and are left out of the miss statistics."""
+
+    miss: np.ndarray
+    offset: np.ndarray
+    reason: np.ndarray
+    effort: np.ndarray
+    reach: float
+    target: np.ndarray
+
+    @property
+    def landed(self) -> np.ndarray:
+        return self.reason == "landed"
+
+    def summary(self) -> dict:
+        m = self.miss[self.landed]
+        stats = {
+            "episodes": int(self.miss.size),
+            "median_miss": float(np.median(m)) if m.size else float("inf"),
+            "mean_miss": float(np.mean(m)) if m.size else float("inf"),
+            # CEP about the target (the aim point): the radius holding 50 / 90 % of the landings.
+            "cep50": float(np.quantile(m, 0.5)) if m.size else float("inf"),
+            "cep90": float(np.quantile(m, 0.9)) if m.size else float("inf"),
+            "failure_rate": float(np.mean(~self.landed)),
+            "control_effort": float(np.mean(self.effort)),
+            "reach_radius": self.reach,
+        }
+        stats["cep50_fraction_of_reach"] = stats["cep50"] / self.reach
+        stats["cep90_fraction_of_reach"] = stats["cep90"] / self.reach
+        return stats
+
+
+def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, seed: int = 0,
+             config: dict | None = None, max_steps: int | None = None) -> Evaluation:
+    """Fly ``episodes`` episodes (one per sub-env) under ``policy`` and collect their ends."""
+    if int(episodes) != episodes or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    envs = gym.make_vec("ParachuteGlide-v0", num_envs=int(episodes), vectorization_mode="vector_entry_point",
+                        config=config)
+    base = envs.unwrapped
+    limit = max_steps if max_steps is not None else base.max_episode_steps
+    obs, _ = envs.reset(seed=seed)
+    n = int(episodes)
+    done = np.zeros(n, dtype=bool)
+    miss = np.full(n, np.nan)
+    offset = np.full((n, 2), np.nan)
+    reason = np.full(n, None, dtype=object)
+    effort = np.full(n, np.nan)
+    targets = base._task.target.copy()
+    for _ in range(limit + 1):
+        actions = np.asarray(policy(obs), dtype=np.float32)
+        if actions.shape != (n, 2) or not np.all(np.isfinite(actions)):
+            raise ValueError(f"policy must return finite actions of shape ({n}, 2), got {actions.shape}")
+        obs, _, term, trunc, info = envs.step(actions)
+        ended = (term | trunc) & ~done
+        if ended.any():
+            for i in np.flatnonzero(ended):
+                miss[i] = info["miss_distance"][i]
+                offset[i] = info["landing_point"][i] - targets[i]
+                reason[i] = info["termination_reason"][i]
+                effort[i] = info["control_effort"][i]
+            done |= ended
+        if done.all():
+            break
+    if not done.all():
+        raise RuntimeError(f"{int((~done).sum())} episodes did not end within {limit} steps")
+    reach = base.config["z_ground"] * base.config["params"].glide_ratio
+    envs.close()
+    return Evaluation(miss=miss, offset=offset, reason=reason, effort=effort, reach=reach, target=targets)

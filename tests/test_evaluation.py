@@ -1,0 +1,32 @@
+import numpy as np
+
+from agents.evaluation import evaluate, zero_policy
+from parachute_env import GlideParams
+from parachute_env.dynamics import initial_state
+from parachute_env.simulate import descend
+from parachute_env.wind import AltitudePeriodicWind
+
+
+def test_uncontrolled_evaluation_lands_where_descend_says():
+    ev = evaluate(zero_policy, episodes=12, seed=5)
+    s = ev.summary()
+    assert s["episodes"] == 12 and s["failure_rate"] == 0.0 and s["control_effort"] == 0.0
+    assert np.all(ev.landed)
+    # The uncontrolled glide lands R = 60 tan(alpha0) beyond the wind-drift point, and the targets
+    # lie within R/2 of it: every miss lies in [R/2, 3R/2].
+    R = 60 * GlideParams().glide_ratio
+    assert np.all((ev.miss > R / 2 - 1) & (ev.miss < 1.5 * R + 1))
+    assert abs(s["reach_radius"] - R) < 1e-12
+    # theta0 = 0 with a known target: the landing point is the steady glide's in the default wind.
+    ev0 = evaluate(zero_policy, episodes=1, seed=0, config={"theta0_range": (0.0, 1e-12)})
+    x = descend(initial_state(0.0), None, AltitudePeriodicWind()).x_land[0, [3, 4]]
+    np.testing.assert_allclose(ev0.offset[0] + ev0.target[0], x, atol=1e-8)
+    assert abs(np.hypot(*ev0.offset[0]) - ev0.miss[0]) < 1e-9
+
+
+def test_statistics_against_a_closed_form():
+    # A policy-independent check of the CEP definition: quantiles of the misses about the target.
+    ev = evaluate(zero_policy, episodes=30, seed=9)
+    s = ev.summary()
+    assert s["cep50"] == np.quantile(ev.miss, 0.5) and s["cep90"] == np.quantile(ev.miss, 0.9)
+    assert s["median_miss"] == s["cep50"] and s["cep50_fraction_of_reach"] == s["cep50"] / s["reach_radius"]
