@@ -44,3 +44,15 @@ def test_bench_runs_and_backends_agree(tmp_path):
 def test_bench_env_part_runs():
     out = load("bench").main(["--only", "env", "--env-steps", "300", "--vec-n", "64", "--vec-steps", "20"])["env"]
     assert out["glide_step_us"] > 0 and out["cartpole_step_us"] > 0 and out["vec_env_steps_per_s"] > 0
+
+
+def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
+    out = load("evaluate_agent").main(["--episodes", "16", "--seed", "3", "--json", str(tmp_path / "e.json"),
+                                       "--plot", str(tmp_path / "e.png")])
+    saved = json.loads((tmp_path / "e.json").read_text())
+    assert set(saved) == {"uncontrolled", "heuristic"} and saved == json.loads(json.dumps(out))
+    for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
+        assert key in saved["heuristic"]
+    assert saved["heuristic"]["median_miss"] < 0.5 * saved["uncontrolled"]["median_miss"]
+    assert saved["heuristic"]["failure_rate"] <= saved["uncontrolled"]["failure_rate"]
+    assert (tmp_path / "e.png").stat().st_size > 5000

@@ -1,0 +1,68 @@
+"""Landing-miss statistics of the uncontrolled parachute and the guidance baseline on the same
+seeded episodes: `python scripts/evaluate_agent.py --episodes 100 --seed 1000 --json eval.json`.
+
+Each controller flies the same N episodes (sub-env i of one native vector env replays the single
+env reset with seed + i). The JSON has a top-level key per controller holding median_miss,
+mean_miss, cep50, cep90 (about the target, in L), failure_rate, control_effort, and CEP50/CEP90 as
+fractions of the reach radius z_ground tan(alpha0). ``--plot`` writes the landing scatter relative
+to the target with the CEP circles. (Trained SB3 policies join as a third entry with their issue.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+import numpy as np
+
+from agents.evaluation import evaluate, zero_policy
+from agents.heuristic import GuidanceController
+
+
+def plot(evals: dict, path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(evals), figsize=(5 * len(evals), 4.6))
+    for ax, (name, ev) in zip(np.atleast_1d(axes), evals.items()):
+        s = ev.summary()
+        ax.plot(ev.offset[ev.landed, 0], ev.offset[ev.landed, 1], ".", ms=4)
+        ax.plot(0, 0, "r+", ms=14, mew=2)
+        t = np.linspace(0, 2 * np.pi, 200)
+        for r, ls in ((s["cep50"], "--"), (s["cep90"], ":")):
+            ax.plot(r * np.cos(t), r * np.sin(t), "k", ls=ls, lw=1)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"{name}: CEP50 {s['cep50']:.2f} L, CEP90 {s['cep90']:.2f} L", fontsize=9)
+        ax.set_xlabel("x1 - target [L]")
+        ax.set_ylabel("y1 - target [L]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--json", type=pathlib.Path, default=None)
+    ap.add_argument("--plot", type=pathlib.Path, default=None, help="landing scatter PNG")
+    args = ap.parse_args(argv)
+    evals = {"uncontrolled": evaluate(zero_policy, args.episodes, args.seed),
+             "heuristic": evaluate(GuidanceController(), args.episodes, args.seed)}
+    out = {name: ev.summary() for name, ev in evals.items()}
+    for name, s in out.items():
+        print(f"{name:>12}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
+              f"({100 * s['cep50_fraction_of_reach']:.1f} % of reach)  CEP90 {s['cep90']:7.3f}  "
+              f"failures {100 * s['failure_rate']:.0f} %  effort {s['control_effort']:.2f}")
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2))
+    if args.plot:
+        plot(evals, args.plot)
+    return out
+
+
+if __name__ == "__main__":
+    main()
