@@ -245,7 +245,8 @@ def test_streaming_matches_the_samples():
         assert e_s.semi_minor == pytest.approx(e_f.semi_minor, rel=1e-9)
     # A too-small extent loses nothing: the landings outside are counted, the moments stay exact.
     m = full.summary.mean
-    tight = landing_footprint(2000, streaming=True, extent=((m[0] - 0.05, m[0] + 0.05), (-0.3, 0.3)), **kw)
+    with pytest.warns(RuntimeWarning, match="widen the extent"):  # its CEP90 reaches the edge, and says so
+        tight = landing_footprint(2000, streaming=True, extent=((m[0] - 0.05, m[0] + 0.05), (-0.3, 0.3)), **kw)
     inside = (np.abs(full.x - m[0]) <= 0.05) & (np.abs(full.y) <= 0.3)
     assert tight.hist.sum() == np.count_nonzero(inside) and tight.hist_outside == np.count_nonzero(full.ok & ~inside)
     np.testing.assert_allclose(tight.summary.cov, full.summary.cov, rtol=1e-9, atol=1e-13)
