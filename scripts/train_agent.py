@@ -1,0 +1,61 @@
+"""Train a PPO or SAC policy on ParachuteGlide-v0 over the batched physics.
+
+    python scripts/train_agent.py --algo ppo --steps 2000000 --n-envs 64 --seed 0 --out policies/ppo
+    python scripts/train_agent.py --algo sac --steps 300000 --n-envs 16 --tensorboard runs/
+
+Writes OUT/model.zip and OUT/vecnormalize.pkl (load with agents.training.load_policy), evaluation
+logs (OUT/evaluations.npz, the best model) and checkpoints. Every hyper-parameter is a flag; the
+ones not given keep Stable-Baselines3's defaults.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+from agents.training import ALGOS, save_policy, train
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--algo", choices=ALGOS, default="ppo")
+    ap.add_argument("--steps", type=int, default=1_000_000, help="total environment steps")
+    ap.add_argument("--n-envs", type=int, default=64, help="parachutes per rollout (one batched physics call)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("policies/latest"))
+    ap.add_argument("--eval-freq", type=int, default=100_000, help="environment steps between evaluations (0: off)")
+    ap.add_argument("--eval-episodes", type=int, default=64)
+    ap.add_argument("--checkpoint-freq", type=int, default=0, help="environment steps between checkpoints (0: off)")
+    ap.add_argument("--tensorboard", type=str, default=None, help="TensorBoard log folder")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--learning-rate", type=float)
+    ap.add_argument("--gamma", type=float)
+    ap.add_argument("--batch-size", type=int)
+    ap.add_argument("--n-steps", type=int, help="PPO: steps per env per rollout")
+    ap.add_argument("--n-epochs", type=int, help="PPO")
+    ap.add_argument("--ent-coef", type=float, help="PPO")
+    ap.add_argument("--clip-range", type=float, help="PPO")
+    ap.add_argument("--gae-lambda", type=float, help="PPO")
+    ap.add_argument("--buffer-size", type=int, help="SAC")
+    ap.add_argument("--learning-starts", type=int, help="SAC")
+    ap.add_argument("--tau", type=float, help="SAC")
+    ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
+    args = ap.parse_args(argv)
+    names = ["learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "clip_range", "gae_lambda",
+             "buffer_size", "learning_starts", "tau"]
+    hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
+    if args.net_arch:
+        hp["policy_kwargs"] = {"net_arch": list(args.net_arch)}
+    model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, hyperparams=hp, out_dir=args.out,
+                           eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
+                           checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
+                           progress_bar=not args.no_progress)
+    save_policy(model, vecnorm, args.out)
+    (args.out / "train_args.json").write_text(json.dumps({k: str(v) for k, v in vars(args).items()}, indent=2))
+    print(f"saved {args.out / 'model.zip'} and {args.out / 'vecnormalize.pkl'}")
+    return model
+
+
+if __name__ == "__main__":
+    main()
