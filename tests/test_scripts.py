@@ -56,3 +56,9 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     assert saved["heuristic"]["median_miss"] < 0.5 * saved["uncontrolled"]["median_miss"]
     assert saved["heuristic"]["failure_rate"] <= saved["uncontrolled"]["failure_rate"]
     assert (tmp_path / "e.png").stat().st_size > 5000
+
+
+def test_bench_training_runs():
+    out = load("bench_training").main(["--n-envs", "8", "--steps", "512"])
+    assert set(out) == {"native adapter", "DummyVecEnv"}
+    assert all(v["training_steps_per_s"] > 0 and v["rollout_steps_per_s"] > 0 for v in out.values())
