@@ -41,6 +41,9 @@ def main(argv=None):
     ap.add_argument("--learning-starts", type=int, help="SAC")
     ap.add_argument("--tau", type=float, help="SAC")
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
+    ap.add_argument("--env-config", type=json.loads, default=None,
+                    help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\' (the reward only: '
+                         "a policy must keep the default observation space to be evaluated on the default env)")
     args = ap.parse_args(argv)
     names = ["learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "clip_range", "gae_lambda",
              "buffer_size", "learning_starts", "tau"]
@@ -48,6 +51,7 @@ def main(argv=None):
     if args.net_arch:
         hp["policy_kwargs"] = {"net_arch": list(args.net_arch)}
     model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, hyperparams=hp, out_dir=args.out,
+                           config=args.env_config,
                            eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                            checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                            progress_bar=not args.no_progress)
