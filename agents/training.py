@@ -19,10 +19,12 @@ import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
 
 from .vec_adapter import NativeVecEnvAdapter
 
-__all__ = ["make_vec_env", "train", "save_policy", "load_policy", "ALGOS"]
+__all__ = ["make_vec_env", "train", "save_policy", "load_policy", "ALGOS", "DEFAULT_POLICY"]
 
 ALGOS = ("ppo", "sac")
 MODEL_FILE, NORM_FILE = "model.zip", "vecnormalize.pkl"
+#: The policy scripts/evaluate_agent.py uses by default (its train_args.json says how it was trained).
+DEFAULT_POLICY = pathlib.Path(__file__).resolve().parent / "policies" / "ppo"
 
 
 def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training: bool = True,

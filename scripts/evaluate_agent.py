@@ -1,11 +1,14 @@
-"""Landing-miss statistics of the uncontrolled parachute and the guidance baseline on the same
-seeded episodes: `python scripts/evaluate_agent.py --episodes 100 --seed 1000 --json eval.json`.
+"""Landing-miss statistics of the uncontrolled parachute, the guidance baseline and the trained
+policy on the same seeded episodes:
+`python scripts/evaluate_agent.py --episodes 100 --seed 1000 --json eval.json`.
 
 Each controller flies the same N episodes (sub-env i of one native vector env replays the single
 env reset with seed + i). The JSON has a top-level key per controller holding median_miss,
 mean_miss, cep50, cep90 (about the target, in L), failure_rate, control_effort, and CEP50/CEP90 as
 fractions of the reach radius z_ground tan(alpha0). ``--plot`` writes the landing scatter relative
-to the target with the CEP circles. (Trained SB3 policies join as a third entry with their issue.)
+to the target with the CEP circles, ``--curve`` the policy's training curve (its evaluations.npz).
+The policy defaults to the one shipped in ``agents/policies/ppo`` (reproduced by the command in its
+``train_args.json``); ``--policy DIR`` evaluates another, ``--no-policy`` leaves it out.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 
 from agents.evaluation import evaluate, zero_policy
 from agents.heuristic import GuidanceController
+from agents.training import DEFAULT_POLICY, load_policy
 
 
 def plot(evals: dict, path: pathlib.Path) -> None:
@@ -49,9 +53,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--json", type=pathlib.Path, default=None)
     ap.add_argument("--plot", type=pathlib.Path, default=None, help="landing scatter PNG")
+    ap.add_argument("--curve", type=pathlib.Path, default=None, help="training-curve PNG of the policy")
+    ap.add_argument("--policy", type=pathlib.Path, default=DEFAULT_POLICY, help="policy folder (model.zip, vecnormalize.pkl)")
+    ap.add_argument("--no-policy", action="store_true")
     args = ap.parse_args(argv)
     evals = {"uncontrolled": evaluate(zero_policy, args.episodes, args.seed),
              "heuristic": evaluate(GuidanceController(), args.episodes, args.seed)}
+    if not args.no_policy:
+        evals["policy"] = evaluate(load_policy(args.policy), args.episodes, args.seed)
     out = {name: ev.summary() for name, ev in evals.items()}
     for name, s in out.items():
         print(f"{name:>12}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
@@ -61,7 +70,31 @@ def main(argv=None) -> dict:
         args.json.write_text(json.dumps(out, indent=2))
     if args.plot:
         plot(evals, args.plot)
+    if args.curve and not args.no_policy:
+        curve(args.policy / "evaluations.npz", args.curve)
     return out
+
+
+def curve(npz: pathlib.Path, path: pathlib.Path) -> None:
+    """Mean evaluation return against training steps (SB3's EvalCallback log)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not npz.is_file():
+        raise FileNotFoundError(f"no training log {npz}: train with scripts/train_agent.py --eval-freq N")
+    d = np.load(npz)
+    r = d["results"]
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    ax.plot(d["timesteps"], r.mean(axis=1), "o-")
+    ax.fill_between(d["timesteps"], r.mean(axis=1) - r.std(axis=1), r.mean(axis=1) + r.std(axis=1), alpha=0.3)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("evaluation return")
+    ax.set_title("training curve")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

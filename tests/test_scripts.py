@@ -48,14 +48,22 @@ def test_bench_env_part_runs():
 
 def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     out = load("evaluate_agent").main(["--episodes", "16", "--seed", "3", "--json", str(tmp_path / "e.json"),
-                                       "--plot", str(tmp_path / "e.png")])
+                                       "--plot", str(tmp_path / "e.png"), "--curve", str(tmp_path / "c.png")])
+    assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
-    assert set(saved) == {"uncontrolled", "heuristic"} and saved == json.loads(json.dumps(out))
-    for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
-        assert key in saved["heuristic"]
-    assert saved["heuristic"]["median_miss"] < 0.5 * saved["uncontrolled"]["median_miss"]
-    assert saved["heuristic"]["failure_rate"] <= saved["uncontrolled"]["failure_rate"]
+    assert set(saved) == {"uncontrolled", "heuristic", "policy"} and saved == json.loads(json.dumps(out))
+    for name in ("heuristic", "policy"):
+        for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
+            assert key in saved[name]
+        # Both steer: at most half the uncontrolled parachute's median miss, and no more failures.
+        assert saved[name]["median_miss"] < 0.5 * saved["uncontrolled"]["median_miss"]
+        assert saved[name]["failure_rate"] <= saved["uncontrolled"]["failure_rate"]
     assert (tmp_path / "e.png").stat().st_size > 5000
+
+
+def test_evaluate_agent_names_a_missing_policy(tmp_path):
+    with pytest.raises(FileNotFoundError, match="model.zip"):
+        load("evaluate_agent").main(["--episodes", "2", "--policy", str(tmp_path)])
 
 
 def test_bench_training_runs():
