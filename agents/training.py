@@ -27,9 +27,41 @@ MODEL_FILE, NORM_FILE = "model.zip", "vecnormalize.pkl"
 DEFAULT_POLICY = pathlib.Path(__file__).resolve().parent / "policies" / "ppo"
 
 
+def _residual_wrapper():
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from .heuristic import GuidanceController
+
+    class ResidualGuidance(VecEnvWrapper):
+        """Actions = clip(guidance(obs) + scale * policy action, -1, 1): the agent learns a correction
+        of the guidance baseline (a zero policy flies the baseline exactly)."""
+
+        def __init__(self, venv, scale: float):
+            super().__init__(venv)
+            self.scale = float(scale)
+            self.guidance = GuidanceController()
+            self._obs = None
+
+        def reset(self):
+            self._obs = self.venv.reset()
+            return self._obs
+
+        def step_async(self, actions):
+            base = self.guidance(self._obs)
+            self.venv.step_async(np.clip(base + self.scale * np.asarray(actions), -1.0, 1.0))
+
+        def step_wait(self):
+            obs, rew, done, infos = self.venv.step_wait()
+            self._obs = obs
+            return obs, rew, done, infos
+
+    return ResidualGuidance
+
+
 def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training: bool = True,
-                 norm_reward: bool = True):
-    """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i)."""
+                 norm_reward: bool = True, residual_scale: float = 0.0):
+    """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
+    ``residual_scale`` > 0 makes the agent's action a correction added to the guidance baseline."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     if int(n_envs) != n_envs or n_envs < 1:
@@ -38,6 +70,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training
                         config=config)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
+    if residual_scale:
+        env = _residual_wrapper()(env, residual_scale)
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
                         gamma=0.99)
 
@@ -45,7 +79,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training
 def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64, seed: int = 0,
           config: dict | None = None, hyperparams: dict[str, Any] | None = None, out_dir=None,
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
-          progress_bar: bool = False, verbose: int = 0):
+          progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
@@ -58,14 +92,15 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     if int(total_timesteps) != total_timesteps or total_timesteps < 1:
         raise ValueError(f"total_timesteps must be an integer >= 1, got {total_timesteps!r}")
-    env = make_vec_env(n_envs, seed, config)
+    env = make_vec_env(n_envs, seed, config, residual_scale=residual_scale)
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
     model = cls("MlpPolicy", env, seed=seed, device="cpu", tensorboard_log=tensorboard, verbose=verbose, **kwargs)
     callbacks = []
     out = pathlib.Path(out_dir) if out_dir is not None else None
     if eval_freq:
-        eval_env = make_vec_env(min(int(eval_episodes), 256), seed + 10**6, config, training=False)
+        eval_env = make_vec_env(min(int(eval_episodes), 256), seed + 10**6, config, training=False,
+                                residual_scale=residual_scale)
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=int(eval_episodes),
                                       eval_freq=max(1, int(eval_freq) // int(n_envs)),
                                       best_model_save_path=str(out) if out else None,
@@ -78,12 +113,16 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     return model, env
 
 
-def save_policy(model, vecnorm, path) -> pathlib.Path:
-    """Write ``model.zip`` and ``vecnormalize.pkl`` into the folder ``path``."""
+def save_policy(model, vecnorm, path, residual_scale: float = 0.0) -> pathlib.Path:
+    """Write ``model.zip``, ``vecnormalize.pkl`` (and ``residual.json`` for a residual policy)."""
+    import json
+
     path = pathlib.Path(path)
     path.mkdir(parents=True, exist_ok=True)
     model.save(path / MODEL_FILE)
     vecnorm.save(str(path / NORM_FILE))
+    if residual_scale:
+        (path / "residual.json").write_text(json.dumps({"residual_scale": float(residual_scale)}))
     return path
 
 
@@ -119,8 +158,21 @@ def load_policy(path, config: dict | None = None) -> Callable[[np.ndarray], np.n
     norm.training = False
     norm.norm_reward = False
 
+    scale = 0.0
+    if (path / "residual.json").is_file():
+        import json
+
+        from .heuristic import GuidanceController
+
+        scale = float(json.loads((path / "residual.json").read_text())["residual_scale"])
+        guidance = GuidanceController()
+
     def policy(obs: np.ndarray) -> np.ndarray:
-        action, _ = model.predict(norm.normalize_obs(np.asarray(obs, dtype=np.float32)), deterministic=True)
-        return np.asarray(action, dtype=np.float32)
+        obs = np.asarray(obs, dtype=np.float32)
+        action, _ = model.predict(norm.normalize_obs(obs), deterministic=True)
+        action = np.asarray(action, dtype=np.float32)
+        if scale:
+            action = np.clip(guidance(obs) + scale * action, -1.0, 1.0).astype(np.float32)
+        return action
 
     return policy

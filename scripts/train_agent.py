@@ -41,6 +41,8 @@ def main(argv=None):
     ap.add_argument("--learning-starts", type=int, help="SAC")
     ap.add_argument("--tau", type=float, help="SAC")
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
+    ap.add_argument("--residual-scale", type=float, default=0.0,
+                    help="> 0: learn a correction added to the guidance baseline, action = guidance + scale * policy")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\' (the reward only: '
                          "a policy must keep the default observation space to be evaluated on the default env)")
@@ -51,11 +53,11 @@ def main(argv=None):
     if args.net_arch:
         hp["policy_kwargs"] = {"net_arch": list(args.net_arch)}
     model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, hyperparams=hp, out_dir=args.out,
-                           config=args.env_config,
+                           config=args.env_config, residual_scale=args.residual_scale,
                            eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                            checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                            progress_bar=not args.no_progress)
-    save_policy(model, vecnorm, args.out)
+    save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale)
     (args.out / "train_args.json").write_text(json.dumps({k: str(v) for k, v in vars(args).items()}, indent=2))
     print(f"saved {args.out / 'model.zip'} and {args.out / 'vecnormalize.pkl'}")
     return model

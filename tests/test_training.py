@@ -37,3 +37,18 @@ def test_policy_for_another_observation_space_is_refused(tmp_path):
     with pytest.raises(ValueError, match="trained for observations"):
         load_policy(tmp_path)  # the default env's bounds (rate_limit 5) differ
     assert load_policy(tmp_path, config={"rate_limit": 3.0})(np.zeros((1, 14), np.float32)).shape == (1, 2)
+
+
+def test_residual_policy_corrects_the_guidance(tmp_path):
+    from agents.heuristic import GuidanceController
+
+    model, vecnorm = train("ppo", 256, n_envs=4, seed=2, residual_scale=0.3,
+                           hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
+    save_policy(model, vecnorm, tmp_path, residual_scale=0.3)
+    assert (tmp_path / "residual.json").is_file()
+    policy = load_policy(tmp_path)
+    obs = np.random.default_rng(0).uniform(-1, 1, (50, 14)).astype(np.float32)
+    obs[:, 11] = 30.0  # airborne
+    a = policy(obs)
+    base = GuidanceController()(obs)
+    assert np.all(np.abs(a) <= 1) and np.all(np.abs(a - base) <= 0.3 + 1e-6)
