@@ -33,7 +33,8 @@ import numpy as np
 from numba.core import types
 from numba.extending import overload
 
-from . import _interp, _math, dynamics, wind as _wind
+from . import _interp, _math, dynamics
+from . import wind as _wind
 
 
 def _drop_stale_caches() -> None:

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from ._validate import finite_real
+
 __all__ = ["GlideParams"]
 
 
@@ -62,13 +64,7 @@ class GlideParams:
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-                raise ValueError(f"{field.name} must be a real number, got {value!r}")
-            value = float(value)
-            if not math.isfinite(value):
-                raise ValueError(f"{field.name} must be finite, got {value}")
-            object.__setattr__(self, field.name, value)
+            object.__setattr__(self, field.name, finite_real(field.name, getattr(self, field.name)))
         for name in ("k", "i"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")

@@ -19,6 +19,7 @@ import warnings
 import numpy as np
 
 from . import _interp, _kernels
+from ._validate import finite_real as _finite_number
 from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_params, _check_state, evaluate_wind, rhs
 from .params import GlideParams
 from .wind import kernel_spec
@@ -110,15 +111,6 @@ def _params_rows(params, n: int) -> np.ndarray:
                 raise ValueError(f"params[{k}] must be a GlideParams, got {type(p).__name__}")
         return np.array([p.as_array() for p in params], dtype=np.float64)
     return np.ascontiguousarray(np.tile(_check_params(params).as_array(), (n, 1)))
-
-
-def _finite_number(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return value
 
 
 def _check_limits(theta_limit, phi_limit, divergence_limit) -> tuple[float, float, float]:

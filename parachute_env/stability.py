@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 from scipy import optimize
 
-from .dynamics import N_STATES, P, PHI, Q, THETA, U, V, W, _check_params, initial_state, rhs
+from .dynamics import N_STATES, PHI, THETA, P, Q, U, V, W, _check_params, initial_state, rhs
 from .params import GlideParams
 
 __all__ = [

@@ -20,12 +20,12 @@ same for numpy arrays and for scalars, so that one source serves numpy and the n
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from ._math import sincos
+from ._validate import finite_real
 
 __all__ = [
     "Wind",
@@ -93,15 +93,7 @@ def _real_or_complex(a) -> np.ndarray:
 
 
 def _finite(cls_name: str, **values: float) -> tuple[float, ...]:
-    out = []
-    for name, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise ValueError(f"{cls_name}: {name} must be a real number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ValueError(f"{cls_name}: {name} must be finite, got {value}")
-        out.append(value)
-    return tuple(out)
+    return tuple(finite_real(f"{cls_name}: {name}", value) for name, value in values.items())
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,8 +7,8 @@ from .beta import BetaLaw
 from .density import ThetaDensity, kolmogorov_smirnov, theta_density, total_variation
 from .flow import LevelMap, liouville_map, tangent_map
 from .footprint import Fixed, Footprint, FootprintInputs, Normal, Uniform, landing_footprint, plot_footprint
+from .group import GroupDrop, ground_density_exact, ground_density_mc, group_drop, landing_statistics
 from .moments import ThetaMoments, moments_from_rollouts, theta_moments
-from .group import GroupDrop, group_drop, ground_density_exact, ground_density_mc, landing_statistics
 from .resonance import WindSweep, wind_sweep
 
 __all__ = [

@@ -13,16 +13,11 @@ import math
 import numpy as np
 from scipy import special, stats
 
+from parachute_env._validate import finite_real as _real
+
 __all__ = ["BetaLaw"]
 
 
-def _real(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return value
 
 
 @dataclasses.dataclass(frozen=True)

@@ -19,11 +19,16 @@ import math
 
 import numpy as np
 
-from parachute_env import GlideParams
-from parachute_env import _interp
+from parachute_env import GlideParams, _interp
 from parachute_env.dynamics import N_STATES, PHI, THETA, Z1, _check_params, evaluate_wind, initial_state, rhs
-from parachute_env.simulate import (DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, Status, _check_levels,
-                                    _cross_levels_numpy, _diverged_cols)
+from parachute_env.simulate import (
+    DEFAULT_DIVERGENCE_LIMIT,
+    DEFAULT_THETA_LIMIT,
+    Status,
+    _check_levels,
+    _cross_levels_numpy,
+    _diverged_cols,
+)
 
 __all__ = ["LevelMap", "tangent_map", "liouville_map"]
 

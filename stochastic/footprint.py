@@ -77,6 +77,7 @@ from collections.abc import Callable
 import numpy as np
 
 from parachute_env import GlideParams
+from parachute_env._validate import finite_real as _real
 from parachute_env.dynamics import X1, Y1, initial_state
 from parachute_env.simulate import Status, descend
 from parachute_env.wind import AltitudePeriodicWind
@@ -107,13 +108,6 @@ _PILOT_KEY = 2**32
 _STATUS_CODES = np.array([int(Status[name]) for name in STATUS_NAMES], dtype=np.int8)
 
 
-def _real(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")  # noqa: TRY004 (SPEC 3: ValueError)
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return value
 
 
 def _count(name: str, value, minimum: int = 1) -> int:

@@ -63,6 +63,7 @@ import numpy as np
 from scipy import interpolate, optimize
 
 from parachute_env import GlideParams
+from parachute_env._validate import finite_real as _real
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
 from parachute_env.simulate import DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, Status, _cross_levels_numpy, descend
 from parachute_env.wind import ShearWind
@@ -106,13 +107,6 @@ _DROP_POINTS = ("payload", "mass_centre")
 _H = 1e-20  # complex step: no subtractive cancellation, so any tiny h gives the derivative to rounding
 
 
-def _real(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")  # noqa: TRY004 (SPEC 3: ValueError)
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return value
 
 
 def _count(name: str, value, minimum: int) -> int:

@@ -54,6 +54,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import special
 
+from parachute_env._validate import finite_real
+
 from .beta import BetaLaw
 
 if TYPE_CHECKING:  # matplotlib is optional (the "plot" extra) and imported lazily
@@ -107,16 +109,7 @@ def _array(name: str, value, *, min_value: float | None = None, max_value: float
 
 
 def _scalar(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    if positive and value <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value}")
-    if nonneg and value < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {value}")
-    return value
+    return finite_real(name, value, positive=positive, nonneg=nonneg)
 
 
 def _count(name: str, value, minimum: int = 1) -> int:

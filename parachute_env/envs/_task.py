@@ -13,11 +13,12 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from ..dynamics import U, X1, Y1, Z1, initial_state
+from .._validate import finite_real
+from ..dynamics import X1, Y1, Z1, U, initial_state
 from ..params import GlideParams
 from ..simulate import SERIAL_BELOW, Status, _WindBatch, advance, descend
-from . import _task_kernels as _tk
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
+from . import _task_kernels as _tk
 
 OBS_NAMES = ("theta", "phi", "sin_psi", "cos_psi", "u", "v", "w", "p", "q",
              "dx_target", "dy_target", "height", "wind", "wind_dz")
@@ -56,16 +57,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
 
 
 def _number(key: str, value, *, positive=False, nonneg=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"config[{key!r}] must be a real number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"config[{key!r}] must be finite, got {value}")
-    if positive and value <= 0:
-        raise ValueError(f"config[{key!r}] must be > 0, got {value}")
-    if nonneg and value < 0:
-        raise ValueError(f"config[{key!r}] must be >= 0, got {value}")
-    return value
+    return finite_real(f"config[{key!r}]", value, positive=positive, nonneg=nonneg)
 
 
 def _range(key: str, value, *, optional=False):

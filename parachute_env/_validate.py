@@ -1,0 +1,22 @@
+"""The one check behind every numeric argument: a real, finite number, or a ValueError naming it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def finite_real(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
+    """``value`` as a float; ValueError naming ``name`` if it is not a finite real number (bools
+    excluded), or not > 0 / >= 0 when ``positive`` / ``nonneg``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    if positive and value <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {value}")
+    if nonneg and value < 0.0:
+        raise ValueError(f"{name} must be >= 0, got {value}")
+    return value
