@@ -16,6 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
+from parachute_env._validate import finite_real
 
 from .vec_adapter import NativeVecEnvAdapter
 
@@ -27,18 +28,27 @@ MODEL_FILE, NORM_FILE = "model.zip", "vecnormalize.pkl"
 DEFAULT_POLICY = pathlib.Path(__file__).resolve().parent / "policies" / "ppo"
 
 
-def _residual_wrapper():
+RESIDUAL_MODES = ("action", "aim")
+REWARDS = ("env", "landing")
+
+
+def _wrappers():
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     from .heuristic import GuidanceController
 
     class ResidualGuidance(VecEnvWrapper):
-        """Actions = clip(guidance(obs) + scale * policy action, -1, 1): the agent learns a correction
-        of the guidance baseline (a zero policy flies the baseline exactly)."""
+        """The agent corrects the guidance baseline (a zero policy flies the baseline exactly).
 
-        def __init__(self, venv, scale: float):
+        mode "action": env action = clip(guidance(obs) + scale * a, -1, 1), a correction of the
+        steering moments; mode "aim": env action = guidance(obs with the target moved by scale * a),
+        a correction of the aim point in earth axes (a in [-1, 1]^2, scale in L).
+        """
+
+        def __init__(self, venv, scale: float, mode: str = "action"):
             super().__init__(venv)
             self.scale = float(scale)
+            self.mode = mode
             self.guidance = GuidanceController()
             self._obs = None
 
@@ -47,39 +57,99 @@ def _residual_wrapper():
             return self._obs
 
         def step_async(self, actions):
-            base = self.guidance(self._obs)
-            self.venv.step_async(np.clip(base + self.scale * np.asarray(actions), -1.0, 1.0))
+            self.venv.step_async(residual_action(self.guidance, self._obs, actions, self.scale, self.mode))
 
         def step_wait(self):
             obs, rew, done, infos = self.venv.step_wait()
             self._obs = obs
             return obs, rew, done, infos
 
-    return ResidualGuidance
+    class LandingReward(VecEnvWrapper):
+        """Training reward = minus the miss distance in L (``scale`` L per unit) when an episode
+        lands, minus ``failure_penalty`` more when it ends any other way, minus ``effort_cost``
+        times |action|^2 on every step: the quantity evaluated, without the env's progress term (in
+        units of the 28 L reach, that term swamps the last few tenths of an L that decide the
+        median)."""
+
+        def __init__(self, venv, scale: float = 1.0, effort_cost: float = 0.0, failure_penalty: float = 10.0):
+            super().__init__(venv)
+            self.scale = float(scale)
+            self.effort_cost = float(effort_cost)
+            self.failure_penalty = float(failure_penalty)
+            self._actions = None
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_async(self, actions):
+            self._actions = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+            self.venv.step_async(actions)
+
+        def step_wait(self):
+            obs, _, done, infos = self.venv.step_wait()
+            rew = (-self.effort_cost * np.sum(self._actions ** 2, axis=1)).astype(np.float32)
+            for i in np.flatnonzero(done):
+                info = infos[i]
+                r = -float(info["miss_distance"]) / self.scale
+                if info.get("termination_reason") != "landed":
+                    r -= self.failure_penalty
+                rew[i] += r
+            return obs, rew, done, infos
+
+    return ResidualGuidance, LandingReward
+
+
+def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float, mode: str) -> np.ndarray:
+    """The env action of a residual policy whose own output is ``actions`` (see ResidualGuidance)."""
+    a = np.asarray(actions, dtype=np.float64)
+    if mode == "action":
+        return np.clip(guidance(obs) + scale * a, -1.0, 1.0).astype(np.float32)
+    if mode == "aim":
+        o = np.array(obs, dtype=np.float64, copy=True)
+        # obs[9:11] = payload - target: moving the target by +s a moves these by -s a.
+        o[..., 9:11] -= scale * np.clip(a, -1.0, 1.0)
+        return guidance(o)
+    raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
 
 
 def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training: bool = True,
-                 norm_reward: bool = True, residual_scale: float = 0.0):
+                 norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
+                 reward: str = "env", reward_scale: float = 1.0, reward_effort_cost: float = 0.0,
+                 gamma: float = 0.99):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
-    ``residual_scale`` > 0 makes the agent's action a correction added to the guidance baseline."""
+    ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
+    (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
+    "landing" trains on minus the miss distance at the end instead of the env's reward; ``gamma``
+    is the discount of the returns whose spread VecNormalize divides the rewards by (the agent's)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     if int(n_envs) != n_envs or n_envs < 1:
         raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
     venv = gym.make_vec("ParachuteGlide-v0", num_envs=int(n_envs), vectorization_mode="vector_entry_point",
                         config=config)
+    if residual_mode not in RESIDUAL_MODES:
+        raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
+    if reward not in REWARDS:
+        raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
+    finite_real("residual_scale", residual_scale, nonneg=True)
+    finite_real("reward_scale", reward_scale, positive=True)
+    finite_real("reward_effort_cost", reward_effort_cost, nonneg=True)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
+    residual, landing = _wrappers()
+    if reward == "landing":
+        env = landing(env, reward_scale, reward_effort_cost)
     if residual_scale:
-        env = _residual_wrapper()(env, residual_scale)
+        env = residual(env, residual_scale, residual_mode)
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
-                        gamma=0.99)
+                        gamma=float(gamma))
 
 
 def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64, seed: int = 0,
           config: dict | None = None, hyperparams: dict[str, Any] | None = None, out_dir=None,
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
-          progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0):
+          progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
+          reward: str = "env", reward_scale: float = 1.0, reward_effort_cost: float = 0.0):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
@@ -92,15 +162,16 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     if int(total_timesteps) != total_timesteps or total_timesteps < 1:
         raise ValueError(f"total_timesteps must be an integer >= 1, got {total_timesteps!r}")
-    env = make_vec_env(n_envs, seed, config, residual_scale=residual_scale)
+    stack = dict(residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_scale=reward_scale,
+                 reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99))
+    env = make_vec_env(n_envs, seed, config, **stack)
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
     model = cls("MlpPolicy", env, seed=seed, device="cpu", tensorboard_log=tensorboard, verbose=verbose, **kwargs)
     callbacks = []
     out = pathlib.Path(out_dir) if out_dir is not None else None
     if eval_freq:
-        eval_env = make_vec_env(min(int(eval_episodes), 256), seed + 10**6, config, training=False,
-                                residual_scale=residual_scale)
+        eval_env = make_vec_env(min(int(eval_episodes), 256), seed + 10**6, config, training=False, **stack)
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=int(eval_episodes),
                                       eval_freq=max(1, int(eval_freq) // int(n_envs)),
                                       best_model_save_path=str(out) if out else None,
@@ -113,7 +184,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     return model, env
 
 
-def save_policy(model, vecnorm, path, residual_scale: float = 0.0) -> pathlib.Path:
+def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action") -> pathlib.Path:
     """Write ``model.zip``, ``vecnormalize.pkl`` (and ``residual.json`` for a residual policy)."""
     import json
 
@@ -122,7 +193,8 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0) -> pathlib.Pa
     model.save(path / MODEL_FILE)
     vecnorm.save(str(path / NORM_FILE))
     if residual_scale:
-        (path / "residual.json").write_text(json.dumps({"residual_scale": float(residual_scale)}))
+        (path / "residual.json").write_text(json.dumps({"residual_scale": float(residual_scale),
+                                                        "residual_mode": residual_mode}))
     return path
 
 
@@ -158,13 +230,16 @@ def load_policy(path, config: dict | None = None) -> Callable[[np.ndarray], np.n
     norm.training = False
     norm.norm_reward = False
 
-    scale = 0.0
+    scale, mode = 0.0, "action"
     if (path / "residual.json").is_file():
         import json
 
         from .heuristic import GuidanceController
 
-        scale = float(json.loads((path / "residual.json").read_text())["residual_scale"])
+        spec = json.loads((path / "residual.json").read_text())
+        scale, mode = float(spec["residual_scale"]), spec.get("residual_mode", "action")
+        if mode not in RESIDUAL_MODES:
+            raise ValueError(f"{path / 'residual.json'}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
         guidance = GuidanceController()
 
     def policy(obs: np.ndarray) -> np.ndarray:
@@ -172,7 +247,7 @@ def load_policy(path, config: dict | None = None) -> Callable[[np.ndarray], np.n
         action, _ = model.predict(norm.normalize_obs(obs), deterministic=True)
         action = np.asarray(action, dtype=np.float32)
         if scale:
-            action = np.clip(guidance(obs) + scale * action, -1.0, 1.0).astype(np.float32)
+            action = residual_action(guidance, obs, action, scale, mode)
         return action
 
     return policy

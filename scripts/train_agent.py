@@ -43,6 +43,15 @@ def main(argv=None):
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
     ap.add_argument("--residual-scale", type=float, default=0.0,
                     help="> 0: learn a correction added to the guidance baseline, action = guidance + scale * policy")
+    ap.add_argument("--residual-mode", choices=("action", "aim"), default="action",
+                    help="what the residual corrects: the guidance's steering moments (action, scale in units of "
+                         "the action) or its aim point (aim, scale in L)")
+    ap.add_argument("--reward", choices=("env", "landing"), default="env",
+                    help="training reward: the env's (progress toward the target, minus the miss at the end, in "
+                         "units of the reach) or landing (minus the miss in units of --reward-scale L, at the end only)")
+    ap.add_argument("--reward-scale", type=float, default=1.0, help="L per unit of the landing reward")
+    ap.add_argument("--reward-effort-cost", type=float, default=0.0,
+                    help="landing reward: cost per step of |action|^2 (the env's action, guidance included)")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\' (the reward only: '
                          "a policy must keep the default observation space to be evaluated on the default env)")
@@ -54,10 +63,12 @@ def main(argv=None):
         hp["policy_kwargs"] = {"net_arch": list(args.net_arch)}
     model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, hyperparams=hp, out_dir=args.out,
                            config=args.env_config, residual_scale=args.residual_scale,
+                           residual_mode=args.residual_mode, reward=args.reward, reward_scale=args.reward_scale,
+                           reward_effort_cost=args.reward_effort_cost,
                            eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                            checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                            progress_bar=not args.no_progress)
-    save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale)
+    save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode)
     (args.out / "train_args.json").write_text(json.dumps({k: str(v) for k, v in vars(args).items()}, indent=2))
     print(f"saved {args.out / 'model.zip'} and {args.out / 'vecnormalize.pkl'}")
     return model

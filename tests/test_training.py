@@ -52,3 +52,81 @@ def test_residual_policy_corrects_the_guidance(tmp_path):
     a = policy(obs)
     base = GuidanceController()(obs)
     assert np.all(np.abs(a) <= 1) and np.all(np.abs(a - base) <= 0.3 + 1e-6)
+
+
+def test_aim_residual_moves_the_landing_point_by_its_offset():
+    """An aim-mode residual that holds a constant output (0.5, 0) at scale 1 L asks the guidance to
+    land 0.5 L further down +x1: the landings must move by that much along x1 and not across."""
+    from agents.heuristic import GuidanceController
+    from agents.training import residual_action
+
+    guidance = GuidanceController()
+    base = evaluate(guidance, episodes=48, seed=300)
+    shifted = evaluate(lambda o: residual_action(guidance, o, np.tile([0.5, 0.0], (len(o), 1)), 1.0, "aim"),
+                       episodes=48, seed=300)
+    assert base.landed.all() and shifted.landed.all()
+    dx, dy = (shifted.offset - base.offset).mean(axis=0)
+    assert abs(dx - 0.5) < 0.1 and abs(dy) < 0.1
+    zero = residual_action(guidance, np.zeros((3, 14)) + 0.1, np.zeros((3, 2)), 1.0, "aim")
+    np.testing.assert_array_equal(zero, guidance(np.zeros((3, 14)) + 0.1))
+    with pytest.raises(ValueError, match="residual mode"):
+        residual_action(guidance, np.zeros((1, 14)), np.zeros((1, 2)), 1.0, "moments")
+
+
+def _episode_returns(env, action, n):
+    """Sum of rewards of each sub-env's first episode, and that episode's end info."""
+    env.reset()
+    total, ends = np.zeros(n), [None] * n
+    for _ in range(500):
+        _, rew, done, infos = env.step(np.tile(action, (n, 1)).astype(np.float32))
+        live = np.array([e is None for e in ends])
+        total[live] += rew[live]
+        for i in np.flatnonzero(done & live):
+            assert "miss_distance" in infos[i]
+            ends[i] = infos[i]
+        if all(e is not None for e in ends):
+            return total, ends
+    raise AssertionError("episodes did not end")
+
+
+def test_landing_reward_is_minus_the_miss_and_the_env_counted_effort():
+    from agents.training import make_vec_env
+
+    n, c, action = 6, 0.01, np.array([0.3, -0.2])
+    env = make_vec_env(n, 7, reward="landing", reward_scale=0.5, reward_effort_cost=c, training=False)
+    total, ends = _episode_returns(env, action, n)
+    for tot, info in zip(total, ends):
+        assert info["termination_reason"] == "landed"
+        # The env integrates |a|^2 over time (control_dt = 0.5 per step): effort / 0.5 is sum |a|^2.
+        expected = -info["miss_distance"] / 0.5 - c * info["control_effort"] / 0.5
+        assert tot == pytest.approx(expected, rel=1e-5)
+    # An end other than a landing costs the failure penalty on top.
+    env = make_vec_env(n, 7, config={"phi_limit": 0.05}, reward="landing", training=False)
+    total, ends = _episode_returns(env, np.array([1.0, 0.0]), n)
+    for tot, info in zip(total, ends):
+        assert info["termination_reason"] == "attitude_failure"
+        assert tot == pytest.approx(-info["miss_distance"] - 10.0, rel=1e-5)
+    with pytest.raises(ValueError, match="reward must be one of"):
+        make_vec_env(2, 0, reward="progress")
+    with pytest.raises(ValueError, match="reward_scale"):
+        make_vec_env(2, 0, reward="landing", reward_scale=0.0)
+
+
+def test_aim_residual_policy_round_trip(tmp_path):
+    import json
+
+    from agents.heuristic import GuidanceController
+    from agents.training import residual_action
+
+    model, vecnorm = train("ppo", 256, n_envs=4, seed=3, residual_scale=0.8, residual_mode="aim", reward="landing",
+                           hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
+    save_policy(model, vecnorm, tmp_path, residual_scale=0.8, residual_mode="aim")
+    assert json.loads((tmp_path / "residual.json").read_text()) == {"residual_scale": 0.8, "residual_mode": "aim"}
+    obs = np.random.default_rng(1).uniform(-1, 1, (20, 14)).astype(np.float32)
+    obs[:, 11] = 30.0
+    raw, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(load_policy(tmp_path)(obs), residual_action(GuidanceController(), obs, raw, 0.8, "aim"),
+                               atol=1e-6)
+    (tmp_path / "residual.json").write_text(json.dumps({"residual_scale": 0.8, "residual_mode": "moments"}))
+    with pytest.raises(ValueError, match="residual_mode must be one of"):
+        load_policy(tmp_path)
