@@ -31,7 +31,7 @@ import numpy as np
 
 from parachute_env.envs import DEFAULT_CONFIG
 
-__all__ = ["GuidanceGains", "GuidanceController"]
+__all__ = ["GuidanceGains", "GuidanceController", "calibrated_controller"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +68,12 @@ class GuidanceGains:
     reach_margin : float
         Fraction of the remaining reach V_h t_go the guidance plans to use; below 1 the excess reach
         is burnt early by flying off the target bearing (see :meth:`GuidanceController.__call__`).
+    aim_x, aim_y : float
+        Aim point relative to the target in earth axes (L); 0 aims at the target.
+        :func:`calibrated_controller` sets them to minus the mean landing offset of the default
+        gains on training seeds, which removes the baseline's systematic bias: with the default
+        env it lands 0.28 L short along the wind on average (seeds 0-999), an error of its
+        straight-glide, current-wind landing prediction that no gain of the grid search removed.
     """
 
     k_att: float = 1.0
@@ -79,6 +85,8 @@ class GuidanceGains:
     k_speed: float = 0.0
     wind_shear_horizon: float = 0.0
     reach_margin: float = 1.0
+    aim_x: float = 0.0
+    aim_y: float = 0.0
 
 
 class GuidanceController:
@@ -162,6 +170,7 @@ class GuidanceController:
             raise ValueError(f"obs must have shape (14,) or (N, 14), got {o.shape}")
         G = self.gains
         th, ph, sp, cp, u, v, w, p, q, dx, dy, h, vw, dvw = np.moveaxis(o, -1, 0)
+        dx, dy = dx - G.aim_x, dy - G.aim_y  # offset from the aim point
         st, ct, sf, cf = np.sin(th), np.cos(th), np.sin(ph), np.cos(ph)
         l11, l12, l13 = ct * cp, ct * sp, -st
         l21, l22, l23 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
@@ -217,6 +226,25 @@ class GuidanceController:
         act = np.stack([mp, mq], axis=-1) / self.authority
         act = np.clip(np.nan_to_num(act, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
         return act.astype(np.float32)
+
+
+def calibrated_controller(episodes: int = 1000, seed: int = 0, config: dict | None = None,
+                          **gains: Any) -> GuidanceController:
+    """The guidance with its systematic landing bias calibrated out: fly ``episodes`` episodes
+    from ``seed`` (training seeds, apart from the held-out ones an evaluation uses) with ``gains``,
+    and aim at the target minus their mean landing offset.
+
+    This is the engineer's answer to the question "does learning beat classical guidance?": a
+    learned policy must beat a calibrated baseline, not only one that leaves a constant error in.
+    """
+    from .evaluation import evaluate
+
+    gains.pop("aim_x", None), gains.pop("aim_y", None)
+    ev = evaluate(GuidanceController(config, **gains), episodes, seed, config)
+    if not ev.landed.any():
+        raise RuntimeError(f"no landing in {episodes} calibration episodes from seed {seed}")
+    bx, by = ev.offset[ev.landed].mean(axis=0)
+    return GuidanceController(config, **gains, aim_x=-float(bx), aim_y=-float(by))
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

@@ -3,7 +3,10 @@ policy on the same seeded episodes:
 `python scripts/evaluate_agent.py --episodes 100 --seed 1000 --json eval.json`.
 
 Each controller flies the same N episodes (sub-env i of one native vector env replays the single
-env reset with seed + i). The JSON has a top-level key per controller holding median_miss,
+env reset with seed + i). The controllers are "uncontrolled", "heuristic" (the guidance baseline
+with its default gains), "heuristic_calibrated" (the same with its mean landing bias on
+``--calibration-episodes`` episodes from seed 0 aimed out, agents.heuristic.calibrated_controller)
+and "policy". The JSON has a top-level key per controller holding median_miss,
 mean_miss, cep50, cep90 (about the target, in L), failure_rate, control_effort, and CEP50/CEP90 as
 fractions of the reach radius z_ground tan(alpha0). ``--plot`` writes the landing scatter relative
 to the target with the CEP circles, ``--curve`` the policy's training curve (its evaluations.npz).
@@ -20,7 +23,7 @@ import pathlib
 import numpy as np
 
 from agents.evaluation import evaluate, zero_policy
-from agents.heuristic import GuidanceController
+from agents.heuristic import GuidanceController, calibrated_controller
 from agents.training import DEFAULT_POLICY, load_policy
 
 
@@ -56,14 +59,23 @@ def main(argv=None) -> dict:
     ap.add_argument("--curve", type=pathlib.Path, default=None, help="training-curve PNG of the policy")
     ap.add_argument("--policy", type=pathlib.Path, default=DEFAULT_POLICY, help="policy folder (model.zip, vecnormalize.pkl)")
     ap.add_argument("--no-policy", action="store_true")
+    ap.add_argument("--calibration-episodes", type=int, default=1000,
+                    help="episodes (seeds 0, 1, ...) the calibrated baseline's aim offset is fitted on (0: leave it out)")
     args = ap.parse_args(argv)
+    if args.seed < args.calibration_episodes:
+        ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}: "
+                 "evaluate on held-out seeds")
+    policy = None if args.no_policy else load_policy(args.policy)  # a missing or unfit policy fails first
     evals = {"uncontrolled": evaluate(zero_policy, args.episodes, args.seed),
              "heuristic": evaluate(GuidanceController(), args.episodes, args.seed)}
+    if args.calibration_episodes:
+        calibrated = calibrated_controller(args.calibration_episodes, seed=0)
+        evals["heuristic_calibrated"] = evaluate(calibrated, args.episodes, args.seed)
     if not args.no_policy:
-        evals["policy"] = evaluate(load_policy(args.policy), args.episodes, args.seed)
+        evals["policy"] = evaluate(policy, args.episodes, args.seed)
     out = {name: ev.summary() for name, ev in evals.items()}
     for name, s in out.items():
-        print(f"{name:>12}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
+        print(f"{name:>20}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
               f"({100 * s['cep50_fraction_of_reach']:.1f} % of reach)  CEP90 {s['cep90']:7.3f}  "
               f"failures {100 * s['failure_rate']:.0f} %  effort {s['control_effort']:.2f}")
     if args.json:
@@ -86,11 +98,13 @@ def curve(npz: pathlib.Path, path: pathlib.Path) -> None:
         raise FileNotFoundError(f"no training log {npz}: train with scripts/train_agent.py --eval-freq N")
     d = np.load(npz)
     r = d["results"]
+    args_file = npz.parent / "train_args.json"
+    landing = args_file.is_file() and json.loads(args_file.read_text()).get("reward") == "landing"
     fig, ax = plt.subplots(figsize=(6, 3.8))
     ax.plot(d["timesteps"], r.mean(axis=1), "o-")
     ax.fill_between(d["timesteps"], r.mean(axis=1) - r.std(axis=1), r.mean(axis=1) + r.std(axis=1), alpha=0.3)
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("evaluation return")
+    ax.set_ylabel("minus miss distance [L] (less effort cost)" if landing else "evaluation return")
     ax.set_title("training curve")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

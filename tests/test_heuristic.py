@@ -86,3 +86,18 @@ def test_steady_glide_needs_no_moment():
 def test_rejects_bad_shapes():
     with pytest.raises(ValueError):
         GuidanceController()(np.zeros(13))
+
+
+def test_calibration_removes_the_mean_landing_bias():
+    """The calibrated aim point, fitted on seeds 0-199, cancels the baseline's mean landing offset
+    on other seeds (Monte Carlo: 200 held-out episodes, offsets' standard error about 0.01 L)."""
+    from agents.evaluation import evaluate
+    from agents.heuristic import calibrated_controller
+
+    base = evaluate(GuidanceController(), 200, 7000)
+    calibrated = calibrated_controller(200, seed=0)
+    assert calibrated.gains.aim_x > 0.15  # it lands short along the wind
+    tuned = evaluate(calibrated, 200, 7000)
+    assert base.offset[:, 0].mean() < -0.15
+    assert abs(tuned.offset[:, 0].mean()) < 0.05 and abs(tuned.offset[:, 1].mean()) < 0.08
+    assert np.median(tuned.miss) < np.median(base.miss)

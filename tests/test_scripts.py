@@ -47,12 +47,14 @@ def test_bench_env_part_runs():
 
 
 def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
-    out = load("evaluate_agent").main(["--episodes", "16", "--seed", "3", "--json", str(tmp_path / "e.json"),
+    out = load("evaluate_agent").main(["--episodes", "16", "--seed", "5000", "--json", str(tmp_path / "e.json"),
+                                       "--calibration-episodes", "64",
                                        "--plot", str(tmp_path / "e.png"), "--curve", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
-    assert set(saved) == {"uncontrolled", "heuristic", "policy"} and saved == json.loads(json.dumps(out))
-    for name in ("heuristic", "policy"):
+    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_calibrated", "policy"}
+    assert saved == json.loads(json.dumps(out))
+    for name in ("heuristic", "heuristic_calibrated", "policy"):
         for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
             assert key in saved[name]
         # Both steer: at most half the uncontrolled parachute's median miss, and no more failures.
@@ -64,6 +66,11 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
 def test_evaluate_agent_names_a_missing_policy(tmp_path):
     with pytest.raises(FileNotFoundError, match="model.zip"):
         load("evaluate_agent").main(["--episodes", "2", "--policy", str(tmp_path)])
+
+
+def test_evaluate_agent_refuses_calibration_seeds():
+    with pytest.raises(SystemExit):
+        load("evaluate_agent").main(["--episodes", "2", "--seed", "10", "--no-policy"])
 
 
 def test_bench_training_runs():
