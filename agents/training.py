@@ -45,11 +45,11 @@ def _wrappers():
         a correction of the aim point in earth axes (a in [-1, 1]^2, scale in L).
         """
 
-        def __init__(self, venv, scale: float, mode: str = "action"):
+        def __init__(self, venv, scale: float, mode: str = "action", config: dict | None = None):
             super().__init__(venv)
             self.scale = float(scale)
             self.mode = mode
-            self.guidance = GuidanceController()
+            self.guidance = GuidanceController(config)
             self._obs = None
 
         def reset(self):
@@ -140,7 +140,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training
     if reward == "landing":
         env = landing(env, reward_scale, reward_effort_cost)
     if residual_scale:
-        env = residual(env, residual_scale, residual_mode)
+        env = residual(env, residual_scale, residual_mode, config)
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
                         gamma=float(gamma))
 
@@ -240,7 +240,7 @@ def load_policy(path, config: dict | None = None) -> Callable[[np.ndarray], np.n
         scale, mode = float(spec["residual_scale"]), spec.get("residual_mode", "action")
         if mode not in RESIDUAL_MODES:
             raise ValueError(f"{path / 'residual.json'}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
-        guidance = GuidanceController()
+        guidance = GuidanceController(config)
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)

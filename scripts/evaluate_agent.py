@@ -61,18 +61,22 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-policy", action="store_true")
     ap.add_argument("--calibration-episodes", type=int, default=1000,
                     help="episodes (seeds 0, 1, ...) the calibrated baseline's aim offset is fitted on (0: leave it out)")
+    ap.add_argument("--env-config", type=json.loads, default=None,
+                    help='env config overrides as JSON for every controller, e.g. \'{"wind_omega_range": [0.05, 0.6]}\' '
+                         "(the calibration flies it too)")
     args = ap.parse_args(argv)
+    cfg = args.env_config
     if args.seed < args.calibration_episodes:
         ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}: "
                  "evaluate on held-out seeds")
-    policy = None if args.no_policy else load_policy(args.policy)  # a missing or unfit policy fails first
-    evals = {"uncontrolled": evaluate(zero_policy, args.episodes, args.seed),
-             "heuristic": evaluate(GuidanceController(), args.episodes, args.seed)}
+    policy = None if args.no_policy else load_policy(args.policy, config=cfg)  # a missing or unfit policy fails first
+    evals = {"uncontrolled": evaluate(zero_policy, args.episodes, args.seed, cfg),
+             "heuristic": evaluate(GuidanceController(cfg), args.episodes, args.seed, cfg)}
     if args.calibration_episodes:
-        calibrated = calibrated_controller(args.calibration_episodes, seed=0)
-        evals["heuristic_calibrated"] = evaluate(calibrated, args.episodes, args.seed)
+        calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg)
+        evals["heuristic_calibrated"] = evaluate(calibrated, args.episodes, args.seed, cfg)
     if not args.no_policy:
-        evals["policy"] = evaluate(policy, args.episodes, args.seed)
+        evals["policy"] = evaluate(policy, args.episodes, args.seed, cfg)
     out = {name: ev.summary() for name, ev in evals.items()}
     for name, s in out.items():
         print(f"{name:>20}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
@@ -104,7 +108,7 @@ def curve(npz: pathlib.Path, path: pathlib.Path) -> None:
     ax.plot(d["timesteps"], r.mean(axis=1), "o-")
     ax.fill_between(d["timesteps"], r.mean(axis=1) - r.std(axis=1), r.mean(axis=1) + r.std(axis=1), alpha=0.3)
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("minus miss distance [L] (less effort cost)" if landing else "evaluation return")
+    ax.set_ylabel("return: -(miss [L] + effort cost)" if landing else "evaluation return")
     ax.set_title("training curve")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -13,6 +13,9 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import shlex
+import sys
+import time
 
 from agents.training import ALGOS, save_policy, train
 
@@ -61,6 +64,7 @@ def main(argv=None):
     hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
     if args.net_arch:
         hp["policy_kwargs"] = {"net_arch": list(args.net_arch)}
+    start = time.perf_counter()
     model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, hyperparams=hp, out_dir=args.out,
                            config=args.env_config, residual_scale=args.residual_scale,
                            residual_mode=args.residual_mode, reward=args.reward, reward_scale=args.reward_scale,
@@ -69,7 +73,10 @@ def main(argv=None):
                            checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                            progress_bar=not args.no_progress)
     save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode)
-    (args.out / "train_args.json").write_text(json.dumps({k: str(v) for k, v in vars(args).items()}, indent=2))
+    record = {k: str(v) for k, v in vars(args).items()}
+    record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
+    record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
+    (args.out / "train_args.json").write_text(json.dumps(record, indent=2))
     print(f"saved {args.out / 'model.zip'} and {args.out / 'vecnormalize.pkl'}")
     return model
 

@@ -4,6 +4,7 @@ import importlib.util
 import json
 import pathlib
 
+import numpy as np
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -77,3 +78,18 @@ def test_bench_training_runs():
     out = load("bench_training").main(["--n-envs", "8", "--steps", "512"])
     assert set(out) == {"native adapter", "DummyVecEnv"}
     assert all(v["training_steps_per_s"] > 0 and v["rollout_steps_per_s"] > 0 for v in out.values())
+
+
+def test_train_agent_records_its_command(tmp_path):
+    import shlex
+
+    args = ["--steps", "256", "--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
+            "--eval-freq", "0", "--no-progress", "--out", str(tmp_path), "--residual-scale", "0.5",
+            "--residual-mode", "aim", "--reward", "landing", "--reward-effort-cost", "0.001"]
+    load("train_agent").main(args)
+    record = json.loads((tmp_path / "train_args.json").read_text())
+    assert shlex.split(record["command"])[2:] == args and float(record["wall_time_s"]) >= 0
+    assert json.loads((tmp_path / "residual.json").read_text()) == {"residual_scale": 0.5, "residual_mode": "aim"}
+    from agents.training import load_policy
+
+    assert load_policy(tmp_path)(np.zeros((3, 14), np.float32)).shape == (3, 2)
