@@ -53,6 +53,9 @@ class Evaluation:
             "failure_rate": float(np.mean(~self.landed)),
             "control_effort": float(np.mean(self.effort)),
             "reach_radius": self.reach,
+            # Bias and spread of the landing point minus the target, per earth axis (x1 along the wind).
+            "offset_mean": [float(v) for v in self.offset[self.landed].mean(axis=0)] if m.size else [np.nan] * 2,
+            "offset_std": [float(v) for v in self.offset[self.landed].std(axis=0)] if m.size else [np.nan] * 2,
         }
         stats["cep50_fraction_of_reach"] = stats["cep50"] / self.reach
         stats["cep90_fraction_of_reach"] = stats["cep90"] / self.reach

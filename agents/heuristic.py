@@ -70,9 +70,9 @@ class GuidanceGains:
         is burnt early by flying off the target bearing (see :meth:`GuidanceController.__call__`).
     aim_x, aim_y : float
         Aim point relative to the target in earth axes (L); 0 aims at the target.
-        :func:`calibrated_controller` sets them to minus the mean landing offset of the default
+        :func:`calibrated_controller` sets them to minus the median landing offset of the default
         gains on training seeds, which removes the baseline's systematic bias: with the default
-        env it lands 0.28 L short along the wind on average (seeds 0-999), an error of its
+        env it lands 0.28 L short along the wind (mean and median, seeds 0-999), an error of its
         straight-glide, current-wind landing prediction that no gain of the grid search removed.
     """
 
@@ -232,7 +232,7 @@ def calibrated_controller(episodes: int = 1000, seed: int = 0, config: dict | No
                           **gains: Any) -> GuidanceController:
     """The guidance with its systematic landing bias calibrated out: fly ``episodes`` episodes
     from ``seed`` (training seeds, apart from the held-out ones an evaluation uses) with ``gains``,
-    and aim at the target minus their mean landing offset.
+    and aim at the target minus their median landing offset (per axis).
 
     This is the engineer's answer to the question "does learning beat classical guidance?": a
     learned policy must beat a calibrated baseline, not only one that leaves a constant error in.
@@ -243,7 +243,9 @@ def calibrated_controller(episodes: int = 1000, seed: int = 0, config: dict | No
     ev = evaluate(GuidanceController(config, **gains), episodes, seed, config)
     if not ev.landed.any():
         raise RuntimeError(f"no landing in {episodes} calibration episodes from seed {seed}")
-    bx, by = ev.offset[ev.landed].mean(axis=0)
+    # The median offset: the misses have a heavy tail in gusty winds, and the aim point should move
+    # the bulk of the landings onto the target, not chase the tail.
+    bx, by = np.median(ev.offset[ev.landed], axis=0)
     return GuidanceController(config, **gains, aim_x=-float(bx), aim_y=-float(by))
 
 

@@ -81,7 +81,9 @@ def main(argv=None) -> dict:
     for name, s in out.items():
         print(f"{name:>20}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
               f"({100 * s['cep50_fraction_of_reach']:.1f} % of reach)  CEP90 {s['cep90']:7.3f}  "
-              f"failures {100 * s['failure_rate']:.0f} %  effort {s['control_effort']:.2f}")
+              f"failures {100 * s['failure_rate']:.0f} %  effort {s['control_effort']:.2f}  "
+              f"offset mean ({s['offset_mean'][0]:+.3f}, {s['offset_mean'][1]:+.3f}) "
+              f"std ({s['offset_std'][0]:.3f}, {s['offset_std'][1]:.3f})")
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
     if args.plot:

@@ -30,3 +30,15 @@ def test_statistics_against_a_closed_form():
     s = ev.summary()
     assert s["cep50"] == np.quantile(ev.miss, 0.5) and s["cep90"] == np.quantile(ev.miss, 0.9)
     assert s["median_miss"] == s["cep50"] and s["cep50_fraction_of_reach"] == s["cep50"] / s["reach_radius"]
+
+
+def test_offset_statistics_of_the_uncontrolled_glide():
+    # Targets are uniform in a disc of radius R/2 about the drift point and the uncontrolled glide
+    # lands R along +x1 beyond it, so the landing offset has mean (R, 0) and, per axis, the disc's
+    # standard deviation R/4 (uniform disc of radius a: a/2), up to the small theta0 scatter.
+    n = 400
+    s = evaluate(zero_policy, episodes=n, seed=11).summary()
+    R = s["reach_radius"]
+    se = R / 4 / np.sqrt(n)
+    assert abs(s["offset_mean"][0] - R) < 4 * se + 0.2 and abs(s["offset_mean"][1]) < 4 * se + 0.2
+    np.testing.assert_allclose(s["offset_std"], [R / 4, R / 4], rtol=0.12)

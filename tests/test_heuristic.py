@@ -89,8 +89,8 @@ def test_rejects_bad_shapes():
 
 
 def test_calibration_removes_the_mean_landing_bias():
-    """The calibrated aim point, fitted on seeds 0-199, cancels the baseline's mean landing offset
-    on other seeds (Monte Carlo: 200 held-out episodes, offsets' standard error about 0.01 L)."""
+    """The calibrated aim point, fitted on seeds 0-199, cancels the baseline's landing bias on
+    other seeds (Monte Carlo: 200 held-out episodes, offsets' standard error about 0.01 L)."""
     from agents.evaluation import evaluate
     from agents.heuristic import calibrated_controller
 
