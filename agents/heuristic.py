@@ -70,8 +70,8 @@ class GuidanceGains:
         is burnt early by flying off the target bearing (see :meth:`GuidanceController.__call__`).
     aim_x, aim_y : float
         Aim point relative to the target in earth axes (L); 0 aims at the target.
-        :func:`calibrated_controller` sets them to minus the median landing offset of the default
-        gains on training seeds, which removes the baseline's systematic bias: with the default
+        :func:`calibrated_controller` sets them to minus the median landing offset of the
+        controller's other gains on training seeds, which removes the baseline's systematic bias: with the default
         env it lands 0.28 L short along the wind (mean and median, seeds 0-999), an error of its
         straight-glide, current-wind landing prediction that no gain of the grid search removed.
     """

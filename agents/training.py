@@ -67,9 +67,14 @@ def _wrappers():
     class LandingReward(VecEnvWrapper):
         """Training reward = minus the miss distance in L (``scale`` L per unit) when an episode
         lands, minus ``failure_penalty`` more when it ends any other way, minus ``effort_cost``
-        times |action|^2 on every step: the quantity evaluated, without the env's progress term (in
-        units of the 28 L reach, that term swamps the last few tenths of an L that decide the
-        median)."""
+        times |action|^2 on every step (the env's action, clipped as the env clips it, so the sum
+        is ``effort_cost * control_effort / control_dt``): the quantity evaluated, without the env's
+        progress term (in units of the 28 L reach, that term swamps the last few tenths of an L
+        that decide the median).
+
+        A time-limit end is a failure here, as in the evaluation: it is penalised and reported to
+        SB3 as a true end (``TimeLimit.truncated`` False), so no value is bootstrapped past it.
+        """
 
         def __init__(self, venv, scale: float = 1.0, effort_cost: float = 0.0, failure_penalty: float = 10.0):
             super().__init__(venv)
@@ -93,6 +98,7 @@ def _wrappers():
                 r = -float(info["miss_distance"]) / self.scale
                 if info.get("termination_reason") != "landed":
                     r -= self.failure_penalty
+                info["TimeLimit.truncated"] = False
                 rew[i] += r
             return obs, rew, done, infos
 
@@ -125,8 +131,6 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training
 
     if int(n_envs) != n_envs or n_envs < 1:
         raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
-    venv = gym.make_vec("ParachuteGlide-v0", num_envs=int(n_envs), vectorization_mode="vector_entry_point",
-                        config=config)
     if residual_mode not in RESIDUAL_MODES:
         raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
     if reward not in REWARDS:
@@ -134,6 +138,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training
     finite_real("residual_scale", residual_scale, nonneg=True)
     finite_real("reward_scale", reward_scale, positive=True)
     finite_real("reward_effort_cost", reward_effort_cost, nonneg=True)
+    venv = gym.make_vec("ParachuteGlide-v0", num_envs=int(n_envs), vectorization_mode="vector_entry_point",
+                        config=config)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     residual, landing = _wrappers()

@@ -4,7 +4,7 @@ policy on the same seeded episodes:
 
 Each controller flies the same N episodes (sub-env i of one native vector env replays the single
 env reset with seed + i). The controllers are "uncontrolled", "heuristic" (the guidance baseline
-with its default gains), "heuristic_calibrated" (the same with its mean landing bias on
+with its default gains), "heuristic_calibrated" (the same with its median landing offset on
 ``--calibration-episodes`` episodes from seed 0 aimed out, agents.heuristic.calibrated_controller)
 and "policy". The JSON has a top-level key per controller holding median_miss,
 mean_miss, cep50, cep90 (about the target, in L), failure_rate, control_effort, and CEP50/CEP90 as
@@ -66,6 +66,10 @@ def main(argv=None) -> dict:
                          "(the calibration flies it too)")
     args = ap.parse_args(argv)
     cfg = args.env_config
+    if cfg is not None and not isinstance(cfg, dict):
+        ap.error(f"--env-config must be a JSON object, got {cfg!r}")
+    if args.calibration_episodes < 0:
+        ap.error(f"--calibration-episodes must be >= 0, got {args.calibration_episodes}")
     if args.seed < args.calibration_episodes:
         ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}: "
                  "evaluate on held-out seeds")
@@ -110,7 +114,7 @@ def curve(npz: pathlib.Path, path: pathlib.Path) -> None:
     ax.plot(d["timesteps"], r.mean(axis=1), "o-")
     ax.fill_between(d["timesteps"], r.mean(axis=1) - r.std(axis=1), r.mean(axis=1) + r.std(axis=1), alpha=0.3)
     ax.set_xlabel("environment steps")
-    ax.set_ylabel("return: -(miss [L] + effort cost)" if landing else "evaluation return")
+    ax.set_ylabel("landing-reward return (-miss / reward scale - effort cost)" if landing else "evaluation return")
     ax.set_title("training curve")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -45,7 +45,7 @@ def main(argv=None):
     ap.add_argument("--tau", type=float, help="SAC")
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
     ap.add_argument("--residual-scale", type=float, default=0.0,
-                    help="> 0: learn a correction added to the guidance baseline, action = guidance + scale * policy")
+                    help="> 0: learn a correction of the guidance baseline (see --residual-mode); 0: learn the moments alone")
     ap.add_argument("--residual-mode", choices=("action", "aim"), default="action",
                     help="what the residual corrects: the guidance's steering moments (action, scale in units of "
                          "the action) or its aim point (aim, scale in L)")
@@ -59,6 +59,12 @@ def main(argv=None):
                     help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\' (the reward only: '
                          "a policy must keep the default observation space to be evaluated on the default env)")
     args = ap.parse_args(argv)
+    if args.env_config is not None and not isinstance(args.env_config, dict):
+        ap.error(f"--env-config must be a JSON object, got {args.env_config!r}")
+    if args.residual_mode != "action" and not args.residual_scale:
+        ap.error(f"--residual-mode {args.residual_mode} needs --residual-scale > 0")
+    if args.reward == "env" and (args.reward_scale != 1.0 or args.reward_effort_cost):
+        ap.error("--reward-scale and --reward-effort-cost shape the landing reward: give --reward landing")
     names = ["learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "clip_range", "gae_lambda",
              "buffer_size", "learning_starts", "tau"]
     hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}

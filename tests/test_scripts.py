@@ -69,9 +69,21 @@ def test_evaluate_agent_names_a_missing_policy(tmp_path):
         load("evaluate_agent").main(["--episodes", "2", "--policy", str(tmp_path)])
 
 
-def test_evaluate_agent_refuses_calibration_seeds():
+def test_evaluate_agent_refuses_calibration_seeds(capsys):
     with pytest.raises(SystemExit):
         load("evaluate_agent").main(["--episodes", "2", "--seed", "10", "--no-policy"])
+    assert "overlaps the calibration seeds 0-999" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--residual-mode", "aim"], "needs --residual-scale > 0"),
+    (["--reward-effort-cost", "0.1"], "give --reward landing"),
+    (["--env-config", "[1, 2]"], "must be a JSON object"),
+])
+def test_train_agent_refuses_inconsistent_flags(capsys, args, message):
+    with pytest.raises(SystemExit):
+        load("train_agent").main(["--steps", "64", *args])
+    assert message in capsys.readouterr().err
 
 
 def test_bench_training_runs():

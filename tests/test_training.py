@@ -92,19 +92,25 @@ def _episode_returns(env, action, n):
 def test_landing_reward_is_minus_the_miss_and_the_env_counted_effort():
     from agents.training import make_vec_env
 
-    n, c, action = 6, 0.01, np.array([0.3, -0.2])
-    env = make_vec_env(n, 7, reward="landing", reward_scale=0.5, reward_effort_cost=c, training=False)
+    n, c, action = 6, 0.01, np.array([0.3, -1.7])  # the env clips -1.7 to -1, and so must the cost
+    env = make_vec_env(n, 7, reward="landing", reward_scale=0.25, reward_effort_cost=c, training=False)
     total, ends = _episode_returns(env, action, n)
     for tot, info in zip(total, ends):
         assert info["termination_reason"] == "landed"
         # The env integrates |a|^2 over time (control_dt = 0.5 per step): effort / 0.5 is sum |a|^2.
-        expected = -info["miss_distance"] / 0.5 - c * info["control_effort"] / 0.5
+        expected = -info["miss_distance"] / 0.25 - c * info["control_effort"] / 0.5
         assert tot == pytest.approx(expected, rel=1e-5)
     # An end other than a landing costs the failure penalty on top.
     env = make_vec_env(n, 7, config={"phi_limit": 0.05}, reward="landing", training=False)
     total, ends = _episode_returns(env, np.array([1.0, 0.0]), n)
     for tot, info in zip(total, ends):
         assert info["termination_reason"] == "attitude_failure"
+        assert tot == pytest.approx(-info["miss_distance"] - 10.0, rel=1e-5)
+    # A time limit is a failure too, and a true end for the value function.
+    env = make_vec_env(n, 7, config={"max_episode_steps": 5}, reward="landing", training=False)
+    total, ends = _episode_returns(env, np.zeros(2), n)
+    for tot, info in zip(total, ends):
+        assert info["termination_reason"] == "time_limit" and info["TimeLimit.truncated"] is False
         assert tot == pytest.approx(-info["miss_distance"] - 10.0, rel=1e-5)
     with pytest.raises(ValueError, match="reward must be one of"):
         make_vec_env(2, 0, reward="progress")
@@ -130,3 +136,23 @@ def test_aim_residual_policy_round_trip(tmp_path):
     (tmp_path / "residual.json").write_text(json.dumps({"residual_scale": 0.8, "residual_mode": "moments"}))
     with pytest.raises(ValueError, match="residual_mode must be one of"):
         load_policy(tmp_path)
+
+
+def test_residual_over_landing_reward_charges_the_env_action():
+    """In the training stack the effort cost falls on what the env flies (guidance + residual),
+    so a zero agent output is charged the guidance's own |action|^2, step by step."""
+    from agents.heuristic import GuidanceController
+    from agents.training import make_vec_env
+
+    n, c = 4, 0.5
+    env = make_vec_env(n, 3, reward="landing", reward_effort_cost=c, residual_scale=1.0, residual_mode="aim",
+                       training=False)
+    obs = env.reset()
+    guidance = GuidanceController()
+    for _ in range(5):
+        raw = env.get_original_obs()
+        g = np.clip(guidance(raw).astype(np.float64), -1, 1)
+        obs, rew, done, _ = env.step(np.zeros((n, 2), np.float32))
+        assert not done.any()
+        np.testing.assert_allclose(rew, -c * np.sum(g ** 2, axis=1), rtol=1e-5)
+        assert np.sum(g ** 2) > 0  # the guidance does steer: the check is not 0 == 0
