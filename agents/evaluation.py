@@ -36,10 +36,26 @@ class Evaluation:
     effort: np.ndarray
     reach: float
     target: np.ndarray
+    winds: list = dataclasses.field(default_factory=list)  # each episode's wind (None: calm air)
 
     @property
     def landed(self) -> np.ndarray:
         return self.reason == "landed"
+
+    def by_wind(self, field: str, edges) -> list[dict]:
+        """Median miss and failure rate of the episodes whose wind's ``field`` (say "omega" of an
+        AltitudePeriodicWind) falls in each bin ``[edges[k], edges[k+1])``."""
+        values = np.array([getattr(w, field, np.nan) for w in self.winds], dtype=float)
+        if values.size != self.miss.size or np.isnan(values).all():
+            raise ValueError(f"the episodes' winds have no field {field!r}")
+        rows = []
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            sel = (values >= lo) & (values < hi)
+            ok = sel & self.landed
+            rows.append({"low": float(lo), "high": float(hi), "episodes": int(sel.sum()),
+                         "median_miss": float(np.median(self.miss[ok])) if ok.any() else float("nan"),
+                         "failure_rate": float(np.mean(~self.landed[sel])) if sel.any() else float("nan")})
+        return rows
 
     def summary(self) -> dict:
         m = self.miss[self.landed]
@@ -79,6 +95,7 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
     reason = np.full(n, None, dtype=object)
     effort = np.full(n, np.nan)
     targets = base._task.target.copy()
+    winds = list(base._task.winds)  # drawn at reset; fixed for the episode
     for _ in range(limit + 1):
         actions = np.asarray(policy(obs), dtype=np.float32)
         if actions.shape != (n, 2) or not np.all(np.isfinite(actions)):
@@ -98,4 +115,5 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
         raise RuntimeError(f"{int((~done).sum())} episodes did not end within {limit} steps")
     reach = base.config["z_ground"] * base.config["params"].glide_ratio
     envs.close()
-    return Evaluation(miss=miss, offset=offset, reason=reason, effort=effort, reach=reach, target=targets)
+    return Evaluation(miss=miss, offset=offset, reason=reason, effort=effort, reach=reach, target=targets,
+                      winds=winds)

@@ -61,6 +61,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-policy", action="store_true")
     ap.add_argument("--calibration-episodes", type=int, default=1000,
                     help="episodes (seeds 0, 1, ...) the calibrated baseline's aim offset is fitted on (0: leave it out)")
+    ap.add_argument("--by-wind-omega", type=float, nargs="+", metavar="EDGE",
+                    help="also print each controller's median miss per bin of the wind's omega (bin edges), "
+                         "for a config that randomises it (wind_omega_range)")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='env config overrides as JSON for every controller, e.g. \'{"wind_omega_range": [0.05, 0.6]}\' '
                          "(the calibration flies it too)")
@@ -88,6 +91,13 @@ def main(argv=None) -> dict:
               f"failures {100 * s['failure_rate']:.0f} %  effort {s['control_effort']:.2f}  "
               f"offset mean ({s['offset_mean'][0]:+.3f}, {s['offset_mean'][1]:+.3f}) "
               f"std ({s['offset_std'][0]:.3f}, {s['offset_std'][1]:.3f})")
+    if args.by_wind_omega:
+        edges = sorted(args.by_wind_omega)
+        print("median miss [L] per wind omega bin:", "  ".join(f"[{lo:g}, {hi:g})" for lo, hi in zip(edges, edges[1:])))
+        for name, ev in evals.items():
+            rows = ev.by_wind("omega", edges)
+            out[name]["by_wind_omega"] = rows
+            print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:7.3f}" for r in rows))
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
     if args.plot:

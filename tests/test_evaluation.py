@@ -42,3 +42,19 @@ def test_offset_statistics_of_the_uncontrolled_glide():
     se = R / 4 / np.sqrt(n)
     assert abs(s["offset_mean"][0] - R) < 4 * se + 0.2 and abs(s["offset_mean"][1]) < 4 * se + 0.2
     np.testing.assert_allclose(s["offset_std"], [R / 4, R / 4], rtol=0.12)
+
+
+def test_by_wind_bins_cover_the_drawn_winds():
+    import pytest
+
+    cfg = {"wind_omega_range": (0.1, 0.3)}
+    ev = evaluate(zero_policy, episodes=40, seed=2, config=cfg)
+    omegas = np.array([w.omega for w in ev.winds])
+    assert np.all((omegas >= 0.1) & (omegas < 0.3)) and np.unique(omegas).size == 40  # one draw per episode
+    rows = ev.by_wind("omega", [0.0, 0.1, 0.2, 0.3, 1.0])
+    assert [r["episodes"] for r in rows][0] == 0 and rows[-1]["episodes"] == 0
+    assert sum(r["episodes"] for r in rows) == 40
+    low = omegas < 0.2
+    assert rows[1]["median_miss"] == np.median(ev.miss[low]) and rows[1]["failure_rate"] == 0.0
+    with pytest.raises(ValueError, match="no field 'omega'"):
+        evaluate(zero_policy, episodes=2, seed=0, config={"wind": None}).by_wind("omega", [0, 1])

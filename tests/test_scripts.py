@@ -105,3 +105,13 @@ def test_train_agent_records_its_command(tmp_path):
     from agents.training import load_policy
 
     assert load_policy(tmp_path)(np.zeros((3, 14), np.float32)).shape == (3, 2)
+
+
+def test_evaluate_agent_by_wind_omega():
+    out = load("evaluate_agent").main(["--episodes", "8", "--seed", "5000", "--calibration-episodes", "0",
+                                       "--no-policy", "--env-config", '{"wind_omega_range": [0.05, 0.6]}',
+                                       "--by-wind-omega", "0.05", "0.3", "0.6"])
+    assert set(out) == {"uncontrolled", "heuristic"}
+    for name in out:
+        rows = out[name]["by_wind_omega"]
+        assert len(rows) == 2 and sum(r["episodes"] for r in rows) == 8
