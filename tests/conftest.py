@@ -5,6 +5,21 @@ from parachute_env import GlideParams
 from parachute_env.dynamics import state_derivative
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logs_in_pytest_tmp(tmp_path_factory):
+    """Stable-Baselines3 makes a log folder for every model, in the system temp dir unless
+    SB3_LOGDIR says otherwise: keep the test runs' folders in pytest's own temp tree."""
+    import os
+
+    old = os.environ.get("SB3_LOGDIR")
+    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3_logs"))
+    yield
+    if old is None:
+        os.environ.pop("SB3_LOGDIR", None)
+    else:
+        os.environ["SB3_LOGDIR"] = old
+
+
 @pytest.fixture
 def params() -> GlideParams:
     return GlideParams()
