@@ -43,6 +43,8 @@ def main(argv=None):
     ap.add_argument("--buffer-size", type=int, help="SAC")
     ap.add_argument("--learning-starts", type=int, help="SAC")
     ap.add_argument("--tau", type=float, help="SAC")
+    ap.add_argument("--train-freq", type=int, help="SAC: vector steps between updates")
+    ap.add_argument("--gradient-steps", type=int, help="SAC: gradient steps per update")
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
     ap.add_argument("--residual-scale", type=float, default=0.0,
                     help="> 0: learn a correction of the guidance baseline (see --residual-mode); 0: learn the moments alone")
@@ -66,7 +68,7 @@ def main(argv=None):
     if args.reward == "env" and (args.reward_scale != 1.0 or args.reward_effort_cost):
         ap.error("--reward-scale and --reward-effort-cost shape the landing reward: give --reward landing")
     names = ["learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "clip_range", "gae_lambda",
-             "buffer_size", "learning_starts", "tau"]
+             "buffer_size", "learning_starts", "tau", "train_freq", "gradient_steps"]
     hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
     if args.net_arch:
         hp["policy_kwargs"] = {"net_arch": list(args.net_arch)}
