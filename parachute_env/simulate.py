@@ -52,8 +52,29 @@ class Status(enum.IntEnum):
     TIMEOUT = _kernels.TIMEOUT
 
 
+class Outcomes:
+    """``ok``, ``n_failed`` and ``counts()`` of a result that holds a :class:`Status` per
+    trajectory in ``status`` (shared by the result classes here and in :mod:`stochastic`)."""
+
+    __slots__ = ()
+
+    @property
+    def ok(self) -> np.ndarray:
+        """True where the trajectory ended LANDED (reached the ground, or crossed every level);
+        False where it diverged, hit the Euler-angle singularity or ran out of time."""
+        return self.status == Status.LANDED
+
+    @property
+    def n_failed(self) -> int:
+        return int(np.count_nonzero(~self.ok))
+
+    def counts(self) -> dict[str, int]:
+        """Number of trajectories per outcome, e.g. ``{"LANDED": 998, "DIVERGED": 2, ...}``."""
+        return {s.name: int(np.count_nonzero(self.status == s)) for s in Status if s != Status.RUNNING}
+
+
 @dataclasses.dataclass(frozen=True)
-class Descent:
+class Descent(Outcomes):
     """Result of :func:`descend` for N trajectories.
 
     Attributes
@@ -75,23 +96,9 @@ class Descent:
     max_abs_theta: np.ndarray
 
     @property
-    def ok(self) -> np.ndarray:
-        """True where the trajectory landed; False where it diverged, hit the Euler-angle
-        singularity or had not landed by ``max_time``."""
-        return self.status == Status.LANDED
-
-    @property
-    def n_failed(self) -> int:
-        return int(np.count_nonzero(~self.ok))
-
-    @property
     def landing_point(self) -> np.ndarray:
         """(x1, y1) at touchdown, shape (N, 2)."""
         return self.x_land[:, [X1, Y1]]
-
-    def counts(self) -> dict[str, int]:
-        """Number of trajectories per outcome, e.g. ``{"LANDED": 998, "DIVERGED": 2, ...}``."""
-        return {s.name: int(np.count_nonzero(self.status == s)) for s in Status if s != Status.RUNNING}
 
 
 def _positive(name: str, value) -> float:
@@ -429,7 +436,7 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
 
 
 @dataclasses.dataclass(frozen=True)
-class LevelCrossings:
+class LevelCrossings(Outcomes):
     """Result of :func:`cross_levels` for N trajectories and K altitude levels.
 
     Attributes
@@ -457,14 +464,6 @@ class LevelCrossings:
     status: np.ndarray
     max_abs_theta: np.ndarray
 
-    @property
-    def ok(self) -> np.ndarray:
-        """True where the trajectory crossed every level."""
-        return self.status == Status.LANDED
-
-    @property
-    def n_failed(self) -> int:
-        return int(np.count_nonzero(~self.ok))
 
 
 def _check_levels(levels, z_start) -> np.ndarray:

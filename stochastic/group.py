@@ -65,7 +65,8 @@ from scipy import interpolate, optimize
 from parachute_env import GlideParams
 from parachute_env._validate import finite_real as _real
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
-from parachute_env.simulate import DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, Status, _cross_levels_numpy, descend
+from parachute_env.simulate import (DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, Outcomes, Status,
+                                    _cross_levels_numpy, descend)
 from parachute_env.wind import ShearWind
 
 from .beta import BetaLaw
@@ -270,7 +271,7 @@ def _landing_complex(drop: GroupDrop, wind, y0: np.ndarray, z0: np.ndarray, dire
 
 
 @dataclasses.dataclass(frozen=True)
-class LandingJacobian:
+class LandingJacobian(Outcomes):
     """The landing map (y1(0), z1(0)) -> (x1f, y1f) and its exact Jacobian at N drop points.
 
     Attributes
@@ -290,13 +291,6 @@ class LandingJacobian:
     det: np.ndarray
     status: np.ndarray
 
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == Status.LANDED
-
-    @property
-    def n_failed(self) -> int:
-        return int(np.count_nonzero(~self.ok))
 
 
 def landing_jacobian(y0, z0, drop: GroupDrop | None = None, wind=None) -> LandingJacobian:
@@ -410,7 +404,7 @@ def _branch_density(xq: np.ndarray, z: np.ndarray, xf: np.ndarray, dxdz: np.ndar
 
 
 @dataclasses.dataclass(frozen=True)
-class GroundDensityExact:
+class GroundDensityExact(Outcomes):
     """The exact density of the landing points, from the complex-step Jacobian on a grid of drops.
 
     Attributes
@@ -462,9 +456,6 @@ class GroundDensityExact:
         """det J = (d x1f/d y0)(d y1f/d z0) - (d x1f/d z0)(d y1f/d y0) = -d x1f / d z1(0)."""
         return -self.dx_dz0
 
-    @property
-    def n_failed(self) -> int:
-        return int(np.count_nonzero(self.status != Status.LANDED))
 
     @property
     def p0(self) -> np.ndarray:
@@ -618,7 +609,7 @@ def ground_density_exact(drop: GroupDrop | None = None, wind=None, *, n_y: int =
 # --- Monte Carlo -----------------------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
-class GroundMonteCarlo:
+class GroundMonteCarlo(Outcomes):
     """Monte Carlo landings of a group drop.
 
     Attributes
@@ -645,19 +636,8 @@ class GroundMonteCarlo:
     probability: np.ndarray
 
     @property
-    def ok(self) -> np.ndarray:
-        return self.status == Status.LANDED
-
-    @property
     def n(self) -> int:
         return int(self.status.size)
-
-    @property
-    def n_failed(self) -> int:
-        return int(np.count_nonzero(~self.ok))
-
-    def counts(self) -> dict[str, int]:
-        return {s.name: int(np.count_nonzero(self.status == s)) for s in Status if s != Status.RUNNING}
 
     @property
     def density(self) -> np.ndarray:
