@@ -61,6 +61,12 @@ def make_law(theta0_range, a, b) -> BetaLaw:
     return BetaLaw(float(a), float(b), float(lo), float(hi))
 
 
+def start_height(law: BetaLaw, params) -> float:
+    """Lowest start z1 = e cos(theta0) of Eq. 22 over the law's interval (z1 grows downward): at
+    the theta0 of least |theta0|, which is 0 when the interval straddles it."""
+    return float(initial_state(np.array([np.clip(0.0, law.lo, law.hi)]), params)[0, 5])
+
+
 def check_levels(z_levels, z_start: float, z_ground: float) -> np.ndarray:
     lv = np.atleast_1d(np.asarray(z_levels, dtype=float))
     if lv.ndim != 1 or lv.size == 0 or not np.all(np.isfinite(lv)):
@@ -174,7 +180,7 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     params = _check_params(params)
     law = make_law(theta0_range, a, b)
-    z_start = float(initial_state(np.array([law.lo, law.hi]), params)[:, 5].max())
+    z_start = start_height(law, params)
     levels = check_levels(z_levels, z_start, z_ground)
     K = levels.size
     for name, v in (("n_theta0", n_theta0), ("n_samples", n_samples), ("n_bins", n_bins)):

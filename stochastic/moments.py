@@ -23,7 +23,7 @@ from parachute_env.dynamics import THETA, _check_params, initial_state
 from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
 
 from .beta import BetaLaw
-from .density import check_levels, make_law
+from .density import check_levels, make_law, start_height
 
 __all__ = ["ThetaMoments", "theta_moments", "moments_from_rollouts"]
 
@@ -100,7 +100,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         raise ValueError(f"method must be 'quadrature' or 'monte_carlo', got {method!r}")
     params = _check_params(params)
     law = make_law(theta0_range, a, b)
-    z_start = float(initial_state(np.array([law.lo, law.hi]), params)[:, 5].max())
+    z_start = start_height(law, params)
     levels = check_levels(z_levels, z_start, z_ground)
     if not np.isfinite(tol) or tol <= 0:
         raise ValueError(f"tol must be finite and > 0, got {tol}")

@@ -18,7 +18,7 @@ from parachute_env.simulate import cross_levels, descend
 from parachute_env.stability import longitudinal_eigenvalues
 from parachute_env.wind import AltitudePeriodicWind
 
-from .density import check_levels, make_law
+from .density import check_levels, make_law, start_height
 
 __all__ = ["WindSweep", "wind_sweep"]
 
@@ -56,7 +56,7 @@ def wind_sweep(omegas, theta0_range, a: float = 2.0, b: float = 2.0, params: Gli
     if omegas.ndim != 1 or omegas.size == 0 or not np.all(np.isfinite(omegas)) or np.any(omegas < 0):
         raise ValueError(f"omegas must be a non-empty 1-D array of finite values >= 0, got {omegas!r}")
     levels = np.linspace(40.0, z_ground, 41) if levels is None else levels
-    z_start = float(initial_state(np.array([law.lo, law.hi]), params)[:, 5].max())
+    z_start = start_height(law, params)
     levels = check_levels(levels, z_start, z_ground)
     x, w = law.gauss_jacobi(n_nodes)
     x0 = initial_state(x, params)
