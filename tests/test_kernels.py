@@ -4,7 +4,7 @@ import pytest
 
 from parachute_env import GlideParams, _kernels, _math
 from parachute_env.dynamics import initial_state
-from parachute_env.simulate import Status, advance, descend, integrate
+from parachute_env.simulate import SERIAL_BELOW, Status, advance, descend, integrate
 from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind
 
 
@@ -94,7 +94,7 @@ def test_lane_blocks_match_the_numpy_backend(wind):
 
 def test_advance_keeps_per_trajectory_times_and_controls():
     params = GlideParams()
-    n = _kernels.LANES + 3
+    n = SERIAL_BELOW + 3  # enough for the lane-block kernel (and a partial last block)
     rng = np.random.default_rng(4)
     x0 = initial_state(np.deg2rad(rng.uniform(-5, 5, n)), params)
     t0 = rng.uniform(0.0, 10.0, n)
@@ -107,7 +107,7 @@ def test_advance_keeps_per_trajectory_times_and_controls():
 
 
 def test_integrate_blocks_with_a_diverging_lane(params):
-    n = _kernels.LANES + 2
+    n = SERIAL_BELOW + 2
     x0 = initial_state(np.deg2rad(np.linspace(1.0, 9.0, n)), params)
     x0[1, 8] = 150.0  # beyond the divergence limit after the first step
     with pytest.warns(RuntimeWarning, match="1 of"):

@@ -3,7 +3,7 @@ import pytest
 
 from parachute_env import GlideParams
 from parachute_env.dynamics import initial_state
-from parachute_env.simulate import Status, descend, integrate
+from parachute_env.simulate import SERIAL_BELOW, Status, descend, integrate
 from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind
 
 BACKENDS = ["numba", "numpy"]
@@ -161,6 +161,11 @@ def test_one_wind_per_trajectory_equals_separate_runs(params, backend):
         np.testing.assert_allclose(mixed.x_land[k], alone.x_land[0], atol=1e-13)
     with pytest.raises(ValueError, match="one wind per trajectory"):
         descend(x0, params, winds[:3], backend=backend)
+    # A batch large enough for the lane blocks, with wind kinds mixed inside each block (the
+    # blocks' per-lane fallback); SIMD rounding differs from the serial kernel's by ~1e-12.
+    many = descend(np.tile(x0, (17, 1)), params, winds * 17, backend=backend)
+    assert many.x_land.shape[0] >= SERIAL_BELOW
+    np.testing.assert_allclose(many.x_land, np.tile(mixed.x_land, (17, 1)), atol=1e-9)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
