@@ -51,7 +51,6 @@ class NativeVecEnvAdapter(VecEnv):
             raise ValueError(f"the adapter needs a vector env with autoreset mode NEXT_STEP, got {mode!r}")
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
-        self._obs: np.ndarray | None = None
 
     # --- the SB3 contract ------------------------------------------------------------------------
 
@@ -59,10 +58,9 @@ class NativeVecEnvAdapter(VecEnv):
         seeds = self._seeds if any(s is not None for s in self._seeds) else None
         options = self._options[0] if self._options and self._options[0] else None
         obs, info = self.venv.reset(seed=seeds, options=options)
-        self.reset_infos = [self._row(info, i) for i in range(self.num_envs)]
+        self.reset_infos = self._rows(info)
         self._reset_seeds()
         self._reset_options()
-        self._obs = obs
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -74,7 +72,7 @@ class NativeVecEnvAdapter(VecEnv):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         self._actions = None
         ended = np.asarray(terminated) | np.asarray(truncated)
-        infos = [self._row(info, i) for i in range(self.num_envs)]
+        infos = self._rows(info)
         if ended.any():
             for i in np.flatnonzero(ended):
                 infos[i]["terminal_observation"] = obs[i].copy()
@@ -82,7 +80,6 @@ class NativeVecEnvAdapter(VecEnv):
             # SB3 restarts at once (same step): start the ended parachutes anew now.
             reset_obs, _ = self.venv.reset(options={"reset_mask": ended})
             obs = np.where(ended[:, None], reset_obs, obs)
-        self._obs = obs
         return obs, np.asarray(rewards, dtype=np.float32), ended, infos
 
     def close(self) -> None:
@@ -113,13 +110,14 @@ class NativeVecEnvAdapter(VecEnv):
             return [indices]
         return indices
 
-    def _row(self, info: dict, i: int) -> dict:
-        """Env i's entries of a Gymnasium vector info dict (keys with their "_key" mask set)."""
-        row = {}
+    def _rows(self, info: dict) -> list[dict]:
+        """A Gymnasium vector info dict split into one dict per env (a key goes to the envs whose
+        "_key" mask is set): one pass over the keys, touching only the envs each key is for."""
+        rows = [{} for _ in range(self.num_envs)]
         for key, value in info.items():
             if key.startswith("_"):
                 continue
             mask = info.get("_" + key)
-            if mask is None or mask[i]:
-                row[key] = value[i]
-        return row
+            for i in (range(self.num_envs) if mask is None else np.flatnonzero(mask)):
+                rows[i][key] = value[i]
+        return rows

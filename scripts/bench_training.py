@@ -52,9 +52,11 @@ def main(argv=None) -> dict:
         raw = rollout_rate(env, args.steps)
         model = PPO("MlpPolicy", env, n_steps=128, batch_size=1024, n_epochs=4, seed=0, device="cpu")
         model.learn(2 * 128 * args.n_envs)  # warm-up (kernel load, first rollouts)
-        t = time.perf_counter()
+        t, done = time.perf_counter(), model.num_timesteps
         model.learn(args.steps, reset_num_timesteps=False)
-        out[name] = {"rollout_steps_per_s": raw, "training_steps_per_s": args.steps / (time.perf_counter() - t)}
+        # learn() runs whole rollouts (n_steps * n_envs each), which may exceed args.steps: count what ran.
+        ran = model.num_timesteps - done
+        out[name] = {"rollout_steps_per_s": raw, "training_steps_per_s": ran / (time.perf_counter() - t)}
         print(f"{name:>15}: rollout {raw:10.0f} env-steps/s   PPO training {out[name]['training_steps_per_s']:8.0f} "
               f"env-steps/s")
         env.close()

@@ -73,9 +73,14 @@ def finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_v, wind_dz, r
 
 
 @_jit
+def _clipped(i, actions):
+    """Action i clipped to the Box [-1, 1]^2 (what the env flies and charges for)."""
+    return min(max(actions[i, 0], -1.0), 1.0), min(max(actions[i, 1], -1.0), 1.0)
+
+
+@_jit
 def _controls(i, actions, C, control):
-    a0 = min(max(actions[i, 0], -1.0), 1.0)
-    a1 = min(max(actions[i, 1], -1.0), 1.0)
+    a0, a1 = _clipped(i, actions)
     control[i, 0] = a0 * C[AUTHORITY]
     control[i, 1] = a1 * C[AUTHORITY]
     return a0, a1
@@ -114,8 +119,7 @@ def step_all(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, 
         K.advance_block(b, X, T, dt, n_sub, C[Z_GROUND], P, codes, wp, control, theta_limit, phi_limit,
                         rate_limit, X_out, T_out, status, max_abs_theta)
         for i in range(i0, i1):
-            a0 = min(max(actions[i, 0], -1.0), 1.0)
-            a1 = min(max(actions[i, 1], -1.0), 1.0)
+            a0, a1 = _clipped(i, actions)
             _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason,
                     obs)
 
@@ -123,8 +127,7 @@ def step_all(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, 
 @_jit
 def finish_all(X, status, actions, target, dist, effort, C, wind_vals, reward, reason, obs):
     for i in range(X.shape[0]):
-        a0 = min(max(actions[i, 0], -1.0), 1.0)
-        a1 = min(max(actions[i, 1], -1.0), 1.0)
+        a0, a1 = _clipped(i, actions)
         finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_vals[i, 0], wind_vals[i, 2],
                    reward, reason, obs)
 
