@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from parachute_env.envs import DEFAULT_CONFIG
+from parachute_env.envs._task import make_config
 
 __all__ = ["GuidanceGains", "GuidanceController", "calibrated_controller"]
 
@@ -96,7 +96,8 @@ class GuidanceController:
     ----------
     config : dict, optional
         The environment config (keys of ``parachute_env.envs.DEFAULT_CONFIG``); only ``params``
-        (alpha0, C_T0, k) and ``control_authority`` are used. Defaults to the env's defaults.
+        (alpha0, C_T0, k) and ``control_authority`` are used. Defaults to the env's defaults;
+        validated as the env validates it.
     **gains : float
         Overrides of the fields of :class:`GuidanceGains`.
 
@@ -143,8 +144,7 @@ class GuidanceController:
     """
 
     def __init__(self, config: dict | None = None, **gains: Any) -> None:
-        cfg = dict(DEFAULT_CONFIG)
-        cfg.update(config or {})
+        cfg = make_config(config)  # the env's own validation: a misspelt key is an error
         self.gains = GuidanceGains(**gains)
         params = cfg["params"]
         self.authority = float(cfg["control_authority"])

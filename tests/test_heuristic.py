@@ -101,3 +101,19 @@ def test_calibration_removes_the_mean_landing_bias():
     assert base.offset[:, 0].mean() < -0.15
     assert abs(tuned.offset[:, 0].mean()) < 0.05 and abs(tuned.offset[:, 1].mean()) < 0.08
     assert np.median(tuned.miss) < np.median(base.miss)
+
+
+def test_config_is_validated_like_the_env():
+    import pytest
+
+    with pytest.raises(ValueError, match="unknown config key 'control_autority'"):
+        GuidanceController({"control_autority": 0.1})
+    # Half the authority: the same moment needs twice the action (until it saturates).
+    # The trim glide toward a target at the reach left, with a small roll rate to damp.
+    env = gym.make("ParachuteGlide-v0", wind=None)
+    obs, _ = env.reset(seed=0, options={"theta0": 0.0, "wind": None})
+    obs = obs.astype(np.float64)
+    obs[9], obs[10], obs[7] = -obs[11] * np.tan(parachute_env.GlideParams().alpha0), 0.0, 0.01
+    full, half = GuidanceController()(obs), GuidanceController({"control_authority": 0.025})(obs)
+    assert np.all(np.abs(full) < 0.5) and np.abs(full).max() > 0.01  # unsaturated, and not 0 == 0
+    np.testing.assert_allclose(half, 2 * full, rtol=1e-6)
