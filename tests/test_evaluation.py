@@ -58,3 +58,19 @@ def test_by_wind_bins_cover_the_drawn_winds():
     assert rows[1]["median_miss"] == np.median(ev.miss[low]) and rows[1]["failure_rate"] == 0.0
     with pytest.raises(ValueError, match="no field 'omega'"):
         evaluate(zero_policy, episodes=2, seed=0, config={"wind": None}).by_wind("omega", [0, 1])
+
+
+def test_cep_of_circular_gaussian_landings():
+    # Landings with independent N(0, s^2) offsets per axis: the miss is Rayleigh, with
+    # CEP50 = s sqrt(2 ln 2) and CEP90 = s sqrt(2 ln 10). 20000 draws: quantile errors ~0.01 s.
+    from agents.evaluation import Evaluation
+
+    s, n = 0.3, 20_000
+    off = np.random.default_rng(3).normal(0.0, s, (n, 2))
+    ev = Evaluation(miss=np.hypot(*off.T), offset=off, reason=np.full(n, "landed", dtype=object),
+                    effort=np.zeros(n), reach=28.0, target=np.zeros((n, 2)))
+    out = ev.summary()
+    assert abs(out["cep50"] - s * np.sqrt(2 * np.log(2))) < 0.01
+    assert abs(out["cep90"] - s * np.sqrt(2 * np.log(10))) < 0.015
+    np.testing.assert_allclose(out["offset_std"], [s, s], rtol=0.03)
+    assert np.all(np.abs(out["offset_mean"]) < 4 * s / np.sqrt(n))
