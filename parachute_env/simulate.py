@@ -102,10 +102,7 @@ class Descent(Outcomes):
 
 
 def _positive(name: str, value) -> float:
-    value = float(value)
-    if not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be finite and > 0, got {value}")
-    return value
+    return _finite_number(name, value, positive=True)
 
 
 def _params_rows(params, n: int) -> np.ndarray:

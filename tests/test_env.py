@@ -132,6 +132,10 @@ def test_bad_actions_and_options():
         env.reset(options={"theta": 0.1})
     with pytest.raises(ValueError, match="theta0"):
         env.reset(options={"theta0": 2.0})
+    with pytest.raises(ValueError, match=r"options\['theta0'\] \(radians\) must be finite, got nan"):
+        env.reset(options={"theta0": np.nan})
+    with pytest.raises(ValueError, match=r"options\['theta0'\] \(radians\) must be a real number"):
+        env.reset(options={"theta0": True})
     with pytest.raises(ValueError, match="target"):
         env.reset(options={"target": (np.nan, 0.0)})
     with pytest.raises(ValueError, match="unknown config key"):

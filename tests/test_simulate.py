@@ -130,8 +130,10 @@ def test_integrate_shapes_and_record_every(params):
 
 def test_bad_input(params):
     x0 = initial_state(0.0, params)
-    with pytest.raises(ValueError, match="dt must be finite and > 0"):
+    with pytest.raises(ValueError, match="dt must be > 0, got 0.0"):
         descend(x0, params, dt=0.0)
+    with pytest.raises(ValueError, match="max_time must be finite, got nan"):
+        descend(x0, params, max_time=np.nan)
     with pytest.raises(ValueError, match="above the ground"):
         descend(x0, params, z_ground=0.01)
     with pytest.raises(ValueError, match="x0 must be finite"):

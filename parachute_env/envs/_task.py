@@ -206,11 +206,7 @@ class GlideTask:
                 raise ValueError(f"unknown reset options {sorted(unknown)}; known: theta0, wind, target")
             rng = rngs[k]
             if "theta0" in opts:
-                v = opts["theta0"]
-                if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                        or not math.isfinite(float(v)):
-                    raise ValueError(f"options['theta0'] must be a finite number (radians), got {v!r}")
-                theta0[k] = float(v)
+                theta0[k] = finite_real("options['theta0'] (radians)", opts["theta0"])
                 if abs(theta0[k]) >= self.cfg["theta_limit"]:
                     raise ValueError(f"options['theta0'] must lie inside +/- theta_limit, got {theta0[k]}")
             else:
