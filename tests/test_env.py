@@ -73,6 +73,18 @@ def test_uncontrolled_episode_lands_where_descend_says():
                                atol=1e-10)
 
 
+def test_trim_glide_episode_against_the_closed_form():
+    # theta0 = 0 in calm air is the steady glide: air speed 1 at alpha0 from the vertical, from the
+    # start height e (Eq. 22) to z1 = 60. It lands (60 - e) tan(alpha0) along +x1 after (60 - e) / cos(alpha0).
+    env = gym.make("ParachuteGlide-v0")
+    _, _, info = run_episode(env, zero, seed=0, options={"theta0": 0.0, "wind": None})
+    p = GlideParams()
+    drop = 60.0 - p.e
+    assert info["termination_reason"] == "landed"
+    np.testing.assert_allclose(info["landing_point"], [drop * np.tan(p.alpha0), 0.0], atol=1e-9)
+    assert info["flight_time"] == pytest.approx(drop / np.cos(p.alpha0), abs=1e-9)
+
+
 def test_return_tracks_the_miss():
     env = gym.make("ParachuteGlide-v0", effort_cost=0.0)
     R = 60.0 * np.tan(GlideParams().alpha0)
@@ -157,11 +169,13 @@ def test_out_of_range_actions_are_clipped():
 
 def test_custom_wind_option_runs_on_the_numpy_path():
     env = gym.make("ParachuteGlide-v0")
-    shear = ShearWind()
+    shear = ShearWind(scale=0.1, x_gradient=0.01)  # mild enough to land (the default law ends in a failure)
     _, _, a = run_episode(env, zero, seed=1, options={"theta0": 0.05, "wind": shear, "target": (60.0, 0.0)})
     _, _, b = run_episode(env, zero, seed=1, options={"theta0": 0.05, "wind": lambda x, z, t: shear(x, z, t),
                                                       "target": (60.0, 0.0)})
+    assert a["termination_reason"] == b["termination_reason"] == "landed"
     np.testing.assert_allclose(a["landing_point"], b["landing_point"], atol=1e-10)
+    assert a["flight_time"] == pytest.approx(b["flight_time"], abs=1e-10)
 
 
 def test_attitude_failure_ends_the_episode_inside_the_space():
