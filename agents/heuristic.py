@@ -38,10 +38,11 @@ __all__ = ["GuidanceGains", "GuidanceController", "calibrated_controller"]
 class GuidanceGains:
     """Gains of :class:`GuidanceController` (nondimensional: lengths L, times L/V0*, angles rad).
 
-    The defaults come from a grid search on training seeds 0-49 of the default env (two rounds,
-    432 and 72 combinations over the fields below, ranked by mean miss): the 1 / t_go term is what
-    matters (median miss 1.7 L without it, 0.35 L with k_tgo = 5); stiffer attitude loops help a
-    little; extrapolating the shear and planning with less than the full reach made it worse.
+    The defaults come from a grid search over the fields below on training seeds 0-49 of the
+    default env, ranked by mean miss (the search itself is not kept in the repository). What it
+    found: the 1 / t_go term matters most (compare ``evaluate(GuidanceController(k_tgo=0.0), 100,
+    1000)`` with the default); stiffer attitude loops help a little; extrapolating the shear and
+    planning with less than the full reach made it worse.
 
     Attributes
     ----------
@@ -71,8 +72,10 @@ class GuidanceGains:
     aim_x, aim_y : float
         Aim point relative to the target in earth axes (L); 0 aims at the target.
         :func:`calibrated_controller` sets them to minus the median landing offset of the
-        controller's other gains on training seeds, which removes the baseline's systematic bias: with the default
-        env it lands 0.28 L short along the wind (mean and median, seeds 0-999), an error of its
+        controller's other gains on training seeds, which removes the baseline's systematic bias:
+        with the default env it lands 0.28 L short along the wind on average (offset mean from
+        ``scripts/evaluate_agent.py --episodes 1000 --seed 0 --calibration-episodes 0 --no-policy``)
+        and 0.27 L at the median (``calibrated_controller().gains.aim_x``), an error of its
         straight-glide, current-wind landing prediction that no gain of the grid search removed.
     """
 

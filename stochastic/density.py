@@ -5,9 +5,11 @@ other initial value is Eq. 22's. Three methods, each giving the probability of t
 each bin of a common grid per level (``mass``), and the bin-averaged density (``density``):
 
 * ``"exact"``: the change of variables for the one-parameter family, P(theta) = sum over branches
-  of P0(theta0) / |d theta / d theta0|, with d theta / d theta0 taken along the level by the tangent
-  equation (:func:`stochastic.flow.tangent_map`). The bin masses are the P0-measure of
-  {theta0 : theta(z; theta0) in bin}, so branches where the map folds are summed automatically.
+  of P0(theta0) / |d theta / d theta0|, in its integrated form: the bin masses are the P0-measure
+  of {theta0 : theta(z; theta0) in bin} (:func:`exact_cdf`), from theta at each level's crossing on
+  a fine theta0 grid (compiled :func:`parachute_env.simulate.cross_levels`, ``n_theta0`` = 801
+  points), so branches where the map folds are summed automatically and no derivative is needed.
+  (:func:`stochastic.flow.tangent_map` gives d theta / d theta0 itself, by complex step.)
 * ``"liouville"``: the paper's deterministic-stochastic method, faithfully (Eqs. 16-20):
   P_n = P0 J / integral P0 J d theta with J from the augmented system (X, J). Its J is the Jacobian
   of the whole 11-state flow, not 1 / |d theta / d theta0|: for the parachute the two differ (see
@@ -32,7 +34,7 @@ from parachute_env.dynamics import THETA, _check_params, initial_state
 from parachute_env.simulate import cross_levels
 
 from .beta import BetaLaw
-from .flow import liouville_map, tangent_map
+from .flow import liouville_map
 
 __all__ = ["ThetaDensity", "theta_density", "total_variation", "kolmogorov_smirnov", "make_law", "check_levels"]
 
@@ -235,14 +237,14 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         if rollouts is None:
             # Gauss-Chebyshev-like clustering is not needed: the law vanishes at the ends for a, b > 0.
             th0 = np.linspace(law.lo, law.hi, int(n_theta0))
-            tm = tangent_map(th0, levels, params, wind, dt=dt)
-            n_failed = tm.n_failed
-            thz, dth = tm.theta[tm.ok], tm.jac[tm.ok]
-            th0 = th0[tm.ok]
+            cr = cross_levels(initial_state(th0, params), levels, params, wind, dt=dt, fields=(THETA,))
+            n_failed = cr.n_failed
+            thz, th0 = cr.x[cr.ok, :, 0], th0[cr.ok]
         else:
             order = np.argsort(th0)
             th0, thz = th0[order], thz[order]
-            dth = np.gradient(thz, th0, axis=0)
+        # The masses need theta alone (exact_cdf); the slope only flags the folds.
+        dth = np.gradient(thz, th0, axis=0)
         folded = np.array([np.any(dth[:, k] > 0) and np.any(dth[:, k] < 0) for k in range(K)])
         edges = edges if edges is not None else [_edges(thz[:, k], n_bins) for k in range(K)]
         mass = []

@@ -203,3 +203,15 @@ def test_one_params_per_trajectory_equals_separate_runs(backend):
         descend(x0, ps[:2], backend=backend)
     with pytest.raises(ValueError, match=r"params\[1\] must be a GlideParams"):
         descend(x0[:2], [ps[0], {"k": 1}], backend=backend)
+
+
+def test_unstable_parachute_saturates_and_lands():
+    # C_Nalpha = 0.152 lies below the boundary 0.353: small pitch oscillations grow (the stability
+    # tests), but the nonlinear C_N(alpha) caps them: from 30 and 60 deg the swing settles at about
+    # 73 deg and every start up to 85 deg lands in calm air.
+    p = GlideParams.unstable()
+    r = descend(initial_state(np.deg2rad([5.0, 30.0, 60.0, 85.0]), p), p, None, theta_limit=np.deg2rad(89.9))
+    assert r.ok.all()
+    amp = np.rad2deg(r.max_abs_theta)
+    assert amp[0] > 5.0 * 5  # grown from 5 deg
+    assert np.all((amp[1:3] > 70.0) & (amp[1:3] < 76.0))
