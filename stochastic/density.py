@@ -108,9 +108,19 @@ class ThetaDensity:
         return [m / np.diff(e) for m, e in zip(self.mass, self.edges)]
 
 
-def total_variation(p: np.ndarray, q: np.ndarray) -> float:
-    """Total variation distance of two probability vectors on the same bins, 0.5 sum |p - q|."""
-    return 0.5 * float(np.sum(np.abs(np.asarray(p) - np.asarray(q))))
+def total_variation(p, q) -> float:
+    """Total variation distance of two probability arrays on the same bins, 0.5 sum |p - q|."""
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    if p.shape != q.shape:
+        raise ValueError(f"p and q must have one shape, got {p.shape} and {q.shape}")
+    return float(0.5 * np.abs(p - q).sum())
+
+
+def mc_total_variation_floor(p, n: int) -> float:
+    """Expected total variation of an n-draw histogram from its own bin probabilities p:
+    sum_k sqrt(p_k (1 - p_k) / (2 pi n)) (E|N(0, s^2)| = s sqrt(2/pi), halved)."""
+    p = np.clip(np.asarray(p, dtype=float), 0.0, 1.0)
+    return float(np.sum(np.sqrt(p * (1.0 - p) / (2.0 * math.pi * n))))
 
 
 def kolmogorov_smirnov(p: np.ndarray, q: np.ndarray) -> float:

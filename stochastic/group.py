@@ -70,6 +70,7 @@ from parachute_env.simulate import (DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMI
 from parachute_env.wind import ShearWind
 
 from .beta import BetaLaw
+from .density import mc_total_variation_floor, total_variation
 
 __all__ = [
     "GAUSSIAN_COVERAGE",
@@ -684,19 +685,6 @@ def ground_density_mc(n: int, rng: np.random.Generator, drop: GroupDrop | None =
                             probability=prob)
 
 
-def total_variation(p, q) -> float:
-    """0.5 sum |p - q| of two bin-probability arrays of one shape."""
-    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
-    if p.shape != q.shape:
-        raise ValueError(f"p and q must have one shape, got {p.shape} and {q.shape}")
-    return float(0.5 * np.abs(p - q).sum())
-
-
-def mc_total_variation_floor(p, n: int) -> float:
-    """Expected total variation of an n-draw histogram from its own bin probabilities p:
-    sum_k sqrt(p_k (1 - p_k) / (2 pi n)) (E|N(0, s^2)| = s sqrt(2/pi), halved)."""
-    p = np.clip(np.asarray(p, dtype=float), 0.0, 1.0)
-    return float(np.sum(np.sqrt(p * (1.0 - p) / (2.0 * math.pi * n))))
 
 
 # --- landing statistics ------------------------------------------------------------------------------

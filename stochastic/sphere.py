@@ -57,6 +57,7 @@ from scipy import special
 from parachute_env._validate import finite_real
 
 from .beta import BetaLaw
+from .density import mc_total_variation_floor, total_variation
 
 if TYPE_CHECKING:  # matplotlib is optional (the "plot" extra) and imported lazily
     from matplotlib.figure import Figure
@@ -492,8 +493,8 @@ def density_distances(dens: SphereDensity, samples: np.ndarray, bins: int = 100)
         edges = np.linspace(x[0], x[-1], bins + 1)
         p = np.diff(np.interp(edges, x, cdf))
         h = np.histogram(samples[k], bins=edges)[0] / n
-        tv[k] = 0.5 * np.abs(h - p).sum()
-        noise[k] = 0.5 * np.sqrt(2.0 * p * (1.0 - p) / (math.pi * n)).sum()
+        tv[k] = total_variation(h, p)
+        noise[k] = mc_total_variation_floor(p, n)
         s = np.sort(samples[k])
         f = np.interp(s, x, cdf)
         i = np.arange(1, n + 1)
