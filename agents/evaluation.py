@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
+from parachute_env._validate import whole_number
 
 __all__ = ["Evaluation", "evaluate", "zero_policy"]
 
@@ -81,8 +82,7 @@ class Evaluation:
 def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, seed: int = 0,
              config: dict | None = None, max_steps: int | None = None) -> Evaluation:
     """Fly ``episodes`` episodes (one per sub-env) under ``policy`` and collect their ends."""
-    if int(episodes) != episodes or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    whole_number("episodes", episodes, 1)
     envs = gym.make_vec("ParachuteGlide-v0", num_envs=int(episodes), vectorization_mode="vector_entry_point",
                         config=config)
     base = envs.unwrapped

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
-from parachute_env._validate import finite_real
+from parachute_env._validate import finite_real, whole_number
 
 from .vec_adapter import NativeVecEnvAdapter
 
@@ -129,8 +129,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training
     is the discount of the returns whose spread VecNormalize divides the rewards by (the agent's)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    if int(n_envs) != n_envs or n_envs < 1:
-        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    whole_number("n_envs", n_envs, 1)
     if residual_mode not in RESIDUAL_MODES:
         raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
     if reward not in REWARDS:
@@ -166,8 +165,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
 
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-    if int(total_timesteps) != total_timesteps or total_timesteps < 1:
-        raise ValueError(f"total_timesteps must be an integer >= 1, got {total_timesteps!r}")
+    whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_scale=reward_scale,
                  reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99))
     env = make_vec_env(n_envs, seed, config, **stack)

@@ -20,3 +20,12 @@ def finite_real(name: str, value, *, positive: bool = False, nonneg: bool = Fals
     if nonneg and value < 0.0:
         raise ValueError(f"{name} must be >= 0, got {value}")
     return value
+
+
+def whole_number(name: str, value, minimum: int = 1) -> int:
+    """``value`` as an int; ValueError naming ``name`` unless it is a whole number >= ``minimum``
+    (an int, or a float without a fractional part; bools excluded)."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
+            or not math.isfinite(value) or int(value) != value or value < minimum):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)

@@ -19,7 +19,7 @@ import warnings
 import numpy as np
 
 from . import _interp, _kernels
-from ._validate import finite_real as _finite_number
+from ._validate import finite_real as _finite_number, whole_number
 from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_params, _check_state, evaluate_wind, rhs
 from .params import GlideParams
 from .wind import kernel_spec
@@ -286,8 +286,7 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     dt = _positive("dt", dt)
     z_ground = _finite_number("z_ground", z_ground)
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
-    if isinstance(n_steps, bool) or int(n_steps) != n_steps or n_steps < 0:
-        raise ValueError(f"n_steps must be an integer >= 0, got {n_steps!r}")
+    whole_number("n_steps", n_steps, 0)
     n_steps = int(n_steps)
     T = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), (N,)))
     if control is None:
@@ -392,8 +391,7 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
     t_end = _positive("t_end", t_end)
     dt = _positive("dt", dt)
     divergence_limit = _positive("divergence_limit", divergence_limit)
-    if isinstance(record_every, (bool, str)) or int(record_every) != record_every or record_every < 1:
-        raise ValueError(f"record_every must be an integer >= 1, got {record_every}")
+    whole_number("record_every", record_every, 1)
     record_every = int(record_every)
     n_steps = max(1, int(math.ceil(t_end / dt - 1e-9)))
     h = t_end / n_steps

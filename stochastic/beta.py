@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy import special, stats
 
-from parachute_env._validate import finite_real as _real
+from parachute_env._validate import finite_real as _real, whole_number
 
 __all__ = ["BetaLaw"]
 
@@ -75,8 +75,7 @@ class BetaLaw:
         """n draws through the seeded Generator ``rng``."""
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        if int(n) != n or n < 1:
-            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        whole_number("n", n, 1)
         return self.lo + self.width * rng.beta(self.a + 1.0, self.b + 1.0, int(n))
 
     def gauss_jacobi(self, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +85,6 @@ class BetaLaw:
         Beta(a+1, b+1) on [0, 1] has weight s^a (1-s)^b; with s = (1 + u)/2 this is the Jacobi
         weight (1 - u)^b (1 + u)^a on [-1, 1], i.e. scipy's roots_jacobi(n, alpha=b, beta=a).
         """
-        if int(n) != n or n < 1:
-            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        whole_number("n", n, 1)
         u, w = special.roots_jacobi(int(n), self.b, self.a)
         return self.lo + self.width * 0.5 * (1.0 + u), w / w.sum()

@@ -35,6 +35,7 @@ from parachute_env.simulate import cross_levels
 
 from .beta import BetaLaw
 from .flow import liouville_map
+from parachute_env._validate import whole_number
 
 __all__ = ["ThetaDensity", "theta_density", "total_variation", "kolmogorov_smirnov", "make_law", "check_levels"]
 
@@ -196,8 +197,7 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     levels = check_levels(z_levels, z_start, z_ground)
     K = levels.size
     for name, v in (("n_theta0", n_theta0), ("n_samples", n_samples), ("n_bins", n_bins)):
-        if int(v) != v or v < 2:
-            raise ValueError(f"{name} must be an integer >= 2, got {v!r}")
+        whole_number(name, v, 2)
     if edges is not None and len(edges) != K:
         raise ValueError(f"edges must hold one array per level ({K}), got {len(edges)}")
     extra: dict = {}

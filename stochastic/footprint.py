@@ -77,7 +77,7 @@ from collections.abc import Callable
 import numpy as np
 
 from parachute_env import GlideParams
-from parachute_env._validate import finite_real as _real
+from parachute_env._validate import finite_real as _real, whole_number as _count
 from parachute_env.dynamics import X1, Y1, initial_state
 from parachute_env.simulate import Status, descend
 from parachute_env.wind import AltitudePeriodicWind
@@ -108,12 +108,6 @@ _PILOT_KEY = 2**32
 _STATUS_CODES = np.array([int(Status[name]) for name in STATUS_NAMES], dtype=np.int8)
 
 
-
-
-def _count(name: str, value, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 # --- input distributions ---------------------------------------------------------------------------

@@ -63,7 +63,7 @@ import numpy as np
 from scipy import interpolate, optimize
 
 from parachute_env import GlideParams
-from parachute_env._validate import finite_real as _real
+from parachute_env._validate import finite_real as _real, whole_number as _count
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
 from parachute_env.simulate import (DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, Outcomes, Status,
                                     _cross_levels_numpy, descend)
@@ -109,12 +109,6 @@ _DROP_POINTS = ("payload", "mass_centre")
 _H = 1e-20  # complex step: no subtractive cancellation, so any tiny h gives the derivative to rounding
 
 
-
-
-def _count(name: str, value, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def _rng(rng) -> np.random.Generator:

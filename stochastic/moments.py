@@ -24,6 +24,7 @@ from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
 
 from .beta import BetaLaw
 from .density import check_levels, make_law, start_height
+from parachute_env._validate import whole_number
 
 __all__ = ["ThetaMoments", "theta_moments", "moments_from_rollouts"]
 
@@ -106,8 +107,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         raise ValueError(f"tol must be finite and > 0, got {tol}")
 
     if method == "monte_carlo":
-        if int(n_samples) != n_samples or n_samples < 2:
-            raise ValueError(f"n_samples must be an integer >= 2, got {n_samples!r}")
+        whole_number("n_samples", n_samples, 2)
         rng = np.random.default_rng(seed)
         theta = _theta_at(law.sample(int(n_samples), rng), levels, params, wind, dt, theta_limit)
         return moments_from_rollouts(theta, levels)

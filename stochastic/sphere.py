@@ -54,7 +54,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import special
 
-from parachute_env._validate import finite_real
+from parachute_env._validate import finite_real, whole_number as _count
 
 from .beta import BetaLaw
 from .density import mc_total_variation_floor, total_variation
@@ -111,12 +111,6 @@ def _array(name: str, value, *, min_value: float | None = None, max_value: float
 
 def _scalar(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
     return finite_real(name, value, positive=positive, nonneg=nonneg)
-
-
-def _count(name: str, value, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def _times(name: str, value) -> np.ndarray:

@@ -40,3 +40,24 @@ def test_frozen_and_replace_revalidates():
     with pytest.raises(ValueError, match="CNalpha"):
         p.replace(CNalpha=np.nan)
     assert GlideParams(k=np.float32(2)).k == 2.0 and type(GlideParams(k=np.int64(2)).k) is float
+
+
+@pytest.mark.parametrize("value", [True, 2.5, None, "3", float("nan"), float("inf"), 0])
+def test_whole_number_names_the_argument(value):
+    from parachute_env._validate import whole_number
+
+    with pytest.raises(ValueError, match=r"^n_bins must be an integer >= 1, got "):
+        whole_number("n_bins", value, 1)
+
+
+def test_whole_number_accepts_integral_values():
+    import numpy as np
+
+    from parachute_env._validate import whole_number
+
+    assert [whole_number("k", v, 0) for v in (0, 3, 3.0, np.int64(7), np.float32(2.0))] == [0, 3, 3, 7, 2]
+    # One rule at every call site: the env and the evaluation name their own argument.
+    from agents.evaluation import evaluate, zero_policy
+
+    with pytest.raises(ValueError, match="episodes must be an integer >= 1, got None"):
+        evaluate(zero_policy, episodes=None)

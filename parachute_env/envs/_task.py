@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from .._validate import finite_real
+from .._validate import finite_real, whole_number
 from ..dynamics import X1, Y1, Z1, U, initial_state
 from ..params import GlideParams
 from ..simulate import SERIAL_BELOW, Status, _WindBatch, advance, descend
@@ -108,8 +108,7 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
         raise ValueError(f"config['control_dt'] must be a whole multiple of config['substep_dt'], "
                          f"got {cfg['control_dt']} and {cfg['substep_dt']}")
     steps = cfg["max_episode_steps"]
-    if isinstance(steps, bool) or int(steps) != steps or steps < 1:
-        raise ValueError(f"config['max_episode_steps'] must be an integer >= 1, got {steps!r}")
+    whole_number("config['max_episode_steps']", steps, 1)
     cfg["max_episode_steps"] = int(steps)
     return cfg
 

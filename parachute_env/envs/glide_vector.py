@@ -11,6 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ._task import N_OBS, REASONS, TIME_LIMIT, GlideTask, make_config, observation_bounds
+from .._validate import whole_number
 
 
 class ParachuteGlideVectorEnv(VectorEnv):
@@ -40,8 +41,7 @@ class ParachuteGlideVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, config: dict | None = None,
                  **overrides: Any):
-        if isinstance(num_envs, bool) or int(num_envs) != num_envs or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        whole_number("num_envs", num_envs, 1)
         if render_mode is not None:
             raise ValueError("the vector env does not render; render a single ParachuteGlide-v0 instead")
         self.num_envs = int(num_envs)
