@@ -138,7 +138,8 @@ class ParachuteGlideEnv(gym.Env):
         self._task.reset(np.array([0]), [self.np_random], [options])
         self._steps = 0
         self._done = False
-        self._history = [self._task.X[0].copy()]
+        # The path is kept for rendering only (render() needs a render_mode).
+        self._history = [self._task.X[0].copy()] if self.render_mode is not None else []
         if self.render_mode == "human":
             self.render()
         return self._task.observe()[0], {"distance": float(self._task.dist[0])}
@@ -157,7 +158,8 @@ class ParachuteGlideEnv(gym.Env):
         if terminated or truncated:
             info.update(self._task.end_info(0, int(res.reason[0]) if terminated else TIME_LIMIT))
             self._done = True
-        self._history.append(self._task.X[0].copy())
+        if self.render_mode is not None:
+            self._history.append(self._task.X[0].copy())
         if self.render_mode == "human":
             self.render()
         return res.obs[0], float(res.reward[0]), terminated, truncated, info
