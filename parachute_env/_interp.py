@@ -21,6 +21,13 @@ def hermite(y0, m0, y1, m1, tau, dt):
             + (-2.0 * t3 + 3.0 * t2) * y1 + (t3 - t2) * dt * m1)
 
 
+def hermite_slope(y0, m0, y1, m1, tau, dt):
+    """d hermite / d tau at fraction ``tau`` (per unit tau, not per unit time)."""
+    t2 = tau * tau
+    return ((6.0 * t2 - 6.0 * tau) * y0 + (3.0 * t2 - 4.0 * tau + 1.0) * dt * m0
+            + (-6.0 * t2 + 6.0 * tau) * y1 + (3.0 * t2 - 2.0 * tau) * dt * m1)
+
+
 def crossing_fraction(z0, m0, z1, m1, dt, z_ground):
     """tau in [0, 1] with hermite(z0, m0, z1, m1, tau, dt) = z_ground, given z0 < z_ground <= z1."""
     gap = z1 - z0

@@ -516,11 +516,8 @@ def _cross_levels_numpy(X, levels, P, wind, dt, n_steps, theta_limit, phi_limit,
                     if np.iscomplexobj(c1):
                         for _ in range(2):  # Newton in complex arithmetic: the imaginary part is d tau
                             val = _interp.hermite(c0[Z1, jj], m0[Z1, jj], c1[Z1, jj], m1[Z1, jj], tau, dt) - lev
-                            h = 1e-7
-                            der = (_interp.hermite(c0[Z1, jj].real, m0[Z1, jj].real, c1[Z1, jj].real,
-                                                   m1[Z1, jj].real, tau.real + h, dt)
-                                   - _interp.hermite(c0[Z1, jj].real, m0[Z1, jj].real, c1[Z1, jj].real,
-                                                     m1[Z1, jj].real, tau.real - h, dt)) / (2 * h)
+                            der = _interp.hermite_slope(c0[Z1, jj].real, m0[Z1, jj].real, c1[Z1, jj].real,
+                                                        m1[Z1, jj].real, tau.real, dt)
                             tau = tau - val / der
                     state = _interp.hermite(c0[:, jj], m0[:, jj], c1[:, jj], m1[:, jj], tau, dt)
                     state[Z1] = lev

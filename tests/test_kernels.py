@@ -116,3 +116,17 @@ def test_integrate_blocks_with_a_diverging_lane(params):
         _, b = integrate(x0, 20.0, params, None, record_every=7, backend="numpy")
     assert np.isnan(a[1:, 1]).all() and np.isfinite(a[0, 1]).all()
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_hermite_slope_is_the_derivative_of_the_cubic():
+    from parachute_env import _interp
+
+    rng = np.random.default_rng(8)
+    y0, m0, y1, m1 = rng.normal(size=4)
+    tau = np.linspace(0.0, 1.0, 11)
+    h = 1e-20  # complex step: exact to rounding
+    cs = _interp.hermite(y0, m0, y1, m1, tau + 1j * h, 0.05).imag / h
+    np.testing.assert_allclose(_interp.hermite_slope(y0, m0, y1, m1, tau, 0.05), cs, rtol=1e-12, atol=1e-14)
+    # The cubic's end slopes are the step's end derivatives, times dt.
+    assert _interp.hermite_slope(y0, m0, y1, m1, 0.0, 0.05) == pytest.approx(0.05 * m0)
+    assert _interp.hermite_slope(y0, m0, y1, m1, 1.0, 0.05) == pytest.approx(0.05 * m1)
