@@ -33,23 +33,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from stochastic.footprint import landing_footprint
+from stochastic.footprint import landing_footprint, local_cluster
 
 
 def _maxrss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
-
-
-def _cluster(k: int, cores: int):
-    from distributed import Client, LocalCluster
-
-    # Read by numba when a worker imports it: K workers share the cores instead of oversubscribing.
-    os.environ["NUMBA_NUM_THREADS"] = str(max(1, cores // k))
-    root = str(Path(__file__).resolve().parents[1])
-    os.environ["PYTHONPATH"] = os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])
-    cluster = LocalCluster(n_workers=k, threads_per_worker=1, processes=True, dashboard_address=None)
-    os.environ.pop("NUMBA_NUM_THREADS")
-    return cluster, Client(cluster)
 
 
 def _row(name: str, fp, k: int, base_rate: float | None) -> dict:
@@ -92,7 +80,7 @@ def main(argv=None):
     rows = {}
     stream = {}
     for k in (1, 2):
-        cluster, client = _cluster(k, cores)
+        cluster, client = local_cluster(k, cores)
         try:
             landing_footprint(200 * k, seed=0, chunk_size=200, client=client)  # warm-up on every worker
             fp = landing_footprint(a.n, seed=a.seed, chunk_size=a.chunk_size, client=client)

@@ -25,7 +25,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from stochastic.beta import BetaLaw
-from stochastic.footprint import Fixed, FootprintInputs, Normal, Uniform, landing_footprint, plot_footprint
+from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, landing_footprint, local_cluster,
+                                  plot_footprint)
 
 
 def _dist(fixed, uniform=None, normal=None):
@@ -86,14 +87,14 @@ def _client(scheduler: str):
     """(client, cluster) for --scheduler; (None, None) for in-process."""
     if scheduler == "none":
         return None, None
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler.startswith("local:"):
         k = int(scheduler.split(":", 1)[1])
         if k < 1:
             raise ValueError(f"--scheduler local:K needs K >= 1, got {k}")
-        cluster = LocalCluster(n_workers=k, threads_per_worker=1, processes=True, dashboard_address=None)
-        return Client(cluster), cluster
+        cluster, client = local_cluster(k)  # the workers' numba pools share the cores
+        return client, cluster
     return Client(scheduler), None
 
 

@@ -68,6 +68,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import pathlib
 import socket
 import time
 import uuid
@@ -87,6 +88,7 @@ from .group import GAUSSIAN_COVERAGE, LandingStatistics, SigmaEllipse, gaussian_
 
 __all__ = [
     "PILOT_SIZE",
+    "local_cluster",
     "STATUS_NAMES",
     "BetaLaw",
     "Fixed",
@@ -667,6 +669,32 @@ def _data_extent(x: np.ndarray, y: np.ndarray):
 
 
 # --- the ensemble ------------------------------------------------------------------------------------------
+
+def local_cluster(n_workers: int, cores: int | None = None):
+    """A ``distributed.LocalCluster`` of ``n_workers`` single-threaded worker processes whose numba
+    pools share the machine's ``cores`` (default: all) instead of each taking all of them, and
+    a Client on it: returns (cluster, client); close both (or use them as context managers).
+
+    The workers import this package from where this process found it."""
+    from distributed import Client, LocalCluster
+
+    n_workers = _count("n_workers", n_workers, 1)
+    cores = _count("cores", cores if cores is not None else (os.cpu_count() or 1), 1)
+    root = str(pathlib.Path(__file__).resolve().parents[1])
+    saved = {k: os.environ.get(k) for k in ("NUMBA_NUM_THREADS", "PYTHONPATH")}
+    # Read by numba when a worker imports it, and by the worker processes when they start.
+    os.environ["NUMBA_NUM_THREADS"] = str(max(1, cores // n_workers))
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (root, saved["PYTHONPATH"]) if p)
+    try:
+        cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return cluster, Client(cluster)
+
 
 def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50_000,
                       inputs: FootprintInputs | None = None, streaming: bool = False, bins=200, extent=None,

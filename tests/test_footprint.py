@@ -37,12 +37,23 @@ CALM = {"wind_mean": Fixed(0.0), "wind_amplitude": Fixed(0.0)}
 
 @pytest.fixture(scope="module")
 def cluster():
-    distributed = pytest.importorskip("distributed")
-    # The workers are fresh processes: they must import the package from this checkout.
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c, \
-            distributed.Client(c) as client:
+    pytest.importorskip("distributed")
+    from stochastic.footprint import local_cluster
+
+    before = {k: os.environ.get(k) for k in ("NUMBA_NUM_THREADS", "PYTHONPATH")}
+    c, client = local_cluster(2, cores=4)
+    assert {k: os.environ.get(k) for k in before} == before  # set for the workers only
+    with c, client:
         yield c, client
+
+
+def test_local_cluster_workers_share_the_cores(cluster):
+    _, client = cluster
+    # Two workers on 4 cores: a numba pool of 2 threads each, and the package importable from here.
+    seen = client.run(lambda: (os.environ.get("NUMBA_NUM_THREADS"), __import__("stochastic").__file__))
+    assert len(seen) == 2
+    for threads, path in seen.values():
+        assert threads == "2" and Path(path).resolve().parents[1] == ROOT
 
 
 def _same(a, b):
