@@ -32,7 +32,8 @@ def zero(obs):
 
 
 def test_registered_ids():
-    assert ALL_IDS == ["ParachuteGlide-v0"]
+    assert ALL_IDS == list(parachute_env.ENV_IDS)
+    assert parachute_env.ENV_IDS[0] == "ParachuteGlide-v0" and len(parachute_env.ENV_IDS) == 5
     parachute_env.register_envs()  # idempotent
     # The env truncates itself (so that the final info carries the reason): no TimeLimit wrapper.
     assert gym.spec("ParachuteGlide-v0").max_episode_steps is None

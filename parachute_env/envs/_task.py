@@ -53,7 +53,11 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "rate_limit": 5.0,
     "position_limit": 500.0,
     "max_episode_steps": 400,
+    "reward": "progress",
+    "target_reachable": False,
 }
+#: Values of config["reward"]: "progress" (potential-based shaping, the env's own) or "landing".
+REWARD_MODES = ("progress", "landing")
 
 
 def _number(key: str, value, *, positive=False, nonneg=False) -> float:
@@ -107,6 +111,10 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(f"config['control_dt'] must be a whole multiple of config['substep_dt'], "
                          f"got {cfg['control_dt']} and {cfg['substep_dt']}")
+    if cfg["reward"] not in REWARD_MODES:
+        raise ValueError(f"config['reward'] must be one of {REWARD_MODES}, got {cfg['reward']!r}")
+    if not isinstance(cfg["target_reachable"], bool):
+        raise ValueError(f"config['target_reachable'] must be True or False, got {cfg['target_reachable']!r}")
     steps = cfg["max_episode_steps"]
     whole_number("config['max_episode_steps']", steps, 1)
     cfg["max_episode_steps"] = int(steps)
@@ -163,7 +171,8 @@ class GlideTask:
         self._reward = np.zeros(n)
         self._reason = np.full(n, RUNNING, dtype=np.int64)
         self._obs = np.zeros((n, N_OBS), dtype=np.float32)
-        self.C = np.zeros(10)
+        self.C = np.zeros(_tk.N_CONSTANTS)
+        self.C[_tk.LANDING_REWARD] = float(cfg["reward"] == "landing")
         self.C[_tk.AUTHORITY] = cfg["control_authority"]
         self.C[_tk.CONTROL_DT] = cfg["control_dt"]
         self.C[_tk.EFFORT_COST] = cfg["effort_cost"]
@@ -176,6 +185,7 @@ class GlideTask:
         self.C[_tk.POS_BOUND] = high[9]
         self.C[_tk.H_BOUND] = high[11]
         self._drift_cache: dict = {}
+        self._probes: dict[int, GlideTask] = {}
 
     # --- starts --------------------------------------------------------------------------------
 
@@ -235,6 +245,8 @@ class GlideTask:
             j = idx[place]
             rho, ang = polar[place, 0], polar[place, 1]
             self.target[j] = self._drift_points(j) + rho[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+            if self.cfg["target_reachable"]:
+                self._reachable_targets(j)
         # The first observation must lie in the space like every other.
         lim = self.cfg["position_limit"]
         off = np.abs(self.X[idx][:, [X1, Y1]] - self.target[idx])
@@ -281,6 +293,53 @@ class GlideTask:
                 except TypeError:  # an unhashable custom wind: no caching
                     pass
         return out
+
+    def _reachable_targets(self, idx: np.ndarray) -> None:
+        """Move the drawn targets of parachutes ``idx`` to where the guidance law
+        (:class:`parachute_env.guidance.GuidanceController`, default gains), aimed at them, lands
+        from the episode's start in the episode's wind: a point that a controller reaches exactly.
+        Where the drawn point is reachable the target moves by the law's own error (a few tenths
+        of an L); where it is not (near the 0.4817 resonance the reachable region shrinks and
+        drifts downwind of the disc) the target moves to the edge of the region, toward the drawn
+        point. A probe that does not land keeps the drawn target."""
+        from ..guidance import GuidanceController
+
+        k = idx.size
+        probe = self._probes.get(k)
+        if probe is None:
+            if len(self._probes) > 64:
+                self._probes.clear()
+            probe = self._probes[k] = GlideTask({**self.cfg, "target_reachable": False}, k)
+            probe._guidance = GuidanceController({key: v for key, v in self.cfg.items()
+                                                  if key in ("params", "control_authority")})
+        self.dist[idx] = self._distance(idx)
+        probe.copy_rows(self, idx)
+        obs = probe.observe()
+        alive = np.ones(k, dtype=bool)
+        landed = np.zeros(k, dtype=bool)
+        point = np.empty((k, 2))
+        for _ in range(self.cfg["max_episode_steps"]):
+            res = probe.step(probe._guidance(obs))
+            ended = res.terminated & alive
+            point[ended] = probe.X[ended][:, [X1, Y1]]
+            landed |= ended & (res.reason == LANDED)
+            alive &= ~ended
+            if not alive.any():
+                break
+            obs = res.obs
+        self.target[idx[landed]] = point[landed]
+
+    def copy_rows(self, src: "GlideTask", idx: np.ndarray) -> None:
+        """Make this task's n parachutes copies of ``src``'s parachutes ``idx`` (len n): state,
+        clock, target, wind and episode accumulators, so that stepping them replays what ``src``
+        would do under the same actions (a planner's rollouts)."""
+        idx = np.asarray(idx)
+        if idx.shape != (self.n,):
+            raise ValueError(f"copy_rows needs {self.n} source rows, got shape {idx.shape}")
+        for name in ("X", "T", "target", "dist", "max_abs_theta", "effort", "codes", "wp", "compilable"):
+            getattr(self, name)[:] = getattr(src, name)[idx]
+        self.winds = [src.winds[i] for i in idx]
+        self._all_compilable = bool(self.compilable.all())
 
     # --- dynamics --------------------------------------------------------------------------------
 
@@ -330,6 +389,13 @@ class GlideTask:
         """The current observations, shape (n, N_OBS), float32."""
         _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)
         return self._obs.copy()
+
+    def time_limit_reward(self, i: int) -> float:
+        """What a truncation at the step limit adds to that step's reward: nothing for the progress
+        reward; for the landing reward, a failure's (minus the distance and failure_penalty)."""
+        if self.cfg["reward"] != "landing":
+            return 0.0
+        return -float(self.dist[i]) - self.cfg["failure_penalty"]
 
     def end_info(self, i: int, reason: int) -> dict[str, Any]:
         """What an episode reports when it ends (see the env's docstring)."""

@@ -21,7 +21,8 @@ _jit = nb.njit(cache=True, error_model="numpy")
 RUNNING, R_LANDED, R_ATTITUDE, R_DIVERGED, R_OUT_OF_BOUNDS = -1, 0, 1, 2, 3
 # Layout of the constants array C.
 (AUTHORITY, CONTROL_DT, EFFORT_COST, FAILURE_PENALTY, REACH, POSITION_LIMIT, Z_GROUND, WIND_CLIP, POS_BOUND,
- H_BOUND) = range(10)
+ H_BOUND, LANDING_REWARD) = range(11)
+N_CONSTANTS = 11
 
 
 @_jit
@@ -51,14 +52,18 @@ def finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_v, wind_dz, r
     d = math.sqrt(dx * dx + dy * dy)
     e = a0 * a0 + a1 * a1
     effort[i] += e * C[CONTROL_DT]
-    r = (dist[i] - d) / C[REACH] - C[EFFORT_COST] * e
+    landing = C[LANDING_REWARD] != 0.0
+    if landing:
+        r = -C[EFFORT_COST] * e
+    else:
+        r = (dist[i] - d) / C[REACH] - C[EFFORT_COST] * e
     dist[i] = d
     st = status[i]
     lim = C[POSITION_LIMIT]
     rs = RUNNING
     if st == K.LANDED:
         rs = R_LANDED
-        r -= d / C[REACH]
+        r -= d if landing else d / C[REACH]
     elif st == K.SINGULAR:
         rs = R_ATTITUDE
     elif st == K.DIVERGED:
@@ -66,7 +71,7 @@ def finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_v, wind_dz, r
     elif abs(dx) > lim or abs(dy) > lim or C[Z_GROUND] - X[i, 5] > C[Z_GROUND] + lim:
         rs = R_OUT_OF_BOUNDS
     if rs != RUNNING and rs != R_LANDED:
-        r -= d / C[REACH] + C[FAILURE_PENALTY]
+        r -= (d if landing else d / C[REACH]) + C[FAILURE_PENALTY]
     reward[i] = r
     reason[i] = rs
     observe_one(i, X, target, C, wind_v, wind_dz, obs)

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .presets import preset_config
 from ._task import N_OBS, REASONS, TIME_LIMIT, GlideTask, make_config, observation_bounds
 
 
@@ -119,10 +120,12 @@ class ParachuteGlideEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
-    def __init__(self, render_mode: str | None = None, config: dict | None = None, **overrides: Any):
+    def __init__(self, render_mode: str | None = None, config: dict | None = None, preset: str | None = None,
+                 **overrides: Any):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self.config = make_config(config, **overrides)
+        self.preset = preset
+        self.config = make_config(preset_config(preset, config), **overrides)
         self.render_mode = render_mode
         self._task = GlideTask(self.config, 1)
         low, high = observation_bounds(self.config)
@@ -155,6 +158,9 @@ class ParachuteGlideEnv(gym.Env):
         terminated = bool(res.terminated[0])
         truncated = not terminated and self._steps >= self.config["max_episode_steps"]
         info: dict[str, Any] = {"distance": float(self._task.dist[0])}
+        reward = float(res.reward[0])
+        if truncated:
+            reward += self._task.time_limit_reward(0)
         if terminated or truncated:
             info.update(self._task.end_info(0, int(res.reason[0]) if terminated else TIME_LIMIT))
             self._done = True
@@ -162,7 +168,7 @@ class ParachuteGlideEnv(gym.Env):
             self._history.append(self._task.X[0].copy())
         if self.render_mode == "human":
             self.render()
-        return res.obs[0], float(res.reward[0]), terminated, truncated, info
+        return res.obs[0], reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:

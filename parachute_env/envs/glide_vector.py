@@ -10,6 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .presets import preset_config
 from ._task import N_OBS, REASONS, TIME_LIMIT, GlideTask, make_config, observation_bounds
 from .._validate import whole_number
 
@@ -40,13 +41,14 @@ class ParachuteGlideVectorEnv(VectorEnv):
     metadata = {"render_modes": [], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, config: dict | None = None,
-                 **overrides: Any):
+                 preset: str | None = None, **overrides: Any):
         whole_number("num_envs", num_envs, 1)
         if render_mode is not None:
             raise ValueError("the vector env does not render; render a single ParachuteGlide-v0 instead")
         self.num_envs = int(num_envs)
         self.render_mode = None
-        self.config = make_config(config, **overrides)
+        self.preset = preset
+        self.config = make_config(preset_config(preset, config), **overrides)
         self.max_episode_steps = self.config["max_episode_steps"]
         self._task = GlideTask(self.config, self.num_envs)
         low, high = observation_bounds(self.config)
@@ -98,6 +100,8 @@ class ParachuteGlideVectorEnv(VectorEnv):
         truncated = ~terminated & ~restart & (self._steps >= self.max_episode_steps)
         ended = terminated | truncated
         rewards = np.where(restart, 0.0, res.reward)
+        for i in np.flatnonzero(truncated):
+            rewards[i] += self._task.time_limit_reward(i)
         infos: dict[str, Any] = {}
         if ended.any():
             idx = np.flatnonzero(ended)

@@ -1,0 +1,256 @@
+"""A model-predictive planner that knows the true model and wind: the achievable-miss yardstick.
+
+:class:`Planner` is not a product controller (a real parachute does not know its wind profile); it
+answers, for any task of the benchmark, "how close can this parachute land from this start in this
+wind, with this control authority?". A learned or classical controller is judged against it.
+
+How it plans
+------------
+The episode is deterministic once it has started (the start, the wind and the target are drawn at
+reset), so a plan rolled out on the exact model lands exactly where the env will land it. The
+planner searches over the guidance baseline's aim point: a candidate is the aim offset ``o`` (in L,
+earth axes), flown closed-loop to the ground by :class:`agents.heuristic.GuidanceController`
+aiming at ``target + o``; that family spans the reachable disc with smooth, attitude-stabilised
+trajectories, and a two-number plan is cheap to search. At every ``replan_every``-th control step,
+for each parachute:
+
+1. roll out ``candidates`` offsets to the ground, all parachutes' candidates in one compiled batch
+   (the env's own task kernel, :class:`parachute_env.envs._task.GlideTask`, same physics, same
+   sub-step): the previous plan, its fixed-point correction ``o - (landing - target)`` (exact if
+   the landing point moved one for one with the aim point), and Gaussian samples around the mean;
+2. cost = miss distance at touchdown, plus ``failure_cost`` for an attitude failure, divergence or
+   time limit;
+3. cross-entropy update (the ``elite`` best set the next mean and spread), ``iterations`` times;
+4. fly the best candidate found. It is kept among the next decision's candidates, so the planned
+   miss never grows from one decision to the next (the rollout is the flight).
+
+Compute per decision: ``candidates * iterations`` closed-loop rollouts over the steps left to the
+ground (``first_iterations`` at an episode's first decision), each step ``control_dt /
+substep_dt`` RK4 steps of the 11-state model (defaults: 32 x 3 rollouts, 32 x 8 at the first,
+re-planned every 4 control steps; :meth:`Planner.compute_per_decision` counts them).
+
+Use it on a vector env (or a single env) by binding it, then call it like any batched policy:
+
+>>> import gymnasium as gym, parachute_env
+>>> from agents.planner import Planner
+>>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point")
+>>> obs, _ = envs.reset(seed=0)
+>>> planner = Planner(envs.unwrapped.config, candidates=8, iterations=1).bind(envs)
+>>> planner(obs).shape
+(2, 2)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from parachute_env._validate import finite_real, whole_number
+from parachute_env.envs._task import LANDED, RUNNING, GlideTask, make_config
+
+from .heuristic import GuidanceController
+
+__all__ = ["Planner"]
+
+
+class Planner:
+    """Cross-entropy model-predictive control over the guidance baseline's aim point.
+
+    Parameters
+    ----------
+    config : dict, optional
+        The env config (as for ``gym.make(..., config=...)``); it must match the env bound.
+    candidates : int
+        Rollouts per parachute per iteration (>= 2).
+    iterations : int
+        Cross-entropy iterations per decision (>= 1).
+    first_iterations : int
+        Iterations of an episode's first decision, which starts from no plan (>= 1).
+    replan_every : int
+        Control steps between decisions (>= 1); in between the current plan is flown.
+    sigma : float
+        Initial spread of the sampled aim offsets (L); also the spread a decision starts from.
+    elite : float
+        Fraction of candidates that set the next mean and spread (0 < elite <= 1).
+    max_offset : float
+        Largest aim offset per axis (L).
+    failure_cost : float
+        Added to the miss of a rollout that ends without landing (L).
+    seed : int
+        Seed of the planner's own sampling generator (numpy.random.default_rng).
+    """
+
+    def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3, first_iterations: int = 8,
+                 replan_every: int = 4, sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0,
+                 failure_cost: float = 100.0, seed: int = 0) -> None:
+        self.config = make_config(config)
+        whole_number("candidates", candidates, 2)
+        whole_number("iterations", iterations, 1)
+        whole_number("first_iterations", first_iterations, 1)
+        self.first_iterations = int(first_iterations)
+        whole_number("replan_every", replan_every, 1)
+        self.candidates, self.iterations, self.replan_every = int(candidates), int(iterations), int(replan_every)
+        self.sigma = finite_real("sigma", sigma, positive=True)
+        self.elite = finite_real("elite", elite, positive=True)
+        if self.elite > 1.0:
+            raise ValueError(f"elite must be a fraction in (0, 1], got {elite}")
+        self.max_offset = finite_real("max_offset", max_offset, positive=True)
+        self.failure_cost = finite_real("failure_cost", failure_cost, nonneg=True)
+        whole_number("seed", seed, 0)
+        self.rng = np.random.default_rng(int(seed))
+        self.guidance = GuidanceController(self.config)
+        # First-decision grid: radii max_offset * (1/8, 1/4, 1/2, 1), 8 bearings each (more with more candidates).
+        m = max(1, (self.candidates // 2) // 4)
+        ang = 2.0 * np.pi * np.arange(m) / m
+        rad = self.max_offset * np.array([0.125, 0.25, 0.5, 1.0])
+        self._grid = (rad[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)[None]).reshape(-1, 2)
+        self.n_sub = int(round(self.config["control_dt"] / self.config["substep_dt"]))
+        self._task: GlideTask | None = None
+        self._sims: dict[int, GlideTask] = {}
+        self.rollouts = 0  # closed-loop rollouts run so far
+        self.rollout_steps = 0  # control steps of all rollouts so far
+        self.decisions = 0  # per-parachute decisions so far
+
+    # --- binding ---------------------------------------------------------------------------------
+
+    def bind(self, env) -> "Planner":
+        """Read the true state, wind and target from ``env`` (a ParachuteGlide vector env or single
+        env, wrapped or not) at every call. Returns self."""
+        base = env.unwrapped if hasattr(env, "unwrapped") else env
+        task = getattr(base, "_task", None)
+        if not isinstance(task, GlideTask):
+            raise TypeError(f"the planner binds to a ParachuteGlide env, got {env!r}")
+        differ = sorted(k for k in self.config if _differs(self.config[k], base.config[k]))
+        if differ:
+            raise ValueError(f"the planner's config differs from the env's in {differ}")
+        self._task = task
+        n = task.n
+        self._plan = np.zeros((n, 2))
+        self._sig = np.full(n, self.sigma)
+        self._cost = np.full(n, np.inf)
+        self._last_t = np.full(n, np.inf)
+        self._age = np.zeros(n, dtype=np.int64)
+        return self
+
+    # --- acting ----------------------------------------------------------------------------------
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        task = self._task
+        if task is None:
+            raise RuntimeError("bind the planner to an env first: Planner(...).bind(env)")
+        o = np.asarray(obs, dtype=np.float64)
+        single = o.ndim == 1
+        o = o.reshape(task.n, -1)
+        # A parachute whose clock went back has started a new episode: forget its plan.
+        new = task.T <= self._last_t - 1e-12
+        self._plan[new] = 0.0
+        self._sig[new] = self.sigma
+        self._cost[new] = np.inf
+        self._age[new] = 0
+        self._last_t = task.T.copy()
+        due = self._age % self.replan_every == 0
+        first = due & (self._age == 0)
+        if first.any():
+            self._decide(np.flatnonzero(first), self.first_iterations)
+        if (due & ~first).any():
+            self._decide(np.flatnonzero(due & ~first), self.iterations)
+        self._age += 1
+        act = self._fly(o, self._plan)
+        return act[0] if single else act
+
+    def _fly(self, obs: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        o = obs.copy()
+        o[:, 9:11] -= offsets  # obs[9:11] = payload - target; aiming at target + o
+        return self.guidance(o)
+
+    def _sim(self, n: int) -> GlideTask:
+        sim = self._sims.get(n)
+        if sim is None:
+            if len(self._sims) > 32:
+                self._sims.clear()
+            sim = self._sims[n] = GlideTask(self.config, n)
+        return sim
+
+    def _decide(self, rows: np.ndarray, iterations: int) -> None:
+        task, K = self._task, self.candidates
+        if not task.compilable[rows].all():
+            raise ValueError("the planner rolls out on the compiled kernel: it needs calm air or a built-in wind")
+        n = rows.size
+        fresh = not np.isfinite(self._cost[rows]).any()
+        mean, sig = self._plan[rows].copy(), self._sig[rows].copy()
+        best, best_cost = self._plan[rows].copy(), np.full(n, np.inf)
+        best_err = np.zeros((n, 2))
+        n_elite = max(1, int(round(self.elite * K)))
+        steps_left = int(task.cfg["max_episode_steps"] - round(float(task.T[rows].min()) / task.cfg["control_dt"]))
+        for it in range(iterations):
+            cand = mean[:, None, :] + sig[:, None, None] * self.rng.standard_normal((n, K, 2))
+            if fresh and it == 0:
+                # No plan yet: half the candidates on a polar grid of offsets out to max_offset, so
+                # that the search also sees the saturated plans that reach the edge of the region.
+                g = self._grid[: K // 2]
+                cand[:, K - g.shape[0]:] = g[None]
+            cand[:, 0] = best if it else mean
+            if it:
+                cand[:, 1] = best - best_err
+            np.clip(cand, -self.max_offset, self.max_offset, out=cand)
+            cost, err = self._rollout(rows, cand.reshape(n * K, 2), max(steps_left, 1))
+            cost, err = cost.reshape(n, K), err.reshape(n, K, 2)
+            order = np.argsort(cost, axis=1)
+            top = np.take_along_axis(cand, order[:, :n_elite, None], axis=1)
+            k0 = order[:, 0]
+            c0 = cost[np.arange(n), k0]
+            better = c0 < best_cost
+            best[better] = cand[better, k0[better]]
+            best_err[better] = err[better, k0[better]]
+            best_cost[better] = c0[better]
+            mean = top.mean(axis=1)
+            sig = np.maximum(top.std(axis=1).max(axis=1), 1e-3)
+        self._plan[rows] = best
+        self._cost[rows] = best_cost
+        # The next decision starts from the spread this one ended with, not below a tenth of sigma.
+        self._sig[rows] = np.maximum(sig, 0.1 * self.sigma)
+        self.decisions += n
+
+    def _rollout(self, rows: np.ndarray, offsets: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Fly parachutes ``rows`` (each repeated len(offsets) / len(rows) times) to the end under
+        the guidance aimed at ``target + offsets``; returns the cost and the landing offset."""
+        task = self._task
+        K = offsets.shape[0] // rows.size
+        src = np.repeat(rows, K)
+        sim = self._sim(src.size)
+        sim.copy_rows(task, src)
+        obs = sim.observe().astype(np.float64)
+        cost = np.full(src.size, np.inf)
+        err = np.zeros((src.size, 2))
+        alive = np.ones(src.size, dtype=bool)
+        for _ in range(max_steps):
+            res = sim.step(self._fly(obs, offsets))
+            self.rollout_steps += int(alive.sum())
+            ended = res.terminated & alive
+            if ended.any():
+                i = np.flatnonzero(ended)
+                err[i] = sim.X[i][:, [3, 4]] - sim.target[i]
+                cost[i] = sim.dist[i] + np.where(res.reason[i] == LANDED, 0.0, self.failure_cost)
+                alive &= ~ended
+                if not alive.any():
+                    break
+            obs = res.obs.astype(np.float64)
+        # Still flying at the time limit: a failure.
+        i = np.flatnonzero(alive)
+        cost[i] = sim.dist[i] + self.failure_cost
+        self.rollouts += src.size
+        return cost, err
+
+    def compute_per_decision(self) -> dict:
+        """Average closed-loop rollouts and control steps (each ``control_dt / substep_dt`` RK4
+        steps) per per-parachute decision so far."""
+        d = max(self.decisions, 1)
+        return {"rollouts": self.rollouts / d, "control_steps": self.rollout_steps / d,
+                "rk4_steps": self.rollout_steps * self.n_sub / d}
+
+
+def _differs(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return not (a == b or (math.isnan(a) and math.isnan(b)))
+    return a != b

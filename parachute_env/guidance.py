@@ -1,0 +1,242 @@
+"""A classical guidance law for the ParachuteGlide envs: predict the landing point, turn the glide.
+
+It lives with the model because the envs use it too: a preset with ``target_reachable`` places each
+target where this law, aimed at a drawn point, actually lands (:mod:`parachute_env.envs._task`).
+:mod:`agents.heuristic` presents it as the steering baseline, with its calibrated variant.
+
+
+:class:`GuidanceController` maps observations of ``ParachuteGlide-v0`` (one, shape (14,), or a
+batch, shape (N, 14)) to steering actions in [-1, 1]. It is what a flight-dynamics engineer would
+write for this model: no learning, three nested loops, every gain a documented number.
+
+Why the loops look the way they do (nondimensional units of :mod:`parachute_env.dynamics`):
+
+* The canopy is axisymmetric. Its steady glide has the symmetry axis vertical and the air velocity
+  at the trim angle alpha0 from it, in *any* azimuth: the glide direction chi is a neutral mode, and
+  the glide speed V_h = |V| sin(alpha0) (about 0.42 V0*) is fixed by the trim. The steering moments
+  cannot make the canopy glide faster or slower for long, only change where it glides.
+* The force along the axis carries the weight (g = C_T0 / 2k = 0.35 as an acceleration). Tilting the
+  canopy by a small angle tau toward a horizontal direction tilts that force and accelerates the
+  mass horizontally by about g tau that way: a bank-to-turn. A tilt across the air velocity turns
+  it at chi' ~ g tau / V_h (0.83 tau rad per time unit).
+* The wind (1 V0* by default) is faster than the glide (0.42), so the parachute cannot penetrate;
+  what it can reach at touchdown is a disc of radius V_h t_go around the point where the wind alone
+  would carry it.
+* An uncontrolled pulse excites a coning motion (the lateral pendulum, neutrally stable at about
+  0.178 rad per time unit, coupled to the longitudinal modes), which swings the glide direction
+  round and round. The attitude loop therefore has to damp the body rates p, q.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+
+__all__ = ["GuidanceGains", "GuidanceController"]
+
+
+@dataclasses.dataclass(frozen=True)
+class GuidanceGains:
+    """Gains of :class:`GuidanceController` (nondimensional: lengths L, times L/V0*, angles rad).
+
+    The defaults come from a grid search over the fields below on training seeds 0-49 of the
+    default env, ranked by mean miss (the search itself is not kept in the repository). What it
+    found: the 1 / t_go term matters most (compare ``evaluate(GuidanceController(k_tgo=0.0), 100,
+    1000)`` with the default); stiffer attitude loops help a little; extrapolating the shear and
+    planning with less than the full reach made it worse.
+
+    Attributes
+    ----------
+    k_att : float
+        Attitude stiffness: angular acceleration per radian of tilt error (1/time^2).
+    k_rate : float
+        Rate damping: angular acceleration per unit body rate p, q (1/time).
+    k_chi : float
+        Turn rate commanded per radian of glide-direction error (1/time).
+    k_tgo : float
+        Extra turn-rate gain that grows as 1 / t_go (proportional-navigation-like): late errors
+        need fast turns because little time is left to fly them out (1/time * time).
+    turn_rate_max : float
+        Largest commanded turn rate of the glide direction (rad/time).
+    tilt_max : float
+        Largest commanded tilt of the symmetry axis from the vertical (rad).
+    k_speed : float
+        Along-track acceleration per unit error of the horizontal air speed (1/time): a weak
+        regulation of the glide speed to its trim value, which damps the longitudinal oscillation
+        through the tilt loop.
+    wind_shear_horizon : float
+        Height over which the observed shear dV_w/dz1 is extrapolated when the wind over the rest of
+        the descent is predicted (L); 0 uses the current wind only.
+    reach_margin : float
+        Fraction of the remaining reach V_h t_go the guidance plans to use; below 1 the excess reach
+        is burnt early by flying off the target bearing (see :meth:`GuidanceController.__call__`).
+    aim_x, aim_y : float
+        Aim point relative to the target in earth axes (L); 0 aims at the target.
+        :func:`calibrated_controller` sets them to minus the median landing offset of the
+        controller's other gains on training seeds, which removes the baseline's systematic bias:
+        with the default env it lands 0.28 L short along the wind on average (offset mean from
+        ``scripts/evaluate_agent.py --episodes 1000 --seed 0 --calibration-episodes 0 --no-policy``)
+        and 0.27 L at the median (``calibrated_controller().gains.aim_x``), an error of its
+        straight-glide, current-wind landing prediction that no gain of the grid search removed.
+    """
+
+    k_att: float = 1.0
+    k_rate: float = 0.7
+    k_chi: float = 0.0
+    k_tgo: float = 5.0
+    turn_rate_max: float = 0.4
+    tilt_max: float = 0.5
+    k_speed: float = 0.0
+    wind_shear_horizon: float = 0.0
+    reach_margin: float = 1.0
+    aim_x: float = 0.0
+    aim_y: float = 0.0
+
+
+class GuidanceController:
+    """Landing-point guidance with a bank-to-turn tilt loop and rate damping.
+
+    Parameters
+    ----------
+    config : dict, optional
+        The environment config (keys of ``parachute_env.envs.DEFAULT_CONFIG``); only ``params``
+        (alpha0, C_T0, k) and ``control_authority`` are used. Defaults to the env's defaults;
+        validated as the env validates it.
+    **gains : float
+        Overrides of the fields of :class:`GuidanceGains`.
+
+    Notes
+    -----
+    With the observation of the env (theta, phi, psi, air velocity (u, v, w) in body axes, body
+    rates p, q, offset (dx, dy) = payload - target, height h, wind V_w along +x1), each call does:
+
+    1. **State in earth axes.** With the 3-2-1 direction cosines L (body = L earth), the air
+       velocity in earth axes is ``V = L^T (u, v, w)``: horizontal part V_h (speed |V_h|, direction
+       chi), descent rate V_z. The body axis z (toward the payload) is the third row of L.
+    2. **Landing prediction.** Time to go ``t_go = h / V_z``; predicted wind over the rest of the
+       descent ``W = V_w + dV_w/dz1 * min(h, H) / 2`` (H = ``wind_shear_horizon``; the shear law is
+       periodic in height, so it is only extrapolated a little); the air-mass displacement needed to
+       land on the target is ``A = -(dx, dy) - (W, 0) t_go``. Flying the trim glide straight along A
+       lands on the target exactly when ``|A| = V_h t_go``.
+    3. **Guidance (where to glide).** With ``rho = |A| / (m V_h t_go)`` (m = ``reach_margin``):
+       if rho >= 1 glide along A (``chi_c = atan2(A)``); if rho < 1 the canopy has reach to spare,
+       and gliding at ``chi_c = atan2(A) +/- arccos(rho)`` (the side nearer the present heading)
+       makes the along-A progress exactly |A| over t_go while the cross-track part is re-aimed at
+       every step, so the path bends into an arc that ends on the target.
+    4. **Turn loop (how to turn).** Commanded turn rate ``omega = clip((k_chi + k_tgo / t_go)
+       wrap(chi_c - chi), +/- turn_rate_max)``; the lateral acceleration ``V_h omega`` needs a canopy tilt
+       ``tau = V_h omega / g`` across the glide (g = C_T0 / 2k), plus an along-track tilt
+       ``k_speed (V_trim - |V_h|) / g``; the tilt vector is limited to ``tilt_max``.
+    5. **Attitude loop (how to tilt).** The desired axis is ``z_d ~ (tau_x, tau_y, -1)``-tilted
+       vertical (the canopy leans toward the acceleration); the error rotation ``e = z_b x z_d`` in
+       body axes gives ``M_p = k_att e_x - k_rate p`` and ``M_q = k_att e_y - k_rate q``. The rate
+       terms are what damps the lateral pendulum (p, phi) and the pitch oscillation (q); as a PD on
+       a double integrator, k_att = 1, k_rate = 0.7 give a natural frequency of 1 rad/time, more
+       than five times the pendulum's 0.178, with damping ratio 0.35 (the aerodynamic and gravity
+       moments add stiffness and damping of their own).
+    6. **Saturation.** action = clip(M / control_authority, -1, 1).
+
+    Examples
+    --------
+    >>> import gymnasium as gym, parachute_env
+    >>> from parachute_env.guidance import GuidanceController
+    >>> env = gym.make("ParachuteGlide-v0")
+    >>> ctrl = GuidanceController()
+    >>> obs, info = env.reset(seed=0)
+    >>> ctrl(obs).shape
+    (2,)
+    """
+
+    def __init__(self, config: dict | None = None, **gains: Any) -> None:
+        from .envs._task import make_config
+
+        cfg = make_config(config)  # the env's own validation: a misspelt key is an error
+        self.gains = GuidanceGains(**gains)
+        params = cfg["params"]
+        self.authority = float(cfg["control_authority"])
+        self.g = params.CT0 / (2.0 * params.k)
+        # Trim glide speed: at alpha0 the axial force carries the weight, C_T0 V^2 / 2k = g, so
+        # |V| = 1 (V0* is the trim speed) and V_h = sin(alpha0).
+        self.v_trim = float(np.sin(params.alpha0))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Steering action(s) for observation(s).
+
+        Parameters
+        ----------
+        obs : array_like, shape (14,) or (N, 14)
+
+        Returns
+        -------
+        numpy.ndarray, float32, shape (2,) or (N, 2)
+            Roll and pitch steering commands in [-1, 1].
+        """
+        o = np.asarray(obs, dtype=np.float64)
+        if o.shape[-1:] != (14,) or o.ndim not in (1, 2):
+            raise ValueError(f"obs must have shape (14,) or (N, 14), got {o.shape}")
+        G = self.gains
+        th, ph, sp, cp, u, v, w, p, q, dx, dy, h, vw, dvw = np.moveaxis(o, -1, 0)
+        dx, dy = dx - G.aim_x, dy - G.aim_y  # offset from the aim point
+        st, ct, sf, cf = np.sin(th), np.cos(th), np.sin(ph), np.cos(ph)
+        l11, l12, l13 = ct * cp, ct * sp, -st
+        l21, l22, l23 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
+        l31, l32, l33 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct
+
+        # 1. Air velocity in earth axes.
+        vx = l11 * u + l21 * v + l31 * w
+        vy = l12 * u + l22 * v + l32 * w
+        vz = l13 * u + l23 * v + l33 * w
+        vh = np.hypot(vx, vy)
+        chi = np.arctan2(vy, vx)
+
+        # 2. Landing prediction. The descent rate is floored so t_go stays finite in a wild swing.
+        t_go = np.maximum(h, 0.0) / np.maximum(vz, 0.3)
+        wind = vw + 0.5 * dvw * np.minimum(np.maximum(h, 0.0), G.wind_shear_horizon)
+        ax = -dx - wind * t_go
+        ay = -dy
+        a_norm = np.hypot(ax, ay)
+        bearing = np.arctan2(ay, ax)
+
+        # 3. Guidance: spend the reach that is left so the arc ends on the target.
+        reach = G.reach_margin * self.v_trim * t_go
+        rho = np.clip(a_norm / np.maximum(reach, 1e-9), 0.0, 1.0)
+        offset = np.arccos(rho)
+        side = np.where(_wrap(chi - bearing) >= 0.0, 1.0, -1.0)
+        chi_c = bearing + side * offset
+
+        # 4. Turn loop -> desired horizontal acceleration -> canopy tilt (bank-to-turn).
+        omega = np.clip((G.k_chi + G.k_tgo / np.maximum(t_go, 1.0)) * _wrap(chi_c - chi), -G.turn_rate_max, G.turn_rate_max)
+        a_lat = self.v_trim * omega
+        a_lon = G.k_speed * (self.v_trim - vh)
+        cx, sx = np.cos(chi), np.sin(chi)
+        tx = (a_lon * cx - a_lat * sx) / self.g
+        ty = (a_lon * sx + a_lat * cx) / self.g
+        tilt = np.hypot(tx, ty)
+        scale = np.minimum(1.0, G.tilt_max / np.maximum(tilt, 1e-12))
+        tx, ty = tx * scale, ty * scale
+
+        # 5. Attitude loop. Body z points from the canopy to the payload (down); leaning the canopy
+        # toward +tau means body z, seen from the payload, points up-and-toward -tau... i.e. the
+        # desired body z in earth axes is (-tau_x, -tau_y, 1) normalised.
+        zn = np.sqrt(1.0 + tx * tx + ty * ty)
+        zdx, zdy, zdz = -tx / zn, -ty / zn, 1.0 / zn
+        ex = l32 * zdz - l33 * zdy
+        ey = l33 * zdx - l31 * zdz
+        ez = l31 * zdy - l32 * zdx
+        ebx = l11 * ex + l12 * ey + l13 * ez
+        eby = l21 * ex + l22 * ey + l23 * ez
+        mp = G.k_att * ebx - G.k_rate * p
+        mq = G.k_att * eby - G.k_rate * q
+
+        # 6. Saturation.
+        act = np.stack([mp, mq], axis=-1) / self.authority
+        act = np.clip(np.nan_to_num(act, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+        return act.astype(np.float32)
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
