@@ -118,7 +118,8 @@ def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float
     raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
 
 
-def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training: bool = True,
+def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: str = "ParachuteGlide-v0",
+                 training: bool = True,
                  norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
                  reward: str = "env", reward_scale: float = 1.0, reward_effort_cost: float = 0.0,
                  gamma: float = 0.99):
@@ -137,21 +138,21 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, training
     finite_real("residual_scale", residual_scale, nonneg=True)
     finite_real("reward_scale", reward_scale, positive=True)
     finite_real("reward_effort_cost", reward_effort_cost, nonneg=True)
-    venv = gym.make_vec("ParachuteGlide-v0", num_envs=int(n_envs), vectorization_mode="vector_entry_point",
-                        config=config)
+    check_env_id(env_id)
+    venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=config)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     residual, landing = _wrappers()
     if reward == "landing":
         env = landing(env, reward_scale, reward_effort_cost)
     if residual_scale:
-        env = residual(env, residual_scale, residual_mode, config)
+        env = residual(env, residual_scale, residual_mode, venv.unwrapped.config)
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
                         gamma=float(gamma))
 
 
 def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64, seed: int = 0,
-          config: dict | None = None, hyperparams: dict[str, Any] | None = None, out_dir=None,
+          env_id: str = "ParachuteGlide-v0", config: dict | None = None, hyperparams: dict[str, Any] | None = None, out_dir=None,
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
           reward: str = "env", reward_scale: float = 1.0, reward_effort_cost: float = 0.0):
@@ -166,7 +167,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     whole_number("total_timesteps", total_timesteps, 1)
-    stack = dict(residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_scale=reward_scale,
+    stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_scale=reward_scale,
                  reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99))
     env = make_vec_env(n_envs, seed, config, **stack)
     cls = PPO if algo == "ppo" else SAC
@@ -186,6 +187,13 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
                                             save_vecnormalize=True))
     model.learn(int(total_timesteps), callback=callbacks or None, progress_bar=progress_bar)
     return model, env
+
+
+def check_env_id(env_id: str) -> str:
+    """``env_id`` if it is one of parachute_env.ENV_IDS, else a ValueError naming it."""
+    if env_id not in parachute_env.ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; registered: {list(parachute_env.ENV_IDS)}")
+    return env_id
 
 
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action") -> pathlib.Path:

@@ -17,12 +17,15 @@ import shlex
 import sys
 import time
 
+import parachute_env
 from agents.training import ALGOS, save_policy, train
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--algo", choices=ALGOS, default="ppo")
+    ap.add_argument("--env-id", choices=parachute_env.ENV_IDS, default="ParachuteGlide-v0",
+                    help="the task (a registered preset); --env-config updates its config")
     ap.add_argument("--steps", type=int, default=1_000_000, help="total environment steps")
     ap.add_argument("--n-envs", type=int, default=64, help="parachutes per rollout (one batched physics call)")
     ap.add_argument("--seed", type=int, default=0)
@@ -73,7 +76,7 @@ def main(argv=None):
     if args.net_arch:
         hp["policy_kwargs"] = {"net_arch": list(args.net_arch)}
     start = time.perf_counter()
-    model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, hyperparams=hp, out_dir=args.out,
+    model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, env_id=args.env_id, hyperparams=hp, out_dir=args.out,
                            config=args.env_config, residual_scale=args.residual_scale,
                            residual_mode=args.residual_mode, reward=args.reward, reward_scale=args.reward_scale,
                            reward_effort_cost=args.reward_effort_cost,
