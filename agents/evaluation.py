@@ -38,6 +38,7 @@ class Evaluation:
     reach: float
     target: np.ndarray
     winds: list = dataclasses.field(default_factory=list)  # each episode's wind (None: calm air)
+    decision_s: float = float("nan")  # wall time of the controller per parachute per control step
 
     @property
     def landed(self) -> np.ndarray:
@@ -69,6 +70,7 @@ class Evaluation:
             "cep90": float(np.quantile(m, 0.9)) if m.size else float("inf"),
             "failure_rate": float(np.mean(~self.landed)),
             "control_effort": float(np.mean(self.effort)),
+            "compute_per_decision_ms": 1e3 * self.decision_s,
             "reach_radius": self.reach,
             # Bias and spread of the landing point minus the target, per earth axis (x1 along the wind).
             "offset_mean": [float(v) for v in self.offset[self.landed].mean(axis=0)] if m.size else [np.nan] * 2,
@@ -80,11 +82,18 @@ class Evaluation:
 
 
 def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, seed: int = 0,
-             config: dict | None = None, max_steps: int | None = None) -> Evaluation:
-    """Fly ``episodes`` episodes (one per sub-env) under ``policy`` and collect their ends."""
+             config: dict | None = None, max_steps: int | None = None, env_id: str = "ParachuteGlide-v0") -> Evaluation:
+    """Fly ``episodes`` episodes (one per sub-env) of the task ``env_id`` (``config`` updating its
+    config) under ``policy`` and collect their ends. A controller that reads the true state (one
+    with a ``bind`` method, as :class:`agents.planner.Planner`) is bound to the vector env first."""
+    import time
+
     whole_number("episodes", episodes, 1)
-    envs = gym.make_vec("ParachuteGlide-v0", num_envs=int(episodes), vectorization_mode="vector_entry_point",
-                        config=config)
+    if env_id not in parachute_env.ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; registered: {list(parachute_env.ENV_IDS)}")
+    envs = gym.make_vec(env_id, num_envs=int(episodes), vectorization_mode="vector_entry_point", config=config)
+    if hasattr(policy, "bind"):
+        policy.bind(envs)
     base = envs.unwrapped
     limit = max_steps if max_steps is not None else base.max_episode_steps
     obs, _ = envs.reset(seed=seed)
@@ -96,8 +105,12 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
     effort = np.full(n, np.nan)
     targets = base._task.target.copy()
     winds = list(base._task.winds)  # drawn at reset; fixed for the episode
+    spent, calls = 0.0, 0
     for _ in range(limit + 1):
+        t0 = time.perf_counter()
         actions = np.asarray(policy(obs), dtype=np.float32)
+        spent += time.perf_counter() - t0
+        calls += int((~done).sum())
         if actions.shape != (n, 2) or not np.all(np.isfinite(actions)):
             raise ValueError(f"policy must return finite actions of shape ({n}, 2), got {actions.shape}")
         obs, _, term, trunc, info = envs.step(actions)
@@ -116,4 +129,4 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
     reach = base.config["z_ground"] * base.config["params"].glide_ratio
     envs.close()
     return Evaluation(miss=miss, offset=offset, reason=reason, effort=effort, reach=reach, target=targets,
-                      winds=winds)
+                      winds=winds, decision_s=spent / max(calls, 1))

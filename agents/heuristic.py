@@ -17,9 +17,9 @@ __all__ = ["GuidanceGains", "GuidanceController", "calibrated_controller"]
 
 
 def calibrated_controller(episodes: int = 1000, seed: int = 0, config: dict | None = None,
-                          **gains: Any) -> GuidanceController:
-    """The guidance with its systematic landing bias calibrated out: fly ``episodes`` episodes
-    from ``seed`` (training seeds, apart from the held-out ones an evaluation uses) with ``gains``,
+                          env_id: str = "ParachuteGlide-v0", **gains: Any) -> GuidanceController:
+    """The guidance with its systematic landing bias calibrated out: fly ``episodes`` episodes of
+    the task ``env_id`` (``config`` updating it) from ``seed`` (training seeds, apart from the held-out ones an evaluation uses) with ``gains``,
     and aim at the target minus their median landing offset (per axis).
 
     This is the engineer's answer to the question "does learning beat classical guidance?": a
@@ -28,10 +28,13 @@ def calibrated_controller(episodes: int = 1000, seed: int = 0, config: dict | No
     from .evaluation import evaluate
 
     gains.pop("aim_x", None), gains.pop("aim_y", None)
-    ev = evaluate(GuidanceController(config, **gains), episodes, seed, config)
+    import gymnasium as gym
+
+    full = gym.make(env_id, config=config).unwrapped.config  # the task's config, preset included
+    ev = evaluate(GuidanceController(full, **gains), episodes, seed, config, env_id=env_id)
     if not ev.landed.any():
         raise RuntimeError(f"no landing in {episodes} calibration episodes from seed {seed}")
     # The median offset: the misses have a heavy tail in gusty winds, and the aim point should move
     # the bulk of the landings onto the target, not chase the tail.
     bx, by = np.median(ev.offset[ev.landed], axis=0)
-    return GuidanceController(config, **gains, aim_x=-float(bx), aim_y=-float(by))
+    return GuidanceController(full, **gains, aim_x=-float(bx), aim_y=-float(by))

@@ -35,7 +35,7 @@ Use it on a vector env (or a single env) by binding it, then call it like any ba
 >>> from agents.planner import Planner
 >>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point")
 >>> obs, _ = envs.reset(seed=0)
->>> planner = Planner(envs.unwrapped.config, candidates=8, iterations=1).bind(envs)
+>>> planner = Planner(candidates=8, iterations=1, first_iterations=1).bind(envs)
 >>> planner(obs).shape
 (2, 2)
 """
@@ -60,7 +60,8 @@ class Planner:
     Parameters
     ----------
     config : dict, optional
-        The env config (as for ``gym.make(..., config=...)``); it must match the env bound.
+        The full task config (``env.unwrapped.config``); if given, the env bound must have it
+        (apart from the keys that shape only the reward). Default: the bound env's own.
     candidates : int
         Rollouts per parachute per iteration (>= 2).
     iterations : int
@@ -84,7 +85,7 @@ class Planner:
     def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3, first_iterations: int = 8,
                  replan_every: int = 4, sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0,
                  failure_cost: float = 100.0, seed: int = 0) -> None:
-        self.config = make_config(config)
+        self.config = None if config is None else make_config(config)
         whole_number("candidates", candidates, 2)
         whole_number("iterations", iterations, 1)
         whole_number("first_iterations", first_iterations, 1)
@@ -99,14 +100,13 @@ class Planner:
         self.failure_cost = finite_real("failure_cost", failure_cost, nonneg=True)
         whole_number("seed", seed, 0)
         self.rng = np.random.default_rng(int(seed))
-        self.guidance = GuidanceController(self.config)
         # First-decision grid: radii max_offset * (1/8, 1/4, 1/2, 1), 8 bearings each (more with more candidates).
         m = max(1, (self.candidates // 2) // 4)
         ang = 2.0 * np.pi * np.arange(m) / m
         rad = self.max_offset * np.array([0.125, 0.25, 0.5, 1.0])
         self._grid = (rad[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)[None]).reshape(-1, 2)
-        self.n_sub = int(round(self.config["control_dt"] / self.config["substep_dt"]))
         self._task: GlideTask | None = None
+        self.n_sub = 0
         self._sims: dict[int, GlideTask] = {}
         self.rollouts = 0  # closed-loop rollouts run so far
         self.rollout_steps = 0  # control steps of all rollouts so far
@@ -121,9 +121,15 @@ class Planner:
         task = getattr(base, "_task", None)
         if not isinstance(task, GlideTask):
             raise TypeError(f"the planner binds to a ParachuteGlide env, got {env!r}")
-        differ = sorted(k for k in self.config if _differs(self.config[k], base.config[k]))
-        if differ:
-            raise ValueError(f"the planner's config differs from the env's in {differ}")
+        if self.config is not None:
+            differ = sorted(k for k in self.config if k not in _REWARD_KEYS and _differs(self.config[k], base.config[k]))
+            if differ:
+                raise ValueError(f"the planner's config differs from the env's in {differ}")
+        if self._task is None or self._task.cfg is not base.config:
+            self.config = dict(base.config)
+            self.guidance = GuidanceController(self.config)
+            self.n_sub = int(round(self.config["control_dt"] / self.config["substep_dt"]))
+            self._sims.clear()
         self._task = task
         n = task.n
         self._plan = np.zeros((n, 2))
@@ -248,6 +254,9 @@ class Planner:
         d = max(self.decisions, 1)
         return {"rollouts": self.rollouts / d, "control_steps": self.rollout_steps / d,
                 "rk4_steps": self.rollout_steps * self.n_sub / d}
+
+
+_REWARD_KEYS = ("reward", "effort_cost", "failure_penalty")
 
 
 def _differs(a, b) -> bool:

@@ -19,114 +19,49 @@ import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
 from parachute_env._validate import finite_real, whole_number
 
 from .vec_adapter import NativeVecEnvAdapter
+from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, residual_action
 
-__all__ = ["make_vec_env", "train", "save_policy", "load_policy", "ALGOS", "DEFAULT_POLICY"]
+__all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
+           "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "REWARD_KEYS"]
 
 ALGOS = ("ppo", "sac")
 MODEL_FILE, NORM_FILE = "model.zip", "vecnormalize.pkl"
+_POLICIES = pathlib.Path(__file__).resolve().parent / "policies"
 #: The policy scripts/evaluate_agent.py uses by default (its train_args.json says how it was trained).
-DEFAULT_POLICY = pathlib.Path(__file__).resolve().parent / "policies" / "ppo"
+DEFAULT_POLICY = _POLICIES / "ppo"
+#: The shipped policy of each task (one per preset), each folder's train_args.json its recipe.
+SHIPPED_POLICIES = {
+    "ParachuteGlide-v0": DEFAULT_POLICY,
+    "ParachuteGlideCalm-v0": _POLICIES / "ppo-calm",
+    "ParachuteGlideGusty-v0": _POLICIES / "ppo-gusty-reachable",
+    "ParachuteGlideLargeTilt-v0": _POLICIES / "ppo-largetilt",
+    "ParachuteGlideUnstable-v0": _POLICIES / "ppo-unstable",
+}
 
 
-RESIDUAL_MODES = ("action", "aim")
 REWARDS = ("env", "landing")
+#: Config keys that shape only the reward: a policy may be evaluated in a config that differs in these.
+REWARD_KEYS = ("reward", "effort_cost", "failure_penalty")
+#: What a failed end (attitude failure, divergence, time limit) costs under the landing reward (L).
+LANDING_FAILURE_PENALTY = 10.0
 
 
-def _wrappers():
-    from stable_baselines3.common.vec_env import VecEnvWrapper
-
-    from .heuristic import GuidanceController
-
-    class ResidualGuidance(VecEnvWrapper):
-        """The agent corrects the guidance baseline (a zero policy flies the baseline exactly).
-
-        mode "action": env action = clip(guidance(obs) + scale * a, -1, 1), a correction of the
-        steering moments; mode "aim": env action = guidance(obs with the target moved by scale * a),
-        a correction of the aim point in earth axes (a in [-1, 1]^2, scale in L).
-        """
-
-        def __init__(self, venv, scale: float, mode: str = "action", config: dict | None = None):
-            super().__init__(venv)
-            self.scale = float(scale)
-            self.mode = mode
-            self.guidance = GuidanceController(config)
-            self._obs = None
-
-        def reset(self):
-            self._obs = self.venv.reset()
-            return self._obs
-
-        def step_async(self, actions):
-            self.venv.step_async(residual_action(self.guidance, self._obs, actions, self.scale, self.mode))
-
-        def step_wait(self):
-            obs, rew, done, infos = self.venv.step_wait()
-            self._obs = obs
-            return obs, rew, done, infos
-
-    class LandingReward(VecEnvWrapper):
-        """Training reward = minus the miss distance in L (``scale`` L per unit) when an episode
-        lands, minus ``failure_penalty`` more when it ends any other way, minus ``effort_cost``
-        times |action|^2 on every step (the env's action, clipped as the env clips it, so the sum
-        is ``effort_cost * control_effort / control_dt``): the quantity evaluated, without the env's
-        progress term (in units of the 28 L reach, that term swamps the last few tenths of an L
-        that decide the median).
-
-        A time-limit end is a failure here, as in the evaluation: it is penalised and reported to
-        SB3 as a true end (``TimeLimit.truncated`` False), so no value is bootstrapped past it.
-        """
-
-        def __init__(self, venv, scale: float = 1.0, effort_cost: float = 0.0, failure_penalty: float = 10.0):
-            super().__init__(venv)
-            self.scale = float(scale)
-            self.effort_cost = float(effort_cost)
-            self.failure_penalty = float(failure_penalty)
-            self._actions = None
-
-        def reset(self):
-            return self.venv.reset()
-
-        def step_async(self, actions):
-            self._actions = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-            self.venv.step_async(actions)
-
-        def step_wait(self):
-            obs, _, done, infos = self.venv.step_wait()
-            rew = (-self.effort_cost * np.sum(self._actions ** 2, axis=1)).astype(np.float32)
-            for i in np.flatnonzero(done):
-                info = infos[i]
-                r = -float(info["miss_distance"]) / self.scale
-                if info.get("termination_reason") != "landed":
-                    r -= self.failure_penalty
-                info["TimeLimit.truncated"] = False
-                rew[i] += r
-            return obs, rew, done, infos
-
-    return ResidualGuidance, LandingReward
-
-
-def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float, mode: str) -> np.ndarray:
-    """The env action of a residual policy whose own output is ``actions`` (see ResidualGuidance)."""
-    a = np.asarray(actions, dtype=np.float64)
-    if mode == "action":
-        return np.clip(guidance(obs) + scale * a, -1.0, 1.0).astype(np.float32)
-    if mode == "aim":
-        o = np.array(obs, dtype=np.float64, copy=True)
-        # obs[9:11] = payload - target: moving the target by +s a moves these by -s a.
-        o[..., 9:11] -= scale * np.clip(a, -1.0, 1.0)
-        return guidance(o)
-    raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
+def landing_config(effort_cost: float = 0.0) -> dict:
+    """The env config keys of the landing objective the shipped policies train on: minus the miss
+    in L at the end, minus LANDING_FAILURE_PENALTY more for an end other than a landing, minus
+    ``effort_cost`` |action|^2 per step on the action the env flies."""
+    return {"reward": "landing", "effort_cost": float(effort_cost), "failure_penalty": LANDING_FAILURE_PENALTY}
 
 
 def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: str = "ParachuteGlide-v0",
                  training: bool = True,
                  norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
-                 reward: str = "env", reward_scale: float = 1.0, reward_effort_cost: float = 0.0,
-                 gamma: float = 0.99):
+                 reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
-    "landing" trains on minus the miss distance at the end instead of the env's reward; ``gamma``
+    "landing" trains on minus the miss distance at the end (the env's ``reward: "landing"`` mode,
+    :func:`landing_config`) instead of the env's progress reward; ``gamma``
     is the discount of the returns whose spread VecNormalize divides the rewards by (the agent's)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
@@ -136,17 +71,16 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     if reward not in REWARDS:
         raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
     finite_real("residual_scale", residual_scale, nonneg=True)
-    finite_real("reward_scale", reward_scale, positive=True)
     finite_real("reward_effort_cost", reward_effort_cost, nonneg=True)
     check_env_id(env_id)
-    venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=config)
+    cfg = dict(config or {})
+    if reward == "landing":
+        cfg.update(landing_config(reward_effort_cost))
+    venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
+    if residual_scale:
+        venv = ResidualGuidanceVector(venv, residual_scale, residual_mode)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
-    residual, landing = _wrappers()
-    if reward == "landing":
-        env = landing(env, reward_scale, reward_effort_cost)
-    if residual_scale:
-        env = residual(env, residual_scale, residual_mode, venv.unwrapped.config)
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
                         gamma=float(gamma))
 
@@ -155,7 +89,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           env_id: str = "ParachuteGlide-v0", config: dict | None = None, hyperparams: dict[str, Any] | None = None, out_dir=None,
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
-          reward: str = "env", reward_scale: float = 1.0, reward_effort_cost: float = 0.0):
+          reward: str = "env", reward_effort_cost: float = 0.0):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
@@ -167,8 +101,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     whole_number("total_timesteps", total_timesteps, 1)
-    stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_scale=reward_scale,
-                 reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99))
+    stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99))
     env = make_vec_env(n_envs, seed, config, **stack)
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
@@ -210,12 +143,49 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
     return path
 
 
-def load_policy(path, config: dict | None = None) -> Callable[[np.ndarray], np.ndarray]:
+def policy_task(path) -> tuple[str, dict]:
+    """The env id and the env config overrides a policy folder was trained with (its
+    ``train_args.json``; a folder without one counts as ParachuteGlide-v0 with no overrides)."""
+    import ast
+    import json
+
+    args_file = pathlib.Path(path) / "train_args.json"
+    if not args_file.is_file():
+        return "ParachuteGlide-v0", {}
+    record = json.loads(args_file.read_text())
+    env_id = record.get("env_id", "ParachuteGlide-v0")
+    cfg = record.get("env_config")
+    if isinstance(cfg, str):  # older records kept str(dict)
+        cfg = None if cfg == "None" else ast.literal_eval(cfg)
+    return env_id, dict(cfg or {})
+
+
+def config_mismatch(path, env_id: str = "ParachuteGlide-v0", config: dict | None = None) -> list[str]:
+    """The config keys in which the task ``env_id`` with ``config`` differs from the one the policy
+    in ``path`` was trained on, leaving out the keys that shape only the reward (REWARD_KEYS)."""
+    from parachute_env.envs._task import make_config
+    from parachute_env.envs.presets import preset_config
+
+    trained_id, trained_cfg = policy_task(path)
+    a = make_config(preset_config(check_env_id(trained_id), trained_cfg))
+    b = make_config(preset_config(check_env_id(env_id), config))
+    return sorted(k for k in a if k not in REWARD_KEYS and not _same(a[k], b[k]))
+
+
+def _same(a, b) -> bool:
+    try:
+        return bool(a == b)
+    except Exception:  # noqa: BLE001  (objects without a usable ==)
+        return a is b
+
+
+def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-v0") -> Callable[[np.ndarray], np.ndarray]:
     """A batched, deterministic policy ``obs (N, 14) -> actions (N, 2)`` from a folder written by
-    :func:`save_policy`, normalising observations with the saved statistics.
+    :func:`save_policy`, normalising observations with the saved statistics; a residual policy
+    flies the guidance of the task ``env_id`` with ``config``.
 
     Raises FileNotFoundError naming the missing file, and ValueError when the policy's spaces do not
-    fit ParachuteGlide-v0 with ``config``.
+    fit the env. (Whether the policy was trained for this task is :func:`config_mismatch`.)
     """
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecNormalize
@@ -233,7 +203,7 @@ def load_policy(path, config: dict | None = None) -> Callable[[np.ndarray], np.n
             continue
     if model is None:
         raise ValueError(f"{path / MODEL_FILE} is neither a PPO nor a SAC model")
-    env = make_vec_env(1, 0, config, training=False)
+    env = make_vec_env(1, 0, config, env_id=env_id, training=False)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(f"the policy in {path} was trained for observations {model.observation_space} and "
                          f"actions {model.action_space}; this env has {env.observation_space} and "
@@ -246,13 +216,13 @@ def load_policy(path, config: dict | None = None) -> Callable[[np.ndarray], np.n
     if (path / "residual.json").is_file():
         import json
 
-        from .heuristic import GuidanceController
+        from parachute_env.guidance import GuidanceController
 
         spec = json.loads((path / "residual.json").read_text())
         scale, mode = float(spec["residual_scale"]), spec.get("residual_mode", "action")
         if mode not in RESIDUAL_MODES:
             raise ValueError(f"{path / 'residual.json'}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
-        guidance = GuidanceController(config)
+        guidance = GuidanceController(env.get_attr("config")[0])
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)

@@ -1,17 +1,23 @@
-"""Landing-miss statistics of the uncontrolled parachute, the guidance baseline and the trained
-policy on the same seeded episodes:
-`python scripts/evaluate_agent.py --episodes 100 --seed 1000 --json eval.json`.
+"""Landing-miss statistics of every controller on the same seeded episodes of one task:
+`python scripts/evaluate_agent.py --env-id ParachuteGlideGusty-v0 --episodes 200 --seed 50000 --json eval.json`.
 
 Each controller flies the same N episodes (sub-env i of one native vector env replays the single
 env reset with seed + i). The controllers are "uncontrolled", "heuristic" (the guidance baseline
 with its default gains), "heuristic_calibrated" (the same with its median landing offset on
-``--calibration-episodes`` episodes from seed 0 aimed out, agents.heuristic.calibrated_controller)
-and "policy". The JSON has a top-level key per controller holding median_miss,
-mean_miss, cep50, cep90 (about the target, in L), failure_rate, control_effort, and CEP50/CEP90 as
-fractions of the reach radius z_ground tan(alpha0). ``--plot`` writes the landing scatter relative
-to the target with the CEP circles, ``--curve`` the policy's training curve (its evaluations.npz).
-The policy defaults to the one shipped in ``agents/policies/ppo`` (reproduced by the command in its
-``train_args.json``); ``--policy DIR`` evaluates another, ``--no-policy`` leaves it out.
+``--calibration-episodes`` episodes from seed 0 aimed out, agents.heuristic.calibrated_controller),
+"planner" (agents.planner.Planner: knows the true model and wind, the achievable-miss yardstick)
+and "policy". The JSON has a top-level key per controller holding median_miss, mean_miss, cep50,
+cep90 (about the target, in L), failure_rate, control_effort, compute_per_decision_ms (wall time
+of the controller per parachute and control step), and CEP50/CEP90 as fractions of the reach
+radius z_ground tan(alpha0). ``--plot`` writes the landing scatter relative to the target with the
+CEP circles, ``--curve`` the policy's training curve (its evaluations.npz).
+
+The policy defaults to the one shipped for the task (agents.training.SHIPPED_POLICIES; each
+folder's train_args.json holds the command that trained it); ``--policy DIR`` evaluates another,
+``--no-policy`` leaves it out. A policy trained on another task config (other than in the keys
+that shape only the reward) is refused unless ``--allow-config-mismatch`` is given.
+Seeds: 0-999 calibrate the baseline; evaluate from --seed on, apart from them and from the
+training seeds in the policies' train_args.json.
 """
 
 from __future__ import annotations
@@ -22,9 +28,13 @@ import pathlib
 
 import numpy as np
 
+import gymnasium as gym
+
+import parachute_env
 from agents.evaluation import evaluate, zero_policy
 from agents.heuristic import GuidanceController, calibrated_controller
-from agents.training import DEFAULT_POLICY, load_policy
+from agents.planner import Planner
+from agents.training import SHIPPED_POLICIES, config_mismatch, load_policy
 
 
 def plot(evals: dict, path: pathlib.Path) -> None:
@@ -52,43 +62,87 @@ def plot(evals: dict, path: pathlib.Path) -> None:
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env-id", default="ParachuteGlide-v0", help=f"the task, one of {', '.join(parachute_env.ENV_IDS)}")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--json", type=pathlib.Path, default=None)
     ap.add_argument("--plot", type=pathlib.Path, default=None, help="landing scatter PNG")
     ap.add_argument("--curve", type=pathlib.Path, default=None, help="training-curve PNG of the policy")
-    ap.add_argument("--policy", type=pathlib.Path, default=DEFAULT_POLICY, help="policy folder (model.zip, vecnormalize.pkl)")
+    ap.add_argument("--policy", type=pathlib.Path, default=None,
+                    help="policy folder (model.zip, vecnormalize.pkl); default: the one shipped for --env-id")
     ap.add_argument("--no-policy", action="store_true")
+    ap.add_argument("--allow-config-mismatch", action="store_true",
+                    help="evaluate a policy on a task config other than the one it was trained on")
+    ap.add_argument("--no-planner", action="store_true", help="leave out the planner (the costliest controller)")
+    ap.add_argument("--planner-candidates", type=int, default=32, help="planner rollouts per iteration")
+    ap.add_argument("--planner-iterations", type=int, default=3, help="planner cross-entropy iterations per decision")
+    ap.add_argument("--planner-replan-every", type=int, default=4, help="control steps between planner decisions")
     ap.add_argument("--calibration-episodes", type=int, default=1000,
                     help="episodes (seeds 0, 1, ...) the calibrated baseline's aim offset is fitted on (0: leave it out)")
     ap.add_argument("--by-wind-omega", type=float, nargs="+", metavar="EDGE",
                     help="also print each controller's median miss per bin of the wind's omega (bin edges), "
-                         "for a config that randomises it (wind_omega_range)")
+                         "for a task that randomises it (wind_omega_range)")
     ap.add_argument("--env-config", type=json.loads, default=None,
-                    help='env config overrides as JSON for every controller, e.g. \'{"wind_omega_range": [0.05, 0.6]}\' '
+                    help='config overrides as JSON on top of the task\'s, e.g. \'{"target_radius": 0.9}\' '
                          "(the calibration flies it too)")
     args = ap.parse_args(argv)
+    if args.env_id not in parachute_env.ENV_IDS:
+        ap.error(f"unknown --env-id {args.env_id!r}; registered: {', '.join(parachute_env.ENV_IDS)}")
     cfg = args.env_config
     if cfg is not None and not isinstance(cfg, dict):
         ap.error(f"--env-config must be a JSON object, got {cfg!r}")
+    if args.episodes < 1:
+        ap.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.calibration_episodes < 0:
         ap.error(f"--calibration-episodes must be >= 0, got {args.calibration_episodes}")
     if args.seed < args.calibration_episodes:
         ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}: "
                  "evaluate on held-out seeds")
-    policy = None if args.no_policy else load_policy(args.policy, config=cfg)  # a missing or unfit policy fails first
-    evals = {"uncontrolled": evaluate(zero_policy, args.episodes, args.seed, cfg),
-             "heuristic": evaluate(GuidanceController(cfg), args.episodes, args.seed, cfg)}
-    if args.calibration_episodes:
-        calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg)
-        evals["heuristic_calibrated"] = evaluate(calibrated, args.episodes, args.seed, cfg)
+    for out_path in (args.json, args.plot, args.curve):
+        if out_path is not None and not out_path.parent.is_dir():
+            ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
+    try:
+        task_config = gym.make(args.env_id, config=cfg).unwrapped.config
+        planner = None if args.no_planner else Planner(
+            task_config, candidates=args.planner_candidates, iterations=args.planner_iterations,
+            replan_every=args.planner_replan_every)
+    except ValueError as err:
+        ap.error(str(err))
+    policy = None
     if not args.no_policy:
-        evals["policy"] = evaluate(policy, args.episodes, args.seed, cfg)
+        folder = args.policy
+        if folder is None:
+            if args.env_id not in SHIPPED_POLICIES:
+                ap.error(f"no policy is shipped for {args.env_id}: give --policy DIR or --no-policy")
+            folder = SHIPPED_POLICIES[args.env_id]
+        args.policy = folder
+        try:
+            differ = config_mismatch(folder, args.env_id, cfg)
+        except (ValueError, FileNotFoundError) as err:
+            ap.error(f"--policy {folder}: {err}")
+        if differ and not args.allow_config_mismatch:
+            ap.error(f"the policy in {folder} was trained on another task config: it differs in {differ} "
+                     "(--allow-config-mismatch evaluates it anyway)")
+        policy = load_policy(folder, config=cfg, env_id=args.env_id)  # a missing or unfit policy fails first
+    run = dict(episodes=args.episodes, seed=args.seed, config=cfg, env_id=args.env_id)
+    evals = {"uncontrolled": evaluate(zero_policy, **run),
+             "heuristic": evaluate(GuidanceController(task_config), **run)}
+    if args.calibration_episodes:
+        calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)
+        evals["heuristic_calibrated"] = evaluate(calibrated, **run)
+    if planner is not None:
+        evals["planner"] = evaluate(planner, **run)
+    if policy is not None:
+        evals["policy"] = evaluate(policy, **run)
     out = {name: ev.summary() for name, ev in evals.items()}
+    if planner is not None:
+        out["planner"]["planner_rollouts_per_decision"] = planner.compute_per_decision()
+    print(f"{args.env_id}, {args.episodes} episodes from seed {args.seed}")
     for name, s in out.items():
         print(f"{name:>20}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
               f"({100 * s['cep50_fraction_of_reach']:.1f} % of reach)  CEP90 {s['cep90']:7.3f}  "
-              f"failures {100 * s['failure_rate']:.0f} %  effort {s['control_effort']:.2f}  "
+              f"failures {100 * s['failure_rate']:.1f} %  effort {s['control_effort']:.2f}  "
+              f"{s['compute_per_decision_ms']:.3f} ms/decision  "
               f"offset mean ({s['offset_mean'][0]:+.3f}, {s['offset_mean'][1]:+.3f}) "
               f"std ({s['offset_std'][0]:.3f}, {s['offset_std'][1]:.3f})")
     if args.by_wind_omega:
@@ -102,8 +156,8 @@ def main(argv=None) -> dict:
         args.json.write_text(json.dumps(out, indent=2))
     if args.plot:
         plot(evals, args.plot)
-    if args.curve and not args.no_policy:
-        curve(args.policy / "evaluations.npz", args.curve)
+    if args.curve and policy is not None:
+        curve(pathlib.Path(args.policy) / "evaluations.npz", args.curve)
     return out
 
 

@@ -56,8 +56,8 @@ def main(argv=None):
                          "the action) or its aim point (aim, scale in L)")
     ap.add_argument("--reward", choices=("env", "landing"), default="env",
                     help="training reward: the env's (progress toward the target, minus the miss at the end, in "
-                         "units of the reach) or landing (minus the miss in units of --reward-scale L, at the end only)")
-    ap.add_argument("--reward-scale", type=float, default=1.0, help="L per unit of the landing reward")
+                         "units of the reach) or landing (minus the miss in L at the end, minus 10 for a failed end: "
+                         "the env's reward='landing' mode)")
     ap.add_argument("--reward-effort-cost", type=float, default=0.0,
                     help="landing reward: cost per step of |action|^2 (the env's action, guidance included)")
     ap.add_argument("--env-config", type=json.loads, default=None,
@@ -68,8 +68,8 @@ def main(argv=None):
         ap.error(f"--env-config must be a JSON object, got {args.env_config!r}")
     if args.residual_mode != "action" and not args.residual_scale:
         ap.error(f"--residual-mode {args.residual_mode} needs --residual-scale > 0")
-    if args.reward == "env" and (args.reward_scale != 1.0 or args.reward_effort_cost):
-        ap.error("--reward-scale and --reward-effort-cost shape the landing reward: give --reward landing")
+    if args.reward == "env" and args.reward_effort_cost:
+        ap.error("--reward-effort-cost shapes the landing reward: give --reward landing")
     names = ["learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "clip_range", "gae_lambda",
              "buffer_size", "learning_starts", "tau", "train_freq", "gradient_steps"]
     hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
@@ -78,13 +78,14 @@ def main(argv=None):
     start = time.perf_counter()
     model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, env_id=args.env_id, hyperparams=hp, out_dir=args.out,
                            config=args.env_config, residual_scale=args.residual_scale,
-                           residual_mode=args.residual_mode, reward=args.reward, reward_scale=args.reward_scale,
+                           residual_mode=args.residual_mode, reward=args.reward,
                            reward_effort_cost=args.reward_effort_cost,
                            eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                            checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                            progress_bar=not args.no_progress)
     save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode)
     record = {k: str(v) for k, v in vars(args).items()}
+    record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
     record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
     record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
     (args.out / "train_args.json").write_text(json.dumps(record, indent=2))

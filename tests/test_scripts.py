@@ -53,15 +53,32 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
                                        "--plot", str(tmp_path / "e.png"), "--curve", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
-    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_calibrated", "policy"}
+    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_calibrated", "planner", "policy"}
     assert saved == json.loads(json.dumps(out))
-    for name in ("heuristic", "heuristic_calibrated", "policy"):
+    # The planner flies the exact model: its plan is the flight, so it lands on the target.
+    assert saved["planner"]["cep90"] < 1e-3 and saved["planner"]["failure_rate"] == 0.0
+    assert saved["planner"]["compute_per_decision_ms"] > saved["heuristic"]["compute_per_decision_ms"]
+    for name in ("heuristic", "heuristic_calibrated", "planner", "policy"):
         for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
             assert key in saved[name]
         # Both steer: at most half the uncontrolled parachute's median miss, and no more failures.
         assert saved[name]["median_miss"] < 0.5 * saved["uncontrolled"]["median_miss"]
         assert saved[name]["failure_rate"] <= saved["uncontrolled"]["failure_rate"]
     assert (tmp_path / "e.png").stat().st_size > 5000
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--env-id", "ParachuteGlide-v9"], "unknown --env-id 'ParachuteGlide-v9'"),
+    (["--planner-candidates", "0"], "candidates must be"),
+    (["--planner-iterations", "0"], "iterations must be"),
+    (["--env-config", '{"wind": null}'], "trained on another task config: it differs in ['wind']"),
+    (["--env-id", "ParachuteGlideCalm-v0", "--policy", str(ROOT / "agents/policies/ppo")], "it differs in ['wind']"),
+    (["--json", "/nonexistent/e.json"], "cannot write /nonexistent/e.json"),
+])
+def test_evaluate_agent_refuses_bad_input_before_computing(capsys, args, message):
+    with pytest.raises(SystemExit):
+        load("evaluate_agent").main(["--episodes", "2", "--seed", "5000", *args])
+    assert message in capsys.readouterr().err
 
 
 def test_evaluate_agent_names_a_missing_policy(tmp_path):
@@ -109,7 +126,7 @@ def test_train_agent_records_its_command(tmp_path):
 
 def test_evaluate_agent_by_wind_omega():
     out = load("evaluate_agent").main(["--episodes", "8", "--seed", "5000", "--calibration-episodes", "0",
-                                       "--no-policy", "--env-config", '{"wind_omega_range": [0.05, 0.6]}',
+                                       "--no-policy", "--no-planner", "--env-config", '{"wind_omega_range": [0.05, 0.6]}',
                                        "--by-wind-omega", "0.05", "0.3", "0.6"])
     assert set(out) == {"uncontrolled", "heuristic"}
     for name in out:

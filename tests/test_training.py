@@ -93,12 +93,12 @@ def test_landing_reward_is_minus_the_miss_and_the_env_counted_effort():
     from agents.training import make_vec_env
 
     n, c, action = 6, 0.01, np.array([0.3, -1.7])  # the env clips -1.7 to -1, and so must the cost
-    env = make_vec_env(n, 7, reward="landing", reward_scale=0.25, reward_effort_cost=c, training=False)
+    env = make_vec_env(n, 7, reward="landing", reward_effort_cost=c, training=False)
     total, ends = _episode_returns(env, action, n)
     for tot, info in zip(total, ends):
         assert info["termination_reason"] == "landed"
         # The env integrates |a|^2 over time (control_dt = 0.5 per step): effort / 0.5 is sum |a|^2.
-        expected = -info["miss_distance"] / 0.25 - c * info["control_effort"] / 0.5
+        expected = -info["miss_distance"] - c * info["control_effort"] / 0.5
         assert tot == pytest.approx(expected, rel=1e-5)
     # An end other than a landing costs the failure penalty on top.
     env = make_vec_env(n, 7, config={"phi_limit": 0.05}, reward="landing", training=False)
@@ -106,16 +106,16 @@ def test_landing_reward_is_minus_the_miss_and_the_env_counted_effort():
     for tot, info in zip(total, ends):
         assert info["termination_reason"] == "attitude_failure"
         assert tot == pytest.approx(-info["miss_distance"] - 10.0, rel=1e-5)
-    # A time limit is a failure too, and a true end for the value function.
+    # A time limit is a failure too (a truncation, as Gymnasium means it).
     env = make_vec_env(n, 7, config={"max_episode_steps": 5}, reward="landing", training=False)
     total, ends = _episode_returns(env, np.zeros(2), n)
     for tot, info in zip(total, ends):
-        assert info["termination_reason"] == "time_limit" and info["TimeLimit.truncated"] is False
+        assert info["termination_reason"] == "time_limit" and info["TimeLimit.truncated"] is True
         assert tot == pytest.approx(-info["miss_distance"] - 10.0, rel=1e-5)
     with pytest.raises(ValueError, match="reward must be one of"):
         make_vec_env(2, 0, reward="progress")
-    with pytest.raises(ValueError, match="reward_scale"):
-        make_vec_env(2, 0, reward="landing", reward_scale=0.0)
+    with pytest.raises(ValueError, match="reward_effort_cost"):
+        make_vec_env(2, 0, reward="landing", reward_effort_cost=-1.0)
 
 
 def test_aim_residual_policy_round_trip(tmp_path):
