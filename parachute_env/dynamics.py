@@ -1,4 +1,4 @@
-"""The corrected 5-DOF equations of motion of the gliding parachute (SPEC section 1.3).
+"""The corrected 5-DOF equations of motion of the gliding parachute.
 
 This module holds the one implementation of the physics in the repository. :func:`rhs` is written
 with elementwise array operations only, so the same source runs
@@ -54,7 +54,7 @@ THETA, PHI, PSI, X1, Y1, Z1, U, V, W, P, Q = range(N_STATES)
 
 def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
         R1, R2, k, i, alpha0, CT0, CTalpha, CNalpha):
-    """Time derivative of the 11 states, elementwise (SPEC 1.3, the corrected Eq. 3).
+    """Time derivative of the 11 states, elementwise (the corrected Eq. 3).
 
     The positions x1, y1, z1 enter only through the wind values (V_w and its partial derivatives at
     the payload), which the caller evaluates. ``Mp`` and ``Mq`` are steering angular accelerations
@@ -91,7 +91,7 @@ def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
     # Eq. 8a divided by s: n = C_N(alpha) Vc^2 / s, with n = 0 where s = 0 (then C_N(0) = 0).
     ra = alpha * (1.0 / alpha0)  # alpha / alpha0 (the reciprocal is loop-invariant in the kernels)
     n = CNalpha * (alpha / (s + (s == 0.0))) * (ra - 1.0) * Vc2
-    # Eq. 8b with C_Talpha as the slope factor (SPEC 1.4 item 6).
+    # Eq. 8b with C_Talpha as the slope factor.
     CT = CT0 + 0.5 * CTalpha * alpha0 * (ra * ra - 1.0)
 
     # Payload velocity relative to the air, v_O + omega x (0, 0, e), rotated to earth axes.

@@ -1,4 +1,4 @@
-"""Model parameters of the 5-DOF gliding-parachute model (SPEC section 1.2).
+"""Model parameters of the 5-DOF gliding-parachute model.
 
 All quantities are nondimensional: lengths in units of the canopy-payload mass-centre distance L,
 velocities in units of the steady-glide speed V0*, time in L/V0*. Angles are in radians.
@@ -36,7 +36,7 @@ class GlideParams:
         Tangential-force coefficient at trim; it is also the weight ratio, since in steady glide
         weight = CT0 * (1/2 rho V0*^2 A).
     CTalpha : float
-        Slope dC_T/dalpha at trim (the OCR text of Eq. 8b prints C_T0 here; SPEC 1.4 item 6).
+        Slope dC_T/dalpha at trim (the OCR text of Eq. 8b prints C_T0 here; read as the slope factor, see parachute_env.dynamics).
     CNalpha : float
         Slope dC_N/dalpha at trim. The steady glide is longitudinally stable for
         CNalpha > 0.352 with the other defaults (see :mod:`parachute_env.stability`).

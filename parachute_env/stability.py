@@ -1,4 +1,4 @@
-"""Small-disturbance stability of the steady glide (paper Sec. IV, SPEC 1.6).
+"""Small-disturbance stability of the steady glide (paper Sec. IV).
 
 The Jacobian of :func:`parachute_env.dynamics.rhs` about the trim state is taken by complex-step
 differentiation, Im f(x + i h e_j) / h, which is exact to rounding (no subtractive cancellation),

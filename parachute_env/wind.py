@@ -1,4 +1,4 @@
-"""Horizontal winds along +x1 (paper Sec. V and VI; SPEC section 1.7).
+"""Horizontal winds along +x1 (paper Sec. V and VI).
 
 The wind protocol
 -----------------
@@ -69,7 +69,7 @@ def shear(x1, z1, t, scale, x_gradient, exponent, z_ground):
     """V_w = scale (1 + x_gradient x1) (z_ground - z1)^exponent above the ground, 0 at and below it.
 
     The z-gradient grows like (z_ground - z1)^(exponent - 1): unbounded at the ground for
-    exponent < 1 but integrable, so velocities stay continuous (SPEC 1.7). At and below the
+    exponent < 1 but integrable, so velocities stay continuous. At and below the
     ground every output is exactly 0 (no 0 * inf).
     """
     depth = z_ground - z1

@@ -253,7 +253,7 @@ def report(r: dict, figures: dict) -> str:
          "| eigenvalues at C_Nalpha = 0.552 | -0.4997 +/- 0.1942i, -0.0565 +/- 0.4817i | "
          + ", ".join(f"{a:.4f} +/- {b:.4f}i" for a, b in m["stable_eigenvalues_CNalpha_0.552"]["measured"]) + " |",
          f"| C_Nalpha = 0.152 | unstable oscillation | max Re = {m['unstable_eigenvalues_CNalpha_0.152']['max_real_part']:.4f} |",
-         f"| lateral pendulum (SPEC 1.6) | +/- 0.178i | +/- {m['lateral_pendulum_frequency']['measured']:.4f}i |",
+         f"| lateral pendulum | +/- 0.178i | +/- {m['lateral_pendulum_frequency']['measured']:.4f}i |",
          f"| steady-glide landing x1 | (60 - e) tan(alpha0) = {m['steady_glide_landing_x1']['closed_form']:.6f} | "
          f"{m['steady_glide_landing_x1']['measured']:.6f} |", ""]
     sp = r["sphere"]

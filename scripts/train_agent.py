@@ -49,6 +49,9 @@ def main(argv=None):
     ap.add_argument("--train-freq", type=int, help="SAC: vector steps between updates")
     ap.add_argument("--gradient-steps", type=int, help="SAC: gradient steps per update")
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
+    ap.add_argument("--log-std-init", type=float,
+                    help="initial log standard deviation of the Gaussian policy (SB3 default 0 for PPO, -3 for SAC): "
+                         "exploration in units of the action, so of --residual-scale L for an aim residual")
     ap.add_argument("--residual-scale", type=float, default=0.0,
                     help="> 0: learn a correction of the guidance baseline (see --residual-mode); 0: learn the moments alone")
     ap.add_argument("--residual-mode", choices=("action", "aim"), default="action",
@@ -74,7 +77,9 @@ def main(argv=None):
              "buffer_size", "learning_starts", "tau", "train_freq", "gradient_steps"]
     hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
     if args.net_arch:
-        hp["policy_kwargs"] = {"net_arch": list(args.net_arch)}
+        hp.setdefault("policy_kwargs", {})["net_arch"] = list(args.net_arch)
+    if args.log_std_init is not None:
+        hp.setdefault("policy_kwargs", {})["log_std_init"] = float(args.log_std_init)
     start = time.perf_counter()
     model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, env_id=args.env_id, hyperparams=hp, out_dir=args.out,
                            config=args.env_config, residual_scale=args.residual_scale,

@@ -1,4 +1,4 @@
-"""The paper's beta law for a random initial value on an interval (Sec. IV; SPEC 1.4 item 6).
+"""The paper's beta law for a random initial value on an interval (Sec. IV).
 
 P0 = (a+b+1)! / (a! b!) s^a (1 - s)^b on s in [0, 1] is the Beta(a + 1, b + 1) law; the random
 value is x = lo + (hi - lo) s. The OCR copy drops the factorial; a = b = 2 is the paper's symmetric

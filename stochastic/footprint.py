@@ -260,13 +260,13 @@ class FootprintInputs:
         for name in self.RANDOM_FIELDS:
             dist = getattr(self, name)
             if not isinstance(dist, _DISTRIBUTIONS):
-                raise ValueError(f"FootprintInputs.{name} must be a Fixed, Uniform, Normal or BetaLaw, got {dist!r}")  # noqa: TRY004 (SPEC 3: ValueError)
+                raise ValueError(f"FootprintInputs.{name} must be a Fixed, Uniform, Normal or BetaLaw, got {dist!r}")  # noqa: TRY004 (bad input is a ValueError)
         lo, hi = _support(self.theta0)
         if not (-math.pi / 2 < lo and hi < math.pi / 2):
             raise ValueError(f"FootprintInputs.theta0 must have its support inside (-pi/2, pi/2) radians "
                              f"(the Euler-angle singularity), got [{lo}, {hi}] from {self.theta0!r}")
         if not isinstance(self.params, GlideParams):
-            raise ValueError(f"FootprintInputs.params must be a GlideParams, got {type(self.params).__name__}")  # noqa: TRY004 (SPEC 3: ValueError)
+            raise ValueError(f"FootprintInputs.params must be a GlideParams, got {type(self.params).__name__}")  # noqa: TRY004 (bad input is a ValueError)
         object.__setattr__(self, "z_ground", _real("FootprintInputs.z_ground", self.z_ground))
         if isinstance(self.CNalpha, Fixed) and self.CNalpha.value != self.params.CNalpha:
             # The CNalpha input is what the drops fly; a different params.CNalpha would be ignored.
@@ -635,7 +635,7 @@ def _check_client(client):
     from distributed import Client
 
     if not isinstance(client, Client):
-        raise ValueError(f"client must be None (in-process) or a dask.distributed.Client, got {type(client).__name__}")  # noqa: TRY004 (SPEC 3: ValueError)
+        raise ValueError(f"client must be None (in-process) or a dask.distributed.Client, got {type(client).__name__}")  # noqa: TRY004 (bad input is a ValueError)
     return client
 
 
@@ -736,9 +736,9 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
     if inputs is None:
         inputs = FootprintInputs()
     if not isinstance(inputs, FootprintInputs):
-        raise ValueError(f"inputs must be a FootprintInputs, got {type(inputs).__name__}")  # noqa: TRY004 (SPEC 3: ValueError)
+        raise ValueError(f"inputs must be a FootprintInputs, got {type(inputs).__name__}")  # noqa: TRY004 (bad input is a ValueError)
     if not isinstance(streaming, (bool, np.bool_)):
-        raise ValueError(f"streaming must be True or False, got {streaming!r}")  # noqa: TRY004 (SPEC 3: ValueError)
+        raise ValueError(f"streaming must be True or False, got {streaming!r}")  # noqa: TRY004 (bad input is a ValueError)
     nx, ny = _check_bins(bins)
     extent = _check_extent(extent)
     if progress is not None and not callable(progress):
@@ -841,7 +841,7 @@ def plot_footprint(fp: Footprint, title: str | None = None):
     import matplotlib.patches as mpatches
 
     if not isinstance(fp, Footprint):
-        raise ValueError(f"fp must be a Footprint, got {type(fp).__name__}")  # noqa: TRY004 (SPEC 3: ValueError)
+        raise ValueError(f"fp must be a Footprint, got {type(fp).__name__}")  # noqa: TRY004 (bad input is a ValueError)
     s = fp.summary
     fig = matplotlib.figure.Figure(figsize=(7.0, 5.5), layout="constrained")
     ax = fig.add_subplot()

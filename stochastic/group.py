@@ -22,7 +22,7 @@ Choices the paper leaves open (all options)
 * Spreads: y1(0) ~ BetaLaw(2, 2) on [mean_y - 5, mean_y + 5] (mean_y = 0), z1(0) ~ BetaLaw(2, 2) on
   [mean_z - 5, mean_z + 5]; lengths in units of L.
 * Drop point: the drawn (x1, y1, z1)(0) is the PAYLOAD position (the paper's x1, y1, z1 are the
-  payload's coordinates, SPEC 1.1), the mass centre O is e = R1/(1+R1) above it, exactly Eq. 22a's
+  payload's coordinates), the mass centre O is e = R1/(1+R1) above it, exactly Eq. 22a's
   offset for theta0 = 0. ``drop_point="mass_centre"`` draws O instead (payload at z1(0) + e).
   With the payload reading the steady glide gives the calm-air closed form
   x1f = x1(0) + (z1f - z1(0)) tan(alpha0), y1f = y1(0).
@@ -113,7 +113,7 @@ _H = 1e-20  # complex step: no subtractive cancellation, so any tiny h gives the
 
 def _rng(rng) -> np.random.Generator:
     if not isinstance(rng, np.random.Generator):
-        raise ValueError(  # noqa: TRY004 (SPEC 3: ValueError)
+        raise ValueError(  # noqa: TRY004 (bad input is a ValueError)
             f"rng must be a numpy.random.Generator (np.random.default_rng(seed)), got {rng!r}")
     return rng
 
@@ -174,7 +174,7 @@ class GroupDrop:
         if self.drop_point not in _DROP_POINTS:
             raise ValueError(f"drop_point must be one of {_DROP_POINTS}, got {self.drop_point!r}")
         if not isinstance(self.params, GlideParams):
-            raise ValueError(  # noqa: TRY004 (SPEC 3: ValueError)
+            raise ValueError(  # noqa: TRY004 (bad input is a ValueError)
                 f"params must be a GlideParams, got {type(self.params).__name__}")
         lowest = self.mean_z + self.half_width_z + self.payload_offset
         if lowest >= self.z_ground:
@@ -229,7 +229,7 @@ def _resolve(drop) -> GroupDrop:
     if drop is None:
         return GroupDrop()
     if not isinstance(drop, GroupDrop):
-        raise ValueError(f"drop must be a GroupDrop, got {type(drop).__name__}")  # noqa: TRY004 (SPEC 3: ValueError)
+        raise ValueError(f"drop must be a GroupDrop, got {type(drop).__name__}")  # noqa: TRY004 (bad input is a ValueError)
     return drop
 
 
@@ -350,7 +350,7 @@ def _branch_density(xq: np.ndarray, z: np.ndarray, xf: np.ndarray, dxdz: np.ndar
     secants] so that z(x) stays monotone and each interval carries exactly its P0 mass. Slopes that
     the limiter had to change are counted (second return value): the complex-step slope is exact for
     the discrete map, but where an RK4 stage lands just above the ground the shear law's unbounded
-    gradient gives it isolated spikes (SPEC 1.7).
+    gradient gives it isolated spikes.
     """
     out = np.zeros(np.shape(xq))
     n_limited = 0

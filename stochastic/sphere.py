@@ -22,7 +22,7 @@ the flow is triangular, [[1, d xi/d xi'_0], [0, d xi'/d xi'_0]], and its determi
 d xi'/d xi'_0 = delta; Liouville's J is the determinant of the inverse map, J = 1/delta. Equivalently
 d(J delta)/dt = J delta (2 a^2 xi' - 2 a^2 xi') = 0: the product J delta = 1 is conserved. In closed
 form (a = 1, T = tanh t): J = (cosh t + xi'_0 sinh t)^2 and d xi'/d xi'_0 = sech^2 t / (1 + xi'_0 T)^2,
-whose product is 1. The parachute (SPEC section 2) is different: there the equations depend on the
+whose product is 1. The parachute is different: there the equations depend on the
 whole state and the full-state J is not 1/|d theta / d theta0|.
 
 Numerically stable closed forms
@@ -37,8 +37,8 @@ xi'_0 = 1 (atanh 1 = inf), where the Fig. 2b law vanishes, and also hold above t
 
 The Fig. 2b law
 ---------------
-The OCR prints P0 = (5/4) xi'_0^2 (1 - xi'_0)^2 on [0, 1], which integrates to 1/24, not 1. SPEC 1.4
-item 6 reads the paper's beta law as P0 = (a+b+1)!/(a! b!) s^a (1 - s)^b, i.e. Beta(a + 1, b + 1); the
+The OCR prints P0 = (5/4) xi'_0^2 (1 - xi'_0)^2 on [0, 1], which integrates to 1/24, not 1. This package reads
+the paper's beta law as P0 = (a+b+1)!/(a! b!) s^a (1 - s)^b, i.e. Beta(a + 1, b + 1); the
 a = b = 2 law is 30 s^2 (1 - s)^2 = Beta(3, 3), used here (:data:`FIG2B_LAW`). Since Eq. 19
 normalises P_n anyway, the shape of the paper's curves is the same either way.
 """

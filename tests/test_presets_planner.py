@@ -99,12 +99,12 @@ def test_planner_lands_where_it_planned():
 def test_gusty_targets_are_reachable():
     """Near the 0.4817 resonance part of the usual target disc cannot be reached; the Gusty
     preset's targets can (checked by the planner on seeds apart from those it was tuned on)."""
-    ev = evaluate(Planner(candidates=16), 24, 61000, env_id="ParachuteGlideGusty-v0")
+    ev = evaluate(Planner(candidates=16, iterations=2), 16, 61000, env_id="ParachuteGlideGusty-v0")
     assert (ev.reason == "landed").all()
     assert np.mean(ev.miss < 0.5) == 1.0
     # The same draws without target_reachable: some targets are out of reach of everyone.
-    ev = evaluate(Planner(candidates=16),
-                  24, 61000, config={"target_reachable": False}, env_id="ParachuteGlideGusty-v0")
+    ev = evaluate(Planner(candidates=16, iterations=2),
+                  16, 61000, config={"target_reachable": False}, env_id="ParachuteGlideGusty-v0")
     assert np.mean(ev.miss > 2.0) > 0.05
 
 

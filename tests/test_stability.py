@@ -9,7 +9,7 @@ from parachute_env.stability import (full_eigenvalues, jacobian, lateral_eigenva
 
 def test_stable_case_eigenvalues_are_the_papers():
     eig = longitudinal_eigenvalues(GlideParams.stable())
-    # Paper Sec. V: characteristic frequencies 0.1942 and 0.4817 (SPEC 1.6 gives the real parts).
+    # Paper Sec. V: characteristic frequencies 0.1942 and 0.4817 (real parts from the exact Jacobian).
     expected = np.array([-0.4997 - 0.1942j, -0.4997 + 0.1942j, -0.0565 - 0.4817j, -0.0565 + 0.4817j])
     np.testing.assert_allclose(eig.real, expected.real, atol=5e-5)
     np.testing.assert_allclose(eig.imag, expected.imag, atol=5e-5)

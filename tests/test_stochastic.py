@@ -35,7 +35,7 @@ def test_exact_density_matches_monte_carlo(calm_mc):
 def test_papers_liouville_method_is_not_the_density_of_theta(calm_mc):
     li = theta_density(LEVELS, SMALL, 2, 2, method="liouville", edges=calm_mc.edges, n_theta0=201)
     tv = [total_variation(li.mass[k], calm_mc.mass[k]) for k in range(LEVELS.size)]
-    assert max(tv) > 0.1  # SPEC 2: the full-state J is not 1 / |d theta / d theta0|
+    assert max(tv) > 0.1  # the full-state J is not 1 / |d theta / d theta0|
 
 
 def test_liouville_jacobian_of_the_steady_glide_is_the_trace_exponential():

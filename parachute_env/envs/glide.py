@@ -20,7 +20,7 @@ class ParachuteGlideEnv(gym.Env):
     axes, z1 positive down, lengths in units of the canopy-payload distance L) in a horizontal wind
     along +x1. The model is the 5-degree-of-freedom glide model of G. de Matteis and L. M. de Socio,
     *Effects of Random Initial Conditions and Deterministic Winds on Simulated Parachute Motion*,
-    with the corrected equations of ``SPEC.md`` (``parachute_env.dynamics``). The drop starts with a
+    with the corrected equations derived in the docstring of ``parachute_env.dynamics``. The drop starts with a
     random pitch angle theta0 drawn from the paper's beta law; the agent pulls the risers (two
     steering moments) to land as close as possible to a target on the ground. With a zero action
     the parachute is exactly the paper's uncontrolled one.
@@ -65,6 +65,11 @@ class ParachuteGlideEnv(gym.Env):
     episode is therefore ``(d0 - 2 miss) / R - effort``: for a given start it falls linearly with
     the landing miss.
 
+    ``config["reward"] = "landing"`` (the objective the shipped policies train on) replaces this by
+    the miss itself, in L: ``-effort_cost * |action|^2`` per step, ``-miss`` at touchdown, and
+    ``-d - failure_penalty`` at any other end, a truncation at the step limit included (with
+    ``effort_cost`` 0.001 and ``failure_penalty`` 10, ``agents.training.landing_config()``).
+
     ## Starting State
 
     Eq. 22 of the paper: mass centre at the origin, the air velocity (sin alpha0, 0, cos alpha0) in
@@ -74,6 +79,10 @@ class ParachuteGlideEnv(gym.Env):
     and phase drawn uniformly per episode from ``wind_omega_range`` etc. when these are set. The
     target is drawn uniformly in a disc of radius ``target_radius * R`` (default 0.5 R) around the
     drift point: where the steady glide would land in this wind, less the glide's own run.
+    With ``target_reachable`` (the Gusty preset) the drawn target is then moved to where the
+    guidance law :class:`parachute_env.guidance.GuidanceController`, aimed at it, lands from this
+    start in this wind: a point a controller reaches exactly (near the wind resonance part of the
+    disc is out of reach).
     ``reset(options=...)`` accepts ``{"theta0": float (rad), "wind": wind or None, "target": (x, y)}``
     to replay the paper's exact cases.
 
@@ -98,7 +107,9 @@ class ParachuteGlideEnv(gym.Env):
     ``beta_a``, ``beta_b``, ``wind``, ``wind_omega_range``, ``wind_amplitude_range``,
     ``wind_phase_range``, ``target_radius``, ``control_authority``, ``effort_cost``,
     ``failure_penalty``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
-    ``max_episode_steps``.
+    ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``.
+    ``preset`` (set by the registered ids other than ``ParachuteGlide-v0``) names the entry of
+    :data:`parachute_env.envs.presets.PRESETS` that ``config`` updates.
 
     >>> import gymnasium as gym, parachute_env
     >>> env = gym.make("ParachuteGlide-v0", control_authority=0.03)

@@ -1,0 +1,123 @@
+"""The steering leaderboard: every task preset x every controller on the same held-out seeds, and
+the spread over training seeds.
+
+    python scripts/leaderboard.py --episodes 200 --seed 50000 --json leaderboard.json --markdown leaderboard.md
+
+For each id of parachute_env.ENV_IDS (or ``--env-ids``), ``scripts/evaluate_agent.py`` flies the
+uncontrolled parachute, the guidance baseline, the calibrated baseline (seeds 0-999), the planner
+and the task's shipped policy on episodes ``--seed`` .. ``--seed + episodes - 1``. Then every
+training run under ``--runs`` (folders holding model.zip and a train_args.json that names the
+task: ``agents/policies/runs`` by default, one per algorithm, task and training seed) is evaluated
+on the same episodes, and each (task, algorithm) gets the interquartile mean of its runs' median
+misses and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import pathlib
+
+import numpy as np
+
+import parachute_env
+from agents.evaluation import evaluate
+from agents.stats import iqm_ci
+from agents.training import load_policy, policy_task
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
+         "heuristic_calibrated": "baseline, calibrated", "planner": "planner (knows the wind)",
+         "policy": "shipped policy"}
+
+
+def _evaluate_agent():
+    spec = importlib.util.spec_from_file_location("evaluate_agent", ROOT / "scripts" / "evaluate_agent.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
+    """Training-run folders under ``runs`` grouped by (env id, algorithm)."""
+    groups: dict[tuple[str, str], list[pathlib.Path]] = {}
+    for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
+        env_id, _ = policy_task(folder)
+        algo = json.loads((folder / "train_args.json").read_text()).get("algo", "ppo")
+        groups.setdefault((env_id, algo), []).append(folder)
+    return groups
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=50000)
+    ap.add_argument("--env-ids", nargs="+", default=list(parachute_env.ENV_IDS))
+    ap.add_argument("--runs", type=pathlib.Path, default=ROOT / "agents" / "policies" / "runs")
+    ap.add_argument("--no-planner", action="store_true")
+    ap.add_argument("--calibration-episodes", type=int, default=1000)
+    ap.add_argument("--json", type=pathlib.Path)
+    ap.add_argument("--markdown", type=pathlib.Path)
+    args = ap.parse_args(argv)
+    unknown = [e for e in args.env_ids if e not in parachute_env.ENV_IDS]
+    if unknown:
+        ap.error(f"unknown env ids {unknown}; registered: {list(parachute_env.ENV_IDS)}")
+    for out_path in (args.json, args.markdown):
+        if out_path is not None and not out_path.parent.is_dir():
+            ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
+    groups = seed_runs(args.runs) if args.runs.is_dir() else {}
+    ev_agent = _evaluate_agent()
+    board: dict = {}
+    for env_id in args.env_ids:
+        cli = ["--env-id", env_id, "--episodes", str(args.episodes), "--seed", str(args.seed),
+               "--calibration-episodes", str(args.calibration_episodes)]
+        if args.no_planner:
+            cli.append("--no-planner")
+        from agents.training import SHIPPED_POLICIES
+
+        if not (SHIPPED_POLICIES.get(env_id) and (SHIPPED_POLICIES[env_id] / "model.zip").is_file()):
+            cli.append("--no-policy")
+        board[env_id] = {"controllers": ev_agent.main(cli), "seeds": {}}
+        for (gid, algo), folders in sorted(groups.items()):
+            if gid != env_id:
+                continue
+            per_run = []
+            for folder in folders:
+                s = evaluate(load_policy(folder, env_id=env_id), args.episodes, args.seed, env_id=env_id).summary()
+                per_run.append({"run": folder.name, **{k: s[k] for k in ("median_miss", "cep90", "failure_rate",
+                                                                           "control_effort")}})
+            med = iqm_ci([r["median_miss"] for r in per_run])
+            c90 = iqm_ci([r["cep90"] for r in per_run])
+            board[env_id]["seeds"][algo] = {"runs": per_run, "median_miss_iqm_ci": med, "cep90_iqm_ci": c90}
+            print(f"{env_id} {algo}: {len(per_run)} runs, IQM median miss {med[0]:.3f} L [{med[1]:.3f}, {med[2]:.3f}], "
+                  f"IQM CEP90 {c90[0]:.3f} [{c90[1]:.3f}, {c90[2]:.3f}]")
+    if args.json:
+        args.json.write_text(json.dumps(board, indent=2))
+    if args.markdown:
+        args.markdown.write_text(markdown(board, args))
+    return board
+
+
+def markdown(board: dict, args) -> str:
+    lines = [f"Held-out episodes {args.seed}-{args.seed + args.episodes - 1} of each task "
+             f"(`python scripts/leaderboard.py --episodes {args.episodes} --seed {args.seed}`).", "",
+             "| task | controller | median miss | CEP90 | failures | control effort | compute per decision |",
+             "|---|---|---|---|---|---|---|"]
+    for env_id, entry in board.items():
+        for key, s in entry["controllers"].items():
+            lines.append(f"| {env_id} | {NAMES.get(key, key)} | {s['median_miss']:.3f} L | {s['cep90']:.3f} L | "
+                         f"{100 * s['failure_rate']:.1f} % | {s['control_effort']:.1f} | "
+                         f"{s['compute_per_decision_ms']:.3f} ms |")
+        for algo, agg in entry["seeds"].items():
+            m, c = agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
+            fail = np.mean([r["failure_rate"] for r in agg["runs"]])
+            eff = np.mean([r["control_effort"] for r in agg["runs"]])
+            lines.append(f"| {env_id} | {algo.upper()}, IQM of {len(agg['runs'])} training seeds [95 % CI] | "
+                         f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] L | {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | "
+                         f"{100 * fail:.1f} % | {eff:.1f} | |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    main()
