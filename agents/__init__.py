@@ -1,5 +1,12 @@
-"""Steering controllers and Stable-Baselines3 training on top of the ParachuteGlide environments.
+"""Steering controllers, their training and their evaluation on the ParachuteGlide tasks.
 
+* :mod:`agents.heuristic`: the guidance baseline and its calibrated variant;
+* :mod:`agents.planner`: a model-predictive planner that knows the true model and wind, the
+  achievable-miss yardstick;
+* :mod:`agents.wrappers`: Gymnasium wrappers that make an action a correction of the guidance;
+* :mod:`agents.training`: Stable-Baselines3 PPO/SAC on the batched physics, policy folders;
 * :class:`agents.vec_adapter.NativeVecEnvAdapter`: SB3's ``VecEnv`` over the native Gymnasium
-  vector env, so SB3 trains on the batched physics.
+  vector env, so SB3 trains on the batched physics;
+* :mod:`agents.evaluation`: landing-miss statistics on seeded episodes;
+* :mod:`agents.stats`: interquartile mean and bootstrap interval over training runs.
 """

@@ -132,3 +132,23 @@ def test_evaluate_agent_by_wind_omega():
     for name in out:
         rows = out[name]["by_wind_omega"]
         assert len(rows) == 2 and sum(r["episodes"] for r in rows) == 8
+
+
+def test_leaderboard_aggregates_training_seeds(tmp_path):
+    """Every run folder of a task is evaluated on the same episodes, and the IQM of their median
+    misses is the mean of the middle half (here: of three identical copies, the run itself)."""
+    import shutil
+
+    runs = tmp_path / "runs"
+    for k in range(3):
+        shutil.copytree(ROOT / "agents" / "policies" / "ppo", runs / f"v0-ppo-s{k}")
+    out = load("leaderboard").main(["--env-ids", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
+                                    "--calibration-episodes", "8", "--no-planner", "--runs", str(runs),
+                                    "--markdown", str(tmp_path / "board.md"), "--json", str(tmp_path / "b.json")])
+    entry = out["ParachuteGlide-v0"]
+    agg = entry["seeds"]["ppo"]
+    assert len(agg["runs"]) == 3
+    m = agg["median_miss_iqm_ci"]
+    assert m[0] == pytest.approx(entry["controllers"]["policy"]["median_miss"]) and m[1] == m[2] == pytest.approx(m[0])
+    text = (tmp_path / "board.md").read_text()
+    assert "PPO, IQM of 3 training seeds" in text and "planner" not in text
