@@ -8,12 +8,17 @@ are documented in :mod:`parachute_env.envs.presets`): ``gymnasium.make("Parachut
 
 from .params import GlideParams
 
-__all__ = ["GlideParams", "register_envs", "ENV_IDS"]
+__all__ = ["GlideParams", "register_envs", "ENV_IDS", "MAX_EPISODE_STEPS", "envs"]
 __version__ = "0.1.0"
 
 #: The registered ids: the paper's task and its presets (parachute_env.envs.presets.PRESETS).
 ENV_IDS = ("ParachuteGlide-v0", "ParachuteGlideCalm-v0", "ParachuteGlideGusty-v0", "ParachuteGlideLargeTilt-v0",
            "ParachuteGlideUnstable-v0")
+
+
+#: The registered step limit of every id (``gym.spec(id).max_episode_steps``), equal to the default
+#: ``config["max_episode_steps"]``.
+MAX_EPISODE_STEPS = 400
 
 
 def register_envs() -> None:
@@ -27,9 +32,12 @@ def register_envs() -> None:
                 entry_point="parachute_env.envs.glide:ParachuteGlideEnv",
                 vector_entry_point="parachute_env.envs.glide_vector:ParachuteGlideVectorEnv",
                 kwargs={} if env_id == "ParachuteGlide-v0" else {"preset": env_id},
-                # No TimeLimit wrapper: the envs truncate themselves after config["max_episode_steps"]
-                # (400) steps, so that the final info can say "time_limit" like every other ending.
+                # gym.make adds a TimeLimit wrapper with this limit (or its own max_episode_steps=N);
+                # the env truncates itself on the same step, so the final info says "time_limit".
+                max_episode_steps=MAX_EPISODE_STEPS,
             )
 
 
 register_envs()
+
+from . import envs  # noqa: E402  (parachute_env.envs without an explicit import)

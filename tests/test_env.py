@@ -35,9 +35,12 @@ def test_registered_ids():
     assert ALL_IDS == list(parachute_env.ENV_IDS)
     assert parachute_env.ENV_IDS[0] == "ParachuteGlide-v0" and len(parachute_env.ENV_IDS) == 5
     parachute_env.register_envs()  # idempotent
-    # The env truncates itself (so that the final info carries the reason): no TimeLimit wrapper.
-    assert gym.spec("ParachuteGlide-v0").max_episode_steps is None
-    assert gym.make("ParachuteGlide-v0").unwrapped.config["max_episode_steps"] == 400
+    for env_id in ALL_IDS:
+        # The spec states the limit (gym.make adds a TimeLimit); the env's own default is the same.
+        assert gym.spec(env_id).max_episode_steps == 400
+        env = gym.make(env_id)
+        assert env.spec.max_episode_steps == 400 and env.unwrapped.config["max_episode_steps"] == 400
+        assert gym.wrappers.TimeAwareObservation(env).observation_space.shape == (15,)
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
@@ -151,8 +154,10 @@ def test_bad_actions_and_options():
         env.reset(options={"theta0": True})
     with pytest.raises(ValueError, match="target"):
         env.reset(options={"target": (np.nan, 0.0)})
-    with pytest.raises(ValueError, match="unknown config key"):
-        gym.make("ParachuteGlide-v0", gravity=9.8)
+    with pytest.raises(ValueError, match="unknown config key 'gravity'"):
+        gym.make("ParachuteGlide-v0", config={"gravity": 9.8})
+    with pytest.raises(ValueError, match="config must be a dict"):
+        ParachuteGlideEnv(config=[("z_ground", 50.0)])
     with pytest.raises(ValueError, match="control_dt"):
         gym.make("ParachuteGlide-v0", control_dt=0.12)
     with pytest.raises(ValueError, match="wind_omega_range"):
@@ -337,3 +342,101 @@ def test_render_before_reset_is_an_error():
     env = ParachuteGlideEnv(render_mode="rgb_array")
     with pytest.raises(RuntimeError, match="before reset"):
         env.render()
+
+
+# --- constructor keywords, info keys, time limits, success -----------------------------------------
+
+@pytest.mark.parametrize("cls", [ParachuteGlideEnv, ParachuteGlideVectorEnv])
+def test_unknown_keyword_is_the_type_error_python_raises(cls):
+    # What Python says for a function without **kwargs; clients (torchrl) retry without the keyword on it.
+    def plain(render_mode=None):
+        pass
+
+    with pytest.raises(TypeError) as python:
+        plain(frameskip=4)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'") as err:
+        cls(frameskip=4)
+    assert str(python.value).split("()")[1] in str(err.value) and "control_authority" in str(err.value)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make("ParachuteGlideGusty-v0", frameskip=4)
+
+
+def _check_info(info, env):
+    from parachute_env.envs.glide import INFO_KEYS
+
+    assert tuple(info) == INFO_KEYS
+    for key in ("distance", "miss_distance", "flight_time", "max_abs_theta", "control_effort"):
+        assert type(info[key]) is np.float64 and np.isfinite(info[key]), key
+    assert type(info["is_success"]) is np.bool_ and isinstance(info["termination_reason"], str)
+    task = env.unwrapped._task
+    np.testing.assert_array_equal(info["landing_point"], task.X[0, [3, 4]])
+    assert info["miss_distance"] == pytest.approx(np.hypot(*(task.X[0, [3, 4]] - task.target[0])), rel=1e-14)
+    assert info["flight_time"] == task.T[0]
+
+
+def test_every_info_carries_the_same_keys_as_numpy_scalars():
+    env = gym.make("ParachuteGlide-v0")
+    obs, info = env.reset(seed=4)
+    _check_info(info, env)
+    assert info["termination_reason"] == "" and info["flight_time"] == 0.0 and not info["is_success"]
+    for k in range(1, 401):
+        obs, _, term, trunc, info = env.step(np.full(2, 0.2, np.float32))
+        _check_info(info, env)
+        if term or trunc:
+            break
+        assert info["flight_time"] == pytest.approx(0.5 * k, abs=1e-9)  # control_dt 0.5 per step
+        assert info["termination_reason"] == "" and not info["is_success"]
+    assert info["termination_reason"] == "landed"
+
+
+def test_is_success_is_a_landing_within_the_radius():
+    from parachute_env.envs.glide import SUCCESS_RADIUS
+
+    assert SUCCESS_RADIUS == 0.5
+    env = gym.make("ParachuteGlide-v0")
+    # theta0 = 0 in calm air: the steady glide lands at x1 = (60 - e) tan(alpha0), y1 = 0 (closed form).
+    p = GlideParams()
+    x_land = (60.0 - p.e) * np.tan(p.alpha0)
+    for dy, success in [(0.0, True), (0.49, True), (0.51, False), (5.0, False)]:
+        _, _, info = run_episode(env, zero, options={"theta0": 0.0, "wind": None, "target": (x_land, dy)})
+        assert info["termination_reason"] == "landed" and info["miss_distance"] == pytest.approx(dy, abs=1e-8)
+        assert info["is_success"] == success
+    # A failure is never a success, however close.
+    env = gym.make("ParachuteGlide-v0", control_authority=1.0)
+    _, _, info = run_episode(env, lambda o: np.ones(2, np.float32), seed=0)
+    assert info["termination_reason"] != "landed" and not info["is_success"]
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_an_outer_time_limit_truncates_with_a_reason(env_id):
+    env = gym.make(env_id, max_episode_steps=7)
+    assert env.spec.max_episode_steps == 7
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 7 and info["termination_reason"] == "time_limit"
+    # A TimeLimit wrapped by hand, and one that outlasts the config's limit (the smaller one wins).
+    env = gym.wrappers.TimeLimit(ParachuteGlideEnv(preset=None if env_id == "ParachuteGlide-v0" else env_id), 9)
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 9 and info["termination_reason"] == "time_limit"
+    env = gym.make(env_id, max_episode_steps=50, config={"max_episode_steps": 3})
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 3 and info["termination_reason"] == "time_limit"
+
+
+def test_landing_reward_charges_an_outer_time_limit_like_its_own():
+    cfg = {"reward": "landing", "failure_penalty": 10.0}
+    a = gym.make("ParachuteGlide-v0", max_episode_steps=6, config=cfg)
+    b = ParachuteGlideEnv(config={**cfg, "max_episode_steps": 6})
+    ra, _, ia = run_episode(a, zero, seed=2)
+    rb, _, ib = run_episode(b, zero, seed=2)
+    assert ra == rb and ia["termination_reason"] == ib["termination_reason"] == "time_limit"
+    assert ra == pytest.approx(-ia["miss_distance"] - 10.0 - 0.0, abs=1e-12)
+
+
+def test_help_without_importing_the_envs_module():
+    import subprocess
+    import sys
+
+    code = "import parachute_env, pydoc; print(pydoc.render_doc(parachute_env.envs.ParachuteGlideEnv)[:200])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "ParachuteGlideEnv" in out.stdout

@@ -29,6 +29,11 @@ WIND_OBS_CLIP = 20.0
 REASONS = ("landed", "attitude_failure", "diverged", "out_of_bounds", "time_limit")
 LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS, TIME_LIMIT = range(len(REASONS))
 RUNNING = -1
+#: An episode is a success (``info["is_success"]``) when it lands within this distance of the target (L).
+SUCCESS_RADIUS = 0.5
+#: The keys of every ``info`` the envs return (reset and step alike), in this order.
+INFO_KEYS = ("distance", "landing_point", "miss_distance", "flight_time", "max_abs_theta", "control_effort",
+             "termination_reason", "is_success")
 assert (LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS) == (_tk.R_LANDED, _tk.R_ATTITUDE, _tk.R_DIVERGED,
                                                      _tk.R_OUT_OF_BOUNDS)
 
@@ -75,6 +80,27 @@ def _range(key: str, value, *, optional=False):
     if not lo <= hi:
         raise ValueError(f"config[{key!r}] must have low <= high, got {value!r}")
     return lo, hi
+
+
+def env_config(owner: str, preset: str | None, config: dict | None, overrides: dict[str, Any],
+               step_limit: int | None = None) -> dict[str, Any]:
+    """The validated config of an env constructor ``owner`` (its qualified name): the preset's
+    config (DEFAULT_CONFIG for None) updated by ``config`` (unknown keys: ValueError) and the
+    keyword ``overrides`` (an unknown keyword is the TypeError Python raises for it), with
+    ``max_episode_steps`` lowered to ``step_limit`` where that is smaller."""
+    from .presets import preset_config
+
+    for key in overrides:
+        if key not in DEFAULT_CONFIG:
+            raise TypeError(f"{owner}() got an unexpected keyword argument {key!r}; "
+                            f"the config keys are {sorted(DEFAULT_CONFIG)}")
+    if config is not None and not isinstance(config, dict):
+        raise ValueError(f"config must be a dict, got {type(config).__name__}")
+    cfg = make_config(preset_config(preset, config), **overrides)
+    if step_limit is not None:
+        whole_number("max_episode_steps", step_limit, 1)
+        cfg["max_episode_steps"] = min(cfg["max_episode_steps"], int(step_limit))
+    return cfg
 
 
 def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
@@ -397,13 +423,34 @@ class GlideTask:
             return 0.0
         return -float(self.dist[i]) - self.cfg["failure_penalty"]
 
-    def end_info(self, i: int, reason: int) -> dict[str, Any]:
-        """What an episode reports when it ends (see the env's docstring)."""
+    def info(self, i: int, reason: int = RUNNING) -> dict[str, Any]:
+        """The info of parachute i (INFO_KEYS, numpy scalars; see the env's docstring): its
+        current values while it flies (``reason`` RUNNING), its episode's end values otherwise."""
+        d = np.float64(self.dist[i])
         return {
+            "distance": d,
             "landing_point": self.X[i, [X1, Y1]].copy(),
-            "miss_distance": float(self.dist[i]),
-            "flight_time": float(self.T[i]),
-            "max_abs_theta": float(self.max_abs_theta[i]),
-            "control_effort": float(self.effort[i]),
-            "termination_reason": REASONS[reason],
+            "miss_distance": d,
+            "flight_time": np.float64(self.T[i]),
+            "max_abs_theta": np.float64(self.max_abs_theta[i]),
+            "control_effort": np.float64(self.effort[i]),
+            "termination_reason": "" if reason == RUNNING else REASONS[reason],
+            "is_success": np.bool_(reason == LANDED and d <= SUCCESS_RADIUS),
+        }
+
+    def batch_info(self, reasons: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`info` of all n parachutes as arrays over them (``reasons`` (n,), RUNNING or an
+        index into REASONS): float64 arrays, ``landing_point`` (n, 2), ``termination_reason`` an
+        object array of strings, ``is_success`` bool."""
+        reasons = np.asarray(reasons)
+        names = np.array(("",) + REASONS, dtype=object)[reasons + 1]
+        return {
+            "distance": self.dist.copy(),
+            "landing_point": self.X[:, [X1, Y1]].copy(),
+            "miss_distance": self.dist.copy(),
+            "flight_time": self.T.copy(),
+            "max_abs_theta": self.max_abs_theta.copy(),
+            "control_effort": self.effort.copy(),
+            "termination_reason": names,
+            "is_success": (reasons == LANDED) & (self.dist <= SUCCESS_RADIUS),
         }

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 
-from .presets import preset_config
-from ._task import N_OBS, REASONS, TIME_LIMIT, GlideTask, make_config, observation_bounds
+from ._task import (INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
+                    observation_bounds)
+
+#: How many callers up reset() looks for a TimeLimit wrapper around the env.
+_WRAPPER_DEPTH = 32
 
 
 class ParachuteGlideEnv(gym.Env):
@@ -136,30 +141,64 @@ class ParachuteGlideEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.preset = preset
-        self.config = make_config(preset_config(preset, config), **overrides)
+        limit = overrides.pop("max_episode_steps", None)
+        self.config = env_config(type(self).__qualname__ + ".__init__", preset, config, overrides, limit)
         self.render_mode = render_mode
         self._task = GlideTask(self.config, 1)
         low, high = observation_bounds(self.config)
         self.observation_space = spaces.Box(low, high, shape=(N_OBS,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self._steps = 0
+        self._limit = self.config["max_episode_steps"]
         self._done = True
+        self._reset_error: str | None = None
         self._renderer = None
         self._history: list[np.ndarray] = []
 
+    def _step_limit(self) -> int:
+        """The episode's step limit: config["max_episode_steps"], lowered to the limit of this
+        env's spec and of a TimeLimit wrapper around it (``gym.make`` adds one with the
+        registered or the given ``max_episode_steps``; the env truncates itself on the same step,
+        so that the final info says "time_limit"). The wrapper is the one whose reset() is
+        calling this env's, found on the call stack."""
+        limit = self.config["max_episode_steps"]
+        spec_limit = getattr(self.spec, "max_episode_steps", None)
+        if spec_limit is not None:
+            limit = min(limit, int(spec_limit))
+        frame = sys._getframe(2)
+        for _ in range(_WRAPPER_DEPTH):
+            if frame is None:
+                break
+            caller = frame.f_locals.get("self")
+            if isinstance(caller, TimeLimit) and caller.unwrapped is self:
+                limit = min(limit, int(caller._max_episode_steps))
+                break
+            frame = frame.f_back
+        return limit
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self._task.reset(np.array([0]), [self.np_random], [options])
+        self._done = True  # until the reset below succeeds
+        try:
+            self._task.reset(np.array([0]), [self.np_random], [options])
+        except Exception as err:
+            self._reset_error = f"{type(err).__name__}: {err}"
+            raise
+        self._reset_error = None
+        self._limit = self._step_limit()
         self._steps = 0
         self._done = False
         # The path is kept for rendering only (render() needs a render_mode).
         self._history = [self._task.X[0].copy()] if self.render_mode is not None else []
         if self.render_mode == "human":
             self.render()
-        return self._task.observe()[0], {"distance": float(self._task.dist[0])}
+        return self._task.observe()[0], self._task.info(0)
 
     def step(self, action):
         if self._done:
+            if self._reset_error is not None:
+                raise RuntimeError(f"step() after a reset() that failed ({self._reset_error}): "
+                                   "call reset() again")
             raise RuntimeError("step() called on an ended episode: call reset() first")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
@@ -167,19 +206,24 @@ class ParachuteGlideEnv(gym.Env):
         res = self._task.step(action[None, :])
         self._steps += 1
         terminated = bool(res.terminated[0])
-        truncated = not terminated and self._steps >= self.config["max_episode_steps"]
-        info: dict[str, Any] = {"distance": float(self._task.dist[0])}
+        truncated = not terminated and self._steps >= self._limit
         reward = float(res.reward[0])
         if truncated:
             reward += self._task.time_limit_reward(0)
-        if terminated or truncated:
-            info.update(self._task.end_info(0, int(res.reason[0]) if terminated else TIME_LIMIT))
-            self._done = True
+        reason = int(res.reason[0]) if terminated else TIME_LIMIT if truncated else RUNNING
+        info = self._task.info(0, reason)
+        self._done = terminated or truncated
         if self.render_mode is not None:
             self._history.append(self._task.X[0].copy())
         if self.render_mode == "human":
             self.render()
         return res.obs[0], reward, terminated, truncated, info
+
+    def __getstate__(self):
+        # The renderer holds matplotlib objects (modules, figures): dropped, and rebuilt by the next render().
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
     def render(self):
         if self.render_mode is None:
@@ -202,4 +246,4 @@ class ParachuteGlideEnv(gym.Env):
             self._renderer = None
 
 
-__all__ = ["ParachuteGlideEnv", "REASONS"]
+__all__ = ["ParachuteGlideEnv", "REASONS", "SUCCESS_RADIUS", "INFO_KEYS"]

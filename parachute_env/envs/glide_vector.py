@@ -10,8 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .presets import preset_config
-from ._task import N_OBS, REASONS, TIME_LIMIT, GlideTask, make_config, observation_bounds
+from ._task import N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
 from .._validate import whole_number
 
 
@@ -41,14 +40,23 @@ class ParachuteGlideVectorEnv(VectorEnv):
     metadata = {"render_modes": [], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, config: dict | None = None,
-                 preset: str | None = None, **overrides: Any):
+                 preset: str | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 **overrides: Any):
         whole_number("num_envs", num_envs, 1)
         if render_mode is not None:
             raise ValueError("the vector env does not render; render a single ParachuteGlide-v0 instead")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(f"autoreset_mode must be one of {[m for m in AutoresetMode]} (or their values "
+                             f"{[m.value for m in AutoresetMode]}), got {autoreset_mode!r}") from None
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.num_envs = int(num_envs)
         self.render_mode = None
         self.preset = preset
-        self.config = make_config(preset_config(preset, config), **overrides)
+        limit = overrides.pop("max_episode_steps", None)
+        self.config = env_config(type(self).__qualname__ + ".__init__", preset, config, overrides, limit)
         self.max_episode_steps = self.config["max_episode_steps"]
         self._task = GlideTask(self.config, self.num_envs)
         low, high = observation_bounds(self.config)
@@ -59,10 +67,25 @@ class ParachuteGlideVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator] | None = None
         self._steps = np.zeros(self.num_envs, dtype=np.int64)
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
+        # Sub-envs without a valid episode: never started, or their last reset raised (the cause kept).
+        self._unstarted = np.ones(self.num_envs, dtype=bool)
+        self._reset_error: str | None = None
+        self._running = np.full(self.num_envs, RUNNING, dtype=np.int64)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         is_int = isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)
-        super().reset(seed=int(seed) if is_int else None)
+        options = dict(options or {})
+        mask = np.asarray(options.pop("reset_mask", np.ones(self.num_envs, dtype=bool)))
+        if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
+            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
+                             f"got {mask.dtype} {mask.shape}")
+        if not mask.any():
+            raise ValueError("options['reset_mask'] must select at least one sub-env")
+        left = self._unstarted & ~mask
+        if left.any():
+            what = "were never started" if self._reset_error is None else f"lost their episode to a failed reset ({self._reset_error})"
+            raise ValueError(f"options['reset_mask'] leaves out sub-envs {np.flatnonzero(left).tolist()}, which "
+                             f"{what}: reset them too (the first reset starts every sub-env)")
         if seed is None:
             seeds = [None] * self.num_envs
         elif is_int:
@@ -71,27 +94,52 @@ class ParachuteGlideVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"reset(seed=...) needs {self.num_envs} seeds, got {len(seeds)}")
+        super().reset(seed=int(seed) if is_int else None)
         if self._rngs is None:
             self._rngs = [seeding.np_random(s)[0] for s in seeds]
         else:
             self._rngs = [seeding.np_random(s)[0] if s is not None else g for s, g in zip(seeds, self._rngs)]
-        options = dict(options or {})
-        mask = np.asarray(options.pop("reset_mask", np.ones(self.num_envs, dtype=bool)), dtype=bool)
-        if mask.shape != (self.num_envs,):
-            raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}")
         idx = np.flatnonzero(mask)
-        self._task.reset(idx, [self._rngs[i] for i in idx], [options] * idx.size)
+        self._start(idx, options)
+        info = self._task.batch_info(self._running)
+        return self._task.observe(), self._with_masks(info, mask)
+
+    def _start(self, idx: np.ndarray, options: dict | None) -> None:
+        """Start sub-envs ``idx`` anew; if that raises, they stay unstarted and step() refuses."""
+        self._unstarted[idx] = True
+        try:
+            self._task.reset(idx, [self._rngs[i] for i in idx], [options or None] * idx.size)
+        except Exception as err:
+            self._reset_error = f"{type(err).__name__}: {err}"
+            raise
+        self._unstarted[idx] = False
+        if not self._unstarted.any():
+            self._reset_error = None
         self._steps[idx] = 0
         self._prev_done[idx] = False
-        return self._task.observe(), {"distance": self._task.dist.copy(), "_distance": np.ones(self.num_envs, bool)}
+
+    def _with_masks(self, info: dict, mask: np.ndarray) -> dict:
+        out: dict[str, Any] = {}
+        for key, value in info.items():
+            out[key] = value
+            out["_" + key] = mask.copy()
+        return out
 
     def step(self, actions):
         if self._rngs is None:
             raise RuntimeError("step() called before reset()")
+        if self._unstarted.any():
+            raise RuntimeError(f"step() after a reset() that failed ({self._reset_error}): sub-envs "
+                               f"{np.flatnonzero(self._unstarted).tolist()} have no episode; call reset() again")
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.DISABLED and self._prev_done.any():
+            raise RuntimeError(f"sub-envs {np.flatnonzero(self._prev_done).tolist()} ended their episodes and "
+                               "autoreset_mode is DISABLED: reset them (reset(options={'reset_mask': ...})) "
+                               "before stepping")
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {actions.shape}")
-        restart = self._prev_done.copy()
+        restart = self._prev_done.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(self.num_envs, bool)
         # Parachutes about to be restarted are stepped with the rest (their results are discarded):
         # one batched call for all is cheaper than splitting the batch.
         res = self._task.step(np.where(restart[:, None], 0.0, actions))
@@ -102,28 +150,26 @@ class ParachuteGlideVectorEnv(VectorEnv):
         rewards = np.where(restart, 0.0, res.reward)
         for i in np.flatnonzero(truncated):
             rewards[i] += self._task.time_limit_reward(i)
-        infos: dict[str, Any] = {}
-        if ended.any():
+        reasons = np.where(terminated, res.reason, np.where(truncated, TIME_LIMIT, RUNNING))
+        infos: dict[str, Any]
+        if mode == AutoresetMode.SAME_STEP and ended.any():
             idx = np.flatnonzero(ended)
-            rows = [self._task.end_info(i, int(res.reason[i]) if terminated[i] else TIME_LIMIT) for i in idx]
-            for key in rows[0]:
-                values = [r[key] for r in rows]
-                if key == "termination_reason":
-                    arr = np.full(self.num_envs, None, dtype=object)
-                elif key == "landing_point":
-                    arr = np.zeros((self.num_envs, 2))
-                else:
-                    arr = np.zeros(self.num_envs)
-                for i, v in zip(idx, values):
-                    arr[i] = v
-                infos[key] = arr
-                infos["_" + key] = ended.copy()
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in idx:
+                final_obs[i] = res.obs[i]
+            final_info = self._task.batch_info(reasons)
+            for key, value in final_info.items():  # Gymnasium leaves the other sub-envs' entries empty
+                blank = None if value.dtype == object else 0
+                value[~ended] = blank
+            self._start(idx, None)
+            infos = self._with_masks(self._task.batch_info(self._running), np.ones(self.num_envs, bool))
+            infos.update({"final_obs": final_obs, "_final_obs": ended.copy(),
+                          "final_info": self._with_masks(final_info, ended), "_final_info": ended.copy()})
+            self._prev_done[:] = False
+            return self._task.observe(), rewards, terminated, truncated, infos
         if restart.any():
-            idx = np.flatnonzero(restart)
-            self._task.reset(idx, [self._rngs[i] for i in idx], [None] * idx.size)
-            self._steps[idx] = 0
-        infos["distance"] = self._task.dist.copy()
-        infos["_distance"] = np.ones(self.num_envs, dtype=bool)
+            self._start(np.flatnonzero(restart), None)
+        infos = self._with_masks(self._task.batch_info(reasons), np.ones(self.num_envs, bool))
         self._prev_done = ended
         obs = self._task.observe() if restart.any() else res.obs
         return obs, rewards, terminated, truncated, infos
