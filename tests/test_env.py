@@ -440,3 +440,104 @@ def test_help_without_importing_the_envs_module():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "ParachuteGlideEnv" in out.stdout
+
+
+# --- vector env: autoreset modes against Gymnasium's SyncVectorEnv over single envs ----------------
+
+def _same_info(a, b, n):
+    """Two Gymnasium vector info dicts hold the same entries (dtypes aside: SyncVectorEnv stores
+    numpy bools in object arrays)."""
+    assert set(a) == set(b), set(a) ^ set(b)
+    for key in a:
+        if key == "final_obs":
+            for i in range(n):
+                assert (a[key][i] is None) == (b[key][i] is None)
+                if a[key][i] is not None:
+                    np.testing.assert_array_equal(a[key][i], b[key][i])
+        elif key == "final_info":
+            _same_info(a[key], b[key], n)
+        elif key.startswith("_") or a[key].dtype == object or b[key].dtype == object:
+            assert list(a[key]) == list(b[key]), key
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+@pytest.mark.parametrize("mode", list(gym.vector.AutoresetMode))
+def test_vector_env_autoreset_modes_match_sync_vector_env(mode):
+    n, seed, cfg = 4, 21, {"max_episode_steps": 25, "wind_omega_range": (0.1, 0.5)}
+    envs = ParachuteGlideVectorEnv(num_envs=n, config=cfg, autoreset_mode=mode)
+    assert envs.autoreset_mode == mode and envs.metadata["autoreset_mode"] == mode
+    assert ParachuteGlideVectorEnv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    ref = gym.vector.SyncVectorEnv([lambda: ParachuteGlideEnv(config=cfg) for _ in range(n)], autoreset_mode=mode)
+    a, ia = envs.reset(seed=seed)
+    b, ib = ref.reset(seed=seed)
+    np.testing.assert_array_equal(a, b)
+    _same_info(ia, ib, n)
+    rng = np.random.default_rng(3)
+    ends = finals = 0
+    for _ in range(120):
+        act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        out, want = envs.step(act), ref.step(act)
+        for x, y in zip(out[:4], want[:4]):
+            np.testing.assert_array_equal(x, y)
+        _same_info(out[4], want[4], n)
+        done = out[2] | out[3]
+        ends += int(done.sum())
+        if mode == gym.vector.AutoresetMode.DISABLED and done.any():
+            with pytest.raises(RuntimeError, match="DISABLED"):
+                envs.step(act)
+            a, ia = envs.reset(options={"reset_mask": done})
+            b, ib = ref.reset(options={"reset_mask": done})
+            np.testing.assert_array_equal(a, b)
+            _same_info(ia, ib, n)
+        finals += int(out[4].get("_final_obs", np.zeros(n, bool)).sum())
+    assert ends >= 3 * n
+    assert finals == (ends if mode == gym.vector.AutoresetMode.SAME_STEP else 0)
+
+
+def test_vector_env_autoreset_mode_through_make_vec_and_bad_values():
+    envs = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    assert envs.unwrapped.max_episode_steps == 400
+    with pytest.raises(ValueError, match="autoreset_mode must be one of"):
+        ParachuteGlideVectorEnv(num_envs=2, autoreset_mode="sometimes")
+
+
+def test_vector_env_refuses_to_step_after_a_failed_reset():
+    envs = ParachuteGlideVectorEnv(num_envs=3)
+    envs.reset(seed=0)
+    envs.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="does not land"):
+        envs.reset(options={"wind": ShearWind()})
+    with pytest.raises(RuntimeError, match=r"failed \(ValueError: .*does not land"):
+        envs.step(np.zeros((3, 2)))
+    # A partial reset cannot leave the broken sub-envs behind; a full one repairs everything.
+    with pytest.raises(ValueError, match="failed reset"):
+        envs.reset(options={"reset_mask": np.array([True, False, False])})
+    obs, _ = envs.reset(seed=0)
+    ref, _ = ParachuteGlideVectorEnv(num_envs=3).reset(seed=0)
+    np.testing.assert_array_equal(obs, ref)
+    envs.step(np.zeros((3, 2)))
+    # The single env too.
+    env = gym.make("ParachuteGlide-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="does not land"):
+        env.reset(options={"wind": ShearWind()})
+    with pytest.raises(RuntimeError, match=r"reset\(\) that failed \(ValueError"):
+        env.step(np.zeros(2, np.float32))
+    env.reset(seed=0)
+    env.step(np.zeros(2, np.float32))
+
+
+def test_first_vector_reset_must_start_every_sub_env():
+    envs = ParachuteGlideVectorEnv(num_envs=3)
+    with pytest.raises(ValueError, match=r"leaves out sub-envs \[0, 2\], which were never started"):
+        envs.reset(seed=0, options={"reset_mask": np.array([False, True, False])})
+    with pytest.raises(RuntimeError, match="before reset"):
+        envs.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="at least one"):
+        envs.reset(options={"reset_mask": np.zeros(3, bool)})
+    envs.reset(seed=0)
+    obs, _ = envs.reset(options={"reset_mask": np.array([False, True, False])})  # partial: fine once started
+    assert envs.observation_space.contains(obs)
