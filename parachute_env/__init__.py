@@ -6,7 +6,21 @@ are documented in :mod:`parachute_env.envs.presets`): ``gymnasium.make("Parachut
 ``gymnasium.make("parachute_env:ParachuteGlideGusty-v0")`` imports the package on the fly.
 """
 
-from .params import GlideParams
+import os as _os
+
+import numba as _numba
+
+#: Numba's threading layer, unless the user chose one (``NUMBA_THREADING_LAYER``, or
+#: ``numba.config.THREADING_LAYER`` set before this import): "forksafe" (TBB when installed, else
+#: numba's own workqueue; never GNU OpenMP, which kills a fork()ed child, as SB3's SubprocVecEnv
+#: or a multiprocessing "fork" pool makes, that runs a parallel kernel after its parent did). The
+#: workqueue layer is not thread-safe: two threads running the parallel kernels (a batch of 64 or
+#: more parachutes) at once abort; processes are safe. Set NUMBA_THREADING_LAYER=omp (or install
+#: tbb) for threads.
+if "NUMBA_THREADING_LAYER" not in _os.environ and _numba.config.THREADING_LAYER == "default":
+    _numba.config.THREADING_LAYER = "forksafe"
+
+from .params import GlideParams  # noqa: E402
 
 __all__ = ["GlideParams", "register_envs", "ENV_IDS", "MAX_EPISODE_STEPS", "envs"]
 __version__ = "0.1.0"

@@ -541,3 +541,61 @@ def test_first_vector_reset_must_start_every_sub_env():
     envs.reset(seed=0)
     obs, _ = envs.reset(options={"reset_mask": np.array([False, True, False])})  # partial: fine once started
     assert envs.observation_space.contains(obs)
+
+
+# --- pickling and fork safety --------------------------------------------------------------------
+
+def test_pickle_and_deepcopy_after_rendering():
+    import copy
+    import pickle
+
+    pytest.importorskip("matplotlib")
+    env = gym.make("ParachuteGlide-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.full(2, 0.3, np.float32))
+    frame = env.render()
+    clones = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
+    want = env.step(np.full(2, -0.4, np.float32))
+    for clone in clones:
+        got = clone.step(np.full(2, -0.4, np.float32))
+        np.testing.assert_array_equal(got[0], want[0])
+        assert got[1] == want[1] and got[4]["distance"] == want[4]["distance"]
+        assert clone.render().shape == frame.shape  # the renderer is rebuilt on demand
+
+
+FORK_CHILD = """
+import multiprocessing as mp, numpy as np, parachute_env
+from parachute_env.envs import ParachuteGlideVectorEnv
+
+def rewards():
+    env = ParachuteGlideVectorEnv(num_envs=80)  # >= 64: the parallel kernel
+    env.reset(seed=5)
+    return env.step(np.full((80, 2), 0.5))[1]
+
+def child(q):
+    q.put(rewards())
+
+if __name__ == "__main__":
+    parent = rewards()  # the parent runs the parallel kernel first
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=child, args=(q,))
+    p.start()
+    p.join(120)  # 80 rewards fit the queue's pipe: the child exits without waiting for a reader
+    assert p.exitcode == 0, p.exitcode
+    got = q.get(timeout=10)
+    np.testing.assert_array_equal(got, parent)
+    print("ok", len(got))
+"""
+
+
+def test_forked_child_runs_the_parallel_kernel_after_its_parent(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "fork_child.py"
+    script.write_text(FORK_CHILD)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
+    assert out.returncode == 0 and out.stdout.startswith("ok 80"), out.stdout + out.stderr
