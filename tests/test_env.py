@@ -599,3 +599,61 @@ def test_forked_child_runs_the_parallel_kernel_after_its_parent(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
     assert out.returncode == 0 and out.stdout.startswith("ok 80"), out.stdout + out.stderr
+
+
+# --- starts the rules refuse are drawn again ------------------------------------------------------
+
+def _count_draws(task):
+    """Count the task's draw rounds (calls[0]) and the starts they refused (calls[1])."""
+    calls = [0, 0]
+    start = task._start
+
+    def counted(*args):
+        refused, cause = start(*args)
+        calls[0] += 1
+        calls[1] += int(refused.sum())
+        return refused, cause
+
+    task._start = counted
+    return calls
+
+
+def test_refused_targets_are_drawn_again_from_the_conditioned_law():
+    # Calm air: the drift point is the drop point, so targets are uniform in a disc of radius
+    # a = 0.9 R about it; position_limit h = 20 < a refuses the four segments outside the square
+    # |x|, |y| <= h. A start is accepted with probability p = 1 - 4 (a^2 acos(h/a) - h sqrt(a^2 - h^2)) / (pi a^2)
+    # (a < h sqrt 2: the segments do not overlap), so a reset takes 1/p draws on average.
+    a, h, m = 0.9 * 60 * np.tan(GlideParams().alpha0), 20.0, 600
+    p = 1 - 4 * (a**2 * np.arccos(h / a) - h * np.sqrt(a**2 - h**2)) / (np.pi * a**2)
+    env = ParachuteGlideEnv(config={"wind": None, "target_radius": 0.9, "position_limit": h})
+    env.reset(seed=0)
+    calls = _count_draws(env._task)
+    targets = []
+    for _ in range(m):
+        env.reset()
+        targets.append(env._task.target[0] - env._task.X[0, [3, 4]])
+    assert np.abs(targets).max() <= h
+    se = np.sqrt((1 - p) / p**2 / m)  # geometric number of draws
+    assert abs(calls[0] / m - 1 / p) < 4 * se and calls[0] > m
+    # A position_limit that refuses every draw is an error at reset, naming it.
+    with pytest.raises(ValueError, match=r"100 draws in a row .*config\['position_limit'\]"):
+        gym.make("ParachuteGlide-v0", position_limit=5.0).reset(seed=0)
+
+
+def test_autoreset_never_raises_on_a_wind_the_steady_glide_does_not_land_in():
+    # Strong gusts near the 0.4817 resonance: about 2 % of the drawn winds tumble the steady glide.
+    cfg = {"wind_amplitude_range": (0.0, 0.8), "wind_omega_range": (0.3, 0.6), "max_episode_steps": 3}
+    envs = ParachuteGlideVectorEnv(num_envs=64, config=cfg)
+    envs.reset(seed=0)
+    calls = _count_draws(envs._task)
+    restarts = 0
+    for _ in range(40):
+        obs, _, term, trunc, _ = envs.step(np.zeros((64, 2)))
+        restarts += int((envs._prev_done).sum())
+        assert envs.observation_space.contains(obs)
+    assert restarts >= 600 and calls[1] > 0  # some draws were refused and drawn again
+    # The same seed in the single env: the same start after the same redraws.
+    single = ParachuteGlideEnv(config=cfg)
+    for i in (0, 17, 63):
+        np.testing.assert_array_equal(ParachuteGlideVectorEnv(num_envs=64, config=cfg).reset(seed=5)[0][i],
+                                      single.reset(seed=5 + i)[0])

@@ -31,6 +31,8 @@ LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS, TIME_LIMIT = range(len(REASONS))
 RUNNING = -1
 #: An episode is a success (``info["is_success"]``) when it lands within this distance of the target (L).
 SUCCESS_RADIUS = 0.5
+#: How many times a refused start is drawn again before reset gives up (GlideTask.reset).
+MAX_DRAWS = 100
 #: The keys of every ``info`` the envs return (reset and step alike), in this order.
 INFO_KEYS = ("distance", "landing_point", "miss_distance", "flight_time", "max_abs_theta", "control_effort",
              "termination_reason", "is_success")
@@ -228,17 +230,42 @@ class GlideTask:
         return dataclasses.replace(base, **changes)
 
     def reset(self, idx: np.ndarray, rngs: list[np.random.Generator], options: list[dict | None]) -> None:
-        """Start parachutes ``idx`` anew; rngs[k] and options[k] belong to idx[k]."""
+        """Start parachutes ``idx`` anew; rngs[k] and options[k] belong to idx[k].
+
+        A start that the rules refuse (the steady glide does not land in the drawn wind, the drawn
+        target lies beyond ``position_limit``, the drawn theta0 gives a start faster than
+        ``rate_limit``) is drawn again from the same generator, up to MAX_DRAWS times: the starts
+        follow the configured laws conditioned on a valid start, and an autoreset never raises.
+        A refusal that no redraw can change (a value given in ``options``, a fixed wind, a fixed
+        theta0) raises ValueError at once, naming the culprit; so does a config whose draws are
+        refused MAX_DRAWS times in a row."""
+        idx = np.asarray(idx)
+        for opts in options:
+            unknown = set(opts or {}) - {"theta0", "wind", "target"}
+            if unknown:
+                raise ValueError(f"unknown reset options {sorted(unknown)}; known: theta0, wind, target")
+        todo = np.arange(idx.size)
+        for _ in range(MAX_DRAWS):
+            refused, cause = self._start(idx[todo], [rngs[k] for k in todo], [options[k] for k in todo])
+            if not refused.any():
+                break
+            todo = todo[refused]
+        else:
+            raise ValueError(f"{MAX_DRAWS} draws in a row gave no valid start (the last: {cause}); "
+                             "narrow the config's ranges")
+        self._all_compilable = bool(self.compilable.all())
+
+    def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
+        """One draw of the starts of parachutes ``idx``: which rows the rules refused for a drawn
+        value (to draw again), and why. A refusal of a value no redraw changes raises."""
         lo, hi = self.cfg["theta0_range"]
         a, b = self.cfg["beta_a"], self.cfg["beta_b"]
-        idx = np.asarray(idx)
         theta0 = np.empty(idx.size)
+        drawn_theta = np.zeros(idx.size, dtype=bool)
+        drawn_wind = np.zeros(idx.size, dtype=bool)
         polar = np.full((idx.size, 2), np.nan)  # (radius, angle) of targets still to place
         for k, i in enumerate(idx):
             opts = options[k] or {}
-            unknown = set(opts) - {"theta0", "wind", "target"}
-            if unknown:
-                raise ValueError(f"unknown reset options {sorted(unknown)}; known: theta0, wind, target")
             rng = rngs[k]
             if "theta0" in opts:
                 theta0[k] = finite_real("options['theta0'] (radians)", opts["theta0"])
@@ -246,7 +273,12 @@ class GlideTask:
                     raise ValueError(f"options['theta0'] must lie inside +/- theta_limit, got {theta0[k]}")
             else:
                 theta0[k] = lo + (hi - lo) * rng.beta(a + 1.0, b + 1.0)
-            wind = opts["wind"] if "wind" in opts else self._draw_wind(rng)
+                drawn_theta[k] = hi > lo
+            if "wind" in opts:
+                wind = opts["wind"]
+            else:
+                wind = self._draw_wind(rng)
+                drawn_wind[k] = wind is not self.cfg["wind"]  # randomised per episode
             if wind is not self.winds[i]:
                 spec = kernel_spec(wind)
                 self.winds[i] = wind
@@ -266,33 +298,60 @@ class GlideTask:
         self.T[idx] = 0.0
         self.max_abs_theta[idx] = np.abs(theta0)
         self.effort[idx] = 0.0
-        place = ~np.isnan(polar[:, 0])
+        refused = np.zeros(idx.size, dtype=bool)
+        cause = ""
+        # A start faster than rate_limit would end at once.
+        speed = np.abs(self.X[idx][:, U:]).max(axis=1)
+        fast = speed > self.cfg["rate_limit"]
+        if fast.any():
+            cause = (f"config['rate_limit'] = {self.cfg['rate_limit']} is below the start's air speed "
+                     f"components ({speed[fast].max():.3f}): every such episode would end at once")
+            if not drawn_theta[fast].all():
+                raise ValueError(cause)
+            refused |= fast
+        place = ~np.isnan(polar[:, 0]) & ~refused
         if place.any():
-            j = idx[place]
-            rho, ang = polar[place, 0], polar[place, 1]
-            self.target[j] = self._drift_points(j) + rho[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
-            if self.cfg["target_reachable"]:
-                self._reachable_targets(j)
+            centers, ok, why = self._drift_points(idx[place])
+            if not ok.all():
+                if not drawn_wind[place][~ok].all():
+                    raise ValueError(why)
+                cause = why
+                rows = np.flatnonzero(place)[~ok]
+                refused[rows] = True
+                place[rows] = False
+                centers = centers[ok]
+            if place.any():
+                j = idx[place]
+                rho, ang = polar[place, 0], polar[place, 1]
+                self.target[j] = centers + rho[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+                if self.cfg["target_reachable"]:
+                    self._reachable_targets(j)
         # The first observation must lie in the space like every other.
         lim = self.cfg["position_limit"]
-        off = np.abs(self.X[idx][:, [X1, Y1]] - self.target[idx])
-        if np.any(off > lim):
-            k = int(np.argmax(off.max(axis=1)))
-            source = "options['target']" if "target" in (options[k] or {}) else "config['position_limit']"
-            raise ValueError(f"{source}: the target lies {off[k].max():.1f} L from the drop point along an axis, "
-                             f"beyond position_limit = {lim}")
-        speed = np.abs(self.X[idx][:, U:]).max(axis=1)
-        if np.any(speed > self.cfg["rate_limit"]):
-            raise ValueError(f"config['rate_limit'] = {self.cfg['rate_limit']} is below the start's air speed "
-                             f"components ({speed.max():.3f}): every episode would end at once")
-        self._all_compilable = bool(self.compilable.all())
-        self.dist[idx] = self._distance(idx)
+        off = np.abs(self.X[idx][:, [X1, Y1]] - self.target[idx]).max(axis=1)
+        far = (off > lim) & ~refused
+        if far.any():
+            k = int(np.flatnonzero(far)[np.argmax(off[far])])
+            given = "target" in (options[k] or {})
+            source = "options['target']" if given else "config['position_limit']"
+            cause = (f"{source}: the target lies {off[k]:.1f} L from the drop point along an axis, "
+                     f"beyond position_limit = {lim}")
+            if any("target" in (options[m] or {}) for m in np.flatnonzero(far)):
+                raise ValueError(cause)
+            refused |= far
+        good = idx[~refused]
+        self.dist[good] = self._distance(good)
+        return refused, cause
 
-    def _drift_points(self, idx: np.ndarray) -> np.ndarray:
+    def _drift_points(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
         """Centre of the reachable region: where the steady glide from the drop point lands in the
         episode's wind, less the glide's own run along +x1 (the wind drift alone). Cached per wind
-        (the built-in winds are frozen and hashable), so a fixed wind costs one descent in all."""
-        out = np.empty((idx.size, 2))
+        (the built-in winds are frozen and hashable), so a fixed wind costs one descent in all.
+        Returns the centres (NaN where the glide does not land), which rows landed, and why one
+        did not ("" when all did)."""
+        out = np.full((idx.size, 2), np.nan)
+        ok = np.ones(idx.size, dtype=bool)
+        why = ""
         todo = []
         for k, i in enumerate(idx):
             try:
@@ -304,21 +363,24 @@ class GlideTask:
             winds = [self.winds[idx[k]] for k in todo]
             r = descend(x0, self.params, winds, z_ground=self.cfg["z_ground"], dt=self.cfg["substep_dt"])
             if not r.ok.all():
-                bad = winds[int(np.argmin(r.ok))]
-                raise ValueError(f"the steady glide does not land in the wind {bad!r} "
-                                 f"({Status(r.status[~r.ok][0]).name}): no reachable region to draw a target in; "
-                                 "give options['target'] or a milder wind")
+                bad = int(np.argmin(r.ok))
+                why = (f"the steady glide does not land in the wind {winds[bad]!r} "
+                       f"({Status(r.status[bad]).name}): no reachable region to draw a target in; "
+                       "give options['target'] or a milder wind")
             run = (self.cfg["z_ground"] - x0[0, Z1]) * self.params.glide_ratio
             centers = r.x_land[:, [X1, Y1]] - np.array([run, 0.0])
             if len(self._drift_cache) > 4096:
                 self._drift_cache.clear()
-            for k, w, c in zip(todo, winds, centers):
+            for k, w, c, landed in zip(todo, winds, centers, r.ok):
+                if not landed:
+                    ok[k] = False
+                    continue
                 out[k] = c
                 try:
                     self._drift_cache[w] = c
                 except TypeError:  # an unhashable custom wind: no caching
                     pass
-        return out
+        return out, ok, why
 
     def _reachable_targets(self, idx: np.ndarray) -> None:
         """Move the drawn targets of parachutes ``idx`` to where the guidance law
