@@ -114,6 +114,8 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
         if actions.shape != (n, 2) or not np.all(np.isfinite(actions)):
             raise ValueError(f"policy must return finite actions of shape ({n}, 2), got {actions.shape}")
         obs, _, term, trunc, info = envs.step(actions)
+        # Every info carries the end-of-episode keys; their values are the episode's results on
+        # the step where it terminates or truncates (the termination masks), not before.
         ended = (term | trunc) & ~done
         if ended.any():
             for i in np.flatnonzero(ended):

@@ -13,8 +13,10 @@ for all parachutes) and translates the two contracts:
 * ``reset()`` returns observations only; seeds set with ``seed(s)`` (sub-env i gets s + i) and
   options set with ``set_options`` go to the next reset, as SB3 documents.
 
-The end-of-episode entries of the native env's info (``landing_point``, ``miss_distance``,
-``termination_reason``, ...) are passed on in ``infos[i]`` for the env that ended.
+Every ``infos[i]`` carries the native env's info keys (``landing_point``, ``miss_distance``,
+``termination_reason``, ``is_success``, ...; Gymnasium's ``"_key"`` masks decide which env gets a
+key); where ``dones[i]`` they are the results of env i's episode (SB3 reads ``is_success``
+there), otherwise its current values.
 """
 
 from __future__ import annotations

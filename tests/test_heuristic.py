@@ -21,12 +21,11 @@ def _first_episodes(policy, seed: int, n: int = N_SEEDS):
     while not done.all():
         act = policy(obs)
         actions.append(act[~done])
-        obs, _, _, _, info = envs.step(act)
-        if "termination_reason" in info:
-            new = info["_termination_reason"] & ~done
-            miss[new] = info["miss_distance"][new]
-            reason[new] = info["termination_reason"][new]
-            done |= new
+        obs, _, term, trunc, info = envs.step(act)
+        new = (term | trunc) & ~done  # every info carries the keys: the end values are at the episode's end
+        miss[new] = info["miss_distance"][new]
+        reason[new] = info["termination_reason"][new]
+        done |= new
     envs.close()
     return miss, reason, np.concatenate(actions)
 

@@ -36,6 +36,7 @@ def test_same_step_autoreset_matches_single_envs():
                 assert infos[i]["TimeLimit.truncated"] == (tr and not te)
                 assert infos[i]["termination_reason"] == info["termination_reason"]
                 np.testing.assert_array_equal(infos[i]["landing_point"], info["landing_point"])
+                assert infos[i]["is_success"] == info["is_success"]
                 ends[info["termination_reason"]] = ends.get(info["termination_reason"], 0) + 1
                 o, _ = s.reset()
             np.testing.assert_array_equal(obs[i], o)
@@ -76,3 +77,39 @@ def test_refuses_a_same_step_vector_env():
                         vector_kwargs={"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP})
     with pytest.raises(ValueError, match="NEXT_STEP"):
         NativeVecEnvAdapter(venv)
+
+
+def test_refuses_the_native_env_in_another_autoreset_mode():
+    from parachute_env.envs import ParachuteGlideVectorEnv
+
+    for mode in (gym.vector.AutoresetMode.SAME_STEP, gym.vector.AutoresetMode.DISABLED):
+        with pytest.raises(ValueError, match="NEXT_STEP"):
+            NativeVecEnvAdapter(ParachuteGlideVectorEnv(num_envs=2, autoreset_mode=mode))
+    NativeVecEnvAdapter(ParachuteGlideVectorEnv(num_envs=2))
+
+
+def test_vec_monitor_logs_the_success_rate():
+    # theta0 = 0 in calm air lands at ((60 - e) tan(alpha0), 0): a target there is a success, one
+    # 1 L aside is not (SUCCESS_RADIUS = 0.5 L). SB3's Monitor reads info["is_success"] at done.
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from parachute_env import GlideParams
+
+    p = GlideParams()
+    x = (60.0 - p.e) * np.tan(p.alpha0)
+    env = make(2, config={"wind": None, "theta0_range": (0.0, 0.0)})
+    env.set_options({"target": (x, 0.0)})
+    env.reset()
+    successes = []
+    while not successes:
+        _, _, done, infos = env.step(np.zeros((2, 2), np.float32))
+        successes = [bool(infos[i]["is_success"]) for i in np.flatnonzero(done)]
+    assert successes == [True, True]
+    venv = VecMonitor(make(1, config={"wind": None, "theta0_range": (0.0, 0.0)}), info_keywords=("is_success",))
+    venv.set_options({"target": (x, 1.0)})
+    venv.reset()
+    while True:
+        _, _, done, infos = venv.step(np.zeros((1, 2), np.float32))
+        if done[0]:
+            assert infos[0]["episode"]["is_success"] == np.False_ and infos[0]["termination_reason"] == "landed"
+            break

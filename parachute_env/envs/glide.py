@@ -90,6 +90,13 @@ class ParachuteGlideEnv(gym.Env):
     disc is out of reach).
     ``reset(options=...)`` accepts ``{"theta0": float (rad), "wind": wind or None, "target": (x, y)}``
     to replay the paper's exact cases.
+    A drawn start that the rules refuse (the steady glide does not land in the drawn wind, the
+    target lies beyond ``position_limit``, the start is faster than ``rate_limit``) is drawn again
+    from the same generator (the laws above, conditioned on a valid start), so a reset with drawn
+    values never fails for an unlucky draw; a refused value that no redraw changes (one given in
+    ``options``, a fixed wind or theta0) raises ``ValueError`` naming it, as does a config refused
+    100 draws in a row. After a ``reset`` that raised, ``step`` raises ``RuntimeError`` until a
+    reset succeeds.
 
     ## Episode End
 
@@ -97,12 +104,37 @@ class ParachuteGlideEnv(gym.Env):
     crossing, not the last sub-step), |theta| or |phi| reaching ``theta_limit`` / ``phi_limit``
     (80 deg; "attitude_failure"), a speed or rate beyond ``rate_limit`` ("diverged"), or the payload
     farther than ``position_limit`` from the target along x1 or y1 ("out_of_bounds"). Truncation:
-    after ``max_episode_steps`` control steps (config, default 400; a descent takes about 130),
-    reason "time_limit". (The env truncates itself, so it is registered without a TimeLimit
-    wrapper; ``gym.make(..., max_episode_steps=N)`` would add one whose truncation carries no
-    reason.)
-    The final ``info`` holds ``landing_point`` (x1, y1), ``miss_distance``, ``flight_time``,
-    ``max_abs_theta``, ``control_effort`` (integral of |action|^2 dt) and ``termination_reason``.
+    after ``max_episode_steps`` control steps, reason "time_limit" (a descent takes about 130).
+    The limit is the smallest of ``config["max_episode_steps"]`` (default 400), a
+    ``max_episode_steps`` keyword to the constructor, the env's spec, and a ``TimeLimit`` wrapper
+    around the env: the ids are registered with ``max_episode_steps=400``
+    (``gym.spec(id).max_episode_steps``, so ``TimeAwareObservation`` accepts ``gym.make(id)``), and
+    ``gym.make(id, max_episode_steps=N)`` wraps the env in a TimeLimit of N, which the env reads
+    from the wrapper at reset and applies itself, ending on the same step with reason
+    "time_limit". Longer episodes need both: ``gym.make(id, max_episode_steps=N,
+    config={"max_episode_steps": N})``.
+
+    ## Info
+
+    Every ``info``, from ``reset`` and from each ``step``, holds the same keys
+    (``parachute_env.envs.glide.INFO_KEYS``), numbers as numpy scalars (``np.float64``,
+    ``np.bool_``): while the parachute flies, its current values; at the episode's end, the
+    episode's results.
+
+    | Key                  | While flying                         | At the end                              |
+    |----------------------|--------------------------------------|-----------------------------------------|
+    | ``distance``         | horizontal payload-target distance   | the same, at the end                    |
+    | ``landing_point``    | payload (x1, y1), float64 array      | where it landed (or ended)              |
+    | ``miss_distance``    | equal to ``distance``                | the landing miss (L)                    |
+    | ``flight_time``      | time since the drop                  | the flight time (at touchdown)          |
+    | ``max_abs_theta``    | max abs(theta) so far                | over the episode                        |
+    | ``control_effort``   | integral of abs(action)^2 dt so far  | over the episode                        |
+    | ``termination_reason``| ``""``                              | one of ``REASONS``                      |
+    | ``is_success``       | False                                | landed within ``SUCCESS_RADIUS`` (0.5 L)|
+
+    ``is_success`` is what SB3 logs as the success rate. The radius, 0.5 L (half the
+    canopy-payload distance, under 2 % of the reach R), is a landing on the target at the scale of
+    the parachute itself; it is a module constant, ``parachute_env.envs.glide.SUCCESS_RADIUS``.
 
     ## Arguments
 
@@ -112,7 +144,10 @@ class ParachuteGlideEnv(gym.Env):
     ``beta_a``, ``beta_b``, ``wind``, ``wind_omega_range``, ``wind_amplitude_range``,
     ``wind_phase_range``, ``target_radius``, ``control_authority``, ``effort_cost``,
     ``failure_penalty``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
-    ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``.
+    ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``. An unknown
+    keyword raises the ``TypeError`` Python raises for an unexpected keyword argument (with the
+    list of keys); an unknown key inside ``config`` raises ``ValueError``. A ``max_episode_steps``
+    keyword lowers ``config["max_episode_steps"]`` (the smaller limit wins; see Episode End).
     ``preset`` (set by the registered ids other than ``ParachuteGlide-v0``) names the entry of
     :data:`parachute_env.envs.presets.PRESETS` that ``config`` updates.
 
@@ -126,7 +161,10 @@ class ParachuteGlideEnv(gym.Env):
 
     ``gym.make_vec("ParachuteGlide-v0", num_envs=N, vectorization_mode="vector_entry_point")``
     returns :class:`parachute_env.envs.ParachuteGlideVectorEnv`, which steps all N parachutes in one
-    batched call of the same physics (autoreset mode NEXT_STEP).
+    batched call of the same physics, in any of Gymnasium's autoreset modes (``autoreset_mode=``
+    NEXT_STEP, the default, SAME_STEP or DISABLED).
+
+    The env can be pickled and deep-copied, rendered or not (the renderer is rebuilt on demand).
 
     >>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=8, vectorization_mode="vector_entry_point")
     >>> obs, infos = envs.reset(seed=0)

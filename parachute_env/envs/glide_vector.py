@@ -18,18 +18,38 @@ class ParachuteGlideVectorEnv(VectorEnv):
     """N copies of :class:`parachute_env.envs.ParachuteGlideEnv` stepped in one batched call.
 
     Same observation, action, reward, termination and ``info`` semantics as the single env (its
-    docstring is the reference), with autoreset mode NEXT_STEP: the step after an episode ends
-    returns the new episode's first observation, reward 0 and ``terminated = truncated = False``.
-    Truncation happens here, after ``max_episode_steps`` steps (default 400).
+    docstring is the reference). Truncation happens here, after ``max_episode_steps`` steps: the
+    smaller of ``config["max_episode_steps"]`` (default 400) and a ``max_episode_steps`` keyword
+    (``gym.make_vec`` passes the registered 400, or its own ``max_episode_steps=N``).
+
+    ``autoreset_mode`` (a ``gymnasium.vector.AutoresetMode`` or its value; also the instance's
+    ``autoreset_mode`` attribute and ``metadata["autoreset_mode"]``) behaves as Gymnasium's
+    ``SyncVectorEnv`` over single envs, which the tests check step for step:
+
+    * NEXT_STEP (default): the step after an episode ends returns the new episode's first
+      observation and info, reward 0 and ``terminated = truncated = False`` (its action unused).
+    * SAME_STEP: the step that ends an episode returns the new episode's first observation and
+      info; the last observation is in ``info["final_obs"]`` (an object array, None for the other
+      sub-envs) and the last info in ``info["final_info"]`` (a vector info dict whose ``"_key"``
+      masks select the sub-envs that ended), each with its ``"_final_obs"`` / ``"_final_info"`` mask.
+    * DISABLED: no autoreset; stepping a sub-env whose episode ended raises ``RuntimeError``
+      until it is reset with ``reset(options={"reset_mask": mask})``.
 
     Seeding: ``reset(seed=s)`` gives sub-env i its own generator seeded with ``s + i`` (a list of
     seeds sets each one), so sub-env i replays exactly the single env reset with ``seed=s + i``,
     episode after episode. ``reset(options=...)`` applies the single env's options
-    (``theta0``, ``wind``, ``target``) to every sub-env, or to those of ``options["reset_mask"]``.
+    (``theta0``, ``wind``, ``target``) to every sub-env, or to those of ``options["reset_mask"]``
+    (a bool array with at least one True). The first reset must start every sub-env (a partial
+    mask then raises ``ValueError``), and so must the reset after one that raised; until a reset
+    succeeds, ``step`` raises ``RuntimeError`` naming the failure. Autoresets never raise: a start
+    the rules refuse is drawn again (see the single env's Starting State).
 
-    Per-episode ``info`` entries follow Gymnasium's vector convention: arrays over the envs, with a
-    boolean ``"_key"`` mask saying which envs carry the key this step. ``termination_reason`` is an
-    object array of strings.
+    ``info`` follows Gymnasium's vector convention: every key of the single env's info, every
+    step, as an array over the sub-envs (``landing_point`` (N, 2), ``termination_reason`` an object
+    array of strings, "" while flying, ``is_success`` bool), with a boolean ``"_key"`` mask saying
+    which sub-envs carry it (all, after a step; the reset ones, after a reset). The end-of-episode
+    values of sub-env i are those of the step where ``terminated[i] | truncated[i]`` (in
+    SAME_STEP mode, in ``info["final_info"]``).
 
     >>> import gymnasium as gym, parachute_env
     >>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=4, vectorization_mode="vector_entry_point")
