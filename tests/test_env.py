@@ -35,9 +35,12 @@ def test_registered_ids():
     assert ALL_IDS == list(parachute_env.ENV_IDS)
     assert parachute_env.ENV_IDS[0] == "ParachuteGlide-v0" and len(parachute_env.ENV_IDS) == 5
     parachute_env.register_envs()  # idempotent
-    # The env truncates itself (so that the final info carries the reason): no TimeLimit wrapper.
-    assert gym.spec("ParachuteGlide-v0").max_episode_steps is None
-    assert gym.make("ParachuteGlide-v0").unwrapped.config["max_episode_steps"] == 400
+    for env_id in ALL_IDS:
+        # The spec states the limit (gym.make adds a TimeLimit); the env's own default is the same.
+        assert gym.spec(env_id).max_episode_steps == 400
+        env = gym.make(env_id)
+        assert env.spec.max_episode_steps == 400 and env.unwrapped.config["max_episode_steps"] == 400
+        assert gym.wrappers.TimeAwareObservation(env).observation_space.shape == (15,)
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
@@ -151,8 +154,10 @@ def test_bad_actions_and_options():
         env.reset(options={"theta0": True})
     with pytest.raises(ValueError, match="target"):
         env.reset(options={"target": (np.nan, 0.0)})
-    with pytest.raises(ValueError, match="unknown config key"):
-        gym.make("ParachuteGlide-v0", gravity=9.8)
+    with pytest.raises(ValueError, match="unknown config key 'gravity'"):
+        gym.make("ParachuteGlide-v0", config={"gravity": 9.8})
+    with pytest.raises(ValueError, match="config must be a dict"):
+        ParachuteGlideEnv(config=[("z_ground", 50.0)])
     with pytest.raises(ValueError, match="control_dt"):
         gym.make("ParachuteGlide-v0", control_dt=0.12)
     with pytest.raises(ValueError, match="wind_omega_range"):
@@ -337,3 +342,318 @@ def test_render_before_reset_is_an_error():
     env = ParachuteGlideEnv(render_mode="rgb_array")
     with pytest.raises(RuntimeError, match="before reset"):
         env.render()
+
+
+# --- constructor keywords, info keys, time limits, success -----------------------------------------
+
+@pytest.mark.parametrize("cls", [ParachuteGlideEnv, ParachuteGlideVectorEnv])
+def test_unknown_keyword_is_the_type_error_python_raises(cls):
+    # What Python says for a function without **kwargs; clients (torchrl) retry without the keyword on it.
+    def plain(render_mode=None):
+        pass
+
+    with pytest.raises(TypeError) as python:
+        plain(frameskip=4)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'") as err:
+        cls(frameskip=4)
+    assert str(python.value).split("()")[1] in str(err.value) and "control_authority" in str(err.value)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make("ParachuteGlideGusty-v0", frameskip=4)
+
+
+def _check_info(info, env):
+    from parachute_env.envs.glide import INFO_KEYS
+
+    assert tuple(info) == INFO_KEYS
+    for key in ("distance", "miss_distance", "flight_time", "max_abs_theta", "control_effort"):
+        assert type(info[key]) is np.float64 and np.isfinite(info[key]), key
+    assert type(info["is_success"]) is np.bool_ and isinstance(info["termination_reason"], str)
+    task = env.unwrapped._task
+    np.testing.assert_array_equal(info["landing_point"], task.X[0, [3, 4]])
+    assert info["miss_distance"] == pytest.approx(np.hypot(*(task.X[0, [3, 4]] - task.target[0])), rel=1e-14)
+    assert info["flight_time"] == task.T[0]
+
+
+def test_every_info_carries_the_same_keys_as_numpy_scalars():
+    env = gym.make("ParachuteGlide-v0")
+    obs, info = env.reset(seed=4)
+    _check_info(info, env)
+    assert info["termination_reason"] == "" and info["flight_time"] == 0.0 and not info["is_success"]
+    for k in range(1, 401):
+        obs, _, term, trunc, info = env.step(np.full(2, 0.2, np.float32))
+        _check_info(info, env)
+        if term or trunc:
+            break
+        assert info["flight_time"] == pytest.approx(0.5 * k, abs=1e-9)  # control_dt 0.5 per step
+        assert info["termination_reason"] == "" and not info["is_success"]
+    assert info["termination_reason"] == "landed"
+
+
+def test_is_success_is_a_landing_within_the_radius():
+    from parachute_env.envs.glide import SUCCESS_RADIUS
+
+    assert SUCCESS_RADIUS == 0.5
+    env = gym.make("ParachuteGlide-v0")
+    # theta0 = 0 in calm air: the steady glide lands at x1 = (60 - e) tan(alpha0), y1 = 0 (closed form).
+    p = GlideParams()
+    x_land = (60.0 - p.e) * np.tan(p.alpha0)
+    for dy, success in [(0.0, True), (0.49, True), (0.51, False), (5.0, False)]:
+        _, _, info = run_episode(env, zero, options={"theta0": 0.0, "wind": None, "target": (x_land, dy)})
+        assert info["termination_reason"] == "landed" and info["miss_distance"] == pytest.approx(dy, abs=1e-8)
+        assert info["is_success"] == success
+    # A failure is never a success, however close.
+    env = gym.make("ParachuteGlide-v0", control_authority=1.0)
+    _, _, info = run_episode(env, lambda o: np.ones(2, np.float32), seed=0)
+    assert info["termination_reason"] != "landed" and not info["is_success"]
+
+
+@pytest.mark.parametrize("env_id", ALL_IDS)
+def test_an_outer_time_limit_truncates_with_a_reason(env_id):
+    env = gym.make(env_id, max_episode_steps=7)
+    assert env.spec.max_episode_steps == 7
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 7 and info["termination_reason"] == "time_limit"
+    # A TimeLimit wrapped by hand, and one that outlasts the config's limit (the smaller one wins).
+    env = gym.wrappers.TimeLimit(ParachuteGlideEnv(preset=None if env_id == "ParachuteGlide-v0" else env_id), 9)
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 9 and info["termination_reason"] == "time_limit"
+    env = gym.make(env_id, max_episode_steps=50, config={"max_episode_steps": 3})
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 3 and info["termination_reason"] == "time_limit"
+
+
+def test_landing_reward_charges_an_outer_time_limit_like_its_own():
+    cfg = {"reward": "landing", "failure_penalty": 10.0}
+    a = gym.make("ParachuteGlide-v0", max_episode_steps=6, config=cfg)
+    b = ParachuteGlideEnv(config={**cfg, "max_episode_steps": 6})
+    ra, _, ia = run_episode(a, zero, seed=2)
+    rb, _, ib = run_episode(b, zero, seed=2)
+    assert ra == rb and ia["termination_reason"] == ib["termination_reason"] == "time_limit"
+    assert ra == pytest.approx(-ia["miss_distance"] - 10.0 - 0.0, abs=1e-12)
+
+
+def test_help_without_importing_the_envs_module():
+    import subprocess
+    import sys
+
+    code = "import parachute_env, pydoc; print(pydoc.render_doc(parachute_env.envs.ParachuteGlideEnv)[:200])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "ParachuteGlideEnv" in out.stdout
+
+
+# --- vector env: autoreset modes against Gymnasium's SyncVectorEnv over single envs ----------------
+
+def _same_info(a, b, n):
+    """Two Gymnasium vector info dicts hold the same entries (dtypes aside: SyncVectorEnv stores
+    numpy bools in object arrays)."""
+    assert set(a) == set(b), set(a) ^ set(b)
+    for key in a:
+        if key == "final_obs":
+            for i in range(n):
+                assert (a[key][i] is None) == (b[key][i] is None)
+                if a[key][i] is not None:
+                    np.testing.assert_array_equal(a[key][i], b[key][i])
+        elif key == "final_info":
+            _same_info(a[key], b[key], n)
+        elif key.startswith("_") or a[key].dtype == object or b[key].dtype == object:
+            assert list(a[key]) == list(b[key]), key
+        else:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+@pytest.mark.parametrize("mode", list(gym.vector.AutoresetMode))
+def test_vector_env_autoreset_modes_match_sync_vector_env(mode):
+    n, seed, cfg = 4, 21, {"max_episode_steps": 25, "wind_omega_range": (0.1, 0.5)}
+    envs = ParachuteGlideVectorEnv(num_envs=n, config=cfg, autoreset_mode=mode)
+    assert envs.autoreset_mode == mode and envs.metadata["autoreset_mode"] == mode
+    assert ParachuteGlideVectorEnv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    ref = gym.vector.SyncVectorEnv([lambda: ParachuteGlideEnv(config=cfg) for _ in range(n)], autoreset_mode=mode)
+    a, ia = envs.reset(seed=seed)
+    b, ib = ref.reset(seed=seed)
+    np.testing.assert_array_equal(a, b)
+    _same_info(ia, ib, n)
+    rng = np.random.default_rng(3)
+    ends = finals = 0
+    for _ in range(120):
+        act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        out, want = envs.step(act), ref.step(act)
+        for x, y in zip(out[:4], want[:4]):
+            np.testing.assert_array_equal(x, y)
+        _same_info(out[4], want[4], n)
+        done = out[2] | out[3]
+        ends += int(done.sum())
+        if mode == gym.vector.AutoresetMode.DISABLED and done.any():
+            with pytest.raises(RuntimeError, match="DISABLED"):
+                envs.step(act)
+            a, ia = envs.reset(options={"reset_mask": done})
+            b, ib = ref.reset(options={"reset_mask": done})
+            np.testing.assert_array_equal(a, b)
+            _same_info(ia, ib, n)
+        finals += int(out[4].get("_final_obs", np.zeros(n, bool)).sum())
+    assert ends >= 3 * n
+    assert finals == (ends if mode == gym.vector.AutoresetMode.SAME_STEP else 0)
+
+
+def test_vector_env_autoreset_mode_through_make_vec_and_bad_values():
+    envs = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    assert envs.unwrapped.max_episode_steps == 400
+    with pytest.raises(ValueError, match="autoreset_mode must be one of"):
+        ParachuteGlideVectorEnv(num_envs=2, autoreset_mode="sometimes")
+
+
+def test_vector_env_refuses_to_step_after_a_failed_reset():
+    envs = ParachuteGlideVectorEnv(num_envs=3)
+    envs.reset(seed=0)
+    envs.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="does not land"):
+        envs.reset(options={"wind": ShearWind()})
+    with pytest.raises(RuntimeError, match=r"failed \(ValueError: .*does not land"):
+        envs.step(np.zeros((3, 2)))
+    # A partial reset cannot leave the broken sub-envs behind; a full one repairs everything.
+    with pytest.raises(ValueError, match="failed reset"):
+        envs.reset(options={"reset_mask": np.array([True, False, False])})
+    obs, _ = envs.reset(seed=0)
+    ref, _ = ParachuteGlideVectorEnv(num_envs=3).reset(seed=0)
+    np.testing.assert_array_equal(obs, ref)
+    envs.step(np.zeros((3, 2)))
+    # The single env too.
+    env = gym.make("ParachuteGlide-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="does not land"):
+        env.reset(options={"wind": ShearWind()})
+    with pytest.raises(RuntimeError, match=r"reset\(\) that failed \(ValueError"):
+        env.step(np.zeros(2, np.float32))
+    env.reset(seed=0)
+    env.step(np.zeros(2, np.float32))
+
+
+def test_first_vector_reset_must_start_every_sub_env():
+    envs = ParachuteGlideVectorEnv(num_envs=3)
+    with pytest.raises(ValueError, match=r"leaves out sub-envs \[0, 2\], which were never started"):
+        envs.reset(seed=0, options={"reset_mask": np.array([False, True, False])})
+    with pytest.raises(RuntimeError, match="before reset"):
+        envs.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="at least one"):
+        envs.reset(options={"reset_mask": np.zeros(3, bool)})
+    envs.reset(seed=0)
+    obs, _ = envs.reset(options={"reset_mask": np.array([False, True, False])})  # partial: fine once started
+    assert envs.observation_space.contains(obs)
+
+
+# --- pickling and fork safety --------------------------------------------------------------------
+
+def test_pickle_and_deepcopy_after_rendering():
+    import copy
+    import pickle
+
+    pytest.importorskip("matplotlib")
+    env = gym.make("ParachuteGlide-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.full(2, 0.3, np.float32))
+    frame = env.render()
+    clones = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env)]
+    want = env.step(np.full(2, -0.4, np.float32))
+    for clone in clones:
+        got = clone.step(np.full(2, -0.4, np.float32))
+        np.testing.assert_array_equal(got[0], want[0])
+        assert got[1] == want[1] and got[4]["distance"] == want[4]["distance"]
+        assert clone.render().shape == frame.shape  # the renderer is rebuilt on demand
+
+
+FORK_CHILD = """
+import multiprocessing as mp, numpy as np, parachute_env
+from parachute_env.envs import ParachuteGlideVectorEnv
+
+def rewards():
+    env = ParachuteGlideVectorEnv(num_envs=80)  # >= 64: the parallel kernel
+    env.reset(seed=5)
+    return env.step(np.full((80, 2), 0.5))[1]
+
+def child(q):
+    q.put(rewards())
+
+if __name__ == "__main__":
+    parent = rewards()  # the parent runs the parallel kernel first
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=child, args=(q,))
+    p.start()
+    p.join(120)  # 80 rewards fit the queue's pipe: the child exits without waiting for a reader
+    assert p.exitcode == 0, p.exitcode
+    got = q.get(timeout=10)
+    np.testing.assert_array_equal(got, parent)
+    print("ok", len(got))
+"""
+
+
+def test_forked_child_runs_the_parallel_kernel_after_its_parent(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "fork_child.py"
+    script.write_text(FORK_CHILD)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
+    assert out.returncode == 0 and out.stdout.startswith("ok 80"), out.stdout + out.stderr
+
+
+# --- starts the rules refuse are drawn again ------------------------------------------------------
+
+def _count_draws(task):
+    """Count the task's draw rounds (calls[0]) and the starts they refused (calls[1])."""
+    calls = [0, 0]
+    start = task._start
+
+    def counted(*args):
+        refused, cause = start(*args)
+        calls[0] += 1
+        calls[1] += int(refused.sum())
+        return refused, cause
+
+    task._start = counted
+    return calls
+
+
+def test_refused_targets_are_drawn_again_from_the_conditioned_law():
+    # Calm air: the drift point is the drop point, so targets are uniform in a disc of radius
+    # a = 0.9 R about it; position_limit h = 20 < a refuses the four segments outside the square
+    # |x|, |y| <= h. A start is accepted with probability p = 1 - 4 (a^2 acos(h/a) - h sqrt(a^2 - h^2)) / (pi a^2)
+    # (a < h sqrt 2: the segments do not overlap), so a reset takes 1/p draws on average.
+    a, h, m = 0.9 * 60 * np.tan(GlideParams().alpha0), 20.0, 600
+    p = 1 - 4 * (a**2 * np.arccos(h / a) - h * np.sqrt(a**2 - h**2)) / (np.pi * a**2)
+    env = ParachuteGlideEnv(config={"wind": None, "target_radius": 0.9, "position_limit": h})
+    env.reset(seed=0)
+    calls = _count_draws(env._task)
+    targets = []
+    for _ in range(m):
+        env.reset()
+        targets.append(env._task.target[0] - env._task.X[0, [3, 4]])
+    assert np.abs(targets).max() <= h
+    se = np.sqrt((1 - p) / p**2 / m)  # geometric number of draws
+    assert abs(calls[0] / m - 1 / p) < 4 * se and calls[0] > m
+    # A position_limit that refuses every draw is an error at reset, naming it.
+    with pytest.raises(ValueError, match=r"100 draws in a row .*config\['position_limit'\]"):
+        gym.make("ParachuteGlide-v0", position_limit=5.0).reset(seed=0)
+
+
+def test_autoreset_never_raises_on_a_wind_the_steady_glide_does_not_land_in():
+    # Strong gusts near the 0.4817 resonance: about 2 % of the drawn winds tumble the steady glide.
+    cfg = {"wind_amplitude_range": (0.0, 0.8), "wind_omega_range": (0.3, 0.6), "max_episode_steps": 3}
+    envs = ParachuteGlideVectorEnv(num_envs=64, config=cfg)
+    envs.reset(seed=0)
+    calls = _count_draws(envs._task)
+    restarts = 0
+    for _ in range(40):
+        obs, _, term, trunc, _ = envs.step(np.zeros((64, 2)))
+        restarts += int((envs._prev_done).sum())
+        assert envs.observation_space.contains(obs)
+    assert restarts >= 600 and calls[1] > 0  # some draws were refused and drawn again
+    # The same seed in the single env: the same start after the same redraws.
+    single = ParachuteGlideEnv(config=cfg)
+    for i in (0, 17, 63):
+        np.testing.assert_array_equal(ParachuteGlideVectorEnv(num_envs=64, config=cfg).reset(seed=5)[0][i],
+                                      single.reset(seed=5 + i)[0])

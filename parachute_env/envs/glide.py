@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.wrappers import TimeLimit
 
-from .presets import preset_config
-from ._task import N_OBS, REASONS, TIME_LIMIT, GlideTask, make_config, observation_bounds
+from ._task import (INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
+                    observation_bounds)
+
+#: How many callers up reset() looks for a TimeLimit wrapper around the env.
+_WRAPPER_DEPTH = 32
 
 
 class ParachuteGlideEnv(gym.Env):
@@ -85,6 +90,13 @@ class ParachuteGlideEnv(gym.Env):
     disc is out of reach).
     ``reset(options=...)`` accepts ``{"theta0": float (rad), "wind": wind or None, "target": (x, y)}``
     to replay the paper's exact cases.
+    A drawn start that the rules refuse (the steady glide does not land in the drawn wind, the
+    target lies beyond ``position_limit``, the start is faster than ``rate_limit``) is drawn again
+    from the same generator (the laws above, conditioned on a valid start), so a reset with drawn
+    values never fails for an unlucky draw; a refused value that no redraw changes (one given in
+    ``options``, a fixed wind or theta0) raises ``ValueError`` naming it, as does a config refused
+    100 draws in a row. After a ``reset`` that raised, ``step`` raises ``RuntimeError`` until a
+    reset succeeds.
 
     ## Episode End
 
@@ -92,12 +104,37 @@ class ParachuteGlideEnv(gym.Env):
     crossing, not the last sub-step), |theta| or |phi| reaching ``theta_limit`` / ``phi_limit``
     (80 deg; "attitude_failure"), a speed or rate beyond ``rate_limit`` ("diverged"), or the payload
     farther than ``position_limit`` from the target along x1 or y1 ("out_of_bounds"). Truncation:
-    after ``max_episode_steps`` control steps (config, default 400; a descent takes about 130),
-    reason "time_limit". (The env truncates itself, so it is registered without a TimeLimit
-    wrapper; ``gym.make(..., max_episode_steps=N)`` would add one whose truncation carries no
-    reason.)
-    The final ``info`` holds ``landing_point`` (x1, y1), ``miss_distance``, ``flight_time``,
-    ``max_abs_theta``, ``control_effort`` (integral of |action|^2 dt) and ``termination_reason``.
+    after ``max_episode_steps`` control steps, reason "time_limit" (a descent takes about 130).
+    The limit is the smallest of ``config["max_episode_steps"]`` (default 400), a
+    ``max_episode_steps`` keyword to the constructor, the env's spec, and a ``TimeLimit`` wrapper
+    around the env: the ids are registered with ``max_episode_steps=400``
+    (``gym.spec(id).max_episode_steps``, so ``TimeAwareObservation`` accepts ``gym.make(id)``), and
+    ``gym.make(id, max_episode_steps=N)`` wraps the env in a TimeLimit of N, which the env reads
+    from the wrapper at reset and applies itself, ending on the same step with reason
+    "time_limit". Longer episodes need both: ``gym.make(id, max_episode_steps=N,
+    config={"max_episode_steps": N})``.
+
+    ## Info
+
+    Every ``info``, from ``reset`` and from each ``step``, holds the same keys
+    (``parachute_env.envs.glide.INFO_KEYS``), numbers as numpy scalars (``np.float64``,
+    ``np.bool_``): while the parachute flies, its current values; at the episode's end, the
+    episode's results.
+
+    | Key                  | While flying                         | At the end                              |
+    |----------------------|--------------------------------------|-----------------------------------------|
+    | ``distance``         | horizontal payload-target distance   | the same, at the end                    |
+    | ``landing_point``    | payload (x1, y1), float64 array      | where it landed (or ended)              |
+    | ``miss_distance``    | equal to ``distance``                | the landing miss (L)                    |
+    | ``flight_time``      | time since the drop                  | the flight time (at touchdown)          |
+    | ``max_abs_theta``    | max abs(theta) so far                | over the episode                        |
+    | ``control_effort``   | integral of abs(action)^2 dt so far  | over the episode                        |
+    | ``termination_reason``| ``""``                              | one of ``REASONS``                      |
+    | ``is_success``       | False                                | landed within ``SUCCESS_RADIUS`` (0.5 L)|
+
+    ``is_success`` is what SB3 logs as the success rate. The radius, 0.5 L (half the
+    canopy-payload distance, under 2 % of the reach R), is a landing on the target at the scale of
+    the parachute itself; it is a module constant, ``parachute_env.envs.glide.SUCCESS_RADIUS``.
 
     ## Arguments
 
@@ -107,7 +144,10 @@ class ParachuteGlideEnv(gym.Env):
     ``beta_a``, ``beta_b``, ``wind``, ``wind_omega_range``, ``wind_amplitude_range``,
     ``wind_phase_range``, ``target_radius``, ``control_authority``, ``effort_cost``,
     ``failure_penalty``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
-    ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``.
+    ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``. An unknown
+    keyword raises the ``TypeError`` Python raises for an unexpected keyword argument (with the
+    list of keys); an unknown key inside ``config`` raises ``ValueError``. A ``max_episode_steps``
+    keyword lowers ``config["max_episode_steps"]`` (the smaller limit wins; see Episode End).
     ``preset`` (set by the registered ids other than ``ParachuteGlide-v0``) names the entry of
     :data:`parachute_env.envs.presets.PRESETS` that ``config`` updates.
 
@@ -121,7 +161,10 @@ class ParachuteGlideEnv(gym.Env):
 
     ``gym.make_vec("ParachuteGlide-v0", num_envs=N, vectorization_mode="vector_entry_point")``
     returns :class:`parachute_env.envs.ParachuteGlideVectorEnv`, which steps all N parachutes in one
-    batched call of the same physics (autoreset mode NEXT_STEP).
+    batched call of the same physics, in any of Gymnasium's autoreset modes (``autoreset_mode=``
+    NEXT_STEP, the default, SAME_STEP or DISABLED).
+
+    The env can be pickled and deep-copied, rendered or not (the renderer is rebuilt on demand).
 
     >>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=8, vectorization_mode="vector_entry_point")
     >>> obs, infos = envs.reset(seed=0)
@@ -136,30 +179,64 @@ class ParachuteGlideEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.preset = preset
-        self.config = make_config(preset_config(preset, config), **overrides)
+        limit = overrides.pop("max_episode_steps", None)
+        self.config = env_config(type(self).__qualname__ + ".__init__", preset, config, overrides, limit)
         self.render_mode = render_mode
         self._task = GlideTask(self.config, 1)
         low, high = observation_bounds(self.config)
         self.observation_space = spaces.Box(low, high, shape=(N_OBS,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self._steps = 0
+        self._limit = self.config["max_episode_steps"]
         self._done = True
+        self._reset_error: str | None = None
         self._renderer = None
         self._history: list[np.ndarray] = []
 
+    def _step_limit(self) -> int:
+        """The episode's step limit: config["max_episode_steps"], lowered to the limit of this
+        env's spec and of a TimeLimit wrapper around it (``gym.make`` adds one with the
+        registered or the given ``max_episode_steps``; the env truncates itself on the same step,
+        so that the final info says "time_limit"). The wrapper is the one whose reset() is
+        calling this env's, found on the call stack."""
+        limit = self.config["max_episode_steps"]
+        spec_limit = getattr(self.spec, "max_episode_steps", None)
+        if spec_limit is not None:
+            limit = min(limit, int(spec_limit))
+        frame = sys._getframe(2)
+        for _ in range(_WRAPPER_DEPTH):
+            if frame is None:
+                break
+            caller = frame.f_locals.get("self")
+            if isinstance(caller, TimeLimit) and caller.unwrapped is self:
+                limit = min(limit, int(caller._max_episode_steps))
+                break
+            frame = frame.f_back
+        return limit
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self._task.reset(np.array([0]), [self.np_random], [options])
+        self._done = True  # until the reset below succeeds
+        try:
+            self._task.reset(np.array([0]), [self.np_random], [options])
+        except Exception as err:
+            self._reset_error = f"{type(err).__name__}: {err}"
+            raise
+        self._reset_error = None
+        self._limit = self._step_limit()
         self._steps = 0
         self._done = False
         # The path is kept for rendering only (render() needs a render_mode).
         self._history = [self._task.X[0].copy()] if self.render_mode is not None else []
         if self.render_mode == "human":
             self.render()
-        return self._task.observe()[0], {"distance": float(self._task.dist[0])}
+        return self._task.observe()[0], self._task.info(0)
 
     def step(self, action):
         if self._done:
+            if self._reset_error is not None:
+                raise RuntimeError(f"step() after a reset() that failed ({self._reset_error}): "
+                                   "call reset() again")
             raise RuntimeError("step() called on an ended episode: call reset() first")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (2,):
@@ -167,19 +244,24 @@ class ParachuteGlideEnv(gym.Env):
         res = self._task.step(action[None, :])
         self._steps += 1
         terminated = bool(res.terminated[0])
-        truncated = not terminated and self._steps >= self.config["max_episode_steps"]
-        info: dict[str, Any] = {"distance": float(self._task.dist[0])}
+        truncated = not terminated and self._steps >= self._limit
         reward = float(res.reward[0])
         if truncated:
             reward += self._task.time_limit_reward(0)
-        if terminated or truncated:
-            info.update(self._task.end_info(0, int(res.reason[0]) if terminated else TIME_LIMIT))
-            self._done = True
+        reason = int(res.reason[0]) if terminated else TIME_LIMIT if truncated else RUNNING
+        info = self._task.info(0, reason)
+        self._done = terminated or truncated
         if self.render_mode is not None:
             self._history.append(self._task.X[0].copy())
         if self.render_mode == "human":
             self.render()
         return res.obs[0], reward, terminated, truncated, info
+
+    def __getstate__(self):
+        # The renderer holds matplotlib objects (modules, figures): dropped, and rebuilt by the next render().
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
     def render(self):
         if self.render_mode is None:
@@ -202,4 +284,4 @@ class ParachuteGlideEnv(gym.Env):
             self._renderer = None
 
 
-__all__ = ["ParachuteGlideEnv", "REASONS"]
+__all__ = ["ParachuteGlideEnv", "REASONS", "SUCCESS_RADIUS", "INFO_KEYS"]
