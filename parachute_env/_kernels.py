@@ -24,66 +24,27 @@ meaning to a one-trajectory-at-a-time integrator. Memory stays O(N): no history 
 
 from __future__ import annotations
 
-import hashlib
 import math
-import pathlib
+import sys
 
 import numba as nb
 import numpy as np
 from numba.core import types
 from numba.extending import overload
 
-from . import _interp, _math, dynamics
+from . import _interp, _math, _numba_cache, dynamics
 from . import wind as _wind
 
 
-def _drop_stale_caches() -> None:
-    """Delete the on-disk numba caches of the kernels when any source they compile has changed.
-
-    numba checks only the file that defines a cached function, so an edit of the physics
-    (dynamics.py), the winds or the elementary functions would otherwise keep running the old
-    compiled code. The stamp is a hash of every source the kernels compile.
-    """
-    pkg = pathlib.Path(__file__).resolve().parent
-    sources = ["dynamics.py", "wind.py", "_math.py", "_interp.py", "_kernels.py", "envs/_task_kernels.py"]
-    digest = hashlib.sha256(b"".join((pkg / f).read_bytes() for f in sources)).hexdigest()
-    caches = [pkg / "__pycache__", pkg / "envs" / "__pycache__"]
-    stamp = caches[0] / "kernels.sources.sha256"
-    try:
-        if stamp.read_text() == digest:
-            return
-    except OSError:
-        pass
-    try:
-        caches[0].mkdir(exist_ok=True)
-        with open(caches[0] / "kernels.lock", "w") as lock:
-            # Processes importing at once (vector-env or Dask workers) take turns, so none deletes a
-            # cache another has just written for the new sources.
-            try:
-                import fcntl
-
-                fcntl.flock(lock, fcntl.LOCK_EX)
-            except ImportError:  # pragma: no cover - not POSIX
-                pass
-            try:
-                if stamp.read_text() == digest:
-                    return
-            except OSError:
-                pass
-            for folder in caches:
-                for f in folder.glob("*.nb[ic]"):
-                    f.unlink(missing_ok=True)
-            stamp.write_text(digest)
-    except OSError:  # a read-only install: numba then caches in its user-wide folder, keyed the same way
-        pass
-
-
-_drop_stale_caches()
+# Cached in a folder keyed on everything the kernels compile (this module and the modules above, as
+# loaded), so an edit of the physics can never be served stale from the cache (parachute_env._numba_cache).
+SOURCES_DIGEST = _numba_cache.digest(sys._getframe(0).f_code, _math, _interp, dynamics, _wind)
+_CACHE = _numba_cache.enable(__file__, SOURCES_DIGEST)
 
 # Not 'nnan' / 'ninf' (divergence detection relies on isfinite), not 'reassoc' / 'arcp' (they would
 # change rounding against the numpy backend and can undo the compensated arithmetic of _math).
 _FASTMATH = {"nsz", "contract"}
-_jit = nb.njit(cache=True, fastmath=_FASTMATH, error_model="numpy")
+_jit = nb.njit(cache=_CACHE, fastmath=_FASTMATH, error_model="numpy")
 # Callees are compiled (not cached) into the cached kernels below, so that a change to _math or to
 # this file can never be linked against stale cached callees.
 _inner = nb.njit(fastmath=_FASTMATH, error_model="numpy")
@@ -422,7 +383,7 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
         max_abs_theta[i] = mt[l]
 
 
-@nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
+@nb.njit(cache=_CACHE, parallel=True, fastmath=_FASTMATH, error_model="numpy")
 def advance(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
             X_out, T_out, status, max_abs_theta):
     """:func:`advance_one` over a batch, in blocks of LANES trajectories, blocks in parallel."""
@@ -432,7 +393,7 @@ def advance(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi
                       X_out, T_out, status, max_abs_theta)
 
 
-@nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
+@nb.njit(cache=_CACHE, parallel=True, fastmath=_FASTMATH, error_model="numpy")
 def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, diverged):
     """Fixed-step RK4 from X0 for n_steps (one wind ``code``, ``wp`` for all), writing every
     record_every-th state into out. A trajectory that diverges is recorded as NaN from then on and
@@ -569,7 +530,7 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
         max_abs_theta[i0 + l] = mt[l]
 
 
-@nb.njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
+@nb.njit(cache=_CACHE, parallel=True, fastmath=_FASTMATH, error_model="numpy")
 def cross_levels(X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit, div_limit, fields,
                  out, t_out, reached, status, max_abs_theta):
     """:func:`cross_block` over a batch, blocks in parallel (one wind kind for all)."""

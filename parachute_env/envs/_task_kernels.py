@@ -10,12 +10,16 @@ numpy and ``finish_all`` applies the same rules.
 from __future__ import annotations
 
 import math
+import sys
 
 import numba as nb
 
 from .. import _kernels as K
+from .. import _numba_cache
 
-_jit = nb.njit(cache=True, error_model="numpy")
+# These kernels inline those of _kernels: their cache folder is keyed on both (parachute_env._numba_cache).
+_CACHE = _numba_cache.enable(__file__, _numba_cache.digest(sys._getframe(0).f_code, base=K.SOURCES_DIGEST))
+_jit = nb.njit(cache=_CACHE, error_model="numpy")
 
 # Reasons (indices into _task.REASONS); RUNNING = -1.
 RUNNING, R_LANDED, R_ATTITUDE, R_DIVERGED, R_OUT_OF_BOUNDS = -1, 0, 1, 2, 3
@@ -111,7 +115,7 @@ def step_all_serial(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_
         _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason, obs)
 
 
-@nb.njit(cache=True, parallel=True, error_model="numpy")
+@nb.njit(cache=_CACHE, parallel=True, error_model="numpy")
 def step_all(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
              max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
     """One control interval for a large batch: the physics in lane blocks, blocks in parallel."""

@@ -1,0 +1,160 @@
+"""Where the compiled kernels are cached: in a folder named after a digest of everything they compile.
+
+numba validates a cached function against the file that defines it only. The kernels inline the
+physics of other modules (dynamics, winds, elementary functions), so an edit there would leave the
+cache serving the old equations. Here every cached kernel gets a locator of its own
+(:class:`SourcesLocator`, ahead of numba's) whose folder and source stamp are a digest of the code
+*this process has loaded*: the bytecode and constants of every module the kernels compile. A process
+that imported the package before an edit therefore writes under the old digest, never the new one;
+a process started after the edit looks up a new folder and compiles afresh.
+
+The folder lives under the first writable of ``NUMBA_CACHE_DIR``, the package's ``__pycache__`` and
+the user-wide cache folder (the order numba uses). When none is writable, or
+``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's locators, the kernels are not cached (a
+``RuntimeWarning`` says so) and compile in every process.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import pathlib
+import tempfile
+import types
+import warnings
+
+import numpy as np
+from numba.core import caching, config
+
+_PACKAGE = pathlib.Path(__file__).resolve().parent
+#: Resolved path of a kernel module -> cache folder of its kernels.
+_FOLDERS: dict[str, str] = {}
+#: Resolved path of a kernel module -> digest of what its kernels compile (the source stamp).
+_DIGESTS: dict[str, str] = {}
+_warned = False
+
+
+def _fold(h, obj) -> None:
+    """Feed ``obj`` (a code object, or a constant a code object or module holds) into hash ``h``,
+    the same way in every process (no object ids, no set order)."""
+    if isinstance(obj, types.CodeType):
+        h.update(b"code")
+        h.update(obj.co_code)
+        for part in (obj.co_name, obj.co_names, obj.co_varnames, obj.co_freevars, obj.co_cellvars,
+                     obj.co_argcount, obj.co_kwonlyargcount, obj.co_flags):
+            h.update(repr(part).encode())
+        for const in obj.co_consts:
+            _fold(h, const)
+    elif isinstance(obj, (tuple, list)):
+        h.update(b"(")
+        for item in obj:
+            _fold(h, item)
+        h.update(b")")
+    elif isinstance(obj, (set, frozenset)):
+        h.update(repr(sorted(repr(item) for item in obj)).encode())
+    elif isinstance(obj, np.ndarray):
+        h.update(repr((obj.dtype.str, obj.shape)).encode())
+        h.update(np.ascontiguousarray(obj).tobytes())
+    else:
+        h.update(repr(obj).encode())
+
+
+def _fold_module(h, module) -> None:
+    """The functions a module defines (their bytecode and defaults) and its plain constants: all that
+    numba can compile or freeze from it."""
+    h.update(module.__name__.encode())
+    for name, value in sorted(vars(module).items()):
+        if name.startswith("__"):
+            continue
+        if isinstance(value, types.FunctionType) and value.__module__ == module.__name__:
+            h.update(name.encode())
+            _fold(h, value.__code__)
+            _fold(h, value.__defaults__)
+        elif isinstance(value, (bool, int, float, complex, str, bytes, tuple, frozenset, np.ndarray)):
+            h.update(name.encode())
+            _fold(h, value)
+
+
+def digest(module_code: types.CodeType, *modules, base: str = "") -> str:
+    """Digest of a kernel module being executed (its module code object, which holds every function
+    it defines) and of the fully imported modules its kernels compile, on top of ``base``."""
+    h = hashlib.sha256(base.encode())
+    _fold(h, module_code)
+    for module in modules:
+        _fold_module(h, module)
+    return h.hexdigest()
+
+
+def _writable(folder: pathlib.Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError:
+        return False
+    return True
+
+
+def _candidates() -> list[pathlib.Path]:
+    roots = []
+    if config.CACHE_DIR:
+        roots.append(pathlib.Path(config.CACHE_DIR) / "parachute_env")
+    roots.append(_PACKAGE / "__pycache__")
+    from numba.misc.appdirs import AppDirs
+
+    roots.append(pathlib.Path(AppDirs(appname="numba", appauthor=False).user_cache_dir) / "parachute_env")
+    return roots
+
+
+def enable(module_file: str, source_digest: str) -> bool:
+    """Whether the kernels of ``module_file`` can be cached; if so, they will be, in a folder of
+    ``source_digest`` under the first writable cache root. Call before defining them."""
+    global _warned
+    if config.CACHE_LOCATOR_CLASSES:
+        reason = "NUMBA_CACHE_LOCATOR_CLASSES replaces the locator that keys the cache on the sources"
+    else:
+        tried = []
+        for root in _candidates():
+            folder = root / f"kernels-{source_digest[:24]}"
+            if _writable(folder):
+                key = str(pathlib.Path(module_file).resolve())
+                _FOLDERS[key] = str(folder)
+                _DIGESTS[key] = source_digest
+                return True
+            tried.append(str(root))
+        reason = "no writable cache folder (tried " + ", ".join(tried) + ")"
+    if not _warned:
+        _warned = True
+        warnings.warn(f"parachute_env: the numba kernels are not cached, {reason}; they compile in every "
+                      "process", RuntimeWarning, stacklevel=3)
+    return False
+
+
+class SourcesLocator(caching._CacheLocator):
+    """numba cache locator for the package's kernel modules: the folder and stamp :func:`enable`
+    chose; other functions fall through to numba's own locators."""
+
+    def __init__(self, py_func, key):
+        self._lineno = py_func.__code__.co_firstlineno
+        self._key = key
+
+    def get_cache_path(self):
+        return _FOLDERS[self._key]
+
+    def get_source_stamp(self):
+        return _DIGESTS[self._key]
+
+    def get_disambiguator(self):
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        try:
+            key = str(pathlib.Path(py_file).resolve())
+        except (OSError, RuntimeError):
+            return None
+        if key not in _FOLDERS:
+            return None
+        return cls(py_func, key)
+
+
+if SourcesLocator not in caching.CacheImpl._locator_classes:
+    caching.CacheImpl._locator_classes.insert(0, SourcesLocator)

@@ -1,0 +1,120 @@
+"""The numba cache never serves kernels compiled from other sources than the ones loaded.
+
+Each test edits a private copy of the package and runs it in subprocesses, so the package under
+test is never touched. An edit of dynamics.py (inlined into the kernels, not the file that defines
+them) must reach the compiled backend exactly as it reaches the numpy one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import parachute_env
+
+_PROBE = """
+import json, os, sys, warnings
+import numpy as np
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    from parachute_env import _kernels as K, simulate
+    from parachute_env.dynamics import initial_state
+if len(sys.argv) > 1:  # imported: wait until the caller has edited the sources
+    print("imported", flush=True)
+    sys.stdin.readline()
+x = initial_state(np.array([0.3, -0.2]))
+compiled = simulate.advance(x, 0.0, n_steps=40, backend="numba")[0]
+reference = simulate.advance(x, 0.0, n_steps=40, backend="numpy")[0]
+import parachute_env
+assert parachute_env.__file__.startswith(os.environ["PYTHONPATH"]), parachute_env.__file__  # the copy
+print(json.dumps({"compiled": compiled.tolist(), "numpy": reference.tolist(),
+                  "hits": sum(K.advance_serial.stats.cache_hits.values()),
+                  "warnings": [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)]}))
+"""
+
+
+@pytest.fixture
+def package_copy(tmp_path):
+    root = tmp_path / "src"
+    shutil.copytree(pathlib.Path(parachute_env.__file__).parent, root / "parachute_env",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    return root
+
+
+def _env(root, **extra):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["PYTHONPATH"] = str(root)
+    # Python's own .pyc check (whole-second mtime and size) would miss a same-size edit made
+    # within the second: keep it out of the way, the test is about numba's cache.
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env.update(extra)
+    return env
+
+
+def _probe(root, env):
+    out = subprocess.run([sys.executable, "-c", _PROBE], env=env, cwd=root, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout.splitlines()[-1])
+    return np.array(r["compiled"]), np.array(r["numpy"]), r["hits"], r["warnings"]
+
+
+def _edit_dynamics(root, old, new):
+    f = root / "parachute_env" / "dynamics.py"
+    text = f.read_text()
+    assert text.count(old) == 1
+    f.write_text(text.replace(old, new))
+
+
+def test_edit_of_inlined_physics_reaches_cached_kernel(package_copy, tmp_path):
+    env = _env(package_copy, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    c0, n0, _, _ = _probe(package_copy, env)
+    np.testing.assert_allclose(c0, n0, rtol=0, atol=1e-12)
+    c0b, _, hits, _ = _probe(package_copy, env)
+    assert hits == 1  # the second process loads the kernel from the cache
+    np.testing.assert_array_equal(c0b, c0)
+
+    # Same file size, new physics: the axial-force factor 0.5/k becomes 0.6/k.
+    _edit_dynamics(package_copy, "inv2k = 0.5 / k", "inv2k = 0.6 / k")
+    c1, n1, hits, _ = _probe(package_copy, env)
+    assert np.abs(n1 - n0).max() > 1e-3  # the edit changes the trajectory
+    np.testing.assert_allclose(c1, n1, rtol=0, atol=1e-12)
+    assert hits == 0
+    c1b, _, hits, _ = _probe(package_copy, env)
+    assert hits == 1
+    np.testing.assert_array_equal(c1b, c1)
+
+
+def test_process_imported_before_an_edit_does_not_poison_the_cache(package_copy, tmp_path):
+    env = _env(package_copy, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    old = subprocess.Popen([sys.executable, "-c", _PROBE, "wait"], env=env, cwd=package_copy, stdin=subprocess.PIPE,
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert old.stdout.readline().strip() == "imported"
+    _edit_dynamics(package_copy, "inv2k = 0.5 / k", "inv2k = 0.6 / k")
+    out, err = old.communicate("go\n", timeout=300)  # compiles the sources it imported, after the edit
+    assert old.returncode == 0, err
+    r = json.loads(out.splitlines()[-1])
+    np.testing.assert_allclose(r["compiled"], r["numpy"], rtol=0, atol=1e-12)
+
+    compiled, reference, hits, _ = _probe(package_copy, env)
+    assert np.abs(reference - np.array(r["numpy"])).max() > 1e-3
+    np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-12)
+    assert hits == 0
+
+
+def test_no_writable_cache_folder_warns_and_runs(package_copy, tmp_path):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("")
+    # Every cache root is unusable: the package's __pycache__ is a file, the others lie under one.
+    (package_copy / "parachute_env" / "__pycache__").write_text("")
+    env = _env(package_copy, NUMBA_CACHE_DIR=str(blocker / "numba"), XDG_CACHE_HOME=str(blocker / "home"))
+    compiled, reference, hits, warned = _probe(package_copy, env)
+    np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-12)
+    assert hits == 0
+    assert len(warned) == 1 and "not cached" in warned[0] and "no writable cache folder" in warned[0]
