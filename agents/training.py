@@ -25,7 +25,12 @@ __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task",
            "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "REWARD_KEYS"]
 
 ALGOS = ("ppo", "sac")
-MODEL_FILE, NORM_FILE = "model.zip", "vecnormalize.pkl"
+MODEL_FILE, POLICY_FILE = "model.zip", "policy.json"
+#: The pickle of SB3's VecNormalize that older policy folders hold instead of POLICY_FILE: trusted-only.
+LEGACY_NORM_FILE = "vecnormalize.pkl"
+#: What a policy folder may hold (save_policy replaces only a folder of these).
+POLICY_ENTRIES = frozenset({MODEL_FILE, POLICY_FILE, LEGACY_NORM_FILE, "residual.json", "train_args.json",
+                            "evaluations.npz", "best_model.zip", "checkpoints"})
 _POLICIES = pathlib.Path(__file__).resolve().parent / "policies"
 #: The policy scripts/evaluate_agent.py uses by default (its train_args.json says how it was trained).
 DEFAULT_POLICY = _POLICIES / "ppo"
@@ -129,18 +134,120 @@ def check_env_id(env_id: str) -> str:
     return env_id
 
 
-def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action") -> pathlib.Path:
-    """Write ``model.zip``, ``vecnormalize.pkl`` (and ``residual.json`` for a residual policy)."""
-    import json
+def _box_record(space) -> dict:
+    return {"low": np.asarray(space.low, np.float64).tolist(), "high": np.asarray(space.high, np.float64).tolist(),
+            "dtype": np.dtype(space.dtype).name}
+
+
+def _box(record: dict):
+    dtype = np.dtype(record["dtype"])
+    return gym.spaces.Box(low=np.asarray(record["low"], dtype), high=np.asarray(record["high"], dtype), dtype=dtype)
+
+
+def policy_record(model, vecnorm) -> dict:
+    """What :data:`POLICY_FILE` holds, as plain numbers: the algorithm, the spaces and the
+    observation-normalisation statistics of ``vecnorm`` (float64 values, exact in JSON)."""
+    algo = type(model).__name__.lower()
+    if algo not in ALGOS:
+        raise ValueError(f"model must be one of {ALGOS}, got {type(model).__name__}")
+    rms, ret = vecnorm.obs_rms, vecnorm.ret_rms
+    return {"format": 1, "algo": algo, "observation_space": _box_record(model.observation_space),
+            "action_space": _box_record(model.action_space),
+            "normalization": {"norm_obs": bool(vecnorm.norm_obs), "obs_mean": np.asarray(rms.mean, np.float64).tolist(),
+                              "obs_var": np.asarray(rms.var, np.float64).tolist(), "obs_count": float(rms.count),
+                              "clip_obs": float(vecnorm.clip_obs), "epsilon": float(vecnorm.epsilon),
+                              "ret_mean": float(np.asarray(ret.mean)), "ret_var": float(np.asarray(ret.var)),
+                              "ret_count": float(ret.count), "clip_reward": float(vecnorm.clip_reward),
+                              "gamma": float(vecnorm.gamma)}}
+
+
+def check_policy_out(path) -> pathlib.Path:
+    """``path`` if :func:`save_policy` may write a policy folder there: it does not exist, or it is a
+    folder of only what a policy folder holds (it will be replaced whole); else a ValueError naming it."""
+    import tempfile
 
     path = pathlib.Path(path)
-    path.mkdir(parents=True, exist_ok=True)
-    model.save(path / MODEL_FILE)
-    vecnorm.save(str(path / NORM_FILE))
-    if residual_scale:
-        (path / "residual.json").write_text(json.dumps({"residual_scale": float(residual_scale),
-                                                        "residual_mode": residual_mode}))
+    if path.exists():
+        if not path.is_dir():
+            raise ValueError(f"policy folder {path} exists and is not a folder")
+        other = sorted(p.name for p in path.iterdir() if p.name not in POLICY_ENTRIES)
+        if other:
+            raise ValueError(f"policy folder {path} holds {other}, which are not part of a policy folder: "
+                             "saving replaces the folder whole, choose another one")
+    parent = path.resolve().parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=parent).close()
+    except OSError as exc:
+        raise ValueError(f"cannot write the policy folder {path}: {parent} is not writable ({exc})") from None
     return path
+
+
+def staging_folder(path) -> pathlib.Path:
+    """A fresh hidden folder beside ``path`` (same file system, so it can be renamed into place)."""
+    import tempfile
+
+    path = check_policy_out(path)
+    return pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.partial-", dir=path.resolve().parent))
+
+
+def replace_folder(staging, path) -> pathlib.Path:
+    """Put the complete folder ``staging`` in the place of ``path``: renames only, so ``path`` is
+    always either its old whole self or the new one (if the process dies between the two renames,
+    ``path`` is missing and its old contents wait beside it in a hidden ``.NAME.old-*`` folder)."""
+    import os
+    import shutil
+    import tempfile
+
+    path, staging = pathlib.Path(path), pathlib.Path(staging)
+    old = None
+    if path.exists():
+        check_policy_out(path)
+        old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.resolve().parent))
+        os.replace(path, old / path.name)
+    os.replace(staging, path)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return path
+
+
+def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
+                logs=None, train_args: dict | None = None) -> pathlib.Path:
+    """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
+    spaces and the observation-normalisation statistics, as numbers), ``residual.json`` for a
+    residual policy, ``train_args.json`` from ``train_args``, and the contents of the folder ``logs``
+    (the evaluation log and checkpoints :func:`train` wrote there), which is moved in.
+
+    Everything goes to a fresh folder beside ``path``, which then replaces ``path`` (renames only):
+    a reader finds the old policy or the new one, never a mix, and nothing of an older policy saved
+    to ``path`` (its residual.json, its evaluations.npz) survives. ``path`` must not exist or hold
+    only what a policy folder holds (:data:`POLICY_ENTRIES`), else ValueError.
+    """
+    import json
+    import shutil
+
+    if residual_scale:
+        finite_real("residual_scale", residual_scale, positive=True)
+        if residual_mode not in RESIDUAL_MODES:
+            raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
+    record = policy_record(model, vecnorm)
+    staging = staging_folder(path)
+    try:
+        if logs is not None:
+            for entry in sorted(pathlib.Path(logs).iterdir()):
+                shutil.move(str(entry), str(staging / entry.name))
+        model.save(staging / MODEL_FILE)
+        (staging / POLICY_FILE).write_text(json.dumps(record, indent=1))
+        if residual_scale:
+            (staging / "residual.json").write_text(json.dumps({"residual_scale": float(residual_scale),
+                                                               "residual_mode": residual_mode}))
+        if train_args is not None:
+            (staging / "train_args.json").write_text(json.dumps(train_args, indent=2))
+        replace_folder(staging, path)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return pathlib.Path(path)
 
 
 def policy_task(path) -> tuple[str, dict]:
@@ -179,36 +286,104 @@ def _same(a, b) -> bool:
         return a is b
 
 
-def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-v0") -> Callable[[np.ndarray], np.ndarray]:
+def _load_model_safely(file, record: dict):
+    """The SB3 model in ``file`` without unpickling anything. SB3's own ``load`` reads the weights with
+    ``torch.load(weights_only=True)`` but cloudpickle-loads every entry of the zip's ``data`` JSON
+    marked ``:serialized:`` (the policy class, the spaces, the schedules, buffers); here every such
+    entry is replaced (SB3's ``custom_objects``) by its value rebuilt from ``record``, by a
+    placeholder where only training uses it (schedules, buffer classes, train_freq: a loaded
+    policy is for inference, not for resuming training), or by None."""
+    import json
+    import zipfile
+
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+    from stable_baselines3.sac.policies import SACPolicy
+
+    algo = record.get("algo")
+    if algo not in ALGOS:
+        raise ValueError(f"{file.parent / POLICY_FILE}: algo must be one of {ALGOS}, got {algo!r}")
+    try:
+        with zipfile.ZipFile(file) as archive:
+            data = json.loads(archive.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"{file} is not a Stable-Baselines3 model ({exc})") from None
+    constant = lambda _progress: 0.0  # noqa: E731  (schedules: training only)
+    known = {"policy_class": ActorCriticPolicy if algo == "ppo" else SACPolicy,
+             "observation_space": _box(record["observation_space"]), "action_space": _box(record["action_space"]),
+             "lr_schedule": constant, "clip_range": constant, "rollout_buffer_class": RolloutBuffer,
+             "replay_buffer_class": ReplayBuffer, "train_freq": TrainFreq(1, TrainFrequencyUnit.STEP)}
+    custom = {k: known.get(k) for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v}
+    cls = PPO if algo == "ppo" else SAC
+    return cls.load(file, device="cpu", custom_objects=custom)
+
+
+def _load_model_trusted(file):
+    from stable_baselines3 import PPO, SAC
+
+    for cls in (PPO, SAC):
+        try:
+            return cls.load(file, device="cpu")
+        except (ValueError, KeyError, TypeError, AttributeError):
+            continue
+    raise ValueError(f"{file} is neither a PPO nor a SAC model")
+
+
+def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-v0", *,
+                trusted: bool = False) -> Callable[[np.ndarray], np.ndarray]:
     """A batched, deterministic policy ``obs (N, 14) -> actions (N, 2)`` from a folder written by
     :func:`save_policy`, normalising observations with the saved statistics; a residual policy
     flies the guidance of the task ``env_id`` with ``config``.
 
+    Loading a folder written by :func:`save_policy` unpickles nothing: the statistics are numbers in
+    ``policy.json`` and the model is rebuilt from its weights (:func:`_load_model_safely`). A folder
+    in the older format keeps the statistics in ``vecnormalize.pkl``, a pickle, which can run any
+    code when loaded: such a folder is trusted-only, loaded with ``trusted=True`` (and then through
+    SB3's own pickle-based ``load``), else refused with a ValueError;
+    ``scripts/convert_policy.py`` rewrites it in the safe format.
+
     Raises FileNotFoundError naming the missing file, and ValueError when the policy's spaces do not
     fit the env. (Whether the policy was trained for this task is :func:`config_mismatch`.)
     """
-    from stable_baselines3 import PPO, SAC
+    import json
+
     from stable_baselines3.common.vec_env import VecNormalize
 
     path = pathlib.Path(path)
-    for name in (MODEL_FILE, NORM_FILE):
-        if not (path / name).is_file():
-            raise FileNotFoundError(f"policy folder {path} has no {name}: train one with scripts/train_agent.py")
-    model = None
-    for cls in (PPO, SAC):
-        try:
-            model = cls.load(path / MODEL_FILE, device="cpu")
-            break
-        except (ValueError, KeyError, TypeError, AttributeError):
-            continue
-    if model is None:
-        raise ValueError(f"{path / MODEL_FILE} is neither a PPO nor a SAC model")
+    if not (path / MODEL_FILE).is_file():
+        raise FileNotFoundError(f"policy folder {path} has no {MODEL_FILE}: train one with scripts/train_agent.py")
+    if (path / POLICY_FILE).is_file():
+        record = json.loads((path / POLICY_FILE).read_text())
+        model = _load_model_safely(path / MODEL_FILE, record)
+    elif (path / LEGACY_NORM_FILE).is_file():
+        if not trusted:
+            raise ValueError(f"policy folder {path} keeps its statistics in {LEGACY_NORM_FILE}, a pickle, which can "
+                             "run arbitrary code when loaded: if you trust the folder, load it with trusted=True or "
+                             "convert it once with scripts/convert_policy.py")
+        record = None
+        model = _load_model_trusted(path / MODEL_FILE)
+    else:
+        raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with scripts/train_agent.py")
     env = make_vec_env(1, 0, config, env_id=env_id, training=False)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(f"the policy in {path} was trained for observations {model.observation_space} and "
                          f"actions {model.action_space}; this env has {env.observation_space} and "
                          f"{env.action_space}")
-    norm = VecNormalize.load(str(path / NORM_FILE), env.venv)
+    if record is None:
+        norm = VecNormalize.load(str(path / LEGACY_NORM_FILE), env.venv)
+    else:
+        norm = env
+        stats = record["normalization"]
+        norm.norm_obs = bool(stats["norm_obs"])
+        norm.obs_rms.mean = np.asarray(stats["obs_mean"], np.float64)
+        norm.obs_rms.var = np.asarray(stats["obs_var"], np.float64)
+        norm.obs_rms.count = float(stats["obs_count"])
+        norm.clip_obs, norm.epsilon = float(stats["clip_obs"]), float(stats["epsilon"])
+        if norm.obs_rms.mean.shape != env.observation_space.shape or norm.obs_rms.var.shape != env.observation_space.shape:
+            raise ValueError(f"{path / POLICY_FILE}: the normalisation statistics have shape "
+                             f"{norm.obs_rms.mean.shape}, the observations {env.observation_space.shape}")
     norm.training = False
     norm.norm_reward = False
 

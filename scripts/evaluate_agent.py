@@ -69,7 +69,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--plot", type=pathlib.Path, default=None, help="landing scatter PNG")
     ap.add_argument("--curve", type=pathlib.Path, default=None, help="training-curve PNG of the policy")
     ap.add_argument("--policy", type=pathlib.Path, default=None,
-                    help="policy folder (model.zip, vecnormalize.pkl); default: the one shipped for --env-id")
+                    help="policy folder (model.zip, policy.json); default: the one shipped for --env-id")
     ap.add_argument("--no-policy", action="store_true")
     ap.add_argument("--allow-config-mismatch", action="store_true",
                     help="evaluate a policy on a task config other than the one it was trained on")

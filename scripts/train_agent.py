@@ -3,8 +3,10 @@
     python scripts/train_agent.py --algo ppo --steps 2000000 --n-envs 64 --seed 0 --out policies/ppo
     python scripts/train_agent.py --algo sac --steps 300000 --n-envs 16 --tensorboard runs/
 
-Writes OUT/model.zip and OUT/vecnormalize.pkl (load with agents.training.load_policy), evaluation
-logs (OUT/evaluations.npz, the best model) and checkpoints. Every hyper-parameter is a flag; the
+Writes OUT/model.zip and OUT/policy.json (load with agents.training.load_policy), evaluation
+logs (OUT/evaluations.npz, the best model), checkpoints and OUT/train_args.json. The run writes into
+a hidden folder beside OUT, which replaces OUT whole at the end: an interrupted run leaves OUT as it
+was, and nothing of an older run in OUT survives a new one. Every hyper-parameter is a flag; the
 ones not given keep Stable-Baselines3's defaults.
 """
 
@@ -14,11 +16,12 @@ import argparse
 import json
 import pathlib
 import shlex
+import shutil
 import sys
 import time
 
 import parachute_env
-from agents.training import ALGOS, save_policy, train
+from agents.training import ALGOS, check_policy_out, save_policy, staging_folder, train
 
 
 def main(argv=None):
@@ -73,6 +76,10 @@ def main(argv=None):
         ap.error(f"--residual-mode {args.residual_mode} needs --residual-scale > 0")
     if args.reward == "env" and args.reward_effort_cost:
         ap.error("--reward-effort-cost shapes the landing reward: give --reward landing")
+    try:
+        check_policy_out(args.out)
+    except ValueError as exc:
+        ap.error(f"--out: {exc}")
     names = ["learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "clip_range", "gae_lambda",
              "buffer_size", "learning_starts", "tau", "train_freq", "gradient_steps"]
     hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
@@ -81,20 +88,24 @@ def main(argv=None):
     if args.log_std_init is not None:
         hp.setdefault("policy_kwargs", {})["log_std_init"] = float(args.log_std_init)
     start = time.perf_counter()
-    model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, env_id=args.env_id, hyperparams=hp, out_dir=args.out,
-                           config=args.env_config, residual_scale=args.residual_scale,
-                           residual_mode=args.residual_mode, reward=args.reward,
-                           reward_effort_cost=args.reward_effort_cost,
-                           eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
-                           checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
-                           progress_bar=not args.no_progress)
-    save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode)
-    record = {k: str(v) for k, v in vars(args).items()}
-    record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
-    record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
-    record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
-    (args.out / "train_args.json").write_text(json.dumps(record, indent=2))
-    print(f"saved {args.out / 'model.zip'} and {args.out / 'vecnormalize.pkl'}")
+    logs = staging_folder(args.out)  # the evaluation log and checkpoints, moved into OUT with the policy
+    try:
+        model, vecnorm = train(args.algo, args.steps, n_envs=args.n_envs, seed=args.seed, env_id=args.env_id,
+                               hyperparams=hp, out_dir=logs, config=args.env_config,
+                               residual_scale=args.residual_scale, residual_mode=args.residual_mode,
+                               reward=args.reward, reward_effort_cost=args.reward_effort_cost,
+                               eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
+                               checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
+                               progress_bar=not args.no_progress)
+        record = {k: str(v) for k, v in vars(args).items()}
+        record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
+        record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
+        record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
+        save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
+                    logs=logs, train_args=record)
+    finally:
+        shutil.rmtree(logs, ignore_errors=True)
+    print(f"saved {args.out / 'model.zip'} and {args.out / 'policy.json'}")
     return model
 
 

@@ -1,5 +1,7 @@
 """Training smoke tests: the SB3 stack on the batched physics, saving and loading a policy."""
 
+import pathlib
+
 import numpy as np
 import pytest
 
@@ -156,3 +158,123 @@ def test_residual_over_landing_reward_charges_the_env_action():
         assert not done.any()
         np.testing.assert_allclose(rew, -c * np.sum(g ** 2, axis=1), rtol=1e-5)
         assert np.sum(g ** 2) > 0  # the guidance does steer: the check is not 0 == 0
+
+
+# --- policy folders: written whole, loaded without unpickling ------------------------------------
+
+_TINY = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+
+
+@pytest.fixture(scope="module")
+def tiny_policies():
+    """Two small PPO policies with their (training) VecNormalize."""
+    return [train("ppo", 128, n_envs=2, seed=s, hyperparams=_TINY) for s in (11, 12)]
+
+
+def _obs(n=64, seed=0):
+    obs = np.random.default_rng(seed).uniform(-2, 2, (n, 14)).astype(np.float32)
+    obs[:, 11] = 30.0
+    return obs
+
+
+def _raw_actions(model, vecnorm, obs):
+    """What the in-memory model does: SB3's own normalisation and predict, clipped to the box."""
+    a, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
+    return np.asarray(a, np.float32)
+
+
+def test_resave_into_a_folder_leaves_nothing_of_the_older_policy(tmp_path, tiny_policies):
+    (m1, v1), (m2, v2) = tiny_policies
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    np.savez(logs / "evaluations.npz", timesteps=np.arange(3))
+    folder = tmp_path / "policy"
+    save_policy(m1, v1, folder, residual_scale=0.5, residual_mode="aim", logs=logs, train_args={"seed": 11})
+    assert {p.name for p in folder.iterdir()} == {"model.zip", "policy.json", "residual.json", "evaluations.npz",
+                                                   "train_args.json"}
+    assert not logs.exists() or not any(logs.iterdir())
+    save_policy(m2, v2, folder)  # a plain policy, retrained into the same folder
+    assert {p.name for p in folder.iterdir()} == {"model.zip", "policy.json"}
+    obs = _obs()
+    np.testing.assert_array_equal(load_policy(folder)(obs), _raw_actions(m2, v2, obs))
+    assert not np.array_equal(_raw_actions(m1, v1, obs), _raw_actions(m2, v2, obs))  # the check can fail
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["logs", "policy"]  # no staging folder left
+
+
+def test_interrupted_save_keeps_the_old_policy_whole(tmp_path, tiny_policies, monkeypatch):
+    (m1, v1), (m2, v2) = tiny_policies
+    save_policy(m1, v1, tmp_path / "policy", residual_scale=0.5)
+    before = {p.name: p.read_bytes() for p in (tmp_path / "policy").iterdir()}
+
+    import agents.training as training
+
+    def interrupted(path, *_a, **_k):
+        pathlib.Path(path).write_text("half a zip")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(training, "policy_record", lambda *a: {"format": 1, "algo": "ppo"})
+    monkeypatch.setattr(m2, "save", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        save_policy(m2, v2, tmp_path / "policy")
+    assert {p.name: p.read_bytes() for p in (tmp_path / "policy").iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir()] == ["policy"]
+
+
+def test_save_refuses_a_folder_that_is_not_a_policy_folder(tmp_path, tiny_policies):
+    (m1, v1), _ = tiny_policies
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match=r"notes.txt"):
+        save_policy(m1, v1, tmp_path)
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_loading_a_saved_policy_unpickles_nothing(tmp_path, tiny_policies, monkeypatch):
+    import pickle
+
+    import cloudpickle
+
+    (m1, v1), _ = tiny_policies
+    save_policy(m1, v1, tmp_path)
+
+    def refuse(*_a, **_k):
+        raise AssertionError("unpickled")
+
+    for module, name in ((pickle, "load"), (pickle, "loads"), (cloudpickle, "load"), (cloudpickle, "loads")):
+        monkeypatch.setattr(module, name, refuse)
+    obs = _obs()
+    np.testing.assert_array_equal(load_policy(tmp_path)(obs), _raw_actions(m1, v1, obs))
+
+
+def test_legacy_pickle_folder_is_trusted_only_and_converts_to_identical_actions(tmp_path, tiny_policies):
+    import importlib.util
+
+    (m1, v1), _ = tiny_policies
+    m1.save(tmp_path / "model.zip")
+    v1.save(str(tmp_path / "vecnormalize.pkl"))  # the older format
+    with pytest.raises(ValueError, match="vecnormalize.pkl, a pickle"):
+        load_policy(tmp_path)
+    obs = _obs()
+    trusted = load_policy(tmp_path, trusted=True)(obs)
+    np.testing.assert_array_equal(trusted, _raw_actions(m1, v1, obs))
+
+    spec = importlib.util.spec_from_file_location("convert_policy", pathlib.Path(__file__).parents[1] / "scripts"
+                                                  / "convert_policy.py")
+    convert = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(convert)
+    assert convert.main([str(tmp_path)]) == {str(tmp_path): "converted"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip", "policy.json"]
+    np.testing.assert_array_equal(load_policy(tmp_path)(obs), trusted)
+    assert convert.main([str(tmp_path)]) == {str(tmp_path): "already converted"}
+
+
+@pytest.mark.parametrize("name", ["ppo", "ppo-gusty"])
+def test_shipped_policies_are_safe_and_act_as_before_conversion(name):
+    """tests/data/shipped_policy_actions.npz: observations from rollouts and the actions the
+    shipped policies took on them when loaded from their vecnormalize.pkl, before the conversion."""
+    from agents.training import DEFAULT_POLICY, policy_task
+
+    folder = DEFAULT_POLICY.parent / name
+    assert not (folder / "vecnormalize.pkl").exists()
+    env_id, cfg = policy_task(folder)
+    ref = np.load(pathlib.Path(__file__).parent / "data" / "shipped_policy_actions.npz")
+    np.testing.assert_array_equal(load_policy(folder, config=cfg, env_id=env_id)(ref[name + "_obs"]), ref[name])
