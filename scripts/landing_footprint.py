@@ -5,9 +5,13 @@
     python scripts/landing_footprint.py --samples 100000000 --seed 1 --scheduler tcp://scheduler-host:8786 --streaming \\
         --theta0-deg 0 10 --omega 0.4817 --cnalpha-normal 0.552 0.03
 
-Writes OUT.npz (landings unless --streaming, counts, histogram, summary, chunk metadata), OUT.csv
-(the summary: counts by outcome, mean, covariance, CEP50/90, ellipses) and OUT.png (the ground
-density, CEP circles and 1-2-3 sigma ellipses).
+Writes OUT.npz (landings unless --streaming, counts, histogram, summary, chunk metadata), OUT.png
+(the ground density, CEP circles and 1-2-3 sigma ellipses) and OUT.csv (the summary: counts by
+outcome, mean, covariance, CEP50/90, ellipses); the suffixes are appended to OUT (``--out run.a``
+writes run.a.npz, ...). They are written under temporary names and renamed into place at the end,
+the summary OUT.csv last (an older OUT.csv is removed first): an OUT.csv stands beside a complete
+set of its run, and an interrupted run leaves the previous outputs as they were. An --out that
+cannot be written is refused before the computation.
 
 --scheduler: ``none`` (this process, the default), ``local:K`` (a LocalCluster of K single-threaded
 worker processes started here), or the address of a running Dask scheduler, whose workers must
@@ -24,6 +28,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from parachute_env._outputs import OutputSet, writable_or_error
 from stochastic.beta import BetaLaw
 from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, landing_footprint, local_cluster,
                                   plot_footprint)
@@ -80,7 +85,26 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--max-time", type=float)
     p.add_argument("--out", default="footprint", help="output stem: OUT.npz, OUT.csv, OUT.png")
     p.add_argument("--no-progress", action="store_true")
-    return p.parse_args(argv)
+    a = p.parse_args(argv)
+    writable_or_error(p, "--out", output_paths(a.out)["csv"])
+    return a
+
+
+def output_paths(out) -> dict:
+    """The files of output stem ``out``: its name with .npz, .png, .csv appended (not substituted, so
+    that stems differing only after a dot do not share files)."""
+    return {ext: Path(f"{out}.{ext}") for ext in ("npz", "png", "csv")}
+
+
+def write_outputs(fp, out) -> dict:
+    """OUT.npz, OUT.png, then the summary OUT.csv, each appearing whole (parachute_env._outputs)."""
+    paths = output_paths(out)
+    with OutputSet() as outputs:
+        fp.save_npz(outputs.path(paths["npz"]))
+        plot_footprint(fp).savefig(outputs.path(paths["png"]), dpi=120)
+        write_csv(fp, outputs.path(paths["csv"], summary=True))
+        outputs.commit()
+    return paths
 
 
 def _client(scheduler: str):
@@ -147,16 +171,12 @@ def main(argv=None):
             client.close()
         if cluster is not None:
             cluster.close()
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fp.save_npz(out.with_suffix(".npz"))
-    write_csv(fp, out.with_suffix(".csv"))
-    plot_footprint(fp).savefig(out.with_suffix(".png"), dpi=120)
+    paths = write_outputs(fp, a.out)
     s = fp.summary
     print(f"{fp.n_samples} drops in {fp.wall_s:.1f} s ({fp.n_samples / fp.wall_s:.0f}/s): {fp.counts}")
     print(f"mean ({s.mean[0]:.4f}, {s.mean[1]:.4f})  std ({s.std[0]:.4f}, {s.std[1]:.4f})  "
           f"CEP50 {s.cep50:.4f}  CEP90 {s.cep90:.4f}  (+/- {s.cep_resolution:.2g})")
-    print(f"wrote {out.with_suffix('.npz')}, .csv, .png")
+    print(f"wrote {paths['npz']}, .png, .csv")
     return fp
 
 

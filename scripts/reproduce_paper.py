@@ -5,6 +5,9 @@ beside the paper's claim, and the distance of each density method from a Monte C
 draws at every plotted altitude) into DIR. ``--quick`` runs everything on small samples (a smoke
 test, not a reproduction). The paper gives no theta0 intervals and no Fig. 8 spreads; the choices
 are the options below, and the report states them.
+
+The outputs appear together at the end of the run (written under temporary names, then renamed,
+report.md last): an interrupted run leaves DIR as it was. An unwritable DIR is refused up front.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import time
 import numpy as np
 
 from parachute_env import GlideParams
+from parachute_env._outputs import OutputSet, writable_or_error
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import cross_levels, descend
 from parachute_env.stability import lateral_eigenvalues, longitudinal_eigenvalues, stability_boundary
@@ -110,14 +114,25 @@ def main(argv=None) -> dict:
     if args.quick:
         args.mc, args.mc_moments, args.n_theta0, args.n_liouville, args.n_omega = 20_000, 5_000, 201, 101, 8
         args.mc_group = 5_000
+    writable_or_error(ap, "--out", args.out, folder=True)
     out = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    # Every output is written under a temporary name and renamed into place at the end, report.md
+    # last (an older results.json and report.md are removed first): an interrupted run leaves the
+    # previous outputs as they were, never new figures beside an old report.
+    outputs = OutputSet()
+    try:
+        return _run(args, out, outputs)
+    finally:
+        outputs.discard()
+
+
+def _run(args, out, outputs) -> dict:
     progress = Progress(10)
     results: dict = {"settings": {k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in vars(args).items()}}
     figures: dict = {}
 
     def save(name, fig):
-        fig.savefig(out / f"{name}.png", dpi=110)
+        fig.savefig(outputs.path(out / f"{name}.png"), dpi=110)
         figures[name] = f"{name}.png"
         import matplotlib.pyplot as plt
 
@@ -236,8 +251,9 @@ def main(argv=None) -> dict:
     results["group"]["paper_shear_from_z0"] = {"status": int(lit.status[0]), "t": float(lit.t_land[0])}
     progress(f"Sec. VI: group drop (Figs. 8a-c), {args.mc_group} Monte Carlo drops per case")
 
-    (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
-    (out / "report.md").write_text(report(results, figures))
+    outputs.path(out / "results.json", summary=True).write_text(json.dumps(results, indent=2, default=float))
+    outputs.path(out / "report.md", summary=True).write_text(report(results, figures))
+    outputs.commit()
     progress(f"wrote {out / 'results.json'} and {out / 'report.md'}")
     return results
 

@@ -132,3 +132,77 @@ def test_evaluate_agent_by_wind_omega():
     for name in out:
         rows = out[name]["by_wind_omega"]
         assert len(rows) == 2 and sum(r["episodes"] for r in rows) == 8
+
+
+# --- outputs appear whole or not at all -------------------------------------------------------------
+
+_FOOTPRINT = ["--samples", "200", "--seed", "1", "--chunk-size", "100", "--no-progress"]
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(pathlib.Path(folder).iterdir())}
+
+
+def test_footprint_stems_differing_after_a_dot_do_not_share_files(tmp_path):
+    fa = load("landing_footprint").main([*_FOOTPRINT, "--out", str(tmp_path / "run.a")])
+    load("landing_footprint").main([*_FOOTPRINT, "--seed", "2", "--out", str(tmp_path / "run.b")])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.a.csv", "run.a.npz", "run.a.png",
+                                                          "run.b.csv", "run.b.npz", "run.b.png"]
+    with np.load(tmp_path / "run.a.npz") as saved:
+        np.testing.assert_array_equal(saved["x"], fa.x)
+
+
+@pytest.mark.parametrize("fail_in", ["plot_footprint", "write_csv"])
+def test_interrupted_footprint_leaves_the_previous_outputs(tmp_path, monkeypatch, fail_in):
+    load("landing_footprint").main([*_FOOTPRINT, "--out", str(tmp_path / "run")])
+    before = _snapshot(tmp_path)
+    mod = load("landing_footprint")
+    real = getattr(mod, fail_in)
+
+    def interrupted(*args, **kwargs):
+        if fail_in == "write_csv":
+            real(*args, **kwargs)  # the summary is written, then the run is stopped
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mod, fail_in, interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        mod.main([*_FOOTPRINT, "--seed", "9", "--out", str(tmp_path / "run")])
+    assert _snapshot(tmp_path) == before  # the old set, whole; no temporary file left
+
+
+def test_unwritable_out_is_refused_before_the_computation(tmp_path, monkeypatch, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    mod = load("landing_footprint")
+    monkeypatch.setattr(mod, "landing_footprint", lambda *a, **k: pytest.fail("computed before refusing"))
+    with pytest.raises(SystemExit):
+        mod.main([*_FOOTPRINT, "--out", str(blocker / "run")])
+    assert f"--out {blocker / 'run.csv'}: cannot write there" in capsys.readouterr().err
+    rep = load("reproduce_paper")
+    monkeypatch.setattr(rep, "model_results", lambda: pytest.fail("computed before refusing"))
+    with pytest.raises(SystemExit):
+        rep.main(["--out", str(blocker), "--quick"])
+    assert f"--out {blocker}: cannot write there" in capsys.readouterr().err
+
+
+def test_interrupted_reproduce_paper_leaves_the_previous_outputs(tmp_path, monkeypatch):
+    old = {"fig2a.png": b"old figure", "results.json": b"{}", "report.md": b"old report"}
+    for name, data in old.items():
+        (tmp_path / name).write_bytes(data)
+    mod = load("reproduce_paper")
+
+    def interrupted(*_a, **_k):  # after Figs. 2 and 3 were drawn
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mod, "theta_curves", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        mod.main(["--out", str(tmp_path), "--quick"])
+    assert _snapshot(tmp_path) == old
+
+
+def test_train_agent_refuses_an_out_folder_it_would_clobber(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("mine")
+    mod = load("train_agent")
+    with pytest.raises(SystemExit):
+        mod.main(["--steps", "64", "--out", str(tmp_path)])
+    assert "--out: policy folder" in capsys.readouterr().err and (tmp_path / "notes.txt").read_text() == "mine"
