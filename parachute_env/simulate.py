@@ -25,13 +25,16 @@ from .params import GlideParams
 from .wind import kernel_spec
 
 __all__ = ["Status", "Descent", "LevelCrossings", "integrate", "descend", "advance", "cross_levels",
-           "DEFAULT_THETA_LIMIT", "DEFAULT_DIVERGENCE_LIMIT"]
+           "DEFAULT_THETA_LIMIT", "DEFAULT_DIVERGENCE_LIMIT", "MAX_STEPS"]
 
 #: |theta| at which a trajectory is stopped as SINGULAR: the 3-2-1 Euler angles are singular at
 #: +/- 90 deg (dphi/dt and dpsi/dt carry 1 / cos(theta)).
 DEFAULT_THETA_LIMIT = math.radians(89.0)
 #: |u|, |v|, |w|, |p| or |q| beyond this (steady glide: speed 1, no rates) counts as divergence.
 DEFAULT_DIVERGENCE_LIMIT = 100.0
+#: Most RK4 steps one call may take per trajectory (max_time / dt, t_end / dt, n_steps): more is
+#: a mistake in the arguments (dt = 1e-300, max_time = 1e20), not an integration.
+MAX_STEPS = 10**9
 #: Batches smaller than this run on the calling thread: for a handful of trajectories, waking the
 #: thread pool costs more than the integration (measured: 8 ms against 0.6 ms for one descent).
 SERIAL_BELOW = 64
@@ -103,6 +106,15 @@ class Descent(Outcomes):
 
 def _positive(name: str, value) -> float:
     return _finite_number(name, value, positive=True)
+
+
+def _step_count(name: str, duration: float, dt: float, note: str = "") -> int:
+    """ceil(duration / dt) steps, or a ValueError naming ``name`` and dt when that exceeds MAX_STEPS."""
+    steps = duration / dt
+    if not steps <= MAX_STEPS:
+        raise ValueError(f"{name} / dt = {duration:g} / {dt:g} = {steps:.3g} steps, more than MAX_STEPS = "
+                         f"{MAX_STEPS:.0e}: raise dt or lower {name}{note}")
+    return int(math.ceil(steps - 1e-9))
 
 
 def _params_rows(params, n: int) -> np.ndarray:
@@ -288,7 +300,13 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
     whole_number("n_steps", n_steps, 0)
     n_steps = int(n_steps)
+    if n_steps > MAX_STEPS:
+        raise ValueError(f"n_steps must be <= MAX_STEPS = {MAX_STEPS:.0e}, got {n_steps}")
+    if np.iscomplexobj(t):
+        raise ValueError("t must be real")
     T = np.ascontiguousarray(np.broadcast_to(np.asarray(t, dtype=np.float64), (N,)))
+    if not np.all(np.isfinite(T)):
+        raise ValueError(f"t must be finite, got {t!r}")
     if control is None:
         control = np.zeros((N, 2))
     else:
@@ -359,10 +377,12 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
         raise ValueError(f"every start must be above the ground (z1 < z_ground = {z_ground}); "
                          f"{int(np.count_nonzero(X[:, Z1] >= z_ground))} are not")
     dt = _positive("dt", dt)
+    note = ""
     if max_time is None:
         max_time = 5.0 * (z_ground - float(X[:, Z1].min())) / math.cos(float(P[:, 4].max()))
+        note = f" (its default 5 (z_ground - z1(0)) / cos(alpha0) follows z_ground = {z_ground:g})"
     max_time = _positive("max_time", max_time)
-    n_steps = int(math.ceil(max_time / dt - 1e-9))
+    n_steps = _step_count("max_time", max_time, dt, note)
     X_out, T_out, status, mat = advance(X, 0.0, params, wind, dt=dt, n_steps=n_steps, z_ground=z_ground,
                                         theta_limit=theta_limit, phi_limit=phi_limit,
                                         divergence_limit=divergence_limit, backend=backend)
@@ -393,7 +413,7 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
     divergence_limit = _positive("divergence_limit", divergence_limit)
     whole_number("record_every", record_every, 1)
     record_every = int(record_every)
-    n_steps = max(1, int(math.ceil(t_end / dt - 1e-9)))
+    n_steps = max(1, _step_count("t_end", t_end, dt))
     h = t_end / n_steps
     n_rec = n_steps // record_every + 1
     t = float(t0) + h * record_every * np.arange(n_rec)
@@ -565,13 +585,16 @@ def cross_levels(x0, levels, params: GlideParams | None = None, wind=None, *, dt
     X, _ = _as_batch(x0)
     levels = _check_levels(levels, float(X[:, Z1].max()))
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
-    fields = tuple(range(N_STATES)) if fields is None else tuple(int(f) for f in fields)
+    if fields is None:
+        fields = tuple(range(N_STATES))
+    else:
+        fields = tuple(whole_number(f"fields[{k}]", f, 0) for k, f in enumerate(fields))
     if not fields or any(not 0 <= f < N_STATES for f in fields):
         raise ValueError(f"fields must be state indices in [0, 11), got {fields}")
     dt = _positive("dt", dt)
     if max_time is None:
         max_time = 5.0 * (levels[-1] - float(X[:, Z1].min())) / math.cos(params.alpha0)
-    n_steps = int(math.ceil(_positive("max_time", max_time) / dt - 1e-9))
+    n_steps = _step_count("max_time", _positive("max_time", max_time), dt)
     N = X.shape[0]
     winds = _WindBatch(wind, N)
     if winds.per_trajectory:

@@ -92,8 +92,18 @@ def _real_or_complex(a) -> np.ndarray:
     return a.astype(complex) if np.iscomplexobj(a) else a.astype(float)
 
 
+#: Largest |phase| (rad) of the periodic winds. The compiled sine reduces its argument exactly only
+#: for |argument| below about 2e8 (parachute_env._math), and beyond ~1e16 a float64 holds no
+#: fraction of a period at all; reduce a larger phase modulo 2 pi first.
+MAX_PHASE = 1e6
+
+
 def _finite(cls_name: str, **values: float) -> tuple[float, ...]:
-    return tuple(finite_real(f"{cls_name}: {name}", value) for name, value in values.items())
+    out = tuple(finite_real(f"{cls_name}: {name}", value) for name, value in values.items())
+    if "phase" in values and abs(out[list(values).index("phase")]) > MAX_PHASE:
+        raise ValueError(f"{cls_name}: |phase| must be <= MAX_PHASE = {MAX_PHASE:g} rad (reduce it modulo 2 pi), "
+                         f"got {out[list(values).index('phase')]:g}")
+    return out
 
 
 @dataclasses.dataclass(frozen=True)

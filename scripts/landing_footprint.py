@@ -29,6 +29,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from parachute_env._outputs import OutputSet, writable_or_error
+from parachute_env._validate import whole_number
 from stochastic.beta import BetaLaw
 from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, landing_footprint, local_cluster,
                                   plot_footprint)
@@ -86,6 +87,14 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--out", default="footprint", help="output stem: OUT.npz, OUT.csv, OUT.png")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
+    # Bad values are argparse errors naming the option, before any computation.
+    try:
+        whole_number("--samples", a.samples, 1)
+        whole_number("--chunk-size", a.chunk_size, 1)
+        whole_number("--bins", a.bins, 1)
+        build_inputs(a)
+    except ValueError as exc:
+        p.error(str(exc))
     writable_or_error(p, "--out", output_paths(a.out)["csv"])
     return a
 

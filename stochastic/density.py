@@ -158,6 +158,20 @@ def _edges(values: np.ndarray, n_bins: int) -> np.ndarray:
     return np.linspace(lo - pad, hi + pad, n_bins + 1)
 
 
+def _check_edges(k: int, e) -> np.ndarray:
+    """Bin edges of level k: at least two finite real values, strictly increasing (else bins of
+    negative width give negative masses, and NaN edges NaN ones)."""
+    e = np.asarray(e)
+    if e.ndim != 1 or e.size < 2 or not np.isrealobj(e) or e.dtype == bool or not np.issubdtype(e.dtype, np.number):
+        raise ValueError(f"edges[{k}] must be a 1-D array of at least 2 real numbers, got {e!r}")
+    e = e.astype(np.float64)
+    if not np.all(np.isfinite(e)):
+        raise ValueError(f"edges[{k}] must be finite, got {e}")
+    if not np.all(np.diff(e) > 0):
+        raise ValueError(f"edges[{k}] must be strictly increasing, got {e}")
+    return e
+
+
 def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = None, wind=None,
                   method: str = "exact", *, n_theta0: int = 801, n_samples: int = 1_000_000, seed: int = 0,
                   n_bins: int = 80, edges=None, dt: float = 0.05, z_ground: float = 60.0,
@@ -198,8 +212,10 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     K = levels.size
     for name, v in (("n_theta0", n_theta0), ("n_samples", n_samples), ("n_bins", n_bins)):
         whole_number(name, v, 2)
-    if edges is not None and len(edges) != K:
-        raise ValueError(f"edges must hold one array per level ({K}), got {len(edges)}")
+    if edges is not None:
+        if len(edges) != K:
+            raise ValueError(f"edges must hold one array per level ({K}), got {len(edges)}")
+        edges = [_check_edges(k, e) for k, e in enumerate(edges)]
     extra: dict = {}
 
     if rollouts is not None:

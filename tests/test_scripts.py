@@ -206,3 +206,19 @@ def test_train_agent_refuses_an_out_folder_it_would_clobber(tmp_path, capsys):
     with pytest.raises(SystemExit):
         mod.main(["--steps", "64", "--out", str(tmp_path)])
     assert "--out: policy folder" in capsys.readouterr().err and (tmp_path / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--samples", "0"], "--samples must be an integer >= 1, got 0"),
+    (["--dt", "-1"], "dt must be > 0, got -1.0"),
+    (["--z-ground", "nan"], "z_ground must be finite, got nan"),
+    (["--theta0-deg", "0", "95"], "theta0 must have its support inside (-pi/2, pi/2)"),
+])
+def test_footprint_cli_value_errors_are_argparse_messages(args, message, capsys):
+    base = {"--samples": "10", "--seed": "1"}
+    for flag, value in zip(args[::2], args[1::2]):
+        base.pop(flag, None)
+    argv = [*sum(([k, v] for k, v in base.items()), []), *args]
+    with pytest.raises(SystemExit) as exc:
+        load("landing_footprint").parse(argv)
+    assert exc.value.code == 2 and message in capsys.readouterr().err

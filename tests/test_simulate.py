@@ -215,3 +215,37 @@ def test_unstable_parachute_saturates_and_lands():
     amp = np.rad2deg(r.max_abs_theta)
     assert amp[0] > 5.0 * 5  # grown from 5 deg
     assert np.all((amp[1:3] > 70.0) & (amp[1:3] < 76.0))
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"dt": 1e-300}, r"max_time / dt = .* more than MAX_STEPS"),
+    ({"max_time": 1e20}, r"max_time / dt = 1e\+20 / 0.05 = 2e\+21 steps"),
+    ({"z_ground": 1e300}, r"z_ground = 1e\+300"),
+])
+def test_step_counts_beyond_reason_are_named_errors(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        descend(initial_state(0.1), **kwargs)
+    if "z_ground" not in kwargs:
+        with pytest.raises(ValueError, match="MAX_STEPS"):
+            integrate(initial_state(0.1), kwargs.get("max_time", 1.0), dt=kwargs.get("dt", 0.05))
+
+
+def test_advance_refuses_a_time_that_is_not_a_finite_real():
+    from parachute_env.simulate import advance
+
+    x = initial_state(np.array([0.1]))
+    for t in (np.nan, np.inf, [np.nan]):
+        with pytest.raises(ValueError, match="t must be finite"):
+            advance(x, t)
+    with pytest.raises(ValueError, match="t must be real"):
+        advance(x, 1j)
+    with pytest.raises(ValueError, match="n_steps must be <= MAX_STEPS"):
+        advance(x, 0.0, n_steps=10**12)
+
+
+@pytest.mark.parametrize("fields", [[5.7], [True], [np.nan]])
+def test_cross_levels_refuses_fields_that_are_not_whole_indices(fields):
+    from parachute_env.simulate import cross_levels
+
+    with pytest.raises(ValueError, match=r"fields\[0\] must be an integer"):
+        cross_levels(initial_state(0.1), [10.0], fields=fields)

@@ -161,3 +161,15 @@ def test_bad_input_names_the_argument(kwargs, match):
     if "method" not in kwargs:
         with pytest.raises(ValueError, match=match):
             theta_moments(**args)
+
+
+@pytest.mark.parametrize("bad,message", [
+    ([0.1, 0.05, 0.2], "must be strictly increasing"),
+    ([0.0, np.nan, 0.2], "must be finite"),
+    ([0.1], "must be a 1-D array of at least 2 real numbers"),
+    ([True, False], "must be a 1-D array of at least 2 real numbers"),
+])
+def test_theta_density_refuses_bad_edges(bad, message):
+    with pytest.raises(ValueError, match=r"edges\[1\] " + message):
+        theta_density([20.0, 40.0], SMALL, 2, 2, method="monte_carlo", n_samples=1000,
+                      edges=[np.linspace(-0.05, 0.2, 5), bad])

@@ -57,3 +57,14 @@ def test_custom_wind_returning_nan_is_caught():
         evaluate_wind(bad, np.zeros(3), np.zeros(3), 0.0)
     with pytest.raises(ValueError, match="must return"):
         evaluate_wind(lambda x1, z1, t: 1.0, np.zeros(3), np.zeros(3), 0.0)
+
+
+@pytest.mark.parametrize("cls", [AltitudePeriodicWind, TimePeriodicWind])
+def test_phase_beyond_the_compiled_sine_range_is_refused(cls):
+    from parachute_env.wind import MAX_PHASE
+
+    assert MAX_PHASE == 1e6
+    for phase in (1e20, -2e6):
+        with pytest.raises(ValueError, match=r"\|phase\| must be <= MAX_PHASE"):
+            cls(phase=phase)
+    assert cls(phase=-1e6).phase == -1e6  # the bound itself is allowed
