@@ -47,7 +47,7 @@ import math
 import numpy as np
 
 from parachute_env._validate import finite_real, whole_number
-from parachute_env.envs._task import LANDED, RUNNING, GlideTask, make_config
+from parachute_env.envs._task import LANDED, GlideTask, make_config
 
 from .heuristic import GuidanceController
 
@@ -226,27 +226,12 @@ class Planner:
         src = np.repeat(rows, K)
         sim = self._sim(src.size)
         sim.copy_rows(task, src)
-        obs = sim.observe().astype(np.float64)
-        cost = np.full(src.size, np.inf)
-        err = np.zeros((src.size, 2))
-        alive = np.ones(src.size, dtype=bool)
-        for _ in range(max_steps):
-            res = sim.step(self._fly(obs, offsets))
-            self.rollout_steps += int(alive.sum())
-            ended = res.terminated & alive
-            if ended.any():
-                i = np.flatnonzero(ended)
-                err[i] = sim.X[i][:, [3, 4]] - sim.target[i]
-                cost[i] = sim.dist[i] + np.where(res.reason[i] == LANDED, 0.0, self.failure_cost)
-                alive &= ~ended
-                if not alive.any():
-                    break
-            obs = res.obs.astype(np.float64)
-        # Still flying at the time limit: a failure.
-        i = np.flatnonzero(alive)
-        cost[i] = sim.dist[i] + self.failure_cost
+        reason, point, dist, steps = sim.fly(lambda obs: self._fly(obs.astype(np.float64), offsets), max_steps)
+        # A rollout still flying at the time limit, or ended any other way than landing, failed.
+        cost = dist + np.where(reason == LANDED, 0.0, self.failure_cost)
+        self.rollout_steps += steps
         self.rollouts += src.size
-        return cost, err
+        return cost, point - sim.target
 
     def compute_per_decision(self) -> dict:
         """Average closed-loop rollouts and control steps (each ``control_dt / substep_dt`` RK4

@@ -402,20 +402,34 @@ class GlideTask:
                                                   if key in ("params", "control_authority")})
         self.dist[idx] = self._distance(idx)
         probe.copy_rows(self, idx)
-        obs = probe.observe()
-        alive = np.ones(k, dtype=bool)
-        landed = np.zeros(k, dtype=bool)
-        point = np.empty((k, 2))
-        for _ in range(self.cfg["max_episode_steps"]):
-            res = probe.step(probe._guidance(obs))
+        reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
+        landed = reason == LANDED
+        self.target[idx[landed]] = point[landed]
+
+    def fly(self, controller, max_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Step every parachute under ``controller(obs (n, N_OBS)) -> actions (n, 2)`` until its
+        episode ends, at most ``max_steps`` control steps. Returns each parachute's end reason
+        (RUNNING if it did not end), its horizontal position and distance to the target at the
+        end, and the control steps flown by all parachutes together (the rollouts of a planner,
+        the probes of reachable targets)."""
+        reason = np.full(self.n, RUNNING, dtype=np.int64)
+        point = np.empty((self.n, 2))
+        alive = np.ones(self.n, dtype=bool)
+        steps = 0
+        obs = self.observe()
+        for _ in range(max_steps):
+            res = self.step(controller(obs))
+            steps += int(alive.sum())
             ended = res.terminated & alive
-            point[ended] = probe.X[ended][:, [X1, Y1]]
-            landed |= ended & (res.reason == LANDED)
+            reason[ended] = res.reason[ended]
+            point[ended] = self.X[ended][:, [X1, Y1]]
             alive &= ~ended
             if not alive.any():
                 break
             obs = res.obs
-        self.target[idx[landed]] = point[landed]
+        point[alive] = self.X[alive][:, [X1, Y1]]
+        dist = np.hypot(*(point - self.target).T)
+        return reason, point, dist, steps
 
     def copy_rows(self, src: "GlideTask", idx: np.ndarray) -> None:
         """Make this task's n parachutes copies of ``src``'s parachutes ``idx`` (len n): state,
