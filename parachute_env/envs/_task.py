@@ -502,14 +502,14 @@ class GlideTask:
     def info(self, i: int, reason: int = RUNNING) -> dict[str, Any]:
         """The info of parachute i (INFO_KEYS, numpy scalars; see the env's docstring): its
         current values while it flies (``reason`` RUNNING), its episode's end values otherwise."""
-        d = np.float64(self.dist[i])
+        d = self.dist[i]  # indexing a float64 array gives numpy scalars
         return {
             "distance": d,
-            "landing_point": self.X[i, [X1, Y1]].copy(),
+            "landing_point": self.X[i, X1:Y1 + 1].copy(),
             "miss_distance": d,
-            "flight_time": np.float64(self.T[i]),
-            "max_abs_theta": np.float64(self.max_abs_theta[i]),
-            "control_effort": np.float64(self.effort[i]),
+            "flight_time": self.T[i],
+            "max_abs_theta": self.max_abs_theta[i],
+            "control_effort": self.effort[i],
             "termination_reason": "" if reason == RUNNING else REASONS[reason],
             "is_success": np.bool_(reason == LANDED and d <= SUCCESS_RADIUS),
         }
