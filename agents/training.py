@@ -37,10 +37,10 @@ DEFAULT_POLICY = _POLICIES / "ppo"
 #: The shipped policy of each task (one per preset), each folder's train_args.json its recipe.
 SHIPPED_POLICIES = {
     "ParachuteGlide-v0": DEFAULT_POLICY,
-    "ParachuteGlideCalm-v0": _POLICIES / "ppo-calm",
-    "ParachuteGlideGusty-v0": _POLICIES / "ppo-gusty-reachable",
+    "ParachuteGlideCalm-v0": _POLICIES / "runs" / "Calm-ppo-s100000",
+    "ParachuteGlideGusty-v0": _POLICIES / "runs" / "Gusty-ppo-s100000",
     "ParachuteGlideLargeTilt-v0": _POLICIES / "ppo-largetilt",
-    "ParachuteGlideUnstable-v0": _POLICIES / "ppo-unstable",
+    "ParachuteGlideUnstable-v0": _POLICIES / "runs" / "Unstable-ppo-s100000",
 }
 
 

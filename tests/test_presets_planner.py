@@ -122,3 +122,14 @@ def test_planner_refuses_bad_budgets_and_unbound_use():
         Planner(gym.make("ParachuteGlide-v0").unwrapped.config).bind(gym.make("ParachuteGlideCalm-v0"))
     with pytest.raises(TypeError, match="binds to a ParachuteGlide env"):
         Planner().bind(gym.make("CartPole-v1"))
+
+
+@pytest.mark.parametrize("env_id", parachute_env.ENV_IDS)
+def test_every_task_ships_a_policy_trained_on_it(env_id):
+    from agents.training import SHIPPED_POLICIES, config_mismatch, load_policy
+
+    folder = SHIPPED_POLICIES[env_id]
+    assert (folder / "model.zip").is_file() and not (folder / "vecnormalize.pkl").exists()
+    assert config_mismatch(folder, env_id) == []
+    obs, _ = gym.make(env_id).reset(seed=3)
+    assert load_policy(folder, env_id=env_id)(obs[None]).shape == (1, 2)

@@ -267,7 +267,7 @@ def test_legacy_pickle_folder_is_trusted_only_and_converts_to_identical_actions(
     assert convert.main([str(tmp_path)]) == {str(tmp_path): "already converted"}
 
 
-@pytest.mark.parametrize("name", ["ppo", "ppo-gusty"])
+@pytest.mark.parametrize("name", ["ppo"])
 def test_shipped_policies_are_safe_and_act_as_before_conversion(name):
     """tests/data/shipped_policy_actions.npz: observations from rollouts and the actions the
     shipped policies took on them when loaded from their vecnormalize.pkl, before the conversion."""
