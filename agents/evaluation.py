@@ -16,6 +16,7 @@ import numpy as np
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
 from parachute_env._validate import whole_number
+from parachute_env.envs._task import SUCCESS_RADIUS
 
 __all__ = ["Evaluation", "evaluate", "zero_policy"]
 
@@ -69,6 +70,8 @@ class Evaluation:
             "cep50": float(np.quantile(m, 0.5)) if m.size else float("inf"),
             "cep90": float(np.quantile(m, 0.9)) if m.size else float("inf"),
             "failure_rate": float(np.mean(~self.landed)),
+            # Landed within SUCCESS_RADIUS (0.5 L) of the target: the env's is_success.
+            "success_rate": float(np.mean(self.landed & (self.miss <= SUCCESS_RADIUS))),
             "control_effort": float(np.mean(self.effort)),
             "compute_per_decision_ms": 1e3 * self.decision_s,
             "reach_radius": self.reach,

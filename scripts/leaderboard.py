@@ -85,8 +85,8 @@ def main(argv=None) -> dict:
             per_run = []
             for folder in folders:
                 s = evaluate(load_policy(folder, env_id=env_id), args.episodes, args.seed, env_id=env_id).summary()
-                per_run.append({"run": folder.name, **{k: s[k] for k in ("median_miss", "cep90", "failure_rate",
-                                                                           "control_effort")}})
+                per_run.append({"run": folder.name, **{k: s[k] for k in ("median_miss", "cep90", "success_rate",
+                                                                           "failure_rate", "control_effort")}})
             med = iqm_ci([r["median_miss"] for r in per_run])
             c90 = iqm_ci([r["cep90"] for r in per_run])
             board[env_id]["seeds"][algo] = {"runs": per_run, "median_miss_iqm_ci": med, "cep90_iqm_ci": c90}
@@ -102,20 +102,21 @@ def main(argv=None) -> dict:
 def markdown(board: dict, args) -> str:
     lines = [f"Held-out episodes {args.seed}-{args.seed + args.episodes - 1} of each task "
              f"(`python scripts/leaderboard.py --episodes {args.episodes} --seed {args.seed}`).", "",
-             "| task | controller | median miss | CEP90 | failures | control effort | compute per decision |",
-             "|---|---|---|---|---|---|---|"]
+             "| task | controller | median miss | CEP90 | within 0.5 L | failures | control effort | compute per decision |",
+             "|---|---|---|---|---|---|---|---|"]
     for env_id, entry in board.items():
         for key, s in entry["controllers"].items():
             lines.append(f"| {env_id} | {NAMES.get(key, key)} | {s['median_miss']:.3f} L | {s['cep90']:.3f} L | "
-                         f"{100 * s['failure_rate']:.1f} % | {s['control_effort']:.1f} | "
+                         f"{100 * s['success_rate']:.1f} % | {100 * s['failure_rate']:.1f} % | {s['control_effort']:.1f} | "
                          f"{s['compute_per_decision_ms']:.3f} ms |")
         for algo, agg in entry["seeds"].items():
             m, c = agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
             fail = np.mean([r["failure_rate"] for r in agg["runs"]])
+            succ = np.mean([r["success_rate"] for r in agg["runs"]])
             eff = np.mean([r["control_effort"] for r in agg["runs"]])
             lines.append(f"| {env_id} | {algo.upper()}, IQM of {len(agg['runs'])} training seeds [95 % CI] | "
                          f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] L | {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | "
-                         f"{100 * fail:.1f} % | {eff:.1f} | |")
+                         f"{100 * succ:.1f} % | {100 * fail:.1f} % | {eff:.1f} | |")
     return "\n".join(lines) + "\n"
 
 
