@@ -32,8 +32,10 @@ LEGACY_NORM_FILE = "vecnormalize.pkl"
 POLICY_ENTRIES = frozenset({MODEL_FILE, POLICY_FILE, LEGACY_NORM_FILE, "residual.json", "train_args.json",
                             "evaluations.npz", "best_model.zip", "checkpoints"})
 _POLICIES = pathlib.Path(__file__).resolve().parent / "policies"
-#: The policy scripts/evaluate_agent.py uses by default (its train_args.json says how it was trained).
-DEFAULT_POLICY = _POLICIES / "ppo"
+#: The shipped policy of ParachuteGlide-v0, the one scripts/evaluate_agent.py uses by default (its
+#: train_args.json says how it was trained). agents/policies/ppo is the first one shipped (seed 0,
+#: 20 million steps, without --log-std-init), kept for comparison.
+DEFAULT_POLICY = _POLICIES / "runs" / "v0-ppo-s100000"
 #: The shipped policy of each task (one per preset), each folder's train_args.json its recipe.
 SHIPPED_POLICIES = {
     "ParachuteGlide-v0": DEFAULT_POLICY,

@@ -273,7 +273,7 @@ def test_shipped_policies_are_safe_and_act_as_before_conversion(name):
     shipped policies took on them when loaded from their vecnormalize.pkl, before the conversion."""
     from agents.training import DEFAULT_POLICY, policy_task
 
-    folder = DEFAULT_POLICY.parent / name
+    folder = DEFAULT_POLICY.parents[1] / name
     assert not (folder / "vecnormalize.pkl").exists()
     env_id, cfg = policy_task(folder)
     ref = np.load(pathlib.Path(__file__).parent / "data" / "shipped_policy_actions.npz")
