@@ -281,7 +281,7 @@ def test_vector_env_bad_input():
     envs.reset(seed=0)
     with pytest.raises(ValueError, match="actions must have shape"):
         envs.step(np.zeros((3, 2)))
-    with pytest.raises(ValueError, match="action must be finite"):
+    with pytest.raises(ValueError, match="actions must be finite"):
         envs.step(np.array([[0.0, np.inf], [0.0, 0.0]]))
     with pytest.raises(ValueError, match="num_envs"):
         ParachuteGlideVectorEnv(num_envs=0)
@@ -657,3 +657,21 @@ def test_autoreset_never_raises_on_a_wind_the_steady_glide_does_not_land_in():
     for i in (0, 17, 63):
         np.testing.assert_array_equal(ParachuteGlideVectorEnv(num_envs=64, config=cfg).reset(seed=5)[0][i],
                                       single.reset(seed=5 + i)[0])
+
+
+def test_complex_actions_bool_seeds_and_unbounded_limits_are_named():
+    env = gym.make("ParachuteGlide-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be real numbers, got dtype complex128"):
+        env.step(np.array([0.1 + 1e-3j, 0.0]))
+    for seed in (True, 1.5, -1):
+        with pytest.raises(ValueError, match=r"seed must be None or an integer >= 0"):
+            env.reset(seed=seed)
+    venv = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match=r"reset\(seed=\.\.\.\) must be None or an integer >= 0, got True"):
+        venv.reset(seed=[0, True])
+    venv.reset(seed=np.int64(3))  # numpy integers are seeds
+    with pytest.raises(ValueError, match="actions must be real numbers"):
+        venv.step(np.zeros((2, 2), complex))
+    with pytest.raises(ValueError, match="within float32 range"):
+        gym.make("ParachuteGlide-v0", config={"position_limit": 1e39})

@@ -139,9 +139,11 @@ def test_leaderboard_aggregates_training_seeds(tmp_path):
     misses is the mean of the middle half (here: of three identical copies, the run itself)."""
     import shutil
 
+    from agents.training import DEFAULT_POLICY
+
     runs = tmp_path / "runs"
     for k in range(3):
-        shutil.copytree(ROOT / "agents" / "policies" / "ppo", runs / f"v0-ppo-s{k}")
+        shutil.copytree(DEFAULT_POLICY, runs / f"v0-ppo-s{k}")
     out = load("leaderboard").main(["--env-ids", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
                                     "--calibration-episodes", "8", "--no-planner", "--runs", str(runs),
                                     "--markdown", str(tmp_path / "board.md"), "--json", str(tmp_path / "b.json")])

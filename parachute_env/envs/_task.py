@@ -149,12 +149,39 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
     return cfg
 
 
+def check_seed(name: str, seed) -> None:
+    """A seed is None or a whole number >= 0 (an int or numpy integer; not a bool or a float,
+    which numpy and Gymnasium would otherwise accept or round silently)."""
+    if seed is None:
+        return
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name} must be None or an integer >= 0, got {seed!r}")
+
+
+def check_actions(actions, shape: tuple, name: str = "action") -> np.ndarray:
+    """Actions as float64 of ``shape``; ValueError for another shape, a complex, non-numeric or
+    non-finite value (instead of numpy's silent cast of a complex action to its real part)."""
+    raw = np.asarray(actions)
+    if raw.dtype.kind not in "biuf":
+        raise ValueError(f"{name} must be real numbers, got dtype {raw.dtype}")
+    a = raw.astype(np.float64)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} must be finite, got {actions!r}")
+    return a
+
+
 def observation_bounds(cfg: dict) -> tuple[np.ndarray, np.ndarray]:
     """Finite bounds of the observation Box, in OBS_NAMES order."""
     r, pos, zg = cfg["rate_limit"], cfg["position_limit"], cfg["z_ground"]
     margin = cfg["control_dt"] * (math.sqrt(3.0) * 2.0 * r + 2.0 * WIND_OBS_CLIP)
     high = np.array([math.pi / 2, math.pi / 2, 1, 1, r, r, r, r, r, pos + margin, pos + margin,
-                     zg + pos + margin, WIND_OBS_CLIP, WIND_OBS_CLIP], dtype=np.float32)
+                     zg + pos + margin, WIND_OBS_CLIP, WIND_OBS_CLIP], dtype=np.float64)
+    if not (high < np.finfo(np.float32).max).all():
+        raise ValueError(f"config['rate_limit'] = {r}, config['position_limit'] = {pos} and config['z_ground'] = {zg} "
+                         "must keep the observation bounds within float32 range")
+    high = high.astype(np.float32)
     low = -high
     low[11] = -1.0
     return low, high

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import TimeLimit
 
-from ._task import (INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
+from ._task import (check_actions, check_seed, INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
                     observation_bounds)
 
 #: How many callers up reset() looks for a TimeLimit wrapper around the env.
@@ -215,6 +215,7 @@ class ParachuteGlideEnv(gym.Env):
         return limit
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_seed("seed", seed)
         super().reset(seed=seed)
         self._done = True  # until the reset below succeeds
         try:
@@ -238,9 +239,7 @@ class ParachuteGlideEnv(gym.Env):
                 raise RuntimeError(f"step() after a reset() that failed ({self._reset_error}): "
                                    "call reset() again")
             raise RuntimeError("step() called on an ended episode: call reset() first")
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {action.shape}")
+        action = check_actions(action, (2,))
         res = self._task.step(action[None, :])
         self._steps += 1
         terminated = bool(res.terminated[0])

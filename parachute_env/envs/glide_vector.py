@@ -10,7 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ._task import N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
+from ._task import check_actions, check_seed, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
 from .._validate import whole_number
 
 
@@ -106,6 +106,8 @@ class ParachuteGlideVectorEnv(VectorEnv):
             what = "were never started" if self._reset_error is None else f"lost their episode to a failed reset ({self._reset_error})"
             raise ValueError(f"options['reset_mask'] leaves out sub-envs {np.flatnonzero(left).tolist()}, which "
                              f"{what}: reset them too (the first reset starts every sub-env)")
+        for s_ in (seed if isinstance(seed, (list, tuple)) else [seed]):
+            check_seed("reset(seed=...)", s_)
         if seed is None:
             seeds = [None] * self.num_envs
         elif is_int:
@@ -156,9 +158,7 @@ class ParachuteGlideVectorEnv(VectorEnv):
             raise RuntimeError(f"sub-envs {np.flatnonzero(self._prev_done).tolist()} ended their episodes and "
                                "autoreset_mode is DISABLED: reset them (reset(options={'reset_mask': ...})) "
                                "before stepping")
-        actions = np.asarray(actions, dtype=np.float64)
-        if actions.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {actions.shape}")
+        actions = check_actions(actions, (self.num_envs, 2), "actions")
         restart = self._prev_done.copy() if mode == AutoresetMode.NEXT_STEP else np.zeros(self.num_envs, bool)
         # Parachutes about to be restarted are stepped with the rest (their results are discarded):
         # one batched call for all is cheaper than splitting the batch.
