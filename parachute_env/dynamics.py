@@ -165,11 +165,20 @@ def evaluate_wind(wind, x1, z1, t):
         out = tuple(out)
     if not isinstance(out, tuple) or len(out) != 4:
         raise ValueError(f"wind {wind!r} must return (V_w, dV_w/dx1, dV_w/dz1, dV_w/dt)")
-    vals = tuple(np.broadcast_to(np.asarray(o), np.shape(x1)) for o in out)
-    for label, val in zip(("V_w", "dV_w/dx1", "dV_w/dz1", "dV_w/dt"), vals):
+    vals = []
+    for label, o in zip(("V_w", "dV_w/dx1", "dV_w/dz1", "dV_w/dt"), out):
+        o = np.asarray(o)
+        if o.dtype.kind not in "biuf":
+            raise ValueError(f"wind {wind!r} returned {label} of dtype {o.dtype}, not real numbers")
+        try:
+            val = np.broadcast_to(o, np.shape(x1))
+        except ValueError:
+            raise ValueError(f"wind {wind!r} returned {label} of shape {o.shape}, which does not broadcast to the "
+                             f"positions' shape {np.shape(x1)}") from None
         if not np.all(np.isfinite(val)):
             raise ValueError(f"wind {wind!r} returned a non-finite {label}")
-    return vals
+        vals.append(val)
+    return tuple(vals)
 
 
 def state_derivative(t, x, params: GlideParams | None = None, wind=None, control=None) -> np.ndarray:

@@ -68,8 +68,9 @@ def parse(argv=None) -> argparse.Namespace:
                    help="theta0 ~ BetaLaw(a, b, LO, HI) in degrees (LO == HI: fixed); default 0 10")
     p.add_argument("--theta0-beta", type=float, nargs=2, default=(2.0, 2.0), metavar=("A", "B"))
     for name in ("x0", "y0"):
-        p.add_argument(f"--{name}-uniform", type=float, nargs=2, metavar=("LO", "HI"))
-        p.add_argument(f"--{name}-normal", type=float, nargs=2, metavar=("MEAN", "STD"))
+        law = p.add_mutually_exclusive_group()  # one law per input: two would leave one unused
+        law.add_argument(f"--{name}-uniform", type=float, nargs=2, metavar=("LO", "HI"))
+        law.add_argument(f"--{name}-normal", type=float, nargs=2, metavar=("MEAN", "STD"))
     p.add_argument("--wind-mean", type=float, default=1.0)
     p.add_argument("--wind-mean-uniform", type=float, nargs=2, metavar=("LO", "HI"))
     p.add_argument("--amplitude", type=float, default=0.1)
@@ -79,8 +80,9 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--phase", type=float, default=0.0)
     p.add_argument("--phase-uniform", type=float, nargs=2, metavar=("LO", "HI"))
     p.add_argument("--cnalpha", type=float, default=0.552)
-    p.add_argument("--cnalpha-uniform", type=float, nargs=2, metavar=("LO", "HI"))
-    p.add_argument("--cnalpha-normal", type=float, nargs=2, metavar=("MEAN", "STD"))
+    law = p.add_mutually_exclusive_group()
+    law.add_argument("--cnalpha-uniform", type=float, nargs=2, metavar=("LO", "HI"))
+    law.add_argument("--cnalpha-normal", type=float, nargs=2, metavar=("MEAN", "STD"))
     p.add_argument("--z-ground", type=float, default=60.0)
     p.add_argument("--dt", type=float, default=0.05)
     p.add_argument("--max-time", type=float)

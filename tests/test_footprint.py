@@ -325,3 +325,18 @@ def test_a_params_cnalpha_that_would_be_ignored_is_refused():
     with pytest.raises(ValueError, match="params.CNalpha"):
         FootprintInputs(params=GlideParams(CNalpha=0.3))
     assert FootprintInputs(params=GlideParams(CNalpha=0.3), CNalpha=Fixed(0.3)).CNalpha == Fixed(0.3)
+
+
+def test_cli_refuses_two_laws_for_one_input(capsys):
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "landing_footprint.py"
+    spec = importlib.util.spec_from_file_location("landing_footprint_cli", path)
+    cli = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cli)
+    for flags in (["--x0-uniform", "0", "1", "--x0-normal", "0", "1"],
+                  ["--cnalpha-uniform", "0.5", "0.6", "--cnalpha-normal", "0.55", "0.01"]):
+        with pytest.raises(SystemExit):
+            cli.parse(["--samples", "10", "--seed", "0", *flags])
+        assert "not allowed with argument" in capsys.readouterr().err

@@ -57,6 +57,13 @@ def test_custom_wind_returning_nan_is_caught():
         evaluate_wind(bad, np.zeros(3), np.zeros(3), 0.0)
     with pytest.raises(ValueError, match="must return"):
         evaluate_wind(lambda x1, z1, t: 1.0, np.zeros(3), np.zeros(3), 0.0)
+    # A wrong shape or dtype is named, not a numpy broadcasting error or a silent cast.
+    with pytest.raises(ValueError, match=r"dV_w/dz1 of shape \(2,\), which does not broadcast to the positions' shape \(3,\)"):
+        evaluate_wind(lambda x1, z1, t: (x1, 0.0, np.zeros(2), 0.0), np.zeros(3), np.zeros(3), 0.0)
+    with pytest.raises(ValueError, match="V_w of dtype complex128, not real numbers"):
+        evaluate_wind(lambda x1, z1, t: (x1 + 1j, 0.0, 0.0, 0.0), np.zeros(3), np.zeros(3), 0.0)
+    with pytest.raises(ValueError, match="dV_w/dt of dtype <U1"):
+        evaluate_wind(lambda x1, z1, t: (x1, 0.0, 0.0, "a"), np.zeros(3), np.zeros(3), 0.0)
 
 
 @pytest.mark.parametrize("cls", [AltitudePeriodicWind, TimePeriodicWind])
