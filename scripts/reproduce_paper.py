@@ -21,6 +21,7 @@ import time
 import numpy as np
 
 from parachute_env import GlideParams
+from parachute_env._validate import finite_real, whole_number
 from parachute_env._outputs import OutputSet, writable_or_error
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import cross_levels, descend
@@ -114,6 +115,18 @@ def main(argv=None) -> dict:
     if args.quick:
         args.mc, args.mc_moments, args.n_theta0, args.n_liouville, args.n_omega = 20_000, 5_000, 201, 101, 8
         args.mc_group = 5_000
+    try:  # numeric flags: an argparse message naming the flag, not a traceback midway through the run
+        for flag in ("mc", "mc_moments", "n_theta0", "n_liouville", "n_omega", "mc_group"):
+            whole_number("--" + flag.replace("_", "-"), getattr(args, flag), 2)
+        for flag in ("small_deg", "large_deg"):
+            deg = finite_real("--" + flag.replace("_", "-"), getattr(args, flag), positive=True)
+            if deg >= 89.0:
+                raise ValueError(f"--{flag.replace('_', '-')} must be below 89 deg (the Euler-angle limit), got {deg}")
+        finite_real("--group-mean-z", args.group_mean_z)
+        finite_real("--group-half-width", args.group_half_width, nonneg=True)
+        finite_real("--group-wind-scale", args.group_wind_scale)
+    except ValueError as exc:
+        ap.error(str(exc))
     writable_or_error(ap, "--out", args.out, folder=True)
     out = args.out
     # Every output is written under a temporary name and renamed into place at the end, report.md

@@ -21,6 +21,7 @@ import sys
 import time
 
 import parachute_env
+from parachute_env._validate import finite_real, whole_number
 from agents.training import ALGOS, check_policy_out, save_policy, staging_folder, train
 
 
@@ -70,6 +71,21 @@ def main(argv=None):
                     help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\' (the reward only: '
                          "a policy must keep the default observation space to be evaluated on the default env)")
     args = ap.parse_args(argv)
+    try:  # numeric flags: an argparse message naming the flag, not a traceback from deep inside
+        whole_number("--steps", args.steps, 1)
+        whole_number("--n-envs", args.n_envs, 1)
+        whole_number("--eval-episodes", args.eval_episodes, 1)
+        whole_number("--eval-freq", args.eval_freq, 0)
+        whole_number("--checkpoint-freq", args.checkpoint_freq, 0)
+        finite_real("--residual-scale", args.residual_scale, nonneg=True)
+        finite_real("--reward-effort-cost", args.reward_effort_cost, nonneg=True)
+        for flag in ("learning_rate", "gamma", "tau", "clip_range"):
+            if getattr(args, flag) is not None:
+                finite_real("--" + flag.replace("_", "-"), getattr(args, flag), positive=True)
+        if args.gamma is not None and args.gamma > 1.0:
+            raise ValueError(f"--gamma must be at most 1, got {args.gamma}")
+    except ValueError as exc:
+        ap.error(str(exc))
     if args.env_config is not None and not isinstance(args.env_config, dict):
         ap.error(f"--env-config must be a JSON object, got {args.env_config!r}")
     if args.residual_mode != "action" and not args.residual_scale:

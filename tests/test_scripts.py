@@ -243,3 +243,17 @@ def test_footprint_cli_value_errors_are_argparse_messages(args, message, capsys)
     with pytest.raises(SystemExit) as exc:
         load("landing_footprint").parse(argv)
     assert exc.value.code == 2 and message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("script,args,message", [
+    ("train_agent", ["--steps", "0"], "--steps must be an integer >= 1, got 0"),
+    ("train_agent", ["--gamma", "1.5"], "--gamma must be at most 1"),
+    ("train_agent", ["--residual-scale", "nan"], "--residual-scale must be finite"),
+    ("reproduce_paper", ["--mc", "1"], "--mc must be an integer >= 2, got 1"),
+    ("reproduce_paper", ["--large-deg", "95"], "--large-deg must be below 89 deg"),
+    ("reproduce_paper", ["--group-half-width", "-1"], "--group-half-width must be >= 0"),
+])
+def test_cli_value_errors_are_argparse_messages(capsys, tmp_path, script, args, message):
+    with pytest.raises(SystemExit):
+        load(script).main([*args, "--out", str(tmp_path / "o")])
+    assert message in capsys.readouterr().err
