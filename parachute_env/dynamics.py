@@ -166,9 +166,11 @@ def evaluate_wind(wind, x1, z1, t):
     if not isinstance(out, tuple) or len(out) != 4:
         raise ValueError(f"wind {wind!r} must return (V_w, dV_w/dx1, dV_w/dz1, dV_w/dt)")
     vals = []
+    # Complex positions (complex-step derivatives of the flow) may give complex winds; real ones may not.
+    kinds = "biufc" if any(np.iscomplexobj(v) for v in (x1, z1, t)) else "biuf"
     for label, o in zip(("V_w", "dV_w/dx1", "dV_w/dz1", "dV_w/dt"), out):
         o = np.asarray(o)
-        if o.dtype.kind not in "biuf":
+        if o.dtype.kind not in kinds:
             raise ValueError(f"wind {wind!r} returned {label} of dtype {o.dtype}, not real numbers")
         try:
             val = np.broadcast_to(o, np.shape(x1))
