@@ -42,12 +42,10 @@ Use it on a vector env (or a single env) by binding it, then call it like any ba
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from parachute_env._validate import finite_real, whole_number
-from parachute_env.envs._task import LANDED, GlideTask, make_config
+from parachute_env.envs._task import LANDED, GlideTask, make_config, task_differences
 
 from .heuristic import GuidanceController
 
@@ -122,7 +120,7 @@ class Planner:
         if not isinstance(task, GlideTask):
             raise TypeError(f"the planner binds to a ParachuteGlide env, got {env!r}")
         if self.config is not None:
-            differ = sorted(k for k in self.config if k not in _REWARD_KEYS and _differs(self.config[k], base.config[k]))
+            differ = task_differences(self.config, base.config)
             if differ:
                 raise ValueError(f"the planner's config differs from the env's in {differ}")
         if self._task is None or self._task.cfg is not base.config:
@@ -239,12 +237,3 @@ class Planner:
         d = max(self.decisions, 1)
         return {"rollouts": self.rollouts / d, "control_steps": self.rollout_steps / d,
                 "rk4_steps": self.rollout_steps * self.n_sub / d}
-
-
-_REWARD_KEYS = ("reward", "effort_cost", "failure_penalty")
-
-
-def _differs(a, b) -> bool:
-    if isinstance(a, float) and isinstance(b, float):
-        return not (a == b or (math.isnan(a) and math.isnan(b)))
-    return a != b

@@ -18,6 +18,8 @@ import numpy as np
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
 from parachute_env._validate import finite_real, whole_number
 
+from parachute_env.envs._task import REWARD_KEYS
+
 from .vec_adapter import NativeVecEnvAdapter
 from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, residual_action
 
@@ -47,8 +49,6 @@ SHIPPED_POLICIES = {
 
 
 REWARDS = ("env", "landing")
-#: Config keys that shape only the reward: a policy may be evaluated in a config that differs in these.
-REWARD_KEYS = ("reward", "effort_cost", "failure_penalty")
 #: What a failed end (attitude failure, divergence, time limit) costs under the landing reward (L).
 LANDING_FAILURE_PENALTY = 10.0
 
@@ -272,20 +272,13 @@ def policy_task(path) -> tuple[str, dict]:
 def config_mismatch(path, env_id: str = "ParachuteGlide-v0", config: dict | None = None) -> list[str]:
     """The config keys in which the task ``env_id`` with ``config`` differs from the one the policy
     in ``path`` was trained on, leaving out the keys that shape only the reward (REWARD_KEYS)."""
-    from parachute_env.envs._task import make_config
+    from parachute_env.envs._task import make_config, task_differences
     from parachute_env.envs.presets import preset_config
 
     trained_id, trained_cfg = policy_task(path)
     a = make_config(preset_config(check_env_id(trained_id), trained_cfg))
     b = make_config(preset_config(check_env_id(env_id), config))
-    return sorted(k for k in a if k not in REWARD_KEYS and not _same(a[k], b[k]))
-
-
-def _same(a, b) -> bool:
-    try:
-        return bool(a == b)
-    except Exception:  # noqa: BLE001  (objects without a usable ==)
-        return a is b
+    return task_differences(a, b)
 
 
 def _load_model_safely(file, record: dict):

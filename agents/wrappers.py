@@ -28,6 +28,7 @@ import numpy as np
 from gymnasium.vector import VectorWrapper
 
 from parachute_env._validate import finite_real
+from parachute_env.envs._task import check_actions
 from parachute_env.guidance import GuidanceController
 
 __all__ = ["RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector", "residual_action"]
@@ -46,6 +47,16 @@ def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float
         o[..., 9:11] -= scale * np.clip(a, -1.0, 1.0)
         return guidance(o)
     raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
+
+
+def _residual_step(wrapper, actions, shape: tuple, name: str):
+    """Step ``wrapper.env`` with the env action of the agent's ``actions`` (single or vector)."""
+    if wrapper._obs is None:
+        raise RuntimeError("step() called before reset()")
+    a = check_actions(actions, shape, name)
+    out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode))
+    wrapper._obs = out[0]
+    return out
 
 
 def _check(scale, mode) -> float:
@@ -80,15 +91,7 @@ class ResidualGuidance(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        if self._obs is None:
-            raise RuntimeError("step() called before reset()")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,) or not np.isfinite(a).all():
-            raise ValueError(f"action must be a finite array of shape (2,), got {action!r}")
-        obs, reward, terminated, truncated, info = self.env.step(
-            residual_action(self.guidance, self._obs, a, self.scale, self.mode))
-        self._obs = obs
-        return obs, reward, terminated, truncated, info
+        return _residual_step(self, action, (2,), "action")
 
 
 class ResidualGuidanceVector(VectorWrapper):
@@ -109,12 +112,4 @@ class ResidualGuidanceVector(VectorWrapper):
         return obs, info
 
     def step(self, actions):
-        if self._obs is None:
-            raise RuntimeError("step() called before reset()")
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, 2) or not np.isfinite(a).all():
-            raise ValueError(f"actions must be finite with shape ({self.num_envs}, 2), got shape {a.shape}")
-        obs, rewards, terminated, truncated, infos = self.env.step(
-            residual_action(self.guidance, self._obs, a, self.scale, self.mode))
-        self._obs = obs
-        return obs, rewards, terminated, truncated, infos
+        return _residual_step(self, actions, (self.num_envs, 2), "actions")

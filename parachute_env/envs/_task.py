@@ -63,6 +63,8 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "reward": "progress",
     "target_reachable": False,
 }
+#: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
+REWARD_KEYS = ("reward", "effort_cost", "failure_penalty")
 #: Values of config["reward"]: "progress" (potential-based shaping, the env's own) or "landing".
 REWARD_MODES = ("progress", "landing")
 
@@ -147,6 +149,19 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
     whole_number("config['max_episode_steps']", steps, 1)
     cfg["max_episode_steps"] = int(steps)
     return cfg
+
+
+def task_differences(a: dict, b: dict) -> list[str]:
+    """The keys in which two validated configs (``make_config``) differ as tasks: every key but
+    REWARD_KEYS, compared with ``==`` (params and the built-in winds are frozen dataclasses)."""
+    return sorted(k for k in a if k not in REWARD_KEYS and not _same(a[k], b[k]))
+
+
+def _same(a, b) -> bool:
+    try:
+        return bool(a == b)
+    except Exception:  # noqa: BLE001  (a custom wind without a usable ==)
+        return a is b
 
 
 def check_seed(name: str, seed) -> None:
@@ -425,9 +440,7 @@ class GlideTask:
             if len(self._probes) > 64:
                 self._probes.clear()
             probe = self._probes[k] = GlideTask({**self.cfg, "target_reachable": False}, k)
-            probe._guidance = GuidanceController({key: v for key, v in self.cfg.items()
-                                                  if key in ("params", "control_authority")})
-        self.dist[idx] = self._distance(idx)
+            probe._guidance = GuidanceController(self.cfg)
         probe.copy_rows(self, idx)
         reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
         landed = reason == LANDED
