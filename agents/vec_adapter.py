@@ -74,7 +74,7 @@ class NativeVecEnvAdapter(VecEnv):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         self._actions = None
         ended = np.asarray(terminated) | np.asarray(truncated)
-        infos = self._rows(info)
+        infos = self._rows(info, ended)
         if ended.any():
             for i in np.flatnonzero(ended):
                 infos[i]["terminal_observation"] = obs[i].copy()
@@ -112,14 +112,19 @@ class NativeVecEnvAdapter(VecEnv):
             return [indices]
         return indices
 
-    def _rows(self, info: dict) -> list[dict]:
+    def _rows(self, info: dict, full: np.ndarray | None = None) -> list[dict]:
         """A Gymnasium vector info dict split into one dict per env (a key goes to the envs whose
-        "_key" mask is set): one pass over the keys, touching only the envs each key is for."""
+        "_key" mask is set). With ``full`` (a bool mask), only those envs get every key and the
+        others only "distance": SB3 reads an env's info when its episode ends, and splitting every
+        key for every env on every step would cost more than the batched physics step itself."""
         rows = [{} for _ in range(self.num_envs)]
         for key, value in info.items():
             if key.startswith("_"):
                 continue
             mask = info.get("_" + key)
-            for i in (range(self.num_envs) if mask is None else np.flatnonzero(mask)):
+            mask = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+            if full is not None and key != "distance":
+                mask = mask & full
+            for i in np.flatnonzero(mask):
                 rows[i][key] = value[i]
         return rows
