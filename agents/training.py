@@ -21,6 +21,7 @@ from parachute_env._validate import finite_real, whole_number
 from parachute_env.envs._task import REWARD_KEYS
 
 from .vec_adapter import NativeVecEnvAdapter
+from .wind_id import WindIdentifier
 from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, residual_action
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
@@ -63,13 +64,16 @@ def landing_config(effort_cost: float = 0.0) -> dict:
 def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: str = "ParachuteGlide-v0",
                  training: bool = True,
                  norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
-                 reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99):
+                 reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
+                 wind_features: bool = False):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
     "landing" trains on minus the miss distance at the end (the env's ``reward: "landing"`` mode,
     :func:`landing_config`) instead of the env's progress reward; ``gamma``
-    is the discount of the returns whose spread VecNormalize divides the rewards by (the agent's)."""
+    is the discount of the returns whose spread VecNormalize divides the rewards by (the agent's);
+    ``wind_features`` (a residual only) gives the guidance and the agent the identified wind
+    (:class:`agents.wrappers.ResidualGuidanceVector`, :mod:`agents.wind_id`)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
@@ -84,8 +88,10 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     if reward == "landing":
         cfg.update(landing_config(reward_effort_cost))
     venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
+    if wind_features and not residual_scale:
+        raise ValueError("wind_features needs a residual policy (residual_scale > 0)")
     if residual_scale:
-        venv = ResidualGuidanceVector(venv, residual_scale, residual_mode)
+        venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
@@ -96,7 +102,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           env_id: str = "ParachuteGlide-v0", config: dict | None = None, hyperparams: dict[str, Any] | None = None, out_dir=None,
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
-          reward: str = "env", reward_effort_cost: float = 0.0):
+          reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
@@ -108,7 +114,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     whole_number("total_timesteps", total_timesteps, 1)
-    stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99))
+    stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
+                 wind_features=wind_features)
     env = make_vec_env(n_envs, seed, config, **stack)
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
@@ -214,7 +221,7 @@ def replace_folder(staging, path) -> pathlib.Path:
 
 
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
-                logs=None, train_args: dict | None = None) -> pathlib.Path:
+                logs=None, train_args: dict | None = None, wind_features: bool = False) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
     spaces and the observation-normalisation statistics, as numbers), ``residual.json`` for a
     residual policy, ``train_args.json`` from ``train_args``, and the contents of the folder ``logs``
@@ -241,8 +248,10 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
         model.save(staging / MODEL_FILE)
         (staging / POLICY_FILE).write_text(json.dumps(record, indent=1))
         if residual_scale:
-            (staging / "residual.json").write_text(json.dumps({"residual_scale": float(residual_scale),
-                                                               "residual_mode": residual_mode}))
+            spec = {"residual_scale": float(residual_scale), "residual_mode": residual_mode}
+            if wind_features:
+                spec["wind_features"] = True
+            (staging / "residual.json").write_text(json.dumps(spec))
         if train_args is not None:
             (staging / "train_args.json").write_text(json.dumps(train_args, indent=2))
         replace_folder(staging, path)
@@ -361,7 +370,15 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         model = _load_model_trusted(path / MODEL_FILE)
     else:
         raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with scripts/train_agent.py")
-    env = make_vec_env(1, 0, config, env_id=env_id, training=False)
+    scale, mode, wind_features = 0.0, "action", False
+    if (path / "residual.json").is_file():
+        spec = json.loads((path / "residual.json").read_text())
+        scale, mode = float(spec["residual_scale"]), spec.get("residual_mode", "action")
+        wind_features = bool(spec.get("wind_features", False))
+        if mode not in RESIDUAL_MODES:
+            raise ValueError(f"{path / 'residual.json'}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
+    env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=mode,
+                       wind_features=wind_features)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(f"the policy in {path} was trained for observations {model.observation_space} and "
                          f"actions {model.action_space}; this env has {env.observation_space} and "
@@ -382,24 +399,28 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     norm.training = False
     norm.norm_reward = False
 
-    scale, mode = 0.0, "action"
-    if (path / "residual.json").is_file():
-        import json
-
+    identifier = None
+    if scale:
         from parachute_env.guidance import GuidanceController
 
-        spec = json.loads((path / "residual.json").read_text())
-        scale, mode = float(spec["residual_scale"]), spec.get("residual_mode", "action")
-        if mode not in RESIDUAL_MODES:
-            raise ValueError(f"{path / 'residual.json'}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
-        guidance = GuidanceController(env.get_attr("config")[0])
+        task_config = env.get_attr("config")[0]
+        guidance = GuidanceController(task_config)
+        identifier = WindIdentifier(task_config) if wind_features else None
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
-        action, _ = model.predict(norm.normalize_obs(obs), deterministic=True)
+        seen, guided = obs, obs
+        if identifier is not None:  # stateful: it starts an episode anew at each start height
+            batch = obs[None] if obs.ndim == 1 else obs
+            features = identifier.update(batch)
+            guided = identifier.guidance_obs(batch, features)
+            seen = np.concatenate([batch, features.astype(np.float32)], axis=1)
+            if obs.ndim == 1:
+                seen, guided = seen[0], guided[0]
+        action, _ = model.predict(norm.normalize_obs(seen), deterministic=True)
         action = np.asarray(action, dtype=np.float32)
         if scale:
-            action = residual_action(guidance, obs, action, scale, mode)
+            action = residual_action(guidance, guided, action, scale, mode)
         return action
 
     return policy

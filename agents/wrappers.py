@@ -31,6 +31,8 @@ from parachute_env._validate import finite_real
 from parachute_env.envs._task import check_actions
 from parachute_env.guidance import GuidanceController
 
+from .wind_id import WindIdentifier
+
 __all__ = ["RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
@@ -55,8 +57,38 @@ def _residual_step(wrapper, actions, shape: tuple, name: str):
         raise RuntimeError("step() called before reset()")
     a = check_actions(actions, shape, name)
     out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode))
-    wrapper._obs = out[0]
-    return out
+    return (wrapper._observe(out[0]),) + tuple(out[1:])
+
+
+class _Residual:
+    """What both wrappers share: the guidance, the optional wind identification, the observation."""
+
+    def _setup(self, env, scale, mode, wind_features: bool, n: int | None) -> None:
+        self.scale = _check(scale, mode)
+        self.mode = mode
+        config = env.unwrapped.config
+        self.guidance = GuidanceController(config)
+        self.wind_features = bool(wind_features)
+        self._single = n is None
+        self.identifier = WindIdentifier(config, 1 if n is None else n) if self.wind_features else None
+        self._obs = None  # what the guidance reads
+
+    def _space(self, space: gym.spaces.Box) -> gym.spaces.Box:
+        if not self.wind_features:
+            return space
+        lo, hi = self.identifier.feature_bounds
+        return gym.spaces.Box(np.concatenate([space.low, lo]), np.concatenate([space.high, hi]), dtype=space.dtype)
+
+    def _observe(self, obs):
+        if not self.wind_features:
+            self._obs = obs
+            return obs
+        batch = obs[None] if self._single else obs
+        features = self.identifier.update(batch)
+        guided = self.identifier.guidance_obs(batch, features)
+        self._obs = guided[0] if self._single else guided
+        out = np.concatenate([batch, features.astype(batch.dtype)], axis=1)
+        return out[0] if self._single else out
 
 
 def _check(scale, mode) -> float:
@@ -65,7 +97,7 @@ def _check(scale, mode) -> float:
     return finite_real("scale", scale, positive=True)
 
 
-class ResidualGuidance(gym.Wrapper):
+class ResidualGuidance(_Residual, gym.Wrapper):
     """The agent corrects the guidance baseline of a single ParachuteGlide env (see the module).
 
     Parameters
@@ -76,40 +108,41 @@ class ResidualGuidance(gym.Wrapper):
         L per unit action (mode "aim") or action units per unit action (mode "action").
     mode : str
         "aim" or "action".
+    wind_features : bool
+        Identify the episode's altitude-periodic wind from the observations so far
+        (:class:`agents.wind_id.WindIdentifier`): the guidance reads the predicted mean wind ahead
+        in place of the wind felt now, and the agent's observation gains the identifier's three
+        columns (:data:`agents.wind_id.FEATURE_NAMES`) after the env's 14.
     """
 
-    def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim"):
+    def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False):
         super().__init__(env)
-        self.scale = _check(scale, mode)
-        self.mode = mode
-        self.guidance = GuidanceController(env.unwrapped.config)
-        self._obs = None
+        self._setup(env, scale, mode, wind_features, None)
+        self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
-        self._obs = obs
-        return obs, info
+        return self._observe(obs), info
 
     def step(self, action):
         return _residual_step(self, action, (2,), "action")
 
 
-class ResidualGuidanceVector(VectorWrapper):
+class ResidualGuidanceVector(_Residual, VectorWrapper):
     """:class:`ResidualGuidance` for the native vector env (or any Gymnasium vector env of a
     ParachuteGlide id). Under NEXT_STEP autoreset the action of a restart step is ignored by the
     env, whatever the guidance makes of it."""
 
-    def __init__(self, env, scale: float = 1.0, mode: str = "aim"):
+    def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False):
         super().__init__(env)
-        self.scale = _check(scale, mode)
-        self.mode = mode
-        self.guidance = GuidanceController(env.unwrapped.config)
-        self._obs = None
+        self._setup(env, scale, mode, wind_features, env.num_envs)
+        if self.wind_features:
+            self.single_observation_space = self._space(env.single_observation_space)
+            self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
-        self._obs = obs
-        return obs, info
+        return self._observe(obs), info
 
     def step(self, actions):
         return _residual_step(self, actions, (self.num_envs, 2), "actions")

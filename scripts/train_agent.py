@@ -58,6 +58,10 @@ def main(argv=None):
                          "exploration in units of the action, so of --residual-scale L for an aim residual")
     ap.add_argument("--residual-scale", type=float, default=0.0,
                     help="> 0: learn a correction of the guidance baseline (see --residual-mode); 0: learn the moments alone")
+    ap.add_argument("--wind-features", action="store_true",
+                    help="(residual only) identify the episode's altitude-periodic wind from the observations so "
+                         "far: the guidance reads the predicted wind ahead and the agent sees the identified "
+                         "wind (agents.wind_id)")
     ap.add_argument("--residual-mode", choices=("action", "aim"), default="action",
                     help="what the residual corrects: the guidance's steering moments (action, scale in units of "
                          "the action) or its aim point (aim, scale in L)")
@@ -90,6 +94,8 @@ def main(argv=None):
         ap.error(f"--env-config must be a JSON object, got {args.env_config!r}")
     if args.residual_mode != "action" and not args.residual_scale:
         ap.error(f"--residual-mode {args.residual_mode} needs --residual-scale > 0")
+    if args.wind_features and not args.residual_scale:
+        ap.error("--wind-features needs --residual-scale > 0")
     if args.reward == "env" and args.reward_effort_cost:
         ap.error("--reward-effort-cost shapes the landing reward: give --reward landing")
     try:
@@ -110,7 +116,7 @@ def main(argv=None):
                                hyperparams=hp, out_dir=logs, config=args.env_config,
                                residual_scale=args.residual_scale, residual_mode=args.residual_mode,
                                reward=args.reward, reward_effort_cost=args.reward_effort_cost,
-                               eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
+                               wind_features=args.wind_features, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                                checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                                progress_bar=not args.no_progress)
         record = {k: str(v) for k, v in vars(args).items()}
@@ -118,7 +124,7 @@ def main(argv=None):
         record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
         record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
         save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
-                    logs=logs, train_args=record)
+                    logs=logs, train_args=record, wind_features=args.wind_features)
     finally:
         shutil.rmtree(logs, ignore_errors=True)
     print(f"saved {args.out / 'model.zip'} and {args.out / 'policy.json'}")

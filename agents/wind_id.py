@@ -1,0 +1,132 @@
+"""What a parachute can learn of an altitude-periodic wind on its way down, from its observations alone.
+
+The guidance baseline predicts the wind over the rest of the descent from the wind it feels now. In
+the randomised winds of ``ParachuteGlideGusty-v0`` (V_w = m + A sin(omega z1 + phase), a new omega, A
+and phase per episode) that prediction is off by up to A, i.e. 0.3 V0* over tens of time units: a
+landing error of several L that no controller reading one observation can know of. The law has one
+unknown that one observation cannot give, omega; two consecutive ones do. With s = V_w - m and
+c = dV_w/dz1 (both observed),
+
+    ds/dz1 = c,    dc/dz1 = -omega^2 s,
+
+so over each control interval  Delta c = -omega^2 * integral(s dz1),  the integral taken by the
+corrected trapezoid rule from the s and c at its ends (error O((omega dz)^4)). :class:`WindIdentifier`
+fits omega^2 to all intervals of the episode so far (least squares through the origin), and then
+knows the whole law: A^2 = s^2 + c^2 / omega^2, and the mean wind over the remaining height h,
+
+    W = m + s sin(omega h) / (omega h) + c h (1 - cos(omega h)) / (omega h)^2,
+
+which tends to the guidance's own extrapolation m + s + c h / 2 as omega -> 0. Until the second
+observation of an episode, W is the wind felt now. The mean m is the config's (the presets
+randomise omega, A and phase, not m). Nothing here reads the true wind: the estimate is what any
+controller of the env could compute, which the planner (:mod:`agents.planner`) is not limited to.
+
+An episode starts, for the identifier, at an observation whose height equals ``z_ground`` (every
+reset starts the payload there); it needs no reset signal, so a stateful policy built on it works
+under any client's autoreset.
+
+>>> import gymnasium as gym, numpy as np, parachute_env
+>>> from parachute_env.wind import AltitudePeriodicWind
+>>> wind = AltitudePeriodicWind(amplitude=0.3, omega=0.45, phase=1.0)
+>>> env = gym.make("ParachuteGlideGusty-v0")
+>>> ident = WindIdentifier(env.unwrapped.config, 1)
+>>> obs, _ = env.reset(seed=0, options={"wind": wind})
+>>> for _ in range(3):
+...     features = ident.update(obs[None])
+...     obs, *_ = env.step(np.zeros(2, np.float32))
+>>> float(np.round(ident.update(obs[None])[0, 1], 3))  # omega
+0.45
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from parachute_env.envs._task import WIND_OBS_CLIP, make_config
+from parachute_env.wind import AltitudePeriodicWind
+
+__all__ = ["WindIdentifier", "FEATURE_NAMES", "OMEGA_MAX"]
+
+#: The identified quantities :meth:`WindIdentifier.update` returns, per parachute, in this order.
+FEATURE_NAMES = ("wind_ahead", "omega", "amplitude")
+#: omega is clipped to [0, OMEGA_MAX] (the paper's fastest law has omega = 2).
+OMEGA_MAX = 4.0
+H, WIND, SHEAR = 11, 12, 13  # observation indices (parachute_env.envs._task.OBS_NAMES)
+
+
+class WindIdentifier:
+    """Least-squares identification of each parachute's altitude-periodic wind (see the module).
+
+    Parameters
+    ----------
+    config : dict
+        The env config (``env.unwrapped.config``); its ``wind`` must be an
+        :class:`~parachute_env.wind.AltitudePeriodicWind` (randomised or not) or None (calm air).
+    n : int
+        Number of parachutes observed together; a batch of another size starts them all anew.
+    """
+
+    def __init__(self, config: dict, n: int = 1):
+        cfg = make_config(config)
+        wind = cfg["wind"]
+        if wind is not None and not isinstance(wind, AltitudePeriodicWind):
+            raise ValueError(f"WindIdentifier needs an AltitudePeriodicWind or calm air (None), got {wind!r}")
+        self.mean = 0.0 if wind is None else float(wind.mean)
+        self.z_ground = float(cfg["z_ground"])
+        self._resize(int(n))
+
+    def _resize(self, n: int) -> None:
+        self.n = n
+        self._prev = np.full((n, 3), np.nan)  # h, s, c of the last observation
+        self._sxx = np.zeros(n)
+        self._sxy = np.zeros(n)
+        self.count = np.zeros(n, dtype=np.int64)  # intervals fitted in the current episode
+
+    @property
+    def feature_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of :meth:`update`'s columns (for an observation Box)."""
+        return (np.array([-WIND_OBS_CLIP, 0.0, 0.0], np.float32),
+                np.array([WIND_OBS_CLIP, OMEGA_MAX, WIND_OBS_CLIP], np.float32))
+
+    def update(self, obs: np.ndarray) -> np.ndarray:
+        """Take the next observation of every parachute (shape (n, 14)); return (n, 3): the mean
+        wind predicted over the remaining height, omega and the amplitude A (FEATURE_NAMES)."""
+        o = np.asarray(obs, dtype=np.float64)
+        if o.ndim != 2 or o.shape[1] <= SHEAR:
+            raise ValueError(f"obs must have shape (n, 14), got {o.shape}")
+        if o.shape[0] != self.n:
+            self._resize(o.shape[0])
+        h, s, c = o[:, H], o[:, WIND] - self.mean, o[:, SHEAR]
+        start = (h >= self.z_ground) | np.isnan(self._prev[:, 0])
+        self._sxx[start] = self._sxy[start] = 0.0
+        self.count[start] = 0
+        go = ~start
+        if go.any():
+            h0, s0, c0 = self._prev[go].T
+            dz = h0 - h[go]  # the descent over the interval (z1 grows downward)
+            integral = dz * (s0 + s[go]) / 2.0 + dz * dz * (c0 - c[go]) / 12.0
+            self._sxx[go] += integral * integral
+            self._sxy[go] -= integral * (c[go] - c0)
+            self.count[go] += 1
+        self._prev[:] = np.stack([h, s, c], axis=1)
+        fitted = (self.count > 0) & (self._sxx > 1e-12)
+        omega2 = np.where(fitted, self._sxy / np.where(fitted, self._sxx, 1.0), 0.0)
+        omega2 = np.clip(omega2, 0.0, OMEGA_MAX ** 2)
+        omega = np.sqrt(omega2)
+        hr = np.maximum(h, 0.0)
+        x = omega * hr
+        ahead = self.mean + s * np.sinc(x / np.pi) + 0.5 * c * hr * np.sinc(x / (2.0 * np.pi)) ** 2
+        known = self.count > 0
+        ahead = np.where(known, ahead, self.mean + s)
+        amplitude = np.where(omega > 1e-9, np.hypot(s, c / np.maximum(omega, 1e-9)), np.abs(s))
+        out = np.stack([np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP), omega,
+                        np.clip(amplitude, 0.0, WIND_OBS_CLIP)], axis=1)
+        return out
+
+    def guidance_obs(self, obs: np.ndarray, features: np.ndarray) -> np.ndarray:
+        """``obs`` with the wind replaced by the predicted mean wind ahead and the shear by 0: what
+        the guidance law, which holds its wind input over the rest of the descent, should read."""
+        g = np.array(obs, dtype=np.float64, copy=True)
+        g[..., WIND] = features[..., 0]
+        g[..., SHEAR] = 0.0
+        return g
