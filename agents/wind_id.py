@@ -21,9 +21,10 @@ observation of an episode, W is the wind felt now. The mean m is the config's (t
 randomise omega, A and phase, not m). Nothing here reads the true wind: the estimate is what any
 controller of the env could compute, which the planner (:mod:`agents.planner`) is not limited to.
 
-An episode starts, for the identifier, at an observation whose height equals ``z_ground`` (every
-reset starts the payload there); it needs no reset signal, so a stateful policy built on it works
-under any client's autoreset.
+An episode starts, for the identifier, at an observation higher than the one before (a parachute
+descends; every reset puts it back at the drop height): it needs no reset signal, so a stateful
+policy built on it works under any client's autoreset. (A parachute that climbs for a moment starts
+its fit anew, which costs it one interval.)
 
 >>> import gymnasium as gym, numpy as np, parachute_env
 >>> from parachute_env.wind import AltitudePeriodicWind
@@ -72,7 +73,6 @@ class WindIdentifier:
         if wind is not None and not isinstance(wind, AltitudePeriodicWind):
             raise ValueError(f"WindIdentifier needs an AltitudePeriodicWind or calm air (None), got {wind!r}")
         self.mean = 0.0 if wind is None else float(wind.mean)
-        self.z_ground = float(cfg["z_ground"])
         self._resize(int(n))
 
     def _resize(self, n: int) -> None:
@@ -97,7 +97,7 @@ class WindIdentifier:
         if o.shape[0] != self.n:
             self._resize(o.shape[0])
         h, s, c = o[:, H], o[:, WIND] - self.mean, o[:, SHEAR]
-        start = (h >= self.z_ground) | np.isnan(self._prev[:, 0])
+        start = ~(h <= self._prev[:, 0])  # higher than before, or no observation before (NaN)
         self._sxx[start] = self._sxy[start] = 0.0
         self.count[start] = 0
         go = ~start
