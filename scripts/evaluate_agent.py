@@ -3,7 +3,9 @@
 
 Each controller flies the same N episodes (sub-env i of one native vector env replays the single
 env reset with seed + i). The controllers are "uncontrolled", "heuristic" (the guidance baseline
-with its default gains), "heuristic_calibrated" (the same with its median landing offset on
+with its default gains), "heuristic_wind_id" (the same law on the wind it identifies along the
+way, agents.heuristic.WindIdentifiedGuidance; for altitude-periodic winds and calm air),
+"heuristic_calibrated" (the same with its median landing offset on
 ``--calibration-episodes`` episodes from seed 0 aimed out, agents.heuristic.calibrated_controller),
 "planner" (agents.planner.Planner: knows the true model and wind, the achievable-miss yardstick)
 and "policy". The JSON has a top-level key per controller holding median_miss, mean_miss, cep50,
@@ -32,9 +34,10 @@ import gymnasium as gym
 
 import parachute_env
 from agents.evaluation import evaluate, zero_policy
-from agents.heuristic import GuidanceController, calibrated_controller
+from agents.heuristic import GuidanceController, WindIdentifiedGuidance, calibrated_controller
 from agents.planner import Planner
 from agents.training import SHIPPED_POLICIES, config_mismatch, load_policy
+from parachute_env.wind import AltitudePeriodicWind
 
 
 def plot(evals: dict, path: pathlib.Path) -> None:
@@ -127,6 +130,8 @@ def main(argv=None) -> dict:
     run = dict(episodes=args.episodes, seed=args.seed, config=cfg, env_id=args.env_id)
     evals = {"uncontrolled": evaluate(zero_policy, **run),
              "heuristic": evaluate(GuidanceController(task_config), **run)}
+    if task_config["wind"] is None or isinstance(task_config["wind"], AltitudePeriodicWind):
+        evals["heuristic_wind_id"] = evaluate(WindIdentifiedGuidance(task_config), **run)
     if args.calibration_episodes:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)
         evals["heuristic_calibrated"] = evaluate(calibrated, **run)

@@ -28,7 +28,8 @@ from agents.training import load_policy, policy_task
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
-         "heuristic_calibrated": "baseline, calibrated", "planner": "planner (knows the wind)",
+         "heuristic_calibrated": "baseline, calibrated",
+         "heuristic_wind_id": "baseline, identified wind", "planner": "planner (knows the wind)",
          "policy": "shipped policy"}
 
 
@@ -40,11 +41,13 @@ def _evaluate_agent():
 
 
 def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
-    """Training-run folders under ``runs`` grouped by (env id, algorithm)."""
+    """Training-run folders under ``runs`` grouped by (env id, algorithm), the algorithm named
+    "ALGO+wind" for runs trained with ``--wind-features``."""
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
     for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
         env_id, _ = policy_task(folder)
-        algo = json.loads((folder / "train_args.json").read_text()).get("algo", "ppo")
+        record = json.loads((folder / "train_args.json").read_text())
+        algo = record.get("algo", "ppo") + ("+wind" if str(record.get("wind_features")) == "True" else "")
         groups.setdefault((env_id, algo), []).append(folder)
     return groups
 

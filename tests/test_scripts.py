@@ -53,12 +53,12 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
                                        "--plot", str(tmp_path / "e.png"), "--curve", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
-    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_calibrated", "planner", "policy"}
+    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_wind_id", "heuristic_calibrated", "planner", "policy"}
     assert saved == json.loads(json.dumps(out))
     # The planner flies the exact model: its plan is the flight, so it lands on the target.
     assert saved["planner"]["cep90"] < 1e-3 and saved["planner"]["failure_rate"] == 0.0
     assert saved["planner"]["compute_per_decision_ms"] > saved["heuristic"]["compute_per_decision_ms"]
-    for name in ("heuristic", "heuristic_calibrated", "planner", "policy"):
+    for name in ("heuristic", "heuristic_wind_id", "heuristic_calibrated", "planner", "policy"):
         for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
             assert key in saved[name]
         # Both steer: at most half the uncontrolled parachute's median miss, and no more failures.
@@ -128,7 +128,9 @@ def test_evaluate_agent_by_wind_omega():
     out = load("evaluate_agent").main(["--episodes", "8", "--seed", "5000", "--calibration-episodes", "0",
                                        "--no-policy", "--no-planner", "--env-config", '{"wind_omega_range": [0.05, 0.6]}',
                                        "--by-wind-omega", "0.05", "0.3", "0.6"])
-    assert set(out) == {"uncontrolled", "heuristic"}
+    assert set(out) == {"uncontrolled", "heuristic", "heuristic_wind_id"}
+    # Identifying the wind pays where the wind changes over the descent (omega * 60 L >> 1).
+    assert out["heuristic_wind_id"]["median_miss"] < out["heuristic"]["median_miss"]
     for name in out:
         rows = out[name]["by_wind_omega"]
         assert len(rows) == 2 and sum(r["episodes"] for r in rows) == 8
