@@ -57,9 +57,34 @@ class NativeVecEnvAdapter(VecEnv):
     # --- the SB3 contract ------------------------------------------------------------------------
 
     def reset(self) -> np.ndarray:
-        seeds = self._seeds if any(s is not None for s in self._seeds) else None
-        options = self._options[0] if self._options and self._options[0] else None
-        obs, info = self.venv.reset(seed=seeds, options=options)
+        """Start every parachute, each with its own seed and options (``seed()``, ``set_options()``).
+        The native env takes one options dict per call, so parachutes with options of their own
+        are started again, re-seeded alike, with them: each start is what a single env reset with
+        that seed and those options gives."""
+        seeds = list(self._seeds) if any(s is not None for s in self._seeds) else None
+        opts = [o or None for o in (self._options or [None] * self.num_envs)]
+        common = opts[0] if all(o == opts[0] for o in opts) else None
+        obs, info = self.venv.reset(seed=seeds, options=common)
+        if common is None:
+            groups: list[tuple[dict, np.ndarray]] = []
+            for i, o in enumerate(opts):
+                if o is None:
+                    continue
+                for g, members in groups:
+                    if g == o:
+                        members[i] = True
+                        break
+                else:
+                    members = np.zeros(self.num_envs, dtype=bool)
+                    members[i] = True
+                    groups.append((o, members))
+            for o, members in groups:
+                again = None if seeds is None else [s if m else None for s, m in zip(seeds, members)]
+                part, part_info = self.venv.reset(seed=again, options={**o, "reset_mask": members})
+                obs = np.where(members[:, None], part, obs)
+                for key, value in part_info.items():
+                    if not key.startswith("_"):
+                        info[key] = np.where(members if np.ndim(value) == 1 else members[:, None], value, info[key])
         self.reset_infos = self._rows(info)
         self._reset_seeds()
         self._reset_options()

@@ -113,3 +113,19 @@ def test_vec_monitor_logs_the_success_rate():
         if done[0]:
             assert infos[0]["episode"]["is_success"] == np.False_ and infos[0]["termination_reason"] == "landed"
             break
+
+
+def test_per_env_reset_options_match_single_envs():
+    """set_options gives each parachute its own options (the adapter used to apply env 0's to all)."""
+    n, seed = 4, 70
+    opts = [{"theta0": 0.05}, None, {"target": (3.0, -2.0)}, {"theta0": 0.05}]
+    env = make(n)
+    env.seed(seed)
+    env.set_options(opts)
+    obs = env.reset()
+    for i, o in enumerate(opts):
+        single = gym.make("ParachuteGlide-v0")
+        ref, info = single.reset(seed=seed + i, options=o)
+        np.testing.assert_array_equal(obs[i], ref)
+        assert env.reset_infos[i]["distance"] == info["distance"]
+    assert obs[0][0] == pytest.approx(0.05) and obs[1][0] != pytest.approx(0.05)
