@@ -40,6 +40,16 @@ class Progress:
         print(f"[{self.done:>2}/{self.total}] {time.perf_counter() - self.t0:6.1f} s  {what}", flush=True)
 
 
+
+def _status_phrase(code: int) -> str:
+    """How the report names a trajectory's end status (parachute_env.simulate.Status)."""
+    from parachute_env.simulate import Status
+
+    name = Status(code).name
+    phrases = {"SINGULAR": "in the Euler-angle limit (SINGULAR)", "LANDED": "on the ground (LANDED)",
+               "DIVERGED": "diverging (DIVERGED)", "TIMEOUT": "at the time limit (TIMEOUT)"}
+    return f"{phrases.get(name, name)}, status {code}"
+
 def _pairs(eig):
     return [[round(float(e.real), 6), round(float(e.imag), 6)] for e in eig if e.imag >= 0]
 
@@ -358,8 +368,8 @@ def report(r: dict, figures: dict) -> str:
           f"x1f and makes shorter landings more probable — measured with the wind {w['wind']}: spread x "
           f"{g['spreading_x']:.2f}, fraction of landings short of the calm mean {g['p_short_of_calm_mean']:.2f}.", "",
           "The law as printed, 0.23 (1 + 0.03 x1) (60 - z1)^0.7 along +x1, is a tailwind of up to 4 times the glide "
-          "speed: it can only lengthen the landings, and from z1 = 0 the steady glide pitches into the Euler-angle "
-          f"limit (status {g['paper_shear_from_z0']['status']} = SINGULAR at t = {g['paper_shear_from_z0']['t']:.1f}). "
+          "speed: it can only lengthen the landings, and from z1 = 0 the steady glide ends "
+          f"{_status_phrase(g['paper_shear_from_z0']['status'])} at t = {g['paper_shear_from_z0']['t']:.1f}. "
           "Only the same law blowing against the glide gives both of the paper's claims, so that is the default "
           "here (`--group-wind-scale 0.23` runs the printed sign).", ""]
     L += ["## Figures", ""] + [f"![{k}]({v})" for k, v in figures.items()] + [""]
