@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import math
+
 import numpy as np
 from scipy import stats
 
@@ -33,7 +35,8 @@ __all__ = ["ThetaMoments", "theta_moments", "moments_from_rollouts"]
 class ThetaMoments:
     """levels (K,), mean (K,), std (K,) of theta [rad]; n_failed (K,) trajectories left out at each
     level; for quadrature: converged, error (estimate, max of |d mean|, |d std| between the last two
-    rules), n_nodes, rule; for Monte Carlo: n_samples and 95 % intervals mean_ci, std_ci (K, 2)."""
+    rules; inf when only one rule ran), n_nodes (of the last rule), rule, n_trajectories (every
+    rule's together); for Monte Carlo: n_samples and 95 % intervals mean_ci, std_ci (K, 2)."""
 
     levels: np.ndarray
     mean: np.ndarray
@@ -45,6 +48,7 @@ class ThetaMoments:
     n_nodes: int = 0
     rule: str = ""
     n_samples: int = 0
+    n_trajectories: int = 0
     mean_ci: np.ndarray | None = None
     std_ci: np.ndarray | None = None
 
@@ -112,26 +116,33 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         theta = _theta_at(law.sample(int(n_samples), rng), levels, params, wind, dt, theta_limit)
         return moments_from_rollouts(theta, levels)
 
+    whole_number("max_nodes", max_nodes, 8)
+    whole_number("max_points", max_points, 8)
     prev = None
     n = 8
     rule = "gauss-jacobi"
+    err = math.inf
+    spent = 0
     while True:
         if rule == "gauss-jacobi":
             x, w = law.gauss_jacobi(n)
         else:
             x, w = _composite_rule(law, n // 8)
         mean, std, failed = _weighted(_theta_at(x, levels, params, wind, dt, theta_limit), w)
+        spent += x.size
         if prev is not None:
             err = float(np.nanmax(np.abs(np.concatenate([mean - prev[0], std - prev[1]]))))
             if err < tol:
-                return ThetaMoments(levels, mean, std, failed, "quadrature", True, err, n, rule)
+                return ThetaMoments(levels, mean, std, failed, "quadrature", True, err, n, rule,
+                                    n_trajectories=spent)
         prev = (mean, std)
         if rule == "gauss-jacobi" and n >= max_nodes:
             # A sharp map: panels resolve it where a single high-order rule oscillates.
-            rule, n, prev = "composite-gauss-legendre", 64, None
+            # Its first rule has 64 nodes (8 panels of 8), or fewer within max_points.
+            rule, n, prev, err = "composite-gauss-legendre", min(64, 8 * (int(max_points) // 8)), None, math.inf
             continue
         if rule != "gauss-jacobi" and n >= max_points:
-            return ThetaMoments(levels, mean, std, failed, "quadrature", False, err, n, rule)
+            return ThetaMoments(levels, mean, std, failed, "quadrature", False, err, n, rule, n_trajectories=spent)
         n *= 2
 
 

@@ -173,3 +173,19 @@ def test_theta_density_refuses_bad_edges(bad, message):
     with pytest.raises(ValueError, match=r"edges\[1\] " + message):
         theta_density([20.0, 40.0], SMALL, 2, 2, method="monte_carlo", n_samples=1000,
                       edges=[np.linspace(-0.05, 0.2, 5), bad])
+
+
+def test_theta_moments_small_budgets_report_what_ran():
+    """Budgets too small to compare two rules end unconverged with an infinite error estimate (they
+    raised UnboundLocalError, or returned a composite rule above max_points with the error of the
+    last Gauss-Jacobi one), and the trajectories counted are every rule's."""
+    import math
+
+    from stochastic.moments import theta_moments
+
+    r = theta_moments([10.0, 30.0], (0.0, math.radians(60)), 2, 2, max_nodes=8, max_points=64)
+    assert not r.converged and r.error == math.inf and r.n_nodes == 64 and r.n_trajectories == 8 + 64
+    r = theta_moments([10.0, 30.0], (0.0, math.radians(60)), 2, 2, max_nodes=16, max_points=32)
+    assert not r.converged and r.n_nodes == 32 and r.n_trajectories == 8 + 16 + 32
+    ok = theta_moments([10.0, 30.0], (0.0, math.radians(10)), 2, 2)
+    assert ok.converged and ok.n_trajectories == 8 + ok.n_nodes  # 8, then 16 agreed to tol
