@@ -84,7 +84,9 @@ from parachute_env.simulate import Status, descend
 from parachute_env.wind import AltitudePeriodicWind
 
 from .beta import BetaLaw
+from . import steered
 from .group import GAUSSIAN_COVERAGE, LandingStatistics, SigmaEllipse, gaussian_cep, landing_statistics
+from .steered import MissSummary
 
 __all__ = [
     "PILOT_SIZE",
@@ -95,6 +97,7 @@ __all__ = [
     "Footprint",
     "FootprintInputs",
     "FootprintSummary",
+    "MissSummary",
     "Normal",
     "Uniform",
     "landing_footprint",
@@ -318,6 +321,8 @@ class _Histogram:
     x_edges: np.ndarray
     y_edges: np.ndarray
     origin: tuple[float, float]
+    target: tuple[float, float] = (0.0, 0.0)
+    miss_max: float = 1.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -332,6 +337,8 @@ class _ChunkResult:
     status: np.ndarray | None = None
     hist: np.ndarray | None = None
     sums: np.ndarray | None = None  # n, mean x, mean y (about the origin), Mxx, Mxy, Myy (about the mean)
+    miss_hist: np.ndarray | None = None  # streaming: misses from the target on [0, r_max]
+    miss_outside: int = 0
 
 
 def _moment_sums(x: np.ndarray, y: np.ndarray, origin) -> np.ndarray:
@@ -362,24 +369,33 @@ def _merge_moments(parts: np.ndarray) -> np.ndarray:
 
 
 def _run_chunk(index: int, size: int, seed: np.random.SeedSequence, inputs: FootprintInputs,
-               hist: _Histogram | None = None) -> _ChunkResult:
-    """Chunk ``index``: ``size`` drops from ``default_rng(seed)``; raw landings, or (``hist`` given)
-    their histogram and moment sums. A pure function of its arguments."""
+               hist: _Histogram | None = None, controller=None, target=(0.0, 0.0)) -> _ChunkResult:
+    """Chunk ``index``: ``size`` drops from ``default_rng(seed)``, uncontrolled (``controller``
+    None) or steered toward ``target`` (:func:`stochastic.steered.fly_chunk`); raw landings, or
+    (``hist`` given) their histograms and moment sums. A pure function of its arguments."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    d = inputs.descend(inputs.draw(size, rng))
-    ok = d.ok
-    x = np.where(ok, d.x_land[:, X1], np.nan)
-    y = np.where(ok, d.x_land[:, Y1], np.nan)
-    counts = np.array([np.count_nonzero(d.status == c) for c in _STATUS_CODES], dtype=np.int64)
+    drawn = inputs.draw(size, rng)
+    if controller is None:
+        d = inputs.descend(drawn)
+        ok = d.ok
+        x = np.where(ok, d.x_land[:, X1], np.nan)
+        y = np.where(ok, d.x_land[:, Y1], np.nan)
+        status = d.status.astype(np.int8)
+    else:
+        x, y, status = steered.fly_chunk(index, inputs, drawn, controller, target, seed)
+        ok = status == Status.LANDED
+    counts = np.array([np.count_nonzero(status == c) for c in _STATUS_CODES], dtype=np.int64)
     worker = f"{socket.gethostname()}:{os.getpid()}"
     if hist is None:
         return _ChunkResult(index=index, size=size, counts=counts, wall_s=time.perf_counter() - t0, worker=worker,
-                            x=x, y=y, status=d.status.astype(np.int8))
+                            x=x, y=y, status=status)
     xl, yl = x[ok], y[ok]
     h, _, _ = np.histogram2d(xl, yl, bins=(hist.x_edges, hist.y_edges))
+    miss, outside = steered.miss_histogram(xl, yl, hist.target, hist.miss_max)
     return _ChunkResult(index=index, size=size, counts=counts, wall_s=time.perf_counter() - t0, worker=worker,
-                        hist=h.astype(np.int64), sums=_moment_sums(xl, yl, hist.origin))
+                        hist=h.astype(np.int64), sums=_moment_sums(xl, yl, hist.origin), miss_hist=miss,
+                        miss_outside=outside)
 
 
 # --- results -----------------------------------------------------------------------------------------------
@@ -470,6 +486,13 @@ class Footprint:
         "host:pid" of the process that ran each chunk.
     wall_s : float
         Wall time of the whole call.
+    controller : str
+        "none", "guidance", "planner", "policy PATH" or the callable's name.
+    target : (float, float)
+        The point misses are measured from.
+    miss : MissSummary or None
+        CEP50, CEP90 and the 99th-percentile miss from ``target``, with confidence intervals (None
+        for an uncontrolled run whose nominal drop does not land, when no target was given).
     """
 
     n_samples: int
@@ -489,6 +512,9 @@ class Footprint:
     chunk_wall_s: np.ndarray
     chunk_workers: tuple
     wall_s: float
+    controller: str = "none"
+    target: tuple = (0.0, 0.0)
+    miss: MissSummary | None = None
 
     @property
     def ok(self) -> np.ndarray | None:
@@ -639,10 +665,12 @@ def _check_client(client):
     return client
 
 
-def _pilot_extent(inputs: FootprintInputs, root: np.random.SeedSequence, n_samples: int):
+def _pilot_extent(inputs: FootprintInputs, root: np.random.SeedSequence, n_samples: int, controller=None,
+                  target=(0.0, 0.0)):
+    """The histogram extent and the largest miss (from the pilot ensemble)."""
     pilot_seed = np.random.SeedSequence(root.entropy, spawn_key=tuple(root.spawn_key) + (_PILOT_KEY,),
                                         pool_size=root.pool_size)
-    r = _run_chunk(-1, min(n_samples, PILOT_SIZE), pilot_seed, inputs)
+    r = _run_chunk(-1, min(n_samples, PILOT_SIZE), pilot_seed, inputs, controller=controller, target=target)
     ok = np.isfinite(r.x)
     if np.count_nonzero(ok) < 2:
         raise ValueError(f"extent: the pilot ensemble of {r.size} drops landed {int(np.count_nonzero(ok))}; "
@@ -653,7 +681,9 @@ def _pilot_extent(inputs: FootprintInputs, root: np.random.SeedSequence, n_sampl
     width = np.maximum(width, 0.05 * width.max())
     width = np.maximum(width, 1e-6 * max(1.0, float(np.abs(hi).max())))
     centre = 0.5 * (lo + hi)
-    return ((centre[0] - width[0] / 2, centre[0] + width[0] / 2), (centre[1] - width[1] / 2, centre[1] + width[1] / 2))
+    extent = ((centre[0] - width[0] / 2, centre[0] + width[0] / 2), (centre[1] - width[1] / 2, centre[1] + width[1] / 2))
+    miss = np.hypot(r.x[ok] - target[0], r.y[ok] - target[1])
+    return extent, (2.0 * float(miss.max()) + 1e-3) if np.isfinite(miss).all() else 1.0
 
 
 def _data_extent(x: np.ndarray, y: np.ndarray):
@@ -697,7 +727,9 @@ def local_cluster(n_workers: int, cores: int | None = None):
 
 
 def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50_000,
-                      inputs: FootprintInputs | None = None, streaming: bool = False, bins=200, extent=None,
+                      inputs: FootprintInputs | None = None, controller=None, target=None,
+                      allow_config_mismatch: bool = False, confidence: float = 0.95, miss_max: float | None = None,
+                      streaming: bool = False, bins=200, extent=None,
                       progress: Callable[[int, int], None] | None = None) -> Footprint:
     """Landing footprint of ``n_samples`` random drops (see the module docstring for the seed tree,
     the accounting and the streaming reduction).
@@ -714,6 +746,17 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
         Drops per chunk (the last chunk holds the remainder). Part of what a run depends on.
     inputs : FootprintInputs, optional
         The input distributions (default ``FootprintInputs()``).
+    controller : None, "guidance", "planner", policy folder or callable
+        What steers every drop (:mod:`stochastic.steered`); None flies them uncontrolled, as before.
+    target : (x, y), optional
+        The point misses are measured from (and the steered drops aim at). Default: the nominal
+        impact point, :func:`stochastic.steered.nominal_target`.
+    allow_config_mismatch : bool
+        Fly a policy folder trained on another task than the inputs imply (refused by default).
+    confidence : float
+        Coverage of the miss quantiles' intervals (``Footprint.miss``).
+    miss_max : float, optional
+        Streaming: the miss histogram's range [0, miss_max] (L); default twice the pilot's largest miss.
     streaming : bool
         Reduce each chunk to a histogram and moment sums where it runs; no per-drop arrays.
     bins : int or (int, int)
@@ -741,6 +784,25 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
         raise ValueError(f"streaming must be True or False, got {streaming!r}")  # noqa: TRY004 (bad input is a ValueError)
     nx, ny = _check_bins(bins)
     extent = _check_extent(extent)
+    spec_controller = steered.check_controller(controller, inputs, bool(allow_config_mismatch))
+    if target is None:
+        try:
+            target = steered.nominal_target(inputs)
+        except ValueError:
+            if spec_controller is not None:
+                raise
+            target = (math.nan, math.nan)  # uncontrolled: no miss statistics, the rest as ever
+    else:
+        try:
+            tx, ty = target
+        except (TypeError, ValueError):
+            raise ValueError(f"target must be an (x, y) pair, got {target!r}") from None
+        target = (_real("target", tx), _real("target", ty))
+    confidence = _real("confidence", confidence)
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
+    if miss_max is not None:
+        miss_max = _real("miss_max", miss_max, positive=True)
     if progress is not None and not callable(progress):
         raise ValueError(f"progress must be None or a callable(done, total), got {progress!r}")
 
@@ -752,12 +814,16 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
 
     spec = None
     if streaming:
-        if extent is None:
-            extent = _pilot_extent(inputs, root, n_samples)
+        if extent is None or miss_max is None:
+            pilot_extent, pilot_miss = _pilot_extent(inputs, root, n_samples, spec_controller, target)
+            extent = pilot_extent if extent is None else extent
+            miss_max = pilot_miss if miss_max is None else miss_max
         (x_lo, x_hi), (y_lo, y_hi) = extent
         spec = _Histogram(x_edges=np.linspace(x_lo, x_hi, nx + 1), y_edges=np.linspace(y_lo, y_hi, ny + 1),
-                          origin=(0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi)))
+                          origin=(0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi)), target=target, miss_max=miss_max)
         hist = np.zeros((nx, ny), dtype=np.int64)
+        miss_hist = np.zeros(steered.MISS_BINS, dtype=np.int64)
+        miss_outside = 0
         sums = np.zeros((n_chunks, 6))
     else:
         x = np.empty(n_samples)
@@ -771,7 +837,7 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
     done = 0
 
     def take(r: _ChunkResult) -> None:
-        nonlocal done
+        nonlocal done, miss_outside
         i = r.index
         if not (0 <= i < n_chunks) or seen[i]:
             raise RuntimeError(f"chunk {i} arrived twice or does not exist (of {n_chunks}): refusing to double-count")
@@ -783,6 +849,8 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
         if streaming:
             hist[:] += r.hist
             sums[i] = r.sums
+            miss_hist[:] += r.miss_hist
+            miss_outside += r.miss_outside
         else:
             sl = slice(starts[i], starts[i] + sizes[i])
             x[sl], y[sl], status[sl] = r.x, r.y, r.status
@@ -792,13 +860,13 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
 
     if client is None:
         for i in range(n_chunks):
-            take(_run_chunk(i, int(sizes[i]), children[i], inputs, spec))
+            take(_run_chunk(i, int(sizes[i]), children[i], inputs, spec, spec_controller, target))
     else:
         from distributed import as_completed
 
         name = f"footprint-chunk-{uuid.uuid4().hex}"
-        futures = [client.submit(_run_chunk, i, int(sizes[i]), children[i], inputs, spec, key=f"{name}-{i}",
-                                 pure=False) for i in range(n_chunks)]
+        futures = [client.submit(_run_chunk, i, int(sizes[i]), children[i], inputs, spec, spec_controller, target,
+                                 key=f"{name}-{i}", pure=False) for i in range(n_chunks)]
         ac = as_completed(futures)
         del futures  # as_completed holds each future until it is yielded; then it is released
         for fut in ac:
@@ -817,11 +885,14 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
         if int(total[0]) != count_dict["LANDED"]:
             raise RuntimeError(f"moment count {int(total[0])} != landed count {count_dict['LANDED']}")
         summary = _histogram_summary(hist, spec.x_edges, spec.y_edges, total, spec.origin, n_failed)
+        miss = (steered.histogram_miss_summary(miss_hist, miss_max, miss_outside, n_failed, target, confidence)
+                if np.isfinite(target).all() else None)
         x_edges, y_edges = spec.x_edges, spec.y_edges
         x = y = status = None
     else:
         ok = status == Status.LANDED
         summary = _sample_summary(x, y, ok)
+        miss = steered.miss_summary(x, y, ok, target, confidence) if np.isfinite(target).all() else None
         (x_lo, x_hi), (y_lo, y_hi) = extent if extent is not None else _data_extent(x, y)
         x_edges, y_edges = np.linspace(x_lo, x_hi, nx + 1), np.linspace(y_lo, y_hi, ny + 1)
         h, _, _ = np.histogram2d(x[ok], y[ok], bins=(x_edges, y_edges))
@@ -829,7 +900,18 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
     return Footprint(n_samples=n_samples, seed=seed, inputs=inputs, streaming=bool(streaming), x=x, y=y,
                      status=status, counts=count_dict, summary=summary, hist=hist, x_edges=x_edges, y_edges=y_edges,
                      hist_outside=count_dict["LANDED"] - int(hist.sum()), chunk_sizes=sizes, chunk_wall_s=wall,
-                     chunk_workers=tuple(workers), wall_s=time.perf_counter() - t_start)
+                     chunk_workers=tuple(workers), wall_s=time.perf_counter() - t_start,
+                     controller=_controller_name(spec_controller), target=target, miss=miss)
+
+
+def _controller_name(spec) -> str:
+    if spec is None:
+        return "none"
+    if isinstance(spec, str):
+        return spec
+    if isinstance(spec, tuple):
+        return f"policy {spec[1]}"
+    return getattr(spec, "__name__", type(spec).__name__)
 
 
 # --- plot ---------------------------------------------------------------------------------------------------

@@ -340,3 +340,149 @@ def test_cli_refuses_two_laws_for_one_input(capsys):
         with pytest.raises(SystemExit):
             cli.parse(["--samples", "10", "--seed", "0", *flags])
         assert "not allowed with argument" in capsys.readouterr().err
+
+
+# --- steered footprints (stochastic.steered) -----------------------------------------------------------
+
+# Random theta0, drop point, wind amplitude/frequency/phase and C_Nalpha: every kernel array per drop.
+STEERED = FootprintInputs(theta0=BetaLaw(2.0, 2.0, 0.0, math.radians(10.0)), x0=Normal(0.0, 1.0),
+                          y0=Uniform(-2.0, 2.0), wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.6),
+                          wind_phase=Uniform(0.0, 2 * math.pi), CNalpha=Uniform(0.45, 0.65))
+
+
+def test_steered_drop_is_the_env_episode_with_the_same_inputs():
+    """A steered chunk writes each drop's inputs straight into the kernel arrays; the env reaches the
+    same start through its reset options. Same controller, same landing, to the last bit."""
+    import gymnasium as gym
+
+    import parachute_env  # noqa: F401
+    from parachute_env.guidance import GuidanceController
+    from stochastic import steered
+
+    n = 6
+    drawn = STEERED.draw(n, np.random.default_rng(3))
+    cfg = steered.implied_config(STEERED)[0]
+    drawn["CNalpha"][:] = cfg["params"].CNalpha  # the env's params are one per env
+    target = (60.0, 4.0)
+    x, y, status = steered.fly_chunk(0, STEERED, drawn, "guidance", target, np.random.SeedSequence(0))
+    for i in range(n):
+        env = gym.make("ParachuteGlide-v0", config={k: v for k, v in cfg.items() if "range" not in k})
+        wind = AltitudePeriodicWind(*(drawn[f][i] for f in ("wind_mean", "wind_amplitude", "wind_omega", "wind_phase")))
+        obs, _ = env.reset(seed=0, options={"theta0": drawn["theta0"][i], "wind": wind, "target": target})
+        env.unwrapped._task.X[0, 3] += drawn["x0"][i]  # the drop offset has no reset option
+        env.unwrapped._task.X[0, 4] += drawn["y0"][i]
+        obs = env.unwrapped._task.observe()[0]
+        g = GuidanceController(env.unwrapped.config)
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(g(obs))
+            done = term or trunc
+        assert info["termination_reason"] == "landed" and status[i] == Status.LANDED
+        assert (x[i], y[i]) == tuple(info["landing_point"])
+
+
+def test_steered_footprint_in_process_equals_two_workers_and_streaming(cluster):
+    _, client = cluster
+    kw = {"seed": 21, "chunk_size": 250, "inputs": STEERED, "controller": "guidance"}
+    local = landing_footprint(1000, **kw)
+    remote = landing_footprint(1000, client=client, **kw)
+    _same(local, remote)
+    assert local.miss == remote.miss and local.controller == "guidance"
+    # The guidance lands near the drift point from every drop; uncontrolled drops miss it by the glide run.
+    free = landing_footprint(1000, seed=21, chunk_size=250, inputs=STEERED)
+    run = 60.0 * math.tan(math.radians(25.0))
+    assert free.target == local.target and free.miss.cep50 == pytest.approx(run, rel=0.05)
+    assert local.miss.cep50 < 0.1 * free.miss.cep50  # (CEP90 about 4 L: these winds are the Gusty preset's)
+    # Streaming: the same quantiles within the histogram's resolution, each bound outside the exact one.
+    for fp in (landing_footprint(1000, streaming=True, **kw), landing_footprint(1000, streaming=True, client=client, **kw)):
+        s, m = fp.miss, local.miss
+        assert s.n_landed == m.n_landed and 0 < s.resolution < 0.01
+        for name in ("cep50", "cep90", "p99"):
+            assert abs(getattr(s, name) - getattr(m, name)) <= s.resolution
+            lo, hi = getattr(s, f"{name}_ci")
+            assert lo <= getattr(m, f"{name}_ci")[0] + 1e-12 and hi >= getattr(m, f"{name}_ci")[1] - 1e-12
+        np.testing.assert_allclose(fp.summary.mean, local.summary.mean, rtol=0, atol=1e-9)
+
+
+def test_steered_worker_killed_mid_run_loses_nothing(cluster):
+    _c, client = cluster
+    pids = client.run(os.getpid)
+    killed = {}
+
+    def progress(done, total):
+        if not killed:
+            busy = {addr: keys for addr, keys in client.processing().items() if keys}
+            addr = min(busy)
+            killed.update(pid=pids[addr])
+            os.kill(pids[addr], signal.SIGKILL)
+
+    kw = {"seed": 8, "chunk_size": 400, "inputs": STEERED, "controller": "guidance"}
+    remote = landing_footprint(4000, client=client, progress=progress, **kw)
+    assert killed and sum(remote.counts.values()) == 4000
+    _same(landing_footprint(4000, **kw), remote)
+    client.wait_for_workers(2, timeout=60)
+
+
+def test_order_statistic_intervals_cover_the_true_quantile():
+    """Misses ~ Rayleigh(1): CEP_q = sqrt(-2 ln(1 - q)). Over 400 ensembles of 300 drops the 95 %
+    intervals must cover it at least about 95 % of the time (distribution-free guarantee)."""
+    from stochastic.steered import miss_summary
+
+    rng = np.random.default_rng(12)
+    hits = {"cep50": 0, "cep90": 0, "p99": 0}
+    truth = {"cep50": math.sqrt(-2 * math.log(0.5)), "cep90": math.sqrt(-2 * math.log(0.1)),
+             "p99": math.sqrt(-2 * math.log(0.01))}
+    for _ in range(400):
+        x, y = rng.standard_normal(300), rng.standard_normal(300)
+        m = miss_summary(x, y, np.ones(300, bool), (0.0, 0.0))
+        for k in hits:
+            lo, hi = getattr(m, f"{k}_ci")
+            hits[k] += lo <= truth[k] <= hi
+    for k, h in hits.items():
+        assert h / 400 >= 0.93, (k, h)  # >= 0.95 in law; 0.93 leaves 2 binomial sigmas
+    assert hits["p99"] / 400 <= 0.999  # the intervals are not trivially wide
+    assert m.cep90_ci[1] - m.cep90_ci[0] < 0.6
+
+
+def test_steered_failures_are_counted_not_dropped():
+    # The guidance rights even C_Nalpha = 0.1 from 69 deg; starts beyond the env's 80 deg attitude
+    # limit (1.396 rad) fail at once: (1.5 - 1.396) / 1.5 = 7 % of them, SINGULAR.
+    inputs = FootprintInputs(theta0=Uniform(-1.5, 1.5), CNalpha=Uniform(0.1, 0.6))
+    fp = landing_footprint(400, seed=3, chunk_size=200, inputs=inputs, controller="guidance")
+    assert sum(fp.counts.values()) == 400 and 0 < fp.counts["SINGULAR"] < 60
+    assert fp.counts["SINGULAR"] == np.count_nonzero(np.abs(fp.status) == Status.SINGULAR)
+    assert fp.miss.n_failed == fp.n_failed == 400 - fp.counts["LANDED"] and fp.miss.n_landed == fp.counts["LANDED"]
+    assert np.array_equal(np.isfinite(fp.x), fp.ok)
+
+
+def _bad_shape(obs):
+    return np.zeros((obs.shape[0], 3))
+
+
+def _nan_late(obs):
+    a = np.zeros((obs.shape[0], 2))
+    if obs[0, 11] < 30.0:
+        a[0, 0] = np.nan
+    return a
+
+
+@pytest.mark.parametrize("ctrl,message", [(_bad_shape, "returned shape"), (_nan_late, "returned 1 non-finite")])
+def test_bad_controller_output_names_controller_and_chunk(ctrl, message, cluster):
+    _, client = cluster
+    for c in (None, client):  # raised on the client either way, with no result
+        with pytest.raises(ValueError, match=rf"controller '{ctrl.__name__}' {message}.* in chunk \d"):
+            landing_footprint(60, seed=1, chunk_size=30, inputs=FootprintInputs(), controller=ctrl, client=c)
+
+
+def test_policy_folder_for_another_task_is_refused():
+    pol = ROOT / "agents" / "policies" / "runs" / "v0-ppo-s100000"
+    with pytest.raises(ValueError, match=r"differ in \['params'\]"):
+        landing_footprint(10, seed=0, inputs=FootprintInputs(CNalpha=Uniform(0.5, 0.6)), controller=pol)
+    with pytest.raises(ValueError, match=r"wind_omega_range"):
+        landing_footprint(10, seed=0, inputs=FootprintInputs(wind_omega=Uniform(0.05, 0.6)), controller=pol)
+    with pytest.raises(ValueError, match="none of them"):
+        landing_footprint(10, seed=0, controller="no-such-folder")
+    with pytest.raises(ValueError, match="target must be"):
+        landing_footprint(10, seed=0, controller="guidance", target=3.0)
+    fp = landing_footprint(20, seed=0, chunk_size=20, controller=pol)  # the paper's inputs: its own task
+    assert fp.counts["LANDED"] == 20 and fp.miss.cep90 < 1.0
