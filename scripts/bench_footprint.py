@@ -15,7 +15,14 @@ row. Printed:
 * a streaming run of --stream-n landings on the 2-worker cluster: time, the client's peak Python
   heap (tracemalloc) and peak RSS (ru_maxrss; the client process also hosts the scheduler), each
   worker's peak RSS, against the same at --stream-n / 10 (memory must not grow with n);
-* the projected time of 10^8 landings on K machines like this one (assumption printed).
+* the projected time of 10^8 landings on K machines like this one (assumption printed);
+* closed loop (``--controllers``, default: none, the guidance baseline and the shipped policy of
+  ParachuteGlide-v0): steered landings/s on --steered-n drops in this process and on the 2-worker
+  LocalCluster, against the uncontrolled kernel on the same drops (the ratio is the cost of
+  steering), and --steered-stream-n steered landings (``--steered-stream-controller``) streamed on
+  the 2-worker cluster with their wall time, peak memory and miss quantiles with intervals.
+
+    python scripts/bench_footprint.py --n 0 --stream-n 0 --steered-stream-n 1000000   # closed loop only
 
 Every Dask row is preceded by a small warm-up run, so the workers' one-time import of the cached
 numba kernels is not counted.
@@ -33,6 +40,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from agents.training import DEFAULT_POLICY
 from stochastic.footprint import landing_footprint, local_cluster
 
 
@@ -50,11 +58,11 @@ def _row(name: str, fp, k: int, base_rate: float | None) -> dict:
     return {"rate": rate, "overhead_s": overhead, "compute_s": compute / fp.n_chunks}
 
 
-def _streaming(client, n: int, chunk: int, seed: int) -> dict:
+def _streaming(client, n: int, chunk: int, seed: int, controller=None) -> dict:
     tracemalloc.start()
     tracemalloc.reset_peak()
     t0 = time.perf_counter()
-    fp = landing_footprint(n, seed=seed, client=client, chunk_size=chunk, streaming=True)
+    fp = landing_footprint(n, seed=seed, client=client, chunk_size=chunk, streaming=True, controller=controller)
     wall = time.perf_counter() - t0
     _, heap_peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
@@ -71,10 +79,19 @@ def main(argv=None):
     p.add_argument("--stream-n", type=int, default=1_000_000)
     p.add_argument("--stream-chunk-size", type=int, default=50_000)
     p.add_argument("--seed", type=int, default=2024)
+    p.add_argument("--controllers", nargs="*", default=["none", "guidance", str(DEFAULT_POLICY)],
+                   help="closed-loop rows: none | guidance | planner | POLICY_FOLDER (nothing: no rows)")
+    p.add_argument("--steered-n", type=int, default=20_000)
+    p.add_argument("--steered-chunk-size", type=int, default=5_000)
+    p.add_argument("--steered-stream-n", type=int, default=0, help="steered landings streamed on 2 workers (0: none)")
+    p.add_argument("--steered-stream-controller", default="guidance")
     a = p.parse_args(argv)
     cores = os.cpu_count() or 1
     print(f"{cores} cores; n = {a.n}, chunk_size = {a.chunk_size}, seed = {a.seed}")
 
+    steered = _closed_loop(a, cores) if a.controllers or a.steered_stream_n else {}
+    if not a.n:
+        return None, {}, {}, steered
     landing_footprint(1000, seed=0, chunk_size=1000)  # warm-up: load the cached kernels
     base = _row("in-process", landing_footprint(a.n, seed=a.seed, chunk_size=a.chunk_size), 1, None)
     rows = {}
@@ -113,7 +130,54 @@ def main(argv=None):
         for k in (1, 10, 100):
             t = 1e8 / (k * rate)
             print(f"  K = {k:>3}: {t / 3600:7.2f} h  ({t:.0f} s)")
-    return base, rows, stream
+    return base, rows, stream, steered
+
+
+def _controller(name: str):
+    return None if name == "none" else name
+
+
+def _closed_loop(a, cores: int) -> dict:
+    """Steered landings/s in-process and on 2 workers, and a streamed steered ensemble."""
+    out: dict = {"rows": {}, "stream": None}
+    print(f"\nclosed loop: {a.steered_n} drops of the default inputs in chunks of {a.steered_chunk_size}, "
+          f"seed {a.seed} (the uncontrolled row flies the same drops on descend)")
+    kw = dict(seed=a.seed, chunk_size=a.steered_chunk_size)
+    for name in a.controllers:
+        landing_footprint(200, seed=0, chunk_size=200, controller=_controller(name))  # warm-up
+    cluster, client = local_cluster(2, cores)
+    try:
+        for name in a.controllers:
+            landing_footprint(400, seed=0, chunk_size=200, controller=_controller(name), client=client)
+        base = {}
+        for where, c in (("in-process", None), ("LocalCluster 2 workers", client)):
+            for name in a.controllers:
+                fp = landing_footprint(a.steered_n, controller=_controller(name), client=c, **kw)
+                rate = fp.n_samples / fp.wall_s
+                base.setdefault(where, rate)
+                label = Path(name).name if name not in ("none", "guidance", "planner") else name
+                print(f"  {where:<22} {label:<18} {fp.wall_s:8.2f} s {rate:9.0f} landings/s  "
+                      f"x{rate / base[where]:.3f} of uncontrolled   miss CEP90 {fp.miss.cep90:.3f} L, "
+                      f"failed {fp.n_failed}")
+                out["rows"][(where, name)] = {"rate": rate, "wall_s": fp.wall_s, "cep90": fp.miss.cep90}
+        if a.steered_stream_n:
+            s = _streaming(client, a.steered_stream_n, a.stream_chunk_size, a.seed,
+                           _controller(a.steered_stream_controller))
+            m = s["fp"].miss
+            print(f"\n  {a.steered_stream_n} landings steered by {a.steered_stream_controller}, streamed on the 2-worker "
+                  f"LocalCluster, chunk_size {a.stream_chunk_size}: {s['wall']:.1f} s "
+                  f"({a.steered_stream_n / s['wall']:.0f} landings/s), client heap peak {s['heap_mib']:.2f} MiB, client "
+                  f"RSS peak {s['rss_mib']:.0f} MiB, worker RSS peaks {', '.join(f'{r:.0f}' for r in s['worker_rss_mib'])} "
+                  f"MiB; counts {s['fp'].counts}")
+            for nm in ("cep50", "cep90", "p99"):
+                lo, hi = getattr(m, f"{nm}_ci")
+                print(f"    miss {nm}: {getattr(m, nm):.4f} L [{lo:.4f}, {hi:.4f}] (resolution {m.resolution:.1e})")
+            out["stream"] = s
+    finally:
+        client.close()
+        cluster.close()
+    return out
+
 
 
 if __name__ == "__main__":

@@ -4,6 +4,15 @@
     python scripts/landing_footprint.py --samples 1000000 --seed 1 --scheduler local:2 --streaming
     python scripts/landing_footprint.py --samples 100000000 --seed 1 --scheduler tcp://scheduler-host:8786 --streaming \\
         --theta0-deg 0 10 --omega 0.4817 --cnalpha-normal 0.552 0.03
+    python scripts/landing_footprint.py --samples 100000 --seed 1 --controller guidance --compare
+    python scripts/landing_footprint.py --samples 100000 --seed 1 --controller agents/policies/runs/v0-ppo-s100000
+
+--controller steers every drop (stochastic.steered): ``none`` (the default), ``guidance``,
+``planner``, or a policy folder; misses are measured from --target X Y (default: the nominal drift
+point, the centre of the region a steered parachute can reach) and printed as CEP50, CEP90 and the
+99th percentile with 95 % order-statistic intervals. --compare also flies the same drops
+uncontrolled and writes OUT.compare.png: both footprints about the target with their CEP circles,
+and the steered CEP90 with its interval against the number of drops.
 
 Writes OUT.npz (landings unless --streaming, counts, histogram, summary, chunk metadata), OUT.png
 (the ground density, CEP circles and 1-2-3 sigma ellipses) and OUT.csv (the summary: counts by
@@ -32,7 +41,7 @@ from parachute_env._outputs import OutputSet, writable_or_error
 from parachute_env._validate import whole_number
 from stochastic.beta import BetaLaw
 from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, landing_footprint, local_cluster,
-                                  plot_footprint)
+                                  plot_footprint, plot_steered)
 
 
 def _dist(fixed, uniform=None, normal=None):
@@ -86,6 +95,14 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--z-ground", type=float, default=60.0)
     p.add_argument("--dt", type=float, default=0.05)
     p.add_argument("--max-time", type=float)
+    p.add_argument("--controller", default="none",
+                   help="none | guidance | planner | POLICY_FOLDER: what steers every drop (default none)")
+    p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"),
+                   help="the point misses are measured from (default: the nominal drift point)")
+    p.add_argument("--allow-config-mismatch", action="store_true",
+                   help="fly a policy trained on another task than the inputs imply")
+    p.add_argument("--compare", action="store_true",
+                   help="with --controller: also fly the drops uncontrolled and write OUT.compare.png")
     p.add_argument("--out", default="footprint", help="output stem: OUT.npz, OUT.csv, OUT.png")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
@@ -94,9 +111,17 @@ def parse(argv=None) -> argparse.Namespace:
         whole_number("--samples", a.samples, 1)
         whole_number("--chunk-size", a.chunk_size, 1)
         whole_number("--bins", a.bins, 1)
-        build_inputs(a)
+        inputs = build_inputs(a)
+        if a.controller != "none":
+            from stochastic.steered import check_controller
+
+            check_controller(a.controller, inputs, a.allow_config_mismatch)
     except ValueError as exc:
         p.error(str(exc))
+    if a.compare and a.controller == "none":
+        p.error("--compare needs --controller")
+    if a.compare and a.streaming:
+        p.error("--compare plots the drops themselves: leave out --streaming")
     writable_or_error(p, "--out", output_paths(a.out)["csv"])
     return a
 
@@ -104,15 +129,20 @@ def parse(argv=None) -> argparse.Namespace:
 def output_paths(out) -> dict:
     """The files of output stem ``out``: its name with .npz, .png, .csv appended (not substituted, so
     that stems differing only after a dot do not share files)."""
-    return {ext: Path(f"{out}.{ext}") for ext in ("npz", "png", "csv")}
+    paths = {ext: Path(f"{out}.{ext}") for ext in ("npz", "png", "csv")}
+    paths["compare"] = Path(f"{out}.compare.png")
+    return paths
 
 
-def write_outputs(fp, out) -> dict:
-    """OUT.npz, OUT.png, then the summary OUT.csv, each appearing whole (parachute_env._outputs)."""
+def write_outputs(fp, out, free=None) -> dict:
+    """OUT.npz, OUT.png (and OUT.compare.png with the uncontrolled ensemble ``free``), then the
+    summary OUT.csv, each appearing whole (parachute_env._outputs)."""
     paths = output_paths(out)
     with OutputSet() as outputs:
         fp.save_npz(outputs.path(paths["npz"]))
         plot_footprint(fp).savefig(outputs.path(paths["png"]), dpi=120)
+        if free is not None:
+            plot_steered(free, fp).savefig(outputs.path(paths["compare"]), dpi=120)
         write_csv(fp, outputs.path(paths["csv"], summary=True))
         outputs.commit()
     return paths
@@ -162,8 +192,12 @@ def write_csv(fp, path: Path) -> None:
         for k, v in fp.counts.items():
             w.writerow([k, v])
         w.writerow(["hist_outside", fp.hist_outside])
+        w.writerow(["controller", fp.controller])
         for k, v in fp.summary.as_dict().items():
             w.writerow([k, v])
+        if fp.miss is not None:
+            for k, v in fp.miss.as_dict().items():
+                w.writerow([k, v])
 
 
 def main(argv=None):
@@ -173,8 +207,14 @@ def main(argv=None):
     client, cluster = _client(a.scheduler)
     progress, bar = _progress(a.samples, not a.no_progress)
     try:
+        steer = dict(controller=None if a.controller == "none" else a.controller, target=a.target,
+                     allow_config_mismatch=a.allow_config_mismatch)
         fp = landing_footprint(a.samples, seed=a.seed, client=client, chunk_size=a.chunk_size, inputs=inputs,
-                               streaming=a.streaming, bins=a.bins, extent=extent, progress=progress)
+                               streaming=a.streaming, bins=a.bins, extent=extent, progress=progress, **steer)
+        free = None
+        if a.compare:
+            free = landing_footprint(a.samples, seed=a.seed, client=client, chunk_size=a.chunk_size, inputs=inputs,
+                                     bins=a.bins, extent=extent, target=fp.target)
     finally:
         if bar is not None:
             bar.close()
@@ -182,12 +222,20 @@ def main(argv=None):
             client.close()
         if cluster is not None:
             cluster.close()
-    paths = write_outputs(fp, a.out)
+    paths = write_outputs(fp, a.out, free)
     s = fp.summary
     print(f"{fp.n_samples} drops in {fp.wall_s:.1f} s ({fp.n_samples / fp.wall_s:.0f}/s): {fp.counts}")
     print(f"mean ({s.mean[0]:.4f}, {s.mean[1]:.4f})  std ({s.std[0]:.4f}, {s.std[1]:.4f})  "
           f"CEP50 {s.cep50:.4f}  CEP90 {s.cep90:.4f}  (+/- {s.cep_resolution:.2g})")
-    print(f"wrote {paths['npz']}, .png, .csv")
+    if fp.miss is not None:
+        m = fp.miss
+        print(f"controller {fp.controller}: misses from the target ({m.target[0]:.3f}, {m.target[1]:.3f}) of the "
+              f"{m.n_landed} landed drops, {100 * m.confidence:.0f} % order-statistic intervals"
+              + (f", histogram resolution {m.resolution:.2g}" if m.resolution else "") + ":")
+        for name, label in (("cep50", "CEP50"), ("cep90", "CEP90"), ("p99", "99th percentile")):
+            lo, hi = getattr(m, f"{name}_ci")
+            print(f"  {label:>15}: {getattr(m, name):.4f} L  [{lo:.4f}, {hi:.4f}]")
+    print(f"wrote {paths['npz']}, .png, .csv" + (", .compare.png" if free is not None else ""))
     return fp
 
 

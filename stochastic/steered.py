@@ -49,6 +49,7 @@ r_max is inf).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import pathlib
@@ -216,6 +217,24 @@ class _Bound:
         self.unwrapped = self
 
 
+@contextlib.contextmanager
+def _single_threaded_torch(on: bool):
+    """A policy's small MLP runs fastest on one thread, and torch's intra-op pool would fight the
+    kernel's numba pool for the cores (a 1000-drop forward: 2 ms on one thread, 15 on two, far more
+    under load); restored afterwards."""
+    if not on:
+        yield
+        return
+    import torch
+
+    saved = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(saved)
+
+
 def fly_chunk(index: int, inputs, drawn: dict, spec, target, seed: np.random.SeedSequence):
     """Fly the drops ``drawn`` (FootprintInputs.draw) under the controller ``spec`` toward ``target``;
     returns (x, y, status) with NaN positions where a drop did not land."""
@@ -250,7 +269,8 @@ def fly_chunk(index: int, inputs, drawn: dict, spec, target, seed: np.random.See
                              f"shape ({n}, 2))")
         return arr.astype(np.float64)
 
-    reason, point, _, _ = task.fly(checked, cfg["max_episode_steps"])
+    with _single_threaded_torch(isinstance(spec, tuple)):
+        reason, point, _, _ = task.fly(checked, cfg["max_episode_steps"])
     status = np.full(n, int(Status.TIMEOUT), dtype=np.int8)
     status[reason == LANDED] = int(Status.LANDED)
     status[reason == ATTITUDE] = int(Status.SINGULAR)

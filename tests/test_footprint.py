@@ -486,3 +486,26 @@ def test_policy_folder_for_another_task_is_refused():
         landing_footprint(10, seed=0, controller="guidance", target=3.0)
     fp = landing_footprint(20, seed=0, chunk_size=20, controller=pol)  # the paper's inputs: its own task
     assert fp.counts["LANDED"] == 20 and fp.miss.cep90 < 1.0
+
+
+def test_cli_steered_compare_prints_intervals_and_writes_the_figure(tmp_path, capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("landing_footprint_cli2", ROOT / "scripts" / "landing_footprint.py")
+    cli = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cli)
+    out = tmp_path / "st"
+    fp = cli.main(["--samples", "400", "--seed", "3", "--chunk-size", "200", "--controller", "guidance", "--compare",
+                   "--amplitude-uniform", "0", "0.3", "--omega-uniform", "0.05", "0.6", "--out", str(out),
+                   "--no-progress"])
+    text = capsys.readouterr().out
+    lo, hi = fp.miss.cep90_ci
+    assert f"CEP90: {fp.miss.cep90:.4f} L  [{lo:.4f}, {hi:.4f}]" in text and lo <= fp.miss.cep90 <= hi
+    rows = dict(line.split(",", 1) for line in Path(f"{out}.csv").read_text().splitlines()[1:])
+    assert rows["controller"] == "guidance" and float(rows["miss_cep90"]) == fp.miss.cep90
+    assert Path(f"{out}.compare.png").stat().st_size > 20_000
+    for flags, message in ((["--compare"], "--compare needs --controller"),
+                           (["--controller", "nowhere"], "none of them")):
+        with pytest.raises(SystemExit):
+            cli.parse(["--samples", "10", "--seed", "0", "--out", str(tmp_path / "x"), *flags])
+        assert message in capsys.readouterr().err
