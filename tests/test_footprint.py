@@ -509,3 +509,11 @@ def test_cli_steered_compare_prints_intervals_and_writes_the_figure(tmp_path, ca
         with pytest.raises(SystemExit):
             cli.parse(["--samples", "10", "--seed", "0", "--out", str(tmp_path / "x"), *flags])
         assert message in capsys.readouterr().err
+
+
+def test_planner_footprint_lands_on_the_target_with_per_drop_cnalpha():
+    """The planner's rollouts copy each drop's own C_Nalpha (GlideTask.copy_rows): its plan is the
+    flight, so it lands on the target (with the task's default C_Nalpha in its rollouts it would not)."""
+    fp = landing_footprint(4, seed=1, chunk_size=4, controller="planner",
+                           inputs=FootprintInputs(CNalpha=Uniform(0.4, 0.6)))
+    assert fp.counts["LANDED"] == 4 and fp.miss.p99 < 1e-3

@@ -473,12 +473,12 @@ class GlideTask:
 
     def copy_rows(self, src: "GlideTask", idx: np.ndarray) -> None:
         """Make this task's n parachutes copies of ``src``'s parachutes ``idx`` (len n): state,
-        clock, target, wind and episode accumulators, so that stepping them replays what ``src``
+        clock, model parameters, target, wind and episode accumulators, so that stepping them replays what ``src``
         would do under the same actions (a planner's rollouts)."""
         idx = np.asarray(idx)
         if idx.shape != (self.n,):
             raise ValueError(f"copy_rows needs {self.n} source rows, got shape {idx.shape}")
-        for name in ("X", "T", "target", "dist", "max_abs_theta", "effort", "codes", "wp", "compilable"):
+        for name in ("X", "T", "P", "target", "dist", "max_abs_theta", "effort", "codes", "wp", "compilable"):
             getattr(self, name)[:] = getattr(src, name)[idx]
         self.winds = [src.winds[i] for i in idx]
         self._all_compilable = bool(self.compilable.all())
