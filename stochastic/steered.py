@@ -114,7 +114,11 @@ def implied_config(inputs) -> tuple[dict, list[str]]:
     mean, amp, omega, phase = (getattr(inputs, f) for f in _WIND_FIELDS)
     if not isinstance(mean, Fixed):
         loose.append("wind")
-    fixed = [d.value if isinstance(d, Fixed) else _dist_mean(d) for d in (mean, amp, omega, phase)]
+    # A randomised field keeps the default law's value in the base wind, as the env's presets do
+    # (their ranges replace it per episode), so that the same laws compare equal.
+    base = AltitudePeriodicWind()
+    fixed = [d.value if isinstance(d, Fixed) else getattr(base, f.removeprefix("wind_"))
+             for f, d in zip(_WIND_FIELDS, (mean, amp, omega, phase))]
     if isinstance(amp, Fixed) and fixed[0] == 0.0 and fixed[1] == 0.0:
         cfg["wind"] = None
     else:

@@ -517,3 +517,19 @@ def test_planner_footprint_lands_on_the_target_with_per_drop_cnalpha():
     fp = landing_footprint(4, seed=1, chunk_size=4, controller="planner",
                            inputs=FootprintInputs(CNalpha=Uniform(0.4, 0.6)))
     assert fp.counts["LANDED"] == 4 and fp.miss.p99 < 1e-3
+
+
+def test_gusty_policy_flies_the_gusty_laws_it_was_trained_on():
+    """The Gusty preset's laws as footprint inputs are its task (no mismatch), and its shipped policy,
+    which identifies each drop's wind as it flies (stateful), steers them."""
+    from agents.training import SHIPPED_POLICIES
+
+    gusty = FootprintInputs(wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.6),
+                            wind_phase=Uniform(0.0, 2 * math.pi))
+    pol = SHIPPED_POLICIES["ParachuteGlideGusty-v0"]
+    fp = landing_footprint(64, seed=4, chunk_size=64, inputs=gusty, controller=pol)
+    guided = landing_footprint(64, seed=4, chunk_size=64, inputs=gusty, controller="guidance")
+    assert fp.counts["LANDED"] == 64 and fp.miss.cep50 < guided.miss.cep50
+    with pytest.raises(ValueError, match=r"differ in \['wind_omega_range'\]"):
+        landing_footprint(8, seed=0, controller=pol, inputs=FootprintInputs(
+            wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.5), wind_phase=Uniform(0.0, 2 * math.pi)))
