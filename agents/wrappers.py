@@ -106,6 +106,12 @@ class ResidualGuidanceVector(VectorWrapper):
         self.guidance = GuidanceController(env.unwrapped.config)
         self._obs = None
 
+    @property
+    def autoreset_mode(self):
+        """The wrapped vector env's autoreset mode (``metadata["autoreset_mode"]``), as an attribute:
+        torchrl's ``GymWrapper`` reads it there, and Gymnasium's ``VectorWrapper`` forwards no attributes."""
+        return self.env.metadata.get("autoreset_mode")
+
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
         self._obs = obs

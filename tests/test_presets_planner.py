@@ -76,6 +76,11 @@ def test_residual_wrappers_fly_the_guidance_at_zero_and_agree_single_and_vector(
         vobs, *_ = venv.step(np.tile(a, (2, 1)))
         sobs = [e.step(a)[0] for e in singles]
         np.testing.assert_allclose(vobs, np.array(sobs), rtol=0, atol=1e-5)
+    # The autoreset mode is an attribute of the wrapper too (torchrl's GymWrapper reads it there).
+    assert venv.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP
+    same = ResidualGuidanceVector(gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                                               autoreset_mode=gym.vector.AutoresetMode.SAME_STEP))
+    assert same.autoreset_mode == gym.vector.AutoresetMode.SAME_STEP
     with pytest.raises(ValueError, match="residual mode must be one of"):
         ResidualGuidance(gym.make("ParachuteGlide-v0"), mode="moments")
     with pytest.raises(ValueError, match="scale must be > 0"):
