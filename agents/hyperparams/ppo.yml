@@ -1,0 +1,40 @@
+# rl-zoo3 hyperparameters (python -m rl_zoo3.train --algo ppo --gym-packages parachute_env --conf-file THIS_FILE)
+# for every registered id (parachute_env.ENV_IDS): the recipe of the shipped PPO policies, as in each
+# agents/policies/runs/*/train_args.json. The aim-point residual on the guidance baseline (env_wrapper),
+# the landing objective (env_kwargs: agents.training.landing_config(0.001)), VecNormalize of observations
+# and rewards with the agent's gamma (normalize), and an initial spread of e^-1.5 of the aim offset.
+# rl-zoo3 steps single envs in its DummyVecEnv, not the native vector env the SB3 stack uses: the same
+# task and numbers, at a fraction of the speed. tests/test_clients.py checks these entries against the
+# shipped policies' records.
+ParachuteGlide-v0: &recipe
+  env_wrapper:
+    - agents.wrappers.ResidualGuidance:
+        scale: 1.0
+        mode: aim
+  env_kwargs:
+    config:
+      reward: landing
+      effort_cost: 0.001
+      failure_penalty: 10.0
+  monitor_kwargs: "dict(info_keywords=('is_success', 'miss_distance', 'termination_reason'))"
+  normalize: true
+  n_envs: 64
+  n_timesteps: !!float 4e6
+  policy: MlpPolicy
+  n_steps: 256
+  batch_size: 4096
+  n_epochs: 10
+  gamma: 0.999
+  learning_rate: !!float 3e-4
+  policy_kwargs: "dict(log_std_init=-1.5)"
+
+ParachuteGlideCalm-v0: *recipe
+
+ParachuteGlideGusty-v0: *recipe
+
+# The shipped large-perturbation policy trained twice as long (agents/policies/ppo-largetilt).
+ParachuteGlideLargeTilt-v0:
+  <<: *recipe
+  n_timesteps: !!float 8e6
+
+ParachuteGlideUnstable-v0: *recipe
