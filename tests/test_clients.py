@@ -1,0 +1,343 @@
+"""Other RL libraries on the ParachuteGlide envs, each for a few hundred steps: the commands and
+snippets of the README's "Using it with other RL libraries" (rl-zoo3 train, enjoy and
+record_video; torchrl's spec check and rollouts, the vector env in both autoreset modes torchrl
+takes; a tianshou collector and a PPO update; the CleanRL-style script). The libraries come with
+the "clients" extra: without it these tests skip, except under CI (CI=true), which installs it,
+where a missing library fails."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import json
+import math
+import os
+import pathlib
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import parachute_env
+from agents.hyperparams import conf_file
+from agents.training import SHIPPED_POLICIES, landing_config
+from agents.wrappers import ResidualGuidance, ResidualGuidanceVector
+from parachute_env.envs._task import INFO_KEYS, REASONS
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+LANDING = landing_config(0.001)
+CONTROL_DT = gym.make("ParachuteGlide-v0").unwrapped.config["control_dt"]
+# Subprocesses: one thread each for numba and torch (2-core CI machines), no display.
+SUB_ENV = {**os.environ, "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+
+
+def client(name: str, python: tuple = (3, 10)):
+    """The module ``name``; a skip where it is not installed, a failure under CI (CI=true)."""
+    if sys.version_info < python:
+        pytest.skip(f"{name} needs Python {python[0]}.{python[1]} or later")
+    if os.environ.get("CI") == "true":
+        return importlib.import_module(name)
+    return pytest.importorskip(name)
+
+
+def run(args: list, cwd, timeout: float = 240) -> subprocess.CompletedProcess:
+    out = subprocess.run([sys.executable, *args], cwd=cwd, env=SUB_ENV, capture_output=True, text=True,
+                         timeout=timeout)
+    assert out.returncode == 0, f"{args[:3]} failed:\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}"
+    return out
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """Small networks on a shared 2-core machine: torch's second thread only spins."""
+    try:
+        import torch
+    except ImportError:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+# --- rl-zoo3 -------------------------------------------------------------------------------------
+
+def _py(text: str):
+    """rl-zoo3's string-valued entries are Python expressions (it evals them)."""
+    return eval(text, {"dict": dict})  # noqa: S307  (our own file's entries)
+
+
+def test_zoo_hyperparams_are_the_shipped_recipe():
+    yaml = client("yaml")
+    ppo, sac = (yaml.safe_load(conf_file(a).read_text()) for a in ("ppo", "sac"))
+    assert list(ppo) == list(parachute_env.ENV_IDS) and list(sac) == list(parachute_env.ENV_IDS)
+    for env_id in parachute_env.ENV_IDS:
+        hp = ppo[env_id]
+        rec = json.loads((SHIPPED_POLICIES[env_id] / "train_args.json").read_text())
+        assert rec["algo"] == "ppo" and rec["env_id"] == env_id and rec["env_config"] in (None, "None")
+        assert (hp["n_envs"], hp["n_timesteps"], hp["n_steps"], hp["batch_size"], hp["n_epochs"]) == tuple(
+            int(rec[k]) for k in ("n_envs", "steps", "n_steps", "batch_size", "n_epochs"))
+        assert (hp["gamma"], hp["learning_rate"]) == (float(rec["gamma"]), float(rec["learning_rate"]))
+        assert _py(hp["policy_kwargs"]) == {"log_std_init": float(rec["log_std_init"])}  # net_arch: SB3's default
+        assert rec["net_arch"] == "None" and hp["policy"] == "MlpPolicy" and hp["normalize"] is True
+        (wrapper, kwargs), = hp["env_wrapper"][0].items()
+        assert wrapper == "agents.wrappers.ResidualGuidance"
+        assert kwargs == {"scale": float(rec["residual_scale"]), "mode": rec["residual_mode"]}
+        assert rec["reward"] == "landing" and hp["env_kwargs"] == {"config": landing_config(float(rec["reward_effort_cost"]))}
+        assert _py(hp["monitor_kwargs"])["info_keywords"][0] in INFO_KEYS
+        # rl-zoo3 builds this env: make(id, **env_kwargs), then the wrapper with its kwargs.
+        module, name = wrapper.rsplit(".", 1)
+        env = getattr(importlib.import_module(module), name)(gym.make(env_id, **hp["env_kwargs"]), **kwargs)
+        assert env.unwrapped.config["reward"] == "landing" and env.mode == "aim"
+        # SAC: the same task.
+        assert {k: sac[env_id][k] for k in ("env_wrapper", "env_kwargs", "normalize")} == {
+            k: hp[k] for k in ("env_wrapper", "env_kwargs", "normalize")}
+    with pytest.raises(ValueError, match="algo must be one of"):
+        conf_file("td3")
+    assert importlib.import_module("agents.hyperparams.ppo").hyperparams == ppo  # --conf-file agents.hyperparams.ppo
+
+
+ZOO_ENV = "ParachuteGlide-v0"
+EVAL_LANDING = "config:dict(reward='landing', effort_cost=0.001, failure_penalty=10.0)"
+
+
+@pytest.fixture(scope="module")
+def zoo_run(tmp_path_factory):
+    """A 512-step rl-zoo3 PPO run from the shipped file, small rollouts, two evaluations."""
+    client("rl_zoo3")
+    logs = tmp_path_factory.mktemp("zoo")
+    out = run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", ZOO_ENV, "--gym-packages", "parachute_env",
+               "--conf-file", str(conf_file("ppo")), "-n", "512", "--seed", "0", "--log-folder", str(logs),
+               "--device", "cpu", "--num-threads", "1", "--eval-freq", "256", "--eval-episodes", "2",
+               "--eval-env-kwargs", EVAL_LANDING,
+               "--hyperparams", "n_envs:2", "n_steps:128", "batch_size:64", "n_epochs:1"], cwd=logs)
+    return logs, logs / "ppo" / f"{ZOO_ENV}_1", out.stdout
+
+
+def test_zoo_train_uses_the_task_and_logs_episode_ends(zoo_run):
+    yaml = client("yaml")
+    _, run_dir, stdout = zoo_run
+    assert (run_dir / f"{ZOO_ENV}.zip").is_file() and (run_dir / ZOO_ENV / "vecnormalize.pkl").is_file()
+    assert "Using 'default' hyperparameters" not in stdout
+    saved = dict(yaml.load((run_dir / ZOO_ENV / "config.yml").read_text(), Loader=yaml.UnsafeLoader))
+    assert saved["env_kwargs"] == {"config": LANDING} and saved["n_steps"] == 128
+    # The monitor files carry the episode-end info keys of the yml's monitor_kwargs.
+    ends = 0
+    for csv in run_dir.glob("*.monitor.csv"):
+        lines = csv.read_text().splitlines()
+        header = lines[1].split(",")
+        assert header[-3:] == ["is_success", "miss_distance", "termination_reason"]
+        for row in lines[2:]:
+            fields = row.split(",")
+            assert fields[-1] in REASONS and fields[-3] in ("True", "False") and float(fields[-2]) >= 0
+            assert float(fields[0]) <= 0  # landing reward: minus the miss and the effort
+            ends += 1
+    assert ends >= 2
+    # --eval-env-kwargs gives the evaluations the landing objective too (rl-zoo3 does not pass the
+    # yml's env_kwargs to its evaluation env): minus the miss, never the progress reward's positive sums.
+    ev = np.load(run_dir / "evaluations.npz")
+    assert ev["timesteps"].tolist() == [256, 512] and (ev["results"] < 0).all()
+
+
+def test_zoo_enjoy_loads_the_model_and_flies_it(zoo_run):
+    client("requests")  # rl_zoo3.enjoy imports it (for the hub download) and rl-zoo3 does not install it
+    logs, run_dir, _ = zoo_run
+    out = run(["-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", ZOO_ENV, "--gym-packages", "parachute_env",
+               "-f", str(logs), "--no-render", "-n", "300", "--deterministic", "--num-threads", "1"], cwd=logs)
+    assert f"Loading {run_dir / ZOO_ENV}.zip" in out.stdout and "Loading running average" in out.stdout
+    rewards = [float(line.split(":")[1]) for line in out.stdout.splitlines() if line.startswith("Episode Reward")]
+    assert len(rewards) >= 2 and all(r < 0 for r in rewards)  # two descents, under the landing reward
+    assert "Success rate" in out.stdout
+
+
+def test_zoo_record_video_through_the_documented_workaround(zoo_run):
+    client("moviepy")
+    logs, run_dir, _ = zoo_run
+    # rl_zoo3.record_video has no --gym-packages: import the package, then run it as __main__.
+    run(["-c", "import parachute_env, runpy; runpy.run_module('rl_zoo3.record_video', run_name='__main__')",
+         "--algo", "ppo", "--env", ZOO_ENV, "-f", str(logs), "-n", "5", "-o", str(logs / "videos")], cwd=logs)
+    videos = list((logs / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def test_zoo_sac_from_the_module_conf(tmp_path):
+    client("rl_zoo3")
+    run(["-m", "rl_zoo3.train", "--algo", "sac", "--env", "ParachuteGlideCalm-v0", "--gym-packages", "parachute_env",
+         "--conf-file", "agents.hyperparams.sac", "-n", "300", "--seed", "0", "--log-folder", str(tmp_path),
+         "--device", "cpu", "--num-threads", "1", "--eval-freq", "-1",
+         "--hyperparams", "n_envs:1", "learning_starts:200", "batch_size:32"], cwd=tmp_path)
+    assert (tmp_path / "sac" / "ParachuteGlideCalm-v0_1" / "ParachuteGlideCalm-v0.zip").is_file()
+
+
+# --- torchrl -------------------------------------------------------------------------------------
+
+def _info_reader(torch, batch: tuple = ()):
+    from torchrl.data import Categorical, Unbounded
+    from torchrl.envs.libs.gym import default_info_dict_reader
+
+    return default_info_dict_reader(["is_success", "miss_distance", "flight_time"],
+                                    spec=[Categorical(2, shape=batch, dtype=torch.bool),
+                                          Unbounded(batch, dtype=torch.float64), Unbounded(batch, dtype=torch.float64)])
+
+
+def _check_ends(td, n_envs: int):
+    """Episodes ended (>= 2 per env in 300 steps; a descent is ~130) with their final info, and the
+    step after each end is the first of a fresh descent."""
+    nxt = td["next"]
+    done = nxt["done"].squeeze(-1)
+    assert (done == (nxt["terminated"] | nxt["truncated"]).squeeze(-1)).all()
+    assert done.reshape(n_envs, -1).sum(-1).min() >= 2
+    assert (nxt["flight_time"][done] > 10.0).all() and (nxt["miss_distance"][done] >= 0).all()
+    assert (nxt["reward"].squeeze(-1)[done] < 0).all()  # landing reward: minus the miss (and a failure's 10)
+    after = done.clone()
+    after[..., 1:], after[..., 0] = done[..., :-1], False
+    assert after.any() and np.allclose(nxt["flight_time"][after].numpy(), CONTROL_DT)
+
+
+def test_torchrl_single_env_specs_and_rollout():
+    torch = client("torch")
+    client("torchrl")
+    from torchrl.envs import GymEnv, GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    plain = GymEnv("ParachuteGlide-v0")
+    gym_env = gym.make("ParachuteGlide-v0")
+    assert plain.observation_spec["observation"].shape == gym_env.observation_space.shape == (14,)
+    assert plain.action_spec.shape == (2,) and plain.reward_spec.shape == (1,)
+    np.testing.assert_array_equal(plain.action_spec.space.low.numpy(), gym_env.action_space.low)
+    check_env_specs(plain)
+    env = GymWrapper(ResidualGuidance(gym.make("ParachuteGlide-v0", config=LANDING)))
+    env.set_info_dict_reader(_info_reader(torch))
+    check_env_specs(env)
+    env.set_seed(0)
+    torch.manual_seed(0)
+    td = env.rollout(300, break_when_any_done=False)
+    assert td.shape == (300,) and td["observation"].dtype == torch.float32
+    _check_ends(td.unsqueeze(0), 1)
+
+
+@pytest.mark.parametrize("mode", ["DISABLED", "SAME_STEP"])
+def test_torchrl_vector_env(mode):
+    """torchrl's GymWrapper takes a Gymnasium vector env in DISABLED (it resets ended parachutes
+    itself, through reset_mask) or SAME_STEP autoreset; it refuses NEXT_STEP. In SAME_STEP it
+    tensorises every info key, so the string termination_reason must go."""
+    torch = client("torch")
+    client("torchrl")
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    n = 8
+    venv = ResidualGuidanceVector(gym.make_vec("ParachuteGlide-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                                               autoreset_mode=gym.vector.AutoresetMode[mode], config=LANDING))
+    if mode == "SAME_STEP":
+        env = GymWrapper(NumericInfo(venv))
+    else:
+        env = GymWrapper(venv)
+        env.set_info_dict_reader(_info_reader(torch, (n,)))
+    assert env.batch_size == (n,)
+    check_env_specs(env)
+    env.set_seed(0)
+    torch.manual_seed(0)
+    td = env.rollout(300, break_when_any_done=False)
+    assert td.shape == (n, 300)
+    assert set(td["next"].keys()) >= {"is_success", "miss_distance", "flight_time"}
+    _check_ends(td, n)
+
+
+class NumericInfo(gym.vector.VectorWrapper):
+    """The README's SAME_STEP snippet for torchrl: info without the string key, final_info included."""
+
+    def _numeric(self, info):
+        return {k: self._numeric(v) if isinstance(v, dict) else v for k, v in info.items()
+                if k not in ("termination_reason", "_termination_reason")}
+
+    @property
+    def autoreset_mode(self):
+        return self.env.metadata["autoreset_mode"]
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return obs, self._numeric(info)
+
+    def step(self, actions):
+        *out, info = self.env.step(actions)
+        return (*out, self._numeric(info))
+
+
+# --- tianshou ------------------------------------------------------------------------------------
+
+def test_tianshou_collector_and_a_ppo_update():
+    torch = client("torch")
+    client("tianshou", python=(3, 11))
+    from tianshou.algorithm import PPO
+    from tianshou.algorithm.algorithm_base import policy_within_training_step
+    from tianshou.algorithm.modelfree.reinforce import ProbabilisticActorPolicy
+    from tianshou.algorithm.optim import AdamOptimizerFactory
+    from tianshou.data import Collector, VectorReplayBuffer
+    from tianshou.env import DummyVectorEnv
+    from tianshou.utils.net.common import Net
+    from tianshou.utils.net.continuous import ContinuousActorProbabilistic, ContinuousCritic
+
+    def make():
+        return ResidualGuidance(gym.make("ParachuteGlide-v0", config=LANDING), scale=1.0, mode="aim")
+
+    torch.manual_seed(0)
+    envs = DummyVectorEnv([make] * 4)
+    envs.seed(0)
+    probe = make()
+    obs_shape, act_shape = probe.observation_space.shape, probe.action_space.shape
+    actor = ContinuousActorProbabilistic(preprocess_net=Net(state_shape=obs_shape, hidden_sizes=(16, 16)),
+                                         action_shape=act_shape, unbounded=True)
+    torch.nn.init.constant_(actor.sigma_param, -1.5)
+    critic = ContinuousCritic(preprocess_net=Net(state_shape=obs_shape, hidden_sizes=(16, 16)))
+
+    def dist(loc_scale):
+        return torch.distributions.Independent(torch.distributions.Normal(*loc_scale), 1)
+
+    policy = ProbabilisticActorPolicy(actor=actor, dist_fn=dist, action_space=probe.action_space,
+                                      action_scaling=False)
+    algo = PPO(policy=policy, critic=critic, optim=AdamOptimizerFactory(lr=3e-4), gamma=0.999)
+    buffer = VectorReplayBuffer(2048, len(envs))
+    collector = Collector(algo, envs, buffer)
+    collector.reset()
+    stats = collector.collect(n_step=600)
+    assert stats.n_collected_steps == 600 and stats.n_collected_episodes >= 4
+    assert (stats.returns < 0).all() and (stats.lens > 100).all()
+    batch = buffer.sample(0)[0]
+    assert set(INFO_KEYS) <= set(batch.info.keys())
+    assert set(batch.info.termination_reason[batch.done]) <= set(REASONS)
+    assert batch.info.is_success[batch.done].dtype == bool
+    before = [p.detach().clone() for p in algo.parameters()]
+    with policy_within_training_step(policy):
+        update = algo.update(buffer, batch_size=256, repeat=1)
+    assert update.gradient_steps >= 1 and math.isfinite(update.loss.mean)
+    assert any(not torch.equal(a, b) for a, b in zip(before, algo.parameters()))
+
+
+# --- CleanRL-style script ------------------------------------------------------------------------
+
+def test_cleanrl_script_trains_seeded(tmp_path):
+    torch = client("torch")
+    spec = importlib.util.spec_from_file_location("cleanrl_ppo", ROOT / "scripts" / "cleanrl_ppo.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    tiny = ["--num-envs", "8", "--num-steps", "150", "--total-timesteps", "2400", "--minibatch-size", "300",
+            "--update-epochs", "2", "--hidden", "16", "--seed", "3"]
+    first = mod.main(tiny + ["--save", str(tmp_path / "ppo.pt")])["log"]
+    assert [e["env_steps"] for e in first] == [1200, 2400]
+    assert sum(e["episodes"] for e in first) >= 8  # every parachute landed once (a descent is ~130 steps)
+    for e in first:
+        assert 0.0 <= e["success_rate"] <= 1.0 and e["median_miss"] >= 0
+        assert math.isfinite(e["policy_loss"]) and math.isfinite(e["value_loss"])
+    saved = torch.load(tmp_path / "ppo.pt", weights_only=True)
+    assert saved["env_id"] == "ParachuteGlide-v0" and saved["obs_mean"].shape == (14,)
+    assert saved["agent"]["actor_logstd"].shape == (1, 2)
+    # Seeded: the same run again gives the same episodes and losses.
+    again = mod.main(tiny)["log"]
+    drop = lambda log: [{k: v for k, v in e.items() if k != "steps_per_s"} for e in log]  # noqa: E731
+    assert drop(again) == drop(first)
+    with pytest.raises(SystemExit):
+        mod.main(["--minibatch-size", "100000", "--num-envs", "8", "--num-steps", "16", "--total-timesteps", "128"])
