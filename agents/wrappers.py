@@ -140,6 +140,12 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
             self.single_observation_space = self._space(env.single_observation_space)
             self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
 
+    @property
+    def autoreset_mode(self):
+        """The wrapped vector env's autoreset mode (``metadata["autoreset_mode"]``), as an attribute:
+        torchrl's ``GymWrapper`` reads it there, and Gymnasium's ``VectorWrapper`` forwards no attributes."""
+        return self.env.metadata.get("autoreset_mode")
+
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
         return self._observe(obs), info
