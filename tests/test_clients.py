@@ -85,7 +85,10 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         assert rec["net_arch"] == "None" and hp["policy"] == "MlpPolicy" and hp["normalize"] is True
         (wrapper, kwargs), = hp["env_wrapper"][0].items()
         assert wrapper == "agents.wrappers.ResidualGuidance"
-        assert kwargs == {"scale": float(rec["residual_scale"]), "mode": rec["residual_mode"]}
+        want = {"scale": float(rec["residual_scale"]), "mode": rec["residual_mode"]}
+        if rec.get("wind_features") == "True":
+            want["wind_features"] = True
+        assert kwargs == want
         assert rec["reward"] == "landing" and hp["env_kwargs"] == {"config": landing_config(float(rec["reward_effort_cost"]))}
         assert _py(hp["monitor_kwargs"])["info_keywords"][0] in INFO_KEYS
         # rl-zoo3 builds this env: make(id, **env_kwargs), then the wrapper with its kwargs.

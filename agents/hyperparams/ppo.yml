@@ -30,7 +30,14 @@ ParachuteGlide-v0: &recipe
 
 ParachuteGlideCalm-v0: *recipe
 
-ParachuteGlideGusty-v0: *recipe
+# The shipped Gusty policy identifies each episode's wind (train_agent.py --wind-features).
+ParachuteGlideGusty-v0:
+  <<: *recipe
+  env_wrapper:
+    - agents.wrappers.ResidualGuidance:
+        scale: 1.0
+        mode: aim
+        wind_features: true
 
 # The shipped large-perturbation policy trained twice as long (agents/policies/ppo-largetilt).
 ParachuteGlideLargeTilt-v0:

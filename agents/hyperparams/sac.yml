@@ -26,7 +26,13 @@ ParachuteGlide-v0: &setup
 
 ParachuteGlideCalm-v0: *setup
 
-ParachuteGlideGusty-v0: *setup
+ParachuteGlideGusty-v0:
+  <<: *setup
+  env_wrapper:
+    - agents.wrappers.ResidualGuidance:
+        scale: 1.0
+        mode: aim
+        wind_features: true
 
 ParachuteGlideLargeTilt-v0: *setup
 
