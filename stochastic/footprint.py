@@ -966,7 +966,10 @@ def plot_steered(free: Footprint, steered_fp: Footprint, max_points: int = 20_00
     fig = matplotlib.figure.Figure(figsize=(15.0, 4.8), layout="constrained")
     axes = fig.subplots(1, 3)
     tx, ty = steered_fp.target
-    for ax, fp, label in ((axes[0], free, "uncontrolled"), (axes[1], steered_fp, f"steered: {steered_fp.controller}")):
+    name = steered_fp.controller
+    if name.startswith("policy "):
+        name = "policy " + pathlib.Path(name.removeprefix("policy ")).name
+    for ax, fp, label in ((axes[0], free, "uncontrolled"), (axes[1], steered_fp, f"steered: {name}")):
         ok = fp.ok
         dx, dy = fp.x[ok][:max_points] - tx, fp.y[ok][:max_points] - ty
         ax.plot(dx, dy, ".", ms=1.5, alpha=0.4, rasterized=True)
