@@ -224,8 +224,7 @@ class _Bound:
 @contextlib.contextmanager
 def _single_threaded_torch(on: bool):
     """A policy's small MLP runs fastest on one thread, and torch's intra-op pool would fight the
-    kernel's numba pool for the cores (a 1000-drop forward: 2 ms on one thread, 15 on two, far more
-    under load); restored afterwards."""
+    kernel's numba pool for the cores; restored afterwards."""
     if not on:
         yield
         return
