@@ -1,6 +1,7 @@
 """Steering controllers, their training and their evaluation on the ParachuteGlide tasks.
 
-* :mod:`agents.heuristic`: the guidance baseline and its calibrated variant;
+* :mod:`agents.heuristic`: the guidance baseline, its calibrated and identified-wind variants;
+* :mod:`agents.wind_id`: identification of an altitude-periodic wind from the observations;
 * :mod:`agents.planner`: a model-predictive planner that knows the true model and wind, the
   achievable-miss yardstick;
 * :mod:`agents.wrappers`: Gymnasium wrappers that make an action a correction of the guidance;
