@@ -249,3 +249,25 @@ def test_cross_levels_refuses_fields_that_are_not_whole_indices(fields):
 
     with pytest.raises(ValueError, match=r"fields\[0\] must be an integer"):
         cross_levels(initial_state(0.1), [10.0], fields=fields)
+
+
+def test_cross_levels_numba_and_numpy_backends_agree():
+    """The density uses the compiled crossings, the flow and group maps the numpy ones: the same
+    RK4 and the same cubic interpolation inside the step must give the same crossings, including
+    trajectories that fail before the last level."""
+    from parachute_env.params import GlideParams
+    from parachute_env.simulate import cross_levels
+    from parachute_env.wind import AltitudePeriodicWind
+
+    theta0 = np.linspace(-1.2, 1.2, 70)  # >= 64 trajectories: the lane-block kernel
+    p = GlideParams.unstable()
+    x0 = initial_state(theta0, p)
+    levels = [5.0, 20.0, 40.0, 59.0]
+    wind = AltitudePeriodicWind(amplitude=0.3, omega=0.4817)
+    a = cross_levels(x0, levels, p, wind, backend="numba", theta_limit=np.radians(80.0))
+    b = cross_levels(x0, levels, p, wind, backend="numpy", theta_limit=np.radians(80.0))
+    np.testing.assert_array_equal(a.reached, b.reached)
+    np.testing.assert_array_equal(a.status, b.status)
+    assert 0 < a.reached[:, -1].sum() < theta0.size  # some reach the last level, some fail first
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.t, b.t, rtol=0, atol=1e-9)
