@@ -29,6 +29,12 @@ ground (``first_iterations`` at an episode's first decision), each step ``contro
 substep_dt`` RK4 steps of the 11-state model (defaults: 32 x 3 rollouts, 32 x 8 at the first,
 re-planned every 4 control steps; :meth:`Planner.compute_per_decision` counts them).
 
+``wind="identified"`` makes it a controller a real parachute could fly: it knows the model but not
+the wind, and plans in the altitude-periodic law it has identified from its own observations so far
+(:class:`agents.wind_id.WindIdentifier`; calm air or an altitude-periodic wind only). It flies the
+guidance baseline on its first control step, when one observation cannot give omega yet, and plans
+from the second on; its rollouts are then no longer the flight, only as good as the identified law.
+
 Use it on a vector env (or a single env) by binding it, then call it like any batched policy:
 
 >>> import gymnasium as gym, parachute_env
@@ -45,11 +51,16 @@ from __future__ import annotations
 import numpy as np
 
 from parachute_env._validate import finite_real, whole_number
+from parachute_env.dynamics import Z1
 from parachute_env.envs._task import LANDED, GlideTask, make_config, task_differences
+from parachute_env.wind import ALTITUDE_PERIODIC
 
 from .heuristic import GuidanceController
 
-__all__ = ["Planner"]
+__all__ = ["Planner", "WIND_MODES"]
+
+#: What the planner's rollouts fly: the episode's true wind, or the one it identified.
+WIND_MODES = ("true", "identified")
 
 
 class Planner:
@@ -78,11 +89,14 @@ class Planner:
         Added to the miss of a rollout that ends without landing (L).
     seed : int
         Seed of the planner's own sampling generator (numpy.random.default_rng).
+    wind : {"true", "identified"}
+        Plan in the episode's true wind (the yardstick) or in the wind identified from the
+        observations (see the module).
     """
 
     def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3, first_iterations: int = 8,
                  replan_every: int = 4, sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0,
-                 failure_cost: float = 100.0, seed: int = 0) -> None:
+                 failure_cost: float = 100.0, seed: int = 0, wind: str = "true") -> None:
         self.config = None if config is None else make_config(config)
         whole_number("candidates", candidates, 2)
         whole_number("iterations", iterations, 1)
@@ -98,6 +112,11 @@ class Planner:
         self.failure_cost = finite_real("failure_cost", failure_cost, nonneg=True)
         whole_number("seed", seed, 0)
         self.rng = np.random.default_rng(int(seed))
+        if wind not in WIND_MODES:
+            raise ValueError(f"wind must be one of {WIND_MODES}, got {wind!r}")
+        self.wind = wind
+        self._identifier = None
+        self._laws = None  # (n, 4) identified wind parameters, in wind="identified" mode
         # First-decision grid: radii max_offset * (1/8, 1/4, 1/2, 1), 8 bearings each (more with more candidates).
         m = max(1, (self.candidates // 2) // 4)
         ang = 2.0 * np.pi * np.arange(m) / m
@@ -135,6 +154,10 @@ class Planner:
         self._cost = np.full(n, np.inf)
         self._last_t = np.full(n, np.inf)
         self._age = np.zeros(n, dtype=np.int64)
+        if self.wind == "identified":
+            from .wind_id import WindIdentifier
+
+            self._identifier = WindIdentifier(self.config, n)
         return self
 
     # --- acting ----------------------------------------------------------------------------------
@@ -153,8 +176,14 @@ class Planner:
         self._cost[new] = np.inf
         self._age[new] = 0
         self._last_t = task.T.copy()
-        due = self._age % self.replan_every == 0
-        first = due & (self._age == 0)
+        age = self._age
+        if self._identifier is not None:
+            # The identified law for every parachute; planning starts at its second observation.
+            self._identifier.update(o)
+            self._laws = self._identifier.laws(task.X[:, Z1])
+            age = age - 1
+        due = (age >= 0) & (age % self.replan_every == 0)
+        first = due & (age == 0)
         if first.any():
             self._decide(np.flatnonzero(first), self.first_iterations)
         if (due & ~first).any():
@@ -224,6 +253,9 @@ class Planner:
         src = np.repeat(rows, K)
         sim = self._sim(src.size)
         sim.copy_rows(task, src)
+        if self._laws is not None:  # plan in the identified wind, not the episode's
+            sim.codes[:] = ALTITUDE_PERIODIC
+            sim.wp[:] = self._laws[src]
         reason, point, dist, steps = sim.fly(lambda obs: self._fly(obs.astype(np.float64), offsets), max_steps)
         # A rollout still flying at the time limit, or ended any other way than landing, failed.
         cost = dist + np.where(reason == LANDED, 0.0, self.failure_cost)

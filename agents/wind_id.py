@@ -81,6 +81,7 @@ class WindIdentifier:
         self._sxx = np.zeros(n)
         self._sxy = np.zeros(n)
         self.count = np.zeros(n, dtype=np.int64)  # intervals fitted in the current episode
+        self._omega = np.zeros(n)
 
     @property
     def feature_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -113,6 +114,7 @@ class WindIdentifier:
         omega2 = np.where(fitted, self._sxy / np.where(fitted, self._sxx, 1.0), 0.0)
         omega2 = np.clip(omega2, 0.0, OMEGA_MAX ** 2)
         omega = np.sqrt(omega2)
+        self._omega = omega
         hr = np.maximum(h, 0.0)
         x = omega * hr
         ahead = self.mean + s * np.sinc(x / np.pi) + 0.5 * c * hr * np.sinc(x / (2.0 * np.pi)) ** 2
@@ -122,6 +124,20 @@ class WindIdentifier:
         out = np.stack([np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP), omega,
                         np.clip(amplitude, 0.0, WIND_OBS_CLIP)], axis=1)
         return out
+
+    def laws(self, z1: np.ndarray) -> np.ndarray:
+        """The identified law of every parachute as the kernel's wind parameters (n, 4): mean,
+        amplitude, omega, phase of m + A sin(omega z1 + phase), from the last :meth:`update` at the
+        parachutes' altitudes ``z1``. Before omega is known (one observation, or no amplitude to
+        see) the law is the wind felt now, held constant."""
+        h, s, c = self._prev.T
+        omega = self._omega
+        known = omega > 1e-9
+        w = np.where(known, omega, 1.0)
+        amplitude = np.where(known, np.hypot(s, c / w), np.abs(s))
+        theta = np.where(known, np.arctan2(s, c / w), np.where(s >= 0.0, np.pi / 2, -np.pi / 2))
+        phase = theta - np.where(known, omega, 0.0) * np.asarray(z1, dtype=float)
+        return np.stack([np.full(self.n, self.mean), amplitude, np.where(known, omega, 0.0), phase], axis=1)
 
     def guidance_obs(self, obs: np.ndarray, features: np.ndarray) -> np.ndarray:
         """``obs`` with the wind replaced by the predicted mean wind ahead and the shear by 0: what

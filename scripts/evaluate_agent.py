@@ -7,7 +7,10 @@ with its default gains), "heuristic_wind_id" (the same law on the wind it identi
 way, agents.heuristic.WindIdentifiedGuidance; for altitude-periodic winds and calm air),
 "heuristic_calibrated" (the same with its median landing offset on
 ``--calibration-episodes`` episodes from seed 0 aimed out, agents.heuristic.calibrated_controller),
-"planner" (agents.planner.Planner: knows the true model and wind, the achievable-miss yardstick)
+"planner" (agents.planner.Planner: knows the true model and wind, the achievable-miss yardstick),
+"planner_wind_id" (the same planner knowing the model but not the wind: it plans in the law it
+identifies from its observations, Planner(wind="identified"); for altitude-periodic winds and calm
+air; --no-planner leaves both out)
 and "policy". The JSON has a top-level key per controller holding median_miss, mean_miss, cep50,
 cep90 (about the target, in L), failure_rate, control_effort, compute_per_decision_ms (wall time
 of the controller per parachute and control step), and CEP50/CEP90 as fractions of the reach
@@ -106,9 +109,11 @@ def main(argv=None) -> dict:
             ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
     try:
         task_config = gym.make(args.env_id, config=cfg).unwrapped.config
-        planner = None if args.no_planner else Planner(
-            task_config, candidates=args.planner_candidates, iterations=args.planner_iterations,
-            replan_every=args.planner_replan_every)
+        search = dict(candidates=args.planner_candidates, iterations=args.planner_iterations,
+                      replan_every=args.planner_replan_every)
+        planner = None if args.no_planner else Planner(task_config, **search)
+        identifiable = task_config["wind"] is None or isinstance(task_config["wind"], AltitudePeriodicWind)
+        planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
     except ValueError as err:
         ap.error(str(err))
     policy = None
@@ -130,18 +135,22 @@ def main(argv=None) -> dict:
     run = dict(episodes=args.episodes, seed=args.seed, config=cfg, env_id=args.env_id)
     evals = {"uncontrolled": evaluate(zero_policy, **run),
              "heuristic": evaluate(GuidanceController(task_config), **run)}
-    if task_config["wind"] is None or isinstance(task_config["wind"], AltitudePeriodicWind):
+    if identifiable:
         evals["heuristic_wind_id"] = evaluate(WindIdentifiedGuidance(task_config), **run)
     if args.calibration_episodes:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)
         evals["heuristic_calibrated"] = evaluate(calibrated, **run)
     if planner is not None:
         evals["planner"] = evaluate(planner, **run)
+        if identifiable:
+            evals["planner_wind_id"] = evaluate(planner_id, **run)
     if policy is not None:
         evals["policy"] = evaluate(policy, **run)
     out = {name: ev.summary() for name, ev in evals.items()}
     if planner is not None:
         out["planner"]["planner_rollouts_per_decision"] = planner.compute_per_decision()
+        if "planner_wind_id" in out:
+            out["planner_wind_id"]["planner_rollouts_per_decision"] = planner_id.compute_per_decision()
     print(f"{args.env_id}, {args.episodes} episodes from seed {args.seed}")
     for name, s in out.items():
         print(f"{name:>20}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "

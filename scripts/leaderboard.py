@@ -30,6 +30,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
          "heuristic_calibrated": "baseline, calibrated",
          "heuristic_wind_id": "baseline, identified wind", "planner": "planner (knows the wind)",
+         "planner_wind_id": "planner, identified wind",
          "policy": "shipped policy"}
 
 

@@ -53,12 +53,13 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
                                        "--plot", str(tmp_path / "e.png"), "--curve", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
-    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_wind_id", "heuristic_calibrated", "planner", "policy"}
+    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_wind_id", "heuristic_calibrated", "planner",
+                          "planner_wind_id", "policy"}
     assert saved == json.loads(json.dumps(out))
     # The planner flies the exact model: its plan is the flight, so it lands on the target.
     assert saved["planner"]["cep90"] < 1e-3 and saved["planner"]["failure_rate"] == 0.0
     assert saved["planner"]["compute_per_decision_ms"] > saved["heuristic"]["compute_per_decision_ms"]
-    for name in ("heuristic", "heuristic_wind_id", "heuristic_calibrated", "planner", "policy"):
+    for name in ("heuristic", "heuristic_wind_id", "heuristic_calibrated", "planner", "planner_wind_id", "policy"):
         for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
             assert key in saved[name]
         # Both steer: at most half the uncontrolled parachute's median miss, and no more failures.

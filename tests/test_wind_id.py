@@ -136,3 +136,32 @@ def test_wind_feature_policy_round_trip(tmp_path):
     (tmp_path / "residual.json").write_text('{"residual_scale": 1.0, "residual_mode": "aim"}')
     with pytest.raises(ValueError, match="trained for observations"):
         load_policy(tmp_path, env_id="ParachuteGlideGusty-v0")
+
+
+def test_identified_law_as_kernel_parameters_is_the_flown_one():
+    wind = AltitudePeriodicWind(amplitude=0.22, omega=0.35, phase=2.0)
+    env, seen = _fly(wind, 6)
+    ident = WindIdentifier(env.unwrapped.config)
+    for obs in seen:
+        ident.update(obs[None])
+    z1 = env.unwrapped.config["z_ground"] - float(seen[-1][11])
+    m, a, w, ph = ident.laws(np.array([z1]))[0]
+    assert (m, a, w) == (1.0, pytest.approx(0.22, rel=2e-3), pytest.approx(0.35, rel=2e-3))
+    # The phase is only defined modulo 2 pi; compare the law itself over the rest of the descent.
+    zz = np.linspace(z1, 60.0, 50)
+    np.testing.assert_allclose(m + a * np.sin(w * zz + ph), wind(0.0, zz, 0.0)[0], atol=2e-3)
+
+
+def test_identified_wind_planner_lands_on_gusty_targets():
+    """Knowing the model but not the wind, planning in the law identified from its own observations
+    lands as close as the yardstick that knows the wind (a few episodes, a small search)."""
+    from agents.evaluation import evaluate
+    from agents.planner import Planner
+
+    cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
+    ev = evaluate(Planner(cfg, wind="identified", candidates=16, iterations=2), 6, 61000,
+                  env_id="ParachuteGlideGusty-v0")
+    base = evaluate(GuidanceController(cfg), 6, 61000, env_id="ParachuteGlideGusty-v0")
+    assert ev.landed.all() and np.max(ev.miss) < 0.05 < np.median(base.miss)
+    with pytest.raises(ValueError, match="wind must be one of"):
+        Planner(wind="oracle")
