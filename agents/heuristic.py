@@ -49,8 +49,9 @@ class WindIdentifiedGuidance:
     higher than the last, starts anew), so it takes every step's observations in turn.
 
     It uses nothing a policy could not observe; in the randomised winds of
-    ``ParachuteGlideGusty-v0`` it halves the baseline's median miss (``scripts/evaluate_agent.py``
-    reports it as ``heuristic_wind_id``).
+    ``ParachuteGlideGusty-v0`` it cuts the baseline's median miss by a third and its CEP90 by 43 %
+    on the held-out episodes of the README's leaderboard (``scripts/evaluate_agent.py`` reports it
+    as ``heuristic_wind_id``).
 
     >>> import gymnasium as gym, parachute_env
     >>> env = gym.make("ParachuteGlideGusty-v0")
