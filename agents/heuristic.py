@@ -68,8 +68,4 @@ class WindIdentifiedGuidance:
         self.identifier = WindIdentifier(config or {})
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        o = np.asarray(obs, dtype=np.float64)
-        batch = o[None] if o.ndim == 1 else o
-        guided = self.identifier.guidance_obs(batch, self.identifier.update(batch))
-        act = self.guidance(guided)
-        return act[0] if o.ndim == 1 else act
+        return self.guidance(self.identifier.observe(np.asarray(obs, dtype=np.float64))[1])

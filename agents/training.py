@@ -410,14 +410,8 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
-        seen, guided = obs, obs
-        if identifier is not None:  # stateful: it starts an episode anew at each start height
-            batch = obs[None] if obs.ndim == 1 else obs
-            features = identifier.update(batch)
-            guided = identifier.guidance_obs(batch, features)
-            seen = np.concatenate([batch, features.astype(np.float32)], axis=1)
-            if obs.ndim == 1:
-                seen, guided = seen[0], guided[0]
+        # Stateful with the identified wind: an observation higher than the last starts anew.
+        seen, guided = (obs, obs) if identifier is None else identifier.observe(obs)
         action, _ = model.predict(norm.normalize_obs(seen), deterministic=True)
         action = np.asarray(action, dtype=np.float32)
         if scale:

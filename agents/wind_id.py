@@ -139,6 +139,17 @@ class WindIdentifier:
         phase = theta - np.where(known, omega, 0.0) * np.asarray(z1, dtype=float)
         return np.stack([np.full(self.n, self.mean), amplitude, np.where(known, omega, 0.0), phase], axis=1)
 
+    def observe(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Take the next observation(s), one (14,) or a batch (n, 14); return what an agent with the
+        identified wind sees (the observation with :data:`FEATURE_NAMES` appended, in its dtype) and
+        what the guidance should read (:meth:`guidance_obs`), both shaped like ``obs``."""
+        o = np.asarray(obs)
+        batch = o[None] if o.ndim == 1 else o
+        features = self.update(batch)
+        seen = np.concatenate([batch, features.astype(batch.dtype)], axis=1)
+        guided = self.guidance_obs(batch, features)
+        return (seen[0], guided[0]) if o.ndim == 1 else (seen, guided)
+
     def guidance_obs(self, obs: np.ndarray, features: np.ndarray) -> np.ndarray:
         """``obs`` with the wind replaced by the predicted mean wind ahead and the shear by 0: what
         the guidance law, which holds its wind input over the rest of the descent, should read."""

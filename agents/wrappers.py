@@ -69,7 +69,6 @@ class _Residual:
         config = env.unwrapped.config
         self.guidance = GuidanceController(config)
         self.wind_features = bool(wind_features)
-        self._single = n is None
         self.identifier = WindIdentifier(config, 1 if n is None else n) if self.wind_features else None
         self._obs = None  # what the guidance reads
 
@@ -83,12 +82,8 @@ class _Residual:
         if not self.wind_features:
             self._obs = obs
             return obs
-        batch = obs[None] if self._single else obs
-        features = self.identifier.update(batch)
-        guided = self.identifier.guidance_obs(batch, features)
-        self._obs = guided[0] if self._single else guided
-        out = np.concatenate([batch, features.astype(batch.dtype)], axis=1)
-        return out[0] if self._single else out
+        seen, self._obs = self.identifier.observe(obs)
+        return seen
 
 
 def _check(scale, mode) -> float:
