@@ -179,10 +179,11 @@ class Planner:
         age = self._age
         if self._identifier is not None:
             # The identified law for every parachute; planning starts at its second observation.
-            self._identifier.update(o)
-            self._laws = self._identifier.laws(task.X[:, Z1])
+            self._identifier.update(o)  # every step; the laws only when some parachute decides
             age = age - 1
         due = (age >= 0) & (age % self.replan_every == 0)
+        if self._identifier is not None and due.any():
+            self._laws = self._identifier.laws(task.X[:, Z1])
         first = due & (age == 0)
         if first.any():
             self._decide(np.flatnonzero(first), self.first_iterations)
@@ -207,7 +208,7 @@ class Planner:
 
     def _decide(self, rows: np.ndarray, iterations: int) -> None:
         task, K = self._task, self.candidates
-        if not task.compilable[rows].all():
+        if self._laws is None and not task.compilable[rows].all():
             raise ValueError("the planner rolls out on the compiled kernel: it needs calm air or a built-in wind")
         n = rows.size
         fresh = not np.isfinite(self._cost[rows]).any()

@@ -82,6 +82,7 @@ class WindIdentifier:
         self._sxy = np.zeros(n)
         self.count = np.zeros(n, dtype=np.int64)  # intervals fitted in the current episode
         self._omega = np.zeros(n)
+        self._amplitude = np.zeros(n)
 
     @property
     def feature_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -118,9 +119,9 @@ class WindIdentifier:
         hr = np.maximum(h, 0.0)
         x = omega * hr
         ahead = self.mean + s * np.sinc(x / np.pi) + 0.5 * c * hr * np.sinc(x / (2.0 * np.pi)) ** 2
-        known = self.count > 0
-        ahead = np.where(known, ahead, self.mean + s)
+        ahead = np.where(fitted, ahead, self.mean + s)  # omega not known yet: the wind felt now
         amplitude = np.where(omega > 1e-9, np.hypot(s, c / np.maximum(omega, 1e-9)), np.abs(s))
+        self._amplitude = amplitude
         out = np.stack([np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP), omega,
                         np.clip(amplitude, 0.0, WIND_OBS_CLIP)], axis=1)
         return out
@@ -133,11 +134,10 @@ class WindIdentifier:
         h, s, c = self._prev.T
         omega = self._omega
         known = omega > 1e-9
-        w = np.where(known, omega, 1.0)
-        amplitude = np.where(known, np.hypot(s, c / w), np.abs(s))
-        theta = np.where(known, np.arctan2(s, c / w), np.where(s >= 0.0, np.pi / 2, -np.pi / 2))
+        theta = np.where(known, np.arctan2(s, c / np.where(known, omega, 1.0)),
+                         np.where(s >= 0.0, np.pi / 2, -np.pi / 2))
         phase = theta - np.where(known, omega, 0.0) * np.asarray(z1, dtype=float)
-        return np.stack([np.full(self.n, self.mean), amplitude, np.where(known, omega, 0.0), phase], axis=1)
+        return np.stack([np.full(self.n, self.mean), self._amplitude, np.where(known, omega, 0.0), phase], axis=1)
 
     def observe(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Take the next observation(s), one (14,) or a batch (n, 14); return what an agent with the

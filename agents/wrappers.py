@@ -51,13 +51,14 @@ def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float
     raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
 
 
-def _residual_step(wrapper, actions, shape: tuple, name: str):
-    """Step ``wrapper.env`` with the env action of the agent's ``actions`` (single or vector)."""
+def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = True):
+    """Step ``wrapper.env`` with the env action of the agent's ``actions`` (single or vector); the
+    observation is the agent's (``observe``) or the env's as it came."""
     if wrapper._obs is None:
         raise RuntimeError("step() called before reset()")
     a = check_actions(actions, shape, name)
     out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode))
-    return (wrapper._observe(out[0]),) + tuple(out[1:])
+    return ((wrapper._observe(out[0]) if observe else out[0]),) + tuple(out[1:])
 
 
 class _Residual:
@@ -146,4 +147,18 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
         return self._observe(obs), info
 
     def step(self, actions):
-        return _residual_step(self, actions, (self.num_envs, 2), "actions")
+        obs, reward, terminated, truncated, info = _residual_step(self, actions, (self.num_envs, 2), "actions",
+                                                                  observe=False)
+        if self.wind_features and "final_obs" in info:
+            # SAME_STEP autoreset: the episodes that ended leave their last observation in the info.
+            # It gets the identified columns of the episode it ends, taken before the restart is seen
+            # (the other rows see their observation twice: a zero interval, which adds nothing).
+            ended = np.asarray(info["_final_obs"], dtype=bool)
+            last = np.array(obs, copy=True)
+            last[ended] = np.stack(list(info["final_obs"][ended]))
+            seen, _ = self.identifier.observe(last)
+            final = info["final_obs"].copy()
+            for i in np.flatnonzero(ended):
+                final[i] = seen[i]
+            info = {**info, "final_obs": final}
+        return self._observe(obs), reward, terminated, truncated, info

@@ -163,5 +163,70 @@ def test_identified_wind_planner_lands_on_gusty_targets():
                   env_id="ParachuteGlideGusty-v0")
     base = evaluate(GuidanceController(cfg), 6, 61000, env_id="ParachuteGlideGusty-v0")
     assert ev.landed.all() and np.max(ev.miss) < 0.05 < np.median(base.miss)
+    true = evaluate(Planner(cfg, candidates=16, iterations=2), 6, 61000, env_id="ParachuteGlideGusty-v0")
+    assert np.median(ev.miss) <= np.median(true.miss) + 0.01
     with pytest.raises(ValueError, match="wind must be one of"):
         Planner(wind="oracle")
+
+
+def test_same_step_final_observation_carries_the_identified_columns():
+    """Under SAME_STEP autoreset an ended episode's last observation (info["final_obs"]) has the
+    agent's 17 columns, identified from that episode: those of a fresh identifier fed the episode."""
+    n = 2
+    venv = gym.make_vec("ParachuteGlideGusty-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    env = ResidualGuidanceVector(venv, 1.0, "aim", wind_features=True)
+    obs, _ = env.reset(seed=4)
+    raw = [[o[:14].copy()] for o in obs]
+    checked = 0
+    for _ in range(400):
+        obs, _, term, trunc, info = env.step(np.zeros((n, 2), np.float32))
+        for i in range(n):
+            if term[i] or trunc[i]:
+                last = info["final_obs"][i]
+                assert last.shape == (17,)
+                fresh = WindIdentifier(venv.unwrapped.config)
+                for o in raw[i] + [last[:14]]:
+                    want = fresh.update(np.asarray(o, np.float64)[None])[0]
+                np.testing.assert_allclose(last[14:], want.astype(np.float32), rtol=1e-6, atol=1e-6)
+                raw[i] = [obs[i][:14].copy()]
+                checked += 1
+            else:
+                raw[i].append(obs[i][:14].copy())
+        if checked >= 3:
+            break
+    assert checked >= 3
+
+
+def test_shipped_wind_feature_policy_loads_as_its_training_stack_acts():
+    """load_policy's stateful closure against the training stack itself: ResidualGuidanceVector
+    (wind_features) + the saved normalisation + the model, on the same observations, across episode
+    ends (NEXT_STEP autoreset), give the same env actions."""
+    import json
+
+    from agents.training import SHIPPED_POLICIES, _load_model_safely, load_policy
+
+    folder = SHIPPED_POLICIES["ParachuteGlideGusty-v0"]
+    policy = load_policy(folder, env_id="ParachuteGlideGusty-v0")
+    record = json.loads((folder / "policy.json").read_text())
+    model = _load_model_safely(folder / "model.zip", record)
+    stats = record["normalization"]
+    mean, var = np.array(stats["obs_mean"]), np.array(stats["obs_var"])
+    n = 3
+    venv = gym.make_vec("ParachuteGlideGusty-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                        config={"max_episode_steps": 40})
+    wrapped = ResidualGuidanceVector(venv, 1.0, "aim", wind_features=True)
+    seen, _ = wrapped.reset(seed=7)
+    raw = venv.unwrapped._task.observe()
+    ends = 0
+    for _ in range(90):
+        norm = np.clip((seen - mean) / np.sqrt(var + stats["epsilon"]), -stats["clip_obs"], stats["clip_obs"])
+        a, _ = model.predict(norm.astype(np.float32), deterministic=True)
+        from agents.wrappers import residual_action
+
+        want = residual_action(wrapped.guidance, wrapped._obs, np.asarray(a), 1.0, "aim")
+        np.testing.assert_allclose(policy(raw), want, rtol=0, atol=1e-6)
+        seen, _, term, trunc, _ = wrapped.step(a)
+        raw = venv.unwrapped._task.observe()
+        ends += int((term | trunc).sum())
+    assert ends >= n  # every parachute started a second episode (the 40-step limit)
