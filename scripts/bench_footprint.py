@@ -156,8 +156,9 @@ def _closed_loop(a, cores: int) -> dict:
                 rate = fp.n_samples / fp.wall_s
                 base.setdefault(where, rate)
                 label = Path(name).name if name not in ("none", "guidance", "planner") else name
+                first = a.controllers[0] if a.controllers[0] != "none" else "uncontrolled"
                 print(f"  {where:<22} {label:<18} {fp.wall_s:8.2f} s {rate:9.0f} landings/s  "
-                      f"x{rate / base[where]:.3f} of uncontrolled   miss CEP90 {fp.miss.cep90:.3f} L, "
+                      f"x{rate / base[where]:.3f} of {Path(first).name}   miss CEP90 {fp.miss.cep90:.3f} L, "
                       f"failed {fp.n_failed}")
                 out["rows"][(where, name)] = {"rate": rate, "wall_s": fp.wall_s, "cep90": fp.miss.cep90}
         if a.steered_stream_n:

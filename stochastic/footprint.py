@@ -393,7 +393,10 @@ def _run_chunk(index: int, size: int, seed: np.random.SeedSequence, inputs: Foot
                             x=x, y=y, status=status)
     xl, yl = x[ok], y[ok]
     h, _, _ = np.histogram2d(xl, yl, bins=(hist.x_edges, hist.y_edges))
-    miss, outside = steered.miss_histogram(xl, yl, hist.target, hist.miss_max)
+    if np.isfinite(hist.target).all():
+        miss, outside = steered.miss_histogram(xl, yl, hist.target, hist.miss_max)
+    else:  # an uncontrolled run without a target: no miss statistics
+        miss, outside = np.zeros(steered.MISS_BINS, dtype=np.int64), 0
     return _ChunkResult(index=index, size=size, counts=counts, wall_s=time.perf_counter() - t0, worker=worker,
                         hist=h.astype(np.int64), sums=_moment_sums(xl, yl, hist.origin), miss_hist=miss,
                         miss_outside=outside)
@@ -815,10 +818,16 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
 
     spec = None
     if streaming:
-        if extent is None or miss_max is None:
+        if extent is None:
             pilot_extent, pilot_miss = _pilot_extent(inputs, root, n_samples, spec_controller, target)
-            extent = pilot_extent if extent is None else extent
+            extent = pilot_extent
             miss_max = pilot_miss if miss_max is None else miss_max
+        elif miss_max is None:
+            # No pilot for a given extent: the misses of the landings inside it reach its farthest
+            # corner at most (those outside are counted outside both histograms).
+            (x_lo, x_hi), (y_lo, y_hi) = extent
+            miss_max = (max(math.hypot(x - target[0], y - target[1]) for x in (x_lo, x_hi) for y in (y_lo, y_hi))
+                        if np.isfinite(target).all() else 1.0)
         (x_lo, x_hi), (y_lo, y_hi) = extent
         spec = _Histogram(x_edges=np.linspace(x_lo, x_hi, nx + 1), y_edges=np.linspace(y_lo, y_hi, ny + 1),
                           origin=(0.5 * (x_lo + x_hi), 0.5 * (y_lo + y_hi)), target=target, miss_max=miss_max)

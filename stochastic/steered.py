@@ -53,7 +53,6 @@ import contextlib
 import dataclasses
 import math
 import pathlib
-from collections.abc import Callable
 
 import numpy as np
 from scipy import stats
@@ -80,7 +79,7 @@ _WIND_FIELDS = ("wind_mean", "wind_amplitude", "wind_omega", "wind_phase")
 
 
 def _dist_mean(dist) -> float:
-    return float(dist.mean) if hasattr(dist, "mean") and not callable(dist.mean) else float(dist.mean())
+    return float(dist.mean)  # a field (Normal) or a property (Fixed, Uniform, BetaLaw)
 
 
 def implied_config(inputs) -> tuple[dict, list[str]]:
@@ -151,7 +150,7 @@ def nominal_target(inputs) -> tuple[float, float]:
 def check_controller(controller, inputs, allow_config_mismatch: bool):
     """``controller`` as a picklable spec for the workers; a policy folder is checked here, on the
     client: it must exist and, unless allowed, have been trained on the task the inputs imply."""
-    if controller is None or callable(controller) and not isinstance(controller, (str, pathlib.Path)):
+    if controller is None or callable(controller):
         return controller
     if isinstance(controller, str) and controller in CONTROLLERS:
         return controller
@@ -193,7 +192,9 @@ def _make_controller(spec, cfg: dict, seed: np.random.SeedSequence):
     if spec == "planner":
         from agents.planner import Planner
 
-        return Planner(cfg, seed=int(seed.generate_state(1)[0])), "planner"
+        # Its own stream, a child of the chunk's seed (the draws use the chunk's seed itself).
+        child = np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 1), pool_size=seed.pool_size)
+        return Planner(cfg, seed=int(child.generate_state(1)[0])), "planner"
     if isinstance(spec, tuple) and spec[0] == "policy":
         from agents.training import load_policy, policy_task
 
@@ -391,5 +392,3 @@ def miss_histogram(x: np.ndarray, y: np.ndarray, target, r_max: float, bins: int
     outside = int(np.count_nonzero(r > r_max))
     return counts.astype(np.int64), outside
 
-
-Controller = Callable[[np.ndarray], np.ndarray]

@@ -362,11 +362,11 @@ def test_steered_drop_is_the_env_episode_with_the_same_inputs():
     n = 6
     drawn = STEERED.draw(n, np.random.default_rng(3))
     cfg = steered.implied_config(STEERED)[0]
-    drawn["CNalpha"][:] = cfg["params"].CNalpha  # the env's params are one per env
     target = (60.0, 4.0)
     x, y, status = steered.fly_chunk(0, STEERED, drawn, "guidance", target, np.random.SeedSequence(0))
     for i in range(n):
-        env = gym.make("ParachuteGlide-v0", config={k: v for k, v in cfg.items() if "range" not in k})
+        env = gym.make("ParachuteGlide-v0", config={**{k: v for k, v in cfg.items() if "range" not in k},
+                                                   "params": cfg["params"].replace(CNalpha=drawn["CNalpha"][i])})
         wind = AltitudePeriodicWind(*(drawn[f][i] for f in ("wind_mean", "wind_amplitude", "wind_omega", "wind_phase")))
         obs, _ = env.reset(seed=0, options={"theta0": drawn["theta0"][i], "wind": wind, "target": target})
         env.unwrapped._task.X[0, 3] += drawn["x0"][i]  # the drop offset has no reset option
@@ -430,16 +430,21 @@ def test_order_statistic_intervals_cover_the_true_quantile():
 
     rng = np.random.default_rng(12)
     hits = {"cep50": 0, "cep90": 0, "p99": 0}
+    above = dict.fromkeys(hits, 0)
     truth = {"cep50": math.sqrt(-2 * math.log(0.5)), "cep90": math.sqrt(-2 * math.log(0.1)),
              "p99": math.sqrt(-2 * math.log(0.01))}
+    n = 1000  # enough drops that the p99 interval is two-sided (ranks 983-997)
     for _ in range(400):
-        x, y = rng.standard_normal(300), rng.standard_normal(300)
-        m = miss_summary(x, y, np.ones(300, bool), (0.0, 0.0))
+        x, y = rng.standard_normal(n), rng.standard_normal(n)
+        m = miss_summary(x, y, np.ones(n, bool), (0.0, 0.0))
         for k in hits:
             lo, hi = getattr(m, f"{k}_ci")
+            assert math.isfinite(lo) and math.isfinite(hi)
             hits[k] += lo <= truth[k] <= hi
+            above[k] += truth[k] > hi
     for k, h in hits.items():
         assert h / 400 >= 0.93, (k, h)  # >= 0.95 in law; 0.93 leaves 2 binomial sigmas
+        assert above[k] / 400 <= 0.045, (k, above[k])  # each tail holds at most ~2.5 %
     assert hits["p99"] / 400 <= 0.999  # the intervals are not trivially wide
     assert m.cep90_ci[1] - m.cep90_ci[0] < 0.6
 
@@ -533,3 +538,14 @@ def test_gusty_policy_flies_the_gusty_laws_it_was_trained_on():
     with pytest.raises(ValueError, match=r"differ in \['wind_omega_range'\]"):
         landing_footprint(8, seed=0, controller=pol, inputs=FootprintInputs(
             wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.5), wind_phase=Uniform(0.0, 2 * math.pi)))
+
+
+
+def test_streaming_with_a_given_extent_runs_no_pilot(monkeypatch):
+    import stochastic.footprint as F
+
+    monkeypatch.setattr(F, "_pilot_extent", lambda *a, **k: pytest.fail("pilot run although extent was given"))
+    fp = landing_footprint(200, seed=1, chunk_size=100, streaming=True, extent=((50.0, 110.0), (-5.0, 5.0)),
+                           controller="guidance")
+    full = landing_footprint(200, seed=1, chunk_size=100, controller="guidance")
+    assert fp.miss.n_landed == 200 and abs(fp.miss.cep90 - full.miss.cep90) <= fp.miss.resolution
