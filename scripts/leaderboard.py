@@ -33,6 +33,9 @@ NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
          "planner_wind_id": "planner, identified wind",
          "policy": "shipped policy"}
 
+#: How the markdown names each group of training runs (seed_runs).
+ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "ppo+wind": "PPO with `--wind-features`", "sac+wind": "SAC with `--wind-features`"}
+
 
 def _evaluate_agent():
     spec = importlib.util.spec_from_file_location("evaluate_agent", ROOT / "scripts" / "evaluate_agent.py")
@@ -118,7 +121,8 @@ def markdown(board: dict, args) -> str:
             fail = np.mean([r["failure_rate"] for r in agg["runs"]])
             succ = np.mean([r["success_rate"] for r in agg["runs"]])
             eff = np.mean([r["control_effort"] for r in agg["runs"]])
-            lines.append(f"| {env_id} | {algo.upper()}, IQM of {len(agg['runs'])} training seeds [95 % CI] | "
+            label = ALGO_NAMES.get(algo, algo.upper())
+            lines.append(f"| {env_id} | {label}, IQM of {len(agg['runs'])} training seeds [95 % CI] | "
                          f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] L | {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | "
                          f"{100 * succ:.1f} % | {100 * fail:.1f} % | {eff:.1f} | |")
     return "\n".join(lines) + "\n"
