@@ -56,11 +56,14 @@ from parachute_env.envs._task import LANDED, GlideTask, make_config, task_differ
 from parachute_env.wind import ALTITUDE_PERIODIC
 
 from .heuristic import GuidanceController
+from .wind_id import H, SHEAR, WIND, wind_ahead
 
-__all__ = ["Planner", "WIND_MODES"]
+__all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS"]
 
 #: What the planner's rollouts fly: the episode's true wind, or the one it identified.
 WIND_MODES = ("true", "identified")
+#: What the guidance of a plan reads as the wind (the ``guidance_wind`` argument).
+GUIDANCE_WINDS = ("felt", "identified")
 
 
 class Planner:
@@ -92,11 +95,17 @@ class Planner:
     wind : {"true", "identified"}
         Plan in the episode's true wind (the yardstick) or in the wind identified from the
         observations (see the module).
+    guidance_wind : {"felt", "identified"}
+        What the guidance flown toward each aim point reads as the wind: the wind felt now (the
+        baseline's own input), or (with ``wind="identified"``) the identified mean wind ahead, as
+        the guidance of a ``wind_features`` residual policy does
+        (:meth:`agents.wind_id.WindIdentifier.guidance_obs`); then an aim offset ``o`` of the plan is
+        the residual action ``o / scale`` of such a policy (the teacher of :mod:`agents.distill`).
     """
 
     def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3, first_iterations: int = 8,
                  replan_every: int = 4, sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0,
-                 failure_cost: float = 100.0, seed: int = 0, wind: str = "true") -> None:
+                 failure_cost: float = 100.0, seed: int = 0, wind: str = "true", guidance_wind: str = "felt") -> None:
         self.config = None if config is None else make_config(config)
         whole_number("candidates", candidates, 2)
         whole_number("iterations", iterations, 1)
@@ -115,6 +124,12 @@ class Planner:
         if wind not in WIND_MODES:
             raise ValueError(f"wind must be one of {WIND_MODES}, got {wind!r}")
         self.wind = wind
+        if guidance_wind not in GUIDANCE_WINDS:
+            raise ValueError(f"guidance_wind must be one of {GUIDANCE_WINDS}, got {guidance_wind!r}")
+        if guidance_wind == "identified" and wind != "identified":
+            raise ValueError('guidance_wind="identified" needs wind="identified"')
+        self.guidance_wind = guidance_wind
+        self._features = None  # the identifier's last columns (wind ahead, omega, amplitude)
         self._identifier = None
         self._laws = None  # (n, 4) identified wind parameters, in wind="identified" mode
         # First-decision grid: radii max_offset * (1/8, 1/4, 1/2, 1), 8 bearings each (more with more candidates).
@@ -179,7 +194,7 @@ class Planner:
         age = self._age
         if self._identifier is not None:
             # The identified law for every parachute; planning starts at its second observation.
-            self._identifier.update(o)  # every step; the laws only when some parachute decides
+            self._features = self._identifier.update(o)  # every step; the laws only when some parachute decides
             age = age - 1
         due = (age >= 0) & (age % self.replan_every == 0)
         if self._identifier is not None and due.any():
@@ -190,13 +205,29 @@ class Planner:
         if (due & ~first).any():
             self._decide(np.flatnonzero(due & ~first), self.iterations)
         self._age += 1
+        if self.guidance_wind == "identified":
+            o = self._identifier.guidance_obs(o, self._features)
         act = self._fly(o, self._plan)
         return act[0] if single else act
+
+    @property
+    def plan(self) -> np.ndarray:
+        """The aim offset (L, earth axes) every parachute flies now, shape (n, 2)."""
+        return self._plan.copy()
 
     def _fly(self, obs: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         o = obs.copy()
         o[:, 9:11] -= offsets  # obs[9:11] = payload - target; aiming at target + o
         return self.guidance(o)
+
+    def _fly_law(self, obs: np.ndarray, offsets: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """:meth:`_fly` in a rollout whose guidance reads the mean wind ahead of the rollout's own
+        (identified) law, omega per row: what the identifier would predict on that flight."""
+        o = obs.astype(np.float64)
+        m = self._identifier.mean
+        o[:, WIND] = np.where(omega > 1e-9, wind_ahead(m, o[:, WIND] - m, o[:, SHEAR], o[:, H], omega), o[:, WIND])
+        o[:, SHEAR] = 0.0
+        return self._fly(o, offsets)
 
     def _sim(self, n: int) -> GlideTask:
         sim = self._sims.get(n)
@@ -257,7 +288,11 @@ class Planner:
         if self._laws is not None:  # plan in the identified wind, not the episode's
             sim.codes[:] = ALTITUDE_PERIODIC
             sim.wp[:] = self._laws[src]
-        reason, point, dist, steps = sim.fly(lambda obs: self._fly(obs.astype(np.float64), offsets), max_steps)
+        if self.guidance_wind == "identified":
+            omega = self._laws[src, 2]
+            reason, point, dist, steps = sim.fly(lambda obs: self._fly_law(obs, offsets, omega), max_steps)
+        else:
+            reason, point, dist, steps = sim.fly(lambda obs: self._fly(obs.astype(np.float64), offsets), max_steps)
         # A rollout still flying at the time limit, or ended any other way than landing, failed.
         cost = dist + np.where(reason == LANDED, 0.0, self.failure_cost)
         self.rollout_steps += steps

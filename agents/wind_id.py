@@ -46,13 +46,22 @@ import numpy as np
 from parachute_env.envs._task import WIND_OBS_CLIP, make_config
 from parachute_env.wind import AltitudePeriodicWind
 
-__all__ = ["WindIdentifier", "FEATURE_NAMES", "OMEGA_MAX"]
+__all__ = ["WindIdentifier", "FEATURE_NAMES", "OMEGA_MAX", "wind_ahead"]
 
 #: The identified quantities :meth:`WindIdentifier.update` returns, per parachute, in this order.
 FEATURE_NAMES = ("wind_ahead", "omega", "amplitude")
 #: omega is clipped to [0, OMEGA_MAX] (the paper's fastest law has omega = 2).
 OMEGA_MAX = 4.0
 H, WIND, SHEAR = 11, 12, 13  # observation indices (parachute_env.envs._task.OBS_NAMES)
+
+
+def wind_ahead(mean, s, c, h, omega):
+    """Mean of the law m + s cos(omega y) + (c / omega) sin(omega y) over the height y in [0, h] that
+    remains (the law whose deviation from the mean is ``s`` and whose shear is ``c`` here): the
+    module's closed form, m + s + c h / 2 as omega -> 0. Broadcasts over its arguments."""
+    hr = np.maximum(h, 0.0)
+    x = omega * hr
+    return mean + s * np.sinc(x / np.pi) + 0.5 * c * hr * np.sinc(x / (2.0 * np.pi)) ** 2
 
 
 class WindIdentifier:
@@ -116,10 +125,7 @@ class WindIdentifier:
         omega2 = np.clip(omega2, 0.0, OMEGA_MAX ** 2)
         omega = np.sqrt(omega2)
         self._omega = omega
-        hr = np.maximum(h, 0.0)
-        x = omega * hr
-        ahead = self.mean + s * np.sinc(x / np.pi) + 0.5 * c * hr * np.sinc(x / (2.0 * np.pi)) ** 2
-        ahead = np.where(fitted, ahead, self.mean + s)  # omega not known yet: the wind felt now
+        ahead = np.where(fitted, wind_ahead(self.mean, s, c, h, omega), self.mean + s)  # not known yet: felt now
         amplitude = np.where(omega > 1e-9, np.hypot(s, c / np.maximum(omega, 1e-9)), np.abs(s))
         self._amplitude = amplitude
         out = np.stack([np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP), omega,

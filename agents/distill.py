@@ -1,0 +1,254 @@
+"""Distil the identified-wind planner into a policy network: DAgger (dataset aggregation).
+
+Reinforcement learning with the wind-feature residual (:mod:`agents.wind_id`) stalls in the
+randomised winds of ``ParachuteGlideGusty-v0`` at a median miss of about 0.4 L, though the
+information it needs is in its observations: :class:`agents.planner.Planner` with
+``wind="identified"``, which sees only what the policy sees plus the model, lands every held-out
+episode within 0.5 L. What the planner finds is a large, nearly constant per-episode correction of
+the guidance's aim point (a median of 0.5 L but above 5 L in one episode in ten, near the
+resonance), which a small exploratory Gaussian policy does not find.
+
+So the planner teaches. With ``guidance_wind="identified"`` its guidance reads the identified mean
+wind ahead, exactly as the guidance of a ``wind_features`` aim residual does
+(:class:`agents.wrappers.ResidualGuidanceVector`), and each of its aim offsets ``o`` (L) is the
+residual action ``o / scale`` of such a policy; the planner's ``max_offset`` is set to ``scale``, so
+every label is an action the policy can take. :func:`distill` then runs DAgger (Ross, Gordon and
+Bagnell, 2011):
+
+1. iteration 0: the planner flies ``episodes`` episodes; every control step gives a sample (the
+   policy's observation, the planner's current offset / scale);
+2. fit the policy network (an SB3 PPO ``MlpPolicy``: its Gaussian mean, by mean squared error, on
+   all samples so far; the observation normalisation is fixed from iteration 0's samples);
+3. iterations 1, 2, ...: the *policy* flies (the planner with probability ``beta`` per episode,
+   halved each iteration), the planner labels every state the policy visits; aggregate; refit.
+
+The result is an ordinary policy folder (``agents.training.save_policy``: model, statistics as
+numbers, ``residual.json``), loaded and evaluated like every shipped policy; its ``train_args.json``
+records the command, the seeds and the wall time. Data collection runs in worker processes, one per
+core, each flying its own share of the episodes (seeds ``seed + 10**5 * iteration + episode``): the
+planner is the cost (about 100 rollouts to the ground per decision).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import parachute_env  # noqa: F401  (registers the ids)
+from parachute_env._validate import finite_real, whole_number
+
+__all__ = ["DistillConfig", "collect", "fit", "distill"]
+
+
+@dataclasses.dataclass(frozen=True)
+class DistillConfig:
+    """Settings of :func:`distill` (defaults: the shipped Gusty student's)."""
+
+    env_id: str = "ParachuteGlideGusty-v0"
+    scale: float = 20.0  # L per unit action; the planner's max_offset
+    iterations: int = 4  # DAgger iterations after the planner-flown one
+    episodes: int = 512  # episodes flown per iteration
+    beta: float = 0.5  # probability that the planner flies an episode in iteration 1 (halved after)
+    net_arch: tuple = (256, 256)
+    epochs: int = 30  # passes over the aggregated samples per fit
+    batch_size: int = 1024
+    learning_rate: float = 1e-3
+    log_std_init: float = -4.0  # of the saved Gaussian (exploration of a later fine-tuning only)
+    workers: int = 2
+    planner: tuple = ()  # (name, value) pairs passed to the teacher Planner
+
+    def __post_init__(self):
+        from .training import check_env_id
+
+        check_env_id(self.env_id)
+        finite_real("scale", self.scale, positive=True)
+        whole_number("iterations", self.iterations, 0)
+        whole_number("episodes", self.episodes, 1)
+        whole_number("epochs", self.epochs, 1)
+        whole_number("batch_size", self.batch_size, 1)
+        whole_number("workers", self.workers, 1)
+        finite_real("learning_rate", self.learning_rate, positive=True)
+        finite_real("log_std_init", self.log_std_init)
+        b = finite_real("beta", self.beta, nonneg=True)
+        if b > 1.0:
+            raise ValueError(f"beta must be a probability in [0, 1], got {self.beta}")
+
+
+def _task_config() -> dict:
+    from .training import landing_config
+
+    return landing_config(0.001)
+
+
+def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, beta: float,
+            planner_kwargs: dict | None = None) -> dict:
+    """Fly ``episodes`` episodes (sub-env i from ``seed + i``), each by the planner (probability
+    ``beta``, drawn from ``seed``) or by ``student`` (a policy folder, or None: the planner flies
+    all), the planner labelling every control step. Returns the samples ``obs`` (the policy's
+    observations, wind columns included), ``label`` (the planner's offset / scale, clipped to
+    [-1, 1]), and per episode ``miss``, ``reason``, ``teacher`` (who flew it)."""
+    from .planner import Planner
+    from .training import load_policy
+    from .wind_id import WindIdentifier
+
+    n = int(episodes)
+    cfg = _task_config()
+    envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", config=cfg)
+    planner = Planner(wind="identified", guidance_wind="identified", max_offset=float(scale), seed=int(seed),
+                      **(planner_kwargs or {})).bind(envs)
+    task_config = envs.unwrapped.config
+    ident = WindIdentifier(task_config, n)
+    policy = None if student is None else load_policy(student, config=cfg, env_id=env_id)
+    teacher = np.random.default_rng(int(seed)).random(n) < (1.0 if policy is None else float(beta))
+    obs, _ = envs.reset(seed=int(seed))
+    done = np.zeros(n, dtype=bool)
+    miss = np.full(n, np.nan)
+    reason = np.full(n, None, dtype=object)
+    xs, ys = [], []
+    for _ in range(envs.unwrapped.max_episode_steps + 1):
+        seen, _ = ident.observe(obs)
+        u = planner(obs)
+        xs.append(seen[~done].astype(np.float32))
+        ys.append(np.clip(planner.plan[~done] / scale, -1.0, 1.0).astype(np.float32))
+        if policy is not None:
+            u = np.where(teacher[:, None], u, policy(obs))
+        obs, _, term, trunc, info = envs.step(np.asarray(u, dtype=np.float32))
+        ended = (term | trunc) & ~done
+        for i in np.flatnonzero(ended):
+            miss[i] = info["miss_distance"][i]
+            reason[i] = info["termination_reason"][i]
+        done |= ended
+        if done.all():
+            break
+    envs.close()
+    return {"obs": np.concatenate(xs), "label": np.concatenate(ys), "miss": miss, "reason": reason,
+            "teacher": teacher}
+
+
+def _collect_job(args):
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+    student, episodes, seed, kwargs = args
+    return collect(student, episodes, seed, **kwargs)
+
+
+def _collect_parallel(student, episodes: int, seed: int, workers: int, **kwargs) -> dict:
+    """:func:`collect` split over ``workers`` processes (episode i always from seed + i)."""
+    shares = [s for s in np.array_split(np.arange(int(episodes)), int(workers)) if s.size]
+    jobs = [(None if student is None else str(student), int(s.size), int(seed + s[0]), kwargs) for s in shares]
+    if len(jobs) == 1:
+        parts = [_collect_job(jobs[0])]
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(len(jobs), mp_context=mp.get_context("spawn")) as pool:
+            parts = list(pool.map(_collect_job, jobs))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _new_student(cfg: DistillConfig, seed: int):
+    from stable_baselines3 import PPO
+
+    from .training import make_vec_env
+
+    env = make_vec_env(1, 0, _task_config(), env_id=cfg.env_id, training=False, residual_scale=cfg.scale,
+                       residual_mode="aim", wind_features=True)
+    arch = list(cfg.net_arch)
+    model = PPO("MlpPolicy", env, seed=int(seed), device="cpu",
+                policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": float(cfg.log_std_init)})
+    return model, env
+
+
+def _mean_action(policy, x):
+    features = policy.extract_features(x, policy.pi_features_extractor)
+    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+
+def fit(model, norm, obs: np.ndarray, label: np.ndarray, *, epochs: int, batch_size: int, learning_rate: float,
+        seed: int) -> float:
+    """Fit the Gaussian mean of ``model``'s policy to ``label`` on the normalised ``obs`` (mean squared
+    error, Adam, cosine-decayed step size); returns the final training loss."""
+    import torch
+
+    x = torch.as_tensor(norm.normalize_obs(obs).astype(np.float32))
+    y = torch.as_tensor(label)
+    policy = model.policy
+    params = list(policy.pi_features_extractor.parameters()) + list(policy.mlp_extractor.policy_net.parameters()) \
+        + list(policy.action_net.parameters())
+    opt = torch.optim.Adam(params, lr=float(learning_rate))
+    steps = int(epochs) * max(1, -(-len(x) // int(batch_size)))
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+    gen = torch.Generator().manual_seed(int(seed))
+    policy.set_training_mode(True)
+    loss_sum, count = 0.0, 0
+    for epoch in range(int(epochs)):
+        order = torch.randperm(len(x), generator=gen)
+        loss_sum, count = 0.0, 0
+        for start in range(0, len(x), int(batch_size)):
+            idx = order[start:start + int(batch_size)]
+            loss = torch.mean((_mean_action(policy, x[idx]) - y[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            loss_sum += float(loss.detach()) * len(idx)
+            count += len(idx)
+    policy.set_training_mode(False)
+    return loss_sum / max(count, 1)
+
+
+def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: str = "", log=print) -> pathlib.Path:
+    """Run DAgger (see the module) and write the student's policy folder ``out``; episode seeds from
+    ``seed`` (iteration k: ``seed + 10**5 k + i``), network seed ``seed``."""
+    import json
+    import shutil
+    import tempfile
+
+    from .training import check_policy_out, save_policy
+
+    whole_number("seed", seed, 0)
+    out = check_policy_out(out)
+    t0 = time.perf_counter()
+    kwargs = {"env_id": cfg.env_id, "scale": cfg.scale, "planner_kwargs": dict(cfg.planner)}
+    model, norm = _new_student(cfg, seed)
+    work = pathlib.Path(tempfile.mkdtemp(prefix="distill-"))
+    history = []
+    try:
+        student = None
+        obs = label = None
+        for it in range(cfg.iterations + 1):
+            beta = 1.0 if it == 0 else cfg.beta * 0.5 ** (it - 1)
+            data = _collect_parallel(student, cfg.episodes, seed + 10**5 * it, cfg.workers, beta=beta, **kwargs)
+            if it == 0:
+                norm.obs_rms.mean = data["obs"].mean(axis=0).astype(np.float64)
+                norm.obs_rms.var = data["obs"].var(axis=0).astype(np.float64) + 1e-8
+                norm.obs_rms.count = float(len(data["obs"]))
+            obs = data["obs"] if obs is None else np.concatenate([obs, data["obs"]])
+            label = data["label"] if label is None else np.concatenate([label, data["label"]])
+            loss = fit(model, norm, obs, label, epochs=cfg.epochs, batch_size=cfg.batch_size,
+                       learning_rate=cfg.learning_rate, seed=seed + it)
+            flown = ~data["teacher"]
+            row = {"iteration": it, "beta": beta, "samples": int(len(obs)), "loss": loss,
+                   "teacher_median_miss": float(np.median(data["miss"][data["teacher"]])) if data["teacher"].any() else None,
+                   "student_median_miss": float(np.median(data["miss"][flown])) if flown.any() else None,
+                   "wall_s": round(time.perf_counter() - t0, 1)}
+            history.append(row)
+            log(json.dumps(row))
+            student = work / f"it{it}"
+            save_policy(model, norm, student, cfg.scale, "aim", wind_features=True)
+        args = {"algo": "dagger", "env_id": cfg.env_id, "env_config": None, "seed": int(seed),
+                "distill": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(cfg).items()},
+                "history": history, "command": command, "wall_time_s": round(time.perf_counter() - t0)}
+        save_policy(model, norm, out, cfg.scale, "aim", wind_features=True, train_args=args)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return pathlib.Path(out)

@@ -1,0 +1,62 @@
+"""Distil the identified-wind planner into a policy network by DAgger (agents.distill).
+
+    python scripts/distill_agent.py --seed 300000 --out agents/policies/runs/GustyDAgger-s300000
+
+Writes the policy folder OUT (model.zip, policy.json, residual.json, train_args.json with the
+command, every iteration's loss, the teacher's and the student's median miss and the wall time),
+loaded and evaluated like every shipped policy:
+
+    python scripts/evaluate_agent.py --env-id ParachuteGlideGusty-v0 --policy OUT --episodes 200 --seed 45000
+
+Episode seeds: iteration k flies seeds SEED + 100000 k + i (i < --episodes); keep them apart from
+the seeds you evaluate on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import shlex
+import sys
+
+import parachute_env
+
+
+def main(argv=None):
+    from agents.distill import DistillConfig, distill
+    from agents.training import check_policy_out
+
+    d = DistillConfig()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env-id", choices=parachute_env.ENV_IDS, default=d.env_id)
+    ap.add_argument("--seed", type=int, required=True)
+    ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--scale", type=float, default=d.scale, help="L per unit action (the planner's max_offset)")
+    ap.add_argument("--iterations", type=int, default=d.iterations, help="DAgger iterations after the planner-flown one")
+    ap.add_argument("--episodes", type=int, default=d.episodes, help="episodes per iteration")
+    ap.add_argument("--beta", type=float, default=d.beta, help="planner-flown fraction of iteration 1 (halved after)")
+    ap.add_argument("--net-arch", type=int, nargs="+", default=list(d.net_arch))
+    ap.add_argument("--epochs", type=int, default=d.epochs)
+    ap.add_argument("--batch-size", type=int, default=d.batch_size)
+    ap.add_argument("--learning-rate", type=float, default=d.learning_rate)
+    ap.add_argument("--workers", type=int, default=d.workers, help="collection processes (one per core)")
+    ap.add_argument("--planner-candidates", type=int, default=16)
+    ap.add_argument("--planner-iterations", type=int, default=2)
+    ap.add_argument("--planner-first-iterations", type=int, default=4)
+    args = ap.parse_args(argv)
+    try:
+        cfg = DistillConfig(env_id=args.env_id, scale=args.scale, iterations=args.iterations, episodes=args.episodes,
+                            beta=args.beta, net_arch=tuple(args.net_arch), epochs=args.epochs,
+                            batch_size=args.batch_size, learning_rate=args.learning_rate, workers=args.workers,
+                            planner=(("candidates", args.planner_candidates), ("iterations", args.planner_iterations),
+                                     ("first_iterations", args.planner_first_iterations)))
+        check_policy_out(args.out)
+    except ValueError as exc:
+        ap.error(str(exc))
+    command = "python scripts/distill_agent.py " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    distill(args.out, cfg, seed=args.seed, command=command)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
