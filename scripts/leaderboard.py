@@ -34,7 +34,8 @@ NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
          "policy": "shipped policy"}
 
 #: How the markdown names each group of training runs (seed_runs).
-ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "ppo+wind": "PPO with `--wind-features`", "sac+wind": "SAC with `--wind-features`"}
+ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "ppo+wind": "PPO with `--wind-features`", "sac+wind": "SAC with `--wind-features`",
+              "dagger": "DAgger of the identified-wind planner"}
 
 
 def _evaluate_agent():

@@ -1,0 +1,108 @@
+"""The planner as a teacher of a wind-feature residual policy, and DAgger (agents.distill)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import parachute_env  # noqa: F401
+from agents.planner import Planner
+from agents.wind_id import WindIdentifier, wind_ahead
+from agents.wrappers import ResidualGuidanceVector
+
+GUSTY = "ParachuteGlideGusty-v0"
+
+
+def test_wind_ahead_is_the_mean_of_the_law_over_the_height_left():
+    from scipy.integrate import quad
+
+    m, s, c, h, omega = 1.0, 0.17, -0.05, 37.0, 0.41
+    law = lambda y: m + s * np.cos(omega * y) + (c / omega) * np.sin(omega * y)  # noqa: E731
+    assert wind_ahead(m, s, c, h, omega) == pytest.approx(quad(law, 0.0, h)[0] / h, rel=1e-12)
+    # omega -> 0: the linear extrapolation m + s + c h / 2.
+    assert wind_ahead(m, s, c, h, 1e-9) == pytest.approx(m + s + c * h / 2, rel=1e-9)
+
+
+def test_identified_guidance_plan_is_the_residual_action_of_a_wind_feature_policy():
+    """With guidance_wind="identified" an aim offset o of the planner is the action o / scale of a
+    wind-feature aim residual: flying the recorded plans through ResidualGuidanceVector gives the
+    planner's own env actions and landings."""
+    n, scale, seed = 3, 6.0, 61500
+    a = gym.make_vec(GUSTY, num_envs=n, vectorization_mode="vector_entry_point")
+    planner = Planner(wind="identified", guidance_wind="identified", max_offset=scale, candidates=8, iterations=1,
+                      first_iterations=2).bind(a)
+    b = ResidualGuidanceVector(gym.make_vec(GUSTY, num_envs=n, vectorization_mode="vector_entry_point"), scale, "aim",
+                               wind_features=True)
+    oa, _ = a.reset(seed=seed)
+    ob, _ = b.reset(seed=seed)
+    done = np.zeros(n, bool)
+    moved = False
+    for _ in range(400):
+        u = planner(oa)
+        plan = planner.plan
+        moved |= bool(np.any(plan != 0.0))
+        oa, _, ta, tra, ia = a.step(u)
+        ob, _, tb, trb, ib = b.step((plan / scale).astype(np.float64))
+        np.testing.assert_allclose(ob[:, :14], oa, atol=1e-6)
+        ended = (ta | tra) & ~done
+        np.testing.assert_array_equal(ta | tra, tb | trb)
+        if ended.any():
+            np.testing.assert_allclose(ib["landing_point"][ended], ia["landing_point"][ended], atol=1e-6)
+        done |= ended
+        if done.all():
+            break
+    assert done.all() and moved
+    with pytest.raises(ValueError, match="needs wind=\"identified\""):
+        Planner(guidance_wind="identified")
+    with pytest.raises(ValueError, match="guidance_wind must be one of"):
+        Planner(wind="identified", guidance_wind="true")
+
+
+def test_collect_labels_every_step_with_the_planner_offset_over_scale():
+    from agents.distill import collect
+
+    scale = 5.0
+    data = collect(None, 3, 61600, env_id=GUSTY, scale=scale, beta=1.0,
+                   planner_kwargs={"candidates": 8, "iterations": 1, "first_iterations": 2})
+    assert data["obs"].shape[1] == 17 and data["obs"].shape[0] == data["label"].shape[0] > 3 * 50
+    assert np.all(np.abs(data["label"]) <= 1.0) and np.any(data["label"] != 0.0)
+    assert data["teacher"].all() and np.all(np.isfinite(data["miss"]))
+    # The teacher lands near its targets (a small search): the labels are worth imitating.
+    assert np.median(data["miss"]) < 0.1
+
+
+def test_distill_writes_a_policy_folder_that_fits_its_labels(tmp_path):
+    """A tiny DAgger run: the folder loads as a wind-feature residual and its actions track the
+    planner's labels on the samples it was fitted on better than the zero (baseline) action."""
+    from agents.distill import DistillConfig, distill
+    from agents.training import config_mismatch, load_policy
+    import json
+
+    planner = (("candidates", 8), ("iterations", 1), ("first_iterations", 2))
+    cfg = DistillConfig(scale=5.0, iterations=1, episodes=4, epochs=40, workers=1, planner=planner)
+    out = distill(tmp_path / "student", cfg, seed=61700, command="test", log=lambda _: None)
+    spec = json.loads((out / "residual.json").read_text())
+    assert spec == {"residual_scale": 5.0, "residual_mode": "aim", "wind_features": True}
+    record = json.loads((out / "train_args.json").read_text())
+    assert record["algo"] == "dagger" and [h["iteration"] for h in record["history"]] == [0, 1]
+    assert config_mismatch(out, GUSTY) == []
+    policy = load_policy(out, env_id=GUSTY)
+    assert policy(np.zeros((2, 14), np.float32)).shape == (2, 2)
+    # Iteration 0's samples again (same seeds, same planner seed): the fitted residual is closer to
+    # the labels than the baseline's zero action.
+    from agents.distill import collect
+    from agents.training import _load_model_safely
+
+    data = collect(None, 4, 61700, env_id=GUSTY, scale=5.0, beta=1.0, planner_kwargs=dict(planner))
+    norm = json.loads((out / "policy.json").read_text())
+    model = _load_model_safely(out / "model.zip", norm)
+    stats = norm["normalization"]
+    x = np.clip((data["obs"] - np.array(stats["obs_mean"])) / np.sqrt(np.array(stats["obs_var"]) + stats["epsilon"]),
+                -stats["clip_obs"], stats["clip_obs"]).astype(np.float32)
+    pred, _ = model.predict(x, deterministic=True)
+    assert np.mean((pred - data["label"]) ** 2) < 0.5 * np.mean(data["label"] ** 2)
+    with pytest.raises(ValueError, match="beta must be a probability"):
+        DistillConfig(beta=1.5)
+    with pytest.raises(ValueError, match="unknown env id"):
+        DistillConfig(env_id="ParachuteGlideNope-v0")
+    with pytest.raises(ValueError, match="scale"):
+        DistillConfig(scale=float("nan"))
