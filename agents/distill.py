@@ -54,9 +54,10 @@ class DistillConfig:
     episodes: int = 512  # episodes flown per iteration
     beta: float = 0.5  # probability that the planner flies an episode in iteration 1 (halved after)
     net_arch: tuple = (256, 256)
-    epochs: int = 30  # passes over the aggregated samples per fit
+    fit_steps: int = 20000  # gradient steps per fit (on all samples so far)
     batch_size: int = 1024
     learning_rate: float = 1e-3
+    huber_delta: float = 0.25  # L: the fit's loss is quadratic below, linear above
     log_std_init: float = -4.0  # of the saved Gaussian (exploration of a later fine-tuning only)
     workers: int = 2
     planner: tuple = ()  # (name, value) pairs passed to the teacher Planner
@@ -68,7 +69,8 @@ class DistillConfig:
         finite_real("scale", self.scale, positive=True)
         whole_number("iterations", self.iterations, 0)
         whole_number("episodes", self.episodes, 1)
-        whole_number("epochs", self.epochs, 1)
+        whole_number("fit_steps", self.fit_steps, 1)
+        finite_real("huber_delta", self.huber_delta, positive=True)
         whole_number("batch_size", self.batch_size, 1)
         whole_number("workers", self.workers, 1)
         finite_real("learning_rate", self.learning_rate, positive=True)
@@ -90,7 +92,8 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
     ``beta``, drawn from ``seed``) or by ``student`` (a policy folder, or None: the planner flies
     all), the planner labelling every control step. Returns the samples ``obs`` (the policy's
     observations, wind columns included), ``label`` (the planner's offset / scale, clipped to
-    [-1, 1]), and per episode ``miss``, ``reason``, ``teacher`` (who flew it)."""
+    [-1, 1]), ``episode`` (its seed) and ``step`` (control step) of each sample, and per episode
+    ``miss``, ``reason``, ``teacher`` (who flew it)."""
     from .planner import Planner
     from .training import load_policy
     from .wind_id import WindIdentifier
@@ -108,12 +111,14 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
     done = np.zeros(n, dtype=bool)
     miss = np.full(n, np.nan)
     reason = np.full(n, None, dtype=object)
-    xs, ys = [], []
-    for _ in range(envs.unwrapped.max_episode_steps + 1):
+    xs, ys, es, ks = [], [], [], []
+    for k in range(envs.unwrapped.max_episode_steps + 1):
         seen, _ = ident.observe(obs)
         u = planner(obs)
         xs.append(seen[~done].astype(np.float32))
         ys.append(np.clip(planner.plan[~done] / scale, -1.0, 1.0).astype(np.float32))
+        es.append(np.flatnonzero(~done))
+        ks.append(np.full(int((~done).sum()), k))
         if policy is not None:
             u = np.where(teacher[:, None], u, policy(obs))
         obs, _, term, trunc, info = envs.step(np.asarray(u, dtype=np.float32))
@@ -125,8 +130,8 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
         if done.all():
             break
     envs.close()
-    return {"obs": np.concatenate(xs), "label": np.concatenate(ys), "miss": miss, "reason": reason,
-            "teacher": teacher}
+    return {"obs": np.concatenate(xs), "label": np.concatenate(ys), "episode": np.concatenate(es) + int(seed),
+            "step": np.concatenate(ks), "miss": miss, "reason": reason, "teacher": teacher}
 
 
 def _collect_job(args):
@@ -155,6 +160,28 @@ def _collect_parallel(student, episodes: int, seed: int, workers: int, **kwargs)
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
+def _iteration_data(data_dir, it: int, cfg: DistillConfig, seed: int, student, beta: float, kwargs: dict) -> dict:
+    """Iteration ``it``'s samples: read from ``data_dir`` if made there with the same settings (the
+    collection settings and every earlier fit's), else collected (and written there)."""
+    import json
+
+    made_by = json.dumps({"seed": int(seed), "iteration": it, "beta": beta,
+                          **{k: v for k, v in dataclasses.asdict(cfg).items() if k != "workers"}}, sort_keys=True)
+    file = None if data_dir is None else pathlib.Path(data_dir) / f"iteration{it}.npz"
+    if file is not None and file.is_file():
+        with np.load(file, allow_pickle=False) as saved:
+            if str(saved["made_by"]) == made_by:
+                return {k: saved[k] for k in saved.files if k != "made_by"}
+    data = _collect_parallel(student, cfg.episodes, seed + 10**5 * it, cfg.workers, beta=beta, **kwargs)
+    if file is not None:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        tmp = file.with_name(file.name + ".partial.npz")
+        np.savez(tmp, made_by=made_by, **{k: v for k, v in data.items() if k != "reason"},
+                 reason=data["reason"].astype(str))
+        tmp.replace(file)
+    return data
+
+
 def _new_student(cfg: DistillConfig, seed: int):
     from stable_baselines3 import PPO
 
@@ -173,10 +200,13 @@ def _mean_action(policy, x):
     return policy.action_net(policy.mlp_extractor.forward_actor(features))
 
 
-def fit(model, norm, obs: np.ndarray, label: np.ndarray, *, epochs: int, batch_size: int, learning_rate: float,
-        seed: int) -> float:
-    """Fit the Gaussian mean of ``model``'s policy to ``label`` on the normalised ``obs`` (mean squared
-    error, Adam, cosine-decayed step size); returns the final training loss."""
+def fit(model, norm, obs: np.ndarray, label: np.ndarray, *, steps: int, batch_size: int, learning_rate: float,
+        scale: float, huber_delta: float, seed: int) -> float:
+    """Fit the Gaussian mean of ``model``'s policy to ``label`` on the normalised ``obs``: Huber loss
+    of the aim-offset error in L (``scale`` times the action's; quadratic below ``huber_delta``, so
+    the many small corrections count as much as the few large ones near the resonance), Adam,
+    ``steps`` minibatches with a cosine-decayed step size. Returns the mean loss of the last
+    tenth of the steps."""
     import torch
 
     x = torch.as_tensor(norm.normalize_obs(obs).astype(np.float32))
@@ -185,30 +215,33 @@ def fit(model, norm, obs: np.ndarray, label: np.ndarray, *, epochs: int, batch_s
     params = list(policy.pi_features_extractor.parameters()) + list(policy.mlp_extractor.policy_net.parameters()) \
         + list(policy.action_net.parameters())
     opt = torch.optim.Adam(params, lr=float(learning_rate))
-    steps = int(epochs) * max(1, -(-len(x) // int(batch_size)))
+    steps = int(steps)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
     gen = torch.Generator().manual_seed(int(seed))
+    huber = torch.nn.HuberLoss(delta=float(huber_delta))
     policy.set_training_mode(True)
-    loss_sum, count = 0.0, 0
-    for epoch in range(int(epochs)):
-        order = torch.randperm(len(x), generator=gen)
-        loss_sum, count = 0.0, 0
-        for start in range(0, len(x), int(batch_size)):
-            idx = order[start:start + int(batch_size)]
-            loss = torch.mean((_mean_action(policy, x[idx]) - y[idx]) ** 2)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            loss_sum += float(loss.detach()) * len(idx)
-            count += len(idx)
+    tail = []
+    for step in range(steps):
+        idx = torch.randint(len(x), (int(batch_size),), generator=gen)
+        loss = huber(float(scale) * _mean_action(policy, x[idx]), float(scale) * y[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if step >= steps - max(1, steps // 10):
+            tail.append(float(loss.detach()))
     policy.set_training_mode(False)
-    return loss_sum / max(count, 1)
+    return float(np.mean(tail))
 
 
-def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: str = "", log=print) -> pathlib.Path:
+def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: str = "", log=print,
+            data_dir=None) -> pathlib.Path:
     """Run DAgger (see the module) and write the student's policy folder ``out``; episode seeds from
-    ``seed`` (iteration k: ``seed + 10**5 k + i``), network seed ``seed``."""
+    ``seed`` (iteration k: ``seed + 10**5 k + i``), network seed ``seed``.
+
+    ``data_dir``: keep each iteration's samples there (``iteration{k}.npz``, with the settings that
+    made them); an iteration whose file is there with the same settings is read, not flown again, so
+    an interrupted run resumes where its teacher stopped (the fits rerun, seeded)."""
     import json
     import shutil
     import tempfile
@@ -227,15 +260,15 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
         obs = label = None
         for it in range(cfg.iterations + 1):
             beta = 1.0 if it == 0 else cfg.beta * 0.5 ** (it - 1)
-            data = _collect_parallel(student, cfg.episodes, seed + 10**5 * it, cfg.workers, beta=beta, **kwargs)
+            data = _iteration_data(data_dir, it, cfg, seed, student, beta, kwargs)
             if it == 0:
                 norm.obs_rms.mean = data["obs"].mean(axis=0).astype(np.float64)
                 norm.obs_rms.var = data["obs"].var(axis=0).astype(np.float64) + 1e-8
                 norm.obs_rms.count = float(len(data["obs"]))
             obs = data["obs"] if obs is None else np.concatenate([obs, data["obs"]])
             label = data["label"] if label is None else np.concatenate([label, data["label"]])
-            loss = fit(model, norm, obs, label, epochs=cfg.epochs, batch_size=cfg.batch_size,
-                       learning_rate=cfg.learning_rate, seed=seed + it)
+            loss = fit(model, norm, obs, label, steps=cfg.fit_steps, batch_size=cfg.batch_size,
+                       learning_rate=cfg.learning_rate, scale=cfg.scale, huber_delta=cfg.huber_delta, seed=seed + it)
             flown = ~data["teacher"]
             row = {"iteration": it, "beta": beta, "samples": int(len(obs)), "loss": loss,
                    "teacher_median_miss": float(np.median(data["miss"][data["teacher"]])) if data["teacher"].any() else None,

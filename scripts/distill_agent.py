@@ -36,7 +36,10 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int, default=d.episodes, help="episodes per iteration")
     ap.add_argument("--beta", type=float, default=d.beta, help="planner-flown fraction of iteration 1 (halved after)")
     ap.add_argument("--net-arch", type=int, nargs="+", default=list(d.net_arch))
-    ap.add_argument("--epochs", type=int, default=d.epochs)
+    ap.add_argument("--fit-steps", type=int, default=d.fit_steps, help="gradient steps per fit")
+    ap.add_argument("--huber-delta", type=float, default=d.huber_delta, help="L: the fit's Huber loss threshold")
+    ap.add_argument("--data", type=pathlib.Path, default=None,
+                    help="folder for each iteration's samples; a rerun with the same settings reads them (resume)")
     ap.add_argument("--batch-size", type=int, default=d.batch_size)
     ap.add_argument("--learning-rate", type=float, default=d.learning_rate)
     ap.add_argument("--workers", type=int, default=d.workers, help="collection processes (one per core)")
@@ -46,7 +49,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     try:
         cfg = DistillConfig(env_id=args.env_id, scale=args.scale, iterations=args.iterations, episodes=args.episodes,
-                            beta=args.beta, net_arch=tuple(args.net_arch), epochs=args.epochs,
+                            beta=args.beta, net_arch=tuple(args.net_arch), fit_steps=args.fit_steps,
+                            huber_delta=args.huber_delta,
                             batch_size=args.batch_size, learning_rate=args.learning_rate, workers=args.workers,
                             planner=(("candidates", args.planner_candidates), ("iterations", args.planner_iterations),
                                      ("first_iterations", args.planner_first_iterations)))
@@ -54,7 +58,7 @@ def main(argv=None):
     except ValueError as exc:
         ap.error(str(exc))
     command = "python scripts/distill_agent.py " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-    distill(args.out, cfg, seed=args.seed, command=command)
+    distill(args.out, cfg, seed=args.seed, command=command, data_dir=args.data)
     print(f"wrote {args.out}")
 
 

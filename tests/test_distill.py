@@ -78,8 +78,9 @@ def test_distill_writes_a_policy_folder_that_fits_its_labels(tmp_path):
     import json
 
     planner = (("candidates", 8), ("iterations", 1), ("first_iterations", 2))
-    cfg = DistillConfig(scale=5.0, iterations=1, episodes=4, epochs=40, workers=1, planner=planner)
-    out = distill(tmp_path / "student", cfg, seed=61700, command="test", log=lambda _: None)
+    cfg = DistillConfig(scale=5.0, iterations=1, episodes=4, fit_steps=400, batch_size=256, workers=1, planner=planner)
+    out = distill(tmp_path / "student", cfg, seed=61700, command="test", log=lambda _: None, data_dir=tmp_path / "data")
+    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == ["iteration0.npz", "iteration1.npz"]
     spec = json.loads((out / "residual.json").read_text())
     assert spec == {"residual_scale": 5.0, "residual_mode": "aim", "wind_features": True}
     record = json.loads((out / "train_args.json").read_text())
