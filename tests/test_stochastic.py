@@ -100,17 +100,27 @@ def test_quadrature_moments_inside_the_monte_carlo_interval(params, rng_deg):
 
 def test_small_perturbation_quadrature_converges_fast():
     q = theta_moments(LEVELS, SMALL, 2, 2)
-    assert q.converged and q.rule == "gauss-jacobi" and q.n_nodes <= 32
+    assert q.converged and q.rule == "adaptive-gauss-kronrod" and q.n_trajectories == q.n_nodes == 15
 
 
 def test_failed_trajectories_are_counted_not_averaged():
     # The unstable parachute's growing oscillation against a 30 deg attitude envelope: the larger
     # theta0 leave it before z1 = 50, the smallest do not.
     r, lim, p, lv = SMALL, math.radians(30.0), GlideParams.unstable(), [10.0, 50.0]
-    q = theta_moments(lv, r, 2, 2, p, theta_limit=lim, max_nodes=16, max_points=128)
+    q = theta_moments(lv, r, 2, 2, p, theta_limit=lim)
     m = theta_moments(lv, r, 2, 2, p, method="monte_carlo", n_samples=5000, theta_limit=lim)
     assert np.all(np.isfinite(q.mean)) and np.all(np.isfinite(m.mean)) and np.all(np.isfinite(m.std))
-    assert 0 < m.n_failed.max() < 5000 and q.n_failed.max() > 0
+    assert 0 < m.n_failed.max() < 5000 and q.n_failed.max() > 0 and q.converged
+    # The probability of leaving the envelope before each level: the quadrature's against the
+    # Monte Carlo fraction (binomial, 4 sigma), and the survivors' moments inside the 99.9 % intervals.
+    frac = m.n_failed / 5000
+    np.testing.assert_array_equal(m.failed_fraction, frac)
+    assert q.failed_fraction[0] == 0.0 and 0.05 < q.failed_fraction[1] < 0.95
+    assert np.all(np.abs(q.failed_fraction - frac) <= 4 * np.sqrt(np.maximum(frac * (1 - frac), 1e-4) / 5000))
+    z = stats.norm.ppf(0.9995) / stats.norm.ppf(0.975)
+    for est, ci in ((q.mean, m.mean_ci), (q.std, m.std_ci)):
+        mid, half = ci.mean(axis=1), (ci[:, 1] - ci[:, 0]) / 2
+        assert np.all(np.abs(est - mid) <= z * half + q.error)
     # The survivors' moments: recompute by hand from the Monte Carlo draws that stayed inside.
     law = BetaLaw(2, 2, *r)
     th0 = law.sample(5000, np.random.default_rng(0))
@@ -176,16 +186,17 @@ def test_theta_density_refuses_bad_edges(bad, message):
 
 
 def test_theta_moments_small_budgets_report_what_ran():
-    """Budgets too small to compare two rules end unconverged with an infinite error estimate (they
-    raised UnboundLocalError, or returned a composite rule above max_points with the error of the
-    last Gauss-Jacobi one), and the trajectories counted are every rule's."""
-    import math
-
-    from stochastic.moments import theta_moments
-
+    """Budgets too small to converge end unconverged, with the error estimate of the rule they return
+    (the doubling scheme raised UnboundLocalError at max_nodes=8, max_points=64, and once returned a
+    composite rule with the error of the last Gauss-Jacobi one), every trajectory counted."""
     r = theta_moments([10.0, 30.0], (0.0, math.radians(60)), 2, 2, max_nodes=8, max_points=64)
-    assert not r.converged and r.error == math.inf and r.n_nodes == 64 and r.n_trajectories == 8 + 64
-    r = theta_moments([10.0, 30.0], (0.0, math.radians(60)), 2, 2, max_nodes=16, max_points=32)
-    assert not r.converged and r.n_nodes == 32 and r.n_trajectories == 8 + 16 + 32
+    # One Kronrod panel (15), one bisection (30); a second (60) would pass 64.
+    assert not r.converged and r.n_nodes == 30 and r.n_trajectories == 15 + 30
+    assert 1e-5 < r.error < math.inf
+    # The fast path (non-integer a) runs 8 + 16 Gauss-Jacobi nodes that do not agree, then the
+    # adaptive rule gets what is left of the budget: one panel.
+    r = theta_moments([10.0, 30.0], (0.0, math.radians(60)), 0.5, 2, max_points=64)
+    assert not r.converged and r.rule == "adaptive-gauss-kronrod" and r.n_nodes == 15
+    assert r.n_trajectories == 8 + 16 + 15 and r.error > 1e-5
     ok = theta_moments([10.0, 30.0], (0.0, math.radians(10)), 2, 2)
-    assert ok.converged and ok.n_trajectories == 8 + ok.n_nodes  # 8, then 16 agreed to tol
+    assert ok.converged and ok.n_trajectories == ok.n_nodes == 15
