@@ -42,6 +42,18 @@ def test_bench_runs_and_backends_agree(tmp_path):
     assert json.loads((tmp_path / "b.json").read_text())["n"] == 40
 
 
+def test_bench_moments_runs_and_ranks_the_methods(tmp_path):
+    out = load("bench_moments").main(["--range-deg", "10", "--levels", "10", "40", "--ref-panels", "40",
+                                      "--mc-samples", "2000", "--sobol-max-log2", "11",
+                                      "--json", str(tmp_path / "m.json")])
+    rows = {r["method"].split(" (")[0]: r for r in out["methods"]}
+    assert rows["adaptive"]["trajectories"] == 15 and rows["adaptive"]["deviation_deg"] < 1e-9
+    assert rows["doubling"]["trajectories"] == 8 + 16 and rows["doubling"]["deviation_deg"] < 1e-9
+    assert rows["sobol"]["trajectories"] in (1024, 2048) and rows["sobol"]["deviation_deg"] < 0.01
+    assert out["reference"]["mc_max_abs_z"] < 4
+    assert json.loads((tmp_path / "m.json").read_text())["methods"][0]["trajectories"] == 15
+
+
 def test_bench_env_part_runs():
     out = load("bench").main(["--only", "env", "--env-steps", "300", "--vec-n", "64", "--vec-steps", "20"])["env"]
     assert out["glide_step_us"] > 0 and out["cartpole_step_us"] > 0 and out["vec_env_steps_per_s"] > 0
