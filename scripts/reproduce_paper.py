@@ -229,7 +229,8 @@ def _run(args, out, outputs) -> dict:
         rng_rad = (0.0, math.radians(rng_deg))
         z, th0, curves = theta_curves(np.linspace(rng_deg / 5, rng_deg, 5), params, None)
         save(f"{fig}a", plots.plot_theta_curves(z, th0, curves, f"Fig. {fig[3:]}a  theta(z1; theta0), {label}"))
-        # tol 2.5e-4 rad (0.014 deg): a tenth of the Monte Carlo interval's half-width here.
+        # tol 2.5e-4 rad (0.014 deg) on the quadrature's error estimate: a tenth of the Monte Carlo
+        # interval's half-width here.
         q = theta_moments(zl, rng_rad, 2, 2, params, tol=2.5e-4)
         m = theta_moments(zl, rng_rad, 2, 2, params, method="monte_carlo", n_samples=args.mc_moments, seed=args.seed)
         mom[fig] = (q, m)
@@ -238,14 +239,15 @@ def _run(args, out, outputs) -> dict:
         inside_m = (q.mean >= m.mean_ci[:, 0]) & (q.mean <= m.mean_ci[:, 1])
         inside_s = (q.std >= m.std_ci[:, 0]) & (q.std <= m.std_ci[:, 1])
         results[f"moments_{fig}"] = {
-            "theta0_range_deg": [0.0, rng_deg], "rule": q.rule, "nodes": q.n_nodes, "converged": q.converged,
+            "theta0_range_deg": [0.0, rng_deg], "rule": q.rule, "nodes": q.n_nodes,
+            "trajectories": q.n_trajectories, "converged": q.converged,
             "error_estimate_rad": q.error, "n_failed_quadrature": int(q.n_failed.max()),
             "n_failed_mc": int(m.n_failed.max()), "mc_samples": m.n_samples,
             "fraction_inside_mc_ci": {"mean": float(inside_m.mean()), "std": float(inside_s.mean())},
             "final_mean_deg": float(np.rad2deg(q.mean[-1])), "final_std_deg": float(np.rad2deg(q.std[-1])),
             "max_std_deg": float(np.rad2deg(q.std.max())),
         }
-        progress(f"Fig. {fig[3:]}: moments by quadrature ({q.rule}, {q.n_nodes} nodes) and Monte Carlo")
+        progress(f"Fig. {fig[3:]}: moments by quadrature ({q.rule}, {q.n_trajectories} trajectories) and Monte Carlo")
 
     sweep = wind_sweep(np.linspace(0.05, 2.5, args.n_omega), small, 2, 2, stable)
     save("fig7d_sweep", plots.plot_sweep(sweep, "Wind sweep (Sec. V): response near the ground vs Omega_z"))
@@ -335,11 +337,13 @@ def report(r: dict, figures: dict) -> str:
           f"whose J is the Jacobian of the full 11-state flow rather than 1/|d theta/d theta0|, is off by up to TV "
           f"{worst_li:.3f}: for the parachute it does not give the density of theta. (For the falling sphere the two "
           "coincide.)", ""]
-    L += ["## Mean and standard deviation (Figs. 5b, 6b)", "", "| case | rule | nodes | converged | error est. [rad] | "
-          "failed | quadrature inside MC 95% CI (mean, std) | final std [deg] |", "|---|---|---|---|---|---|---|---|"]
+    L += ["## Mean and standard deviation (Figs. 5b, 6b)", "", "| case | rule | nodes | trajectories | converged | "
+          "error est. [rad] | failed | quadrature inside MC 95% CI (mean, std) | final std [deg] |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for fig in ("fig5", "fig6"):
         q = r[f"moments_{fig}"]
-        L.append(f"| {fig} theta0 in {q['theta0_range_deg']} deg | {q['rule']} | {q['nodes']} | {q['converged']} | "
+        L.append(f"| {fig} theta0 in {q['theta0_range_deg']} deg | {q['rule']} | {q['nodes']} | {q['trajectories']} | "
+                 f"{q['converged']} | "
                  f"{q['error_estimate_rad']:.1e} | {q['n_failed_quadrature']} / {q['n_failed_mc']} | "
                  f"{q['fraction_inside_mc_ci']['mean']:.2f}, {q['fraction_inside_mc_ci']['std']:.2f} | {q['final_std_deg']:.3f} |")
     s = r["wind_sweep"]
