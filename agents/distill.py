@@ -165,8 +165,9 @@ def _iteration_data(data_dir, it: int, cfg: DistillConfig, seed: int, student, b
     collection settings and every earlier fit's), else collected (and written there)."""
     import json
 
-    made_by = json.dumps({"seed": int(seed), "iteration": it, "beta": beta,
-                          **{k: v for k, v in dataclasses.asdict(cfg).items() if k != "workers"}}, sort_keys=True)
+    made_by = json.dumps({"seed": int(seed), "iteration": it, "iteration_beta": beta,
+                          **{k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("workers", "iterations")}},
+                         sort_keys=True)
     file = None if data_dir is None else pathlib.Path(data_dir) / f"iteration{it}.npz"
     if file is not None and file.is_file():
         with np.load(file, allow_pickle=False) as saved:
