@@ -103,11 +103,17 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           env_id: str = "ParachuteGlide-v0", config: dict | None = None, hyperparams: dict[str, Any] | None = None, out_dir=None,
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
-          reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False):
+          reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
     from ``seed + 10**6`` on, apart from the training ones, and write to ``out_dir``.
+
+    ``init_policy``: a policy folder (:func:`save_policy`, e.g. a DAgger student of
+    :mod:`agents.distill`) whose weights start the training (fine-tuning). It must have this
+    algorithm, the same network and residual set-up; its observation statistics are kept (given a
+    count of 1e12, so the running update leaves them in place). A ``log_std_init`` in the
+    hyper-parameters' ``policy_kwargs`` overrides its exploration spread.
     """
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
@@ -121,6 +127,9 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
     model = cls("MlpPolicy", env, seed=seed, device="cpu", tensorboard_log=tensorboard, verbose=verbose, **kwargs)
+    if init_policy is not None:
+        _start_from(model, env, init_policy, algo, residual_scale, residual_mode, wind_features,
+                    (kwargs.get("policy_kwargs") or {}).get("log_std_init"))
     callbacks = []
     out = pathlib.Path(out_dir) if out_dir is not None else None
     if eval_freq:
@@ -135,6 +144,42 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
                                             save_vecnormalize=True))
     model.learn(int(total_timesteps), callback=callbacks or None, progress_bar=progress_bar)
     return model, env
+
+
+def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_features, log_std_init) -> None:
+    """Load the weights and observation statistics of the policy folder ``path`` into ``model`` and
+    ``env`` (see :func:`train`'s ``init_policy``); ValueError naming what does not fit."""
+    import json
+
+    import torch
+
+    path = pathlib.Path(path)
+    if not (path / POLICY_FILE).is_file() or not (path / MODEL_FILE).is_file():
+        raise ValueError(f"init_policy {path} is not a policy folder (no {POLICY_FILE} or {MODEL_FILE})")
+    record = json.loads((path / POLICY_FILE).read_text())
+    if record.get("algo") != algo:
+        raise ValueError(f"init_policy {path} is a {record.get('algo')} policy, this run trains {algo}")
+    spec = json.loads((path / "residual.json").read_text()) if (path / "residual.json").is_file() else {}
+    theirs = (float(spec.get("residual_scale", 0.0)), spec.get("residual_mode", "action") if spec else "action",
+              bool(spec.get("wind_features", False)))
+    ours = (float(residual_scale), residual_mode if residual_scale else "action", bool(wind_features))
+    if theirs != ours:
+        raise ValueError(f"init_policy {path} has residual (scale, mode, wind_features) {theirs}, this run {ours}")
+    start = _load_model_safely(path / MODEL_FILE, record)
+    if start.observation_space != model.observation_space or start.action_space != model.action_space:
+        raise ValueError(f"init_policy {path} has spaces {start.observation_space}, {start.action_space}; "
+                         f"this run {model.observation_space}, {model.action_space}")
+    try:
+        model.policy.load_state_dict(start.policy.state_dict())
+    except RuntimeError as exc:
+        raise ValueError(f"init_policy {path} has another network than this run (give its --net-arch): {exc}") from None
+    if log_std_init is not None and hasattr(model.policy, "log_std"):
+        with torch.no_grad():
+            model.policy.log_std.fill_(float(log_std_init))
+    stats = record["normalization"]
+    env.obs_rms.mean = np.asarray(stats["obs_mean"], np.float64)
+    env.obs_rms.var = np.asarray(stats["obs_var"], np.float64)
+    env.obs_rms.count = 1e12
 
 
 def check_env_id(env_id: str) -> str:

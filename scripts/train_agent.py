@@ -71,6 +71,9 @@ def main(argv=None):
                          "the env's reward='landing' mode)")
     ap.add_argument("--reward-effort-cost", type=float, default=0.0,
                     help="landing reward: cost per step of |action|^2 (the env's action, guidance included)")
+    ap.add_argument("--init-policy", type=pathlib.Path, default=None,
+                    help="start from this policy folder's weights and observation statistics (fine-tuning, e.g. a "
+                         "DAgger student of scripts/distill_agent.py; same algorithm, --net-arch and residual flags)")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\' (the reward only: '
                          "a policy must keep the default observation space to be evaluated on the default env)")
@@ -118,7 +121,7 @@ def main(argv=None):
                                reward=args.reward, reward_effort_cost=args.reward_effort_cost,
                                wind_features=args.wind_features, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                                checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
-                               progress_bar=not args.no_progress)
+                               progress_bar=not args.no_progress, init_policy=args.init_policy)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
         record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])

@@ -70,17 +70,29 @@ def test_collect_labels_every_step_with_the_planner_offset_over_scale():
     assert np.median(data["miss"]) < 0.1
 
 
-def test_distill_writes_a_policy_folder_that_fits_its_labels(tmp_path):
-    """A tiny DAgger run: the folder loads as a wind-feature residual and its actions track the
-    planner's labels on the samples it was fitted on better than the zero (baseline) action."""
+PLANNER = (("candidates", 8), ("iterations", 1), ("first_iterations", 2))
+
+
+@pytest.fixture(scope="module")
+def student(tmp_path_factory):
+    """A tiny DAgger run (4 episodes per iteration, one DAgger iteration)."""
     from agents.distill import DistillConfig, distill
+
+    tmp = tmp_path_factory.mktemp("distill")
+    cfg = DistillConfig(scale=5.0, iterations=1, episodes=4, fit_steps=400, batch_size=256, workers=1, planner=PLANNER)
+    out = distill(tmp / "student", cfg, seed=61700, command="test", log=lambda _: None, data_dir=tmp / "data")
+    assert sorted(p.name for p in (tmp / "data").iterdir()) == ["iteration0.npz", "iteration1.npz"]
+    return out
+
+
+def test_distill_writes_a_policy_folder_that_fits_its_labels(student):
+    """The folder loads as a wind-feature residual and its actions track the planner's labels on
+    the samples it was fitted on better than the zero (baseline) action."""
+    from agents.distill import DistillConfig
     from agents.training import config_mismatch, load_policy
     import json
 
-    planner = (("candidates", 8), ("iterations", 1), ("first_iterations", 2))
-    cfg = DistillConfig(scale=5.0, iterations=1, episodes=4, fit_steps=400, batch_size=256, workers=1, planner=planner)
-    out = distill(tmp_path / "student", cfg, seed=61700, command="test", log=lambda _: None, data_dir=tmp_path / "data")
-    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == ["iteration0.npz", "iteration1.npz"]
+    planner, out = PLANNER, student
     spec = json.loads((out / "residual.json").read_text())
     assert spec == {"residual_scale": 5.0, "residual_mode": "aim", "wind_features": True}
     record = json.loads((out / "train_args.json").read_text())
@@ -107,3 +119,29 @@ def test_distill_writes_a_policy_folder_that_fits_its_labels(tmp_path):
         DistillConfig(env_id="ParachuteGlideNope-v0")
     with pytest.raises(ValueError, match="scale"):
         DistillConfig(scale=float("nan"))
+
+
+def test_training_starts_from_a_student_folder(student, tmp_path):
+    """--init-policy: the run starts from the student's weights and statistics (a step size of
+    1e-12 leaves them in place over one update), and a folder of another set-up is refused."""
+    import json
+
+    from agents.training import _load_model_safely, train
+
+    common = dict(n_envs=4, seed=61800, env_id=GUSTY, residual_scale=5.0, residual_mode="aim", reward="landing",
+                  wind_features=True, init_policy=student)
+    hp = {"n_steps": 8, "batch_size": 32, "n_epochs": 1, "learning_rate": 1e-12,
+          "policy_kwargs": {"net_arch": [256, 256]}}
+    model, env = train("ppo", 32, hyperparams=hp, **common)
+    record = json.loads((student / "policy.json").read_text())
+    start = _load_model_safely(student / "model.zip", record)
+    x = np.random.default_rng(0).standard_normal((16, 17)).astype(np.float32)
+    np.testing.assert_allclose(model.predict(x, deterministic=True)[0], start.predict(x, deterministic=True)[0],
+                               atol=1e-6)
+    np.testing.assert_allclose(env.obs_rms.mean, record["normalization"]["obs_mean"], rtol=1e-6, atol=1e-9)
+    with pytest.raises(ValueError, match="residual"):
+        train("ppo", 32, hyperparams=hp, **{**common, "residual_scale": 1.0})
+    with pytest.raises(ValueError, match="another network"):
+        train("ppo", 32, hyperparams={**hp, "policy_kwargs": {"net_arch": [8]}}, **common)
+    with pytest.raises(ValueError, match="is a ppo policy"):
+        train("sac", 32, hyperparams={"learning_starts": 0}, **common)
