@@ -39,7 +39,7 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401  (registers the ids)
-from parachute_env._validate import finite_real, whole_number
+from parachute_env.validate import finite_real, whole_number
 
 __all__ = ["DistillConfig", "collect", "fit", "distill"]
 

@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
-from parachute_env._validate import whole_number
+from parachute_env.validate import whole_number
 from parachute_env.envs._task import SUCCESS_RADIUS
 
 __all__ = ["Evaluation", "evaluate", "zero_policy"]

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from parachute_env._validate import finite_real, whole_number
+from parachute_env.validate import finite_real, whole_number
 from parachute_env.dynamics import Z1
 from parachute_env.envs._task import LANDED, GlideTask, make_config, task_differences
 from parachute_env.wind import ALTITUDE_PERIODIC

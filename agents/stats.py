@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats as _st
 
-from parachute_env._validate import finite_real, whole_number
+from parachute_env.validate import finite_real, whole_number
 
 __all__ = ["iqm", "iqm_ci"]
 

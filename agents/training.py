@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
-from parachute_env._validate import finite_real, whole_number
+from parachute_env.validate import finite_real, whole_number
 
 from parachute_env.envs._task import REWARD_KEYS
 

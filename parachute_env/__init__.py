@@ -20,9 +20,9 @@ import numba as _numba
 if "NUMBA_THREADING_LAYER" not in _os.environ and _numba.config.THREADING_LAYER == "default":
     _numba.config.THREADING_LAYER = "forksafe"
 
-from .params import GlideParams  # noqa: E402
+from .params import GlideParams, check_params  # noqa: E402
 
-__all__ = ["GlideParams", "register_envs", "ENV_IDS", "MAX_EPISODE_STEPS", "envs"]
+__all__ = ["GlideParams", "check_params", "register_envs", "ENV_IDS", "MAX_EPISODE_STEPS", "envs"]
 __version__ = "0.1.0"
 
 #: The registered ids: the paper's task and its presets (parachute_env.envs.presets.PRESETS).

@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._math import arctan, sincos
-from .params import GlideParams
+from .params import GlideParams, check_params
 
 __all__ = ["STATE_NAMES", "N_STATES", "rhs", "state_derivative", "initial_state", "dcm"]
 
@@ -138,14 +138,6 @@ def _check_state(x, name: str = "x") -> np.ndarray:
     return arr
 
 
-def _check_params(params) -> GlideParams:
-    if params is None:
-        return GlideParams()
-    if not isinstance(params, GlideParams):
-        raise ValueError(f"params must be a GlideParams, got {type(params).__name__}")
-    return params
-
-
 def evaluate_wind(wind, x1, z1, t):
     """Call a wind on the numpy path, checking what it returns. Calm air (None) gives zeros."""
     if wind is None:
@@ -205,7 +197,7 @@ def state_derivative(t, x, params: GlideParams | None = None, wind=None, control
         Same shape as ``x``.
     """
     x = _check_state(x)
-    params = _check_params(params)
+    params = check_params(params)
     cols = np.moveaxis(x, -1, 0)
     if control is None:
         Mp = Mq = 0.0
@@ -232,7 +224,7 @@ def initial_state(theta0, params: GlideParams | None = None) -> np.ndarray:
     ``theta0`` (a complex-step perturbation, theta0 + i h) gives a complex state whose imaginary part
     is h d x(0) / d theta0.
     """
-    params = _check_params(params)
+    params = check_params(params)
     th = np.asarray(theta0)
     th = th.astype(complex if np.iscomplexobj(th) else float)
     if th.ndim > 1:

@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from ._validate import finite_real
+from .validate import finite_real
 
-__all__ = ["GlideParams"]
+__all__ = ["GlideParams", "check_params"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,3 +106,21 @@ class GlideParams:
     def as_array(self) -> np.ndarray:
         """The eight fields, in declaration order, as a float64 array (the kernels' layout)."""
         return np.array([getattr(self, f.name) for f in dataclasses.fields(self)], dtype=np.float64)
+
+
+def check_params(params) -> GlideParams:
+    """``params`` itself if it is a :class:`GlideParams`, the default parameters for None, else a
+    ValueError naming ``params`` and what it got: the check behind every ``params`` argument.
+
+    >>> check_params(None) == GlideParams()
+    True
+    >>> check_params({"CNalpha": 0.5})
+    Traceback (most recent call last):
+    ...
+    ValueError: params must be a GlideParams, got dict
+    """
+    if params is None:
+        return GlideParams()
+    if not isinstance(params, GlideParams):
+        raise ValueError(f"params must be a GlideParams, got {type(params).__name__}")
+    return params

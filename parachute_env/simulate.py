@@ -19,9 +19,9 @@ import warnings
 import numpy as np
 
 from . import _interp, _kernels
-from ._validate import finite_real as _finite_number, whole_number
-from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_params, _check_state, evaluate_wind, rhs
-from .params import GlideParams
+from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_state, evaluate_wind, rhs
+from .params import GlideParams, check_params
+from .validate import finite_real, whole_number
 from .wind import kernel_spec
 
 __all__ = ["Status", "Descent", "LevelCrossings", "integrate", "descend", "advance", "cross_levels",
@@ -105,7 +105,7 @@ class Descent(Outcomes):
 
 
 def _positive(name: str, value) -> float:
-    return _finite_number(name, value, positive=True)
+    return finite_real(name, value, positive=True)
 
 
 def _step_count(name: str, duration: float, dt: float, note: str = "") -> int:
@@ -126,11 +126,11 @@ def _params_rows(params, n: int) -> np.ndarray:
             if not isinstance(p, GlideParams):
                 raise ValueError(f"params[{k}] must be a GlideParams, got {type(p).__name__}")
         return np.array([p.as_array() for p in params], dtype=np.float64)
-    return np.ascontiguousarray(np.tile(_check_params(params).as_array(), (n, 1)))
+    return np.ascontiguousarray(np.tile(check_params(params).as_array(), (n, 1)))
 
 
 def _check_limits(theta_limit, phi_limit, divergence_limit) -> tuple[float, float, float]:
-    theta_limit = _finite_number("theta_limit", theta_limit)
+    theta_limit = finite_real("theta_limit", theta_limit)
     if not 0.0 < theta_limit <= math.pi / 2:
         raise ValueError(f"theta_limit must lie in (0, pi/2] (the Euler-angle singularity), got {theta_limit}")
     phi_limit = float(phi_limit)
@@ -296,7 +296,7 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     N = X.shape[0]
     P = _params_rows(params, N)
     dt = _positive("dt", dt)
-    z_ground = _finite_number("z_ground", z_ground)
+    z_ground = finite_real("z_ground", z_ground)
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
     whole_number("n_steps", n_steps, 0)
     n_steps = int(n_steps)
@@ -371,7 +371,7 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     """
     X, _ = _as_batch(x0)
     P = _params_rows(params, X.shape[0])
-    z_ground = _finite_number("z_ground", z_ground)
+    z_ground = finite_real("z_ground", z_ground)
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
     if np.any(X[:, Z1] >= z_ground):
         raise ValueError(f"every start must be above the ground (z1 < z_ground = {z_ground}); "
@@ -406,7 +406,7 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
     x : ndarray, shape (T,) + x0.shape
         Recorded states: (T, N, 11) for a batch, (T, 11) for one start.
     """
-    params = _check_params(params)
+    params = check_params(params)
     X, single = _as_batch(x0)
     t_end = _positive("t_end", t_end)
     dt = _positive("dt", dt)
@@ -581,7 +581,7 @@ def cross_levels(x0, levels, params: GlideParams | None = None, wind=None, *, dt
     -------
     LevelCrossings
     """
-    params = _check_params(params)
+    params = check_params(params)
     X, _ = _as_batch(x0)
     levels = _check_levels(levels, float(X[:, Z1].max()))
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)

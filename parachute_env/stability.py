@@ -12,8 +12,8 @@ import dataclasses
 import numpy as np
 from scipy import optimize
 
-from .dynamics import N_STATES, PHI, THETA, P, Q, U, V, W, _check_params, initial_state, rhs
-from .params import GlideParams
+from .dynamics import N_STATES, PHI, THETA, P, Q, U, V, W, initial_state, rhs
+from .params import GlideParams, check_params
 
 __all__ = [
     "trim_state",
@@ -38,7 +38,7 @@ def trim_state(params: GlideParams | None = None) -> np.ndarray:
 
 def jacobian(x: np.ndarray, params: GlideParams | None = None) -> np.ndarray:
     """Exact Jacobian d f / d x (11 x 11) of the calm-air dynamics at state ``x``."""
-    params = _check_params(params)
+    params = check_params(params)
     x = np.asarray(x, dtype=float)
     if x.shape != (N_STATES,):
         raise ValueError(f"x must have shape (11,), got {x.shape}")
@@ -90,7 +90,7 @@ def stability_boundary(params: GlideParams | None = None, bracket: tuple[float, 
     All other parameters are taken from ``params``. The paper's value for its parameters is 0.352.
     Raises ValueError if the bracket does not contain a sign change.
     """
-    params = _check_params(params)
+    params = check_params(params)
     lo, hi = (float(b) for b in bracket)
 
     def margin(cna: float) -> float:

@@ -25,7 +25,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ._math import sincos
-from ._validate import finite_real
+from .validate import finite_real
 
 __all__ = [
     "Wind",

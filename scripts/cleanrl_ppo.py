@@ -32,7 +32,7 @@ from torch import nn
 import parachute_env
 from agents.training import landing_config
 from agents.wrappers import ResidualGuidanceVector
-from parachute_env._validate import finite_real, whole_number
+from parachute_env.validate import finite_real, whole_number
 
 CLIP = 10.0  # normalised observations and rewards are clipped to [-CLIP, CLIP]
 

@@ -38,7 +38,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from parachute_env._outputs import OutputSet, writable_or_error
-from parachute_env._validate import whole_number
+from parachute_env.validate import whole_number
 from stochastic.beta import BetaLaw
 from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, landing_footprint, local_cluster,
                                   plot_footprint, plot_steered)

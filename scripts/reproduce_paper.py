@@ -21,11 +21,11 @@ import time
 import numpy as np
 
 from parachute_env import GlideParams
-from parachute_env._validate import finite_real, whole_number
 from parachute_env._outputs import OutputSet, writable_or_error
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import cross_levels, descend
 from parachute_env.stability import lateral_eigenvalues, longitudinal_eigenvalues, stability_boundary
+from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import AltitudePeriodicWind
 from stochastic import kolmogorov_smirnov, theta_density, theta_moments, total_variation, wind_sweep
 from stochastic import group, plots, sphere

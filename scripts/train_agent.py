@@ -21,7 +21,7 @@ import sys
 import time
 
 import parachute_env
-from parachute_env._validate import finite_real, whole_number
+from parachute_env.validate import finite_real, whole_number
 from agents.training import ALGOS, check_policy_out, save_policy, staging_folder, train
 
 

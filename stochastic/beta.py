@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy import special, stats
 
-from parachute_env._validate import finite_real as _real, whole_number
+from parachute_env.validate import finite_real, whole_number
 
 __all__ = ["BetaLaw"]
 
@@ -38,7 +38,7 @@ class BetaLaw:
 
     def __post_init__(self) -> None:
         for name in ("a", "b", "lo", "hi"):
-            object.__setattr__(self, name, _real(name, getattr(self, name)))
+            object.__setattr__(self, name, finite_real(name, getattr(self, name)))
         for name in ("a", "b"):
             if getattr(self, name) <= -1.0:
                 raise ValueError(f"{name} must be > -1 (P0 ~ s^a (1 - s)^b must be integrable), "

@@ -29,13 +29,13 @@ import math
 
 import numpy as np
 
-from parachute_env import GlideParams
-from parachute_env.dynamics import THETA, _check_params, initial_state
+from parachute_env import GlideParams, check_params
+from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import cross_levels
+from parachute_env.validate import whole_number
 
 from .beta import BetaLaw
 from .flow import liouville_map
-from parachute_env._validate import whole_number
 
 __all__ = ["ThetaDensity", "theta_density", "total_variation", "kolmogorov_smirnov", "make_law", "check_levels"]
 
@@ -205,7 +205,7 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    params = _check_params(params)
+    params = check_params(params)
     law = make_law(theta0_range, a, b)
     z_start = start_height(law, params)
     levels = check_levels(z_levels, z_start, z_ground)

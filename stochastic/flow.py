@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from parachute_env import GlideParams, _interp
-from parachute_env.dynamics import N_STATES, PHI, THETA, Z1, _check_params, evaluate_wind, initial_state, rhs
+from parachute_env import GlideParams, _interp, check_params
+from parachute_env.dynamics import N_STATES, PHI, THETA, Z1, evaluate_wind, initial_state, rhs
 from parachute_env.simulate import (
     DEFAULT_DIVERGENCE_LIMIT,
     DEFAULT_THETA_LIMIT,
@@ -65,7 +65,7 @@ def tangent_map(theta0, levels, params: GlideParams | None = None, wind=None, *,
                 max_time: float | None = None, theta_limit: float = DEFAULT_THETA_LIMIT,
                 divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT) -> LevelMap:
     """theta(z_k; theta0) and d theta / d theta0 at fixed z_k for the Eq. 22 starts theta0 (radians)."""
-    params = _check_params(params)
+    params = check_params(params)
     theta0 = np.atleast_1d(np.asarray(theta0, dtype=float))
     x0 = initial_state(theta0 + 1j * _H, params)
     levels = _check_levels(levels, float(x0[:, Z1].real.max()))
@@ -99,7 +99,7 @@ def liouville_map(theta0, levels, params: GlideParams | None = None, wind=None, 
                   divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT) -> LevelMap:
     """theta(z_k; theta0) and the Liouville Jacobian J (dJ/dt = -J div F, J(0) = 1) at the crossing
     of each level: the paper's augmented system (X, J), RK4 on both (Eq. 20)."""
-    params = _check_params(params)
+    params = check_params(params)
     theta0 = np.atleast_1d(np.asarray(theta0, dtype=float))
     X = initial_state(theta0, params)
     levels = _check_levels(levels, float(X[:, Z1].max()))

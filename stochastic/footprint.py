@@ -78,9 +78,9 @@ from collections.abc import Callable
 import numpy as np
 
 from parachute_env import GlideParams
-from parachute_env._validate import finite_real as _real, whole_number as _count
 from parachute_env.dynamics import X1, Y1, initial_state
 from parachute_env.simulate import Status, descend
+from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import AltitudePeriodicWind
 
 from .beta import BetaLaw
@@ -129,7 +129,7 @@ class Fixed:
     value: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "value", _real("Fixed.value", self.value))
+        object.__setattr__(self, "value", finite_real("Fixed.value", self.value))
 
     @property
     def support(self) -> tuple[float, float]:
@@ -159,8 +159,8 @@ class Uniform:
     hi: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "lo", _real("Uniform.lo", self.lo))
-        object.__setattr__(self, "hi", _real("Uniform.hi", self.hi))
+        object.__setattr__(self, "lo", finite_real("Uniform.lo", self.lo))
+        object.__setattr__(self, "hi", finite_real("Uniform.hi", self.hi))
         if not self.lo < self.hi:
             raise ValueError(f"Uniform needs lo < hi, got lo = {self.lo}, hi = {self.hi} (use Fixed for a constant)")
 
@@ -189,8 +189,8 @@ class Normal:
     std: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "mean", _real("Normal.mean", self.mean))
-        object.__setattr__(self, "std", _real("Normal.std", self.std))
+        object.__setattr__(self, "mean", finite_real("Normal.mean", self.mean))
+        object.__setattr__(self, "std", finite_real("Normal.std", self.std))
         if self.std <= 0.0:
             raise ValueError(f"Normal.std must be > 0, got {self.std} (use Fixed for a constant)")
 
@@ -271,7 +271,7 @@ class FootprintInputs:
                              f"(the Euler-angle singularity), got [{lo}, {hi}] from {self.theta0!r}")
         if not isinstance(self.params, GlideParams):
             raise ValueError(f"FootprintInputs.params must be a GlideParams, got {type(self.params).__name__}")  # noqa: TRY004 (bad input is a ValueError)
-        object.__setattr__(self, "z_ground", _real("FootprintInputs.z_ground", self.z_ground))
+        object.__setattr__(self, "z_ground", finite_real("FootprintInputs.z_ground", self.z_ground))
         if isinstance(self.CNalpha, Fixed) and self.CNalpha.value != self.params.CNalpha:
             # The CNalpha input is what the drops fly; a different params.CNalpha would be ignored.
             raise ValueError(f"FootprintInputs: params.CNalpha = {self.params.CNalpha} is replaced by the CNalpha input "
@@ -279,11 +279,11 @@ class FootprintInputs:
         if self.z_ground <= self.params.e:
             raise ValueError(f"FootprintInputs.z_ground must lie below every start (> e = {self.params.e}), "
                              f"got {self.z_ground}")
-        object.__setattr__(self, "dt", _real("FootprintInputs.dt", self.dt))
+        object.__setattr__(self, "dt", finite_real("FootprintInputs.dt", self.dt))
         if self.dt <= 0.0:
             raise ValueError(f"FootprintInputs.dt must be > 0, got {self.dt}")
         if self.max_time is not None:
-            object.__setattr__(self, "max_time", _real("FootprintInputs.max_time", self.max_time))
+            object.__setattr__(self, "max_time", finite_real("FootprintInputs.max_time", self.max_time))
             if self.max_time <= 0.0:
                 raise ValueError(f"FootprintInputs.max_time must be > 0 or None, got {self.max_time}")
 
@@ -630,7 +630,7 @@ def _check_bins(bins) -> tuple[int, int]:
         bins = (bins, bins)
     if not (isinstance(bins, (tuple, list)) and len(bins) == 2):
         raise ValueError(f"bins must be an integer >= 1 or a pair of them, got {bins!r}")
-    return _count("bins", bins[0]), _count("bins", bins[1])
+    return whole_number("bins", bins[0]), whole_number("bins", bins[1])
 
 
 def _check_extent(extent):
@@ -640,7 +640,7 @@ def _check_extent(extent):
         (x_lo, x_hi), (y_lo, y_hi) = extent
     except (TypeError, ValueError):
         raise ValueError(f"extent must be ((x_lo, x_hi), (y_lo, y_hi)), got {extent!r}") from None
-    vals = [_real("extent", v) for v in (x_lo, x_hi, y_lo, y_hi)]
+    vals = [finite_real("extent", v) for v in (x_lo, x_hi, y_lo, y_hi)]
     if not (vals[0] < vals[1] and vals[2] < vals[3]):
         raise ValueError(f"extent needs x_lo < x_hi and y_lo < y_hi, got {extent!r}")
     return (vals[0], vals[1]), (vals[2], vals[3])
@@ -712,8 +712,8 @@ def local_cluster(n_workers: int, cores: int | None = None):
     The workers import this package from where this process found it."""
     from distributed import Client, LocalCluster
 
-    n_workers = _count("n_workers", n_workers, 1)
-    cores = _count("cores", cores if cores is not None else (os.cpu_count() or 1), 1)
+    n_workers = whole_number("n_workers", n_workers, 1)
+    cores = whole_number("cores", cores if cores is not None else (os.cpu_count() or 1), 1)
     root = str(pathlib.Path(__file__).resolve().parents[1])
     saved = {k: os.environ.get(k) for k in ("NUMBA_NUM_THREADS", "PYTHONPATH")}
     # Read by numba when a worker imports it, and by the worker processes when they start.
@@ -776,10 +776,10 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
     Footprint
     """
     t_start = time.perf_counter()
-    n_samples = _count("n_samples", n_samples)
+    n_samples = whole_number("n_samples", n_samples)
     root = _check_seed(seed)
     client = _check_client(client)
-    chunk_size = _count("chunk_size", chunk_size)
+    chunk_size = whole_number("chunk_size", chunk_size)
     if inputs is None:
         inputs = FootprintInputs()
     if not isinstance(inputs, FootprintInputs):
@@ -801,12 +801,12 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
             tx, ty = target
         except (TypeError, ValueError):
             raise ValueError(f"target must be an (x, y) pair, got {target!r}") from None
-        target = (_real("target", tx), _real("target", ty))
-    confidence = _real("confidence", confidence)
+        target = (finite_real("target", tx), finite_real("target", ty))
+    confidence = finite_real("confidence", confidence)
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
     if miss_max is not None:
-        miss_max = _real("miss_max", miss_max, positive=True)
+        miss_max = finite_real("miss_max", miss_max, positive=True)
     if progress is not None and not callable(progress):
         raise ValueError(f"progress must be None or a callable(done, total), got {progress!r}")
 

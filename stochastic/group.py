@@ -63,10 +63,10 @@ import numpy as np
 from scipy import interpolate, optimize
 
 from parachute_env import GlideParams
-from parachute_env._validate import finite_real as _real, whole_number as _count
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
 from parachute_env.simulate import (DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, Outcomes, Status,
                                     _cross_levels_numpy, descend)
+from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import ShearWind
 
 from .beta import BetaLaw
@@ -163,7 +163,7 @@ class GroupDrop:
 
     def __post_init__(self) -> None:
         for name in ("mean_y", "half_width_y", "mean_z", "half_width_z", "a_y", "a_z", "x_per_y", "z_ground", "dt"):
-            object.__setattr__(self, name, _real(name, getattr(self, name)))
+            object.__setattr__(self, name, finite_real(name, getattr(self, name)))
         for name in ("half_width_y", "half_width_z", "dt"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -201,7 +201,7 @@ class GroupDrop:
 
     def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """n drop points (y1(0), z1(0)) drawn through ``rng`` (y first, then z)."""
-        n = _count("n", n, 1)
+        n = whole_number("n", n, 1)
         rng = _rng(rng)
         return self.y_law.sample(n, rng), self.z_law.sample(n, rng)
 
@@ -332,7 +332,7 @@ class InitialDensity:
 def initial_density(drop: GroupDrop | None = None, n_y: int = 81, n_z: int = 81) -> InitialDensity:
     """P0[y1(0), z1(0)] on an n_y x n_z grid over the support (Fig. 8a)."""
     drop = _resolve(drop)
-    n_y, n_z = _count("n_y", n_y, 2), _count("n_z", n_z, 2)
+    n_y, n_z = whole_number("n_y", n_y, 2), whole_number("n_z", n_z, 2)
     y = np.linspace(drop.y_law.lo, drop.y_law.hi, n_y)
     z = np.linspace(drop.z_law.lo, drop.z_law.hi, n_z)
     return InitialDensity(y=y, z=z, x=drop.x_per_y * y, density=drop.p0(y[:, None], z[None, :]))
@@ -509,7 +509,7 @@ class GroundDensityExact(Outcomes):
         own rows when ``y_edges`` is None (then ``y_edges`` = :attr:`y_edges`: no interpolation across
         y), else order points per bin in y too."""
         x_edges = _edges_arg("x_edges", x_edges)
-        order = _count("order", order, 1)
+        order = whole_number("order", order, 1)
         xn, wx = _gauss_nodes(x_edges, order)
         if y_edges is None:
             y_edges, yn, wy, oy = self.y_edges, self.y0, self.y_weights, self.rows_per_bin
@@ -539,7 +539,7 @@ class GroundDensityExact(Outcomes):
         """Bin edges in x1f covering the grid's landings (plus ``pad`` of the span on each side)."""
         lo, hi = np.nanmin(self.x_land), np.nanmax(self.x_land)
         span = hi - lo
-        return np.linspace(lo - pad * span, hi + pad * span, _count("n_bins", n_bins, 1) + 1)
+        return np.linspace(lo - pad * span, hi + pad * span, whole_number("n_bins", n_bins, 1) + 1)
 
 
 def _gauss_nodes(edges: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -580,8 +580,8 @@ def ground_density_exact(drop: GroupDrop | None = None, wind=None, *, n_y: int =
     """
     drop = _resolve(drop)
     wind = _check_wind(wind)
-    n_y, n_z = _count("n_y", n_y, 1), _count("n_z", n_z, 3)
-    rows_per_bin = _count("rows_per_bin", rows_per_bin, 1)
+    n_y, n_z = whole_number("n_y", n_y, 1), whole_number("n_z", n_z, 3)
+    rows_per_bin = whole_number("rows_per_bin", rows_per_bin, 1)
     y_edges = np.linspace(drop.y_law.lo, drop.y_law.hi, n_y + 1)
     y0, wy = _gauss_nodes(y_edges, rows_per_bin)
     z0 = np.linspace(drop.z_law.lo, drop.z_law.hi, n_z)
@@ -659,13 +659,13 @@ def ground_density_mc(n: int, rng: np.random.Generator, drop: GroupDrop | None =
     """
     drop = _resolve(drop)
     wind = _check_wind(wind)
-    n = _count("n", n, 1)
+    n = whole_number("n", n, 1)
     y0, z0 = drop.sample(n, _rng(rng))
     d = descend(drop.start_states(y0, z0), drop.params, wind, z_ground=drop.z_ground, dt=drop.dt)
     x, y = d.x_land[:, X1].copy(), d.x_land[:, Y1].copy()
     ok = d.ok
     if x_edges is None or y_edges is None:
-        nx, ny = _count("bins[0]", bins[0], 1), _count("bins[1]", bins[1], 1)
+        nx, ny = whole_number("bins[0]", bins[0], 1), whole_number("bins[1]", bins[1], 1)
         if not ok.any():
             raise RuntimeError(f"no drop landed ({d.counts()}): no grid to build")
         if x_edges is None:
@@ -749,7 +749,7 @@ def gaussian_cep(cov, p: float) -> float:
     cov = np.asarray(cov, dtype=float)
     if cov.shape != (2, 2) or not np.all(np.isfinite(cov)):
         raise ValueError(f"cov must be a finite 2 x 2 matrix, got {cov!r}")
-    p = _real("p", p)
+    p = finite_real("p", p)
     if not 0.0 < p < 1.0:
         raise ValueError(f"p must lie in (0, 1), got {p}")
     lam = np.clip(np.linalg.eigvalsh(0.5 * (cov + cov.T)), 0.0, None)
@@ -921,7 +921,7 @@ def group_drop(rng: np.random.Generator, drop: GroupDrop | None = None, wind=GRO
     rng = _rng(rng)
     drop = _resolve(drop)
     wind = _check_wind(wind)
-    n_mc = _count("n_mc", n_mc, 3)
+    n_mc = whole_number("n_mc", n_mc, 3)
     calm = _case("calm air (Fig. 8b)", drop, None, n_mc, rng, n_y, n_z, n_x_bins)
     windy = _case("shear wind (Fig. 8c)", drop, wind, n_mc, rng, n_y, n_z, n_x_bins)
     return GroupDropResult(drop=drop, calm=calm, windy=windy)

@@ -63,12 +63,15 @@ from scipy import stats
 from scipy.stats import qmc
 
 from parachute_env import GlideParams
-from parachute_env.dynamics import THETA, _check_params, initial_state
+# theta_moments' body (the moments work's, not edited here) calls check_params by its old private
+# name: rename that call and drop this alias.
+from parachute_env import check_params as _check_params
+from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
+from parachute_env.validate import finite_real, whole_number
 
 from .beta import BetaLaw
 from .density import check_levels, make_law, start_height
-from parachute_env._validate import finite_real, whole_number
 
 __all__ = ["ThetaMoments", "theta_moments", "moments_from_rollouts", "METHODS"]
 

@@ -12,8 +12,8 @@ import dataclasses
 
 import numpy as np
 
-from parachute_env import GlideParams
-from parachute_env.dynamics import THETA, _check_params, initial_state
+from parachute_env import GlideParams, check_params
+from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import cross_levels, descend
 from parachute_env.stability import longitudinal_eigenvalues
 from parachute_env.wind import AltitudePeriodicWind
@@ -50,7 +50,7 @@ def wind_sweep(omegas, theta0_range, a: float = 2.0, b: float = 2.0, params: Gli
     16 nodes already agree with Monte Carlo to its confidence interval); ``levels`` default to
     41 levels on [40, 60].
     """
-    params = _check_params(params)
+    params = check_params(params)
     law = make_law(theta0_range, a, b)
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     if omegas.ndim != 1 or omegas.size == 0 or not np.all(np.isfinite(omegas)) or np.any(omegas < 0):

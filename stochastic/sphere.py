@@ -54,7 +54,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import special
 
-from parachute_env._validate import finite_real, whole_number as _count
+from parachute_env.validate import finite_real, whole_number
 
 from .beta import BetaLaw
 from .density import mc_total_variation_floor, total_variation
@@ -418,7 +418,7 @@ def density(t, law: BetaLaw = FIG2A_LAW, *, method: str = "liouville", integrato
     t = _times("t", t)
     law = _law("law", law)
     a = _scalar("a", a, positive=True)
-    n_points = _count("n_points", n_points, 3)
+    n_points = whole_number("n_points", n_points, 3)
     if method not in ("liouville", "exact"):
         raise ValueError(f"method must be 'liouville' or 'exact', got {method!r}")
     if integrator not in ("closed_form", "rk4"):
@@ -440,7 +440,7 @@ def monte_carlo_speeds(t, law: BetaLaw, n: int, rng: np.random.Generator | int, 
     t = _times("t", t)
     law = _law("law", law)
     a = _scalar("a", a, positive=True)
-    n = _count("n", n)
+    n = whole_number("n", n)
     v0 = law.sample(n, _rng("rng", rng))
     return _flow(v0[None, :], t[:, None], a)[1]
 
@@ -479,7 +479,7 @@ def density_distances(dens: SphereDensity, samples: np.ndarray, bins: int = 100)
     samples = np.atleast_2d(np.asarray(samples, dtype=float))
     if samples.shape[0] != dens.t.size:
         raise ValueError(f"samples must have one row per time ({dens.t.size}), got shape {samples.shape}")
-    bins = _count("bins", bins)
+    bins = whole_number("bins", bins)
     n = samples.shape[1]
     tv, ks, noise = (np.empty(dens.t.size) for _ in range(3))
     for k in range(dens.t.size):
@@ -737,7 +737,7 @@ def fold_points(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float 
     t_eval = _times("t_eval", t_eval)
     z_q, a1, a2 = _check_drag(z_q, a_before, a_after)
     lo, hi = _range("v0_range", v0_range)
-    n_grid = _count("n_grid", n_grid, 3)
+    n_grid = whole_number("n_grid", n_grid, 3)
     v0 = np.linspace(lo, hi, n_grid)
     d = _drag_change(v0, t_eval, z_q, a1, a2)[3]
     sgn = np.sign(d)
@@ -865,9 +865,9 @@ def drag_change_moments(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
     z_q, a1, a2 = _check_drag(z_q, a_before, a_after)
     lo, hi = _range("v0_range", v0_range)
     tol = _scalar("tol", tol, positive=True)
-    n_start = _count("n_start", n_start)
-    n_max = _count("n_max", n_max, n_start)
-    n_mc = _count("n_mc", n_mc, 2)
+    n_start = whole_number("n_start", n_start)
+    n_max = whole_number("n_max", n_max, n_start)
+    n_mc = whole_number("n_mc", n_mc, 2)
     rng = _rng("rng", rng)
     confidence = _scalar("confidence", confidence)
     if not 0.0 < confidence < 1.0:
@@ -1012,7 +1012,7 @@ def analyse_fig2(panel: str = "a", times: Sequence[float] = (0.0, 0.5, 1.0, 1.5,
         RK4 step, V/g.
     """
     law = _panel_law(panel)
-    seed = _count("seed", seed, 0)
+    seed = whole_number("seed", seed, 0)
     liou = density(times, law, method="liouville", integrator=integrator, n_points=n_points, dt=dt)
     exact = density(times, law, method="exact", integrator=integrator, n_points=n_points, dt=dt)
     samples = monte_carlo_speeds(liou.t, law, n_mc, np.random.default_rng(seed))

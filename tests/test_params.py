@@ -44,7 +44,7 @@ def test_frozen_and_replace_revalidates():
 
 @pytest.mark.parametrize("value", [True, 2.5, None, "3", float("nan"), float("inf"), 0])
 def test_whole_number_names_the_argument(value):
-    from parachute_env._validate import whole_number
+    from parachute_env.validate import whole_number
 
     with pytest.raises(ValueError, match=r"^n_bins must be an integer >= 1, got "):
         whole_number("n_bins", value, 1)
@@ -53,7 +53,7 @@ def test_whole_number_names_the_argument(value):
 def test_whole_number_accepts_integral_values():
     import numpy as np
 
-    from parachute_env._validate import whole_number
+    from parachute_env.validate import whole_number
 
     assert [whole_number("k", v, 0) for v in (0, 3, 3.0, np.int64(7), np.float32(2.0))] == [0, 3, 3, 7, 2]
     # One rule at every call site: the env and the evaluation name their own argument.

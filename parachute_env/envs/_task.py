@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from .._validate import finite_real, whole_number
+from ..validate import finite_real, whole_number
 from ..dynamics import X1, Y1, Z1, U, initial_state
 from ..params import GlideParams
 from ..simulate import SERIAL_BELOW, Status, _WindBatch, advance, descend

@@ -11,7 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ._task import check_actions, check_seed, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
-from .._validate import whole_number
+from ..validate import whole_number
 
 
 class ParachuteGlideVectorEnv(VectorEnv):

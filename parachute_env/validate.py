@@ -1,4 +1,15 @@
-"""The one check behind every numeric argument: a real, finite number, or a ValueError naming it."""
+"""The checks behind every numeric argument of the packages (parachute_env, stochastic, agents,
+scripts): a real, finite number, or a whole number, else a ValueError naming the argument.
+
+>>> finite_real("dt", 0.05, positive=True)
+0.05
+>>> whole_number("n", 3.0)
+3
+>>> finite_real("dt", float("nan"))
+Traceback (most recent call last):
+...
+ValueError: dt must be finite, got nan
+"""
 
 from __future__ import annotations
 
