@@ -1,6 +1,6 @@
 """Steering controllers, their training and their evaluation on the ParachuteGlide tasks.
 
-* :mod:`agents.heuristic`: the guidance baseline, its calibrated and identified-wind variants;
+* :mod:`agents.heuristic`: the guidance baseline and its identified-wind variant;
 * :mod:`agents.wind_id`: identification of an altitude-periodic wind from the observations;
 * :mod:`agents.planner`: a model-predictive planner that knows the true model and wind, the
   achievable-miss yardstick;
@@ -8,6 +8,6 @@
 * :mod:`agents.training`: Stable-Baselines3 PPO/SAC on the batched physics, policy folders;
 * :class:`agents.vec_adapter.NativeVecEnvAdapter`: SB3's ``VecEnv`` over the native Gymnasium
   vector env, so SB3 trains on the batched physics;
-* :mod:`agents.evaluation`: landing-miss statistics on seeded episodes;
+* :mod:`agents.evaluation`: landing-miss statistics on seeded episodes, and the guidance calibrated on them;
 * :mod:`agents.stats`: interquartile mean and bootstrap interval over training runs.
 """

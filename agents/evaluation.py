@@ -4,21 +4,24 @@
 i replays the single env reset with ``seed + i``), each exactly one episode, under a batched policy
 ``policy(obs (N, 14)) -> actions (N, 2)``, and reports the miss statistics. The same seed gives the
 same starts, winds and targets to every policy, so their numbers compare episode for episode.
+:func:`calibrated_controller` is the guidance baseline with the landing bias such an evaluation
+measures aimed out.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
+from parachute_env.envs.task import SUCCESS_RADIUS
+from parachute_env.guidance import GuidanceController
 from parachute_env.validate import whole_number
-from parachute_env.envs._task import SUCCESS_RADIUS
 
-__all__ = ["Evaluation", "evaluate", "zero_policy"]
+__all__ = ["Evaluation", "evaluate", "zero_policy", "calibrated_controller"]
 
 
 def zero_policy(obs: np.ndarray) -> np.ndarray:
@@ -135,3 +138,23 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
     envs.close()
     return Evaluation(miss=miss, offset=offset, reason=reason, effort=effort, reach=reach, target=targets,
                       winds=winds, decision_s=spent / max(calls, 1))
+
+
+def calibrated_controller(episodes: int = 1000, seed: int = 0, config: dict | None = None,
+                          env_id: str = "ParachuteGlide-v0", **gains: Any) -> GuidanceController:
+    """The guidance with its systematic landing bias calibrated out: fly ``episodes`` episodes of
+    the task ``env_id`` (``config`` updating it) from ``seed`` (training seeds, apart from the held-out ones an evaluation uses) with ``gains``,
+    and aim at the target minus their median landing offset (per axis).
+
+    This is the engineer's answer to the question "does learning beat classical guidance?": a
+    learned policy must beat a calibrated baseline, not only one that leaves a constant error in.
+    """
+    gains.pop("aim_x", None), gains.pop("aim_y", None)
+    full = gym.make(env_id, config=config).unwrapped.config  # the task's config, preset included
+    ev = evaluate(GuidanceController(full, **gains), episodes, seed, config, env_id=env_id)
+    if not ev.landed.any():
+        raise RuntimeError(f"no landing in {episodes} calibration episodes from seed {seed}")
+    # The median offset: the misses have a heavy tail in gusty winds, and the aim point should move
+    # the bulk of the landings onto the target, not chase the tail.
+    bx, by = np.median(ev.offset[ev.landed], axis=0)
+    return GuidanceController(full, **gains, aim_x=-float(bx), aim_y=-float(by))

@@ -1,8 +1,9 @@
-"""The classical steering baseline for ParachuteGlide: the guidance law and its calibrated variant.
+"""The classical steering baseline for ParachuteGlide: the guidance law and its identified-wind variant.
 
 :class:`GuidanceController` (defined in :mod:`parachute_env.guidance`, where the envs use it to place
 reachable targets; its docstring derives every loop) maps observations, one (14,) or a batch
-(N, 14), to steering actions. :func:`calibrated_controller` aims out its median landing bias.
+(N, 14), to steering actions; :func:`agents.evaluation.calibrated_controller` aims out its median
+landing bias, measured on evaluation episodes.
 :class:`WindIdentifiedGuidance` flies the same law on the wind it identifies along the way
 (:mod:`agents.wind_id`) instead of the wind it feels now.
 """
@@ -15,31 +16,7 @@ import numpy as np
 
 from parachute_env.guidance import GuidanceController, GuidanceGains
 
-__all__ = ["GuidanceGains", "GuidanceController", "WindIdentifiedGuidance", "calibrated_controller"]
-
-
-def calibrated_controller(episodes: int = 1000, seed: int = 0, config: dict | None = None,
-                          env_id: str = "ParachuteGlide-v0", **gains: Any) -> GuidanceController:
-    """The guidance with its systematic landing bias calibrated out: fly ``episodes`` episodes of
-    the task ``env_id`` (``config`` updating it) from ``seed`` (training seeds, apart from the held-out ones an evaluation uses) with ``gains``,
-    and aim at the target minus their median landing offset (per axis).
-
-    This is the engineer's answer to the question "does learning beat classical guidance?": a
-    learned policy must beat a calibrated baseline, not only one that leaves a constant error in.
-    """
-    from .evaluation import evaluate
-
-    gains.pop("aim_x", None), gains.pop("aim_y", None)
-    import gymnasium as gym
-
-    full = gym.make(env_id, config=config).unwrapped.config  # the task's config, preset included
-    ev = evaluate(GuidanceController(full, **gains), episodes, seed, config, env_id=env_id)
-    if not ev.landed.any():
-        raise RuntimeError(f"no landing in {episodes} calibration episodes from seed {seed}")
-    # The median offset: the misses have a heavy tail in gusty winds, and the aim point should move
-    # the bulk of the landings onto the target, not chase the tail.
-    bx, by = np.median(ev.offset[ev.landed], axis=0)
-    return GuidanceController(full, **gains, aim_x=-float(bx), aim_y=-float(by))
+__all__ = ["GuidanceGains", "GuidanceController", "WindIdentifiedGuidance"]
 
 
 class WindIdentifiedGuidance:

@@ -15,7 +15,7 @@ trajectories, and a two-number plan is cheap to search. At every ``replan_every`
 for each parachute:
 
 1. roll out ``candidates`` offsets to the ground, all parachutes' candidates in one compiled batch
-   (the env's own task kernel, :class:`parachute_env.envs._task.GlideTask`, same physics, same
+   (the env's own task kernel, :class:`parachute_env.envs.task.GlideTask`, same physics, same
    sub-step): the previous plan, its fixed-point correction ``o - (landing - target)`` (exact if
    the landing point moved one for one with the aim point), and Gaussian samples around the mean;
 2. cost = miss distance at touchdown, plus ``failure_cost`` for an attitude failure, divergence or
@@ -50,9 +50,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from parachute_env.validate import finite_real, whole_number
 from parachute_env.dynamics import Z1
-from parachute_env.envs._task import LANDED, GlideTask, make_config, task_differences
+from parachute_env.envs.task import LANDED, GlideTask, make_config, task_differences
+from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import ALTITUDE_PERIODIC
 
 from .heuristic import GuidanceController

@@ -16,9 +16,8 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
+from parachute_env.envs.task import REWARD_KEYS
 from parachute_env.validate import finite_real, whole_number
-
-from parachute_env.envs._task import REWARD_KEYS
 
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
@@ -282,7 +281,7 @@ def policy_task(path) -> tuple[str, dict]:
 def config_mismatch(path, env_id: str = "ParachuteGlide-v0", config: dict | None = None) -> list[str]:
     """The config keys in which the task ``env_id`` with ``config`` differs from the one the policy
     in ``path`` was trained on, leaving out the keys that shape only the reward (REWARD_KEYS)."""
-    from parachute_env.envs._task import make_config, task_differences
+    from parachute_env.envs.task import make_config, task_differences
     from parachute_env.envs.presets import preset_config
 
     trained_id, trained_cfg = policy_task(path)

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from parachute_env.envs._task import WIND_OBS_CLIP, make_config
+from parachute_env.envs.task import WIND_OBS_CLIP, make_config
 from parachute_env.wind import AltitudePeriodicWind
 
 __all__ = ["WindIdentifier", "FEATURE_NAMES", "OMEGA_MAX", "wind_ahead"]
@@ -52,7 +52,7 @@ __all__ = ["WindIdentifier", "FEATURE_NAMES", "OMEGA_MAX", "wind_ahead"]
 FEATURE_NAMES = ("wind_ahead", "omega", "amplitude")
 #: omega is clipped to [0, OMEGA_MAX] (the paper's fastest law has omega = 2).
 OMEGA_MAX = 4.0
-H, WIND, SHEAR = 11, 12, 13  # observation indices (parachute_env.envs._task.OBS_NAMES)
+H, WIND, SHEAR = 11, 12, 13  # observation indices (parachute_env.envs.task.OBS_NAMES)
 
 
 def wind_ahead(mean, s, c, h, omega):

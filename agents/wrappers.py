@@ -27,9 +27,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorWrapper
 
-from parachute_env.validate import finite_real
-from parachute_env.envs._task import check_actions
+from parachute_env.envs.task import check_actions
 from parachute_env.guidance import GuidanceController
+from parachute_env.validate import finite_real
 
 from .wind_id import WindIdentifier
 

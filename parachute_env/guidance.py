@@ -1,7 +1,7 @@
 """A classical guidance law for the ParachuteGlide envs: predict the landing point, turn the glide.
 
 It lives with the model because the envs use it too: a preset with ``target_reachable`` places each
-target where this law, aimed at a drawn point, actually lands (:mod:`parachute_env.envs._task`).
+target where this law, aimed at a drawn point, actually lands (:mod:`parachute_env.envs.task`).
 :mod:`agents.heuristic` presents it as the steering baseline, with its calibrated variant.
 
 
@@ -75,7 +75,7 @@ class GuidanceGains:
         is burnt early by flying off the target bearing (see :meth:`GuidanceController.__call__`).
     aim_x, aim_y : float
         Aim point relative to the target in earth axes (L); 0 aims at the target.
-        :func:`calibrated_controller` sets them to minus the median landing offset of the
+        :func:`agents.evaluation.calibrated_controller` sets them to minus the median landing offset of the
         controller's other gains on training seeds, which removes the baseline's systematic bias:
         with the default env it lands 0.28 L short along the wind on average (offset mean from
         ``scripts/evaluate_agent.py --episodes 1000 --seed 0 --calibration-episodes 0 --no-policy``)
@@ -151,7 +151,7 @@ class GuidanceController:
     """
 
     def __init__(self, config: dict | None = None, **gains: Any) -> None:
-        from .envs._task import make_config
+        from .envs.task import make_config
 
         cfg = make_config(config)  # the env's own validation: a misspelt key is an error
         self.gains = GuidanceGains(**gains)

@@ -6,7 +6,7 @@ env reset with seed + i). The controllers are "uncontrolled", "heuristic" (the g
 with its default gains), "heuristic_wind_id" (the same law on the wind it identifies along the
 way, agents.heuristic.WindIdentifiedGuidance; for altitude-periodic winds and calm air),
 "heuristic_calibrated" (the same with its median landing offset on
-``--calibration-episodes`` episodes from seed 0 aimed out, agents.heuristic.calibrated_controller),
+``--calibration-episodes`` episodes from seed 0 aimed out, agents.evaluation.calibrated_controller),
 "planner" (agents.planner.Planner: knows the true model and wind, the achievable-miss yardstick),
 "planner_wind_id" (the same planner knowing the model but not the wind: it plans in the law it
 identifies from its observations, Planner(wind="identified"); for altitude-periodic winds and calm
@@ -36,8 +36,8 @@ import numpy as np
 import gymnasium as gym
 
 import parachute_env
-from agents.evaluation import evaluate, zero_policy
-from agents.heuristic import GuidanceController, WindIdentifiedGuidance, calibrated_controller
+from agents.evaluation import calibrated_controller, evaluate, zero_policy
+from agents.heuristic import GuidanceController, WindIdentifiedGuidance
 from agents.planner import Planner
 from agents.training import SHIPPED_POLICIES, config_mismatch, load_policy
 from parachute_env.wind import AltitudePeriodicWind

@@ -17,7 +17,7 @@ Controllers
   batch of actions (n, 2) in [-1, 1]. On Dask it is pickled to the workers. A stateful callable
   sees the chunk's drops from their first step to the end of the slowest.
 
-A chunk flies its drops on the env's task kernel (:class:`parachute_env.envs._task.GlideTask`): one
+A chunk flies its drops on the env's task kernel (:class:`parachute_env.envs.task.GlideTask`): one
 compiled step for the whole chunk and one controller call per control step of ``CONTROL_DT``. Each
 drop's inputs go straight into the kernel arrays (start state, wind parameters, C_Nalpha), with no
 per-drop objects. A drop ends as the env ends an episode: landed (LANDED), attitude beyond the env's
@@ -86,7 +86,7 @@ def implied_config(inputs) -> tuple[dict, list[str]]:
     """The env config (``make_config``-valid) whose drops the footprint's ``inputs`` fly, and the
     config keys no env config can express for these inputs (a random wind mean or C_Nalpha, a
     theta0 law other than the env's beta law): a policy trained on an env differs there for sure."""
-    from parachute_env.envs._task import DEFAULT_CONFIG
+    from parachute_env.envs.task import DEFAULT_CONFIG
     from stochastic.beta import BetaLaw
 
     from .footprint import Fixed, Uniform
@@ -173,7 +173,7 @@ def policy_mismatch(path, inputs) -> list[str]:
     """The task config keys in which the policy in ``path`` and the footprint's inputs differ
     (leaving out those of the reward, the target draw and the episode's bounds)."""
     from agents.training import policy_task
-    from parachute_env.envs._task import make_config, task_differences
+    from parachute_env.envs.task import make_config, task_differences
     from parachute_env.envs.presets import preset_config
 
     env_id, overrides = policy_task(path)
@@ -207,7 +207,7 @@ def _policy_overrides(cfg: dict, env_id: str) -> dict:
     """The footprint's config as overrides of the policy's preset (so its guidance is built for the
     drops it flies), leaving the reward, and the bounds that shape its observation space
     (position_limit) and its episodes, as the policy has them."""
-    from parachute_env.envs._task import REWARD_KEYS
+    from parachute_env.envs.task import REWARD_KEYS
 
     keep = set(REWARD_KEYS) | {"position_limit", "max_episode_steps"}
     return {k: v for k, v in cfg.items() if k not in keep}
@@ -242,7 +242,7 @@ def _single_threaded_torch(on: bool):
 def fly_chunk(index: int, inputs, drawn: dict, spec, target, seed: np.random.SeedSequence):
     """Fly the drops ``drawn`` (FootprintInputs.draw) under the controller ``spec`` toward ``target``;
     returns (x, y, status) with NaN positions where a drop did not land."""
-    from parachute_env.envs._task import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, GlideTask, make_config
+    from parachute_env.envs.task import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, GlideTask, make_config
 
     cfg = make_config(implied_config(inputs)[0])
     n = drawn["theta0"].size

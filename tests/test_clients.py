@@ -24,7 +24,7 @@ import parachute_env
 from agents.hyperparams import conf_file
 from agents.training import SHIPPED_POLICIES, landing_config
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector
-from parachute_env.envs._task import INFO_KEYS, REASONS
+from parachute_env.envs.task import INFO_KEYS, REASONS
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 LANDING = landing_config(0.001)

@@ -90,8 +90,7 @@ def test_rejects_bad_shapes():
 def test_calibration_removes_the_mean_landing_bias():
     """The calibrated aim point, fitted on seeds 0-199, cancels the baseline's landing bias on
     other seeds (Monte Carlo: 200 held-out episodes, offsets' standard error about 0.01 L)."""
-    from agents.evaluation import evaluate
-    from agents.heuristic import calibrated_controller
+    from agents.evaluation import calibrated_controller, evaluate
 
     base = evaluate(GuidanceController(), 200, 7000)
     calibrated = calibrated_controller(200, seed=0)

@@ -1,6 +1,6 @@
 """Compiled per-step rules of the steering task (observation, reward, termination).
 
-Written once and called by both environments through :class:`parachute_env.envs._task.GlideTask`:
+Written once and called by both environments through :class:`parachute_env.envs.task.GlideTask`:
 ``step_all`` (lane blocks, :func:`parachute_env._kernels.advance_block`) and ``step_all_serial``
 (one by one, :func:`parachute_env._kernels.advance_one`) chain the physics with ``finish_one`` for
 every parachute; on the numpy path (a custom wind callable) the physics runs in

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import TimeLimit
 
-from ._task import (check_actions, check_seed, INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
+from .task import (check_actions, check_seed, INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
                     observation_bounds)
 
 #: How many callers up reset() looks for a TimeLimit wrapper around the env.

@@ -10,7 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ._task import check_actions, check_seed, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
+from .task import check_actions, check_seed, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
 from ..validate import whole_number
 
 

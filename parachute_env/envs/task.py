@@ -2,6 +2,10 @@
 
 The single environment runs it with n = 1 and the native vector environment with n = num_envs, so
 the two share every line of the start, physics, observation, reward and termination logic.
+Planners and ensembles (:mod:`agents.planner`, :mod:`stochastic.steered`) fly a
+:class:`GlideTask` directly, on a config from :func:`make_config`; :func:`task_differences` says
+in which keys two configs are different tasks. The termination reason codes (``LANDED``,
+``ATTITUDE``, ``DIVERGED``, ``OUT_OF_BOUNDS``, ``TIME_LIMIT``, ``RUNNING``) index :data:`REASONS`.
 """
 
 from __future__ import annotations
@@ -13,12 +17,17 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from ..validate import finite_real, whole_number
 from ..dynamics import X1, Y1, Z1, U, initial_state
 from ..params import GlideParams
 from ..simulate import SERIAL_BELOW, Status, _WindBatch, advance, descend
+from ..validate import finite_real, whole_number
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 from . import _task_kernels as _tk
+
+__all__ = ["GlideTask", "StepResult", "DEFAULT_CONFIG", "REWARD_KEYS", "REWARD_MODES", "make_config", "env_config",
+           "task_differences", "check_seed", "check_actions", "observation_bounds", "OBS_NAMES", "N_OBS",
+           "INFO_KEYS", "REASONS", "LANDED", "ATTITUDE", "DIVERGED", "OUT_OF_BOUNDS", "TIME_LIMIT", "RUNNING",
+           "SUCCESS_RADIUS", "WIND_OBS_CLIP", "MAX_DRAWS"]
 
 OBS_NAMES = ("theta", "phi", "sin_psi", "cos_psi", "u", "v", "w", "p", "q",
              "dx_target", "dy_target", "height", "wind", "wind_dz")
@@ -204,6 +213,8 @@ def observation_bounds(cfg: dict) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclasses.dataclass
 class StepResult:
+    """What :meth:`GlideTask.step` returns for its n parachutes (copies, safe to keep)."""
+
     obs: np.ndarray  # (n, N_OBS) float32
     reward: np.ndarray
     terminated: np.ndarray
@@ -211,7 +222,14 @@ class StepResult:
 
 
 class GlideTask:
-    """State and rules of n parachutes steering toward their targets."""
+    """State and rules of n parachutes steering toward their targets.
+
+    ``cfg`` is a validated config (:func:`make_config`); the state lives in plain arrays, one row
+    per parachute: ``X`` (n, 11) and ``T`` (n,) the state and clock, ``target`` (n, 2), ``P`` (n, 8)
+    the model parameters (:meth:`GlideParams.as_array` rows), ``winds`` the wind objects with their
+    kernel layout ``codes`` (n,) and ``wp`` (n, 4) where ``compilable``. :meth:`reset` draws starts,
+    :meth:`step` advances one control interval, :meth:`fly` runs a controller to the end.
+    """
 
     def __init__(self, cfg: dict, n: int):
         self.cfg = cfg
