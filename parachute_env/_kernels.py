@@ -32,13 +32,16 @@ import numpy as np
 from numba.core import types
 from numba.extending import overload
 
-from . import _interp, _math, _numba_cache, dynamics
+from . import _interp, _math, _numba_cache, _status, dynamics
 from . import wind as _wind
+from ._status import DIVERGED, LANDED, RUNNING, SINGULAR
 
-
-# Cached in a folder keyed on everything the kernels compile (this module and the modules above, as
+#: The modules whose code or constants the kernels compile (besides this one): every package
+#: module imported above but the cache itself (tests/test_numba_cache.py checks that).
+COMPILED_MODULES = (_math, _interp, _status, dynamics, _wind)
+# Cached in a folder keyed on everything the kernels compile (this module and COMPILED_MODULES, as
 # loaded), so an edit of the physics can never be served stale from the cache (parachute_env._numba_cache).
-SOURCES_DIGEST = _numba_cache.digest(sys._getframe(0).f_code, _math, _interp, dynamics, _wind)
+SOURCES_DIGEST = _numba_cache.digest(sys._getframe(0).f_code, *COMPILED_MODULES)
 _CACHE = _numba_cache.enable(__file__, SOURCES_DIGEST)
 
 # Not 'nnan' / 'ninf' (divergence detection relies on isfinite), not 'reassoc' / 'arcp' (they would
@@ -79,9 +82,8 @@ shear = _inline(_wind.shear)
 hermite = _inner(_interp.hermite)
 crossing_fraction = _inner(_interp.crossing_fraction)
 
-# Trajectory status codes (parachute_env.simulate.Status).
-RUNNING, LANDED, DIVERGED, SINGULAR, TIMEOUT = -1, 0, 1, 2, 3
-_PADDING, _CROSSING = -3, -2  # block-internal lane states
+# Block-internal lane states, beside the status codes of parachute_env._status.
+_PADDING, _CROSSING = -3, -2
 
 #: Trajectories per block. LLVM vectorises the lane loops 4 wide (ymm; it prefers 256-bit vectors
 #: on AVX-512 parts) and interleaves several vectors per iteration: 32 lanes measured ~30% faster

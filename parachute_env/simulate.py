@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 
-from . import _interp, _kernels
+from . import _interp, _kernels, _status
 from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_state, evaluate_wind, rhs
 from .params import GlideParams, check_params
 from .validate import finite_real, whole_number
@@ -45,14 +45,12 @@ def batch_kernel(n: int):
     return _kernels.advance_serial if n < SERIAL_BELOW else _kernels.advance
 
 
-class Status(enum.IntEnum):
-    """Why a trajectory stopped."""
-
-    RUNNING = _kernels.RUNNING
-    LANDED = _kernels.LANDED
-    DIVERGED = _kernels.DIVERGED
-    SINGULAR = _kernels.SINGULAR
-    TIMEOUT = _kernels.TIMEOUT
+# Every code of parachute_env._status, the one definition the compiled kernels read too.
+Status = enum.IntEnum("Status", {name: code for name, code in vars(_status).items() if name.isupper()},
+                      module=__name__)
+Status.__doc__ = """Why a trajectory stopped: RUNNING (still airborne; never in a returned result), LANDED
+(reached the ground, or crossed every level), DIVERGED, SINGULAR (the theta or phi limit) or TIMEOUT
+(still airborne at max_time)."""
 
 
 class Outcomes:

@@ -118,3 +118,28 @@ def test_no_writable_cache_folder_warns_and_runs(package_copy, tmp_path):
     np.testing.assert_allclose(compiled, reference, rtol=0, atol=1e-12)
     assert hits == 0
     assert len(warned) == 1 and "not cached" in warned[0] and "no writable cache folder" in warned[0]
+
+
+@pytest.mark.parametrize("kernel_module", ["_kernels", "envs/_task_kernels"])
+def test_the_digest_covers_every_package_module_the_kernels_import(kernel_module):
+    """Kernels freeze what they read from other modules (the physics, the status codes): every
+    package module a kernel module imports must be folded into the digest, COMPILED_MODULES of
+    parachute_env._kernels (the env kernels build on its digest)."""
+    import ast
+    import importlib
+
+    from parachute_env import _kernels
+
+    path = pathlib.Path(parachute_env.__file__).parent / f"{kernel_module}.py"
+    package = "parachute_env" + ("" if "/" not in kernel_module else "." + kernel_module.split("/")[0])
+    imported = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            base = importlib.util.resolve_name("." * node.level + (node.module or ""), package)
+            if node.module:  # from .X import names, from ..X import names
+                imported.add(base)
+            else:  # from . import X, Y
+                imported.update(f"{base}.{a.name}" for a in node.names)
+    covered = {m.__name__ for m in _kernels.COMPILED_MODULES} | {"parachute_env._kernels", "parachute_env._numba_cache"}
+    assert "parachute_env._status" in imported  # the status codes: plain ints the kernels freeze
+    assert imported - covered == set()

@@ -16,13 +16,18 @@ import numba as nb
 
 from .. import _kernels as K
 from .. import _numba_cache
+from .. import _status as S
 
 # These kernels inline those of _kernels: their cache folder is keyed on both (parachute_env._numba_cache).
 _CACHE = _numba_cache.enable(__file__, _numba_cache.digest(sys._getframe(0).f_code, base=K.SOURCES_DIGEST))
 _jit = nb.njit(cache=_CACHE, error_model="numpy")
 
-# Reasons (indices into _task.REASONS); RUNNING = -1.
-RUNNING, R_LANDED, R_ATTITUDE, R_DIVERGED, R_OUT_OF_BOUNDS = -1, 0, 1, 2, 3
+#: Why an episode ended (``info["termination_reason"]``), written once: a reason code is an index
+#: into this tuple, and RUNNING (-1) means the episode goes on. The codes are module-level ints
+#: because the kernels below return them (numba freezes globals); TIME_LIMIT is the env's own.
+REASONS = ("landed", "attitude_failure", "diverged", "out_of_bounds", "time_limit")
+LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS, TIME_LIMIT = range(len(REASONS))
+RUNNING = -1
 # Layout of the constants array C.
 (AUTHORITY, CONTROL_DT, EFFORT_COST, FAILURE_PENALTY, REACH, POSITION_LIMIT, Z_GROUND, WIND_CLIP, POS_BOUND,
  H_BOUND, LANDING_REWARD) = range(11)
@@ -65,16 +70,16 @@ def finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_v, wind_dz, r
     st = status[i]
     lim = C[POSITION_LIMIT]
     rs = RUNNING
-    if st == K.LANDED:
-        rs = R_LANDED
+    if st == S.LANDED:
+        rs = LANDED
         r -= d if landing else d / C[REACH]
-    elif st == K.SINGULAR:
-        rs = R_ATTITUDE
-    elif st == K.DIVERGED:
-        rs = R_DIVERGED
+    elif st == S.SINGULAR:
+        rs = ATTITUDE
+    elif st == S.DIVERGED:
+        rs = DIVERGED
     elif abs(dx) > lim or abs(dy) > lim or C[Z_GROUND] - X[i, 5] > C[Z_GROUND] + lim:
-        rs = R_OUT_OF_BOUNDS
-    if rs != RUNNING and rs != R_LANDED:
+        rs = OUT_OF_BOUNDS
+    if rs != RUNNING and rs != LANDED:
         r -= (d if landing else d / C[REACH]) + C[FAILURE_PENALTY]
     reward[i] = r
     reason[i] = rs

@@ -5,7 +5,8 @@ the two share every line of the start, physics, observation, reward and terminat
 Planners and ensembles (:mod:`agents.planner`, :mod:`stochastic.steered`) fly a
 :class:`GlideTask` directly, on a config from :func:`make_config`; :func:`task_differences` says
 in which keys two configs are different tasks. The termination reason codes (``LANDED``,
-``ATTITUDE``, ``DIVERGED``, ``OUT_OF_BOUNDS``, ``TIME_LIMIT``, ``RUNNING``) index :data:`REASONS`.
+``ATTITUDE``, ``DIVERGED``, ``OUT_OF_BOUNDS``, ``TIME_LIMIT``, ``RUNNING``) index :data:`REASONS`;
+they are defined with the compiled rules that return them (:mod:`parachute_env.envs._task_kernels`).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from ..simulate import SERIAL_BELOW, Status, _WindBatch, advance, descend
 from ..validate import finite_real, whole_number
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 from . import _task_kernels as _tk
+from ._task_kernels import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, REASONS, RUNNING, TIME_LIMIT
 
 __all__ = ["GlideTask", "StepResult", "DEFAULT_CONFIG", "REWARD_KEYS", "REWARD_MODES", "make_config", "env_config",
            "task_differences", "check_seed", "check_actions", "observation_bounds", "OBS_NAMES", "N_OBS",
@@ -35,9 +37,6 @@ N_OBS = len(OBS_NAMES)
 #: Observed wind speed and shear are clipped to this (the shear law's gradient is unbounded at the ground).
 WIND_OBS_CLIP = 20.0
 
-REASONS = ("landed", "attitude_failure", "diverged", "out_of_bounds", "time_limit")
-LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS, TIME_LIMIT = range(len(REASONS))
-RUNNING = -1
 #: An episode is a success (``info["is_success"]``) when it lands within this distance of the target (L).
 SUCCESS_RADIUS = 0.5
 #: How many times a refused start is drawn again before reset gives up (GlideTask.reset).
@@ -45,8 +44,6 @@ MAX_DRAWS = 100
 #: The keys of every ``info`` the envs return (reset and step alike), in this order.
 INFO_KEYS = ("distance", "landing_point", "miss_distance", "flight_time", "max_abs_theta", "control_effort",
              "termination_reason", "is_success")
-assert (LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS) == (_tk.R_LANDED, _tk.R_ATTITUDE, _tk.R_DIVERGED,
-                                                     _tk.R_OUT_OF_BOUNDS)
 
 DEFAULT_CONFIG: dict[str, Any] = {
     "params": GlideParams(),
