@@ -24,8 +24,9 @@ from .params import GlideParams, check_params
 from .validate import finite_real, whole_number
 from .wind import kernel_spec
 
-__all__ = ["Status", "Descent", "LevelCrossings", "integrate", "descend", "advance", "cross_levels",
-           "DEFAULT_THETA_LIMIT", "DEFAULT_DIVERGENCE_LIMIT", "MAX_STEPS"]
+__all__ = ["Status", "Outcomes", "Descent", "LevelCrossings", "integrate", "descend", "advance", "cross_levels",
+           "cross_levels_field", "model_field", "check_levels", "default_max_time", "DEFAULT_THETA_LIMIT",
+           "DEFAULT_DIVERGENCE_LIMIT", "MAX_STEPS", "MAX_TIME_FACTOR"]
 
 #: |theta| at which a trajectory is stopped as SINGULAR: the 3-2-1 Euler angles are singular at
 #: +/- 90 deg (dphi/dt and dpsi/dt carry 1 / cos(theta)).
@@ -38,6 +39,8 @@ MAX_STEPS = 10**9
 #: Batches smaller than this run on the calling thread: for a handful of trajectories, waking the
 #: thread pool costs more than the integration (measured: 8 ms against 0.6 ms for one descent).
 SERIAL_BELOW = 64
+#: The default max_time is this many straight-glide descent times (:func:`default_max_time`).
+MAX_TIME_FACTOR = 5.0
 
 
 def batch_kernel(n: int):
@@ -100,6 +103,45 @@ class Descent(Outcomes):
     def landing_point(self) -> np.ndarray:
         """(x1, y1) at touchdown, shape (N, 2)."""
         return self.x_land[:, [X1, Y1]]
+
+
+def default_max_time(z_start, z_end: float, params=None) -> float:
+    """The default time limit of a descent from ``z_start`` down to ``z_end``: MAX_TIME_FACTOR (5)
+    times the straight-glide time, 5 (z_end - z_start) / cos(alpha0).
+
+    In the steady glide the parachute falls at the vertical speed cos(alpha0) (speed 1 along a path
+    alpha0 off the vertical), so (z_end - z_start) / cos(alpha0) is the descent time at the trim
+    angle. The transient of a tilted start (the paper's theta0 up to 60 deg) and the built-in winds
+    lengthen a descent by far less than five times; a trajectory still airborne then is caught
+    (a resonance, a spin) and ends as TIMEOUT instead of running on.
+
+    Parameters
+    ----------
+    z_start : float or array_like
+        Start altitude(s) z1; for several starts the highest (smallest z1) sets the limit.
+    z_end : float
+        The last altitude to reach: the ground, or the lowest level.
+    params : GlideParams, None or a sequence of GlideParams
+        For a sequence (one per trajectory) the largest alpha0, the slowest descent, sets the limit.
+
+    >>> round(default_max_time(0.0, 60.0), 3)  # the paper's drop: alpha0 = 25 deg
+    331.013
+    """
+    if isinstance(params, (list, tuple)):
+        if not params:
+            raise ValueError("params must hold at least one GlideParams, got an empty sequence")
+        alpha0 = max(check_params(p).alpha0 for p in params)
+    else:
+        alpha0 = check_params(params).alpha0
+    z_top = np.asarray(z_start)
+    if z_top.size == 0 or np.iscomplexobj(z_top) or not np.all(np.isfinite(z_top)):
+        raise ValueError(f"z_start must be finite real altitudes, got {z_start!r}")
+    z_top = float(z_top.min())
+    z_end = finite_real("z_end", z_end)
+    if not z_end > z_top:
+        raise ValueError(f"z_end must lie below the highest start (z1 grows downward): z_end = {z_end:g}, "
+                         f"z_start = {z_top:g}")
+    return MAX_TIME_FACTOR * (z_end - z_top) / math.cos(alpha0)
 
 
 def _positive(name: str, value) -> float:
@@ -185,6 +227,15 @@ class _WindBatch:
         return tuple(out)
 
 
+def _one_wind(wind, n: int, backend: str, caller: str) -> tuple[_WindBatch, str]:
+    """The wind of a whole batch of n (a sequence of winds is refused, naming ``caller``) and the
+    backend that runs it."""
+    winds = _WindBatch(wind, n)
+    if winds.per_trajectory:
+        raise ValueError(f"{caller} takes one wind for the whole batch")
+    return winds, _select_backend(backend, winds)
+
+
 def _select_backend(backend: str, winds: _WindBatch) -> str:
     if backend not in ("auto", "numba", "numpy"):
         raise ValueError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
@@ -202,16 +253,42 @@ def _f_cols(t, c, P, wind, Mp, Mq):
     return np.array(rhs(c[0], c[1], c[2], c[6], c[7], c[8], c[9], c[10], *Vw, Mp, Mq, *P))
 
 
-def _rk4_cols(t, c, dt, P, wind, Mp, Mq):
-    k1 = _f_cols(t, c, P, wind, Mp, Mq)
-    k2 = _f_cols(t + 0.5 * dt, c + 0.5 * dt * k1, P, wind, Mp, Mq)
-    k3 = _f_cols(t + 0.5 * dt, c + 0.5 * dt * k2, P, wind, Mp, Mq)
-    k4 = _f_cols(t + dt, c + dt * k3, P, wind, Mp, Mq)
+def _rk4(f, t, c, dt):
+    """One classical RK4 step of the column batch c at times t under ``f(t, c)``; returns the next
+    state and f(t, c) (the Hermite slope at the step's start)."""
+    k1 = f(t, c)
+    k2 = f(t + 0.5 * dt, c + 0.5 * dt * k1)
+    k3 = f(t + 0.5 * dt, c + 0.5 * dt * k2)
+    k4 = f(t + dt, c + dt * k3)
     return c + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), k1
 
 
 def _diverged_cols(c, div_limit):
-    return ~np.all(np.isfinite(c), axis=0) | np.any(np.abs(c[6:]) > div_limit, axis=0)
+    """Columns that are not finite (any row) or beyond div_limit in u, v, w, p, q (rows 6-10; rows
+    after the model's 11, an augmented state's, are not rates)."""
+    return ~np.all(np.isfinite(c), axis=0) | np.any(np.abs(c[6:N_STATES]) > div_limit, axis=0)
+
+
+def model_field(params: GlideParams | None = None, wind=None):
+    """The glide model as a vector field on column batches, for :func:`cross_levels_field`:
+    ``f(t, c) -> dc/dt`` for states ``c`` of shape (11, n), real or complex, at times ``t`` (n,),
+    in calm steering. The same :func:`parachute_env.dynamics.rhs` as every backend.
+
+    >>> from parachute_env.dynamics import initial_state
+    >>> f = model_field()
+    >>> f(np.zeros(1), initial_state(np.zeros(1)).T).shape
+    (11, 1)
+    """
+    P = tuple(check_params(params).as_array())
+    kernel_spec(wind)  # validates: None or a callable
+
+    def wind_values(x1, z1, t):
+        return evaluate_wind(wind, x1, z1, t)
+
+    def field(t, c):
+        return _f_cols(t, c, P, wind_values, 0.0, 0.0)
+
+    return field
 
 
 @np.errstate(over="ignore", invalid="ignore")  # a diverging row overflows; it is flagged, not used
@@ -232,7 +309,10 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, winds, control, theta_limit, 
         def wind(x1, z1, tt, idx=idx):
             return winds(x1, z1, tt, idx)
 
-        cn, k1 = _rk4_cols(t, c, dt, Pi, wind, Mp, Mq)
+        def f(tt, cc, Pi=Pi, wind=wind, Mp=Mp, Mq=Mq):
+            return _f_cols(tt, cc, Pi, wind, Mp, Mq)
+
+        cn, k1 = _rk4(f, t, c, dt)
         bad = _diverged_cols(cn, div_limit)
         status[idx[bad]] = Status.DIVERGED
         good = ~bad
@@ -355,8 +435,9 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
         RK4 step.
     max_time : float, optional
         Time after which a trajectory still airborne is stopped as TIMEOUT (rounded up to a whole
-        number of steps; a landing inside that last step counts). Default: five times
-        the steady-glide descent time from the highest start, 5 (z_ground - min z1(0)) / cos(alpha0).
+        number of steps; a landing inside that last step counts). Default
+        :func:`default_max_time` from the highest start: five times the steady-glide descent
+        time, 5 (z_ground - min z1(0)) / cos(alpha0) (the largest alpha0 of a sequence of params).
     theta_limit, phi_limit, divergence_limit : float
         Failure thresholds, see :data:`DEFAULT_THETA_LIMIT` and :data:`DEFAULT_DIVERGENCE_LIMIT`
         (no roll limit by default).
@@ -377,7 +458,7 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     dt = _positive("dt", dt)
     note = ""
     if max_time is None:
-        max_time = 5.0 * (z_ground - float(X[:, Z1].min())) / math.cos(float(P[:, 4].max()))
+        max_time = default_max_time(X[:, Z1], z_ground, params)
         note = f" (its default 5 (z_ground - z1(0)) / cos(alpha0) follows z_ground = {z_ground:g})"
     max_time = _positive("max_time", max_time)
     n_steps = _step_count("max_time", max_time, dt, note)
@@ -416,25 +497,21 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
     n_rec = n_steps // record_every + 1
     t = float(t0) + h * record_every * np.arange(n_rec)
     N = X.shape[0]
-    winds = _WindBatch(wind, N)
-    if winds.per_trajectory:
-        raise ValueError("integrate takes one wind for the whole batch")
-    kind = _select_backend(backend, winds)
+    winds, kind = _one_wind(wind, N, backend, "integrate")
     if kind == "numba":
         out = np.empty((n_rec, N, N_STATES))
         diverged = np.zeros(N, dtype=np.bool_)
         _kernels.integrate(X, float(t0), h, n_steps, record_every, params.as_array(), int(winds.codes[0]),
                            winds.params[0], float(divergence_limit), out, diverged)
     else:
-        P = tuple(params.as_array())
+        f = model_field(params, wind)
         out = np.empty((n_rec, N_STATES, N))
         c = X.T.copy()
         out[0] = c
         diverged = np.zeros(N, dtype=bool)
         for s in range(1, n_steps + 1):
             with np.errstate(over="ignore", invalid="ignore"):
-                cn, _ = _rk4_cols(float(t0) + (s - 1) * h, c, h, P, lambda x1, z1, tt: evaluate_wind(wind, x1, z1, tt),
-                                  0.0, 0.0)
+                cn, _ = _rk4(f, float(t0) + (s - 1) * h, c, h)
             diverged |= _diverged_cols(cn, divergence_limit)
             cn[:, diverged] = np.nan
             c = cn
@@ -450,14 +527,16 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
 
 @dataclasses.dataclass(frozen=True)
 class LevelCrossings(Outcomes):
-    """Result of :func:`cross_levels` for N trajectories and K altitude levels.
+    """Result of :func:`cross_levels` (and :func:`cross_levels_field`) for N trajectories and K
+    altitude levels.
 
     Attributes
     ----------
     levels : ndarray (K,)
         The levels z1 (ascending: the parachute falls through them in this order).
     fields : tuple of int
-        The state indices recorded (see :data:`parachute_env.dynamics.STATE_NAMES`).
+        The state indices recorded (see :data:`parachute_env.dynamics.STATE_NAMES`; beyond 10, rows
+        of an augmented state of :func:`cross_levels_field`).
     x : ndarray (N, K, len(fields))
         The recorded fields at the first crossing of each level, interpolated inside the step
         (cubic Hermite, like the ground crossing of :func:`descend`). NaN where ``reached`` is False.
@@ -479,7 +558,14 @@ class LevelCrossings(Outcomes):
 
 
 
-def _check_levels(levels, z_start) -> np.ndarray:
+def check_levels(levels, z_start: float) -> np.ndarray:
+    """``levels`` as a float array of altitudes z1 to cross, checked: non-empty, 1-D, finite,
+    strictly increasing (z1 grows downward, so this is the order of the crossings) and all below
+    ``z_start`` (the highest start); ValueError naming ``levels`` otherwise.
+
+    >>> check_levels([10, 20], 0.9)
+    array([10., 20.])
+    """
     levels = np.atleast_1d(np.asarray(levels, dtype=float))
     if levels.ndim != 1 or levels.size == 0:
         raise ValueError(f"levels must be a non-empty 1-D array, got shape {levels.shape}")
@@ -492,10 +578,20 @@ def _check_levels(levels, z_start) -> np.ndarray:
     return levels
 
 
+def _check_fields(fields, n_rows: int) -> tuple:
+    if fields is None:
+        return tuple(range(N_STATES))
+    fields = tuple(whole_number(f"fields[{k}]", f, 0) for k, f in enumerate(fields))
+    if not fields or any(not 0 <= f < n_rows for f in fields):
+        raise ValueError(f"fields must be state indices in [0, {n_rows}), got {fields}")
+    return fields
+
+
 @np.errstate(over="ignore", invalid="ignore")
-def _cross_levels_numpy(X, levels, P, wind, dt, n_steps, theta_limit, phi_limit, div_limit, fields):
-    """numpy backend of cross_levels. X may be complex (complex-step derivatives): the crossing
-    fraction is then refined by complex Newton steps, so its imaginary part carries d tau."""
+def _cross_levels_numpy(X, levels, f, dt, n_steps, theta_limit, phi_limit, div_limit, fields):
+    """numpy backend of the level crossings, for the flow of ``f(t, c)`` on column batches. X may
+    be complex (complex-step derivatives): the crossing fraction is then refined by complex Newton
+    steps, so its imaginary part carries d tau. Rows of X beyond the model's 11 ride along."""
     N, K = X.shape[0], levels.size
     dtype = X.dtype
     C = X.T.copy()
@@ -508,15 +604,12 @@ def _cross_levels_numpy(X, levels, P, wind, dt, n_steps, theta_limit, phi_limit,
     mat = np.abs(X[:, THETA].real)
     fields = np.asarray(fields)
 
-    def f(t, c):
-        return _f_cols(t, c, P, lambda x1, z1, tt: evaluate_wind(wind, x1, z1, tt), 0.0, 0.0)
-
     for _ in range(n_steps):
         idx = np.flatnonzero(status == Status.RUNNING)
         if idx.size == 0:
             break
         c, t = C[:, idx], T[idx]
-        cn, k1 = _rk4_cols(t, c, dt, P, lambda x1, z1, tt: evaluate_wind(wind, x1, z1, tt), 0.0, 0.0)
+        cn, k1 = _rk4(f, t, c, dt)
         bad = _diverged_cols(cn, div_limit)
         status[idx[bad]] = Status.DIVERGED
         good = ~bad
@@ -553,6 +646,7 @@ def _cross_levels_numpy(X, levels, P, wind, dt, n_steps, theta_limit, phi_limit,
         C[:, jm] = cn[:, move]
         T[jm] += dt
         mat[jm] = np.maximum(mat[jm], np.abs(C[THETA, jm].real))
+    status[status == Status.RUNNING] = Status.TIMEOUT
     return out, t_out, reached, status, mat
 
 
@@ -568,12 +662,13 @@ def cross_levels(x0, levels, params: GlideParams | None = None, wind=None, *, dt
     ----------
     x0 : array_like (N, 11) or (11,)
     levels : array_like (K,)
-        Strictly increasing z1 values below every start.
+        Strictly increasing z1 values below every start (:func:`check_levels`).
     fields : sequence of int, optional
         State indices to record (default: all 11). Recording only theta keeps a 10^6-trajectory
         Monte Carlo at 8 bytes per trajectory and level.
     max_time : float, optional
-        Default: five times the steady-glide time to the last level.
+        Default :func:`default_max_time` from the highest start to the last level: five times the
+        steady-glide time.
 
     Returns
     -------
@@ -581,23 +676,15 @@ def cross_levels(x0, levels, params: GlideParams | None = None, wind=None, *, dt
     """
     params = check_params(params)
     X, _ = _as_batch(x0)
-    levels = _check_levels(levels, float(X[:, Z1].max()))
+    levels = check_levels(levels, float(X[:, Z1].max()))
     theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
-    if fields is None:
-        fields = tuple(range(N_STATES))
-    else:
-        fields = tuple(whole_number(f"fields[{k}]", f, 0) for k, f in enumerate(fields))
-    if not fields or any(not 0 <= f < N_STATES for f in fields):
-        raise ValueError(f"fields must be state indices in [0, 11), got {fields}")
+    fields = _check_fields(fields, N_STATES)
     dt = _positive("dt", dt)
     if max_time is None:
-        max_time = 5.0 * (levels[-1] - float(X[:, Z1].min())) / math.cos(params.alpha0)
+        max_time = default_max_time(X[:, Z1], levels[-1], params)
     n_steps = _step_count("max_time", _positive("max_time", max_time), dt)
     N = X.shape[0]
-    winds = _WindBatch(wind, N)
-    if winds.per_trajectory:
-        raise ValueError("cross_levels takes one wind for the whole batch")
-    kind = _select_backend(backend, winds)
+    winds, kind = _one_wind(wind, N, backend, "cross_levels")
     if kind == "numba":
         out = np.full((N, levels.size, len(fields)), np.nan)
         t_out = np.full((N, levels.size), np.nan)
@@ -607,10 +694,67 @@ def cross_levels(x0, levels, params: GlideParams | None = None, wind=None, *, dt
         _kernels.cross_levels(X, dt, n_steps, levels, _params_rows(params, N), winds.codes, winds.params,
                               float(theta_limit), float(phi_limit), float(divergence_limit),
                               np.array(fields, dtype=np.int64), out, t_out, reached, status, mat)
+        status[status == Status.RUNNING] = Status.TIMEOUT
     else:
         out, t_out, reached, status, mat = _cross_levels_numpy(
-            X, levels, tuple(params.as_array()), wind, dt, n_steps, float(theta_limit), float(phi_limit),
+            X, levels, model_field(params, wind), dt, n_steps, float(theta_limit), float(phi_limit),
             float(divergence_limit), fields)
-    status[status == Status.RUNNING] = Status.TIMEOUT
+    return LevelCrossings(levels=levels, fields=fields, x=out, t=t_out, reached=reached, status=status,
+                          max_abs_theta=mat)
+
+
+def cross_levels_field(field, x0, levels, *, dt: float = 0.05, max_time: float, fields=None,
+                       theta_limit: float = DEFAULT_THETA_LIMIT, phi_limit: float = math.inf,
+                       divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT) -> LevelCrossings:
+    """:func:`cross_levels` for the flow of any vector field: the integrator of its numpy backend
+    (the same RK4 steps, failure tests and Hermite crossings), open to the states it refuses.
+
+    * Complex states (a complex-step perturbation x0 + i h dx0): RK4 is linear in its stages and
+      the crossing fraction is refined by complex Newton steps, so the imaginary part of each
+      recorded field is h times its derivative along the level (z1 = const, not t = const).
+    * Augmented states: rows after the model's 11 (say a Jacobian integrated with the trajectory)
+      take the same steps and are interpolated at the crossings like the others; they count in the
+      finiteness test, not in the divergence limit (which bounds u, v, w, p, q).
+
+    Parameters
+    ----------
+    field : callable
+        ``field(t, c) -> dc/dt`` for a column batch ``c`` of shape (S, n), S >= 11 (rows 0-10 the
+        model states, :data:`parachute_env.dynamics.STATE_NAMES` order), at times ``t`` (n,), with
+        the dtype of ``x0``; :func:`model_field` gives the glide model's.
+    x0 : array_like (N, S) or (S,), real or complex, finite
+    levels : array_like (K,)
+        As for :func:`cross_levels`, below the highest start (real part of z1).
+    max_time : float
+        Required: a field carries no parameters to take :func:`default_max_time` from.
+    fields : sequence of int, optional
+        Rows to record, any of the S (default: the 11 model states).
+    dt, theta_limit, phi_limit, divergence_limit
+        As for :func:`cross_levels` (the attitude limits apply to the real parts).
+
+    Returns
+    -------
+    LevelCrossings
+        ``x`` and ``t`` of the dtype of ``x0``.
+    """
+    if not callable(field):
+        raise ValueError(f"field must be a callable field(t, c), got {field!r}")
+    X = np.asarray(x0)
+    if X.dtype.kind not in "fiuc":
+        raise ValueError(f"x0 must be a numeric array, got dtype {X.dtype}")
+    if X.ndim not in (1, 2) or X.shape[-1] < N_STATES:
+        raise ValueError(f"x0 must have shape (S,) or (N, S) with S >= {N_STATES} states, got {X.shape}")
+    X = np.atleast_2d(X).astype(complex if np.iscomplexobj(X) else float)
+    if X.shape[0] == 0:
+        raise ValueError("x0 must hold at least one state, got an empty batch")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("x0 must be finite, got non-finite entries")
+    levels = check_levels(levels, float(X[:, Z1].real.max()))
+    theta_limit, phi_limit, divergence_limit = _check_limits(theta_limit, phi_limit, divergence_limit)
+    fields = _check_fields(fields, X.shape[1])
+    dt = _positive("dt", dt)
+    n_steps = _step_count("max_time", _positive("max_time", max_time), dt)
+    out, t_out, reached, status, mat = _cross_levels_numpy(X, levels, field, dt, n_steps, float(theta_limit),
+                                                           float(phi_limit), float(divergence_limit), fields)
     return LevelCrossings(levels=levels, fields=fields, x=out, t=t_out, reached=reached, status=status,
                           max_abs_theta=mat)

@@ -15,20 +15,13 @@ of different theta0 reach a level at different times).
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
-from parachute_env import GlideParams, _interp, check_params
-from parachute_env.dynamics import N_STATES, PHI, THETA, Z1, evaluate_wind, initial_state, rhs
-from parachute_env.simulate import (
-    DEFAULT_DIVERGENCE_LIMIT,
-    DEFAULT_THETA_LIMIT,
-    Status,
-    _check_levels,
-    _cross_levels_numpy,
-    _diverged_cols,
-)
+from parachute_env import GlideParams, check_params
+from parachute_env.dynamics import N_STATES, THETA, Z1, evaluate_wind, initial_state, rhs
+from parachute_env.simulate import (DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, LevelCrossings, check_levels,
+                                    cross_levels_field, default_max_time, model_field)
 
 __all__ = ["LevelMap", "tangent_map", "liouville_map"]
 
@@ -55,10 +48,14 @@ class LevelMap:
         return int(np.count_nonzero(~self.ok))
 
 
-def _n_steps(levels, params, dt, max_time):
+def _crossings(field, x0, levels, params, dt, max_time, theta_limit, divergence_limit, fields) -> LevelCrossings:
+    """The level crossings of the flow of ``field`` from the Eq. 22 starts ``x0`` (the numpy
+    integrator of cross_levels, which carries complex and augmented states)."""
+    z_start = x0[:, Z1].real
     if max_time is None:
-        max_time = 5.0 * levels[-1] / math.cos(params.alpha0)
-    return int(math.ceil(max_time / dt - 1e-9))
+        max_time = default_max_time(z_start, check_levels(levels, float(z_start.max()))[-1], params)
+    return cross_levels_field(field, x0, levels, dt=dt, max_time=max_time, fields=fields, theta_limit=theta_limit,
+                              divergence_limit=divergence_limit)
 
 
 def tangent_map(theta0, levels, params: GlideParams | None = None, wind=None, *, dt: float = 0.05,
@@ -68,15 +65,11 @@ def tangent_map(theta0, levels, params: GlideParams | None = None, wind=None, *,
     params = check_params(params)
     theta0 = np.atleast_1d(np.asarray(theta0, dtype=float))
     x0 = initial_state(theta0 + 1j * _H, params)
-    levels = _check_levels(levels, float(x0[:, Z1].real.max()))
-    out, _, reached, status, _ = _cross_levels_numpy(
-        x0, levels, tuple(params.as_array()), wind, dt, _n_steps(levels, params, dt, max_time),
-        float(theta_limit), math.inf, float(divergence_limit), (THETA,))
-    status[status == Status.RUNNING] = Status.TIMEOUT
-    ok = status == Status.LANDED
-    theta = np.where(reached, out[..., 0].real, np.nan)
-    jac = np.where(reached, out[..., 0].imag / _H, np.nan)
-    return LevelMap(theta0=theta0, levels=levels, theta=theta, jac=jac, ok=ok, status=status)
+    cr = _crossings(model_field(params, wind), x0, levels, params, dt, max_time, theta_limit, divergence_limit,
+                    (THETA,))
+    theta = np.where(cr.reached, cr.x[..., 0].real, np.nan)
+    jac = np.where(cr.reached, cr.x[..., 0].imag / _H, np.nan)
+    return LevelMap(theta0=theta0, levels=cr.levels, theta=theta, jac=jac, ok=cr.ok, status=cr.status)
 
 
 def _f_and_div(t, c, P, wind):
@@ -98,59 +91,17 @@ def liouville_map(theta0, levels, params: GlideParams | None = None, wind=None, 
                   max_time: float | None = None, theta_limit: float = DEFAULT_THETA_LIMIT,
                   divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT) -> LevelMap:
     """theta(z_k; theta0) and the Liouville Jacobian J (dJ/dt = -J div F, J(0) = 1) at the crossing
-    of each level: the paper's augmented system (X, J), RK4 on both (Eq. 20)."""
+    of each level: the paper's augmented system (X, J), RK4 on both (Eq. 20), J the 12th row of the
+    state that the level-crossing integrator carries."""
     params = check_params(params)
     theta0 = np.atleast_1d(np.asarray(theta0, dtype=float))
     X = initial_state(theta0, params)
-    levels = _check_levels(levels, float(X[:, Z1].max()))
     P = tuple(params.as_array())
-    M, K = theta0.size, levels.size
-    C = X.T.copy()
-    J = np.ones(M)
-    T = np.zeros(M)
-    theta = np.full((M, K), np.nan)
-    jac = np.full((M, K), np.nan)
-    nxt = np.zeros(M, dtype=np.int64)
-    status = np.full(M, Status.RUNNING, dtype=np.int8)
-    for _ in range(_n_steps(levels, params, dt, max_time)):
-        idx = np.flatnonzero(status == Status.RUNNING)
-        if idx.size == 0:
-            break
-        c, j0, t = C[:, idx], J[idx], T[idx]
-        k1, d1 = _f_and_div(t, c, P, wind)
-        g1 = -j0 * d1
-        k2, d2 = _f_and_div(t + 0.5 * dt, c + 0.5 * dt * k1, P, wind)
-        g2 = -(j0 + 0.5 * dt * g1) * d2
-        k3, d3 = _f_and_div(t + 0.5 * dt, c + 0.5 * dt * k2, P, wind)
-        g3 = -(j0 + 0.5 * dt * g2) * d3
-        k4, d4 = _f_and_div(t + dt, c + dt * k3, P, wind)
-        g4 = -(j0 + dt * g3) * d4
-        cn = c + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        jn = j0 + dt / 6.0 * (g1 + 2 * g2 + 2 * g3 + g4)
-        bad = _diverged_cols(cn, divergence_limit) | ~np.isfinite(jn)
-        status[idx[bad]] = Status.DIVERGED
-        cross = ~bad & (cn[Z1] >= levels[np.minimum(nxt[idx], K - 1)])
-        if np.any(cross):
-            s = np.flatnonzero(cross)
-            m1, dm1 = _f_and_div(t[s] + dt, cn[:, s], P, wind)
-            gm1 = -jn[s] * dm1
-            for q, i in zip(s, idx[s]):
-                while nxt[i] < K and cn[Z1, q] >= levels[nxt[i]]:
-                    k = nxt[i]
-                    tau = _interp.crossing_fraction(c[Z1, q], k1[Z1, q], cn[Z1, q], m1[Z1, s == q][0], dt, levels[k])
-                    r = np.flatnonzero(s == q)[0]
-                    theta[i, k] = _interp.hermite(c[THETA, q], k1[THETA, q], cn[THETA, q], m1[THETA, r], tau, dt)
-                    jac[i, k] = _interp.hermite(j0[q], g1[q], jn[q], gm1[r], tau, dt)
-                    nxt[i] += 1
-                if nxt[i] == K:
-                    status[i] = Status.LANDED
-        live = ~bad & (status[idx] == Status.RUNNING)
-        sing = live & ((np.abs(cn[THETA]) >= theta_limit) | (np.abs(cn[PHI]) >= math.inf))
-        status[idx[sing]] = Status.SINGULAR
-        move = live & ~sing
-        C[:, idx[move]] = cn[:, move]
-        J[idx[move]] = jn[move]
-        T[idx[move]] += dt
-    status[status == Status.RUNNING] = Status.TIMEOUT
-    ok = status == Status.LANDED
-    return LevelMap(theta0=theta0, levels=levels, theta=theta, jac=jac, ok=ok, status=status)
+
+    def augmented(t, c):
+        F, div = _f_and_div(t, c[:N_STATES], P, wind)
+        return np.concatenate([F, (-c[N_STATES] * div)[None]])
+
+    x0 = np.concatenate([X, np.ones((theta0.size, 1))], axis=1)
+    cr = _crossings(augmented, x0, levels, params, dt, max_time, theta_limit, divergence_limit, (THETA, N_STATES))
+    return LevelMap(theta0=theta0, levels=cr.levels, theta=cr.x[..., 0], jac=cr.x[..., 1], ok=cr.ok, status=cr.status)

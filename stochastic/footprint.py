@@ -79,7 +79,7 @@ import numpy as np
 
 from parachute_env import GlideParams
 from parachute_env.dynamics import X1, Y1, initial_state
-from parachute_env.simulate import Status, descend
+from parachute_env.simulate import Status, default_max_time, descend
 from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import AltitudePeriodicWind
 
@@ -289,7 +289,9 @@ class FootprintInputs:
 
     @property
     def resolved_max_time(self) -> float:
-        return self.max_time if self.max_time is not None else 5.0 * self.z_ground / math.cos(self.params.alpha0)
+        """``max_time``, or its default: :func:`parachute_env.simulate.default_max_time` from the drop
+        origin z1 = 0 (not from the chunk's highest start) to ``z_ground``."""
+        return self.max_time if self.max_time is not None else default_max_time(0.0, self.z_ground, self.params)
 
     def draw(self, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
         """n values of every random input, drawn through ``rng`` in :attr:`RANDOM_FIELDS` order."""

@@ -14,7 +14,7 @@ along x1), so y1(t) = y1(0) along every trajectory, and the map
 
 The density of the landing points is then P_ground(x1f, y1f) = P_Y(y1f) P_Z(z1(0)) / |d x1f / d z1(0)|
 summed over the branches z1(0) of x1f = X(y1f, z1(0)) (:func:`ground_density_exact`). The derivative
-is taken by complex step through :func:`parachute_env.simulate._cross_levels_numpy`, which carries the
+is taken by complex step through :func:`parachute_env.simulate.cross_levels_field`, which carries the
 crossing-time dependence, so it is the exact derivative of the discrete landing map.
 
 Choices the paper leaves open (all options)
@@ -64,8 +64,7 @@ from scipy import interpolate, optimize
 
 from parachute_env import GlideParams
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
-from parachute_env.simulate import (DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, Outcomes, Status,
-                                    _cross_levels_numpy, descend)
+from parachute_env.simulate import Outcomes, Status, cross_levels_field, default_max_time, descend, model_field
 from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import ShearWind
 
@@ -243,17 +242,11 @@ def _landing_complex(drop: GroupDrop, wind, y0: np.ndarray, z0: np.ndarray, dire
     yc = np.concatenate([y0 + (1j * _H if d == "y" else 0.0) for d in directions])
     zc = np.concatenate([z0 + (1j * _H if d == "z" else 0.0) for d in directions])
     X = drop.start_states(yc, zc)
-    p = drop.params
-    max_time = 5.0 * (drop.z_ground - float(X[:, Z1].real.min())) / math.cos(p.alpha0)
-    n_steps = math.ceil(max_time / drop.dt - 1e-9)
-    out, t_out, _, status, _ = _cross_levels_numpy(
-        X, np.array([drop.z_ground]), tuple(p.as_array()), wind, drop.dt, n_steps,
-        DEFAULT_THETA_LIMIT, math.inf, DEFAULT_DIVERGENCE_LIMIT, (X1, Y1))
-    status = status.copy()
-    status[status == Status.RUNNING] = Status.TIMEOUT
-    out = out[:, 0, :].reshape(len(directions), n, 2)
-    t_land = t_out[:, 0].reshape(len(directions), n)
-    status = status.reshape(len(directions), n)
+    cr = cross_levels_field(model_field(drop.params, wind), X, [drop.z_ground], dt=drop.dt,
+                            max_time=default_max_time(X[:, Z1].real, drop.z_ground, drop.params), fields=(X1, Y1))
+    out = cr.x[:, 0, :].reshape(len(directions), n, 2)
+    t_land = cr.t[:, 0].reshape(len(directions), n)
+    status = cr.status.reshape(len(directions), n)
     # Every direction runs the same real trajectory: take the real parts from the first.
     ok = np.all(status == Status.LANDED, axis=0)
     deriv = {d: out[k].imag / _H for k, d in enumerate(directions)}

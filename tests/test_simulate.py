@@ -271,3 +271,99 @@ def test_cross_levels_numba_and_numpy_backends_agree():
     assert 0 < a.reached[:, -1].sum() < theta0.size  # some reach the last level, some fail first
     np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.t, b.t, rtol=0, atol=1e-9)
+
+
+def test_default_max_time_is_five_straight_glides_from_the_highest_start():
+    from parachute_env.simulate import MAX_TIME_FACTOR, default_max_time
+
+    p, slow = GlideParams(), GlideParams(alpha0=np.radians(40.0))
+    assert default_max_time(0.0, 60.0, p) == MAX_TIME_FACTOR * 60.0 / np.cos(p.alpha0)
+    assert default_max_time([3.0, 1.0, 2.0], 60.0) == 5.0 * 59.0 / np.cos(p.alpha0)  # the highest start
+    assert default_max_time(1.0, 60.0, [p, slow]) == 5.0 * 59.0 / np.cos(slow.alpha0)  # the slowest descent
+    with pytest.raises(ValueError, match="z_end must lie below the highest start"):
+        default_max_time(61.0, 60.0)
+    with pytest.raises(ValueError, match="z_start must be finite"):
+        default_max_time([np.nan], 60.0)
+    with pytest.raises(ValueError, match="params must be a GlideParams, got dict"):
+        default_max_time(0.0, 60.0, {"alpha0": 0.4})
+
+
+def test_descend_and_cross_levels_default_max_time_follows_the_one_rule(monkeypatch):
+    """Both take their default max_time from default_max_time, from the highest start (descend:
+    over its sequence of params), and a max_time below one straight glide times out."""
+    from parachute_env import simulate
+
+    calls = []
+    rule = simulate.default_max_time
+
+    def spy(z_start, z_end, params=None):
+        calls.append((np.min(z_start), z_end, params))
+        return rule(z_start, z_end, params)
+
+    monkeypatch.setattr(simulate, "default_max_time", spy)
+    x0 = initial_state(np.radians([0.0, 5.0]))
+    both = [GlideParams(), GlideParams(CNalpha=0.6)]
+    assert simulate.descend(x0, both).ok.all()
+    assert simulate.cross_levels(x0, [30.0, 60.0]).ok.all()
+    assert calls == [(x0[:, 5].min(), 60.0, both), (x0[:, 5].min(), 60.0, GlideParams())]
+    short = rule(x0[:, 5], 60.0) / simulate.MAX_TIME_FACTOR * 0.95  # under one straight glide
+    assert (simulate.descend(x0, max_time=short).status == Status.TIMEOUT).all()
+
+
+def test_cross_levels_field_of_the_model_is_the_numpy_backend():
+    from parachute_env.simulate import cross_levels, cross_levels_field, default_max_time, model_field
+
+    p, wind = GlideParams.unstable(), AltitudePeriodicWind(amplitude=0.3, omega=0.4817)
+    x0 = initial_state(np.linspace(-0.8, 0.8, 9), p)
+    levels = [5.0, 30.0, 59.0]
+    a = cross_levels(x0, levels, p, wind, backend="numpy", theta_limit=np.radians(80.0))
+    b = cross_levels_field(model_field(p, wind), x0, levels, max_time=default_max_time(x0[:, 5], 59.0, p),
+                           theta_limit=np.radians(80.0))
+    for name in ("x", "t", "reached", "status", "max_abs_theta"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    assert b.fields == tuple(range(11))
+
+
+def test_cross_levels_field_carries_augmented_and_complex_states():
+    """Extra rows ride along (here the time itself, dc/dt = 1, which must read the crossing
+    time); a complex-step start gives the derivative of the crossing along the level."""
+    from parachute_env.simulate import cross_levels_field, model_field
+
+    base = model_field()
+
+    def with_clock(t, c):
+        return np.concatenate([base(t, c[:11]), np.ones((1, c.shape[1]))])
+
+    x0 = initial_state(np.radians([0.0, 8.0]))
+    aug = np.concatenate([x0, np.zeros((2, 1))], axis=1)
+    cr = cross_levels_field(with_clock, aug, [20.0, 40.0], max_time=200.0, fields=(0, 11))
+    assert cr.ok.all()
+    np.testing.assert_allclose(cr.x[..., 1], cr.t, rtol=0, atol=1e-9)  # the clock row, Hermite-interpolated
+    h = 1e-20
+    cc = cross_levels_field(base, initial_state(np.radians(8.0) + 1j * h), [40.0], max_time=200.0, fields=(0,))
+    d = 1e-6
+    fd = [cross_levels_field(base, initial_state(np.radians(8.0) + s * d), [40.0], max_time=200.0,
+                             fields=(0,)).x[0, 0, 0] for s in (1, -1)]
+    assert cc.x.imag[0, 0, 0] / h == pytest.approx((fd[0] - fd[1]) / (2 * d), rel=1e-5)
+
+
+def test_cross_levels_field_refuses_bad_input_by_name():
+    from parachute_env.simulate import cross_levels_field, model_field
+
+    f, x0 = model_field(), initial_state(0.1)
+    with pytest.raises(ValueError, match="field must be a callable"):
+        cross_levels_field(None, x0, [10.0], max_time=100.0)
+    with pytest.raises(ValueError, match=r"S >= 11 states, got \(10,\)"):
+        cross_levels_field(f, x0[:10], [10.0], max_time=100.0)
+    with pytest.raises(ValueError, match="x0 must be finite"):
+        cross_levels_field(f, np.full(11, np.nan), [10.0], max_time=100.0)
+    with pytest.raises(ValueError, match=r"fields must be state indices in \[0, 11\)"):
+        cross_levels_field(f, x0, [10.0], max_time=100.0, fields=(11,))
+    with pytest.raises(ValueError, match="every level must lie below the highest start"):
+        cross_levels_field(f, x0, [-1.0], max_time=100.0)
+    with pytest.raises(ValueError, match="max_time must be > 0"):
+        cross_levels_field(f, x0, [10.0], max_time=-1.0)
+    with pytest.raises(ValueError, match="params must be a GlideParams"):
+        model_field(params=3)
+    with pytest.raises(ValueError, match="wind must be None or a callable"):
+        model_field(wind=3)
