@@ -13,7 +13,7 @@ import pytest
 
 from parachute_env import GlideParams
 from parachute_env.dynamics import X1, initial_state
-from parachute_env.simulate import Status, descend
+from parachute_env.simulate import Status, default_max_time, descend
 from parachute_env.wind import AltitudePeriodicWind
 from stochastic.beta import BetaLaw
 from stochastic.footprint import (
@@ -126,7 +126,7 @@ def test_documented_seed_protocol_and_per_drop_cnalpha():
         cn = rng.uniform(0.36, 0.8, size)
         p = GlideParams(CNalpha=cn[j])
         d = descend(initial_state(theta0[j:j + 1], p), p, AltitudePeriodicWind(1.0, 0.1, 0.1, 0.0),
-                    max_time=5 * 60 / math.cos(p.alpha0))
+                    max_time=default_max_time(0.0, 60.0, p))  # the footprint's own default
         assert d.status[0] == Status.LANDED
         assert fp.x[100 * i + j] == d.x_land[0, X1]
     # The C_Nalpha spread matters: the footprint is far wider than with C_Nalpha fixed.
