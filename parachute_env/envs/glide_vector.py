@@ -10,8 +10,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ._task import check_actions, check_seed, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
-from .._validate import whole_number
+from .task import check_actions, check_seed, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
+from ..validate import whole_number
 
 
 class ParachuteGlideVectorEnv(VectorEnv):
