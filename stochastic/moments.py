@@ -62,10 +62,7 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from parachute_env import GlideParams
-# theta_moments' body (the moments work's, not edited here) calls check_params by its old private
-# name: rename that call and drop this alias.
-from parachute_env import check_params as _check_params
+from parachute_env import GlideParams, check_params
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
 from parachute_env.validate import finite_real, whole_number
@@ -325,7 +322,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    params = _check_params(params)
+    params = check_params(params)
     law = make_law(theta0_range, a, b)
     z_start = start_height(law, params)
     levels = check_levels(z_levels, z_start, z_ground)
