@@ -4,9 +4,9 @@ Reinforcement learning with the wind-feature residual (:mod:`agents.wind_id`) st
 randomised winds of ``ParachuteGlideGusty-v0`` at a median miss of about 0.4 L, though the
 information it needs is in its observations: :class:`agents.planner.Planner` with
 ``wind="identified"``, which sees only what the policy sees plus the model, lands every held-out
-episode within 0.5 L. What the planner finds is a large, nearly constant per-episode correction of
-the guidance's aim point (a median of 0.5 L but above 5 L in one episode in ten, near the
-resonance), which a small exploratory Gaussian policy does not find.
+episode within 0.5 L. What the planner finds is a nearly constant per-episode correction of the
+guidance's aim point, a few tenths of an L in most episodes but several L near the resonance,
+which a small exploratory Gaussian policy does not find.
 
 So the planner teaches. With ``guidance_wind="identified"`` its guidance reads the identified mean
 wind ahead, exactly as the guidance of a ``wind_features`` aim residual does
@@ -135,22 +135,24 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
 
 
 def _collect_job(args):
-    import os
-
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    """One worker's share; the worker takes its share of the cores (torch one thread, numba the
+    cores over the workers), so that the workers do not oversubscribe them."""
+    import numba
     import torch
 
+    student, episodes, seed, workers, kwargs = args
     torch.set_num_threads(1)
-    student, episodes, seed, kwargs = args
+    numba.set_num_threads(max(1, numba.config.NUMBA_NUM_THREADS // int(workers)))
     return collect(student, episodes, seed, **kwargs)
 
 
 def _collect_parallel(student, episodes: int, seed: int, workers: int, **kwargs) -> dict:
     """:func:`collect` split over ``workers`` processes (episode i always from seed + i)."""
     shares = [s for s in np.array_split(np.arange(int(episodes)), int(workers)) if s.size]
-    jobs = [(None if student is None else str(student), int(s.size), int(seed + s[0]), kwargs) for s in shares]
-    if len(jobs) == 1:
-        parts = [_collect_job(jobs[0])]
+    jobs = [(None if student is None else str(student), int(s.size), int(seed + s[0]), len(shares), kwargs)
+            for s in shares]
+    if len(jobs) == 1:  # in this process, its thread settings as they are
+        parts = [collect(jobs[0][0], jobs[0][1], jobs[0][2], **kwargs)]
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
