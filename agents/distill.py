@@ -96,15 +96,12 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
     ``miss``, ``reason``, ``teacher`` (who flew it)."""
     from .planner import Planner
     from .training import load_policy
-    from .wind_id import WindIdentifier
 
     n = int(episodes)
     cfg = _task_config()
     envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", config=cfg)
     planner = Planner(wind="identified", guidance_wind="identified", max_offset=float(scale), seed=int(seed),
                       **(planner_kwargs or {})).bind(envs)
-    task_config = envs.unwrapped.config
-    ident = WindIdentifier(task_config, n)
     policy = None if student is None else load_policy(student, config=cfg, env_id=env_id)
     teacher = np.random.default_rng(int(seed)).random(n) < (1.0 if policy is None else float(beta))
     obs, _ = envs.reset(seed=int(seed))
@@ -113,8 +110,10 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
     reason = np.full(n, None, dtype=object)
     xs, ys, es, ks = [], [], [], []
     for k in range(envs.unwrapped.max_episode_steps + 1):
-        seen, _ = ident.observe(obs)
         u = planner(obs)
+        # What the student sees: the observation and the identified columns (the planner's own
+        # identifier reads the same observations as the student's would).
+        seen = np.concatenate([obs, planner.features.astype(obs.dtype)], axis=1)
         xs.append(seen[~done].astype(np.float32))
         ys.append(np.clip(planner.plan[~done] / scale, -1.0, 1.0).astype(np.float32))
         es.append(np.flatnonzero(~done))

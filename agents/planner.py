@@ -51,7 +51,7 @@ from __future__ import annotations
 import numpy as np
 
 from parachute_env.dynamics import Z1
-from parachute_env.envs.task import LANDED, GlideTask, make_config, task_differences
+from parachute_env.envs.task import LANDED, WIND_OBS_CLIP, GlideTask, make_config, task_differences
 from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import ALTITUDE_PERIODIC
 
@@ -215,6 +215,13 @@ class Planner:
         """The aim offset (L, earth axes) every parachute flies now, shape (n, 2)."""
         return self._plan.copy()
 
+    @property
+    def features(self) -> np.ndarray | None:
+        """With ``wind="identified"``: the identifier's columns after the last call
+        (:data:`agents.wind_id.FEATURE_NAMES`, shape (n, 3)), what a wind-feature policy sees
+        beside the observation; else None."""
+        return None if self._features is None else self._features.copy()
+
     def _fly(self, obs: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         o = obs.copy()
         o[:, 9:11] -= offsets  # obs[9:11] = payload - target; aiming at target + o
@@ -225,9 +232,10 @@ class Planner:
         (identified) law, omega per row: what the identifier would predict on that flight."""
         o = obs.astype(np.float64)
         m = self._identifier.mean
-        o[:, WIND] = np.where(omega > 1e-9, wind_ahead(m, o[:, WIND] - m, o[:, SHEAR], o[:, H], omega), o[:, WIND])
-        o[:, SHEAR] = 0.0
-        return self._fly(o, offsets)
+        ahead = np.where(omega > 1e-9, wind_ahead(m, o[:, WIND] - m, o[:, SHEAR], o[:, H], omega), o[:, WIND])
+        # The flight's own substitution (WindIdentifier.guidance_obs), clipped as its features are.
+        return self._fly(self._identifier.guidance_obs(o, np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP)[:, None]),
+                         offsets)
 
     def _sim(self, n: int) -> GlideTask:
         sim = self._sims.get(n)

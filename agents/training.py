@@ -145,6 +145,21 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     return model, env
 
 
+def residual_spec(path) -> tuple[float, str, bool]:
+    """(residual_scale, residual_mode, wind_features) of the policy folder ``path``, from its
+    ``residual.json``; (0.0, "action", False) for a policy without a residual."""
+    import json
+
+    file = pathlib.Path(path) / "residual.json"
+    if not file.is_file():
+        return 0.0, "action", False
+    spec = json.loads(file.read_text())
+    mode = spec.get("residual_mode", "action")
+    if mode not in RESIDUAL_MODES:
+        raise ValueError(f"{file}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
+    return float(spec["residual_scale"]), mode, bool(spec.get("wind_features", False))
+
+
 def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_features, log_std_init) -> None:
     """Load the weights and observation statistics of the policy folder ``path`` into ``model`` and
     ``env`` (see :func:`train`'s ``init_policy``); ValueError naming what does not fit."""
@@ -158,9 +173,7 @@ def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_feat
     record = json.loads((path / POLICY_FILE).read_text())
     if record.get("algo") != algo:
         raise ValueError(f"init_policy {path} is a {record.get('algo')} policy, this run trains {algo}")
-    spec = json.loads((path / "residual.json").read_text()) if (path / "residual.json").is_file() else {}
-    theirs = (float(spec.get("residual_scale", 0.0)), spec.get("residual_mode", "action") if spec else "action",
-              bool(spec.get("wind_features", False)))
+    theirs = residual_spec(path)
     ours = (float(residual_scale), residual_mode if residual_scale else "action", bool(wind_features))
     if theirs != ours:
         raise ValueError(f"init_policy {path} has residual (scale, mode, wind_features) {theirs}, this run {ours}")
@@ -415,13 +428,7 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         model = _load_model_trusted(path / MODEL_FILE)
     else:
         raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with scripts/train_agent.py")
-    scale, mode, wind_features = 0.0, "action", False
-    if (path / "residual.json").is_file():
-        spec = json.loads((path / "residual.json").read_text())
-        scale, mode = float(spec["residual_scale"]), spec.get("residual_mode", "action")
-        wind_features = bool(spec.get("wind_features", False))
-        if mode not in RESIDUAL_MODES:
-            raise ValueError(f"{path / 'residual.json'}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
+    scale, mode, wind_features = residual_spec(path)
     env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=mode,
                        wind_features=wind_features)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
