@@ -1,5 +1,6 @@
 """The checks behind every numeric argument of the packages (parachute_env, stochastic, agents,
-scripts): a real, finite number, or a whole number, else a ValueError naming the argument.
+scripts): a real, finite number, a whole number, or an array of finite real numbers, else a
+ValueError naming the argument (and, for an array, the first entry at fault).
 
 >>> finite_real("dt", 0.05, positive=True)
 0.05
@@ -9,6 +10,10 @@ scripts): a real, finite number, or a whole number, else a ValueError naming the
 Traceback (most recent call last):
 ...
 ValueError: dt must be finite, got nan
+>>> finite_array("CNalpha", [0.5, float("nan")])
+Traceback (most recent call last):
+...
+ValueError: CNalpha[1] must be finite, got nan
 """
 
 from __future__ import annotations
@@ -40,3 +45,26 @@ def whole_number(name: str, value, minimum: int = 1) -> int:
             or not math.isfinite(value) or int(value) != value or value < minimum):
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
+
+
+def finite_array(name: str, values, *, positive: bool = False, nonneg: bool = False) -> np.ndarray:
+    """``values`` (a real number or a 1-D array of them) as a new C-contiguous float64 array of
+    shape (n,), n >= 1 (a scalar gives n = 1); ValueError naming ``name`` for another shape, a boolean,
+    complex or non-numeric dtype, and naming the first culprit ``name[k]`` for an entry that is
+    not finite, or not > 0 / >= 0 when ``positive`` / ``nonneg`` (the messages of
+    :func:`finite_real`; a scalar is checked by it, under ``name`` alone)."""
+    if np.ndim(values) == 0:
+        return np.array([finite_real(name, values.item() if isinstance(values, np.ndarray) else values,
+                                     positive=positive, nonneg=nonneg)])
+    raw = np.asarray(values)
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must be real numbers, got dtype {raw.dtype}")
+    if raw.ndim != 1 or raw.size == 0:
+        raise ValueError(f"{name} must be a number or a non-empty 1-D array, got shape {raw.shape}")
+    a = np.array(raw, dtype=np.float64)  # a copy, never the caller's array
+    for bad, what in ((~np.isfinite(a), "finite"), (a <= 0.0 if positive else None, "> 0"),
+                      (a < 0.0 if nonneg else None, ">= 0")):
+        if bad is not None and bad.any():
+            k = int(np.argmax(bad))
+            raise ValueError(f"{name}[{k}] must be {what}, got {a[k]}")
+    return a
