@@ -32,6 +32,7 @@ __all__ = [
     "AltitudePeriodicWind",
     "TimePeriodicWind",
     "ShearWind",
+    "WindBatch",
     "altitude_periodic",
     "time_periodic",
     "shear",
@@ -201,3 +202,188 @@ def kernel_spec(wind) -> tuple[int, np.ndarray] | None:
     if not callable(wind):
         raise ValueError(f"wind must be None or a callable wind(x1, z1, t), got {wind!r}")
     return None
+
+
+# --- batches of built-in winds, as arrays -------------------------------------------------------------
+
+#: The built-in wind of each kernel code; calm air (CALM) is None.
+_CLASSES = {ALTITUDE_PERIODIC: AltitudePeriodicWind, TIME_PERIODIC: TimePeriodicWind, SHEAR: ShearWind}
+_FORMULAS = {ALTITUDE_PERIODIC: altitude_periodic, TIME_PERIODIC: time_periodic, SHEAR: shear}
+
+
+def _param_names(code: int) -> tuple[str, ...]:
+    cls = _CLASSES.get(code)
+    return tuple(f.name for f in dataclasses.fields(cls)) if cls else ("p0", "p1", "p2", "p3")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class WindBatch:
+    """N built-in winds (calm air included) in the compiled kernels' layout: a wind code per
+    trajectory and its four parameters, what :func:`kernel_spec` gives for one wind.
+
+    Attributes
+    ----------
+    codes : ndarray of int64, shape (n,)
+        CALM (0), ALTITUDE_PERIODIC (1), TIME_PERIODIC (2) or SHEAR (3).
+    params : ndarray of float64, shape (n, N_WIND_PARAMS)
+        Row k holds the fields of trajectory k's wind in declaration order: (mean, amplitude,
+        omega, phase) for the periodic winds, (scale, x_gradient, exponent, z_ground) for the shear;
+        ignored for calm air.
+
+    ``codes`` may be one code and ``params`` one row (4,): they are broadcast to the other's
+    length; a batch of length 1 applies to a batch of trajectories of any size. The values are
+    checked as the wind classes check theirs (finite, |phase| <= MAX_PHASE, shear exponent > 0),
+    and a ValueError names the field and the first trajectory at fault. Build one from arrays with
+    :meth:`altitude_periodic`, :meth:`time_periodic` or :meth:`shear` (numbers broadcast), or from
+    wind objects with :meth:`from_winds`. The integrators (:func:`parachute_env.simulate.descend`,
+    :func:`~parachute_env.simulate.advance`, either backend) and
+    :meth:`parachute_env.envs.task.GlideTask.set_rows` take a batch where they take one wind per
+    trajectory, without a Python object per trajectory, and give the results of the sequence
+    ``list(batch)`` bit for bit. The arrays are read-only copies.
+
+    >>> w = WindBatch.altitude_periodic(amplitude=[0.1, 0.2], phase=0.5)
+    >>> len(w), w.params.tolist()
+    (2, [[1.0, 0.1, 0.1, 0.5], [1.0, 0.2, 0.1, 0.5]])
+    >>> w[1]
+    AltitudePeriodicWind(mean=1.0, amplitude=0.2, omega=0.1, phase=0.5)
+    >>> WindBatch.altitude_periodic(omega=[0.1, float("nan")])
+    Traceback (most recent call last):
+    ...
+    ValueError: WindBatch: omega[1] must be finite, got nan
+    """
+
+    codes: np.ndarray
+    params: np.ndarray
+
+    def __post_init__(self) -> None:
+        codes, params = np.asarray(self.codes), np.asarray(self.params)
+        if codes.dtype.kind not in "iu" or codes.ndim > 1:
+            raise ValueError(f"WindBatch: codes must be an integer or a 1-D integer array, got {self.codes!r}")
+        if params.dtype.kind not in "iuf" or params.ndim not in (1, 2) or params.shape[-1] != N_WIND_PARAMS:
+            raise ValueError(f"WindBatch: params must be real numbers of shape ({N_WIND_PARAMS},) or "
+                             f"(n, {N_WIND_PARAMS}), got {params.dtype} of shape {params.shape}")
+        n_codes = codes.size if codes.ndim else 1
+        n_params = params.shape[0] if params.ndim == 2 else 1
+        if 0 in (n_codes, n_params) or (n_codes != n_params and 1 not in (n_codes, n_params)):
+            raise ValueError(f"WindBatch: codes ({n_codes}) and params ({n_params}) must have one length "
+                             f"(or length 1), at least 1")
+        n = max(n_codes, n_params)
+        codes = np.array(np.broadcast_to(codes.reshape(-1), (n,)), dtype=np.int64)
+        params = np.array(np.broadcast_to(params.reshape(-1, N_WIND_PARAMS), (n, N_WIND_PARAMS)), dtype=np.float64)
+        known = np.isin(codes, (CALM, *_CLASSES))
+        if not known.all():
+            k = int(np.argmin(known))
+            raise ValueError(f"WindBatch: codes[{k}] must be CALM (0), ALTITUDE_PERIODIC (1), TIME_PERIODIC (2) "
+                             f"or SHEAR (3), got {codes[k]}")
+        for code in np.unique(codes):
+            rows = np.flatnonzero(codes == code)
+            for j, name in enumerate(_param_names(int(code))):
+                col = params[rows, j]
+                for bad, rule in ((~np.isfinite(col), "must be finite"),
+                                  (np.abs(col) > MAX_PHASE if name == "phase" else None,
+                                   f"must be <= MAX_PHASE = {MAX_PHASE:g} rad in size (reduce it modulo 2 pi)"),
+                                  (col <= 0.0 if name == "exponent" else None,
+                                   "must be > 0 (a wind continuous at the ground)")):
+                    if bad is not None and bad.any():
+                        m = int(np.argmax(bad))
+                        raise ValueError(f"WindBatch: {name}[{rows[m]}] {rule}, got {col[m]}")
+        codes.flags.writeable = params.flags.writeable = False
+        object.__setattr__(self, "codes", codes)
+        object.__setattr__(self, "params", params)
+
+    @classmethod
+    def _of(cls, code: int, fields: dict) -> "WindBatch":
+        values = [np.asarray(v) for v in fields.values()]
+        for name, v in zip(fields, values):
+            if v.dtype.kind not in "iuf" or v.ndim > 1:
+                raise ValueError(f"WindBatch: {name} must be a real number or a 1-D array of them, got {v!r}")
+        try:
+            columns = np.broadcast_arrays(*(v.reshape(-1) for v in values))
+        except ValueError:
+            raise ValueError("WindBatch: the fields' arrays must have one length (or length 1), got "
+                             + ", ".join(f"{name} {v.size}" for name, v in zip(fields, values))) from None
+        return cls(np.int64(code), np.stack(columns, axis=-1))
+
+    @classmethod
+    def altitude_periodic(cls, mean=1.0, amplitude=0.1, omega=0.1, phase=0.0) -> "WindBatch":
+        """Altitude-periodic winds (:class:`AltitudePeriodicWind`), each field a number or an array
+        with one value per trajectory (defaults: the paper's 1 + 0.1 sin(0.1 z1))."""
+        return cls._of(ALTITUDE_PERIODIC, {"mean": mean, "amplitude": amplitude, "omega": omega, "phase": phase})
+
+    @classmethod
+    def time_periodic(cls, mean=1.0, amplitude=0.1, omega=0.1, phase=0.0) -> "WindBatch":
+        """Time-periodic winds (:class:`TimePeriodicWind`), each field a number or an array."""
+        return cls._of(TIME_PERIODIC, {"mean": mean, "amplitude": amplitude, "omega": omega, "phase": phase})
+
+    @classmethod
+    def shear(cls, scale=0.23, x_gradient=0.03, exponent=0.7, z_ground=60.0) -> "WindBatch":
+        """Shear winds (:class:`ShearWind`), each field a number or an array."""
+        return cls._of(SHEAR, {"scale": scale, "x_gradient": x_gradient, "exponent": exponent,
+                               "z_ground": z_ground})
+
+    @classmethod
+    def from_winds(cls, winds) -> "WindBatch":
+        """The batch of a non-empty sequence of built-in winds and None (calm air); a ValueError
+        names ``winds[k]`` for any other callable (which runs on the numpy path only)."""
+        winds = list(winds)
+        if not winds:
+            raise ValueError("winds must hold at least one wind, got an empty sequence")
+        codes, params = np.empty(len(winds), dtype=np.int64), np.empty((len(winds), N_WIND_PARAMS))
+        for k, w in enumerate(winds):
+            spec = kernel_spec(w)
+            if spec is None:
+                raise ValueError(f"winds[{k}] must be None or a built-in wind (a WindBatch holds what the kernels "
+                                 f"compile), got {w!r}")
+            codes[k], params[k] = spec
+        return cls(codes, params)
+
+    def __len__(self) -> int:
+        return self.codes.size
+
+    def __getitem__(self, k: int):
+        """Trajectory ``k``'s wind as an object: a built-in wind, or None for calm air."""
+        cls = _CLASSES.get(int(self.codes[k]))
+        return None if cls is None else cls(*self.params[k].tolist())
+
+    def __iter__(self):
+        return (self[k] for k in range(len(self)))
+
+    def __repr__(self) -> str:
+        kinds = {int(c): int(m) for c, m in zip(*np.unique(self.codes, return_counts=True))}
+        return f"WindBatch(n={len(self)}, codes={kinds})"
+
+    def values(self, x1, z1, t, rows=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(V_w, dV_w/dx1, dV_w/dz1, dV_w/dt) of trajectories ``rows`` (default: all; a batch of
+        length 1 serves any rows) at real positions ``x1``, ``z1`` of shape (len(rows),) and times
+        ``t`` (a number or that shape): the numpy path's wind, each row as its own wind object
+        would give it, bit for bit. Rows at non-finite positions (a diverged RK4 stage) get
+        zeros, and a non-finite value is a ValueError, as
+        :func:`parachute_env.dynamics.evaluate_wind` has them for one wind."""
+        x1, z1 = np.asarray(x1, dtype=np.float64), np.asarray(z1, dtype=np.float64)
+        t = np.broadcast_to(np.asarray(t, dtype=np.float64), x1.shape)
+        pick = (lambda a: np.broadcast_to(a[0], x1.shape + a.shape[1:])) if len(self) == 1 else (
+            (lambda a: a) if rows is None else (lambda a: a[rows]))
+        codes, params = pick(self.codes), pick(self.params)
+        if codes.shape != x1.shape:
+            raise ValueError(f"WindBatch.values: {codes.shape[0]} rows for positions of shape {x1.shape}")
+        out = tuple(np.zeros(x1.shape) for _ in range(4))
+        finite = np.isfinite(x1) & np.isfinite(z1)
+        for code, formula in _FORMULAS.items():
+            sel = finite & (codes == code)
+            # The shear's exponent goes in as a number, as a ShearWind passes it: numpy's power
+            # takes other paths for a scalar exponent (x ** 0.5 is a sqrt) than for an array.
+            groups = [(sel, None)] if code != SHEAR or not sel.any() else \
+                [(sel & (params[:, 2] == e), float(e)) for e in np.unique(params[sel, 2])]
+            for m, exponent in groups:
+                if not m.any():
+                    continue
+                p = params[m]
+                args = [p[:, j] for j in range(N_WIND_PARAMS)]
+                if exponent is not None:
+                    args[2] = exponent
+                for o, v in zip(out, formula(x1[m], z1[m], t[m], *args)):
+                    o[m] = v
+        for label, o in zip(("V_w", "dV_w/dx1", "dV_w/dz1", "dV_w/dt"), out):
+            if not np.isfinite(o).all():
+                raise ValueError(f"WindBatch.values: a non-finite {label} at position {int(np.argmin(np.isfinite(o)))}")
+        return out
