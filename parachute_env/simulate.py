@@ -20,9 +20,9 @@ import numpy as np
 
 from . import _interp, _kernels, _status
 from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_state, evaluate_wind, rhs
-from .params import GlideParams, check_params
+from .params import GlideParams, ParamsBatch, _sequence_rows, check_params
 from .validate import finite_real, whole_number
-from .wind import kernel_spec
+from .wind import WindBatch, kernel_spec
 
 __all__ = ["Status", "Outcomes", "Descent", "LevelCrossings", "integrate", "descend", "advance", "cross_levels",
            "cross_levels_field", "model_field", "check_levels", "default_max_time", "DEFAULT_THETA_LIMIT",
@@ -121,8 +121,9 @@ def default_max_time(z_start, z_end: float, params=None) -> float:
         Start altitude(s) z1; for several starts the highest (smallest z1) sets the limit.
     z_end : float
         The last altitude to reach: the ground, or the lowest level.
-    params : GlideParams, None or a sequence of GlideParams
-        For a sequence (one per trajectory) the largest alpha0, the slowest descent, sets the limit.
+    params : GlideParams, None, a sequence of GlideParams or a ParamsBatch
+        For a sequence or a batch (one per trajectory) the largest alpha0, the slowest descent,
+        sets the limit.
 
     >>> round(default_max_time(0.0, 60.0), 3)  # the paper's drop: alpha0 = 25 deg
     331.013
@@ -131,6 +132,8 @@ def default_max_time(z_start, z_end: float, params=None) -> float:
         if not params:
             raise ValueError("params must hold at least one GlideParams, got an empty sequence")
         alpha0 = max(check_params(p).alpha0 for p in params)
+    elif isinstance(params, ParamsBatch):
+        alpha0 = float(params.alpha0.max())
     else:
         alpha0 = check_params(params).alpha0
     z_top = np.asarray(z_start)
@@ -158,14 +161,14 @@ def _step_count(name: str, duration: float, dt: float, note: str = "") -> int:
 
 
 def _params_rows(params, n: int) -> np.ndarray:
-    """(n, 8) kernel layout of one GlideParams for all, or of a sequence of n (one per trajectory)."""
+    """(n, 8) kernel layout of one GlideParams for all, of a sequence of n (one per trajectory),
+    or of a ParamsBatch (of length n, or 1 for all)."""
+    if isinstance(params, ParamsBatch):
+        return params.as_array(n)
     if isinstance(params, (list, tuple)):
         if len(params) != n:
             raise ValueError(f"a sequence of params must hold one GlideParams per trajectory ({n}), got {len(params)}")
-        for k, p in enumerate(params):
-            if not isinstance(p, GlideParams):
-                raise ValueError(f"params[{k}] must be a GlideParams, got {type(p).__name__}")
-        return np.array([p.as_array() for p in params], dtype=np.float64)
+        return _sequence_rows(params)
     return np.ascontiguousarray(np.tile(check_params(params).as_array(), (n, 1)))
 
 
@@ -193,9 +196,20 @@ def _as_batch(x0) -> tuple[np.ndarray, bool]:
 
 
 class _WindBatch:
-    """One wind for a whole batch, or one wind per trajectory (a sequence of N winds)."""
+    """One wind for a whole batch, or one wind per trajectory (a sequence of N winds, or a
+    :class:`parachute_env.wind.WindBatch` of N or of 1)."""
 
     def __init__(self, wind, n: int):
+        if isinstance(wind, WindBatch):
+            if len(wind) not in (1, n):
+                raise ValueError(f"a WindBatch must hold one wind per trajectory ({n}) or one for all, got {len(wind)}")
+            self.per_trajectory = self.compilable = True
+            self.batch, self.winds = wind, None
+            # Writeable copies: numba compiles another specialisation for a read-only array.
+            self.codes = np.repeat(wind.codes, n // len(wind))
+            self.params = np.repeat(wind.params, n // len(wind), axis=0)
+            return
+        self.batch = None
         self.per_trajectory = isinstance(wind, (list, tuple))
         winds = list(wind) if self.per_trajectory else [wind]
         if self.per_trajectory and len(winds) != n:
@@ -212,6 +226,8 @@ class _WindBatch:
 
     def __call__(self, x1, z1, t, idx):
         """(V_w, dV_w/dx1, dV_w/dz1, dV_w/dt) for the trajectories ``idx`` on the numpy path."""
+        if self.batch is not None:
+            return self.batch.values(x1, z1, t, idx)
         if not self.per_trajectory:
             return evaluate_wind(self.winds[0], x1, z1, t)
         out = [np.zeros_like(x1) for _ in range(4)]
@@ -355,8 +371,10 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     x : array_like, shape (N, 11)
     t : array_like, shape (N,) or scalar
         Current time of each trajectory.
-    params : GlideParams, None, or a sequence of N GlideParams (one per trajectory)
-    wind : wind, None, or a sequence of N winds (one per trajectory)
+    params : GlideParams, None, a sequence of N GlideParams (one per trajectory), or a
+        :class:`parachute_env.params.ParamsBatch` (of N, or of 1 for all)
+    wind : wind, None, a sequence of N winds (one per trajectory), or a
+        :class:`parachute_env.wind.WindBatch` (of N, or of 1 for all)
     theta_limit, phi_limit : float
         A trajectory stops as SINGULAR once |theta| or |phi| reaches its limit.
     control : array_like, shape (N, 2), optional
@@ -426,9 +444,13 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
     ----------
     x0 : array_like, shape (N, 11) or (11,)
         Start states, payload above the ground (z1 < z_ground).
-    params : GlideParams, None, or a sequence of N GlideParams (one per trajectory, e.g. a
-        distribution of C_Nalpha)
-    wind : wind callable, None, or a sequence of N winds (one per trajectory)
+    params : GlideParams, None, a sequence of N GlideParams (one per trajectory, e.g. a
+        distribution of C_Nalpha), or a :class:`parachute_env.params.ParamsBatch` of N (or of 1),
+        the same as arrays: ``ParamsBatch.from_params(p, CNalpha=draws)`` gives the results of
+        ``[p.replace(CNalpha=c) for c in draws]`` bit for bit, without the N objects
+    wind : wind callable, None, a sequence of N winds (one per trajectory), or a
+        :class:`parachute_env.wind.WindBatch` of N (or of 1): the built-in winds as arrays, e.g.
+        ``WindBatch.altitude_periodic(amplitude=a, omega=w, phase=ph)``, on either backend
     z_ground : float
         Ground level (z1 positive down), default 60 as in the paper.
     dt : float
