@@ -53,7 +53,7 @@ import numpy as np
 from parachute_env.dynamics import Z1
 from parachute_env.envs.task import LANDED, GlideTask, make_config, task_differences
 from parachute_env.validate import finite_real, whole_number
-from parachute_env.wind import ALTITUDE_PERIODIC
+from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 
 from .heuristic import GuidanceController
 from .wind_id import H, SHEAR, WIND, wind_ahead
@@ -286,8 +286,7 @@ class Planner:
         sim = self._sim(src.size)
         sim.copy_rows(task, src)
         if self._laws is not None:  # plan in the identified wind, not the episode's
-            sim.codes[:] = ALTITUDE_PERIODIC
-            sim.wp[:] = self._laws[src]
+            sim.set_rows(slice(None), wind=WindBatch(ALTITUDE_PERIODIC, self._laws[src]))
         if self.guidance_wind == "identified":
             omega = self._laws[src, 2]
             reason, point, dist, steps = sim.fly(lambda obs: self._fly_law(obs, offsets, omega), max_steps)

@@ -19,10 +19,10 @@ import numpy as np
 
 from .. import _kernels
 from ..dynamics import X1, Y1, Z1, U, initial_state
-from ..params import GlideParams
-from ..simulate import SERIAL_BELOW, Status, _WindBatch, advance, descend
+from ..params import FIELDS, GlideParams, ParamsBatch
+from ..simulate import SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
 from ..validate import finite_real, whole_number
-from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
+from ..wind import AltitudePeriodicWind, TimePeriodicWind, WindBatch, kernel_spec
 from . import _task_kernels as _tk
 from ._task_kernels import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, REASONS, RUNNING, TIME_LIMIT
 
@@ -41,6 +41,12 @@ WIND_OBS_CLIP = 20.0
 SUCCESS_RADIUS = 0.5
 #: How many times a refused start is drawn again before reset gives up (GlideTask.reset).
 MAX_DRAWS = 100
+#: :meth:`GlideTask.set_rows`' default: leave that part of the rows as it is.
+_KEEP = object()
+#: A row of ``GlideTask._wind_objects`` whose wind was given as a WindBatch: its object is rebuilt
+#: from the kernel row when :attr:`GlideTask.winds` is read.
+_FROM_ARRAYS = object()
+
 #: The keys of every ``info`` the envs return (reset and step alike), in this order.
 INFO_KEYS = ("distance", "landing_point", "miss_distance", "flight_time", "max_abs_theta", "control_effort",
              "termination_reason", "is_success")
@@ -223,9 +229,13 @@ class GlideTask:
 
     ``cfg`` is a validated config (:func:`make_config`); the state lives in plain arrays, one row
     per parachute: ``X`` (n, 11) and ``T`` (n,) the state and clock, ``target`` (n, 2), ``P`` (n, 8)
-    the model parameters (:meth:`GlideParams.as_array` rows), ``winds`` the wind objects with their
-    kernel layout ``codes`` (n,) and ``wp`` (n, 4) where ``compilable``. :meth:`reset` draws starts,
-    :meth:`step` advances one control interval, :meth:`fly` runs a controller to the end.
+    the model parameters (:meth:`GlideParams.as_array` rows), and the wind in the kernels' layout,
+    ``codes`` (n,) and ``wp`` (n, 4), where ``compilable`` (calm air and the built-in winds; any
+    other callable runs on the numpy path); :attr:`winds` gives each row's wind as an object.
+    Write the state arrays freely; change the model parameters and the winds of some rows with
+    :meth:`set_rows` only, which keeps ``P``, ``codes``, ``wp``, ``compilable`` and :attr:`winds`
+    consistent. :meth:`reset` draws starts, :meth:`step` advances one control interval,
+    :meth:`fly` runs a controller to the end.
     """
 
     def __init__(self, cfg: dict, n: int):
@@ -241,7 +251,8 @@ class GlideTask:
         self.dist = np.zeros(n)
         self.max_abs_theta = np.zeros(n)
         self.effort = np.zeros(n)
-        self.winds: list = [None] * n
+        self._wind_objects: list = [None] * n  # what set_rows got per row, or _FROM_ARRAYS
+        self._winds: list | None = [None] * n  # the objects of every row, built when first read
         self.codes = np.zeros(n, dtype=np.int64)
         self.wp = np.zeros((n, 4))
         self.compilable = np.ones(n, dtype=bool)
@@ -271,6 +282,84 @@ class GlideTask:
         self.C[_tk.H_BOUND] = high[11]
         self._drift_cache: dict = {}
         self._probes: dict[int, GlideTask] = {}
+
+    # --- per-row parameters and winds ----------------------------------------------------------
+
+    def set_rows(self, rows, *, params=_KEEP, wind=_KEEP) -> None:
+        """Give parachutes ``rows`` other model parameters and/or winds (a part left out stays as
+        it is), keeping the kernel arrays ``P``, ``codes``, ``wp``, the ``compilable`` flags and
+        :attr:`winds` consistent: the one way to change them.
+
+        Parameters
+        ----------
+        rows : index array, boolean mask or slice into the n parachutes (k of them)
+        params : GlideParams, None (the default GlideParams), a sequence of k GlideParams, or a
+            :class:`parachute_env.params.ParamsBatch` of k (or of 1 for all)
+        wind : a wind (any callable of the wind protocol), None (calm air), a sequence of k winds,
+            or a :class:`parachute_env.wind.WindBatch` of k (or of 1): arrays straight into the
+            kernel's rows, no object per parachute
+
+        >>> from parachute_env.envs.task import GlideTask, make_config
+        >>> task = GlideTask(make_config(), 3)
+        >>> task.set_rows([0, 2], params=ParamsBatch(CNalpha=[0.5, 0.6]), wind=WindBatch.altitude_periodic(omega=0.3))
+        >>> task.P[:, 7].tolist(), task.wp[:, 2].tolist()
+        ([0.5, 0.552, 0.6], [0.3, 0.0, 0.3])
+        >>> task.winds[2]
+        AltitudePeriodicWind(mean=1.0, amplitude=0.1, omega=0.3, phase=0.0)
+        """
+        try:
+            idx = np.arange(self.n)[rows]
+        except (IndexError, TypeError, ValueError):
+            raise ValueError(f"rows must index the {self.n} parachutes (indices, a mask or a slice), "
+                             f"got {rows!r}") from None
+        idx = np.atleast_1d(idx)
+        k = idx.size
+        # Everything is checked before anything is written: a refused argument changes no row.
+        P = None if params is _KEEP else _params_rows(params, k)
+        if isinstance(wind, WindBatch):
+            batch = _WindBatch(wind, k)  # checks the length
+            objects = [_FROM_ARRAYS] * k
+        elif wind is not _KEEP:
+            objects = list(wind) if isinstance(wind, (list, tuple)) else [wind] * k
+            if len(objects) != k:
+                raise ValueError(f"a sequence of winds must hold one wind per row ({k}), got {len(objects)}")
+            specs = {}  # one kernel_spec per distinct object; validates: None or a callable
+            for w in objects:
+                if id(w) not in specs:
+                    specs[id(w)] = kernel_spec(w)
+        if P is not None:
+            self.P[idx] = P
+        if wind is _KEEP:
+            return
+        if isinstance(wind, WindBatch):
+            self.codes[idx], self.wp[idx], self.compilable[idx] = batch.codes, batch.params, True
+        else:
+            for i, w in zip(idx, objects):
+                spec = specs[id(w)]
+                self.compilable[i] = spec is not None
+                if spec is not None:
+                    self.codes[i], self.wp[i] = spec
+        for i, w in zip(idx.tolist(), objects):
+            self._wind_objects[i] = w
+        self._winds = None
+        self._all_compilable = bool(self.compilable.all())
+
+    @property
+    def winds(self) -> list:
+        """Each parachute's wind as an object (None: calm air), a new list: the object given to
+        :meth:`set_rows`, or (for a row given as a WindBatch) the built-in wind of its kernel row."""
+        if self._winds is None:
+            rows = [i for i, w in enumerate(self._wind_objects) if w is _FROM_ARRAYS]
+            winds = list(self._wind_objects)
+            if rows:
+                for i, w in zip(rows, WindBatch(self.codes[rows], self.wp[rows])):
+                    winds[i] = w
+            self._winds = winds
+        return list(self._winds)
+
+    def _params_batch(self) -> ParamsBatch:
+        """The rows of ``P`` as a ParamsBatch (the numpy path's parameters)."""
+        return ParamsBatch(**dict(zip(FIELDS, self.P.T)))
 
     # --- starts --------------------------------------------------------------------------------
 
@@ -310,7 +399,6 @@ class GlideTask:
         else:
             raise ValueError(f"{MAX_DRAWS} draws in a row gave no valid start (the last: {cause}); "
                              "narrow the config's ranges")
-        self._all_compilable = bool(self.compilable.all())
 
     def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
         """One draw of the starts of parachutes ``idx``: which rows the rules refused for a drawn
@@ -321,6 +409,7 @@ class GlideTask:
         drawn_theta = np.zeros(idx.size, dtype=bool)
         drawn_wind = np.zeros(idx.size, dtype=bool)
         polar = np.full((idx.size, 2), np.nan)  # (radius, angle) of targets still to place
+        winds = [None] * idx.size
         for k, i in enumerate(idx):
             opts = options[k] or {}
             rng = rngs[k]
@@ -332,16 +421,10 @@ class GlideTask:
                 theta0[k] = lo + (hi - lo) * rng.beta(a + 1.0, b + 1.0)
                 drawn_theta[k] = hi > lo
             if "wind" in opts:
-                wind = opts["wind"]
+                winds[k] = opts["wind"]
             else:
-                wind = self._draw_wind(rng)
-                drawn_wind[k] = wind is not self.cfg["wind"]  # randomised per episode
-            if wind is not self.winds[i]:
-                spec = kernel_spec(wind)
-                self.winds[i] = wind
-                self.compilable[i] = spec is not None
-                if spec is not None:
-                    self.codes[i], self.wp[i] = spec
+                winds[k] = self._draw_wind(rng)
+                drawn_wind[k] = winds[k] is not self.cfg["wind"]  # randomised per episode
             if "target" in opts:
                 tgt = np.asarray(opts["target"], dtype=float)
                 if tgt.shape != (2,) or not np.all(np.isfinite(tgt)):
@@ -351,6 +434,7 @@ class GlideTask:
                 # Uniform in a disc of radius target_radius * reach around the drift point.
                 polar[k] = (self.cfg["target_radius"] * self.reach * math.sqrt(rng.uniform()),
                             2.0 * math.pi * rng.uniform())
+        self.set_rows(idx, wind=winds)
         self.X[idx] = initial_state(theta0, self.params)
         self.T[idx] = 0.0
         self.max_abs_theta[idx] = np.abs(theta0)
@@ -410,14 +494,15 @@ class GlideTask:
         ok = np.ones(idx.size, dtype=bool)
         why = ""
         todo = []
+        all_winds = self.winds
         for k, i in enumerate(idx):
             try:
-                out[k] = self._drift_cache[self.winds[i]]
+                out[k] = self._drift_cache[all_winds[i]]
             except (KeyError, TypeError):
                 todo.append(k)
         if todo:
             x0 = initial_state(np.zeros(len(todo)), self.params)
-            winds = [self.winds[idx[k]] for k in todo]
+            winds = [all_winds[idx[k]] for k in todo]
             r = descend(x0, self.params, winds, z_ground=self.cfg["z_ground"], dt=self.cfg["substep_dt"])
             if not r.ok.all():
                 bad = int(np.argmin(r.ok))
@@ -495,7 +580,8 @@ class GlideTask:
             raise ValueError(f"copy_rows needs {self.n} source rows, got shape {idx.shape}")
         for name in ("X", "T", "P", "target", "dist", "max_abs_theta", "effort", "codes", "wp", "compilable"):
             getattr(self, name)[:] = getattr(src, name)[idx]
-        self.winds = [src.winds[i] for i in idx]
+        self._wind_objects = [src._wind_objects[i] for i in idx]
+        self._winds = None
         self._all_compilable = bool(self.compilable.all())
 
     # --- dynamics --------------------------------------------------------------------------------
@@ -518,7 +604,7 @@ class GlideTask:
                               self._control, self._reward, self._reason, self._obs)
         else:
             control = np.clip(a, -1.0, 1.0) * cfg["control_authority"]
-            X_new, T_new, status, _ = advance(self.X, self.T, self.params, list(self.winds), dt=cfg["substep_dt"],
+            X_new, T_new, status, _ = advance(self.X, self.T, self._params_batch(), self.winds, dt=cfg["substep_dt"],
                                               n_steps=self.n_sub, z_ground=cfg["z_ground"], control=control,
                                               theta_limit=cfg["theta_limit"], phi_limit=cfg["phi_limit"],
                                               divergence_limit=cfg["rate_limit"],
@@ -538,7 +624,7 @@ class GlideTask:
         if self._all_compilable:
             _kernels.wind_batch(self.codes, self.wp, X[:, X1], X[:, Z1], self.T, self._wind_vals)
         else:
-            vals = _WindBatch(list(self.winds), self.n)(X[:, X1], X[:, Z1], self.T, np.arange(self.n))
+            vals = _WindBatch(self.winds, self.n)(X[:, X1], X[:, Z1], self.T, np.arange(self.n))
             self._wind_vals[:] = np.stack(vals, axis=-1)
         return self._wind_vals
 
