@@ -79,9 +79,10 @@ import numpy as np
 
 from parachute_env import GlideParams
 from parachute_env.dynamics import X1, Y1, initial_state
+from parachute_env.params import ParamsBatch
 from parachute_env.simulate import Status, default_max_time, descend
 from parachute_env.validate import finite_real, whole_number
-from parachute_env.wind import AltitudePeriodicWind
+from parachute_env.wind import WindBatch
 
 from .beta import BetaLaw
 from . import steered
@@ -259,6 +260,8 @@ class FootprintInputs:
 
     #: The random fields, in draw order.
     RANDOM_FIELDS = ("theta0", "x0", "y0", "wind_mean", "wind_amplitude", "wind_omega", "wind_phase", "CNalpha")
+    #: The wind's fields, in the order of AltitudePeriodicWind's (mean, amplitude, omega, phase).
+    WIND_FIELDS = ("wind_mean", "wind_amplitude", "wind_omega", "wind_phase")
 
     def __post_init__(self) -> None:
         for name in self.RANDOM_FIELDS:
@@ -297,22 +300,25 @@ class FootprintInputs:
         """n values of every random input, drawn through ``rng`` in :attr:`RANDOM_FIELDS` order."""
         return {name: getattr(self, name).sample(n, rng) for name in self.RANDOM_FIELDS}
 
+    def params_batch(self, drawn: dict[str, np.ndarray]) -> ParamsBatch:
+        """The model parameters of the drops ``drawn`` (as from :meth:`draw`) as arrays: ``params``
+        with each drop's C_Nalpha (no GlideParams per drop)."""
+        return ParamsBatch.from_params(self.params, CNalpha=drawn["CNalpha"])
+
+    def wind_batch(self, drawn: dict[str, np.ndarray]) -> WindBatch:
+        """The altitude-periodic winds of the drops ``drawn`` as arrays, one kernel row per drop
+        (no wind object per drop)."""
+        return WindBatch.altitude_periodic(*(drawn[f] for f in self.WIND_FIELDS))
+
     def descend(self, drawn: dict[str, np.ndarray]):
         """Fly the drops ``drawn`` (as from :meth:`draw`); returns the
-        :class:`parachute_env.simulate.Descent`."""
+        :class:`parachute_env.simulate.Descent`. The drawn arrays go to the integrator as they are
+        (:meth:`params_batch`, :meth:`wind_batch`), with no Python object per drop."""
         x0 = initial_state(drawn["theta0"], self.params)
         x0[:, X1] += drawn["x0"]
         x0[:, Y1] += drawn["y0"]
-        wind_fields = ("wind_mean", "wind_amplitude", "wind_omega", "wind_phase")
-        if all(isinstance(getattr(self, f), Fixed) for f in wind_fields):
-            wind = AltitudePeriodicWind(*(getattr(self, f).value for f in wind_fields))
-        else:
-            wind = [AltitudePeriodicWind(m, a, w, p) for m, a, w, p in zip(*(drawn[f].tolist() for f in wind_fields))]
-        if isinstance(self.CNalpha, Fixed):
-            params = self.params.replace(CNalpha=self.CNalpha.value)
-        else:
-            params = [self.params.replace(CNalpha=c) for c in drawn["CNalpha"].tolist()]
-        return descend(x0, params, wind, z_ground=self.z_ground, dt=self.dt, max_time=self.resolved_max_time)
+        return descend(x0, self.params_batch(drawn), self.wind_batch(drawn), z_ground=self.z_ground, dt=self.dt,
+                       max_time=self.resolved_max_time)
 
 
 # --- one chunk (runs on a worker) ----------------------------------------------------------------------

@@ -59,7 +59,7 @@ from scipy import stats
 
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
 from parachute_env.simulate import Status, descend
-from parachute_env.wind import ALTITUDE_PERIODIC, AltitudePeriodicWind
+from parachute_env.wind import AltitudePeriodicWind
 
 __all__ = ["CONTROLLERS", "CONTROL_DT", "POSITION_LIMIT", "MISS_BINS", "MissSummary", "implied_config",
            "nominal_target", "quantile_ci", "miss_summary", "histogram_miss_summary"]
@@ -74,7 +74,6 @@ POSITION_LIMIT = 1.0e5
 MISS_BINS = 20_000
 #: The quantiles reported, with their names.
 QUANTILES = (("cep50", 0.5), ("cep90", 0.9), ("p99", 0.99))
-_CNALPHA = 7  # GlideParams.as_array() index of CNalpha
 _WIND_FIELDS = ("wind_mean", "wind_amplitude", "wind_omega", "wind_phase")
 
 
@@ -253,11 +252,7 @@ def fly_chunk(index: int, inputs, drawn: dict, spec, target, seed: np.random.See
     task.X[:] = X
     task.max_abs_theta[:] = np.abs(drawn["theta0"])
     task.target[:] = target
-    task.P[:, _CNALPHA] = drawn["CNalpha"]
-    task.codes[:] = ALTITUDE_PERIODIC
-    task.wp[:] = np.stack([drawn[f] for f in _WIND_FIELDS], axis=1)
-    task.compilable[:] = True
-    task._all_compilable = True
+    task.set_rows(slice(None), params=inputs.params_batch(drawn), wind=inputs.wind_batch(drawn))
     task.dist[:] = np.hypot(task.X[:, X1] - target[0], task.X[:, Y1] - target[1])
     controller, name = _make_controller(spec, cfg, seed)
     if hasattr(controller, "bind"):
