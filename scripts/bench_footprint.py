@@ -24,6 +24,16 @@ row. Printed:
 
     python scripts/bench_footprint.py --n 0 --stream-n 0 --steered-stream-n 1000000   # closed loop only
 
+* random against fixed inputs (``--inputs-n``, default 5 x 10^4 in chunks of 10^4; 0: none): the
+  in-process landings/s of the default inputs and of the same drops with a random wind (amplitude,
+  Omega_z and phase uniform, centred on the fixed values) and a random C_Nalpha (normal about
+  0.552), and of those random drops flown the former way, a GlideParams and a wind object per
+  drop (checked to land on the same bits). The modes alternate for ``--inputs-repeats`` rounds and
+  the best round of each counts (the least disturbed by other load); printed with the ratios to
+  the fixed inputs, and the time a chunk spends building its inputs (draw, arrays or objects).
+
+    python scripts/bench_footprint.py --n 0 --stream-n 0 --controllers   # random against fixed inputs only
+
 Every Dask row is preceded by a small warm-up run, so the workers' one-time import of the cached
 numba kernels is not counted.
 """
@@ -31,6 +41,8 @@ numba kernels is not counted.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 import os
 import resource
 import sys
@@ -40,8 +52,33 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import numpy as np
+
 from agents.training import DEFAULT_POLICY
-from stochastic.footprint import landing_footprint, local_cluster
+from parachute_env.dynamics import X1, Y1, initial_state
+from parachute_env.simulate import descend
+from parachute_env.wind import AltitudePeriodicWind
+from stochastic.footprint import FootprintInputs, Normal, Uniform, landing_footprint, local_cluster
+
+#: The random laws of the inputs rows: centred on the default inputs' fixed values.
+RANDOM_INPUTS = {"wind_amplitude": Uniform(0.05, 0.15), "wind_omega": Uniform(0.05, 0.15),
+                 "wind_phase": Uniform(0.0, 2.0 * math.pi), "CNalpha": Normal(0.552, 0.02)}
+
+
+@dataclasses.dataclass(frozen=True)
+class PerDropObjects(FootprintInputs):
+    """FootprintInputs flown the former way: a GlideParams and an AltitudePeriodicWind per drop."""
+
+    def descend(self, drawn):
+        x0 = initial_state(drawn["theta0"], self.params)
+        x0[:, X1] += drawn["x0"]
+        x0[:, Y1] += drawn["y0"]
+        return descend(x0, *self.objects(drawn), z_ground=self.z_ground, dt=self.dt, max_time=self.resolved_max_time)
+
+    def objects(self, drawn):
+        params = [self.params.replace(CNalpha=c) for c in drawn["CNalpha"].tolist()]
+        winds = [AltitudePeriodicWind(*v) for v in zip(*(drawn[f].tolist() for f in self.WIND_FIELDS))]
+        return params, winds
 
 
 def _maxrss_mib() -> float:
@@ -85,9 +122,15 @@ def main(argv=None):
     p.add_argument("--steered-chunk-size", type=int, default=5_000)
     p.add_argument("--steered-stream-n", type=int, default=0, help="steered landings streamed on 2 workers (0: none)")
     p.add_argument("--steered-stream-controller", default="guidance")
+    p.add_argument("--inputs-n", type=int, default=50_000, help="random against fixed inputs rows (0: none)")
+    p.add_argument("--inputs-chunk-size", type=int, default=10_000)
+    p.add_argument("--inputs-repeats", type=int, default=3)
     a = p.parse_args(argv)
     cores = os.cpu_count() or 1
     print(f"{cores} cores; n = {a.n}, chunk_size = {a.chunk_size}, seed = {a.seed}")
+
+    if a.inputs_n:
+        _random_inputs(a)
 
     steered = _closed_loop(a, cores) if a.controllers or a.steered_stream_n else {}
     if not a.n:
@@ -131,6 +174,46 @@ def main(argv=None):
             t = 1e8 / (k * rate)
             print(f"  K = {k:>3}: {t / 3600:7.2f} h  ({t:.0f} s)")
     return base, rows, stream, steered
+
+
+def _random_inputs(a) -> dict:
+    """In-process landings/s of fixed inputs, random inputs (arrays) and random inputs (objects)."""
+    modes = {"fixed inputs": FootprintInputs(), "random inputs": FootprintInputs(**RANDOM_INPUTS),
+             "random, per-drop objects": PerDropObjects(**RANDOM_INPUTS)}
+    kw = dict(seed=a.seed, chunk_size=a.inputs_chunk_size)
+    print(f"\nrandom against fixed inputs: {a.inputs_n} drops in chunks of {a.inputs_chunk_size}, in-process, seed "
+          f"{a.seed}, best of {a.inputs_repeats} alternating rounds; random: "
+          + ", ".join(f"{k} {v}" for k, v in RANDOM_INPUTS.items()))
+    for inputs in modes.values():
+        landing_footprint(1000, seed=0, chunk_size=1000, inputs=inputs)  # warm-up
+    walls: dict[str, list[float]] = {name: [] for name in modes}
+    runs = {}
+    for _ in range(a.inputs_repeats):
+        for name, inputs in modes.items():
+            runs[name] = fp = landing_footprint(a.inputs_n, inputs=inputs, **kw)
+            walls[name].append(fp.wall_s)
+    same = all(np.array_equal(getattr(runs["random inputs"], f), getattr(runs["random, per-drop objects"], f),
+                              equal_nan=f != "status") for f in ("x", "y", "status"))
+    # What one chunk spends building its inputs for the integrator, outside the integration.
+    drawn = modes["random inputs"].draw(a.inputs_chunk_size, np.random.default_rng(0))
+    build = {name: (lambda inputs=inputs: (inputs.params_batch(drawn), inputs.wind_batch(drawn)))
+             for name, inputs in modes.items()}
+    build["random, per-drop objects"] = lambda: modes["random, per-drop objects"].objects(drawn)
+    base = min(walls["fixed inputs"])
+    out = {}
+    for name in modes:
+        best = min(walls[name])
+        t0 = time.perf_counter()
+        build[name]()
+        prep = time.perf_counter() - t0
+        print(f"  {name:<26} {a.inputs_n / best:9.0f} landings/s (best {best:6.2f} s of "
+              f"{', '.join(f'{w:.2f}' for w in walls[name])})  x{base / best:.3f} of fixed   "
+              f"inputs built in {prep * 1e3:7.2f} ms per chunk")
+        out[name] = {"rate": a.inputs_n / best, "walls": walls[name], "build_s": prep}
+    ratio = base / min(walls["random inputs"])
+    print(f"  random / fixed landings/s ratio: {ratio:.3f} ({'within' if ratio >= 0.95 else 'NOT within'} 5 %); "
+          f"arrays and per-drop objects land on the same bits: {same}")
+    return out
 
 
 def _controller(name: str):
