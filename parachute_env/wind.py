@@ -106,68 +106,76 @@ def _finite(cls_name: str, **values: float) -> tuple[float, ...]:
     return out
 
 
+class _FormulaWind:
+    """What the built-in winds share: a frozen dataclass whose fields are, in order, the parameters
+    of its formula ``_formula(x1, z1, t, *fields)``, and whose kernel code is ``_code``.
+
+    The fields are checked finite (a ``|phase|`` up to :data:`MAX_PHASE`) and stored as floats; the
+    dataclass of each subclass gives its repr, equality and pickling."""
+
+    _code: int
+    _formula: staticmethod
+
+    def _values(self) -> tuple[float, ...]:
+        return tuple(getattr(self, f.name) for f in dataclasses.fields(self))
+
+    def __post_init__(self) -> None:
+        names = [f.name for f in dataclasses.fields(self)]
+        values = _finite(type(self).__name__, **{name: getattr(self, name) for name in names})
+        for name, value in zip(names, values):
+            object.__setattr__(self, name, value)
+
+    def __call__(self, x1, z1, t):
+        return self._formula(_real_or_complex(x1), _real_or_complex(z1), t, *self._values())
+
+    @property
+    def kernel_spec(self) -> tuple[int, np.ndarray]:
+        return self._code, np.array(self._values())
+
+
 @dataclasses.dataclass(frozen=True)
-class AltitudePeriodicWind:
+class AltitudePeriodicWind(_FormulaWind):
     """Wind varying periodically with altitude: V_w = mean + amplitude sin(omega z1 + phase).
 
     Defaults are the paper's Sec. V law 1 + 0.1 sin(0.1 z1); the paper also runs omega = 0.4817
     and 2.0 (near and far from the characteristic frequencies 0.1942 and 0.4817).
     """
 
+    _code = ALTITUDE_PERIODIC
+    _formula = staticmethod(altitude_periodic)
+
     mean: float = 1.0
     amplitude: float = 0.1
     omega: float = 0.1
     phase: float = 0.0
 
-    def __post_init__(self) -> None:
-        for name, value in zip(("mean", "amplitude", "omega", "phase"),
-                               _finite(type(self).__name__, mean=self.mean, amplitude=self.amplitude,
-                                       omega=self.omega, phase=self.phase)):
-            object.__setattr__(self, name, value)
-
-    def __call__(self, x1, z1, t):
-        return altitude_periodic(_real_or_complex(x1), _real_or_complex(z1), t,
-                                 self.mean, self.amplitude, self.omega, self.phase)
-
-    @property
-    def kernel_spec(self) -> tuple[int, np.ndarray]:
-        return ALTITUDE_PERIODIC, np.array([self.mean, self.amplitude, self.omega, self.phase])
-
 
 @dataclasses.dataclass(frozen=True)
-class TimePeriodicWind:
+class TimePeriodicWind(_FormulaWind):
     """Wind varying periodically with time: V_w = mean + amplitude sin(omega t + phase).
 
     The paper (Sec. V) ran 1 + 0.1 sin(Omega_t t) without giving Omega_t; the default omega = 0.1
     mirrors the altitude law's default.
     """
 
+    _code = TIME_PERIODIC
+    _formula = staticmethod(time_periodic)
+
     mean: float = 1.0
     amplitude: float = 0.1
     omega: float = 0.1
     phase: float = 0.0
 
-    def __post_init__(self) -> None:
-        for name, value in zip(("mean", "amplitude", "omega", "phase"),
-                               _finite(type(self).__name__, mean=self.mean, amplitude=self.amplitude,
-                                       omega=self.omega, phase=self.phase)):
-            object.__setattr__(self, name, value)
-
-    def __call__(self, x1, z1, t):
-        return time_periodic(_real_or_complex(x1), _real_or_complex(z1), t,
-                             self.mean, self.amplitude, self.omega, self.phase)
-
-    @property
-    def kernel_spec(self) -> tuple[int, np.ndarray]:
-        return TIME_PERIODIC, np.array([self.mean, self.amplitude, self.omega, self.phase])
-
 
 @dataclasses.dataclass(frozen=True)
-class ShearWind:
+class ShearWind(_FormulaWind):
     """Shear wind of the group drop (Sec. VI): V_w = scale (1 + x_gradient x1) (z_ground - z1)^exponent.
 
     Defaults are the paper's 0.23 (1 + 0.03 x1) (60 - z1)^0.7, zero at and below z1 = z_ground.
     """
+
+    _code = SHEAR
+    _formula = staticmethod(shear)
 
     scale: float = 0.23
     x_gradient: float = 0.03
@@ -175,21 +183,10 @@ class ShearWind:
     z_ground: float = 60.0
 
     def __post_init__(self) -> None:
-        for name, value in zip(("scale", "x_gradient", "exponent", "z_ground"),
-                               _finite(type(self).__name__, scale=self.scale, x_gradient=self.x_gradient,
-                                       exponent=self.exponent, z_ground=self.z_ground)):
-            object.__setattr__(self, name, value)
+        super().__post_init__()
         if self.exponent <= 0.0:
             raise ValueError(f"ShearWind: exponent must be > 0 (a wind continuous at the ground), "
                              f"got {self.exponent}")
-
-    def __call__(self, x1, z1, t):
-        return shear(_real_or_complex(x1), _real_or_complex(z1), t,
-                     self.scale, self.x_gradient, self.exponent, self.z_ground)
-
-    @property
-    def kernel_spec(self) -> tuple[int, np.ndarray]:
-        return SHEAR, np.array([self.scale, self.x_gradient, self.exponent, self.z_ground])
 
 
 def kernel_spec(wind) -> tuple[int, np.ndarray] | None:
