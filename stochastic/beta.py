@@ -15,9 +15,24 @@ from scipy import special, stats
 
 from parachute_env.validate import finite_real, whole_number
 
-__all__ = ["BetaLaw"]
+__all__ = ["BetaLaw", "check_exponent"]
 
 
+def check_exponent(name: str, value) -> float:
+    """An exponent of P0 ~ s^a (1 - s)^b as a float; ValueError naming ``name`` unless it is a finite
+    real number > -1 (the law must be integrable).
+
+    >>> check_exponent("a", 2)
+    2.0
+    >>> check_exponent("b", -1)
+    Traceback (most recent call last):
+    ...
+    ValueError: b must be > -1 (P0 ~ s^a (1 - s)^b must be integrable), got -1.0
+    """
+    value = finite_real(name, value)
+    if value <= -1.0:
+        raise ValueError(f"{name} must be > -1 (P0 ~ s^a (1 - s)^b must be integrable), got {value}")
+    return value
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,9 +55,7 @@ class BetaLaw:
         for name in ("a", "b", "lo", "hi"):
             object.__setattr__(self, name, finite_real(name, getattr(self, name)))
         for name in ("a", "b"):
-            if getattr(self, name) <= -1.0:
-                raise ValueError(f"{name} must be > -1 (P0 ~ s^a (1 - s)^b must be integrable), "
-                                 f"got {getattr(self, name)}")
+            check_exponent(name, getattr(self, name))
         if not self.lo < self.hi:
             raise ValueError(f"the interval must have lo < hi, got ({self.lo}, {self.hi})")
 

@@ -55,13 +55,7 @@ def make_law(theta0_range, a, b) -> BetaLaw:
         raise ValueError(f"theta0_range must be increasing (lo < hi), got {theta0_range!r}")
     if max(abs(float(lo)), abs(float(hi))) >= math.pi / 2:
         raise ValueError(f"theta0_range must lie inside (-pi/2, pi/2), got {theta0_range!r}")
-    for name, v in (("a", a), ("b", b)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(float(v)):
-            raise ValueError(f"{name} must be a finite number, got {v!r}")
-        if float(v) <= -1:
-            raise ValueError(f"{name} must be > -1 (Beta(a + 1, b + 1)), got {v}")
-    return BetaLaw(float(a), float(b), float(lo), float(hi))
+    return BetaLaw(a, b, float(lo), float(hi))  # which checks a and b
 
 
 def start_height(law: BetaLaw, params) -> float:

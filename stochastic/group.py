@@ -68,7 +68,7 @@ from parachute_env.simulate import Outcomes, Status, cross_levels_field, default
 from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import ShearWind
 
-from .beta import BetaLaw
+from .beta import BetaLaw, check_exponent
 from .density import mc_total_variation_floor, total_variation
 
 __all__ = [
@@ -167,9 +167,7 @@ class GroupDrop:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("a_y", "a_z"):
-            if getattr(self, name) <= -1.0:
-                raise ValueError(f"{name} must be > -1 (P0 ~ s^a (1 - s)^a must be integrable), "
-                                 f"got {getattr(self, name)}")
+            check_exponent(name, getattr(self, name))
         if self.drop_point not in _DROP_POINTS:
             raise ValueError(f"drop_point must be one of {_DROP_POINTS}, got {self.drop_point!r}")
         if not isinstance(self.params, GlideParams):
