@@ -77,6 +77,16 @@ def check_levels(z_levels, z_start: float, z_ground: float) -> np.ndarray:
     return lv
 
 
+def law_and_levels(z_levels, theta0_range, a, b, params, z_ground: float) -> tuple[GlideParams, BetaLaw, np.ndarray]:
+    """The checks every analysis of theta at levels begins with: the model parameters
+    (:func:`parachute_env.check_params`), the beta law of theta0 (:func:`make_law`) and the levels,
+    strictly increasing between the law's lowest start (:func:`start_height`) and ``z_ground``
+    (:func:`check_levels`)."""
+    params = check_params(params)
+    law = make_law(theta0_range, a, b)
+    return params, law, check_levels(z_levels, start_height(law, params), z_ground)
+
+
 @dataclasses.dataclass
 class ThetaDensity:
     """Density of theta at each level: bins ``edges[k]`` (n+1,), probabilities ``mass[k]`` (n,),
@@ -199,10 +209,7 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    params = check_params(params)
-    law = make_law(theta0_range, a, b)
-    z_start = start_height(law, params)
-    levels = check_levels(z_levels, z_start, z_ground)
+    params, law, levels = law_and_levels(z_levels, theta0_range, a, b, params, z_ground)
     K = levels.size
     for name, v in (("n_theta0", n_theta0), ("n_samples", n_samples), ("n_bins", n_bins)):
         whole_number(name, v, 2)

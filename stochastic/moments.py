@@ -62,13 +62,13 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from parachute_env import GlideParams, check_params
+from parachute_env import GlideParams
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
 from parachute_env.validate import finite_real, whole_number
 
 from .beta import BetaLaw
-from .density import check_levels, make_law, start_height
+from .density import law_and_levels
 
 __all__ = ["ThetaMoments", "theta_moments", "moments_from_rollouts", "METHODS"]
 
@@ -322,10 +322,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    params = check_params(params)
-    law = make_law(theta0_range, a, b)
-    z_start = start_height(law, params)
-    levels = check_levels(z_levels, z_start, z_ground)
+    params, law, levels = law_and_levels(z_levels, theta0_range, a, b, params, z_ground)
     tol = finite_real("tol", tol, positive=True)
 
     def theta_at(x):

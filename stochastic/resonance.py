@@ -12,13 +12,13 @@ import dataclasses
 
 import numpy as np
 
-from parachute_env import GlideParams, check_params
+from parachute_env import GlideParams
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import cross_levels, descend
 from parachute_env.stability import longitudinal_eigenvalues
 from parachute_env.wind import AltitudePeriodicWind
 
-from .density import check_levels, make_law, start_height
+from .density import law_and_levels
 
 __all__ = ["WindSweep", "wind_sweep"]
 
@@ -50,14 +50,11 @@ def wind_sweep(omegas, theta0_range, a: float = 2.0, b: float = 2.0, params: Gli
     16 nodes already agree with Monte Carlo to its confidence interval); ``levels`` default to
     41 levels on [40, 60].
     """
-    params = check_params(params)
-    law = make_law(theta0_range, a, b)
+    levels = np.linspace(40.0, z_ground, 41) if levels is None else levels
+    params, law, levels = law_and_levels(levels, theta0_range, a, b, params, z_ground)
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     if omegas.ndim != 1 or omegas.size == 0 or not np.all(np.isfinite(omegas)) or np.any(omegas < 0):
         raise ValueError(f"omegas must be a non-empty 1-D array of finite values >= 0, got {omegas!r}")
-    levels = np.linspace(40.0, z_ground, 41) if levels is None else levels
-    z_start = start_height(law, params)
-    levels = check_levels(levels, z_start, z_ground)
     x, w = law.gauss_jacobi(n_nodes)
     x0 = initial_state(x, params)
     M = omegas.size
