@@ -73,6 +73,12 @@ def _arctan_impl(x):
     return None
 
 
+# The direction cosines are arithmetic only: inlined into rhs as they are (the numpy function itself).
+@overload(dynamics.direction_cosines, inline="always")
+def _direction_cosines_impl(st, ct, sf, cf, sp, cp):
+    return dynamics.direction_cosines
+
+
 sincos = _inner(_math.sincos)
 arctan = _inner(_math.arctan)
 rhs = _inline(dynamics.rhs)

@@ -45,7 +45,7 @@ import numpy as np
 from ._math import arctan, sincos
 from .params import GlideParams, check_params
 
-__all__ = ["STATE_NAMES", "N_STATES", "rhs", "state_derivative", "initial_state", "dcm"]
+__all__ = ["STATE_NAMES", "N_STATES", "rhs", "state_derivative", "initial_state", "dcm", "direction_cosines"]
 
 STATE_NAMES: tuple[str, ...] = ("theta", "phi", "psi", "x1", "y1", "z1", "u", "v", "w", "p", "q")
 N_STATES = len(STATE_NAMES)
@@ -69,10 +69,7 @@ def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
     st, ct = sincos(theta)
     sf, cf = sincos(phi)
     sp, cp = sincos(psi)
-    # Earth-to-body direction cosines, 3-2-1 sequence: body = L @ earth.
-    l11, l12, l13 = ct * cp, ct * sp, -st
-    l21, l22, l23 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
-    l31, l32, l33 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct
+    l11, l12, l13, l21, l22, l23, l31, l32, l33 = direction_cosines(st, ct, sf, cf, sp, cp)
 
     # Canopy air velocity (Eq. 6-7): the canopy sits at z = -d on the symmetry axis.
     uc = u - q * d
@@ -117,16 +114,28 @@ def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
     return dtheta, dphi, dpsi, dx1, dy1, dz1, du, dv, dw, dp, dq
 
 
+def direction_cosines(st, ct, sf, cf, sp, cp):
+    """The earth-to-body direction cosines (3-2-1 sequence: body = L @ earth) from the sines and
+    cosines of theta, phi and psi, as the nine entries ``(l11, l12, l13, l21, ..., l33)`` of L.
+
+    Elementwise: numpy arrays (of one broadcast shape), complex arrays (complex-step derivatives)
+    and, compiled, the scalars of the numba kernels (:mod:`parachute_env._kernels` inlines it into
+    :func:`rhs`). :func:`dcm` stacks them into matrices from the angles.
+
+    >>> [float(l) for l in direction_cosines(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)]
+    [1.0, 0.0, -0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    """
+    return (ct * cp, ct * sp, -st,
+            sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct,
+            cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct)
+
+
 def dcm(theta, phi, psi) -> np.ndarray:
-    """Earth-to-body direction-cosine matrix L_BV (3-2-1), shape ``theta.shape + (3, 3)``."""
+    """Earth-to-body direction-cosine matrix L_BV (3-2-1), shape ``theta.shape + (3, 3)``
+    (:func:`direction_cosines` of the angles; the angles broadcast)."""
     theta, phi, psi = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (theta, phi, psi)))
-    st, ct, sf, cf, sp, cp = (np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi),
-                              np.sin(psi), np.cos(psi))
-    return np.stack([
-        np.stack([ct * cp, ct * sp, -st], -1),
-        np.stack([sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct], -1),
-        np.stack([cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct], -1),
-    ], -2)
+    entries = direction_cosines(np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi), np.sin(psi), np.cos(psi))
+    return np.stack([np.stack(entries[:3], -1), np.stack(entries[3:6], -1), np.stack(entries[6:], -1)], -2)
 
 
 def _check_state(x, name: str = "x") -> np.ndarray:

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from .dynamics import direction_cosines
 
 __all__ = ["GuidanceGains", "GuidanceController"]
 
@@ -180,10 +181,9 @@ class GuidanceController:
         G = self.gains
         th, ph, sp, cp, u, v, w, p, q, dx, dy, h, vw, dvw = np.moveaxis(o, -1, 0)
         dx, dy = dx - G.aim_x, dy - G.aim_y  # offset from the aim point
-        st, ct, sf, cf = np.sin(th), np.cos(th), np.sin(ph), np.cos(ph)
-        l11, l12, l13 = ct * cp, ct * sp, -st
-        l21, l22, l23 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
-        l31, l32, l33 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct
+        # obs carries sin psi and cos psi, not psi
+        l11, l12, l13, l21, l22, l23, l31, l32, l33 = direction_cosines(np.sin(th), np.cos(th), np.sin(ph),
+                                                                        np.cos(ph), sp, cp)
 
         # 1. Air velocity in earth axes.
         vx = l11 * u + l21 * v + l31 * w
