@@ -1,5 +1,6 @@
 """The checks behind every numeric argument of the packages (parachute_env, stochastic, agents,
-scripts): a real, finite number, or a whole number, else a ValueError naming the argument.
+scripts): a real, finite number, or a whole number, else a ValueError naming the argument; and the
+one way a seed argument becomes a random generator (:func:`generator`).
 
 >>> finite_real("dt", 0.05, positive=True)
 0.05
@@ -40,3 +41,23 @@ def whole_number(name: str, value, minimum: int = 1) -> int:
             or not math.isfinite(value) or int(value) != value or value < minimum):
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
+
+
+def generator(name: str, seed) -> np.random.Generator:
+    """``numpy.random.default_rng(seed)`` for an integer >= 0 or a ``numpy.random.SeedSequence``;
+    a ``numpy.random.Generator`` is used as it is (its stream advances). ValueError naming ``name``
+    for anything else (bools, floats, negative integers).
+
+    >>> float(generator("seed", 0).random()) == float(np.random.default_rng(0).random())
+    True
+    >>> generator("rng", -1)
+    Traceback (most recent call last):
+    ...
+    ValueError: rng must be an integer >= 0, a numpy.random.SeedSequence or a numpy.random.Generator, got -1
+    """
+    if isinstance(seed, (np.random.SeedSequence, np.random.Generator)):
+        return np.random.default_rng(seed)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name} must be an integer >= 0, a numpy.random.SeedSequence or a "
+                         f"numpy.random.Generator, got {seed!r}")
+    return np.random.default_rng(int(seed))

@@ -65,7 +65,7 @@ from scipy.stats import qmc
 from parachute_env import GlideParams
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
-from parachute_env.validate import finite_real, whole_number
+from parachute_env.validate import finite_real, generator, whole_number
 
 from .beta import BetaLaw
 from .density import law_and_levels
@@ -121,17 +121,6 @@ def _weighted(theta, w):
         mean = (W * th).sum(axis=0) / tot
         var = (W * (th - mean) ** 2).sum(axis=0) / tot
     return mean, np.sqrt(np.maximum(var, 0.0)), (~ok).sum(axis=0)
-
-
-def _generator(seed) -> np.random.Generator:
-    """``numpy.random.default_rng(seed)`` for an integer >= 0, a SeedSequence or a Generator (used
-    as it is, so its stream advances)."""
-    if isinstance(seed, (np.random.SeedSequence, np.random.Generator)):
-        return np.random.default_rng(seed)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError("seed must be an integer >= 0, a numpy.random.SeedSequence or a "
-                         f"numpy.random.Generator, got {seed!r}")
-    return np.random.default_rng(int(seed))
 
 
 # --------------------------------------------------------------------------------------------
@@ -330,7 +319,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
 
     if method == "monte_carlo":
         n = whole_number("n_samples", 100_000 if n_samples is None else n_samples, 2)
-        theta = theta_at(law.sample(n, _generator(seed)))
+        theta = theta_at(law.sample(n, generator("seed", seed)))
         return moments_from_rollouts(theta, levels)
     if method == "sobol":
         R = whole_number("replicates", replicates, 2)
@@ -340,7 +329,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
         if n & (n - 1):
             raise ValueError(f"n_samples must be a power of 2 for method='sobol' (the Sobol points' "
                              f"balance), got {n}; the next one up is {1 << (n - 1).bit_length()}")
-        return _sobol(law, theta_at, levels, n, R, _generator(seed))
+        return _sobol(law, theta_at, levels, n, R, generator("seed", seed))
 
     max_nodes = whole_number("max_nodes", max_nodes, 0)
     budget = whole_number("max_points", max_points, RULE_SIZE)

@@ -54,7 +54,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import special
 
-from parachute_env.validate import finite_real, whole_number
+from parachute_env.validate import finite_real, generator, whole_number
 
 from .beta import BetaLaw
 from .density import mc_total_variation_floor, total_variation
@@ -85,7 +85,9 @@ Z_Q = 0.62
 
 
 # --------------------------------------------------------------------------------------------
-# input checks: every public function raises ValueError naming the offending argument
+# input checks: every public function raises ValueError naming the offending argument (numbers:
+# parachute_env.validate's finite_real and whole_number, seeds: its generator; below, the checks of
+# arrays, times and laws that only this model has)
 # --------------------------------------------------------------------------------------------
 def _array(name: str, value, *, min_value: float | None = None, max_value: float | None = None,
            max_open: bool = False, ndim_max: int | None = None) -> np.ndarray:
@@ -109,10 +111,6 @@ def _array(name: str, value, *, min_value: float | None = None, max_value: float
     return arr
 
 
-def _scalar(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
-    return finite_real(name, value, positive=positive, nonneg=nonneg)
-
-
 def _times(name: str, value) -> np.ndarray:
     t = np.atleast_1d(_array(name, value, min_value=0.0, ndim_max=1))
     if np.any(np.diff(t) < 0.0):
@@ -127,14 +125,6 @@ def _law(name: str, law) -> BetaLaw:
         # xi'' = 1 - a^2 xi'^2 models drag on a DOWNWARD motion only (drag ~ -xi'|xi'|).
         raise ValueError(f"{name} must lie in xi'_0 >= 0 (downward motion), got lo = {law.lo}")
     return law
-
-
-def _rng(name: str, rng) -> np.random.Generator:
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"{name} must be a numpy.random.Generator or an integer seed, got {rng!r}")
-    return rng
 
 
 # --------------------------------------------------------------------------------------------
@@ -221,7 +211,7 @@ def closed_form(v0, t, a: float = 1.0) -> ClosedForm:
     ...
     ValueError: v0 must be < 1.0, got max 1.0
     """
-    a = _scalar("a", a, positive=True)
+    a = finite_real("a", a, positive=True)
     v0 = _array("v0", v0, min_value=0.0, max_value=1.0 / a, max_open=True)
     t = _array("t", t, min_value=0.0)
     try:
@@ -312,8 +302,8 @@ def integrate_augmented(v0, t_eval, a: float = 1.0, dt: float = 1e-3) -> Augment
     >>> bool(np.allclose(sol.xi_dot[0], np.tanh(1.0 + np.arctanh([0.0, 0.5])), atol=1e-9))
     True
     """
-    a = _scalar("a", a, positive=True)
-    dt = _scalar("dt", dt, positive=True)
+    a = finite_real("a", a, positive=True)
+    dt = finite_real("dt", dt, positive=True)
     v0 = np.atleast_1d(_array("v0", v0, min_value=0.0, ndim_max=1))
     t_eval = _times("t_eval", t_eval)
     a2 = a * a
@@ -417,7 +407,7 @@ def density(t, law: BetaLaw = FIG2A_LAW, *, method: str = "liouville", integrato
     """
     t = _times("t", t)
     law = _law("law", law)
-    a = _scalar("a", a, positive=True)
+    a = finite_real("a", a, positive=True)
     n_points = whole_number("n_points", n_points, 3)
     if method not in ("liouville", "exact"):
         raise ValueError(f"method must be 'liouville' or 'exact', got {method!r}")
@@ -439,9 +429,9 @@ def monte_carlo_speeds(t, law: BetaLaw, n: int, rng: np.random.Generator | int, 
     """xi'(t) for n draws of xi'_0 ~ law (seeded), each from the closed form: shape (T, n)."""
     t = _times("t", t)
     law = _law("law", law)
-    a = _scalar("a", a, positive=True)
+    a = finite_real("a", a, positive=True)
     n = whole_number("n", n)
-    v0 = law.sample(n, _rng("rng", rng))
+    v0 = law.sample(n, generator("rng", rng))
     return _flow(v0[None, :], t[:, None], a)[1]
 
 
@@ -531,8 +521,8 @@ def switch_time(v0, z_q: float = Z_Q, a_before: float = 1.0) -> np.ndarray:
     0.62
     """
     v0 = _array("v0", v0, min_value=0.0)
-    z_q = _scalar("z_q", z_q, nonneg=True)
-    a_before = _scalar("a_before", a_before, positive=True)
+    z_q = finite_real("z_q", z_q, nonneg=True)
+    a_before = finite_real("a_before", a_before, positive=True)
     return _switch(v0, z_q, a_before)[0]
 
 
@@ -589,8 +579,8 @@ def _drag_change(v0: np.ndarray, t: np.ndarray, z_q: float, a1: float, a2: float
 
 
 def _check_drag(z_q, a_before, a_after) -> tuple[float, float, float]:
-    return (_scalar("z_q", z_q, nonneg=True), _scalar("a_before", a_before, positive=True),
-            _scalar("a_after", a_after, positive=True))
+    return (finite_real("z_q", z_q, nonneg=True), finite_real("a_before", a_before, positive=True),
+            finite_real("a_after", a_after, positive=True))
 
 
 def drag_change(v0, t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0) -> DragChange:
@@ -652,7 +642,7 @@ def drag_change_rk4(v0, t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
     v0 = np.atleast_1d(_array("v0", v0, min_value=0.0, ndim_max=1))
     t_eval = _times("t_eval", t_eval)
     z_q, a1, a2 = _check_drag(z_q, a_before, a_after)
-    dt = _scalar("dt", dt, positive=True)
+    dt = finite_real("dt", dt, positive=True)
 
     grid, idx = _time_grid(t_eval, dt)
     y = np.stack([np.zeros_like(v0), v0.copy()])
@@ -776,7 +766,7 @@ def _range(name: str, value) -> tuple[float, float]:
         lo, hi = value
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a pair (lo, hi), got {value!r}") from None
-    lo, hi = _scalar(f"{name}[0]", lo, nonneg=True), _scalar(f"{name}[1]", hi)
+    lo, hi = finite_real(f"{name}[0]", lo, nonneg=True), finite_real(f"{name}[1]", hi)
     if not lo < hi:
         raise ValueError(f"{name} must have lo < hi, got ({lo}, {hi})")
     return lo, hi
@@ -852,8 +842,9 @@ def drag_change_moments(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
         First and largest Gauss-Legendre node counts per piece.
     n_mc : int
         Monte Carlo draws, >= 2.
-    rng : numpy.random.Generator or int
-        The seeded generator (or its seed) for the Monte Carlo draws.
+    rng : numpy.random.Generator, numpy.random.SeedSequence or int >= 0
+        The seeded generator (or its seed) for the Monte Carlo draws
+        (:func:`parachute_env.validate.generator`).
     confidence : float
         Level of the Monte Carlo intervals, in (0, 1).
 
@@ -864,12 +855,12 @@ def drag_change_moments(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
     t_eval = _times("t_eval", t_eval)
     z_q, a1, a2 = _check_drag(z_q, a_before, a_after)
     lo, hi = _range("v0_range", v0_range)
-    tol = _scalar("tol", tol, positive=True)
+    tol = finite_real("tol", tol, positive=True)
     n_start = whole_number("n_start", n_start)
     n_max = whole_number("n_max", n_max, n_start)
     n_mc = whole_number("n_mc", n_mc, 2)
-    rng = _rng("rng", rng)
-    confidence = _scalar("confidence", confidence)
+    rng = generator("rng", rng)
+    confidence = finite_real("confidence", confidence)
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
 
@@ -1110,7 +1101,7 @@ def plot_fig3a(times: Sequence[float] = (0.3, 0.6, 0.7, 0.9, 1.1, 1.3, 2.0, 4.0)
     from matplotlib.figure import Figure
 
     res = analyse_fig3a(times, z_q, a_after)
-    t_end = _scalar("t_end", t_end, positive=True)
+    t_end = finite_real("t_end", t_end, positive=True)
     fig = Figure(figsize=(10, 4.3), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     v0 = np.linspace(0.0, 1.0, 11)
