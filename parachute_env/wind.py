@@ -134,7 +134,17 @@ class _FormulaWind:
 
 
 @dataclasses.dataclass(frozen=True)
-class AltitudePeriodicWind(_FormulaWind):
+class _PeriodicWind(_FormulaWind):
+    """The fields of the two periodic winds, mean + amplitude sin(omega * (z1 or t) + phase)."""
+
+    mean: float = 1.0
+    amplitude: float = 0.1
+    omega: float = 0.1
+    phase: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class AltitudePeriodicWind(_PeriodicWind):
     """Wind varying periodically with altitude: V_w = mean + amplitude sin(omega z1 + phase).
 
     Defaults are the paper's Sec. V law 1 + 0.1 sin(0.1 z1); the paper also runs omega = 0.4817
@@ -144,14 +154,9 @@ class AltitudePeriodicWind(_FormulaWind):
     _code = ALTITUDE_PERIODIC
     _formula = staticmethod(altitude_periodic)
 
-    mean: float = 1.0
-    amplitude: float = 0.1
-    omega: float = 0.1
-    phase: float = 0.0
-
 
 @dataclasses.dataclass(frozen=True)
-class TimePeriodicWind(_FormulaWind):
+class TimePeriodicWind(_PeriodicWind):
     """Wind varying periodically with time: V_w = mean + amplitude sin(omega t + phase).
 
     The paper (Sec. V) ran 1 + 0.1 sin(Omega_t t) without giving Omega_t; the default omega = 0.1
@@ -160,11 +165,6 @@ class TimePeriodicWind(_FormulaWind):
 
     _code = TIME_PERIODIC
     _formula = staticmethod(time_periodic)
-
-    mean: float = 1.0
-    amplitude: float = 0.1
-    omega: float = 0.1
-    phase: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
