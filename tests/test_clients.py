@@ -120,6 +120,7 @@ def zoo_run(tmp_path_factory):
     return logs, logs / "ppo" / f"{ZOO_ENV}_1", out.stdout
 
 
+@pytest.mark.slow
 def test_zoo_train_uses_the_task_and_logs_episode_ends(zoo_run):
     yaml = client("yaml")
     _, run_dir, stdout = zoo_run
@@ -145,6 +146,7 @@ def test_zoo_train_uses_the_task_and_logs_episode_ends(zoo_run):
     assert ev["timesteps"].tolist() == [256, 512] and (ev["results"] < 0).all()
 
 
+@pytest.mark.slow
 def test_zoo_enjoy_loads_the_model_and_flies_it(zoo_run):
     client("requests")  # rl_zoo3.enjoy imports it (for the hub download) and rl-zoo3 does not install it
     logs, run_dir, _ = zoo_run
@@ -156,6 +158,7 @@ def test_zoo_enjoy_loads_the_model_and_flies_it(zoo_run):
     assert "Success rate" in out.stdout
 
 
+@pytest.mark.slow
 def test_zoo_record_video_through_the_documented_workaround(zoo_run):
     client("moviepy")
     logs, run_dir, _ = zoo_run
@@ -166,6 +169,7 @@ def test_zoo_record_video_through_the_documented_workaround(zoo_run):
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_zoo_sac_from_the_module_conf(tmp_path):
     client("rl_zoo3")
     run(["-m", "rl_zoo3.train", "--algo", "sac", "--env", "ParachuteGlideCalm-v0", "--gym-packages", "parachute_env",
@@ -272,6 +276,7 @@ class NumericInfo(gym.vector.VectorWrapper):
 
 # --- tianshou ------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_tianshou_collector_and_a_ppo_update():
     torch = client("torch")
     client("tianshou", python=(3, 11))
@@ -322,6 +327,7 @@ def test_tianshou_collector_and_a_ppo_update():
 
 # --- CleanRL-style script ------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_cleanrl_script_trains_seeded(tmp_path):
     torch = client("torch")
     spec = importlib.util.spec_from_file_location("cleanrl_ppo", ROOT / "scripts" / "cleanrl_ppo.py")

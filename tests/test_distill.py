@@ -85,6 +85,7 @@ def student(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_distill_writes_a_policy_folder_that_fits_its_labels(student):
     """The folder loads as a wind-feature residual and its actions track the planner's labels on
     the samples it was fitted on better than the zero (baseline) action."""
@@ -121,6 +122,7 @@ def test_distill_writes_a_policy_folder_that_fits_its_labels(student):
         DistillConfig(scale=float("nan"))
 
 
+@pytest.mark.slow
 def test_training_starts_from_a_student_folder(student, tmp_path):
     """--init-policy: the run starts from the student's weights and statistics (a step size of
     1e-12 leaves them in place over one update), and a folder of another set-up is refused."""

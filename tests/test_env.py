@@ -43,7 +43,9 @@ def test_registered_ids():
         assert gym.wrappers.TimeAwareObservation(env).observation_space.shape == (15,)
 
 
-@pytest.mark.parametrize("env_id", ALL_IDS)
+# The Gusty task's checks take > 10 s: slow.
+@pytest.mark.parametrize("env_id", [pytest.param(i, marks=pytest.mark.slow) if i == "ParachuteGlideGusty-v0" else i
+                                    for i in ALL_IDS])
 def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -190,6 +192,7 @@ def test_attitude_failure_ends_the_episode_inside_the_space():
     assert info["termination_reason"] in ("attitude_failure", "diverged")
 
 
+@pytest.mark.slow
 def test_rgb_array_rendering_and_record_video(tmp_path):
     pytest.importorskip("matplotlib")
     pytest.importorskip("moviepy")
@@ -225,7 +228,8 @@ def test_make_vec_returns_the_native_vector_env():
     assert obs.shape == (3, 14) and envs.observation_space.contains(obs)
 
 
-@pytest.mark.parametrize("n", [4, 70])  # 70: the batched lane-block kernel (n >= 64) rather than the serial one
+# 70: the batched lane-block kernel (n >= 64) rather than the serial one (> 10 s: slow)
+@pytest.mark.parametrize("n", [4, pytest.param(70, marks=pytest.mark.slow)])
 def test_vector_env_reproduces_the_single_env_step_for_step(n):
     seed = 100
     tol_obs, tol_rew = (0.0, 0.0) if n < 64 else (1e-5, 1e-12)

@@ -4,6 +4,7 @@ import math
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -43,6 +44,7 @@ def test_any_episode_stays_in_the_space_and_ends_with_a_reason(seed, theta0, win
     assert (info["termination_reason"] == "time_limit") == trunc
 
 
+@pytest.mark.slow
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), actions=st.lists(st.tuples(extreme, extreme), min_size=4, max_size=4))
 def test_vector_env_stays_in_the_space(seed, actions):

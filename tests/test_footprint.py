@@ -47,6 +47,7 @@ def cluster():
         yield c, client
 
 
+@pytest.mark.slow
 def test_local_cluster_workers_share_the_cores(cluster):
     _, client = cluster
     # Two workers on 4 cores: a numba pool of 2 threads each, and the package importable from here.
@@ -65,6 +66,7 @@ def _same(a, b):
 
 # --- equivalence and reproducibility -----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_two_workers_bit_identical_to_in_process(cluster):
     _, client = cluster
     kw = {"seed": 11, "chunk_size": 300, "inputs": RANDOM}
@@ -148,6 +150,7 @@ def test_chunk_size_changes_the_samples_not_the_law():
 
 # --- nothing lost ------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_worker_killed_mid_run_is_retried(cluster):
     """SIGKILL a worker while it runs chunks: Dask reruns them elsewhere; the counts still sum to
     n_samples and every number equals the in-process run."""
@@ -300,6 +303,7 @@ def test_bad_distributions(make, culprit):
 
 # --- CLI -------------------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_cli_writes_npz_csv_png(tmp_path):
     out = tmp_path / "fp"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
@@ -381,6 +385,7 @@ def test_steered_drop_is_the_env_episode_with_the_same_inputs():
         assert (x[i], y[i]) == tuple(info["landing_point"])
 
 
+@pytest.mark.slow
 def test_steered_footprint_in_process_equals_two_workers_and_streaming(cluster):
     _, client = cluster
     kw = {"seed": 21, "chunk_size": 250, "inputs": STEERED, "controller": "guidance"}
@@ -404,6 +409,7 @@ def test_steered_footprint_in_process_equals_two_workers_and_streaming(cluster):
         np.testing.assert_allclose(fp.summary.mean, local.summary.mean, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_steered_worker_killed_mid_run_loses_nothing(cluster):
     _c, client = cluster
     pids = client.run(os.getpid)
@@ -471,6 +477,7 @@ def _nan_late(obs):
     return a
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ctrl,message", [(_bad_shape, "returned shape"), (_nan_late, "returned 1 non-finite")])
 def test_bad_controller_output_names_controller_and_chunk(ctrl, message, cluster):
     _, client = cluster
@@ -516,6 +523,7 @@ def test_cli_steered_compare_prints_intervals_and_writes_the_figure(tmp_path, ca
         assert message in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_planner_footprint_lands_on_the_target_with_per_drop_cnalpha():
     """The planner's rollouts copy each drop's own C_Nalpha (GlideTask.copy_rows): its plan is the
     flight, so it lands on the target (with the task's default C_Nalpha in its rollouts it would not)."""

@@ -131,6 +131,7 @@ def test_branch_density_sums_the_branches_of_a_fold():
     np.testing.assert_allclose(dens, expected, rtol=2e-3)
 
 
+@pytest.mark.slow
 def test_exact_density_agrees_with_monte_carlo(result):
     # For an exact histogram the expected total variation of n draws is the noise floor
     # sum_k sqrt(p_k (1 - p_k) / (2 pi n)) (about 0.014 and 0.018 here), with a spread of
@@ -202,6 +203,7 @@ def test_initial_density_is_the_product_of_the_beta_laws():
     assert dens.density.max() == pytest.approx((30 / 16 / 6.0) * (30 / 16 / 4.0), rel=1e-9)  # P_Y(0) P_Z(30)
 
 
+@pytest.mark.slow
 def test_plots_carry_the_paper_figure_numbers(result):
     for fig, number in ((plot_fig8a(result.drop), "8a"), (plot_fig8b(result), "8b"), (plot_fig8c(result), "8c")):
         ax = fig.axes[0]

@@ -125,6 +125,7 @@ def test_non_integer_exponents_take_the_gauss_jacobi_fast_path():
     assert _deviation(slow, ref) <= slow.error <= 1e-6
 
 
+@pytest.mark.slow
 def test_sobol_matches_the_reference_within_its_error_and_beats_monte_carlo():
     law = BetaLaw(2, 2, *SMALL)
     x, w = law.gauss_jacobi(32)
@@ -144,6 +145,7 @@ def test_sobol_matches_the_reference_within_its_error_and_beats_monte_carlo():
     assert np.all(other.mean != s.mean) and _deviation(other, ref) <= 3 * other.error
 
 
+@pytest.mark.slow
 def test_sobol_error_covers_the_large_perturbation(large_reference):
     s = theta_moments(LARGE_LEVELS, LARGE, 2, 2, method="sobol", n_samples=8192, seed=0)
     assert _deviation(s, large_reference) <= s.error < 0.05 * DEG

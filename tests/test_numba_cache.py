@@ -72,6 +72,7 @@ def _edit_dynamics(root, old, new):
     f.write_text(text.replace(old, new))
 
 
+@pytest.mark.slow
 def test_edit_of_inlined_physics_reaches_cached_kernel(package_copy, tmp_path):
     env = _env(package_copy, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     c0, n0, _, _ = _probe(package_copy, env)
@@ -91,6 +92,7 @@ def test_edit_of_inlined_physics_reaches_cached_kernel(package_copy, tmp_path):
     np.testing.assert_array_equal(c1b, c1)
 
 
+@pytest.mark.slow
 def test_process_imported_before_an_edit_does_not_poison_the_cache(package_copy, tmp_path):
     env = _env(package_copy, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     old = subprocess.Popen([sys.executable, "-c", _PROBE, "wait"], env=env, cwd=package_copy, stdin=subprocess.PIPE,
@@ -108,6 +110,7 @@ def test_process_imported_before_an_edit_does_not_poison_the_cache(package_copy,
     assert hits == 0
 
 
+@pytest.mark.slow
 def test_no_writable_cache_folder_warns_and_runs(package_copy, tmp_path):
     blocker = tmp_path / "not-a-folder"
     blocker.write_text("")

@@ -101,6 +101,7 @@ def test_planner_lands_where_it_planned():
     assert per["rollouts"] > 8 and per["rk4_steps"] == pytest.approx(10 * per["control_steps"])
 
 
+@pytest.mark.slow
 def test_gusty_targets_are_reachable():
     """Near the 0.4817 resonance part of the usual target disc cannot be reached; the Gusty
     preset's targets can (checked by the planner on seeds apart from those it was tuned on)."""

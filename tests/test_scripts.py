@@ -17,6 +17,7 @@ def load(name):
     return mod
 
 
+@pytest.mark.slow
 def test_reproduce_paper_quick_run_writes_every_output(tmp_path):
     res = load("reproduce_paper").main(["--out", str(tmp_path), "--quick"])
     saved = json.loads((tmp_path / "results.json").read_text())
@@ -59,6 +60,7 @@ def test_bench_env_part_runs():
     assert out["glide_step_us"] > 0 and out["cartpole_step_us"] > 0 and out["vec_env_steps_per_s"] > 0
 
 
+@pytest.mark.slow
 def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     out = load("evaluate_agent").main(["--episodes", "16", "--seed", "5000", "--json", str(tmp_path / "e.json"),
                                        "--calibration-episodes", "64",
@@ -116,12 +118,14 @@ def test_train_agent_refuses_inconsistent_flags(capsys, args, message):
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_bench_training_runs():
     out = load("bench_training").main(["--n-envs", "8", "--steps", "512"])
     assert set(out) == {"native adapter", "DummyVecEnv"}
     assert all(v["training_steps_per_s"] > 0 and v["rollout_steps_per_s"] > 0 for v in out.values())
 
 
+@pytest.mark.slow
 def test_train_agent_records_its_command(tmp_path):
     import shlex
 
@@ -221,6 +225,7 @@ def test_unwritable_out_is_refused_before_the_computation(tmp_path, monkeypatch,
     assert f"--out {blocker}: cannot write there" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_interrupted_reproduce_paper_leaves_the_previous_outputs(tmp_path, monkeypatch):
     old = {"fig2a.png": b"old figure", "results.json": b"{}", "report.md": b"old report"}
     for name, data in old.items():

@@ -7,6 +7,8 @@ from parachute_env.simulate import SERIAL_BELOW, Status, descend, integrate
 from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind
 
 BACKENDS = ["numba", "numpy"]
+# Where the numpy backend alone takes > 10 s (hundreds of trajectories step by step in Python).
+BACKENDS_NUMPY_SLOW = ["numba", pytest.param("numpy", marks=pytest.mark.slow)]
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -153,7 +155,7 @@ def test_integrate_warns_on_divergence(params):
     assert np.isnan(x[-1]).all() and np.isfinite(x[0]).all()
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", BACKENDS_NUMPY_SLOW)
 def test_one_wind_per_trajectory_equals_separate_runs(params, backend):
     winds = [None, AltitudePeriodicWind(omega=2.0), ShearWind(), TimePeriodicWind(omega=0.4817, phase=1.0)]
     x0 = initial_state(np.deg2rad([1.0, 4.0, 7.0, 9.0]), params)
@@ -190,7 +192,7 @@ def test_inputs_are_not_modified(params, backend, n):
     np.testing.assert_array_equal(x0, keep)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", BACKENDS_NUMPY_SLOW)
 def test_one_params_per_trajectory_equals_separate_runs(backend):
     ps = [GlideParams(CNalpha=c) for c in (0.4, 0.552, 0.8)] + [GlideParams.unstable(), GlideParams(k=1.3)]
     x0 = initial_state(np.deg2rad([3.0, 6.0, 9.0, 2.0, 5.0]))

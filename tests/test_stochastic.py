@@ -23,6 +23,7 @@ def calm_mc():
     return theta_density(LEVELS, SMALL, 2, 2, method="monte_carlo", n_samples=300_000, seed=1, n_bins=40)
 
 
+@pytest.mark.slow
 def test_exact_density_matches_monte_carlo(calm_mc):
     exact = theta_density(LEVELS, SMALL, 2, 2, method="exact", edges=calm_mc.edges)
     # 3e5 draws over 40 bins: the Monte Carlo histogram alone is ~0.004 from its limit in TV.
@@ -32,6 +33,7 @@ def test_exact_density_matches_monte_carlo(calm_mc):
     assert exact.folded.any() and not exact.folded.all()  # turning points of the damped oscillation
 
 
+@pytest.mark.slow
 def test_papers_liouville_method_is_not_the_density_of_theta(calm_mc):
     li = theta_density(LEVELS, SMALL, 2, 2, method="liouville", edges=calm_mc.edges, n_theta0=201)
     tv = [total_variation(li.mass[k], calm_mc.mass[k]) for k in range(LEVELS.size)]
@@ -48,6 +50,7 @@ def test_liouville_jacobian_of_the_steady_glide_is_the_trace_exponential():
     np.testing.assert_allclose(lm.jac[0], np.exp(-t * full_eigenvalues(p).real.sum()), rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_tangent_equation_matches_finite_differences():
     th0 = np.deg2rad([1.0, 5.0, 9.0])
     wind = AltitudePeriodicWind(omega=0.4817)
@@ -69,6 +72,7 @@ def test_density_from_recorded_rollouts():
         assert total_variation(own.mass[k], fed.mass[k]) < 2e-3
 
 
+@pytest.mark.slow
 def test_importance_weighted_rollouts_match_direct_sampling():
     rng = np.random.default_rng(3)
     th0 = rng.uniform(*SMALL, 200_000)
@@ -82,6 +86,7 @@ def test_importance_weighted_rollouts_match_direct_sampling():
         assert total_variation(weighted.mass[k], direct.mass[k]) < 0.015
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("params,rng_deg", [(GlideParams(), 10.0), (GlideParams(), 60.0),
                                             (GlideParams.unstable(), 10.0)])
 def test_quadrature_moments_inside_the_monte_carlo_interval(params, rng_deg):

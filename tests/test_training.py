@@ -9,6 +9,7 @@ from agents.evaluation import evaluate
 from agents.training import load_policy, save_policy, train
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo,steps,hp", [
     ("ppo", 2048, {"n_steps": 64, "batch_size": 256, "n_epochs": 2}),
     ("sac", 400, {"learning_starts": 100, "batch_size": 64, "buffer_size": 5000}),
@@ -32,6 +33,7 @@ def test_missing_or_unfit_policy_is_a_clear_error(tmp_path):
         train("dqn", 10)
 
 
+@pytest.mark.slow
 def test_policy_for_another_observation_space_is_refused(tmp_path):
     model, vecnorm = train("ppo", 256, n_envs=4, seed=1, config={"rate_limit": 3.0},
                            hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
@@ -41,6 +43,7 @@ def test_policy_for_another_observation_space_is_refused(tmp_path):
     assert load_policy(tmp_path, config={"rate_limit": 3.0})(np.zeros((1, 14), np.float32)).shape == (1, 2)
 
 
+@pytest.mark.slow
 def test_residual_policy_corrects_the_guidance(tmp_path):
     from agents.heuristic import GuidanceController
 
@@ -120,6 +123,7 @@ def test_landing_reward_is_minus_the_miss_and_the_env_counted_effort():
         make_vec_env(2, 0, reward="landing", reward_effort_cost=-1.0)
 
 
+@pytest.mark.slow
 def test_aim_residual_policy_round_trip(tmp_path):
     import json
 
@@ -183,6 +187,7 @@ def _raw_actions(model, vecnorm, obs):
     return np.asarray(a, np.float32)
 
 
+@pytest.mark.slow
 def test_resave_into_a_folder_leaves_nothing_of_the_older_policy(tmp_path, tiny_policies):
     (m1, v1), (m2, v2) = tiny_policies
     logs = tmp_path / "logs"
@@ -201,6 +206,7 @@ def test_resave_into_a_folder_leaves_nothing_of_the_older_policy(tmp_path, tiny_
     assert sorted(p.name for p in tmp_path.iterdir()) == ["logs", "policy"]  # no staging folder left
 
 
+@pytest.mark.slow
 def test_interrupted_save_keeps_the_old_policy_whole(tmp_path, tiny_policies, monkeypatch):
     (m1, v1), (m2, v2) = tiny_policies
     save_policy(m1, v1, tmp_path / "policy", residual_scale=0.5)
@@ -220,6 +226,7 @@ def test_interrupted_save_keeps_the_old_policy_whole(tmp_path, tiny_policies, mo
     assert [p.name for p in tmp_path.iterdir()] == ["policy"]
 
 
+@pytest.mark.slow
 def test_save_refuses_a_folder_that_is_not_a_policy_folder(tmp_path, tiny_policies):
     (m1, v1), _ = tiny_policies
     (tmp_path / "notes.txt").write_text("mine")
@@ -228,6 +235,7 @@ def test_save_refuses_a_folder_that_is_not_a_policy_folder(tmp_path, tiny_polici
     assert (tmp_path / "notes.txt").read_text() == "mine"
 
 
+@pytest.mark.slow
 def test_loading_a_saved_policy_unpickles_nothing(tmp_path, tiny_policies, monkeypatch):
     import pickle
 
@@ -245,6 +253,7 @@ def test_loading_a_saved_policy_unpickles_nothing(tmp_path, tiny_policies, monke
     np.testing.assert_array_equal(load_policy(tmp_path)(obs), _raw_actions(m1, v1, obs))
 
 
+@pytest.mark.slow
 def test_legacy_pickle_folder_is_trusted_only_and_converts_to_identical_actions(tmp_path, tiny_policies):
     import importlib.util
 

@@ -115,6 +115,7 @@ def test_zero_residual_with_wind_features_flies_the_identified_guidance():
     np.testing.assert_array_equal(info["landing_point"], winfo["landing_point"])
 
 
+@pytest.mark.slow
 def test_wind_feature_policy_round_trip(tmp_path):
     from agents.training import load_policy, save_policy, train
 
@@ -152,6 +153,7 @@ def test_identified_law_as_kernel_parameters_is_the_flown_one():
     np.testing.assert_allclose(m + a * np.sin(w * zz + ph), wind(0.0, zz, 0.0)[0], atol=2e-3)
 
 
+@pytest.mark.slow
 def test_identified_wind_planner_lands_on_gusty_targets():
     """Knowing the model but not the wind, planning in the law identified from its own observations
     lands as close as the yardstick that knows the wind (a few episodes, a small search)."""
