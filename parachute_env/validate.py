@@ -1,6 +1,5 @@
 """The checks behind every numeric argument of the packages (parachute_env, stochastic, agents,
-scripts): a real, finite number, or a whole number, else a ValueError naming the argument; and the
-one way a seed argument becomes a random generator (:func:`generator`).
+scripts): a real, finite number, or a whole number, else a ValueError naming the argument.
 
 >>> finite_real("dt", 0.05, positive=True)
 0.05
@@ -34,15 +33,6 @@ def finite_real(name: str, value, *, positive: bool = False, nonneg: bool = Fals
     return value
 
 
-def whole_number(name: str, value, minimum: int = 1) -> int:
-    """``value`` as an int; ValueError naming ``name`` unless it is a whole number >= ``minimum``
-    (an int, or a float without a fractional part; bools excluded)."""
-    if (isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
-            or not math.isfinite(value) or int(value) != value or value < minimum):
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def generator(name: str, seed) -> np.random.Generator:
     """``numpy.random.default_rng(seed)`` for an integer >= 0 or a ``numpy.random.SeedSequence``;
     a ``numpy.random.Generator`` is used as it is (its stream advances). ValueError naming ``name``
@@ -61,3 +51,12 @@ def generator(name: str, seed) -> np.random.Generator:
         raise ValueError(f"{name} must be an integer >= 0, a numpy.random.SeedSequence or a "
                          f"numpy.random.Generator, got {seed!r}")
     return np.random.default_rng(int(seed))
+
+
+def whole_number(name: str, value, minimum: int = 1) -> int:
+    """``value`` as an int; ValueError naming ``name`` unless it is a whole number >= ``minimum``
+    (an int, or a float without a fractional part; bools excluded)."""
+    if (isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
+            or not math.isfinite(value) or int(value) != value or value < minimum):
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
