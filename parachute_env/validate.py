@@ -38,6 +38,26 @@ def finite_real(name: str, value, *, positive: bool = False, nonneg: bool = Fals
     return value
 
 
+def generator(name: str, seed) -> np.random.Generator:
+    """``numpy.random.default_rng(seed)`` for an integer >= 0 or a ``numpy.random.SeedSequence``;
+    a ``numpy.random.Generator`` is used as it is (its stream advances). ValueError naming ``name``
+    for anything else (bools, floats, negative integers).
+
+    >>> float(generator("seed", 0).random()) == float(np.random.default_rng(0).random())
+    True
+    >>> generator("rng", -1)
+    Traceback (most recent call last):
+    ...
+    ValueError: rng must be an integer >= 0, a numpy.random.SeedSequence or a numpy.random.Generator, got -1
+    """
+    if isinstance(seed, (np.random.SeedSequence, np.random.Generator)):
+        return np.random.default_rng(seed)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name} must be an integer >= 0, a numpy.random.SeedSequence or a "
+                         f"numpy.random.Generator, got {seed!r}")
+    return np.random.default_rng(int(seed))
+
+
 def whole_number(name: str, value, minimum: int = 1) -> int:
     """``value`` as an int; ValueError naming ``name`` unless it is a whole number >= ``minimum``
     (an int, or a float without a fractional part; bools excluded)."""

@@ -55,13 +55,7 @@ def make_law(theta0_range, a, b) -> BetaLaw:
         raise ValueError(f"theta0_range must be increasing (lo < hi), got {theta0_range!r}")
     if max(abs(float(lo)), abs(float(hi))) >= math.pi / 2:
         raise ValueError(f"theta0_range must lie inside (-pi/2, pi/2), got {theta0_range!r}")
-    for name, v in (("a", a), ("b", b)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(float(v)):
-            raise ValueError(f"{name} must be a finite number, got {v!r}")
-        if float(v) <= -1:
-            raise ValueError(f"{name} must be > -1 (Beta(a + 1, b + 1)), got {v}")
-    return BetaLaw(float(a), float(b), float(lo), float(hi))
+    return BetaLaw(a, b, float(lo), float(hi))  # which checks a and b
 
 
 def start_height(law: BetaLaw, params) -> float:
@@ -81,6 +75,16 @@ def check_levels(z_levels, z_start: float, z_ground: float) -> np.ndarray:
     if lv[-1] > z_ground:
         raise ValueError(f"z_levels must not lie below the ground z1 = {z_ground}; got {lv[-1]}")
     return lv
+
+
+def law_and_levels(z_levels, theta0_range, a, b, params, z_ground: float) -> tuple[GlideParams, BetaLaw, np.ndarray]:
+    """The checks every analysis of theta at levels begins with: the model parameters
+    (:func:`parachute_env.check_params`), the beta law of theta0 (:func:`make_law`) and the levels,
+    strictly increasing between the law's lowest start (:func:`start_height`) and ``z_ground``
+    (:func:`check_levels`)."""
+    params = check_params(params)
+    law = make_law(theta0_range, a, b)
+    return params, law, check_levels(z_levels, start_height(law, params), z_ground)
 
 
 @dataclasses.dataclass
@@ -205,10 +209,7 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    params = check_params(params)
-    law = make_law(theta0_range, a, b)
-    z_start = start_height(law, params)
-    levels = check_levels(z_levels, z_start, z_ground)
+    params, law, levels = law_and_levels(z_levels, theta0_range, a, b, params, z_ground)
     K = levels.size
     for name, v in (("n_theta0", n_theta0), ("n_samples", n_samples), ("n_bins", n_bins)):
         whole_number(name, v, 2)
