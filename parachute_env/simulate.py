@@ -21,10 +21,11 @@ import numpy as np
 from . import _interp, _kernels, _status
 from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_state, evaluate_wind, rhs
 from .params import GlideParams, ParamsBatch, _sequence_rows, check_params
+from .results import Result
 from .validate import finite_real, whole_number
 from .wind import WindBatch, kernel_spec
 
-__all__ = ["Status", "Outcomes", "Descent", "LevelCrossings", "integrate", "descend", "advance", "cross_levels",
+__all__ = ["Status", "Outcomes", "Descent", "LevelCrossings", "IntegrateResult", "AdvanceResult", "integrate", "descend", "advance", "cross_levels",
            "cross_levels_field", "model_field", "check_levels", "default_max_time", "DEFAULT_THETA_LIMIT",
            "DEFAULT_DIVERGENCE_LIMIT", "MAX_STEPS", "MAX_TIME_FACTOR"]
 
@@ -56,9 +57,10 @@ Status.__doc__ = """Why a trajectory stopped: RUNNING (still airborne; never in 
 (still airborne at max_time)."""
 
 
-class Outcomes:
+class Outcomes(Result):
     """``ok``, ``n_failed`` and ``counts()`` of a result that holds a :class:`Status` per
-    trajectory in ``status`` (shared by the result classes here and in :mod:`stochastic`)."""
+    trajectory in ``status`` (shared by the result classes here and in :mod:`stochastic`), and
+    :meth:`~parachute_env.results.Result.to_dict`."""
 
     __slots__ = ()
 
@@ -103,6 +105,60 @@ class Descent(Outcomes):
     def landing_point(self) -> np.ndarray:
         """(x1, y1) at touchdown, shape (N, 2)."""
         return self.x_land[:, [X1, Y1]]
+
+
+@dataclasses.dataclass(frozen=True)
+class AdvanceResult(Result):
+    """Result of :func:`advance` for N trajectories.
+
+    Attributes
+    ----------
+    states : ndarray, shape (N, 11)
+        State of each trajectory after the call (at the ground crossing for a LANDED one; the last
+        valid state for a DIVERGED or SINGULAR one).
+    times : ndarray, shape (N,)
+        Time of each trajectory after the call.
+    status : ndarray of int8, shape (N,)
+        A :class:`Status` per trajectory: RUNNING for one still airborne after ``n_steps``.
+    max_abs_theta : ndarray, shape (N,)
+        Running maximum of |theta| (the array given as ``max_abs_theta``, updated in place).
+
+    ``x_new, t_new, status, max_abs_theta = advance(...)`` unpacks it in that order (the tuple that
+    :func:`advance` returned before it returned this object).
+    """
+
+    states: np.ndarray
+    times: np.ndarray
+    status: np.ndarray
+    max_abs_theta: np.ndarray
+
+    def __iter__(self):
+        return iter((self.states, self.times, self.status, self.max_abs_theta))
+
+
+@dataclasses.dataclass(frozen=True)
+class IntegrateResult(Result):
+    """Result of :func:`integrate`.
+
+    Attributes
+    ----------
+    times : ndarray, shape (T,)
+        Recorded times, steps 0, k, 2k, ... (k = record_every).
+    states : ndarray, shape (T,) + x0.shape
+        Recorded states: (T, N, 11) for a batch, (T, 11) for one start; NaN after a divergence.
+    diverged : ndarray of bool, shape (N,) (or () for one start)
+        True where the trajectory diverged (and is NaN in ``states`` from then on).
+
+    ``t, x = integrate(...)`` unpacks it as (times, states) (the tuple that :func:`integrate`
+    returned before it returned this object).
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    diverged: np.ndarray
+
+    def __iter__(self):
+        return iter((self.times, self.states))
 
 
 def default_max_time(z_start, z_end: float, params=None) -> float:
@@ -384,9 +440,11 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
 
     Returns
     -------
-    x_new : ndarray (N, 11), t_new : ndarray (N,), status : ndarray of int8 (N,), max_abs_theta
+    AdvanceResult
+        ``states`` (N, 11), ``times`` (N,), ``status`` (int8, N) and ``max_abs_theta`` (N,);
         ``status`` is RUNNING for trajectories still airborne after n_steps; a DIVERGED or SINGULAR
-        trajectory keeps its last valid state (inside the limits).
+        trajectory keeps its last valid state (inside the limits). Unpacks as the tuple
+        ``(x_new, t_new, status, max_abs_theta)``.
     """
     X, _ = _as_batch(x)
     N = X.shape[0]
@@ -429,11 +487,11 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     else:
         X_out, T_out, status = _advance_numpy(X, T, dt, n_steps, float(z_ground), P, winds, control,
                                               float(theta_limit), float(phi_limit), float(divergence_limit), mat)
-    return X_out, T_out, status, mat
+    return AdvanceResult(states=X_out, times=T_out, status=status, max_abs_theta=mat)
 
 
-def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 60.0, dt: float = 0.05,
-            max_time: float | None = None, *, theta_limit: float = DEFAULT_THETA_LIMIT,
+def descend(x0, params: GlideParams | None = None, wind=None, *, z_ground: float = 60.0, dt: float = 0.05,
+            max_time: float | None = None, theta_limit: float = DEFAULT_THETA_LIMIT,
             phi_limit: float = math.inf, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
             backend: str = "auto") -> Descent:
     """Integrate every trajectory until its payload reaches z1 = z_ground.
@@ -484,16 +542,16 @@ def descend(x0, params: GlideParams | None = None, wind=None, z_ground: float = 
         note = f" (its default 5 (z_ground - z1(0)) / cos(alpha0) follows z_ground = {z_ground:g})"
     max_time = _positive("max_time", max_time)
     n_steps = _step_count("max_time", max_time, dt, note)
-    X_out, T_out, status, mat = advance(X, 0.0, params, wind, dt=dt, n_steps=n_steps, z_ground=z_ground,
-                                        theta_limit=theta_limit, phi_limit=phi_limit,
-                                        divergence_limit=divergence_limit, backend=backend)
+    step = advance(X, 0.0, params, wind, dt=dt, n_steps=n_steps, z_ground=z_ground, theta_limit=theta_limit,
+                   phi_limit=phi_limit, divergence_limit=divergence_limit, backend=backend)
+    status = step.status
     status[status == Status.RUNNING] = Status.TIMEOUT
-    return Descent(t_land=T_out, x_land=X_out, status=status, max_abs_theta=mat)
+    return Descent(t_land=step.times, x_land=step.states, status=status, max_abs_theta=step.max_abs_theta)
 
 
-def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt: float = 0.05,
-              record_every: int = 1, *, t0: float = 0.0, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
-              backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, *, dt: float = 0.05,
+              record_every: int = 1, t0: float = 0.0, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
+              backend: str = "auto") -> IntegrateResult:
     """Fixed-step RK4 over a batch from ``t0`` to ``t0 + t_end``, recording every k-th step.
 
     The step used is ``t_end / ceil(t_end / dt)`` (at most ``dt``), so the run ends exactly at
@@ -502,10 +560,10 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
 
     Returns
     -------
-    t : ndarray, shape (T,)
-        Recorded times, steps 0, k, 2k, ... (k = record_every).
-    x : ndarray, shape (T,) + x0.shape
-        Recorded states: (T, N, 11) for a batch, (T, 11) for one start.
+    IntegrateResult
+        ``times`` (T,): the recorded times, steps 0, k, 2k, ... (k = record_every); ``states``
+        (T,) + x0.shape: (T, N, 11) for a batch, (T, 11) for one start; ``diverged``. Unpacks as
+        the tuple ``(times, states)``.
     """
     params = check_params(params)
     X, single = _as_batch(x0)
@@ -544,7 +602,8 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, dt
     if n_div:
         warnings.warn(f"{n_div} of {N} trajectories diverged; they are NaN in the record from then on",
                       RuntimeWarning, stacklevel=2)
-    return t, (out[:, 0] if single else out)
+    return IntegrateResult(times=t, states=out[:, 0] if single else out,
+                           diverged=diverged[0] if single else diverged)
 
 
 @dataclasses.dataclass(frozen=True)

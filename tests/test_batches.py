@@ -184,9 +184,9 @@ def test_advance_takes_batches_with_control_and_clocks():
                     n_steps=40, control=control, backend=backend)
         b = advance(x, t, ParamsBatch(CNalpha=cna), WindBatch.altitude_periodic(amplitude=amp, omega=omega),
                     n_steps=40, control=control, backend=backend)
-        for u, v in zip(a, b):
-            np.testing.assert_array_equal(u, v)
-        assert not np.array_equal(a[0], x)
+        for name in ("states", "times", "status", "max_abs_theta"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        assert not np.array_equal(a.states, x)
 
 
 def test_integrators_check_batch_lengths_and_refuse_batches_where_one_wind_is_taken():
@@ -277,9 +277,9 @@ def test_numpy_path_of_the_task_flies_each_rows_params():
     task.step(np.zeros((n, 2)))
     for row, params, wind in ((1, GlideParams(CNalpha=0.4), AltitudePeriodicWind(omega=0.3)),
                               (2, GlideParams(CNalpha=0.7), AltitudePeriodicWind(omega=0.3))):
-        want, _, _, _ = advance(x0[row:row + 1], 0.0, params, wind, dt=task.cfg["substep_dt"], n_steps=task.n_sub,
-                                theta_limit=task.cfg["theta_limit"], phi_limit=task.cfg["phi_limit"],
-                                divergence_limit=task.cfg["rate_limit"], backend="numpy")
+        want = advance(x0[row:row + 1], 0.0, params, wind, dt=task.cfg["substep_dt"], n_steps=task.n_sub,
+                       theta_limit=task.cfg["theta_limit"], phi_limit=task.cfg["phi_limit"],
+                       divergence_limit=task.cfg["rate_limit"], backend="numpy").states
         np.testing.assert_allclose(task.X[row], want[0], rtol=1e-13, atol=1e-15)
 
 

@@ -30,8 +30,8 @@ if len(sys.argv) > 1:  # imported: wait until the caller has edited the sources
     print("imported", flush=True)
     sys.stdin.readline()
 x = initial_state(np.array([0.3, -0.2]))
-compiled = simulate.advance(x, 0.0, n_steps=40, backend="numba")[0]
-reference = simulate.advance(x, 0.0, n_steps=40, backend="numpy")[0]
+compiled = simulate.advance(x, 0.0, n_steps=40, backend="numba").states
+reference = simulate.advance(x, 0.0, n_steps=40, backend="numpy").states
 import parachute_env
 assert parachute_env.__file__.startswith(os.environ["PYTHONPATH"]), parachute_env.__file__  # the copy
 print(json.dumps({"compiled": compiled.tolist(), "numpy": reference.tolist(),

@@ -38,7 +38,7 @@ def test_rk4_converges_at_fourth_order(params, reference_solution):
     x0 = initial_state(np.deg2rad(8.0), params)
     wind = AltitudePeriodicWind(omega=0.4817)
     ref = reference_solution(x0, 20.0, params, wind).sol(20.0)
-    errs = [np.max(np.abs(integrate(x0, 20.0, params, wind, dt=dt)[1][-1] - ref)) for dt in (0.2, 0.1, 0.05)]
+    errs = [np.max(np.abs(integrate(x0, 20.0, params, wind, dt=dt).states[-1] - ref)) for dt in (0.2, 0.1, 0.05)]
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     assert np.all((ratios > 13) & (ratios < 19)), ratios
 
@@ -123,10 +123,10 @@ def test_timeout_is_a_failure(params):
 
 def test_integrate_shapes_and_record_every(params):
     x0 = initial_state(np.zeros(3), params)
-    t, x = integrate(x0, 1.0, params, dt=0.1, record_every=3)
-    assert x.shape == (4, 3, 11) and t.shape == (4,)
-    np.testing.assert_allclose(t, [0.0, 0.3, 0.6, 0.9])
-    t1, x1 = integrate(x0[0], 1.0, params, dt=0.1)
+    rec = integrate(x0, 1.0, params, dt=0.1, record_every=3)
+    assert rec.states.shape == (4, 3, 11) and rec.times.shape == (4,) and rec.diverged.shape == (3,)
+    np.testing.assert_allclose(rec.times, [0.0, 0.3, 0.6, 0.9])
+    t1, x1 = integrate(x0[0], 1.0, params, dt=0.1)  # unpacks as (times, states)
     assert x1.shape == (11, 11) and t1[-1] == pytest.approx(1.0)
 
 
@@ -151,8 +151,9 @@ def test_bad_input(params):
 def test_integrate_warns_on_divergence(params):
     x0 = initial_state(np.deg2rad([5.0, 30.0]), params)
     with pytest.warns(RuntimeWarning, match="2 of 2 trajectories diverged"):
-        _, x = integrate(x0, 120.0, params, dt=6.0)
-    assert np.isnan(x[-1]).all() and np.isfinite(x[0]).all()
+        rec = integrate(x0, 120.0, params, dt=6.0)
+    x = rec.states
+    assert np.isnan(x[-1]).all() and np.isfinite(x[0]).all() and rec.diverged.all()
 
 
 @pytest.mark.parametrize("backend", BACKENDS_NUMPY_SLOW)

@@ -604,14 +604,13 @@ class GlideTask:
                               self._control, self._reward, self._reason, self._obs)
         else:
             control = np.clip(a, -1.0, 1.0) * cfg["control_authority"]
-            X_new, T_new, status, _ = advance(self.X, self.T, self._params_batch(), self.winds, dt=cfg["substep_dt"],
-                                              n_steps=self.n_sub, z_ground=cfg["z_ground"], control=control,
-                                              theta_limit=cfg["theta_limit"], phi_limit=cfg["phi_limit"],
-                                              divergence_limit=cfg["rate_limit"],
-                                              max_abs_theta=self.max_abs_theta, backend="numpy")
-            self.X[:] = X_new
-            self.T[:] = T_new
-            self._status[:] = status
+            step = advance(self.X, self.T, self._params_batch(), self.winds, dt=cfg["substep_dt"],
+                           n_steps=self.n_sub, z_ground=cfg["z_ground"], control=control,
+                           theta_limit=cfg["theta_limit"], phi_limit=cfg["phi_limit"],
+                           divergence_limit=cfg["rate_limit"], max_abs_theta=self.max_abs_theta, backend="numpy")
+            self.X[:] = step.states
+            self.T[:] = step.times
+            self._status[:] = step.status
             _tk.finish_all(self.X, self._status, a, self.target, self.dist, self.effort, self.C,
                            self._wind_values(), self._reward, self._reason, self._obs)
         return StepResult(obs=self._obs.copy(), reward=self._reward.copy(), terminated=self._reason != RUNNING,
