@@ -47,7 +47,7 @@ def _private_imports(path: pathlib.Path) -> list[str]:
     return found
 
 
-@pytest.mark.parametrize("path", sorted(_ROOT.glob("*.py")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted(_ROOT.rglob("*.py")), ids=lambda p: str(p.relative_to(_ROOT)))
 def test_stochastic_imports_nothing_private_from_parachute_env(path):
     assert _private_imports(path) == []
 
