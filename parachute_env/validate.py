@@ -18,7 +18,9 @@ ValueError: CNalpha[1] must be finite, got nan
 
 from __future__ import annotations
 
+import functools
 import math
+import warnings
 
 import numpy as np
 
@@ -56,6 +58,38 @@ def generator(name: str, seed) -> np.random.Generator:
         raise ValueError(f"{name} must be an integer >= 0, a numpy.random.SeedSequence or a "
                          f"numpy.random.Generator, got {seed!r}")
     return np.random.default_rng(int(seed))
+
+
+def renamed(**old_to_new):
+    """Decorator: each keyword ``old=...`` of the decorated function is still taken, as its new name,
+    with a DeprecationWarning naming both (the old names stay for one release). TypeError if a call
+    gives both names.
+
+    >>> @renamed(n="n_samples")
+    ... def draws(n_samples):
+    ...     return n_samples
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     draws(n=3), str(caught[0].message)
+    (3, 'draws(n=...) is deprecated: use n_samples=...')
+    """
+    def decorate(func):
+        @functools.wraps(func)
+        def wrapper(*args, **kwargs):
+            for old, new in old_to_new.items():
+                if old in kwargs:
+                    if new in kwargs:
+                        raise TypeError(f"{func.__name__}() got both {old}= (deprecated) and {new}=; give {new}= only")
+                    warnings.warn(f"{func.__name__}({old}=...) is deprecated: use {new}=...", DeprecationWarning,
+                                  stacklevel=2)
+                    kwargs[new] = kwargs.pop(old)
+            return func(*args, **kwargs)
+
+        wrapper.renamed_keywords = dict(old_to_new)
+        return wrapper
+
+    return decorate
 
 
 def whole_number(name: str, value, minimum: int = 1) -> int:

@@ -193,10 +193,10 @@ def write_csv(fp, path: Path) -> None:
             w.writerow([k, v])
         w.writerow(["hist_outside", fp.hist_outside])
         w.writerow(["controller", fp.controller])
-        for k, v in fp.summary.as_dict().items():
+        for k, v in fp.summary.to_dict().items():
             w.writerow([k, v])
         if fp.miss is not None:
-            for k, v in fp.miss.as_dict().items():
+            for k, v in fp.miss.to_dict().items():
                 w.writerow([k, v])
 
 

@@ -267,11 +267,11 @@ def _run(args, out, outputs) -> dict:
     from parachute_env.wind import ShearWind
 
     gwind = ShearWind(scale=args.group_wind_scale)
-    gres = group.group_drop(np.random.default_rng(args.seed), drop, gwind, n_mc=args.mc_group)
+    gres = group.group_drop(drop, gwind, seed=np.random.default_rng(args.seed), n_samples=args.mc_group)
     save("fig8a", group.plot_fig8a(drop))
     save("fig8b", group.plot_fig8b(gres))
     save("fig8c", group.plot_fig8c(gres))
-    results["group"] = gres.as_dict()
+    results["group"] = gres.to_dict()
     lit = descend(initial_state(0.0, stable), stable, ShearWind())
     results["group"]["paper_shear_from_z0"] = {"status": int(lit.status[0]), "t": float(lit.t_land[0])}
     progress(f"Sec. VI: group drop (Figs. 8a-c), {args.mc_group} Monte Carlo drops per case")
@@ -364,8 +364,8 @@ def report(r: dict, figures: dict) -> str:
           "|---|---|---|---|---|---|---|"]
     for label, case in (("calm (8b)", c), ("shear wind (8c)", w)):
         st = case["stats"]
-        cov = "/".join(f"{100 * e['coverage']:.1f}" for e in st["ellipses"])
-        L.append(f"| {label} | {case['tv_exact_vs_mc']:.4f} ({case['tv_mc_noise_floor']:.4f}) | {st['mean'][0]:.2f} | "
+        cov = "/".join(f"{100 * st[f'ellipse{k}_coverage']:.1f}" for k in (1, 2, 3))
+        L.append(f"| {label} | {case['tv_exact_vs_mc']:.4f} ({case['tv_mc_noise_floor']:.4f}) | {st['mean_x']:.2f} | "
                  f"{st['cep50']:.2f} | {st['cep90']:.2f} | {cov} % | {case['n_failed_mc']} |")
     L += ["", f"Paper (8b): in calm air the ground density keeps the functional form of P0 — measured: it is the affine "
           f"image of P0 exactly (x1f = x1(0) + (60 - z1(0)) tan alpha0). Paper (8c): the wind spreads the landings along "

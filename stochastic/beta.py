@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy import special, stats
 
-from parachute_env.validate import finite_real, whole_number
+from parachute_env.validate import finite_real, generator, renamed, whole_number
 
 __all__ = ["BetaLaw", "check_exponent"]
 
@@ -84,12 +84,12 @@ class BetaLaw:
     def cdf(self, x) -> np.ndarray:
         return self.dist.cdf(x)
 
-    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """n draws through the seeded Generator ``rng``."""
-        if not isinstance(rng, np.random.Generator):
-            raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        whole_number("n", n, 1)
-        return self.lo + self.width * rng.beta(self.a + 1.0, self.b + 1.0, int(n))
+    @renamed(n="n_samples", rng="seed")
+    def sample(self, n_samples: int, seed) -> np.ndarray:
+        """``n_samples`` draws from ``seed`` (an int, a SeedSequence or a Generator)."""
+        rng = generator("seed", seed)
+        n_samples = whole_number("n_samples", n_samples, 1)
+        return self.lo + self.width * rng.beta(self.a + 1.0, self.b + 1.0, n_samples)
 
     def gauss_jacobi(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Nodes x_k and weights w_k (summing to 1) with sum w_k f(x_k) = E f(x), exact for

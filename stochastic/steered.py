@@ -58,6 +58,7 @@ import numpy as np
 from scipy import stats
 
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
+from parachute_env.results import Result
 from parachute_env.simulate import Status, descend
 from parachute_env.wind import AltitudePeriodicWind
 
@@ -305,7 +306,7 @@ def quantile_ci(sorted_values: np.ndarray, q: float, confidence: float = 0.95) -
 
 
 @dataclasses.dataclass(frozen=True)
-class MissSummary:
+class MissSummary(Result):
     """Misses of the landed drops from ``target`` (L): CEP50, CEP90 and the 99th percentile, each
     with its ``confidence`` interval (order statistics; see the module). ``n_failed`` drops did not
     land and are in no quantile. ``resolution``: 0 from the samples, the bin width in streaming."""
@@ -323,7 +324,8 @@ class MissSummary:
     resolution: float
     method: str = "order statistics"
 
-    def as_dict(self) -> dict:
+    def to_dict(self) -> dict:
+        """One flat row of plain numbers (JSON- and CSV-ready), the miss quantiles as ``miss_cep50``..."""
         out = {"target_x": self.target[0], "target_y": self.target[1], "n_landed": self.n_landed,
                "n_failed": self.n_failed, "confidence": self.confidence, "resolution": self.resolution,
                "method": self.method}
@@ -332,6 +334,10 @@ class MissSummary:
             lo, hi = getattr(self, f"{name}_ci")
             out[f"miss_{name}_lo"], out[f"miss_{name}_hi"] = lo, hi
         return out
+
+    def as_dict(self) -> dict:
+        """:meth:`to_dict` (the name before the one convention)."""
+        return self.to_dict()
 
 
 def miss_summary(x: np.ndarray, y: np.ndarray, ok: np.ndarray, target, confidence: float = 0.95) -> MissSummary:

@@ -550,7 +550,7 @@ def test_gusty_policy_flies_the_gusty_laws_it_was_trained_on():
 
 
 def test_streaming_with_a_given_extent_runs_no_pilot(monkeypatch):
-    import stochastic.footprint as F
+    import stochastic.footprint.ensemble as F
 
     monkeypatch.setattr(F, "_pilot_extent", lambda *a, **k: pytest.fail("pilot run although extent was given"))
     fp = landing_footprint(200, seed=1, chunk_size=100, streaming=True, extent=((50.0, 110.0), (-5.0, 5.0)),

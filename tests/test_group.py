@@ -13,7 +13,6 @@ from stochastic.group import (
     GROUP_WIND,
     PAPER_SHEAR,
     GroupDrop,
-    _branch_density,
     gaussian_cep,
     ground_density_exact,
     ground_density_mc,
@@ -25,6 +24,7 @@ from stochastic.group import (
     plot_fig8b,
     plot_fig8c,
 )
+from stochastic.group.statistics import _branch_density
 
 TAN_A0 = math.tan(math.radians(25.0))
 N_MC = 100_000
@@ -32,7 +32,7 @@ N_MC = 100_000
 
 @pytest.fixture(scope="module")
 def result():
-    return group_drop(np.random.default_rng(20240611), n_mc=N_MC)
+    return group_drop(seed=np.random.default_rng(20240611), n_samples=N_MC)
 
 
 def _starts(drop, n, seed):
@@ -157,7 +157,7 @@ def test_exact_density_agrees_with_monte_carlo(result):
 
 def test_monte_carlo_counts_failures():
     drop = GroupDrop(mean_z=20.0, half_width_z=5.0)  # the literal tailwind from higher up: many SINGULAR
-    mc = ground_density_mc(400, np.random.default_rng(5), drop, PAPER_SHEAR)
+    mc = ground_density_mc(400, drop, PAPER_SHEAR, seed=np.random.default_rng(5))
     assert mc.n_failed > 0 and mc.n_failed == mc.counts()["SINGULAR"] + mc.counts()["DIVERGED"] + mc.counts()["TIMEOUT"]
     assert mc.probability.sum() == pytest.approx((mc.n - mc.n_failed) / mc.n)
 
@@ -231,12 +231,16 @@ def test_bad_drop_raises_naming_the_argument(kwargs, name):
 
 def test_bad_arguments_raise_naming_the_argument():
     rng = np.random.default_rng(0)
-    with pytest.raises(ValueError, match="n must"):
-        ground_density_mc(0, rng)
-    with pytest.raises(ValueError, match="rng"):
-        ground_density_mc(10, 42)
+    with pytest.raises(ValueError, match="n_samples must"):
+        ground_density_mc(0, seed=rng)
+    with pytest.raises(ValueError, match="seed must be an integer >= 0, a numpy.random.SeedSequence"):
+        ground_density_mc(10, seed=1.5)
+    with pytest.raises(TypeError, match="seed"):
+        ground_density_mc(10, 42)  # the old positional generator: seed is a keyword now
+    with pytest.raises(ValueError, match="drop must be a GroupDrop, got int; the seed is the keyword seed="):
+        ground_density_mc(10, 42, seed=0)
     with pytest.raises(ValueError, match="wind"):
-        ground_density_mc(10, rng, wind="shear")
+        ground_density_mc(10, seed=rng, wind="shear")
     with pytest.raises(ValueError, match="drop"):
         ground_density_exact(drop={"mean_z": 40})
     with pytest.raises(ValueError, match="n_z"):
@@ -253,5 +257,7 @@ def test_bad_arguments_raise_naming_the_argument():
         landing_statistics([1.0, 2.0], [1.0, 2.0])
     with pytest.raises(ValueError, match="p must"):
         gaussian_cep(np.eye(2), 1.5)
-    with pytest.raises(ValueError, match="rng"):
-        group_drop(None)
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        group_drop(seed=None)
+    with pytest.raises(TypeError, match="seed"):
+        group_drop()
