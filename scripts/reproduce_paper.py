@@ -167,14 +167,14 @@ def _run(args, out, outputs) -> dict:
     # Sec. III: the falling sphere, Figs. 2 and 3.
     sph = {}
     for panel in ("a", "b"):
-        fig, res = sphere.plot_fig2(panel, n_mc=args.mc, seed=args.seed)
+        fig, res = sphere.plot_fig2(panel, n_samples=args.mc, seed=args.seed)
         save(f"fig2{panel}", fig)
-        sph[f"fig2{panel}"] = res.summary()
+        sph[f"fig2{panel}"] = res.to_dict()
     fig, res3a = sphere.plot_fig3a()
     save("fig3a", fig)
-    fig, res3b = sphere.plot_fig3b(n_mc=min(args.mc, 200_000), rng=args.seed)
+    fig, res3b = sphere.plot_fig3b(n_samples=min(args.mc, 200_000), seed=args.seed)
     save("fig3b", fig)
-    sph["fig3a"] = res3a.summary()
+    sph["fig3a"] = res3a.to_dict()
     sph["fig3b"] = {"t": res3b.t.tolist(), "mean": res3b.mean.tolist(), "std": res3b.std.tolist(),
                     "converged": bool(np.all(res3b.converged)), "max_error": float(max(res3b.mean_err.max(),
                                                                                       res3b.std_err.max())),

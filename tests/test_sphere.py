@@ -115,7 +115,7 @@ def test_fig2b_endpoint_has_no_nan_and_vanishing_density():
 
 @pytest.mark.parametrize("panel", ["a", "b"])
 def test_both_densities_agree_with_monte_carlo(panel):
-    res = S.analyse_fig2(panel, (0.5, 1.0, 2.0), n_mc=1_000_000, bins=100, seed=12345)
+    res = S.analyse_fig2(panel, (0.5, 1.0, 2.0), n_samples=1_000_000, bins=100, seed=12345)
     assert np.all(res.tv_liouville_mc < 0.01), res.tv_liouville_mc
     assert np.all(res.tv_exact_mc < 0.01), res.tv_exact_mc
     # the distance is sampling noise, not bias: KS ~ 1/sqrt(n)
@@ -189,7 +189,7 @@ def test_fig3_map_folds_only_while_trajectories_switch():
 def test_moments_quadrature_closed_forms_and_monte_carlo():
     t = np.array([0.0, 0.5, 0.9, 1.1, 1.5, 2.5])
     # 12 interval checks at once: 99.9 % each keeps the family-wise false alarm rate near 1 %
-    mom = S.drag_change_moments(t, n_mc=200_000, rng=np.random.default_rng(2024), confidence=0.999)
+    mom = S.drag_change_moments(t, n_samples=200_000, seed=np.random.default_rng(2024), confidence=0.999)
     assert mom.converged.all() and np.all(mom.mean_err < 1e-11) and np.all(mom.std_err < 1e-11)
     # t = 0: uniform on [0, 1]
     assert abs(mom.mean[0] - 0.5) < 1e-14 and abs(mom.std[0] - 1 / math.sqrt(12)) < 1e-14
@@ -204,7 +204,7 @@ def test_moments_quadrature_closed_forms_and_monte_carlo():
 
 def test_moments_tend_to_limit_speed_and_zero_spread():
     t = np.array([2.0, 3.0, 4.0, 6.0, 8.0])
-    mom = S.drag_change_moments(t, n_mc=1000, rng=0)
+    mom = S.drag_change_moments(t, n_samples=1000, seed=0)
     assert np.all(np.diff(mom.std) < 0) and np.all(np.diff(mom.mean) < 0)
     assert abs(mom.mean[-1] - 0.5) < 1e-10 and 0 <= mom.std[-1] < 1e-10
 
@@ -214,25 +214,27 @@ def test_moments_tend_to_limit_speed_and_zero_spread():
     (lambda: S.closed_form(1.0, 1.0), "v0"),
     (lambda: S.closed_form(-0.1, 1.0), "v0"),
     (lambda: S.closed_form(np.nan, 1.0), "v0"),
-    (lambda: S.closed_form(0.5, -1.0), "t"),
-    (lambda: S.closed_form(0.5, np.inf), "t"),
+    (lambda: S.closed_form(0.5, -1.0), "times"),
+    (lambda: S.closed_form(0.5, np.inf), "times"),
     (lambda: S.closed_form(0.5, 1.0, a=0.0), "a"),
     (lambda: S.closed_form(0.5, 1.0, a=-1.0), "a"),
     (lambda: S.integrate_augmented([0.2], [1.0], dt=0.0), "dt"),
-    (lambda: S.integrate_augmented([0.2], [2.0, 1.0]), "t_eval"),
+    (lambda: S.integrate_augmented([0.2], [2.0, 1.0]), "times"),
     (lambda: S.integrate_augmented([-0.2], [1.0]), "v0"),
     (lambda: S.integrate_augmented([0.2], [1.0], a=np.nan), "a"),
-    (lambda: S.density(-1.0, S.FIG2A_LAW), "t"),
+    (lambda: S.density(-1.0, S.FIG2A_LAW), "times"),
     (lambda: S.density(1.0, BetaLaw(0, 0, -0.5, 0.5)), "law"),
     (lambda: S.density(1.0, S.FIG2A_LAW, method="mc"), "method"),
     (lambda: S.density(1.0, S.FIG2A_LAW, n_points=2), "n_points"),
     (lambda: S.drag_change([0.5], [1.0], z_q=-1.0), "z_q"),
     (lambda: S.drag_change([0.5], [1.0], a_after=0.0), "a_after"),
     (lambda: S.drag_change([np.inf], [1.0]), "v0"),
-    (lambda: S.drag_change([0.5], [-1.0]), "t_eval"),
+    (lambda: S.drag_change([0.5], [-1.0]), "times"),
     (lambda: S.drag_change_moments([1.0], v0_range=(1.0, 0.0)), "v0_range"),
     (lambda: S.drag_change_moments([1.0], confidence=1.5), "confidence"),
-    (lambda: S.drag_change_moments([1.0], rng="seed"), "rng"),
+    (lambda: S.drag_change_moments([1.0], seed="seed"), "seed"),
+    (lambda: S.monte_carlo_speeds([1.0], S.FIG2A_LAW, 10, seed=-1), "seed"),
+    (lambda: S.monte_carlo_speeds([1.0], S.FIG2A_LAW, 0, seed=0), "n_samples"),
     (lambda: S.analyse_fig2("c"), "panel"),
 ])
 def test_bad_input_raises_value_error_naming_argument(call, name):
@@ -245,13 +247,13 @@ def test_plot_helpers_return_labelled_figures():
     pytest.importorskip("matplotlib")
     from matplotlib.figure import Figure
 
-    fig, res = S.plot_fig2("b", (0.5, 1.0), n_mc=20_000, n_points=201)
+    fig, res = S.plot_fig2("b", (0.5, 1.0), n_samples=20_000, n_points=201)
     assert isinstance(fig, Figure) and fig.axes[0].get_title().startswith("Fig. 2b")
     assert "V" in fig.axes[0].get_xlabel() and res.tv_exact_mc.shape == (2,)
     fig3a, res3a = S.plot_fig3a()
     assert fig3a.get_suptitle().startswith("Fig. 3a") and "V/g" in fig3a.axes[0].get_xlabel()
     assert abs(res3a.t_q_min - S.Z_Q) < 1e-12 and res3a.rk4_max_abs_err < 1e-9
-    fig3b, mom = S.plot_fig3b(np.linspace(0, 3, 13), n_mc=5_000)
+    fig3b, mom = S.plot_fig3b(np.linspace(0, 3, 13), n_samples=5_000)
     assert fig3b.axes[0].get_title().startswith("Fig. 3b") and mom.mean.shape == (13,)
     for f in (fig, fig3a, fig3b):
         f.savefig(io.BytesIO(), format="png", dpi=50)

@@ -9,7 +9,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from parachute_env.validate import finite_real, whole_number
+from parachute_env.results import Result, jsonable
+from parachute_env.validate import finite_real, generator, renamed
 
 from ..beta import BetaLaw
 from .model import FIG2A_LAW, FIG2B_LAW, Z_Q, _switch, drag_change, drag_change_rk4, switch_time
@@ -25,7 +26,7 @@ __all__ = ["Fig2Result", "analyse_fig2", "plot_fig2", "Fig3aResult", "analyse_fi
 # figures
 # --------------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
-class Fig2Result:
+class Fig2Result(Result):
     """Numbers behind Fig. 2a / 2b.
 
     Attributes
@@ -44,7 +45,9 @@ class Fig2Result:
         max |P_liouville - P_exact| / max P_exact: the two methods coincide for the sphere.
     mode_speed : ndarray, shape (T,)
         xi' of maximum probability (moves towards 1, the paper's observation).
-    n_mc, bins, seed : int
+    n_samples, bins : int
+        (``n_mc`` is ``n_samples``.)
+    seed : the seed given
     liouville, exact : SphereDensity
         The densities, for plotting.
     """
@@ -59,21 +62,31 @@ class Fig2Result:
     tv_noise: np.ndarray
     max_rel_liouville_vs_exact: np.ndarray
     mode_speed: np.ndarray
-    n_mc: int
+    n_samples: int
     bins: int
-    seed: int
+    seed: object
     liouville: SphereDensity
     exact: SphereDensity
     samples: np.ndarray = dataclasses.field(repr=False, default=None)
 
-    def summary(self) -> dict:
-        """JSON-ready numbers (lists of floats)."""
+    @property
+    def n_mc(self) -> int:
+        """``n_samples`` (the name before the one convention)."""
+        return self.n_samples
+
+    def to_dict(self) -> dict:
+        """JSON-ready numbers (lists of floats; not the densities nor the samples)."""
         return {"panel": self.panel, "law": dataclasses.asdict(self.law), "times": self.times.tolist(),
                 "tv_liouville_mc": self.tv_liouville_mc.tolist(), "tv_exact_mc": self.tv_exact_mc.tolist(),
                 "ks_liouville_mc": self.ks_liouville_mc.tolist(), "ks_exact_mc": self.ks_exact_mc.tolist(),
                 "tv_noise": self.tv_noise.tolist(),
                 "max_rel_liouville_vs_exact": self.max_rel_liouville_vs_exact.tolist(),
-                "mode_speed": self.mode_speed.tolist(), "n_mc": self.n_mc, "bins": self.bins, "seed": self.seed}
+                "mode_speed": self.mode_speed.tolist(), "n_samples": self.n_samples, "bins": self.bins,
+                "seed": jsonable(self.seed)}
+
+    def summary(self) -> dict:
+        """:meth:`to_dict` (the name before the one convention)."""
+        return self.to_dict()
 
 
 def _panel_law(panel: str) -> BetaLaw:
@@ -82,8 +95,9 @@ def _panel_law(panel: str) -> BetaLaw:
     return FIG2A_LAW if panel == "a" else FIG2B_LAW
 
 
+@renamed(n_mc="n_samples")
 def analyse_fig2(panel: str = "a", times: Sequence[float] = (0.0, 0.5, 1.0, 1.5, 2.0), *,
-                 n_points: int = 2001, n_mc: int = 1_000_000, bins: int = 100, seed: int = 0,
+                 n_points: int = 2001, n_samples: int = 1_000_000, bins: int = 100, seed=0,
                  integrator: str = "rk4", dt: float = 1e-3) -> Fig2Result:
     """Densities of Fig. 2a/2b by the Liouville and the exact method, judged by a Monte Carlo.
 
@@ -95,27 +109,27 @@ def analyse_fig2(panel: str = "a", times: Sequence[float] = (0.0, 0.5, 1.0, 1.5,
         Non-decreasing times >= 0, V/g.
     n_points : int
         xi'_0 grid size of the densities.
-    n_mc : int
+    n_samples : int
         Monte Carlo draws (closed form for each draw).
     bins : int
         Histogram bins over the support at each time.
-    seed : int
-        Seed of the Monte Carlo generator.
+    seed : int >= 0, numpy.random.SeedSequence or numpy.random.Generator
+        Seed of the Monte Carlo draws.
     integrator : {"rk4", "closed_form"}
         How the densities get J and d xi'/d xi'_0 (default: the paper's numerical route, Eq. 20).
     dt : float
         RK4 step, V/g.
     """
     law = _panel_law(panel)
-    seed = whole_number("seed", seed, 0)
+    rng = generator("seed", seed)
     liou = density(times, law, method="liouville", integrator=integrator, n_points=n_points, dt=dt)
     exact = density(times, law, method="exact", integrator=integrator, n_points=n_points, dt=dt)
-    samples = monte_carlo_speeds(liou.t, law, n_mc, np.random.default_rng(seed))
+    samples = monte_carlo_speeds(liou.t, law, n_samples, seed=rng)
     d_l = density_distances(liou, samples, bins)
     d_e = density_distances(exact, samples, bins)
     rel = np.max(np.abs(liou.density - exact.density), axis=1) / np.max(exact.density, axis=1)
     mode = liou.xi_dot[np.arange(liou.t.size), np.argmax(liou.density, axis=1)]
-    return Fig2Result(panel, law, liou.t, d_l.tv, d_e.tv, d_l.ks, d_e.ks, d_l.tv_noise, rel, mode, n_mc, bins,
+    return Fig2Result(panel, law, liou.t, d_l.tv, d_e.tv, d_l.ks, d_e.ks, d_l.tv_noise, rel, mode, n_samples, bins,
                       seed, liou, exact, samples)
 
 
@@ -146,14 +160,14 @@ def plot_fig2(panel: str = "a", times: Sequence[float] = (0.0, 0.5, 1.0, 1.5, 2.
     ax.set_xlabel("speed $\\dot\\xi$  [units of limit speed V]")
     ax.set_ylabel("$P_n$  [1/V]")
     ax.plot([], [], color="k", lw=0.8, ls=":", label="exact 1-D change of variables")
-    ax.stairs([], [0], color="grey", alpha=0.35, fill=True, label=f"Monte Carlo, {res.n_mc:.0e} draws")
+    ax.stairs([], [0], color="grey", alpha=0.35, fill=True, label=f"Monte Carlo, {res.n_samples:.0e} draws")
     ax.legend(fontsize=7, title="Liouville $P_0 J$ (lines); t in V/g", title_fontsize=7)
     ax.set_xlim(left=0.0, right=1.02)
     return fig, res
 
 
 @dataclasses.dataclass(frozen=True)
-class Fig3aResult:
+class Fig3aResult(Result):
     """Numbers behind Fig. 3a.
 
     Attributes
@@ -178,10 +192,15 @@ class Fig3aResult:
     folds: list
     rk4_max_abs_err: float
 
-    def summary(self) -> dict:
+    def to_dict(self) -> dict:
+        """JSON-ready numbers."""
         return {"t_q_min": self.t_q_min, "t_q_max": self.t_q_max, "times": self.times.tolist(),
                 "monotone": self.monotone.tolist(), "direction": self.direction.tolist(),
                 "folds": [f.tolist() for f in self.folds], "rk4_max_abs_err": self.rk4_max_abs_err}
+
+    def summary(self) -> dict:
+        """:meth:`to_dict` (the name before the one convention)."""
+        return self.to_dict()
 
 
 def analyse_fig3a(times: Sequence[float] = (0.3, 0.6, 0.7, 0.9, 1.1, 1.3, 2.0, 4.0), z_q: float = Z_Q,
@@ -239,16 +258,17 @@ def plot_fig3a(times: Sequence[float] = (0.3, 0.6, 0.7, 0.9, 1.1, 1.3, 2.0, 4.0)
     return fig, res
 
 
-def plot_fig3b(t_eval=None, z_q: float = Z_Q, a_after: float = 2.0, **kwargs) -> tuple[Figure, DragMoments]:
+@renamed(t_eval="times")
+def plot_fig3b(times=None, z_q: float = Z_Q, a_after: float = 2.0, **kwargs) -> tuple[Figure, DragMoments]:
     """Fig. 3b: mean and standard deviation of xi' against t (quadrature lines, Monte Carlo with CI).
 
     Keyword arguments go to :func:`drag_change_moments`. Returns the Figure and :class:`DragMoments`.
     """
     from matplotlib.figure import Figure
 
-    if t_eval is None:
-        t_eval = np.linspace(0.0, 4.0, 81)
-    mom = drag_change_moments(t_eval, z_q, a_after, **kwargs)
+    if times is None:
+        times = np.linspace(0.0, 4.0, 81)
+    mom = drag_change_moments(times, z_q, a_after, **kwargs)
     fig = Figure(figsize=(7, 4.3), layout="constrained")
     ax = fig.add_subplot()
     ax.plot(mom.t, mom.mean, "C0", label="mean $m_{\\dot\\xi}$ (Gauss-Legendre)")
@@ -258,7 +278,7 @@ def plot_fig3b(t_eval=None, z_q: float = Z_Q, a_after: float = 2.0, **kwargs) ->
         ax.errorbar(mom.t[sub], val[sub], yerr=np.abs(ci[sub].T - val[sub]), fmt="o", ms=3, color=c,
                     mfc="none", capsize=2)
     ax.plot([], [], "ko", mfc="none", ms=3,
-            label=f"Monte Carlo, {mom.n_mc:.0e} draws, {100 * mom.confidence:g}% CI")
+            label=f"Monte Carlo, {mom.n_samples:.0e} draws, {100 * mom.confidence:g}% CI")
     ax.axhline(1.0 / a_after, color="k", lw=0.6, ls="--", label=f"limit speed {1 / a_after:g}")
     ax.set_xlabel("t  [V/g]")
     ax.set_ylabel("$\\dot\\xi$ statistics  [V]")

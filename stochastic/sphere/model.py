@@ -9,7 +9,8 @@ import math
 
 import numpy as np
 
-from parachute_env.validate import finite_real, whole_number
+from parachute_env.results import Result
+from parachute_env.validate import finite_real, renamed, whole_number
 
 from ..beta import BetaLaw
 
@@ -104,7 +105,7 @@ def _flow(v0: np.ndarray, t: np.ndarray, a: float) -> tuple[np.ndarray, np.ndarr
 
 
 @dataclasses.dataclass(frozen=True)
-class ClosedForm:
+class ClosedForm(Result):
     """The falling sphere in closed form (broadcast shape of ``v0`` and ``t``).
 
     Attributes
@@ -125,7 +126,8 @@ class ClosedForm:
     dxidot_dv0: np.ndarray
 
 
-def closed_form(v0, t, a: float = 1.0) -> ClosedForm:
+@renamed(t="times")
+def closed_form(v0, times, a: float = 1.0) -> ClosedForm:
     """The paper's closed form of Sec. III: xi' = tanh(t + atanh xi'_0), J = cosh^2(t + atanh xi'_0) /
     cosh^2(atanh xi'_0) (a = 1), generalised to xi'' = 1 - (a xi')^2.
 
@@ -133,8 +135,8 @@ def closed_form(v0, t, a: float = 1.0) -> ClosedForm:
     ----------
     v0 : array_like
         Initial speed xi'_0 in units of V, 0 <= v0 < 1/a (below the limit speed, where atanh(a v0) is
-        finite). Broadcasts against ``t``.
-    t : array_like
+        finite). Broadcasts against ``times``.
+    times : array_like
         Times >= 0 in units of V/g.
     a : float
         Drag factor, > 0 (limit speed 1/a).
@@ -158,11 +160,11 @@ def closed_form(v0, t, a: float = 1.0) -> ClosedForm:
     """
     a = finite_real("a", a, positive=True)
     v0 = _array("v0", v0, min_value=0.0, max_value=1.0 / a, max_open=True)
-    t = _array("t", t, min_value=0.0)
+    t = _array("times", times, min_value=0.0)
     try:
         v0b, tb = np.broadcast_arrays(v0, t)
     except ValueError:
-        raise ValueError(f"v0 (shape {v0.shape}) and t (shape {t.shape}) must broadcast") from None
+        raise ValueError(f"v0 (shape {v0.shape}) and times (shape {t.shape}) must broadcast") from None
     return ClosedForm(*_flow(v0b, tb, a))
 
 
@@ -197,7 +199,7 @@ def _rk4(f, y: np.ndarray, h) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True)
-class AugmentedSolution:
+class AugmentedSolution(Result):
     """RK4 solution of the augmented system w = (xi, xi', J, delta) (Eq. 20 plus the tangent equation).
 
     Attributes
@@ -218,7 +220,8 @@ class AugmentedSolution:
     dxidot_dv0: np.ndarray
 
 
-def integrate_augmented(v0, t_eval, a: float = 1.0, dt: float = 1e-3) -> AugmentedSolution:
+@renamed(t_eval="times")
+def integrate_augmented(v0, times, *, a: float = 1.0, dt: float = 1e-3) -> AugmentedSolution:
     """Integrate the paper's augmented system (Eqs. 13, 16, 20) by classical RK4 for a batch of v0.
 
     w = (xi, xi', J, delta) with G = (xi', 1 - a^2 xi'^2, -J div F, (dF_2/d xi') delta),
@@ -230,7 +233,7 @@ def integrate_augmented(v0, t_eval, a: float = 1.0, dt: float = 1e-3) -> Augment
     ----------
     v0 : array_like, shape (N,) or scalar
         Initial speeds xi'_0 >= 0 in V (values above the limit speed 1/a decelerate towards it).
-    t_eval : array_like, shape (T,) or scalar
+    times : array_like, shape (T,) or scalar
         Non-decreasing output times >= 0, V/g. Each is hit exactly by the step grid.
     a : float
         Drag factor, > 0.
@@ -251,7 +254,7 @@ def integrate_augmented(v0, t_eval, a: float = 1.0, dt: float = 1e-3) -> Augment
     a = finite_real("a", a, positive=True)
     dt = finite_real("dt", dt, positive=True)
     v0 = np.atleast_1d(_array("v0", v0, min_value=0.0, ndim_max=1))
-    t_eval = _times("t_eval", t_eval)
+    t_eval = _times("times", times)
     a2 = a * a
 
     def rhs(w: np.ndarray) -> np.ndarray:
@@ -315,7 +318,7 @@ def switch_time(v0, z_q: float = Z_Q, a_before: float = 1.0) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True)
-class DragChange:
+class DragChange(Result):
     """Trajectories of the Fig. 3 sphere: a = a_before until xi = z_q, then a = a_after.
 
     Attributes
@@ -371,7 +374,8 @@ def _check_drag(z_q, a_before, a_after) -> tuple[float, float, float]:
             finite_real("a_after", a_after, positive=True))
 
 
-def drag_change(v0, t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0) -> DragChange:
+@renamed(t_eval="times")
+def drag_change(v0, times, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0) -> DragChange:
     """Closed-form trajectories of Fig. 3: xi'' = 1 - (a xi')^2, a = a_before until xi = z_q, then a_after.
 
     Each phase has the constant-a closed form (module docstring); the switch time t_q(v0) solves
@@ -381,7 +385,7 @@ def drag_change(v0, t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: fl
     ----------
     v0 : array_like, shape (N,) or scalar
         Initial speeds xi'_0 >= 0 (V); xi(0) = 0.
-    t_eval : array_like, shape (T,) or scalar
+    times : array_like, shape (T,) or scalar
         Times >= 0 (V/g), in any order.
     z_q : float
         Depth of the drag change (V^2/g), >= 0; paper 0.62.
@@ -401,13 +405,14 @@ def drag_change(v0, t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: fl
     """
     v0 = np.atleast_1d(_array("v0", v0, min_value=0.0, ndim_max=1))
     # a closed form needs no ordering of the output times (unlike the RK4 routines)
-    t_eval = np.atleast_1d(_array("t_eval", t_eval, min_value=0.0, ndim_max=1))
+    t_eval = np.atleast_1d(_array("times", times, min_value=0.0, ndim_max=1))
     z_q, a1, a2 = _check_drag(z_q, a_before, a_after)
     t_q, xi, sp, d = _drag_change(v0, t_eval, z_q, a1, a2)
     return DragChange(t_eval, v0, t_q, xi, sp, d)
 
 
-def drag_change_rk4(v0, t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0,
+@renamed(t_eval="times")
+def drag_change_rk4(v0, times, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0, *,
                     dt: float = 1e-3) -> DragChange:
     """RK4 cross-check of :func:`drag_change`, with the switch located inside the step.
 
@@ -417,7 +422,7 @@ def drag_change_rk4(v0, t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
 
     Parameters
     ----------
-    v0, t_eval, z_q, a_after, a_before
+    v0, times, z_q, a_after, a_before
         As :func:`drag_change`.
     dt : float
         Largest step, V/g, > 0.
@@ -428,7 +433,7 @@ def drag_change_rk4(v0, t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
         ``dxidot_dv0`` is None.
     """
     v0 = np.atleast_1d(_array("v0", v0, min_value=0.0, ndim_max=1))
-    t_eval = _times("t_eval", t_eval)
+    t_eval = _times("times", times)
     z_q, a1, a2 = _check_drag(z_q, a_before, a_after)
     dt = finite_real("dt", dt, positive=True)
 

@@ -11,7 +11,8 @@ from itertools import pairwise
 import numpy as np
 from scipy import special
 
-from parachute_env.validate import finite_real, generator, whole_number
+from parachute_env.results import Result
+from parachute_env.validate import finite_real, generator, renamed, whole_number
 
 from ..beta import BetaLaw
 from ..density import mc_total_variation_floor, total_variation
@@ -24,7 +25,7 @@ __all__ = ["SphereDensity", "density", "monte_carlo_speeds", "Distances", "densi
 # densities of xi'(t) (Eqs. 18-19)
 # --------------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
-class SphereDensity:
+class SphereDensity(Result):
     """Density of the speed xi' at each time, on the image of a xi'_0 grid.
 
     Attributes
@@ -65,13 +66,14 @@ def _v0_grid(law: BetaLaw, n: int) -> np.ndarray:
     return grid
 
 
-def density(t, law: BetaLaw = FIG2A_LAW, *, method: str = "liouville", integrator: str = "closed_form",
+@renamed(t="times")
+def density(times, law: BetaLaw = FIG2A_LAW, *, method: str = "liouville", integrator: str = "closed_form",
             n_points: int = 2001, a: float = 1.0, dt: float = 1e-3) -> SphereDensity:
     """P_n(xi', t) of Eqs. (18-19) for xi'_0 ~ ``law``, with constant drag factor a.
 
     Parameters
     ----------
-    t : array_like, shape (T,) or scalar
+    times : array_like, shape (T,) or scalar
         Non-decreasing times >= 0, V/g.
     law : BetaLaw
         Law of xi'_0 on [lo, hi] with lo >= 0 (:data:`FIG2A_LAW`, :data:`FIG2B_LAW`). The endpoint
@@ -98,7 +100,7 @@ def density(t, law: BetaLaw = FIG2A_LAW, *, method: str = "liouville", integrato
     >>> bool(np.allclose(d.density[0], 2.0)), bool(np.allclose(d.raw_mass, 1.0, atol=1e-4))
     (True, True)
     """
-    t = _times("t", t)
+    t = _times("times", times)
     law = _law("law", law)
     a = finite_real("a", a, positive=True)
     n_points = whole_number("n_points", n_points, 3)
@@ -118,18 +120,20 @@ def density(t, law: BetaLaw = FIG2A_LAW, *, method: str = "liouville", integrato
     return SphereDensity(t, v0, speed, raw / mass[:, None], mass, method)
 
 
-def monte_carlo_speeds(t, law: BetaLaw, n: int, rng: np.random.Generator | int, a: float = 1.0) -> np.ndarray:
-    """xi'(t) for n draws of xi'_0 ~ law (seeded), each from the closed form: shape (T, n)."""
-    t = _times("t", t)
+@renamed(t="times", n="n_samples", rng="seed")
+def monte_carlo_speeds(times, law: BetaLaw, n_samples: int, *, seed, a: float = 1.0) -> np.ndarray:
+    """xi'(t) at ``times`` for ``n_samples`` draws of xi'_0 ~ law from ``seed`` (an int, a
+    SeedSequence or a Generator), each from the closed form: shape (T, n_samples)."""
+    t = _times("times", times)
     law = _law("law", law)
     a = finite_real("a", a, positive=True)
-    n = whole_number("n", n)
-    v0 = law.sample(n, generator("rng", rng))
+    n = whole_number("n_samples", n_samples)
+    v0 = law.sample(n, generator("seed", seed))
     return _flow(v0[None, :], t[:, None], a)[1]
 
 
 @dataclasses.dataclass(frozen=True)
-class Distances:
+class Distances(Result):
     """Distances between a :class:`SphereDensity` and a sample, per time.
 
     Attributes
@@ -181,7 +185,7 @@ def density_distances(dens: SphereDensity, samples: np.ndarray, bins: int = 100)
 
 
 @dataclasses.dataclass(frozen=True)
-class FoldReport:
+class FoldReport(Result):
     """Where the map xi'_0 -> xi'(t) of Fig. 3 folds.
 
     Attributes
@@ -204,7 +208,8 @@ class FoldReport:
     folds: list
 
 
-def fold_points(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0,
+@renamed(t_eval="times")
+def fold_points(times, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0,
                 v0_range: tuple[float, float] = (0.0, 1.0), n_grid: int = 4001) -> FoldReport:
     """Detect where d xi'/d xi'_0 changes sign on a xi'_0 grid, at each time (Fig. 3a).
 
@@ -214,7 +219,7 @@ def fold_points(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float 
 
     Parameters
     ----------
-    t_eval : array_like, shape (T,)
+    times : array_like, shape (T,)
         Non-decreasing times >= 0, V/g.
     z_q, a_after, a_before
         As :func:`drag_change`.
@@ -223,7 +228,7 @@ def fold_points(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float 
     n_grid : int
         Grid points, >= 3.
     """
-    t_eval = _times("t_eval", t_eval)
+    t_eval = _times("times", times)
     z_q, a1, a2 = _check_drag(z_q, a_before, a_after)
     lo, hi = _range("v0_range", v0_range)
     n_grid = whole_number("n_grid", n_grid, 3)
@@ -255,9 +260,10 @@ def fold_points(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float 
     return FoldReport(t_eval, monotone, direction, folds)
 
 
-def is_monotone(t_eval, **kwargs) -> np.ndarray:
+@renamed(t_eval="times")
+def is_monotone(times, **kwargs) -> np.ndarray:
     """True at each time where xi'_0 -> xi'(t) of Fig. 3 is one-to-one (see :func:`fold_points`)."""
-    return fold_points(t_eval, **kwargs).monotone
+    return fold_points(times, **kwargs).monotone
 
 
 def _range(name: str, value) -> tuple[float, float]:
@@ -277,7 +283,7 @@ def _range(name: str, value) -> tuple[float, float]:
 # Fig. 3b: mean and standard deviation (Eq. 21)
 # --------------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
-class DragMoments:
+class DragMoments(Result):
     """Mean and standard deviation of xi'(t) under the drag change, xi'_0 uniform on v0_range.
 
     Attributes
@@ -293,11 +299,12 @@ class DragMoments:
     converged : ndarray of bool, shape (T,)
         Whether the estimate fell below ``tol`` before ``n_max``.
     mc_mean, mc_std : ndarray, shape (T,)
-        Monte Carlo estimates from ``n_mc`` seeded draws, V.
+        Monte Carlo estimates from ``n_samples`` seeded draws, V.
     mc_mean_ci, mc_std_ci : ndarray, shape (T, 2)
         Their ``confidence`` intervals (normal approximation; for the std the delta method with the
         sample fourth central moment).
-    n_mc : int
+    n_samples : int
+        (``n_mc`` is the same.)
     confidence : float
     """
 
@@ -312,13 +319,19 @@ class DragMoments:
     mc_std: np.ndarray
     mc_mean_ci: np.ndarray
     mc_std_ci: np.ndarray
-    n_mc: int
+    n_samples: int
     confidence: float
 
+    @property
+    def n_mc(self) -> int:
+        """``n_samples`` (the name before the one convention)."""
+        return self.n_samples
 
-def drag_change_moments(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0,
+
+@renamed(t_eval="times", n_mc="n_samples", rng="seed")
+def drag_change_moments(times, z_q: float = Z_Q, a_after: float = 2.0, a_before: float = 1.0,
                         v0_range: tuple[float, float] = (0.0, 1.0), *, tol: float = 1e-12, n_start: int = 8,
-                        n_max: int = 4096, n_mc: int = 200_000, rng: np.random.Generator | int = 0,
+                        n_max: int = 4096, n_samples: int = 200_000, seed=0,
                         confidence: float = 0.95) -> DragMoments:
     """Mean and std of xi'(t) for xi'_0 uniform on ``v0_range`` (Fig. 3b), by quadrature and Monte Carlo.
 
@@ -331,7 +344,7 @@ def drag_change_moments(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
 
     Parameters
     ----------
-    t_eval : array_like, shape (T,)
+    times : array_like, shape (T,)
         Non-decreasing times >= 0, V/g.
     z_q, a_after, a_before
         As :func:`drag_change`.
@@ -341,9 +354,9 @@ def drag_change_moments(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
         Absolute convergence tolerance on mean and std, V, > 0.
     n_start, n_max : int
         First and largest Gauss-Legendre node counts per piece.
-    n_mc : int
+    n_samples : int
         Monte Carlo draws, >= 2.
-    rng : numpy.random.Generator, numpy.random.SeedSequence or int >= 0
+    seed : int >= 0, numpy.random.SeedSequence or numpy.random.Generator
         The seeded generator (or its seed) for the Monte Carlo draws
         (:func:`parachute_env.validate.generator`).
     confidence : float
@@ -353,14 +366,14 @@ def drag_change_moments(t_eval, z_q: float = Z_Q, a_after: float = 2.0, a_before
     -------
     DragMoments
     """
-    t_eval = _times("t_eval", t_eval)
+    t_eval = _times("times", times)
     z_q, a1, a2 = _check_drag(z_q, a_before, a_after)
     lo, hi = _range("v0_range", v0_range)
     tol = finite_real("tol", tol, positive=True)
     n_start = whole_number("n_start", n_start)
     n_max = whole_number("n_max", n_max, n_start)
-    n_mc = whole_number("n_mc", n_mc, 2)
-    rng = generator("rng", rng)
+    n_mc = whole_number("n_samples", n_samples, 2)
+    rng = generator("seed", seed)
     confidence = finite_real("confidence", confidence)
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must lie in (0, 1), got {confidence}")
