@@ -19,6 +19,7 @@ import numpy as np
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
 from parachute_env.envs.task import SUCCESS_RADIUS
 from parachute_env.guidance import GuidanceController
+from parachute_env.results import Result
 from parachute_env.validate import whole_number
 
 __all__ = ["Evaluation", "evaluate", "zero_policy", "calibrated_controller"]
@@ -29,10 +30,10 @@ def zero_policy(obs: np.ndarray) -> np.ndarray:
     return np.zeros((np.shape(obs)[0], 2), dtype=np.float32)
 
 
-@dataclasses.dataclass
-class Evaluation:
+@dataclasses.dataclass(frozen=True)
+class Evaluation(Result):
     """Per-episode results (``miss`` (N,), ``offset`` (N, 2) landing point minus target,
-    ``reason`` (N,), ``effort`` (N,)) and their statistics (:meth:`summary`). Failed episodes
+    ``reason`` (N,), ``effort`` (N,)) and their statistics (:meth:`to_dict`, also :meth:`summary`). Failed episodes
     (any end but "landed") count in ``failure_rate`` and are left out of the miss statistics."""
 
     miss: np.ndarray
@@ -63,7 +64,8 @@ class Evaluation:
                          "failure_rate": float(np.mean(~self.landed[sel])) if sel.any() else float("nan")})
         return rows
 
-    def summary(self) -> dict:
+    def to_dict(self) -> dict:
+        """The miss statistics, JSON-ready (plain floats; not the per-episode arrays)."""
         m = self.miss[self.landed]
         stats = {
             "episodes": int(self.miss.size),
@@ -85,6 +87,10 @@ class Evaluation:
         stats["cep50_fraction_of_reach"] = stats["cep50"] / self.reach
         stats["cep90_fraction_of_reach"] = stats["cep90"] / self.reach
         return stats
+
+    def summary(self) -> dict:
+        """:meth:`to_dict` (the name the scripts use)."""
+        return self.to_dict()
 
 
 def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, seed: int = 0,

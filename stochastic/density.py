@@ -32,7 +32,8 @@ import numpy as np
 from parachute_env import GlideParams, check_params
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import cross_levels
-from parachute_env.validate import whole_number
+from parachute_env.results import Result
+from parachute_env.validate import generator, renamed, whole_number
 
 from .beta import BetaLaw
 from .flow import liouville_map
@@ -64,31 +65,31 @@ def start_height(law: BetaLaw, params) -> float:
     return float(initial_state(np.array([np.clip(0.0, law.lo, law.hi)]), params)[0, 5])
 
 
-def check_levels(z_levels, z_start: float, z_ground: float) -> np.ndarray:
-    lv = np.atleast_1d(np.asarray(z_levels, dtype=float))
+def check_levels(levels, z_start: float, z_ground: float) -> np.ndarray:
+    lv = np.atleast_1d(np.asarray(levels, dtype=float))
     if lv.ndim != 1 or lv.size == 0 or not np.all(np.isfinite(lv)):
-        raise ValueError(f"z_levels must be a non-empty 1-D array of finite values, got {z_levels!r}")
+        raise ValueError(f"levels must be a non-empty 1-D array of finite values, got {levels!r}")
     if np.any(np.diff(lv) <= 0):
-        raise ValueError("z_levels must be strictly increasing (z1 grows downward)")
+        raise ValueError("levels must be strictly increasing (z1 grows downward)")
     if lv[0] <= z_start:
-        raise ValueError(f"z_levels must lie below the start (z1 > {z_start:.4f}); {lv[0]} is above it")
+        raise ValueError(f"levels must lie below the start (z1 > {z_start:.4f}); {lv[0]} is above it")
     if lv[-1] > z_ground:
-        raise ValueError(f"z_levels must not lie below the ground z1 = {z_ground}; got {lv[-1]}")
+        raise ValueError(f"levels must not lie below the ground z1 = {z_ground}; got {lv[-1]}")
     return lv
 
 
-def law_and_levels(z_levels, theta0_range, a, b, params, z_ground: float) -> tuple[GlideParams, BetaLaw, np.ndarray]:
+def law_and_levels(levels, theta0_range, a, b, params, z_ground: float) -> tuple[GlideParams, BetaLaw, np.ndarray]:
     """The checks every analysis of theta at levels begins with: the model parameters
     (:func:`parachute_env.check_params`), the beta law of theta0 (:func:`make_law`) and the levels,
     strictly increasing between the law's lowest start (:func:`start_height`) and ``z_ground``
     (:func:`check_levels`)."""
     params = check_params(params)
     law = make_law(theta0_range, a, b)
-    return params, law, check_levels(z_levels, start_height(law, params), z_ground)
+    return params, law, check_levels(levels, start_height(law, params), z_ground)
 
 
-@dataclasses.dataclass
-class ThetaDensity:
+@dataclasses.dataclass(frozen=True)
+class ThetaDensity(Result):
     """Density of theta at each level: bins ``edges[k]`` (n+1,), probabilities ``mass[k]`` (n,),
     ``theta[k]`` the bin centres and ``density[k]`` = mass / width (radians^-1).
 
@@ -176,15 +177,16 @@ def _check_edges(k: int, e) -> np.ndarray:
     return e
 
 
-def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = None, wind=None,
-                  method: str = "exact", *, n_theta0: int = 801, n_samples: int = 1_000_000, seed: int = 0,
+@renamed(z_levels="levels")
+def theta_density(levels, theta0_range, a, b, params: GlideParams | None = None, wind=None,
+                  method: str = "exact", *, n_theta0: int = 801, n_samples: int = 1_000_000, seed=0,
                   n_bins: int = 80, edges=None, dt: float = 0.05, z_ground: float = 60.0,
                   rollouts=None, rollout_pdf=None) -> ThetaDensity:
     """Density of theta at each altitude level z1 for theta0 ~ the paper's beta law on theta0_range.
 
     Parameters
     ----------
-    z_levels : array_like (K,)
+    levels : array_like (K,)
         Increasing levels z1 (nondimensional, z1 down) between the start and ``z_ground``.
     theta0_range : (lo, hi)
         Interval of theta0 in radians.
@@ -194,7 +196,7 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     n_theta0 : int
         theta0 samples of the deterministic methods (exact: the map and its tangent; liouville:
         the paper's "finite number of initial values").
-    n_samples, seed : Monte Carlo draws, through ``numpy.random.default_rng(seed)``.
+    n_samples, seed : Monte Carlo draws from ``seed`` (an int, a SeedSequence or a Generator).
     edges : list of K arrays, optional
         Bin edges per level (default: ``n_bins`` bins spanning the values at that level), so that
         several methods can be compared on the same bins.
@@ -209,7 +211,7 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    params, law, levels = law_and_levels(z_levels, theta0_range, a, b, params, z_ground)
+    params, law, levels = law_and_levels(levels, theta0_range, a, b, params, z_ground)
     K = levels.size
     for name, v in (("n_theta0", n_theta0), ("n_samples", n_samples), ("n_bins", n_bins)):
         whole_number(name, v, 2)
@@ -240,8 +242,7 @@ def theta_density(z_levels, theta0_range, a, b, params: GlideParams | None = Non
 
     if method == "monte_carlo":
         if rollouts is None:
-            rng = np.random.default_rng(seed)
-            th0 = law.sample(int(n_samples), rng)
+            th0 = law.sample(int(n_samples), generator("seed", seed))
             cr = cross_levels(initial_state(th0, params), levels, params, wind, dt=dt, fields=(THETA,))
             thz = cr.x[..., 0]
             n_failed = cr.n_failed

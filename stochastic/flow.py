@@ -19,6 +19,7 @@ import dataclasses
 import numpy as np
 
 from parachute_env import GlideParams, check_params
+from parachute_env.results import Result
 from parachute_env.dynamics import N_STATES, THETA, Z1, evaluate_wind, initial_state, rhs
 from parachute_env.simulate import (DEFAULT_DIVERGENCE_LIMIT, DEFAULT_THETA_LIMIT, LevelCrossings, check_levels,
                                     cross_levels_field, default_max_time, model_field)
@@ -29,7 +30,7 @@ _H = 1e-20  # complex-step size: no subtraction, so any tiny h is exact to round
 
 
 @dataclasses.dataclass(frozen=True)
-class LevelMap:
+class LevelMap(Result):
     """theta at the crossing of each level for each theta0, with a Jacobian.
 
     theta0 (M,); levels (K,); theta (M, K); jac (M, K): d theta / d theta0 along the level

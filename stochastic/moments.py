@@ -65,7 +65,8 @@ from scipy.stats import qmc
 from parachute_env import GlideParams
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
-from parachute_env.validate import finite_real, generator, whole_number
+from parachute_env.results import Result
+from parachute_env.validate import finite_real, generator, renamed, whole_number
 
 from .beta import BetaLaw
 from .density import law_and_levels
@@ -75,8 +76,8 @@ __all__ = ["ThetaMoments", "theta_moments", "moments_from_rollouts", "METHODS"]
 METHODS = ("quadrature", "sobol", "monte_carlo")
 
 
-@dataclasses.dataclass
-class ThetaMoments:
+@dataclasses.dataclass(frozen=True)
+class ThetaMoments(Result):
     """levels (K,), mean (K,), std (K,) of theta [rad] over the parachutes that reach each level.
 
     error [rad]: estimated error of the returned values, max over levels of |error of the mean| and
@@ -278,7 +279,8 @@ def _sobol(law, theta_at, levels, n: int, replicates: int, rng):
                         std_ci=np.stack([std - half_s, std + half_s], -1), failed_fraction=failed / n)
 
 
-def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = None, wind=None,
+@renamed(z_levels="levels")
+def theta_moments(levels, theta0_range, a, b, params: GlideParams | None = None, wind=None,
                   method: str = "quadrature", *, tol: float = 1e-5, max_nodes: int = 16,
                   max_points: int = 16384, n_samples: int | None = None, replicates: int = 8, seed=0,
                   dt: float = 0.05, z_ground: float = 60.0,
@@ -311,7 +313,7 @@ def theta_moments(z_levels, theta0_range, a, b, params: GlideParams | None = Non
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    params, law, levels = law_and_levels(z_levels, theta0_range, a, b, params, z_ground)
+    params, law, levels = law_and_levels(levels, theta0_range, a, b, params, z_ground)
     tol = finite_real("tol", tol, positive=True)
 
     def theta_at(x):

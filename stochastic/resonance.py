@@ -16,6 +16,7 @@ from parachute_env import GlideParams
 from parachute_env.dynamics import THETA, initial_state
 from parachute_env.simulate import cross_levels, descend
 from parachute_env.stability import longitudinal_eigenvalues
+from parachute_env.results import Result
 from parachute_env.wind import AltitudePeriodicWind
 
 from .density import law_and_levels
@@ -23,8 +24,8 @@ from .density import law_and_levels
 __all__ = ["WindSweep", "wind_sweep"]
 
 
-@dataclasses.dataclass
-class WindSweep:
+@dataclasses.dataclass(frozen=True)
+class WindSweep(Result):
     """omega (M,); response_mean (M,): max |mean theta| over the levels near the ground [rad];
     response_std (M,): max std of theta there; descent_rate (M,): dz1/dt of the steady glide in each
     wind; forcing (M,) = omega * descent_rate; characteristic (2,): the imaginary parts of the

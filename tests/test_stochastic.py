@@ -159,17 +159,17 @@ def test_beta_law():
     ({"theta0_range": (0.2, 0.1)}, "theta0_range must be increasing"),
     ({"theta0_range": (0.1, 0.1)}, "theta0_range must be increasing"),
     ({"theta0_range": (0.0, np.nan)}, "theta0_range must hold two finite numbers"),
-    ({"z_levels": [0.01]}, "must lie below the start"),
+    ({"levels": [0.01]}, "must lie below the start"),
     # Eq. 22 starts at z1 = e cos(theta0): highest at theta0 = 0, inside an interval around 0, so a
     # level between e cos(0.2) = 0.0891 and e = 0.0909 lies above some starts.
-    ({"z_levels": [0.09, 10.0], "theta0_range": (-0.2, 0.2)}, "must lie below the start"),
-    ({"z_levels": [10.0, 70.0]}, "must not lie below the ground"),
-    ({"z_levels": [10.0, 5.0]}, "strictly increasing"),
-    ({"z_levels": [np.inf]}, "finite"),
+    ({"levels": [0.09, 10.0], "theta0_range": (-0.2, 0.2)}, "must lie below the start"),
+    ({"levels": [10.0, 70.0]}, "must not lie below the ground"),
+    ({"levels": [10.0, 5.0]}, "strictly increasing"),
+    ({"levels": [np.inf]}, "finite"),
     ({"method": "kde"}, "method must be one of"),
 ])
 def test_bad_input_names_the_argument(kwargs, match):
-    args = {"z_levels": [10.0], "theta0_range": SMALL, "a": 2, "b": 2}
+    args = {"levels": [10.0], "theta0_range": SMALL, "a": 2, "b": 2}
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         theta_density(**args)

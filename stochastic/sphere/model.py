@@ -221,7 +221,7 @@ class AugmentedSolution(Result):
 
 
 @renamed(t_eval="times")
-def integrate_augmented(v0, times, *, a: float = 1.0, dt: float = 1e-3) -> AugmentedSolution:
+def integrate_augmented(v0, times, a: float = 1.0, *, dt: float = 1e-3) -> AugmentedSolution:
     """Integrate the paper's augmented system (Eqs. 13, 16, 20) by classical RK4 for a batch of v0.
 
     w = (xi, xi', J, delta) with G = (xi', 1 - a^2 xi'^2, -J div F, (dF_2/d xi') delta),
