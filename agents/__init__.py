@@ -11,3 +11,14 @@
 * :mod:`agents.evaluation`: landing-miss statistics on seeded episodes, and the guidance calibrated on them;
 * :mod:`agents.stats`: interquartile mean and bootstrap interval over training runs.
 """
+
+import importlib as _importlib
+
+#: The submodules (imported on first use: ``agents.training`` loads Stable-Baselines3 and torch).
+__all__ = ["heuristic", "wind_id", "planner", "wrappers", "training", "vec_adapter", "evaluation", "stats", "distill"]
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        return _importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

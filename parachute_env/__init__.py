@@ -22,7 +22,10 @@ if "NUMBA_THREADING_LAYER" not in _os.environ and _numba.config.THREADING_LAYER 
 
 from .params import GlideParams, check_params  # noqa: E402
 
-__all__ = ["GlideParams", "check_params", "register_envs", "ENV_IDS", "MAX_EPISODE_STEPS", "envs"]
+__all__ = ["GlideParams", "check_params", "register_envs", "ENV_IDS", "MAX_EPISODE_STEPS",
+           # the modules: the model, its winds, the integrators, stability, the guidance baseline, the
+           # environments, the result convention and the argument checks
+           "dynamics", "params", "wind", "simulate", "stability", "guidance", "envs", "results", "validate"]
 __version__ = "0.1.0"
 
 #: The registered ids: the paper's task and its presets (parachute_env.envs.presets.PRESETS).
@@ -55,3 +58,4 @@ def register_envs() -> None:
 register_envs()
 
 from . import envs  # noqa: E402  (parachute_env.envs without an explicit import)
+from . import dynamics, guidance, params, results, simulate, stability, validate, wind  # noqa: E402,F401

@@ -1,6 +1,8 @@
 """The checks behind every numeric argument of the packages (parachute_env, stochastic, agents,
 scripts): a real, finite number, a whole number, or an array of finite real numbers, else a
-ValueError naming the argument (and, for an array, the first entry at fault).
+ValueError naming the argument (and, for an array, the first entry at fault); :func:`generator`,
+the one reading of a ``seed`` (an int, a SeedSequence or a Generator); :func:`renamed`, the
+deprecated old keyword names.
 
 >>> finite_real("dt", 0.05, positive=True)
 0.05
@@ -23,6 +25,8 @@ import math
 import warnings
 
 import numpy as np
+
+__all__ = ["finite_real", "whole_number", "finite_array", "generator", "renamed"]
 
 
 def finite_real(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
