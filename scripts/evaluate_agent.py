@@ -51,7 +51,7 @@ def plot(evals: dict, path: pathlib.Path) -> None:
 
     fig, axes = plt.subplots(1, len(evals), figsize=(5 * len(evals), 4.6))
     for ax, (name, ev) in zip(np.atleast_1d(axes), evals.items()):
-        s = ev.summary()
+        s = ev.to_dict()
         ax.plot(ev.offset[ev.landed, 0], ev.offset[ev.landed, 1], ".", ms=4)
         ax.plot(0, 0, "r+", ms=14, mew=2)
         t = np.linspace(0, 2 * np.pi, 200)
@@ -146,7 +146,7 @@ def main(argv=None) -> dict:
             evals["planner_wind_id"] = evaluate(planner_id, **run)
     if policy is not None:
         evals["policy"] = evaluate(policy, **run)
-    out = {name: ev.summary() for name, ev in evals.items()}
+    out = {name: ev.to_dict() for name, ev in evals.items()}
     if planner is not None:
         out["planner"]["planner_rollouts_per_decision"] = planner.compute_per_decision()
         if "planner_wind_id" in out:

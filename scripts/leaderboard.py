@@ -92,7 +92,7 @@ def main(argv=None) -> dict:
                 continue
             per_run = []
             for folder in folders:
-                s = evaluate(load_policy(folder, env_id=env_id), args.episodes, args.seed, env_id=env_id).summary()
+                s = evaluate(load_policy(folder, env_id=env_id), args.episodes, args.seed, env_id=env_id).to_dict()
                 per_run.append({"run": folder.name, **{k: s[k] for k in ("median_miss", "cep90", "success_rate",
                                                                            "failure_rate", "control_effort")}})
             med = iqm_ci([r["median_miss"] for r in per_run])

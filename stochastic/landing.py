@@ -219,7 +219,8 @@ def _hist_quantile(r_sorted: np.ndarray, cum: np.ndarray, n: int, q: float) -> f
     return math.inf if math.isinf(hi) else lo + frac * (hi - lo)
 
 
-def _histogram_statistics(hist: np.ndarray, x_edges, y_edges, sums: np.ndarray, origin, n_failed: int) -> LandingStatistics:
+def _histogram_statistics(hist: np.ndarray, x_edges, y_edges, sums: np.ndarray, origin,
+                          n_failed: int) -> LandingStatistics:
     n = int(sums[0])
     if n < 3:
         return _nan_statistics(n, n_failed, "histogram")

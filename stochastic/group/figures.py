@@ -109,4 +109,3 @@ def plot_fig8c(result: GroupDropResult):
                   fontsize=9)
     ax2.legend(fontsize=7)
     return fig
-

@@ -139,8 +139,8 @@ def _resolve(drop) -> GroupDrop:
     if drop is None:
         return GroupDrop()
     if not isinstance(drop, GroupDrop):
-        hint = ("; the seed is the keyword seed=" if isinstance(drop, (int, np.random.Generator, np.random.SeedSequence))
-                else "")
+        seedlike = isinstance(drop, (int, np.random.Generator, np.random.SeedSequence))
+        hint = "; the seed is the keyword seed=" if seedlike else ""
         raise ValueError(f"drop must be a GroupDrop, got {type(drop).__name__}{hint}")  # noqa: TRY004 (bad input is a ValueError)
     return drop
 
@@ -193,7 +193,6 @@ class LandingJacobian(Outcomes):
     status: np.ndarray
 
 
-
 def landing_jacobian(y0, z0, drop: GroupDrop | None = None, wind=None) -> LandingJacobian:
     """Exact 2-D Jacobian of the discrete landing map at drop points (y0, z0) (arrays of one shape, or
     scalars), by complex step in y1(0) and in z1(0) (2N trajectories on the numpy path).
@@ -221,5 +220,3 @@ def _drop_points(drop: GroupDrop, y0, z0) -> tuple[np.ndarray, np.ndarray]:
     if np.any(z0 + drop.payload_offset >= drop.z_ground):
         raise ValueError(f"z0 must put every payload above the ground z_ground = {drop.z_ground}")
     return y0.ravel(), z0.ravel()
-
-

@@ -387,9 +387,6 @@ def ground_density_mc(n_samples: int, drop: GroupDrop | None = None, wind=None, 
                             probability=prob)
 
 
-
-
-
 # --- the whole analysis ------------------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
@@ -520,5 +517,3 @@ def group_drop(drop: GroupDrop | None = None, wind=GROUP_WIND, *, seed, n_sample
     calm = _case("calm air (Fig. 8b)", drop, None, n_samples, rng, n_y, n_z, n_x_bins)
     windy = _case("shear wind (Fig. 8c)", drop, wind, n_samples, rng, n_y, n_z, n_x_bins)
     return GroupDropResult(drop=drop, calm=calm, windy=windy)
-
-

@@ -286,4 +286,3 @@ def plot_fig3b(times=None, z_q: float = Z_Q, a_after: float = 2.0, **kwargs) -> 
                  "of $\\dot\\xi$ ($P_0 = 1$ on [0, 1])", fontsize=9)
     ax.legend(fontsize=7)
     return fig, mom
-

@@ -28,7 +28,6 @@ FIG3_LAW = BetaLaw(0.0, 0.0, 0.0, 1.0)
 Z_Q = 0.62
 
 
-
 # --------------------------------------------------------------------------------------------
 # input checks: every public function raises ValueError naming the offending argument (numbers:
 # parachute_env.validate's finite_real and whole_number, seeds: its generator; below, the checks of
@@ -70,7 +69,6 @@ def _law(name: str, law) -> BetaLaw:
         # xi'' = 1 - a^2 xi'^2 models drag on a DOWNWARD motion only (drag ~ -xi'|xi'|).
         raise ValueError(f"{name} must lie in xi'_0 >= 0 (downward motion), got lo = {law.lo}")
     return law
-
 
 
 # --------------------------------------------------------------------------------------------
@@ -166,7 +164,6 @@ def closed_form(v0, times, a: float = 1.0) -> ClosedForm:
     except ValueError:
         raise ValueError(f"v0 (shape {v0.shape}) and times (shape {t.shape}) must broadcast") from None
     return ClosedForm(*_flow(v0b, tb, a))
-
 
 
 # --------------------------------------------------------------------------------------------
@@ -274,7 +271,6 @@ def integrate_augmented(v0, times, a: float = 1.0, *, dt: float = 1e-3) -> Augme
             out[k_out] = w
             k_out += 1
     return AugmentedSolution(t_eval, v0, out[:, 0], out[:, 1], out[:, 2], out[:, 3])
-
 
 
 # --------------------------------------------------------------------------------------------
@@ -472,5 +468,3 @@ def drag_change_rk4(v0, times, z_q: float = Z_Q, a_after: float = 2.0, a_before:
             out[k_out] = y
             k_out += 1
     return DragChange(t_eval, v0, t_q, out[:, 0], out[:, 1], None)
-
-

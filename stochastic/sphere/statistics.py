@@ -183,7 +183,6 @@ def density_distances(dens: SphereDensity, samples: np.ndarray, bins: int = 100)
     return Distances(tv, ks, noise)
 
 
-
 @dataclasses.dataclass(frozen=True)
 class FoldReport(Result):
     """Where the map xi'_0 -> xi'(t) of Fig. 3 folds.
@@ -275,8 +274,6 @@ def _range(name: str, value) -> tuple[float, float]:
     if not lo < hi:
         raise ValueError(f"{name} must have lo < hi, got ({lo}, {hi})")
     return lo, hi
-
-
 
 
 # --------------------------------------------------------------------------------------------
@@ -429,5 +426,3 @@ def drag_change_moments(times, z_q: float = Z_Q, a_after: float = 2.0, a_before:
     return DragMoments(t_eval, mean, std, mean_err, std_err, n_nodes, converged, mc_mean, mc_std,
                        np.stack([mc_mean - z * se_mean, mc_mean + z * se_mean], axis=1),
                        np.stack([mc_std - z * se_std, mc_std + z * se_std], axis=1), n_mc, confidence)
-
-
