@@ -52,7 +52,7 @@ import numpy as np
 
 from parachute_env.dynamics import Z1
 from parachute_env.envs.task import LANDED, WIND_OBS_CLIP, GlideTask, make_config, task_differences
-from parachute_env.validate import finite_real, whole_number
+from parachute_env.validate import finite_real, generator, whole_number
 from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 
 from .heuristic import GuidanceController
@@ -90,8 +90,8 @@ class Planner:
         Largest aim offset per axis (L).
     failure_cost : float
         Added to the miss of a rollout that ends without landing (L).
-    seed : int
-        Seed of the planner's own sampling generator (numpy.random.default_rng).
+    seed : int >= 0, numpy.random.SeedSequence or numpy.random.Generator
+        Seed of the planner's own sampling generator (:func:`parachute_env.validate.generator`).
     wind : {"true", "identified"}
         Plan in the episode's true wind (the yardstick) or in the wind identified from the
         observations (see the module).
@@ -119,8 +119,7 @@ class Planner:
             raise ValueError(f"elite must be a fraction in (0, 1], got {elite}")
         self.max_offset = finite_real("max_offset", max_offset, positive=True)
         self.failure_cost = finite_real("failure_cost", failure_cost, nonneg=True)
-        whole_number("seed", seed, 0)
-        self.rng = np.random.default_rng(int(seed))
+        self.rng = generator("seed", seed)
         if wind not in WIND_MODES:
             raise ValueError(f"wind must be one of {WIND_MODES}, got {wind!r}")
         self.wind = wind

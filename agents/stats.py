@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats as _st
 
-from parachute_env.validate import finite_real, whole_number
+from parachute_env.validate import finite_real, generator, whole_number
 
 __all__ = ["iqm", "iqm_ci"]
 
@@ -39,15 +39,15 @@ def iqm(values) -> float:
     return float(_st.trim_mean(_runs(values), 0.25))
 
 
-def iqm_ci(values, *, level: float = 0.95, reps: int = 10_000, seed: int = 0) -> tuple[float, float, float]:
+def iqm_ci(values, *, level: float = 0.95, reps: int = 10_000, seed=0) -> tuple[float, float, float]:
     """(IQM, low, high): the IQM and its percentile-bootstrap confidence interval over the runs,
-    resampled ``reps`` times with ``numpy.random.default_rng(seed)``."""
+    resampled ``reps`` times from ``seed`` (an int, a SeedSequence or a Generator)."""
     x = _runs(values)
     level = finite_real("level", level, positive=True)
     if level >= 1.0:
         raise ValueError(f"level must be below 1, got {level}")
     reps = whole_number("reps", reps, 1)
-    rng = np.random.default_rng(whole_number("seed", seed, 0))
+    rng = generator("seed", seed)
     boot = _st.trim_mean(x[rng.integers(0, x.size, size=(reps, x.size))], 0.25, axis=1)
     lo, hi = np.quantile(boot, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
     return iqm(x), float(lo), float(hi)

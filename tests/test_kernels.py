@@ -103,7 +103,7 @@ def test_advance_keeps_per_trajectory_times_and_controls():
     out = [advance(x0, t0, params, wind, n_steps=200, control=control, backend=b) for b in ("numba", "numpy")]
     for u, v in zip(out[0], out[1]):
         np.testing.assert_allclose(u, v, rtol=0, atol=1e-12)
-    assert np.all(out[0][2] == Status.RUNNING)
+    assert np.all(out[0].status == Status.RUNNING)
 
 
 def test_integrate_blocks_with_a_diverging_lane(params):

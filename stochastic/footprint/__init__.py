@@ -4,7 +4,7 @@
 (:class:`FootprintInputs`: theta0, the drop offset, the altitude-periodic wind's mean, amplitude,
 Omega_z and phase, C_Nalpha), flies each with :func:`parachute_env.simulate.descend` and returns the
 landing points, every sample's outcome and the footprint statistics (mean, covariance, CEP50/90,
-1-2-3 sigma ellipses, from :func:`stochastic.group.landing_statistics`).
+1-2-3 sigma ellipses, from :func:`stochastic.landing.landing_statistics`).
 
 Chunks and seeds
 ----------------
