@@ -10,7 +10,8 @@ Chunks and seeds
 ----------------
 The ensemble is cut into ``ceil(n_samples / chunk_size)`` chunks of ``chunk_size`` samples (the
 last one shorter). Chunk ``i`` draws all its inputs from ``np.random.default_rng(children[i])`` with
-``children = np.random.SeedSequence(seed).spawn(n_chunks)``, in the field order of
+``children = np.random.SeedSequence(seed).spawn(n_chunks)`` (a ``numpy.random.Generator`` as
+``seed``: the root SeedSequence is drawn from it), in the field order of
 :class:`FootprintInputs` (theta0, x0, y0, wind_mean, wind_amplitude, wind_omega, wind_phase, CNalpha;
 each non-fixed input draws its ``size`` values in one call; a :class:`Fixed` input draws nothing).
 A chunk is a pure function of (index, size, seed child, inputs), so the result is bit-identical

@@ -255,9 +255,9 @@ def _check_seed(seed) -> np.random.SeedSequence:
         return np.random.SeedSequence(seed.entropy, spawn_key=tuple(seed.spawn_key) + (2**32 - 1,),
                                       pool_size=seed.pool_size)
     if isinstance(seed, np.random.Generator):
-        # A child of the generator's own seed tree (Generator.spawn advances it: a second call with
-        # the same generator gives another, independent ensemble, as drawing from it would).
-        return seed.spawn(1)[0].bit_generator.seed_seq
+        # The root is drawn from the generator (128 bits of entropy), so its stream advances: a
+        # second call with the same generator gives another, independent ensemble.
+        return np.random.SeedSequence(seed.integers(0, 2**32, size=4, dtype=np.uint32).tolist())
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, a numpy.random.SeedSequence or a numpy.random.Generator, "
                          f"got {seed!r}")
@@ -347,8 +347,8 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
     ----------
     n_samples : int >= 1
     seed : int >= 0, numpy.random.SeedSequence or numpy.random.Generator
-        Root of the seed tree; required (a run must be reproducible). A Generator gives the tree of
-        a child it spawns (so it advances, and its ensembles differ call to call).
+        Root of the seed tree; required (a run must be reproducible). From a Generator the root is
+        drawn (so it advances, and its ensembles differ call to call).
     client : dask.distributed.Client, optional
         Run one task per chunk on its workers (which must import this package). Default: a loop over
         the chunks in this process.
