@@ -17,8 +17,13 @@ Bagnell, 2011):
 
 1. iteration 0: the planner flies ``episodes`` episodes; every control step gives a sample (the
    policy's observation, the planner's current offset / scale);
-2. fit the policy network (an SB3 PPO ``MlpPolicy``: its Gaussian mean, by mean squared error, on
-   all samples so far; the observation normalisation is fixed from iteration 0's samples);
+2. fit the policy network (an SB3 PPO ``MlpPolicy``: its Gaussian mean, by a Huber loss on all
+   samples so far; the observation normalisation is fixed from iteration 0's samples). The loss is
+   on the aim offset's error (``loss="offset"``), or on the landing error it causes
+   (``loss="landing"``): the planner then also measures, at every sample, how the landing moves
+   with the offset (:meth:`agents.planner.Planner.sensitivity`), and an offset error along a
+   direction that does not move the landing (the guidance saturated at the edge of the reach)
+   costs little;
 3. iterations 1, 2, ...: the *policy* flies (the planner with probability ``beta`` per episode,
    halved each iteration), the planner labels every state the policy visits; aggregate; refit.
 
@@ -41,7 +46,10 @@ import numpy as np
 import parachute_env  # noqa: F401  (registers the ids)
 from parachute_env.validate import finite_real, whole_number
 
-__all__ = ["DistillConfig", "collect", "fit", "distill"]
+__all__ = ["DistillConfig", "LOSSES", "collect", "fit", "distill"]
+
+#: What the student's fit penalises (:func:`fit`).
+LOSSES = ("offset", "landing")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +66,9 @@ class DistillConfig:
     batch_size: int = 1024
     learning_rate: float = 1e-3
     huber_delta: float = 0.25  # L: the fit's loss is quadratic below, linear above
+    loss: str = "offset"  # "offset": the error of the aim offset; "landing": of the landing it causes
+    sensitivity_delta: float = 0.2  # L: finite-difference step of the landing's Jacobian (loss="landing")
+    offset_weight: float = 0.1  # loss="landing": weight of the offset error beside the landing's
     log_std_init: float = -4.0  # of the saved Gaussian (exploration of a later fine-tuning only)
     workers: int = 2
     planner: tuple = ()  # (name, value) pairs passed to the teacher Planner
@@ -71,6 +82,10 @@ class DistillConfig:
         whole_number("episodes", self.episodes, 1)
         whole_number("fit_steps", self.fit_steps, 1)
         finite_real("huber_delta", self.huber_delta, positive=True)
+        if self.loss not in LOSSES:
+            raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
+        finite_real("sensitivity_delta", self.sensitivity_delta, positive=True)
+        finite_real("offset_weight", self.offset_weight, nonneg=True)
         whole_number("batch_size", self.batch_size, 1)
         whole_number("workers", self.workers, 1)
         finite_real("learning_rate", self.learning_rate, positive=True)
@@ -87,13 +102,15 @@ def _task_config() -> dict:
 
 
 def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, beta: float,
-            planner_kwargs: dict | None = None) -> dict:
+            planner_kwargs: dict | None = None, sensitivity_delta: float | None = None) -> dict:
     """Fly ``episodes`` episodes (sub-env i from ``seed + i``), each by the planner (probability
     ``beta``, drawn from ``seed``) or by ``student`` (a policy folder, or None: the planner flies
     all), the planner labelling every control step. Returns the samples ``obs`` (the policy's
     observations, wind columns included), ``label`` (the planner's offset / scale, clipped to
     [-1, 1]), ``episode`` (its seed) and ``step`` (control step) of each sample, and per episode
-    ``miss``, ``reason``, ``teacher`` (who flew it)."""
+    ``miss``, ``reason``, ``teacher`` (who flew it). With ``sensitivity_delta`` (L), also ``jac``:
+    the landing's Jacobian with respect to the offset at every sample
+    (:meth:`agents.planner.Planner.sensitivity`, L per L; NaN where a probe failed)."""
     from .planner import Planner
     from .training import load_policy
 
@@ -108,9 +125,9 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
     done = np.zeros(n, dtype=bool)
     miss = np.full(n, np.nan)
     reason = np.full(n, None, dtype=object)
-    xs, ys, es, ks = [], [], [], []
+    xs, ys, es, ks, js = [], [], [], [], []
     for k in range(envs.unwrapped.max_episode_steps + 1):
-        u = planner(obs)
+        u = planner(obs, active=~done)  # the finished episodes (restarted by the env) are not planned
         # What the student sees: the observation and the identified columns (the planner's own
         # identifier reads the same observations as the student's would).
         seen = np.concatenate([obs, planner.features.astype(obs.dtype)], axis=1)
@@ -118,6 +135,8 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
         ys.append(np.clip(planner.plan[~done] / scale, -1.0, 1.0).astype(np.float32))
         es.append(np.flatnonzero(~done))
         ks.append(np.full(int((~done).sum()), k))
+        if sensitivity_delta is not None:
+            js.append(planner.sensitivity(~done, sensitivity_delta).astype(np.float32))
         if policy is not None:
             u = np.where(teacher[:, None], u, policy(obs))
         obs, _, term, trunc, info = envs.step(np.asarray(u, dtype=np.float32))
@@ -129,8 +148,11 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
         if done.all():
             break
     envs.close()
-    return {"obs": np.concatenate(xs), "label": np.concatenate(ys), "episode": np.concatenate(es) + int(seed),
-            "step": np.concatenate(ks), "miss": miss, "reason": reason, "teacher": teacher}
+    out = {"obs": np.concatenate(xs), "label": np.concatenate(ys), "episode": np.concatenate(es) + int(seed),
+           "step": np.concatenate(ks), "miss": miss, "reason": reason, "teacher": teacher}
+    if sensitivity_delta is not None:
+        out["jac"] = np.concatenate(js)
+    return out
 
 
 def _collect_job(args):
@@ -203,16 +225,30 @@ def _mean_action(policy, x):
 
 
 def fit(model, norm, obs: np.ndarray, label: np.ndarray, *, steps: int, batch_size: int, learning_rate: float,
-        scale: float, huber_delta: float, seed: int) -> float:
+        scale: float, huber_delta: float, seed: int, jac: np.ndarray | None = None,
+        offset_weight: float = 0.1) -> float:
     """Fit the Gaussian mean of ``model``'s policy to ``label`` on the normalised ``obs``: Huber loss
     of the aim-offset error in L (``scale`` times the action's; quadratic below ``huber_delta``, so
     the many small corrections count as much as the few large ones near the resonance), Adam,
     ``steps`` minibatches with a cosine-decayed step size. Returns the mean loss of the last
-    tenth of the steps."""
+    tenth of the steps.
+
+    With ``jac`` (the landing's Jacobian with respect to the offset per sample, (N, 2, 2)), the
+    loss is that of the landing error the offset error causes to first order, ``J d``, plus
+    ``offset_weight`` times the offset error's own (which keeps the offset defined where J is
+    singular); a sample whose J is not finite counts by its offset error alone."""
     import torch
 
     x = torch.as_tensor(norm.normalize_obs(obs).astype(np.float32))
     y = torch.as_tensor(label)
+    if jac is not None:
+        jac = np.asarray(jac, dtype=np.float32)
+        if jac.shape != (len(obs), 2, 2):
+            raise ValueError(f"jac must have shape {(len(obs), 2, 2)}, got {jac.shape}")
+        bad = ~np.isfinite(jac).all(axis=(1, 2))
+        jac = np.where(bad[:, None, None], np.eye(2, dtype=np.float32), jac)
+        J = torch.as_tensor(jac)
+    w = finite_real("offset_weight", offset_weight, nonneg=True)
     policy = model.policy
     params = list(policy.pi_features_extractor.parameters()) + list(policy.mlp_extractor.policy_net.parameters()) \
         + list(policy.action_net.parameters())
@@ -225,7 +261,12 @@ def fit(model, norm, obs: np.ndarray, label: np.ndarray, *, steps: int, batch_si
     tail = []
     for step in range(steps):
         idx = torch.randint(len(x), (int(batch_size),), generator=gen)
-        loss = huber(float(scale) * _mean_action(policy, x[idx]), float(scale) * y[idx])
+        d = float(scale) * (_mean_action(policy, x[idx]) - y[idx])
+        if jac is None:
+            loss = huber(d, torch.zeros_like(d))
+        else:
+            e = torch.einsum("nab,nb->na", J[idx], d)
+            loss = huber(e, torch.zeros_like(e)) + w * huber(d, torch.zeros_like(d))
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -243,7 +284,9 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
 
     ``data_dir``: keep each iteration's samples there (``iteration{k}.npz``, with the settings that
     made them); an iteration whose file is there with the same settings is read, not flown again, so
-    an interrupted run resumes where its teacher stopped (the fits rerun, seeded)."""
+    an interrupted run resumes where its teacher stopped (the fits rerun, seeded). Each iteration's
+    student is kept there too (``student{k}``, a policy folder), to be evaluated while the next
+    iteration flies."""
     import json
     import shutil
     import tempfile
@@ -253,13 +296,14 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
     whole_number("seed", seed, 0)
     out = check_policy_out(out)
     t0 = time.perf_counter()
-    kwargs = {"env_id": cfg.env_id, "scale": cfg.scale, "planner_kwargs": dict(cfg.planner)}
+    kwargs = {"env_id": cfg.env_id, "scale": cfg.scale, "planner_kwargs": dict(cfg.planner),
+              "sensitivity_delta": cfg.sensitivity_delta if cfg.loss == "landing" else None}
     model, norm = _new_student(cfg, seed)
     work = pathlib.Path(tempfile.mkdtemp(prefix="distill-"))
     history = []
     try:
         student = None
-        obs = label = None
+        obs = label = jac = None
         for it in range(cfg.iterations + 1):
             beta = 1.0 if it == 0 else cfg.beta * 0.5 ** (it - 1)
             data = _iteration_data(data_dir, it, cfg, seed, student, beta, kwargs)
@@ -269,17 +313,23 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
                 norm.obs_rms.count = float(len(data["obs"]))
             obs = data["obs"] if obs is None else np.concatenate([obs, data["obs"]])
             label = data["label"] if label is None else np.concatenate([label, data["label"]])
+            if cfg.loss == "landing":
+                jac = data["jac"] if jac is None else np.concatenate([jac, data["jac"]])
             loss = fit(model, norm, obs, label, steps=cfg.fit_steps, batch_size=cfg.batch_size,
-                       learning_rate=cfg.learning_rate, scale=cfg.scale, huber_delta=cfg.huber_delta, seed=seed + it)
+                       learning_rate=cfg.learning_rate, scale=cfg.scale, huber_delta=cfg.huber_delta, seed=seed + it,
+                       jac=jac, offset_weight=cfg.offset_weight)
             flown = ~data["teacher"]
             row = {"iteration": it, "beta": beta, "samples": int(len(obs)), "loss": loss,
+                   "jacobians_not_finite": None if jac is None else int((~np.isfinite(jac).all(axis=(1, 2))).sum()),
                    "teacher_median_miss": float(np.median(data["miss"][data["teacher"]])) if data["teacher"].any() else None,
                    "student_median_miss": float(np.median(data["miss"][flown])) if flown.any() else None,
                    "wall_s": round(time.perf_counter() - t0, 1)}
             history.append(row)
             log(json.dumps(row))
-            student = work / f"it{it}"
-            save_policy(model, norm, student, cfg.scale, "aim", wind_features=True)
+            student = work / f"it{it}" if data_dir is None else pathlib.Path(data_dir) / f"student{it}"
+            save_policy(model, norm, student, cfg.scale, "aim", wind_features=True,
+                        train_args={"algo": "dagger", "env_id": cfg.env_id, "env_config": None, "seed": int(seed),
+                                    "history": history, "command": command})
         args = {"algo": "dagger", "env_id": cfg.env_id, "env_config": None, "seed": int(seed),
                 "distill": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(cfg).items()},
                 "history": history, "command": command, "wall_time_s": round(time.perf_counter() - t0)}

@@ -143,6 +143,7 @@ class Planner:
         self.rollouts = 0  # closed-loop rollouts run so far
         self.rollout_steps = 0  # control steps of all rollouts so far
         self.decisions = 0  # per-parachute decisions so far
+        self.probe_rollouts = 0  # rollouts of sensitivity() so far
 
     # --- binding ---------------------------------------------------------------------------------
 
@@ -177,7 +178,10 @@ class Planner:
 
     # --- acting ----------------------------------------------------------------------------------
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
+    def __call__(self, obs: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """The actions of every parachute for ``obs``. ``active`` (boolean, one per parachute;
+        default all): only those plan; the others fly their last plan (a data collector's finished
+        episodes, which the vector env has already restarted)."""
         task = self._task
         if task is None:
             raise RuntimeError("bind the planner to an env first: Planner(...).bind(env)")
@@ -197,6 +201,8 @@ class Planner:
             self._features = self._identifier.update(o)  # every step; the laws only when some parachute decides
             age = age - 1
         due = (age >= 0) & (age % self.replan_every == 0)
+        if active is not None:
+            due &= np.asarray(active, dtype=bool).reshape(task.n)
         if self._identifier is not None and due.any():
             self._laws = self._identifier.laws(task.X[:, Z1])
         first = due & (age == 0)
@@ -221,6 +227,47 @@ class Planner:
         (:data:`agents.wind_id.FEATURE_NAMES`, shape (n, 3)), what a wind-feature policy sees
         beside the observation; else None."""
         return None if self._features is None else self._features.copy()
+
+    def sensitivity(self, rows=None, delta: float = 0.2) -> np.ndarray:
+        """How the landing moves with the aim offset: the Jacobian ``J[i, a, b]`` = d landing_a /
+        d offset_b (L per L, earth axes) of parachutes ``rows`` (default all) at their current plan,
+        flown closed-loop from their current state in the wind the planner plans in, by central
+        differences of step ``delta`` (L; one-sided where the plan sits at ``max_offset``): four
+        rollouts to the ground per parachute. A row whose probes did not all land is NaN.
+
+        Where the guidance saturates at the edge of the reachable region, J is nearly singular: the
+        landing hardly moves along some direction of the offset. A student fitted to the plan's
+        offset can then err along that direction at no cost in landing (:mod:`agents.distill`'s
+        ``loss="landing"`` weighs the offset error by J)."""
+        task = self._task
+        if task is None:
+            raise RuntimeError("bind the planner to an env first: Planner(...).bind(env)")
+        delta = finite_real("delta", delta, positive=True)
+        rows = np.arange(task.n) if rows is None else np.arange(task.n)[rows]
+        n = rows.size
+        if n == 0:
+            return np.zeros((0, 2, 2))
+        if self._identifier is not None:
+            self._laws = self._identifier.laws(task.X[:, Z1])
+        elif not task.compilable[rows].all():
+            raise ValueError("the planner rolls out on the compiled kernel: it needs calm air or a built-in wind")
+        probes = np.repeat(self._plan[rows][:, None, :], 4, axis=1)  # +x, -x, +y, -y
+        for b in range(2):
+            probes[:, 2 * b, b] += delta
+            probes[:, 2 * b + 1, b] -= delta
+        np.clip(probes, -self.max_offset, self.max_offset, out=probes)
+        steps_left = int(task.cfg["max_episode_steps"] - round(float(task.T[rows].min()) / task.cfg["control_dt"]))
+        counts = self.rollouts, self.rollout_steps  # probes are not decisions: kept out of compute_per_decision
+        _, err, landed = self._rollout(rows, probes.reshape(4 * n, 2), max(steps_left, 1))
+        self.probe_rollouts += self.rollouts - counts[0]
+        self.rollouts, self.rollout_steps = counts
+        land = err.reshape(n, 4, 2)
+        failed = ~landed.reshape(n, 4).all(axis=1)
+        jac = np.empty((n, 2, 2))
+        for b in range(2):
+            jac[:, :, b] = (land[:, 2 * b] - land[:, 2 * b + 1]) / (probes[:, 2 * b, b] - probes[:, 2 * b + 1, b])[:, None]
+        jac[failed] = np.nan
+        return jac
 
     def _fly(self, obs: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         o = obs.copy()
@@ -267,7 +314,7 @@ class Planner:
             if it:
                 cand[:, 1] = best - best_err
             np.clip(cand, -self.max_offset, self.max_offset, out=cand)
-            cost, err = self._rollout(rows, cand.reshape(n * K, 2), max(steps_left, 1))
+            cost, err, _ = self._rollout(rows, cand.reshape(n * K, 2), max(steps_left, 1))
             cost, err = cost.reshape(n, K), err.reshape(n, K, 2)
             order = np.argsort(cost, axis=1)
             top = np.take_along_axis(cand, order[:, :n_elite, None], axis=1)
@@ -285,9 +332,10 @@ class Planner:
         self._sig[rows] = np.maximum(sig, 0.1 * self.sigma)
         self.decisions += n
 
-    def _rollout(self, rows: np.ndarray, offsets: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    def _rollout(self, rows: np.ndarray, offsets: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fly parachutes ``rows`` (each repeated len(offsets) / len(rows) times) to the end under
-        the guidance aimed at ``target + offsets``; returns the cost and the landing offset."""
+        the guidance aimed at ``target + offsets``; returns the cost, the landing offset and whether
+        it landed."""
         task = self._task
         K = offsets.shape[0] // rows.size
         src = np.repeat(rows, K)
@@ -304,7 +352,7 @@ class Planner:
         cost = dist + np.where(reason == LANDED, 0.0, self.failure_cost)
         self.rollout_steps += steps
         self.rollouts += src.size
-        return cost, point - sim.target
+        return cost, point - sim.target, reason == LANDED
 
     def compute_per_decision(self) -> dict:
         """Average closed-loop rollouts and control steps (each ``control_dt / substep_dt`` RK4

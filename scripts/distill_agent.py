@@ -38,6 +38,12 @@ def main(argv=None):
     ap.add_argument("--net-arch", type=int, nargs="+", default=list(d.net_arch))
     ap.add_argument("--fit-steps", type=int, default=d.fit_steps, help="gradient steps per fit")
     ap.add_argument("--huber-delta", type=float, default=d.huber_delta, help="L: the fit's Huber loss threshold")
+    ap.add_argument("--loss", choices=("offset", "landing"), default=d.loss,
+                    help="fit the aim offset, or the landing error it causes (the planner's Jacobian)")
+    ap.add_argument("--sensitivity-delta", type=float, default=d.sensitivity_delta,
+                    help="L: finite-difference step of the landing's Jacobian (--loss landing)")
+    ap.add_argument("--offset-weight", type=float, default=d.offset_weight,
+                    help="--loss landing: weight of the offset error beside the landing error")
     ap.add_argument("--data", type=pathlib.Path, default=None,
                     help="folder for each iteration's samples; a rerun with the same settings reads them (resume)")
     ap.add_argument("--batch-size", type=int, default=d.batch_size)
@@ -50,7 +56,8 @@ def main(argv=None):
     try:
         cfg = DistillConfig(env_id=args.env_id, scale=args.scale, iterations=args.iterations, episodes=args.episodes,
                             beta=args.beta, net_arch=tuple(args.net_arch), fit_steps=args.fit_steps,
-                            huber_delta=args.huber_delta,
+                            huber_delta=args.huber_delta, loss=args.loss,
+                            sensitivity_delta=args.sensitivity_delta, offset_weight=args.offset_weight,
                             batch_size=args.batch_size, learning_rate=args.learning_rate, workers=args.workers,
                             planner=(("candidates", args.planner_candidates), ("iterations", args.planner_iterations),
                                      ("first_iterations", args.planner_first_iterations)))

@@ -68,6 +68,98 @@ def test_collect_labels_every_step_with_the_planner_offset_over_scale():
     assert data["teacher"].all() and np.all(np.isfinite(data["miss"]))
     # The teacher lands near its targets (a small search): the labels are worth imitating.
     assert np.median(data["miss"]) < 0.1
+    # With the landing's Jacobians: the same flights and labels (probes draw nothing), one
+    # finite 2 x 2 Jacobian per sample but where a probe could not land.
+    probed = collect(None, 3, 61600, env_id=GUSTY, scale=scale, beta=1.0, sensitivity_delta=0.2,
+                     planner_kwargs={"candidates": 8, "iterations": 1, "first_iterations": 2})
+    np.testing.assert_array_equal(probed["label"], data["label"])
+    assert probed["jac"].shape == (len(data["obs"]), 2, 2)
+    assert np.isfinite(probed["jac"]).all(axis=(1, 2)).mean() > 0.9
+
+
+def test_sensitivity_is_the_landings_derivative_flown_in_the_env():
+    """Planner.sensitivity against the env itself: replay the planner's first steps, then fly the
+    guidance toward target + plan +- delta along each axis to the ground; the central difference of
+    the env's landing points is the planner's Jacobian (true wind: its rollouts are the flight)."""
+    from agents.heuristic import GuidanceController
+
+    seed, k, delta = 61900, 6, 0.3
+    env = gym.make("ParachuteGlide-v0")
+    planner = Planner(candidates=8, iterations=1, first_iterations=2).bind(env)
+    obs, _ = env.reset(seed=seed)
+    actions = []
+    for _ in range(k):
+        u = planner(obs)
+        actions.append(u)
+        obs, *_ = env.step(u)
+    plan, jac = planner.plan[0], planner.sensitivity(delta=delta)[0]
+    rollouts = planner.compute_per_decision()["rollouts"]
+    guidance = GuidanceController(env.unwrapped.config)
+    landing = {}
+    for b in range(2):
+        for sign in (1.0, -1.0):
+            offset = plan + sign * delta * np.eye(2)[b]
+            e = gym.make("ParachuteGlide-v0")
+            o, _ = e.reset(seed=seed)
+            for u in actions:
+                o, *_ = e.step(u)
+            for _ in range(1000):
+                g = o.astype(np.float64)
+                g[9:11] -= offset  # aim at target + offset
+                o, _, term, trunc, info = e.step(guidance(g[None])[0])
+                if term or trunc:
+                    break
+            assert info["termination_reason"] == "landed"
+            landing[b, sign] = info["landing_point"]
+    fd = np.stack([(landing[b, 1.0] - landing[b, -1.0]) / (2 * delta) for b in range(2)], axis=1)
+    np.testing.assert_allclose(jac, fd, atol=1e-6)
+    # Well away from the edge of the reach the landing follows the aim point about one for one.
+    assert 0.5 < abs(np.linalg.det(jac)) < 2.0
+    # Probes are not decisions: the planner's compute per decision is unchanged.
+    assert planner.compute_per_decision()["rollouts"] == rollouts and planner.probe_rollouts == 4
+    with pytest.raises(ValueError, match="delta must be"):
+        planner.sensitivity(delta=float("nan"))
+
+
+def test_landing_loss_ignores_offset_errors_that_do_not_move_the_landing():
+    """fit with a Jacobian of rank one (the landing moves with the offset's x only) and no offset
+    weight: the x error is fitted away, the y error is left as it was; with the identity it is the
+    offset loss, step for step."""
+    import torch
+
+    from agents.distill import DistillConfig, _new_student, fit
+
+    rng = np.random.default_rng(61950)
+    cfg = DistillConfig(scale=5.0, net_arch=(16,))
+    obs = rng.normal(size=(512, 17)).astype(np.float32)
+    label = np.clip(0.1 * obs[:, :2] + 0.3, -1, 1).astype(np.float32)
+    kw = dict(steps=300, batch_size=128, learning_rate=3e-3, scale=5.0, huber_delta=0.25, seed=1)
+
+    def fitted(jac, weight=0.0):
+        model, norm = _new_student(cfg, 3)
+        fit(model, norm, obs, label, jac=jac, offset_weight=weight, **kw)
+        with torch.no_grad():
+            from agents.distill import _mean_action
+            return _mean_action(model.policy, torch.as_tensor(obs)).numpy()
+
+    model0, _ = _new_student(cfg, 3)
+    with torch.no_grad():
+        from agents.distill import _mean_action
+        start = _mean_action(model0.policy, torch.as_tensor(obs)).numpy()
+    rank1 = np.tile(np.diag([1.0, 0.0]).astype(np.float32), (512, 1, 1))
+    got = fitted(rank1)
+    err0, err = np.abs(start - label).mean(axis=0), np.abs(got - label).mean(axis=0)
+    assert err[0] < 0.1 * err0[0]  # fitted along x
+    assert err[1] > 0.7 * err0[1]  # left alone along y
+    # The identity Jacobian with zero offset weight is the offset loss itself.
+    eye = np.tile(np.eye(2, dtype=np.float32), (512, 1, 1))
+    np.testing.assert_allclose(fitted(eye), fitted(None), atol=1e-6)
+    # A non-finite Jacobian counts by its offset error: all-NaN is the offset loss too.
+    np.testing.assert_allclose(fitted(np.full((512, 2, 2), np.nan, np.float32)), fitted(None), atol=1e-6)
+    with pytest.raises(ValueError, match="jac must have shape"):
+        fitted(np.zeros((3, 2, 2), np.float32))
+    with pytest.raises(ValueError, match="loss must be one of"):
+        DistillConfig(loss="miss")
 
 
 PLANNER = (("candidates", 8), ("iterations", 1), ("first_iterations", 2))
@@ -81,7 +173,7 @@ def student(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("distill")
     cfg = DistillConfig(scale=5.0, iterations=1, episodes=4, fit_steps=400, batch_size=256, workers=1, planner=PLANNER)
     out = distill(tmp / "student", cfg, seed=61700, command="test", log=lambda _: None, data_dir=tmp / "data")
-    assert sorted(p.name for p in (tmp / "data").iterdir()) == ["iteration0.npz", "iteration1.npz"]
+    assert sorted(p.name for p in (tmp / "data").iterdir()) == ["iteration0.npz", "iteration1.npz", "student0", "student1"]
     return out
 
 
