@@ -46,10 +46,12 @@ import numpy as np
 import parachute_env  # noqa: F401  (registers the ids)
 from parachute_env.validate import finite_real, whole_number
 
-__all__ = ["DistillConfig", "LOSSES", "collect", "fit", "distill"]
+__all__ = ["DistillConfig", "LOSSES", "LABELS", "collect", "fit", "distill"]
 
 #: What the student's fit penalises (:func:`fit`).
 LOSSES = ("offset", "landing")
+#: Which control steps give a sample (:func:`collect`).
+LABELS = ("every_step", "decisions")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +71,7 @@ class DistillConfig:
     loss: str = "offset"  # "offset": the error of the aim offset; "landing": of the landing it causes
     sensitivity_delta: float = 0.2  # L: finite-difference step of the landing's Jacobian (loss="landing")
     offset_weight: float = 0.1  # loss="landing": weight of the offset error beside the landing's
+    label: str = "every_step"  # or "decisions": samples only where the planner has just planned
     log_std_init: float = -4.0  # of the saved Gaussian (exploration of a later fine-tuning only)
     workers: int = 2
     planner: tuple = ()  # (name, value) pairs passed to the teacher Planner
@@ -86,6 +89,8 @@ class DistillConfig:
             raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         finite_real("sensitivity_delta", self.sensitivity_delta, positive=True)
         finite_real("offset_weight", self.offset_weight, nonneg=True)
+        if self.label not in LABELS:
+            raise ValueError(f"label must be one of {LABELS}, got {self.label!r}")
         whole_number("batch_size", self.batch_size, 1)
         whole_number("workers", self.workers, 1)
         finite_real("learning_rate", self.learning_rate, positive=True)
@@ -102,7 +107,8 @@ def _task_config() -> dict:
 
 
 def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, beta: float,
-            planner_kwargs: dict | None = None, sensitivity_delta: float | None = None) -> dict:
+            planner_kwargs: dict | None = None, sensitivity_delta: float | None = None,
+            label: str = "every_step") -> dict:
     """Fly ``episodes`` episodes (sub-env i from ``seed + i``), each by the planner (probability
     ``beta``, drawn from ``seed``) or by ``student`` (a policy folder, or None: the planner flies
     all), the planner labelling every control step. Returns the samples ``obs`` (the policy's
@@ -110,7 +116,11 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
     [-1, 1]), ``episode`` (its seed) and ``step`` (control step) of each sample, and per episode
     ``miss``, ``reason``, ``teacher`` (who flew it). With ``sensitivity_delta`` (L), also ``jac``:
     the landing's Jacobian with respect to the offset at every sample
-    (:meth:`agents.planner.Planner.sensitivity`, L per L; NaN where a probe failed)."""
+    (:meth:`agents.planner.Planner.sensitivity`, L per L; NaN where a probe failed).
+    ``label="decisions"``: a sample only where the planner has just planned for the state it is in
+    (every ``replan_every``-th step; more episodes for the same compute, no stale plan)."""
+    if label not in LABELS:
+        raise ValueError(f"label must be one of {LABELS}, got {label!r}")
     from .planner import Planner
     from .training import load_policy
 
@@ -131,12 +141,13 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
         # What the student sees: the observation and the identified columns (the planner's own
         # identifier reads the same observations as the student's would).
         seen = np.concatenate([obs, planner.features.astype(obs.dtype)], axis=1)
-        xs.append(seen[~done].astype(np.float32))
-        ys.append(np.clip(planner.plan[~done] / scale, -1.0, 1.0).astype(np.float32))
-        es.append(np.flatnonzero(~done))
-        ks.append(np.full(int((~done).sum()), k))
+        keep = ~done if label == "every_step" else ~done & planner.decided
+        xs.append(seen[keep].astype(np.float32))
+        ys.append(np.clip(planner.plan[keep] / scale, -1.0, 1.0).astype(np.float32))
+        es.append(np.flatnonzero(keep))
+        ks.append(np.full(int(keep.sum()), k))
         if sensitivity_delta is not None:
-            js.append(planner.sensitivity(~done, sensitivity_delta).astype(np.float32))
+            js.append(planner.sensitivity(keep, sensitivity_delta).astype(np.float32))
         if policy is not None:
             u = np.where(teacher[:, None], u, policy(obs))
         obs, _, term, trunc, info = envs.step(np.asarray(u, dtype=np.float32))
@@ -297,7 +308,7 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
     out = check_policy_out(out)
     t0 = time.perf_counter()
     kwargs = {"env_id": cfg.env_id, "scale": cfg.scale, "planner_kwargs": dict(cfg.planner),
-              "sensitivity_delta": cfg.sensitivity_delta if cfg.loss == "landing" else None}
+              "sensitivity_delta": cfg.sensitivity_delta if cfg.loss == "landing" else None, "label": cfg.label}
     model, norm = _new_student(cfg, seed)
     work = pathlib.Path(tempfile.mkdtemp(prefix="distill-"))
     history = []

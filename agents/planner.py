@@ -128,6 +128,7 @@ class Planner:
         if guidance_wind == "identified" and wind != "identified":
             raise ValueError('guidance_wind="identified" needs wind="identified"')
         self.guidance_wind = guidance_wind
+        self._decided = None  # which parachutes planned in the last call
         self._features = None  # the identifier's last columns (wind ahead, omega, amplitude)
         self._identifier = None
         self._laws = None  # (n, 4) identified wind parameters, in wind="identified" mode
@@ -204,6 +205,7 @@ class Planner:
             due &= np.asarray(active, dtype=bool).reshape(task.n)
         if self._identifier is not None and due.any():
             self._laws = self._identifier.laws(task.X[:, Z1])
+        self._decided = due.copy()
         first = due & (age == 0)
         if first.any():
             self._decide(np.flatnonzero(first), self.first_iterations)
@@ -219,6 +221,13 @@ class Planner:
     def plan(self) -> np.ndarray:
         """The aim offset (L, earth axes) every parachute flies now, shape (n, 2)."""
         return self._plan.copy()
+
+    @property
+    def decided(self) -> np.ndarray:
+        """Which parachutes planned (re-planned) in the last call, shape (n,): their :attr:`plan`
+        is fresh for the state they are in; the others fly an older one."""
+        return np.zeros(0 if self._task is None else self._task.n, dtype=bool) if self._decided is None \
+            else self._decided.copy()
 
     @property
     def features(self) -> np.ndarray | None:

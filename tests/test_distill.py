@@ -75,6 +75,16 @@ def test_collect_labels_every_step_with_the_planner_offset_over_scale():
     np.testing.assert_array_equal(probed["label"], data["label"])
     assert probed["jac"].shape == (len(data["obs"]), 2, 2)
     assert np.isfinite(probed["jac"]).all(axis=(1, 2)).mean() > 0.9
+    # label="decisions": only the steps where the planner has just planned (it flies the baseline
+    # on step 0 and plans from step 1, every replan_every = 4 steps), with the same labels there.
+    decided = collect(None, 3, 61600, env_id=GUSTY, scale=scale, beta=1.0, label="decisions",
+                      planner_kwargs={"candidates": 8, "iterations": 1, "first_iterations": 2})
+    assert np.all(decided["step"] % 4 == 1)
+    at = np.isin(data["step"], decided["step"]) & (data["step"] % 4 == 1)
+    np.testing.assert_array_equal(decided["label"], data["label"][at])
+    np.testing.assert_array_equal(decided["miss"], data["miss"])
+    with pytest.raises(ValueError, match="label must be one of"):
+        collect(None, 1, 61600, env_id=GUSTY, scale=scale, beta=1.0, label="all")
 
 
 def test_sensitivity_is_the_landings_derivative_flown_in_the_env():
