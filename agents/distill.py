@@ -194,14 +194,23 @@ def _collect_parallel(student, episodes: int, seed: int, workers: int, **kwargs)
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
+def _made_by(cfg: DistillConfig, seed: int, it: int, beta: float) -> str:
+    """The settings that make iteration ``it``'s samples and its fit, as a canonical string (a
+    setting added after the first release is left out at its default, so older data stays valid)."""
+    import json
+
+    settings = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("workers", "iterations")}
+    if settings["label"] == "every_step":
+        del settings["label"]
+    return json.dumps({"seed": int(seed), "iteration": it, "iteration_beta": beta, **settings}, sort_keys=True)
+
+
 def _iteration_data(data_dir, it: int, cfg: DistillConfig, seed: int, student, beta: float, kwargs: dict) -> dict:
     """Iteration ``it``'s samples: read from ``data_dir`` if made there with the same settings (the
     collection settings and every earlier fit's), else collected (and written there)."""
     import json
 
-    made_by = json.dumps({"seed": int(seed), "iteration": it, "iteration_beta": beta,
-                          **{k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("workers", "iterations")}},
-                         sort_keys=True)
+    made_by = _made_by(cfg, seed, it, beta)
     file = None if data_dir is None else pathlib.Path(data_dir) / f"iteration{it}.npz"
     if file is not None and file.is_file():
         with np.load(file, allow_pickle=False) as saved:
@@ -215,6 +224,20 @@ def _iteration_data(data_dir, it: int, cfg: DistillConfig, seed: int, student, b
                  reason=data["reason"].astype(str))
         tmp.replace(file)
     return data
+
+
+def _kept_student(folder: pathlib.Path, made_by: str) -> float | None:
+    """The fit loss of the student kept in ``folder`` if it was fitted on samples made by
+    ``made_by`` (and every earlier iteration's, which the same settings make), else None."""
+    import json
+
+    try:
+        record = json.loads((folder / "train_args.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if record.get("data_made_by") != made_by or not record.get("history"):
+        return None
+    return float(record["history"][-1]["loss"])
 
 
 def _new_student(cfg: DistillConfig, seed: int):
@@ -295,9 +318,9 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
 
     ``data_dir``: keep each iteration's samples there (``iteration{k}.npz``, with the settings that
     made them); an iteration whose file is there with the same settings is read, not flown again, so
-    an interrupted run resumes where its teacher stopped (the fits rerun, seeded). Each iteration's
-    student is kept there too (``student{k}``, a policy folder), to be evaluated while the next
-    iteration flies."""
+    an interrupted run resumes where it stopped. Each iteration's student is kept there too
+    (``student{k}``, a policy folder, with the settings it was fitted under), to be evaluated while
+    the next iteration flies, and read back instead of refitted on a rerun with the same settings."""
     import json
     import shutil
     import tempfile
@@ -326,9 +349,19 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
             label = data["label"] if label is None else np.concatenate([label, data["label"]])
             if cfg.loss == "landing":
                 jac = data["jac"] if jac is None else np.concatenate([jac, data["jac"]])
-            loss = fit(model, norm, obs, label, steps=cfg.fit_steps, batch_size=cfg.batch_size,
-                       learning_rate=cfg.learning_rate, scale=cfg.scale, huber_delta=cfg.huber_delta, seed=seed + it,
-                       jac=jac, offset_weight=cfg.offset_weight)
+            made_by = _made_by(cfg, seed, it, beta)
+            kept = None if data_dir is None else _kept_student(pathlib.Path(data_dir) / f"student{it}", made_by)
+            if kept is not None:  # this fit was made before (same samples, same settings): read it back
+                from .training import _start_from
+
+                count = norm.obs_rms.count
+                _start_from(model, norm, pathlib.Path(data_dir) / f"student{it}", "ppo", cfg.scale, "aim", True, None)
+                norm.obs_rms.count = count
+                loss = kept
+            else:
+                loss = fit(model, norm, obs, label, steps=cfg.fit_steps, batch_size=cfg.batch_size,
+                           learning_rate=cfg.learning_rate, scale=cfg.scale, huber_delta=cfg.huber_delta,
+                           seed=seed + it, jac=jac, offset_weight=cfg.offset_weight)
             flown = ~data["teacher"]
             row = {"iteration": it, "beta": beta, "samples": int(len(obs)), "loss": loss,
                    "jacobians_not_finite": None if jac is None else int((~np.isfinite(jac).all(axis=(1, 2))).sum()),
@@ -340,7 +373,7 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
             student = work / f"it{it}" if data_dir is None else pathlib.Path(data_dir) / f"student{it}"
             save_policy(model, norm, student, cfg.scale, "aim", wind_features=True,
                         train_args={"algo": "dagger", "env_id": cfg.env_id, "env_config": None, "seed": int(seed),
-                                    "history": history, "command": command})
+                                    "history": history, "command": command, "data_made_by": made_by})
         args = {"algo": "dagger", "env_id": cfg.env_id, "env_config": None, "seed": int(seed),
                 "distill": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(cfg).items()},
                 "history": history, "command": command, "wall_time_s": round(time.perf_counter() - t0)}

@@ -46,7 +46,8 @@ def main(argv=None):
                     help="--loss landing: weight of the offset error beside the landing error")
     ap.add_argument("--label", choices=("every_step", "decisions"), default=d.label,
                     help="a sample every control step, or only where the planner has just planned")
-    ap.add_argument("--planner-replan-every", type=int, default=4, help="control steps between the teacher's decisions")
+    ap.add_argument("--planner-replan-every", type=int, default=None,
+                    help="control steps between the teacher's decisions (default: the planner's, 4)")
     ap.add_argument("--data", type=pathlib.Path, default=None,
                     help="folder for each iteration's samples; a rerun with the same settings reads them (resume)")
     ap.add_argument("--batch-size", type=int, default=d.batch_size)
@@ -56,15 +57,17 @@ def main(argv=None):
     ap.add_argument("--planner-iterations", type=int, default=2)
     ap.add_argument("--planner-first-iterations", type=int, default=4)
     args = ap.parse_args(argv)
+    teacher = (("candidates", args.planner_candidates), ("iterations", args.planner_iterations),
+               ("first_iterations", args.planner_first_iterations))
+    if args.planner_replan_every is not None:
+        teacher += (("replan_every", args.planner_replan_every),)
     try:
         cfg = DistillConfig(env_id=args.env_id, scale=args.scale, iterations=args.iterations, episodes=args.episodes,
                             beta=args.beta, net_arch=tuple(args.net_arch), fit_steps=args.fit_steps,
                             huber_delta=args.huber_delta, loss=args.loss, label=args.label,
                             sensitivity_delta=args.sensitivity_delta, offset_weight=args.offset_weight,
                             batch_size=args.batch_size, learning_rate=args.learning_rate, workers=args.workers,
-                            planner=(("candidates", args.planner_candidates), ("iterations", args.planner_iterations),
-                                     ("first_iterations", args.planner_first_iterations),
-                                     ("replan_every", args.planner_replan_every)))
+                            planner=teacher)
         check_policy_out(args.out)
     except ValueError as exc:
         ap.error(str(exc))

@@ -188,6 +188,36 @@ def student(tmp_path_factory):
 
 
 @pytest.mark.slow
+def test_a_rerun_reads_its_samples_and_students_back(student, tmp_path, monkeypatch):
+    """The same settings and data folder again: nothing is flown or fitted, and the policy written
+    is the first run's (same weights, same statistics); other settings refit."""
+    import json
+
+    import agents.distill as distill_mod
+    from agents.distill import DistillConfig, distill
+    from agents.training import _load_model_safely
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("flown or fitted again")
+
+    monkeypatch.setattr(distill_mod, "_collect_parallel", refuse)
+    monkeypatch.setattr(distill_mod, "fit", refuse)
+    cfg = DistillConfig(scale=5.0, iterations=1, episodes=4, fit_steps=400, batch_size=256, workers=1, planner=PLANNER)
+    again = distill(tmp_path / "again", cfg, seed=61700, command="test", log=lambda _: None,
+                    data_dir=student.parent / "data")
+    a, b = (json.loads((d / "policy.json").read_text()) for d in (student, again))
+    assert a == b
+    wa, wb = (_load_model_safely(d / "model.zip", a).policy.state_dict() for d in (student, again))
+    assert all(np.array_equal(wa[k].numpy(), wb[k].numpy()) for k in wa)
+    history = json.loads((again / "train_args.json").read_text())["history"]
+    assert [h["loss"] for h in history] == [h["loss"] for h in json.loads((student / "train_args.json").read_text())["history"]]
+    with pytest.raises(AssertionError, match="flown or fitted again"):  # other settings: made again
+        distill(tmp_path / "other", DistillConfig(scale=5.0, iterations=1, episodes=4, fit_steps=401, batch_size=256,
+                                                  workers=1, planner=PLANNER),
+                seed=61700, command="test", log=lambda _: None, data_dir=student.parent / "data")
+
+
+@pytest.mark.slow
 def test_distill_writes_a_policy_folder_that_fits_its_labels(student):
     """The folder loads as a wind-feature residual and its actions track the planner's labels on
     the samples it was fitted on better than the zero (baseline) action."""
