@@ -56,21 +56,18 @@ _inner = nb.njit(fastmath=_FASTMATH, error_model="numpy")
 _inline = nb.njit(fastmath=_FASTMATH, error_model="numpy", inline="always")
 
 
-# The polynomial functions need the order of their operations kept: 'contract' only.
-@overload(_math.sincos, jit_options={"fastmath": {"contract"}, "error_model": "numpy"},
-          inline="never")
-def _sincos_impl(x):
-    if isinstance(x, types.Float):
-        return _math.sincos_poly
-    return None
+def _overload_poly(func, poly) -> None:
+    """Compile ``func`` of a float as its polynomial ``poly``, with the order of its operations kept
+    ('contract' only)."""
+    @overload(func, jit_options={"fastmath": {"contract"}, "error_model": "numpy"}, inline="never")
+    def _impl(x):
+        if isinstance(x, types.Float):
+            return poly
+        return None
 
 
-@overload(_math.arctan, jit_options={"fastmath": {"contract"}, "error_model": "numpy"},
-          inline="never")
-def _arctan_impl(x):
-    if isinstance(x, types.Float):
-        return _math.arctan_poly
-    return None
+_overload_poly(_math.sincos, _math.sincos_poly)
+_overload_poly(_math.arctan, _math.arctan_poly)
 
 
 # The direction cosines are arithmetic only: inlined into rhs as they are (the numpy function itself).
@@ -103,15 +100,21 @@ _NSLOT = 96
 
 
 
+@_inline
+def _wind_at(code, x1, z1, t, w0, w1, w2, w3):
+    """The built-in wind ``code`` (calm air for any other) at one point: the kernels' one dispatch."""
+    if code == _wind.ALTITUDE_PERIODIC:
+        return altitude_periodic(x1, z1, t, w0, w1, w2, w3)
+    if code == _wind.TIME_PERIODIC:
+        return time_periodic(x1, z1, t, w0, w1, w2, w3)
+    if code == _wind.SHEAR:
+        return shear(x1, z1, t, w0, w1, w2, w3)
+    return 0.0, 0.0, 0.0, 0.0
+
+
 @_inner
 def wind_eval(code, wp, x1, z1, t):
-    if code == _wind.ALTITUDE_PERIODIC:
-        return altitude_periodic(x1, z1, t, wp[0], wp[1], wp[2], wp[3])
-    if code == _wind.TIME_PERIODIC:
-        return time_periodic(x1, z1, t, wp[0], wp[1], wp[2], wp[3])
-    if code == _wind.SHEAR:
-        return shear(x1, z1, t, wp[0], wp[1], wp[2], wp[3])
-    return 0.0, 0.0, 0.0, 0.0
+    return _wind_at(code, x1, z1, t, wp[0], wp[1], wp[2], wp[3])
 
 
 # --- scalar layout ---------------------------------------------------------------------------------
@@ -234,29 +237,14 @@ def wind_batch(codes, wp, x1, z1, t, out):
 def _wind_lanes(S, src, tofs, code):
     """Wind values at the payload of every lane of state slot src, time T + tofs, into _WIND.
 
-    The wind kind is the block's (one branch outside the lane loop); its parameters are per lane."""
+    The wind kind is the block's and its parameters are per lane; the kind's branch is the same in
+    every lane, so the compiler takes it out of the loop (one loop per kind)."""
     W = _WP * LANES
-    if code == _wind.ALTITUDE_PERIODIC:
-        for l in range(LANES):
-            r = altitude_periodic(S[(src + 3) * LANES + l], S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
-                                  S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
-            for j in range(4):
-                S[(_WIND + j) * LANES + l] = r[j]
-    elif code == _wind.TIME_PERIODIC:
-        for l in range(LANES):
-            r = time_periodic(S[(src + 3) * LANES + l], S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
-                              S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
-            for j in range(4):
-                S[(_WIND + j) * LANES + l] = r[j]
-    elif code == _wind.SHEAR:
-        for l in range(LANES):
-            r = shear(S[(src + 3) * LANES + l], S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
-                      S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
-            for j in range(4):
-                S[(_WIND + j) * LANES + l] = r[j]
-    else:
-        for l in range(LANES * 4):
-            S[_WIND * LANES + l] = 0.0
+    for l in range(LANES):
+        r = _wind_at(code, S[(src + 3) * LANES + l], S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
+                     S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
+        for j in range(4):
+            S[(_WIND + j) * LANES + l] = r[j]
 
 
 @_inner
