@@ -264,9 +264,8 @@ class Planner:
             probes[:, 2 * b, b] += delta
             probes[:, 2 * b + 1, b] -= delta
         np.clip(probes, -self.max_offset, self.max_offset, out=probes)
-        steps_left = int(task.cfg["max_episode_steps"] - round(float(task.T[rows].min()) / task.cfg["control_dt"]))
         counts = self.rollouts, self.rollout_steps  # probes are not decisions: kept out of compute_per_decision
-        _, err, landed = self._rollout(rows, probes.reshape(4 * n, 2), max(steps_left, 1))
+        _, err, landed = self._rollout(rows, probes.reshape(4 * n, 2), self._steps_left(rows))
         self.probe_rollouts += self.rollouts - counts[0]
         self.rollouts, self.rollout_steps = counts
         land = err.reshape(n, 4, 2)
@@ -310,7 +309,6 @@ class Planner:
         best, best_cost = self._plan[rows].copy(), np.full(n, np.inf)
         best_err = np.zeros((n, 2))
         n_elite = max(1, int(round(self.elite * K)))
-        steps_left = int(task.cfg["max_episode_steps"] - round(float(task.T[rows].min()) / task.cfg["control_dt"]))
         for it in range(iterations):
             cand = mean[:, None, :] + sig[:, None, None] * self.rng.standard_normal((n, K, 2))
             if fresh and it == 0:
@@ -322,7 +320,7 @@ class Planner:
             if it:
                 cand[:, 1] = best - best_err
             np.clip(cand, -self.max_offset, self.max_offset, out=cand)
-            cost, err, _ = self._rollout(rows, cand.reshape(n * K, 2), max(steps_left, 1))
+            cost, err, _ = self._rollout(rows, cand.reshape(n * K, 2), self._steps_left(rows))
             cost, err = cost.reshape(n, K), err.reshape(n, K, 2)
             order = np.argsort(cost, axis=1)
             top = np.take_along_axis(cand, order[:, :n_elite, None], axis=1)
@@ -339,6 +337,12 @@ class Planner:
         # The next decision starts from the spread this one ended with, not below a tenth of sigma.
         self._sig[rows] = np.maximum(sig, 0.1 * self.sigma)
         self.decisions += n
+
+    def _steps_left(self, rows: np.ndarray) -> int:
+        """Control steps a rollout of parachutes ``rows`` may take: to the episode limit of the
+        earliest of them (at least one)."""
+        cfg = self._task.cfg
+        return max(int(cfg["max_episode_steps"] - round(float(self._task.T[rows].min()) / cfg["control_dt"])), 1)
 
     def _rollout(self, rows: np.ndarray, offsets: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fly parachutes ``rows`` (each repeated len(offsets) / len(rows) times) to the end under
