@@ -24,7 +24,7 @@ from .wind_id import WindIdentifier
 from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, residual_action
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
-           "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "REWARD_KEYS"]
+           "base_actor", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "REWARD_KEYS"]
 
 ALGOS = ("ppo", "sac")
 MODEL_FILE, POLICY_FILE = "model.zip", "policy.json"
@@ -32,7 +32,9 @@ MODEL_FILE, POLICY_FILE = "model.zip", "policy.json"
 LEGACY_NORM_FILE = "vecnormalize.pkl"
 #: What a policy folder may hold (save_policy replaces only a folder of these).
 POLICY_ENTRIES = frozenset({MODEL_FILE, POLICY_FILE, LEGACY_NORM_FILE, "residual.json", "train_args.json",
-                            "evaluations.npz", "best_model.zip", "checkpoints"})
+                            "evaluations.npz", "best_model.zip", "checkpoints", "base"})
+#: The folder inside a policy folder that keeps its frozen base policy (see base_actor).
+BASE_FOLDER = "base"
 _POLICIES = pathlib.Path(__file__).resolve().parent / "policies"
 #: The shipped policy of ParachuteGlide-v0, the one scripts/evaluate_agent.py uses by default (its
 #: train_args.json says how it was trained). agents/policies/ppo is the first one shipped (seed 0,
@@ -65,7 +67,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  training: bool = True,
                  norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
                  reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
-                 wind_features: bool = False):
+                 wind_features: bool = False, base_policy=None):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -73,7 +75,9 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     :func:`landing_config`) instead of the env's progress reward; ``gamma``
     is the discount of the returns whose spread VecNormalize divides the rewards by (the agent's);
     ``wind_features`` (a residual only) gives the guidance and the agent the identified wind
-    (:class:`agents.wrappers.ResidualGuidanceVector`, :mod:`agents.wind_id`)."""
+    (:class:`agents.wrappers.ResidualGuidanceVector`, :mod:`agents.wind_id`); ``base_policy`` (an
+    aim residual only) is a policy folder whose frozen policy the agent corrects
+    (:func:`base_actor`)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
@@ -90,8 +94,18 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
     if wind_features and not residual_scale:
         raise ValueError("wind_features needs a residual policy (residual_scale > 0)")
+    if base_policy is not None and not residual_scale:
+        raise ValueError("base_policy needs a residual policy (residual_scale > 0)")
     if residual_scale:
-        venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features)
+        base, base_scale = None, 0.0
+        if base_policy is not None:
+            base, base_scale, base_wind = base_actor(base_policy)
+            if residual_mode != "aim" or base_wind != bool(wind_features):
+                raise ValueError(f"base_policy {base_policy} is an aim residual with wind_features={base_wind}: "
+                                 f"this stack needs residual_mode 'aim' and the same wind_features, got "
+                                 f"{residual_mode!r} and {bool(wind_features)}")
+        venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
+                                      base=base, base_scale=base_scale)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
@@ -102,7 +116,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           env_id: str = "ParachuteGlide-v0", config: dict | None = None, hyperparams: dict[str, Any] | None = None, out_dir=None,
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
-          reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None):
+          reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None,
+          base_policy=None):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
@@ -113,6 +128,9 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     algorithm, the same network and residual set-up; its observation statistics are kept (given a
     count of 1e12, so the running update leaves them in place). A ``log_std_init`` in the
     hyper-parameters' ``policy_kwargs`` overrides its exploration spread.
+
+    ``base_policy``: a policy folder (an aim residual) whose frozen policy the agent corrects
+    (:func:`base_actor`); save with ``save_policy(..., base_policy=...)``.
     """
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
@@ -121,7 +139,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
-                 wind_features=wind_features)
+                 wind_features=wind_features, base_policy=base_policy)
     env = make_vec_env(n_envs, seed, config, **stack)
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
@@ -143,6 +161,52 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
                                             save_vecnormalize=True))
     model.learn(int(total_timesteps), callback=callbacks or None, progress_bar=progress_bar)
     return model, env
+
+
+def base_actor(path):
+    """(actor, scale, wind_features) of the policy folder ``path`` as a frozen base policy: ``actor``
+    maps the agent's observations (N, D) to the policy's own deterministic actions (N, 2) in
+    [-1, 1], before any residual is applied; ``scale`` is its aim offset in L per unit action.
+    ``path`` must be an aim residual in the safe format (``policy.json``) without a base of its own;
+    ValueError naming what does not fit."""
+    import json
+
+    path = pathlib.Path(path)
+    if not (path / POLICY_FILE).is_file() or not (path / MODEL_FILE).is_file():
+        raise ValueError(f"base policy {path} is not a policy folder (no {POLICY_FILE} or {MODEL_FILE})")
+    scale, mode, wind_features = residual_spec(path)
+    if not scale or mode != "aim":
+        raise ValueError(f"base policy {path} must be an aim residual (residual.json with residual_mode 'aim'), "
+                         f"got scale {scale} and mode {mode!r}")
+    if base_folder(path) is not None:
+        raise ValueError(f"base policy {path} has a base policy of its own: one level only")
+    record = json.loads((path / POLICY_FILE).read_text())
+    model = _load_model_safely(path / MODEL_FILE, record)
+    stats = record["normalization"]
+    mean, var = np.asarray(stats["obs_mean"], np.float64), np.asarray(stats["obs_var"], np.float64)
+    clip, eps, norm = float(stats["clip_obs"]), float(stats["epsilon"]), bool(stats["norm_obs"])
+    width = model.observation_space.shape[0]
+
+    def actor(obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != width:
+            raise ValueError(f"base policy {path} reads observations of width {width}, got shape {x.shape}")
+        if norm:
+            x = np.clip((x - mean) / np.sqrt(var + eps), -clip, clip)
+        action, _ = model.predict(x.astype(np.float32), deterministic=True)
+        return np.asarray(action, dtype=np.float64)
+
+    return actor, scale, wind_features
+
+
+def base_folder(path) -> pathlib.Path | None:
+    """The base policy folder kept inside the policy folder ``path``, or None (no base)."""
+    import json
+
+    file = pathlib.Path(path) / "residual.json"
+    if not file.is_file() or not json.loads(file.read_text()).get("base"):
+        return None
+    return pathlib.Path(path) / BASE_FOLDER
 
 
 def residual_spec(path) -> tuple[float, str, bool]:
@@ -279,11 +343,14 @@ def replace_folder(staging, path) -> pathlib.Path:
 
 
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
-                logs=None, train_args: dict | None = None, wind_features: bool = False) -> pathlib.Path:
+                logs=None, train_args: dict | None = None, wind_features: bool = False,
+                base_policy=None) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
     spaces and the observation-normalisation statistics, as numbers), ``residual.json`` for a
     residual policy, ``train_args.json`` from ``train_args``, and the contents of the folder ``logs``
-    (the evaluation log and checkpoints :func:`train` wrote there), which is moved in.
+    (the evaluation log and checkpoints :func:`train` wrote there), which is moved in. A policy
+    trained on a ``base_policy`` keeps a copy of that folder's policy in ``base/``, so the folder
+    stands alone.
 
     Everything goes to a fresh folder beside ``path``, which then replaces ``path`` (renames only):
     a reader finds the old policy or the new one, never a mix, and nothing of an older policy saved
@@ -309,6 +376,12 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
             spec = {"residual_scale": float(residual_scale), "residual_mode": residual_mode}
             if wind_features:
                 spec["wind_features"] = True
+            if base_policy is not None:
+                (staging / BASE_FOLDER).mkdir()
+                for name in (MODEL_FILE, POLICY_FILE, "residual.json", "train_args.json"):
+                    if (pathlib.Path(base_policy) / name).is_file():
+                        shutil.copy2(pathlib.Path(base_policy) / name, staging / BASE_FOLDER / name)
+                spec["base"] = BASE_FOLDER
             (staging / "residual.json").write_text(json.dumps(spec))
         if train_args is not None:
             (staging / "train_args.json").write_text(json.dumps(train_args, indent=2))
@@ -429,8 +502,9 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     else:
         raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with scripts/train_agent.py")
     scale, mode, wind_features = residual_spec(path)
+    base_path = base_folder(path)
     env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=mode,
-                       wind_features=wind_features)
+                       wind_features=wind_features, base_policy=base_path)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(f"the policy in {path} was trained for observations {model.observation_space} and "
                          f"actions {model.action_space}; this env has {env.observation_space} and "
@@ -458,15 +532,20 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         task_config = env.get_attr("config")[0]
         guidance = GuidanceController(task_config)
         identifier = WindIdentifier(task_config) if wind_features else None
+    base, base_scale = (None, 0.0) if base_path is None else base_actor(base_path)[:2]
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
         # Stateful with the identified wind: an observation higher than the last starts anew.
         seen, guided = (obs, obs) if identifier is None else identifier.observe(obs)
+        offset = None
+        if base is not None:
+            b = np.clip(base(seen), -1.0, 1.0)
+            seen, offset = np.concatenate([seen, b.astype(seen.dtype)], axis=-1), base_scale * b
         action, _ = model.predict(norm.normalize_obs(seen), deterministic=True)
         action = np.asarray(action, dtype=np.float32)
         if scale:
-            action = residual_action(guidance, guided, action, scale, mode)
+            action = residual_action(guidance, guided, action, scale, mode, offset)
         return action
 
     return policy

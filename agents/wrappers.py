@@ -10,7 +10,13 @@ native vector env. The agent's action ``a`` in [-1, 1]^2 becomes the env's actio
 * mode ``"action"``: ``clip(guidance(obs) + scale * a, -1, 1)`` (a correction of its moments).
 
 A zero action flies the guidance baseline exactly, and a constant one is a calibration. The
-observation, reward and ``info`` are the env's. With the landing objective of the shipped policies
+observation, reward and ``info`` are the env's.
+
+A ``base`` policy (mode "aim" only) stacks two corrections: a frozen policy ``base`` (a callable
+from the agent's observation to actions in [-1, 1]^2, e.g. a DAgger student, see
+:func:`agents.training.base_actor`) moves the aim point by ``base_scale * base(obs)`` L and the
+agent adds ``scale * a`` on top; the agent also sees the base's action (two more columns). A zero
+action then flies the base policy exactly. With the landing objective of the shipped policies
 (``config={"reward": "landing", "effort_cost": 0.001, "failure_penalty": 10.0}``, the env's own
 reward mode; see the env's docstring) any client trains on the same objective:
 
@@ -38,15 +44,21 @@ __all__ = ["RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector", "resi
 RESIDUAL_MODES = ("action", "aim")
 
 
-def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float, mode: str) -> np.ndarray:
-    """The env action of a residual policy whose own output is ``actions`` (one or a batch)."""
+def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float, mode: str,
+                    base_offset: np.ndarray | None = None) -> np.ndarray:
+    """The env action of a residual policy whose own output is ``actions`` (one or a batch);
+    ``base_offset`` (mode "aim"): an aim offset in L added to the agent's (a base policy's)."""
     a = np.asarray(actions, dtype=np.float64)
     if mode == "action":
+        if base_offset is not None:
+            raise ValueError("a base policy corrects the aim point: residual mode 'aim' only")
         return np.clip(guidance(obs) + scale * a, -1.0, 1.0).astype(np.float32)
     if mode == "aim":
         o = np.array(obs, dtype=np.float64, copy=True)
         # obs[9:11] = payload - target: moving the target by +s a moves these by -s a.
         o[..., 9:11] -= scale * np.clip(a, -1.0, 1.0)
+        if base_offset is not None:
+            o[..., 9:11] -= base_offset
         return guidance(o)
     raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
 
@@ -57,14 +69,15 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
     if wrapper._obs is None:
         raise RuntimeError("step() called before reset()")
     a = check_actions(actions, shape, name)
-    out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode))
+    offset = None if wrapper.base is None else wrapper.base_scale * wrapper._base_action
+    out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode, offset))
     return ((wrapper._observe(out[0]) if observe else out[0]),) + tuple(out[1:])
 
 
 class _Residual:
     """What both wrappers share: the guidance, the optional wind identification, the observation."""
 
-    def _setup(self, env, scale, mode, wind_features: bool, n: int | None) -> None:
+    def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0) -> None:
         self.scale = _check(scale, mode)
         self.mode = mode
         config = env.unwrapped.config
@@ -72,19 +85,46 @@ class _Residual:
         self.wind_features = bool(wind_features)
         self.identifier = WindIdentifier(config, 1 if n is None else n) if self.wind_features else None
         self._obs = None  # what the guidance reads
+        self.base, self.base_scale, self._base_action = None, 0.0, None
+        if base is not None:
+            if mode != "aim":
+                raise ValueError(f"a base policy corrects the aim point: mode must be 'aim', got {mode!r}")
+            if not callable(base):
+                raise ValueError(f"base must be a callable policy (observations -> actions), got {base!r}")
+            self.base, self.base_scale = base, finite_real("base_scale", base_scale, positive=True)
+        self._single = n is None
 
     def _space(self, space: gym.spaces.Box) -> gym.spaces.Box:
-        if not self.wind_features:
+        low, high = [space.low], [space.high]
+        if self.wind_features:
+            lo, hi = self.identifier.feature_bounds
+            low.append(lo)
+            high.append(hi)
+        if self.base is not None:
+            low.append(-np.ones(2, space.dtype))
+            high.append(np.ones(2, space.dtype))
+        if len(low) == 1:
             return space
-        lo, hi = self.identifier.feature_bounds
-        return gym.spaces.Box(np.concatenate([space.low, lo]), np.concatenate([space.high, hi]), dtype=space.dtype)
+        return gym.spaces.Box(np.concatenate(low), np.concatenate(high), dtype=space.dtype)
 
     def _observe(self, obs):
         if not self.wind_features:
-            self._obs = obs
-            return obs
-        seen, self._obs = self.identifier.observe(obs)
+            self._obs = seen = obs
+        else:
+            seen, self._obs = self.identifier.observe(obs)
+        if self.base is None:
+            return seen
+        seen, self._base_action = self._with_base(seen)
         return seen
+
+    def _with_base(self, seen):
+        """(the agent's observation, the base's action) for the observation ``seen``."""
+        rows = np.asarray(seen)[None] if self._single else np.asarray(seen)
+        b = np.clip(np.asarray(self.base(rows), dtype=np.float64).reshape(rows.shape[0], 2), -1.0, 1.0)
+        if not np.all(np.isfinite(b)):
+            raise ValueError("the base policy returned a non-finite action")
+        out = np.concatenate([rows, b.astype(rows.dtype)], axis=-1)
+        return (out[0], b[0]) if self._single else (out, b)
 
 
 def _check(scale, mode) -> float:
@@ -109,11 +149,17 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         (:class:`agents.wind_id.WindIdentifier`): the guidance reads the predicted mean wind ahead
         in place of the wind felt now, and the agent's observation gains the identifier's three
         columns (:data:`agents.wind_id.FEATURE_NAMES`) after the env's 14.
+    base, base_scale : callable, float
+        A frozen base policy (mode "aim"): a batched callable from observations (the env's, plus
+        the identified wind with ``wind_features``) to actions, whose action moves the aim point by
+        ``base_scale`` L per unit before the agent's correction; the agent's observation gains
+        the base's action (two columns, last).
     """
 
-    def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False):
+    def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
+                 base=None, base_scale: float = 0.0):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, None)
+        self._setup(env, scale, mode, wind_features, None, base, base_scale)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
@@ -129,10 +175,11 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     ParachuteGlide id). Under NEXT_STEP autoreset the action of a restart step is ignored by the
     env, whatever the guidance makes of it."""
 
-    def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False):
+    def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
+                 base=None, base_scale: float = 0.0):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, env.num_envs)
-        if self.wind_features:
+        self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale)
+        if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)
             self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
 
@@ -149,14 +196,17 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     def step(self, actions):
         obs, reward, terminated, truncated, info = _residual_step(self, actions, (self.num_envs, 2), "actions",
                                                                   observe=False)
-        if self.wind_features and "final_obs" in info:
+        if (self.wind_features or self.base is not None) and "final_obs" in info:
             # SAME_STEP autoreset: the episodes that ended leave their last observation in the info.
             # It gets the identified columns of the episode it ends, taken before the restart is seen
-            # (the other rows see their observation twice: a zero interval, which adds nothing).
+            # (the other rows see their observation twice: a zero interval, which adds nothing),
+            # and the base's action there.
             ended = np.asarray(info["_final_obs"], dtype=bool)
             last = np.array(obs, copy=True)
             last[ended] = np.stack(list(info["final_obs"][ended]))
-            seen, _ = self.identifier.observe(last)
+            seen = self.identifier.observe(last)[0] if self.wind_features else last
+            if self.base is not None:
+                seen = self._with_base(seen)[0]
             final = info["final_obs"].copy()
             for i in np.flatnonzero(ended):
                 final[i] = seen[i]

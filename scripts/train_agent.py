@@ -44,7 +44,9 @@ def main(argv=None):
     ap.add_argument("--batch-size", type=int)
     ap.add_argument("--n-steps", type=int, help="PPO: steps per env per rollout")
     ap.add_argument("--n-epochs", type=int, help="PPO")
-    ap.add_argument("--ent-coef", type=float, help="PPO")
+    ap.add_argument("--ent-coef", type=str,
+                    help="PPO: the entropy bonus (a number); SAC: the entropy coefficient, a number (fixed) or "
+                         "'auto' / 'auto_X' (learned, starting from X; SB3's default 'auto' starts at 1)")
     ap.add_argument("--clip-range", type=float, help="PPO")
     ap.add_argument("--gae-lambda", type=float, help="PPO")
     ap.add_argument("--buffer-size", type=int, help="SAC")
@@ -52,6 +54,11 @@ def main(argv=None):
     ap.add_argument("--tau", type=float, help="SAC")
     ap.add_argument("--train-freq", type=int, help="SAC: vector steps between updates")
     ap.add_argument("--gradient-steps", type=int, help="SAC: gradient steps per update")
+    ap.add_argument("--target-entropy", type=float,
+                    help="SAC: the entropy the learned coefficient steers to (SB3 default: minus the action dimension)")
+    ap.add_argument("--n-step-returns", type=int,
+                    help="SAC: bootstrap from n-step returns (SB3's n_steps; default 1), which carries a terminal "
+                         "landing reward back n steps per update")
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
     ap.add_argument("--log-std-init", type=float,
                     help="initial log standard deviation of the Gaussian policy (SB3 default 0 for PPO, -3 for SAC): "
@@ -74,6 +81,11 @@ def main(argv=None):
     ap.add_argument("--init-policy", type=pathlib.Path, default=None,
                     help="start from this policy folder's weights and observation statistics (fine-tuning, e.g. a "
                          "DAgger student of scripts/distill_agent.py; same algorithm, --net-arch and residual flags)")
+    ap.add_argument("--base-policy", type=pathlib.Path, default=None,
+                    help="correct this frozen policy folder (an aim residual, e.g. a DAgger student) instead of the "
+                         "bare guidance: the aim point moves by its offset plus --residual-scale L per unit of the "
+                         "agent's action, and the agent sees its action (needs --residual-mode aim and the base's "
+                         "--wind-features); a copy is kept in OUT/base")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\' (the reward only: '
                          "a policy must keep the default observation space to be evaluated on the default env)")
@@ -91,6 +103,13 @@ def main(argv=None):
                 finite_real("--" + flag.replace("_", "-"), getattr(args, flag), positive=True)
         if args.gamma is not None and args.gamma > 1.0:
             raise ValueError(f"--gamma must be at most 1, got {args.gamma}")
+        args.ent_coef = _ent_coef(args.algo, args.ent_coef)
+        if args.n_step_returns is not None:
+            whole_number("--n-step-returns", args.n_step_returns, 1)
+        if args.target_entropy is not None:
+            finite_real("--target-entropy", args.target_entropy)
+        if args.algo != "sac" and (args.n_step_returns is not None or args.target_entropy is not None):
+            raise ValueError("--n-step-returns and --target-entropy are SAC settings: give --algo sac")
     except ValueError as exc:
         ap.error(str(exc))
     if args.env_config is not None and not isinstance(args.env_config, dict):
@@ -99,6 +118,8 @@ def main(argv=None):
         ap.error(f"--residual-mode {args.residual_mode} needs --residual-scale > 0")
     if args.wind_features and not args.residual_scale:
         ap.error("--wind-features needs --residual-scale > 0")
+    if args.base_policy is not None and args.residual_mode != "aim":
+        ap.error("--base-policy needs --residual-mode aim and --residual-scale > 0")
     if args.reward == "env" and args.reward_effort_cost:
         ap.error("--reward-effort-cost shapes the landing reward: give --reward landing")
     try:
@@ -108,6 +129,10 @@ def main(argv=None):
     names = ["learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "clip_range", "gae_lambda",
              "buffer_size", "learning_starts", "tau", "train_freq", "gradient_steps"]
     hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
+    if args.target_entropy is not None:
+        hp["target_entropy"] = float(args.target_entropy)
+    if args.n_step_returns is not None:
+        hp["n_steps"] = int(args.n_step_returns)
     if args.net_arch:
         hp.setdefault("policy_kwargs", {})["net_arch"] = list(args.net_arch)
     if args.log_std_init is not None:
@@ -121,17 +146,40 @@ def main(argv=None):
                                reward=args.reward, reward_effort_cost=args.reward_effort_cost,
                                wind_features=args.wind_features, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                                checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
-                               progress_bar=not args.no_progress, init_policy=args.init_policy)
+                               progress_bar=not args.no_progress, init_policy=args.init_policy,
+                               base_policy=args.base_policy)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
         record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
         record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
         save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
-                    logs=logs, train_args=record, wind_features=args.wind_features)
+                    logs=logs, train_args=record, wind_features=args.wind_features, base_policy=args.base_policy)
     finally:
         shutil.rmtree(logs, ignore_errors=True)
     print(f"saved {args.out / 'model.zip'} and {args.out / 'policy.json'}")
     return model
+
+
+def _ent_coef(algo: str, text: str | None):
+    """The --ent-coef flag as the algorithm takes it: a finite number for PPO; for SAC a number >= 0
+    or 'auto' / 'auto_X' with X > 0. ValueError naming the flag otherwise."""
+    if text is None:
+        return None
+    if algo == "sac" and (text == "auto" or text.startswith("auto_")):
+        if text != "auto":
+            try:
+                start = float(text[5:])
+            except ValueError:
+                raise ValueError(f"--ent-coef must be a number, 'auto' or 'auto_X', got {text!r}") from None
+            finite_real("--ent-coef's starting value", start, positive=True)
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        kinds = "a number, 'auto' or 'auto_X'" if algo == "sac" else "a number for PPO"
+        raise ValueError(f"--ent-coef must be {kinds}, got {text!r}") from None
+    finite_real("--ent-coef", value, nonneg=True)
+    return value
 
 
 if __name__ == "__main__":
