@@ -143,3 +143,21 @@ def test_train_agent_refuses_bad_sac_and_base_flags(capsys, tmp_path, args, mess
     with pytest.raises(SystemExit):
         load("train_agent").main(["--steps", "64", "--out", str(tmp_path / "o"), *args])
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_single_env_wrapper_on_a_base_lands_where_the_vector_one_does():
+    from agents.wrappers import ResidualGuidance
+
+    actor, scale, _ = base_actor(STUDENT)
+    seed, action = 61730, np.float32([0.3, -0.2])
+    env = ResidualGuidance(gym.make(GUSTY), 1.0, "aim", wind_features=True, base=actor, base_scale=scale)
+    obs, _ = env.reset(seed=seed)
+    assert obs.shape == env.observation_space.shape == (19,)
+    for _ in range(400):
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    venv = gym.make_vec(GUSTY, num_envs=1, vectorization_mode="vector_entry_point")
+    wrapper = ResidualGuidanceVector(venv, 1.0, "aim", wind_features=True, base=actor, base_scale=scale)
+    assert info["miss_distance"] == _fly_wrapper(wrapper, 1, seed, action)[0][0]
