@@ -451,8 +451,10 @@ def _load_model_safely(file, record: dict):
              "lr_schedule": constant, "clip_range": constant, "rollout_buffer_class": RolloutBuffer,
              "replay_buffer_class": ReplayBuffer, "train_freq": TrainFreq(1, TrainFrequencyUnit.STEP)}
     custom = {k: known.get(k) for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v}
-    cls = PPO if algo == "ppo" else SAC
-    return cls.load(file, device="cpu", custom_objects=custom)
+    if algo == "ppo":
+        return PPO.load(file, device="cpu", custom_objects=custom)
+    # n-step returns are a training setting whose buffer the placeholder class does not take.
+    return SAC.load(file, device="cpu", custom_objects=custom, n_steps=1, replay_buffer_kwargs={})
 
 
 def _load_model_trusted(file):

@@ -161,3 +161,18 @@ def test_single_env_wrapper_on_a_base_lands_where_the_vector_one_does():
     venv = gym.make_vec(GUSTY, num_envs=1, vectorization_mode="vector_entry_point")
     wrapper = ResidualGuidanceVector(venv, 1.0, "aim", wind_features=True, base=actor, base_scale=scale)
     assert info["miss_distance"] == _fly_wrapper(wrapper, 1, seed, action)[0][0]
+
+
+def test_sac_with_n_step_returns_saves_and_loads_to_the_same_actions(tmp_path):
+    model, vecnorm = train("sac", 200, n_envs=4, seed=61740, residual_scale=1.0, residual_mode="aim",
+                           reward="landing", hyperparams={"learning_starts": 100, "batch_size": 32,
+                                                          "buffer_size": 1000, "n_steps": 4, "gamma": 0.995})
+    save_policy(model, vecnorm, tmp_path / "p", residual_scale=1.0, residual_mode="aim")
+    from agents.heuristic import GuidanceController
+    from agents.wrappers import residual_action
+
+    obs = np.random.default_rng(2).uniform(-1, 1, (16, 14)).astype(np.float32)
+    obs[:, 11] = 30.0
+    raw, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(load_policy(tmp_path / "p")(obs),
+                               residual_action(GuidanceController(), obs, raw, 1.0, "aim"), atol=1e-6)
