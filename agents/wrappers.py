@@ -77,7 +77,8 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
 class _Residual:
     """What both wrappers share: the guidance, the optional wind identification, the observation."""
 
-    def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0) -> None:
+    def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0,
+               base_policy=None) -> None:
         self.scale = _check(scale, mode)
         self.mode = mode
         config = env.unwrapped.config
@@ -86,6 +87,15 @@ class _Residual:
         self.identifier = WindIdentifier(config, 1 if n is None else n) if self.wind_features else None
         self._obs = None  # what the guidance reads
         self.base, self.base_scale, self._base_action = None, 0.0, None
+        if base_policy is not None:
+            if base is not None:
+                raise ValueError("give base (a callable) or base_policy (a policy folder), not both")
+            from .training import base_actor  # the training stack imports this module
+
+            base, base_scale, base_wind = base_actor(base_policy)
+            if base_wind != self.wind_features:
+                raise ValueError(f"base_policy {base_policy} was trained with wind_features={base_wind}: "
+                                 f"give the same wind_features, got {self.wind_features}")
         if base is not None:
             if mode != "aim":
                 raise ValueError(f"a base policy corrects the aim point: mode must be 'aim', got {mode!r}")
@@ -154,12 +164,16 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         the identified wind with ``wind_features``) to actions, whose action moves the aim point by
         ``base_scale`` L per unit before the agent's correction; the agent's observation gains
         the base's action (two columns, last).
+    base_policy : path
+        A policy folder to load as ``base`` and ``base_scale`` (:func:`agents.training.base_actor`;
+        an aim residual with the same ``wind_features``): the form a config file can name, e.g. for
+        rl-zoo3.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
-                 base=None, base_scale: float = 0.0):
+                 base=None, base_scale: float = 0.0, base_policy=None):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, None, base, base_scale)
+        self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
@@ -176,9 +190,9 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     env, whatever the guidance makes of it."""
 
     def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
-                 base=None, base_scale: float = 0.0):
+                 base=None, base_scale: float = 0.0, base_policy=None):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale)
+        self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy)
         if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)
             self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)

@@ -176,3 +176,19 @@ def test_sac_with_n_step_returns_saves_and_loads_to_the_same_actions(tmp_path):
     raw, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
     np.testing.assert_allclose(load_policy(tmp_path / "p")(obs),
                                residual_action(GuidanceController(), obs, raw, 1.0, "aim"), atol=1e-6)
+
+
+def test_a_base_policy_folder_is_the_same_base_as_its_actor():
+    """``base_policy=FOLDER`` (what a config file names) builds the wrapper ``base_actor`` does."""
+    from agents.wrappers import ResidualGuidance
+
+    env = ResidualGuidance(gym.make(GUSTY), 1.0, "aim", wind_features=True, base_policy=STUDENT)
+    assert env.base_scale == 20.0 and env.observation_space.shape == (19,)
+    obs, _ = env.reset(seed=61750)
+    actor = base_actor(STUDENT)[0]
+    np.testing.assert_array_equal(obs[-2:], np.clip(actor(obs[None, :17]), -1, 1)[0].astype(np.float32))
+    with pytest.raises(ValueError, match="same wind_features"):
+        ResidualGuidance(gym.make(GUSTY), 1.0, "aim", base_policy=STUDENT)
+    with pytest.raises(ValueError, match="not both"):
+        ResidualGuidance(gym.make(GUSTY), 1.0, "aim", wind_features=True, base=actor, base_scale=20.0,
+                         base_policy=STUDENT)
