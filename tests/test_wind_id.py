@@ -206,9 +206,9 @@ def test_shipped_wind_feature_policy_loads_as_its_training_stack_acts():
     ends (NEXT_STEP autoreset), give the same env actions."""
     import json
 
-    from agents.training import SHIPPED_POLICIES, _load_model_safely, load_policy
+    from agents.training import _POLICIES, _load_model_safely, load_policy
 
-    folder = SHIPPED_POLICIES["ParachuteGlideGusty-v0"]
+    folder = _POLICIES / "runs" / "GustyWF-ppo-s100000"  # a wind-feature residual on the bare guidance
     policy = load_policy(folder, env_id="ParachuteGlideGusty-v0")
     record = json.loads((folder / "policy.json").read_text())
     model = _load_model_safely(folder / "model.zip", record)
