@@ -12,11 +12,21 @@ The folder lives under the first writable of ``NUMBA_CACHE_DIR``, the package's 
 the user-wide cache folder (the order numba uses). When none is writable, or
 ``NUMBA_CACHE_LOCATOR_CLASSES`` replaces numba's locators, the kernels are not cached (a
 ``RuntimeWarning`` says so) and compile in every process.
+
+Several processes may share a folder (pytest-xdist workers, a process pool, Dask workers): numba
+writes each file under a temporary name and renames it into place, but it adds an entry to a cache
+index by reading the index, choosing a data file name and writing both, so two processes saving
+different compilations of one kernel at once could both take the same data file and leave the index
+pointing at the other's code. In the package's folders that read-modify-write, and every read of an
+entry, holds a lock on the folder's ``.lock`` file (``fcntl.flock``; exclusive to save, shared to
+load; without ``fcntl``, as on Windows, numba's own writes alone).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import os
 import pathlib
 import tempfile
 import types
@@ -31,6 +41,11 @@ _FOLDERS: dict[str, str] = {}
 #: Resolved path of a kernel module -> digest of what its kernels compile (the source stamp).
 _DIGESTS: dict[str, str] = {}
 _warned = False
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover (not POSIX)
+    fcntl = None
 
 
 def _fold(h, obj) -> None:
@@ -158,3 +173,32 @@ class SourcesLocator(caching._CacheLocator):
 
 if SourcesLocator not in caching.CacheImpl._locator_classes:
     caching.CacheImpl._locator_classes.insert(0, SourcesLocator)
+
+
+@contextlib.contextmanager
+def _folder_lock(folder: str, exclusive: bool):
+    """Hold the lock of cache folder ``folder`` if it is one of the package's, else nothing."""
+    if fcntl is None or folder not in _FOLDERS.values():
+        yield
+        return
+    with open(os.path.join(folder, ".lock"), "a+b") as f:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
+def _locked(method, exclusive: bool):
+    def wrapper(self, *args, **kwargs):
+        with _folder_lock(self._cache_path, exclusive):
+            return method(self, *args, **kwargs)
+
+    wrapper.__wrapped__ = method
+    wrapper._parachute_env_locked = True
+    return wrapper
+
+
+if not getattr(caching.IndexDataCacheFile.save, "_parachute_env_locked", False):
+    caching.IndexDataCacheFile.save = _locked(caching.IndexDataCacheFile.save, exclusive=True)
+    caching.IndexDataCacheFile.load = _locked(caching.IndexDataCacheFile.load, exclusive=False)

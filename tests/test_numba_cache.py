@@ -146,3 +146,39 @@ def test_the_digest_covers_every_package_module_the_kernels_import(kernel_module
     covered = {m.__name__ for m in _kernels.COMPILED_MODULES} | {"parachute_env._kernels", "parachute_env._numba_cache"}
     assert "parachute_env._status" in imported  # the status codes: plain ints the kernels freeze
     assert imported - covered == set()
+
+
+def test_cache_entries_are_saved_and_read_under_the_folder_lock(tmp_path, monkeypatch):
+    """Processes sharing a cache folder (pytest-xdist workers, process pools) read and extend its
+    index one at a time: a save waits while another holder has the folder's lock."""
+    import threading
+
+    from numba.core import caching
+
+    fcntl = pytest.importorskip("fcntl")
+
+    from parachute_env import _numba_cache
+
+    folder = str(tmp_path / "kernels")
+    os.makedirs(folder)
+    monkeypatch.setitem(_numba_cache._FOLDERS, "probe-module", folder)
+    cache_file = caching.IndexDataCacheFile(folder, "probe", "stamp")
+    done = threading.Event()
+
+    def save():
+        cache_file.save("key", ("compiled", 1))
+        done.set()
+
+    with open(os.path.join(folder, ".lock"), "a+b") as held:  # another process's lock, as flock sees it
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX)
+        writer = threading.Thread(target=save)
+        writer.start()
+        assert not done.wait(0.5)  # blocked on the lock
+        fcntl.flock(held.fileno(), fcntl.LOCK_UN)
+    writer.join(10)
+    assert done.is_set() and cache_file.load("key") == ("compiled", 1)
+    # Folders that are not the package's are left to numba alone.
+    other = tmp_path / "other"
+    other.mkdir()
+    caching.IndexDataCacheFile(str(other), "probe", "stamp").save("key", 1)
+    assert not (other / ".lock").exists()
