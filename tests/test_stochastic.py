@@ -20,13 +20,22 @@ LEVELS = np.array([2.0, 10.0, 20.0, 40.0, 60.0])
 
 @pytest.fixture(scope="module")
 def calm_mc():
-    return theta_density(LEVELS, SMALL, 2, 2, method="monte_carlo", n_samples=300_000, seed=1, n_bins=40)
+    """Monte Carlo histograms of theta at the levels from stratified draws of theta0: draw i is the
+    beta law's quantile at (i + U_i) / n, U_i uniform, so every draw follows the law and each
+    1/n-quantile of it holds one draw (the histograms' noise is far below that of n independent
+    draws: 2e4 of these sit ~5e-4 in TV from the exact method, 3e5 independent ones ~4e-3)."""
+    n = 20_000
+    u = (np.arange(n) + np.random.default_rng(1).random(n)) / n
+    th0 = BetaLaw(2, 2, *SMALL).dist.ppf(u)
+    cr = cross_levels(initial_state(th0), LEVELS, None, None, fields=(THETA,))
+    assert cr.n_failed == 0
+    return theta_density(LEVELS, SMALL, 2, 2, method="monte_carlo", rollouts=(th0, cr.x[..., 0]), n_bins=40)
 
 
 @pytest.mark.slow
 def test_exact_density_matches_monte_carlo(calm_mc):
     exact = theta_density(LEVELS, SMALL, 2, 2, method="exact", edges=calm_mc.edges)
-    # 3e5 draws over 40 bins: the Monte Carlo histogram alone is ~0.004 from its limit in TV.
+    # The paper's Liouville density is > 0.1 away in TV on these bins (the next test).
     for k in range(LEVELS.size):
         assert total_variation(exact.mass[k], calm_mc.mass[k]) < 0.01, LEVELS[k]
         assert exact.mass[k].sum() == pytest.approx(1.0, abs=1e-4)  # bins span the Monte Carlo range
