@@ -20,6 +20,26 @@ def _sb3_logs_in_pytest_tmp(tmp_path_factory):
         os.environ["SB3_LOGDIR"] = old
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _one_torch_thread_per_xdist_worker():
+    """Under pytest-xdist each worker process has a core to itself (``-n 2`` on 2 cores): torch's
+    intra-op threads would only contend with the other worker's."""
+    import os
+
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        yield
+        return
+    try:
+        import torch
+    except ImportError:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture
 def params() -> GlideParams:
     return GlideParams()
