@@ -181,7 +181,12 @@ def _folder_lock(folder: str, exclusive: bool):
     if fcntl is None or folder not in _FOLDERS.values():
         yield
         return
-    with open(os.path.join(folder, ".lock"), "a+b") as f:
+    try:
+        f = open(os.path.join(folder, ".lock"), "a+b")
+    except OSError:  # the folder went away or became read-only: numba's own handling, unlocked
+        yield
+        return
+    with f:
         fcntl.flock(f.fileno(), fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
         try:
             yield
