@@ -44,8 +44,9 @@ DEFAULT_POLICY = _POLICIES / "runs" / "v0-ppo-s100000"
 SHIPPED_POLICIES = {
     "ParachuteGlide-v0": DEFAULT_POLICY,
     "ParachuteGlideCalm-v0": _POLICIES / "runs" / "Calm-ppo-s100000",
-    # Trained with --wind-features (agents.wind_id): the policy identifies the episode's wind.
-    "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyWF-ppo-s100000",
+    # Trained with --wind-features (agents.wind_id: the policy identifies the episode's wind) on the
+    # DAgger student of the identified-wind planner (--base-policy; the folder keeps it in base/).
+    "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyBase-ppo-s100000",
     "ParachuteGlideLargeTilt-v0": _POLICIES / "ppo-largetilt",
     "ParachuteGlideUnstable-v0": _POLICIES / "runs" / "Unstable-ppo-s100000",
 }

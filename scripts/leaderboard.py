@@ -35,7 +35,9 @@ NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
 
 #: How the markdown names each group of training runs (seed_runs).
 ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "ppo+wind": "PPO with `--wind-features`", "sac+wind": "SAC with `--wind-features`",
-              "dagger": "DAgger of the identified-wind planner"}
+              "dagger": "DAgger of the identified-wind planner",
+              "ppo+wind+base": "PPO on the DAgger student (`--base-policy`)",
+              "sac+wind+base": "SAC on the DAgger student (`--base-policy`)"}
 
 
 def _evaluate_agent():
@@ -47,12 +49,14 @@ def _evaluate_agent():
 
 def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
     """Training-run folders under ``runs`` grouped by (env id, algorithm), the algorithm named
-    "ALGO+wind" for runs trained with ``--wind-features``."""
+    "ALGO+wind" for runs trained with ``--wind-features``, "+base" added for runs on a base policy
+    (``--base-policy``)."""
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
     for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
         env_id, _ = policy_task(folder)
         record = json.loads((folder / "train_args.json").read_text())
         algo = record.get("algo", "ppo") + ("+wind" if str(record.get("wind_features")) == "True" else "")
+        algo += "+base" if record.get("base_policy") not in (None, "None") else ""
         groups.setdefault((env_id, algo), []).append(folder)
     return groups
 

@@ -192,3 +192,11 @@ def test_a_base_policy_folder_is_the_same_base_as_its_actor():
     with pytest.raises(ValueError, match="not both"):
         ResidualGuidance(gym.make(GUSTY), 1.0, "aim", wind_features=True, base=actor, base_scale=20.0,
                          base_policy=STUDENT)
+
+
+def test_leaderboard_groups_runs_on_a_base_apart():
+    runs = ROOT_POLICIES / "runs"
+    groups = load("leaderboard").seed_runs(runs)
+    base = groups[(GUSTY, "ppo+wind+base")]
+    assert [p.name for p in base] == [f"GustyBase-ppo-s{s}" for s in range(100000, 105000, 1000)]
+    assert all(p.name.startswith("GustyWF-") for p in groups[(GUSTY, "ppo+wind")])

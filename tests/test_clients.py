@@ -88,6 +88,8 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         want = {"scale": float(rec["residual_scale"]), "mode": rec["residual_mode"]}
         if rec.get("wind_features") == "True":
             want["wind_features"] = True
+        if rec.get("base_policy") not in (None, "None"):
+            want["base_policy"] = rec["base_policy"]
         assert kwargs == want
         assert rec["reward"] == "landing" and hp["env_kwargs"] == {"config": landing_config(float(rec["reward_effort_cost"]))}
         assert _py(hp["monitor_kwargs"])["info_keywords"][0] in INFO_KEYS

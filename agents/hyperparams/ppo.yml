@@ -30,14 +30,18 @@ ParachuteGlide-v0: &recipe
 
 ParachuteGlideCalm-v0: *recipe
 
-# The shipped Gusty policy identifies each episode's wind (train_agent.py --wind-features).
+# The shipped Gusty policy identifies each episode's wind (train_agent.py --wind-features) and corrects
+# the DAgger student (--base-policy; the path is the repository's, so run from its root) for 1 million
+# steps.
 ParachuteGlideGusty-v0:
   <<: *recipe
+  n_timesteps: !!float 1e6
   env_wrapper:
     - agents.wrappers.ResidualGuidance:
         scale: 1.0
         mode: aim
         wind_features: true
+        base_policy: agents/policies/pilots/GustyDAgger-s310000
 
 # The shipped large-perturbation policy trained twice as long (agents/policies/ppo-largetilt).
 ParachuteGlideLargeTilt-v0:

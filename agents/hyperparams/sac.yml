@@ -33,6 +33,7 @@ ParachuteGlideGusty-v0:
         scale: 1.0
         mode: aim
         wind_features: true
+        base_policy: agents/policies/pilots/GustyDAgger-s310000
 
 ParachuteGlideLargeTilt-v0: *setup
 
