@@ -21,14 +21,10 @@ def _sb3_logs_in_pytest_tmp(tmp_path_factory):
 
 
 @pytest.fixture(autouse=True, scope="session")
-def _one_torch_thread_per_xdist_worker():
-    """Under pytest-xdist each worker process has a core to itself (``-n 2`` on 2 cores): torch's
-    intra-op threads would only contend with the other worker's."""
-    import os
-
-    if not os.environ.get("PYTEST_XDIST_WORKER"):
-        yield
-        return
+def _one_torch_thread():
+    """Small networks on a 2-core machine: torch's second thread only spins, and under pytest-xdist
+    (``-n 2``) each worker process has a core to itself, so its intra-op threads would only contend
+    with the other worker's."""
     try:
         import torch
     except ImportError:

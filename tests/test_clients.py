@@ -49,18 +49,7 @@ def run(args: list, cwd, timeout: float = 240) -> subprocess.CompletedProcess:
     return out
 
 
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """Small networks on a shared 2-core machine: torch's second thread only spins."""
-    try:
-        import torch
-    except ImportError:
-        yield
-        return
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+# torch runs with one thread in every test (conftest.py).
 
 
 # --- rl-zoo3 -------------------------------------------------------------------------------------
