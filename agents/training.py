@@ -98,15 +98,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     if base_policy is not None and not residual_scale:
         raise ValueError("base_policy needs a residual policy (residual_scale > 0)")
     if residual_scale:
-        base, base_scale = None, 0.0
-        if base_policy is not None:
-            base, base_scale, base_wind = base_actor(base_policy)
-            if residual_mode != "aim" or base_wind != bool(wind_features):
-                raise ValueError(f"base_policy {base_policy} is an aim residual with wind_features={base_wind}: "
-                                 f"this stack needs residual_mode 'aim' and the same wind_features, got "
-                                 f"{residual_mode!r} and {bool(wind_features)}")
         venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
-                                      base=base, base_scale=base_scale)
+                                      base_policy=base_policy)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
@@ -183,21 +176,32 @@ def base_actor(path):
         raise ValueError(f"base policy {path} has a base policy of its own: one level only")
     record = json.loads((path / POLICY_FILE).read_text())
     model = _load_model_safely(path / MODEL_FILE, record)
-    stats = record["normalization"]
-    mean, var = np.asarray(stats["obs_mean"], np.float64), np.asarray(stats["obs_var"], np.float64)
-    clip, eps, norm = float(stats["clip_obs"]), float(stats["epsilon"]), bool(stats["norm_obs"])
     width = model.observation_space.shape[0]
+    normalize = _normalizer(record["normalization"], model.observation_space.shape, path / POLICY_FILE)
 
     def actor(obs: np.ndarray) -> np.ndarray:
-        x = np.asarray(obs, dtype=np.float64)
+        x = np.asarray(obs)
         if x.ndim != 2 or x.shape[1] != width:
             raise ValueError(f"base policy {path} reads observations of width {width}, got shape {x.shape}")
-        if norm:
-            x = np.clip((x - mean) / np.sqrt(var + eps), -clip, clip)
-        action, _ = model.predict(x.astype(np.float32), deterministic=True)
+        action, _ = model.predict(normalize(x), deterministic=True)
         return np.asarray(action, dtype=np.float64)
 
     return actor, scale, wind_features
+
+
+def _normalizer(stats: dict, shape: tuple, where) -> Callable[[np.ndarray], np.ndarray]:
+    """VecNormalize's observation normalisation from the numbers of a ``policy.json``
+    (``normalization``): ``clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs)`` as
+    float32, or the observations as they are when ``norm_obs`` is off; ValueError naming ``where``
+    when the statistics do not have the observations' ``shape``."""
+    mean, var = np.asarray(stats["obs_mean"], np.float64), np.asarray(stats["obs_var"], np.float64)
+    if mean.shape != tuple(shape) or var.shape != tuple(shape):
+        raise ValueError(f"{where}: the normalisation statistics have shape {mean.shape}, the observations {tuple(shape)}")
+    clip, eps = float(stats["clip_obs"]), float(stats["epsilon"])
+    if not bool(stats["norm_obs"]):
+        return lambda obs: np.asarray(obs, np.float32)
+    scale = np.sqrt(var + eps)
+    return lambda obs: np.clip((np.asarray(obs, np.float64) - mean) / scale, -clip, clip).astype(np.float32)
 
 
 def base_folder(path) -> pathlib.Path | None:
@@ -514,19 +518,10 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
                          f"{env.action_space}")
     if record is None:
         norm = VecNormalize.load(str(path / LEGACY_NORM_FILE), env.venv)
+        norm.training, norm.norm_reward = False, False
+        normalize = norm.normalize_obs
     else:
-        norm = env
-        stats = record["normalization"]
-        norm.norm_obs = bool(stats["norm_obs"])
-        norm.obs_rms.mean = np.asarray(stats["obs_mean"], np.float64)
-        norm.obs_rms.var = np.asarray(stats["obs_var"], np.float64)
-        norm.obs_rms.count = float(stats["obs_count"])
-        norm.clip_obs, norm.epsilon = float(stats["clip_obs"]), float(stats["epsilon"])
-        if norm.obs_rms.mean.shape != env.observation_space.shape or norm.obs_rms.var.shape != env.observation_space.shape:
-            raise ValueError(f"{path / POLICY_FILE}: the normalisation statistics have shape "
-                             f"{norm.obs_rms.mean.shape}, the observations {env.observation_space.shape}")
-    norm.training = False
-    norm.norm_reward = False
+        normalize = _normalizer(record["normalization"], env.observation_space.shape, path / POLICY_FILE)
 
     identifier = None
     if scale:
@@ -545,7 +540,7 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         if base is not None:
             b = np.clip(base(seen), -1.0, 1.0)
             seen, offset = np.concatenate([seen, b.astype(seen.dtype)], axis=-1), base_scale * b
-        action, _ = model.predict(norm.normalize_obs(seen), deterministic=True)
+        action, _ = model.predict(normalize(seen), deterministic=True)
         action = np.asarray(action, dtype=np.float32)
         if scale:
             action = residual_action(guidance, guided, action, scale, mode, offset)
