@@ -58,12 +58,50 @@ from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 from .heuristic import GuidanceController
 from .wind_id import H, SHEAR, WIND, wind_ahead
 
-__all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS"]
+__all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS", "LEAN_SEARCH", "lean_planner", "policy_prior"]
+
+#: The lean search of :func:`lean_planner`: 2 candidates, 2 cross-entropy iterations at every
+#: decision and at the first, re-planned every 4 control steps (about 4 rollouts per decision).
+LEAN_SEARCH = {"candidates": 2, "iterations": 2, "first_candidates": 2, "first_iterations": 2, "replan_every": 4}
 
 #: What the planner's rollouts fly: the episode's true wind, or the one it identified.
 WIND_MODES = ("true", "identified")
 #: What the guidance of a plan reads as the wind (the ``guidance_wind`` argument).
 GUIDANCE_WINDS = ("felt", "identified")
+
+
+def policy_prior(path):
+    """The aim offsets (L) that the policy folder ``path`` (an aim residual without a base, e.g. a
+    DAgger student of :mod:`agents.distill`) flies, as a ``prior`` for :class:`Planner`: a callable
+    from the policy's observations to ``scale * action``, with attributes ``scale`` and
+    ``wind_features``. A student trained with ``wind_features`` proposes offsets for the guidance on
+    the identified wind, so its planner must use ``wind="identified", guidance_wind="identified"``."""
+    from .training import base_actor
+
+    actor, scale, wind_features = base_actor(path)
+
+    def prior(obs: np.ndarray) -> np.ndarray:
+        return scale * actor(np.asarray(obs, dtype=np.float32))
+
+    prior.scale, prior.wind_features, prior.path = scale, wind_features, str(path)
+    return prior
+
+
+def lean_planner(prior, config: dict | None = None, **search) -> "Planner":
+    """A controller a real parachute could fly: :class:`Planner` in the wind it identifies, with the
+    lean search :data:`LEAN_SEARCH` (``search`` overrides it) seeded by ``prior``, a policy folder
+    (:func:`policy_prior`, e.g. the DAgger student) or a callable of the same kind with attributes
+    ``scale`` and ``wind_features``. The prior finds the plan and the rollouts refine it; the guidance
+    of the plans is the prior's own (on the identified wind if it was trained with ``wind_features``),
+    and the aim offset is bounded by the prior's scale."""
+    if not callable(prior):
+        prior = policy_prior(prior)
+    for key in ("scale", "wind_features"):
+        if not hasattr(prior, key):
+            raise ValueError(f"a lean planner's prior needs the attribute {key!r} (policy_prior makes one of a folder)")
+    kwargs = {**LEAN_SEARCH, **search}
+    return Planner(config, wind="identified", guidance_wind="identified" if prior.wind_features else "felt",
+                   max_offset=float(prior.scale), prior=prior, **kwargs)
 
 
 class Planner:
@@ -80,6 +118,11 @@ class Planner:
         Cross-entropy iterations per decision (>= 1).
     first_iterations : int
         Iterations of an episode's first decision, which starts from no plan (>= 1).
+    first_candidates : int, optional
+        Rollouts per iteration of an episode's first decision (>= 2; default ``candidates``). The
+        first decision finds the plan that the later ones refine: a lean planner (2 candidates, 1
+        iteration) with a wide first search keeps the tail of the full one at a tenth of its
+        compute (the README's budget table).
     replan_every : int
         Control steps between decisions (>= 1); in between the current plan is flown.
     sigma : float
@@ -101,16 +144,28 @@ class Planner:
         the guidance of a ``wind_features`` residual policy does
         (:meth:`agents.wind_id.WindIdentifier.guidance_obs`); then an aim offset ``o`` of the plan is
         the residual action ``o / scale`` of such a policy (the teacher of :mod:`agents.distill`).
+    prior : callable, optional
+        A proposal of the aim offset: maps the observations of the parachutes deciding, with the
+        identifier's columns after them in ``wind="identified"`` mode (what a ``wind_features``
+        policy reads), shape (m, D), to offsets in L, shape (m, 2); :func:`agents.planner.policy_prior`
+        makes one of a DAgger student. At every decision the proposal is a candidate beside the
+        current plan, and an episode's first decision starts its search from it, so a lean search
+        refines what the student proposes instead of finding a plan from nothing.
     """
 
     def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3, first_iterations: int = 8,
-                 replan_every: int = 4, sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0,
-                 failure_cost: float = 100.0, seed: int = 0, wind: str = "true", guidance_wind: str = "felt") -> None:
+                 first_candidates: int | None = None, replan_every: int = 4, sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0,
+                 failure_cost: float = 100.0, seed: int = 0, wind: str = "true", guidance_wind: str = "felt",
+                 prior=None) -> None:
         self.config = None if config is None else make_config(config)
         whole_number("candidates", candidates, 2)
         whole_number("iterations", iterations, 1)
         whole_number("first_iterations", first_iterations, 1)
         self.first_iterations = int(first_iterations)
+        if first_candidates is None:
+            first_candidates = candidates
+        whole_number("first_candidates", first_candidates, 2)
+        self.first_candidates = int(first_candidates)
         whole_number("replan_every", replan_every, 1)
         self.candidates, self.iterations, self.replan_every = int(candidates), int(iterations), int(replan_every)
         self.sigma = finite_real("sigma", sigma, positive=True)
@@ -128,12 +183,19 @@ class Planner:
         if guidance_wind == "identified" and wind != "identified":
             raise ValueError('guidance_wind="identified" needs wind="identified"')
         self.guidance_wind = guidance_wind
+        if prior is not None and not callable(prior):
+            raise TypeError(f"prior must be a callable from observations to aim offsets, got {prior!r}")
+        if getattr(prior, "wind_features", False) and guidance_wind != "identified":
+            raise ValueError("a prior trained with wind_features proposes offsets for the guidance on the identified "
+                             'wind: use wind="identified", guidance_wind="identified"')
+        self.prior = prior
+        self._proposal = None  # the prior's offsets of the parachutes deciding now
         self._decided = None  # which parachutes planned in the last call
         self._features = None  # the identifier's last columns (wind ahead, omega, amplitude)
         self._identifier = None
         self._laws = None  # (n, 4) identified wind parameters, in wind="identified" mode
         # First-decision grid: radii max_offset * (1/8, 1/4, 1/2, 1), 8 bearings each (more with more candidates).
-        m = max(1, (self.candidates // 2) // 4)
+        m = max(1, (self.first_candidates // 2) // 4)
         ang = 2.0 * np.pi * np.arange(m) / m
         rad = self.max_offset * np.array([0.125, 0.25, 0.5, 1.0])
         self._grid = (rad[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)[None]).reshape(-1, 2)
@@ -206,11 +268,13 @@ class Planner:
         if self._identifier is not None and due.any():
             self._laws = self._identifier.laws(task.X[:, Z1])
         self._decided = due.copy()
+        if self.prior is not None and due.any():
+            self._propose(o, due)
         first = due & (age == 0)
         if first.any():
-            self._decide(np.flatnonzero(first), self.first_iterations)
+            self._decide(np.flatnonzero(first), self.first_iterations, self.first_candidates)
         if (due & ~first).any():
-            self._decide(np.flatnonzero(due & ~first), self.iterations)
+            self._decide(np.flatnonzero(due & ~first), self.iterations, self.candidates)
         self._age += 1
         if self.guidance_wind == "identified":
             o = self._identifier.guidance_obs(o, self._features)
@@ -276,6 +340,16 @@ class Planner:
         jac[failed] = np.nan
         return jac
 
+    def _propose(self, obs: np.ndarray, due: np.ndarray) -> None:
+        """The prior's aim offsets for the parachutes ``due``, kept per parachute (NaN elsewhere)."""
+        x = obs[due] if self._features is None else np.hstack([obs[due], self._features[due]])
+        p = np.asarray(self.prior(x), dtype=np.float64)
+        if p.shape != (int(due.sum()), 2) or not np.all(np.isfinite(p)):
+            raise ValueError(f"prior must return finite aim offsets of shape ({int(due.sum())}, 2), got "
+                             f"{p.shape}{'' if np.all(np.isfinite(p)) else ' with non-finite values'}")
+        self._proposal = np.full((self._task.n, 2), np.nan)
+        self._proposal[due] = np.clip(p, -self.max_offset, self.max_offset)
+
     def _fly(self, obs: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         o = obs.copy()
         o[:, 9:11] -= offsets  # obs[9:11] = payload - target; aiming at target + o
@@ -299,13 +373,16 @@ class Planner:
             sim = self._sims[n] = GlideTask(self.config, n)
         return sim
 
-    def _decide(self, rows: np.ndarray, iterations: int) -> None:
-        task, K = self._task, self.candidates
+    def _decide(self, rows: np.ndarray, iterations: int, K: int) -> None:
+        task = self._task
         if self._laws is None and not task.compilable[rows].all():
             raise ValueError("the planner rolls out on the compiled kernel: it needs calm air or a built-in wind")
         n = rows.size
         fresh = not np.isfinite(self._cost[rows]).any()
         mean, sig = self._plan[rows].copy(), self._sig[rows].copy()
+        proposal = None if self.prior is None else self._proposal[rows]
+        if fresh and proposal is not None:
+            mean = proposal.copy()  # the first search starts from the prior's proposal
         best, best_cost = self._plan[rows].copy(), np.full(n, np.inf)
         best_err = np.zeros((n, 2))
         n_elite = max(1, int(round(self.elite * K)))
@@ -319,6 +396,8 @@ class Planner:
             cand[:, 0] = best if it else mean
             if it:
                 cand[:, 1] = best - best_err
+            elif proposal is not None and not fresh:
+                cand[:, 1] = proposal
             np.clip(cand, -self.max_offset, self.max_offset, out=cand)
             cost, err, _ = self._rollout(rows, cand.reshape(n * K, 2), self._steps_left(rows))
             cost, err = cost.reshape(n, K), err.reshape(n, K, 2)

@@ -24,7 +24,7 @@ from .wind_id import WindIdentifier
 from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, residual_action
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
-           "base_actor", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "REWARD_KEYS"]
+           "base_actor", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS"]
 
 ALGOS = ("ppo", "sac")
 MODEL_FILE, POLICY_FILE = "model.zip", "policy.json"
@@ -49,6 +49,12 @@ SHIPPED_POLICIES = {
     "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyBase-ppo-s100000",
     "ParachuteGlideLargeTilt-v0": _POLICIES / "ppo-largetilt",
     "ParachuteGlideUnstable-v0": _POLICIES / "runs" / "Unstable-ppo-s100000",
+}
+
+#: The policy that seeds the lean identified-wind planner (agents.planner.lean_planner) of a task:
+#: the DAgger student of the identified-wind planner, which learned where to aim in each wind.
+PLANNER_PRIORS = {
+    "ParachuteGlideGusty-v0": _POLICIES / "pilots" / "GustyDAgger-s310000",
 }
 
 

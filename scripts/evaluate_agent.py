@@ -11,6 +11,10 @@ way, agents.heuristic.WindIdentifiedGuidance; for altitude-periodic winds and ca
 "planner_wind_id" (the same planner knowing the model but not the wind: it plans in the law it
 identifies from its observations, Planner(wind="identified"); for altitude-periodic winds and calm
 air; --no-planner leaves both out)
+"planner_prior" (agents.planner.lean_planner: the same, identified wind, with a lean search of
+about 4 rollouts per decision seeded by a policy that proposes the aim offset, the task's DAgger
+student by default, agents.training.PLANNER_PRIORS, or --planner-prior DIR; a controller a real
+parachute could fly at a tenth of the planner's compute)
 and "policy". The JSON has a top-level key per controller holding median_miss, mean_miss, cep50,
 cep90 (about the target, in L), failure_rate, control_effort, compute_per_decision_ms (wall time
 of the controller per parachute and control step), and CEP50/CEP90 as fractions of the reach
@@ -38,8 +42,8 @@ import gymnasium as gym
 import parachute_env
 from agents.evaluation import calibrated_controller, evaluate, zero_policy
 from agents.heuristic import GuidanceController, WindIdentifiedGuidance
-from agents.planner import Planner
-from agents.training import SHIPPED_POLICIES, config_mismatch, load_policy
+from agents.planner import Planner, lean_planner
+from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, config_mismatch, load_policy
 from parachute_env.wind import AltitudePeriodicWind
 
 
@@ -83,6 +87,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--planner-candidates", type=int, default=32, help="planner rollouts per iteration")
     ap.add_argument("--planner-iterations", type=int, default=3, help="planner cross-entropy iterations per decision")
     ap.add_argument("--planner-replan-every", type=int, default=4, help="control steps between planner decisions")
+    ap.add_argument("--planner-prior", type=pathlib.Path, default=None,
+                    help="policy folder that seeds the lean identified-wind planner (controller planner_prior); "
+                         "default: the task's entry of agents.training.PLANNER_PRIORS, if any")
     ap.add_argument("--calibration-episodes", type=int, default=1000,
                     help="episodes (seeds 0, 1, ...) the calibrated baseline's aim offset is fitted on (0: leave it out)")
     ap.add_argument("--by-wind-omega", type=float, nargs="+", metavar="EDGE",
@@ -116,6 +123,23 @@ def main(argv=None) -> dict:
         planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
     except ValueError as err:
         ap.error(str(err))
+    lean = None
+    prior_dir = args.planner_prior if args.planner_prior is not None else PLANNER_PRIORS.get(args.env_id)
+    if prior_dir is not None and not args.no_planner:
+        if not identifiable:
+            ap.error(f"--planner-prior: the lean planner identifies the wind, and {args.env_id}'s wind is not "
+                     "altitude-periodic or calm")
+        try:
+            differ = config_mismatch(prior_dir, args.env_id, cfg)
+        except (ValueError, FileNotFoundError) as err:
+            ap.error(f"--planner-prior {prior_dir}: {err}")
+        if differ and not args.allow_config_mismatch:
+            ap.error(f"the planner prior in {prior_dir} was trained on another task config: it differs in {differ} "
+                     "(--allow-config-mismatch evaluates it anyway)")
+        try:
+            lean = lean_planner(prior_dir, task_config)
+        except ValueError as err:
+            ap.error(f"--planner-prior {prior_dir}: {err}")
     policy = None
     if not args.no_policy:
         folder = args.policy
@@ -144,6 +168,8 @@ def main(argv=None) -> dict:
         evals["planner"] = evaluate(planner, **run)
         if identifiable:
             evals["planner_wind_id"] = evaluate(planner_id, **run)
+    if lean is not None:
+        evals["planner_prior"] = evaluate(lean, **run)
     if policy is not None:
         evals["policy"] = evaluate(policy, **run)
     out = {name: ev.to_dict() for name, ev in evals.items()}
@@ -151,6 +177,9 @@ def main(argv=None) -> dict:
         out["planner"]["planner_rollouts_per_decision"] = planner.compute_per_decision()
         if "planner_wind_id" in out:
             out["planner_wind_id"]["planner_rollouts_per_decision"] = planner_id.compute_per_decision()
+    if lean is not None:
+        out["planner_prior"]["planner_rollouts_per_decision"] = lean.compute_per_decision()
+        out["planner_prior"]["prior"] = str(prior_dir)
     print(f"{args.env_id}, {args.episodes} episodes from seed {args.seed}")
     for name, s in out.items():
         print(f"{name:>20}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "

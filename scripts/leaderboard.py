@@ -31,6 +31,7 @@ NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
          "heuristic_calibrated": "baseline, calibrated",
          "heuristic_wind_id": "baseline, identified wind", "planner": "planner (knows the wind)",
          "planner_wind_id": "planner, identified wind",
+         "planner_prior": "lean planner on the DAgger student (identified wind)",
          "policy": "shipped policy"}
 
 #: How the markdown names each group of training runs (seed_runs).

@@ -9,6 +9,8 @@ Controllers
 * ``"guidance"``: the guidance baseline, :class:`parachute_env.guidance.GuidanceController`;
 * ``"planner"``: :class:`agents.planner.Planner` (knows the true model and wind; costly: about 100
   closed-loop rollouts per decision);
+* ``"lean:DIR"``: :func:`agents.planner.lean_planner` seeded by the policy folder DIR (the
+  identified-wind planner with about 4 rollouts per decision; DIR is checked as a policy is);
 * a policy folder (``str`` or ``pathlib.Path``) written by ``scripts/train_agent.py``, loaded on the
   worker with :func:`agents.training.load_policy`; one whose task config differs from what the
   footprint's inputs imply (:func:`implied_config`) is refused, naming the keys, unless
@@ -67,6 +69,8 @@ __all__ = ["CONTROLLERS", "CONTROL_DT", "POSITION_LIMIT", "MISS_BINS", "MissSumm
 
 #: The controllers named by a string.
 CONTROLLERS = ("guidance", "planner")
+#: A controller string ``LEAN_PREFIX + DIR``: the lean planner seeded by the policy folder DIR.
+LEAN_PREFIX = "lean:"
 #: Control interval of a steered drop (the env's).
 CONTROL_DT = 0.5
 #: A steered drop farther than this from the target along an axis counts as DIVERGED (L).
@@ -154,6 +158,9 @@ def check_controller(controller, inputs, allow_config_mismatch: bool):
         return controller
     if isinstance(controller, str) and controller in CONTROLLERS:
         return controller
+    lean = isinstance(controller, str) and controller.startswith(LEAN_PREFIX)
+    if lean:
+        controller = controller[len(LEAN_PREFIX):]
     if isinstance(controller, (str, pathlib.Path)):
         path = pathlib.Path(controller)
         if not (path / "model.zip").is_file():
@@ -164,7 +171,7 @@ def check_controller(controller, inputs, allow_config_mismatch: bool):
             if differ:
                 raise ValueError(f"the policy in {path} was trained on another task than the footprint's inputs: "
                                  f"they differ in {differ} (allow_config_mismatch=True flies it anyway)")
-        return ("policy", str(path.resolve()))
+        return ("lean" if lean else "policy", str(path.resolve()))
     raise ValueError(f"controller must be None, one of {CONTROLLERS}, a policy folder or a callable, "
                      f"got {controller!r}")
 
@@ -184,6 +191,11 @@ def policy_mismatch(path, inputs) -> list[str]:
     return sorted((set(task_differences(trained, mine)) | set(loose)) - ignore)
 
 
+def spec_name(spec: tuple) -> str:
+    """How a footprint names the controller of a checked spec ``("policy" | "lean", folder)``."""
+    return f"{'lean planner on' if spec[0] == 'lean' else 'policy'} {spec[1]}"
+
+
 def _make_controller(spec, cfg: dict, seed: np.random.SeedSequence):
     if spec == "guidance":
         from parachute_env.guidance import GuidanceController
@@ -195,11 +207,16 @@ def _make_controller(spec, cfg: dict, seed: np.random.SeedSequence):
         # Its own stream, a child of the chunk's seed (the draws use the chunk's seed itself).
         child = np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 1), pool_size=seed.pool_size)
         return Planner(cfg, seed=int(child.generate_state(1)[0])), "planner"
+    if isinstance(spec, tuple) and spec[0] == "lean":
+        from agents.planner import lean_planner
+
+        child = np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 1), pool_size=seed.pool_size)
+        return lean_planner(spec[1], cfg, seed=int(child.generate_state(1)[0])), spec_name(spec)
     if isinstance(spec, tuple) and spec[0] == "policy":
         from agents.training import load_policy, policy_task
 
         env_id, _ = policy_task(spec[1])
-        return load_policy(spec[1], config=_policy_overrides(cfg, env_id), env_id=env_id), f"policy {spec[1]}"
+        return load_policy(spec[1], config=_policy_overrides(cfg, env_id), env_id=env_id), spec_name(spec)
     return spec, getattr(spec, "__name__", type(spec).__name__)
 
 
@@ -269,7 +286,7 @@ def fly_chunk(index: int, inputs, drawn: dict, spec, target, seed: np.random.See
                              f"shape ({n}, 2))")
         return arr.astype(np.float64)
 
-    with _single_threaded_torch(isinstance(spec, tuple)):
+    with _single_threaded_torch(isinstance(spec, tuple)):  # a policy, or the prior of a lean planner
         reason, point, _, _ = task.fly(checked, cfg["max_episode_steps"])
     status = np.full(n, int(Status.TIMEOUT), dtype=np.int8)
     status[reason == LANDED] = int(Status.LANDED)

@@ -548,6 +548,25 @@ def test_gusty_policy_flies_the_gusty_laws_it_was_trained_on():
             wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.5), wind_phase=Uniform(0.0, 2 * math.pi)))
 
 
+def test_lean_planner_footprint_refines_the_students_landings():
+    """``lean:DIR`` flies the lean identified-wind planner seeded by the policy DIR: on the Gusty
+    laws it lands the same drops closer to the drift point than that policy alone, and a prior
+    trained on another task is refused as the policy would be."""
+    from agents.training import PLANNER_PRIORS
+
+    gusty = FootprintInputs(wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.6),
+                            wind_phase=Uniform(0.0, 2 * math.pi))
+    prior = PLANNER_PRIORS["ParachuteGlideGusty-v0"]
+    lean = landing_footprint(16, seed=5, chunk_size=16, inputs=gusty, controller=f"lean:{prior}")
+    alone = landing_footprint(16, seed=5, chunk_size=16, inputs=gusty, controller=prior)
+    assert lean.counts["LANDED"] == 16 and lean.controller.startswith("lean planner on")
+    assert lean.miss.cep50 < 0.5 * alone.miss.cep50
+    with pytest.raises(ValueError, match=r"differ in \['wind_omega_range'\]"):
+        landing_footprint(8, seed=0, controller=f"lean:{prior}", inputs=FootprintInputs(
+            wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.5), wind_phase=Uniform(0.0, 2 * math.pi)))
+    with pytest.raises(ValueError, match="none of them"):
+        landing_footprint(8, seed=0, controller="lean:no-such-folder")
+
 
 def test_streaming_with_a_given_extent_runs_no_pilot(monkeypatch):
     import stochastic.footprint.ensemble as F

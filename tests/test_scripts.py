@@ -96,6 +96,22 @@ def test_evaluate_agent_refuses_bad_input_before_computing(capsys, args, message
     assert message in capsys.readouterr().err
 
 
+def test_evaluate_agent_reports_the_lean_planner_of_a_task_with_a_prior(capsys):
+    """Gusty has a planner prior (agents.training.PLANNER_PRIORS): its evaluation adds the lean
+    planner seeded by it, with its rollouts per decision; a prior for another task is refused."""
+    out = load("evaluate_agent").main(["--env-id", "ParachuteGlideGusty-v0", "--episodes", "4", "--seed", "5000",
+                                       "--calibration-episodes", "0", "--no-policy", "--planner-candidates", "2",
+                                       "--planner-iterations", "1"])
+    lean = out["planner_prior"]
+    assert lean["prior"].endswith("GustyDAgger-s310000") and lean["failure_rate"] == 0.0
+    assert 2 <= lean["planner_rollouts_per_decision"]["rollouts"] <= 8
+    assert lean["median_miss"] < out["heuristic_wind_id"]["median_miss"]
+    with pytest.raises(SystemExit):
+        load("evaluate_agent").main(["--env-id", "ParachuteGlideCalm-v0", "--episodes", "2", "--seed", "5000",
+                                     "--planner-prior", str(ROOT / "agents/policies/pilots/GustyDAgger-s310000")])
+    assert "planner prior in" in capsys.readouterr().err
+
+
 def test_evaluate_agent_names_a_missing_policy(tmp_path):
     with pytest.raises(FileNotFoundError, match="model.zip"):
         load("evaluate_agent").main(["--episodes", "2", "--policy", str(tmp_path)])

@@ -526,5 +526,5 @@ def _controller_name(spec) -> str:
     if isinstance(spec, str):
         return spec
     if isinstance(spec, tuple):
-        return f"policy {spec[1]}"
+        return steered.spec_name(spec)
     return getattr(spec, "__name__", type(spec).__name__)

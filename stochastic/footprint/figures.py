@@ -65,8 +65,9 @@ def plot_steered(free: Footprint, steered_fp: Footprint, max_points: int = 20_00
     axes = fig.subplots(1, 3)
     tx, ty = steered_fp.target
     name = steered_fp.controller
-    if name.startswith("policy "):
-        name = "policy " + pathlib.Path(name.removeprefix("policy ")).name
+    for prefix in ("policy ", "lean planner on "):
+        if name.startswith(prefix):
+            name = prefix + pathlib.Path(name.removeprefix(prefix)).name
     for ax, fp, label in ((axes[0], free, "uncontrolled"), (axes[1], steered_fp, f"steered: {name}")):
         ok = fp.ok
         dx, dy = fp.x[ok][:max_points] - tx, fp.y[ok][:max_points] - ty
