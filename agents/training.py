@@ -74,7 +74,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  training: bool = True,
                  norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
                  reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
-                 wind_features: bool = False, base_policy=None):
+                 wind_features: bool = False, base_policy=None, action_repeat: int = 1):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -84,8 +84,11 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     ``wind_features`` (a residual only) gives the guidance and the agent the identified wind
     (:class:`agents.wrappers.ResidualGuidanceVector`, :mod:`agents.wind_id`); ``base_policy`` (an
     aim residual only) is a policy folder whose frozen policy the agent corrects
-    (:func:`base_actor`)."""
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+    (:func:`base_actor`). ``action_repeat`` > 1 holds each action of the agent that many control
+    steps (:class:`agents.wrappers.ActionRepeat`); the parachutes then fly as SB3's ``DummyVecEnv``
+    of single envs (sub-env i seeded seed + i, as the native vector env's), since a batch of
+    parachutes cannot hold a step for some and end it for others."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
     if residual_mode not in RESIDUAL_MODES:
@@ -98,15 +101,28 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     cfg = dict(config or {})
     if reward == "landing":
         cfg.update(landing_config(reward_effort_cost))
-    venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
+    whole_number("action_repeat", action_repeat, 1)
     if wind_features and not residual_scale:
         raise ValueError("wind_features needs a residual policy (residual_scale > 0)")
     if base_policy is not None and not residual_scale:
         raise ValueError("base_policy needs a residual policy (residual_scale > 0)")
-    if residual_scale:
-        venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
-                                      base_policy=base_policy)
-    env = NativeVecEnvAdapter(venv)
+    if action_repeat > 1:
+        from .wrappers import ActionRepeat, ResidualGuidance
+
+        def single():
+            e = gym.make(env_id, config=cfg)
+            if residual_scale:
+                e = ResidualGuidance(e, residual_scale, residual_mode, wind_features=wind_features,
+                                     base_policy=base_policy)
+            return ActionRepeat(e, int(action_repeat))
+
+        env = DummyVecEnv([single] * int(n_envs))
+    else:
+        venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
+        if residual_scale:
+            venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
+                                          base_policy=base_policy)
+        env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
                         gamma=float(gamma))
@@ -117,7 +133,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
           reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None,
-          base_policy=None):
+          base_policy=None, action_repeat: int = 1):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
@@ -131,6 +147,10 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
 
     ``base_policy``: a policy folder (an aim residual) whose frozen policy the agent corrects
     (:func:`base_actor`); save with ``save_policy(..., base_policy=...)``.
+
+    ``action_repeat``: control steps each action is held (:class:`agents.wrappers.ActionRepeat`;
+    ``total_timesteps`` then counts the agent's steps); save with ``save_policy(...,
+    action_repeat=...)``.
     """
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
@@ -139,7 +159,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
-                 wind_features=wind_features, base_policy=base_policy)
+                 wind_features=wind_features, base_policy=base_policy, action_repeat=action_repeat)
     env = make_vec_env(n_envs, seed, config, **stack)
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
@@ -181,6 +201,9 @@ def base_actor(path):
     if base_folder(path) is not None:
         raise ValueError(f"base policy {path} has a base policy of its own: one level only")
     record = json.loads((path / POLICY_FILE).read_text())
+    if int(record.get("action_repeat", 1)) != 1:
+        raise ValueError(f"base policy {path} holds its actions {record['action_repeat']} control steps: a base "
+                         "acts on every step")
     model = _load_model_safely(path / MODEL_FILE, record)
     width = model.observation_space.shape[0]
     normalize = _normalizer(record["normalization"], model.observation_space.shape, path / POLICY_FILE)
@@ -193,6 +216,26 @@ def base_actor(path):
         return np.asarray(action, dtype=np.float64)
 
     return actor, scale, wind_features
+
+
+def _held(hold: dict, obs: np.ndarray, action: np.ndarray, repeat: int) -> np.ndarray:
+    """The agent's actions with each parachute's held for ``repeat`` calls from its episode's first
+    (an observation higher than the last starts an episode, as for :class:`agents.wind_id.WindIdentifier`):
+    what :class:`agents.wrappers.ActionRepeat` made of them in training. ``hold`` keeps the state."""
+    from .wind_id import H
+
+    rows = action.reshape(-1, action.shape[-1])
+    height = np.asarray(obs, dtype=np.float64).reshape(rows.shape[0], -1)[:, H]
+    if hold["height"] is None or hold["height"].shape != height.shape:
+        hold["height"], hold["age"] = np.full(height.shape, np.nan), np.zeros(height.shape, dtype=np.int64)
+        hold["action"] = rows.copy()
+    start = ~(height <= hold["height"])  # higher than before, or no observation before (NaN)
+    hold["age"][start] = 0
+    due = hold["age"] % repeat == 0
+    hold["action"][due] = rows[due]
+    hold["age"] += 1
+    hold["height"] = height
+    return hold["action"].copy().reshape(action.shape)
 
 
 def _normalizer(stats: dict, shape: tuple, where) -> Callable[[np.ndarray], np.ndarray]:
@@ -355,9 +398,10 @@ def replace_folder(staging, path) -> pathlib.Path:
 
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
                 logs=None, train_args: dict | None = None, wind_features: bool = False,
-                base_policy=None) -> pathlib.Path:
+                base_policy=None, action_repeat: int = 1) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
-    spaces and the observation-normalisation statistics, as numbers), ``residual.json`` for a
+    spaces and the observation-normalisation statistics, as numbers, and ``action_repeat`` when
+    the policy holds its actions more than one control step), ``residual.json`` for a
     residual policy, ``train_args.json`` from ``train_args``, and the contents of the folder ``logs``
     (the evaluation log and checkpoints :func:`train` wrote there), which is moved in. A policy
     trained on a ``base_policy`` keeps a copy of that folder's policy in ``base/``, so the folder
@@ -376,6 +420,9 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
         if residual_mode not in RESIDUAL_MODES:
             raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
     record = policy_record(model, vecnorm)
+    whole_number("action_repeat", action_repeat, 1)
+    if action_repeat > 1:
+        record["action_repeat"] = int(action_repeat)
     staging = staging_folder(path)
     try:
         if logs is not None:
@@ -537,6 +584,9 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         guidance = GuidanceController(task_config)
         identifier = WindIdentifier(task_config) if wind_features else None
     base, base_scale = (None, 0.0) if base_path is None else base_actor(base_path)[:2]
+    repeat = 1 if record is None else int(record.get("action_repeat", 1))
+    whole_number(f"{path / POLICY_FILE}: action_repeat", repeat, 1)
+    hold = {"height": None, "age": None, "action": None}  # per parachute, with action_repeat > 1
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
@@ -548,6 +598,8 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
             seen, offset = np.concatenate([seen, b.astype(seen.dtype)], axis=-1), base_scale * b
         action, _ = model.predict(normalize(seen), deterministic=True)
         action = np.asarray(action, dtype=np.float32)
+        if repeat > 1:
+            action = _held(hold, obs, action, repeat)
         if scale:
             action = residual_action(guidance, guided, action, scale, mode, offset)
         return action

@@ -35,11 +35,11 @@ from gymnasium.vector import VectorWrapper
 
 from parachute_env.envs.task import check_actions
 from parachute_env.guidance import GuidanceController
-from parachute_env.validate import finite_real
+from parachute_env.validate import finite_real, whole_number
 
 from .wind_id import WindIdentifier
 
-__all__ = ["RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector", "residual_action"]
+__all__ = ["RESIDUAL_MODES", "ActionRepeat", "ResidualGuidance", "ResidualGuidanceVector", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
 
@@ -226,3 +226,32 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
                 final[i] = seen[i]
             info = {**info, "final_obs": final}
         return self._observe(obs), reward, terminated, truncated, info
+
+
+class ActionRepeat(gym.Wrapper):
+    """Hold every action of the agent for ``repeat`` control steps of ``env`` (action repeat, as the
+    DeepMind Control benchmarks fly SAC): one agent step is up to ``repeat`` env steps, its reward the
+    sum of theirs, and an episode that ends inside the hold ends the agent's step there (with that
+    step's observation and info). Outside :class:`ResidualGuidance` it holds the agent's correction
+    while the guidance still acts on every control step:
+
+    >>> import gymnasium as gym, parachute_env
+    >>> from agents.wrappers import ActionRepeat, ResidualGuidance
+    >>> env = ActionRepeat(ResidualGuidance(gym.make("ParachuteGlideCalm-v0"), scale=1.0), repeat=4)
+
+    A policy trained so flies the same way when loaded (:func:`agents.training.load_policy` holds its
+    action ``repeat`` control steps, from each episode's first)."""
+
+    def __init__(self, env: gym.Env, repeat: int):
+        super().__init__(env)
+        whole_number("repeat", repeat, 1)
+        self.repeat = int(repeat)
+
+    def step(self, action):
+        total = 0.0
+        for _ in range(self.repeat):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            total += float(reward)
+            if terminated or truncated:
+                break
+        return obs, total, terminated, truncated, info

@@ -59,6 +59,9 @@ def main(argv=None):
     ap.add_argument("--n-step-returns", type=int,
                     help="SAC: bootstrap from n-step returns (SB3's n_steps; default 1), which carries a terminal "
                          "landing reward back n steps per update")
+    ap.add_argument("--action-repeat", type=int, default=1,
+                    help="hold each action this many control steps (agents.wrappers.ActionRepeat; --steps then counts "
+                         "the agent's steps); > 1 trains on SB3's DummyVecEnv of single envs")
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
     ap.add_argument("--log-std-init", type=float,
                     help="initial log standard deviation of the Gaussian policy (SB3 default 0 for PPO, -3 for SAC): "
@@ -96,6 +99,7 @@ def main(argv=None):
         whole_number("--eval-episodes", args.eval_episodes, 1)
         whole_number("--eval-freq", args.eval_freq, 0)
         whole_number("--checkpoint-freq", args.checkpoint_freq, 0)
+        whole_number("--action-repeat", args.action_repeat, 1)
         finite_real("--residual-scale", args.residual_scale, nonneg=True)
         finite_real("--reward-effort-cost", args.reward_effort_cost, nonneg=True)
         for flag in ("learning_rate", "gamma", "tau", "clip_range"):
@@ -147,13 +151,14 @@ def main(argv=None):
                                wind_features=args.wind_features, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                                checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                                progress_bar=not args.no_progress, init_policy=args.init_policy,
-                               base_policy=args.base_policy)
+                               base_policy=args.base_policy, action_repeat=args.action_repeat)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
         record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
         record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
         save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
-                    logs=logs, train_args=record, wind_features=args.wind_features, base_policy=args.base_policy)
+                    logs=logs, train_args=record, wind_features=args.wind_features, base_policy=args.base_policy,
+                    action_repeat=args.action_repeat)
     finally:
         shutil.rmtree(logs, ignore_errors=True)
     print(f"saved {args.out / 'model.zip'} and {args.out / 'policy.json'}")
