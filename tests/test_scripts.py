@@ -112,6 +112,22 @@ def test_evaluate_agent_reports_the_lean_planner_of_a_task_with_a_prior(capsys):
     assert "planner prior in" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+def test_planner_budget_rows(tmp_path, capsys):
+    """Every budget flies the same episodes; in the paper's wind even the leanest search lands
+    on the target, and a bigger budget spends more rollouts per decision."""
+    rows = load("planner_budget").main(["--env-id", "ParachuteGlide-v0", "--episodes", "3", "--seed", "5000",
+                                        "--no-prior", "--json", str(tmp_path / "b.json")])
+    assert len(rows) == 6 and not any(r["prior"] for r in rows)
+    assert json.loads((tmp_path / "b.json").read_text()) == json.loads(json.dumps(rows))
+    assert all(r["failure_rate"] == 0.0 and r["max_miss"] < 0.1 for r in rows)
+    per = [r["rollouts_per_decision"] for r in rows]
+    assert per[0] == max(per) and per[0] > 10 * min(per)
+    with pytest.raises(SystemExit):
+        load("planner_budget").main(["--env-id", "ParachuteGlide-v0", "--episodes", "2"])
+    assert "no planner prior for ParachuteGlide-v0" in capsys.readouterr().err
+
+
 def test_evaluate_agent_names_a_missing_policy(tmp_path):
     with pytest.raises(FileNotFoundError, match="model.zip"):
         load("evaluate_agent").main(["--episodes", "2", "--policy", str(tmp_path)])
