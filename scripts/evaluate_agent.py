@@ -70,6 +70,18 @@ def plot(evals: dict, path: pathlib.Path) -> None:
     plt.close(fig)
 
 
+def _check_task(ap, args, folder, flag: str, what: str) -> None:
+    """Refuse (an argparse error) a policy ``folder`` trained on another task config than the one
+    evaluated, unless --allow-config-mismatch."""
+    try:
+        differ = config_mismatch(folder, args.env_id, args.env_config)
+    except (ValueError, FileNotFoundError) as err:
+        ap.error(f"{flag} {folder}: {err}")
+    if differ and not args.allow_config_mismatch:
+        ap.error(f"the {what} in {folder} was trained on another task config: it differs in {differ} "
+                 "(--allow-config-mismatch evaluates it anyway)")
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env-id", default="ParachuteGlide-v0", help=f"the task, one of {', '.join(parachute_env.ENV_IDS)}")
@@ -129,13 +141,7 @@ def main(argv=None) -> dict:
         if not identifiable:
             ap.error(f"--planner-prior: the lean planner identifies the wind, and {args.env_id}'s wind is not "
                      "altitude-periodic or calm")
-        try:
-            differ = config_mismatch(prior_dir, args.env_id, cfg)
-        except (ValueError, FileNotFoundError) as err:
-            ap.error(f"--planner-prior {prior_dir}: {err}")
-        if differ and not args.allow_config_mismatch:
-            ap.error(f"the planner prior in {prior_dir} was trained on another task config: it differs in {differ} "
-                     "(--allow-config-mismatch evaluates it anyway)")
+        _check_task(ap, args, prior_dir, "--planner-prior", "planner prior")
         try:
             lean = lean_planner(prior_dir, task_config)
         except ValueError as err:
@@ -148,13 +154,7 @@ def main(argv=None) -> dict:
                 ap.error(f"no policy is shipped for {args.env_id}: give --policy DIR or --no-policy")
             folder = SHIPPED_POLICIES[args.env_id]
         args.policy = folder
-        try:
-            differ = config_mismatch(folder, args.env_id, cfg)
-        except (ValueError, FileNotFoundError) as err:
-            ap.error(f"--policy {folder}: {err}")
-        if differ and not args.allow_config_mismatch:
-            ap.error(f"the policy in {folder} was trained on another task config: it differs in {differ} "
-                     "(--allow-config-mismatch evaluates it anyway)")
+        _check_task(ap, args, folder, "--policy", "policy")
         policy = load_policy(folder, config=cfg, env_id=args.env_id)  # a missing or unfit policy fails first
     run = dict(episodes=args.episodes, seed=args.seed, config=cfg, env_id=args.env_id)
     evals = {"uncontrolled": evaluate(zero_policy, **run),
