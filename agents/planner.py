@@ -25,7 +25,7 @@ for each parachute:
    miss never grows from one decision to the next (the rollout is the flight).
 
 Compute per decision: ``candidates * iterations`` closed-loop rollouts over the steps left to the
-ground (``first_iterations`` at an episode's first decision), each step ``control_dt /
+ground (``first_candidates * first_iterations`` at an episode's first decision), each step ``control_dt /
 substep_dt`` RK4 steps of the 11-state model (defaults: 32 x 3 rollouts, 32 x 8 at the first,
 re-planned every 4 control steps; :meth:`Planner.compute_per_decision` counts them).
 
@@ -34,6 +34,12 @@ the wind, and plans in the altitude-periodic law it has identified from its own 
 (:class:`agents.wind_id.WindIdentifier`; calm air or an altitude-periodic wind only). It flies the
 guidance baseline on its first control step, when one observation cannot give omega yet, and plans
 from the second on; its rollouts are then no longer the flight, only as good as the identified law.
+
+``prior=`` seeds the search with a policy's proposed aim offset (a DAgger student of
+:mod:`agents.distill`, :func:`policy_prior`): it is a candidate at every decision and the start of
+an episode's first search. :func:`lean_planner` is the identified-wind planner with such a prior
+and the lean search :data:`LEAN_SEARCH` (about 4 rollouts per decision instead of about 100): on
+the Gusty task it keeps the median miss at 0.000 L for a twentieth of the compute.
 
 Use it on a vector env (or a single env) by binding it, then call it like any batched policy:
 
@@ -120,9 +126,9 @@ class Planner:
         Iterations of an episode's first decision, which starts from no plan (>= 1).
     first_candidates : int, optional
         Rollouts per iteration of an episode's first decision (>= 2; default ``candidates``). The
-        first decision finds the plan that the later ones refine: a lean planner (2 candidates, 1
-        iteration) with a wide first search keeps the tail of the full one at a tenth of its
-        compute (the README's budget table).
+        first decision finds the plan that the later ones refine: 2 candidates and 1 iteration after
+        a first search of 32 x 8 keep most of the default search's precision at a sixth of its
+        compute (the README's budget table, ``scripts/planner_budget.py``).
     replan_every : int
         Control steps between decisions (>= 1); in between the current plan is flown.
     sigma : float
@@ -153,10 +159,10 @@ class Planner:
         refines what the student proposes instead of finding a plan from nothing.
     """
 
-    def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3, first_iterations: int = 8,
-                 first_candidates: int | None = None, replan_every: int = 4, sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0,
-                 failure_cost: float = 100.0, seed: int = 0, wind: str = "true", guidance_wind: str = "felt",
-                 prior=None) -> None:
+    def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3,
+                 first_iterations: int = 8, first_candidates: int | None = None, replan_every: int = 4,
+                 sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0, failure_cost: float = 100.0,
+                 seed: int = 0, wind: str = "true", guidance_wind: str = "felt", prior=None) -> None:
         self.config = None if config is None else make_config(config)
         whole_number("candidates", candidates, 2)
         whole_number("iterations", iterations, 1)
