@@ -286,4 +286,9 @@ def test_shipped_policies_are_safe_and_act_as_before_conversion(name):
     assert not (folder / "vecnormalize.pkl").exists()
     env_id, cfg = policy_task(folder)
     ref = np.load(pathlib.Path(__file__).parent / "data" / "shipped_policy_actions.npz")
-    np.testing.assert_array_equal(load_policy(folder, config=cfg, env_id=env_id)(ref[name + "_obs"]), ref[name])
+    # The reference was recorded on another CPU: torch's float32 kernels there and here may round a
+    # sum differently in the last bit (1 ulp, ~6e-8 of an action of 1), which an exact comparison
+    # cannot tell from a conversion error. A wrong normalisation would move actions by 1e-3 or more.
+    got = load_policy(folder, config=cfg, env_id=env_id)(ref[name + "_obs"])
+    np.testing.assert_allclose(got, ref[name], rtol=0, atol=1e-6)
+    assert np.mean(got == ref[name]) > 0.5  # most actions still agree bit for bit
