@@ -74,7 +74,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  training: bool = True,
                  norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
                  reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
-                 wind_features: bool = False, base_policy=None, action_repeat: int = 1):
+                 wind_features: bool = False, base_policy=None, action_repeat: int = 1,
+                 residual_cost: float = 0.0):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -87,7 +88,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     (:func:`base_actor`). ``action_repeat`` > 1 holds each action of the agent that many control
     steps (:class:`agents.wrappers.ActionRepeat`); the parachutes then fly as SB3's ``DummyVecEnv``
     of single envs (sub-env i seeded seed + i, as the native vector env's), since a batch of
-    parachutes cannot hold a step for some and end it for others."""
+    parachutes cannot hold a step for some and end it for others. ``residual_cost`` (a residual
+    only) charges the agent's squared action per control step (:class:`agents.wrappers.ResidualGuidance`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
@@ -106,6 +108,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
         raise ValueError("wind_features needs a residual policy (residual_scale > 0)")
     if base_policy is not None and not residual_scale:
         raise ValueError("base_policy needs a residual policy (residual_scale > 0)")
+    if finite_real("residual_cost", residual_cost, nonneg=True) and not residual_scale:
+        raise ValueError("residual_cost needs a residual policy (residual_scale > 0)")
     if action_repeat > 1:
         from .wrappers import ActionRepeat, ResidualGuidance
 
@@ -113,7 +117,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
             e = gym.make(env_id, config=cfg)
             if residual_scale:
                 e = ResidualGuidance(e, residual_scale, residual_mode, wind_features=wind_features,
-                                     base_policy=base_policy)
+                                     base_policy=base_policy, residual_cost=residual_cost)
             return ActionRepeat(e, int(action_repeat))
 
         env = DummyVecEnv([single] * int(n_envs))
@@ -121,7 +125,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
         venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
         if residual_scale:
             venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
-                                          base_policy=base_policy)
+                                          base_policy=base_policy, residual_cost=residual_cost)
         env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
@@ -133,7 +137,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
           reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None,
-          base_policy=None, action_repeat: int = 1):
+          base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
@@ -148,6 +152,9 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     ``base_policy``: a policy folder (an aim residual) whose frozen policy the agent corrects
     (:func:`base_actor`); save with ``save_policy(..., base_policy=...)``.
 
+    ``residual_cost``: the training reward's charge per unit of the agent's squared action and
+    control step (:class:`agents.wrappers.ResidualGuidance`), a regulariser toward the baseline.
+
     ``action_repeat``: control steps each action is held (:class:`agents.wrappers.ActionRepeat`;
     ``total_timesteps`` then counts the agent's steps); save with ``save_policy(...,
     action_repeat=...)``.
@@ -160,7 +167,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
                  wind_features=wind_features, base_policy=base_policy, action_repeat=action_repeat)
-    env = make_vec_env(n_envs, seed, config, **stack)
+    # The evaluation env below is built without residual_cost: it reports the task's own return.
+    env = make_vec_env(n_envs, seed, config, residual_cost=residual_cost, **stack)
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
     model = cls("MlpPolicy", env, seed=seed, device="cpu", tensorboard_log=tensorboard, verbose=verbose, **kwargs)

@@ -71,15 +71,22 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
     a = check_actions(actions, shape, name)
     offset = None if wrapper.base is None else wrapper.base_scale * wrapper._base_action
     out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode, offset))
-    return ((wrapper._observe(out[0]) if observe else out[0]),) + tuple(out[1:])
+    reward = out[1]
+    if wrapper.residual_cost:
+        # The agent's own correction costs: where the return hardly depends on it, zero (the base) wins.
+        c = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+        reward = np.asarray(reward, dtype=np.float64) - wrapper.residual_cost * np.sum(c * c, axis=-1)
+        reward = float(reward) if np.ndim(reward) == 0 else reward
+    return ((wrapper._observe(out[0]) if observe else out[0]), reward) + tuple(out[2:])
 
 
 class _Residual:
     """What both wrappers share: the guidance, the optional wind identification, the observation."""
 
     def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0,
-               base_policy=None) -> None:
+               base_policy=None, residual_cost: float = 0.0) -> None:
         self.scale = _check(scale, mode)
+        self.residual_cost = finite_real("residual_cost", residual_cost, nonneg=True)
         self.mode = mode
         config = env.unwrapped.config
         self.guidance = GuidanceController(config)
@@ -168,12 +175,16 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         A policy folder to load as ``base`` and ``base_scale`` (:func:`agents.training.base_actor`;
         an aim residual with the same ``wind_features``): the form a config file can name, e.g. for
         rl-zoo3.
+    residual_cost : float
+        Subtracted from every step's reward per unit of the agent's squared action, ``|a|^2`` (a
+        training device: a correction the return does not pay for decays to zero, the baseline's
+        or the base's own flight). 0 (the default) leaves the env's reward as it is.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
-                 base=None, base_scale: float = 0.0, base_policy=None):
+                 base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy)
+        self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy, residual_cost)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
@@ -190,9 +201,9 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     env, whatever the guidance makes of it."""
 
     def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
-                 base=None, base_scale: float = 0.0, base_policy=None):
+                 base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy)
+        self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy, residual_cost)
         if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)
             self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)

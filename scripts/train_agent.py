@@ -62,6 +62,9 @@ def main(argv=None):
     ap.add_argument("--action-repeat", type=int, default=1,
                     help="hold each action this many control steps (agents.wrappers.ActionRepeat; --steps then counts "
                          "the agent's steps); > 1 trains on SB3's DummyVecEnv of single envs")
+    ap.add_argument("--residual-cost", type=float, default=0.0,
+                    help="(residual only) training reward minus this times the agent's squared action per control "
+                         "step: a correction the return does not pay for decays to the baseline's flight")
     ap.add_argument("--net-arch", type=int, nargs="+", help="hidden layer sizes, e.g. 256 256")
     ap.add_argument("--log-std-init", type=float,
                     help="initial log standard deviation of the Gaussian policy (SB3 default 0 for PPO, -3 for SAC): "
@@ -100,6 +103,7 @@ def main(argv=None):
         whole_number("--eval-freq", args.eval_freq, 0)
         whole_number("--checkpoint-freq", args.checkpoint_freq, 0)
         whole_number("--action-repeat", args.action_repeat, 1)
+        finite_real("--residual-cost", args.residual_cost, nonneg=True)
         finite_real("--residual-scale", args.residual_scale, nonneg=True)
         finite_real("--reward-effort-cost", args.reward_effort_cost, nonneg=True)
         for flag in ("learning_rate", "gamma", "tau", "clip_range"):
@@ -122,6 +126,8 @@ def main(argv=None):
         ap.error(f"--residual-mode {args.residual_mode} needs --residual-scale > 0")
     if args.wind_features and not args.residual_scale:
         ap.error("--wind-features needs --residual-scale > 0")
+    if args.residual_cost and not args.residual_scale:
+        ap.error("--residual-cost needs --residual-scale > 0")
     if args.base_policy is not None and args.residual_mode != "aim":
         ap.error("--base-policy needs --residual-mode aim and --residual-scale > 0")
     if args.reward == "env" and args.reward_effort_cost:
@@ -151,7 +157,8 @@ def main(argv=None):
                                wind_features=args.wind_features, eval_freq=args.eval_freq, eval_episodes=args.eval_episodes,
                                checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                                progress_bar=not args.no_progress, init_policy=args.init_policy,
-                               base_policy=args.base_policy, action_repeat=args.action_repeat)
+                               base_policy=args.base_policy, action_repeat=args.action_repeat,
+                               residual_cost=args.residual_cost)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
         record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])

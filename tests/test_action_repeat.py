@@ -11,7 +11,7 @@ import pytest
 import parachute_env  # noqa: F401  (registers the ids)
 from agents.evaluation import evaluate
 from agents.training import landing_config, load_policy, make_vec_env
-from agents.wrappers import ActionRepeat, ResidualGuidance
+from agents.wrappers import ActionRepeat, ResidualGuidance, ResidualGuidanceVector
 
 SEED = 62300
 
@@ -102,3 +102,32 @@ def test_train_agent_sac_with_action_repeat_evaluates(tmp_path):
     assert json.loads((out / "policy.json").read_text())["action_repeat"] == 4
     ev = evaluate(load_policy(out, env_id="ParachuteGlideCalm-v0"), 4, SEED, env_id="ParachuteGlideCalm-v0")
     assert (ev.reason == "landed").all() and np.median(ev.miss) < 3.0
+
+
+def test_residual_cost_charges_the_agents_squared_action_and_nothing_else():
+    """With residual_cost c every step's reward is the same env's reward minus c |a|^2 (single and
+    vector env), the flight is unchanged, and a negative or NaN cost is refused by name."""
+    c, a = 0.01, np.array([0.6, -0.8], np.float32)  # |a|^2 = 1
+    kw = dict(config=landing_config(0.001))
+    plain = ResidualGuidance(gym.make("ParachuteGlide-v0", **kw), scale=1.0)
+    charged = ResidualGuidance(gym.make("ParachuteGlide-v0", **kw), scale=1.0, residual_cost=c)
+    o1, _ = plain.reset(seed=SEED)
+    o2, _ = charged.reset(seed=SEED)
+    for _ in range(5):
+        o1, r1, *_ = plain.step(a)
+        o2, r2, *_ = charged.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        assert r2 == pytest.approx(r1 - c, abs=1e-6)  # the env reward is float32
+    kwv = dict(num_envs=2, vectorization_mode="vector_entry_point", **kw)
+    vp = ResidualGuidanceVector(gym.make_vec("ParachuteGlide-v0", **kwv), scale=1.0)
+    vc = ResidualGuidanceVector(gym.make_vec("ParachuteGlide-v0", **kwv), scale=1.0, residual_cost=c)
+    vp.reset(seed=SEED), vc.reset(seed=SEED)
+    acts = np.array([[0.0, 0.0], [1.0, 1.0]], np.float32)
+    _, rp, *_ = vp.step(acts)
+    _, rc, *_ = vc.step(acts)
+    np.testing.assert_allclose(rc, rp - c * np.array([0.0, 2.0]), atol=1e-6)
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(ValueError, match="residual_cost must be"):
+            ResidualGuidance(gym.make("ParachuteGlide-v0"), scale=1.0, residual_cost=bad)
+    with pytest.raises(ValueError, match="residual_cost needs a residual policy"):
+        make_vec_env(2, SEED, residual_cost=0.1)
