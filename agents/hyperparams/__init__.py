@@ -1,6 +1,6 @@
 """rl-zoo3 hyperparameters for every registered id (``parachute_env.ENV_IDS``), one YAML file per
 algorithm: ``ppo.yml``, the recipe of the shipped PPO policies, and ``sac.yml``, the SAC set-up of the
-README's SAC runs (far behind PPO there, a starting point). Give rl-zoo3 the file from a checkout,
+README's SAC run I (behind the guidance baseline there, a starting point). Give rl-zoo3 the file from a checkout,
 ``--conf-file agents/hyperparams/ppo.yml``, or the module of the same name from wherever the
 package is installed, ``--conf-file agents.hyperparams.ppo`` (rl-zoo3 reads its ``hyperparams``).
 
