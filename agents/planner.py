@@ -39,7 +39,8 @@ from the second on; its rollouts are then no longer the flight, only as good as 
 :mod:`agents.distill`, :func:`policy_prior`): it is a candidate at every decision and the start of
 an episode's first search. :func:`lean_planner` is the identified-wind planner with such a prior
 and the lean search :data:`LEAN_SEARCH` (about 4 rollouts per decision instead of about 100): on
-the Gusty task it keeps the median miss at 0.000 L for a twentieth of the compute.
+the Gusty task it keeps the median miss at 0.000 L for about a twentieth of the default search's
+compute (``scripts/planner_budget.py``, both in one run).
 
 Use it on a vector env (or a single env) by binding it, then call it like any batched policy:
 
@@ -66,8 +67,11 @@ from .wind_id import H, SHEAR, WIND, wind_ahead
 
 __all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS", "LEAN_SEARCH", "lean_planner", "policy_prior"]
 
-#: The lean search of :func:`lean_planner`: 2 candidates, 2 cross-entropy iterations at every
-#: decision and at the first, re-planned every 4 control steps (about 4 rollouts per decision).
+#: The lean search of :func:`lean_planner`: 2 candidates and 2 iterations at every decision and at
+#: the first, re-planned every 4 control steps (about 4 rollouts per decision). With 2 candidates
+#: no random sample is flown: an iteration rolls out the current plan (at the first decision the
+#: prior's proposal) and one more, the prior's proposal (at the first: a point of the polar grid),
+#: then the best and its fixed-point correction; so ``sigma``, ``elite`` and ``seed`` do not act.
 LEAN_SEARCH = {"candidates": 2, "iterations": 2, "first_candidates": 2, "first_iterations": 2, "replan_every": 4}
 
 #: What the planner's rollouts fly: the episode's true wind, or the one it identified.
@@ -152,8 +156,9 @@ class Planner:
         the residual action ``o / scale`` of such a policy (the teacher of :mod:`agents.distill`).
     prior : callable, optional
         A proposal of the aim offset: maps the observations of the parachutes deciding, with the
-        identifier's columns after them in ``wind="identified"`` mode (what a ``wind_features``
-        policy reads), shape (m, D), to offsets in L, shape (m, 2); :func:`agents.planner.policy_prior`
+        identifier's columns after them where the prior reads them (what a ``wind_features`` policy
+        reads: its attribute ``wind_features``, else ``guidance_wind == "identified"``), shape
+        (m, D), to offsets in L, shape (m, 2); :func:`agents.planner.policy_prior`
         makes one of a DAgger student. At every decision the proposal is a candidate beside the
         current plan, and an episode's first decision starts its search from it, so a lean search
         refines what the student proposes instead of finding a plan from nothing.
@@ -276,7 +281,9 @@ class Planner:
         self._decided = due.copy()
         if self.prior is not None and due.any():
             self._propose(o, due)
-        first = due & (age == 0)
+        # A parachute's first decision is the one it makes without a plan (age 0, or later if it
+        # was not active then): the wide first search, started from the prior's proposal.
+        first = due & ~np.isfinite(self._cost)
         if first.any():
             self._decide(np.flatnonzero(first), self.first_iterations, self.first_candidates)
         if (due & ~first).any():
@@ -348,7 +355,8 @@ class Planner:
 
     def _propose(self, obs: np.ndarray, due: np.ndarray) -> None:
         """The prior's aim offsets for the parachutes ``due``, kept per parachute (NaN elsewhere)."""
-        x = obs[due] if self._features is None else np.hstack([obs[due], self._features[due]])
+        reads_wind = getattr(self.prior, "wind_features", self.guidance_wind == "identified")
+        x = obs[due] if self._features is None or not reads_wind else np.hstack([obs[due], self._features[due]])
         p = np.asarray(self.prior(x), dtype=np.float64)
         if p.shape != (int(due.sum()), 2) or not np.all(np.isfinite(p)):
             raise ValueError(f"prior must return finite aim offsets of shape ({int(due.sum())}, 2), got "

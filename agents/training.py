@@ -140,7 +140,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
-    ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); evaluations use seeds
+    ``eval_freq`` and ``checkpoint_freq`` count environment steps (the agent's steps with
+    ``action_repeat``; 0: off); evaluations use seeds
     from ``seed + 10**6`` on, apart from the training ones, and write to ``out_dir``.
 
     ``init_policy``: a policy folder (:func:`save_policy`, e.g. a DAgger student of
@@ -209,7 +210,7 @@ def base_actor(path):
     if base_folder(path) is not None:
         raise ValueError(f"base policy {path} has a base policy of its own: one level only")
     record = json.loads((path / POLICY_FILE).read_text())
-    if int(record.get("action_repeat", 1)) != 1:
+    if whole_number(f"{path / POLICY_FILE}: action_repeat", record.get("action_repeat", 1), 1) != 1:
         raise ValueError(f"base policy {path} holds its actions {record['action_repeat']} control steps: a base "
                          "acts on every step")
     model = _load_model_safely(path / MODEL_FILE, record)
@@ -592,8 +593,8 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         guidance = GuidanceController(task_config)
         identifier = WindIdentifier(task_config) if wind_features else None
     base, base_scale = (None, 0.0) if base_path is None else base_actor(base_path)[:2]
-    repeat = 1 if record is None else int(record.get("action_repeat", 1))
-    whole_number(f"{path / POLICY_FILE}: action_repeat", repeat, 1)
+    repeat = 1 if record is None else int(whole_number(f"{path / POLICY_FILE}: action_repeat",
+                                                       record.get("action_repeat", 1), 1))
     hold = {"height": None, "age": None, "action": None}  # per parachute, with action_repeat > 1
 
     def policy(obs: np.ndarray) -> np.ndarray:

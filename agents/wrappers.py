@@ -75,8 +75,15 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
     if wrapper.residual_cost:
         # The agent's own correction costs: where the return hardly depends on it, zero (the base) wins.
         c = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
-        reward = np.asarray(reward, dtype=np.float64) - wrapper.residual_cost * np.sum(c * c, axis=-1)
+        cost = wrapper.residual_cost * np.sum(c * c, axis=-1)
+        restarting = getattr(wrapper, "_restarting", None)
+        if restarting is not None:
+            cost = np.where(restarting, 0.0, cost)  # a NEXT_STEP restart step: the env ignored the action
+        reward = np.asarray(reward, dtype=np.float64) - cost
         reward = float(reward) if np.ndim(reward) == 0 else reward
+    if hasattr(wrapper, "_restarting"):
+        next_step = wrapper.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP
+        wrapper._restarting = np.asarray(out[2] | out[3], dtype=bool) if next_step else None
     return ((wrapper._observe(out[0]) if observe else out[0]), reward) + tuple(out[2:])
 
 
@@ -178,7 +185,8 @@ class ResidualGuidance(_Residual, gym.Wrapper):
     residual_cost : float
         Subtracted from every step's reward per unit of the agent's squared action, ``|a|^2`` (a
         training device: a correction the return does not pay for decays to zero, the baseline's
-        or the base's own flight). 0 (the default) leaves the env's reward as it is.
+        or the base's own flight; the vector wrapper charges nothing on a NEXT_STEP restart step,
+        whose action the env ignores). 0 (the default) leaves the env's reward as it is.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
@@ -204,6 +212,7 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy, residual_cost)
+        self._restarting = None  # the sub-envs whose next step is a NEXT_STEP restart
         if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)
             self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
@@ -216,6 +225,9 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
+        mask = (options or {}).get("reset_mask")
+        if self._restarting is not None:
+            self._restarting = self._restarting & ~np.asarray(mask, dtype=bool) if mask is not None else None
         return self._observe(obs), info
 
     def step(self, actions):

@@ -14,7 +14,7 @@ air; --no-planner leaves both out)
 "planner_prior" (agents.planner.lean_planner: the same, identified wind, with a lean search of
 about 4 rollouts per decision seeded by a policy that proposes the aim offset, the task's DAgger
 student by default, agents.training.PLANNER_PRIORS, or --planner-prior DIR; a controller a real
-parachute could fly at a tenth of the planner's compute)
+parachute could fly: about 4 rollouts per decision against the planner's about 100)
 and "policy". The JSON has a top-level key per controller holding median_miss, mean_miss, cep50,
 cep90 (about the target, in L), failure_rate, control_effort, compute_per_decision_ms (wall time
 of the controller per parachute and control step), and CEP50/CEP90 as fractions of the reach
@@ -136,7 +136,21 @@ def main(argv=None) -> dict:
     except ValueError as err:
         ap.error(str(err))
     lean = None
+    if args.planner_prior is not None and args.no_planner:
+        ap.error("--planner-prior seeds a planner: leave out --no-planner")
     prior_dir = args.planner_prior if args.planner_prior is not None else PLANNER_PRIORS.get(args.env_id)
+    if prior_dir is not None and args.planner_prior is None and not args.no_planner:
+        # The task's default prior: left out, with a note, where it does not fit this evaluation.
+        why = None if identifiable else "the wind is not altitude-periodic or calm"
+        if why is None:
+            try:
+                differ = config_mismatch(prior_dir, args.env_id, cfg)
+            except (ValueError, FileNotFoundError) as err:
+                differ = [str(err)]
+            why = f"its config differs in {differ}" if differ else None
+        if why is not None:
+            print(f"planner_prior left out: the default prior {prior_dir} does not fit ({why})")
+            prior_dir = None
     if prior_dir is not None and not args.no_planner:
         if not identifiable:
             ap.error(f"--planner-prior: the lean planner identifies the wind, and {args.env_id}'s wind is not "

@@ -31,7 +31,7 @@ import gymnasium as gym  # noqa: E402
 import parachute_env  # noqa: E402
 from agents.evaluation import evaluate  # noqa: E402
 from agents.planner import LEAN_SEARCH, Planner, policy_prior  # noqa: E402
-from agents.training import PLANNER_PRIORS  # noqa: E402
+from agents.training import PLANNER_PRIORS, config_mismatch  # noqa: E402
 
 #: (candidates, iterations, first_candidates, first_iterations, replan_every, with the prior).
 BUDGETS = [
@@ -73,9 +73,12 @@ def main(argv=None) -> list[dict]:
         if folder is None:
             ap.error(f"no planner prior for {args.env_id}: give --prior DIR or --no-prior")
         try:
+            differ = config_mismatch(folder, args.env_id)
             prior = policy_prior(folder)
-        except ValueError as err:
+        except (ValueError, FileNotFoundError) as err:
             ap.error(f"--prior {folder}: {err}")
+        if differ:
+            ap.error(f"the prior in {folder} was trained on another task config: it differs in {differ}")
     rows = []
     budgets = [b for b in BUDGETS if prior is not None or not b[5]]
     lean = tuple(LEAN_SEARCH[k] for k in ("candidates", "iterations", "first_candidates", "first_iterations",
@@ -91,7 +94,7 @@ def main(argv=None) -> list[dict]:
         ev = evaluate(planner, args.episodes, args.seed, env_id=args.env_id)
         s = ev.to_dict()
         row = {"search": search, "prior": str(prior.path) if with_prior else None, "lean": with_prior and tuple(search) == lean,
-               "median_miss": s["median_miss"], "cep90": s["cep90"], "max_miss": float(np.nanmax(ev.miss)),
+               "median_miss": s["median_miss"], "cep90": s["cep90"], "max_miss": float(np.nanmax(ev.miss)) if ev.landed.any() else float("nan"),
                "failure_rate": s["failure_rate"], "rollouts_per_decision": planner.compute_per_decision()["rollouts"],
                "compute_per_decision_ms": s["compute_per_decision_ms"]}
         rows.append(row)

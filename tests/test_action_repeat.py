@@ -131,3 +131,24 @@ def test_residual_cost_charges_the_agents_squared_action_and_nothing_else():
             ResidualGuidance(gym.make("ParachuteGlide-v0"), scale=1.0, residual_cost=bad)
     with pytest.raises(ValueError, match="residual_cost needs a residual policy"):
         make_vec_env(2, SEED, residual_cost=0.1)
+
+
+def test_residual_cost_spares_the_restart_step_of_next_step_autoreset():
+    """Under NEXT_STEP autoreset the step after an episode's end restarts it, ignores the action and
+    rewards 0: the charge is not applied there, only on steps that fly the action."""
+    c = 0.5
+    venv = ResidualGuidanceVector(gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                                               config=landing_config(0.0)), scale=1.0, residual_cost=c)
+    venv.reset(seed=SEED)
+    ones = np.ones((2, 2), np.float32)
+    ended = np.zeros(2, dtype=bool)
+    for _ in range(400):
+        _, r, term, trunc, _ = venv.step(ones)
+        if ended.any():
+            assert (r[ended] == 0.0).all()  # the restart step
+            assert (r[~ended] <= -2 * c + 1e-9).all()
+            break
+        assert (r <= -2 * c + 1e-9).all()
+        ended = term | trunc
+    else:
+        raise AssertionError("no episode ended in 400 steps")

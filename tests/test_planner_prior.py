@@ -91,3 +91,45 @@ def test_prior_and_first_search_refuse_bad_input():
                          (lambda o: np.full((2, 2), np.nan), "with non-finite values")]:
         with pytest.raises(ValueError, match=message):
             Planner(candidates=2, iterations=1, first_iterations=1, prior=bad).bind(envs)(obs)
+
+
+def test_a_prior_without_wind_features_reads_the_env_observation_alone():
+    """In wind="identified" mode the identifier's columns go to a prior that reads them only."""
+    seen = []
+
+    def felt(obs):
+        seen.append(obs.shape[1])
+        return np.zeros((obs.shape[0], 2))
+
+    felt.wind_features, felt.scale = False, 20.0
+    ev = evaluate(Planner(wind="identified", prior=felt, **LEAN_SEARCH), 2, SEED, env_id=GUSTY)
+    assert (ev.reason == "landed").all() and set(seen) == {14}
+    read = []
+
+    def student(obs):
+        read.append(obs.shape[1])
+        return np.zeros((obs.shape[0], 2))
+
+    student.wind_features, student.scale = True, 20.0
+    evaluate(lean_planner(student), 2, SEED, env_id=GUSTY)
+    assert set(read) == {17}
+
+
+def test_a_parachute_that_was_not_active_at_its_start_still_gets_the_first_search(monkeypatch):
+    """The first decision is the one without a plan: a parachute left out by ``active`` at age 0
+    makes it at its next decision, with the first search's size, not the later one's."""
+    calls = []
+    real = Planner._decide
+
+    def spy(self, rows, iterations, K):
+        calls.append((tuple(rows.tolist()), K))
+        return real(self, rows, iterations, K)
+
+    monkeypatch.setattr(Planner, "_decide", spy)
+    envs = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    obs, _ = envs.reset(seed=SEED)
+    planner = Planner(candidates=2, iterations=1, first_candidates=6, first_iterations=1, replan_every=4).bind(envs)
+    for step in range(5):
+        act = planner(obs, active=np.array([True, step > 0]))
+        obs, *_ = envs.step(act)
+    assert calls == [((0,), 6), ((1,), 6), ((0,), 2)]

@@ -110,6 +110,20 @@ def test_evaluate_agent_reports_the_lean_planner_of_a_task_with_a_prior(capsys):
         load("evaluate_agent").main(["--env-id", "ParachuteGlideCalm-v0", "--episodes", "2", "--seed", "5000",
                                      "--planner-prior", str(ROOT / "agents/policies/pilots/GustyDAgger-s310000")])
     assert "planner prior in" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        load("evaluate_agent").main(["--env-id", "ParachuteGlideGusty-v0", "--episodes", "2", "--seed", "5000",
+                                     "--no-planner", "--planner-prior", str(ROOT / "agents/policies/pilots/GustyDAgger-s310000")])
+    assert "leave out --no-planner" in capsys.readouterr().err
+
+
+def test_evaluate_agent_leaves_out_a_default_prior_that_does_not_fit(capsys):
+    """A config the task's default prior was not trained on: the evaluation runs without the lean
+    planner and says why (an explicit --planner-prior is refused instead, above)."""
+    out = load("evaluate_agent").main(["--env-id", "ParachuteGlideGusty-v0", "--episodes", "2", "--seed", "5000",
+                                       "--calibration-episodes", "0", "--no-policy", "--planner-candidates", "2",
+                                       "--planner-iterations", "1", "--env-config", '{"target_radius": 5.0}'])
+    assert "planner_prior" not in out and "planner_wind_id" in out
+    assert "planner_prior left out" in capsys.readouterr().out
 
 
 @pytest.mark.slow
