@@ -86,9 +86,15 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         module, name = wrapper.rsplit(".", 1)
         env = getattr(importlib.import_module(module), name)(gym.make(env_id, **hp["env_kwargs"]), **kwargs)
         assert env.unwrapped.config["reward"] == "landing" and env.mode == "aim"
-        # SAC: the same task.
-        assert {k: sac[env_id][k] for k in ("env_wrapper", "env_kwargs", "normalize")} == {
-            k: hp[k] for k in ("env_wrapper", "env_kwargs", "normalize")}
+        # SAC: the same task and objective; run I's residual (0.3 L per unit, a residual cost) with
+        # each action held 4 control steps, over the PPO entry's mode, wind features and base.
+        assert {k: sac[env_id][k] for k in ("env_kwargs", "normalize")} == {k: hp[k] for k in ("env_kwargs", "normalize")}
+        (s_wrapper, s_kwargs), (repeat, repeat_kwargs) = (next(iter(w.items())) for w in sac[env_id]["env_wrapper"])
+        assert s_wrapper == wrapper and s_kwargs == {**want, "scale": 0.3, "residual_cost": 0.002}
+        assert repeat == "agents.wrappers.ActionRepeat" and repeat_kwargs == {"repeat": 4}
+        held = getattr(importlib.import_module(module), "ActionRepeat")(
+            getattr(importlib.import_module(module), name)(gym.make(env_id, **hp["env_kwargs"]), **s_kwargs), **repeat_kwargs)
+        assert held.repeat == 4 and held.env.residual_cost == 0.002
     with pytest.raises(ValueError, match="algo must be one of"):
         conf_file("td3")
     assert importlib.import_module("agents.hyperparams.ppo").hyperparams == ppo  # --conf-file agents.hyperparams.ppo
