@@ -81,7 +81,7 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
             cost = np.where(restarting, 0.0, cost)  # a NEXT_STEP restart step: the env ignored the action
         reward = np.asarray(reward, dtype=np.float64) - cost
         reward = float(reward) if np.ndim(reward) == 0 else reward
-    if hasattr(wrapper, "_restarting"):
+    if wrapper.residual_cost and hasattr(wrapper, "_restarting"):  # only the charge needs it
         next_step = wrapper.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP
         wrapper._restarting = np.asarray(out[2] | out[3], dtype=bool) if next_step else None
     return ((wrapper._observe(out[0]) if observe else out[0]), reward) + tuple(out[2:])

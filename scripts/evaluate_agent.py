@@ -139,23 +139,25 @@ def main(argv=None) -> dict:
     if args.planner_prior is not None and args.no_planner:
         ap.error("--planner-prior seeds a planner: leave out --no-planner")
     prior_dir = args.planner_prior if args.planner_prior is not None else PLANNER_PRIORS.get(args.env_id)
-    if prior_dir is not None and args.planner_prior is None and not args.no_planner:
-        # The task's default prior: left out, with a note, where it does not fit this evaluation.
-        why = None if identifiable else "the wind is not altitude-periodic or calm"
-        if why is None:
-            try:
-                differ = config_mismatch(prior_dir, args.env_id, cfg)
-            except (ValueError, FileNotFoundError) as err:
-                differ = [str(err)]
-            why = f"its config differs in {differ}" if differ else None
-        if why is not None:
-            print(f"planner_prior left out: the default prior {prior_dir} does not fit ({why})")
-            prior_dir = None
     if prior_dir is not None and not args.no_planner:
-        if not identifiable:
-            ap.error(f"--planner-prior: the lean planner identifies the wind, and {args.env_id}'s wind is not "
-                     "altitude-periodic or calm")
-        _check_task(ap, args, prior_dir, "--planner-prior", "planner prior")
+        if args.planner_prior is None:
+            # The task's default prior: left out, with a note, where it does not fit this evaluation.
+            why = None if identifiable else "the wind is not altitude-periodic or calm"
+            if why is None:
+                try:
+                    differ = config_mismatch(prior_dir, args.env_id, cfg)
+                except (ValueError, FileNotFoundError) as err:
+                    differ = [str(err)]
+                why = f"its config differs in {differ}" if differ else None
+            if why is not None:
+                print(f"planner_prior left out: the default prior {prior_dir} does not fit ({why})")
+                prior_dir = None
+        else:
+            if not identifiable:
+                ap.error(f"--planner-prior: the lean planner identifies the wind, and {args.env_id}'s wind is not "
+                         "altitude-periodic or calm")
+            _check_task(ap, args, prior_dir, "--planner-prior", "planner prior")
+    if prior_dir is not None and not args.no_planner:
         try:
             lean = lean_planner(prior_dir, task_config)
         except ValueError as err:
