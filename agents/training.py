@@ -24,7 +24,8 @@ from .wind_id import WindIdentifier
 from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, residual_action
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
-           "base_actor", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS"]
+           "base_actor", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
+           "TARGET_KEYS", "covers_targets"]
 
 ALGOS = ("ppo", "sac")
 MODEL_FILE, POLICY_FILE = "model.zip", "policy.json"
@@ -57,6 +58,9 @@ PLANNER_PRIORS = {
     "ParachuteGlideGusty-v0": _POLICIES / "pilots" / "GustyDAgger-s310000",
 }
 
+
+#: The config keys that say only where an episode's target is drawn (config_mismatch).
+TARGET_KEYS = ("target_radius", "target_reachable")
 
 REWARDS = ("env", "landing")
 #: What a failed end (attitude failure, divergence, time limit) costs under the landing reward (L).
@@ -476,16 +480,31 @@ def policy_task(path) -> tuple[str, dict]:
     return env_id, dict(cfg or {})
 
 
+def covers_targets(trained: dict, evaluated: dict) -> bool:
+    """Whether a policy trained on the target draw of the validated config ``trained`` was trained on
+    every target that the draw of ``evaluated`` can give and a controller can reach: a disc at least
+    as wide (``target_radius``), and, if the evaluated targets are moved into reach
+    (``target_reachable``), the trained ones too. (A draw that is not moved into reach differs from
+    one that is only by targets nobody can reach, and by the guidance law's own error where they can.)"""
+    return (trained["target_radius"] >= evaluated["target_radius"]
+            and (trained["target_reachable"] or not evaluated["target_reachable"]))
+
+
 def config_mismatch(path, env_id: str = "ParachuteGlide-v0", config: dict | None = None) -> list[str]:
     """The config keys in which the task ``env_id`` with ``config`` differs from the one the policy
-    in ``path`` was trained on, leaving out the keys that shape only the reward (REWARD_KEYS)."""
+    in ``path`` was trained on, leaving out the keys that shape only the reward (REWARD_KEYS), and
+    the target draw's (TARGET_KEYS) where the policy's covers the task's (:func:`covers_targets`: a
+    policy trained on wider targets is fit for the task's narrower ones, not the other way round)."""
     from parachute_env.envs.task import make_config, task_differences
     from parachute_env.envs.presets import preset_config
 
     trained_id, trained_cfg = policy_task(path)
     a = make_config(preset_config(check_env_id(trained_id), trained_cfg))
     b = make_config(preset_config(check_env_id(env_id), config))
-    return task_differences(a, b)
+    differ = task_differences(a, b)
+    if covers_targets(a, b):
+        differ = [k for k in differ if k not in TARGET_KEYS]
+    return differ
 
 
 def _load_model_safely(file, record: dict):

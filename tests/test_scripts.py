@@ -220,6 +220,36 @@ def test_leaderboard_aggregates_training_seeds(tmp_path):
     text = (tmp_path / "board.md").read_text()
     assert "PPO, IQM of 3 training seeds" in text and "planner" not in text
 
+def test_neighbours_flies_the_task_and_its_neighbours(tmp_path):
+    """The task row's calibrated baseline is evaluate_agent's (same calibration seeds, same
+    episodes); moved into reach, the wide targets are reached by the planner; "holds" is the
+    comparison it names."""
+    out = load("neighbours").main(["--env-ids", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
+                                   "--calibration-episodes", "8", "--markdown", str(tmp_path / "n.md")])
+    ref = load("evaluate_agent").main(["--env-id", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
+                                       "--calibration-episodes", "8", "--no-planner", "--no-policy"])
+    cells = out["ParachuteGlide-v0"]
+    assert cells["task"]["heuristic_calibrated"]["median_miss"] == pytest.approx(ref["heuristic_calibrated"]["median_miss"])
+    assert cells["task"]["heuristic"]["cep90"] == pytest.approx(ref["heuristic"]["cep90"])
+    assert cells["wide targets"]["planner"]["within_half_L"] == 1.0
+    for name in ("task", "wide targets", "near the centre"):
+        p, c = cells[name]["policy"], cells[name]["heuristic_calibrated"]
+        assert cells[name]["holds"] == (p["median_miss"] < c["median_miss"] and p["cep90"] < c["cep90"])
+    assert (tmp_path / "n.md").read_text().count("| ParachuteGlide-v0 |") == 3
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--policy", "Nope-v0=x"], "--policy takes ID=DIR"),
+    (["--policy", "ParachuteGlide-v0=/nonexistent"], "holds no model.zip"),
+    (["--env-ids", "Nope-v0"], "unknown env ids"),
+    (["--seed", "10"], "overlaps the calibration seeds"),
+])
+def test_neighbours_refuses_bad_input(capsys, args, message):
+    with pytest.raises(SystemExit):
+        load("neighbours").main(args)
+    assert message in capsys.readouterr().err
+
+
 # --- outputs appear whole or not at all -------------------------------------------------------------
 
 _FOOTPRINT = ["--samples", "200", "--seed", "1", "--chunk-size", "100", "--no-progress"]

@@ -1,0 +1,157 @@
+"""Does a task's shipped policy hold next to the task it was trained on? Every task preset x its
+neighbours x the controllers, on the same seeded episodes.
+
+    python scripts/neighbours.py --episodes 200 --seed 50000 --json neighbours.json --markdown neighbours.md
+
+A result that holds only on the training distribution is not the result. For each id of
+parachute_env.ENV_IDS (or ``--env-ids``) the controllers fly the task itself and each neighbour of
+NEIGHBOURS, a config on top of the task's:
+
+- ``wide targets``: targets drawn in a disc of 0.9 R around the drift point instead of 0.5 R
+  (R = 28 L, the reach), each moved to where the guidance law aimed at it lands
+  (``target_reachable``), so that every one can be reached (without the move 9-15 % of them cannot
+  be, even by the planner);
+- ``near the centre``: targets within 0.1 R of the drift point, moved the same way: the centre of
+  the reachable region, where a controller must spend the whole glide run on arcs before landing,
+  and where a landing footprint (``stochastic.landing_footprint``) aims every drop.
+
+The controllers are the guidance baseline, the baseline calibrated on the task itself (seeds 0-999
+of the task, not of the neighbour: the engineer calibrates once), the planner that knows the model
+and the wind as the reach check (a small search: 4 candidates and 1 iteration per decision after a
+first search of 32 x 8, every 4 control steps; ``--no-planner`` leaves it out), where the task has
+a planner prior (``agents.training.PLANNER_PRIORS``) the lean identified-wind planner seeded by it
+(``agents.planner.lean_planner``, a controller that reads only its observations), and the task's
+shipped policy (``agents.training.SHIPPED_POLICIES``; ``--policy ID=DIR`` evaluates another in its
+place). A policy flies every neighbour, also one it was not trained for: that is the point here.
+
+Printed, and in the JSON per task, neighbour and controller: median miss, CEP90, the fraction
+within 0.5 L of the target (the env's ``is_success``), the failure rate; and per neighbour whether
+the policy's median and CEP90 are both below the calibrated baseline's (``holds``).
+Seeds: 0-999 calibrate; evaluate from ``--seed`` on, apart from them and from the training seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+import gymnasium as gym
+import numpy as np
+
+import parachute_env
+from agents.evaluation import calibrated_controller, evaluate
+from agents.heuristic import GuidanceController
+from agents.planner import Planner, lean_planner
+from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, load_policy
+
+#: The neighbours of every task: config overrides on top of the task's own (None: the task).
+NEIGHBOURS = {
+    "task": None,
+    "wide targets": {"target_radius": 0.9, "target_reachable": True},
+    "near the centre": {"target_radius": 0.1, "target_reachable": True},
+}
+#: The planner's search for the reach check (scripts/planner_budget.py's second row).
+REACH_SEARCH = dict(candidates=4, iterations=1, first_candidates=32, first_iterations=8, replan_every=4)
+NAMES = {"heuristic": "guidance baseline", "heuristic_calibrated": "baseline, calibrated on the task",
+         "planner": "planner (reach check)",
+         "planner_prior": "lean planner on the task's prior", "policy": "policy"}
+
+
+def _policies(ap, items: list[str] | None) -> dict[str, pathlib.Path]:
+    out = dict(SHIPPED_POLICIES)
+    for item in items or []:
+        env_id, sep, folder = item.partition("=")
+        if not sep or env_id not in parachute_env.ENV_IDS:
+            ap.error(f"--policy takes ID=DIR with ID one of {list(parachute_env.ENV_IDS)}, got {item!r}")
+        if not (pathlib.Path(folder) / "model.zip").is_file():
+            ap.error(f"--policy {item}: {folder} holds no model.zip")
+        out[env_id] = pathlib.Path(folder)
+    return out
+
+
+def stats(miss: np.ndarray, failed: np.ndarray) -> dict:
+    landed = miss[~failed] if (~failed).any() else miss
+    return {"median_miss": float(np.median(miss)), "cep90": float(np.quantile(miss, 0.9)),
+            "within_half_L": float(np.mean(miss < 0.5)), "failure_rate": float(failed.mean()),
+            "mean_miss_landed": float(np.mean(landed))}
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=50000)
+    ap.add_argument("--env-ids", nargs="+", default=list(parachute_env.ENV_IDS))
+    ap.add_argument("--policy", nargs="+", metavar="ID=DIR", help="evaluate DIR in place of ID's shipped policy")
+    ap.add_argument("--no-planner", action="store_true", help="leave out the reach check")
+    ap.add_argument("--calibration-episodes", type=int, default=1000)
+    ap.add_argument("--json", type=pathlib.Path)
+    ap.add_argument("--markdown", type=pathlib.Path)
+    args = ap.parse_args(argv)
+    unknown = [e for e in args.env_ids if e not in parachute_env.ENV_IDS]
+    if unknown:
+        ap.error(f"unknown env ids {unknown}; registered: {list(parachute_env.ENV_IDS)}")
+    if args.episodes < 1:
+        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.calibration_episodes < 1:
+        ap.error(f"--calibration-episodes must be >= 1, got {args.calibration_episodes}")
+    if args.seed < args.calibration_episodes:
+        ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}")
+    for out_path in (args.json, args.markdown):
+        if out_path is not None and not out_path.parent.is_dir():
+            ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
+    policies = _policies(ap, args.policy)
+    board: dict = {}
+    for env_id in args.env_ids:
+        calibrated = calibrated_controller(args.calibration_episodes, seed=0, env_id=env_id)
+        aim = (calibrated.gains.aim_x, calibrated.gains.aim_y)
+        for name, cfg in NEIGHBOURS.items():
+            full = gym.make(env_id, config=cfg).unwrapped.config
+            controllers = {"heuristic": GuidanceController(full),
+                           "heuristic_calibrated": GuidanceController(full, aim_x=aim[0], aim_y=aim[1])}
+            if not args.no_planner:
+                controllers["planner"] = Planner(full, **REACH_SEARCH)
+                if env_id in PLANNER_PRIORS:
+                    controllers["planner_prior"] = lean_planner(PLANNER_PRIORS[env_id], full)
+            if env_id in policies:
+                controllers["policy"] = load_policy(policies[env_id], config=cfg, env_id=env_id)
+            rows = {}
+            for key, controller in controllers.items():
+                ev = evaluate(controller, args.episodes, args.seed, cfg, env_id=env_id)
+                rows[key] = stats(ev.miss, ~ev.landed)
+                print(f"{env_id:28s} {name:16s} {NAMES[key]:34s} median {rows[key]['median_miss']:6.3f} L  "
+                      f"CEP90 {rows[key]['cep90']:6.3f} L  within 0.5 L {100 * rows[key]['within_half_L']:5.1f} %  "
+                      f"failures {100 * rows[key]['failure_rate']:.1f} %", flush=True)
+            if "policy" in rows:
+                p, c = rows["policy"], rows["heuristic_calibrated"]
+                rows["holds"] = bool(p["median_miss"] < c["median_miss"] and p["cep90"] < c["cep90"])
+            board.setdefault(env_id, {})[name] = rows
+        board[env_id]["policy_folder"] = str(policies.get(env_id))
+    if args.json:
+        args.json.write_text(json.dumps(board, indent=2))
+    if args.markdown:
+        args.markdown.write_text(markdown(board))
+    return board
+
+
+def markdown(board: dict) -> str:
+    def pair(row):
+        return f"{row['median_miss']:.3f} / {row['cep90']:.3f} L" if row else ""
+
+    lines = ["| task | neighbour | baseline, calibrated on the task: median / CEP90 | policy: median / CEP90 | "
+             "policy holds | lean planner: median / CEP90 | planner (reach check) within 0.5 L |",
+             "|---|---|---|---|---|---|---|"]
+    for env_id, cells in board.items():
+        for name in NEIGHBOURS:
+            rows = cells.get(name)
+            if rows is None:
+                continue
+            reach = f"{100 * rows['planner']['within_half_L']:.1f} %" if "planner" in rows else ""
+            holds = ("yes" if rows["holds"] else "**no**") if "holds" in rows else ""
+            lines.append(f"| {env_id} | {name} | {pair(rows['heuristic_calibrated'])} | {pair(rows.get('policy'))} | "
+                         f"{holds} | {pair(rows.get('planner_prior'))} | {reach} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    main()
