@@ -24,7 +24,7 @@ import numpy as np
 import parachute_env
 from agents.evaluation import evaluate
 from agents.stats import iqm_ci
-from agents.training import load_policy, policy_task
+from agents.training import TARGET_KEYS, load_policy, policy_task
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
@@ -38,7 +38,8 @@ NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
 ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "ppo+wind": "PPO with `--wind-features`", "sac+wind": "SAC with `--wind-features`",
               "dagger": "DAgger of the identified-wind planner",
               "ppo+wind+base": "PPO on the DAgger student (`--base-policy`)",
-              "sac+wind+base": "SAC on the DAgger student (`--base-policy`)"}
+              "sac+wind+base": "SAC on the DAgger student (`--base-policy`)",
+              "ppo+targets": "PPO on wide targets", "sac+targets": "SAC on wide targets"}
 
 
 def _evaluate_agent():
@@ -51,13 +52,16 @@ def _evaluate_agent():
 def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
     """Training-run folders under ``runs`` grouped by (env id, algorithm), the algorithm named
     "ALGO+wind" for runs trained with ``--wind-features``, "+base" added for runs on a base policy
-    (``--base-policy``)."""
+    (``--base-policy``), "+targets" for runs trained on their own target draw (``--env-config`` with
+    a key of agents.training.TARGET_KEYS, e.g. the wide targets of scripts/neighbours.py)."""
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
     for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
         env_id, _ = policy_task(folder)
         record = json.loads((folder / "train_args.json").read_text())
         algo = record.get("algo", "ppo") + ("+wind" if str(record.get("wind_features")) == "True" else "")
         algo += "+base" if record.get("base_policy") not in (None, "None") else ""
+        _, overrides = policy_task(folder)
+        algo += "+targets" if any(k in overrides for k in TARGET_KEYS) else ""
         groups.setdefault((env_id, algo), []).append(folder)
     return groups
 

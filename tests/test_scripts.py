@@ -250,6 +250,17 @@ def test_neighbours_refuses_bad_input(capsys, args, message):
     assert message in capsys.readouterr().err
 
 
+def test_leaderboard_groups_runs_on_their_own_target_draw_apart(tmp_path):
+    for name, cfg in (("a", None), ("b", {"target_radius": 0.9, "target_reachable": True}), ("c", {"effort_cost": 0.1})):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "model.zip").write_bytes(b"")
+        (tmp_path / name / "train_args.json").write_text(json.dumps({"env_id": "ParachuteGlide-v0", "algo": "ppo",
+                                                                      "env_config": cfg}))
+    groups = load("leaderboard").seed_runs(tmp_path)
+    assert {k: [p.name for p in v] for k, v in groups.items()} == {
+        ("ParachuteGlide-v0", "ppo"): ["a", "c"], ("ParachuteGlide-v0", "ppo+targets"): ["b"]}
+
+
 # --- outputs appear whole or not at all -------------------------------------------------------------
 
 _FOOTPRINT = ["--samples", "200", "--seed", "1", "--chunk-size", "100", "--no-progress"]
