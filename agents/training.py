@@ -60,7 +60,7 @@ PLANNER_PRIORS = {
 
 
 #: The config keys that say only where an episode's target is drawn (config_mismatch).
-TARGET_KEYS = ("target_radius", "target_reachable")
+TARGET_KEYS = ("target_radius", "target_density", "target_reachable")
 
 REWARDS = ("env", "landing")
 #: What a failed end (attitude failure, divergence, time limit) costs under the landing reward (L).
@@ -481,13 +481,13 @@ def policy_task(path) -> tuple[str, dict]:
 
 
 def covers_targets(trained: dict, evaluated: dict) -> bool:
-    """Whether a policy trained on the target draw of the validated config ``trained`` was trained on
-    every target that the draw of ``evaluated`` can give and a controller can reach: a disc at least
-    as wide (``target_radius``), and, if the evaluated targets are moved into reach
-    (``target_reachable``), the trained ones too. (A draw that is not moved into reach differs from
-    one that is only by targets nobody can reach, and by the guidance law's own error where they can.)"""
-    return (trained["target_radius"] >= evaluated["target_radius"]
-            and (trained["target_reachable"] or not evaluated["target_reachable"]))
+    """Whether a policy trained on the target draw of the validated config ``trained`` has been
+    trained where the draw of ``evaluated`` puts targets: in a disc at least as wide
+    (``target_radius``). How the targets are spread over it (``target_density``) and whether they
+    are moved into reach (``target_reachable``: moved by the guidance law's own error, a few tenths
+    of an L, or inward to the edge of the reachable region) change how often a target falls
+    somewhere, not where."""
+    return trained["target_radius"] >= evaluated["target_radius"]
 
 
 def config_mismatch(path, env_id: str = "ParachuteGlide-v0", config: dict | None = None) -> list[str]:

@@ -303,21 +303,17 @@ def _trained_on(folder: pathlib.Path, env_id: str, env_config: dict | None) -> p
 
 
 def test_a_policy_trained_on_wider_targets_fits_the_tasks_narrower_ones(tmp_path):
-    """config_mismatch leaves out the target draw only where the trained one covers the evaluated one:
-    a wider disc (and moved into reach if the evaluated one is), never the other way round."""
+    """config_mismatch leaves out the target draw only where the trained disc is at least as wide as
+    the evaluated one (whatever the density or the move into reach), never the other way round."""
     from agents.training import config_mismatch
 
-    wide = _trained_on(tmp_path / "wide", "ParachuteGlide-v0", {"target_radius": 0.9, "target_reachable": True})
-    assert config_mismatch(wide, "ParachuteGlide-v0") == []  # the preset's 0.5 R, not moved
-    assert config_mismatch(wide, "ParachuteGlide-v0", {"target_radius": 0.9}) == []
-    assert config_mismatch(wide, "ParachuteGlide-v0", {"target_radius": 0.95}) == ["target_radius", "target_reachable"]
-    # The task keys still count: a wide calm policy is not one of the paper's wind.
+    wide = _trained_on(tmp_path / "wide", "ParachuteGlide-v0", {"target_radius": 0.9, "target_density": "radius"})
+    assert config_mismatch(wide, "ParachuteGlide-v0") == []  # the preset's 0.5 R, uniform over the area
+    assert config_mismatch(wide, "ParachuteGlide-v0", {"target_radius": 0.9, "target_reachable": True}) == []
+    assert config_mismatch(wide, "ParachuteGlide-v0", {"target_radius": 0.95}) == ["target_density", "target_radius"]
+    # The task keys still count: a wide policy of the paper's wind is not one of calm air.
     assert config_mismatch(wide, "ParachuteGlideCalm-v0") == ["wind"]
     plain = _trained_on(tmp_path / "plain", "ParachuteGlide-v0", None)
     assert config_mismatch(plain, "ParachuteGlide-v0", {"target_radius": 0.9, "target_reachable": True}) == [
         "target_radius", "target_reachable"]
-    unmoved = _trained_on(tmp_path / "unmoved", "ParachuteGlide-v0", {"target_radius": 0.9})
-    # Targets moved into reach are not covered by a draw that never moved them.
-    assert config_mismatch(unmoved, "ParachuteGlide-v0", {"target_reachable": True}) == [
-        "target_radius", "target_reachable"]
-    assert config_mismatch(unmoved, "ParachuteGlide-v0") == []
+    assert config_mismatch(plain, "ParachuteGlide-v0", {"target_reachable": True}) == []

@@ -83,7 +83,9 @@ class ParachuteGlideEnv(gym.Env):
     wind is ``config["wind"]`` (default: the paper's 1 + 0.1 sin(0.1 z1)), with its omega, amplitude
     and phase drawn uniformly per episode from ``wind_omega_range`` etc. when these are set. The
     target is drawn uniformly in a disc of radius ``target_radius * R`` (default 0.5 R) around the
-    drift point: where the steady glide would land in this wind, less the glide's own run.
+    drift point: where the steady glide would land in this wind, less the glide's own run
+    (``target_density="radius"`` draws its distance from the drift point uniformly instead, as many
+    targets near the centre of the reach as near its edge).
     With ``target_reachable`` (the Gusty preset) the drawn target is then moved to where the
     guidance law :class:`parachute_env.guidance.GuidanceController`, aimed at it, lands from this
     start in this wind: a point a controller reaches exactly (near the wind resonance part of the
@@ -142,7 +144,7 @@ class ParachuteGlideEnv(gym.Env):
     keyword overrides update ``parachute_env.envs.DEFAULT_CONFIG``: ``params`` (GlideParams),
     ``z_ground``, ``control_dt`` (0.5) and ``substep_dt`` (0.05, the RK4 step), ``theta0_range``,
     ``beta_a``, ``beta_b``, ``wind``, ``wind_omega_range``, ``wind_amplitude_range``,
-    ``wind_phase_range``, ``target_radius``, ``control_authority``, ``effort_cost``,
+    ``wind_phase_range``, ``target_radius``, ``target_density``, ``control_authority``, ``effort_cost``,
     ``failure_penalty``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
     ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``. An unknown
     keyword raises the ``TypeError`` Python raises for an unexpected keyword argument (with the

@@ -64,6 +64,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "wind_amplitude_range": None,
     "wind_phase_range": None,
     "target_radius": 0.5,
+    "target_density": "area",
     "control_authority": 0.05,
     "effort_cost": 0.01,
     "failure_penalty": 1.0,
@@ -77,6 +78,9 @@ DEFAULT_CONFIG: dict[str, Any] = {
 }
 #: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
 REWARD_KEYS = ("reward", "effort_cost", "failure_penalty")
+#: Values of config["target_density"]: targets uniform over the disc's area, or uniform in their
+#: distance from its centre (as many within 0.1 of the radius as in the outermost tenth).
+TARGET_DENSITIES = ("area", "radius")
 #: Values of config["reward"]: "progress" (potential-based shaping, the env's own) or "landing".
 REWARD_MODES = ("progress", "landing")
 
@@ -155,6 +159,8 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
                          f"got {cfg['control_dt']} and {cfg['substep_dt']}")
     if cfg["reward"] not in REWARD_MODES:
         raise ValueError(f"config['reward'] must be one of {REWARD_MODES}, got {cfg['reward']!r}")
+    if cfg["target_density"] not in TARGET_DENSITIES:
+        raise ValueError(f"config['target_density'] must be one of {TARGET_DENSITIES}, got {cfg['target_density']!r}")
     if not isinstance(cfg["target_reachable"], bool):
         raise ValueError(f"config['target_reachable'] must be True or False, got {cfg['target_reachable']!r}")
     steps = cfg["max_episode_steps"]
@@ -431,8 +437,11 @@ class GlideTask:
                     raise ValueError(f"options['target'] must be a finite (x, y) pair, got {opts['target']!r}")
                 self.target[i] = tgt
             else:
-                # Uniform in a disc of radius target_radius * reach around the drift point.
-                polar[k] = (self.cfg["target_radius"] * self.reach * math.sqrt(rng.uniform()),
+                # In a disc of radius target_radius * reach around the drift point: uniform over its
+                # area, or uniform in the distance from its centre (target_density "radius").
+                u = rng.uniform()
+                polar[k] = (self.cfg["target_radius"] * self.reach * (u if self.cfg["target_density"] == "radius"
+                                                                      else math.sqrt(u)),
                             2.0 * math.pi * rng.uniform())
         self.set_rows(idx, wind=winds)
         self.X[idx] = initial_state(theta0, self.params)
