@@ -139,6 +139,29 @@ def test_targets_fill_the_disc_around_the_wind_drift():
     assert end["miss_distance"] > R / 2 - 1
 
 
+def test_target_density_radius_spreads_the_distance_from_the_drift_point_uniformly():
+    """target_density="radius": the distance from the drift point is U[0, r R] (Kolmogorov-Smirnov
+    against the closed-form CDF), where the default draw's is sqrt(U) r R; same drift point."""
+    from scipy import stats
+
+    p = GlideParams()
+    drift = ((60 - p.e) + (np.cos(0.1 * p.e) - np.cos(6.0))) / np.cos(p.alpha0)
+    R = 60.0 * np.tan(p.alpha0)
+    n = 2000
+    dist = {}
+    for density in ("area", "radius"):
+        env = gym.make_vec("ParachuteGlide-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                           config={"target_radius": 0.9, "target_density": density})
+        env.reset(seed=7)
+        t = env.unwrapped._task.target
+        dist[density] = np.hypot(t[:, 0] - drift, t[:, 1]) / (0.9 * R)
+    assert stats.kstest(dist["radius"], "uniform").pvalue > 1e-3
+    assert stats.kstest(dist["area"] ** 2, "uniform").pvalue > 1e-3
+    assert stats.kstest(dist["radius"] ** 2, "uniform").pvalue < 1e-6  # the two laws differ
+    with pytest.raises(ValueError, match="target_density"):
+        gym.make("ParachuteGlide-v0", config={"target_density": "volume"})
+
+
 def test_bad_actions_and_options():
     env = gym.make("ParachuteGlide-v0")
     env.reset(seed=0)
