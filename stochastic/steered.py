@@ -179,7 +179,7 @@ def check_controller(controller, inputs, allow_config_mismatch: bool):
 def policy_mismatch(path, inputs) -> list[str]:
     """The task config keys in which the policy in ``path`` and the footprint's inputs differ
     (leaving out those of the reward, the target draw and the episode's bounds)."""
-    from agents.training import policy_task
+    from agents.training import TARGET_KEYS, policy_task
     from parachute_env.envs.task import make_config, task_differences
     from parachute_env.envs.presets import preset_config
 
@@ -187,7 +187,7 @@ def policy_mismatch(path, inputs) -> list[str]:
     trained = make_config(preset_config(env_id, overrides))
     cfg, loose = implied_config(inputs)
     mine = make_config(cfg)
-    ignore = {"target_radius", "target_reachable", "max_episode_steps", "position_limit"}
+    ignore = {*TARGET_KEYS, "max_episode_steps", "position_limit"}
     return sorted((set(task_differences(trained, mine)) | set(loose)) - ignore)
 
 

@@ -500,6 +500,20 @@ def test_policy_folder_for_another_task_is_refused():
     assert fp.counts["LANDED"] == 20 and fp.miss.cep90 < 1.0
 
 
+def test_a_policy_trained_on_its_own_target_draw_fits_the_footprint_of_its_task(tmp_path):
+    """The footprint aims at one point: the target draw a policy trained on is not a task
+    difference there (whatever its radius, density or move into reach); its wind still is."""
+    import json
+
+    from stochastic.steered import policy_mismatch
+
+    (tmp_path / "train_args.json").write_text(json.dumps({
+        "env_id": "ParachuteGlide-v0",
+        "env_config": {"target_radius": 0.9, "target_density": "radius", "target_reachable": True}}))
+    assert policy_mismatch(tmp_path, FootprintInputs()) == []
+    assert "wind_omega_range" in policy_mismatch(tmp_path, FootprintInputs(wind_omega=Uniform(0.05, 0.6)))
+
+
 def test_cli_steered_compare_prints_intervals_and_writes_the_figure(tmp_path, capsys):
     import importlib.util
 
