@@ -26,13 +26,17 @@ place). A policy flies every neighbour, also one it was not trained for: that is
 
 Printed, and in the JSON per task, neighbour and controller: median miss, CEP90, the fraction
 within 0.5 L of the target (the env's ``is_success``), the failure rate; and per neighbour whether
-the policy's median and CEP90 are both below the calibrated baseline's (``holds``).
+the policy's median and CEP90 are both below the calibrated baseline's (``holds``). ``--runs DIR``
+also flies every training run under DIR on every neighbour and reports each group's interquartile
+mean with its 95 % bootstrap interval (agents.stats.iqm_ci), as scripts/leaderboard.py does on the
+tasks alone.
 Seeds: 0-999 calibrate; evaluate from ``--seed`` on, apart from them and from the training seeds.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import pathlib
 
@@ -43,7 +47,10 @@ import parachute_env
 from agents.evaluation import calibrated_controller, evaluate
 from agents.heuristic import GuidanceController
 from agents.planner import Planner, lean_planner
+from agents.stats import iqm_ci
 from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, load_policy
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 #: The neighbours of every task: config overrides on top of the task's own (None: the task).
 NEIGHBOURS = {
@@ -70,6 +77,13 @@ def _policies(ap, items: list[str] | None) -> dict[str, pathlib.Path]:
     return out
 
 
+def _seed_runs(runs: pathlib.Path) -> dict:
+    spec = importlib.util.spec_from_file_location("leaderboard", ROOT / "scripts" / "leaderboard.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.seed_runs(runs)
+
+
 def stats(miss: np.ndarray, failed: np.ndarray) -> dict:
     landed = miss[~failed] if (~failed).any() else miss
     return {"median_miss": float(np.median(miss)), "cep90": float(np.quantile(miss, 0.9)),
@@ -84,6 +98,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--env-ids", nargs="+", default=list(parachute_env.ENV_IDS))
     ap.add_argument("--policy", nargs="+", metavar="ID=DIR", help="evaluate DIR in place of ID's shipped policy")
     ap.add_argument("--no-planner", action="store_true", help="leave out the reach check")
+    ap.add_argument("--runs", type=pathlib.Path,
+                    help="also fly every training run under DIR (grouped as scripts/leaderboard.py groups them) on "
+                         "every neighbour: the IQM of their median misses and CEP90s with 95 %% bootstrap intervals")
     ap.add_argument("--calibration-episodes", type=int, default=1000)
     ap.add_argument("--json", type=pathlib.Path)
     ap.add_argument("--markdown", type=pathlib.Path)
@@ -101,6 +118,9 @@ def main(argv=None) -> dict:
         if out_path is not None and not out_path.parent.is_dir():
             ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
     policies = _policies(ap, args.policy)
+    if args.runs is not None and not args.runs.is_dir():
+        ap.error(f"--runs {args.runs}: no such folder")
+    groups = _seed_runs(args.runs) if args.runs is not None else {}
     board: dict = {}
     for env_id in args.env_ids:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, env_id=env_id)
@@ -125,6 +145,19 @@ def main(argv=None) -> dict:
             if "policy" in rows:
                 p, c = rows["policy"], rows["heuristic_calibrated"]
                 rows["holds"] = bool(p["median_miss"] < c["median_miss"] and p["cep90"] < c["cep90"])
+            for (gid, algo), folders in sorted(groups.items()):
+                if gid != env_id:
+                    continue
+                per_run = []
+                for folder in folders:
+                    ev = evaluate(load_policy(folder, config=cfg, env_id=env_id), args.episodes, args.seed, cfg,
+                                  env_id=env_id)
+                    per_run.append({"run": folder.name, **stats(ev.miss, ~ev.landed)})
+                med = iqm_ci([r["median_miss"] for r in per_run])
+                c90 = iqm_ci([r["cep90"] for r in per_run])
+                rows.setdefault("seeds", {})[algo] = {"runs": per_run, "median_miss_iqm_ci": med, "cep90_iqm_ci": c90}
+                print(f"{env_id:28s} {name:16s} {algo} ({len(per_run)} runs): IQM median {med[0]:.3f} L "
+                      f"[{med[1]:.3f}, {med[2]:.3f}], IQM CEP90 {c90[0]:.3f} L [{c90[1]:.3f}, {c90[2]:.3f}]", flush=True)
             board.setdefault(env_id, {})[name] = rows
         board[env_id]["policy_folder"] = str(policies.get(env_id))
     if args.json:
@@ -150,6 +183,10 @@ def markdown(board: dict) -> str:
             holds = ("yes" if rows["holds"] else "**no**") if "holds" in rows else ""
             lines.append(f"| {env_id} | {name} | {pair(rows['heuristic_calibrated'])} | {pair(rows.get('policy'))} | "
                          f"{holds} | {pair(rows.get('planner_prior'))} | {reach} |")
+            for algo, agg in rows.get("seeds", {}).items():
+                m, c = agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
+                lines.append(f"| {env_id} | {name} | | {algo}, IQM of {len(agg['runs'])} training seeds: "
+                             f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] / {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | | | |")
     return "\n".join(lines) + "\n"
 
 

@@ -238,6 +238,23 @@ def test_neighbours_flies_the_task_and_its_neighbours(tmp_path):
     assert (tmp_path / "n.md").read_text().count("| ParachuteGlide-v0 |") == 3
 
 
+def test_neighbours_aggregates_training_seeds(tmp_path):
+    """Three copies of the shipped policy: their IQM on every neighbour is that policy's own miss."""
+    import shutil
+
+    from agents.training import DEFAULT_POLICY
+
+    for k in range(3):
+        shutil.copytree(DEFAULT_POLICY, tmp_path / "runs" / f"v0-ppo-s{k}")
+    out = load("neighbours").main(["--env-ids", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
+                                   "--calibration-episodes", "8", "--no-planner", "--runs", str(tmp_path / "runs"),
+                                   "--policy", f"ParachuteGlide-v0={DEFAULT_POLICY}"])
+    for name in ("task", "wide targets", "near the centre"):
+        cell = out["ParachuteGlide-v0"][name]
+        m = cell["seeds"]["ppo"]["median_miss_iqm_ci"]
+        assert m[0] == pytest.approx(cell["policy"]["median_miss"]) and m[1] == m[2] == pytest.approx(m[0])
+
+
 @pytest.mark.parametrize("args, message", [
     (["--policy", "Nope-v0=x"], "--policy takes ID=DIR"),
     (["--policy", "ParachuteGlide-v0=/nonexistent"], "holds no model.zip"),
