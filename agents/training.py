@@ -40,8 +40,11 @@ _POLICIES = pathlib.Path(__file__).resolve().parent / "policies"
 #: The shipped policy of ParachuteGlide-v0, the one scripts/evaluate_agent.py uses by default (its
 #: train_args.json says how it was trained). agents/policies/ppo is the first one shipped (seed 0,
 #: 20 million steps, without --log-std-init), kept for comparison.
-DEFAULT_POLICY = _POLICIES / "runs" / "v0-ppo-s100000"
+DEFAULT_POLICY = _POLICIES / "runs" / "v0Wide-ppo-s100000"
 #: The shipped policy of each task (one per preset), each folder's train_args.json its recipe.
+#: The v0 and Unstable runs were fine-tuned on wider targets (0.9 R, density "radius"; their
+#: train_args.json) from the seed-100000 run of the recipe: they hold on scripts/neighbours.py's
+#: neighbours of their task where the runs they started from do not.
 SHIPPED_POLICIES = {
     "ParachuteGlide-v0": DEFAULT_POLICY,
     "ParachuteGlideCalm-v0": _POLICIES / "runs" / "Calm-ppo-s100000",
@@ -49,7 +52,7 @@ SHIPPED_POLICIES = {
     # DAgger student of the identified-wind planner (--base-policy; the folder keeps it in base/).
     "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyBase-ppo-s100000",
     "ParachuteGlideLargeTilt-v0": _POLICIES / "ppo-largetilt",
-    "ParachuteGlideUnstable-v0": _POLICIES / "runs" / "Unstable-ppo-s100000",
+    "ParachuteGlideUnstable-v0": _POLICIES / "runs" / "UnstableWide-ppo-s100000",
 }
 
 #: The policy that seeds the lean identified-wind planner (agents.planner.lean_planner) of a task:

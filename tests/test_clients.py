@@ -66,6 +66,10 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
     for env_id in parachute_env.ENV_IDS:
         hp = ppo[env_id]
         rec = json.loads((SHIPPED_POLICIES[env_id] / "train_args.json").read_text())
+        if rec.get("init_policy") not in (None, "None"):
+            # A policy fine-tuned on wider targets: the entry is its first stage, the run it started from.
+            assert rec["env_config"] == {"target_radius": 0.9, "target_density": "radius"}
+            rec = json.loads((ROOT / rec["init_policy"] / "train_args.json").read_text())
         assert rec["algo"] == "ppo" and rec["env_id"] == env_id and rec["env_config"] in (None, "None")
         assert (hp["n_envs"], hp["n_timesteps"], hp["n_steps"], hp["batch_size"], hp["n_epochs"]) == tuple(
             int(rec[k]) for k in ("n_envs", "steps", "n_steps", "batch_size", "n_epochs"))

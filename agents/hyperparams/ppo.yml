@@ -5,7 +5,10 @@
 # and rewards with the agent's gamma (normalize), and an initial spread of e^-1.5 of the aim offset.
 # rl-zoo3 steps single envs in its DummyVecEnv, not the native vector env the SB3 stack uses: the same
 # task and numbers, at a fraction of the speed. tests/test_clients.py checks these entries against the
-# shipped policies' records.
+# shipped policies' records. The shipped policies of ParachuteGlide-v0 and ParachuteGlideUnstable-v0 are
+# this recipe fine-tuned 4 million steps more on wider targets (train_agent.py --init-policy, --log-std-init
+# -2.5, --env-config '{"target_radius": 0.9, "target_density": "radius"}'; rl-zoo3's -i continues a
+# trained agent but keeps its spread): these entries are their first stage.
 ParachuteGlide-v0: &recipe
   env_wrapper:
     - agents.wrappers.ResidualGuidance:
