@@ -213,12 +213,13 @@ def test_leaderboard_aggregates_training_seeds(tmp_path):
                                     "--calibration-episodes", "8", "--no-planner", "--runs", str(runs),
                                     "--markdown", str(tmp_path / "board.md"), "--json", str(tmp_path / "b.json")])
     entry = out["ParachuteGlide-v0"]
-    agg = entry["seeds"]["ppo"]
-    assert len(agg["runs"]) == 3
+    agg = entry["seeds"]["ppo+targets"]  # the shipped policy was fine-tuned on wide targets
+    assert len(agg["runs"]) == 3 and list(entry["seeds"]) == ["ppo+targets"]
     m = agg["median_miss_iqm_ci"]
     assert m[0] == pytest.approx(entry["controllers"]["policy"]["median_miss"]) and m[1] == m[2] == pytest.approx(m[0])
     text = (tmp_path / "board.md").read_text()
-    assert "PPO, IQM of 3 training seeds" in text and "planner" not in text
+    assert "PPO on wide targets, IQM of 3 training seeds" in text and "planner" not in text
+
 
 def test_neighbours_flies_the_task_and_its_neighbours(tmp_path):
     """The task row's calibrated baseline is evaluate_agent's (same calibration seeds, same
@@ -251,7 +252,7 @@ def test_neighbours_aggregates_training_seeds(tmp_path):
                                    "--policy", f"ParachuteGlide-v0={DEFAULT_POLICY}"])
     for name in ("task", "wide targets", "near the centre"):
         cell = out["ParachuteGlide-v0"][name]
-        m = cell["seeds"]["ppo"]["median_miss_iqm_ci"]
+        m = cell["seeds"]["ppo+targets"]["median_miss_iqm_ci"]
         assert m[0] == pytest.approx(cell["policy"]["median_miss"]) and m[1] == m[2] == pytest.approx(m[0])
 
 
