@@ -50,17 +50,26 @@ class Evaluation(Result):
         return self.reason == "landed"
 
     def by_wind(self, field: str, edges) -> list[dict]:
-        """Median miss and failure rate of the episodes whose wind's ``field`` (say "omega" of an
-        AltitudePeriodicWind) falls in each bin ``[edges[k], edges[k+1])``."""
+        """Median miss, CEP90 and failure rate of the episodes whose wind's ``field`` (say "omega" of
+        an AltitudePeriodicWind) falls in each bin ``[edges[k], edges[k+1])``."""
         values = np.array([getattr(w, field, np.nan) for w in self.winds], dtype=float)
         if values.size != self.miss.size or np.isnan(values).all():
             raise ValueError(f"the episodes' winds have no field {field!r}")
+        return self.by_value(values, edges)
+
+    def by_value(self, values, edges) -> list[dict]:
+        """Median miss, CEP90 (the 90th percentile of the landed misses) and failure rate of the
+        episodes whose ``values`` (one per episode) fall in each bin ``[edges[k], edges[k+1])``."""
+        values = np.asarray(values, dtype=float)
+        if values.shape != self.miss.shape:
+            raise ValueError(f"values must have one entry per episode ({self.miss.size}), got shape {values.shape}")
         rows = []
         for lo, hi in zip(edges[:-1], edges[1:]):
             sel = (values >= lo) & (values < hi)
             ok = sel & self.landed
             rows.append({"low": float(lo), "high": float(hi), "episodes": int(sel.sum()),
                          "median_miss": float(np.median(self.miss[ok])) if ok.any() else float("nan"),
+                         "cep90": float(np.quantile(self.miss[ok], 0.9)) if ok.any() else float("nan"),
                          "failure_rate": float(np.mean(~self.landed[sel])) if sel.any() else float("nan")})
         return rows
 

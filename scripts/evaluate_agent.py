@@ -107,6 +107,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--by-wind-omega", type=float, nargs="+", metavar="EDGE",
                     help="also print each controller's median miss per bin of the wind's omega (bin edges), "
                          "for a task that randomises it (wind_omega_range)")
+    ap.add_argument("--by-target-distance", type=float, nargs="+", metavar="EDGE",
+                    help="also print each controller's median miss and CEP90 per bin of the target's distance "
+                         "from the episode's drift point, in units of the reach R (bin edges, e.g. 0 0.3 0.6 0.8 1.1)")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='config overrides as JSON on top of the task\'s, e.g. \'{"target_radius": 0.9}\' '
                          "(the calibration flies it too)")
@@ -211,12 +214,35 @@ def main(argv=None) -> dict:
             rows = ev.by_wind("omega", edges)
             out[name]["by_wind_omega"] = rows
             print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:7.3f}" for r in rows))
+    if args.by_target_distance:
+        edges = sorted(args.by_target_distance)
+        distance = target_distance(args.env_id, cfg, args.episodes, args.seed)
+        print("median miss / CEP90 [L] per bin of the target's distance from the drift point [R]:",
+              "  ".join(f"[{lo:g}, {hi:g}): {int(((distance >= lo) & (distance < hi)).sum())} episodes"
+                        for lo, hi in zip(edges, edges[1:])))
+        for name, ev in evals.items():
+            rows = ev.by_value(distance, edges)
+            out[name]["by_target_distance"] = rows
+            print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:6.3f} / {r['cep90']:6.3f}" for r in rows))
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
     if args.plot:
         plot(evals, args.plot)
     if args.curve and policy is not None:
         curve(pathlib.Path(args.policy) / "evaluations.npz", args.curve)
+    return out
+
+
+def target_distance(env_id: str, config: dict | None, episodes: int, seed: int) -> np.ndarray:
+    """Each episode's distance from its target to its drift point (the centre of the disc the target
+    is drawn in), in units of the reach R: the same episodes evaluate() flies (sub-env i reset
+    with seed + i)."""
+    envs = gym.make_vec(env_id, num_envs=int(episodes), vectorization_mode="vector_entry_point", config=config)
+    envs.reset(seed=seed)
+    task = envs.unwrapped._task
+    centre, _, _ = task._drift_points(np.arange(task.n))
+    out = np.hypot(*(task.target - centre).T) / task.reach
+    envs.close()
     return out
 
 

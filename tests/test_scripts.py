@@ -199,6 +199,24 @@ def test_evaluate_agent_by_wind_omega():
         assert len(rows) == 2 and sum(r["episodes"] for r in rows) == 8
 
 
+def test_evaluate_agent_by_target_distance():
+    """The targets of ParachuteGlide-v0 lie within 0.5 R of the drift point (none in the outer bin);
+    the bins hold every episode, and the uncontrolled parachute, which glides R beyond the drift
+    point, misses each target by between R minus and R plus its distance."""
+    mod = load("evaluate_agent")
+    out = mod.main(["--episodes", "8", "--seed", "5000", "--calibration-episodes", "0", "--no-policy", "--no-planner",
+                    "--by-target-distance", "0", "0.25", "0.5", "1.0"])
+    for name in out:
+        rows = out[name]["by_target_distance"]
+        assert [r["episodes"] for r in rows][2] == 0 and sum(r["episodes"] for r in rows) == 8
+    d = mod.target_distance("ParachuteGlide-v0", None, 8, 5000)
+    assert d.max() <= 0.5 and d.min() >= 0.0
+    from agents.evaluation import evaluate, zero_policy
+
+    ev = evaluate(zero_policy, 8, 5000)
+    assert np.all(ev.miss / ev.reach > 1.0 - d - 0.05) and np.all(ev.miss / ev.reach < 1.0 + d + 0.05)
+
+
 def test_leaderboard_aggregates_training_seeds(tmp_path):
     """Every run folder of a task is evaluated on the same episodes, and the IQM of their median
     misses is the mean of the middle half (here: of three identical copies, the run itself)."""
