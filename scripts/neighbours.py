@@ -84,11 +84,13 @@ def _seed_runs(runs: pathlib.Path) -> dict:
     return mod.seed_runs(runs)
 
 
-def stats(miss: np.ndarray, failed: np.ndarray) -> dict:
-    landed = miss[~failed] if (~failed).any() else miss
-    return {"median_miss": float(np.median(miss)), "cep90": float(np.quantile(miss, 0.9)),
-            "within_half_L": float(np.mean(miss < 0.5)), "failure_rate": float(failed.mean()),
-            "mean_miss_landed": float(np.mean(landed))}
+def stats(ev) -> dict:
+    """What the tables print of an evaluation, as scripts/evaluate_agent.py reports it: median and
+    CEP90 of the landed episodes, the fraction of all episodes within 0.5 L (the env's
+    ``is_success``), the failures counted apart."""
+    d = ev.to_dict()
+    return {"median_miss": d["median_miss"], "cep90": d["cep90"], "within_half_L": d["success_rate"],
+            "failure_rate": d["failure_rate"]}
 
 
 def main(argv=None) -> dict:
@@ -138,7 +140,7 @@ def main(argv=None) -> dict:
             rows = {}
             for key, controller in controllers.items():
                 ev = evaluate(controller, args.episodes, args.seed, cfg, env_id=env_id)
-                rows[key] = stats(ev.miss, ~ev.landed)
+                rows[key] = stats(ev)
                 print(f"{env_id:28s} {name:16s} {NAMES[key]:34s} median {rows[key]['median_miss']:6.3f} L  "
                       f"CEP90 {rows[key]['cep90']:6.3f} L  within 0.5 L {100 * rows[key]['within_half_L']:5.1f} %  "
                       f"failures {100 * rows[key]['failure_rate']:.1f} %", flush=True)
@@ -152,7 +154,7 @@ def main(argv=None) -> dict:
                 for folder in folders:
                     ev = evaluate(load_policy(folder, config=cfg, env_id=env_id), args.episodes, args.seed, cfg,
                                   env_id=env_id)
-                    per_run.append({"run": folder.name, **stats(ev.miss, ~ev.landed)})
+                    per_run.append({"run": folder.name, **stats(ev)})
                 med = iqm_ci([r["median_miss"] for r in per_run])
                 c90 = iqm_ci([r["cep90"] for r in per_run])
                 rows.setdefault("seeds", {})[algo] = {"runs": per_run, "median_miss_iqm_ci": med, "cep90_iqm_ci": c90}
