@@ -56,14 +56,26 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
     a key of agents.training.TARGET_KEYS, e.g. the wide targets of scripts/neighbours.py)."""
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
     for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
-        env_id, _ = policy_task(folder)
+        env_id, overrides = policy_task(folder)
         record = json.loads((folder / "train_args.json").read_text())
         algo = record.get("algo", "ppo") + ("+wind" if str(record.get("wind_features")) == "True" else "")
         algo += "+base" if record.get("base_policy") not in (None, "None") else ""
-        _, overrides = policy_task(folder)
         algo += "+targets" if any(k in overrides for k in TARGET_KEYS) else ""
         groups.setdefault((env_id, algo), []).append(folder)
     return groups
+
+
+def seed_group(folders, env_id: str, episodes: int, seed: int, config: dict | None = None) -> dict:
+    """Every run folder of one group flown on the same episodes of ``env_id`` (``config`` updating
+    it): each run's median miss, CEP90, success and failure rates and control effort, and the
+    interquartile mean of the medians and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci)."""
+    per_run = []
+    for folder in folders:
+        s = evaluate(load_policy(folder, config=config, env_id=env_id), episodes, seed, config, env_id=env_id).to_dict()
+        per_run.append({"run": folder.name, **{k: s[k] for k in ("median_miss", "cep90", "success_rate",
+                                                                   "failure_rate", "control_effort")}})
+    return {"runs": per_run, "median_miss_iqm_ci": iqm_ci([r["median_miss"] for r in per_run]),
+            "cep90_iqm_ci": iqm_ci([r["cep90"] for r in per_run])}
 
 
 def main(argv=None) -> dict:
@@ -99,14 +111,8 @@ def main(argv=None) -> dict:
         for (gid, algo), folders in sorted(groups.items()):
             if gid != env_id:
                 continue
-            per_run = []
-            for folder in folders:
-                s = evaluate(load_policy(folder, env_id=env_id), args.episodes, args.seed, env_id=env_id).to_dict()
-                per_run.append({"run": folder.name, **{k: s[k] for k in ("median_miss", "cep90", "success_rate",
-                                                                           "failure_rate", "control_effort")}})
-            med = iqm_ci([r["median_miss"] for r in per_run])
-            c90 = iqm_ci([r["cep90"] for r in per_run])
-            board[env_id]["seeds"][algo] = {"runs": per_run, "median_miss_iqm_ci": med, "cep90_iqm_ci": c90}
+            agg = board[env_id]["seeds"][algo] = seed_group(folders, env_id, args.episodes, args.seed)
+            per_run, med, c90 = agg["runs"], agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
             print(f"{env_id} {algo}: {len(per_run)} runs, IQM median miss {med[0]:.3f} L [{med[1]:.3f}, {med[2]:.3f}], "
                   f"IQM CEP90 {c90[0]:.3f} [{c90[1]:.3f}, {c90[2]:.3f}]")
     if args.json:

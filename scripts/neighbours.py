@@ -9,8 +9,8 @@ NEIGHBOURS, a config on top of the task's:
 
 - ``wide targets``: targets drawn in a disc of 0.9 R around the drift point instead of 0.5 R
   (R = 28 L, the reach), each moved to where the guidance law aimed at it lands
-  (``target_reachable``), so that every one can be reached (without the move 9-15 % of them cannot
-  be, even by the planner);
+  (``target_reachable``), so that every one can be reached (without the move some lie beyond the
+  reach, even of the planner);
 - ``near the centre``: targets within 0.1 R of the drift point, moved the same way: the centre of
   the reachable region, where a controller must spend the whole glide run on arcs before landing,
   and where a landing footprint (``stochastic.landing_footprint``) aims every drop.
@@ -47,7 +47,6 @@ import parachute_env
 from agents.evaluation import calibrated_controller, evaluate
 from agents.heuristic import GuidanceController
 from agents.planner import Planner, lean_planner
-from agents.stats import iqm_ci
 from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, load_policy
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -77,11 +76,12 @@ def _policies(ap, items: list[str] | None) -> dict[str, pathlib.Path]:
     return out
 
 
-def _seed_runs(runs: pathlib.Path) -> dict:
+def _leaderboard():
+    """scripts/leaderboard.py as a module: its grouping of training runs and their aggregation."""
     spec = importlib.util.spec_from_file_location("leaderboard", ROOT / "scripts" / "leaderboard.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    return mod.seed_runs(runs)
+    return mod
 
 
 def stats(ev) -> dict:
@@ -122,7 +122,8 @@ def main(argv=None) -> dict:
     policies = _policies(ap, args.policy)
     if args.runs is not None and not args.runs.is_dir():
         ap.error(f"--runs {args.runs}: no such folder")
-    groups = _seed_runs(args.runs) if args.runs is not None else {}
+    board_mod = _leaderboard()
+    groups = board_mod.seed_runs(args.runs) if args.runs is not None else {}
     board: dict = {}
     for env_id in args.env_ids:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, env_id=env_id)
@@ -150,14 +151,9 @@ def main(argv=None) -> dict:
             for (gid, algo), folders in sorted(groups.items()):
                 if gid != env_id:
                     continue
-                per_run = []
-                for folder in folders:
-                    ev = evaluate(load_policy(folder, config=cfg, env_id=env_id), args.episodes, args.seed, cfg,
-                                  env_id=env_id)
-                    per_run.append({"run": folder.name, **stats(ev)})
-                med = iqm_ci([r["median_miss"] for r in per_run])
-                c90 = iqm_ci([r["cep90"] for r in per_run])
-                rows.setdefault("seeds", {})[algo] = {"runs": per_run, "median_miss_iqm_ci": med, "cep90_iqm_ci": c90}
+                agg = rows.setdefault("seeds", {})[algo] = board_mod.seed_group(folders, env_id, args.episodes,
+                                                                                 args.seed, cfg)
+                per_run, med, c90 = agg["runs"], agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
                 print(f"{env_id:28s} {name:16s} {algo} ({len(per_run)} runs): IQM median {med[0]:.3f} L "
                       f"[{med[1]:.3f}, {med[2]:.3f}], IQM CEP90 {c90[0]:.3f} L [{c90[1]:.3f}, {c90[2]:.3f}]", flush=True)
             board.setdefault(env_id, {})[name] = rows

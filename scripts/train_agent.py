@@ -93,10 +93,11 @@ def main(argv=None):
                          "agent's action, and the agent sees its action (needs --residual-mode aim and the base's "
                          "--wind-features); a copy is kept in OUT/base")
     ap.add_argument("--env-config", type=json.loads, default=None,
-                    help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\' or a wider target '
-                         'draw, \'{"target_radius": 0.9, "target_reachable": true}\' '
-                         "(a policy trained on wider targets is fit for the task's own, agents.training.covers_targets; "
-                         "other task keys make it a policy of another task, refused there unless --allow-config-mismatch)")
+                    help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\', or the wider target '
+                         'draw the fine-tuned shipped policies train on, \'{"target_radius": 0.9, "target_density": '
+                         '"radius"}\' (a policy trained on wider targets is fit for the task\'s own, '
+                         "agents.training.covers_targets; other task keys make it a policy of another task, refused "
+                         "there unless --allow-config-mismatch)")
     args = ap.parse_args(argv)
     try:  # numeric flags: an argparse message naming the flag, not a traceback from deep inside
         whole_number("--steps", args.steps, 1)
