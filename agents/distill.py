@@ -75,6 +75,8 @@ class DistillConfig:
     log_std_init: float = -4.0  # of the saved Gaussian (exploration of a later fine-tuning only)
     workers: int = 2
     planner: tuple = ()  # (name, value) pairs passed to the teacher Planner
+    base_policy: str | None = None  # a frozen student: the new one learns the teacher's correction of it
+    teacher_prior: bool = False  # the teacher's search starts from the base's proposal (a lean planner)
 
     def __post_init__(self):
         from .training import check_env_id
@@ -98,6 +100,14 @@ class DistillConfig:
         b = finite_real("beta", self.beta, nonneg=True)
         if b > 1.0:
             raise ValueError(f"beta must be a probability in [0, 1], got {self.beta}")
+        if self.base_policy is not None:
+            from .training import base_actor
+
+            _, _, wind_features = base_actor(self.base_policy)  # ValueError naming what does not fit
+            if not wind_features:
+                raise ValueError(f"base_policy {self.base_policy} must read the identified wind (wind_features)")
+        if self.teacher_prior and self.base_policy is None:
+            raise ValueError("teacher_prior seeds the teacher with the base policy's proposal: give base_policy")
 
 
 def _task_config() -> dict:
@@ -108,7 +118,7 @@ def _task_config() -> dict:
 
 def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, beta: float,
             planner_kwargs: dict | None = None, sensitivity_delta: float | None = None,
-            label: str = "every_step") -> dict:
+            label: str = "every_step", base_policy=None, teacher_prior: bool = False) -> dict:
     """Fly ``episodes`` episodes (sub-env i from ``seed + i``), each by the planner (probability
     ``beta``, drawn from ``seed``) or by ``student`` (a policy folder, or None: the planner flies
     all), the planner labelling every control step. Returns the samples ``obs`` (the policy's
@@ -118,16 +128,27 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
     the landing's Jacobian with respect to the offset at every sample
     (:meth:`agents.planner.Planner.sensitivity`, L per L; NaN where a probe failed).
     ``label="decisions"``: a sample only where the planner has just planned for the state it is in
-    (every ``replan_every``-th step; more episodes for the same compute, no stale plan)."""
+    (every ``replan_every``-th step; more episodes for the same compute, no stale plan).
+
+    With ``base_policy`` (a frozen student's folder) the samples are those of a residual on it: the
+    observation gains the base's action (two columns, as :class:`agents.wrappers.ResidualGuidance`
+    shows it), the label is the planner's offset *minus the base's*, over ``scale``, and the
+    teacher's offsets are bounded by the base's scale; ``teacher_prior`` seeds the teacher's search
+    with the base's proposal (:func:`agents.planner.lean_planner`'s way)."""
     if label not in LABELS:
         raise ValueError(f"label must be one of {LABELS}, got {label!r}")
-    from .planner import Planner
-    from .training import load_policy
+    from .planner import Planner, policy_prior
+    from .training import base_actor, load_policy
 
     n = int(episodes)
     cfg = _task_config()
     envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", config=cfg)
-    planner = Planner(wind="identified", guidance_wind="identified", max_offset=float(scale), seed=int(seed),
+    base, base_scale = (None, 0.0) if base_policy is None else base_actor(base_policy)[:2]
+    if teacher_prior and base is None:
+        raise ValueError("teacher_prior seeds the teacher with the base policy's proposal: give base_policy")
+    planner = Planner(wind="identified", guidance_wind="identified",
+                      max_offset=float(scale if base is None else base_scale), seed=int(seed),
+                      prior=policy_prior(base_policy) if teacher_prior else None,
                       **(planner_kwargs or {})).bind(envs)
     policy = None if student is None else load_policy(student, config=cfg, env_id=env_id)
     teacher = np.random.default_rng(int(seed)).random(n) < (1.0 if policy is None else float(beta))
@@ -141,9 +162,14 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
         # What the student sees: the observation and the identified columns (the planner's own
         # identifier reads the same observations as the student's would).
         seen = np.concatenate([obs, planner.features.astype(obs.dtype)], axis=1)
+        target = planner.plan
+        if base is not None:  # the residual's view: the base's action too, and the label the rest
+            b = base(seen.astype(np.float32))
+            seen = np.concatenate([seen, b.astype(obs.dtype)], axis=1)
+            target = target - base_scale * b
         keep = ~done if label == "every_step" else ~done & planner.decided
         xs.append(seen[keep].astype(np.float32))
-        ys.append(np.clip(planner.plan[keep] / scale, -1.0, 1.0).astype(np.float32))
+        ys.append(np.clip(target[keep] / scale, -1.0, 1.0).astype(np.float32))
         es.append(np.flatnonzero(keep))
         ks.append(np.full(int(keep.sum()), k))
         if sensitivity_delta is not None:
@@ -200,8 +226,9 @@ def _made_by(cfg: DistillConfig, seed: int, it: int, beta: float) -> str:
     import json
 
     settings = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in ("workers", "iterations")}
-    if settings["label"] == "every_step":
-        del settings["label"]
+    for key, default in (("label", "every_step"), ("base_policy", None), ("teacher_prior", False)):
+        if settings[key] == default:
+            del settings[key]
     return json.dumps({"seed": int(seed), "iteration": it, "iteration_beta": beta, **settings}, sort_keys=True)
 
 
@@ -246,7 +273,7 @@ def _new_student(cfg: DistillConfig, seed: int):
     from .training import make_vec_env
 
     env = make_vec_env(1, 0, _task_config(), env_id=cfg.env_id, training=False, residual_scale=cfg.scale,
-                       residual_mode="aim", wind_features=True)
+                       residual_mode="aim", wind_features=True, base_policy=cfg.base_policy)
     arch = list(cfg.net_arch)
     model = PPO("MlpPolicy", env, seed=int(seed), device="cpu",
                 policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": float(cfg.log_std_init)})
@@ -331,7 +358,8 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
     out = check_policy_out(out)
     t0 = time.perf_counter()
     kwargs = {"env_id": cfg.env_id, "scale": cfg.scale, "planner_kwargs": dict(cfg.planner),
-              "sensitivity_delta": cfg.sensitivity_delta if cfg.loss == "landing" else None, "label": cfg.label}
+              "sensitivity_delta": cfg.sensitivity_delta if cfg.loss == "landing" else None, "label": cfg.label,
+              "base_policy": cfg.base_policy, "teacher_prior": cfg.teacher_prior}
     model, norm = _new_student(cfg, seed)
     work = pathlib.Path(tempfile.mkdtemp(prefix="distill-"))
     history = []
@@ -371,13 +399,14 @@ def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: st
             history.append(row)
             log(json.dumps(row))
             student = work / f"it{it}" if data_dir is None else pathlib.Path(data_dir) / f"student{it}"
-            save_policy(model, norm, student, cfg.scale, "aim", wind_features=True,
+            save_policy(model, norm, student, cfg.scale, "aim", wind_features=True, base_policy=cfg.base_policy,
                         train_args={"algo": "dagger", "env_id": cfg.env_id, "env_config": None, "seed": int(seed),
                                     "history": history, "command": command, "data_made_by": made_by})
         args = {"algo": "dagger", "env_id": cfg.env_id, "env_config": None, "seed": int(seed),
                 "distill": {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(cfg).items()},
                 "history": history, "command": command, "wall_time_s": round(time.perf_counter() - t0)}
-        save_policy(model, norm, out, cfg.scale, "aim", wind_features=True, train_args=args)
+        save_policy(model, norm, out, cfg.scale, "aim", wind_features=True, base_policy=cfg.base_policy,
+                    train_args=args)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return pathlib.Path(out)

@@ -56,9 +56,18 @@ def main(argv=None):
     ap.add_argument("--planner-candidates", type=int, default=16)
     ap.add_argument("--planner-iterations", type=int, default=2)
     ap.add_argument("--planner-first-iterations", type=int, default=4)
+    ap.add_argument("--planner-first-candidates", type=int, default=None,
+                    help="candidates of an episode's first search (default: --planner-candidates)")
+    ap.add_argument("--base-policy", default=None,
+                    help="a frozen student (policy folder): the new student learns the teacher's correction of "
+                         "it, flown as train_agent.py --base-policy flies one (--scale is then the correction's)")
+    ap.add_argument("--teacher-prior", action="store_true",
+                    help="start the teacher's search from the base policy's proposal (a lean planner's way)")
     args = ap.parse_args(argv)
     teacher = (("candidates", args.planner_candidates), ("iterations", args.planner_iterations),
                ("first_iterations", args.planner_first_iterations))
+    if args.planner_first_candidates is not None:
+        teacher += (("first_candidates", args.planner_first_candidates),)
     if args.planner_replan_every is not None:
         teacher += (("replan_every", args.planner_replan_every),)
     try:
@@ -67,7 +76,7 @@ def main(argv=None):
                             huber_delta=args.huber_delta, loss=args.loss, label=args.label,
                             sensitivity_delta=args.sensitivity_delta, offset_weight=args.offset_weight,
                             batch_size=args.batch_size, learning_rate=args.learning_rate, workers=args.workers,
-                            planner=teacher)
+                            planner=teacher, base_policy=args.base_policy, teacher_prior=args.teacher_prior)
         check_policy_out(args.out)
     except ValueError as exc:
         ap.error(str(exc))

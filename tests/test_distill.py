@@ -279,3 +279,43 @@ def test_training_starts_from_a_student_folder(student, tmp_path):
         train("ppo", 32, hyperparams={**hp, "policy_kwargs": {"net_arch": [8]}}, **common)
     with pytest.raises(ValueError, match="is a ppo policy"):
         train("sac", 32, hyperparams={"learning_starts": 0}, **common)
+
+
+@pytest.mark.slow
+def test_a_residual_student_learns_the_teachers_correction_of_its_base(student, tmp_path):
+    """base_policy: each sample gains the base's action (two columns, the base read on the first
+    17), and its label is the planner's offset minus the base's. Without teacher_prior the teacher
+    is the planner of a collect without a base at the base's scale (same seeds, same search), so
+    label * scale + base offset is that collect's offset wherever the correction is inside the
+    bound. A distilled residual loads with its base kept inside its folder."""
+    import json
+
+    from agents.distill import DistillConfig, collect, distill
+    from agents.training import base_actor, load_policy
+
+    kw = dict(env_id=GUSTY, beta=1.0, planner_kwargs=dict(PLANNER))
+    full = collect(None, 3, 61900, scale=5.0, **kw)
+    res = collect(None, 3, 61900, scale=1.0, base_policy=str(student), **kw)
+    actor, base_scale, _ = base_actor(student)
+    assert base_scale == 5.0 and res["obs"].shape == (len(full["obs"]), 19)
+    np.testing.assert_array_equal(res["obs"][:, :17], full["obs"])
+    np.testing.assert_allclose(res["obs"][:, 17:], actor(res["obs"][:, :17]), atol=1e-6)
+    inside = np.all(np.abs(res["label"]) < 1.0, axis=1) & np.all(np.abs(full["label"]) < 1.0, axis=1)
+    assert inside.sum() > 20
+    np.testing.assert_allclose((res["label"] * 1.0 + base_scale * res["obs"][:, 17:])[inside],
+                               (full["label"] * 5.0)[inside], atol=1e-4)
+    # teacher_prior: the search starts from the base's proposal, and still lands (small search).
+    seeded = collect(None, 3, 61900, scale=1.0, base_policy=str(student), teacher_prior=True, **kw)
+    assert np.median(seeded["miss"]) < 0.1
+    cfg = DistillConfig(scale=1.0, iterations=0, episodes=2, fit_steps=50, batch_size=64, workers=1, planner=PLANNER,
+                        base_policy=str(student), teacher_prior=True)
+    out = distill(tmp_path / "resid", cfg, seed=61950, command="test", log=lambda _: None)
+    spec = json.loads((out / "residual.json").read_text())
+    assert spec["residual_scale"] == 1.0 and spec.get("base") and (out / "base" / "model.zip").is_file()
+    assert load_policy(out, env_id=GUSTY)(np.zeros((2, 14), np.float32)).shape == (2, 2)
+    with pytest.raises(ValueError, match="teacher_prior seeds the teacher"):
+        DistillConfig(teacher_prior=True)
+    with pytest.raises(ValueError, match="must read the identified wind"):
+        DistillConfig(base_policy="agents/policies/runs/v0-ppo-s100000")
+    with pytest.raises(ValueError, match="not a policy folder"):
+        DistillConfig(base_policy=str(tmp_path / "nothing"))
