@@ -110,10 +110,16 @@ def main(argv=None) -> dict:
     ap.add_argument("--by-target-distance", type=float, nargs="+", metavar="EDGE",
                     help="also print each controller's median miss and CEP90 per bin of the target's distance "
                          "from the episode's drift point, in units of the reach R (bin edges, e.g. 0 0.3 0.6 0.8 1.1)")
+    ap.add_argument("--by-target-bearing", type=float, nargs="+", metavar="EDGE",
+                    help="also print them per bin of the target's bearing from the drift point, in degrees from "
+                         "+x1 (the direction of the glide at the start), its absolute value (bin edges in [0, 180], "
+                         "e.g. 0 45 135 180); with --by-target-distance, per bin of both")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='config overrides as JSON on top of the task\'s, e.g. \'{"target_radius": 0.9}\' '
                          "(the calibration flies it too)")
     args = ap.parse_args(argv)
+    if args.by_target_bearing and not all(0.0 <= e <= 180.0 for e in args.by_target_bearing):
+        ap.error(f"--by-target-bearing edges must lie in [0, 180] degrees, got {args.by_target_bearing}")
     if args.env_id not in parachute_env.ENV_IDS:
         ap.error(f"unknown --env-id {args.env_id!r}; registered: {', '.join(parachute_env.ENV_IDS)}")
     cfg = args.env_config
@@ -214,16 +220,9 @@ def main(argv=None) -> dict:
             rows = ev.by_wind("omega", edges)
             out[name]["by_wind_omega"] = rows
             print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:7.3f}" for r in rows))
-    if args.by_target_distance:
-        edges = sorted(args.by_target_distance)
-        distance = target_distance(args.env_id, cfg, args.episodes, args.seed)
-        print("median miss / CEP90 [L] per bin of the target's distance from the drift point [R]:",
-              "  ".join(f"[{lo:g}, {hi:g}): {int(((distance >= lo) & (distance < hi)).sum())} episodes"
-                        for lo, hi in zip(edges, edges[1:])))
-        for name, ev in evals.items():
-            rows = ev.by_value(distance, edges)
-            out[name]["by_target_distance"] = rows
-            print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:6.3f} / {r['cep90']:6.3f}" for r in rows))
+    if args.by_target_distance or args.by_target_bearing:
+        distance, bearing = target_polar(args.env_id, cfg, args.episodes, args.seed)
+        by_target(evals, out, distance, bearing, args.by_target_distance, args.by_target_bearing)
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
     if args.plot:
@@ -233,17 +232,54 @@ def main(argv=None) -> dict:
     return out
 
 
-def target_distance(env_id: str, config: dict | None, episodes: int, seed: int) -> np.ndarray:
-    """Each episode's distance from its target to its drift point (the centre of the disc the target
-    is drawn in), in units of the reach R: the same episodes evaluate() flies (sub-env i reset
-    with seed + i)."""
+def target_polar(env_id: str, config: dict | None, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each episode's target seen from its drift point (the centre of the disc the target is drawn
+    in): its distance in units of the reach R, and the absolute value of its bearing from +x1, the
+    direction the parachute glides at the start, in degrees (0: ahead, 180: behind); the same
+    episodes evaluate() flies (sub-env i reset with seed + i)."""
     envs = gym.make_vec(env_id, num_envs=int(episodes), vectorization_mode="vector_entry_point", config=config)
     envs.reset(seed=seed)
     task = envs.unwrapped._task
     centre, _, _ = task._drift_points(np.arange(task.n))
-    out = np.hypot(*(task.target - centre).T) / task.reach
+    rel = task.target - centre
     envs.close()
-    return out
+    return np.hypot(*rel.T) / task.reach, np.abs(np.degrees(np.arctan2(rel[:, 1], rel[:, 0])))
+
+
+def target_distance(env_id: str, config: dict | None, episodes: int, seed: int) -> np.ndarray:
+    """The distances of :func:`target_polar`."""
+    return target_polar(env_id, config, episodes, seed)[0]
+
+
+def by_target(evals: dict, out: dict, distance: np.ndarray, bearing: np.ndarray, distance_edges, bearing_edges) -> None:
+    """Print, and add to ``out``, each controller's median miss and CEP90 per bin of the target's
+    distance (``by_target_distance``), of its bearing (``by_target_bearing``), or of both
+    (``by_target_bearing_distance``: per bearing bin, the distance bins)."""
+    def table(title, values, edges, key, only=None):
+        v = np.where(only, values, np.nan) if only is not None else values
+        print(title, "  ".join(f"[{lo:g}, {hi:g}): {int(((v >= lo) & (v < hi)).sum())} episodes"
+                               for lo, hi in zip(edges, edges[1:])))
+        for name, ev in evals.items():
+            rows = ev.by_value(v, edges)
+            key(name, rows)
+            print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:6.3f} / {r['cep90']:6.3f}" for r in rows))
+
+    d_edges = sorted(distance_edges) if distance_edges else None
+    b_edges = sorted(bearing_edges) if bearing_edges else None
+    if d_edges:
+        table("median miss / CEP90 [L] per bin of the target's distance from the drift point [R]:", distance, d_edges,
+              lambda name, rows: out[name].__setitem__("by_target_distance", rows))
+    if b_edges:
+        b = np.where(bearing >= b_edges[-1], np.nextafter(b_edges[-1], -np.inf), bearing)  # 180 deg: the last bin
+        table("median miss / CEP90 [L] per bin of the target's bearing from the drift point [deg from +x1]:", b, b_edges,
+              lambda name, rows: out[name].__setitem__("by_target_bearing", rows))
+        if d_edges:
+            for lo, hi in zip(b_edges, b_edges[1:]):
+                def keep(name, rows, lo=lo, hi=hi):
+                    out[name].setdefault("by_target_bearing_distance", []).append(
+                        {"bearing_low": float(lo), "bearing_high": float(hi), "by_target_distance": rows})
+                table(f"bearing [{lo:g}, {hi:g}) deg, per distance bin [R]:", distance, d_edges, keep,
+                      only=(b >= lo) & (b < hi))
 
 
 def curve(npz: pathlib.Path, path: pathlib.Path) -> None:

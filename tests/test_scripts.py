@@ -217,6 +217,30 @@ def test_evaluate_agent_by_target_distance():
     assert np.all(ev.miss / ev.reach > 1.0 - d - 0.05) and np.all(ev.miss / ev.reach < 1.0 + d + 0.05)
 
 
+def test_evaluate_agent_by_target_bearing():
+    """The uncontrolled parachute glides about R along +x1 beyond the drift point, so it misses a
+    target at distance d R and bearing b from there by R sqrt(1 + d^2 - 2 d cos b) (law of
+    cosines); the bearing bins, alone and per distance bin, hold every episode once."""
+    mod = load("evaluate_agent")
+    out = mod.main(["--episodes", "12", "--seed", "5100", "--calibration-episodes", "0", "--no-policy", "--no-planner",
+                    "--by-target-distance", "0", "0.25", "0.5", "--by-target-bearing", "0", "90", "180"])
+    d, b = mod.target_polar("ParachuteGlide-v0", None, 12, 5100)
+    assert np.all((b >= 0) & (b <= 180)) and b.min() < 90 < b.max()
+    from agents.evaluation import evaluate, zero_policy
+
+    ev = evaluate(zero_policy, 12, 5100)
+    np.testing.assert_allclose(ev.miss / ev.reach, np.sqrt(1 + d * d - 2 * d * np.cos(np.radians(b))), atol=0.05)
+    for name in out:
+        rows = out[name]["by_target_bearing"]
+        assert [r["episodes"] for r in rows] == [int((b < 90).sum()), int((b >= 90).sum())]
+        cross = out[name]["by_target_bearing_distance"]
+        assert sum(r["episodes"] for c in cross for r in c["by_target_distance"]) == 12
+    behind = b >= 90
+    assert out["uncontrolled"]["by_target_bearing"][1]["median_miss"] == pytest.approx(np.median(ev.miss[behind]))
+    with pytest.raises(SystemExit):
+        mod.main(["--episodes", "2", "--no-policy", "--no-planner", "--by-target-bearing", "0", "200"])
+
+
 def test_leaderboard_aggregates_training_seeds(tmp_path):
     """Every run folder of a task is evaluated on the same episodes, and the IQM of their median
     misses is the mean of the middle half (here: of three identical copies, the run itself)."""
