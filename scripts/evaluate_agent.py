@@ -221,8 +221,8 @@ def main(argv=None) -> dict:
             out[name]["by_wind_omega"] = rows
             print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:7.3f}" for r in rows))
     if args.by_target_distance or args.by_target_bearing:
-        distance, bearing = target_polar(args.env_id, cfg, args.episodes, args.seed)
-        by_target(evals, out, distance, bearing, args.by_target_distance, args.by_target_bearing)
+        distance, bearing, radial = target_polar(args.env_id, cfg, args.episodes, args.seed, direction=True)
+        by_target(evals, out, distance, bearing, radial, args.by_target_distance, args.by_target_bearing)
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
     if args.plot:
@@ -232,18 +232,22 @@ def main(argv=None) -> dict:
     return out
 
 
-def target_polar(env_id: str, config: dict | None, episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def target_polar(env_id: str, config: dict | None, episodes: int, seed: int, *,
+                 direction: bool = False) -> tuple[np.ndarray, ...]:
     """Each episode's target seen from its drift point (the centre of the disc the target is drawn
     in): its distance in units of the reach R, and the absolute value of its bearing from +x1, the
     direction the parachute glides at the start, in degrees (0: ahead, 180: behind); the same
-    episodes evaluate() flies (sub-env i reset with seed + i)."""
+    episodes evaluate() flies (sub-env i reset with seed + i). ``direction``: also the unit vector
+    from the drift point to the target, (N, 2) (zero where they coincide)."""
     envs = gym.make_vec(env_id, num_envs=int(episodes), vectorization_mode="vector_entry_point", config=config)
     envs.reset(seed=seed)
     task = envs.unwrapped._task
     centre, _, _ = task._drift_points(np.arange(task.n))
     rel = task.target - centre
     envs.close()
-    return np.hypot(*rel.T) / task.reach, np.abs(np.degrees(np.arctan2(rel[:, 1], rel[:, 0])))
+    d = np.hypot(*rel.T)
+    out = (d / task.reach, np.abs(np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))))
+    return out + (rel / np.where(d > 0, d, 1.0)[:, None],) if direction else out
 
 
 def target_distance(env_id: str, config: dict | None, episodes: int, seed: int) -> np.ndarray:
@@ -251,18 +255,26 @@ def target_distance(env_id: str, config: dict | None, episodes: int, seed: int) 
     return target_polar(env_id, config, episodes, seed)[0]
 
 
-def by_target(evals: dict, out: dict, distance: np.ndarray, bearing: np.ndarray, distance_edges, bearing_edges) -> None:
-    """Print, and add to ``out``, each controller's median miss and CEP90 per bin of the target's
-    distance (``by_target_distance``), of its bearing (``by_target_bearing``), or of both
-    (``by_target_bearing_distance``: per bearing bin, the distance bins)."""
+def by_target(evals: dict, out: dict, distance: np.ndarray, bearing: np.ndarray, radial: np.ndarray, distance_edges,
+              bearing_edges) -> None:
+    """Print, and add to ``out``, each controller's median miss, CEP90 and mean radial offset per
+    bin of the target's distance (``by_target_distance``), of its bearing (``by_target_bearing``),
+    or of both (``by_target_bearing_distance``: per bearing bin, the distance bins). The radial
+    offset is the landing's offset from the target along ``radial`` (the unit vector from the drift
+    point to the target, per episode): negative lands short of the target, toward the drift point."""
     def table(title, values, edges, key, only=None):
         v = np.where(only, values, np.nan) if only is not None else values
         print(title, "  ".join(f"[{lo:g}, {hi:g}): {int(((v >= lo) & (v < hi)).sum())} episodes"
-                               for lo, hi in zip(edges, edges[1:])))
+                               for lo, hi in zip(edges, edges[1:])), "(median / CEP90 / mean radial offset)")
         for name, ev in evals.items():
             rows = ev.by_value(v, edges)
+            along = np.sum(ev.offset * radial, axis=1)
+            for r, (lo, hi) in zip(rows, zip(edges, edges[1:])):
+                sel = (v >= lo) & (v < hi) & ev.landed
+                r["radial_offset_mean"] = float(along[sel].mean()) if sel.any() else float("nan")
             key(name, rows)
-            print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:6.3f} / {r['cep90']:6.3f}" for r in rows))
+            print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:6.3f} / {r['cep90']:6.3f} / {r['radial_offset_mean']:+6.3f}"
+                                              for r in rows))
 
     d_edges = sorted(distance_edges) if distance_edges else None
     b_edges = sorted(bearing_edges) if bearing_edges else None

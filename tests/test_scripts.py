@@ -237,6 +237,10 @@ def test_evaluate_agent_by_target_bearing():
         assert sum(r["episodes"] for c in cross for r in c["by_target_distance"]) == 12
     behind = b >= 90
     assert out["uncontrolled"]["by_target_bearing"][1]["median_miss"] == pytest.approx(np.median(ev.miss[behind]))
+    # The radial offset of a landing R ahead along +x1 of the drift point, on a target d R at b:
+    # (R e_x - target) . u = R (cos b - d).
+    radial = out["uncontrolled"]["by_target_bearing"][1]["radial_offset_mean"] / ev.reach
+    assert radial == pytest.approx(np.mean(np.cos(np.radians(b[behind])) - d[behind]), abs=0.05)
     with pytest.raises(SystemExit):
         mod.main(["--episodes", "2", "--no-policy", "--no-planner", "--by-target-bearing", "0", "200"])
 
