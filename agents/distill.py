@@ -46,7 +46,7 @@ import numpy as np
 import parachute_env  # noqa: F401  (registers the ids)
 from parachute_env.validate import finite_real, whole_number
 
-__all__ = ["DistillConfig", "LOSSES", "LABELS", "collect", "fit", "distill"]
+__all__ = ["DistillConfig", "LOSSES", "LABELS", "collect", "fit", "distill", "landing_error", "holdout"]
 
 #: What the student's fit penalises (:func:`fit`).
 LOSSES = ("offset", "landing")
@@ -336,6 +336,70 @@ def fit(model, norm, obs: np.ndarray, label: np.ndarray, *, steps: int, batch_si
             tail.append(float(loss.detach()))
     policy.set_training_mode(False)
     return float(np.mean(tail))
+
+
+def landing_error(model, norm, obs: np.ndarray, label: np.ndarray, jac: np.ndarray, scale: float, *,
+                  zero: bool = False) -> np.ndarray:
+    """Per sample, the landing error (L) that the fitted policy's offset error causes to first order,
+    |J (scale * (clip(action) - label))| (``J`` the identity where it is not finite); ``zero``: of
+    the zero action instead (the guidance, or the base of a residual student)."""
+    import torch
+
+    x = torch.as_tensor(norm.normalize_obs(np.asarray(obs)).astype(np.float32))
+    with torch.no_grad():
+        a = np.clip(_mean_action(model.policy, x).numpy(), -1.0, 1.0)
+    if zero:
+        a = np.zeros_like(a)
+    jac = np.asarray(jac, dtype=np.float64)
+    J = np.where(np.isfinite(jac).all(axis=(1, 2))[:, None, None], jac, np.eye(2))
+    return np.hypot(*np.einsum("nab,nb->na", J, float(scale) * (a - np.asarray(label))).T)
+
+
+def holdout(data_dir, cfg: DistillConfig, *, iterations: int = 1, every: int = 10, fraction: float = 1.0,
+            seed: int = 0) -> dict:
+    """Is a student limited by its samples or by its fit? Fit a new student (``cfg``'s network, loss
+    and fit settings) on the samples of iterations 0 .. ``iterations`` - 1 kept in ``data_dir`` by a
+    :func:`distill` run with ``loss="landing"``, leaving out every ``every``-th episode (its seed
+    modulo ``every`` is 0); with ``fraction`` < 1 only that fraction of the other episodes is fitted
+    on. Returns the median and 90th percentile of :func:`landing_error` on the fitted and on the
+    held-out samples, and of the zero action on the held-out ones: a student whose held-out error is
+    far above its fitted one wants more episodes, not more fitting."""
+    whole_number("iterations", iterations, 1)
+    whole_number("every", every, 2)
+    f = finite_real("fraction", fraction, positive=True)
+    if f > 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction}")
+    parts = []
+    for it in range(int(iterations)):
+        file = pathlib.Path(data_dir) / f"iteration{it}.npz"
+        if not file.is_file():
+            raise ValueError(f"no samples {file}: run distill with this data folder first")
+        with np.load(file, allow_pickle=False) as saved:
+            if "jac" not in saved.files:
+                raise ValueError(f"{file} has no Jacobians: holdout needs samples of a loss='landing' run")
+            parts.append({k: saved[k] for k in ("obs", "label", "jac", "episode")})
+    data = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    held = data["episode"] % int(every) == 0
+    rest = np.unique(data["episode"][~held])
+    chosen = np.random.default_rng(int(seed)).permutation(rest)[:max(1, int(round(f * rest.size)))]
+    fitted = np.isin(data["episode"], chosen)
+    model, norm = _new_student(cfg, seed)
+    first = data["obs"][: len(parts[0]["obs"])]
+    norm.obs_rms.mean = first.mean(axis=0).astype(np.float64)  # as distill: iteration 0's statistics
+    norm.obs_rms.var = first.var(axis=0).astype(np.float64) + 1e-8
+    loss = fit(model, norm, data["obs"][fitted], data["label"][fitted], steps=cfg.fit_steps, batch_size=cfg.batch_size,
+               learning_rate=cfg.learning_rate, scale=cfg.scale, huber_delta=cfg.huber_delta, seed=seed,
+               jac=data["jac"][fitted], offset_weight=cfg.offset_weight)
+
+    def q(e):
+        return {"median": float(np.median(e)), "p90": float(np.quantile(e, 0.9))}
+
+    args = lambda sel: (data["obs"][sel], data["label"][sel], data["jac"][sel], cfg.scale)  # noqa: E731
+    return {"fit_loss": loss, "episodes_fitted": int(chosen.size), "samples_fitted": int(fitted.sum()),
+            "episodes_held_out": int(np.unique(data["episode"][held]).size),
+            "fitted": q(landing_error(model, norm, *args(fitted))),
+            "held_out": q(landing_error(model, norm, *args(held))),
+            "zero_action_held_out": q(landing_error(model, norm, *args(held), zero=True))}
 
 
 def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: str = "", log=print,

@@ -10,6 +10,11 @@ loaded and evaluated like every shipped policy:
 
 Episode seeds: iteration k flies seeds SEED + 100000 k + i (i < --episodes); keep them apart from
 the seeds you evaluate on.
+
+``--holdout K`` (with ``--data``, the same settings otherwise) flies nothing: it fits a new student
+on the samples of iterations 0 .. K-1 kept there, leaving every tenth episode out, and prints the
+first-order landing error of its offsets on the fitted and on the held-out samples, beside the zero
+action's (agents.distill.holdout): is the student short of episodes, or of fitting?
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env-id", choices=parachute_env.ENV_IDS, default=d.env_id)
     ap.add_argument("--seed", type=int, required=True)
-    ap.add_argument("--out", type=pathlib.Path, required=True)
+    ap.add_argument("--out", type=pathlib.Path, default=None, help="the policy folder to write (not with --holdout)")
     ap.add_argument("--scale", type=float, default=d.scale, help="L per unit action (the planner's max_offset)")
     ap.add_argument("--iterations", type=int, default=d.iterations, help="DAgger iterations after the planner-flown one")
     ap.add_argument("--episodes", type=int, default=d.episodes, help="episodes per iteration")
@@ -63,7 +68,16 @@ def main(argv=None):
                          "it, flown as train_agent.py --base-policy flies one (--scale is then the correction's)")
     ap.add_argument("--teacher-prior", action="store_true",
                     help="start the teacher's search from the base policy's proposal (a lean planner's way)")
+    ap.add_argument("--holdout", type=int, default=None, metavar="K",
+                    help="fly nothing: fit on the samples of iterations 0..K-1 in --data, every tenth episode "
+                         "held out, and print the landing errors (needs --loss landing)")
+    ap.add_argument("--holdout-fraction", type=float, default=1.0,
+                    help="--holdout: the fraction of the other episodes fitted on (to see how the error scales)")
     args = ap.parse_args(argv)
+    if args.holdout is None and args.out is None:
+        ap.error("--out is required (the policy folder to write)")
+    if args.holdout is not None and (args.data is None or args.loss != "landing"):
+        ap.error("--holdout reads the samples of a --loss landing run: give --data DIR and --loss landing")
     teacher = (("candidates", args.planner_candidates), ("iterations", args.planner_iterations),
                ("first_iterations", args.planner_first_iterations))
     if args.planner_first_candidates is not None:
@@ -77,9 +91,21 @@ def main(argv=None):
                             sensitivity_delta=args.sensitivity_delta, offset_weight=args.offset_weight,
                             batch_size=args.batch_size, learning_rate=args.learning_rate, workers=args.workers,
                             planner=teacher, base_policy=args.base_policy, teacher_prior=args.teacher_prior)
-        check_policy_out(args.out)
+        if args.holdout is None:
+            check_policy_out(args.out)
     except ValueError as exc:
         ap.error(str(exc))
+    if args.holdout is not None:
+        import json
+
+        from agents.distill import holdout
+
+        try:
+            result = holdout(args.data, cfg, iterations=args.holdout, fraction=args.holdout_fraction, seed=args.seed)
+        except ValueError as exc:
+            ap.error(str(exc))
+        print(json.dumps(result, indent=1))
+        return result
     command = "python scripts/distill_agent.py " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     distill(args.out, cfg, seed=args.seed, command=command, data_dir=args.data)
     print(f"wrote {args.out}")

@@ -319,3 +319,33 @@ def test_a_residual_student_learns_the_teachers_correction_of_its_base(student, 
         DistillConfig(base_policy="agents/policies/runs/v0-ppo-s100000")
     with pytest.raises(ValueError, match="not a policy folder"):
         DistillConfig(base_policy=str(tmp_path / "nothing"))
+
+
+@pytest.mark.slow
+def test_holdout_splits_by_episode_and_measures_the_landing_error(student, tmp_path):
+    """holdout: every every-th episode's samples are held out whole; the zero action's error is
+    |J (0 - scale * label)| per sample, computed here from the samples; a student fitted hard on
+    few episodes errs less on them than the zero action does. Bad input is named."""
+    from agents.distill import DistillConfig, distill, holdout
+
+    cfg = DistillConfig(scale=5.0, iterations=0, episodes=6, fit_steps=300, batch_size=128, workers=1, planner=PLANNER,
+                        loss="landing")
+    distill(tmp_path / "s", cfg, seed=62000, command="test", log=lambda _: None, data_dir=tmp_path / "data")
+    out = holdout(tmp_path / "data", cfg, every=3, seed=1)
+    with np.load(tmp_path / "data" / "iteration0.npz") as d:
+        ep, label, jac = d["episode"], d["label"], d["jac"]
+    held = ep % 3 == 0
+    assert out["episodes_held_out"] == np.unique(ep[held]).size == 2 and out["episodes_fitted"] == 4
+    assert out["samples_fitted"] == int((~held).sum())
+    J = np.where(np.isfinite(jac).all(axis=(1, 2))[:, None, None], jac, np.eye(2))
+    zero = np.hypot(*np.einsum("nab,nb->na", J[held], -5.0 * label[held]).T)
+    assert out["zero_action_held_out"]["median"] == pytest.approx(np.median(zero), rel=1e-5)
+    assert out["fitted"]["median"] < np.median(np.hypot(*np.einsum("nab,nb->na", J, -5.0 * label).T)[~held])
+    half = holdout(tmp_path / "data", cfg, every=3, fraction=0.5, seed=1)
+    assert half["episodes_fitted"] == 2
+    with pytest.raises(ValueError, match="fraction must be in"):
+        holdout(tmp_path / "data", cfg, fraction=1.5)
+    with pytest.raises(ValueError, match="no Jacobians"):
+        holdout(student.parent / "data", cfg)
+    with pytest.raises(ValueError, match="no samples"):
+        holdout(tmp_path / "nothing", cfg)
