@@ -12,7 +12,9 @@ So the planner teaches. With ``guidance_wind="identified"`` its guidance reads t
 wind ahead, exactly as the guidance of a ``wind_features`` aim residual does
 (:class:`agents.wrappers.ResidualGuidanceVector`), and each of its aim offsets ``o`` (L) is the
 residual action ``o / scale`` of such a policy; the planner's ``max_offset`` is set to ``scale``, so
-every label is an action the policy can take. :func:`distill` then runs DAgger (Ross, Gordon and
+every label is an action the policy can take (with ``base_policy``, a residual student on a frozen
+one: the teacher's ``max_offset`` is the base's scale, and each label, the teacher's offset minus the
+base's over ``scale``, is clipped to [-1, 1]). :func:`distill` then runs DAgger (Ross, Gordon and
 Bagnell, 2011):
 
 1. iteration 0: the planner flies ``episodes`` episodes; every control step gives a sample (the
@@ -103,6 +105,7 @@ class DistillConfig:
         if self.base_policy is not None:
             from .training import base_actor
 
+            object.__setattr__(self, "base_policy", str(self.base_policy))  # a path of any kind, kept as text
             _, _, wind_features = base_actor(self.base_policy)  # ValueError naming what does not fit
             if not wind_features:
                 raise ValueError(f"base_policy {self.base_policy} must read the identified wind (wind_features)")
@@ -357,13 +360,19 @@ def landing_error(model, norm, obs: np.ndarray, label: np.ndarray, jac: np.ndarr
 
 def holdout(data_dir, cfg: DistillConfig, *, iterations: int = 1, every: int = 10, fraction: float = 1.0,
             seed: int = 0) -> dict:
-    """Is a student limited by its samples or by its fit? Fit a new student (``cfg``'s network, loss
-    and fit settings) on the samples of iterations 0 .. ``iterations`` - 1 kept in ``data_dir`` by a
-    :func:`distill` run with ``loss="landing"``, leaving out every ``every``-th episode (its seed
-    modulo ``every`` is 0); with ``fraction`` < 1 only that fraction of the other episodes is fitted
-    on. Returns the median and 90th percentile of :func:`landing_error` on the fitted and on the
-    held-out samples, and of the zero action on the held-out ones: a student whose held-out error is
-    far above its fitted one wants more episodes, not more fitting."""
+    """Is a student limited by its samples or by its fit? Fit a new student (``cfg``'s network and fit
+    settings; the loss must be ``"landing"``) on the samples of iterations 0 .. ``iterations`` - 1
+    kept in ``data_dir`` by a :func:`distill` run with the same collection settings as ``cfg``
+    (checked), leaving out every ``every``-th episode (its seed modulo ``every`` is 0); with
+    ``fraction`` < 1 only that fraction of the other episodes is fitted on. The observation
+    statistics are iteration 0's, held-out episodes included, as :func:`distill` takes them (inputs
+    only, no labels). Returns the median and 90th percentile of :func:`landing_error` on the fitted
+    and on the held-out samples, and of the zero action on the held-out ones: a student whose
+    held-out error is far above its fitted one wants more episodes, not more fitting."""
+    import json
+
+    if cfg.loss != "landing":
+        raise ValueError(f"holdout measures the landing error: give a cfg with loss='landing', got {cfg.loss!r}")
     whole_number("iterations", iterations, 1)
     whole_number("every", every, 2)
     f = finite_real("fraction", fraction, positive=True)
@@ -377,10 +386,20 @@ def holdout(data_dir, cfg: DistillConfig, *, iterations: int = 1, every: int = 1
         with np.load(file, allow_pickle=False) as saved:
             if "jac" not in saved.files:
                 raise ValueError(f"{file} has no Jacobians: holdout needs samples of a loss='landing' run")
+            made = json.loads(str(saved["made_by"]))
+            ours = json.loads(_made_by(cfg, made["seed"], it, made["iteration_beta"]))
+            keys = ("env_id", "scale", "base_policy", "teacher_prior", "label", "planner", "sensitivity_delta")
+            differ = [k for k in keys if made.get(k) != ours.get(k)]
+            if differ:
+                raise ValueError(f"{file} was collected with other settings than cfg's: "
+                                 + ", ".join(f"{k} {made.get(k)!r} (cfg {ours.get(k)!r})" for k in differ))
             parts.append({k: saved[k] for k in ("obs", "label", "jac", "episode")})
     data = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     held = data["episode"] % int(every) == 0
     rest = np.unique(data["episode"][~held])
+    if not held.any() or rest.size == 0:
+        raise ValueError(f"every={every} leaves {'no episode out' if not held.any() else 'no episode to fit on'} "
+                         f"of the {np.unique(data['episode']).size} in {data_dir}")
     chosen = np.random.default_rng(int(seed)).permutation(rest)[:max(1, int(round(f * rest.size)))]
     fitted = np.isin(data["episode"], chosen)
     model, norm = _new_student(cfg, seed)

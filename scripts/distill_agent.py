@@ -36,7 +36,8 @@ def main(argv=None):
     ap.add_argument("--env-id", choices=parachute_env.ENV_IDS, default=d.env_id)
     ap.add_argument("--seed", type=int, required=True)
     ap.add_argument("--out", type=pathlib.Path, default=None, help="the policy folder to write (not with --holdout)")
-    ap.add_argument("--scale", type=float, default=d.scale, help="L per unit action (the planner's max_offset)")
+    ap.add_argument("--scale", type=float, default=d.scale, help="L per unit action (the teacher planner's max_offset; with --base-policy, the residual's "
+                         "bound, and the teacher's is the base's scale)")
     ap.add_argument("--iterations", type=int, default=d.iterations, help="DAgger iterations after the planner-flown one")
     ap.add_argument("--episodes", type=int, default=d.episodes, help="episodes per iteration")
     ap.add_argument("--beta", type=float, default=d.beta, help="planner-flown fraction of iteration 1 (halved after)")

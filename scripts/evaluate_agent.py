@@ -261,7 +261,8 @@ def by_target(evals: dict, out: dict, distance: np.ndarray, bearing: np.ndarray,
     bin of the target's distance (``by_target_distance``), of its bearing (``by_target_bearing``),
     or of both (``by_target_bearing_distance``: per bearing bin, the distance bins). The radial
     offset is the landing's offset from the target along ``radial`` (the unit vector from the drift
-    point to the target, per episode): negative lands short of the target, toward the drift point."""
+    point to the target, per episode; zero where they coincide), averaged over the landed episodes:
+    negative lands short of the target, toward the drift point."""
     def table(title, values, edges, key, only=None):
         v = np.where(only, values, np.nan) if only is not None else values
         print(title, "  ".join(f"[{lo:g}, {hi:g}): {int(((v >= lo) & (v < hi)).sum())} episodes"
@@ -282,7 +283,8 @@ def by_target(evals: dict, out: dict, distance: np.ndarray, bearing: np.ndarray,
         table("median miss / CEP90 [L] per bin of the target's distance from the drift point [R]:", distance, d_edges,
               lambda name, rows: out[name].__setitem__("by_target_distance", rows))
     if b_edges:
-        b = np.where(bearing >= b_edges[-1], np.nextafter(b_edges[-1], -np.inf), bearing)  # 180 deg: the last bin
+        # A target right behind (180 deg, the closed end of the range) falls in a last bin that ends there.
+        b = np.where((bearing == 180.0) & (b_edges[-1] == 180.0), np.nextafter(180.0, -np.inf), bearing)
         table("median miss / CEP90 [L] per bin of the target's bearing from the drift point [deg from +x1]:", b, b_edges,
               lambda name, rows: out[name].__setitem__("by_target_bearing", rows))
         if d_edges:

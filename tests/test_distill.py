@@ -315,8 +315,12 @@ def test_a_residual_student_learns_the_teachers_correction_of_its_base(student, 
     assert load_policy(out, env_id=GUSTY)(np.zeros((2, 14), np.float32)).shape == (2, 2)
     with pytest.raises(ValueError, match="teacher_prior seeds the teacher"):
         DistillConfig(teacher_prior=True)
+    import pathlib
+
+    repo = pathlib.Path(__file__).resolve().parents[1]
     with pytest.raises(ValueError, match="must read the identified wind"):
-        DistillConfig(base_policy="agents/policies/runs/v0-ppo-s100000")
+        DistillConfig(base_policy=repo / "agents" / "policies" / "runs" / "v0-ppo-s100000")
+    assert isinstance(DistillConfig(base_policy=pathlib.Path(student)).base_policy, str)
     with pytest.raises(ValueError, match="not a policy folder"):
         DistillConfig(base_policy=str(tmp_path / "nothing"))
 
@@ -349,3 +353,9 @@ def test_holdout_splits_by_episode_and_measures_the_landing_error(student, tmp_p
         holdout(student.parent / "data", cfg)
     with pytest.raises(ValueError, match="no samples"):
         holdout(tmp_path / "nothing", cfg)
+    with pytest.raises(ValueError, match="collected with other settings than cfg's: scale 5.0"):
+        holdout(tmp_path / "data", DistillConfig(scale=2.0, loss="landing", planner=PLANNER))
+    with pytest.raises(ValueError, match="leaves no episode out"):
+        holdout(tmp_path / "data", cfg, every=7)  # seeds 62000-62005: none is a multiple of 7
+    with pytest.raises(ValueError, match="loss='landing'"):
+        holdout(tmp_path / "data", DistillConfig(scale=5.0, planner=PLANNER))

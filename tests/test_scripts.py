@@ -243,6 +243,15 @@ def test_evaluate_agent_by_target_bearing():
     assert radial == pytest.approx(np.mean(np.cos(np.radians(b[behind])) - d[behind]), abs=0.05)
     with pytest.raises(SystemExit):
         mod.main(["--episodes", "2", "--no-policy", "--no-planner", "--by-target-bearing", "0", "200"])
+    # Bins are half-open but for 180 deg, the closed end of the range; bearings past the last edge
+    # fall in no bin.
+    ev3 = evaluate(zero_policy, 3, 5100)
+    bearing3 = np.array([180.0, 120.0, 30.0])
+    rows = {"x": {}}
+    mod.by_target({"x": ev3}, rows, d[:3], bearing3, np.zeros((3, 2)), None, [0, 45, 90])
+    assert [r["episodes"] for r in rows["x"]["by_target_bearing"]] == [1, 0]
+    mod.by_target({"x": ev3}, rows, d[:3], bearing3, np.zeros((3, 2)), None, [0, 90, 180])
+    assert [r["episodes"] for r in rows["x"]["by_target_bearing"]] == [1, 2]
 
 
 def test_leaderboard_aggregates_training_seeds(tmp_path):
