@@ -48,7 +48,7 @@ import numpy as np
 import parachute_env  # noqa: F401  (registers the ids)
 from parachute_env.validate import finite_real, whole_number
 
-__all__ = ["DistillConfig", "LOSSES", "LABELS", "collect", "fit", "distill", "landing_error", "holdout"]
+__all__ = ["DistillConfig", "LOSSES", "LABELS", "collect", "fit", "distill", "landing_error", "holdout", "teacher_agreement"]
 
 #: What the student's fit penalises (:func:`fit`).
 LOSSES = ("offset", "landing")
@@ -419,6 +419,46 @@ def holdout(data_dir, cfg: DistillConfig, *, iterations: int = 1, every: int = 1
             "fitted": q(landing_error(model, norm, *args(fitted))),
             "held_out": q(landing_error(model, norm, *args(held))),
             "zero_action_held_out": q(landing_error(model, norm, *args(held), zero=True))}
+
+
+def teacher_agreement(cfg: DistillConfig, episodes: int, seed: int, teacher_seeds=(1, 2)) -> dict:
+    """Are the teacher's labels a function of the state? Two teachers of ``cfg`` (its planner
+    settings, base and prior) that differ only in their planner seeds ``teacher_seeds`` plan the
+    first decision of the same ``episodes`` episodes (sub-env i from ``seed + i``; the states are the
+    same there, as no plan has been flown yet). Returns the median and 90th percentile of the
+    difference d of their offsets (L) and of the landing difference |J d| it makes to first order
+    (J the first teacher's, :meth:`agents.planner.Planner.sensitivity`): zero for a teacher whose
+    plan is the state's one exact solution, and both teachers land their plans."""
+    from .planner import Planner, policy_prior
+    from .training import base_actor
+
+    whole_number("episodes", episodes, 1)
+    if len(teacher_seeds) != 2:
+        raise ValueError(f"teacher_seeds must be two planner seeds, got {teacher_seeds!r}")
+    n = int(episodes)
+    bound = float(cfg.scale if cfg.base_policy is None else base_actor(cfg.base_policy)[1])
+    plans, jac = [], None
+    for pseed in teacher_seeds:
+        envs = gym.make_vec(cfg.env_id, num_envs=n, vectorization_mode="vector_entry_point", config=_task_config())
+        planner = Planner(wind="identified", guidance_wind="identified", max_offset=bound, seed=int(pseed),
+                          prior=policy_prior(cfg.base_policy) if cfg.teacher_prior else None,
+                          **dict(cfg.planner)).bind(envs)
+        obs, _ = envs.reset(seed=int(seed))
+        for _ in range(envs.unwrapped.max_episode_steps):
+            u = planner(obs)
+            if planner.decided.all():
+                break
+            obs, *_ = envs.step(u)
+        plans.append(planner.plan.copy())
+        if jac is None:
+            jac = planner.sensitivity(None, cfg.sensitivity_delta)
+        envs.close()
+    d = plans[0] - plans[1]
+    J = np.where(np.isfinite(jac).all(axis=(1, 2))[:, None, None], jac, np.eye(2))
+    e = np.hypot(*np.einsum("nab,nb->na", J, d).T)
+    o = np.hypot(*d.T)
+    return {"episodes": n, "offset_difference": {"median": float(np.median(o)), "p90": float(np.quantile(o, 0.9))},
+            "landing_difference": {"median": float(np.median(e)), "p90": float(np.quantile(e, 0.9))}}
 
 
 def distill(out, cfg: DistillConfig = DistillConfig(), *, seed: int, command: str = "", log=print,

@@ -15,6 +15,8 @@ the seeds you evaluate on.
 on the samples of iterations 0 .. K-1 kept there, leaving every tenth episode out, and prints the
 first-order landing error of its offsets on the fitted and on the held-out samples, beside the zero
 action's (agents.distill.holdout): is the student short of episodes, or of fitting?
+``--teacher-agreement N`` flies N episodes to the teacher's first decision twice, with two planner
+seeds, and prints how far the two plans differ (agents.distill.teacher_agreement).
 """
 
 from __future__ import annotations
@@ -74,8 +76,11 @@ def main(argv=None):
                          "held out, and print the landing errors (needs --loss landing)")
     ap.add_argument("--holdout-fraction", type=float, default=1.0,
                     help="--holdout: the fraction of the other episodes fitted on (to see how the error scales)")
+    ap.add_argument("--teacher-agreement", type=int, default=None, metavar="N",
+                    help="fly nothing but N episodes to the teacher's first decision, twice, with two teacher "
+                         "seeds, and print how far their plans differ (are the labels a function of the state?)")
     args = ap.parse_args(argv)
-    if args.holdout is None and args.out is None:
+    if args.holdout is None and args.teacher_agreement is None and args.out is None:
         ap.error("--out is required (the policy folder to write)")
     if args.holdout is not None and (args.data is None or args.loss != "landing"):
         ap.error("--holdout reads the samples of a --loss landing run: give --data DIR and --loss landing")
@@ -92,10 +97,21 @@ def main(argv=None):
                             sensitivity_delta=args.sensitivity_delta, offset_weight=args.offset_weight,
                             batch_size=args.batch_size, learning_rate=args.learning_rate, workers=args.workers,
                             planner=teacher, base_policy=args.base_policy, teacher_prior=args.teacher_prior)
-        if args.holdout is None:
+        if args.holdout is None and args.teacher_agreement is None:
             check_policy_out(args.out)
     except ValueError as exc:
         ap.error(str(exc))
+    if args.teacher_agreement is not None:
+        import json
+
+        from agents.distill import teacher_agreement
+
+        try:
+            result = teacher_agreement(cfg, args.teacher_agreement, args.seed)
+        except ValueError as exc:
+            ap.error(str(exc))
+        print(json.dumps(result, indent=1))
+        return result
     if args.holdout is not None:
         import json
 

@@ -359,3 +359,22 @@ def test_holdout_splits_by_episode_and_measures_the_landing_error(student, tmp_p
         holdout(tmp_path / "data", cfg, every=7)  # seeds 62000-62005: none is a multiple of 7
     with pytest.raises(ValueError, match="loss='landing'"):
         holdout(tmp_path / "data", DistillConfig(scale=5.0, planner=PLANNER))
+
+
+def test_teacher_agreement_is_zero_for_one_teacher_seed_and_names_bad_input():
+    """The same planner seed twice plans the same first decisions (the planner is seeded, the states
+    are the same): every difference is zero. Two seeds plan the states' solutions, which agree on
+    most episodes of a small search only up to its tolerance."""
+    from agents.distill import DistillConfig, teacher_agreement
+
+    cfg = DistillConfig(scale=5.0, planner=PLANNER)
+    same = teacher_agreement(cfg, 4, 62100, teacher_seeds=(3, 3))
+    assert same["offset_difference"] == {"median": 0.0, "p90": 0.0}
+    assert same["landing_difference"] == {"median": 0.0, "p90": 0.0}
+    other = teacher_agreement(cfg, 4, 62100, teacher_seeds=(3, 4))
+    assert other["offset_difference"]["p90"] > 0.0 and np.isfinite(other["landing_difference"]["p90"])
+    assert other["offset_difference"]["median"] <= 2 * 5.0 * np.sqrt(2)  # within the plans' bound
+    with pytest.raises(ValueError, match="two planner seeds"):
+        teacher_agreement(cfg, 4, 62100, teacher_seeds=(1,))
+    with pytest.raises(ValueError, match="episodes"):
+        teacher_agreement(cfg, 0, 62100)
