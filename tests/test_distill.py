@@ -361,6 +361,7 @@ def test_holdout_splits_by_episode_and_measures_the_landing_error(student, tmp_p
         holdout(tmp_path / "data", DistillConfig(scale=5.0, planner=PLANNER))
 
 
+@pytest.mark.slow
 def test_teacher_agreement_is_zero_for_one_teacher_seed_and_names_bad_input():
     """The same planner seed twice plans the same first decisions (the planner is seeded, the states
     are the same): every difference is zero. Two seeds plan the states' solutions, which agree on
