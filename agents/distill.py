@@ -119,6 +119,36 @@ def _task_config() -> dict:
     return landing_config(0.001)
 
 
+def _teacher(envs, scale: float, base_policy, teacher_prior: bool, seed: int, planner_kwargs: dict | None):
+    """The identified-wind planner that labels the samples, bound to ``envs``, with the base it
+    corrects: (planner, base actor or None, base scale). Its offsets are bounded by ``scale``, or by
+    the base's scale where there is a base; ``teacher_prior`` seeds its search with the base's proposal."""
+    from .planner import Planner, policy_prior
+    from .training import base_actor
+
+    base, base_scale = (None, 0.0) if base_policy is None else base_actor(base_policy)[:2]
+    if teacher_prior and base is None:
+        raise ValueError("teacher_prior seeds the teacher with the base policy's proposal: give base_policy")
+    planner = Planner(wind="identified", guidance_wind="identified",
+                      max_offset=float(scale if base is None else base_scale), seed=int(seed),
+                      prior=policy_prior(base_policy) if teacher_prior else None,
+                      **(planner_kwargs or {})).bind(envs)
+    return planner, base, base_scale
+
+
+def _finite_jacobians(jac: np.ndarray) -> np.ndarray:
+    """``jac`` (N, 2, 2) with every row that is not finite (a probe that did not land) the identity."""
+    jac = np.asarray(jac)
+    bad = ~np.isfinite(jac).all(axis=(1, 2))
+    return np.where(bad[:, None, None], np.eye(2, dtype=jac.dtype), jac)
+
+
+def _landing_difference(jac: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """|J d| per sample: the landing change (L) that the offset change ``d`` (N, 2; L) makes to first
+    order, J = :func:`_finite_jacobians` of ``jac``."""
+    return np.hypot(*np.einsum("nab,nb->na", _finite_jacobians(jac), np.asarray(d, dtype=np.float64)).T)
+
+
 def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, beta: float,
             planner_kwargs: dict | None = None, sensitivity_delta: float | None = None,
             label: str = "every_step", base_policy=None, teacher_prior: bool = False) -> dict:
@@ -140,19 +170,12 @@ def collect(student, episodes: int, seed: int, *, env_id: str, scale: float, bet
     with the base's proposal (:func:`agents.planner.lean_planner`'s way)."""
     if label not in LABELS:
         raise ValueError(f"label must be one of {LABELS}, got {label!r}")
-    from .planner import Planner, policy_prior
-    from .training import base_actor, load_policy
+    from .training import load_policy
 
     n = int(episodes)
     cfg = _task_config()
     envs = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", config=cfg)
-    base, base_scale = (None, 0.0) if base_policy is None else base_actor(base_policy)[:2]
-    if teacher_prior and base is None:
-        raise ValueError("teacher_prior seeds the teacher with the base policy's proposal: give base_policy")
-    planner = Planner(wind="identified", guidance_wind="identified",
-                      max_offset=float(scale if base is None else base_scale), seed=int(seed),
-                      prior=policy_prior(base_policy) if teacher_prior else None,
-                      **(planner_kwargs or {})).bind(envs)
+    planner, base, base_scale = _teacher(envs, scale, base_policy, teacher_prior, seed, planner_kwargs)
     policy = None if student is None else load_policy(student, config=cfg, env_id=env_id)
     teacher = np.random.default_rng(int(seed)).random(n) < (1.0 if policy is None else float(beta))
     obs, _ = envs.reset(seed=int(seed))
@@ -309,9 +332,7 @@ def fit(model, norm, obs: np.ndarray, label: np.ndarray, *, steps: int, batch_si
         jac = np.asarray(jac, dtype=np.float32)
         if jac.shape != (len(obs), 2, 2):
             raise ValueError(f"jac must have shape {(len(obs), 2, 2)}, got {jac.shape}")
-        bad = ~np.isfinite(jac).all(axis=(1, 2))
-        jac = np.where(bad[:, None, None], np.eye(2, dtype=np.float32), jac)
-        J = torch.as_tensor(jac)
+        J = torch.as_tensor(_finite_jacobians(jac))
     w = finite_real("offset_weight", offset_weight, nonneg=True)
     policy = model.policy
     params = list(policy.pi_features_extractor.parameters()) + list(policy.mlp_extractor.policy_net.parameters()) \
@@ -353,9 +374,7 @@ def landing_error(model, norm, obs: np.ndarray, label: np.ndarray, jac: np.ndarr
         a = np.clip(_mean_action(model.policy, x).numpy(), -1.0, 1.0)
     if zero:
         a = np.zeros_like(a)
-    jac = np.asarray(jac, dtype=np.float64)
-    J = np.where(np.isfinite(jac).all(axis=(1, 2))[:, None, None], jac, np.eye(2))
-    return np.hypot(*np.einsum("nab,nb->na", J, float(scale) * (a - np.asarray(label))).T)
+    return _landing_difference(np.asarray(jac, dtype=np.float64), float(scale) * (a - np.asarray(label)))
 
 
 def holdout(data_dir, cfg: DistillConfig, *, iterations: int = 1, every: int = 10, fraction: float = 1.0,
@@ -429,20 +448,14 @@ def teacher_agreement(cfg: DistillConfig, episodes: int, seed: int, teacher_seed
     difference d of their offsets (L) and of the landing difference |J d| it makes to first order
     (J the first teacher's, :meth:`agents.planner.Planner.sensitivity`): zero for a teacher whose
     plan is the state's one exact solution, and both teachers land their plans."""
-    from .planner import Planner, policy_prior
-    from .training import base_actor
-
     whole_number("episodes", episodes, 1)
     if len(teacher_seeds) != 2:
         raise ValueError(f"teacher_seeds must be two planner seeds, got {teacher_seeds!r}")
     n = int(episodes)
-    bound = float(cfg.scale if cfg.base_policy is None else base_actor(cfg.base_policy)[1])
     plans, jac = [], None
     for pseed in teacher_seeds:
         envs = gym.make_vec(cfg.env_id, num_envs=n, vectorization_mode="vector_entry_point", config=_task_config())
-        planner = Planner(wind="identified", guidance_wind="identified", max_offset=bound, seed=int(pseed),
-                          prior=policy_prior(cfg.base_policy) if cfg.teacher_prior else None,
-                          **dict(cfg.planner)).bind(envs)
+        planner = _teacher(envs, cfg.scale, cfg.base_policy, cfg.teacher_prior, pseed, dict(cfg.planner))[0]
         obs, _ = envs.reset(seed=int(seed))
         for _ in range(envs.unwrapped.max_episode_steps):
             u = planner(obs)
@@ -454,8 +467,7 @@ def teacher_agreement(cfg: DistillConfig, episodes: int, seed: int, teacher_seed
             jac = planner.sensitivity(None, cfg.sensitivity_delta)
         envs.close()
     d = plans[0] - plans[1]
-    J = np.where(np.isfinite(jac).all(axis=(1, 2))[:, None, None], jac, np.eye(2))
-    e = np.hypot(*np.einsum("nab,nb->na", J, d).T)
+    e = _landing_difference(jac, d)
     o = np.hypot(*d.T)
     return {"episodes": n, "offset_difference": {"median": float(np.median(o)), "p90": float(np.quantile(o, 0.9))},
             "landing_difference": {"median": float(np.median(e)), "p90": float(np.quantile(e, 0.9))}}

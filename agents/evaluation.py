@@ -57,12 +57,17 @@ class Evaluation(Result):
             raise ValueError(f"the episodes' winds have no field {field!r}")
         return self.by_value(values, edges)
 
-    def by_value(self, values, edges) -> list[dict]:
+    def by_value(self, values, edges, means: dict | None = None) -> list[dict]:
         """Median miss, CEP90 (the 90th percentile of the landed misses) and failure rate of the
-        episodes whose ``values`` (one per episode) fall in each bin ``[edges[k], edges[k+1])``."""
+        episodes whose ``values`` (one per episode) fall in each bin ``[edges[k], edges[k+1])``;
+        ``means`` (name: one value per episode): also each one's mean over the bin's landed episodes."""
         values = np.asarray(values, dtype=float)
         if values.shape != self.miss.shape:
             raise ValueError(f"values must have one entry per episode ({self.miss.size}), got shape {values.shape}")
+        means = {k: np.asarray(v, dtype=float) for k, v in (means or {}).items()}
+        for k, v in means.items():
+            if v.shape != self.miss.shape:
+                raise ValueError(f"means[{k!r}] must have one entry per episode ({self.miss.size}), got shape {v.shape}")
         rows = []
         for lo, hi in zip(edges[:-1], edges[1:]):
             sel = (values >= lo) & (values < hi)
@@ -70,7 +75,8 @@ class Evaluation(Result):
             rows.append({"low": float(lo), "high": float(hi), "episodes": int(sel.sum()),
                          "median_miss": float(np.median(self.miss[ok])) if ok.any() else float("nan"),
                          "cep90": float(np.quantile(self.miss[ok], 0.9)) if ok.any() else float("nan"),
-                         "failure_rate": float(np.mean(~self.landed[sel])) if sel.any() else float("nan")})
+                         "failure_rate": float(np.mean(~self.landed[sel])) if sel.any() else float("nan"),
+                         **{k: float(v[ok].mean()) if ok.any() else float("nan") for k, v in means.items()}})
         return rows
 
     def to_dict(self) -> dict:

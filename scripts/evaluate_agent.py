@@ -250,11 +250,6 @@ def target_polar(env_id: str, config: dict | None, episodes: int, seed: int, *,
     return out + (rel / np.where(d > 0, d, 1.0)[:, None],) if direction else out
 
 
-def target_distance(env_id: str, config: dict | None, episodes: int, seed: int) -> np.ndarray:
-    """The distances of :func:`target_polar`."""
-    return target_polar(env_id, config, episodes, seed)[0]
-
-
 def by_target(evals: dict, out: dict, distance: np.ndarray, bearing: np.ndarray, radial: np.ndarray, distance_edges,
               bearing_edges) -> None:
     """Print, and add to ``out``, each controller's median miss, CEP90 and mean radial offset per
@@ -268,11 +263,7 @@ def by_target(evals: dict, out: dict, distance: np.ndarray, bearing: np.ndarray,
         print(title, "  ".join(f"[{lo:g}, {hi:g}): {int(((v >= lo) & (v < hi)).sum())} episodes"
                                for lo, hi in zip(edges, edges[1:])), "(median / CEP90 / mean radial offset)")
         for name, ev in evals.items():
-            rows = ev.by_value(v, edges)
-            along = np.sum(ev.offset * radial, axis=1)
-            for r, (lo, hi) in zip(rows, zip(edges, edges[1:])):
-                sel = (v >= lo) & (v < hi) & ev.landed
-                r["radial_offset_mean"] = float(along[sel].mean()) if sel.any() else float("nan")
+            rows = ev.by_value(v, edges, means={"radial_offset_mean": np.sum(ev.offset * radial, axis=1)})
             key(name, rows)
             print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:6.3f} / {r['cep90']:6.3f} / {r['radial_offset_mean']:+6.3f}"
                                               for r in rows))

@@ -209,7 +209,7 @@ def test_evaluate_agent_by_target_distance():
     for name in out:
         rows = out[name]["by_target_distance"]
         assert [r["episodes"] for r in rows][2] == 0 and sum(r["episodes"] for r in rows) == 8
-    d = mod.target_distance("ParachuteGlide-v0", None, 8, 5000)
+    d = mod.target_polar("ParachuteGlide-v0", None, 8, 5000)[0]
     assert d.max() <= 0.5 and d.min() >= 0.0
     from agents.evaluation import evaluate, zero_policy
 
