@@ -22,7 +22,17 @@ from parachute_env.guidance import GuidanceController
 from parachute_env.results import Result
 from parachute_env.validate import whole_number
 
-__all__ = ["Evaluation", "evaluate", "zero_policy", "calibrated_controller"]
+__all__ = ["NEIGHBOURS", "Evaluation", "evaluate", "zero_policy", "calibrated_controller"]
+
+#: The neighbours of every task (``scripts/neighbours.py``): config overrides on top of the task's
+#: own (None: the task). Wide targets: drawn in a disc of 0.9 R around the drift point instead of
+#: 0.5 R, each moved to where the guidance law aimed at it lands (``target_reachable``); near the
+#: centre: within 0.1 R of the drift point, moved the same way.
+NEIGHBOURS = {
+    "task": None,
+    "wide targets": {"target_radius": 0.9, "target_reachable": True},
+    "near the centre": {"target_radius": 0.1, "target_reachable": True},
+}
 
 
 def zero_policy(obs: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ from parachute_env.validate import finite_real, whole_number
 
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
-from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, residual_action
+from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, check_guidance_gains, residual_action
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
            "base_actor", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
@@ -82,7 +82,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
                  reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
                  wind_features: bool = False, base_policy=None, action_repeat: int = 1,
-                 residual_cost: float = 0.0):
+                 residual_cost: float = 0.0, guidance_gains: dict | None = None):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -96,7 +96,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     steps (:class:`agents.wrappers.ActionRepeat`); the parachutes then fly as SB3's ``DummyVecEnv``
     of single envs (sub-env i seeded seed + i, as the native vector env's), since a batch of
     parachutes cannot hold a step for some and end it for others. ``residual_cost`` (a residual
-    only) charges the agent's squared action per control step (:class:`agents.wrappers.ResidualGuidance`)."""
+    only) charges the agent's squared action per control step (:class:`agents.wrappers.ResidualGuidance`);
+    ``guidance_gains`` (a residual only) overrides gains of the guidance it corrects."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
@@ -117,6 +118,9 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
         raise ValueError("base_policy needs a residual policy (residual_scale > 0)")
     if finite_real("residual_cost", residual_cost, nonneg=True) and not residual_scale:
         raise ValueError("residual_cost needs a residual policy (residual_scale > 0)")
+    gains = check_guidance_gains(guidance_gains)
+    if gains and not residual_scale:
+        raise ValueError("guidance_gains needs a residual policy (residual_scale > 0)")
     if action_repeat > 1:
         from .wrappers import ActionRepeat, ResidualGuidance
 
@@ -124,7 +128,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
             e = gym.make(env_id, config=cfg)
             if residual_scale:
                 e = ResidualGuidance(e, residual_scale, residual_mode, wind_features=wind_features,
-                                     base_policy=base_policy, residual_cost=residual_cost)
+                                     base_policy=base_policy, residual_cost=residual_cost, guidance_gains=gains)
             return ActionRepeat(e, int(action_repeat))
 
         env = DummyVecEnv([single] * int(n_envs))
@@ -132,7 +136,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
         venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
         if residual_scale:
             venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
-                                          base_policy=base_policy, residual_cost=residual_cost)
+                                          base_policy=base_policy, residual_cost=residual_cost, guidance_gains=gains)
         env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
@@ -144,7 +148,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
           reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None,
-          base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0):
+          base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0, guidance_gains: dict | None = None):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (the agent's steps with
@@ -163,6 +167,9 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     ``residual_cost``: the training reward's charge per unit of the agent's squared action and
     control step (:class:`agents.wrappers.ResidualGuidance`), a regulariser toward the baseline.
 
+    ``guidance_gains``: overrides of the gains of the guidance a residual corrects (e.g.
+    :data:`parachute_env.guidance.TURN_AROUND_GAINS`); save with ``save_policy(..., guidance_gains=...)``.
+
     ``action_repeat``: control steps each action is held (:class:`agents.wrappers.ActionRepeat`;
     ``total_timesteps`` then counts the agent's steps); save with ``save_policy(...,
     action_repeat=...)``.
@@ -174,7 +181,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
-                 wind_features=wind_features, base_policy=base_policy, action_repeat=action_repeat)
+                 wind_features=wind_features, base_policy=base_policy, action_repeat=action_repeat,
+                 guidance_gains=guidance_gains)
     # The evaluation env below is built without residual_cost: it reports the task's own return.
     env = make_vec_env(n_envs, seed, config, residual_cost=residual_cost, **stack)
     cls = PPO if algo == "ppo" else SAC
@@ -182,7 +190,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     model = cls("MlpPolicy", env, seed=seed, device="cpu", tensorboard_log=tensorboard, verbose=verbose, **kwargs)
     if init_policy is not None:
         _start_from(model, env, init_policy, algo, residual_scale, residual_mode, wind_features,
-                    (kwargs.get("policy_kwargs") or {}).get("log_std_init"))
+                    (kwargs.get("policy_kwargs") or {}).get("log_std_init"), check_guidance_gains(guidance_gains))
     callbacks = []
     out = pathlib.Path(out_dir) if out_dir is not None else None
     if eval_freq:
@@ -294,7 +302,22 @@ def residual_spec(path) -> tuple[float, str, bool]:
     return float(spec["residual_scale"]), mode, bool(spec.get("wind_features", False))
 
 
-def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_features, log_std_init) -> None:
+def policy_guidance_gains(path) -> dict:
+    """The guidance gains (overrides of :class:`parachute_env.guidance.GuidanceGains`) that the
+    residual policy folder ``path`` corrects, from its ``residual.json``; {} for the default law."""
+    import json
+
+    file = pathlib.Path(path) / "residual.json"
+    if not file.is_file():
+        return {}
+    try:
+        return check_guidance_gains(json.loads(file.read_text()).get("guidance_gains"))
+    except ValueError as exc:
+        raise ValueError(f"{file}: {exc}") from None
+
+
+def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_features, log_std_init,
+                guidance_gains: dict | None = None) -> None:
     """Load the weights and observation statistics of the policy folder ``path`` into ``model`` and
     ``env`` (see :func:`train`'s ``init_policy``); ValueError naming what does not fit."""
     import json
@@ -311,6 +334,9 @@ def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_feat
     ours = (float(residual_scale), residual_mode if residual_scale else "action", bool(wind_features))
     if theirs != ours:
         raise ValueError(f"init_policy {path} has residual (scale, mode, wind_features) {theirs}, this run {ours}")
+    if policy_guidance_gains(path) != (guidance_gains or {}):
+        raise ValueError(f"init_policy {path} corrects the guidance with gains {policy_guidance_gains(path)}, "
+                         f"this run {guidance_gains or {}}")
     start = _load_model_safely(path / MODEL_FILE, record)
     if start.observation_space != model.observation_space or start.action_space != model.action_space:
         raise ValueError(f"init_policy {path} has spaces {start.observation_space}, {start.action_space}; "
@@ -414,11 +440,11 @@ def replace_folder(staging, path) -> pathlib.Path:
 
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
                 logs=None, train_args: dict | None = None, wind_features: bool = False,
-                base_policy=None, action_repeat: int = 1) -> pathlib.Path:
+                base_policy=None, action_repeat: int = 1, guidance_gains: dict | None = None) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
     spaces and the observation-normalisation statistics, as numbers, and ``action_repeat`` when
     the policy holds its actions more than one control step), ``residual.json`` for a
-    residual policy, ``train_args.json`` from ``train_args``, and the contents of the folder ``logs``
+    residual policy (with its ``guidance_gains`` where it corrects a guidance with other gains), ``train_args.json`` from ``train_args``, and the contents of the folder ``logs``
     (the evaluation log and checkpoints :func:`train` wrote there), which is moved in. A policy
     trained on a ``base_policy`` keeps a copy of that folder's policy in ``base/``, so the folder
     stands alone.
@@ -450,6 +476,9 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
             spec = {"residual_scale": float(residual_scale), "residual_mode": residual_mode}
             if wind_features:
                 spec["wind_features"] = True
+            gains = check_guidance_gains(guidance_gains)
+            if gains:
+                spec["guidance_gains"] = gains
             if base_policy is not None:
                 (staging / BASE_FOLDER).mkdir()
                 for name in (MODEL_FILE, POLICY_FILE, "residual.json", "train_args.json"):
@@ -593,9 +622,10 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     else:
         raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with scripts/train_agent.py")
     scale, mode, wind_features = residual_spec(path)
+    gains = policy_guidance_gains(path)
     base_path = base_folder(path)
     env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=mode,
-                       wind_features=wind_features, base_policy=base_path)
+                       wind_features=wind_features, base_policy=base_path, guidance_gains=gains)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(f"the policy in {path} was trained for observations {model.observation_space} and "
                          f"actions {model.action_space}; this env has {env.observation_space} and "
@@ -612,7 +642,7 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         from parachute_env.guidance import GuidanceController
 
         task_config = env.get_attr("config")[0]
-        guidance = GuidanceController(task_config)
+        guidance = GuidanceController(task_config, **gains)
         identifier = WindIdentifier(task_config) if wind_features else None
     base, base_scale = (None, 0.0) if base_path is None else base_actor(base_path)[:2]
     repeat = 1 if record is None else int(whole_number(f"{path / POLICY_FILE}: action_repeat",

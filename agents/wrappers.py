@@ -29,19 +29,37 @@ reward mode; see the env's docstring) any client trains on the same objective:
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorWrapper
 
 from parachute_env.envs.task import check_actions
-from parachute_env.guidance import GuidanceController
+from parachute_env.guidance import GuidanceController, GuidanceGains
 from parachute_env.validate import finite_real, whole_number
 
 from .wind_id import WindIdentifier
 
-__all__ = ["RESIDUAL_MODES", "ActionRepeat", "ResidualGuidance", "ResidualGuidanceVector", "residual_action"]
+__all__ = ["RESIDUAL_MODES", "ActionRepeat", "ResidualGuidance", "ResidualGuidanceVector", "check_guidance_gains",
+           "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
+
+
+def check_guidance_gains(gains) -> dict:
+    """``gains`` (None or a dict of :class:`parachute_env.guidance.GuidanceGains` fields other than
+    the aim point) as a plain dict of floats; ValueError naming an unknown, misspelt or bad gain."""
+    if gains is None:
+        return {}
+    if not isinstance(gains, dict):
+        raise ValueError(f"guidance_gains must be a dict of GuidanceGains fields, got {type(gains).__name__}")
+    fields = {f.name for f in dataclasses.fields(GuidanceGains)} - {"aim_x", "aim_y"}
+    unknown = sorted(set(gains) - fields)
+    if unknown:
+        raise ValueError(f"unknown guidance gain(s) {unknown}; known: {sorted(fields)}")
+    GuidanceGains(**gains)  # finite, in range: the dataclass checks
+    return {k: float(gains[k]) for k in sorted(gains)}
 
 
 def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float, mode: str,
@@ -91,12 +109,13 @@ class _Residual:
     """What both wrappers share: the guidance, the optional wind identification, the observation."""
 
     def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0,
-               base_policy=None, residual_cost: float = 0.0) -> None:
+               base_policy=None, residual_cost: float = 0.0, guidance_gains: dict | None = None) -> None:
         self.scale = _check(scale, mode)
         self.residual_cost = finite_real("residual_cost", residual_cost, nonneg=True)
         self.mode = mode
         config = env.unwrapped.config
-        self.guidance = GuidanceController(config)
+        self.guidance_gains = check_guidance_gains(guidance_gains)
+        self.guidance = GuidanceController(config, **self.guidance_gains)
         self.wind_features = bool(wind_features)
         self.identifier = WindIdentifier(config, 1 if n is None else n) if self.wind_features else None
         self._obs = None  # what the guidance reads
@@ -106,10 +125,15 @@ class _Residual:
                 raise ValueError("give base (a callable) or base_policy (a policy folder), not both")
             from .training import base_actor  # the training stack imports this module
 
+            from .training import policy_guidance_gains
+
             base, base_scale, base_wind = base_actor(base_policy)
             if base_wind != self.wind_features:
                 raise ValueError(f"base_policy {base_policy} was trained with wind_features={base_wind}: "
                                  f"give the same wind_features, got {self.wind_features}")
+            if policy_guidance_gains(base_policy) != self.guidance_gains:
+                raise ValueError(f"base_policy {base_policy} corrects the guidance with gains "
+                                 f"{policy_guidance_gains(base_policy)}: give the same guidance_gains, got {self.guidance_gains}")
         if base is not None:
             if mode != "aim":
                 raise ValueError(f"a base policy corrects the aim point: mode must be 'aim', got {mode!r}")
@@ -187,12 +211,16 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         training device: a correction the return does not pay for decays to zero, the baseline's
         or the base's own flight; the vector wrapper charges nothing on a NEXT_STEP restart step,
         whose action the env ignores). 0 (the default) leaves the env's reward as it is.
+    guidance_gains : dict, optional
+        Overrides of :class:`parachute_env.guidance.GuidanceGains` for the guidance the agent
+        corrects (say :data:`parachute_env.guidance.TURN_AROUND_GAINS`); the default law without.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
-                 base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0):
+                 base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
+                 guidance_gains: dict | None = None):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy, residual_cost)
+        self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy, residual_cost, guidance_gains)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
@@ -209,9 +237,11 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     env, whatever the guidance makes of it."""
 
     def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
-                 base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0):
+                 base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
+                 guidance_gains: dict | None = None):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy, residual_cost)
+        self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy, residual_cost,
+                    guidance_gains)
         self._restarting = None  # the sub-envs whose next step is a NEXT_STEP restart
         if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)

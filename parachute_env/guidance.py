@@ -36,7 +36,7 @@ import numpy as np
 
 from .dynamics import direction_cosines
 
-__all__ = ["GuidanceGains", "GuidanceController"]
+__all__ = ["GuidanceGains", "GuidanceController", "TURN_AROUND_GAINS"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,6 +60,15 @@ class GuidanceGains:
     k_tgo : float
         Extra turn-rate gain that grows as 1 / t_go (proportional-navigation-like): late errors
         need fast turns because little time is left to fly them out (1/time * time).
+    k_turn : float
+        Turn rate commanded per radian of glide-direction error *beyond* ``turn_error`` (1/time): a
+        turn-around term. Early in a descent k_tgo / t_go is small (5 / 66 per time unit at the
+        start), so a target behind the glide is turned toward over tens of time units while the
+        canopy glides away from it, and the law, whose reach V_h t_go counts no turn, runs out of
+        height on the way back. 0 (the default, the law the targets of ``target_reachable`` are
+        placed with) leaves the law as it was; :data:`TURN_AROUND_GAINS` is the tuned setting.
+    turn_error : float
+        Glide-direction error (rad) beyond which ``k_turn`` acts.
     turn_rate_max : float
         Largest commanded turn rate of the glide direction (rad/time).
     tilt_max : float
@@ -88,6 +97,8 @@ class GuidanceGains:
     k_rate: float = 0.7
     k_chi: float = 0.0
     k_tgo: float = 5.0
+    k_turn: float = 0.0
+    turn_error: float = 1.0
     turn_rate_max: float = 0.4
     tilt_max: float = 0.5
     k_speed: float = 0.0
@@ -95,6 +106,22 @@ class GuidanceGains:
     reach_margin: float = 1.0
     aim_x: float = 0.0
     aim_y: float = 0.0
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"guidance gain {field.name} must be a real number, got {value!r}")
+            if not np.isfinite(value):
+                raise ValueError(f"guidance gain {field.name} must be finite, got {value}")
+        for name in ("k_turn", "turn_error", "turn_rate_max", "tilt_max", "reach_margin"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"guidance gain {name} must be >= 0, got {getattr(self, name)}")
+
+
+#: The turn-around setting of :class:`GuidanceGains` (``GuidanceController(**TURN_AROUND_GAINS)``):
+#: a heading error beyond 1 rad is turned at 0.2 rad per time unit and radian more.
+TURN_AROUND_GAINS = {"k_turn": 0.2, "turn_error": 1.0}
 
 
 class GuidanceController:
@@ -208,7 +235,11 @@ class GuidanceController:
         chi_c = bearing + side * offset
 
         # 4. Turn loop -> desired horizontal acceleration -> canopy tilt (bank-to-turn).
-        omega = np.clip((G.k_chi + G.k_tgo / np.maximum(t_go, 1.0)) * _wrap(chi_c - chi), -G.turn_rate_max, G.turn_rate_max)
+        err = _wrap(chi_c - chi)
+        omega = (G.k_chi + G.k_tgo / np.maximum(t_go, 1.0)) * err
+        if G.k_turn:
+            omega = omega + G.k_turn * (err - np.clip(err, -G.turn_error, G.turn_error))
+        omega = np.clip(omega, -G.turn_rate_max, G.turn_rate_max)
         a_lat = self.v_trim * omega
         a_lon = G.k_speed * (self.v_trim - vh)
         cx, sx = np.cos(chi), np.sin(chi)

@@ -5,6 +5,8 @@ Each controller flies the same N episodes (sub-env i of one native vector env re
 env reset with seed + i). The controllers are "uncontrolled", "heuristic" (the guidance baseline
 with its default gains), "heuristic_wind_id" (the same law on the wind it identifies along the
 way, agents.heuristic.WindIdentifiedGuidance; for altitude-periodic winds and calm air),
+"heuristic_turn_around" (the law with the turn-around gains
+parachute_env.guidance.TURN_AROUND_GAINS, which the calm policy corrects),
 "heuristic_calibrated" (the same with its median landing offset on
 ``--calibration-episodes`` episodes from seed 0 aimed out, agents.evaluation.calibrated_controller),
 "planner" (agents.planner.Planner: knows the true model and wind, the achievable-miss yardstick),
@@ -42,6 +44,7 @@ import gymnasium as gym
 import parachute_env
 from agents.evaluation import calibrated_controller, evaluate, zero_policy
 from agents.heuristic import GuidanceController, WindIdentifiedGuidance
+from parachute_env.guidance import TURN_AROUND_GAINS
 from agents.planner import Planner, lean_planner
 from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, config_mismatch, load_policy
 from parachute_env.wind import AltitudePeriodicWind
@@ -186,6 +189,7 @@ def main(argv=None) -> dict:
              "heuristic": evaluate(GuidanceController(task_config), **run)}
     if identifiable:
         evals["heuristic_wind_id"] = evaluate(WindIdentifiedGuidance(task_config), **run)
+    evals["heuristic_turn_around"] = evaluate(GuidanceController(task_config, **TURN_AROUND_GAINS), **run)
     if args.calibration_episodes:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)
         evals["heuristic_calibrated"] = evaluate(calibrated, **run)

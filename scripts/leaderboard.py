@@ -24,12 +24,13 @@ import numpy as np
 import parachute_env
 from agents.evaluation import evaluate
 from agents.stats import iqm_ci
-from agents.training import TARGET_KEYS, load_policy, policy_task
+from agents.training import TARGET_KEYS, load_policy, policy_guidance_gains, policy_task
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
          "heuristic_calibrated": "baseline, calibrated",
-         "heuristic_wind_id": "baseline, identified wind", "planner": "planner (knows the wind)",
+         "heuristic_wind_id": "baseline, identified wind",
+         "heuristic_turn_around": "baseline, turn-around gains", "planner": "planner (knows the wind)",
          "planner_wind_id": "planner, identified wind",
          "planner_prior": "lean planner on the DAgger student (identified wind)",
          "policy": "shipped policy"}
@@ -39,7 +40,9 @@ ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "ppo+wind": "PPO with `--wind-features
               "dagger": "DAgger of the identified-wind planner",
               "ppo+wind+base": "PPO on the DAgger student (`--base-policy`)",
               "sac+wind+base": "SAC on the DAgger student (`--base-policy`)",
-              "ppo+targets": "PPO on wide targets", "sac+targets": "SAC on wide targets"}
+              "ppo+targets": "PPO on wide targets", "sac+targets": "SAC on wide targets",
+              "ppo+gains": "PPO on the turn-around guidance (`--guidance-gains`)",
+              "ppo+targets+gains": "PPO on the turn-around guidance, wide targets"}
 
 
 def _evaluate_agent():
@@ -53,7 +56,8 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
     """Training-run folders under ``runs`` grouped by (env id, algorithm), the algorithm named
     "ALGO+wind" for runs trained with ``--wind-features``, "+base" added for runs on a base policy
     (``--base-policy``), "+targets" for runs trained on their own target draw (``--env-config`` with
-    a key of agents.training.TARGET_KEYS, e.g. the wide targets of scripts/neighbours.py)."""
+    a key of agents.training.TARGET_KEYS, e.g. the wide targets of scripts/neighbours.py), "+gains" for
+    runs correcting a guidance with other gains (``--guidance-gains``, e.g. the turn-around law)."""
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
     for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
         env_id, overrides = policy_task(folder)
@@ -61,6 +65,7 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
         algo = record.get("algo", "ppo") + ("+wind" if str(record.get("wind_features")) == "True" else "")
         algo += "+base" if record.get("base_policy") not in (None, "None") else ""
         algo += "+targets" if any(k in overrides for k in TARGET_KEYS) else ""
+        algo += "+gains" if policy_guidance_gains(folder) else ""
         groups.setdefault((env_id, algo), []).append(folder)
     return groups
 

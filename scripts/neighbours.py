@@ -44,22 +44,18 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env
-from agents.evaluation import calibrated_controller, evaluate
+from agents.evaluation import NEIGHBOURS, calibrated_controller, evaluate
 from agents.heuristic import GuidanceController
+from parachute_env.guidance import TURN_AROUND_GAINS
 from agents.planner import Planner, lean_planner
 from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, load_policy
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-#: The neighbours of every task: config overrides on top of the task's own (None: the task).
-NEIGHBOURS = {
-    "task": None,
-    "wide targets": {"target_radius": 0.9, "target_reachable": True},
-    "near the centre": {"target_radius": 0.1, "target_reachable": True},
-}
 #: The planner's search for the reach check (scripts/planner_budget.py's second row).
 REACH_SEARCH = dict(candidates=4, iterations=1, first_candidates=32, first_iterations=8, replan_every=4)
 NAMES = {"heuristic": "guidance baseline", "heuristic_calibrated": "baseline, calibrated on the task",
+         "heuristic_turn_around": "baseline, turn-around gains",
          "planner": "planner (reach check)",
          "planner_prior": "lean planner on the task's prior", "policy": "policy"}
 
@@ -131,7 +127,8 @@ def main(argv=None) -> dict:
         for name, cfg in NEIGHBOURS.items():
             full = gym.make(env_id, config=cfg).unwrapped.config
             controllers = {"heuristic": GuidanceController(full),
-                           "heuristic_calibrated": GuidanceController(full, aim_x=aim[0], aim_y=aim[1])}
+                           "heuristic_calibrated": GuidanceController(full, aim_x=aim[0], aim_y=aim[1]),
+                           "heuristic_turn_around": GuidanceController(full, **TURN_AROUND_GAINS)}
             if not args.no_planner:
                 controllers["planner"] = Planner(full, **REACH_SEARCH)
                 if env_id in PLANNER_PRIORS:
@@ -169,9 +166,9 @@ def markdown(board: dict) -> str:
     def pair(row):
         return f"{row['median_miss']:.3f} / {row['cep90']:.3f} L" if row else ""
 
-    lines = ["| task | neighbour | baseline, calibrated on the task: median / CEP90 | policy: median / CEP90 | "
-             "policy holds | lean planner: median / CEP90 | planner (reach check) within 0.5 L |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| task | neighbour | baseline, calibrated on the task: median / CEP90 | baseline, turn-around gains | "
+             "policy: median / CEP90 | policy holds | lean planner: median / CEP90 | planner (reach check) within 0.5 L |",
+             "|---|---|---|---|---|---|---|---|"]
     for env_id, cells in board.items():
         for name in NEIGHBOURS:
             rows = cells.get(name)
@@ -179,11 +176,12 @@ def markdown(board: dict) -> str:
                 continue
             reach = f"{100 * rows['planner']['within_half_L']:.1f} %" if "planner" in rows else ""
             holds = ("yes" if rows["holds"] else "**no**") if "holds" in rows else ""
-            lines.append(f"| {env_id} | {name} | {pair(rows['heuristic_calibrated'])} | {pair(rows.get('policy'))} | "
+            lines.append(f"| {env_id} | {name} | {pair(rows['heuristic_calibrated'])} | "
+                         f"{pair(rows.get('heuristic_turn_around'))} | {pair(rows.get('policy'))} | "
                          f"{holds} | {pair(rows.get('planner_prior'))} | {reach} |")
             for algo, agg in rows.get("seeds", {}).items():
                 m, c = agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
-                lines.append(f"| {env_id} | {name} | | {algo}, IQM of {len(agg['runs'])} training seeds: "
+                lines.append(f"| {env_id} | {name} | | | {algo}, IQM of {len(agg['runs'])} training seeds: "
                              f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] / {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | | | |")
     return "\n".join(lines) + "\n"
 

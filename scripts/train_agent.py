@@ -23,6 +23,7 @@ import time
 import parachute_env
 from parachute_env.validate import finite_real, whole_number
 from agents.training import ALGOS, check_policy_out, save_policy, staging_folder, train
+from agents.wrappers import check_guidance_gains
 
 
 def main(argv=None):
@@ -75,6 +76,10 @@ def main(argv=None):
                     help="(residual only) identify the episode's altitude-periodic wind from the observations so "
                          "far: the guidance reads the predicted wind ahead and the agent sees the identified "
                          "wind (agents.wind_id)")
+    ap.add_argument("--guidance-gains", type=json.loads, default=None,
+                    help='(residual only) gains of the guidance the residual corrects, as JSON overrides of '
+                         'parachute_env.guidance.GuidanceGains, e.g. the turn-around law of the calm policy, '
+                         '\'{"k_turn": 0.2, "turn_error": 1.0}\' (recorded in OUT/residual.json)')
     ap.add_argument("--residual-mode", choices=("action", "aim"), default="action",
                     help="what the residual corrects: the guidance's steering moments (action, scale in units of "
                          "the action) or its aim point (aim, scale in L)")
@@ -131,6 +136,13 @@ def main(argv=None):
         ap.error("--wind-features needs --residual-scale > 0")
     if args.residual_cost and not args.residual_scale:
         ap.error("--residual-cost needs --residual-scale > 0")
+    if args.guidance_gains is not None:
+        if not args.residual_scale:
+            ap.error("--guidance-gains needs --residual-scale > 0")
+        try:
+            args.guidance_gains = check_guidance_gains(args.guidance_gains)
+        except ValueError as exc:
+            ap.error(f"--guidance-gains: {exc}")
     if args.base_policy is not None and args.residual_mode != "aim":
         ap.error("--base-policy needs --residual-mode aim and --residual-scale > 0")
     if args.reward == "env" and args.reward_effort_cost:
@@ -161,14 +173,15 @@ def main(argv=None):
                                checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                                progress_bar=not args.no_progress, init_policy=args.init_policy,
                                base_policy=args.base_policy, action_repeat=args.action_repeat,
-                               residual_cost=args.residual_cost)
+                               residual_cost=args.residual_cost, guidance_gains=args.guidance_gains)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
+        record["guidance_gains"] = args.guidance_gains
         record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
         record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
         save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
                     logs=logs, train_args=record, wind_features=args.wind_features, base_policy=args.base_policy,
-                    action_repeat=args.action_repeat)
+                    action_repeat=args.action_repeat, guidance_gains=args.guidance_gains)
     finally:
         shutil.rmtree(logs, ignore_errors=True)
     print(f"saved {args.out / 'model.zip'} and {args.out / 'policy.json'}")

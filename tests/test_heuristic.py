@@ -115,3 +115,53 @@ def test_config_is_validated_like_the_env():
     full, half = GuidanceController()(obs), GuidanceController({"control_authority": 0.025})(obs)
     assert np.all(np.abs(full) < 0.5) and np.abs(full).max() > 0.01  # unsaturated, and not 0 == 0
     np.testing.assert_allclose(half, 2 * full, rtol=1e-6)
+
+
+def _behind_obs(bearing_deg: float, distance: float = 60.0, h: float = 40.0) -> np.ndarray:
+    """Calm air, level canopy gliding along +x1 at the trim speed, target at ``bearing_deg`` from
+    the glide and ``distance`` L away (beyond the reach V_h t_go, so the law glides straight at it)."""
+    from parachute_env.params import GlideParams
+
+    a0 = GlideParams().alpha0
+    b = np.radians(bearing_deg)
+    obs = np.zeros(14)
+    obs[3] = 1.0  # cos psi
+    obs[4], obs[6] = np.sin(a0), np.cos(a0)  # air velocity (u, w): glide along +x1 and down
+    obs[9], obs[10] = -distance * np.cos(b), -distance * np.sin(b)  # payload - target
+    obs[11] = h
+    return obs
+
+
+@pytest.mark.parametrize("bearing", [150.0, -120.0, 75.0])
+def test_turn_around_term_is_a_larger_turn_gain_beyond_its_error(bearing):
+    # omega = (k_chi + k_tgo/t_go) e + k_turn (e - clip(e, +-e1)): for |e| > e1 the law with k_turn
+    # is the law without it and k_chi + k_turn (1 - e1/|e|); within +-e1 the term is zero. Here
+    # rho >= 1, so the commanded glide direction is the bearing and e is the bearing itself.
+    # Small gains (k_tgo = 0) keep the tilt and the moments off their limits, so the actions differ.
+    obs = _behind_obs(bearing)
+    e = abs(np.radians(bearing))
+    k_turn, e1, k_chi = 0.005, 1.0, 0.002  # control authority 0.05: small turn rates
+    with_term = GuidanceController(k_turn=k_turn, turn_error=e1, k_chi=k_chi, k_tgo=0.0)(obs)
+    assert np.abs(with_term).max() < 0.99
+    gain = k_chi + (k_turn * (1.0 - e1 / e) if e > e1 else 0.0)
+    np.testing.assert_allclose(with_term, GuidanceController(k_chi=gain, k_tgo=0.0)(obs), atol=1e-6)
+    if e <= e1:
+        np.testing.assert_array_equal(with_term, GuidanceController(k_chi=k_chi, k_tgo=0.0)(obs))
+    else:
+        assert not np.allclose(with_term, GuidanceController(k_chi=k_chi, k_tgo=0.0)(obs), atol=1e-3)
+
+
+def test_turn_around_term_is_mirror_symmetric():
+    # a target mirrored across the glide (y -> -y) mirrors the roll command and keeps the pitch one
+    ctrl = GuidanceController(k_turn=0.005, turn_error=1.0, k_tgo=0.0)
+    a, b = ctrl(_behind_obs(140.0)), ctrl(_behind_obs(-140.0))
+    assert 0.01 < abs(a[0]) < 0.99
+    np.testing.assert_allclose(a, b * [-1, 1], atol=1e-6)
+
+
+@pytest.mark.parametrize("gains, match", [({"k_turn": float("nan")}, "k_turn must be finite"),
+                                          ({"turn_error": -0.5}, "turn_error must be >= 0"),
+                                          ({"k_tgo": "5"}, "k_tgo must be a real number")])
+def test_bad_guidance_gains_are_named(gains, match):
+    with pytest.raises(ValueError, match=match):
+        GuidanceController(**gains)

@@ -67,13 +67,14 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
                                        "--plot", str(tmp_path / "e.png"), "--curve", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
-    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_wind_id", "heuristic_calibrated", "planner",
-                          "planner_wind_id", "policy"}
+    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_wind_id", "heuristic_turn_around",
+                          "heuristic_calibrated", "planner", "planner_wind_id", "policy"}
     assert saved == json.loads(json.dumps(out))
     # The planner flies the exact model: its plan is the flight, so it lands on the target.
     assert saved["planner"]["cep90"] < 1e-3 and saved["planner"]["failure_rate"] == 0.0
     assert saved["planner"]["compute_per_decision_ms"] > saved["heuristic"]["compute_per_decision_ms"]
-    for name in ("heuristic", "heuristic_wind_id", "heuristic_calibrated", "planner", "planner_wind_id", "policy"):
+    for name in ("heuristic", "heuristic_wind_id", "heuristic_turn_around", "heuristic_calibrated", "planner",
+                 "planner_wind_id", "policy"):
         for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
             assert key in saved[name]
         # Both steer: at most half the uncontrolled parachute's median miss, and no more failures.
@@ -191,7 +192,7 @@ def test_evaluate_agent_by_wind_omega():
     out = load("evaluate_agent").main(["--episodes", "8", "--seed", "5000", "--calibration-episodes", "0",
                                        "--no-policy", "--no-planner", "--env-config", '{"wind_omega_range": [0.05, 0.6]}',
                                        "--by-wind-omega", "0.05", "0.3", "0.6"])
-    assert set(out) == {"uncontrolled", "heuristic", "heuristic_wind_id"}
+    assert set(out) == {"uncontrolled", "heuristic", "heuristic_wind_id", "heuristic_turn_around"}
     # Identifying the wind pays where the wind changes over the descent (omega * 60 L >> 1).
     assert out["heuristic_wind_id"]["median_miss"] < out["heuristic"]["median_miss"]
     for name in out:
@@ -333,6 +334,42 @@ def test_leaderboard_groups_runs_on_their_own_target_draw_apart(tmp_path):
     assert {k: [p.name for p in v] for k, v in groups.items()} == {
         ("ParachuteGlide-v0", "ppo"): ["a", "c"], ("ParachuteGlide-v0", "ppo+targets"): ["b"]}
 
+
+
+def test_leaderboard_groups_runs_on_other_guidance_gains_apart(tmp_path):
+    for name, gains in (("a", None), ("b", {"k_turn": 0.2, "turn_error": 1.0})):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "model.zip").write_bytes(b"")
+        (tmp_path / name / "train_args.json").write_text(json.dumps({"env_id": "ParachuteGlideCalm-v0", "algo": "ppo"}))
+        spec = {"residual_scale": 1.0, "residual_mode": "aim", **({"guidance_gains": gains} if gains else {})}
+        (tmp_path / name / "residual.json").write_text(json.dumps(spec))
+    groups = load("leaderboard").seed_runs(tmp_path)
+    assert {k: [p.name for p in v] for k, v in groups.items()} == {
+        ("ParachuteGlideCalm-v0", "ppo"): ["a"], ("ParachuteGlideCalm-v0", "ppo+gains"): ["b"]}
+
+
+def test_guidance_gains_script_flies_the_law_evaluate_agent_flies(tmp_path):
+    """Its default-gains row on the task is evaluate_agent's "heuristic", its turn-around row
+    evaluate_agent's "heuristic_turn_around" (same episodes, same law)."""
+    out = load("guidance_gains").main(["--env-ids", "ParachuteGlideCalm-v0", "--episodes", "6", "--seed", "5000",
+                                       "--gains", "{}", '{"k_turn": 0.2, "turn_error": 1.0}',
+                                       "--json", str(tmp_path / "g.json")])
+    ref = load("evaluate_agent").main(["--env-id", "ParachuteGlideCalm-v0", "--episodes", "6", "--seed", "5000",
+                                       "--calibration-episodes", "0", "--no-planner", "--no-policy"])
+    task = out["ParachuteGlideCalm-v0"]["task"]
+    assert task[0]["median_miss"] == pytest.approx(ref["heuristic"]["median_miss"])
+    assert task[1]["cep90"] == pytest.approx(ref["heuristic_turn_around"]["cep90"])
+    assert set(out["ParachuteGlideCalm-v0"]) == {"task", "wide targets", "near the centre"}
+    assert json.loads((tmp_path / "g.json").read_text()) == json.loads(json.dumps(out))
+
+
+@pytest.mark.parametrize("args, message", [(["--gains", '{"k_trun": 1}'], "unknown guidance gain(s) ['k_trun']"),
+                                           (["--gains", '{"k_turn": -1}'], "k_turn must be >= 0"),
+                                           (["--env-ids", "Nope-v0"], "unknown env ids")])
+def test_guidance_gains_script_refuses_bad_input(capsys, args, message):
+    with pytest.raises(SystemExit):
+        load("guidance_gains").main(args)
+    assert message in capsys.readouterr().err
 
 # --- outputs appear whole or not at all -------------------------------------------------------------
 

@@ -317,3 +317,62 @@ def test_a_policy_trained_on_wider_targets_fits_the_tasks_narrower_ones(tmp_path
     assert config_mismatch(plain, "ParachuteGlide-v0", {"target_radius": 0.9, "target_reachable": True}) == [
         "target_radius", "target_reachable"]
     assert config_mismatch(plain, "ParachuteGlide-v0", {"target_reachable": True}) == []
+
+
+def test_residual_on_other_guidance_gains_flies_that_law_at_zero_action():
+    # A zero action flies the guidance it corrects, with the gains given: episode for episode the
+    # landings of GuidanceController(config, **gains) itself.
+    import gymnasium as gym
+
+    from agents.heuristic import GuidanceController
+    from agents.wrappers import ResidualGuidanceVector
+    from parachute_env.guidance import TURN_AROUND_GAINS
+
+    n, seed, cfg = 12, 321, {"target_radius": 0.9}  # wide targets: some behind the glide, where the laws differ
+    venv = ResidualGuidanceVector(gym.make_vec("ParachuteGlideCalm-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                                               config=cfg), 1.0, "aim", guidance_gains=TURN_AROUND_GAINS)
+    obs, _ = venv.reset(seed=seed)
+    miss, done = np.full(n, np.nan), np.zeros(n, bool)
+    while not done.all():
+        obs, _, term, trunc, info = venv.step(np.zeros((n, 2), np.float32))
+        new = (term | trunc) & ~done
+        miss[new] = info["miss_distance"][new]
+        done |= new
+    law = evaluate(GuidanceController({"wind": None}, **TURN_AROUND_GAINS), n, seed, cfg, env_id="ParachuteGlideCalm-v0")
+    np.testing.assert_allclose(miss, law.miss, rtol=0, atol=1e-9)
+    default = evaluate(GuidanceController({"wind": None}), n, seed, cfg, env_id="ParachuteGlideCalm-v0")
+    assert not np.allclose(miss, default.miss)
+    with pytest.raises(ValueError, match=r"unknown guidance gain\(s\) \['k_trun'\]"):
+        ResidualGuidanceVector(gym.make_vec("ParachuteGlideCalm-v0", num_envs=2, vectorization_mode="vector_entry_point"),
+                               1.0, "aim", guidance_gains={"k_trun": 0.2})
+
+
+@pytest.mark.slow
+def test_guidance_gains_round_trip(tmp_path):
+    import json
+
+    from agents.heuristic import GuidanceController
+    from agents.training import residual_action
+    from parachute_env.guidance import TURN_AROUND_GAINS
+
+    gains = dict(TURN_AROUND_GAINS)
+    hp = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    model, vecnorm = train("ppo", 256, n_envs=4, seed=3, env_id="ParachuteGlideCalm-v0", residual_scale=0.8,
+                           residual_mode="aim", reward="landing", hyperparams=hp, guidance_gains=gains)
+    save_policy(model, vecnorm, tmp_path / "p", residual_scale=0.8, residual_mode="aim", guidance_gains=gains)
+    spec = json.loads((tmp_path / "p" / "residual.json").read_text())
+    assert spec == {"residual_scale": 0.8, "residual_mode": "aim", "guidance_gains": gains}
+    obs = np.random.default_rng(2).uniform(-1, 1, (20, 14)).astype(np.float32)
+    obs[:, 9:11] *= 40.0  # targets all round, many behind the glide: where the two laws differ
+    obs[:, 11] = 50.0
+    raw, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
+    turn = residual_action(GuidanceController({"wind": None}, **gains), obs, raw, 0.8, "aim")
+    np.testing.assert_allclose(load_policy(tmp_path / "p", env_id="ParachuteGlideCalm-v0")(obs), turn, atol=1e-6)
+    assert not np.allclose(turn, residual_action(GuidanceController({"wind": None}), obs, raw, 0.8, "aim"), atol=1e-4)
+    # Fine-tuning it, or correcting it as a base, on the default law is refused, naming the gains.
+    with pytest.raises(ValueError, match="corrects the guidance with gains"):
+        train("ppo", 64, n_envs=4, seed=3, env_id="ParachuteGlideCalm-v0", residual_scale=0.8, residual_mode="aim",
+              reward="landing", hyperparams=hp, init_policy=tmp_path / "p")
+    with pytest.raises(ValueError, match="corrects the guidance with gains"):
+        train("ppo", 64, n_envs=4, seed=3, env_id="ParachuteGlideCalm-v0", residual_scale=0.8, residual_mode="aim",
+              reward="landing", hyperparams=hp, base_policy=tmp_path / "p")
