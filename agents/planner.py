@@ -86,9 +86,13 @@ def policy_prior(path):
     from the policy's observations to ``scale * action``, with attributes ``scale`` and
     ``wind_features``. A student trained with ``wind_features`` proposes offsets for the guidance on
     the identified wind, so its planner must use ``wind="identified", guidance_wind="identified"``."""
-    from .training import base_actor
+    from .training import base_actor, policy_guidance_gains
 
     actor, scale, wind_features = base_actor(path)
+    gains = policy_guidance_gains(path)
+    if gains:
+        raise ValueError(f"policy {path} proposes aim offsets for the guidance with gains {gains}; the planner's "
+                         "plans fly the default guidance, so it cannot seed them: give a policy trained on it")
 
     def prior(obs: np.ndarray) -> np.ndarray:
         return scale * actor(np.asarray(obs, dtype=np.float32))

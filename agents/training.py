@@ -24,7 +24,7 @@ from .wind_id import WindIdentifier
 from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, check_guidance_gains, residual_action
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
-           "base_actor", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
+           "base_actor", "policy_guidance_gains", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
            "TARGET_KEYS", "covers_targets"]
 
 ALGOS = ("ppo", "sac")
@@ -47,7 +47,8 @@ DEFAULT_POLICY = _POLICIES / "runs" / "v0Wide-ppo-s100000"
 #: neighbours of their task where the runs they started from do not.
 SHIPPED_POLICIES = {
     "ParachuteGlide-v0": DEFAULT_POLICY,
-    "ParachuteGlideCalm-v0": _POLICIES / "runs" / "Calm-ppo-s100000",
+    # A residual on the turn-around guidance (--guidance-gains, parachute_env.guidance.TURN_AROUND_GAINS).
+    "ParachuteGlideCalm-v0": _POLICIES / "runs" / "CalmTurn-ppo-s100000",
     # Trained with --wind-features (agents.wind_id: the policy identifies the episode's wind) on the
     # DAgger student of the identified-wind planner (--base-policy; the folder keeps it in base/).
     "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyBase-ppo-s100000",

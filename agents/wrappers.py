@@ -54,12 +54,21 @@ def check_guidance_gains(gains) -> dict:
         return {}
     if not isinstance(gains, dict):
         raise ValueError(f"guidance_gains must be a dict of GuidanceGains fields, got {type(gains).__name__}")
+    bad = [k for k in gains if not isinstance(k, str)]
+    if bad:
+        raise ValueError(f"guidance_gains keys must be GuidanceGains field names, got {bad}")
+    aim = sorted({"aim_x", "aim_y"} & set(gains))
+    if aim:
+        raise ValueError(f"guidance_gains: {aim} is the aim point, which the residual moves, not a gain of the law it "
+                         "corrects (agents.evaluation.calibrated_controller sets it for the baseline)")
     fields = {f.name for f in dataclasses.fields(GuidanceGains)} - {"aim_x", "aim_y"}
     unknown = sorted(set(gains) - fields)
     if unknown:
         raise ValueError(f"unknown guidance gain(s) {unknown}; known: {sorted(fields)}")
     GuidanceGains(**gains)  # finite, in range: the dataclass checks
-    return {k: float(gains[k]) for k in sorted(gains)}
+    default = GuidanceGains()
+    # A gain given at its default value is the default law: left out, so that the same law reads the same.
+    return {k: float(gains[k]) for k in sorted(gains) if float(gains[k]) != getattr(default, k)}
 
 
 def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float, mode: str,

@@ -136,13 +136,12 @@ def main(argv=None):
         ap.error("--wind-features needs --residual-scale > 0")
     if args.residual_cost and not args.residual_scale:
         ap.error("--residual-cost needs --residual-scale > 0")
-    if args.guidance_gains is not None:
-        if not args.residual_scale:
-            ap.error("--guidance-gains needs --residual-scale > 0")
-        try:
-            args.guidance_gains = check_guidance_gains(args.guidance_gains)
-        except ValueError as exc:
-            ap.error(f"--guidance-gains: {exc}")
+    try:
+        args.guidance_gains = check_guidance_gains(args.guidance_gains) or None  # None: the default law
+    except ValueError as exc:
+        ap.error(f"--guidance-gains: {exc}")
+    if args.guidance_gains and not args.residual_scale:
+        ap.error("--guidance-gains needs --residual-scale > 0")
     if args.base_policy is not None and args.residual_mode != "aim":
         ap.error("--base-policy needs --residual-mode aim and --residual-scale > 0")
     if args.reward == "env" and args.reward_effort_cost:

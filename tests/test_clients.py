@@ -83,6 +83,8 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
             want["wind_features"] = True
         if rec.get("base_policy") not in (None, "None"):
             want["base_policy"] = rec["base_policy"]
+        if rec.get("guidance_gains") not in (None, "None"):
+            want["guidance_gains"] = rec["guidance_gains"]
         assert kwargs == want
         assert rec["reward"] == "landing" and hp["env_kwargs"] == {"config": landing_config(float(rec["reward_effort_cost"]))}
         assert _py(hp["monitor_kwargs"])["info_keywords"][0] in INFO_KEYS
@@ -91,7 +93,9 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         env = getattr(importlib.import_module(module), name)(gym.make(env_id, **hp["env_kwargs"]), **kwargs)
         assert env.unwrapped.config["reward"] == "landing" and env.mode == "aim"
         # SAC: the same task and objective; run I's residual (0.3 L per unit, a residual cost) with
-        # each action held 4 control steps, over the PPO entry's mode, wind features and base.
+        # each action held 4 control steps, over the PPO entry's mode, wind features and base, on the
+        # default guidance (SAC's runs were).
+        want.pop("guidance_gains", None)
         assert {k: sac[env_id][k] for k in ("env_kwargs", "normalize")} == {k: hp[k] for k in ("env_kwargs", "normalize")}
         (s_wrapper, s_kwargs), (repeat, repeat_kwargs) = (next(iter(w.items())) for w in sac[env_id]["env_wrapper"])
         assert s_wrapper == wrapper and s_kwargs == {**want, "scale": 0.3, "residual_cost": 0.002}

@@ -132,7 +132,7 @@ def _behind_obs(bearing_deg: float, distance: float = 60.0, h: float = 40.0) -> 
     return obs
 
 
-@pytest.mark.parametrize("bearing", [150.0, -120.0, 75.0])
+@pytest.mark.parametrize("bearing", [150.0, -120.0, 75.0, 45.0, -30.0])
 def test_turn_around_term_is_a_larger_turn_gain_beyond_its_error(bearing):
     # omega = (k_chi + k_tgo/t_go) e + k_turn (e - clip(e, +-e1)): for |e| > e1 the law with k_turn
     # is the law without it and k_chi + k_turn (1 - e1/|e|); within +-e1 the term is zero. Here
@@ -157,6 +157,7 @@ def test_turn_around_term_is_mirror_symmetric():
     a, b = ctrl(_behind_obs(140.0)), ctrl(_behind_obs(-140.0))
     assert 0.01 < abs(a[0]) < 0.99
     np.testing.assert_allclose(a, b * [-1, 1], atol=1e-6)
+    assert abs(a[0]) > abs(GuidanceController(k_tgo=0.0)(_behind_obs(140.0))[0]) + 0.01  # the term acts
 
 
 @pytest.mark.parametrize("gains, match", [({"k_turn": float("nan")}, "k_turn must be finite"),

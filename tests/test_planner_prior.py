@@ -133,3 +133,19 @@ def test_a_parachute_that_was_not_active_at_its_start_still_gets_the_first_searc
         act = planner(obs, active=np.array([True, step > 0]))
         obs, *_ = envs.step(act)
     assert calls == [((0,), 6), ((1,), 6), ((0,), 2)]
+
+
+def test_a_prior_on_other_guidance_gains_is_refused(tmp_path):
+    # The planner's plans fly the default guidance: offsets learned on another law would be flown
+    # on the wrong one, silently. A copy of the student, marked as correcting the turn-around law:
+    import json
+    import shutil
+
+    folder = tmp_path / "student"
+    shutil.copytree(PLANNER_PRIORS["ParachuteGlideGusty-v0"], folder)
+    spec = json.loads((folder / "residual.json").read_text())
+    (folder / "residual.json").write_text(json.dumps({**spec, "guidance_gains": {"k_turn": 0.2}}))
+    with pytest.raises(ValueError, match=r"gains \{'k_turn': 0.2\}.*cannot seed them"):
+        lean_planner(folder)
+    with pytest.raises(ValueError, match="cannot seed them"):
+        policy_prior(folder)

@@ -158,6 +158,9 @@ def test_evaluate_agent_refuses_calibration_seeds(capsys):
     (["--residual-mode", "aim"], "needs --residual-scale > 0"),
     (["--reward-effort-cost", "0.1"], "give --reward landing"),
     (["--env-config", "[1, 2]"], "must be a JSON object"),
+    (["--guidance-gains", '{"k_turn": 0.2}'], "--guidance-gains needs --residual-scale > 0"),
+    (["--residual-scale", "1", "--guidance-gains", '{"k_trn": 0.2}'], "unknown guidance gain(s) ['k_trn']"),
+    (["--residual-scale", "1", "--guidance-gains", '{"tilt_max": -1}'], "tilt_max must be >= 0"),
 ])
 def test_train_agent_refuses_inconsistent_flags(capsys, args, message):
     with pytest.raises(SystemExit):
@@ -351,15 +354,17 @@ def test_leaderboard_groups_runs_on_other_guidance_gains_apart(tmp_path):
 def test_guidance_gains_script_flies_the_law_evaluate_agent_flies(tmp_path):
     """Its default-gains row on the task is evaluate_agent's "heuristic", its turn-around row
     evaluate_agent's "heuristic_turn_around" (same episodes, same law)."""
-    out = load("guidance_gains").main(["--env-ids", "ParachuteGlideCalm-v0", "--episodes", "6", "--seed", "5000",
+    out = load("guidance_gains").main(["--env-ids", "ParachuteGlideCalm-v0", "--episodes", "12", "--seed", "5000",
                                        "--gains", "{}", '{"k_turn": 0.2, "turn_error": 1.0}',
                                        "--json", str(tmp_path / "g.json")])
-    ref = load("evaluate_agent").main(["--env-id", "ParachuteGlideCalm-v0", "--episodes", "6", "--seed", "5000",
+    ref = load("evaluate_agent").main(["--env-id", "ParachuteGlideCalm-v0", "--episodes", "12", "--seed", "5000",
                                        "--calibration-episodes", "0", "--no-planner", "--no-policy"])
     task = out["ParachuteGlideCalm-v0"]["task"]
     assert task[0]["median_miss"] == pytest.approx(ref["heuristic"]["median_miss"])
     assert task[1]["cep90"] == pytest.approx(ref["heuristic_turn_around"]["cep90"])
     assert set(out["ParachuteGlideCalm-v0"]) == {"task", "wide targets", "near the centre"}
+    wide = out["ParachuteGlideCalm-v0"]["wide targets"]  # some behind the glide: the two laws land apart
+    assert (wide[0]["median_miss"], wide[0]["cep90"]) != (wide[1]["median_miss"], wide[1]["cep90"])
     assert json.loads((tmp_path / "g.json").read_text()) == json.loads(json.dumps(out))
 
 

@@ -342,9 +342,13 @@ def test_residual_on_other_guidance_gains_flies_that_law_at_zero_action():
     np.testing.assert_allclose(miss, law.miss, rtol=0, atol=1e-9)
     default = evaluate(GuidanceController({"wind": None}), n, seed, cfg, env_id="ParachuteGlideCalm-v0")
     assert not np.allclose(miss, default.miss)
-    with pytest.raises(ValueError, match=r"unknown guidance gain\(s\) \['k_trun'\]"):
-        ResidualGuidanceVector(gym.make_vec("ParachuteGlideCalm-v0", num_envs=2, vectorization_mode="vector_entry_point"),
-                               1.0, "aim", guidance_gains={"k_trun": 0.2})
+    for bad, match in (({"k_trun": 0.2}, r"unknown guidance gain\(s\) \['k_trun'\]"),
+                       ({"aim_x": 1.0}, r"\['aim_x'\] is the aim point"), ({1: 0.2}, "keys must be GuidanceGains field names"),
+                       ([0.2, 1.0], "must be a dict"), ({"k_turn": True}, "k_turn must be a real number"),
+                       ({"k_turn": float("inf")}, "k_turn must be finite")):
+        with pytest.raises(ValueError, match=match):
+            ResidualGuidanceVector(gym.make_vec("ParachuteGlideCalm-v0", num_envs=2, vectorization_mode="vector_entry_point"),
+                                   1.0, "aim", guidance_gains=bad)
 
 
 @pytest.mark.slow
@@ -361,7 +365,8 @@ def test_guidance_gains_round_trip(tmp_path):
                            residual_mode="aim", reward="landing", hyperparams=hp, guidance_gains=gains)
     save_policy(model, vecnorm, tmp_path / "p", residual_scale=0.8, residual_mode="aim", guidance_gains=gains)
     spec = json.loads((tmp_path / "p" / "residual.json").read_text())
-    assert spec == {"residual_scale": 0.8, "residual_mode": "aim", "guidance_gains": gains}
+    # turn_error 1.0 is its default: the record keeps what differs from the default law
+    assert spec == {"residual_scale": 0.8, "residual_mode": "aim", "guidance_gains": {"k_turn": 0.2}}
     obs = np.random.default_rng(2).uniform(-1, 1, (20, 14)).astype(np.float32)
     obs[:, 9:11] *= 40.0  # targets all round, many behind the glide: where the two laws differ
     obs[:, 11] = 50.0

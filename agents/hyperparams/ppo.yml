@@ -31,7 +31,15 @@ ParachuteGlide-v0: &recipe
   learning_rate: !!float 3e-4
   policy_kwargs: "dict(log_std_init=-1.5)"
 
-ParachuteGlideCalm-v0: *recipe
+# The shipped calm policy corrects the guidance with the turn-around gains (train_agent.py
+# --guidance-gains; parachute_env.guidance.TURN_AROUND_GAINS).
+ParachuteGlideCalm-v0:
+  <<: *recipe
+  env_wrapper:
+    - agents.wrappers.ResidualGuidance:
+        scale: 1.0
+        mode: aim
+        guidance_gains: {k_turn: 0.2, turn_error: 1.0}
 
 # The shipped Gusty policy identifies each episode's wind (train_agent.py --wind-features) and corrects
 # the DAgger student (--base-policy; the path is the repository's, so run from its root) for 1 million
