@@ -69,6 +69,10 @@ class GuidanceGains:
         placed with) leaves the law as it was; :data:`TURN_AROUND_GAINS` is the tuned setting.
     turn_error : float
         Glide-direction error (rad) beyond which ``k_turn`` acts.
+    turn_rate_gate : float
+        If > 0, ``k_turn`` acts only while the body rates are below it, ``|(p, q)| < turn_rate_gate``
+        (rad/time): while the canopy swings hard the glide direction read from the air velocity
+        swings with it, and the term would turn on that noise. 0 (the default): no gate.
     turn_rate_max : float
         Largest commanded turn rate of the glide direction (rad/time).
     tilt_max : float
@@ -99,6 +103,7 @@ class GuidanceGains:
     k_tgo: float = 5.0
     k_turn: float = 0.0
     turn_error: float = 1.0
+    turn_rate_gate: float = 0.0
     turn_rate_max: float = 0.4
     tilt_max: float = 0.5
     k_speed: float = 0.0
@@ -114,7 +119,7 @@ class GuidanceGains:
                 raise ValueError(f"guidance gain {field.name} must be a real number, got {value!r}")
             if not np.isfinite(value):
                 raise ValueError(f"guidance gain {field.name} must be finite, got {value}")
-        for name in ("k_turn", "turn_error", "turn_rate_max", "tilt_max", "reach_margin"):
+        for name in ("k_turn", "turn_error", "turn_rate_gate", "turn_rate_max", "tilt_max", "reach_margin"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"guidance gain {name} must be >= 0, got {getattr(self, name)}")
 
@@ -238,7 +243,10 @@ class GuidanceController:
         err = _wrap(chi_c - chi)
         omega = (G.k_chi + G.k_tgo / np.maximum(t_go, 1.0)) * err
         if G.k_turn:
-            omega = omega + G.k_turn * (err - np.clip(err, -G.turn_error, G.turn_error))
+            turn = G.k_turn * (err - np.clip(err, -G.turn_error, G.turn_error))
+            if G.turn_rate_gate > 0.0:
+                turn = np.where(np.hypot(p, q) < G.turn_rate_gate, turn, 0.0)
+            omega = omega + turn
         omega = np.clip(omega, -G.turn_rate_max, G.turn_rate_max)
         a_lat = self.v_trim * omega
         a_lon = G.k_speed * (self.v_trim - vh)

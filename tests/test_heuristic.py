@@ -166,3 +166,17 @@ def test_turn_around_term_is_mirror_symmetric():
 def test_bad_guidance_gains_are_named(gains, match):
     with pytest.raises(ValueError, match=match):
         GuidanceController(**gains)
+
+
+def test_turn_rate_gate_switches_the_term_off_while_the_canopy_swings():
+    gains = dict(k_turn=0.005, turn_error=1.0, k_tgo=0.0)
+    calm, swinging = _behind_obs(150.0), _behind_obs(150.0)
+    swinging[7], swinging[8] = 0.06, -0.08  # |(p, q)| = 0.1
+    gated = GuidanceController(**gains, turn_rate_gate=0.15)
+    np.testing.assert_array_equal(gated(calm), GuidanceController(**gains)(calm))
+    np.testing.assert_array_equal(GuidanceController(**gains, turn_rate_gate=0.05)(swinging),
+                                  GuidanceController(**{**gains, "k_turn": 0.0})(swinging))
+    assert not np.allclose(gated(calm), GuidanceController(**{**gains, "k_turn": 0.0})(calm), atol=1e-3)
+    # ungated, the term acts on the swinging canopy too (so the second check could fail)
+    assert not np.allclose(GuidanceController(**gains)(swinging), GuidanceController(**{**gains, "k_turn": 0.0})(swinging),
+                           atol=1e-3)
