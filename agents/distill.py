@@ -109,9 +109,10 @@ class DistillConfig:
             _, _, wind_features = base_actor(self.base_policy)  # ValueError naming what does not fit
             from .training import policy_guidance_gains
 
-            if policy_guidance_gains(self.base_policy):
-                raise ValueError(f"base_policy {self.base_policy} corrects the guidance with gains "
-                                 f"{policy_guidance_gains(self.base_policy)}; the planner teaching here flies the default one")
+            gains = policy_guidance_gains(self.base_policy)
+            if gains:
+                raise ValueError(f"base_policy {self.base_policy} corrects the guidance with gains {gains}; the planner "
+                                 "teaching here flies the default one")
             if not wind_features:
                 raise ValueError(f"base_policy {self.base_policy} must read the identified wind (wind_features)")
         if self.teacher_prior and self.base_policy is None:

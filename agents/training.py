@@ -335,9 +335,9 @@ def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_feat
     ours = (float(residual_scale), residual_mode if residual_scale else "action", bool(wind_features))
     if theirs != ours:
         raise ValueError(f"init_policy {path} has residual (scale, mode, wind_features) {theirs}, this run {ours}")
-    if policy_guidance_gains(path) != (guidance_gains or {}):
-        raise ValueError(f"init_policy {path} corrects the guidance with gains {policy_guidance_gains(path)}, "
-                         f"this run {guidance_gains or {}}")
+    their_gains = policy_guidance_gains(path)
+    if their_gains != (guidance_gains or {}):
+        raise ValueError(f"init_policy {path} corrects the guidance with gains {their_gains}, this run {guidance_gains or {}}")
     start = _load_model_safely(path / MODEL_FILE, record)
     if start.observation_space != model.observation_space or start.action_space != model.action_space:
         raise ValueError(f"init_policy {path} has spaces {start.observation_space}, {start.action_space}; "

@@ -140,9 +140,10 @@ class _Residual:
             if base_wind != self.wind_features:
                 raise ValueError(f"base_policy {base_policy} was trained with wind_features={base_wind}: "
                                  f"give the same wind_features, got {self.wind_features}")
-            if policy_guidance_gains(base_policy) != self.guidance_gains:
-                raise ValueError(f"base_policy {base_policy} corrects the guidance with gains "
-                                 f"{policy_guidance_gains(base_policy)}: give the same guidance_gains, got {self.guidance_gains}")
+            theirs = policy_guidance_gains(base_policy)
+            if theirs != self.guidance_gains:
+                raise ValueError(f"base_policy {base_policy} corrects the guidance with gains {theirs}: give the same "
+                                 f"guidance_gains, got {self.guidance_gains}")
         if base is not None:
             if mode != "aim":
                 raise ValueError(f"a base policy corrects the aim point: mode must be 'aim', got {mode!r}")

@@ -23,7 +23,9 @@ import gymnasium as gym
 import parachute_env
 from agents.evaluation import NEIGHBOURS, evaluate
 from agents.heuristic import GuidanceController
+from agents.training import check_env_id
 from agents.wrappers import check_guidance_gains
+from parachute_env.validate import whole_number
 
 
 def main(argv=None) -> dict:
@@ -34,15 +36,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--gains", nargs="+", type=json.loads, default=[{}], metavar="JSON")
     ap.add_argument("--json", type=pathlib.Path)
     args = ap.parse_args(argv)
-    unknown = [e for e in args.env_ids if e not in parachute_env.ENV_IDS]
-    if unknown:
-        ap.error(f"unknown env ids {unknown}; registered: {list(parachute_env.ENV_IDS)}")
-    if args.episodes < 1:
-        ap.error(f"--episodes must be >= 1, got {args.episodes}")
     try:
+        for env_id in args.env_ids:
+            check_env_id(env_id)
+        whole_number("--episodes", args.episodes, 1)
         gains = [check_guidance_gains(g) for g in args.gains]
     except ValueError as exc:
-        ap.error(f"--gains: {exc}")
+        ap.error(str(exc))
     if args.json is not None and not args.json.parent.is_dir():
         ap.error(f"cannot write {args.json}: no folder {args.json.parent}")
     print("gains: " + "  ".join(f"[{k}] {json.dumps(g)}" for k, g in enumerate(gains)))

@@ -370,7 +370,8 @@ def test_guidance_gains_script_flies_the_law_evaluate_agent_flies(tmp_path):
 
 @pytest.mark.parametrize("args, message", [(["--gains", '{"k_trun": 1}'], "unknown guidance gain(s) ['k_trun']"),
                                            (["--gains", '{"k_turn": -1}'], "k_turn must be >= 0"),
-                                           (["--env-ids", "Nope-v0"], "unknown env ids")])
+                                           (["--env-ids", "Nope-v0"], "unknown env id 'Nope-v0'"),
+                                           (["--episodes", "0"], "--episodes must be")])
 def test_guidance_gains_script_refuses_bad_input(capsys, args, message):
     with pytest.raises(SystemExit):
         load("guidance_gains").main(args)
