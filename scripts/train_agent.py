@@ -70,6 +70,13 @@ def main(argv=None):
     ap.add_argument("--log-std-init", type=float,
                     help="initial log standard deviation of the Gaussian policy (SB3 default 0 for PPO, -3 for SAC): "
                          "exploration in units of the action, so of --residual-scale L for an aim residual")
+    ap.add_argument("--use-sde", action="store_true",
+                    help="generalised state-dependent exploration (SB3's use_sde; Raffin et al. 2021): the noise is a "
+                         "linear function of the policy's last hidden layer whose weights are drawn anew only every "
+                         "--sde-sample-freq steps, so it explores a correction held over many steps, not one drawn "
+                         "afresh each step; --log-std-init then sets the log spread of those weights")
+    ap.add_argument("--sde-sample-freq", type=int, default=-1,
+                    help="(with --use-sde) steps between draws of the exploration weights; -1: once per rollout")
     ap.add_argument("--residual-scale", type=float, default=0.0,
                     help="> 0: learn a correction of the guidance baseline (see --residual-mode); 0: learn the moments alone")
     ap.add_argument("--wind-features", action="store_true",
@@ -124,6 +131,10 @@ def main(argv=None):
             whole_number("--n-step-returns", args.n_step_returns, 1)
         if args.target_entropy is not None:
             finite_real("--target-entropy", args.target_entropy)
+        if args.sde_sample_freq != -1:
+            if not args.use_sde:
+                raise ValueError("--sde-sample-freq needs --use-sde")
+            whole_number("--sde-sample-freq", args.sde_sample_freq, 1)
         if args.algo != "sac" and (args.n_step_returns is not None or args.target_entropy is not None):
             raise ValueError("--n-step-returns and --target-entropy are SAC settings: give --algo sac")
     except ValueError as exc:
@@ -159,6 +170,8 @@ def main(argv=None):
         hp["n_steps"] = int(args.n_step_returns)
     if args.net_arch:
         hp.setdefault("policy_kwargs", {})["net_arch"] = list(args.net_arch)
+    if args.use_sde:
+        hp["use_sde"], hp["sde_sample_freq"] = True, int(args.sde_sample_freq)
     if args.log_std_init is not None:
         hp.setdefault("policy_kwargs", {})["log_std_init"] = float(args.log_std_init)
     start = time.perf_counter()

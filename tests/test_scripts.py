@@ -161,6 +161,8 @@ def test_evaluate_agent_refuses_calibration_seeds(capsys):
     (["--guidance-gains", '{"k_turn": 0.2}'], "--guidance-gains needs --residual-scale > 0"),
     (["--residual-scale", "1", "--guidance-gains", '{"k_trn": 0.2}'], "unknown guidance gain(s) ['k_trn']"),
     (["--residual-scale", "1", "--guidance-gains", '{"tilt_max": -1}'], "tilt_max must be >= 0"),
+    (["--sde-sample-freq", "4"], "--sde-sample-freq needs --use-sde"),
+    (["--use-sde", "--sde-sample-freq", "0"], "--sde-sample-freq"),
 ])
 def test_train_agent_refuses_inconsistent_flags(capsys, args, message):
     with pytest.raises(SystemExit):
@@ -189,6 +191,22 @@ def test_train_agent_records_its_command(tmp_path):
     from agents.training import load_policy
 
     assert load_policy(tmp_path)(np.zeros((3, 14), np.float32)).shape == (3, 2)
+
+
+@pytest.mark.slow
+def test_train_agent_with_state_dependent_exploration(tmp_path):
+    # gSDE: the model keeps use_sde, loads in the safe format, and its deterministic action is the
+    # mean (exploration noise off), so two loads act alike.
+    args = ["--steps", "256", "--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
+            "--eval-freq", "0", "--no-progress", "--out", str(tmp_path), "--residual-scale", "0.5",
+            "--residual-mode", "aim", "--reward", "landing", "--use-sde", "--sde-sample-freq", "16",
+            "--log-std-init", "-3"]
+    model = load("train_agent").main(args)
+    assert model.use_sde and model.sde_sample_freq == 16 and model.policy.log_std.shape == (64, 2)
+    from agents.training import load_policy
+
+    obs = np.random.default_rng(0).normal(size=(5, 14)).astype(np.float32)
+    np.testing.assert_array_equal(load_policy(tmp_path)(obs), load_policy(tmp_path)(obs))
 
 
 def test_evaluate_agent_by_wind_omega():

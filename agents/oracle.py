@@ -1,0 +1,212 @@
+"""How much of a task's landing miss a constant aim correction removes, and whether it can be learnt.
+
+The aim-point residual of the shipped policies moves the guidance law's aim point. In the randomised
+winds of ``ParachuteGlideGusty-v0`` the planner (:mod:`agents.planner`), which re-plans that aim
+every few steps, lands every held-out episode; the learned policies stall near 0.35 L. This module
+measures the two halves of that gap.
+
+1. :func:`constant_aim_oracle`: the aim correction that is *constant over the episode* and lands
+   exactly, found per episode by the fixed-point iteration ``a_{k+1} = a_k - (landing_k - target)``
+   on the same seeded episode (each episode is deterministic once drawn). It knows the episode's
+   outcome, so it is a yardstick like the planner, not a controller; it shows whether one number per
+   episode, rather than a steering strategy, is what the law lacks. The best iterate of each episode
+   is kept; an episode whose iteration does not settle keeps its best miss, counted as it is.
+2. :func:`aim_samples` and :func:`fit_aim_regressor`: the oracle's correction as a label at every
+   state of its own trajectory (constant along it, so the labels are consistent), and a network
+   fitted to it from what a policy observes (:class:`agents.wind_id.WindIdentifier`'s observation,
+   optionally with :func:`wind_moments`); :class:`RegressedAim` flies the fit. The fit's error on
+   held-out episodes is how learnable the correction is from the observations, free of the noise
+   of exploration and of a re-planning teacher.
+
+``scripts/aim_oracle.py`` runs both; the README's "Steering" section quotes it.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+import parachute_env  # noqa: F401  (registers the ids)
+from parachute_env.validate import finite_real, whole_number
+
+from .evaluation import evaluate
+from .heuristic import GuidanceController, WindIdentifiedGuidance
+from .wind_id import WindIdentifier
+
+__all__ = ["LAWS", "AimedLaw", "constant_aim_oracle", "wind_moments", "aim_samples", "fit_aim_regressor",
+           "RegressedAim"]
+
+#: The laws the aim corrects: the guidance on the wind felt now, or on the identified wind (the law
+#: under a ``wind_features`` residual, the Gusty recipe).
+LAWS = ("default", "wind_id")
+DX, DY, H, WIND, SHEAR = 9, 10, 11, 12, 13  # observation indices (parachute_env.envs.task.OBS_NAMES)
+
+
+def _law(name: str, config: dict):
+    if name not in LAWS:
+        raise ValueError(f"law must be one of {LAWS}, got {name!r}")
+    return GuidanceController(config) if name == "default" else WindIdentifiedGuidance(config)
+
+
+class AimedLaw:
+    """The guidance law ``law`` (one of :data:`LAWS`) flown toward each parachute's target moved by
+    ``aim`` (shape (N, 2), L along x1, y1); with ``record``, every call's observation, identified
+    wind features and :func:`wind_moments` are kept in :attr:`records`."""
+
+    def __init__(self, config: dict, aim: np.ndarray, law: str = "wind_id", record: bool = False, moments: int = 0):
+        self.law = _law(law, config)
+        self.aim = np.asarray(aim, dtype=np.float64)
+        self.identifier = WindIdentifier(config) if record else None
+        self.moments = int(moments)
+        self.records: list[np.ndarray] = []
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        o = np.array(obs, dtype=np.float64)
+        if self.identifier is not None:
+            f = self.identifier.update(o)
+            self.records.append(_features(o, f, self.identifier, self.moments).astype(np.float32))
+        o[:, DX] -= self.aim[:, 0]
+        o[:, DY] -= self.aim[:, 1]
+        return self.law(o)
+
+
+def constant_aim_oracle(env_id: str, episodes: int, seed: int, *, iterations: int = 8, law: str = "wind_id",
+                        config: dict | None = None) -> dict:
+    """Per-episode constant aim corrections by fixed-point iteration (see the module).
+
+    Returns a dict: ``aim`` (episodes, 2), the best iterate of each episode; ``miss`` (episodes,),
+    its miss (inf where no iterate landed); ``history``, per iteration the ``median_miss``, ``cep90``
+    and ``failure_rate`` of that iterate (iteration 0 is the law itself) and of the best so far.
+    """
+    whole_number("episodes", episodes, 1)
+    whole_number("iterations", iterations, 1)
+    full = gym.make(env_id, config=config).unwrapped.config
+    _law(law, full)
+    n = int(episodes)
+    aim, best = np.zeros((n, 2)), np.zeros((n, 2))
+    best_miss = np.full(n, np.inf)
+    history = []
+    for _ in range(int(iterations)):
+        ev = evaluate(AimedLaw(full, aim, law), n, seed, config, env_id=env_id)
+        miss = np.where(ev.landed, ev.miss, np.inf)
+        better = miss < best_miss
+        best[better], best_miss[better] = aim[better], miss[better]
+        history.append({"iterate": _stats(miss), "best": _stats(best_miss)})
+        aim = aim - np.where(ev.landed[:, None], ev.offset, 0.0)
+    return {"aim": best, "miss": best_miss, "history": history}
+
+
+def _stats(miss: np.ndarray) -> dict:
+    ok = np.isfinite(miss)
+    m = miss[ok]
+    return {"median_miss": float(np.median(m)) if m.size else float("inf"),
+            "cep90": float(np.quantile(m, 0.9)) if m.size else float("inf"),
+            "failure_rate": float(np.mean(~ok))}
+
+
+def wind_moments(obs: np.ndarray, omega: np.ndarray, mean: float, k: int) -> np.ndarray:
+    """The first ``k`` Legendre moments over the remaining height h of the identified wind's
+    deviation from its mean, ``integral_0^h s(y) P_j(2 y / h - 1) dy`` for j < k (L V0*), with
+    s(y) = s cos(omega y) + (c / omega) sin(omega y) the law m + A sin(omega z1 + phase) a height y
+    further down (s, c: the deviation and shear observed now). Moment 0 is h times the mean
+    deviation ahead (:func:`agents.wind_id.wind_ahead`); the others say *where* on the way down the
+    wind deviates, which no single observation shows. By 48-point Gauss-Legendre quadrature."""
+    from numpy.polynomial import legendre
+
+    if k <= 0:
+        return np.zeros((len(obs), 0))
+    x, w = legendre.leggauss(48)
+    u, w = (x + 1.0) / 2.0, w / 2.0
+    h = np.maximum(obs[:, H], 0.0)[:, None]
+    s, c = obs[:, WIND:WIND + 1] - mean, obs[:, SHEAR:SHEAR + 1]
+    om = np.maximum(np.asarray(omega, dtype=np.float64), 1e-6)[:, None]
+    d = u[None] * h
+    sy = s * np.cos(om * d) + (c / om) * np.sin(om * d)
+    basis = legendre.legvander(x, k - 1)  # (48, k): P_j at the nodes
+    return h * (sy * w[None]) @ basis
+
+
+def _features(obs, f, identifier, moments):
+    # f: the identifier's features, omega in column 1 (agents.wind_id.FEATURE_NAMES)
+    return np.concatenate([obs, f, wind_moments(obs, f[:, 1], identifier.mean, moments)], axis=1)
+
+
+def aim_samples(env_id: str, episodes: int, seed: int, *, iterations: int = 8, law: str = "wind_id",
+                per_episode: int = 8, tolerance: float = 0.05, moments: int = 0, rng: np.random.Generator,
+                config: dict | None = None) -> dict:
+    """Labelled states: :func:`constant_aim_oracle` on ``episodes`` episodes from ``seed``, then
+    ``per_episode`` states drawn by ``rng`` from the airborne steps of each episode whose oracle
+    landed within ``tolerance`` L, each with the policy's observation (the env's, the identified wind
+    features, ``moments`` wind moments) and the oracle's aim as label. Returns ``x``, ``y``,
+    ``episode`` (the seed of each sample's episode) and ``settled`` (the fraction of episodes kept)."""
+    whole_number("per_episode", per_episode, 1)
+    finite_real("tolerance", tolerance)
+    oracle = constant_aim_oracle(env_id, episodes, seed, iterations=iterations, law=law, config=config)
+    full = gym.make(env_id, config=config).unwrapped.config
+    ctl = AimedLaw(full, oracle["aim"], law, record=True, moments=moments)
+    evaluate(ctl, int(episodes), seed, config, env_id=env_id)
+    rec = np.stack(ctl.records, axis=1)  # (episodes, steps, features)
+    xs, ys, es = [], [], []
+    for i in np.flatnonzero(oracle["miss"] <= tolerance):
+        steps = np.flatnonzero(rec[i, :, H] > 0.0)
+        pick = rng.choice(steps, min(int(per_episode), steps.size), replace=False)
+        xs.append(rec[i, pick])
+        ys.append(np.repeat(oracle["aim"][i][None], pick.size, axis=0))
+        es.append(np.full(pick.size, seed + i))
+    width = rec.shape[2]
+    return {"x": np.concatenate(xs) if xs else np.zeros((0, width), np.float32),
+            "y": np.concatenate(ys).astype(np.float32) if ys else np.zeros((0, 2), np.float32),
+            "episode": np.concatenate(es) if es else np.zeros(0, np.int64),
+            "settled": float(np.mean(oracle["miss"] <= tolerance))}
+
+
+def fit_aim_regressor(x: np.ndarray, y: np.ndarray, *, steps: int = 4000, width: int = 256, batch_size: int = 4096,
+                      learning_rate: float = 1e-3, huber_delta: float = 0.25, seed: int = 0):
+    """A 3-hidden-layer SiLU network from ``x`` (standardised) to ``y`` (L), fitted by Adam with a cosine
+    learning-rate decay on a Huber loss; returns a callable from a batch of rows like ``x`` to (n, 2)."""
+    import torch
+
+    whole_number("steps", steps, 1)
+    if len(x) == 0:
+        raise ValueError("no samples to fit (no episode's oracle settled)")
+    torch.manual_seed(seed)
+    xt, yt = torch.tensor(np.asarray(x, np.float32)), torch.tensor(np.asarray(y, np.float32))
+    mu, sd = xt.mean(0), xt.std(0) + 1e-6
+    d = xt.shape[1]
+    net = torch.nn.Sequential(torch.nn.Linear(d, width), torch.nn.SiLU(), torch.nn.Linear(width, width), torch.nn.SiLU(),
+                              torch.nn.Linear(width, width), torch.nn.SiLU(), torch.nn.Linear(width, 2))
+    opt = torch.optim.Adam(net.parameters(), learning_rate)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, int(steps))
+    gen = torch.Generator().manual_seed(seed)
+    for _ in range(int(steps)):
+        i = torch.randint(0, len(xt), (min(batch_size, len(xt)),), generator=gen)
+        loss = torch.nn.functional.huber_loss(net((xt[i] - mu) / sd), yt[i], delta=huber_delta)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+    net.eval()
+
+    def predict(rows: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return net((torch.tensor(np.asarray(rows, np.float32)) - mu) / sd).numpy().astype(np.float64)
+
+    return predict
+
+
+class RegressedAim:
+    """The law flown toward the target moved by ``predict(observation features)`` at every step: a
+    reactive controller from what a policy observes (the fitted :func:`fit_aim_regressor`)."""
+
+    def __init__(self, config: dict, predict, law: str = "wind_id", moments: int = 0):
+        self.law = _law(law, config)
+        self.identifier = WindIdentifier(config)
+        self.predict, self.moments = predict, int(moments)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        o = np.array(obs, dtype=np.float64)
+        f = self.identifier.update(o)
+        a = self.predict(_features(o, f, self.identifier, self.moments))
+        o[:, DX] -= a[:, 0]
+        o[:, DY] -= a[:, 1]
+        return self.law(o)

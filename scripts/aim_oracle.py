@@ -1,0 +1,125 @@
+"""The constant-aim oracle of a task, and how well a network learns its correction from the observations.
+
+    python scripts/aim_oracle.py --env-id ParachuteGlideGusty-v0 --episodes 200 --seed 50000
+    python scripts/aim_oracle.py --env-id ParachuteGlideGusty-v0 --episodes 200 --seed 50000 \\
+        --fit-episodes 60000 --fit-seed 340000 --moments 6
+
+First (:func:`agents.oracle.constant_aim_oracle`): on ``--episodes`` episodes from ``--seed``, the
+aim correction, constant over each episode, that the fixed-point iteration finds for the guidance
+law (``--law wind_id``, the law of the Gusty recipe, or ``default``); printed per iteration, the
+iterate's and the best-so-far's median miss / CEP90 (iteration 0: the law itself). It knows each
+episode's outcome: a yardstick, not a controller.
+
+Then, with ``--fit-episodes M``: the oracle on M episodes from ``--fit-seed`` (in chunks of
+``--chunk``) labels ``--per-episode`` states of each settled episode (miss <= 0.05 L) with its aim;
+a network (:func:`agents.oracle.fit_aim_regressor`) is fitted on all chunks but the last, whose
+samples measure its error on unseen episodes (median and 90th percentile of |predicted - oracle aim|,
+L); finally the fit flies the evaluation episodes as a controller (:class:`agents.oracle.RegressedAim`).
+``--moments K`` adds K Legendre moments of the identified wind over the remaining height to what the
+network sees. Seeds: the fit's episodes (``--fit-seed``, 340000 and up in the README) are apart from
+every other range of the README's Seeds paragraph.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import numpy as np
+
+from agents.oracle import LAWS, RegressedAim, aim_samples, constant_aim_oracle, fit_aim_regressor
+from agents.evaluation import evaluate
+from agents.training import check_env_id
+from parachute_env.validate import whole_number
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env-id", default="ParachuteGlideGusty-v0")
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=50000)
+    ap.add_argument("--iterations", type=int, default=8, help="fixed-point iterations per episode")
+    ap.add_argument("--law", choices=LAWS, default="wind_id")
+    ap.add_argument("--fit-episodes", type=int, default=0, help="episodes labelled for the fit (0: no fit)")
+    ap.add_argument("--fit-seed", type=int, default=340000)
+    ap.add_argument("--chunk", type=int, default=4000, help="episodes per labelling batch; the last is held out")
+    ap.add_argument("--per-episode", type=int, default=8, help="labelled states per settled episode")
+    ap.add_argument("--moments", type=int, default=0, help="wind moments added to the network's input")
+    ap.add_argument("--fit-steps", type=int, default=4000)
+    ap.add_argument("--width", type=int, default=256)
+    ap.add_argument("--json", type=pathlib.Path)
+    args = ap.parse_args(argv)
+    try:
+        check_env_id(args.env_id)
+        whole_number("--episodes", args.episodes, 1)
+        whole_number("--iterations", args.iterations, 1)
+        whole_number("--fit-episodes", args.fit_episodes, 0)
+        whole_number("--chunk", args.chunk, 1)
+        whole_number("--per-episode", args.per_episode, 1)
+        whole_number("--moments", args.moments, 0)
+        whole_number("--fit-steps", args.fit_steps, 1)
+        whole_number("--width", args.width, 1)
+        if args.fit_episodes and args.fit_episodes < 2 * args.chunk:
+            raise ValueError(f"--fit-episodes must be at least two chunks ({2 * args.chunk}: one to fit, one held out), "
+                             f"got {args.fit_episodes}")
+        if args.fit_episodes and abs(args.fit_seed - args.seed) < max(args.fit_episodes, args.episodes):
+            raise ValueError(f"--fit-seed {args.fit_seed} overlaps the evaluation episodes from --seed {args.seed}")
+    except ValueError as exc:
+        ap.error(str(exc))
+    if args.json is not None and not args.json.parent.is_dir():
+        ap.error(f"cannot write {args.json}: no folder {args.json.parent}")
+
+    t0 = time.perf_counter()
+    oracle = constant_aim_oracle(args.env_id, args.episodes, args.seed, iterations=args.iterations, law=args.law)
+    print(f"{args.env_id}, law {args.law}, {args.episodes} episodes from seed {args.seed}: median / CEP90 (L)")
+    for k, row in enumerate(oracle["history"]):
+        it, best = row["iterate"], row["best"]
+        print(f"  iteration {k}: {it['median_miss']:.3f} / {it['cep90']:.3f}   best so far {best['median_miss']:.3f} / "
+              f"{best['cep90']:.3f}   failed {best['failure_rate']:.1%}")
+    out: dict = {"env_id": args.env_id, "law": args.law, "episodes": args.episodes, "seed": args.seed,
+                 "oracle": oracle["history"], "oracle_aim_median": float(np.median(np.hypot(*oracle["aim"].T)))}
+    print(f"  |aim| median {out['oracle_aim_median']:.3f} L ({time.perf_counter() - t0:.0f} s)", flush=True)
+
+    if args.fit_episodes:
+        rng = np.random.default_rng(args.fit_seed)
+        chunks, settled = [], []
+        for start in range(0, args.fit_episodes, args.chunk):
+            n = min(args.chunk, args.fit_episodes - start)
+            s = aim_samples(args.env_id, n, args.fit_seed + start, iterations=args.iterations, law=args.law,
+                            per_episode=args.per_episode, moments=args.moments, rng=rng)
+            chunks.append(s)
+            settled.append(s["settled"])
+            print(f"  labelled episodes {args.fit_seed + start}-{args.fit_seed + start + n - 1}: "
+                  f"{s['settled']:.1%} settled, {len(s['x'])} samples", flush=True)
+        x = np.concatenate([c["x"] for c in chunks[:-1]])
+        y = np.concatenate([c["y"] for c in chunks[:-1]])
+        t1 = time.perf_counter()
+        predict = fit_aim_regressor(x, y, steps=args.fit_steps, width=args.width, seed=args.fit_seed)
+
+        def error(c):
+            e = np.hypot(*(predict(c["x"]) - c["y"]).T)
+            return {"median": float(np.median(e)), "p90": float(np.quantile(e, 0.9))}
+
+        fit = {"samples": len(x), "settled": float(np.mean(settled)), "fitted": error({"x": x[:50000], "y": y[:50000]}),
+               "held_out": error(chunks[-1]), "fit_s": time.perf_counter() - t1}
+        import gymnasium as gym
+
+        full = gym.make(args.env_id).unwrapped.config
+        flown = evaluate(RegressedAim(full, predict, args.law, args.moments), args.episodes, args.seed,
+                         env_id=args.env_id).to_dict()
+        fit["flown"] = {k: flown[k] for k in ("median_miss", "cep90", "failure_rate")}
+        out["fit"] = fit
+        print(f"  fit on {fit['samples']} samples ({fit['fit_s']:.0f} s): |aim error| median / p90 fitted "
+              f"{fit['fitted']['median']:.3f} / {fit['fitted']['p90']:.3f}, held-out episodes "
+              f"{fit['held_out']['median']:.3f} / {fit['held_out']['p90']:.3f} L")
+        print(f"  flown on the evaluation episodes: {flown['median_miss']:.3f} / {flown['cep90']:.3f} L, "
+              f"failed {flown['failure_rate']:.1%}")
+    if args.json is not None:
+        args.json.write_text(json.dumps(out, indent=1) + "\n")
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,108 @@
+"""The constant-aim oracle and the fit of its correction (agents.oracle, scripts/aim_oracle.py)."""
+
+import importlib.util
+import pathlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import parachute_env  # noqa: F401
+from agents.evaluation import evaluate
+from agents.heuristic import WindIdentifiedGuidance
+from agents.oracle import AimedLaw, RegressedAim, aim_samples, constant_aim_oracle, fit_aim_regressor, wind_moments
+from agents.wind_id import wind_ahead
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_a_zero_aim_flies_the_law_itself():
+    cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
+    a = evaluate(WindIdentifiedGuidance(cfg), 8, 123, env_id="ParachuteGlideGusty-v0")
+    b = evaluate(AimedLaw(cfg, np.zeros((8, 2))), 8, 123, env_id="ParachuteGlideGusty-v0")
+    np.testing.assert_array_equal(a.miss, b.miss)
+
+
+def test_the_fixed_point_lands_the_paper_task_on_its_targets():
+    # In the paper's wind the law's landing point moves with its aim point almost as a translation,
+    # so a few fixed-point steps put the landing on the target: far below the law's own miss.
+    out = constant_aim_oracle("ParachuteGlide-v0", 16, 321, iterations=5, law="default")
+    law, best = out["history"][0]["iterate"], out["history"][-1]["best"]
+    assert law["median_miss"] > 0.1
+    assert best["median_miss"] < 0.01 and best["failure_rate"] == 0.0
+    # the kept aim reproduces the kept miss: the episodes are deterministic once drawn
+    cfg = gym.make("ParachuteGlide-v0").unwrapped.config
+    again = evaluate(AimedLaw(cfg, out["aim"], "default"), 16, 321, env_id="ParachuteGlide-v0")
+    np.testing.assert_allclose(again.miss, out["miss"], atol=1e-9)
+
+
+def test_regressed_aim_applies_an_aim_as_the_oracle_does():
+    # A "fit" that returns each episode's oracle aim (rows come in episode order) must land where
+    # the oracle landed: the two paths move the aim point the same way.
+    out = constant_aim_oracle("ParachuteGlideGusty-v0", 6, 777, iterations=3)
+    cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
+    flown = evaluate(RegressedAim(cfg, lambda rows: out["aim"], moments=2), 6, 777, env_id="ParachuteGlideGusty-v0")
+    np.testing.assert_allclose(flown.miss, out["miss"], atol=1e-9)
+
+
+def test_wind_moments_against_closed_forms():
+    rng = np.random.default_rng(5)
+    n = 50
+    obs = np.zeros((n, 14))
+    obs[:, 11] = rng.uniform(0.5, 60.0, n)  # height left
+    obs[:, 12] = 1.0 + rng.uniform(-0.3, 0.3, n)  # wind felt now, mean 1
+    obs[:, 13] = rng.uniform(-0.15, 0.15, n)  # shear
+    omega = rng.uniform(0.05, 0.6, n)
+    m = wind_moments(obs, omega, 1.0, 3)
+    # moment 0: the height times the mean deviation ahead, the wind_id module's sinc form
+    want = obs[:, 11] * (wind_ahead(1.0, obs[:, 12] - 1.0, obs[:, 13], obs[:, 11], omega) - 1.0)
+    np.testing.assert_allclose(m[:, 0], want, rtol=1e-9, atol=1e-12)
+    # a nearly uniform shear: s(y) = s + c y, whose P1 moment is c h^2 / 6
+    tiny = wind_moments(obs, np.full(n, 1e-5), 1.0, 2)
+    np.testing.assert_allclose(tiny[:, 1], obs[:, 13] * obs[:, 11] ** 2 / 6.0, rtol=1e-6, atol=1e-9)
+    assert wind_moments(obs, omega, 1.0, 0).shape == (n, 0)
+
+
+def test_samples_carry_their_episodes_constant_aim():
+    s = aim_samples("ParachuteGlideGusty-v0", 8, 4000, iterations=3, per_episode=4, tolerance=10.0, moments=2,
+                    rng=np.random.default_rng(0))
+    assert s["x"].shape[1] == 14 + 3 + 2 and (s["x"][:, 11] > 0).all()
+    for e in np.unique(s["episode"]):
+        ys = s["y"][s["episode"] == e]
+        assert len(ys) == 4 and np.ptp(ys, axis=0).max() == 0.0
+
+
+def test_the_regressor_fits_a_smooth_map():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1, 1, (4000, 3))
+    y = np.stack([np.sin(2 * x[:, 0]) + x[:, 1], x[:, 2] ** 2], axis=1)
+    f = fit_aim_regressor(x, y, steps=600, width=64, seed=0)
+    assert np.median(np.hypot(*(f(x) - y).T)) < 0.05
+    with pytest.raises(ValueError, match="no samples"):
+        fit_aim_regressor(np.zeros((0, 3)), np.zeros((0, 2)))
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("aim_oracle", ROOT / "scripts" / "aim_oracle.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--fit-episodes", "100", "--chunk", "100"], "at least two chunks"),
+    (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "50100"], "overlaps the evaluation episodes"),
+    (["--env-id", "ParachuteGlideWindy-v0"], "ParachuteGlideWindy-v0"),
+    (["--episodes", "0"], "--episodes"),
+])
+def test_script_refuses_bad_input(capsys, args, message):
+    with pytest.raises(SystemExit):
+        _script().main(args)
+    assert message in capsys.readouterr().err
+
+
+def test_script_reports_the_oracle_and_a_fit(tmp_path):
+    out = _script().main(["--episodes", "8", "--iterations", "3", "--fit-episodes", "40", "--chunk", "20",
+                          "--fit-steps", "20", "--width", "16", "--json", str(tmp_path / "o.json")])
+    assert len(out["oracle"]) == 3 and out["fit"]["samples"] > 0
+    assert (tmp_path / "o.json").stat().st_size > 100
