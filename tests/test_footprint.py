@@ -418,6 +418,8 @@ def test_steered_worker_killed_mid_run_loses_nothing(cluster):
     def progress(done, total):
         if not killed:
             busy = {addr: keys for addr, keys in client.processing().items() if keys}
+            if not busy:  # between chunks on a loaded machine: try at the next progress call
+                return
             addr = min(busy)
             killed.update(pid=pids[addr])
             os.kill(pids[addr], signal.SIGKILL)
