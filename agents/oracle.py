@@ -7,10 +7,12 @@ measures the two halves of that gap.
 
 1. :func:`constant_aim_oracle`: the aim correction that is *constant over the episode* and lands
    exactly, found per episode by the fixed-point iteration ``a_{k+1} = a_k - (landing_k - target)``
-   on the same seeded episode (each episode is deterministic once drawn). It knows the episode's
-   outcome, so it is a yardstick like the planner, not a controller; it shows whether one number per
-   episode, rather than a steering strategy, is what the law lacks. The best iterate of each episode
-   is kept; an episode whose iteration does not settle keeps its best miss, counted as it is.
+   on the same seeded episode (each episode is deterministic once drawn), safeguarded: a step that
+   lands farther from the target than the best aim so far, or does not land, is halved back toward
+   that best aim. It knows the episode's outcome, so it is a yardstick like the planner, not a
+   controller; it shows whether one number per episode, rather than a steering strategy, is what
+   the law lacks. The best iterate of each episode is kept; an episode whose iteration does not
+   settle keeps its best miss, counted as it is.
 2. :func:`aim_samples` and :func:`fit_aim_regressor`: the oracle's correction as a label at every
    state of its own trajectory (constant along it, so the labels are consistent), and a network
    fitted to it from what a policy observes (:class:`agents.wind_id.WindIdentifier`'s observation,
@@ -31,10 +33,11 @@ from parachute_env.validate import finite_real, whole_number
 
 from .evaluation import evaluate
 from .heuristic import GuidanceController, WindIdentifiedGuidance
+from .training import check_env_id
 from .wind_id import WindIdentifier
 
-__all__ = ["LAWS", "AimedLaw", "constant_aim_oracle", "wind_moments", "aim_samples", "fit_aim_regressor",
-           "RegressedAim"]
+__all__ = ["LAWS", "AimedLaw", "constant_aim_oracle", "wind_moments", "aim_samples", "airborne_steps",
+           "fit_aim_regressor", "RegressedAim"]
 
 #: The laws the aim corrects: the guidance on the wind felt now, or on the identified wind (the law
 #: under a ``wind_features`` residual, the Gusty recipe).
@@ -56,12 +59,16 @@ class AimedLaw:
     def __init__(self, config: dict, aim: np.ndarray, law: str = "wind_id", record: bool = False, moments: int = 0):
         self.law = _law(law, config)
         self.aim = np.asarray(aim, dtype=np.float64)
+        if self.aim.ndim != 2 or self.aim.shape[1] != 2 or not np.all(np.isfinite(self.aim)):
+            raise ValueError(f"aim must be a finite array of shape (N, 2), got shape {self.aim.shape}")
         self.identifier = WindIdentifier(config) if record else None
         self.moments = int(moments)
         self.records: list[np.ndarray] = []
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         o = np.array(obs, dtype=np.float64)
+        if o.shape != (len(self.aim), 14):
+            raise ValueError(f"obs must have shape ({len(self.aim)}, 14), one row per aim, got {o.shape}")
         if self.identifier is not None:
             f = self.identifier.update(o)
             self.records.append(_features(o, f, self.identifier, self.moments).astype(np.float32))
@@ -72,12 +79,14 @@ class AimedLaw:
 
 def constant_aim_oracle(env_id: str, episodes: int, seed: int, *, iterations: int = 8, law: str = "wind_id",
                         config: dict | None = None) -> dict:
-    """Per-episode constant aim corrections by fixed-point iteration (see the module).
+    """Per-episode constant aim corrections by safeguarded fixed-point iteration (see the module):
+    ``iterations`` flights of every episode, the first with no correction (the law itself).
 
     Returns a dict: ``aim`` (episodes, 2), the best iterate of each episode; ``miss`` (episodes,),
-    its miss (inf where no iterate landed); ``history``, per iteration the ``median_miss``, ``cep90``
-    and ``failure_rate`` of that iterate (iteration 0 is the law itself) and of the best so far.
+    its miss (inf where no iterate landed); ``history``, per flight the ``median_miss``, ``cep90``
+    and ``failure_rate`` of that iterate and of the best so far.
     """
+    check_env_id(env_id)
     whole_number("episodes", episodes, 1)
     whole_number("iterations", iterations, 1)
     full = gym.make(env_id, config=config).unwrapped.config
@@ -92,7 +101,8 @@ def constant_aim_oracle(env_id: str, episodes: int, seed: int, *, iterations: in
         better = miss < best_miss
         best[better], best_miss[better] = aim[better], miss[better]
         history.append({"iterate": _stats(miss), "best": _stats(best_miss)})
-        aim = aim - np.where(ev.landed[:, None], ev.offset, 0.0)
+        # the fixed-point step from an iterate that improved; halfway back to the best otherwise
+        aim = np.where(better[:, None], aim - np.where(ev.landed[:, None], ev.offset, 0.0), best + 0.5 * (aim - best))
     return {"aim": best, "miss": best_miss, "history": history}
 
 
@@ -110,19 +120,23 @@ def wind_moments(obs: np.ndarray, omega: np.ndarray, mean: float, k: int) -> np.
     s(y) = s cos(omega y) + (c / omega) sin(omega y) the law m + A sin(omega z1 + phase) a height y
     further down (s, c: the deviation and shear observed now). Moment 0 is h times the mean
     deviation ahead (:func:`agents.wind_id.wind_ahead`); the others say *where* on the way down the
-    wind deviates, which no single observation shows. By 48-point Gauss-Legendre quadrature."""
+    wind deviates, which no single observation shows. By Gauss-Legendre quadrature (at least 48
+    nodes, more where omega h is large)."""
     from numpy.polynomial import legendre
 
-    if k <= 0:
+    k = whole_number("moments", k, 0)
+    if k == 0:
         return np.zeros((len(obs), 0))
-    x, w = legendre.leggauss(48)
+    h_all = np.maximum(np.asarray(obs, dtype=np.float64)[:, H], 0.0)
+    phase = float(np.max(np.abs(np.asarray(omega, dtype=np.float64)) * h_all, initial=0.0))
+    x, w = legendre.leggauss(max(48, int(np.ceil(phase)) + k + 16))  # enough nodes for omega h radians
     u, w = (x + 1.0) / 2.0, w / 2.0
     h = np.maximum(obs[:, H], 0.0)[:, None]
     s, c = obs[:, WIND:WIND + 1] - mean, obs[:, SHEAR:SHEAR + 1]
     om = np.maximum(np.asarray(omega, dtype=np.float64), 1e-6)[:, None]
     d = u[None] * h
     sy = s * np.cos(om * d) + (c / om) * np.sin(om * d)
-    basis = legendre.legvander(x, k - 1)  # (48, k): P_j at the nodes
+    basis = legendre.legvander(x, k - 1)  # (nodes, k): P_j at the nodes
     return h * (sy * w[None]) @ basis
 
 
@@ -140,7 +154,8 @@ def aim_samples(env_id: str, episodes: int, seed: int, *, iterations: int = 8, l
     features, ``moments`` wind moments) and the oracle's aim as label. Returns ``x``, ``y``,
     ``episode`` (the seed of each sample's episode) and ``settled`` (the fraction of episodes kept)."""
     whole_number("per_episode", per_episode, 1)
-    finite_real("tolerance", tolerance)
+    finite_real("tolerance", tolerance, nonneg=True)
+    whole_number("moments", moments, 0)
     oracle = constant_aim_oracle(env_id, episodes, seed, iterations=iterations, law=law, config=config)
     full = gym.make(env_id, config=config).unwrapped.config
     ctl = AimedLaw(full, oracle["aim"], law, record=True, moments=moments)
@@ -148,7 +163,7 @@ def aim_samples(env_id: str, episodes: int, seed: int, *, iterations: int = 8, l
     rec = np.stack(ctl.records, axis=1)  # (episodes, steps, features)
     xs, ys, es = [], [], []
     for i in np.flatnonzero(oracle["miss"] <= tolerance):
-        steps = np.flatnonzero(rec[i, :, H] > 0.0)
+        steps = airborne_steps(rec[i, :, H])
         pick = rng.choice(steps, min(int(per_episode), steps.size), replace=False)
         xs.append(rec[i, pick])
         ys.append(np.repeat(oracle["aim"][i][None], pick.size, axis=0))
@@ -160,6 +175,16 @@ def aim_samples(env_id: str, episodes: int, seed: int, *, iterations: int = 8, l
             "settled": float(np.mean(oracle["miss"] <= tolerance))}
 
 
+def airborne_steps(h: np.ndarray) -> np.ndarray:
+    """Indices of the calls of one parachute's recorded heights ``h`` (one per policy call) before
+    its episode ended: up to the first height at or below the ground (0) or above the one before
+    (the vector env's autoreset starts the next episode at the drop height)."""
+    h = np.asarray(h, dtype=np.float64)
+    ended = (h <= 0.0) | np.r_[False, h[1:] > h[:-1]]
+    stop = int(np.argmax(ended)) if ended.any() else h.size
+    return np.arange(stop)
+
+
 def fit_aim_regressor(x: np.ndarray, y: np.ndarray, *, steps: int = 4000, width: int = 256, batch_size: int = 4096,
                       learning_rate: float = 1e-3, huber_delta: float = 0.25, seed: int = 0):
     """A 3-hidden-layer SiLU network from ``x`` (standardised) to ``y`` (L), fitted by Adam with a cosine
@@ -167,10 +192,17 @@ def fit_aim_regressor(x: np.ndarray, y: np.ndarray, *, steps: int = 4000, width:
     import torch
 
     whole_number("steps", steps, 1)
+    whole_number("width", width, 1)
+    whole_number("batch_size", batch_size, 1)
+    finite_real("learning_rate", learning_rate, positive=True)
+    finite_real("huber_delta", huber_delta, positive=True)
+    x, y = np.asarray(x, np.float32), np.asarray(y, np.float32)
+    if x.ndim != 2 or y.shape != (len(x), 2):
+        raise ValueError(f"x must have shape (n, d) and y shape (n, 2), got {x.shape} and {y.shape}")
     if len(x) == 0:
         raise ValueError("no samples to fit (no episode's oracle settled)")
     torch.manual_seed(seed)
-    xt, yt = torch.tensor(np.asarray(x, np.float32)), torch.tensor(np.asarray(y, np.float32))
+    xt, yt = torch.tensor(x), torch.tensor(y)
     mu, sd = xt.mean(0), xt.std(0) + 1e-6
     d = xt.shape[1]
     net = torch.nn.Sequential(torch.nn.Linear(d, width), torch.nn.SiLU(), torch.nn.Linear(width, width), torch.nn.SiLU(),

@@ -6,18 +6,19 @@
 
 First (:func:`agents.oracle.constant_aim_oracle`): on ``--episodes`` episodes from ``--seed``, the
 aim correction, constant over each episode, that the fixed-point iteration finds for the guidance
-law (``--law wind_id``, the law of the Gusty recipe, or ``default``); printed per iteration, the
-iterate's and the best-so-far's median miss / CEP90 (iteration 0: the law itself). It knows each
+law (``--law wind_id``, the law of the Gusty recipe, or ``default``) in ``--iterations`` flights of
+each episode; printed per flight, the iterate's and the best-so-far's median miss / CEP90 (flight 0:
+the law itself), then the median and 90th percentile of the size of the correction. It knows each
 episode's outcome: a yardstick, not a controller.
 
 Then, with ``--fit-episodes M``: the oracle on M episodes from ``--fit-seed`` (in chunks of
 ``--chunk``) labels ``--per-episode`` states of each settled episode (miss <= 0.05 L) with its aim;
 a network (:func:`agents.oracle.fit_aim_regressor`) is fitted on all chunks but the last, whose
 samples measure its error on unseen episodes (median and 90th percentile of |predicted - oracle aim|,
-L); finally the fit flies the evaluation episodes as a controller (:class:`agents.oracle.RegressedAim`).
+L, beside those of predicting no correction, |oracle aim|); finally the fit flies the evaluation episodes as a controller (:class:`agents.oracle.RegressedAim`).
 ``--moments K`` adds K Legendre moments of the identified wind over the remaining height to what the
-network sees. Seeds: the fit's episodes (``--fit-seed``, 340000 and up in the README) are apart from
-every other range of the README's Seeds paragraph.
+network sees. Seeds: the fit's episodes (``--fit-seed``, 340000-399999 in the README) are training
+data; they must not overlap the evaluation episodes (the README's Seeds paragraph lists every range).
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     try:
         check_env_id(args.env_id)
+        whole_number("--seed", args.seed, 0)
+        whole_number("--fit-seed", args.fit_seed, 0)
         whole_number("--episodes", args.episodes, 1)
         whole_number("--iterations", args.iterations, 1)
         whole_number("--fit-episodes", args.fit_episodes, 0)
@@ -61,11 +64,12 @@ def main(argv=None) -> dict:
         whole_number("--moments", args.moments, 0)
         whole_number("--fit-steps", args.fit_steps, 1)
         whole_number("--width", args.width, 1)
-        if args.fit_episodes and args.fit_episodes < 2 * args.chunk:
-            raise ValueError(f"--fit-episodes must be at least two chunks ({2 * args.chunk}: one to fit, one held out), "
-                             f"got {args.fit_episodes}")
-        if args.fit_episodes and abs(args.fit_seed - args.seed) < max(args.fit_episodes, args.episodes):
-            raise ValueError(f"--fit-seed {args.fit_seed} overlaps the evaluation episodes from --seed {args.seed}")
+        if args.fit_episodes and (args.fit_episodes < 2 * args.chunk or args.fit_episodes % args.chunk):
+            raise ValueError(f"--fit-episodes must be a multiple of --chunk {args.chunk}, at least two chunks (one to "
+                             f"fit, one held out), got {args.fit_episodes}")
+        if args.fit_episodes and args.fit_seed < args.seed + args.episodes and args.seed < args.fit_seed + args.fit_episodes:
+            raise ValueError(f"--fit-seed {args.fit_seed} (episodes {args.fit_seed}-{args.fit_seed + args.fit_episodes - 1}) "
+                             f"overlaps the evaluation episodes {args.seed}-{args.seed + args.episodes - 1}")
     except ValueError as exc:
         ap.error(str(exc))
     if args.json is not None and not args.json.parent.is_dir():
@@ -76,11 +80,14 @@ def main(argv=None) -> dict:
     print(f"{args.env_id}, law {args.law}, {args.episodes} episodes from seed {args.seed}: median / CEP90 (L)")
     for k, row in enumerate(oracle["history"]):
         it, best = row["iterate"], row["best"]
-        print(f"  iteration {k}: {it['median_miss']:.3f} / {it['cep90']:.3f}   best so far {best['median_miss']:.3f} / "
+        print(f"  flight {k}: {it['median_miss']:.3f} / {it['cep90']:.3f}   best so far {best['median_miss']:.3f} / "
               f"{best['cep90']:.3f}   failed {best['failure_rate']:.1%}")
+    size = np.hypot(*oracle["aim"].T)
     out: dict = {"env_id": args.env_id, "law": args.law, "episodes": args.episodes, "seed": args.seed,
-                 "oracle": oracle["history"], "oracle_aim_median": float(np.median(np.hypot(*oracle["aim"].T)))}
-    print(f"  |aim| median {out['oracle_aim_median']:.3f} L ({time.perf_counter() - t0:.0f} s)", flush=True)
+                 "oracle": oracle["history"], "oracle_aim_median": float(np.median(size)),
+                 "oracle_aim_p90": float(np.quantile(size, 0.9))}
+    print(f"  |aim| median / p90 {out['oracle_aim_median']:.3f} / {out['oracle_aim_p90']:.3f} L "
+          f"({time.perf_counter() - t0:.0f} s)", flush=True)
 
     if args.fit_episodes:
         rng = np.random.default_rng(args.fit_seed)
@@ -95,6 +102,8 @@ def main(argv=None) -> dict:
                   f"{s['settled']:.1%} settled, {len(s['x'])} samples", flush=True)
         x = np.concatenate([c["x"] for c in chunks[:-1]])
         y = np.concatenate([c["y"] for c in chunks[:-1]])
+        if not len(x) or not len(chunks[-1]["x"]):
+            ap.error("no settled episode to fit on or to hold out: give more --fit-episodes or --iterations")
         t1 = time.perf_counter()
         predict = fit_aim_regressor(x, y, steps=args.fit_steps, width=args.width, seed=args.fit_seed)
 
@@ -102,8 +111,11 @@ def main(argv=None) -> dict:
             e = np.hypot(*(predict(c["x"]) - c["y"]).T)
             return {"median": float(np.median(e)), "p90": float(np.quantile(e, 0.9))}
 
-        fit = {"samples": len(x), "settled": float(np.mean(settled)), "fitted": error({"x": x[:50000], "y": y[:50000]}),
-               "held_out": error(chunks[-1]), "fit_s": time.perf_counter() - t1}
+        zero = np.hypot(*chunks[-1]["y"].T)
+        fit = {"samples": len(x), "held_out_samples": len(chunks[-1]["x"]), "settled": float(np.mean(settled)),
+               "fitted": error({"x": x[:50000], "y": y[:50000]}), "held_out": error(chunks[-1]),
+               "held_out_zero": {"median": float(np.median(zero)), "p90": float(np.quantile(zero, 0.9))},
+               "fit_s": time.perf_counter() - t1}
         import gymnasium as gym
 
         full = gym.make(args.env_id).unwrapped.config
@@ -113,7 +125,8 @@ def main(argv=None) -> dict:
         out["fit"] = fit
         print(f"  fit on {fit['samples']} samples ({fit['fit_s']:.0f} s): |aim error| median / p90 fitted "
               f"{fit['fitted']['median']:.3f} / {fit['fitted']['p90']:.3f}, held-out episodes "
-              f"{fit['held_out']['median']:.3f} / {fit['held_out']['p90']:.3f} L")
+              f"{fit['held_out']['median']:.3f} / {fit['held_out']['p90']:.3f} L ({fit['held_out_samples']} samples; "
+              f"no correction: {fit['held_out_zero']['median']:.3f} / {fit['held_out_zero']['p90']:.3f} L)")
         print(f"  flown on the evaluation episodes: {flown['median_miss']:.3f} / {flown['cep90']:.3f} L, "
               f"failed {flown['failure_rate']:.1%}")
     if args.json is not None:

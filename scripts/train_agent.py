@@ -134,6 +134,8 @@ def main(argv=None):
         if args.sde_sample_freq != -1:
             if not args.use_sde:
                 raise ValueError("--sde-sample-freq needs --use-sde")
+            if args.sde_sample_freq < 1:
+                raise ValueError(f"--sde-sample-freq must be -1 (once per rollout) or an integer >= 1, got {args.sde_sample_freq}")
             whole_number("--sde-sample-freq", args.sde_sample_freq, 1)
         if args.algo != "sac" and (args.n_step_returns is not None or args.target_entropy is not None):
             raise ValueError("--n-step-returns and --target-entropy are SAC settings: give --algo sac")

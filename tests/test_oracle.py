@@ -10,7 +10,8 @@ import pytest
 import parachute_env  # noqa: F401
 from agents.evaluation import evaluate
 from agents.heuristic import WindIdentifiedGuidance
-from agents.oracle import AimedLaw, RegressedAim, aim_samples, constant_aim_oracle, fit_aim_regressor, wind_moments
+from agents.oracle import (AimedLaw, RegressedAim, aim_samples, airborne_steps, constant_aim_oracle, fit_aim_regressor,
+                           wind_moments)
 from agents.wind_id import wind_ahead
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -18,34 +19,37 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 def test_a_zero_aim_flies_the_law_itself():
     cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
-    a = evaluate(WindIdentifiedGuidance(cfg), 8, 123, env_id="ParachuteGlideGusty-v0")
-    b = evaluate(AimedLaw(cfg, np.zeros((8, 2))), 8, 123, env_id="ParachuteGlideGusty-v0")
+    a = evaluate(WindIdentifiedGuidance(cfg), 8, 61123, env_id="ParachuteGlideGusty-v0")
+    b = evaluate(AimedLaw(cfg, np.zeros((8, 2))), 8, 61123, env_id="ParachuteGlideGusty-v0")
     np.testing.assert_array_equal(a.miss, b.miss)
 
 
 def test_the_fixed_point_lands_the_paper_task_on_its_targets():
     # In the paper's wind the law's landing point moves with its aim point almost as a translation,
     # so a few fixed-point steps put the landing on the target: far below the law's own miss.
-    out = constant_aim_oracle("ParachuteGlide-v0", 16, 321, iterations=5, law="default")
+    out = constant_aim_oracle("ParachuteGlide-v0", 16, 61321, iterations=5, law="default")
     law, best = out["history"][0]["iterate"], out["history"][-1]["best"]
     assert law["median_miss"] > 0.1
     assert best["median_miss"] < 0.01 and best["failure_rate"] == 0.0
     # the kept aim reproduces the kept miss: the episodes are deterministic once drawn
     cfg = gym.make("ParachuteGlide-v0").unwrapped.config
-    again = evaluate(AimedLaw(cfg, out["aim"], "default"), 16, 321, env_id="ParachuteGlide-v0")
+    again = evaluate(AimedLaw(cfg, out["aim"], "default"), 16, 61321, env_id="ParachuteGlide-v0")
     np.testing.assert_allclose(again.miss, out["miss"], atol=1e-9)
 
 
 def test_regressed_aim_applies_an_aim_as_the_oracle_does():
     # A "fit" that returns each episode's oracle aim (rows come in episode order) must land where
     # the oracle landed: the two paths move the aim point the same way.
-    out = constant_aim_oracle("ParachuteGlideGusty-v0", 6, 777, iterations=3)
+    out = constant_aim_oracle("ParachuteGlideGusty-v0", 6, 61777, iterations=3)
     cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
-    flown = evaluate(RegressedAim(cfg, lambda rows: out["aim"], moments=2), 6, 777, env_id="ParachuteGlideGusty-v0")
+    flown = evaluate(RegressedAim(cfg, lambda rows: out["aim"], moments=2), 6, 61777, env_id="ParachuteGlideGusty-v0")
     np.testing.assert_allclose(flown.miss, out["miss"], atol=1e-9)
 
 
-def test_wind_moments_against_closed_forms():
+def test_wind_moments_against_quadrature_and_closed_forms():
+    from numpy.polynomial import legendre
+    from scipy.integrate import quad
+
     rng = np.random.default_rng(5)
     n = 50
     obs = np.zeros((n, 14))
@@ -57,19 +61,59 @@ def test_wind_moments_against_closed_forms():
     # moment 0: the height times the mean deviation ahead, the wind_id module's sinc form
     want = obs[:, 11] * (wind_ahead(1.0, obs[:, 12] - 1.0, obs[:, 13], obs[:, 11], omega) - 1.0)
     np.testing.assert_allclose(m[:, 0], want, rtol=1e-9, atol=1e-12)
+    # moments 1 and 2 against adaptive quadrature of the law itself
+    for i in range(5):
+        h, s, c, om = obs[i, 11], obs[i, 12] - 1.0, obs[i, 13], omega[i]
+        for j in (1, 2):
+            p = legendre.Legendre.basis(j)
+            ref, _ = quad(lambda y: (s * np.cos(om * y) + c / om * np.sin(om * y)) * p(2 * y / h - 1), 0.0, h, limit=200)
+            assert m[i, j] == pytest.approx(ref, rel=1e-8, abs=1e-10)
     # a nearly uniform shear: s(y) = s + c y, whose P1 moment is c h^2 / 6
     tiny = wind_moments(obs, np.full(n, 1e-5), 1.0, 2)
     np.testing.assert_allclose(tiny[:, 1], obs[:, 13] * obs[:, 11] ** 2 / 6.0, rtol=1e-6, atol=1e-9)
+    # the fastest identified wind over the whole drop: still the closed form
+    fast = np.zeros((1, 14))
+    fast[0, 11:14] = 60.0, 1.2, 0.1
+    np.testing.assert_allclose(wind_moments(fast, np.array([4.0]), 1.0, 1)[:, 0],
+                               60.0 * (wind_ahead(1.0, 0.2, 0.1, 60.0, 4.0) - 1.0), rtol=1e-9, atol=1e-12)
     assert wind_moments(obs, omega, 1.0, 0).shape == (n, 0)
 
 
-def test_samples_carry_their_episodes_constant_aim():
-    s = aim_samples("ParachuteGlideGusty-v0", 8, 4000, iterations=3, per_episode=4, tolerance=10.0, moments=2,
-                    rng=np.random.default_rng(0))
+def test_samples_carry_their_episodes_oracle_aim():
+    kw = dict(iterations=3, law="wind_id")
+    s = aim_samples("ParachuteGlideGusty-v0", 8, 64000, per_episode=4, tolerance=10.0, moments=2,
+                    rng=np.random.default_rng(0), **kw)
+    oracle = constant_aim_oracle("ParachuteGlideGusty-v0", 8, 64000, **kw)
     assert s["x"].shape[1] == 14 + 3 + 2 and (s["x"][:, 11] > 0).all()
     for e in np.unique(s["episode"]):
-        ys = s["y"][s["episode"] == e]
-        assert len(ys) == 4 and np.ptp(ys, axis=0).max() == 0.0
+        rows = s["episode"] == e
+        assert rows.sum() == 4
+        np.testing.assert_array_equal(s["y"][rows], np.repeat(oracle["aim"][e - 64000][None], 4, 0).astype(np.float32))
+
+
+def test_airborne_steps_stop_where_the_episode_ends():
+    # heights per policy call: the descent, the landing (h <= 0), then the autoreset's next drop
+    assert airborne_steps([5.0, 4.0, 3.0, -0.1, 59.9, 59.5]).tolist() == [0, 1, 2]
+    assert airborne_steps([5.0, 4.0, 3.0, 59.9, 59.5]).tolist() == [0, 1, 2]  # reset seen without a ground call
+    assert airborne_steps([5.0, 4.0, 3.0]).tolist() == [0, 1, 2]
+
+
+def test_bad_input_is_named():
+    cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
+    with pytest.raises(ValueError, match="aim must be"):
+        AimedLaw(cfg, np.zeros(3))
+    with pytest.raises(ValueError, match="one row per aim"):
+        AimedLaw(cfg, np.zeros((3, 2)))(np.zeros((2, 14)))
+    with pytest.raises(ValueError, match="y shape"):
+        fit_aim_regressor(np.zeros((5, 3)), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="batch_size"):
+        fit_aim_regressor(np.zeros((5, 3)), np.zeros((5, 2)), batch_size=0)
+    with pytest.raises(ValueError, match="unknown env id"):
+        constant_aim_oracle("ParachuteGlideWindy-v0", 4, 61000)
+    with pytest.raises(ValueError, match="moments"):
+        wind_moments(np.zeros((2, 14)), np.zeros(2), 1.0, -1)
+    with pytest.raises(ValueError, match="tolerance"):
+        aim_samples("ParachuteGlideGusty-v0", 2, 61000, tolerance=-1.0, rng=np.random.default_rng(0))
 
 
 def test_the_regressor_fits_a_smooth_map():
@@ -91,7 +135,10 @@ def _script():
 
 @pytest.mark.parametrize("args, message", [
     (["--fit-episodes", "100", "--chunk", "100"], "at least two chunks"),
-    (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "50100"], "overlaps the evaluation episodes"),
+    (["--fit-episodes", "250", "--chunk", "100"], "a multiple of --chunk"),
+    (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "49801"], "overlaps the evaluation episodes"),
+    (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "50199"], "overlaps the evaluation episodes"),
+    (["--seed", "-1"], "--seed"),
     (["--env-id", "ParachuteGlideWindy-v0"], "ParachuteGlideWindy-v0"),
     (["--episodes", "0"], "--episodes"),
 ])
@@ -102,7 +149,9 @@ def test_script_refuses_bad_input(capsys, args, message):
 
 
 def test_script_reports_the_oracle_and_a_fit(tmp_path):
-    out = _script().main(["--episodes", "8", "--iterations", "3", "--fit-episodes", "40", "--chunk", "20",
+    # the fit's episodes right after the evaluation's: adjacent, not overlapping
+    out = _script().main(["--episodes", "8", "--seed", "61000", "--fit-seed", "61008", "--iterations", "3",
+                          "--fit-episodes", "40", "--chunk", "20",
                           "--fit-steps", "20", "--width", "16", "--json", str(tmp_path / "o.json")])
     assert len(out["oracle"]) == 3 and out["fit"]["samples"] > 0
     assert (tmp_path / "o.json").stat().st_size > 100

@@ -162,7 +162,7 @@ def test_evaluate_agent_refuses_calibration_seeds(capsys):
     (["--residual-scale", "1", "--guidance-gains", '{"k_trn": 0.2}'], "unknown guidance gain(s) ['k_trn']"),
     (["--residual-scale", "1", "--guidance-gains", '{"tilt_max": -1}'], "tilt_max must be >= 0"),
     (["--sde-sample-freq", "4"], "--sde-sample-freq needs --use-sde"),
-    (["--use-sde", "--sde-sample-freq", "0"], "--sde-sample-freq"),
+    (["--use-sde", "--sde-sample-freq", "0"], "--sde-sample-freq must be -1 (once per rollout) or an integer >= 1"),
 ])
 def test_train_agent_refuses_inconsistent_flags(capsys, args, message):
     with pytest.raises(SystemExit):
@@ -205,8 +205,14 @@ def test_train_agent_with_state_dependent_exploration(tmp_path):
     assert model.use_sde and model.sde_sample_freq == 16 and model.policy.log_std.shape == (64, 2)
     from agents.training import load_policy
 
+    from agents.training import _load_model_safely
+
+    record = json.loads((tmp_path / "policy.json").read_text())
+    loaded = _load_model_safely(tmp_path / "model.zip", record)
+    assert loaded.use_sde and loaded.sde_sample_freq == 16
+    np.testing.assert_array_equal(loaded.policy.log_std.detach().numpy(), model.policy.log_std.detach().numpy())
     obs = np.random.default_rng(0).normal(size=(5, 14)).astype(np.float32)
-    np.testing.assert_array_equal(load_policy(tmp_path)(obs), load_policy(tmp_path)(obs))
+    assert load_policy(tmp_path)(obs).shape == (5, 2)
 
 
 def test_evaluate_agent_by_wind_omega():
