@@ -32,9 +32,10 @@ import parachute_env  # noqa: F401  (registers the ids)
 from parachute_env.validate import finite_real, whole_number
 
 from .evaluation import evaluate
-from .heuristic import GuidanceController, WindIdentifiedGuidance
+from .heuristic import GuidanceController
 from .training import check_env_id
 from .wind_id import WindIdentifier
+from .wrappers import residual_action
 
 __all__ = ["LAWS", "AimedLaw", "constant_aim_oracle", "wind_moments", "aim_samples", "airborne_steps",
            "fit_aim_regressor", "RegressedAim"]
@@ -42,39 +43,53 @@ __all__ = ["LAWS", "AimedLaw", "constant_aim_oracle", "wind_moments", "aim_sampl
 #: The laws the aim corrects: the guidance on the wind felt now, or on the identified wind (the law
 #: under a ``wind_features`` residual, the Gusty recipe).
 LAWS = ("default", "wind_id")
-DX, DY, H, WIND, SHEAR = 9, 10, 11, 12, 13  # observation indices (parachute_env.envs.task.OBS_NAMES)
+H, WIND, SHEAR = 11, 12, 13  # observation indices (parachute_env.envs.task.OBS_NAMES)
 
 
-def _law(name: str, config: dict):
+def _check_law(name: str) -> str:
     if name not in LAWS:
         raise ValueError(f"law must be one of {LAWS}, got {name!r}")
-    return GuidanceController(config) if name == "default" else WindIdentifiedGuidance(config)
+    return name
 
 
 class AimedLaw:
     """The guidance law ``law`` (one of :data:`LAWS`) flown toward each parachute's target moved by
-    ``aim`` (shape (N, 2), L along x1, y1); with ``record``, every call's observation, identified
-    wind features and :func:`wind_moments` are kept in :attr:`records`."""
+    ``aim`` L along x1, y1: an array of shape (N, 2), or a callable from what a policy observes (the
+    observation with the identified wind features, as :meth:`agents.wind_id.WindIdentifier.observe`
+    gives them, and ``moments`` :func:`wind_moments`) to such an array. The aim moves the target as an aim
+    residual's base offset does (:func:`agents.wrappers.residual_action`), and the ``wind_id`` law
+    reads the wind its one identifier predicts, as :class:`agents.heuristic.WindIdentifiedGuidance`
+    does. With ``record``, every call's policy observation is kept in :attr:`records`."""
 
-    def __init__(self, config: dict, aim: np.ndarray, law: str = "wind_id", record: bool = False, moments: int = 0):
-        self.law = _law(law, config)
-        self.aim = np.asarray(aim, dtype=np.float64)
-        if self.aim.ndim != 2 or self.aim.shape[1] != 2 or not np.all(np.isfinite(self.aim)):
-            raise ValueError(f"aim must be a finite array of shape (N, 2), got shape {self.aim.shape}")
-        self.identifier = WindIdentifier(config) if record else None
-        self.moments = int(moments)
+    def __init__(self, config: dict, aim, law: str = "wind_id", record: bool = False, moments: int = 0):
+        self.law = _check_law(law)
+        self.guidance = GuidanceController(config)
+        if callable(aim):
+            self.aim = aim
+        else:
+            self.aim = np.asarray(aim, dtype=np.float64)
+            if self.aim.ndim != 2 or self.aim.shape[1] != 2 or not np.all(np.isfinite(self.aim)):
+                raise ValueError(f"aim must be a finite array of shape (N, 2) or a callable, got shape {self.aim.shape}")
+        self.moments = whole_number("moments", moments, 0)
+        self.identifier = WindIdentifier(config)
+        self.record = bool(record)
         self.records: list[np.ndarray] = []
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        o = np.array(obs, dtype=np.float64)
-        if o.shape != (len(self.aim), 14):
-            raise ValueError(f"obs must have shape ({len(self.aim)}, 14), one row per aim, got {o.shape}")
-        if self.identifier is not None:
-            f = self.identifier.update(o)
-            self.records.append(_features(o, f, self.identifier, self.moments).astype(np.float32))
-        o[:, DX] -= self.aim[:, 0]
-        o[:, DY] -= self.aim[:, 1]
-        return self.law(o)
+        o = np.asarray(obs)
+        if o.ndim != 2 or o.shape[1] != 14 or (not callable(self.aim) and len(o) != len(self.aim)):
+            raise ValueError(f"obs must have shape (N, 14), one row per aim, got {o.shape}")
+        o = o.astype(np.float64)
+        features = self.identifier.update(o)  # omega in column 1 (agents.wind_id.FEATURE_NAMES)
+        if self.record or callable(self.aim):
+            # what the policy sees (the observation and the features in the env's float32), and the moments
+            seen = np.concatenate([o, features], axis=1).astype(np.float32).astype(np.float64)
+            x = np.concatenate([seen, wind_moments(o, features[:, 1], self.identifier.mean, self.moments)], axis=1)
+            if self.record:
+                self.records.append(x.astype(np.float32))
+        aim = self.aim(x) if callable(self.aim) else self.aim
+        read = self.identifier.guidance_obs(o, features) if self.law == "wind_id" else o
+        return residual_action(self.guidance, read, np.zeros((len(o), 2)), 1.0, "aim", base_offset=aim)
 
 
 def constant_aim_oracle(env_id: str, episodes: int, seed: int, *, iterations: int = 8, law: str = "wind_id",
@@ -89,8 +104,8 @@ def constant_aim_oracle(env_id: str, episodes: int, seed: int, *, iterations: in
     check_env_id(env_id)
     whole_number("episodes", episodes, 1)
     whole_number("iterations", iterations, 1)
+    _check_law(law)
     full = gym.make(env_id, config=config).unwrapped.config
-    _law(law, full)
     n = int(episodes)
     aim, best = np.zeros((n, 2)), np.zeros((n, 2))
     best_miss = np.full(n, np.inf)
@@ -138,11 +153,6 @@ def wind_moments(obs: np.ndarray, omega: np.ndarray, mean: float, k: int) -> np.
     sy = s * np.cos(om * d) + (c / om) * np.sin(om * d)
     basis = legendre.legvander(x, k - 1)  # (nodes, k): P_j at the nodes
     return h * (sy * w[None]) @ basis
-
-
-def _features(obs, f, identifier, moments):
-    # f: the identifier's features, omega in column 1 (agents.wind_id.FEATURE_NAMES)
-    return np.concatenate([obs, f, wind_moments(obs, f[:, 1], identifier.mean, moments)], axis=1)
 
 
 def aim_samples(env_id: str, episodes: int, seed: int, *, iterations: int = 8, law: str = "wind_id",
@@ -226,19 +236,11 @@ def fit_aim_regressor(x: np.ndarray, y: np.ndarray, *, steps: int = 4000, width:
     return predict
 
 
-class RegressedAim:
-    """The law flown toward the target moved by ``predict(observation features)`` at every step: a
-    reactive controller from what a policy observes (the fitted :func:`fit_aim_regressor`)."""
+class RegressedAim(AimedLaw):
+    """The law flown toward the target moved by ``predict(what a policy observes)`` at every step: a
+    reactive controller from the observations (the fitted :func:`fit_aim_regressor`)."""
 
     def __init__(self, config: dict, predict, law: str = "wind_id", moments: int = 0):
-        self.law = _law(law, config)
-        self.identifier = WindIdentifier(config)
-        self.predict, self.moments = predict, int(moments)
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        o = np.array(obs, dtype=np.float64)
-        f = self.identifier.update(o)
-        a = self.predict(_features(o, f, self.identifier, self.moments))
-        o[:, DX] -= a[:, 0]
-        o[:, DY] -= a[:, 1]
-        return self.law(o)
+        if not callable(predict):
+            raise ValueError(f"predict must be a callable, got {predict!r}")
+        super().__init__(config, predict, law, moments=moments)

@@ -28,6 +28,7 @@ import json
 import pathlib
 import time
 
+import gymnasium as gym
 import numpy as np
 
 from agents.oracle import LAWS, RegressedAim, aim_samples, constant_aim_oracle, fit_aim_regressor
@@ -93,7 +94,7 @@ def main(argv=None) -> dict:
         rng = np.random.default_rng(args.fit_seed)
         chunks, settled = [], []
         for start in range(0, args.fit_episodes, args.chunk):
-            n = min(args.chunk, args.fit_episodes - start)
+            n = args.chunk  # --fit-episodes is a whole number of chunks
             s = aim_samples(args.env_id, n, args.fit_seed + start, iterations=args.iterations, law=args.law,
                             per_episode=args.per_episode, moments=args.moments, rng=rng)
             chunks.append(s)
@@ -113,11 +114,10 @@ def main(argv=None) -> dict:
 
         zero = np.hypot(*chunks[-1]["y"].T)
         fit = {"samples": len(x), "held_out_samples": len(chunks[-1]["x"]), "settled": float(np.mean(settled)),
+               # "fitted": on the first 50,000 of the samples fitted (enough for a median and a p90)
                "fitted": error({"x": x[:50000], "y": y[:50000]}), "held_out": error(chunks[-1]),
                "held_out_zero": {"median": float(np.median(zero)), "p90": float(np.quantile(zero, 0.9))},
                "fit_s": time.perf_counter() - t1}
-        import gymnasium as gym
-
         full = gym.make(args.env_id).unwrapped.config
         flown = evaluate(RegressedAim(full, predict, args.law, args.moments), args.episodes, args.seed,
                          env_id=args.env_id).to_dict()
