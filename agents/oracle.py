@@ -20,7 +20,13 @@ measures the two halves of that gap.
    held-out episodes is how learnable the correction is from the observations, free of the noise
    of exploration and of a re-planning teacher.
 
-``scripts/aim_oracle.py`` runs both; the README's "Steering" section quotes it.
+3. :func:`from_here_aims` and :func:`oracle_dagger`: the same fixed point started at a state a
+   *policy* reached, the policy flying the episode up to that state and the law with a constant aim
+   from it to the ground: labels on the states the policy visits, for DAgger with the oracle as
+   teacher (about 8 flights per label, against the planner teacher's hundred rollouts per decision).
+
+``scripts/aim_oracle.py`` runs 1 and 2, ``scripts/oracle_dagger.py`` runs 3; the README's
+"Steering" section quotes them.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import numpy as np
 
 import parachute_env  # noqa: F401  (registers the ids)
 from parachute_env.validate import finite_real, whole_number
+from parachute_env.wind import AltitudePeriodicWind
 
 from .evaluation import evaluate
 from .heuristic import GuidanceController
@@ -37,13 +44,17 @@ from .training import check_env_id
 from .wind_id import WindIdentifier
 from .wrappers import residual_action
 
-__all__ = ["LAWS", "AimedLaw", "constant_aim_oracle", "wind_moments", "aim_samples", "airborne_steps",
-           "fit_aim_regressor", "RegressedAim"]
+__all__ = ["LAWS", "PARAM_NAMES", "AimedLaw", "constant_aim_oracle", "wind_moments", "aim_samples",
+           "episode_parameters", "airborne_steps", "fit_aim_regressor", "RegressedAim", "from_here_aims",
+           "oracle_dagger"]
 
 #: The laws the aim corrects: the guidance on the wind felt now, or on the identified wind (the law
 #: under a ``wind_features`` residual, the Gusty recipe).
 LAWS = ("default", "wind_id")
 H, WIND, SHEAR = 11, 12, 13  # observation indices (parachute_env.envs.task.OBS_NAMES)
+#: What :func:`episode_parameters` gives per episode: everything a task draws at reset (theta0, the
+#: target, the periodic wind's omega, amplitude and phase; the wind's are 0 without a periodic wind).
+PARAM_NAMES = ("theta0", "target_x", "target_y", "omega", "amplitude", "sin_phase", "cos_phase")
 
 
 def _check_law(name: str) -> str:
@@ -116,9 +127,14 @@ def constant_aim_oracle(env_id: str, episodes: int, seed: int, *, iterations: in
         better = miss < best_miss
         best[better], best_miss[better] = aim[better], miss[better]
         history.append({"iterate": _stats(miss), "best": _stats(best_miss)})
-        # the fixed-point step from an iterate that improved; halfway back to the best otherwise
-        aim = np.where(better[:, None], aim - np.where(ev.landed[:, None], ev.offset, 0.0), best + 0.5 * (aim - best))
+        aim = _next_aim(aim, best, better, ev)
     return {"aim": best, "miss": best_miss, "history": history}
+
+
+def _next_aim(aim: np.ndarray, best: np.ndarray, better: np.ndarray, ev) -> np.ndarray:
+    """The safeguarded fixed-point step: from an iterate that improved (``better``), the aim moved by
+    minus its landing offset (flight ``ev``); halfway back to the best aim so far otherwise."""
+    return np.where(better[:, None], aim - np.where(ev.landed[:, None], ev.offset, 0.0), best + 0.5 * (aim - best))
 
 
 def _stats(miss: np.ndarray) -> dict:
@@ -162,27 +178,47 @@ def aim_samples(env_id: str, episodes: int, seed: int, *, iterations: int = 8, l
     ``per_episode`` states drawn by ``rng`` from the airborne steps of each episode whose oracle
     landed within ``tolerance`` L, each with the policy's observation (the env's, the identified wind
     features, ``moments`` wind moments) and the oracle's aim as label. Returns ``x``, ``y``,
-    ``episode`` (the seed of each sample's episode) and ``settled`` (the fraction of episodes kept)."""
+    ``episode`` (the seed of each sample's episode), ``params`` (its :func:`episode_parameters`), ``step``
+    (the index of the sample's call in its episode) and ``settled`` (the fraction of episodes kept)."""
     whole_number("per_episode", per_episode, 1)
     finite_real("tolerance", tolerance, nonneg=True)
     whole_number("moments", moments, 0)
     oracle = constant_aim_oracle(env_id, episodes, seed, iterations=iterations, law=law, config=config)
     full = gym.make(env_id, config=config).unwrapped.config
     ctl = AimedLaw(full, oracle["aim"], law, record=True, moments=moments)
-    evaluate(ctl, int(episodes), seed, config, env_id=env_id)
+    flight = evaluate(ctl, int(episodes), seed, config, env_id=env_id)
     rec = np.stack(ctl.records, axis=1)  # (episodes, steps, features)
-    xs, ys, es = [], [], []
+    params = episode_parameters(flight, rec[:, 0, 0])
+    xs, ys, es, ps, ks = [], [], [], [], []
     for i in np.flatnonzero(oracle["miss"] <= tolerance):
         steps = airborne_steps(rec[i, :, H])
         pick = rng.choice(steps, min(int(per_episode), steps.size), replace=False)
         xs.append(rec[i, pick])
         ys.append(np.repeat(oracle["aim"][i][None], pick.size, axis=0))
         es.append(np.full(pick.size, seed + i))
+        ps.append(np.repeat(params[i][None], pick.size, axis=0))
+        ks.append(pick)
     width = rec.shape[2]
     return {"x": np.concatenate(xs) if xs else np.zeros((0, width), np.float32),
             "y": np.concatenate(ys).astype(np.float32) if ys else np.zeros((0, 2), np.float32),
             "episode": np.concatenate(es) if es else np.zeros(0, np.int64),
+            "params": np.concatenate(ps).astype(np.float32) if ps else np.zeros((0, len(PARAM_NAMES)), np.float32),
+            "step": np.concatenate(ks) if ks else np.zeros(0, np.int64),
             "settled": float(np.mean(oracle["miss"] <= tolerance))}
+
+
+def episode_parameters(flight, theta0: np.ndarray) -> np.ndarray:
+    """Everything the task drew for each episode of ``flight`` (an :class:`agents.evaluation.Evaluation`),
+    as the columns :data:`PARAM_NAMES`: ``theta0`` (each episode's first observed theta), the target
+    drawn, and the omega, amplitude and phase of its periodic wind (0 without one). A function of these
+    is a function of the episode, so a fit from them bounds what any controller could learn of it."""
+    rows = []
+    for w in flight.winds:
+        if isinstance(w, AltitudePeriodicWind):
+            rows.append((w.omega, w.amplitude, np.sin(w.phase), np.cos(w.phase)))
+        else:
+            rows.append((0.0, 0.0, 0.0, 0.0))
+    return np.column_stack([np.asarray(theta0, np.float64), flight.target, np.asarray(rows, np.float64)])
 
 
 def airborne_steps(h: np.ndarray) -> np.ndarray:
@@ -244,3 +280,135 @@ class RegressedAim(AimedLaw):
         if not callable(predict):
             raise ValueError(f"predict must be a callable, got {predict!r}")
         super().__init__(config, predict, law, moments=moments)
+
+
+class _SwitchedAim:
+    """What :func:`from_here_aims` flies: each row's aim is ``scale`` times ``actor``'s proposal before
+    its call ``switch[j]`` and ``aim[j]`` from that call on (``switch`` None: the proposals throughout,
+    recorded with what the actor saw)."""
+
+    def __init__(self, actor, scale: float, switch=None, aim=None):
+        self.actor, self.scale, self.switch, self.aim, self.calls = actor, float(scale), switch, aim, 0
+        self.proposals: list[np.ndarray] = []
+        self.seen: list[np.ndarray] = []
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        seen = x[:, :N_SEEN]
+        proposal = self.scale * np.asarray(self.actor(seen), dtype=np.float64)
+        if self.switch is None:
+            self.proposals.append(proposal)
+            self.seen.append(seen.astype(np.float32))
+            out = proposal
+        else:
+            out = np.where((self.calls >= self.switch)[:, None], self.aim, proposal)
+        self.calls += 1
+        return out
+
+
+#: Width of a wind-feature policy's observation: the env's 14 and the identifier's 3.
+N_SEEN = 17
+
+
+def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *, per_episode: int = 4,
+                   iterations: int = 8, rng: np.random.Generator | None = None, steps: np.ndarray | None = None,
+                   config: dict | None = None) -> dict:
+    """Labels on a policy's own states: ``actor`` (a wind-feature aim residual's deterministic actor,
+    :func:`agents.training.base_actor`; its aim offset is ``scale`` L per unit action) flies
+    ``episodes`` episodes from ``seed`` with the ``wind_id`` law; at ``per_episode`` of each episode's
+    airborne calls (drawn by ``rng``, or given as ``steps``, shape (episodes, per_episode)) the
+    constant aim that lands from there is found by :func:`constant_aim_oracle`'s safeguarded fixed
+    point, started from the actor's own proposal there: each of ``iterations`` flights re-flies the
+    episode (deterministic) under the actor up to that call and under the law with the aim from it on.
+
+    Returns ``x`` (what the actor saw at each labelled call), ``y`` (the best aim, L), ``miss`` (its
+    landing miss; inf where no flight landed), ``episode``, ``step`` and ``flight`` (the actor's own
+    flight of the episodes: ``median_miss``, ``cep90``, ``failure_rate``)."""
+    check_env_id(env_id)
+    n = whole_number("episodes", episodes, 1)
+    k = whole_number("per_episode", per_episode, 1)
+    whole_number("iterations", iterations, 1)
+    scale = finite_real("scale", scale, positive=True)
+    if not callable(actor):
+        raise ValueError(f"actor must be a callable, got {actor!r}")
+    full = gym.make(env_id, config=config).unwrapped.config
+    own = _SwitchedAim(actor, scale)
+    flight = evaluate(AimedLaw(full, own), n, seed, config, env_id=env_id)
+    proposals, seen = np.stack(own.proposals, axis=1), np.stack(own.seen, axis=1)  # (episodes, calls, .)
+    if steps is None:
+        if rng is None:
+            raise ValueError("give rng (to draw the labelled calls) or steps")
+        steps = np.array([[rng.choice(airborne_steps(seen[i, :, H])) for i in range(n)] for _ in range(k)]).T
+    steps = np.asarray(steps)
+    if steps.shape != (n, k) or (steps < 0).any() or (steps >= seen.shape[1]).any():
+        raise ValueError(f"steps must be calls of the flight, shape {(n, k)}, got {steps.shape}")
+    rows = np.arange(n)
+    xs, ys, ms = [], [], []
+    for slot in range(k):
+        t = steps[:, slot]
+        aim = proposals[rows, t].copy()
+        best, best_miss = aim.copy(), np.full(n, np.inf)
+        for _ in range(int(iterations)):
+            ev = evaluate(AimedLaw(full, _SwitchedAim(actor, scale, t, aim)), n, seed, config, env_id=env_id)
+            miss = np.where(ev.landed, ev.miss, np.inf)
+            better = miss < best_miss
+            best[better], best_miss[better] = aim[better], miss[better]
+            aim = _next_aim(aim, best, better, ev)
+        xs.append(seen[rows, t])
+        ys.append(best)
+        ms.append(best_miss)
+    own_miss = np.where(flight.landed, flight.miss, np.inf)
+    return {"x": np.concatenate(xs), "y": np.concatenate(ys), "miss": np.concatenate(ms),
+            "episode": np.tile(seed + rows, k), "step": steps.T.reshape(-1), "flight": _stats(own_miss)}
+
+
+def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_episode: int = 4,
+                  fit_steps: int = 4000, learning_rate: float = 3e-4, tolerance: float = 0.05, seed: int,
+                  env_id: str = "ParachuteGlideGusty-v0", command: str = "", log=print):
+    """DAgger with the from-here oracle as teacher: starting from the student in the policy folder
+    ``start`` (a wind-feature aim residual, as :mod:`agents.distill` writes), each iteration k flies
+    the current student on ``episodes`` episodes from ``seed + 10**5 k``, labels ``per_episode`` of
+    each one's calls with :func:`from_here_aims` (keeping those that settle within ``tolerance`` L),
+    and fits the student on all labels so far (:func:`agents.distill.fit`, ``fit_steps`` steps from
+    its present weights). Writes each iteration's student beside ``out`` (``OUT-itK``, as
+    :mod:`agents.distill`'s pilots are kept) and the last to ``out``; returns the per-iteration history."""
+    import json
+    import pathlib
+    import time
+
+    from . import distill
+    from .training import _start_from, base_actor, check_policy_out, residual_spec, save_policy
+
+    whole_number("seed", seed, 0)
+    whole_number("iterations", iterations, 1)
+    whole_number("fit_steps", fit_steps, 1)
+    finite_real("learning_rate", learning_rate, positive=True)
+    finite_real("tolerance", tolerance, nonneg=True)
+    out = check_policy_out(out)
+    scale, mode, wind_features = residual_spec(start)
+    cfg = distill.DistillConfig(env_id=env_id, scale=scale or 1.0)
+    model, norm = distill._new_student(cfg, seed)
+    _start_from(model, norm, start, "ppo", scale, mode, wind_features, None)  # names what does not fit
+    rng = np.random.default_rng(seed)
+    t0 = time.perf_counter()
+    history, x, y, current = [], None, None, pathlib.Path(start)
+    for it in range(int(iterations)):
+        actor, _, _ = base_actor(current)
+        lab = from_here_aims(actor, scale, env_id, episodes, seed + 10**5 * it, per_episode=per_episode, rng=rng)
+        keep = lab["miss"] <= tolerance
+        x = lab["x"][keep] if x is None else np.concatenate([x, lab["x"][keep]])
+        label = (lab["y"][keep] / scale).astype(np.float32)
+        y = label if y is None else np.concatenate([y, label])
+        loss = distill.fit(model, norm, x, y, steps=fit_steps, batch_size=cfg.batch_size, learning_rate=learning_rate,
+                           scale=scale, huber_delta=cfg.huber_delta, seed=seed + it)
+        row = {"iteration": it, "student_flight": lab["flight"], "settled": float(keep.mean()),
+               "label_median": float(np.median(np.hypot(*lab["y"][keep].T))) if keep.any() else None,
+               "samples": int(len(x)), "loss": loss, "wall_s": round(time.perf_counter() - t0, 1)}
+        history.append(row)
+        log(json.dumps(row))
+        current = check_policy_out(out.parent / f"{out.name}-it{it}")
+        args = {"algo": "dagger", "env_id": env_id, "env_config": None, "seed": int(seed), "start": str(start),
+                "teacher": "from_here_oracle", "history": history, "command": command,
+                "wall_time_s": round(time.perf_counter() - t0)}
+        save_policy(model, norm, current, scale, "aim", wind_features=True, train_args=args)
+    save_policy(model, norm, out, scale, "aim", wind_features=True, train_args=args)
+    return history

@@ -10,8 +10,8 @@ import pytest
 import parachute_env  # noqa: F401
 from agents.evaluation import evaluate
 from agents.heuristic import WindIdentifiedGuidance
-from agents.oracle import (AimedLaw, RegressedAim, aim_samples, airborne_steps, constant_aim_oracle, fit_aim_regressor,
-                           wind_moments)
+from agents.oracle import (PARAM_NAMES, AimedLaw, RegressedAim, _SwitchedAim, aim_samples, airborne_steps,
+                           constant_aim_oracle, fit_aim_regressor, from_here_aims, wind_moments)
 from agents.wind_id import wind_ahead
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -91,6 +91,23 @@ def test_samples_carry_their_episodes_oracle_aim():
         np.testing.assert_array_equal(s["y"][rows], np.repeat(oracle["aim"][e - 64000][None], 4, 0).astype(np.float32))
 
 
+def test_samples_carry_what_their_episode_drew():
+    # each sample's parameters are what a single env drew at the reset with its episode's seed
+    s = aim_samples("ParachuteGlideGusty-v0", 6, 64100, iterations=2, per_episode=3, tolerance=10.0,
+                    rng=np.random.default_rng(0))
+    assert s["params"].shape == (len(s["x"]), len(PARAM_NAMES)) and (s["step"] >= 0).all()
+    env = gym.make("ParachuteGlideGusty-v0")
+    for e in np.unique(s["episode"]):
+        obs, _ = env.reset(seed=int(e))
+        task = env.unwrapped._task
+        w = task.winds[0]
+        want = [obs[0], *task.target[0], w.omega, w.amplitude, np.sin(w.phase), np.cos(w.phase)]
+        np.testing.assert_allclose(s["params"][s["episode"] == e], np.repeat(np.float32(want)[None], 3, 0), rtol=1e-6)
+    # the first call of an episode observes its theta0: where step 0 was drawn, x and params agree
+    first = s["step"] == 0
+    np.testing.assert_array_equal(s["x"][first, 0], s["params"][first, 0])
+
+
 def test_airborne_steps_stop_where_the_episode_ends():
     # heights per policy call: the descent, the landing (h <= 0), then the autoreset's next drop
     assert airborne_steps([5.0, 4.0, 3.0, -0.1, 59.9, 59.5]).tolist() == [0, 1, 2]
@@ -155,3 +172,89 @@ def test_script_reports_the_oracle_and_a_fit(tmp_path):
                           "--fit-steps", "20", "--width", "16", "--json", str(tmp_path / "o.json")])
     assert len(out["oracle"]) == 3 and out["fit"]["samples"] > 0
     assert (tmp_path / "o.json").stat().st_size > 100
+
+
+def test_script_fits_saved_samples_again(tmp_path, capsys):
+    script = _script()
+    f = tmp_path / "s.npz"
+    args = ["--episodes", "4", "--seed", "61000", "--fit-seed", "61004", "--iterations", "2", "--fit-episodes", "24",
+            "--chunk", "12", "--fit-steps", "20", "--width", "16"]
+    first = script.main(args + ["--save-samples", str(f)])
+    short = ["--episodes", "4", "--seed", "61000", "--iterations", "2", "--fit-steps", "20", "--width", "16"]
+    again = script.main(short + ["--load-samples", str(f)])
+    # the same samples and the same seeded fit: the same errors and flight, to the bit
+    assert again["fit"] == {**first["fit"], "fit_s": again["fit"]["fit_s"]}
+    bound = script.main(short + ["--load-samples", str(f), "--fit-inputs", "params"])
+    assert bound["fit"]["inputs"] == "params" and "flown" not in bound["fit"]
+    assert bound["fit"]["samples"] == first["fit"]["samples"]
+    capsys.readouterr()
+    for extra, message in ((["--iterations", "3"], "--iterations 3 differs"),
+                           (["--seed", "61010", "--episodes", "20"], "overlap the evaluation episodes")):
+        with pytest.raises(SystemExit):
+            script.main(["--load-samples", str(f), "--fit-steps", "20", "--width", "16"] + extra)
+        assert message in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        script.main(["--load-samples", str(tmp_path / "none.npz")])
+    assert "no such file" in capsys.readouterr().err
+
+
+STUDENT = ROOT / "agents" / "policies" / "pilots" / "GustyDAgger-s310000"
+
+
+def test_from_here_aims_from_the_first_call_are_the_constant_aim_oracle():
+    # an actor that proposes no correction, labelled at the first call: the same fixed point from zero
+    zero = lambda seen: np.zeros((len(seen), 2))  # noqa: E731
+    lab = from_here_aims(zero, 20.0, "ParachuteGlideGusty-v0", 6, 61500, per_episode=1, iterations=3,
+                         steps=np.zeros((6, 1), dtype=int))
+    oracle = constant_aim_oracle("ParachuteGlideGusty-v0", 6, 61500, iterations=3)
+    np.testing.assert_array_equal(lab["y"], oracle["aim"])
+    np.testing.assert_array_equal(lab["miss"], oracle["miss"])
+    assert lab["flight"]["median_miss"] == oracle["history"][0]["iterate"]["median_miss"]
+
+
+def test_from_here_labels_land_from_the_students_own_state():
+    from agents.training import base_actor
+
+    actor, scale, _ = base_actor(STUDENT)
+    rng = np.random.default_rng(3)
+    lab = from_here_aims(actor, scale, "ParachuteGlideGusty-v0", 8, 61600, per_episode=2, iterations=4, rng=rng)
+    assert lab["x"].shape == (16, 17) and lab["step"].min() >= 0
+    cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
+    # the state labelled is the one the student reached: its own flight's record at that call
+    own = _SwitchedAim(actor, scale)
+    evaluate(AimedLaw(cfg, own), 8, 61600, env_id="ParachuteGlideGusty-v0")
+    seen = np.stack(own.seen, axis=1)
+    np.testing.assert_array_equal(lab["x"], seen[lab["episode"] - 61600, lab["step"]])
+    # flown again, the student up to the call and the label after it, each lands where it was recorded
+    for slot in range(2):
+        rows = slice(8 * slot, 8 * slot + 8)
+        ev = evaluate(AimedLaw(cfg, _SwitchedAim(actor, scale, lab["step"][rows], lab["y"][rows])), 8, 61600,
+                      env_id="ParachuteGlideGusty-v0")
+        np.testing.assert_allclose(np.where(ev.landed, ev.miss, np.inf), lab["miss"][rows])
+    # and most land closer than the student did from there on its own
+    assert np.median(lab["miss"]) < lab["flight"]["median_miss"]
+
+
+def test_oracle_dagger_writes_a_student_per_iteration(tmp_path, capsys):
+    import json
+
+    from agents.training import load_policy
+
+    spec = importlib.util.spec_from_file_location("oracle_dagger", ROOT / "scripts" / "oracle_dagger.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "s"
+    history = mod.main(["--start", str(STUDENT), "--out", str(out), "--episodes", "8", "--iterations", "2",
+                        "--per-episode", "1", "--fit-steps", "5", "--seed", "61700"])
+    assert [h["iteration"] for h in history] == [0, 1] and history[1]["samples"] >= history[0]["samples"]
+    record = json.loads((out / "train_args.json").read_text())
+    assert record["teacher"] == "from_here_oracle" and "oracle_dagger.py" in record["command"]
+    assert (tmp_path / "s-it0" / "model.zip").is_file() and (tmp_path / "s-it1" / "model.zip").is_file()
+    act = load_policy(out, env_id="ParachuteGlideGusty-v0")(np.zeros((3, 14)) + 0.1)
+    assert act.shape == (3, 2) and np.isfinite(act).all()
+    capsys.readouterr()
+    for args, message in ((["--start", str(ROOT / "agents" / "policies" / "ppo")], "wind_features"),
+                          (["--start", str(STUDENT), "--episodes", "0"], "--episodes")):
+        with pytest.raises(SystemExit):
+            mod.main(args + ["--out", str(tmp_path / "t")])
+        assert message in capsys.readouterr().err
