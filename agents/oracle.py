@@ -363,14 +363,20 @@ def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *
 
 def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_episode: int = 4,
                   fit_steps: int = 4000, learning_rate: float = 3e-4, tolerance: float = 0.05, seed: int,
-                  env_id: str = "ParachuteGlideGusty-v0", command: str = "", log=print):
+                  env_id: str = "ParachuteGlideGusty-v0", command: str = "", log=print, data_dir=None):
     """DAgger with the from-here oracle as teacher: starting from the student in the policy folder
     ``start`` (a wind-feature aim residual, as :mod:`agents.distill` writes), each iteration k flies
     the current student on ``episodes`` episodes from ``seed + 10**5 k``, labels ``per_episode`` of
-    each one's calls with :func:`from_here_aims` (keeping those that settle within ``tolerance`` L),
-    and fits the student on all labels so far (:func:`agents.distill.fit`, ``fit_steps`` steps from
-    its present weights). Writes each iteration's student beside ``out`` (``OUT-itK``, as
-    :mod:`agents.distill`'s pilots are kept) and the last to ``out``; returns the per-iteration history."""
+    each one's calls with :func:`from_here_aims` (keeping those whose best flight lands within
+    ``tolerance`` L; ``inf``: every one that landed), and fits the student on all labels so far
+    (:func:`agents.distill.fit`, ``fit_steps`` steps from its present weights). Writes each
+    iteration's student beside ``out`` (``OUT-itK``, as :mod:`agents.distill`'s pilots are kept) and
+    the last to ``out``; returns the per-iteration history.
+
+    ``data_dir``: keep each iteration's labels there (``iteration{k}.npz``) with the settings that
+    made them and the state of the label draws after them, and its student (``student{k}``); a rerun
+    with the same settings reads them back instead of flying and fitting again, so an interrupted
+    run resumes where it stopped, with the same labels and students as an uninterrupted one."""
     import json
     import pathlib
     import time
@@ -382,7 +388,8 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
     whole_number("iterations", iterations, 1)
     whole_number("fit_steps", fit_steps, 1)
     finite_real("learning_rate", learning_rate, positive=True)
-    finite_real("tolerance", tolerance, nonneg=True)
+    if not tolerance >= 0.0:  # inf (every label that landed) allowed, NaN not
+        raise ValueError(f"tolerance must be >= 0, got {tolerance}")
     out = check_policy_out(out)
     scale, mode, wind_features = residual_spec(start)
     cfg = distill.DistillConfig(env_id=env_id, scale=scale or 1.0)
@@ -391,16 +398,30 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
     history, x, y, current = [], None, None, pathlib.Path(start)
+    data_dir = None if data_dir is None else pathlib.Path(data_dir)
+    if data_dir is not None:
+        data_dir.mkdir(parents=True, exist_ok=True)
     for it in range(int(iterations)):
-        actor, _, _ = base_actor(current)
-        lab = from_here_aims(actor, scale, env_id, episodes, seed + 10**5 * it, per_episode=per_episode, rng=rng)
-        keep = lab["miss"] <= tolerance
+        made_by = json.dumps({"start": str(start), "seed": int(seed), "episodes": int(episodes), "iteration": it,
+                              "per_episode": int(per_episode), "fit_steps": int(fit_steps), "env_id": env_id,
+                              "learning_rate": float(learning_rate), "tolerance": float(tolerance)}, sort_keys=True)
+        kept = _kept_iteration(data_dir, it, made_by)
+        if kept is not None:
+            lab, loss, state = kept
+            rng.bit_generator.state = state
+        else:
+            actor, _, _ = base_actor(current)
+            lab = from_here_aims(actor, scale, env_id, episodes, seed + 10**5 * it, per_episode=per_episode, rng=rng)
+        keep = np.isfinite(lab["miss"]) & (lab["miss"] <= tolerance)
         x = lab["x"][keep] if x is None else np.concatenate([x, lab["x"][keep]])
         label = (lab["y"][keep] / scale).astype(np.float32)
         y = label if y is None else np.concatenate([y, label])
-        loss = distill.fit(model, norm, x, y, steps=fit_steps, batch_size=cfg.batch_size, learning_rate=learning_rate,
-                           scale=scale, huber_delta=cfg.huber_delta, seed=seed + it)
-        row = {"iteration": it, "student_flight": lab["flight"], "settled": float(keep.mean()),
+        if kept is not None:  # the same labels and settings: read the student fitted on them back
+            _start_from(model, norm, data_dir / f"student{it}", "ppo", scale, mode, wind_features, None)
+        else:
+            loss = distill.fit(model, norm, x, y, steps=fit_steps, batch_size=cfg.batch_size,
+                               learning_rate=learning_rate, scale=scale, huber_delta=cfg.huber_delta, seed=seed + it)
+        row = {"iteration": it, "student_flight": lab["flight"], "kept": float(keep.mean()),
                "label_median": float(np.median(np.hypot(*lab["y"][keep].T))) if keep.any() else None,
                "samples": int(len(x)), "loss": loss, "wall_s": round(time.perf_counter() - t0, 1)}
         history.append(row)
@@ -410,5 +431,28 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
                 "teacher": "from_here_oracle", "history": history, "command": command,
                 "wall_time_s": round(time.perf_counter() - t0)}
         save_policy(model, norm, current, scale, "aim", wind_features=True, train_args=args)
+        if data_dir is not None and kept is None:
+            save_policy(model, norm, data_dir / f"student{it}", scale, "aim", wind_features=True, train_args=args)
+            np.savez_compressed(data_dir / f"iteration{it}.npz", made_by=made_by, loss=loss,
+                                rng_state=json.dumps(rng.bit_generator.state), flight=json.dumps(lab["flight"]),
+                                **{k: lab[k] for k in ("x", "y", "miss", "episode", "step")})
     save_policy(model, norm, out, scale, "aim", wind_features=True, train_args=args)
     return history
+
+
+def _kept_iteration(data_dir, it: int, made_by: str):
+    """(labels, fit loss, label-draw state) of iteration ``it`` kept in ``data_dir`` with the settings
+    ``made_by``, or None (no such files, or other settings: that iteration runs anew)."""
+    import json
+
+    if data_dir is None:
+        return None
+    f, student = data_dir / f"iteration{it}.npz", data_dir / f"student{it}"
+    if not f.is_file() or not (student / "model.zip").is_file():
+        return None
+    with np.load(f) as d:
+        if str(d["made_by"]) != made_by:
+            return None
+        lab = {k: d[k] for k in ("x", "y", "miss", "episode", "step")}
+        lab["flight"] = json.loads(str(d["flight"]))
+        return lab, float(d["loss"]), json.loads(str(d["rng_state"]))

@@ -8,7 +8,8 @@ training data), labels ``--per-episode`` of each episode's calls with the consta
 there (the student flying up to that call, the identified-wind law with the aim after it; 8
 safeguarded fixed-point flights), and fits the student on every label so far. Each iteration's
 student is kept beside ``--out`` (``OUT-itK``); evaluate one with ``scripts/evaluate_agent.py
---policy OUT-itK``.
+--policy OUT-itK``. With ``--data DIR`` each iteration's labels and student are kept in DIR, and a
+rerun of the same command resumes after the last iteration kept.
 """
 
 from __future__ import annotations
@@ -32,7 +33,10 @@ def main(argv=None) -> list:
     ap.add_argument("--per-episode", type=int, default=4)
     ap.add_argument("--fit-steps", type=int, default=4000)
     ap.add_argument("--learning-rate", type=float, default=3e-4)
+    ap.add_argument("--tolerance", type=float, default=0.05,
+                    help="keep a label whose best flight lands within this many L (inf: every label that landed)")
     ap.add_argument("--seed", type=int, default=3000000)
+    ap.add_argument("--data", help="keep each iteration's labels and student here; a rerun resumes from them")
     args = ap.parse_args(argv)
     try:
         check_env_id(args.env_id)
@@ -41,6 +45,8 @@ def main(argv=None) -> list:
         whole_number("--per-episode", args.per_episode, 1)
         whole_number("--fit-steps", args.fit_steps, 1)
         finite_real("--learning-rate", args.learning_rate, positive=True)
+        if not args.tolerance >= 0.0:  # inf allowed, NaN not
+            raise ValueError(f"--tolerance must be >= 0, got {args.tolerance}")
         whole_number("--seed", args.seed, 0)
         check_policy_out(args.out)
         _, _, wind_features = base_actor(args.start)
@@ -51,7 +57,8 @@ def main(argv=None) -> list:
     command = shlex.join(["python", "scripts/oracle_dagger.py", *(sys.argv[1:] if argv is None else argv)])
     return oracle_dagger(args.start, args.out, episodes=args.episodes, iterations=args.iterations,
                          per_episode=args.per_episode, fit_steps=args.fit_steps, learning_rate=args.learning_rate,
-                         seed=args.seed, env_id=args.env_id, command=command)
+                         tolerance=args.tolerance, seed=args.seed, env_id=args.env_id, command=command,
+                         data_dir=args.data)
 
 
 if __name__ == "__main__":

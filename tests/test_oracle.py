@@ -258,3 +258,33 @@ def test_oracle_dagger_writes_a_student_per_iteration(tmp_path, capsys):
         with pytest.raises(SystemExit):
             mod.main(args + ["--out", str(tmp_path / "t")])
         assert message in capsys.readouterr().err
+
+
+def test_oracle_dagger_resumes_with_the_same_labels_and_students(tmp_path, monkeypatch):
+    import shutil
+
+    from agents.oracle import oracle_dagger
+    from agents.training import load_policy
+
+    kw = dict(episodes=6, iterations=2, per_episode=1, fit_steps=5, seed=61800, log=lambda row: None)
+    data = tmp_path / "data"
+    whole = oracle_dagger(STUDENT, tmp_path / "a", data_dir=data, **kw)
+    # interrupted after iteration 0: its labels and student are read back, iteration 1 runs anew
+    (data / "iteration1.npz").unlink()
+    shutil.rmtree(data / "student1")
+    resumed = oracle_dagger(STUDENT, tmp_path / "b", data_dir=data, **kw)
+    for a, b in zip(whole, resumed):
+        assert {k: v for k, v in a.items() if k != "wall_s"} == {k: v for k, v in b.items() if k != "wall_s"}
+    obs = np.random.default_rng(0).uniform(-0.2, 0.2, (5, 14)) + np.r_[np.zeros(11), 30.0, 1.0, 0.0]
+    act = [load_policy(tmp_path / d, env_id="ParachuteGlideGusty-v0")(obs) for d in ("a", "b")]
+    np.testing.assert_array_equal(act[0], act[1])
+    # with every iteration kept nothing is flown again; other settings do not read those files
+    import agents.oracle as oracle_mod
+
+    calls = []
+    real = oracle_mod.from_here_aims
+    monkeypatch.setattr(oracle_mod, "from_here_aims", lambda *a, **k: calls.append(1) or real(*a, **k))
+    oracle_dagger(STUDENT, tmp_path / "c", data_dir=data, **kw)
+    assert calls == []
+    oracle_dagger(STUDENT, tmp_path / "d", data_dir=data, **{**kw, "tolerance": 0.5})
+    assert len(calls) == 2
