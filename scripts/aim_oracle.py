@@ -23,8 +23,10 @@ task draws) instead of the observations: a bound on what any controller could le
 correction at that network size and data, and no controller itself, so it is not flown.
 ``--save-samples F.npz`` keeps the labelled samples; ``--load-samples F.npz`` fits on them again
 (another ``--fit-steps``, ``--width`` or ``--fit-inputs``) without labelling, the file's episodes
-and settings taking the place of the ones given. Seeds: the fit's episodes (``--fit-seed``, 340000-399999 in the README) are training
-data; they must not overlap the evaluation episodes (the README's Seeds paragraph lists every range).
+and settings taking the place of the ones given; ``--fit-chunks K`` fits on the first K chunks only.
+Seeds: the fit's episodes (``--fit-seed``, 340000-399999 and 2000000-2159999 in the README) are
+training data; they must not overlap the evaluation episodes (the README's Seeds paragraph lists
+every range).
 """
 
 from __future__ import annotations
@@ -37,13 +39,13 @@ import time
 import gymnasium as gym
 import numpy as np
 
+from agents.evaluation import evaluate
 from agents.oracle import LAWS, RegressedAim, aim_samples, constant_aim_oracle, fit_aim_regressor
+from agents.training import check_env_id
+from parachute_env.validate import whole_number
 
 #: What a saved sample file must agree on with the run that loads it.
 SAMPLE_KEYS = ("env_id", "law", "iterations", "per_episode", "moments", "fit_seed", "fit_episodes", "chunk")
-from agents.evaluation import evaluate
-from agents.training import check_env_id
-from parachute_env.validate import whole_number
 
 
 def main(argv=None) -> dict:
@@ -81,6 +83,9 @@ def main(argv=None) -> dict:
         whole_number("--fit-steps", args.fit_steps, 1)
         whole_number("--width", args.width, 1)
         whole_number("--fit-chunks", args.fit_chunks, 0)
+        if args.fit_episodes and args.fit_chunks >= args.fit_episodes // args.chunk:
+            raise ValueError(f"--fit-chunks {args.fit_chunks} leaves no held-out chunk of the "
+                             f"{args.fit_episodes // args.chunk}")
         if args.fit_episodes and (args.fit_episodes < 2 * args.chunk or args.fit_episodes % args.chunk):
             raise ValueError(f"--fit-episodes must be a multiple of --chunk {args.chunk}, at least two chunks (one to "
                              f"fit, one held out), got {args.fit_episodes}")
@@ -156,7 +161,8 @@ def main(argv=None) -> dict:
                              env_id=args.env_id).to_dict()
             fit["flown"] = {k: flown[k] for k in ("median_miss", "cep90", "failure_rate")}
         out["fit"] = fit
-        print(f"  fit from the {args.fit_inputs} on {fit['samples']} samples ({fit['fit_s']:.0f} s): |aim error| median / p90 fitted "
+        print(f"  fit from the {args.fit_inputs} on {fit['samples']} samples ({fit['fit_s']:.0f} s): "
+              f"|aim error| median / p90 fitted "
               f"{fit['fitted']['median']:.3f} / {fit['fitted']['p90']:.3f}, held-out episodes "
               f"{fit['held_out']['median']:.3f} / {fit['held_out']['p90']:.3f} L ({fit['held_out_samples']} samples; "
               f"no correction: {fit['held_out_zero']['median']:.3f} / {fit['held_out_zero']['p90']:.3f} L)")

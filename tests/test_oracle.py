@@ -155,6 +155,7 @@ def _script():
     (["--fit-episodes", "250", "--chunk", "100"], "a multiple of --chunk"),
     (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "49801"], "overlaps the evaluation episodes"),
     (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "50199"], "overlaps the evaluation episodes"),
+    (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "60000", "--fit-chunks", "2"], "no held-out chunk"),
     (["--seed", "-1"], "--seed"),
     (["--env-id", "ParachuteGlideWindy-v0"], "ParachuteGlideWindy-v0"),
     (["--episodes", "0"], "--episodes"),
