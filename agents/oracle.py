@@ -31,6 +31,8 @@ measures the two halves of that gap.
 
 from __future__ import annotations
 
+import hashlib
+
 import gymnasium as gym
 import numpy as np
 
@@ -53,7 +55,7 @@ __all__ = ["LAWS", "PARAM_NAMES", "AimedLaw", "constant_aim_oracle", "wind_momen
 LAWS = ("default", "wind_id")
 H, WIND, SHEAR = 11, 12, 13  # observation indices (parachute_env.envs.task.OBS_NAMES)
 #: What :func:`episode_parameters` gives per episode: everything a task draws at reset (theta0, the
-#: target, the periodic wind's omega, amplitude and phase; the wind's are 0 without a periodic wind).
+#: target, the altitude-periodic wind's omega, amplitude and phase; 0 without such a wind).
 PARAM_NAMES = ("theta0", "target_x", "target_y", "omega", "amplitude", "sin_phase", "cos_phase")
 
 
@@ -210,8 +212,9 @@ def aim_samples(env_id: str, episodes: int, seed: int, *, iterations: int = 8, l
 def episode_parameters(flight, theta0: np.ndarray) -> np.ndarray:
     """Everything the task drew for each episode of ``flight`` (an :class:`agents.evaluation.Evaluation`),
     as the columns :data:`PARAM_NAMES`: ``theta0`` (each episode's first observed theta), the target
-    drawn, and the omega, amplitude and phase of its periodic wind (0 without one). A function of these
-    is a function of the episode, so a fit from them bounds what any controller could learn of it."""
+    drawn, and the omega, amplitude and phase of its altitude-periodic wind. A function of these
+    is a function of the episode, so a fit from them bounds what any controller could learn of it.
+    (Without an altitude-periodic wind the wind's columns are 0.)"""
     rows = []
     for w in flight.winds:
         if isinstance(w, AltitudePeriodicWind):
@@ -307,6 +310,8 @@ class _SwitchedAim:
 
 #: Width of a wind-feature policy's observation: the env's 14 and the identifier's 3.
 N_SEEN = 17
+#: Fixed-point flights per from-here label in :func:`oracle_dagger`.
+FROM_HERE_FLIGHTS = 8
 
 
 def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *, per_episode: int = 4,
@@ -315,7 +320,7 @@ def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *
     """Labels on a policy's own states: ``actor`` (a wind-feature aim residual's deterministic actor,
     :func:`agents.training.base_actor`; its aim offset is ``scale`` L per unit action) flies
     ``episodes`` episodes from ``seed`` with the ``wind_id`` law; at ``per_episode`` of each episode's
-    airborne calls (drawn by ``rng``, or given as ``steps``, shape (episodes, per_episode)) the
+    airborne calls (drawn by ``rng`` with replacement, or given as ``steps``, shape (episodes, per_episode)) the
     constant aim that lands from there is found by :func:`constant_aim_oracle`'s safeguarded fixed
     point, started from the actor's own proposal there: each of ``iterations`` flights re-flies the
     episode (deterministic) under the actor up to that call and under the law with the aim from it on.
@@ -334,13 +339,20 @@ def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *
     own = _SwitchedAim(actor, scale)
     flight = evaluate(AimedLaw(full, own), n, seed, config, env_id=env_id)
     proposals, seen = np.stack(own.proposals, axis=1), np.stack(own.seen, axis=1)  # (episodes, calls, .)
+    airborne = [airborne_steps(seen[i, :, H]).size for i in range(n)]
     if steps is None:
         if rng is None:
             raise ValueError("give rng (to draw the labelled calls) or steps")
-        steps = np.array([[rng.choice(airborne_steps(seen[i, :, H])) for i in range(n)] for _ in range(k)]).T
+        # slot by slot, each episode's call drawn anew (with replacement: a call may be labelled twice)
+        steps = np.array([[rng.choice(airborne[i]) for i in range(n)] for _ in range(k)]).T
     steps = np.asarray(steps)
-    if steps.shape != (n, k) or (steps < 0).any() or (steps >= seen.shape[1]).any():
-        raise ValueError(f"steps must be calls of the flight, shape {(n, k)}, got {steps.shape}")
+    if steps.shape != (n, k):
+        raise ValueError(f"steps must have shape {(n, k)} (episodes, per_episode), got {steps.shape}")
+    for i in range(n):
+        bad = (steps[i] < 0) | (steps[i] >= airborne[i])
+        if bad.any():
+            raise ValueError(f"steps[{i}] = {steps[i][bad][0]} is not an airborne call of episode {seed + i} "
+                             f"(0 to {airborne[i] - 1})")
     rows = np.arange(n)
     xs, ys, ms = [], [], []
     for slot in range(k):
@@ -374,9 +386,11 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
     the last to ``out``; returns the per-iteration history.
 
     ``data_dir``: keep each iteration's labels there (``iteration{k}.npz``) with the settings that
-    made them and the state of the label draws after them, and its student (``student{k}``); a rerun
-    with the same settings reads them back instead of flying and fitting again, so an interrupted
-    run resumes where it stopped, with the same labels and students as an uninterrupted one."""
+    made them (the start's weights by their SHA-256 among them) and the state of the label draws
+    after them, and its student (``student{k}``); a rerun with the same settings reads them back
+    instead of flying and fitting again, up to the first iteration not kept (that one and every later
+    one run anew, their labels coming from its student), so an interrupted run resumes where it
+    stopped, with the same labels and students as an uninterrupted one."""
     import json
     import pathlib
     import time
@@ -388,9 +402,16 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
     whole_number("iterations", iterations, 1)
     whole_number("fit_steps", fit_steps, 1)
     finite_real("learning_rate", learning_rate, positive=True)
-    if not tolerance >= 0.0:  # inf (every label that landed) allowed, NaN not
+    try:
+        tol = float(tolerance)
+    except (TypeError, ValueError):
+        raise ValueError(f"tolerance must be a number of L (inf: every label that landed), got {tolerance!r}") from None
+    if not tol >= 0.0:  # inf allowed, NaN not
         raise ValueError(f"tolerance must be >= 0, got {tolerance}")
+    tolerance = tol
     out = check_policy_out(out)
+    for it in range(int(iterations)):  # every folder this run writes, before any flight
+        check_policy_out(out.parent / f"{out.name}-it{it}")
     scale, mode, wind_features = residual_spec(start)
     cfg = distill.DistillConfig(env_id=env_id, scale=scale or 1.0)
     model, norm = distill._new_student(cfg, seed)
@@ -400,19 +421,28 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
     history, x, y, current = [], None, None, pathlib.Path(start)
     data_dir = None if data_dir is None else pathlib.Path(data_dir)
     if data_dir is not None:
+        if data_dir.exists() and not data_dir.is_dir():
+            raise ValueError(f"data_dir {data_dir} exists and is not a folder")
         data_dir.mkdir(parents=True, exist_ok=True)
+    start_digest = hashlib.sha256((pathlib.Path(start) / "model.zip").read_bytes()).hexdigest()
+    resuming = True  # an iteration run anew makes every later one run anew (its labels come from its student)
     for it in range(int(iterations)):
-        made_by = json.dumps({"start": str(start), "seed": int(seed), "episodes": int(episodes), "iteration": it,
-                              "per_episode": int(per_episode), "fit_steps": int(fit_steps), "env_id": env_id,
+        made_by = json.dumps({"start": str(start), "start_sha256": start_digest, "seed": int(seed),
+                              "episodes": int(episodes), "iteration": it, "per_episode": int(per_episode),
+                              "fixed_point_flights": FROM_HERE_FLIGHTS, "fit_steps": int(fit_steps), "env_id": env_id,
                               "learning_rate": float(learning_rate), "tolerance": float(tolerance)}, sort_keys=True)
-        kept = _kept_iteration(data_dir, it, made_by)
+        kept = _kept_iteration(data_dir, it, made_by) if resuming else None
+        resuming = kept is not None
         if kept is not None:
             lab, loss, state = kept
             rng.bit_generator.state = state
         else:
             actor, _, _ = base_actor(current)
-            lab = from_here_aims(actor, scale, env_id, episodes, seed + 10**5 * it, per_episode=per_episode, rng=rng)
+            lab = from_here_aims(actor, scale, env_id, episodes, seed + 10**5 * it, per_episode=per_episode,
+                                 iterations=FROM_HERE_FLIGHTS, rng=rng)
         keep = np.isfinite(lab["miss"]) & (lab["miss"] <= tolerance)
+        if x is None and not keep.any():
+            raise ValueError(f"no label of iteration 0 lands within tolerance {tolerance} L: raise it")
         x = lab["x"][keep] if x is None else np.concatenate([x, lab["x"][keep]])
         label = (lab["y"][keep] / scale).astype(np.float32)
         y = label if y is None else np.concatenate([y, label])
@@ -422,6 +452,8 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
             loss = distill.fit(model, norm, x, y, steps=fit_steps, batch_size=cfg.batch_size,
                                learning_rate=learning_rate, scale=scale, huber_delta=cfg.huber_delta, seed=seed + it)
         row = {"iteration": it, "student_flight": lab["flight"], "kept": float(keep.mean()),
+               # labels beyond the student's clipped action (|a| <= 1 per axis): no student can fly them
+               "beyond_reach": int((np.abs(lab["y"][keep]) > scale).any(axis=1).sum()),
                "label_median": float(np.median(np.hypot(*lab["y"][keep].T))) if keep.any() else None,
                "samples": int(len(x)), "loss": loss, "wall_s": round(time.perf_counter() - t0, 1)}
         history.append(row)
@@ -432,6 +464,8 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
                 "wall_time_s": round(time.perf_counter() - t0)}
         save_policy(model, norm, current, scale, "aim", wind_features=True, train_args=args)
         if data_dir is not None and kept is None:
+            # the labels last: a run stopped between the two writes leaves no label file to pair with a student
+            (data_dir / f"iteration{it}.npz").unlink(missing_ok=True)
             save_policy(model, norm, data_dir / f"student{it}", scale, "aim", wind_features=True, train_args=args)
             np.savez_compressed(data_dir / f"iteration{it}.npz", made_by=made_by, loss=loss,
                                 rng_state=json.dumps(rng.bit_generator.state), flight=json.dumps(lab["flight"]),

@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import sys
 import time
 
 import gymnasium as gym
@@ -97,9 +98,16 @@ def main(argv=None) -> dict:
     for path in (args.json, args.save_samples):
         if path is not None and not path.parent.is_dir():
             ap.error(f"cannot write {path}: no folder {path.parent}")
+    if args.load_samples is not None and args.save_samples is not None:
+        ap.error("--save-samples with --load-samples would write the samples it read: give one of them")
+    if not args.fit_episodes and args.load_samples is None:
+        fit_only = (("fit_inputs", "--fit-inputs"), ("fit_chunks", "--fit-chunks"), ("save_samples", "--save-samples"))
+        for dest, flag in fit_only:
+            if dest in _given(ap, sys.argv[1:] if argv is None else argv):
+                ap.error(f"{flag} needs a fit: give --fit-episodes or --load-samples")
     saved = None
     if args.load_samples is not None:
-        saved = _load_samples(ap, args)
+        saved = _load_samples(ap, args, sys.argv[1:] if argv is None else argv)
 
     t0 = time.perf_counter()
     oracle = constant_aim_oracle(args.env_id, args.episodes, args.seed, iterations=args.iterations, law=args.law)
@@ -181,20 +189,28 @@ def _save_samples(args, chunks: list, settled: list) -> None:
     print(f"  samples saved to {args.save_samples}")
 
 
-def _load_samples(ap, args):
+def _given(ap, argv) -> set:
+    """The ``dest`` of every option given in ``argv`` (whatever its value: a default typed out counts)."""
+    probe = argparse.ArgumentParser(add_help=False)
+    for action in ap._actions:
+        if action.option_strings and action.dest != "help":
+            probe.add_argument(*action.option_strings, dest=action.dest, default=argparse.SUPPRESS)
+    return set(vars(probe.parse_known_args(argv)[0]))
+
+
+def _load_samples(ap, args, argv):
     """The chunks of a ``--save-samples`` file; its episodes and labelling settings replace the
-    ones given (which must agree where they were given apart from their defaults)."""
+    ones given, each of which, where given, must agree with the file's."""
     if not args.load_samples.is_file():
         ap.error(f"--load-samples {args.load_samples}: no such file")
     with np.load(args.load_samples) as f:
         meta = json.loads(str(f["meta"]))
         if set(meta) != set(SAMPLE_KEYS):
             ap.error(f"--load-samples {args.load_samples} is not a sample file of this script (keys {sorted(meta)})")
-        defaults = ap.parse_args([])
+        given = _given(ap, argv)
         for k in SAMPLE_KEYS:
-            given = getattr(args, k)
-            if given != getattr(defaults, k) and given != meta[k]:
-                ap.error(f"--{k.replace('_', '-')} {given} differs from the {meta[k]!r} of "
+            if k in given and getattr(args, k) != meta[k]:
+                ap.error(f"--{k.replace('_', '-')} {getattr(args, k)} differs from the {meta[k]!r} of "
                          f"--load-samples {args.load_samples}")
             setattr(args, k, meta[k])
         n = int(args.fit_episodes) // int(args.chunk)

@@ -15,6 +15,7 @@ from agents.oracle import (PARAM_NAMES, AimedLaw, RegressedAim, _SwitchedAim, ai
 from agents.wind_id import wind_ahead
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+STUDENT = ROOT / "agents" / "policies" / "pilots" / "GustyDAgger-s310000"
 
 
 def test_a_zero_aim_flies_the_law_itself():
@@ -103,9 +104,15 @@ def test_samples_carry_what_their_episode_drew():
         w = task.winds[0]
         want = [obs[0], *task.target[0], w.omega, w.amplitude, np.sin(w.phase), np.cos(w.phase)]
         np.testing.assert_allclose(s["params"][s["episode"] == e], np.repeat(np.float32(want)[None], 3, 0), rtol=1e-6)
-    # the first call of an episode observes its theta0: where step 0 was drawn, x and params agree
-    first = s["step"] == 0
-    np.testing.assert_array_equal(s["x"][first, 0], s["params"][first, 0])
+    # each sample's state is its episode's at the call ``step`` of a separate flight of the oracle's aim,
+    # whose first call observes the theta0 of ``params``
+    oracle = constant_aim_oracle("ParachuteGlideGusty-v0", 6, 64100, iterations=2)
+    cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
+    law = AimedLaw(cfg, oracle["aim"], record=True)
+    evaluate(law, 6, 64100, env_id="ParachuteGlideGusty-v0")
+    rec = np.stack(law.records, axis=1)
+    np.testing.assert_array_equal(s["x"], rec[s["episode"] - 64100, s["step"]])
+    np.testing.assert_array_equal(rec[s["episode"] - 64100, 0, 0], s["params"][:, 0])
 
 
 def test_airborne_steps_stop_where_the_episode_ends():
@@ -131,6 +138,17 @@ def test_bad_input_is_named():
         wind_moments(np.zeros((2, 14)), np.zeros(2), 1.0, -1)
     with pytest.raises(ValueError, match="tolerance"):
         aim_samples("ParachuteGlideGusty-v0", 2, 61000, tolerance=-1.0, rng=np.random.default_rng(0))
+    zero = lambda seen: np.zeros((len(seen), 2))  # noqa: E731
+    with pytest.raises(ValueError, match=r"steps\[1\] = 100000 is not an airborne call of episode 61001"):
+        from_here_aims(zero, 20.0, "ParachuteGlideGusty-v0", 2, 61000, per_episode=1, steps=np.array([[0], [100000]]))
+    with pytest.raises(ValueError, match="give rng"):
+        from_here_aims(zero, 20.0, "ParachuteGlideGusty-v0", 2, 61000)
+    from agents.oracle import oracle_dagger
+
+    with pytest.raises(ValueError, match="tolerance must be a number"):
+        oracle_dagger(STUDENT, "/tmp/never-written", tolerance="tight", seed=0)
+    with pytest.raises(ValueError, match="tolerance must be >= 0"):
+        oracle_dagger(STUDENT, "/tmp/never-written", tolerance=float("nan"), seed=0)
 
 
 def test_the_regressor_fits_a_smooth_map():
@@ -156,6 +174,8 @@ def _script():
     (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "49801"], "overlaps the evaluation episodes"),
     (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "50199"], "overlaps the evaluation episodes"),
     (["--fit-episodes", "200", "--chunk", "100", "--fit-seed", "60000", "--fit-chunks", "2"], "no held-out chunk"),
+    (["--fit-inputs", "params"], "needs a fit"),
+    (["--fit-chunks", "1"], "needs a fit"),
     (["--seed", "-1"], "--seed"),
     (["--env-id", "ParachuteGlideWindy-v0"], "ParachuteGlideWindy-v0"),
     (["--episodes", "0"], "--episodes"),
@@ -190,7 +210,9 @@ def test_script_fits_saved_samples_again(tmp_path, capsys):
     assert bound["fit"]["samples"] == first["fit"]["samples"]
     capsys.readouterr()
     for extra, message in ((["--iterations", "3"], "--iterations 3 differs"),
-                           (["--seed", "61010", "--episodes", "20"], "overlap the evaluation episodes")):
+                           (["--iterations", "8"], "--iterations 8 differs"),  # the default, typed out
+                           (["--seed", "61010", "--episodes", "20"], "overlap the evaluation episodes"),
+                           (["--save-samples", str(tmp_path / "t.npz")], "would write the samples it read")):
         with pytest.raises(SystemExit):
             script.main(["--load-samples", str(f), "--fit-steps", "20", "--width", "16"] + extra)
         assert message in capsys.readouterr().err
@@ -198,8 +220,6 @@ def test_script_fits_saved_samples_again(tmp_path, capsys):
         script.main(["--load-samples", str(tmp_path / "none.npz")])
     assert "no such file" in capsys.readouterr().err
 
-
-STUDENT = ROOT / "agents" / "policies" / "pilots" / "GustyDAgger-s310000"
 
 
 def test_from_here_aims_from_the_first_call_are_the_constant_aim_oracle():
