@@ -50,8 +50,8 @@ SHIPPED_POLICIES = {
     # A residual on the turn-around guidance (--guidance-gains, parachute_env.guidance.TURN_AROUND_GAINS).
     "ParachuteGlideCalm-v0": _POLICIES / "runs" / "CalmTurn-ppo-s100000",
     # Trained with --wind-features (agents.wind_id: the policy identifies the episode's wind) on the
-    # DAgger student of the identified-wind planner (--base-policy; the folder keeps it in base/).
-    "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyBase-ppo-s100000",
+    # oracle-DAgger student (agents.oracle.oracle_dagger; --base-policy, the folder keeps it in base/).
+    "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyOD-ppo-s100000",
     "ParachuteGlideLargeTilt-v0": _POLICIES / "ppo-largetilt",
     "ParachuteGlideUnstable-v0": _POLICIES / "runs" / "UnstableWide-ppo-s100000",
 }

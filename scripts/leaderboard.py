@@ -39,6 +39,7 @@ NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
 ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "ppo+wind": "PPO with `--wind-features`", "sac+wind": "SAC with `--wind-features`",
               "dagger": "DAgger of the identified-wind planner",
               "ppo+wind+base": "PPO on the DAgger student (`--base-policy`)",
+              "ppo+wind+base+oracle": "PPO on the oracle-DAgger student (`--base-policy`)",
               "sac+wind+base": "SAC on the DAgger student (`--base-policy`)",
               "ppo+targets": "PPO on wide targets", "sac+targets": "SAC on wide targets",
               "ppo+gains": "PPO on the turn-around guidance (`--guidance-gains`)",
@@ -55,7 +56,8 @@ def _evaluate_agent():
 def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
     """Training-run folders under ``runs`` grouped by (env id, algorithm), the algorithm named
     "ALGO+wind" for runs trained with ``--wind-features``, "+base" added for runs on a base policy
-    (``--base-policy``), "+targets" for runs trained on their own target draw (``--env-config`` with
+    (``--base-policy``), "+oracle" after it where that base is a student of the from-here oracle
+    (:func:`agents.oracle.oracle_dagger`), "+targets" for runs trained on their own target draw (``--env-config`` with
     a key of agents.training.TARGET_KEYS, e.g. the wide targets of scripts/neighbours.py), "+gains" for
     runs correcting a guidance with other gains (``--guidance-gains``, e.g. the turn-around law)."""
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
@@ -63,7 +65,11 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
         env_id, overrides = policy_task(folder)
         record = json.loads((folder / "train_args.json").read_text())
         algo = record.get("algo", "ppo") + ("+wind" if str(record.get("wind_features")) == "True" else "")
-        algo += "+base" if record.get("base_policy") not in (None, "None") else ""
+        if record.get("base_policy") not in (None, "None"):
+            algo += "+base"
+            base_args = folder / "base" / "train_args.json"  # the copy of the base the folder keeps
+            if base_args.is_file() and json.loads(base_args.read_text()).get("teacher") == "from_here_oracle":
+                algo += "+oracle"
         algo += "+targets" if any(k in overrides for k in TARGET_KEYS) else ""
         algo += "+gains" if policy_guidance_gains(folder) else ""
         groups.setdefault((env_id, algo), []).append(folder)

@@ -199,4 +199,7 @@ def test_leaderboard_groups_runs_on_a_base_apart():
     groups = load("leaderboard").seed_runs(runs)
     base = groups[(GUSTY, "ppo+wind+base")]
     assert [p.name for p in base] == [f"GustyBase-ppo-s{s}" for s in range(100000, 105000, 1000)]
+    # the runs on the oracle-DAgger student form a group of their own
+    oracle = groups[(GUSTY, "ppo+wind+base+oracle")]
+    assert [p.name for p in oracle] == [f"GustyOD-ppo-s{s}" for s in range(100000, 105000, 1000)]
     assert all(p.name.startswith("GustyWF-") for p in groups[(GUSTY, "ppo+wind")])

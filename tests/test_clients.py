@@ -98,6 +98,13 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         want.pop("guidance_gains", None)
         assert {k: sac[env_id][k] for k in ("env_kwargs", "normalize")} == {k: hp[k] for k in ("env_kwargs", "normalize")}
         (s_wrapper, s_kwargs), (repeat, repeat_kwargs) = (next(iter(w.items())) for w in sac[env_id]["env_wrapper"])
+        # SAC corrects a base where PPO does, the one its own runs trained on (the Gusty task's SAC runs
+        # are on the planner's DAgger student; its PPO recipe moved on to the oracle-DAgger student)
+        s_base, p_base = s_kwargs.get("base_policy"), want.pop("base_policy", None)
+        assert (s_base is None) == (p_base is None)
+        if s_base is not None:
+            assert (ROOT / s_base / "model.zip").is_file()
+            want["base_policy"] = s_base
         assert s_wrapper == wrapper and s_kwargs == {**want, "scale": 0.3, "residual_cost": 0.002}
         assert repeat == "agents.wrappers.ActionRepeat" and repeat_kwargs == {"repeat": 4}
         held = getattr(importlib.import_module(module), "ActionRepeat")(

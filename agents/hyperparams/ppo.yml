@@ -42,17 +42,17 @@ ParachuteGlideCalm-v0:
         guidance_gains: {k_turn: 0.2, turn_error: 1.0}
 
 # The shipped Gusty policy identifies each episode's wind (train_agent.py --wind-features) and corrects
-# the DAgger student (--base-policy; the path is the repository's, so run from its root) for 1 million
-# steps.
+# the oracle-DAgger student (--base-policy; the path is the repository's, so run from its root) for 4
+# million steps.
 ParachuteGlideGusty-v0:
   <<: *recipe
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 4e6
   env_wrapper:
     - agents.wrappers.ResidualGuidance:
         scale: 1.0
         mode: aim
         wind_features: true
-        base_policy: agents/policies/pilots/GustyDAgger-s310000
+        base_policy: agents/policies/pilots/GustyOracleDAgger-s3000000
 
 # The shipped large-perturbation policy trained twice as long (agents/policies/ppo-largetilt).
 ParachuteGlideLargeTilt-v0:
