@@ -120,23 +120,28 @@ def constant_aim_oracle(env_id: str, episodes: int, seed: int, *, iterations: in
     _check_law(law)
     full = gym.make(env_id, config=config).unwrapped.config
     n = int(episodes)
-    aim, best = np.zeros((n, 2)), np.zeros((n, 2))
-    best_miss = np.full(n, np.inf)
+    best, best_miss, history = _fixed_point(lambda aim: evaluate(AimedLaw(full, aim, law), n, seed, config,
+                                                                 env_id=env_id), np.zeros((n, 2)), iterations)
+    return {"aim": best, "miss": best_miss, "history": history}
+
+
+def _fixed_point(fly, aim: np.ndarray, iterations: int):
+    """The safeguarded fixed-point iteration from ``aim`` (N, 2): ``iterations`` flights ``fly(aim)``
+    (an :class:`agents.evaluation.Evaluation` of the N episodes); from an iterate that improved on
+    the best so far, the aim moves by minus its landing offset, otherwise halfway back to the best.
+    Returns the best aims, their misses (inf where no flight landed) and per flight the stats of
+    the iterate and of the best so far."""
+    aim = np.array(aim, dtype=np.float64)
+    best, best_miss = aim.copy(), np.full(len(aim), np.inf)
     history = []
     for _ in range(int(iterations)):
-        ev = evaluate(AimedLaw(full, aim, law), n, seed, config, env_id=env_id)
+        ev = fly(aim)
         miss = np.where(ev.landed, ev.miss, np.inf)
         better = miss < best_miss
         best[better], best_miss[better] = aim[better], miss[better]
         history.append({"iterate": _stats(miss), "best": _stats(best_miss)})
-        aim = _next_aim(aim, best, better, ev)
-    return {"aim": best, "miss": best_miss, "history": history}
-
-
-def _next_aim(aim: np.ndarray, best: np.ndarray, better: np.ndarray, ev) -> np.ndarray:
-    """The safeguarded fixed-point step: from an iterate that improved (``better``), the aim moved by
-    minus its landing offset (flight ``ev``); halfway back to the best aim so far otherwise."""
-    return np.where(better[:, None], aim - np.where(ev.landed[:, None], ev.offset, 0.0), best + 0.5 * (aim - best))
+        aim = np.where(better[:, None], aim - np.where(ev.landed[:, None], ev.offset, 0.0), best + 0.5 * (aim - best))
+    return best, best_miss, history
 
 
 def _stats(miss: np.ndarray) -> dict:
@@ -357,14 +362,9 @@ def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *
     xs, ys, ms = [], [], []
     for slot in range(k):
         t = steps[:, slot]
-        aim = proposals[rows, t].copy()
-        best, best_miss = aim.copy(), np.full(n, np.inf)
-        for _ in range(int(iterations)):
-            ev = evaluate(AimedLaw(full, _SwitchedAim(actor, scale, t, aim)), n, seed, config, env_id=env_id)
-            miss = np.where(ev.landed, ev.miss, np.inf)
-            better = miss < best_miss
-            best[better], best_miss[better] = aim[better], miss[better]
-            aim = _next_aim(aim, best, better, ev)
+        best, best_miss, _ = _fixed_point(
+            lambda aim: evaluate(AimedLaw(full, _SwitchedAim(actor, scale, t, aim)), n, seed, config, env_id=env_id),
+            proposals[rows, t], iterations)
         xs.append(seen[rows, t])
         ys.append(best)
         ms.append(best_miss)
