@@ -134,6 +134,9 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
     base = envs.unwrapped
     limit = max_steps if max_steps is not None else base.max_episode_steps
     obs, _ = envs.reset(seed=seed)
+    # Only each sub-env's first episode is read: the ones its autoreset starts after it are not
+    # worth the reachable-target probe (a descent of the guidance law per reset), so they go without.
+    base._task.probe_targets = False
     n = int(episodes)
     done = np.zeros(n, dtype=bool)
     miss = np.full(n, np.nan)

@@ -293,15 +293,27 @@ class RegressedAim(AimedLaw):
 class _SwitchedAim:
     """What :func:`from_here_aims` flies: each row's aim is ``scale`` times ``actor``'s proposal before
     its call ``switch[j]`` and ``aim[j]`` from that call on (``switch`` None: the proposals throughout,
-    recorded with what the actor saw)."""
+    recorded with what the actor saw).
 
-    def __init__(self, actor, scale: float, switch=None, aim=None):
+    ``replay``: the proposals recorded by a flight without a switch of the same episodes (a list,
+    one (N, 2) array per call), used instead of calling the actor. Up to its switch a row flies
+    exactly as it did there (the episodes are deterministic and a row's action depends on its own
+    observation alone), so its proposals are the recorded ones; after it they are not used."""
+
+    def __init__(self, actor, scale: float, switch=None, aim=None, replay=None):
         self.actor, self.scale, self.switch, self.aim, self.calls = actor, float(scale), switch, aim, 0
+        self.replay = replay
         self.proposals: list[np.ndarray] = []
         self.seen: list[np.ndarray] = []
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         seen = x[:, :N_SEEN]
+        if self.switch is not None and self.replay is not None:
+            # past the recording every row has switched (each switch lies inside its own flight)
+            out = self.aim if self.calls >= len(self.replay) else \
+                np.where((self.calls >= self.switch)[:, None], self.aim, self.replay[self.calls])
+            self.calls += 1
+            return out
         proposal = self.scale * np.asarray(self.actor(seen), dtype=np.float64)
         if self.switch is None:
             self.proposals.append(proposal)
@@ -363,7 +375,8 @@ def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *
     for slot in range(k):
         t = steps[:, slot]
         best, best_miss, _ = _fixed_point(
-            lambda aim: evaluate(AimedLaw(full, _SwitchedAim(actor, scale, t, aim)), n, seed, config, env_id=env_id),
+            lambda aim: evaluate(AimedLaw(full, _SwitchedAim(actor, scale, t, aim, replay=own.proposals)), n, seed,
+                                 config, env_id=env_id),
             proposals[rows, t], iterations)
         xs.append(seen[rows, t])
         ys.append(best)

@@ -74,3 +74,40 @@ def test_cep_of_circular_gaussian_landings():
     assert abs(out["cep90"] - s * np.sqrt(2 * np.log(10))) < 0.015
     np.testing.assert_allclose(out["offset_std"], [s, s], rtol=0.03)
     assert np.all(np.abs(out["offset_mean"]) < 4 * s / np.sqrt(n))
+
+
+def test_gusty_evaluation_flies_the_episodes_a_single_env_draws():
+    # evaluate() reads each sub-env's first episode only and draws the later ones without the
+    # reachable-target probe: the episodes it reports are those a single env draws with seed + i.
+    import gymnasium as gym
+
+    from parachute_env.guidance import GuidanceController
+
+    env_id, n, seed = "ParachuteGlideGusty-v0", 6, 61800
+    cfg = gym.make(env_id).unwrapped.config
+    ev = evaluate(GuidanceController(cfg), n, seed, env_id=env_id)
+    for i in range(n):
+        env = gym.make(env_id)
+        obs, _ = env.reset(seed=seed + i)
+        law = GuidanceController(cfg)
+        np.testing.assert_array_equal(env.unwrapped._task.target[0], ev.target[i])
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(law(obs[None])[0])
+            done = term or trunc
+        assert info["termination_reason"] == ev.reason[i] and info["miss_distance"] == ev.miss[i]
+
+
+def test_starts_without_the_probe_are_the_draws_of_a_task_without_it():
+    import gymnasium as gym
+
+    kw = dict(num_envs=5, vectorization_mode="vector_entry_point")
+    probed = gym.make_vec("ParachuteGlideGusty-v0", **kw)
+    probed.reset(seed=61900)
+    moved = probed.unwrapped._task.target.copy()
+    probed.unwrapped._task.probe_targets = False
+    probed.reset(seed=61900)
+    drawn = gym.make_vec("ParachuteGlideGusty-v0", config={"target_reachable": False}, **kw)
+    drawn.reset(seed=61900)
+    np.testing.assert_array_equal(probed.unwrapped._task.target, drawn.unwrapped._task.target)
+    assert np.all(np.hypot(*(moved - drawn.unwrapped._task.target).T) > 1e-6)  # the probe moves every target

@@ -256,6 +256,37 @@ def test_from_here_labels_land_from_the_students_own_state():
     assert np.median(lab["miss"]) < lab["flight"]["median_miss"]
 
 
+def test_from_here_flights_replay_the_students_proposals(monkeypatch):
+    # The fixed-point flights replay the student's recorded proposals up to each switch instead of
+    # calling it again: the labels are those of flights that call the student at every step.
+    import agents.oracle as oracle
+    from agents.training import base_actor
+
+    actor, scale, _ = base_actor(STUDENT)
+    calls = []
+
+    def counted(seen):
+        calls.append(len(seen))
+        return actor(seen)
+
+    kw = dict(per_episode=2, iterations=3, steps=np.array([[5, 40], [0, 80], [60, 2], [30, 30]]))
+    lab = from_here_aims(counted, scale, "ParachuteGlideGusty-v0", 4, 61700, **kw)
+    own_calls = len(calls)
+    cfg = gym.make("ParachuteGlideGusty-v0").unwrapped.config
+    own = _SwitchedAim(actor, scale)
+    evaluate(AimedLaw(cfg, own), 4, 61700, env_id="ParachuteGlideGusty-v0")
+    assert own_calls == len(own.proposals)  # the student flew once, in its own flight
+
+    class Called(_SwitchedAim):  # the definition: the student asked at every call
+        def __init__(self, *args, replay=None, **kwargs):
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(oracle, "_SwitchedAim", Called)
+    ref = from_here_aims(actor, scale, "ParachuteGlideGusty-v0", 4, 61700, **kw)
+    for key in ("x", "y", "miss", "step"):
+        np.testing.assert_array_equal(lab[key], ref[key])
+
+
 def test_oracle_dagger_writes_a_student_per_iteration(tmp_path, capsys):
     import json
 

@@ -288,6 +288,11 @@ class GlideTask:
         self.C[_tk.H_BOUND] = high[11]
         self._drift_cache: dict = {}
         self._probes: dict[int, GlideTask] = {}
+        #: With ``target_reachable``, whether a start probes its target's reachability (one descent
+        #: of the guidance law per reset). A caller that reads only the first episode of each
+        #: parachute (:func:`agents.evaluation.evaluate`) turns it off after the first reset: the
+        #: starts an autoreset draws after that are then not moved into the reachable set.
+        self.probe_targets = True
 
     # --- per-row parameters and winds ----------------------------------------------------------
 
@@ -474,7 +479,7 @@ class GlideTask:
                 j = idx[place]
                 rho, ang = polar[place, 0], polar[place, 1]
                 self.target[j] = centers + rho[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
-                if self.cfg["target_reachable"]:
+                if self.cfg["target_reachable"] and self.probe_targets:
                     self._reachable_targets(j)
         # The first observation must lie in the space like every other.
         lim = self.cfg["position_limit"]
