@@ -41,6 +41,9 @@ def main(argv=None):
     ap.add_argument("--tensorboard", type=str, default=None, help="TensorBoard log folder")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--learning-rate", type=float)
+    ap.add_argument("--lr-schedule", choices=("constant", "linear"), default="constant",
+                    help="linear: the learning rate falls linearly from --learning-rate (SB3's default if not given) "
+                         "to 0 at the last step (SB3's progress_remaining; rl-zoo3's lin_X)")
     ap.add_argument("--gamma", type=float)
     ap.add_argument("--batch-size", type=int)
     ap.add_argument("--n-steps", type=int, help="PPO: steps per env per rollout")
@@ -166,6 +169,14 @@ def main(argv=None):
     names = ["learning_rate", "gamma", "batch_size", "n_steps", "n_epochs", "ent_coef", "clip_range", "gae_lambda",
              "buffer_size", "learning_starts", "tau", "train_freq", "gradient_steps"]
     hp = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
+    if args.lr_schedule == "linear":
+        try:
+            from stable_baselines3.common.utils import LinearSchedule as linear
+        except ImportError:  # stable-baselines3 before 2.6
+            from stable_baselines3.common.utils import get_linear_fn as linear
+
+        start_lr = args.learning_rate if args.learning_rate is not None else 3e-4  # SB3's default, PPO's and SAC's
+        hp["learning_rate"] = linear(float(start_lr), 0.0, 1.0)
     if args.target_entropy is not None:
         hp["target_entropy"] = float(args.target_entropy)
     if args.n_step_returns is not None:

@@ -170,6 +170,24 @@ def test_train_agent_refuses_inconsistent_flags(capsys, args, message):
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("given,start", [(["--learning-rate", "1e-3"], 1e-3), ([], 3e-4)])
+def test_train_agent_linear_learning_rate(tmp_path, monkeypatch, given, start):
+    # --lr-schedule linear hands SB3 a schedule of its progress_remaining (1 at the start, 0 at the
+    # end): the given rate (SB3's 3e-4 without one) falling linearly to 0.
+    mod = load("train_agent")
+    seen = {}
+
+    def captured(*args, hyperparams=None, **kwargs):
+        seen.update(hyperparams)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mod, "train", captured)
+    with pytest.raises(KeyboardInterrupt):
+        mod.main(["--steps", "64", "--lr-schedule", "linear", "--out", str(tmp_path / "o"), *given])
+    lr = seen["learning_rate"]
+    assert lr(1.0) == pytest.approx(start) and lr(0.25) == pytest.approx(start / 4) and lr(0.0) == 0.0
+
+
 @pytest.mark.slow
 def test_bench_training_runs():
     out = load("bench_training").main(["--n-envs", "8", "--steps", "512"])
