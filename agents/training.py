@@ -567,7 +567,8 @@ def _load_model_safely(file, record: dict):
     constant = lambda _progress: 0.0  # noqa: E731  (schedules: training only)
     known = {"policy_class": ActorCriticPolicy if algo == "ppo" else SACPolicy,
              "observation_space": _box(record["observation_space"]), "action_space": _box(record["action_space"]),
-             "lr_schedule": constant, "clip_range": constant, "rollout_buffer_class": RolloutBuffer,
+             "lr_schedule": constant, "learning_rate": constant, "clip_range": constant,
+             "rollout_buffer_class": RolloutBuffer,
              "replay_buffer_class": ReplayBuffer, "train_freq": TrainFreq(1, TrainFrequencyUnit.STEP)}
     custom = {k: known.get(k) for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v}
     if algo == "ppo":

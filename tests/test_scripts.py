@@ -188,6 +188,15 @@ def test_train_agent_linear_learning_rate(tmp_path, monkeypatch, given, start):
     assert lr(1.0) == pytest.approx(start) and lr(0.25) == pytest.approx(start / 4) and lr(0.0) == 0.0
 
 
+def test_a_policy_trained_on_a_schedule_loads_safely(tmp_path):
+    # SB3 keeps a schedule as a pickled object in the model's data: the safe loader must not need it
+    from agents.training import load_policy
+
+    load("train_agent").main(["--steps", "256", "--n-envs", "4", "--n-steps", "64", "--batch-size", "64",
+                              "--n-epochs", "1", "--lr-schedule", "linear", "--no-progress", "--out", str(tmp_path)])
+    assert load_policy(tmp_path)(np.zeros((3, 14), np.float32)).shape == (3, 2)
+
+
 @pytest.mark.slow
 def test_bench_training_runs():
     out = load("bench_training").main(["--n-envs", "8", "--steps", "512"])
