@@ -9,6 +9,17 @@ identical to the pickle-based one's, and only then deletes the pickle. A folder 
 left as it is; one whose check fails keeps its pickle (and loses the new policy.json).
 
 Run it only on folders you trust: reading the pickle runs whatever code it holds.
+
+    python scripts/convert_policy.py --checkpoint RUN 4000000 --out OUT [--like DIR]
+
+writes the checkpoint of the training run RUN at 4000000 steps (``RUN/checkpoints/ALGO_4000000_steps.zip``
+and ``ALGO_vecnormalize_4000000_steps.pkl``, as ``scripts/train_agent.py --checkpoint-freq`` writes them)
+as the policy folder OUT in the safe format, with the residual set-up (``residual.json``, ``base/``)
+and ``train_args.json`` of DIR (default RUN; give it for a run stopped before it wrote them, e.g.
+a finished run of the same command). SB3 saves the checkpoint "at N steps" on the last step of
+the rollout that reaches N, before the update on that rollout: its weights are, to the bit, those
+of the same command run for one rollout less (N - n_envs x n_steps steps), its observation
+statistics those after the rollout to N (tested).
 """
 
 from __future__ import annotations
@@ -19,6 +30,7 @@ import os
 import pathlib
 import sys
 
+import gymnasium as gym
 import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
@@ -38,9 +50,7 @@ def probe_observations(space, n: int = 512, seed: int = 0) -> np.ndarray:
 
 def convert(folder) -> str:
     """Convert one folder; returns what was done ("converted" or "already converted")."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from agents.training import make_vec_env
+    import pickle
 
     folder = pathlib.Path(folder)
     if not (folder / MODEL_FILE).is_file():
@@ -52,14 +62,15 @@ def convert(folder) -> str:
     env_id, cfg = policy_task(folder)
     legacy = load_policy(folder, config=cfg, env_id=env_id, trusted=True)
     model = _load_model_trusted(folder / MODEL_FILE)
-    env = make_vec_env(1, 0, cfg, env_id=env_id, training=False)
-    vecnorm = VecNormalize.load(str(folder / LEGACY_NORM_FILE), env.venv)
+    with open(folder / LEGACY_NORM_FILE, "rb") as f:  # VecNormalize.load without an env to attach (trusted)
+        vecnorm = pickle.load(f)
     record = policy_record(model, vecnorm)
     tmp = folder / f".{POLICY_FILE}.partial"
     tmp.write_text(json.dumps(record, indent=1))
     os.replace(tmp, folder / POLICY_FILE)
     try:
-        obs = probe_observations(model.observation_space)
+        # the env's own observations: a residual policy builds the rest of what its model reads from them
+        obs = probe_observations(gym.make(env_id, config=cfg).observation_space)
         safe = load_policy(folder, config=cfg, env_id=env_id)
         if not np.array_equal(safe(obs), legacy(obs)):
             raise RuntimeError(f"{folder}: the converted policy acts differently from the pickle-based one; "
@@ -71,10 +82,71 @@ def convert(folder) -> str:
     return "converted"
 
 
+def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
+    """Write the checkpoint of the training-run folder ``run`` at ``steps`` as the policy folder
+    ``out`` (safe format, checked by :func:`convert`), with the residual set-up and
+    ``train_args.json`` of ``like`` (default ``run``); ``train_args.json`` gains ``checkpoint``
+    (the run folder and the steps). ValueError naming what is missing."""
+    import shutil
+
+    from agents.training import BASE_FOLDER, check_policy_out
+
+    run, out = pathlib.Path(run), pathlib.Path(out)
+    like = run if like is None else pathlib.Path(like)
+    steps = int(steps)
+    models = sorted(p for p in (run / "checkpoints").glob(f"*_{steps}_steps.zip") if "vecnormalize" not in p.name)
+    if len(models) != 1:
+        raise ValueError(f"{run / 'checkpoints'} holds {len(models)} checkpoints at {steps} steps, not one")
+    prefix = models[0].name[: -len(f"_{steps}_steps.zip")]
+    norm = run / "checkpoints" / f"{prefix}_vecnormalize_{steps}_steps.pkl"
+    if not norm.is_file():
+        raise ValueError(f"{norm} is missing: the run was not written with scripts/train_agent.py --checkpoint-freq")
+    args_file = like / "train_args.json"
+    if not args_file.is_file():
+        raise ValueError(f"{like} has no train_args.json: give --like a finished run of the same command")
+    check_policy_out(out)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    try:
+        shutil.copy(models[0], out / MODEL_FILE)
+        shutil.copy(norm, out / LEGACY_NORM_FILE)
+        if (like / "residual.json").is_file():
+            shutil.copy(like / "residual.json", out / "residual.json")
+        if (like / BASE_FOLDER).is_dir():
+            shutil.copytree(like / BASE_FOLDER, out / BASE_FOLDER)
+        record = json.loads(args_file.read_text())
+        record["checkpoint"] = {"run": str(run), "steps": steps}
+        (out / "train_args.json").write_text(json.dumps(record, indent=1))
+        convert(out)
+    except BaseException:
+        shutil.rmtree(out, ignore_errors=True)
+        raise
+    return out
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("folders", nargs="+", type=pathlib.Path, metavar="DIR", help="policy folders (trusted)")
+    ap.add_argument("folders", nargs="*", type=pathlib.Path, metavar="DIR", help="policy folders (trusted)")
+    ap.add_argument("--checkpoint", nargs=2, metavar=("RUN", "STEPS"),
+                    help="write RUN's checkpoint at STEPS as the policy folder --out (trusted)")
+    ap.add_argument("--out", type=pathlib.Path)
+    ap.add_argument("--like", type=pathlib.Path, help="take the residual set-up and train_args.json from here")
     args = ap.parse_args(argv)
+    if args.checkpoint is not None:
+        if args.folders or args.out is None:
+            ap.error("--checkpoint RUN STEPS takes --out OUT and no folders")
+        run, steps = args.checkpoint
+        if not steps.isdigit():
+            ap.error(f"--checkpoint: STEPS must be a whole number, got {steps!r}")
+        try:
+            out = from_checkpoint(run, int(steps), args.out, args.like)
+        except ValueError as exc:
+            ap.error(str(exc))
+        print(f"{out}: written from {run} at {steps} steps")
+        return {str(out): "written"}
+    if not args.folders:
+        ap.error("give policy folders, or --checkpoint RUN STEPS --out OUT")
     for folder in args.folders:
         if not (folder / MODEL_FILE).is_file():
             ap.error(f"{folder} is not a policy folder: it has no {MODEL_FILE}")

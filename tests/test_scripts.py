@@ -531,3 +531,41 @@ def test_cli_value_errors_are_argparse_messages(capsys, tmp_path, script, args, 
     with pytest.raises(SystemExit):
         load(script).main([*args, "--out", str(tmp_path / "o")])
     assert message in capsys.readouterr().err
+
+
+def test_a_checkpoint_is_the_policy_one_update_before_its_steps(tmp_path, capsys):
+    # SB3 saves the checkpoint "at N steps" on the last step of the rollout that reaches N, before
+    # the update on it: written as a policy folder, it holds the weights of the same command run
+    # for one rollout less and the observation statistics of the run to N.
+    import io
+    import zipfile
+
+    import gymnasium as gym
+    import torch
+
+    from agents.training import load_policy
+
+    flags = ["--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1", "--seed", "3",
+             "--residual-scale", "0.5", "--residual-mode", "aim", "--reward", "landing", "--no-progress"]
+    train = load("train_agent")
+    train.main(["--steps", "512", "--checkpoint-freq", "512", "--out", str(tmp_path / "run"), *flags])
+    train.main(["--steps", "256", "--out", str(tmp_path / "short"), *flags])
+    convert = load("convert_policy")
+    convert.main(["--checkpoint", str(tmp_path / "run"), "512", "--out", str(tmp_path / "ck")])
+    assert not (tmp_path / "ck" / "vecnormalize.pkl").exists()  # in the safe format
+    assert json.loads((tmp_path / "ck" / "residual.json").read_text())["residual_scale"] == 0.5
+
+    def weights(name):
+        with zipfile.ZipFile(tmp_path / name / "model.zip") as z:
+            return torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu")
+
+    ck, short, run = weights("ck"), weights("short"), weights("run")
+    assert all(torch.equal(ck[k], short[k]) for k in ck)
+    assert not all(torch.equal(ck[k], run[k]) for k in ck)
+    stats = lambda name: json.loads((tmp_path / name / "policy.json").read_text())["normalization"]  # noqa: E731
+    assert stats("ck") == stats("run") != stats("short")
+    obs, _ = gym.make_vec("ParachuteGlide-v0", num_envs=16, vectorization_mode="vector_entry_point").reset(seed=8)
+    assert load_policy(tmp_path / "ck")(obs).shape == (16, 2)
+    with pytest.raises(SystemExit):
+        convert.main(["--checkpoint", str(tmp_path / "run"), "500", "--out", str(tmp_path / "none")])
+    assert "holds 0 checkpoints at 500 steps" in capsys.readouterr().err
