@@ -136,6 +136,11 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
     obs, _ = envs.reset(seed=seed)
     # Only each sub-env's first episode is read: the ones its autoreset starts after it are not
     # worth the reachable-target probe (a descent of the guidance law per reset), so they go without.
+    # The episodes read are unchanged for a policy whose action on a row depends on that row's own
+    # observations; a bound Planner couples rows (one rng, groups that decide together), so with
+    # it a sub-env that ends a second episode while another flies its first could be planned for
+    # differently (scripts/evaluate_agent.py on 100 Gusty episodes, the planners included, gave the
+    # same figures with the probe and without).
     base._task.probe_targets = False
     n = int(episodes)
     done = np.zeros(n, dtype=bool)

@@ -335,7 +335,8 @@ def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *
                    iterations: int = 8, rng: np.random.Generator | None = None, steps: np.ndarray | None = None,
                    config: dict | None = None) -> dict:
     """Labels on a policy's own states: ``actor`` (a wind-feature aim residual's deterministic actor,
-    :func:`agents.training.base_actor`; its aim offset is ``scale`` L per unit action) flies
+    :func:`agents.training.base_actor`, stateless: its action on a row depends on that row's
+    observation alone; its aim offset is ``scale`` L per unit action) flies
     ``episodes`` episodes from ``seed`` with the ``wind_id`` law; at ``per_episode`` of each episode's
     airborne calls (drawn by ``rng`` with replacement, or given as ``steps``, shape (episodes, per_episode)) the
     constant aim that lands from there is found by :func:`constant_aim_oracle`'s safeguarded fixed

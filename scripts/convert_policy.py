@@ -15,11 +15,14 @@ Run it only on folders you trust: reading the pickle runs whatever code it holds
 writes the checkpoint of the training run RUN at 4000000 steps (``RUN/checkpoints/ALGO_4000000_steps.zip``
 and ``ALGO_vecnormalize_4000000_steps.pkl``, as ``scripts/train_agent.py --checkpoint-freq`` writes them)
 as the policy folder OUT in the safe format, with the residual set-up (``residual.json``, ``base/``)
-and ``train_args.json`` of DIR (default RUN; give it for a run stopped before it wrote them, e.g.
-a finished run of the same command). SB3 saves the checkpoint "at N steps" on the last step of
-the rollout that reaches N, before the update on that rollout: its weights are, to the bit, those
-of the same command run for one rollout less (N - n_envs x n_steps steps), its observation
-statistics those after the rollout to N (tested).
+and ``train_args.json`` of DIR (default RUN). A run that was killed before it finished keeps its
+checkpoints in its hidden staging folder ``.OUT.partial-*`` beside OUT (one stopped by an exception
+or Ctrl-C removes it): give that as RUN and a finished run of the same command as DIR, whose
+algorithm, task and residual set-up must match RUN's where RUN records them. OUT is built beside
+itself and put in place whole; it may not be RUN or DIR, or lie inside or around them. For PPO, SB3
+saves the checkpoint "at N steps" on the last step of the rollout that reaches N, before the update
+on that rollout: its weights are, to the bit, those of the same command run for one rollout less
+(N - n_envs x n_steps steps), its observation statistics those after the rollout to N (tested).
 """
 
 from __future__ import annotations
@@ -82,18 +85,28 @@ def convert(folder) -> str:
     return "converted"
 
 
+#: What a checkpoint's --like folder must share with the run that wrote it (train_args.json keys).
+SETUP_KEYS = ("algo", "env_id", "env_config", "residual_scale", "residual_mode", "wind_features", "base_policy",
+              "guidance_gains", "action_repeat")
+
+
 def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
     """Write the checkpoint of the training-run folder ``run`` at ``steps`` as the policy folder
     ``out`` (safe format, checked by :func:`convert`), with the residual set-up and
     ``train_args.json`` of ``like`` (default ``run``); ``train_args.json`` gains ``checkpoint``
-    (the run folder and the steps). ValueError naming what is missing."""
+    (the run folder and the steps). The folder is built beside ``out`` and replaces it whole, so a
+    failure leaves ``out`` as it was. ValueError naming what is missing or does not match."""
     import shutil
 
-    from agents.training import BASE_FOLDER, check_policy_out
+    from agents.training import BASE_FOLDER, check_policy_out, replace_folder, staging_folder
 
     run, out = pathlib.Path(run), pathlib.Path(out)
     like = run if like is None else pathlib.Path(like)
     steps = int(steps)
+    for name, other in (("RUN", run), ("--like", like)):
+        a, b = out.resolve(), other.resolve()
+        if a == b or a in b.parents or b in a.parents:
+            raise ValueError(f"--out {out} must lie apart from {name} {other}")
     models = sorted(p for p in (run / "checkpoints").glob(f"*_{steps}_steps.zip") if "vecnormalize" not in p.name)
     if len(models) != 1:
         raise ValueError(f"{run / 'checkpoints'} holds {len(models)} checkpoints at {steps} steps, not one")
@@ -104,23 +117,27 @@ def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
     args_file = like / "train_args.json"
     if not args_file.is_file():
         raise ValueError(f"{like} has no train_args.json: give --like a finished run of the same command")
+    record = json.loads(args_file.read_text())
+    if (run / "train_args.json").is_file() and like != run:
+        own = json.loads((run / "train_args.json").read_text())
+        differ = [k for k in SETUP_KEYS if own.get(k) != record.get(k)]
+        if differ:
+            raise ValueError(f"--like {like} was trained with other {differ} than {run}")
     check_policy_out(out)
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
+    staging = staging_folder(out)
     try:
-        shutil.copy(models[0], out / MODEL_FILE)
-        shutil.copy(norm, out / LEGACY_NORM_FILE)
+        shutil.copy(models[0], staging / MODEL_FILE)
+        shutil.copy(norm, staging / LEGACY_NORM_FILE)
         if (like / "residual.json").is_file():
-            shutil.copy(like / "residual.json", out / "residual.json")
+            shutil.copy(like / "residual.json", staging / "residual.json")
         if (like / BASE_FOLDER).is_dir():
-            shutil.copytree(like / BASE_FOLDER, out / BASE_FOLDER)
-        record = json.loads(args_file.read_text())
+            shutil.copytree(like / BASE_FOLDER, staging / BASE_FOLDER)
         record["checkpoint"] = {"run": str(run), "steps": steps}
-        (out / "train_args.json").write_text(json.dumps(record, indent=1))
-        convert(out)
+        (staging / "train_args.json").write_text(json.dumps(record, indent=1))
+        convert(staging)
+        replace_folder(staging, out)
     except BaseException:
-        shutil.rmtree(out, ignore_errors=True)
+        shutil.rmtree(staging, ignore_errors=True)
         raise
     return out
 
@@ -145,6 +162,8 @@ def main(argv=None) -> dict:
             ap.error(str(exc))
         print(f"{out}: written from {run} at {steps} steps")
         return {str(out): "written"}
+    if args.out is not None or args.like is not None:
+        ap.error("--out and --like go with --checkpoint RUN STEPS")
     if not args.folders:
         ap.error("give policy folders, or --checkpoint RUN STEPS --out OUT")
     for folder in args.folders:

@@ -85,7 +85,21 @@ def test_gusty_evaluation_flies_the_episodes_a_single_env_draws():
 
     env_id, n, seed = "ParachuteGlideGusty-v0", 6, 61800
     cfg = gym.make(env_id).unwrapped.config
-    ev = evaluate(GuidanceController(cfg), n, seed, env_id=env_id)
+    from parachute_env.envs.task import GlideTask
+
+    probes = []
+    original = GlideTask._reachable_targets
+
+    def counted(self, idx):
+        probes.append(len(idx))
+        return original(self, idx)
+
+    GlideTask._reachable_targets = counted
+    try:
+        ev = evaluate(GuidanceController(cfg), n, seed, env_id=env_id)
+    finally:
+        GlideTask._reachable_targets = original
+    assert probes == [n]  # the first reset's, and no autoreset's
     for i in range(n):
         env = gym.make(env_id)
         obs, _ = env.reset(seed=seed + i)

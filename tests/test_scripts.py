@@ -569,3 +569,24 @@ def test_a_checkpoint_is_the_policy_one_update_before_its_steps(tmp_path, capsys
     with pytest.raises(SystemExit):
         convert.main(["--checkpoint", str(tmp_path / "run"), "500", "--out", str(tmp_path / "none")])
     assert "holds 0 checkpoints at 500 steps" in capsys.readouterr().err
+
+
+def test_checkpoint_conversion_keeps_the_run_and_refuses_an_out_inside_it(tmp_path, capsys):
+    flags = ["--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1", "--no-progress"]
+    load("train_agent").main(["--steps", "256", "--checkpoint-freq", "256", "--out", str(tmp_path / "run"), *flags])
+    before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "run").rglob("*"))
+    convert = load("convert_policy")
+    for out in (tmp_path / "run", tmp_path / "run" / "ck", tmp_path):
+        with pytest.raises(SystemExit):
+            convert.main(["--checkpoint", str(tmp_path / "run"), "256", "--out", str(out)])
+        assert "must lie apart from RUN" in capsys.readouterr().err
+    assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "run").rglob("*")) == before
+    load("train_agent").main(["--steps", "256", "--algo", "sac", "--out", str(tmp_path / "sac"), *flags[:2],
+                              "--no-progress"])
+    with pytest.raises(SystemExit):
+        convert.main(["--checkpoint", str(tmp_path / "run"), "256", "--out", str(tmp_path / "ck"),
+                      "--like", str(tmp_path / "sac")])
+    assert "was trained with other ['algo'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        convert.main([str(tmp_path / "run"), "--out", str(tmp_path / "ck")])
+    assert "--out and --like go with --checkpoint" in capsys.readouterr().err
