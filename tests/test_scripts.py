@@ -188,6 +188,7 @@ def test_train_agent_linear_learning_rate(tmp_path, monkeypatch, given, start):
     assert lr(1.0) == pytest.approx(start) and lr(0.25) == pytest.approx(start / 4) and lr(0.0) == 0.0
 
 
+@pytest.mark.slow
 def test_a_policy_trained_on_a_schedule_loads_safely(tmp_path):
     # SB3 keeps a schedule as a pickled object in the model's data: the safe loader must not need it
     from agents.training import load_policy
@@ -533,6 +534,7 @@ def test_cli_value_errors_are_argparse_messages(capsys, tmp_path, script, args, 
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_checkpoint_is_the_policy_one_update_before_its_steps(tmp_path, capsys):
     # SB3 saves the checkpoint "at N steps" on the last step of the rollout that reaches N, before
     # the update on it: written as a policy folder, it holds the weights of the same command run
@@ -571,6 +573,7 @@ def test_a_checkpoint_is_the_policy_one_update_before_its_steps(tmp_path, capsys
     assert "holds 0 checkpoints at 500 steps" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_checkpoint_conversion_keeps_the_run_and_refuses_an_out_inside_it(tmp_path, capsys):
     flags = ["--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1", "--no-progress"]
     load("train_agent").main(["--steps", "256", "--checkpoint-freq", "256", "--out", str(tmp_path / "run"), *flags])
