@@ -189,13 +189,17 @@ def _save_samples(args, chunks: list, settled: list) -> None:
     print(f"  samples saved to {args.save_samples}")
 
 
+_UNSET = object()
+
+
 def _given(ap, argv) -> set:
-    """The ``dest`` of every option given in ``argv`` (whatever its value: a default typed out counts)."""
-    probe = argparse.ArgumentParser(add_help=False)
-    for action in ap._actions:
-        if action.option_strings and action.dest != "help":
-            probe.add_argument(*action.option_strings, dest=action.dest, default=argparse.SUPPRESS)
-    return set(vars(probe.parse_known_args(argv)[0]))
+    """The ``dest`` of every option given in ``argv`` (whatever its value: a default typed out counts):
+    ``argv`` parsed again by a copy of ``ap`` whose every default is a marker no value can equal."""
+    import copy
+
+    probe = copy.deepcopy(ap)
+    probe.set_defaults(**{dest: _UNSET for dest in vars(ap.parse_args(argv))})
+    return {dest for dest, value in vars(probe.parse_args(argv)).items() if value is not _UNSET}
 
 
 def _load_samples(ap, args, argv):
