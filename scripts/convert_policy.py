@@ -20,9 +20,10 @@ checkpoints in its hidden staging folder ``.OUT.partial-*`` beside OUT (one stop
 or Ctrl-C removes it): give that as RUN and a finished run of the same command as DIR, whose
 algorithm, task and residual set-up must match RUN's where RUN records them. OUT is built beside
 itself and put in place whole; it may not be RUN or DIR, or lie inside or around them. For PPO, SB3
-saves the checkpoint "at N steps" on the last step of the rollout that reaches N, before the update
-on that rollout: its weights are, to the bit, those of the same command run for one rollout less
-(N - n_envs x n_steps steps), its observation statistics those after the rollout to N (tested).
+saves the checkpoint "at N steps" at the step where its count reaches N, inside a rollout: its
+weights are those of the last update before it and its observation statistics those of the steps
+so far. Where N ends a rollout, its weights are, to the bit, those of the same command run for one
+rollout less (N - n_envs x n_steps steps), and its statistics those of the run to N (tested).
 """
 
 from __future__ import annotations

@@ -204,6 +204,11 @@ def main(argv=None):
         record["guidance_gains"] = args.guidance_gains
         record["command"] = shlex.join(["python", "scripts/train_agent.py", *(sys.argv[1:] if argv is None else argv)])
         record["wall_time_s"] = f"{time.perf_counter() - start:.0f}"
+        # torch's intra-op threads round its sums differently: two runs of one command with other
+        # counts part at the first update
+        import torch
+
+        record["torch_threads"] = torch.get_num_threads()
         save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
                     logs=logs, train_args=record, wind_features=args.wind_features, base_policy=args.base_policy,
                     action_repeat=args.action_repeat, guidance_gains=args.guidance_gains)

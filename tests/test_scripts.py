@@ -215,6 +215,9 @@ def test_train_agent_records_its_command(tmp_path):
     load("train_agent").main(args)
     record = json.loads((tmp_path / "train_args.json").read_text())
     assert shlex.split(record["command"])[2:] == args and float(record["wall_time_s"]) >= 0
+    import torch
+
+    assert record["torch_threads"] == torch.get_num_threads()
     assert json.loads((tmp_path / "residual.json").read_text()) == {"residual_scale": 0.5, "residual_mode": "aim"}
     from agents.training import load_policy
 
@@ -536,9 +539,9 @@ def test_cli_value_errors_are_argparse_messages(capsys, tmp_path, script, args, 
 
 @pytest.mark.slow
 def test_a_checkpoint_is_the_policy_one_update_before_its_steps(tmp_path, capsys):
-    # SB3 saves the checkpoint "at N steps" on the last step of the rollout that reaches N, before
-    # the update on it: written as a policy folder, it holds the weights of the same command run
-    # for one rollout less and the observation statistics of the run to N.
+    # SB3 saves the checkpoint "at N steps" at the step where its count reaches N, before the update
+    # on that rollout; with N at a rollout's end, written as a policy folder, it holds the weights
+    # of the same command run for one rollout less and the observation statistics of the run to N.
     import io
     import zipfile
 
