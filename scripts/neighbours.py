@@ -48,7 +48,7 @@ from agents.evaluation import NEIGHBOURS, calibrated_controller, evaluate
 from agents.heuristic import GuidanceController
 from parachute_env.guidance import TURN_AROUND_GAINS
 from agents.planner import Planner, lean_planner
-from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, load_policy
+from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, config_mismatch, load_policy
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -60,7 +60,7 @@ NAMES = {"heuristic": "guidance baseline", "heuristic_calibrated": "baseline, ca
          "planner_prior": "lean planner on the task's prior", "policy": "policy"}
 
 
-def _policies(ap, items: list[str] | None) -> dict[str, pathlib.Path]:
+def _policies(ap, items: list[str] | None, allow_mismatch: bool = False) -> dict[str, pathlib.Path]:
     out = dict(SHIPPED_POLICIES)
     for item in items or []:
         env_id, sep, folder = item.partition("=")
@@ -68,6 +68,11 @@ def _policies(ap, items: list[str] | None) -> dict[str, pathlib.Path]:
             ap.error(f"--policy takes ID=DIR with ID one of {list(parachute_env.ENV_IDS)}, got {item!r}")
         if not (pathlib.Path(folder) / "model.zip").is_file():
             ap.error(f"--policy {item}: {folder} holds no model.zip")
+        # The neighbours move the target draw on purpose; the task itself must be the policy's.
+        differ = config_mismatch(folder, env_id)
+        if differ and not allow_mismatch:
+            ap.error(f"--policy {item}: {folder} was trained for another task than {env_id} (it differs in "
+                     f"{differ}); give --allow-config-mismatch to fly it anyway")
         out[env_id] = pathlib.Path(folder)
     return out
 
@@ -95,6 +100,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--seed", type=int, default=50000)
     ap.add_argument("--env-ids", nargs="+", default=list(parachute_env.ENV_IDS))
     ap.add_argument("--policy", nargs="+", metavar="ID=DIR", help="evaluate DIR in place of ID's shipped policy")
+    ap.add_argument("--allow-config-mismatch", action="store_true",
+                    help="fly a --policy trained for another task than its ID")
     ap.add_argument("--no-planner", action="store_true", help="leave out the reach check")
     ap.add_argument("--runs", type=pathlib.Path,
                     help="also fly every training run under DIR (grouped as scripts/leaderboard.py groups them) on "
@@ -115,7 +122,7 @@ def main(argv=None) -> dict:
     for out_path in (args.json, args.markdown):
         if out_path is not None and not out_path.parent.is_dir():
             ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
-    policies = _policies(ap, args.policy)
+    policies = _policies(ap, args.policy, args.allow_config_mismatch)
     if args.runs is not None and not args.runs.is_dir():
         ap.error(f"--runs {args.runs}: no such folder")
     board_mod = _leaderboard()

@@ -373,6 +373,8 @@ def test_neighbours_aggregates_training_seeds(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--policy", "Nope-v0=x"], "--policy takes ID=DIR"),
     (["--policy", "ParachuteGlide-v0=/nonexistent"], "holds no model.zip"),
+    (["--policy", f"ParachuteGlideCalm-v0={ROOT / 'agents/policies/runs/GustyOD-ppo-s100000'}"],
+     "was trained for another task than ParachuteGlideCalm-v0 (it differs in ['wind"),
     (["--env-ids", "Nope-v0"], "unknown env ids"),
     (["--seed", "10"], "overlaps the calibration seeds"),
 ])
