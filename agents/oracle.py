@@ -427,6 +427,8 @@ def oracle_dagger(start, out, *, episodes: int = 8000, iterations: int = 4, per_
     for it in range(int(iterations)):  # every folder this run writes, before any flight
         check_policy_out(out.parent / f"{out.name}-it{it}")
     scale, mode, wind_features = residual_spec(start)
+    if not wind_features:  # from_here_aims reads the identified wind the start must see
+        raise ValueError(f"start {start} must read the identified wind (wind_features)")
     cfg = distill.DistillConfig(env_id=env_id, scale=scale or 1.0)
     model, norm = distill._new_student(cfg, seed)
     _start_from(model, norm, start, "ppo", scale, mode, wind_features, None)  # names what does not fit

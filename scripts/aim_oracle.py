@@ -90,9 +90,8 @@ def main(argv=None) -> dict:
         if args.fit_episodes and (args.fit_episodes < 2 * args.chunk or args.fit_episodes % args.chunk):
             raise ValueError(f"--fit-episodes must be a multiple of --chunk {args.chunk}, at least two chunks (one to "
                              f"fit, one held out), got {args.fit_episodes}")
-        if args.fit_episodes and args.fit_seed < args.seed + args.episodes and args.seed < args.fit_seed + args.fit_episodes:
-            raise ValueError(f"--fit-seed {args.fit_seed} (episodes {args.fit_seed}-{args.fit_seed + args.fit_episodes - 1}) "
-                             f"overlaps the evaluation episodes {args.seed}-{args.seed + args.episodes - 1}")
+        if args.fit_episodes:
+            _check_apart(args, f"--fit-seed {args.fit_seed} (episodes")
     except ValueError as exc:
         ap.error(str(exc))
     for path in (args.json, args.save_samples):
@@ -189,6 +188,13 @@ def _save_samples(args, chunks: list, settled: list) -> None:
     print(f"  samples saved to {args.save_samples}")
 
 
+def _check_apart(args, what: str, verb: str = "overlaps") -> None:
+    """ValueError where the fit's episodes overlap the evaluation episodes (``what`` names the former)."""
+    if args.fit_seed < args.seed + args.episodes and args.seed < args.fit_seed + args.fit_episodes:
+        raise ValueError(f"{what} {args.fit_seed}-{args.fit_seed + args.fit_episodes - 1}) {verb} the "
+                         f"evaluation episodes {args.seed}-{args.seed + args.episodes - 1}")
+
+
 _UNSET = object()
 
 
@@ -220,9 +226,10 @@ def _load_samples(ap, args, argv):
         n = int(args.fit_episodes) // int(args.chunk)
         chunks = [{name: f[f"{name}_{i}"] for name in ("x", "y", "episode", "params", "step")} for i in range(n)]
         settled = [float(v) for v in f["settled"]]
-    if args.fit_seed < args.seed + args.episodes and args.seed < args.fit_seed + args.fit_episodes:
-        ap.error(f"the samples' episodes {args.fit_seed}-{args.fit_seed + args.fit_episodes - 1} overlap the "
-                 f"evaluation episodes {args.seed}-{args.seed + args.episodes - 1}")
+    try:
+        _check_apart(args, "the samples (episodes", "overlap")
+    except ValueError as exc:
+        ap.error(str(exc))
     print(f"  loaded {sum(len(c['x']) for c in chunks)} samples of episodes {args.fit_seed}-"
           f"{args.fit_seed + args.fit_episodes - 1} from {args.load_samples}")
     return chunks, settled

@@ -340,3 +340,10 @@ def test_oracle_dagger_resumes_with_the_same_labels_and_students(tmp_path, monke
     assert calls == []
     oracle_dagger(STUDENT, tmp_path / "d", data_dir=data, **{**kw, "tolerance": 0.5})
     assert len(calls) == 2
+
+
+def test_oracle_dagger_refuses_a_start_without_the_identified_wind(tmp_path):
+    from agents.oracle import oracle_dagger
+
+    with pytest.raises(ValueError, match="must read the identified wind"):
+        oracle_dagger(ROOT / "agents" / "policies" / "ppo", tmp_path / "out", episodes=2, seed=0)
