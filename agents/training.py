@@ -83,7 +83,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  norm_reward: bool = True, residual_scale: float = 0.0, residual_mode: str = "action",
                  reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
                  wind_features: bool = False, base_policy=None, action_repeat: int = 1,
-                 residual_cost: float = 0.0, guidance_gains: dict | None = None):
+                 residual_cost: float = 0.0, guidance_gains: dict | None = None, shaping: str | None = None,
+                 shaping_every: int = 1):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -98,7 +99,9 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     of single envs (sub-env i seeded seed + i, as the native vector env's), since a batch of
     parachutes cannot hold a step for some and end it for others. ``residual_cost`` (a residual
     only) charges the agent's squared action per control step (:class:`agents.wrappers.ResidualGuidance`);
-    ``guidance_gains`` (a residual only) overrides gains of the guidance it corrects."""
+    ``guidance_gains`` (a residual only) overrides gains of the guidance it corrects; ``shaping``
+    "hold" (an aim residual on the landing reward only) shapes the reward with the potential of
+    :class:`agents.wrappers.HoldPotential`, found anew every ``shaping_every`` steps."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
@@ -122,6 +125,11 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     gains = check_guidance_gains(guidance_gains)
     if gains and not residual_scale:
         raise ValueError("guidance_gains needs a residual policy (residual_scale > 0)")
+    if shaping is not None and (residual_mode != "aim" or not residual_scale or reward != "landing"):
+        raise ValueError(f"shaping {shaping!r} needs an aim residual (residual_scale > 0, residual_mode 'aim') "
+                         f"on the landing reward, got residual_scale {residual_scale}, residual_mode "
+                         f"{residual_mode!r}, reward {reward!r}")
+    shaped = {} if shaping is None else {"shaping": shaping, "shaping_every": shaping_every}
     if action_repeat > 1:
         from .wrappers import ActionRepeat, ResidualGuidance
 
@@ -129,7 +137,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
             e = gym.make(env_id, config=cfg)
             if residual_scale:
                 e = ResidualGuidance(e, residual_scale, residual_mode, wind_features=wind_features,
-                                     base_policy=base_policy, residual_cost=residual_cost, guidance_gains=gains)
+                                     base_policy=base_policy, residual_cost=residual_cost, guidance_gains=gains,
+                                     **shaped)
             return ActionRepeat(e, int(action_repeat))
 
         env = DummyVecEnv([single] * int(n_envs))
@@ -137,7 +146,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
         venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
         if residual_scale:
             venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
-                                          base_policy=base_policy, residual_cost=residual_cost, guidance_gains=gains)
+                                          base_policy=base_policy, residual_cost=residual_cost, guidance_gains=gains,
+                                          **shaped)
         env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
@@ -149,7 +159,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           eval_freq: int = 0, eval_episodes: int = 64, checkpoint_freq: int = 0, tensorboard: str | None = None,
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
           reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None,
-          base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0, guidance_gains: dict | None = None):
+          base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0, guidance_gains: dict | None = None,
+          shaping: str | None = None, shaping_every: int = 1):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (the agent's steps with
@@ -171,6 +182,9 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     ``guidance_gains``: overrides of the gains of the guidance a residual corrects (e.g.
     :data:`parachute_env.guidance.TURN_AROUND_GAINS`); save with ``save_policy(..., guidance_gains=...)``.
 
+    ``shaping``, ``shaping_every``: the training reward's potential-based shaping (:func:`make_vec_env`;
+    the evaluations report the task's own return).
+
     ``action_repeat``: control steps each action is held (:class:`agents.wrappers.ActionRepeat`;
     ``total_timesteps`` then counts the agent's steps); save with ``save_policy(...,
     action_repeat=...)``.
@@ -184,8 +198,9 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
                  wind_features=wind_features, base_policy=base_policy, action_repeat=action_repeat,
                  guidance_gains=guidance_gains)
-    # The evaluation env below is built without residual_cost: it reports the task's own return.
-    env = make_vec_env(n_envs, seed, config, residual_cost=residual_cost, **stack)
+    # The evaluation env below is built without residual_cost and shaping: it reports the task's own return.
+    env = make_vec_env(n_envs, seed, config, residual_cost=residual_cost, shaping=shaping, shaping_every=shaping_every,
+                       **stack)
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
     model = cls("MlpPolicy", env, seed=seed, device="cpu", tensorboard_log=tensorboard, verbose=verbose, **kwargs)

@@ -41,10 +41,13 @@ from parachute_env.validate import finite_real, whole_number
 
 from .wind_id import WindIdentifier
 
-__all__ = ["RESIDUAL_MODES", "ActionRepeat", "ResidualGuidance", "ResidualGuidanceVector", "check_guidance_gains",
-           "residual_action"]
+__all__ = ["RESIDUAL_MODES", "SHAPINGS", "ActionRepeat", "HoldPotential", "ResidualGuidance", "ResidualGuidanceVector",
+           "check_guidance_gains", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
+#: The reward shapings of the residual wrappers (``shaping=``): None (the env's reward as it is) or
+#: "hold" (potential-based, :class:`HoldPotential`).
+SHAPINGS = (None, "hold")
 
 
 def check_guidance_gains(gains) -> dict:
@@ -90,6 +93,98 @@ def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float
     raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
 
 
+class HoldPotential:
+    """The potential of the residual wrappers' ``shaping="hold"``: for parachutes ``rows`` of a
+    ParachuteGlide env, minus what landing from where each one is now would cost if its aim offset
+    were held from here on: the guidance law (the wrapper's, reading the wind as the wrapper's does)
+    flown toward the target moved by the offset, in the episode's own wind, on the batch integrator,
+    to the end of the episode; the cost is the landing reward's, the miss in L, plus the env's
+    ``failure_penalty`` where the flight does not land (an attitude failure, a divergence, out of
+    bounds or the time limit).
+
+    It reads the env's true state and wind: a training signal only. The policy still acts on its
+    observations; what it is credited for at each step is how much its aim improved the landing it
+    is heading for, instead of one number at touchdown about 130 steps later. The shaping adds
+    ``Phi(next) - Phi(now)`` to every step's reward with ``Phi = 0`` at an episode's start and end
+    (Ng, Harada and Russell 1999: the return of every episode is the env's own, so is the best
+    policy). With ``wind_features`` the rollout's guidance reads the mean wind ahead of the
+    episode's true law (the identifier's prediction once it has identified the law); else the wind
+    felt now."""
+
+    def __init__(self, env, guidance, wind_features: bool):
+        from parachute_env.envs.task import GlideTask
+
+        base = env.unwrapped
+        task = getattr(base, "_task", None)
+        if not isinstance(task, GlideTask):
+            raise TypeError(f"shaping 'hold' needs a ParachuteGlide env, got {env!r}")
+        if base.config["reward"] != "landing":
+            raise ValueError(f"shaping 'hold' shapes the landing reward (its potential is a miss in L): give the env "
+                             f"config reward 'landing', got {base.config['reward']!r}")
+        self.task, self.guidance, self.wind_features = task, guidance, bool(wind_features)
+        self.penalty = float(base.config["failure_penalty"])
+        self._sims: dict = {}
+        self.rollouts = 0  # closed-loop rollouts so far
+        self.rollout_steps = 0  # their control steps
+
+    def __call__(self, rows: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+        from parachute_env.envs.task import LANDED, WIND_OBS_CLIP, GlideTask
+        from parachute_env.wind import ALTITUDE_PERIODIC
+
+        from .wind_id import H, SHEAR, WIND, wind_ahead
+
+        task, rows = self.task, np.asarray(rows)
+        n = rows.size
+        sim = self._sims.get(n)
+        if sim is None:
+            if len(self._sims) > 32:
+                self._sims.clear()
+            sim = self._sims[n] = GlideTask(task.cfg, n)
+        sim.copy_rows(task, rows)
+        off = np.asarray(offsets, dtype=np.float64).reshape(n, 2)
+        periodic = sim.codes == ALTITUDE_PERIODIC
+        mean, omega = np.where(periodic, sim.wp[:, 0], 0.0), np.where(periodic, sim.wp[:, 2], 0.0)
+
+        def fly(obs):
+            o = obs.astype(np.float64)
+            if self.wind_features:
+                ahead = np.where(omega > 1e-9, wind_ahead(mean, o[:, WIND] - mean, o[:, SHEAR], o[:, H], omega),
+                                 o[:, WIND])
+                o[:, WIND] = np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP)
+                o[:, SHEAR] = 0.0
+            o[:, 9:11] -= off
+            return self.guidance(o)
+
+        cfg = task.cfg
+        left = max(int(cfg["max_episode_steps"] - round(float(sim.T.min()) / cfg["control_dt"])), 1)
+        reason, _, dist, steps = sim.fly(fly, left)
+        self.rollouts += n
+        self.rollout_steps += steps
+        return -(dist + np.where(reason == LANDED, 0.0, self.penalty))
+
+
+def _shape(wrapper, reward, terminated, truncated, offset):
+    """``reward`` with the hold shaping's ``Phi(next) - Phi(now)`` (see :class:`HoldPotential`):
+    every ``shaping_every`` calls ``Phi`` of the parachutes still flying is found anew, from where
+    they are with the aim offset just flown (``offset``, L, one row per parachute), and held in
+    between; 0 where an episode ended or restarts."""
+    n = 1 if wrapper._single else wrapper.num_envs
+    r = np.array(reward, dtype=np.float64).reshape(n)
+    ended = (np.asarray(terminated) | np.asarray(truncated)).reshape(n)
+    restarting = getattr(wrapper, "_restarting", None)
+    restarting = np.zeros(n, dtype=bool) if restarting is None else restarting.reshape(n)
+    flying = ~ended & ~restarting
+    phi = np.where(flying, wrapper._phi, 0.0)
+    due = wrapper._shape_clock % wrapper.shaping_every == 0
+    wrapper._shape_clock += 1
+    if due and flying.any():
+        phi[flying] = wrapper.potential(np.flatnonzero(flying), np.asarray(offset).reshape(n, 2)[flying])
+    # a restart step's reward is the env's (0): the episode before it was closed on its last step
+    r[~restarting] += phi[~restarting] - wrapper._phi[~restarting]
+    wrapper._phi = phi
+    return float(r[0]) if wrapper._single else r
+
+
 def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = True):
     """Step ``wrapper.env`` with the env action of the agent's ``actions`` (single or vector); the
     observation is the agent's (``observe``) or the env's as it came."""
@@ -99,6 +194,9 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
     offset = None if wrapper.base is None else wrapper.base_scale * wrapper._base_action
     out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode, offset))
     reward = out[1]
+    if wrapper.potential is not None:
+        held = wrapper.scale * np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+        reward = _shape(wrapper, reward, out[2], out[3], held if offset is None else held + offset)
     if wrapper.residual_cost:
         # The agent's own correction costs: where the return hardly depends on it, zero (the base) wins.
         c = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
@@ -108,7 +206,7 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
             cost = np.where(restarting, 0.0, cost)  # a NEXT_STEP restart step: the env ignored the action
         reward = np.asarray(reward, dtype=np.float64) - cost
         reward = float(reward) if np.ndim(reward) == 0 else reward
-    if wrapper.residual_cost and hasattr(wrapper, "_restarting"):  # only the charge needs it
+    if (wrapper.residual_cost or wrapper.potential is not None) and hasattr(wrapper, "_restarting"):
         next_step = wrapper.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP
         wrapper._restarting = np.asarray(out[2] | out[3], dtype=bool) if next_step else None
     return ((wrapper._observe(out[0]) if observe else out[0]), reward) + tuple(out[2:])
@@ -118,7 +216,8 @@ class _Residual:
     """What both wrappers share: the guidance, the optional wind identification, the observation."""
 
     def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0,
-               base_policy=None, residual_cost: float = 0.0, guidance_gains: dict | None = None) -> None:
+               base_policy=None, residual_cost: float = 0.0, guidance_gains: dict | None = None,
+               shaping: str | None = None, shaping_every: int = 1) -> None:
         self.scale = _check(scale, mode)
         self.residual_cost = finite_real("residual_cost", residual_cost, nonneg=True)
         self.mode = mode
@@ -151,6 +250,15 @@ class _Residual:
                 raise ValueError(f"base must be a callable policy (observations -> actions), got {base!r}")
             self.base, self.base_scale = base, finite_real("base_scale", base_scale, positive=True)
         self._single = n is None
+        if shaping not in SHAPINGS:
+            raise ValueError(f"shaping must be one of {SHAPINGS}, got {shaping!r}")
+        if shaping == "hold" and mode != "aim":
+            raise ValueError(f"shaping 'hold' holds the aim point: residual mode must be 'aim', got {mode!r}")
+        self.shaping = shaping
+        self.potential = HoldPotential(env, self.guidance, self.wind_features) if shaping == "hold" else None
+        self._phi = np.zeros(1 if n is None else n)  # the potential now, per parachute (0 at a start)
+        self.shaping_every = whole_number("shaping_every", shaping_every, 1)
+        self._shape_clock = 0  # steps shaped so far: the potential is found anew on every shaping_every-th
 
     def _space(self, space: gym.spaces.Box) -> gym.spaces.Box:
         low, high = [space.low], [space.high]
@@ -224,17 +332,30 @@ class ResidualGuidance(_Residual, gym.Wrapper):
     guidance_gains : dict, optional
         Overrides of :class:`parachute_env.guidance.GuidanceGains` for the guidance the agent
         corrects (say :data:`parachute_env.guidance.TURN_AROUND_GAINS`); the default law without.
+    shaping : {None, "hold"}
+        "hold" (mode "aim", the env's ``reward: "landing"``): potential-based reward shaping whose
+        potential is minus the cost of landing from here with the aim offset just flown held
+        (:class:`HoldPotential`, one closed-loop rollout per parachute and step on the batch
+        integrator). Every episode's return stays the env's (the potential is 0 at its start and
+        end); each step's reward says how much that step's aim moved the landing it heads for.
+        None (the default): the env's reward.
+    shaping_every : int
+        Find the potential anew every this many steps (of the wrapper, all parachutes at once) and
+        hold it in between: the rollouts cost 1 / shaping_every as much, the credit comes in steps
+        of that many control steps; the return is the env's whatever the value.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
-                 guidance_gains: dict | None = None):
+                 guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy, residual_cost, guidance_gains)
+        self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy, residual_cost, guidance_gains,
+                    shaping, shaping_every)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
+        self._phi[:] = 0.0
         return self._observe(obs), info
 
     def step(self, action):
@@ -248,10 +369,10 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
 
     def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
-                 guidance_gains: dict | None = None):
+                 guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy, residual_cost,
-                    guidance_gains)
+                    guidance_gains, shaping, shaping_every)
         self._restarting = None  # the sub-envs whose next step is a NEXT_STEP restart
         if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)
@@ -266,6 +387,10 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
         mask = (options or {}).get("reset_mask")
+        if mask is None:
+            self._phi[:] = 0.0
+        else:
+            self._phi[np.asarray(mask, dtype=bool)] = 0.0
         if self._restarting is not None:
             self._restarting = self._restarting & ~np.asarray(mask, dtype=bool) if mask is not None else None
         return self._observe(obs), info

@@ -99,6 +99,14 @@ def main(argv=None):
                          "the env's reward='landing' mode)")
     ap.add_argument("--reward-effort-cost", type=float, default=0.0,
                     help="landing reward: cost per step of |action|^2 (the env's action, guidance included)")
+    ap.add_argument("--shaping", choices=["hold"], default=None,
+                    help="potential-based reward shaping (an aim residual on --reward landing): the potential is minus "
+                         "the miss of landing from the present state with the aim offset just flown held, one "
+                         "closed-loop rollout per parachute on the batch integrator in the true wind "
+                         "(agents.wrappers.HoldPotential); every episode's return stays the task's")
+    ap.add_argument("--shaping-every", type=int, default=1,
+                    help="with --shaping: find the potential anew every this many steps (all parachutes at once), "
+                         "holding it in between (rollout cost / this)")
     ap.add_argument("--init-policy", type=pathlib.Path, default=None,
                     help="start from this policy folder's weights and observation statistics (fine-tuning, e.g. a "
                          "DAgger student of scripts/distill_agent.py; same algorithm, --net-arch and residual flags)")
@@ -121,6 +129,7 @@ def main(argv=None):
         whole_number("--eval-freq", args.eval_freq, 0)
         whole_number("--checkpoint-freq", args.checkpoint_freq, 0)
         whole_number("--action-repeat", args.action_repeat, 1)
+        whole_number("--shaping-every", args.shaping_every, 1)
         finite_real("--residual-cost", args.residual_cost, nonneg=True)
         finite_real("--residual-scale", args.residual_scale, nonneg=True)
         finite_real("--reward-effort-cost", args.reward_effort_cost, nonneg=True)
@@ -158,6 +167,10 @@ def main(argv=None):
         ap.error(f"--guidance-gains: {exc}")
     if args.guidance_gains and not args.residual_scale:
         ap.error("--guidance-gains needs --residual-scale > 0")
+    if args.shaping is not None and (args.residual_mode != "aim" or not args.residual_scale or args.reward != "landing"):
+        ap.error(f"--shaping {args.shaping} needs --residual-mode aim, --residual-scale > 0 and --reward landing")
+    if args.shaping_every != 1 and args.shaping is None:
+        ap.error("--shaping-every needs --shaping")
     if args.base_policy is not None and args.residual_mode != "aim":
         ap.error("--base-policy needs --residual-mode aim and --residual-scale > 0")
     if args.reward == "env" and args.reward_effort_cost:
@@ -198,7 +211,8 @@ def main(argv=None):
                                checkpoint_freq=args.checkpoint_freq, tensorboard=args.tensorboard,
                                progress_bar=not args.no_progress, init_policy=args.init_policy,
                                base_policy=args.base_policy, action_repeat=args.action_repeat,
-                               residual_cost=args.residual_cost, guidance_gains=args.guidance_gains)
+                               residual_cost=args.residual_cost, guidance_gains=args.guidance_gains,
+                               shaping=args.shaping, shaping_every=args.shaping_every)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
         record["guidance_gains"] = args.guidance_gains

@@ -138,6 +138,12 @@ def test_ent_coef_flag_takes_what_the_algorithm_takes(algo, text, expected):
     (["--algo", "ppo", "--n-step-returns", "4"], "SAC settings: give --algo sac"),
     (["--algo", "sac", "--n-step-returns", "0"], "--n-step-returns must be an integer >= 1"),
     (["--algo", "ppo", "--residual-scale", "1", "--base-policy", str(STUDENT)], "needs --residual-mode aim"),
+    (["--residual-scale", "1", "--residual-mode", "aim", "--shaping", "hold"], "--reward landing"),
+    (["--reward", "landing", "--shaping", "hold"], "--residual-mode aim, --residual-scale > 0"),
+    (["--residual-scale", "1", "--residual-mode", "aim", "--reward", "landing", "--shaping-every", "4"],
+     "--shaping-every needs --shaping"),
+    (["--residual-scale", "1", "--residual-mode", "aim", "--reward", "landing", "--shaping", "hold",
+      "--shaping-every", "0"], "--shaping-every must be an integer >= 1"),
 ])
 def test_train_agent_refuses_bad_sac_and_base_flags(capsys, tmp_path, args, message):
     with pytest.raises(SystemExit):
