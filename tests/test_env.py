@@ -459,6 +459,43 @@ def test_landing_reward_charges_an_outer_time_limit_like_its_own():
     assert ra == pytest.approx(-ia["miss_distance"] - 10.0 - 0.0, abs=1e-12)
 
 
+def test_miss_scale_makes_the_touchdown_penalty_logarithmic_and_nothing_else():
+    """miss_scale s: the same flights, every step's reward the same but the touchdown's, which is
+    s ln(1 + miss / s) instead of the miss (closed form); a truncation is still charged linearly;
+    the key shapes only the reward (a policy may fly a config that differs in it) and is refused
+    by name when it is not a finite number >= 0 or the reward is not the landing one."""
+    from parachute_env.envs.task import make_config, task_differences
+
+    s = 0.05
+    for steps, reason in ((None, "landed"), (6, "time_limit")):
+        kw = {} if steps is None else {"max_episode_steps": steps}
+        lin = gym.make("ParachuteGlideGusty-v0", config={"reward": "landing", "failure_penalty": 10.0}, **kw)
+        log = gym.make("ParachuteGlideGusty-v0", config={"reward": "landing", "failure_penalty": 10.0,
+                                                          "miss_scale": s}, **kw)
+        lin.reset(seed=3)
+        log.reset(seed=3)
+        while True:
+            o1, r1, t1, u1, i1 = lin.step(np.array([0.3, -0.2], np.float32))
+            o2, r2, t2, u2, i2 = log.step(np.array([0.3, -0.2], np.float32))
+            np.testing.assert_array_equal(o1, o2)
+            if t1 or u1:
+                break
+            assert r1 == r2
+        assert (t2 or u2) and i1["termination_reason"] == i2["termination_reason"] == reason
+        d = float(i1["miss_distance"])
+        if reason == "landed":
+            assert d > s and r1 - r2 == pytest.approx(s * np.log1p(d / s) - d, abs=1e-9)
+        else:
+            assert r2 == r1 == pytest.approx(-d - 10.0 - 0.01 * (0.3**2 + 0.2**2), abs=1e-6)  # effort_cost 0.01
+    a = make_config({"reward": "landing"})
+    assert task_differences(a, make_config({"reward": "landing", "miss_scale": s})) == []
+    for bad in (float("nan"), -0.1):
+        with pytest.raises(ValueError, match="miss_scale"):
+            gym.make("ParachuteGlide-v0", config={"reward": "landing", "miss_scale": bad})
+    with pytest.raises(ValueError, match="give config\\['reward'\\] 'landing'"):
+        gym.make("ParachuteGlide-v0", config={"miss_scale": s})
+
+
 def test_help_without_importing_the_envs_module():
     import subprocess
     import sys

@@ -30,8 +30,8 @@ LANDED, ATTITUDE, DIVERGED, OUT_OF_BOUNDS, TIME_LIMIT = range(len(REASONS))
 RUNNING = -1
 # Layout of the constants array C.
 (AUTHORITY, CONTROL_DT, EFFORT_COST, FAILURE_PENALTY, REACH, POSITION_LIMIT, Z_GROUND, WIND_CLIP, POS_BOUND,
- H_BOUND, LANDING_REWARD) = range(11)
-N_CONSTANTS = 11
+ H_BOUND, LANDING_REWARD, MISS_SCALE) = range(12)
+N_CONSTANTS = 12
 
 
 @_jit
@@ -72,7 +72,12 @@ def finish_one(i, X, status, a0, a1, target, dist, effort, C, wind_v, wind_dz, r
     rs = RUNNING
     if st == S.LANDED:
         rs = LANDED
-        r -= d if landing else d / C[REACH]
+        if not landing:
+            r -= d / C[REACH]
+        elif C[MISS_SCALE] > 0.0:  # the landing reward's logarithmic miss penalty
+            r -= C[MISS_SCALE] * math.log1p(d / C[MISS_SCALE])
+        else:
+            r -= d
     elif st == S.SINGULAR:
         rs = ATTITUDE
     elif st == S.DIVERGED:

@@ -74,6 +74,9 @@ class ParachuteGlideEnv(gym.Env):
     the miss itself, in L: ``-effort_cost * |action|^2`` per step, ``-miss`` at touchdown, and
     ``-d - failure_penalty`` at any other end, a truncation at the step limit included (with
     ``effort_cost`` 0.001 and ``failure_penalty`` 10, ``agents.training.landing_config()``).
+    ``config["miss_scale"]`` = s > 0 (landing reward only; default 0: the miss itself) makes the
+    touchdown penalty ``s ln(1 + miss / s)``: the miss for misses well under s, growing with its
+    logarithm beyond, so that halving a small miss earns as much as halving a large one.
 
     ## Starting State
 
@@ -145,7 +148,7 @@ class ParachuteGlideEnv(gym.Env):
     ``z_ground``, ``control_dt`` (0.5) and ``substep_dt`` (0.05, the RK4 step), ``theta0_range``,
     ``beta_a``, ``beta_b``, ``wind``, ``wind_omega_range``, ``wind_amplitude_range``,
     ``wind_phase_range``, ``target_radius``, ``target_density``, ``control_authority``, ``effort_cost``,
-    ``failure_penalty``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
+    ``failure_penalty``, ``miss_scale``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
     ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``. An unknown
     keyword raises the ``TypeError`` Python raises for an unexpected keyword argument (with the
     list of keys); an unknown key inside ``config`` raises ``ValueError``. A ``max_episode_steps``

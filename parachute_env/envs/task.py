@@ -68,6 +68,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "control_authority": 0.05,
     "effort_cost": 0.01,
     "failure_penalty": 1.0,
+    "miss_scale": 0.0,
     "theta_limit": math.radians(80.0),
     "phi_limit": math.radians(80.0),
     "rate_limit": 5.0,
@@ -77,7 +78,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "target_reachable": False,
 }
 #: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
-REWARD_KEYS = ("reward", "effort_cost", "failure_penalty")
+REWARD_KEYS = ("reward", "effort_cost", "failure_penalty", "miss_scale")
 #: Values of config["target_density"]: targets uniform over the disc's area, or uniform in their
 #: distance from its centre (as many within 0.1 of the radius as in the outermost tenth).
 TARGET_DENSITIES = ("area", "radius")
@@ -139,7 +140,7 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
         cfg[key] = _number(key, cfg[key])
         if cfg[key] <= -1:
             raise ValueError(f"config[{key!r}] must be > -1 (Beta(a+1, b+1)), got {cfg[key]}")
-    for key in ("target_radius", "control_authority", "effort_cost", "failure_penalty"):
+    for key in ("target_radius", "control_authority", "effort_cost", "failure_penalty", "miss_scale"):
         cfg[key] = _number(key, cfg[key], nonneg=True)
     for key in ("theta_limit", "phi_limit"):
         cfg[key] = _number(key, cfg[key], positive=True)
@@ -159,6 +160,9 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
                          f"got {cfg['control_dt']} and {cfg['substep_dt']}")
     if cfg["reward"] not in REWARD_MODES:
         raise ValueError(f"config['reward'] must be one of {REWARD_MODES}, got {cfg['reward']!r}")
+    if cfg["miss_scale"] and cfg["reward"] != "landing":
+        raise ValueError(f"config['miss_scale'] shapes the landing reward's miss penalty: give config['reward'] "
+                         f"'landing', got {cfg['reward']!r}")
     if cfg["target_density"] not in TARGET_DENSITIES:
         raise ValueError(f"config['target_density'] must be one of {TARGET_DENSITIES}, got {cfg['target_density']!r}")
     if not isinstance(cfg["target_reachable"], bool):
@@ -279,6 +283,7 @@ class GlideTask:
         self.C[_tk.CONTROL_DT] = cfg["control_dt"]
         self.C[_tk.EFFORT_COST] = cfg["effort_cost"]
         self.C[_tk.FAILURE_PENALTY] = cfg["failure_penalty"]
+        self.C[_tk.MISS_SCALE] = cfg["miss_scale"]
         self.C[_tk.REACH] = self.reach
         self.C[_tk.POSITION_LIMIT] = cfg["position_limit"]
         self.C[_tk.Z_GROUND] = cfg["z_ground"]
