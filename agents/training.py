@@ -512,8 +512,10 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
 
 
 def policy_task(path) -> tuple[str, dict]:
-    """The env id and the env config overrides a policy folder was trained with (its
-    ``train_args.json``; a folder without one counts as ParachuteGlide-v0 with no overrides)."""
+    """The env id and the env config overrides of the task a policy folder was trained on (its
+    ``train_args.json``; a folder without one counts as ParachuteGlide-v0 with no overrides). The
+    keys that shape only the reward (REWARD_KEYS) are left out: they belong to its training (where
+    ``--reward landing`` set the reward mode some of them need), not to the task it flies."""
     import ast
     import json
 
@@ -525,7 +527,7 @@ def policy_task(path) -> tuple[str, dict]:
     cfg = record.get("env_config")
     if isinstance(cfg, str):  # older records kept str(dict)
         cfg = None if cfg == "None" else ast.literal_eval(cfg)
-    return env_id, dict(cfg or {})
+    return env_id, {k: v for k, v in (cfg or {}).items() if k not in REWARD_KEYS}
 
 
 def covers_targets(trained: dict, evaluated: dict) -> bool:

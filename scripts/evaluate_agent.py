@@ -110,6 +110,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--by-wind-omega", type=float, nargs="+", metavar="EDGE",
                     help="also print each controller's median miss per bin of the wind's omega (bin edges), "
                          "for a task that randomises it (wind_omega_range)")
+    ap.add_argument("--by-wind-amplitude", type=float, nargs="+", metavar="EDGE",
+                    help="the same per bin of the wind's amplitude, for a task that randomises it "
+                         "(wind_amplitude_range)")
     ap.add_argument("--by-target-distance", type=float, nargs="+", metavar="EDGE",
                     help="also print each controller's median miss and CEP90 per bin of the target's distance "
                          "from the episode's drift point, in units of the reach R (bin edges, e.g. 0 0.3 0.6 0.8 1.1)")
@@ -217,12 +220,14 @@ def main(argv=None) -> dict:
               f"{s['compute_per_decision_ms']:.3f} ms/decision  "
               f"offset mean ({s['offset_mean'][0]:+.3f}, {s['offset_mean'][1]:+.3f}) "
               f"std ({s['offset_std'][0]:.3f}, {s['offset_std'][1]:.3f})")
-    if args.by_wind_omega:
-        edges = sorted(args.by_wind_omega)
-        print("median miss [L] per wind omega bin:", "  ".join(f"[{lo:g}, {hi:g})" for lo, hi in zip(edges, edges[1:])))
+    for field, given in (("omega", args.by_wind_omega), ("amplitude", args.by_wind_amplitude)):
+        if not given:
+            continue
+        edges = sorted(given)
+        print(f"median miss [L] per wind {field} bin:", "  ".join(f"[{lo:g}, {hi:g})" for lo, hi in zip(edges, edges[1:])))
         for name, ev in evals.items():
-            rows = ev.by_wind("omega", edges)
-            out[name]["by_wind_omega"] = rows
+            rows = ev.by_wind(field, edges)
+            out[name][f"by_wind_{field}"] = rows
             print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:7.3f}" for r in rows))
     if args.by_target_distance or args.by_target_bearing:
         distance, bearing, radial = target_polar(args.env_id, cfg, args.episodes, args.seed, direction=True)

@@ -249,13 +249,16 @@ def test_train_agent_with_state_dependent_exploration(tmp_path):
 def test_evaluate_agent_by_wind_omega():
     out = load("evaluate_agent").main(["--episodes", "8", "--seed", "5000", "--calibration-episodes", "0",
                                        "--no-policy", "--no-planner", "--env-config", '{"wind_omega_range": [0.05, 0.6]}',
-                                       "--by-wind-omega", "0.05", "0.3", "0.6"])
+                                       "--by-wind-omega", "0.05", "0.3", "0.6", "--by-wind-amplitude", "0", "0.05",
+                                       "0.1", "0.2"])
     assert set(out) == {"uncontrolled", "heuristic", "heuristic_wind_id", "heuristic_turn_around"}
     # Identifying the wind pays where the wind changes over the descent (omega * 60 L >> 1).
     assert out["heuristic_wind_id"]["median_miss"] < out["heuristic"]["median_miss"]
     for name in out:
         rows = out[name]["by_wind_omega"]
         assert len(rows) == 2 and sum(r["episodes"] for r in rows) == 8
+        # the config keeps the paper's amplitude 0.1: every episode in the bin [0.1, 0.2)
+        assert [r["episodes"] for r in out[name]["by_wind_amplitude"]] == [0, 0, 8]
 
 
 def test_evaluate_agent_by_target_distance():

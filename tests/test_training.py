@@ -381,3 +381,17 @@ def test_guidance_gains_round_trip(tmp_path):
     with pytest.raises(ValueError, match="corrects the guidance with gains"):
         train("ppo", 64, n_envs=4, seed=3, env_id="ParachuteGlideCalm-v0", residual_scale=0.8, residual_mode="aim",
               reward="landing", hyperparams=hp, base_policy=tmp_path / "p")
+
+
+def test_a_policy_trained_on_a_shaped_landing_penalty_flies_its_task(tmp_path):
+    """The env config recorded by train_agent.py holds what --env-config gave, e.g. miss_scale, whose
+    reward mode --reward landing set elsewhere: policy_task leaves the reward keys out, so the policy
+    is one of its task (no mismatch) and its config can be built; a task key still counts."""
+    from agents.training import config_mismatch, policy_task
+
+    folder = _trained_on(tmp_path / "log", "ParachuteGlideGusty-v0", {"miss_scale": 0.05, "effort_cost": 0.001})
+    assert policy_task(folder) == ("ParachuteGlideGusty-v0", {})
+    assert config_mismatch(folder, "ParachuteGlideGusty-v0") == []
+    other = _trained_on(tmp_path / "lowa", "ParachuteGlideGusty-v0", {"miss_scale": 0.05,
+                                                                      "wind_amplitude_range": [0.0, 0.1]})
+    assert config_mismatch(other, "ParachuteGlideGusty-v0") == ["wind_amplitude_range"]
