@@ -21,7 +21,7 @@ from parachute_env.validate import finite_real, whole_number
 
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
-from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, check_guidance_gains, residual_action
+from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, check_guidance_gains, identified, residual_action
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
            "base_actor", "policy_guidance_gains", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
@@ -84,7 +84,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
                  wind_features: bool = False, base_policy=None, action_repeat: int = 1,
                  residual_cost: float = 0.0, guidance_gains: dict | None = None, shaping: str | None = None,
-                 shaping_every: int = 1):
+                 shaping_every: int = 1, wind_moments: int = 0):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -101,7 +101,9 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     only) charges the agent's squared action per control step (:class:`agents.wrappers.ResidualGuidance`);
     ``guidance_gains`` (a residual only) overrides gains of the guidance it corrects; ``shaping``
     "hold" (an aim residual on the landing reward only) shapes the reward with the potential of
-    :class:`agents.wrappers.HoldPotential`, found anew every ``shaping_every`` steps."""
+    :class:`agents.wrappers.HoldPotential`, found anew every ``shaping_every`` steps; ``wind_moments``
+    (with ``wind_features``, not with a base) adds that many moments of the identified wind to what the
+    agent sees (:func:`agents.wrappers.identified`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
@@ -130,6 +132,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                          f"on the landing reward, got residual_scale {residual_scale}, residual_mode "
                          f"{residual_mode!r}, reward {reward!r}")
     shaped = {} if shaping is None else {"shaping": shaping, "shaping_every": shaping_every}
+    if whole_number("wind_moments", wind_moments, 0):
+        shaped["wind_moments"] = int(wind_moments)
     if action_repeat > 1:
         from .wrappers import ActionRepeat, ResidualGuidance
 
@@ -160,7 +164,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
           reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None,
           base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0, guidance_gains: dict | None = None,
-          shaping: str | None = None, shaping_every: int = 1):
+          shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (the agent's steps with
@@ -197,7 +201,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
                  wind_features=wind_features, base_policy=base_policy, action_repeat=action_repeat,
-                 guidance_gains=guidance_gains)
+                 guidance_gains=guidance_gains, wind_moments=wind_moments)
     # The evaluation env below is built without residual_cost and shaping: it reports the task's own return.
     env = make_vec_env(n_envs, seed, config, residual_cost=residual_cost, shaping=shaping, shaping_every=shaping_every,
                        **stack)
@@ -316,6 +320,17 @@ def residual_spec(path) -> tuple[float, str, bool]:
     if mode not in RESIDUAL_MODES:
         raise ValueError(f"{file}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
     return float(spec["residual_scale"]), mode, bool(spec.get("wind_features", False))
+
+
+def policy_wind_moments(path) -> int:
+    """How many moments of the identified wind the residual policy folder ``path`` reads after the
+    identifier's columns (:func:`agents.wrappers.identified`), from its ``residual.json``; 0 without."""
+    import json
+
+    file = pathlib.Path(path) / "residual.json"
+    if not file.is_file():
+        return 0
+    return whole_number(f"{file}: wind_moments", json.loads(file.read_text()).get("wind_moments", 0), 0)
 
 
 def policy_guidance_gains(path) -> dict:
@@ -456,7 +471,8 @@ def replace_folder(staging, path) -> pathlib.Path:
 
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
                 logs=None, train_args: dict | None = None, wind_features: bool = False,
-                base_policy=None, action_repeat: int = 1, guidance_gains: dict | None = None) -> pathlib.Path:
+                base_policy=None, action_repeat: int = 1, guidance_gains: dict | None = None,
+                wind_moments: int = 0) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
     spaces and the observation-normalisation statistics, as numbers, and ``action_repeat`` when
     the policy holds its actions more than one control step), ``residual.json`` for a
@@ -492,6 +508,8 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
             spec = {"residual_scale": float(residual_scale), "residual_mode": residual_mode}
             if wind_features:
                 spec["wind_features"] = True
+            if whole_number("wind_moments", wind_moments, 0):
+                spec["wind_moments"] = int(wind_moments)
             gains = check_guidance_gains(guidance_gains)
             if gains:
                 spec["guidance_gains"] = gains
@@ -642,9 +660,10 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with scripts/train_agent.py")
     scale, mode, wind_features = residual_spec(path)
     gains = policy_guidance_gains(path)
+    moments = policy_wind_moments(path)
     base_path = base_folder(path)
     env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=mode,
-                       wind_features=wind_features, base_policy=base_path, guidance_gains=gains)
+                       wind_features=wind_features, base_policy=base_path, guidance_gains=gains, wind_moments=moments)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(f"the policy in {path} was trained for observations {model.observation_space} and "
                          f"actions {model.action_space}; this env has {env.observation_space} and "
@@ -671,7 +690,7 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
         # Stateful with the identified wind: an observation higher than the last starts anew.
-        seen, guided = (obs, obs) if identifier is None else identifier.observe(obs)
+        seen, guided = (obs, obs) if identifier is None else identified(identifier, obs, moments)
         offset = None
         if base is not None:
             b = np.clip(base(seen), -1.0, 1.0)

@@ -41,8 +41,8 @@ from parachute_env.validate import finite_real, whole_number
 
 from .wind_id import WindIdentifier
 
-__all__ = ["RESIDUAL_MODES", "SHAPINGS", "ActionRepeat", "HoldPotential", "ResidualGuidance", "ResidualGuidanceVector",
-           "check_guidance_gains", "residual_action"]
+__all__ = ["MOMENT_BOUND", "RESIDUAL_MODES", "SHAPINGS", "ActionRepeat", "HoldPotential", "ResidualGuidance",
+           "ResidualGuidanceVector", "check_guidance_gains", "identified", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
 #: The reward shapings of the residual wrappers (``shaping=``): None (the env's reward as it is) or
@@ -217,7 +217,7 @@ class _Residual:
 
     def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0,
                base_policy=None, residual_cost: float = 0.0, guidance_gains: dict | None = None,
-               shaping: str | None = None, shaping_every: int = 1) -> None:
+               shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0) -> None:
         self.scale = _check(scale, mode)
         self.residual_cost = finite_real("residual_cost", residual_cost, nonneg=True)
         self.mode = mode
@@ -226,6 +226,9 @@ class _Residual:
         self.guidance = GuidanceController(config, **self.guidance_gains)
         self.wind_features = bool(wind_features)
         self.identifier = WindIdentifier(config, 1 if n is None else n) if self.wind_features else None
+        self.wind_moments = whole_number("wind_moments", wind_moments, 0)
+        if self.wind_moments and not self.wind_features:
+            raise ValueError("wind_moments are moments of the identified wind: give wind_features=True")
         self._obs = None  # what the guidance reads
         self.base, self.base_scale, self._base_action = None, 0.0, None
         if base_policy is not None:
@@ -235,6 +238,9 @@ class _Residual:
 
             from .training import policy_guidance_gains
 
+            if self.wind_moments:
+                raise ValueError("a base policy reads the identified wind without moments: give wind_moments=0 "
+                                 "with base_policy")
             base, base_scale, base_wind = base_actor(base_policy)
             if base_wind != self.wind_features:
                 raise ValueError(f"base_policy {base_policy} was trained with wind_features={base_wind}: "
@@ -243,6 +249,8 @@ class _Residual:
             if theirs != self.guidance_gains:
                 raise ValueError(f"base_policy {base_policy} corrects the guidance with gains {theirs}: give the same "
                                  f"guidance_gains, got {self.guidance_gains}")
+        if base is not None and self.wind_moments:
+            raise ValueError("a base policy reads the identified wind without moments: give wind_moments=0 with base")
         if base is not None:
             if mode != "aim":
                 raise ValueError(f"a base policy corrects the aim point: mode must be 'aim', got {mode!r}")
@@ -266,6 +274,9 @@ class _Residual:
             lo, hi = self.identifier.feature_bounds
             low.append(lo)
             high.append(hi)
+        if self.wind_moments:
+            low.append(np.full(self.wind_moments, -MOMENT_BOUND, space.dtype))
+            high.append(np.full(self.wind_moments, MOMENT_BOUND, space.dtype))
         if self.base is not None:
             low.append(-np.ones(2, space.dtype))
             high.append(np.ones(2, space.dtype))
@@ -277,7 +288,7 @@ class _Residual:
         if not self.wind_features:
             self._obs = seen = obs
         else:
-            seen, self._obs = self.identifier.observe(obs)
+            seen, self._obs = identified(self.identifier, obs, self.wind_moments)
         if self.base is None:
             return seen
         seen, self._base_action = self._with_base(seen)
@@ -291,6 +302,28 @@ class _Residual:
             raise ValueError("the base policy returned a non-finite action")
         out = np.concatenate([rows, b.astype(rows.dtype)], axis=-1)
         return (out[0], b[0]) if self._single else (out, b)
+
+
+#: Bound of a wind-moment column in the observation Box (|moment| <= h max|s| with h <= 120 L and
+#: the wind's deviation clipped at 20 V0*; the columns are clipped to it).
+MOMENT_BOUND = 1.0e5
+
+
+def identified(identifier, obs, moments: int = 0):
+    """(what the agent sees, what the guidance reads) for the observation(s) ``obs`` (one (14,) or
+    a batch): :meth:`agents.wind_id.WindIdentifier.observe`, with ``moments`` Legendre moments of
+    the identified wind over the remaining height after the identifier's columns
+    (:func:`agents.oracle.wind_moments`: *where* on the way down the wind deviates, which the
+    wind and shear felt now show only through the law's phase)."""
+    seen, guided = identifier.observe(obs)
+    if not moments:
+        return seen, guided
+    from .oracle import wind_moments
+
+    rows = np.asarray(seen)[None] if np.ndim(seen) == 1 else np.asarray(seen)
+    m = wind_moments(rows[:, :14].astype(np.float64), rows[:, 15].astype(np.float64), identifier.mean, moments)
+    out = np.concatenate([rows, np.clip(m, -MOMENT_BOUND, MOMENT_BOUND).astype(rows.dtype)], axis=1)
+    return (out[0] if np.ndim(seen) == 1 else out), guided
 
 
 def _check(scale, mode) -> float:
@@ -332,6 +365,9 @@ class ResidualGuidance(_Residual, gym.Wrapper):
     guidance_gains : dict, optional
         Overrides of :class:`parachute_env.guidance.GuidanceGains` for the guidance the agent
         corrects (say :data:`parachute_env.guidance.TURN_AROUND_GAINS`); the default law without.
+    wind_moments : int
+        With ``wind_features``: that many Legendre moments of the identified wind's deviation over
+        the remaining height after the identifier's columns (:func:`identified`); not with a base.
     shaping : {None, "hold"}
         "hold" (mode "aim", the env's ``reward: "landing"``): potential-based reward shaping whose
         potential is minus the cost of landing from here with the aim offset just flown held
@@ -347,10 +383,11 @@ class ResidualGuidance(_Residual, gym.Wrapper):
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
-                 guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1):
+                 guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1,
+                 wind_moments: int = 0):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy, residual_cost, guidance_gains,
-                    shaping, shaping_every)
+                    shaping, shaping_every, wind_moments)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
@@ -369,10 +406,11 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
 
     def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
-                 guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1):
+                 guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1,
+                 wind_moments: int = 0):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy, residual_cost,
-                    guidance_gains, shaping, shaping_every)
+                    guidance_gains, shaping, shaping_every, wind_moments)
         self._restarting = None  # the sub-envs whose next step is a NEXT_STEP restart
         if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)
@@ -406,7 +444,7 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
             ended = np.asarray(info["_final_obs"], dtype=bool)
             last = np.array(obs, copy=True)
             last[ended] = np.stack(list(info["final_obs"][ended]))
-            seen = self.identifier.observe(last)[0] if self.wind_features else last
+            seen = identified(self.identifier, last, self.wind_moments)[0] if self.wind_features else last
             if self.base is not None:
                 seen = self._with_base(seen)[0]
             final = info["final_obs"].copy()

@@ -99,6 +99,9 @@ def main(argv=None):
                          "the env's reward='landing' mode)")
     ap.add_argument("--reward-effort-cost", type=float, default=0.0,
                     help="landing reward: cost per step of |action|^2 (the env's action, guidance included)")
+    ap.add_argument("--wind-moments", type=int, default=0,
+                    help="with --wind-features (not with --base-policy): the agent also sees this many Legendre moments "
+                         "of the identified wind over the remaining height (agents.wrappers.identified)")
     ap.add_argument("--shaping", choices=["hold"], default=None,
                     help="potential-based reward shaping (an aim residual on --reward landing): the potential is minus "
                          "the miss of landing from the present state with the aim offset just flown held, one "
@@ -130,6 +133,7 @@ def main(argv=None):
         whole_number("--checkpoint-freq", args.checkpoint_freq, 0)
         whole_number("--action-repeat", args.action_repeat, 1)
         whole_number("--shaping-every", args.shaping_every, 1)
+        whole_number("--wind-moments", args.wind_moments, 0)
         finite_real("--residual-cost", args.residual_cost, nonneg=True)
         finite_real("--residual-scale", args.residual_scale, nonneg=True)
         finite_real("--reward-effort-cost", args.reward_effort_cost, nonneg=True)
@@ -169,6 +173,10 @@ def main(argv=None):
         ap.error("--guidance-gains needs --residual-scale > 0")
     if args.shaping is not None and (args.residual_mode != "aim" or not args.residual_scale or args.reward != "landing"):
         ap.error(f"--shaping {args.shaping} needs --residual-mode aim, --residual-scale > 0 and --reward landing")
+    if args.wind_moments and not args.wind_features:
+        ap.error("--wind-moments needs --wind-features")
+    if args.wind_moments and args.base_policy is not None:
+        ap.error("--wind-moments: a base policy reads the identified wind without moments (leave out --base-policy)")
     if args.shaping_every != 1 and args.shaping is None:
         ap.error("--shaping-every needs --shaping")
     if args.base_policy is not None and args.residual_mode != "aim":
@@ -212,7 +220,7 @@ def main(argv=None):
                                progress_bar=not args.no_progress, init_policy=args.init_policy,
                                base_policy=args.base_policy, action_repeat=args.action_repeat,
                                residual_cost=args.residual_cost, guidance_gains=args.guidance_gains,
-                               shaping=args.shaping, shaping_every=args.shaping_every)
+                               shaping=args.shaping, shaping_every=args.shaping_every, wind_moments=args.wind_moments)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
         record["guidance_gains"] = args.guidance_gains
@@ -225,7 +233,7 @@ def main(argv=None):
         record["torch_threads"] = torch.get_num_threads()
         save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
                     logs=logs, train_args=record, wind_features=args.wind_features, base_policy=args.base_policy,
-                    action_repeat=args.action_repeat, guidance_gains=args.guidance_gains)
+                    action_repeat=args.action_repeat, guidance_gains=args.guidance_gains, wind_moments=args.wind_moments)
     finally:
         shutil.rmtree(logs, ignore_errors=True)
     print(f"saved {args.out / 'model.zip'} and {args.out / 'policy.json'}")

@@ -232,3 +232,59 @@ def test_shipped_wind_feature_policy_loads_as_its_training_stack_acts():
         raw = venv.unwrapped._task.observe()
         ends += int((term | trunc).sum())
     assert ends >= n  # every parachute started a second episode (the 40-step limit)
+
+
+def test_wind_moments_columns_are_the_identified_laws_moments_and_a_policy_reads_them_back(tmp_path):
+    """wind_moments=K appends K columns after the identifier's three: moment 0 is h times the mean
+    wind deviation ahead (the identifier's own closed form, agents.wind_id.wind_ahead), moment 1 by
+    quadrature of the flown law; single and vector wrappers agree; a policy trained with them is
+    saved with its count and loaded as its training stack acts; misfits are refused by name."""
+    from agents.training import load_policy, policy_wind_moments, save_policy, train
+    from agents.wind_id import H
+
+    cfg = {"reward": "landing"}
+    single = ResidualGuidance(gym.make("ParachuteGlideGusty-v0", config=cfg), 1.0, "aim", wind_features=True,
+                              wind_moments=3)
+    vec = ResidualGuidanceVector(gym.make_vec("ParachuteGlideGusty-v0", num_envs=2,
+                                              vectorization_mode="vector_entry_point", config=cfg),
+                                 1.0, "aim", wind_features=True, wind_moments=3)
+    assert single.observation_space.shape == (20,) and vec.single_observation_space.shape == (20,)
+    sobs, _ = single.reset(seed=21)
+    vobs, _ = vec.reset(seed=20)
+    law = single.unwrapped._task.winds[0]
+    for k in range(12):
+        assert single.observation_space.contains(sobs)
+        np.testing.assert_array_equal(sobs[:17], vobs[1, :17])
+        # the quadrature is a matrix product: its last bit may depend on the batch's size
+        np.testing.assert_allclose(sobs[17:], vobs[1, 17:], rtol=1e-6, atol=1e-12)
+        if k >= 2:  # omega identified
+            h, z = float(sobs[H]), float(single.unwrapped._task.X[0, 5])
+            dev = lambda y: law.amplitude * math.sin(law.omega * (z + y) + law.phase)  # noqa: E731  (z1 grows downward)
+            assert sobs[17] == pytest.approx(h * (sobs[14] - law.mean), abs=2e-3 * h)
+            m1 = quad(lambda y: dev(y) * (2 * y / h - 1), 0, h)[0]
+            assert sobs[18] == pytest.approx(m1, abs=2e-3 * h)
+        sobs, *_ = single.step(np.zeros(2, np.float32))
+        vobs, *_ = vec.step(np.zeros((2, 2), np.float32))
+    with pytest.raises(ValueError, match="give wind_features=True"):
+        ResidualGuidance(gym.make("ParachuteGlideGusty-v0"), 1.0, "aim", wind_moments=2)
+    with pytest.raises(ValueError, match="wind_moments must be"):
+        ResidualGuidance(gym.make("ParachuteGlideGusty-v0"), 1.0, "aim", wind_features=True, wind_moments=-1)
+    model, vecnorm = train("ppo", 128, n_envs=2, seed=3, env_id="ParachuteGlideGusty-v0", residual_scale=1.0,
+                           residual_mode="aim", wind_features=True, wind_moments=3,
+                           hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
+    assert model.observation_space.shape == (20,)
+    save_policy(model, vecnorm, tmp_path, residual_scale=1.0, residual_mode="aim", wind_features=True, wind_moments=3)
+    assert policy_wind_moments(tmp_path) == 3
+    policy = load_policy(tmp_path, env_id="ParachuteGlideGusty-v0")
+    venv = gym.make_vec("ParachuteGlideGusty-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    wrapped = ResidualGuidanceVector(venv, 1.0, "aim", wind_features=True, wind_moments=3)
+    seen, _ = wrapped.reset(seed=7)
+    raw = venv.unwrapped._task.observe()
+    from agents.wrappers import residual_action
+
+    for _ in range(6):
+        a, _ = model.predict(vecnorm.normalize_obs(seen), deterministic=True)
+        want = residual_action(wrapped.guidance, wrapped._obs, np.asarray(a), 1.0, "aim")
+        np.testing.assert_allclose(policy(raw), want, rtol=0, atol=1e-6)
+        seen, *_ = wrapped.step(a)
+        raw = venv.unwrapped._task.observe()
