@@ -102,7 +102,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     ``guidance_gains`` (a residual only) overrides gains of the guidance it corrects; ``shaping``
     "hold" (an aim residual on the landing reward only) shapes the reward with the potential of
     :class:`agents.wrappers.HoldPotential`, found anew every ``shaping_every`` steps; ``wind_moments``
-    (with ``wind_features``, not with a base) adds that many moments of the identified wind to what the
+    (with ``wind_features``) adds that many moments of the identified wind to what the
     agent sees (:func:`agents.wrappers.identified`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
@@ -693,7 +693,7 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         seen, guided = (obs, obs) if identifier is None else identified(identifier, obs, moments)
         offset = None
         if base is not None:
-            b = np.clip(base(seen), -1.0, 1.0)
+            b = np.clip(base(seen[:, :seen.shape[1] - moments]), -1.0, 1.0)  # the base reads no moments
             seen, offset = np.concatenate([seen, b.astype(seen.dtype)], axis=-1), base_scale * b
         action, _ = model.predict(normalize(seen), deterministic=True)
         action = np.asarray(action, dtype=np.float32)

@@ -238,9 +238,6 @@ class _Residual:
 
             from .training import policy_guidance_gains
 
-            if self.wind_moments:
-                raise ValueError("a base policy reads the identified wind without moments: give wind_moments=0 "
-                                 "with base_policy")
             base, base_scale, base_wind = base_actor(base_policy)
             if base_wind != self.wind_features:
                 raise ValueError(f"base_policy {base_policy} was trained with wind_features={base_wind}: "
@@ -249,8 +246,6 @@ class _Residual:
             if theirs != self.guidance_gains:
                 raise ValueError(f"base_policy {base_policy} corrects the guidance with gains {theirs}: give the same "
                                  f"guidance_gains, got {self.guidance_gains}")
-        if base is not None and self.wind_moments:
-            raise ValueError("a base policy reads the identified wind without moments: give wind_moments=0 with base")
         if base is not None:
             if mode != "aim":
                 raise ValueError(f"a base policy corrects the aim point: mode must be 'aim', got {mode!r}")
@@ -295,9 +290,11 @@ class _Residual:
         return seen
 
     def _with_base(self, seen):
-        """(the agent's observation, the base's action) for the observation ``seen``."""
+        """(the agent's observation, the base's action) for the observation ``seen``; the base reads
+        it without the wind moments (a base is a policy of the env's and the identifier's columns)."""
         rows = np.asarray(seen)[None] if self._single else np.asarray(seen)
-        b = np.clip(np.asarray(self.base(rows), dtype=np.float64).reshape(rows.shape[0], 2), -1.0, 1.0)
+        read = rows[:, :rows.shape[1] - self.wind_moments]
+        b = np.clip(np.asarray(self.base(read), dtype=np.float64).reshape(rows.shape[0], 2), -1.0, 1.0)
         if not np.all(np.isfinite(b)):
             raise ValueError("the base policy returned a non-finite action")
         out = np.concatenate([rows, b.astype(rows.dtype)], axis=-1)
@@ -367,7 +364,8 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         corrects (say :data:`parachute_env.guidance.TURN_AROUND_GAINS`); the default law without.
     wind_moments : int
         With ``wind_features``: that many Legendre moments of the identified wind's deviation over
-        the remaining height after the identifier's columns (:func:`identified`); not with a base.
+        the remaining height after the identifier's columns (:func:`identified`; a base reads the
+        observation without them, the agent sees them before the base's action).
     shaping : {None, "hold"}
         "hold" (mode "aim", the env's ``reward: "landing"``): potential-based reward shaping whose
         potential is minus the cost of landing from here with the aim offset just flown held

@@ -100,8 +100,8 @@ def main(argv=None):
     ap.add_argument("--reward-effort-cost", type=float, default=0.0,
                     help="landing reward: cost per step of |action|^2 (the env's action, guidance included)")
     ap.add_argument("--wind-moments", type=int, default=0,
-                    help="with --wind-features (not with --base-policy): the agent also sees this many Legendre moments "
-                         "of the identified wind over the remaining height (agents.wrappers.identified)")
+                    help="with --wind-features: the agent also sees this many Legendre moments of the identified wind "
+                         "over the remaining height (agents.wrappers.identified; a --base-policy reads without them)")
     ap.add_argument("--shaping", choices=["hold"], default=None,
                     help="potential-based reward shaping (an aim residual on --reward landing): the potential is minus "
                          "the miss of landing from the present state with the aim offset just flown held, one "
@@ -175,8 +175,6 @@ def main(argv=None):
         ap.error(f"--shaping {args.shaping} needs --residual-mode aim, --residual-scale > 0 and --reward landing")
     if args.wind_moments and not args.wind_features:
         ap.error("--wind-moments needs --wind-features")
-    if args.wind_moments and args.base_policy is not None:
-        ap.error("--wind-moments: a base policy reads the identified wind without moments (leave out --base-policy)")
     if args.shaping_every != 1 and args.shaping is None:
         ap.error("--shaping-every needs --shaping")
     if args.base_policy is not None and args.residual_mode != "aim":

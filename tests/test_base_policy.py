@@ -209,3 +209,36 @@ def test_leaderboard_groups_runs_on_a_base_apart():
     oracle = groups[(GUSTY, "ppo+wind+base+oracle")]
     assert [p.name for p in oracle] == [f"GustyOD-ppo-s{s}" for s in range(100000, 105000, 1000)]
     assert all(p.name.startswith("GustyWF-") for p in groups[(GUSTY, "ppo+wind")])
+
+
+def test_a_base_reads_no_wind_moments_and_a_policy_on_it_with_moments_loads_as_trained(tmp_path):
+    """With wind_moments the agent sees the env's 14, the identifier's 3, the moments and the base's
+    action; the base reads the first 17 only, so a zero correction flies the base exactly, as
+    without moments; a policy trained so saves and loads with both and acts as its stack does."""
+    from agents.wrappers import residual_action
+
+    actor, scale, _ = base_actor(STUDENT)
+    n, seed = 3, 61710
+    base_miss = _fly(load_policy(STUDENT, env_id=GUSTY), n, seed)
+    venv = gym.make_vec(GUSTY, num_envs=n, vectorization_mode="vector_entry_point")
+    wrapper = ResidualGuidanceVector(venv, 1.0, "aim", wind_features=True, base_policy=STUDENT, wind_moments=2)
+    assert wrapper.single_observation_space.shape == (14 + 3 + 2 + 2,)
+    miss, obs = _fly_wrapper(wrapper, n, seed, [0.0, 0.0])
+    np.testing.assert_array_equal(miss, base_miss)
+    np.testing.assert_allclose(obs[:, -2:], np.clip(actor(obs[:, :17]), -1, 1), atol=1e-6)
+    model, vecnorm = train("ppo", 128, n_envs=2, seed=3, env_id=GUSTY, residual_scale=1.0, residual_mode="aim",
+                           wind_features=True, wind_moments=2, base_policy=STUDENT,
+                           hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
+    save_policy(model, vecnorm, tmp_path / "p", residual_scale=1.0, residual_mode="aim", wind_features=True,
+                base_policy=STUDENT, wind_moments=2)
+    policy = load_policy(tmp_path / "p", env_id=GUSTY)
+    venv = gym.make_vec(GUSTY, num_envs=2, vectorization_mode="vector_entry_point")
+    stack = ResidualGuidanceVector(venv, 1.0, "aim", wind_features=True, base_policy=STUDENT, wind_moments=2)
+    seen, _ = stack.reset(seed=7)
+    raw = venv.unwrapped._task.observe()
+    for _ in range(5):
+        a, _ = model.predict(vecnorm.normalize_obs(seen), deterministic=True)
+        want = residual_action(stack.guidance, stack._obs, np.asarray(a), 1.0, "aim", scale * stack._base_action)
+        np.testing.assert_allclose(policy(raw), want, rtol=0, atol=1e-6)
+        seen, *_ = stack.step(a)
+        raw = venv.unwrapped._task.observe()
