@@ -211,6 +211,7 @@ def test_leaderboard_groups_runs_on_a_base_apart():
     assert all(p.name.startswith("GustyWF-") for p in groups[(GUSTY, "ppo+wind")])
 
 
+@pytest.mark.slow
 def test_a_base_reads_no_wind_moments_and_a_policy_on_it_with_moments_loads_as_trained(tmp_path):
     """With wind_moments the agent sees the env's 14, the identifier's 3, the moments and the base's
     action; the base reads the first 17 only, so a zero correction flies the base exactly, as

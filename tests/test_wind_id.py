@@ -234,6 +234,7 @@ def test_shipped_wind_feature_policy_loads_as_its_training_stack_acts():
     assert ends >= n  # every parachute started a second episode (the 40-step limit)
 
 
+@pytest.mark.slow
 def test_wind_moments_columns_are_the_identified_laws_moments_and_a_policy_reads_them_back(tmp_path):
     """wind_moments=K appends K columns after the identifier's three: moment 0 is h times the mean
     wind deviation ahead (the identifier's own closed form, agents.wind_id.wind_ahead), moment 1 by
