@@ -301,8 +301,9 @@ class _Residual:
         return (out[0], b[0]) if self._single else (out, b)
 
 
-#: Bound of a wind-moment column in the observation Box (|moment| <= h max|s| with h <= 120 L and
-#: the wind's deviation clipped at 20 V0*; the columns are clipped to it).
+#: Bound of a wind-moment column in the observation Box: the columns are clipped to it (a moment
+#: is at most h max|s(y)|, h <= 120 L, which the Gusty laws keep far below it; a law identified with
+#: a tiny omega from a large shear could exceed it, and is clipped).
 MOMENT_BOUND = 1.0e5
 
 
@@ -311,14 +312,23 @@ def identified(identifier, obs, moments: int = 0):
     a batch): :meth:`agents.wind_id.WindIdentifier.observe`, with ``moments`` Legendre moments of
     the identified wind over the remaining height after the identifier's columns
     (:func:`agents.oracle.wind_moments`: *where* on the way down the wind deviates, which the
-    wind and shear felt now show only through the law's phase)."""
+    wind and shear felt now show only through the law's phase). Before omega is identified (an
+    episode's first observation, or no amplitude to see) the deviation felt now is held over the
+    remaining height, as :func:`agents.wind_id.wind_ahead`'s prediction holds the wind felt:
+    moment 0 is h times it and the others 0 (not the shear extrapolated down the whole height)."""
+    from .wind_id import H, WIND
+
     seen, guided = identifier.observe(obs)
     if not moments:
         return seen, guided
     from .oracle import wind_moments
 
     rows = np.asarray(seen)[None] if np.ndim(seen) == 1 else np.asarray(seen)
-    m = wind_moments(rows[:, :14].astype(np.float64), rows[:, 15].astype(np.float64), identifier.mean, moments)
+    o, omega = rows[:, :14].astype(np.float64), rows[:, 15].astype(np.float64)
+    m = wind_moments(o, omega, identifier.mean, moments)
+    unknown = ~(omega > 1e-9)
+    m[unknown] = 0.0
+    m[unknown, 0] = np.maximum(o[unknown, H], 0.0) * (o[unknown, WIND] - identifier.mean)
     out = np.concatenate([rows, np.clip(m, -MOMENT_BOUND, MOMENT_BOUND).astype(rows.dtype)], axis=1)
     return (out[0] if np.ndim(seen) == 1 else out), guided
 

@@ -289,3 +289,20 @@ def test_wind_moments_columns_are_the_identified_laws_moments_and_a_policy_reads
         np.testing.assert_allclose(policy(raw), want, rtol=0, atol=1e-6)
         seen, *_ = wrapped.step(a)
         raw = venv.unwrapped._task.observe()
+
+
+def test_wind_moments_before_omega_is_known_hold_the_deviation_felt():
+    """On an episode's first observation omega is not identified yet: the moments hold the deviation
+    felt now over the remaining height (moment 0 = h (wind - mean), the others 0), the same fallback
+    as the identifier's wind ahead (its column 0), not the shear extrapolated 60 L down."""
+    from agents.wind_id import H, WIND
+
+    env = ResidualGuidance(gym.make("ParachuteGlideGusty-v0"), 1.0, "aim", wind_features=True, wind_moments=4)
+    for seed in (3, 4, 5):
+        obs, _ = env.reset(seed=seed)
+        assert obs[15] == 0.0  # omega not identified on the first observation
+        assert obs[17] == pytest.approx(obs[H] * (obs[WIND] - env.identifier.mean), rel=1e-5)
+        assert obs[17] == pytest.approx(obs[H] * (obs[14] - env.identifier.mean), rel=1e-5)
+        np.testing.assert_array_equal(obs[18:], 0.0)
+        obs, *_ = env.step(np.zeros(2, np.float32))
+        assert obs[15] > 0.0 and np.any(obs[18:] != 0.0)  # identified from the second on
