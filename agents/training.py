@@ -132,7 +132,11 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                          f"on the landing reward, got residual_scale {residual_scale}, residual_mode "
                          f"{residual_mode!r}, reward {reward!r}")
     shaped = {} if shaping is None else {"shaping": shaping, "shaping_every": shaping_every}
+    if shaping is None and whole_number("shaping_every", shaping_every, 1) != 1:
+        raise ValueError(f"shaping_every {shaping_every} needs a shaping")
     if whole_number("wind_moments", wind_moments, 0):
+        if not wind_features:
+            raise ValueError("wind_moments needs wind_features (a residual reading the identified wind)")
         shaped["wind_moments"] = int(wind_moments)
     if action_repeat > 1:
         from .wrappers import ActionRepeat, ResidualGuidance
@@ -244,6 +248,9 @@ def base_actor(path):
                          f"got scale {scale} and mode {mode!r}")
     if base_folder(path) is not None:
         raise ValueError(f"base policy {path} has a base policy of its own: one level only")
+    if policy_wind_moments(path):
+        raise ValueError(f"base policy {path} reads {policy_wind_moments(path)} wind moments: a base reads the "
+                         "observation and the identified wind only")
     record = json.loads((path / POLICY_FILE).read_text())
     if whole_number(f"{path / POLICY_FILE}: action_repeat", record.get("action_repeat", 1), 1) != 1:
         raise ValueError(f"base policy {path} holds its actions {record['action_repeat']} control steps: a base "

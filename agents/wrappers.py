@@ -106,10 +106,13 @@ class HoldPotential:
     observations; what it is credited for at each step is how much its aim improved the landing it
     is heading for, instead of one number at touchdown about 130 steps later. The shaping adds
     ``Phi(next) - Phi(now)`` to every step's reward with ``Phi = 0`` at an episode's start and end
-    (Ng, Harada and Russell 1999: the return of every episode is the env's own, so is the best
-    policy). With ``wind_features`` the rollout's guidance reads the mean wind ahead of the
-    episode's true law (the identifier's prediction once it has identified the law); else the wind
-    felt now."""
+    (after Ng, Harada and Russell 1999), so the undiscounted return of every episode is the env's
+    own; an agent that discounts (PPO's gamma < 1) optimises a slightly different objective, since
+    the shaping is not gamma Phi(next) - Phi(now). With ``wind_features`` the rollout's guidance
+    reads the mean wind ahead of the episode's true law (the identifier's prediction once it has
+    identified the law); else the wind felt now. The rollouts of one call fly to the step limit of
+    the config counted from the earliest clock among them (a row further on may fly past its own;
+    any potential keeps the returns, this one is only approximate there)."""
 
     def __init__(self, env, guidance, wind_features: bool):
         from parachute_env.envs.task import GlideTask
@@ -121,6 +124,9 @@ class HoldPotential:
         if base.config["reward"] != "landing":
             raise ValueError(f"shaping 'hold' shapes the landing reward (its potential is a miss in L): give the env "
                              f"config reward 'landing', got {base.config['reward']!r}")
+        if base.config["miss_scale"]:
+            raise ValueError("shaping 'hold' credits the miss itself: give config miss_scale 0 with it, got "
+                             f"{base.config['miss_scale']}")
         self.task, self.guidance, self.wind_features = task, guidance, bool(wind_features)
         self.penalty = float(base.config["failure_penalty"])
         self._sims: dict = {}
@@ -401,6 +407,7 @@ class ResidualGuidance(_Residual, gym.Wrapper):
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         self._phi[:] = 0.0
+        self._shape_clock = 0
         return self._observe(obs), info
 
     def step(self, action):
@@ -435,6 +442,7 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
         mask = (options or {}).get("reset_mask")
         if mask is None:
             self._phi[:] = 0.0
+            self._shape_clock = 0
         else:
             self._phi[np.asarray(mask, dtype=bool)] = 0.0
         if self._restarting is not None:

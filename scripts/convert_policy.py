@@ -88,7 +88,9 @@ def convert(folder) -> str:
 
 #: What a checkpoint's --like folder must share with the run that wrote it (train_args.json keys).
 SETUP_KEYS = ("algo", "env_id", "env_config", "residual_scale", "residual_mode", "wind_features", "base_policy",
-              "guidance_gains", "action_repeat")
+              "guidance_gains", "action_repeat", "wind_moments")
+#: What a record without a key of SETUP_KEYS had (runs from before the key existed).
+SETUP_DEFAULTS = {"wind_moments": "0"}
 
 
 def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
@@ -121,7 +123,7 @@ def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
     record = json.loads(args_file.read_text())
     if (run / "train_args.json").is_file() and like != run:
         own = json.loads((run / "train_args.json").read_text())
-        differ = [k for k in SETUP_KEYS if own.get(k) != record.get(k)]
+        differ = [k for k in SETUP_KEYS if own.get(k, SETUP_DEFAULTS.get(k)) != record.get(k, SETUP_DEFAULTS.get(k))]
         if differ:
             raise ValueError(f"--like {like} was trained with other {differ} than {run}")
     check_policy_out(out)

@@ -2,7 +2,9 @@
 and the SAC flags of scripts/train_agent.py."""
 
 import importlib.util
+import json
 import pathlib
+import shutil
 
 import gymnasium as gym
 import numpy as np
@@ -121,6 +123,12 @@ def test_base_policy_misfits_are_clear_errors(tmp_path):
         base_actor(tmp_path)
     with pytest.raises(ValueError, match="width 17"):
         actor(np.zeros((3, 14)))
+    moments = tmp_path / "moments"
+    shutil.copytree(STUDENT, moments)
+    spec = json.loads((moments / "residual.json").read_text())
+    (moments / "residual.json").write_text(json.dumps({**spec, "wind_moments": 2}))
+    with pytest.raises(ValueError, match="reads 2 wind moments"):
+        base_actor(moments)
 
 
 @pytest.mark.parametrize("algo,text,expected", [

@@ -96,20 +96,21 @@ def test_shaping_through_the_sb3_adapter_keeps_the_returns():
     shaped.seed(SEED)
     plain.reset(), shaped.reset()
     rng = np.random.default_rng(SEED + 1)
-    ret_p, ret_s, closed = np.zeros(2), np.zeros(2), 0
+    ret_p, ret_s, closed, differ = np.zeros(2), np.zeros(2), 0, False
     for _ in range(300):
         a = rng.uniform(-1.0, 1.0, (2, 2)).astype(np.float32)
         plain.step_async(a), shaped.step_async(a)
         _, r1, d1, _ = plain.step_wait()
         _, r2, d2, _ = shaped.step_wait()
         np.testing.assert_array_equal(d1, d2)
+        differ |= bool(np.any(np.abs(r1 - r2) > 1e-3))
         ret_p += r1
         ret_s += r2
         for i in np.flatnonzero(d1):
             assert ret_s[i] == pytest.approx(ret_p[i], abs=1e-4)
             ret_p[i] = ret_s[i] = 0.0
             closed += 1
-    assert closed >= 2
+    assert closed >= 2 and differ
 
 
 def test_shaping_misfits_are_clear_errors():
@@ -126,3 +127,10 @@ def test_shaping_misfits_are_clear_errors():
                              shaping_every=bad)
     with pytest.raises(ValueError, match="needs an aim residual"):
         make_vec_env(2, SEED, residual_scale=1.0, residual_mode="aim", reward="env", shaping="hold")
+    with pytest.raises(ValueError, match="shaping_every 4 needs a shaping"):
+        make_vec_env(2, SEED, residual_scale=1.0, residual_mode="aim", reward="landing", shaping_every=4)
+    with pytest.raises(ValueError, match="miss_scale 0"):
+        ResidualGuidance(gym.make("ParachuteGlide-v0", config={**landing, "miss_scale": 0.05}), scale=1.0,
+                         shaping="hold")
+    with pytest.raises(ValueError, match="wind_moments needs wind_features"):
+        make_vec_env(2, SEED, residual_scale=1.0, residual_mode="aim", wind_moments=3)
