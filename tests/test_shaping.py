@@ -84,6 +84,44 @@ def test_shaping_keeps_every_episodes_return_across_autoresets(every):
     np.testing.assert_allclose(closed_s, closed_p, atol=1e-4)
 
 
+def test_shaping_keeps_the_returns_under_same_step_autoreset_and_action_repeat():
+    """SAME_STEP autoreset (no restart steps: an ended row starts its next episode in the same
+    step, its potential from 0) and ActionRepeat over the single-env wrapper (a held step's reward
+    is the sum of its control steps'): summed over each episode the shaped rewards are the env's."""
+    from agents.wrappers import ActionRepeat
+
+    kw = dict(num_envs=2, vectorization_mode="vector_entry_point", config=landing_config(EFFORT),
+              autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    plain = ResidualGuidanceVector(gym.make_vec("ParachuteGlideCalm-v0", **kw), 1.0)
+    shaped = ResidualGuidanceVector(gym.make_vec("ParachuteGlideCalm-v0", **kw), 1.0, shaping="hold",
+                                    shaping_every=2)
+    plain.reset(seed=SEED)
+    shaped.reset(seed=SEED)
+    rng = np.random.default_rng(SEED + 2)
+    ret_p, ret_s, closed = np.zeros(2), np.zeros(2), 0
+    for _ in range(300):
+        a = rng.uniform(-1.0, 1.0, (2, 2)).astype(np.float32)
+        _, r1, t1, u1, _ = plain.step(a)
+        _, r2, t2, u2, _ = shaped.step(a)
+        ret_p += r1
+        ret_s += r2
+        for i in np.flatnonzero(t1 | u1):
+            assert ret_s[i] == pytest.approx(ret_p[i], abs=1e-4)
+            ret_p[i] = ret_s[i] = 0.0
+            closed += 1
+    assert closed >= 2
+    held_p = ActionRepeat(ResidualGuidance(gym.make("ParachuteGlideCalm-v0", config=landing_config(EFFORT)), 1.0), 3)
+    held_s = ActionRepeat(ResidualGuidance(gym.make("ParachuteGlideCalm-v0", config=landing_config(EFFORT)), 1.0,
+                                           shaping="hold"), 3)
+    held_p.reset(seed=SEED)
+    held_s.reset(seed=SEED)
+    a = np.array([0.4, -0.3], np.float32)
+    rp, _ = _episode(held_p, lambda k: a)
+    rs, _ = _episode(held_s, lambda k: a)
+    assert len(rp) == len(rs) and rs.sum() == pytest.approx(rp.sum(), abs=1e-5)
+    assert np.abs(rs[:-1] - rp[:-1]).max() > 1e-3  # the shaping did act
+
+
 def test_shaping_through_the_sb3_adapter_keeps_the_returns():
     """The SB3 stack restarts ended parachutes at once (reset with a mask): their potential starts
     from 0 again, so the shaped returns that VecMonitor would log are the env's."""
