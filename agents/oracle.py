@@ -333,7 +333,7 @@ FROM_HERE_FLIGHTS = 8
 
 def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *, per_episode: int = 4,
                    iterations: int = 8, rng: np.random.Generator | None = None, steps: np.ndarray | None = None,
-                   config: dict | None = None) -> dict:
+                   config: dict | None = None, replay: bool = True) -> dict:
     """Labels on a policy's own states: ``actor`` (a wind-feature aim residual's deterministic actor,
     :func:`agents.training.base_actor`, stateless: its action on a row depends on that row's
     observation alone; its aim offset is ``scale`` L per unit action) flies
@@ -342,6 +342,8 @@ def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *
     constant aim that lands from there is found by :func:`constant_aim_oracle`'s safeguarded fixed
     point, started from the actor's own proposal there: each of ``iterations`` flights re-flies the
     episode (deterministic) under the actor up to that call and under the law with the aim from it on.
+    ``replay`` (the default): those flights replay the actor's proposals recorded in its own flight
+    instead of calling it again (the same labels to the bit, :class:`_SwitchedAim`); False calls it.
 
     Returns ``x`` (what the actor saw at each labelled call), ``y`` (the best aim, L), ``miss`` (its
     landing miss; inf where no flight landed), ``episode``, ``step`` and ``flight`` (the actor's own
@@ -376,8 +378,9 @@ def from_here_aims(actor, scale: float, env_id: str, episodes: int, seed: int, *
     for slot in range(k):
         t = steps[:, slot]
         best, best_miss, _ = _fixed_point(
-            lambda aim: evaluate(AimedLaw(full, _SwitchedAim(actor, scale, t, aim, replay=own.proposals)), n, seed,
-                                 config, env_id=env_id),
+            lambda aim: evaluate(AimedLaw(full, _SwitchedAim(actor, scale, t, aim,
+                                                             replay=own.proposals if replay else None)),
+                                 n, seed, config, env_id=env_id),
             proposals[rows, t], iterations)
         xs.append(seen[rows, t])
         ys.append(best)

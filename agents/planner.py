@@ -58,12 +58,12 @@ from __future__ import annotations
 import numpy as np
 
 from parachute_env.dynamics import Z1
-from parachute_env.envs.task import LANDED, WIND_OBS_CLIP, GlideTask, make_config, task_differences
+from parachute_env.envs.task import LANDED, GlideTask, make_config, task_differences
 from parachute_env.validate import finite_real, generator, whole_number
 from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 
 from .heuristic import GuidanceController
-from .wind_id import H, SHEAR, WIND, wind_ahead
+from .wind_id import read_law_ahead
 
 __all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS", "LEAN_SEARCH", "lean_planner", "policy_prior"]
 
@@ -376,12 +376,7 @@ class Planner:
     def _fly_law(self, obs: np.ndarray, offsets: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """:meth:`_fly` in a rollout whose guidance reads the mean wind ahead of the rollout's own
         (identified) law, omega per row: what the identifier would predict on that flight."""
-        o = obs.astype(np.float64)
-        m = self._identifier.mean
-        ahead = np.where(omega > 1e-9, wind_ahead(m, o[:, WIND] - m, o[:, SHEAR], o[:, H], omega), o[:, WIND])
-        # The flight's own substitution (WindIdentifier.guidance_obs), clipped as its features are.
-        return self._fly(self._identifier.guidance_obs(o, np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP)[:, None]),
-                         offsets)
+        return self._fly(read_law_ahead(obs, self._identifier.mean, omega), offsets)
 
     def _sim(self, n: int) -> GlideTask:
         sim = self._sims.get(n)

@@ -46,7 +46,7 @@ import numpy as np
 from parachute_env.envs.task import WIND_OBS_CLIP, make_config
 from parachute_env.wind import AltitudePeriodicWind
 
-__all__ = ["WindIdentifier", "FEATURE_NAMES", "OMEGA_MAX", "wind_ahead"]
+__all__ = ["WindIdentifier", "FEATURE_NAMES", "OMEGA_MAX", "read_law_ahead", "wind_ahead"]
 
 #: The identified quantities :meth:`WindIdentifier.update` returns, per parachute, in this order.
 FEATURE_NAMES = ("wind_ahead", "omega", "amplitude")
@@ -62,6 +62,19 @@ def wind_ahead(mean, s, c, h, omega):
     hr = np.maximum(h, 0.0)
     x = omega * hr
     return mean + s * np.sinc(x / np.pi) + 0.5 * c * hr * np.sinc(x / (2.0 * np.pi)) ** 2
+
+
+def read_law_ahead(obs: np.ndarray, mean, omega) -> np.ndarray:
+    """What the guidance of a flight in a known law (mean ``mean``, ``omega`` per row) reads: ``obs``
+    (float64 copy) with the wind replaced by the law's mean wind ahead (:func:`wind_ahead`; the wind
+    felt where omega is 0), clipped as the identifier's column is, and the shear by 0, as
+    :meth:`WindIdentifier.guidance_obs` substitutes them. The planner's and the hold shaping's
+    rollouts fly it."""
+    o = np.array(obs, dtype=np.float64, copy=True)
+    ahead = np.where(omega > 1e-9, wind_ahead(mean, o[:, WIND] - mean, o[:, SHEAR], o[:, H], omega), o[:, WIND])
+    o[:, WIND] = np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP)
+    o[:, SHEAR] = 0.0
+    return o
 
 
 class WindIdentifier:

@@ -134,10 +134,10 @@ class HoldPotential:
         self.rollout_steps = 0  # their control steps
 
     def __call__(self, rows: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-        from parachute_env.envs.task import LANDED, WIND_OBS_CLIP, GlideTask
+        from parachute_env.envs.task import LANDED, GlideTask
         from parachute_env.wind import ALTITUDE_PERIODIC
 
-        from .wind_id import H, SHEAR, WIND, wind_ahead
+        from .wind_id import read_law_ahead
 
         task, rows = self.task, np.asarray(rows)
         n = rows.size
@@ -152,12 +152,7 @@ class HoldPotential:
         mean, omega = np.where(periodic, sim.wp[:, 0], 0.0), np.where(periodic, sim.wp[:, 2], 0.0)
 
         def fly(obs):
-            o = obs.astype(np.float64)
-            if self.wind_features:
-                ahead = np.where(omega > 1e-9, wind_ahead(mean, o[:, WIND] - mean, o[:, SHEAR], o[:, H], omega),
-                                 o[:, WIND])
-                o[:, WIND] = np.clip(ahead, -WIND_OBS_CLIP, WIND_OBS_CLIP)
-                o[:, SHEAR] = 0.0
+            o = read_law_ahead(obs, mean, omega) if self.wind_features else obs.astype(np.float64)
             o[:, 9:11] -= off
             return self.guidance(o)
 

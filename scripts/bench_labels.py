@@ -34,11 +34,6 @@ import agents.oracle as oracle  # noqa: E402
 from agents.training import base_actor  # noqa: E402
 
 
-class _Called(oracle._SwitchedAim):
-    def __init__(self, *args, replay=None, **kwargs):
-        super().__init__(*args, **kwargs)
-
-
 def _always_probe():
     """GlideTask.probe_targets pinned to True (turning it off does nothing); undo with the returned callable."""
     from parachute_env.envs.task import GlideTask
@@ -58,21 +53,18 @@ def main(argv=None) -> dict:
     if args.episodes < 1 or args.flights < 1 or args.rounds < 1:
         ap.error("--episodes, --flights and --rounds must be >= 1")
     actor, scale, _ = base_actor(args.student)
-    replayed = oracle._SwitchedAim
     best = {"probed": np.inf, "called": np.inf, "replayed": np.inf}
     labels = {}
     for _ in range(args.rounds):
-        for name, cls in (("probed", _Called), ("called", _Called), ("replayed", replayed)):
-            oracle._SwitchedAim = cls
+        for name in best:
             undo = _always_probe() if name == "probed" else (lambda: None)
             try:
                 t0 = time.perf_counter()
                 labels[name] = oracle.from_here_aims(actor, scale, "ParachuteGlideGusty-v0", args.episodes, 7000000,
                                                      per_episode=1, iterations=args.flights,
-                                                     rng=np.random.default_rng(0))
+                                                     rng=np.random.default_rng(0), replay=name == "replayed")
                 best[name] = min(best[name], time.perf_counter() - t0)
             finally:
-                oracle._SwitchedAim = replayed
                 undo()
     same = all(np.array_equal(labels[name][k], labels["replayed"][k]) for name in ("probed", "called")
                for k in ("x", "y", "miss", "step"))

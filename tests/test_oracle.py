@@ -256,10 +256,9 @@ def test_from_here_labels_land_from_the_students_own_state():
     assert np.median(lab["miss"]) < lab["flight"]["median_miss"]
 
 
-def test_from_here_flights_replay_the_students_proposals(monkeypatch):
+def test_from_here_flights_replay_the_students_proposals():
     # The fixed-point flights replay the student's recorded proposals up to each switch instead of
     # calling it again: the labels are those of flights that call the student at every step.
-    import agents.oracle as oracle
     from agents.training import base_actor
 
     actor, scale, _ = base_actor(STUDENT)
@@ -277,12 +276,7 @@ def test_from_here_flights_replay_the_students_proposals(monkeypatch):
     evaluate(AimedLaw(cfg, own), 4, 61700, env_id="ParachuteGlideGusty-v0")
     assert own_calls == len(own.proposals)  # the student flew once, in its own flight
 
-    class Called(_SwitchedAim):  # the definition: the student asked at every call
-        def __init__(self, *args, replay=None, **kwargs):
-            super().__init__(*args, **kwargs)
-
-    monkeypatch.setattr(oracle, "_SwitchedAim", Called)
-    ref = from_here_aims(actor, scale, "ParachuteGlideGusty-v0", 4, 61700, **kw)
+    ref = from_here_aims(actor, scale, "ParachuteGlideGusty-v0", 4, 61700, replay=False, **kw)  # asked every call
     for key in ("x", "y", "miss", "step"):
         np.testing.assert_array_equal(lab[key], ref[key])
 
