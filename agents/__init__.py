@@ -6,6 +6,8 @@
   achievable-miss yardstick;
 * :mod:`agents.wrappers`: Gymnasium wrappers that make an action a correction of the guidance;
 * :mod:`agents.training`: Stable-Baselines3 PPO/SAC on the batched physics, policy folders;
+* :mod:`agents.dispatch`: one policy of specialists, each flying the parachutes of its slice of the
+  identified wind;
 * :class:`agents.vec_adapter.NativeVecEnvAdapter`: SB3's ``VecEnv`` over the native Gymnasium
   vector env, so SB3 trains on the batched physics;
 * :mod:`agents.evaluation`: landing-miss statistics on seeded episodes, and the guidance calibrated on them;
@@ -15,7 +17,8 @@
 import importlib as _importlib
 
 #: The submodules (imported on first use: ``agents.training`` loads Stable-Baselines3 and torch).
-__all__ = ["heuristic", "wind_id", "planner", "wrappers", "training", "vec_adapter", "evaluation", "stats", "distill"]
+__all__ = ["heuristic", "wind_id", "planner", "wrappers", "training", "vec_adapter", "evaluation", "stats", "distill",
+           "dispatch"]
 
 
 def __getattr__(name: str):

@@ -24,7 +24,7 @@ from .wind_id import WindIdentifier
 from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, check_guidance_gains, identified, residual_action
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
-           "base_actor", "policy_guidance_gains", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
+           "base_actor", "policy_guidance_gains", "policy_base_smoothing", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
            "TARGET_KEYS", "covers_targets"]
 
 ALGOS = ("ppo", "sac")
@@ -84,7 +84,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
                  wind_features: bool = False, base_policy=None, action_repeat: int = 1,
                  residual_cost: float = 0.0, guidance_gains: dict | None = None, shaping: str | None = None,
-                 shaping_every: int = 1, wind_moments: int = 0):
+                 shaping_every: int = 1, wind_moments: int = 0, base_smoothing: float = 0.0):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -103,7 +103,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     "hold" (an aim residual on the landing reward only) shapes the reward with the potential of
     :class:`agents.wrappers.HoldPotential`, found anew every ``shaping_every`` steps; ``wind_moments``
     (with ``wind_features``) adds that many moments of the identified wind to what the
-    agent sees (:func:`agents.wrappers.identified`)."""
+    agent sees (:func:`agents.wrappers.identified`); ``base_smoothing`` (with ``base_policy``) averages
+    the base's proposals along each descent (:class:`agents.wrappers.SmoothedBase`)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
@@ -138,6 +139,10 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
         if not wind_features:
             raise ValueError("wind_moments needs wind_features (a residual reading the identified wind)")
         shaped["wind_moments"] = int(wind_moments)
+    if finite_real("base_smoothing", base_smoothing, nonneg=True):
+        if base_policy is None:
+            raise ValueError("base_smoothing smooths a base policy's proposals: give base_policy")
+        shaped["base_smoothing"] = float(base_smoothing)
     if action_repeat > 1:
         from .wrappers import ActionRepeat, ResidualGuidance
 
@@ -168,7 +173,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
           reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None,
           base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0, guidance_gains: dict | None = None,
-          shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0):
+          shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0, base_smoothing: float = 0.0):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (the agent's steps with
@@ -182,7 +187,9 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     hyper-parameters' ``policy_kwargs`` overrides its exploration spread.
 
     ``base_policy``: a policy folder (an aim residual) whose frozen policy the agent corrects
-    (:func:`base_actor`); save with ``save_policy(..., base_policy=...)``.
+    (:func:`base_actor`); save with ``save_policy(..., base_policy=...)``. ``base_smoothing``: its
+    proposals averaged along each descent (:class:`agents.wrappers.SmoothedBase`); save with
+    ``save_policy(..., base_smoothing=...)``.
 
     ``residual_cost``: the training reward's charge per unit of the agent's squared action and
     control step (:class:`agents.wrappers.ResidualGuidance`), a regulariser toward the baseline.
@@ -205,7 +212,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
                  wind_features=wind_features, base_policy=base_policy, action_repeat=action_repeat,
-                 guidance_gains=guidance_gains, wind_moments=wind_moments)
+                 guidance_gains=guidance_gains, wind_moments=wind_moments, base_smoothing=base_smoothing)
     # The evaluation env below is built without residual_cost and shaping: it reports the task's own return.
     env = make_vec_env(n_envs, seed, config, residual_cost=residual_cost, shaping=shaping, shaping_every=shaping_every,
                        **stack)
@@ -239,7 +246,11 @@ def base_actor(path):
     ValueError naming what does not fit."""
     import json
 
+    from .dispatch import is_dispatch
+
     path = pathlib.Path(path)
+    if is_dispatch(path):
+        raise ValueError(f"base policy {path} is a dispatch of specialists (agents.dispatch): name one of its members")
     if not (path / POLICY_FILE).is_file() or not (path / MODEL_FILE).is_file():
         raise ValueError(f"base policy {path} is not a policy folder (no {POLICY_FILE} or {MODEL_FILE})")
     scale, mode, wind_features = residual_spec(path)
@@ -340,6 +351,20 @@ def policy_wind_moments(path) -> int:
     return whole_number(f"{file}: wind_moments", json.loads(file.read_text()).get("wind_moments", 0), 0)
 
 
+def policy_base_smoothing(path) -> float:
+    """The weight on the past with which the policy folder ``path`` averages its base's proposals
+    (:class:`agents.wrappers.SmoothedBase`), from its ``residual.json``; 0.0 without."""
+    import json
+
+    file = pathlib.Path(path) / "residual.json"
+    if not file.is_file():
+        return 0.0
+    a = finite_real(f"{file}: base_smoothing", json.loads(file.read_text()).get("base_smoothing", 0.0), nonneg=True)
+    if a >= 1.0:
+        raise ValueError(f"{file}: base_smoothing must be in [0, 1), got {a}")
+    return a
+
+
 def policy_guidance_gains(path) -> dict:
     """The guidance gains (overrides of :class:`parachute_env.guidance.GuidanceGains`) that the
     residual policy folder ``path`` corrects, from its ``residual.json``; {} for the default law."""
@@ -362,7 +387,11 @@ def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_feat
 
     import torch
 
+    from .dispatch import is_dispatch
+
     path = pathlib.Path(path)
+    if is_dispatch(path):
+        raise ValueError(f"init_policy {path} is a dispatch of specialists (agents.dispatch): name one of its members")
     if not (path / POLICY_FILE).is_file() or not (path / MODEL_FILE).is_file():
         raise ValueError(f"init_policy {path} is not a policy folder (no {POLICY_FILE} or {MODEL_FILE})")
     record = json.loads((path / POLICY_FILE).read_text())
@@ -435,7 +464,13 @@ def check_policy_out(path) -> pathlib.Path:
     if path.exists():
         if not path.is_dir():
             raise ValueError(f"policy folder {path} exists and is not a folder")
-        other = sorted(p.name for p in path.iterdir() if p.name not in POLICY_ENTRIES)
+        from .dispatch import DISPATCH_FILE, is_dispatch
+
+        allowed = POLICY_ENTRIES
+        if is_dispatch(path):  # a dispatch folder: its spec and its members (agents.dispatch)
+            allowed = allowed | {DISPATCH_FILE} | {p.name for p in path.iterdir()
+                                                   if p.name.startswith("member") and p.name[6:].isdigit()}
+        other = sorted(p.name for p in path.iterdir() if p.name not in allowed)
         if other:
             raise ValueError(f"policy folder {path} holds {other}, which are not part of a policy folder: "
                              "saving replaces the folder whole, choose another one")
@@ -479,14 +514,15 @@ def replace_folder(staging, path) -> pathlib.Path:
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
                 logs=None, train_args: dict | None = None, wind_features: bool = False,
                 base_policy=None, action_repeat: int = 1, guidance_gains: dict | None = None,
-                wind_moments: int = 0) -> pathlib.Path:
+                wind_moments: int = 0, base_smoothing: float = 0.0) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
     spaces and the observation-normalisation statistics, as numbers, and ``action_repeat`` when
     the policy holds its actions more than one control step), ``residual.json`` for a
     residual policy (with its ``guidance_gains`` where it corrects a guidance with other gains), ``train_args.json`` from ``train_args``, and the contents of the folder ``logs``
     (the evaluation log and checkpoints :func:`train` wrote there), which is moved in. A policy
     trained on a ``base_policy`` keeps a copy of that folder's policy in ``base/``, so the folder
-    stands alone.
+    stands alone, and ``residual.json`` records ``base_smoothing`` where its proposals are averaged
+    (:class:`agents.wrappers.SmoothedBase`).
 
     Everything goes to a fresh folder beside ``path``, which then replaces ``path`` (renames only):
     a reader finds the old policy or the new one, never a mix, and nothing of an older policy saved
@@ -500,6 +536,11 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
         finite_real("residual_scale", residual_scale, positive=True)
         if residual_mode not in RESIDUAL_MODES:
             raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
+    if finite_real("base_smoothing", base_smoothing, nonneg=True):
+        if base_smoothing >= 1.0:
+            raise ValueError(f"base_smoothing must be in [0, 1), got {base_smoothing}")
+        if base_policy is None or not residual_scale:
+            raise ValueError("base_smoothing smooths a base policy's proposals: give base_policy (and a residual)")
     record = policy_record(model, vecnorm)
     whole_number("action_repeat", action_repeat, 1)
     if action_repeat > 1:
@@ -526,6 +567,8 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
                     if (pathlib.Path(base_policy) / name).is_file():
                         shutil.copy2(pathlib.Path(base_policy) / name, staging / BASE_FOLDER / name)
                 spec["base"] = BASE_FOLDER
+                if base_smoothing:
+                    spec["base_smoothing"] = float(base_smoothing)
             (staging / "residual.json").write_text(json.dumps(spec))
         if train_args is not None:
             (staging / "train_args.json").write_text(json.dumps(train_args, indent=2))
@@ -650,7 +693,11 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
 
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from .dispatch import is_dispatch, load_dispatch
+
     path = pathlib.Path(path)
+    if is_dispatch(path):  # specialists, one per slice of the identified wind (agents.dispatch)
+        return load_dispatch(path, config=config, env_id=env_id, trusted=trusted)
     if not (path / MODEL_FILE).is_file():
         raise FileNotFoundError(f"policy folder {path} has no {MODEL_FILE}: train one with scripts/train_agent.py")
     if (path / POLICY_FILE).is_file():
@@ -690,6 +737,11 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         guidance = GuidanceController(task_config, **gains)
         identifier = WindIdentifier(task_config) if wind_features else None
     base, base_scale = (None, 0.0) if base_path is None else base_actor(base_path)[:2]
+    smoothing = policy_base_smoothing(path)
+    if smoothing:
+        from .wrappers import SmoothedBase
+
+        base = SmoothedBase(base, smoothing)
     repeat = 1 if record is None else int(whole_number(f"{path / POLICY_FILE}: action_repeat",
                                                        record.get("action_repeat", 1), 1))
     hold = {"height": None, "age": None, "action": None}  # per parachute, with action_repeat > 1

@@ -42,7 +42,7 @@ from parachute_env.validate import finite_real, whole_number
 from .wind_id import WindIdentifier
 
 __all__ = ["MOMENT_BOUND", "RESIDUAL_MODES", "SHAPINGS", "ActionRepeat", "HoldPotential", "ResidualGuidance",
-           "ResidualGuidanceVector", "check_guidance_gains", "identified", "residual_action"]
+           "ResidualGuidanceVector", "SmoothedBase", "check_guidance_gains", "identified", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
 #: The reward shapings of the residual wrappers (``shaping=``): None (the env's reward as it is) or
@@ -91,6 +91,51 @@ def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float
             o[..., 9:11] -= base_offset
         return guidance(o)
     raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
+
+
+class SmoothedBase:
+    """A frozen base policy whose proposals are smoothed along each parachute's descent: the
+    exponential moving average ``v <- alpha v + (1 - alpha) base(obs)`` per control step, with
+    ``v`` the raw proposal on an episode's first two observations (before the identifier knows
+    omega, a wind-reading base proposes from a wind it cannot yet predict).
+
+    A base fitted to labels (a DAgger student of the constant-aim oracle) errs from one state to the
+    next by a few tenths of an L that do not persist along a descent, and the guidance chases every
+    one of them; the average keeps the correction that does persist. Stateful per parachute, as
+    :class:`agents.wind_id.WindIdentifier` is and with its rule, read from the height column: an
+    observation higher than the last starts an episode (so it needs no reset signal and works
+    under any autoreset), one at the same height (a SAME_STEP autoreset's repeat) changes
+    nothing, and a batch of another size starts every row anew.
+
+    ``base``: a batched callable from observations (N, D), whose column 11 is the height, to
+    actions (N, 2), clipped to [-1, 1] here; ``alpha`` in [0, 1) (0: the base itself)."""
+
+    def __init__(self, base, alpha: float):
+        a = finite_real("base_smoothing", alpha, nonneg=True)
+        if a >= 1.0:
+            raise ValueError(f"base_smoothing must be in [0, 1) (the weight of the past proposals), got {alpha}")
+        if not callable(base):
+            raise ValueError(f"base must be a callable policy (observations -> actions), got {base!r}")
+        self.base, self.alpha = base, a
+        self._height = self._value = self._count = None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        from .wind_id import H
+
+        rows = np.asarray(obs)
+        raw = np.clip(np.asarray(self.base(rows), dtype=np.float64).reshape(rows.shape[0], 2), -1.0, 1.0)
+        h = rows[:, H].astype(np.float64)
+        if self._height is None or self._height.shape != h.shape:
+            self._height, self._value, self._count = np.full(h.shape, np.nan), raw.copy(), np.zeros(h.shape, np.int64)
+        start = ~(h <= self._height)  # higher than before, or no observation before (NaN)
+        down = h < self._height
+        self._count[start] = 0
+        self._count[down] += 1
+        fresh = start | (self._count <= 1)
+        value = np.where(down[:, None], self.alpha * self._value + (1.0 - self.alpha) * raw, self._value)
+        self._value = np.where(fresh[:, None], raw, value)
+        self._height = h
+        return self._value.copy()
 
 
 class HoldPotential:
@@ -218,7 +263,8 @@ class _Residual:
 
     def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0,
                base_policy=None, residual_cost: float = 0.0, guidance_gains: dict | None = None,
-               shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0) -> None:
+               shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0,
+               base_smoothing: float = 0.0) -> None:
         self.scale = _check(scale, mode)
         self.residual_cost = finite_real("residual_cost", residual_cost, nonneg=True)
         self.mode = mode
@@ -253,6 +299,11 @@ class _Residual:
             if not callable(base):
                 raise ValueError(f"base must be a callable policy (observations -> actions), got {base!r}")
             self.base, self.base_scale = base, finite_real("base_scale", base_scale, positive=True)
+        self.base_smoothing = finite_real("base_smoothing", base_smoothing, nonneg=True)
+        if self.base_smoothing:
+            if self.base is None:
+                raise ValueError("base_smoothing smooths a base policy's proposals: give base or base_policy")
+            self.base = SmoothedBase(self.base, self.base_smoothing)
         self._single = n is None
         if shaping not in SHAPINGS:
             raise ValueError(f"shaping must be one of {SHAPINGS}, got {shaping!r}")
@@ -361,6 +412,10 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         the identified wind with ``wind_features``) to actions, whose action moves the aim point by
         ``base_scale`` L per unit before the agent's correction; the agent's observation gains
         the base's action (two columns, last).
+    base_smoothing : float
+        In [0, 1): fly and show the base's proposals averaged along each parachute's descent
+        (:class:`SmoothedBase`, weight ``base_smoothing`` on the past per control step); 0 (the
+        default): the base's own proposal at every step.
     base_policy : path
         A policy folder to load as ``base`` and ``base_scale`` (:func:`agents.training.base_actor`;
         an aim residual with the same ``wind_features``): the form a config file can name, e.g. for
@@ -393,10 +448,10 @@ class ResidualGuidance(_Residual, gym.Wrapper):
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
                  guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1,
-                 wind_moments: int = 0):
+                 wind_moments: int = 0, base_smoothing: float = 0.0):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy, residual_cost, guidance_gains,
-                    shaping, shaping_every, wind_moments)
+                    shaping, shaping_every, wind_moments, base_smoothing)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
@@ -417,10 +472,10 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
                  guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1,
-                 wind_moments: int = 0):
+                 wind_moments: int = 0, base_smoothing: float = 0.0):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy, residual_cost,
-                    guidance_gains, shaping, shaping_every, wind_moments)
+                    guidance_gains, shaping, shaping_every, wind_moments, base_smoothing)
         self._restarting = None  # the sub-envs whose next step is a NEXT_STEP restart
         if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)

@@ -24,7 +24,8 @@ import numpy as np
 import parachute_env
 from agents.evaluation import evaluate
 from agents.stats import iqm_ci
-from agents.training import TARGET_KEYS, load_policy, policy_guidance_gains, policy_task, policy_wind_moments
+from agents.training import (TARGET_KEYS, load_policy, policy_base_smoothing, policy_guidance_gains, policy_task,
+                             policy_wind_moments)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
@@ -60,7 +61,8 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
     (:func:`agents.oracle.oracle_dagger`), "+targets" for runs trained on their own target draw (``--env-config`` with
     a key of agents.training.TARGET_KEYS, e.g. the wide targets of scripts/neighbours.py), "+gains" for
     runs correcting a guidance with other gains (``--guidance-gains``, e.g. the turn-around law), "+moments"
-    for runs reading wind moments (``--wind-moments``), "+shaped" for runs trained on a shaped reward
+    for runs reading wind moments (``--wind-moments``), "+smoothed" for runs on a smoothed base
+    (``--base-smoothing``), "+shaped" for runs trained on a shaped reward
     (``--shaping``, or ``miss_scale`` in ``--env-config``)."""
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
     for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
@@ -75,6 +77,7 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
         algo += "+targets" if any(k in overrides for k in TARGET_KEYS) else ""
         algo += "+gains" if policy_guidance_gains(folder) else ""
         algo += "+moments" if policy_wind_moments(folder) else ""
+        algo += "+smoothed" if policy_base_smoothing(folder) else ""
         raw = record.get("env_config") if isinstance(record.get("env_config"), dict) else {}
         algo += "+shaped" if record.get("shaping") not in (None, "None") or raw.get("miss_scale") else ""
         groups.setdefault((env_id, algo), []).append(folder)

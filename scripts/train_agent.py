@@ -118,6 +118,10 @@ def main(argv=None):
                          "bare guidance: the aim point moves by its offset plus --residual-scale L per unit of the "
                          "agent's action, and the agent sees its action (needs --residual-mode aim and the base's "
                          "--wind-features); a copy is kept in OUT/base")
+    ap.add_argument("--base-smoothing", type=float, default=0.0,
+                    help="with --base-policy: fly and show the base's proposals averaged along each descent, weight "
+                         "this on the past per control step, in [0, 1) (agents.wrappers.SmoothedBase; 0: the base "
+                         "as it is)")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\', or the wider target '
                          'draw the fine-tuned shipped policies train on, \'{"target_radius": 0.9, "target_density": '
@@ -135,6 +139,8 @@ def main(argv=None):
         whole_number("--shaping-every", args.shaping_every, 1)
         whole_number("--wind-moments", args.wind_moments, 0)
         finite_real("--residual-cost", args.residual_cost, nonneg=True)
+        if finite_real("--base-smoothing", args.base_smoothing, nonneg=True) >= 1.0:
+            raise ValueError(f"--base-smoothing must be in [0, 1), got {args.base_smoothing}")
         finite_real("--residual-scale", args.residual_scale, nonneg=True)
         finite_real("--reward-effort-cost", args.reward_effort_cost, nonneg=True)
         for flag in ("learning_rate", "gamma", "tau", "clip_range"):
@@ -179,6 +185,8 @@ def main(argv=None):
         ap.error("--shaping-every needs --shaping")
     if args.base_policy is not None and args.residual_mode != "aim":
         ap.error("--base-policy needs --residual-mode aim and --residual-scale > 0")
+    if args.base_smoothing and args.base_policy is None:
+        ap.error("--base-smoothing smooths a base policy's proposals: give --base-policy")
     if args.reward == "env" and args.reward_effort_cost:
         ap.error("--reward-effort-cost shapes the landing reward: give --reward landing")
     try:
@@ -218,7 +226,8 @@ def main(argv=None):
                                progress_bar=not args.no_progress, init_policy=args.init_policy,
                                base_policy=args.base_policy, action_repeat=args.action_repeat,
                                residual_cost=args.residual_cost, guidance_gains=args.guidance_gains,
-                               shaping=args.shaping, shaping_every=args.shaping_every, wind_moments=args.wind_moments)
+                               shaping=args.shaping, shaping_every=args.shaping_every, wind_moments=args.wind_moments,
+                               base_smoothing=args.base_smoothing)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
         record["guidance_gains"] = args.guidance_gains
@@ -231,7 +240,8 @@ def main(argv=None):
         record["torch_threads"] = torch.get_num_threads()
         save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
                     logs=logs, train_args=record, wind_features=args.wind_features, base_policy=args.base_policy,
-                    action_repeat=args.action_repeat, guidance_gains=args.guidance_gains, wind_moments=args.wind_moments)
+                    action_repeat=args.action_repeat, guidance_gains=args.guidance_gains, wind_moments=args.wind_moments,
+                    base_smoothing=args.base_smoothing)
     finally:
         shutil.rmtree(logs, ignore_errors=True)
     print(f"saved {args.out / 'model.zip'} and {args.out / 'policy.json'}")
