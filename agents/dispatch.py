@@ -8,8 +8,9 @@ than a policy trained on that part alone. The wind's parameters are not hidden f
 folder holds K member policies, member k trained on the task with ``wind_<field>_range`` narrowed
 to ``[edges[k], edges[k + 1]]`` (or to any range that holds it: a generalist may fly a slice), and :func:`load_dispatch` flies, at every step, each parachute's
 action from the member whose slice holds its identified ``field`` (before the law is identified,
-on an episode's first observation, the amplitude read is the wind's deviation felt then; a value
-outside the edges goes to the nearest end member).
+on an episode's first observation, the amplitude read is the wind's deviation felt then and omega
+reads 0, so a split on omega flies every first step with member 0; a value outside the edges goes
+to the nearest end member).
 
 The folder is a policy folder to :func:`agents.training.load_policy` (so ``scripts/evaluate_agent.py
 --policy DIR`` and :data:`agents.training.SHIPPED_POLICIES` take it as they take any policy; the
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import re
 import shutil
 from typing import Callable
 
@@ -97,8 +99,9 @@ def save_dispatch(out, members, edges, *, field: str = "amplitude", env_id: str 
     for k, m in enumerate(members):
         if is_dispatch(m):
             raise ValueError(f"member {m} is a dispatch itself: name policy folders")
-        if not (m / "model.zip").is_file():
-            raise ValueError(f"member {m} is not a policy folder (no model.zip)")
+        if not (m / "model.zip").is_file() or not (m / "policy.json").is_file():
+            raise ValueError(f"member {m} is not a policy folder in the safe format (no model.zip or policy.json; "
+                             "scripts/convert_policy.py converts an older one)")
         trained_id, trained_cfg = policy_task(m)
         own = trained_cfg.get(key, [lo, hi]) if trained_id == env_id else [lo, hi]
         # a member trained on exactly the task, its range narrowed to one that holds its slice
@@ -156,6 +159,9 @@ def load_dispatch(path, config: dict | None = None, env_id: str = "ParachuteGlid
     names = spec.get("members", [])
     if len(names) != edges.size - 1:
         raise ValueError(f"{file}: {edges.size} edges bound {edges.size - 1} slices, it names {len(names)} members")
+    bad = [n for n in names if not (isinstance(n, str) and re.fullmatch(r"member\d+", n) and (path / n).is_dir())]
+    if bad:
+        raise ValueError(f"{file}: members must be the folder's own member0, member1, ... subfolders, got {bad}")
     members = [load_policy(path / n, config=config, env_id=env_id, trusted=trusted) for n in names]
     identifier = WindIdentifier(gym.make(env_id, config=config).unwrapped.config)
     column = FEATURE_NAMES.index(field)
@@ -166,6 +172,9 @@ def load_dispatch(path, config: dict | None = None, env_id: str = "ParachuteGlid
         if x.ndim != 2:
             raise ValueError(f"a dispatch policy takes a batch of observations (N, 14), got shape {x.shape}")
         value = identifier.update(x.astype(np.float64))[:, column]
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"the identified {field} is not finite for rows {np.flatnonzero(~np.isfinite(value))[:8]}: "
+                             "check the observations")
         which = np.searchsorted(inner, value, side="right")  # slice k holds [edges[k], edges[k + 1])
         actions = np.stack([np.asarray(m(x), dtype=np.float32) for m in members])
         return actions[which, np.arange(x.shape[0])]

@@ -221,7 +221,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     model = cls("MlpPolicy", env, seed=seed, device="cpu", tensorboard_log=tensorboard, verbose=verbose, **kwargs)
     if init_policy is not None:
         _start_from(model, env, init_policy, algo, residual_scale, residual_mode, wind_features,
-                    (kwargs.get("policy_kwargs") or {}).get("log_std_init"), check_guidance_gains(guidance_gains))
+                    (kwargs.get("policy_kwargs") or {}).get("log_std_init"), check_guidance_gains(guidance_gains),
+                    base_smoothing)
     callbacks = []
     out = pathlib.Path(out_dir) if out_dir is not None else None
     if eval_freq:
@@ -359,9 +360,12 @@ def policy_base_smoothing(path) -> float:
     file = pathlib.Path(path) / "residual.json"
     if not file.is_file():
         return 0.0
-    a = finite_real(f"{file}: base_smoothing", json.loads(file.read_text()).get("base_smoothing", 0.0), nonneg=True)
+    spec = json.loads(file.read_text())
+    a = finite_real(f"{file}: base_smoothing", spec.get("base_smoothing", 0.0), nonneg=True)
     if a >= 1.0:
         raise ValueError(f"{file}: base_smoothing must be in [0, 1), got {a}")
+    if a and not spec.get("base"):
+        raise ValueError(f"{file}: base_smoothing {a} smooths a base policy's proposals, and the folder has no base")
     return a
 
 
@@ -380,7 +384,7 @@ def policy_guidance_gains(path) -> dict:
 
 
 def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_features, log_std_init,
-                guidance_gains: dict | None = None) -> None:
+                guidance_gains: dict | None = None, base_smoothing: float = 0.0) -> None:
     """Load the weights and observation statistics of the policy folder ``path`` into ``model`` and
     ``env`` (see :func:`train`'s ``init_policy``); ValueError naming what does not fit."""
     import json
@@ -404,6 +408,9 @@ def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_feat
     their_gains = policy_guidance_gains(path)
     if their_gains != (guidance_gains or {}):
         raise ValueError(f"init_policy {path} corrects the guidance with gains {their_gains}, this run {guidance_gains or {}}")
+    if policy_base_smoothing(path) != float(base_smoothing):  # its base columns would mean another thing
+        raise ValueError(f"init_policy {path} was trained on its base smoothed with {policy_base_smoothing(path)}, "
+                         f"this run {float(base_smoothing)} (--base-smoothing)")
     start = _load_model_safely(path / MODEL_FILE, record)
     if start.observation_space != model.observation_space or start.action_space != model.action_space:
         raise ValueError(f"init_policy {path} has spaces {start.observation_space}, {start.action_space}; "

@@ -123,7 +123,10 @@ class SmoothedBase:
         from .wind_id import H
 
         rows = np.asarray(obs)
-        raw = np.clip(np.asarray(self.base(rows), dtype=np.float64).reshape(rows.shape[0], 2), -1.0, 1.0)
+        raw = np.asarray(self.base(rows), dtype=np.float64).reshape(rows.shape[0], 2)
+        if not np.all(np.isfinite(raw)):
+            raise ValueError("the base policy returned a non-finite action")  # it would stay in the average
+        raw = np.clip(raw, -1.0, 1.0)
         h = rows[:, H].astype(np.float64)
         if self._height is None or self._height.shape != h.shape:
             self._height, self._value, self._count = np.full(h.shape, np.nan), raw.copy(), np.zeros(h.shape, np.int64)

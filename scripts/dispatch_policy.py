@@ -5,9 +5,12 @@
 
 writes the dispatch folder OUT (:mod:`agents.dispatch`): member k (the policy folder given k-th,
 copied in) flies each parachute whose identified ``field`` lies in ``[edges[k], edges[k + 1])``.
-Each member must have been trained on the task with ``--env-config '{"wind_<field>_range": [edges[k],
-edges[k + 1]]}'`` (checked, before anything is written). OUT then goes wherever a policy folder
-goes: ``scripts/evaluate_agent.py --policy OUT``, ``scripts/leaderboard.py --runs``.
+Each member must have been trained on the task with ``--env-config '{"wind_<field>_range": [lo,
+hi]}'`` for a range [lo, hi] that holds its slice (the slice itself, or wider: a generalist trained
+on the whole task may fly a slice), the other config keys the task's (checked, before anything is
+written). OUT then flies wherever a policy folder does: ``scripts/evaluate_agent.py --policy OUT``,
+``scripts/neighbours.py --policy ID=OUT``, :data:`agents.training.SHIPPED_POLICIES` (the
+leaderboard's ``--runs`` groups training runs, which it is not).
 """
 
 from __future__ import annotations

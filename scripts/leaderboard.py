@@ -22,10 +22,11 @@ import pathlib
 import numpy as np
 
 import parachute_env
+from agents.dispatch import is_dispatch
 from agents.evaluation import evaluate
 from agents.stats import iqm_ci
-from agents.training import (TARGET_KEYS, load_policy, policy_base_smoothing, policy_guidance_gains, policy_task,
-                             policy_wind_moments)
+from agents.training import (TARGET_KEYS, config_mismatch, load_policy, policy_base_smoothing, policy_guidance_gains,
+                             policy_task, policy_wind_moments)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
@@ -61,8 +62,8 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
     (:func:`agents.oracle.oracle_dagger`), "+targets" for runs trained on their own target draw (``--env-config`` with
     a key of agents.training.TARGET_KEYS, e.g. the wide targets of scripts/neighbours.py), "+gains" for
     runs correcting a guidance with other gains (``--guidance-gains``, e.g. the turn-around law), "+moments"
-    for runs reading wind moments (``--wind-moments``), "+smoothed" for runs on a smoothed base
-    (``--base-smoothing``), "+shaped" for runs trained on a shaped reward
+    for runs reading wind moments (``--wind-moments``), "+smoothedA" for runs on a base smoothed
+    with A (``--base-smoothing A``), "+shaped" for runs trained on a shaped reward
     (``--shaping``, or ``miss_scale`` in ``--env-config``)."""
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
     for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
@@ -77,7 +78,8 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
         algo += "+targets" if any(k in overrides for k in TARGET_KEYS) else ""
         algo += "+gains" if policy_guidance_gains(folder) else ""
         algo += "+moments" if policy_wind_moments(folder) else ""
-        algo += "+smoothed" if policy_base_smoothing(folder) else ""
+        smoothing = policy_base_smoothing(folder)
+        algo += f"+smoothed{smoothing:g}" if smoothing else ""
         raw = record.get("env_config") if isinstance(record.get("env_config"), dict) else {}
         algo += "+shaped" if record.get("shaping") not in (None, "None") or raw.get("miss_scale") else ""
         groups.setdefault((env_id, algo), []).append(folder)
@@ -86,10 +88,16 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
 
 def seed_group(folders, env_id: str, episodes: int, seed: int, config: dict | None = None) -> dict:
     """Every run folder of one group flown on the same episodes of ``env_id`` (``config`` updating
-    it): each run's median miss, CEP90, success and failure rates and control effort, and the
+    it; ValueError for a run trained for another task, :func:`agents.training.config_mismatch`):
+    each run's median miss, CEP90, success and failure rates and control effort, and the
     interquartile mean of the medians and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci)."""
+
     per_run = []
     for folder in folders:
+        differ = config_mismatch(folder, env_id, config)
+        if differ:
+            raise ValueError(f"run {folder} was trained for another task than {env_id} with {config or {}} (it differs "
+                             f"in {differ}): give the --env-config it was trained on")
         s = evaluate(load_policy(folder, config=config, env_id=env_id), episodes, seed, config, env_id=env_id).to_dict()
         per_run.append({"run": folder.name, **{k: s[k] for k in ("median_miss", "cep90", "success_rate",
                                                                    "failure_rate", "control_effort")}})
@@ -105,9 +113,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--runs", type=pathlib.Path, default=ROOT / "agents" / "policies" / "runs")
     ap.add_argument("--no-planner", action="store_true")
     ap.add_argument("--calibration-episodes", type=int, default=1000)
+    ap.add_argument("--env-config", type=json.loads, default=None,
+                    help="JSON overrides of every task's config, for controllers and runs alike (the runs must have "
+                         "been trained on it: each is checked)")
     ap.add_argument("--json", type=pathlib.Path)
     ap.add_argument("--markdown", type=pathlib.Path)
     args = ap.parse_args(argv)
+    if args.env_config is not None and not isinstance(args.env_config, dict):
+        ap.error(f"--env-config must be a JSON object, got {args.env_config!r}")
     unknown = [e for e in args.env_ids if e not in parachute_env.ENV_IDS]
     if unknown:
         ap.error(f"unknown env ids {unknown}; registered: {list(parachute_env.ENV_IDS)}")
@@ -122,15 +135,22 @@ def main(argv=None) -> dict:
                "--calibration-episodes", str(args.calibration_episodes)]
         if args.no_planner:
             cli.append("--no-planner")
+        if args.env_config is not None:
+            cli += ["--env-config", json.dumps(args.env_config)]
         from agents.training import SHIPPED_POLICIES
 
-        if not (SHIPPED_POLICIES.get(env_id) and (SHIPPED_POLICIES[env_id] / "model.zip").is_file()):
+        shipped = SHIPPED_POLICIES.get(env_id)
+        if not (shipped and ((shipped / "model.zip").is_file() or is_dispatch(shipped))):
             cli.append("--no-policy")
         board[env_id] = {"controllers": ev_agent.main(cli), "seeds": {}}
         for (gid, algo), folders in sorted(groups.items()):
             if gid != env_id:
                 continue
-            agg = board[env_id]["seeds"][algo] = seed_group(folders, env_id, args.episodes, args.seed)
+            try:
+                agg = board[env_id]["seeds"][algo] = seed_group(folders, env_id, args.episodes, args.seed,
+                                                                args.env_config)
+            except ValueError as exc:
+                ap.error(str(exc))
             per_run, med, c90 = agg["runs"], agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
             print(f"{env_id} {algo}: {len(per_run)} runs, IQM median miss {med[0]:.3f} L [{med[1]:.3f}, {med[2]:.3f}], "
                   f"IQM CEP90 {c90[0]:.3f} [{c90[1]:.3f}, {c90[2]:.3f}]")

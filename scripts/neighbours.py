@@ -44,6 +44,7 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env
+from agents.dispatch import is_dispatch
 from agents.evaluation import NEIGHBOURS, calibrated_controller, evaluate
 from agents.heuristic import GuidanceController
 from parachute_env.guidance import TURN_AROUND_GAINS
@@ -66,8 +67,8 @@ def _policies(ap, items: list[str] | None, allow_mismatch: bool = False) -> dict
         env_id, sep, folder = item.partition("=")
         if not sep or env_id not in parachute_env.ENV_IDS:
             ap.error(f"--policy takes ID=DIR with ID one of {list(parachute_env.ENV_IDS)}, got {item!r}")
-        if not (pathlib.Path(folder) / "model.zip").is_file():
-            ap.error(f"--policy {item}: {folder} holds no model.zip")
+        if not ((pathlib.Path(folder) / "model.zip").is_file() or is_dispatch(folder)):
+            ap.error(f"--policy {item}: {folder} holds no model.zip (and is no dispatch folder)")
         # The neighbours move the target draw on purpose; the task itself must be the policy's.
         differ = config_mismatch(folder, env_id)
         if differ and not allow_mismatch:

@@ -73,18 +73,48 @@ def test_smoothing_needs_a_base():
                      base_smoothing=0.9)
 
 
-def test_a_constant_base_flies_the_same_smoothed_or_not():
-    """The average of a constant is the constant: the two flights agree to the bit."""
-    def fly(smoothing):
-        venv = ResidualGuidanceVector(gym.make_vec(GUSTY, num_envs=6, vectorization_mode="vector_entry_point"), 1.0,
-                                      "aim", wind_features=True, base=lambda rows: np.full((rows.shape[0], 2), 0.3),
-                                      base_scale=2.0, base_smoothing=smoothing)
-        obs, _ = venv.reset(seed=62500)
-        for _ in range(40):
-            obs, *_ = venv.step(np.zeros((6, 2), np.float32))
-        return obs
+def test_the_sb3_adapter_shows_the_same_smoothed_base_columns_as_the_wrapper():
+    """The training path (NativeVecEnvAdapter's partial resets, the last observation in
+    ``terminal_observation``) against the bare vector wrapper (NEXT_STEP): each row's observations,
+    base columns included, episode by episode."""
+    from agents.vec_adapter import NativeVecEnvAdapter
 
-    np.testing.assert_array_equal(fly(0.0), fly(0.9))
+    def wrap():
+        return ResidualGuidanceVector(gym.make_vec(GUSTY, num_envs=3, vectorization_mode="vector_entry_point"), 1.0,
+                                      "aim", wind_features=True, base=_proposal, base_scale=1.0, base_smoothing=0.7)
+
+    adapter, bare = NativeVecEnvAdapter(wrap()), wrap()
+    adapter.seed(62540)
+    o, (ob, _) = adapter.reset(), bare.reset(seed=62540)
+    a_runs, b_runs = [[] for _ in range(3)], [[] for _ in range(3)]
+    a_cur, b_cur, restart = [[x] for x in o], [[x] for x in ob], np.zeros(3, bool)
+    for _ in range(600):
+        o, _, done, infos = adapter.step(np.zeros((3, 2), np.float32))
+        ob, _, term, trunc, _ = bare.step(np.zeros((3, 2), np.float32))
+        for i in range(3):
+            if done[i]:
+                a_runs[i].append(np.array(a_cur[i] + [infos[i]["terminal_observation"]]))
+                a_cur[i] = [o[i]]
+            else:
+                a_cur[i].append(o[i])
+            if restart[i]:
+                b_cur[i] = [ob[i]]
+            elif term[i] or trunc[i]:
+                b_runs[i].append(np.array(b_cur[i] + [ob[i]]))
+            else:
+                b_cur[i].append(ob[i])
+        restart = term | trunc
+        if all(len(r) >= 2 for r in a_runs + b_runs):
+            break
+    for i in range(3):
+        for a, b in zip(a_runs[i][:2], b_runs[i][:2]):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_a_non_finite_proposal_is_refused_not_averaged_in():
+    s = SmoothedBase(lambda rows: np.full((rows.shape[0], 2), np.nan), 0.5)
+    with pytest.raises(ValueError, match="non-finite action"):
+        s(_rows([60.0]))
 
 
 def _zero_residual(folder, smoothing):
@@ -219,3 +249,18 @@ def test_save_policy_refuses_a_smoothing_it_could_not_load(tmp_path):
         save_policy(model, env, tmp_path / "b", 1.0, "aim", wind_features=True, base_policy=STUDENT,
                     base_smoothing=1.0)
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_fine_tuning_and_the_leaderboard_keep_smoothings_apart(tmp_path):
+    from agents.training import train
+
+    folder = _zero_residual(tmp_path / "runs" / "a", 0.9)
+    with pytest.raises(ValueError, match="init_policy .* smoothed with 0.9, this run 0.0"):
+        train("ppo", 64, n_envs=2, seed=0, env_id=GUSTY, residual_scale=1.0, residual_mode="aim", wind_features=True,
+              base_policy=STUDENT, init_policy=folder, hyperparams={"policy_kwargs": {"net_arch": [8]}})
+    _zero_residual(tmp_path / "runs" / "b", 0.95)
+    spec = importlib.util.spec_from_file_location("leaderboard", ROOT / "scripts" / "leaderboard.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    groups = mod.seed_runs(tmp_path / "runs")
+    assert sorted(a for _, a in groups) == ["ppo+smoothed0.9", "ppo+smoothed0.95"]

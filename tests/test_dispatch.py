@@ -99,7 +99,7 @@ def test_a_dispatch_is_flown_not_trained_on(members, tmp_path):
     assert spec == {"field": "amplitude", "edges": EDGES, "members": ["member0", "member1", "member2"]}
 
 
-def test_evaluate_agent_flies_a_dispatch_folder_and_refuses_it_on_another_task(members, tmp_path):
+def test_evaluate_agent_flies_a_dispatch_folder_and_refuses_it_on_another_task(members, tmp_path, capsys):
     spec = importlib.util.spec_from_file_location("evaluate_agent", ROOT / "scripts" / "evaluate_agent.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -111,6 +111,21 @@ def test_evaluate_agent_flies_a_dispatch_folder_and_refuses_it_on_another_task(m
     with pytest.raises(SystemExit):
         mod.main(["--env-id", GUSTY, "--episodes", "4", "--seed", "61901", "--no-planner", "--calibration-episodes",
                   "0", "--policy", str(out), "--env-config", '{"wind_amplitude_range": [0.0, 0.1]}'])
+    assert "wind_amplitude_range" in capsys.readouterr().err
+
+
+def test_a_dispatch_folder_names_its_own_members_only(members, tmp_path):
+    out = save_dispatch(tmp_path / "d", members, EDGES, env_id=GUSTY)
+    spec = json.loads((out / "dispatch.json").read_text())
+    spec["members"][1] = str(members[1].resolve())  # a folder outside: the dispatch would not stand alone
+    (out / "dispatch.json").write_text(json.dumps(spec))
+    with pytest.raises(ValueError, match="members must be the folder's own member0, member1"):
+        load_policy(out, env_id=GUSTY)
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    (legacy / "model.zip").write_bytes((members[0] / "model.zip").read_bytes())
+    with pytest.raises(ValueError, match="not a policy folder in the safe format"):
+        save_dispatch(tmp_path / "e", [legacy, members[1], members[2]], EDGES, env_id=GUSTY)
 
 
 def test_a_member_trained_on_a_wider_range_may_fly_a_slice_of_it(members, tmp_path):
