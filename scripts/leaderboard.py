@@ -9,7 +9,10 @@ and the task's shipped policy on episodes ``--seed`` .. ``--seed + episodes - 1`
 training run under ``--runs`` (folders holding model.zip and a train_args.json that names the
 task: ``agents/policies/runs`` by default, one per algorithm, task and training seed) is evaluated
 on the same episodes, and each (task, algorithm) gets the interquartile mean of its runs' median
-misses and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci).
+misses and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci). ``--env-config JSON`` flies
+every task with those config overrides (say a slice of the Gusty winds, ``'{"wind_amplitude_range":
+[0.0, 0.1]}'``): the runs must have been trained on it (checked), and the shipped policy's row is
+left out where it was not.
 """
 
 from __future__ import annotations
@@ -140,7 +143,9 @@ def main(argv=None) -> dict:
         from agents.training import SHIPPED_POLICIES
 
         shipped = SHIPPED_POLICIES.get(env_id)
-        if not (shipped and ((shipped / "model.zip").is_file() or is_dispatch(shipped))):
+        # the shipped policy's row, where it is there and was trained for the task flown
+        if not (shipped and ((shipped / "model.zip").is_file() or is_dispatch(shipped))) \
+                or config_mismatch(shipped, env_id, args.env_config):
             cli.append("--no-policy")
         board[env_id] = {"controllers": ev_agent.main(cli), "seeds": {}}
         for (gid, algo), folders in sorted(groups.items()):

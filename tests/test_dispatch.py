@@ -134,3 +134,21 @@ def test_a_member_trained_on_a_wider_range_may_fly_a_slice_of_it(members, tmp_pa
     assert config_mismatch(out, GUSTY) == []
     whole = _member(tmp_path / "whole", 0.0, 0.3, 0.4)  # trained on the task's own range
     save_dispatch(tmp_path / "e", [members[0], whole, whole], EDGES, env_id=GUSTY)
+
+
+def test_the_leaderboard_flies_a_slice_with_its_runs_and_refuses_runs_of_another(members, tmp_path):
+    spec = importlib.util.spec_from_file_location("leaderboard", ROOT / "scripts" / "leaderboard.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    for k in (0, 1):  # two "seeds" of the weak slice
+        (runs / f"m{k}").symlink_to(members[0], target_is_directory=True)
+    slice_cfg = '{"wind_amplitude_range": [0.0, 0.1]}'
+    out = mod.main(["--env-ids", GUSTY, "--episodes", "3", "--seed", "61902", "--no-planner", "--calibration-episodes",
+                    "0", "--runs", str(runs), "--env-config", slice_cfg])
+    assert "policy" not in out[GUSTY]["controllers"]  # the shipped policy was trained on the whole task
+    assert [len(g["runs"]) for g in out[GUSTY]["seeds"].values()] == [2]
+    with pytest.raises(SystemExit):  # the same runs on the whole task: refused, not averaged in
+        mod.main(["--env-ids", GUSTY, "--episodes", "3", "--seed", "61902", "--no-planner", "--calibration-episodes",
+                  "0", "--runs", str(runs)])
