@@ -10,7 +10,7 @@ deterministic actor (an aim residual without a base of its own, e.g. a DAgger st
 guidance it corrects (reading the identified wind where it was trained to): what a residual trained
 with ``--base-policy FOLDER --base-smoothing ALPHA`` flies with a zero correction. Alpha 0 is the
 policy as it is. Prints the median miss and CEP90 (L) and the failure rate per alpha;
-``--env-config`` as in ``scripts/evaluate_agent.py``. Choose on tuning seeds (45000-45199 in the README),
+``--env-config`` as in ``scripts/evaluate_agent.py`` (a policy trained for another task is refused). Choose on tuning seeds (45000-45199 in the README),
 never on the reported ones.
 """
 
@@ -28,7 +28,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import parachute_env  # noqa: E402
 from agents.evaluation import evaluate  # noqa: E402
-from agents.training import base_actor, policy_guidance_gains  # noqa: E402
+from agents.training import base_actor, config_mismatch, policy_guidance_gains  # noqa: E402
 from agents.wind_id import WindIdentifier  # noqa: E402
 from agents.wrappers import SmoothedBase, identified, residual_action  # noqa: E402
 from parachute_env.guidance import GuidanceController  # noqa: E402
@@ -72,6 +72,10 @@ def main(argv=None) -> dict:
             ap.error(f"--alpha: {exc}")
     if args.env_config is not None and not isinstance(args.env_config, dict):
         ap.error(f"--env-config must be a JSON object, got {args.env_config!r}")
+    differ = config_mismatch(args.policy, args.env_id, args.env_config)
+    if differ:
+        ap.error(f"--policy {args.policy} was trained for another task than {args.env_id} with {args.env_config or {}} "
+                 f"(it differs in {differ})")
     full = gym.make(args.env_id, config=args.env_config).unwrapped.config
     out = {}
     for a in args.alpha:

@@ -236,6 +236,9 @@ def test_smooth_base_at_alpha_zero_flies_the_policy_as_it_is(tmp_path, capsys):
         mod.main(["--policy", str(STUDENT), "--episodes", "2", "--alpha", "1.5"])
     assert "--alpha: base_smoothing must be in [0, 1) (the weight of the past proposals), got 1.5" in \
         capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        mod.main(["--policy", str(STUDENT), "--episodes", "2", "--env-config", '{"wind_amplitude_range": [0.0, 0.1]}'])
+    assert "trained for another task" in capsys.readouterr().err
 
 
 def test_save_policy_refuses_a_smoothing_it_could_not_load(tmp_path):
