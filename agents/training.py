@@ -21,7 +21,8 @@ from parachute_env.validate import finite_real, whole_number
 
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
-from .wrappers import RESIDUAL_MODES, ResidualGuidanceVector, check_guidance_gains, identified, residual_action
+from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, check_base_smoothing, check_guidance_gains, identified,
+                       residual_action)
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
            "base_actor", "policy_guidance_gains", "policy_base_smoothing", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
@@ -139,7 +140,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
         if not wind_features:
             raise ValueError("wind_moments needs wind_features (a residual reading the identified wind)")
         shaped["wind_moments"] = int(wind_moments)
-    if finite_real("base_smoothing", base_smoothing, nonneg=True):
+    if check_base_smoothing(base_smoothing):
         if base_policy is None:
             raise ValueError("base_smoothing smooths a base policy's proposals: give base_policy")
         shaped["base_smoothing"] = float(base_smoothing)
@@ -361,9 +362,7 @@ def policy_base_smoothing(path) -> float:
     if not file.is_file():
         return 0.0
     spec = json.loads(file.read_text())
-    a = finite_real(f"{file}: base_smoothing", spec.get("base_smoothing", 0.0), nonneg=True)
-    if a >= 1.0:
-        raise ValueError(f"{file}: base_smoothing must be in [0, 1), got {a}")
+    a = check_base_smoothing(spec.get("base_smoothing", 0.0), f"{file}: base_smoothing")
     if a and not spec.get("base"):
         raise ValueError(f"{file}: base_smoothing {a} smooths a base policy's proposals, and the folder has no base")
     return a
@@ -543,9 +542,7 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
         finite_real("residual_scale", residual_scale, positive=True)
         if residual_mode not in RESIDUAL_MODES:
             raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
-    if finite_real("base_smoothing", base_smoothing, nonneg=True):
-        if base_smoothing >= 1.0:
-            raise ValueError(f"base_smoothing must be in [0, 1), got {base_smoothing}")
+    if check_base_smoothing(base_smoothing):
         if base_policy is None or not residual_scale:
             raise ValueError("base_smoothing smooths a base policy's proposals: give base_policy (and a residual)")
     record = policy_record(model, vecnorm)

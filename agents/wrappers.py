@@ -42,7 +42,7 @@ from parachute_env.validate import finite_real, whole_number
 from .wind_id import WindIdentifier
 
 __all__ = ["MOMENT_BOUND", "RESIDUAL_MODES", "SHAPINGS", "ActionRepeat", "HoldPotential", "ResidualGuidance",
-           "ResidualGuidanceVector", "SmoothedBase", "check_guidance_gains", "identified", "residual_action"]
+           "ResidualGuidanceVector", "SmoothedBase", "check_base_smoothing", "check_guidance_gains", "identified", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
 #: The reward shapings of the residual wrappers (``shaping=``): None (the env's reward as it is) or
@@ -93,6 +93,15 @@ def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float
     raise ValueError(f"residual mode must be one of {RESIDUAL_MODES}, got {mode!r}")
 
 
+def check_base_smoothing(alpha, name: str = "base_smoothing") -> float:
+    """``alpha`` as the weight on the past of :class:`SmoothedBase`, a float in [0, 1) (0: no
+    smoothing); ValueError naming ``name`` otherwise."""
+    a = finite_real(name, alpha, nonneg=True)
+    if a >= 1.0:
+        raise ValueError(f"{name} must be in [0, 1) (the weight of the past proposals), got {alpha}")
+    return a
+
+
 class SmoothedBase:
     """A frozen base policy whose proposals are smoothed along each parachute's descent: the
     exponential moving average ``v <- alpha v + (1 - alpha) base(obs)`` per control step, with
@@ -111,9 +120,7 @@ class SmoothedBase:
     actions (N, 2), clipped to [-1, 1] here; ``alpha`` in [0, 1) (0: the base itself)."""
 
     def __init__(self, base, alpha: float):
-        a = finite_real("base_smoothing", alpha, nonneg=True)
-        if a >= 1.0:
-            raise ValueError(f"base_smoothing must be in [0, 1) (the weight of the past proposals), got {alpha}")
+        a = check_base_smoothing(alpha)
         if not callable(base):
             raise ValueError(f"base must be a callable policy (observations -> actions), got {base!r}")
         self.base, self.alpha = base, a
@@ -302,7 +309,7 @@ class _Residual:
             if not callable(base):
                 raise ValueError(f"base must be a callable policy (observations -> actions), got {base!r}")
             self.base, self.base_scale = base, finite_real("base_scale", base_scale, positive=True)
-        self.base_smoothing = finite_real("base_smoothing", base_smoothing, nonneg=True)
+        self.base_smoothing = check_base_smoothing(base_smoothing)
         if self.base_smoothing:
             if self.base is None:
                 raise ValueError("base_smoothing smooths a base policy's proposals: give base or base_policy")

@@ -30,7 +30,7 @@ import parachute_env  # noqa: E402
 from agents.evaluation import evaluate  # noqa: E402
 from agents.training import base_actor, config_mismatch, policy_guidance_gains  # noqa: E402
 from agents.wind_id import WindIdentifier  # noqa: E402
-from agents.wrappers import SmoothedBase, identified, residual_action  # noqa: E402
+from agents.wrappers import SmoothedBase, check_base_smoothing, identified, residual_action  # noqa: E402
 from parachute_env.guidance import GuidanceController  # noqa: E402
 from parachute_env.validate import whole_number  # noqa: E402
 
@@ -67,7 +67,7 @@ def main(argv=None) -> dict:
         ap.error(str(exc))
     for a in args.alpha:
         try:
-            SmoothedBase(lambda x: x, a)  # the range check
+            check_base_smoothing(a)
         except ValueError as exc:
             ap.error(f"--alpha: {exc}")
     if args.env_config is not None and not isinstance(args.env_config, dict):

@@ -23,7 +23,7 @@ import time
 import parachute_env
 from parachute_env.validate import finite_real, whole_number
 from agents.training import ALGOS, check_policy_out, save_policy, staging_folder, train
-from agents.wrappers import check_guidance_gains
+from agents.wrappers import check_base_smoothing, check_guidance_gains
 
 
 def main(argv=None):
@@ -139,8 +139,7 @@ def main(argv=None):
         whole_number("--shaping-every", args.shaping_every, 1)
         whole_number("--wind-moments", args.wind_moments, 0)
         finite_real("--residual-cost", args.residual_cost, nonneg=True)
-        if finite_real("--base-smoothing", args.base_smoothing, nonneg=True) >= 1.0:
-            raise ValueError(f"--base-smoothing must be in [0, 1), got {args.base_smoothing}")
+        check_base_smoothing(args.base_smoothing, "--base-smoothing")
         finite_real("--residual-scale", args.residual_scale, nonneg=True)
         finite_real("--reward-effort-cost", args.reward_effort_cost, nonneg=True)
         for flag in ("learning_rate", "gamma", "tau", "clip_range"):

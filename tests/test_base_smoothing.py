@@ -10,6 +10,7 @@ import pytest
 import torch
 
 import parachute_env  # noqa: F401
+from agents.evaluation import evaluate
 from agents.training import base_actor, load_policy, make_vec_env, policy_base_smoothing, save_policy
 from agents.wind_id import H, WindIdentifier
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector, SmoothedBase, identified, residual_action
@@ -132,16 +133,8 @@ def _zero_residual(folder, smoothing):
 
 
 def _fly(policy, n, seed):
-    venv = gym.make_vec(GUSTY, num_envs=n, vectorization_mode="vector_entry_point")
-    obs, _ = venv.reset(seed=seed)
-    miss = np.full(n, np.nan)
-    for _ in range(400):
-        obs, _, term, trunc, info = venv.step(policy(obs))
-        ended = (term | trunc) & np.isnan(miss)
-        miss[ended] = info["miss_distance"][ended]
-        if not np.isnan(miss).any():
-            return miss
-    raise AssertionError("episodes did not end")
+    """Landing misses of Gusty episodes seed .. seed + n - 1 under a batched ``policy``."""
+    return evaluate(policy, n, seed, env_id=GUSTY).miss
 
 
 def test_a_saved_smoothing_policy_loads_and_flies_its_smoothed_base(tmp_path):
@@ -186,7 +179,7 @@ def test_train_agent_refuses_smoothing_without_a_base_or_out_of_range(tmp_path, 
     assert "--base-smoothing smooths a base policy's proposals: give --base-policy" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         mod.main(base + ["--base-policy", str(STUDENT), "--base-smoothing", "1.0"])
-    assert "--base-smoothing must be in [0, 1), got 1.0" in capsys.readouterr().err
+    assert "--base-smoothing must be in [0, 1) (the weight of the past proposals), got 1.0" in capsys.readouterr().err
 
 
 def test_the_smoothed_base_columns_agree_under_same_step_and_next_step_autoreset():
@@ -223,8 +216,6 @@ def test_the_smoothed_base_columns_agree_under_same_step_and_next_step_autoreset
 
 
 def test_smooth_base_at_alpha_zero_flies_the_policy_as_it_is(tmp_path, capsys):
-    from agents.evaluation import evaluate
-
     spec = importlib.util.spec_from_file_location("smooth_base", ROOT / "scripts" / "smooth_base.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -248,7 +239,8 @@ def test_save_policy_refuses_a_smoothing_it_could_not_load(tmp_path):
     model = PPO("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [8]})
     with pytest.raises(ValueError, match="base_smoothing smooths a base policy's proposals"):
         save_policy(model, env, tmp_path / "a", 1.0, "aim", wind_features=True, base_smoothing=0.5)
-    with pytest.raises(ValueError, match="base_smoothing must be in \\[0, 1\\), got 1.0"):
+    with pytest.raises(ValueError, match="base_smoothing must be in \\[0, 1\\) \\(the weight of the past proposals\\), "
+                                         "got 1.0"):
         save_policy(model, env, tmp_path / "b", 1.0, "aim", wind_features=True, base_policy=STUDENT,
                     base_smoothing=1.0)
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
