@@ -21,11 +21,11 @@ from parachute_env.validate import finite_real, whole_number
 
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
-from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, check_base_smoothing, check_guidance_gains, identified,
-                       residual_action)
+from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, check_base_smoothing, check_guidance_gains, check_predictor,
+                       identified, residual_action)
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
-           "base_actor", "policy_guidance_gains", "policy_base_smoothing", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
+           "base_actor", "policy_guidance_gains", "policy_base_smoothing", "policy_predictor", "ALGOS", "DEFAULT_POLICY", "SHIPPED_POLICIES", "PLANNER_PRIORS", "REWARD_KEYS",
            "TARGET_KEYS", "covers_targets"]
 
 ALGOS = ("ppo", "sac")
@@ -85,7 +85,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  reward: str = "env", reward_effort_cost: float = 0.0, gamma: float = 0.99,
                  wind_features: bool = False, base_policy=None, action_repeat: int = 1,
                  residual_cost: float = 0.0, guidance_gains: dict | None = None, shaping: str | None = None,
-                 shaping_every: int = 1, wind_moments: int = 0, base_smoothing: float = 0.0):
+                 shaping_every: int = 1, wind_moments: int = 0, base_smoothing: float = 0.0,
+                 predictor: dict | None = None):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -105,7 +106,9 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     :class:`agents.wrappers.HoldPotential`, found anew every ``shaping_every`` steps; ``wind_moments``
     (with ``wind_features``) adds that many moments of the identified wind to what the
     agent sees (:func:`agents.wrappers.identified`); ``base_smoothing`` (with ``base_policy``) averages
-    the base's proposals along each descent (:class:`agents.wrappers.SmoothedBase`)."""
+    the base's proposals along each descent (:class:`agents.wrappers.SmoothedBase`); ``predictor`` (an
+    aim residual with ``wind_features``) makes the guidance corrected the predictor-corrector
+    (:class:`agents.predictor.PredictorCorrector` with these settings)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
     whole_number("n_envs", n_envs, 1)
@@ -144,6 +147,12 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
         if base_policy is None:
             raise ValueError("base_smoothing smooths a base policy's proposals: give base_policy")
         shaped["base_smoothing"] = float(base_smoothing)
+    spec = check_predictor(predictor)
+    if spec is not None:
+        if not wind_features or residual_mode != "aim":
+            raise ValueError("predictor needs an aim residual reading the identified wind (residual_mode 'aim', "
+                             "wind_features)")
+        shaped["predictor"] = spec
     if action_repeat > 1:
         from .wrappers import ActionRepeat, ResidualGuidance
 
@@ -174,7 +183,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0, residual_mode: str = "action",
           reward: str = "env", reward_effort_cost: float = 0.0, wind_features: bool = False, init_policy=None,
           base_policy=None, action_repeat: int = 1, residual_cost: float = 0.0, guidance_gains: dict | None = None,
-          shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0, base_smoothing: float = 0.0):
+          shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0, base_smoothing: float = 0.0,
+          predictor: dict | None = None):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (the agent's steps with
@@ -201,6 +211,9 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     ``shaping``, ``shaping_every``: the training reward's potential-based shaping (:func:`make_vec_env`;
     the evaluations report the task's own return).
 
+    ``predictor``: the guidance a residual corrects is the predictor-corrector with these settings
+    (:class:`agents.predictor.PredictorCorrector`); save with ``save_policy(..., predictor=...)``.
+
     ``action_repeat``: control steps each action is held (:class:`agents.wrappers.ActionRepeat`;
     ``total_timesteps`` then counts the agent's steps); save with ``save_policy(...,
     action_repeat=...)``.
@@ -213,7 +226,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward, reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
                  wind_features=wind_features, base_policy=base_policy, action_repeat=action_repeat,
-                 guidance_gains=guidance_gains, wind_moments=wind_moments, base_smoothing=base_smoothing)
+                 guidance_gains=guidance_gains, wind_moments=wind_moments, base_smoothing=base_smoothing,
+                 predictor=predictor)
     # The evaluation env below is built without residual_cost and shaping: it reports the task's own return.
     env = make_vec_env(n_envs, seed, config, residual_cost=residual_cost, shaping=shaping, shaping_every=shaping_every,
                        **stack)
@@ -223,7 +237,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     if init_policy is not None:
         _start_from(model, env, init_policy, algo, residual_scale, residual_mode, wind_features,
                     (kwargs.get("policy_kwargs") or {}).get("log_std_init"), check_guidance_gains(guidance_gains),
-                    base_smoothing)
+                    base_smoothing, check_predictor(predictor))
     callbacks = []
     out = pathlib.Path(out_dir) if out_dir is not None else None
     if eval_freq:
@@ -368,6 +382,21 @@ def policy_base_smoothing(path) -> float:
     return a
 
 
+def policy_predictor(path) -> dict | None:
+    """The predictor-corrector settings (:class:`agents.predictor.PredictorCorrector`) whose guidance
+    the policy folder ``path`` corrects, from its ``residual.json``; None without."""
+    import json
+
+    file = pathlib.Path(path) / "residual.json"
+    if not file.is_file():
+        return None
+    spec = json.loads(file.read_text())
+    try:
+        return check_predictor(spec.get("predictor"))
+    except ValueError as err:
+        raise ValueError(f"{file}: {err}") from None
+
+
 def policy_guidance_gains(path) -> dict:
     """The guidance gains (overrides of :class:`parachute_env.guidance.GuidanceGains`) that the
     residual policy folder ``path`` corrects, from its ``residual.json``; {} for the default law."""
@@ -383,7 +412,7 @@ def policy_guidance_gains(path) -> dict:
 
 
 def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_features, log_std_init,
-                guidance_gains: dict | None = None, base_smoothing: float = 0.0) -> None:
+                guidance_gains: dict | None = None, base_smoothing: float = 0.0, predictor: dict | None = None) -> None:
     """Load the weights and observation statistics of the policy folder ``path`` into ``model`` and
     ``env`` (see :func:`train`'s ``init_policy``); ValueError naming what does not fit."""
     import json
@@ -410,6 +439,9 @@ def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_feat
     if policy_base_smoothing(path) != float(base_smoothing):  # its base columns would mean another thing
         raise ValueError(f"init_policy {path} was trained on its base smoothed with {policy_base_smoothing(path)}, "
                          f"this run {float(base_smoothing)} (--base-smoothing)")
+    if policy_predictor(path) != predictor:  # its predictor columns, and the aim it corrects, would differ
+        raise ValueError(f"init_policy {path} corrects the predictor-corrector {policy_predictor(path)}, this run "
+                         f"{predictor} (--predictor)")
     start = _load_model_safely(path / MODEL_FILE, record)
     if start.observation_space != model.observation_space or start.action_space != model.action_space:
         raise ValueError(f"init_policy {path} has spaces {start.observation_space}, {start.action_space}; "
@@ -520,7 +552,7 @@ def replace_folder(staging, path) -> pathlib.Path:
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
                 logs=None, train_args: dict | None = None, wind_features: bool = False,
                 base_policy=None, action_repeat: int = 1, guidance_gains: dict | None = None,
-                wind_moments: int = 0, base_smoothing: float = 0.0) -> pathlib.Path:
+                wind_moments: int = 0, base_smoothing: float = 0.0, predictor: dict | None = None) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
     spaces and the observation-normalisation statistics, as numbers, and ``action_repeat`` when
     the policy holds its actions more than one control step), ``residual.json`` for a
@@ -528,7 +560,8 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
     (the evaluation log and checkpoints :func:`train` wrote there), which is moved in. A policy
     trained on a ``base_policy`` keeps a copy of that folder's policy in ``base/``, so the folder
     stands alone, and ``residual.json`` records ``base_smoothing`` where its proposals are averaged
-    (:class:`agents.wrappers.SmoothedBase`).
+    (:class:`agents.wrappers.SmoothedBase`), and ``predictor`` where the guidance corrected is the
+    predictor-corrector (:class:`agents.predictor.PredictorCorrector`).
 
     Everything goes to a fresh folder beside ``path``, which then replaces ``path`` (renames only):
     a reader finds the old policy or the new one, never a mix, and nothing of an older policy saved
@@ -545,6 +578,10 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
     if check_base_smoothing(base_smoothing):
         if base_policy is None or not residual_scale:
             raise ValueError("base_smoothing smooths a base policy's proposals: give base_policy (and a residual)")
+    spec_predictor = check_predictor(predictor)
+    if spec_predictor is not None and (not residual_scale or residual_mode != "aim" or not wind_features):
+        raise ValueError("predictor: the predictor-corrector's guidance is corrected by an aim residual with "
+                         "wind_features")
     record = policy_record(model, vecnorm)
     whole_number("action_repeat", action_repeat, 1)
     if action_repeat > 1:
@@ -565,6 +602,8 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
             gains = check_guidance_gains(guidance_gains)
             if gains:
                 spec["guidance_gains"] = gains
+            if spec_predictor is not None:
+                spec["predictor"] = spec_predictor
             if base_policy is not None:
                 (staging / BASE_FOLDER).mkdir()
                 for name in (MODEL_FILE, POLICY_FILE, "residual.json", "train_args.json"):
@@ -720,8 +759,10 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     gains = policy_guidance_gains(path)
     moments = policy_wind_moments(path)
     base_path = base_folder(path)
+    predictor = policy_predictor(path)
     env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=mode,
-                       wind_features=wind_features, base_policy=base_path, guidance_gains=gains, wind_moments=moments)
+                       wind_features=wind_features, base_policy=base_path, guidance_gains=gains, wind_moments=moments,
+                       predictor=predictor)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(f"the policy in {path} was trained for observations {model.observation_space} and "
                          f"actions {model.action_space}; this env has {env.observation_space} and "
@@ -749,12 +790,22 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     repeat = 1 if record is None else int(whole_number(f"{path / POLICY_FILE}: action_repeat",
                                                        record.get("action_repeat", 1), 1))
     hold = {"height": None, "age": None, "action": None}  # per parachute, with action_repeat > 1
+    npc = None
+    if predictor is not None:
+        from .predictor import PredictorCorrector
+        from .wrappers import predictor_columns
+
+        npc = PredictorCorrector(task_config, **{k: v for k, v in predictor.items() if k != "agent_in_rollouts"},
+                                 **gains)
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
         # Stateful with the identified wind: an observation higher than the last starts anew.
         seen, guided = (obs, obs) if identifier is None else identified(identifier, obs, moments)
         offset = None
+        if npc is not None:
+            npc.update(obs)
+            seen, offset = predictor_columns(npc, seen), npc.offset
         if base is not None:
             b = np.clip(base(seen[:, :seen.shape[1] - moments]), -1.0, 1.0)  # the base reads no moments
             seen, offset = np.concatenate([seen, b.astype(seen.dtype)], axis=-1), base_scale * b
@@ -762,8 +813,19 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         action = np.asarray(action, dtype=np.float32)
         if repeat > 1:
             action = _held(hold, obs, action, repeat)
+        if npc is not None:  # the predictor's next rollout holds the correction flown now, where it should
+            npc.hold(scale * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+                     if predictor["agent_in_rollouts"] else None)
         if scale:
             action = residual_action(guidance, guided, action, scale, mode, offset)
         return action
 
+    if npc is not None:
+        # The predictor's rollouts start from the env's state: bind the policy to the env it flies
+        # (agents.evaluation.evaluate does), as agents.planner.Planner.
+        def bind(env):
+            npc.bind(env)
+            return policy
+
+        policy.bind = bind
     return policy

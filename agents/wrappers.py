@@ -41,8 +41,9 @@ from parachute_env.validate import finite_real, whole_number
 
 from .wind_id import WindIdentifier
 
-__all__ = ["MOMENT_BOUND", "RESIDUAL_MODES", "SHAPINGS", "ActionRepeat", "HoldPotential", "ResidualGuidance",
-           "ResidualGuidanceVector", "SmoothedBase", "check_base_smoothing", "check_guidance_gains", "identified", "residual_action"]
+__all__ = ["MOMENT_BOUND", "PREDICTOR_BOUND", "RESIDUAL_MODES", "SHAPINGS", "ActionRepeat", "HoldPotential", "ResidualGuidance",
+           "ResidualGuidanceVector", "SmoothedBase", "check_base_smoothing", "check_guidance_gains", "check_predictor", "identified",
+           "predictor_columns", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
 #: The reward shapings of the residual wrappers (``shaping=``): None (the env's reward as it is) or
@@ -248,6 +249,11 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
         raise RuntimeError("step() called before reset()")
     a = check_actions(actions, shape, name)
     offset = None if wrapper.base is None else wrapper.base_scale * wrapper._base_action
+    if wrapper.predictor is not None:  # the predictor-corrector's aim offset, under the agent's correction
+        offset = wrapper.predictor.offset[0] if wrapper._single else wrapper.predictor.offset
+        # with agent_in_rollouts, its next rollout holds the agent's correction flown now
+        wrapper.predictor.hold(wrapper.scale * np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
+                               if wrapper.predictor_spec["agent_in_rollouts"] else None)
     out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode, offset))
     reward = out[1]
     if wrapper.potential is not None:
@@ -274,7 +280,7 @@ class _Residual:
     def _setup(self, env, scale, mode, wind_features: bool, n: int | None, base=None, base_scale: float = 0.0,
                base_policy=None, residual_cost: float = 0.0, guidance_gains: dict | None = None,
                shaping: str | None = None, shaping_every: int = 1, wind_moments: int = 0,
-               base_smoothing: float = 0.0) -> None:
+               base_smoothing: float = 0.0, predictor: dict | None = None) -> None:
         self.scale = _check(scale, mode)
         self.residual_cost = finite_real("residual_cost", residual_cost, nonneg=True)
         self.mode = mode
@@ -324,6 +330,16 @@ class _Residual:
         self._phi = np.zeros(1 if n is None else n)  # the potential now, per parachute (0 at a start)
         self.shaping_every = whole_number("shaping_every", shaping_every, 1)
         self._shape_clock = 0  # steps shaped so far: the potential is found anew on every shaping_every-th
+        self.predictor_spec = check_predictor(predictor)
+        self.predictor = None
+        if self.predictor_spec is not None:
+            if mode != "aim" or not self.wind_features or self.base is not None or self.wind_moments or shaping:
+                raise ValueError("a predictor corrects the aim point of the guidance on the identified wind: give mode "
+                                 "'aim' and wind_features=True, without a base, wind moments or a shaping")
+            from .predictor import PredictorCorrector
+
+            settings = {k: v for k, v in self.predictor_spec.items() if k != "agent_in_rollouts"}
+            self.predictor = PredictorCorrector(config, **settings, **self.guidance_gains).bind(env)
 
     def _space(self, space: gym.spaces.Box) -> gym.spaces.Box:
         low, high = [space.low], [space.high]
@@ -334,6 +350,9 @@ class _Residual:
         if self.wind_moments:
             low.append(np.full(self.wind_moments, -MOMENT_BOUND, space.dtype))
             high.append(np.full(self.wind_moments, MOMENT_BOUND, space.dtype))
+        if self.predictor is not None:
+            low.append(np.full(4, -PREDICTOR_BOUND, space.dtype))
+            high.append(np.full(4, PREDICTOR_BOUND, space.dtype))
         if self.base is not None:
             low.append(-np.ones(2, space.dtype))
             high.append(np.ones(2, space.dtype))
@@ -346,6 +365,9 @@ class _Residual:
             self._obs = seen = obs
         else:
             seen, self._obs = identified(self.identifier, obs, self.wind_moments)
+        if self.predictor is not None:
+            self.predictor.update(obs)
+            seen = predictor_columns(self.predictor, seen)
         if self.base is None:
             return seen
         seen, self._base_action = self._with_base(seen)
@@ -367,6 +389,41 @@ class _Residual:
 #: is at most h max|s(y)|, h <= 120 L, which the Gusty laws keep far below it; a law identified with
 #: a tiny omega from a large shear could exceed it, and is clipped).
 MOMENT_BOUND = 1.0e5
+
+
+#: Bound of the predictor columns in the observation Box (L): the aim offset (at most the
+#: predictor's ``max_offset``, 20 L by default) and the predicted landing error are clipped to it.
+PREDICTOR_BOUND = 50.0
+
+
+def check_predictor(spec) -> dict | None:
+    """``spec`` (None, or a dict of :class:`agents.predictor.PredictorCorrector`'s ``gain``, ``every``
+    and ``max_offset``) as a plain dict; ValueError naming a bad or unknown key."""
+    if spec is None:
+        return None
+    if not isinstance(spec, dict):
+        raise ValueError(f"predictor must be a dict of gain, every and max_offset, got {type(spec).__name__}")
+    unknown = sorted(set(spec) - {"gain", "every", "max_offset", "agent_in_rollouts"})
+    if unknown:
+        raise ValueError(f"predictor: unknown keys {unknown} (known: gain, every, max_offset, agent_in_rollouts)")
+    from .predictor import PredictorCorrector
+
+    inside = spec.get("agent_in_rollouts", True)
+    if not isinstance(inside, (bool, np.bool_)):
+        raise ValueError(f"predictor: agent_in_rollouts must be true or false, got {inside!r}")
+    settings = {k: v for k, v in spec.items() if k != "agent_in_rollouts"}
+    npc = PredictorCorrector(**settings)  # checks every value, naming it; the defaults fill what is left out
+    return {"gain": npc.gain, "every": int(npc.every), "max_offset": npc.max_offset, "agent_in_rollouts": bool(inside)}
+
+
+def predictor_columns(predictor, seen):
+    """``seen`` (one observation or a batch) with the predictor-corrector's aim offset and last
+    predicted landing error (L, earth axes; :class:`agents.predictor.PredictorCorrector`) appended,
+    clipped to :data:`PREDICTOR_BOUND`."""
+    rows = np.asarray(seen)[None] if np.ndim(seen) == 1 else np.asarray(seen)
+    cols = np.clip(np.concatenate([predictor.offset, predictor.error], axis=1), -PREDICTOR_BOUND, PREDICTOR_BOUND)
+    out = np.concatenate([rows, cols.astype(rows.dtype)], axis=1)
+    return out[0] if np.ndim(seen) == 1 else out
 
 
 def identified(identifier, obs, moments: int = 0):
@@ -453,15 +510,27 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         Find the potential anew every this many steps (of the wrapper, all parachutes at once) and
         hold it in between: the rollouts cost 1 / shaping_every as much, the credit comes in steps
         of that many control steps; the return is the env's whatever the value.
+    predictor : dict, optional
+        With ``wind_features`` (mode "aim", no base): the agent corrects the predictor-corrector
+        guidance (:class:`agents.predictor.PredictorCorrector` with these ``gain``, ``every``,
+        ``max_offset``) instead of the plain guidance: the aim point is moved by the predictor's
+        offset, which one model rollout in the identified wind corrects at every ``every``-th step,
+        plus the agent's correction. With ``agent_in_rollouts`` (the default) each rollout holds the
+        agent's correction of the step before as well, so the predictor corrects the agent too (an
+        agent's constant correction is taken back by the predictor; what the agent can change is
+        how the aim gets there); with false the rollouts hold the predictor's offset alone and the
+        agent's correction lands on top. The agent sees the offset and the last predicted landing
+        error (four columns after the identifier's). A zero action flies the predictor-corrector
+        exactly.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
                  guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1,
-                 wind_moments: int = 0, base_smoothing: float = 0.0):
+                 wind_moments: int = 0, base_smoothing: float = 0.0, predictor: dict | None = None):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, None, base, base_scale, base_policy, residual_cost, guidance_gains,
-                    shaping, shaping_every, wind_moments, base_smoothing)
+                    shaping, shaping_every, wind_moments, base_smoothing, predictor)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
@@ -482,10 +551,10 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,
                  base=None, base_scale: float = 0.0, base_policy=None, residual_cost: float = 0.0,
                  guidance_gains: dict | None = None, shaping: str | None = None, shaping_every: int = 1,
-                 wind_moments: int = 0, base_smoothing: float = 0.0):
+                 wind_moments: int = 0, base_smoothing: float = 0.0, predictor: dict | None = None):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, env.num_envs, base, base_scale, base_policy, residual_cost,
-                    guidance_gains, shaping, shaping_every, wind_moments, base_smoothing)
+                    guidance_gains, shaping, shaping_every, wind_moments, base_smoothing, predictor)
         self._restarting = None  # the sub-envs whose next step is a NEXT_STEP restart
         if self.wind_features or self.base is not None:
             self.single_observation_space = self._space(env.single_observation_space)
@@ -521,6 +590,10 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
             last = np.array(obs, copy=True)
             last[ended] = np.stack(list(info["final_obs"][ended]))
             seen = identified(self.identifier, last, self.wind_moments)[0] if self.wind_features else last
+            if self.predictor is not None:
+                # The predictor's columns as the agent saw them on the episode's last step: its
+                # rollouts run from the env's state, which has restarted.
+                seen = predictor_columns(self.predictor, seen)
             if self.base is not None:
                 seen = self._with_base(seen)[0]
             final = info["final_obs"].copy()

@@ -5,6 +5,9 @@ Each controller flies the same N episodes (sub-env i of one native vector env re
 env reset with seed + i). The controllers are "uncontrolled", "heuristic" (the guidance baseline
 with its default gains), "heuristic_wind_id" (the same law on the wind it identifies along the
 way, agents.heuristic.WindIdentifiedGuidance; for altitude-periodic winds and calm air),
+"predictor_corrector" (the same law with its aim point corrected by one model rollout in the
+identified wind per control step, agents.predictor.PredictorCorrector; the same winds; knows the
+model, not the wind; --no-predictor leaves it out),
 "heuristic_turn_around" (the law with the turn-around gains
 parachute_env.guidance.TURN_AROUND_GAINS, which the calm policy corrects),
 "heuristic_calibrated" (the same with its median landing offset on
@@ -46,6 +49,7 @@ from agents.evaluation import calibrated_controller, evaluate, zero_policy
 from agents.heuristic import GuidanceController, WindIdentifiedGuidance
 from parachute_env.guidance import TURN_AROUND_GAINS
 from agents.planner import Planner, lean_planner
+from agents.predictor import PredictorCorrector
 from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, config_mismatch, load_policy
 from parachute_env.wind import AltitudePeriodicWind
 
@@ -99,6 +103,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--allow-config-mismatch", action="store_true",
                     help="evaluate a policy on a task config other than the one it was trained on")
     ap.add_argument("--no-planner", action="store_true", help="leave out the planner (the costliest controller)")
+    ap.add_argument("--no-predictor", action="store_true", help="leave out the predictor-corrector guidance")
     ap.add_argument("--planner-candidates", type=int, default=32, help="planner rollouts per iteration")
     ap.add_argument("--planner-iterations", type=int, default=3, help="planner cross-entropy iterations per decision")
     ap.add_argument("--planner-replan-every", type=int, default=4, help="control steps between planner decisions")
@@ -190,8 +195,12 @@ def main(argv=None) -> dict:
     run = dict(episodes=args.episodes, seed=args.seed, config=cfg, env_id=args.env_id)
     evals = {"uncontrolled": evaluate(zero_policy, **run),
              "heuristic": evaluate(GuidanceController(task_config), **run)}
+    predictor = None
     if identifiable:
         evals["heuristic_wind_id"] = evaluate(WindIdentifiedGuidance(task_config), **run)
+        if not args.no_predictor:
+            predictor = PredictorCorrector(task_config)
+            evals["predictor_corrector"] = evaluate(predictor, **run)
     evals["heuristic_turn_around"] = evaluate(GuidanceController(task_config, **TURN_AROUND_GAINS), **run)
     if args.calibration_episodes:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)
@@ -209,6 +218,8 @@ def main(argv=None) -> dict:
         out["planner"]["planner_rollouts_per_decision"] = planner.compute_per_decision()
         if "planner_wind_id" in out:
             out["planner_wind_id"]["planner_rollouts_per_decision"] = planner_id.compute_per_decision()
+    if predictor is not None:
+        out["predictor_corrector"]["rollouts_per_decision"] = predictor.compute_per_decision()
     if lean is not None:
         out["planner_prior"]["planner_rollouts_per_decision"] = lean.compute_per_decision()
         out["planner_prior"]["prior"] = str(prior_dir)

@@ -29,12 +29,14 @@ from agents.dispatch import is_dispatch
 from agents.evaluation import evaluate
 from agents.stats import iqm_ci
 from agents.training import (TARGET_KEYS, config_mismatch, load_policy, policy_base_smoothing, policy_guidance_gains,
+                             policy_predictor,
                              policy_task, policy_wind_moments)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 NAMES = {"uncontrolled": "uncontrolled", "heuristic": "guidance baseline",
          "heuristic_calibrated": "baseline, calibrated",
          "heuristic_wind_id": "baseline, identified wind",
+         "predictor_corrector": "predictor-corrector guidance (identified wind, 1 rollout per step)",
          "heuristic_turn_around": "baseline, turn-around gains", "planner": "planner (knows the wind)",
          "planner_wind_id": "planner, identified wind",
          "planner_prior": "lean planner on the DAgger student (identified wind)",
@@ -83,6 +85,9 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
         algo += "+moments" if policy_wind_moments(folder) else ""
         smoothing = policy_base_smoothing(folder)
         algo += f"+smoothed{smoothing:g}" if smoothing else ""
+        predictor = policy_predictor(folder)
+        algo += (f"+predictor{predictor['gain']:g}x{predictor['every']}"
+                 f"{'' if predictor['agent_in_rollouts'] else '+outside'}") if predictor else ""
         raw = record.get("env_config") if isinstance(record.get("env_config"), dict) else {}
         algo += "+shaped" if record.get("shaping") not in (None, "None") or raw.get("miss_scale") else ""
         groups.setdefault((env_id, algo), []).append(folder)

@@ -23,7 +23,7 @@ import time
 import parachute_env
 from parachute_env.validate import finite_real, whole_number
 from agents.training import ALGOS, check_policy_out, save_policy, staging_folder, train
-from agents.wrappers import check_base_smoothing, check_guidance_gains
+from agents.wrappers import check_base_smoothing, check_guidance_gains, check_predictor
 
 
 def main(argv=None):
@@ -122,6 +122,15 @@ def main(argv=None):
                     help="with --base-policy: fly and show the base's proposals averaged along each descent, weight "
                          "this on the past per control step, in [0, 1) (agents.wrappers.SmoothedBase; 0: the base "
                          "as it is)")
+    ap.add_argument("--predictor", action="store_true",
+                    help="with --wind-features and --residual-mode aim: correct the predictor-corrector guidance "
+                         "(agents.predictor.PredictorCorrector: its aim offset corrected by one model rollout in the "
+                         "identified wind every --predictor-every steps) instead of the plain guidance")
+    ap.add_argument("--predictor-gain", type=float, default=0.5, help="with --predictor: its gain, in (0, 2)")
+    ap.add_argument("--predictor-every", type=int, default=1, help="with --predictor: control steps between its rollouts")
+    ap.add_argument("--predictor-outside", action="store_true",
+                    help="with --predictor: its rollouts hold its own offset only, and the agent's correction lands "
+                         "on top (default: they hold the agent's correction too, which the predictor then corrects)")
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='training-env config overrides as JSON, e.g. \'{"effort_cost": 0.002}\', or the wider target '
                          'draw the fine-tuned shipped policies train on, \'{"target_radius": 0.9, "target_density": '
@@ -186,6 +195,19 @@ def main(argv=None):
         ap.error("--base-policy needs --residual-mode aim and --residual-scale > 0")
     if args.base_smoothing and args.base_policy is None:
         ap.error("--base-smoothing smooths a base policy's proposals: give --base-policy")
+    predictor = None
+    if args.predictor:
+        if not args.wind_features or args.residual_mode != "aim" or args.base_policy is not None or args.wind_moments \
+                or args.shaping is not None:
+            ap.error("--predictor needs --wind-features and --residual-mode aim, without --base-policy, --wind-moments "
+                     "or --shaping")
+        try:
+            predictor = check_predictor({"gain": args.predictor_gain, "every": args.predictor_every,
+                                         "agent_in_rollouts": not args.predictor_outside})
+        except ValueError as exc:
+            ap.error(f"--predictor: {exc}")
+    elif args.predictor_gain != 0.5 or args.predictor_every != 1 or args.predictor_outside:
+        ap.error("--predictor-gain, --predictor-every and --predictor-outside set the predictor: give --predictor")
     if args.reward == "env" and args.reward_effort_cost:
         ap.error("--reward-effort-cost shapes the landing reward: give --reward landing")
     try:
@@ -226,7 +248,7 @@ def main(argv=None):
                                base_policy=args.base_policy, action_repeat=args.action_repeat,
                                residual_cost=args.residual_cost, guidance_gains=args.guidance_gains,
                                shaping=args.shaping, shaping_every=args.shaping_every, wind_moments=args.wind_moments,
-                               base_smoothing=args.base_smoothing)
+                               base_smoothing=args.base_smoothing, predictor=predictor)
         record = {k: str(v) for k, v in vars(args).items()}
         record["env_config"] = args.env_config  # as JSON, so that evaluate_agent can compare it
         record["guidance_gains"] = args.guidance_gains
@@ -240,7 +262,7 @@ def main(argv=None):
         save_policy(model, vecnorm, args.out, residual_scale=args.residual_scale, residual_mode=args.residual_mode,
                     logs=logs, train_args=record, wind_features=args.wind_features, base_policy=args.base_policy,
                     action_repeat=args.action_repeat, guidance_gains=args.guidance_gains, wind_moments=args.wind_moments,
-                    base_smoothing=args.base_smoothing)
+                    base_smoothing=args.base_smoothing, predictor=predictor)
     finally:
         shutil.rmtree(logs, ignore_errors=True)
     print(f"saved {args.out / 'model.zip'} and {args.out / 'policy.json'}")
