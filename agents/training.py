@@ -793,10 +793,9 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     npc = None
     if predictor is not None:
         from .predictor import PredictorCorrector
-        from .wrappers import predictor_columns
+        from .wrappers import predictor_columns, predictor_settings, predictor_share
 
-        npc = PredictorCorrector(task_config, **{k: v for k, v in predictor.items() if k != "agent_in_rollouts"},
-                                 **gains)
+        npc = PredictorCorrector(task_config, **predictor_settings(predictor), **gains)
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
@@ -813,9 +812,8 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         action = np.asarray(action, dtype=np.float32)
         if repeat > 1:
             action = _held(hold, obs, action, repeat)
-        if npc is not None:  # the predictor's next rollout holds the correction flown now, where it should
-            npc.hold(scale * np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-                     if predictor["agent_in_rollouts"] else None)
+        if npc is not None:  # the correction flown on top of the predictor (and held in its next rollout)
+            action = predictor_share(npc, predictor, guided, action, scale)
         if scale:
             action = residual_action(guidance, guided, action, scale, mode, offset)
         return action

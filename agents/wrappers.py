@@ -249,12 +249,11 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
         raise RuntimeError("step() called before reset()")
     a = check_actions(actions, shape, name)
     offset = None if wrapper.base is None else wrapper.base_scale * wrapper._base_action
+    flown = a
     if wrapper.predictor is not None:  # the predictor-corrector's aim offset, under the agent's correction
         offset = wrapper.predictor.offset[0] if wrapper._single else wrapper.predictor.offset
-        # with agent_in_rollouts, its next rollout holds the agent's correction flown now
-        wrapper.predictor.hold(wrapper.scale * np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
-                               if wrapper.predictor_spec["agent_in_rollouts"] else None)
-    out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode, offset))
+        flown = predictor_share(wrapper.predictor, wrapper.predictor_spec, wrapper._obs, a, wrapper.scale)
+    out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, flown, wrapper.scale, wrapper.mode, offset))
     reward = out[1]
     if wrapper.potential is not None:
         held = wrapper.scale * np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
@@ -338,8 +337,8 @@ class _Residual:
                                  "'aim' and wind_features=True, without a base, wind moments or a shaping")
             from .predictor import PredictorCorrector
 
-            settings = {k: v for k, v in self.predictor_spec.items() if k != "agent_in_rollouts"}
-            self.predictor = PredictorCorrector(config, **settings, **self.guidance_gains).bind(env)
+            self.predictor = PredictorCorrector(config, **predictor_settings(self.predictor_spec),
+                                                **self.guidance_gains).bind(env)
 
     def _space(self, space: gym.spaces.Box) -> gym.spaces.Box:
         low, high = [space.low], [space.high]
@@ -391,6 +390,8 @@ class _Residual:
 MOMENT_BOUND = 1.0e5
 
 
+#: The keys of a residual's ``predictor`` spec (:func:`check_predictor`).
+PREDICTOR_KEYS = ("gain", "every", "max_offset", "agent_in_rollouts", "agent_fade")
 #: Bound of the predictor columns in the observation Box (L): the aim offset (at most the
 #: predictor's ``max_offset``, 20 L by default) and the predicted landing error are clipped to it.
 PREDICTOR_BOUND = 50.0
@@ -403,17 +404,39 @@ def check_predictor(spec) -> dict | None:
         return None
     if not isinstance(spec, dict):
         raise ValueError(f"predictor must be a dict of gain, every and max_offset, got {type(spec).__name__}")
-    unknown = sorted(set(spec) - {"gain", "every", "max_offset", "agent_in_rollouts"})
+    unknown = sorted(set(spec) - set(PREDICTOR_KEYS))
     if unknown:
-        raise ValueError(f"predictor: unknown keys {unknown} (known: gain, every, max_offset, agent_in_rollouts)")
+        raise ValueError(f"predictor: unknown keys {unknown} (known: {', '.join(PREDICTOR_KEYS)})")
     from .predictor import PredictorCorrector
 
     inside = spec.get("agent_in_rollouts", True)
     if not isinstance(inside, (bool, np.bool_)):
         raise ValueError(f"predictor: agent_in_rollouts must be true or false, got {inside!r}")
-    settings = {k: v for k, v in spec.items() if k != "agent_in_rollouts"}
-    npc = PredictorCorrector(**settings)  # checks every value, naming it; the defaults fill what is left out
-    return {"gain": npc.gain, "every": int(npc.every), "max_offset": npc.max_offset, "agent_in_rollouts": bool(inside)}
+    fade = finite_real("predictor: agent_fade", spec.get("agent_fade", 0.0), nonneg=True)
+    npc = PredictorCorrector(**predictor_settings(spec))  # checks every value, naming it; defaults fill the rest
+    return {"gain": npc.gain, "every": int(npc.every), "max_offset": npc.max_offset, "agent_in_rollouts": bool(inside),
+            "agent_fade": fade}
+
+
+def predictor_settings(spec: dict) -> dict:
+    """The :class:`agents.predictor.PredictorCorrector` arguments of a predictor spec."""
+    return {k: v for k, v in spec.items() if k in ("gain", "every", "max_offset")}
+
+
+def predictor_share(predictor, spec: dict, guided, actions, scale: float):
+    """The agent's ``actions`` (one or a batch) as flown on top of the predictor-corrector: clipped
+    to [-1, 1] and, with ``spec["agent_fade"]`` = H > 0, scaled by min(1, h / H) at the height h of
+    ``guided`` (the agent's authority fades over the last H L of the descent, where the predictor
+    has no time left to take a correction back); the predictor's next rollout holds ``scale`` times
+    it where ``spec["agent_in_rollouts"]``."""
+    from .wind_id import H
+
+    a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+    if spec["agent_fade"]:
+        h = np.asarray(guided, dtype=np.float64)[..., H]
+        a = a * np.clip(h / spec["agent_fade"], 0.0, 1.0)[..., None]
+    predictor.hold(scale * a.reshape(-1, 2) if spec["agent_in_rollouts"] else None)
+    return a
 
 
 def predictor_columns(predictor, seen):
@@ -520,8 +543,9 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         agent's constant correction is taken back by the predictor; what the agent can change is
         how the aim gets there); with false the rollouts hold the predictor's offset alone and the
         agent's correction lands on top. The agent sees the offset and the last predicted landing
-        error (four columns after the identifier's). A zero action flies the predictor-corrector
-        exactly.
+        error (four columns after the identifier's). ``agent_fade`` = H > 0 fades the agent's
+        correction over the last H L of height (times min(1, h / H)), where the predictor could
+        not take it back. A zero action flies the predictor-corrector exactly.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False,

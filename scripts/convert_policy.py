@@ -89,11 +89,11 @@ def convert(folder) -> str:
 #: What a checkpoint's --like folder must share with the run that wrote it (train_args.json keys).
 SETUP_KEYS = ("algo", "env_id", "env_config", "residual_scale", "residual_mode", "wind_features", "base_policy",
               "guidance_gains", "action_repeat", "wind_moments", "base_smoothing", "predictor", "predictor_gain",
-              "predictor_every", "predictor_outside")
+              "predictor_every", "predictor_outside", "predictor_fade")
 #: What a record without a key of SETUP_KEYS had (runs from before the key existed).
 SETUP_DEFAULTS = {"wind_moments": "0", "base_smoothing": "0.0", "predictor": "False", "predictor_gain": "0.5",
                   "predictor_every": "1",
-                  "predictor_outside": "False"}
+                  "predictor_outside": "False", "predictor_fade": "0.0"}
 
 
 def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:

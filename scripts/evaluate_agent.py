@@ -104,6 +104,9 @@ def main(argv=None) -> dict:
                     help="evaluate a policy on a task config other than the one it was trained on")
     ap.add_argument("--no-planner", action="store_true", help="leave out the planner (the costliest controller)")
     ap.add_argument("--no-predictor", action="store_true", help="leave out the predictor-corrector guidance")
+    ap.add_argument("--predictor-gain", type=float, default=0.5, help="the predictor-corrector's gain, in (0, 2)")
+    ap.add_argument("--predictor-every", type=int, default=1,
+                    help="control steps between the predictor-corrector's rollouts")
     ap.add_argument("--planner-candidates", type=int, default=32, help="planner rollouts per iteration")
     ap.add_argument("--planner-iterations", type=int, default=3, help="planner cross-entropy iterations per decision")
     ap.add_argument("--planner-replan-every", type=int, default=4, help="control steps between planner decisions")
@@ -152,6 +155,9 @@ def main(argv=None) -> dict:
                       replan_every=args.planner_replan_every)
         planner = None if args.no_planner else Planner(task_config, **search)
         identifiable = task_config["wind"] is None or isinstance(task_config["wind"], AltitudePeriodicWind)
+        predictor = None
+        if identifiable and not args.no_predictor:
+            predictor = PredictorCorrector(task_config, gain=args.predictor_gain, every=args.predictor_every)
         planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
     except ValueError as err:
         ap.error(str(err))
@@ -195,12 +201,10 @@ def main(argv=None) -> dict:
     run = dict(episodes=args.episodes, seed=args.seed, config=cfg, env_id=args.env_id)
     evals = {"uncontrolled": evaluate(zero_policy, **run),
              "heuristic": evaluate(GuidanceController(task_config), **run)}
-    predictor = None
     if identifiable:
         evals["heuristic_wind_id"] = evaluate(WindIdentifiedGuidance(task_config), **run)
-        if not args.no_predictor:
-            predictor = PredictorCorrector(task_config)
-            evals["predictor_corrector"] = evaluate(predictor, **run)
+    if predictor is not None:
+        evals["predictor_corrector"] = evaluate(predictor, **run)
     evals["heuristic_turn_around"] = evaluate(GuidanceController(task_config, **TURN_AROUND_GAINS), **run)
     if args.calibration_episodes:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)

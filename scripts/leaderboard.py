@@ -87,7 +87,8 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
         algo += f"+smoothed{smoothing:g}" if smoothing else ""
         predictor = policy_predictor(folder)
         algo += (f"+predictor{predictor['gain']:g}x{predictor['every']}"
-                 f"{'' if predictor['agent_in_rollouts'] else '+outside'}") if predictor else ""
+                 f"{'' if predictor['agent_in_rollouts'] else '+outside'}"
+                 f"{'+fade%g' % predictor['agent_fade'] if predictor['agent_fade'] else ''}") if predictor else ""
         raw = record.get("env_config") if isinstance(record.get("env_config"), dict) else {}
         algo += "+shaped" if record.get("shaping") not in (None, "None") or raw.get("miss_scale") else ""
         groups.setdefault((env_id, algo), []).append(folder)

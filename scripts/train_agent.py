@@ -128,6 +128,9 @@ def main(argv=None):
                          "identified wind every --predictor-every steps) instead of the plain guidance")
     ap.add_argument("--predictor-gain", type=float, default=0.5, help="with --predictor: its gain, in (0, 2)")
     ap.add_argument("--predictor-every", type=int, default=1, help="with --predictor: control steps between its rollouts")
+    ap.add_argument("--predictor-fade", type=float, default=0.0,
+                    help="with --predictor: fade the agent's correction over the last this many L of height "
+                         "(times min(1, h / H); 0: no fade)")
     ap.add_argument("--predictor-outside", action="store_true",
                     help="with --predictor: its rollouts hold its own offset only, and the agent's correction lands "
                          "on top (default: they hold the agent's correction too, which the predictor then corrects)")
@@ -203,11 +206,13 @@ def main(argv=None):
                      "or --shaping")
         try:
             predictor = check_predictor({"gain": args.predictor_gain, "every": args.predictor_every,
-                                         "agent_in_rollouts": not args.predictor_outside})
+                                         "agent_in_rollouts": not args.predictor_outside,
+                                         "agent_fade": args.predictor_fade})
         except ValueError as exc:
             ap.error(f"--predictor: {exc}")
-    elif args.predictor_gain != 0.5 or args.predictor_every != 1 or args.predictor_outside:
-        ap.error("--predictor-gain, --predictor-every and --predictor-outside set the predictor: give --predictor")
+    elif args.predictor_gain != 0.5 or args.predictor_every != 1 or args.predictor_outside or args.predictor_fade:
+        ap.error("--predictor-gain, --predictor-every, --predictor-fade and --predictor-outside set the predictor: "
+                 "give --predictor")
     if args.reward == "env" and args.reward_effort_cost:
         ap.error("--reward-effort-cost shapes the landing reward: give --reward landing")
     try:

@@ -19,7 +19,7 @@ from parachute_env.guidance import GuidanceController
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 GUSTY = "ParachuteGlideGusty-v0"
 PAPER = "ParachuteGlide-v0"
-SPEC = {"gain": 0.5, "every": 1, "max_offset": 20.0, "agent_in_rollouts": True}
+SPEC = {"gain": 0.5, "every": 1, "max_offset": 20.0, "agent_in_rollouts": True, "agent_fade": 0.0}
 
 
 def _vec(n, seed, env_id=GUSTY, **kw):
@@ -212,3 +212,20 @@ def test_the_predictor_takes_back_a_constant_correction_flown_on_top():
     assert np.median(ev0.miss) < 1e-3 and np.median(ev1.miss) < 1e-3
     assert np.median(ev2.miss) > 0.2
     np.testing.assert_allclose(np.median(inside.offset - plain.offset, axis=0), -extra, atol=0.05)
+
+
+def test_the_agent_fades_over_the_last_heights_and_the_predictor_holds_what_was_flown():
+    from agents.wrappers import predictor_share
+
+    envs, obs = _vec(3, 63700)
+    npc = PredictorCorrector().bind(envs)
+    guided = np.zeros((3, 14))
+    guided[:, 11] = [30.0, 10.0, 0.0]  # heights
+    spec = check_predictor({"agent_fade": 20.0})
+    a = predictor_share(npc, spec, guided, np.array([[0.8, -2.0]] * 3), 0.5)
+    np.testing.assert_allclose(a, [[0.8, -1.0], [0.4, -0.5], [0.0, 0.0]])  # clipped, then times min(1, h / 20)
+    np.testing.assert_allclose(npc._extra, 0.5 * a)
+    predictor_share(npc, {**spec, "agent_in_rollouts": False}, guided, a, 0.5)
+    np.testing.assert_array_equal(npc._extra, 0.0)
+    with pytest.raises(ValueError, match="agent_fade"):
+        check_predictor({"agent_fade": -1.0})

@@ -87,6 +87,8 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     (["--env-id", "ParachuteGlide-v9"], "unknown --env-id 'ParachuteGlide-v9'"),
     (["--planner-candidates", "0"], "candidates must be"),
     (["--planner-iterations", "0"], "iterations must be"),
+    (["--predictor-gain", "nan"], "gain must be finite"),
+    (["--predictor-every", "0"], "every must be"),
     (["--env-config", '{"wind": null}'], "trained on another task config: it differs in ['wind']"),
     (["--env-id", "ParachuteGlideCalm-v0", "--policy", str(ROOT / "agents/policies/ppo")], "it differs in ['wind']"),
     (["--json", "/nonexistent/e.json"], "cannot write /nonexistent/e.json"),
