@@ -4,6 +4,8 @@
 * :mod:`agents.wind_id`: identification of an altitude-periodic wind from the observations;
 * :mod:`agents.planner`: a model-predictive planner that knows the true model and wind, the
   achievable-miss yardstick;
+* :mod:`agents.predictor`: the predictor-corrector guidance, the guidance's aim point corrected by
+  one model rollout per step in the identified wind;
 * :mod:`agents.wrappers`: Gymnasium wrappers that make an action a correction of the guidance;
 * :mod:`agents.training`: Stable-Baselines3 PPO/SAC on the batched physics, policy folders;
 * :mod:`agents.dispatch`: one policy of specialists, each flying the parachutes of its slice of the
@@ -17,7 +19,7 @@
 import importlib as _importlib
 
 #: The submodules (imported on first use: ``agents.training`` loads Stable-Baselines3 and torch).
-__all__ = ["heuristic", "wind_id", "planner", "wrappers", "training", "vec_adapter", "evaluation", "stats", "distill",
+__all__ = ["heuristic", "wind_id", "planner", "predictor", "wrappers", "training", "vec_adapter", "evaluation", "stats", "distill",
            "dispatch"]
 
 

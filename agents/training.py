@@ -51,8 +51,9 @@ SHIPPED_POLICIES = {
     # A residual on the turn-around guidance (--guidance-gains, parachute_env.guidance.TURN_AROUND_GAINS).
     "ParachuteGlideCalm-v0": _POLICIES / "runs" / "CalmTurn-ppo-s100000",
     # Trained with --wind-features (agents.wind_id: the policy identifies the episode's wind) on the
-    # oracle-DAgger student (agents.oracle.oracle_dagger; --base-policy, the folder keeps it in base/).
-    "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyOD-ppo-s100000",
+    # predictor-corrector guidance (--predictor, agents.predictor: the aim point corrected by one model
+    # rollout per step; the loaded policy binds to the env it flies).
+    "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyPred-ppo-s100000",
     "ParachuteGlideLargeTilt-v0": _POLICIES / "ppo-largetilt",
     "ParachuteGlideUnstable-v0": _POLICIES / "runs" / "UnstableWide-ppo-s100000",
 }
@@ -795,7 +796,8 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         from .predictor import PredictorCorrector
         from .wrappers import predictor_columns, predictor_settings, predictor_share
 
-        npc = PredictorCorrector(task_config, **predictor_settings(predictor), **gains)
+        # Its config is the env's it binds to (a footprint's chunk has its own limits on steps and positions).
+        npc = PredictorCorrector(None, **predictor_settings(predictor), **gains)
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)

@@ -47,6 +47,7 @@ ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "ppo+wind": "PPO with `--wind-features
               "dagger": "DAgger of the identified-wind planner",
               "ppo+wind+base": "PPO on the DAgger student (`--base-policy`)",
               "ppo+wind+base+oracle": "PPO on the oracle-DAgger student (`--base-policy`)",
+              "ppo+wind+predictor0.5x1+fade40": "PPO on the predictor-corrector (`--predictor`)",
               "sac+wind+base": "SAC on the DAgger student (`--base-policy`)",
               "ppo+targets": "PPO on wide targets", "sac+targets": "SAC on wide targets",
               "ppo+gains": "PPO on the turn-around guidance (`--guidance-gains`)",
@@ -95,15 +96,18 @@ def seed_runs(runs: pathlib.Path) -> dict[tuple[str, str], list[pathlib.Path]]:
     return groups
 
 
-def seed_group(folders, env_id: str, episodes: int, seed: int, config: dict | None = None) -> dict:
+def seed_group(folders, env_id: str, episodes: int, seed: int, config: dict | None = None,
+               other_targets: bool = False) -> dict:
     """Every run folder of one group flown on the same episodes of ``env_id`` (``config`` updating
-    it; ValueError for a run trained for another task, :func:`agents.training.config_mismatch`):
+    it; ValueError for a run trained for another task, :func:`agents.training.config_mismatch`;
+    with ``other_targets`` a run whose task differs only in where targets are drawn, TARGET_KEYS, is
+    flown: the neighbours of scripts/neighbours.py move the target draw on purpose):
     each run's median miss, CEP90, success and failure rates and control effort, and the
     interquartile mean of the medians and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci)."""
 
     per_run = []
     for folder in folders:
-        differ = config_mismatch(folder, env_id, config)
+        differ = [k for k in config_mismatch(folder, env_id, config) if not (other_targets and k in TARGET_KEYS)]
         if differ:
             raise ValueError(f"run {folder} was trained for another task than {env_id} with {config or {}} (it differs "
                              f"in {differ}): give the --env-config it was trained on")

@@ -20,7 +20,9 @@ of the task, not of the neighbour: the engineer calibrates once), the planner th
 and the wind as the reach check (a small search: 4 candidates and 1 iteration per decision after a
 first search of 32 x 8, every 4 control steps; ``--no-planner`` leaves it out), where the task has
 a planner prior (``agents.training.PLANNER_PRIORS``) the lean identified-wind planner seeded by it
-(``agents.planner.lean_planner``, a controller that reads only its observations), and the task's
+(``agents.planner.lean_planner``, a controller that reads only its observations), where the task's
+wind can be identified the predictor-corrector guidance (``agents.predictor.PredictorCorrector``),
+and the task's
 shipped policy (``agents.training.SHIPPED_POLICIES``; ``--policy ID=DIR`` evaluates another in its
 place). A policy flies every neighbour, also one it was not trained for: that is the point here.
 
@@ -49,6 +51,8 @@ from agents.evaluation import NEIGHBOURS, calibrated_controller, evaluate
 from agents.heuristic import GuidanceController
 from parachute_env.guidance import TURN_AROUND_GAINS
 from agents.planner import Planner, lean_planner
+from agents.predictor import PredictorCorrector
+from parachute_env.wind import AltitudePeriodicWind
 from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, config_mismatch, load_policy
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -58,7 +62,8 @@ REACH_SEARCH = dict(candidates=4, iterations=1, first_candidates=32, first_itera
 NAMES = {"heuristic": "guidance baseline", "heuristic_calibrated": "baseline, calibrated on the task",
          "heuristic_turn_around": "baseline, turn-around gains",
          "planner": "planner (reach check)",
-         "planner_prior": "lean planner on the task's prior", "policy": "policy"}
+         "planner_prior": "lean planner on the task's prior", "predictor_corrector": "predictor-corrector guidance",
+         "policy": "policy"}
 
 
 def _policies(ap, items: list[str] | None, allow_mismatch: bool = False) -> dict[str, pathlib.Path]:
@@ -141,6 +146,8 @@ def main(argv=None) -> dict:
                 controllers["planner"] = Planner(full, **REACH_SEARCH)
                 if env_id in PLANNER_PRIORS:
                     controllers["planner_prior"] = lean_planner(PLANNER_PRIORS[env_id], full)
+            if full["wind"] is None or isinstance(full["wind"], AltitudePeriodicWind):
+                controllers["predictor_corrector"] = PredictorCorrector(full)
             if env_id in policies:
                 controllers["policy"] = load_policy(policies[env_id], config=cfg, env_id=env_id)
             rows = {}
@@ -157,7 +164,7 @@ def main(argv=None) -> dict:
                 if gid != env_id:
                     continue
                 agg = rows.setdefault("seeds", {})[algo] = board_mod.seed_group(folders, env_id, args.episodes,
-                                                                                 args.seed, cfg)
+                                                                                 args.seed, cfg, other_targets=True)
                 per_run, med, c90 = agg["runs"], agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
                 print(f"{env_id:28s} {name:16s} {algo} ({len(per_run)} runs): IQM median {med[0]:.3f} L "
                       f"[{med[1]:.3f}, {med[2]:.3f}], IQM CEP90 {c90[0]:.3f} L [{c90[1]:.3f}, {c90[2]:.3f}]", flush=True)
@@ -175,8 +182,9 @@ def markdown(board: dict) -> str:
         return f"{row['median_miss']:.3f} / {row['cep90']:.3f} L" if row else ""
 
     lines = ["| task | neighbour | baseline, calibrated on the task: median / CEP90 | baseline, turn-around gains | "
-             "policy: median / CEP90 | policy holds | lean planner: median / CEP90 | planner (reach check) within 0.5 L |",
-             "|---|---|---|---|---|---|---|---|"]
+             "policy: median / CEP90 | policy holds | lean planner: median / CEP90 | predictor-corrector: median / CEP90 | "
+             "planner (reach check) within 0.5 L |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for env_id, cells in board.items():
         for name in NEIGHBOURS:
             rows = cells.get(name)
@@ -186,11 +194,11 @@ def markdown(board: dict) -> str:
             holds = ("yes" if rows["holds"] else "**no**") if "holds" in rows else ""
             lines.append(f"| {env_id} | {name} | {pair(rows['heuristic_calibrated'])} | "
                          f"{pair(rows.get('heuristic_turn_around'))} | {pair(rows.get('policy'))} | "
-                         f"{holds} | {pair(rows.get('planner_prior'))} | {reach} |")
+                         f"{holds} | {pair(rows.get('planner_prior'))} | {pair(rows.get('predictor_corrector'))} | {reach} |")
             for algo, agg in rows.get("seeds", {}).items():
                 m, c = agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
                 lines.append(f"| {env_id} | {name} | | | {algo}, IQM of {len(agg['runs'])} training seeds: "
-                             f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] / {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | | | |")
+                             f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] / {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | | | | |")
     return "\n".join(lines) + "\n"
 
 

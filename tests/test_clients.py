@@ -85,6 +85,13 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
             want["base_policy"] = rec["base_policy"]
         if rec.get("guidance_gains") not in (None, "None"):
             want["guidance_gains"] = rec["guidance_gains"]
+        if float(rec.get("residual_cost", 0.0)):
+            want["residual_cost"] = float(rec["residual_cost"])
+        if rec.get("predictor") == "True":
+            want["predictor"] = {"gain": float(rec["predictor_gain"]), "every": int(rec["predictor_every"]),
+                                 "agent_fade": float(rec["predictor_fade"])}
+            if rec["predictor_outside"] == "True":
+                want["predictor"]["agent_in_rollouts"] = False
         assert kwargs == want
         assert rec["reward"] == "landing" and hp["env_kwargs"] == {"config": landing_config(float(rec["reward_effort_cost"]))}
         assert _py(hp["monitor_kwargs"])["info_keywords"][0] in INFO_KEYS
@@ -96,12 +103,15 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         # each action held 4 control steps, over the PPO entry's mode, wind features and base, on the
         # default guidance (SAC's runs were).
         want.pop("guidance_gains", None)
+        predictor = want.pop("predictor", None)
+        want.pop("residual_cost", None)
         assert {k: sac[env_id][k] for k in ("env_kwargs", "normalize")} == {k: hp[k] for k in ("env_kwargs", "normalize")}
         (s_wrapper, s_kwargs), (repeat, repeat_kwargs) = (next(iter(w.items())) for w in sac[env_id]["env_wrapper"])
         # SAC corrects a base where PPO does, the one its own runs trained on (the Gusty task's SAC runs
         # are on the planner's DAgger student; its PPO recipe moved on to the oracle-DAgger student)
         s_base, p_base = s_kwargs.get("base_policy"), want.pop("base_policy", None)
-        assert (s_base is None) == (p_base is None)
+        # (on the Gusty task SAC's runs are on the DAgger student, where PPO moved on to the predictor)
+        assert (s_base is None) == (p_base is None and predictor is None)
         if s_base is not None:
             assert (ROOT / s_base / "model.zip").is_file()
             want["base_policy"] = s_base

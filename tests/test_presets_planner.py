@@ -137,5 +137,9 @@ def test_every_task_ships_a_policy_trained_on_it(env_id):
     folder = SHIPPED_POLICIES[env_id]
     assert (folder / "model.zip").is_file() and not (folder / "vecnormalize.pkl").exists()
     assert config_mismatch(folder, env_id) == []
-    obs, _ = gym.make(env_id).reset(seed=3)
-    assert load_policy(folder, env_id=env_id)(obs[None]).shape == (1, 2)
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=3)
+    policy = load_policy(folder, env_id=env_id)
+    if hasattr(policy, "bind"):  # a policy on the predictor-corrector rolls out from the env's state
+        policy.bind(env)
+    assert policy(obs[None]).shape == (1, 2)

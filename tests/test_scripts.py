@@ -359,13 +359,15 @@ def test_neighbours_flies_the_task_and_its_neighbours(tmp_path):
 
 
 def test_neighbours_aggregates_training_seeds(tmp_path):
-    """Three copies of the shipped policy: their IQM on every neighbour is that policy's own miss."""
+    """Three copies of the shipped policy: their IQM on every neighbour is that policy's own miss. A
+    run trained on the task's own target disc flies the neighbours too (they move the draw on purpose)."""
     import shutil
 
     from agents.training import DEFAULT_POLICY
 
     for k in range(3):
         shutil.copytree(DEFAULT_POLICY, tmp_path / "runs" / f"v0-ppo-s{k}")
+    shutil.copytree(ROOT / "agents" / "policies" / "runs" / "v0-ppo-s100000", tmp_path / "runs" / "v0-own-disc")
     out = load("neighbours").main(["--env-ids", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
                                    "--calibration-episodes", "8", "--no-planner", "--runs", str(tmp_path / "runs"),
                                    "--policy", f"ParachuteGlide-v0={DEFAULT_POLICY}"])
@@ -373,6 +375,7 @@ def test_neighbours_aggregates_training_seeds(tmp_path):
         cell = out["ParachuteGlide-v0"][name]
         m = cell["seeds"]["ppo+targets"]["median_miss_iqm_ci"]
         assert m[0] == pytest.approx(cell["policy"]["median_miss"]) and m[1] == m[2] == pytest.approx(m[0])
+        assert len(cell["seeds"]["ppo"]["runs"]) == 1
 
 
 @pytest.mark.parametrize("args, message", [

@@ -42,17 +42,23 @@ ParachuteGlideCalm-v0:
         guidance_gains: {k_turn: 0.2, turn_error: 1.0}
 
 # The shipped Gusty policy identifies each episode's wind (train_agent.py --wind-features) and corrects
-# the oracle-DAgger student (--base-policy; the path is the repository's, so run from its root) for 4
-# million steps.
+# the predictor-corrector guidance (--predictor: agents.predictor.PredictorCorrector, one model rollout
+# per step in the identified wind) with a finer residual (0.5 L per unit, a spread of e^-2.5), a cost on
+# it (--residual-cost 0.1) and a fade over the last 40 L of height (--predictor-fade 40), 256 parachutes
+# per rollout, for 1 million steps. Its wrapper binds to the env it wraps (the rollouts start there).
 ParachuteGlideGusty-v0:
   <<: *recipe
-  n_timesteps: !!float 4e6
+  n_envs: 256
+  n_timesteps: !!float 1e6
+  batch_size: 8192
+  policy_kwargs: "dict(log_std_init=-2.5)"
   env_wrapper:
     - agents.wrappers.ResidualGuidance:
-        scale: 1.0
+        scale: 0.5
         mode: aim
         wind_features: true
-        base_policy: agents/policies/pilots/GustyOracleDAgger-s3000000
+        residual_cost: 0.1
+        predictor: {gain: 0.5, every: 1, agent_fade: 40.0}
 
 # The shipped large-perturbation policy trained twice as long (agents/policies/ppo-largetilt).
 ParachuteGlideLargeTilt-v0:
