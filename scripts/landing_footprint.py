@@ -8,7 +8,7 @@
     python scripts/landing_footprint.py --samples 100000 --seed 1 --controller agents/policies/runs/v0-ppo-s100000
 
 --controller steers every drop (stochastic.steered): ``none`` (the default), ``guidance``,
-``planner``, ``lean:DIR`` (agents.planner.lean_planner seeded by the policy folder DIR), or a
+``planner``, ``predictor`` (agents.predictor.PredictorCorrector), ``lean:DIR`` (agents.planner.lean_planner seeded by the policy folder DIR), or a
 policy folder; misses are measured from --target X Y (default: the nominal drift
 point, the centre of the region a steered parachute can reach) and printed as CEP50, CEP90 and the
 99th percentile with 95 % order-statistic intervals. --compare also flies the same drops
@@ -97,7 +97,7 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--dt", type=float, default=0.05)
     p.add_argument("--max-time", type=float)
     p.add_argument("--controller", default="none",
-                   help="none | guidance | planner | lean:POLICY_FOLDER (the lean identified-wind planner seeded by "
+                   help="none | guidance | planner | predictor | lean:POLICY_FOLDER (the lean identified-wind planner seeded by "
                         "that policy) | POLICY_FOLDER: what steers every drop (default none)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"),
                    help="the point misses are measured from (default: the nominal drift point)")

@@ -9,6 +9,9 @@ Controllers
 * ``"guidance"``: the guidance baseline, :class:`parachute_env.guidance.GuidanceController`;
 * ``"planner"``: :class:`agents.planner.Planner` (knows the true model and wind; costly: about 100
   closed-loop rollouts per decision);
+* ``"predictor"``: :class:`agents.predictor.PredictorCorrector` (the guidance with its aim point
+  corrected by one model rollout per step in the wind it identifies; altitude-periodic winds and
+  calm air);
 * ``"lean:DIR"``: :func:`agents.planner.lean_planner` seeded by the policy folder DIR (the
   identified-wind planner with about 4 rollouts per decision; DIR is checked as a policy is);
 * a policy folder (``str`` or ``pathlib.Path``) written by ``scripts/train_agent.py``, loaded on the
@@ -68,7 +71,7 @@ __all__ = ["CONTROLLERS", "CONTROL_DT", "POSITION_LIMIT", "MISS_BINS", "MissSumm
            "nominal_target", "quantile_ci", "miss_summary", "histogram_miss_summary"]
 
 #: The controllers named by a string.
-CONTROLLERS = ("guidance", "planner")
+CONTROLLERS = ("guidance", "planner", "predictor")
 #: A controller string ``LEAN_PREFIX + DIR``: the lean planner seeded by the policy folder DIR.
 LEAN_PREFIX = "lean:"
 #: Control interval of a steered drop (the env's).
@@ -207,6 +210,10 @@ def _make_controller(spec, cfg: dict, seed: np.random.SeedSequence):
         # Its own stream, a child of the chunk's seed (the draws use the chunk's seed itself).
         child = np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 1), pool_size=seed.pool_size)
         return Planner(cfg, seed=int(child.generate_state(1)[0])), "planner"
+    if spec == "predictor":
+        from agents.predictor import PredictorCorrector
+
+        return PredictorCorrector(cfg), "predictor"
     if isinstance(spec, tuple) and spec[0] == "lean":
         from agents.planner import lean_planner
 

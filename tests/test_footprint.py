@@ -584,6 +584,17 @@ def test_lean_planner_footprint_refines_the_students_landings():
         landing_footprint(8, seed=0, controller="lean:no-such-folder")
 
 
+def test_predictor_footprint_lands_the_gusty_drops_near_the_drift_point():
+    """``"predictor"`` flies the predictor-corrector guidance: on the Gusty laws it lands the drops
+    far closer to the drift point than the guidance it corrects."""
+    gusty = FootprintInputs(wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.6),
+                            wind_phase=Uniform(0.0, 2 * math.pi))
+    npc = landing_footprint(16, seed=6, chunk_size=16, inputs=gusty, controller="predictor")
+    guided = landing_footprint(16, seed=6, chunk_size=16, inputs=gusty, controller="guidance")
+    assert npc.counts["LANDED"] == 16 and npc.controller == "predictor"
+    assert npc.miss.cep50 < 0.2 * guided.miss.cep50
+
+
 def test_streaming_with_a_given_extent_runs_no_pilot(monkeypatch):
     import stochastic.footprint.ensemble as F
 
