@@ -80,6 +80,22 @@ WIND_MODES = ("true", "identified")
 GUIDANCE_WINDS = ("felt", "identified")
 
 
+def bound_task(env, config: dict | None, who: str):
+    """(the unwrapped env, its :class:`GlideTask`) of ``env`` (a ParachuteGlide vector env or single
+    env, wrapped or not, or anything with ``_task`` and ``config``), for a controller ``who`` that
+    reads the env's state at every call; TypeError for another env, ValueError where ``config`` (if
+    given) differs from the env's in a key that is not the reward's."""
+    base = env.unwrapped if hasattr(env, "unwrapped") else env
+    task = getattr(base, "_task", None)
+    if not isinstance(task, GlideTask):
+        raise TypeError(f"{who} binds to a ParachuteGlide env, got {env!r}")
+    if config is not None:
+        differ = task_differences(config, base.config)
+        if differ:
+            raise ValueError(f"{who}'s config differs from the env's in {differ}")
+    return base, task
+
+
 def policy_prior(path):
     """The aim offsets (L) that the policy folder ``path`` (an aim residual without a base, e.g. a
     DAgger student of :mod:`agents.distill`) flies, as a ``prior`` for :class:`Planner`: a callable
@@ -227,14 +243,7 @@ class Planner:
     def bind(self, env) -> "Planner":
         """Read the true state, wind and target from ``env`` (a ParachuteGlide vector env or single
         env, wrapped or not) at every call. Returns self."""
-        base = env.unwrapped if hasattr(env, "unwrapped") else env
-        task = getattr(base, "_task", None)
-        if not isinstance(task, GlideTask):
-            raise TypeError(f"the planner binds to a ParachuteGlide env, got {env!r}")
-        if self.config is not None:
-            differ = task_differences(self.config, base.config)
-            if differ:
-                raise ValueError(f"the planner's config differs from the env's in {differ}")
+        base, task = bound_task(env, self.config, "the planner")
         if self._task is None or self._task.cfg is not base.config:
             self.config = dict(base.config)
             self.guidance = GuidanceController(self.config)

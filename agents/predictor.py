@@ -44,7 +44,7 @@ from __future__ import annotations
 import numpy as np
 
 from parachute_env.dynamics import Z1
-from parachute_env.envs.task import LANDED, GlideTask, make_config, task_differences
+from parachute_env.envs.task import LANDED, GlideTask, make_config
 from parachute_env.guidance import GuidanceController
 from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
@@ -103,14 +103,9 @@ class PredictorCorrector:
     def bind(self, env) -> "PredictorCorrector":
         """Read the state, target (and, with ``wind="true"``, the wind) of ``env`` (a ParachuteGlide
         vector env or single env, wrapped or not) at every call. Returns self."""
-        base = env.unwrapped if hasattr(env, "unwrapped") else env
-        task = getattr(base, "_task", None)
-        if not isinstance(task, GlideTask):
-            raise TypeError(f"the predictor-corrector binds to a ParachuteGlide env, got {env!r}")
-        if self.config is not None:
-            differ = task_differences(self.config, base.config)
-            if differ:
-                raise ValueError(f"the predictor-corrector's config differs from the env's in {differ}")
+        from .planner import bound_task
+
+        base, task = bound_task(env, self.config, "the predictor-corrector")
         if self._task is None or self._task.cfg is not base.config:
             self.config = dict(base.config)
             self.guidance = GuidanceController(self.config, **self.gains)

@@ -54,3 +54,23 @@ def _reference_solution(x0, t_end, params, wind=None, **kw):
 @pytest.fixture
 def reference_solution():
     return _reference_solution
+
+
+@pytest.fixture
+def zero_action_misses():
+    """``fly(venv, seed)``: the miss of each sub-env's first episode of the vector env ``venv``
+    (a residual wrapper: a zero action flies what it corrects) flown with zero actions from
+    ``reset(seed=seed)``."""
+    def fly(venv, seed, steps: int = 400):
+        n = venv.num_envs
+        venv.reset(seed=seed)
+        miss = np.full(n, np.nan)
+        for _ in range(steps):
+            _, _, term, trunc, info = venv.step(np.zeros((n, 2), np.float32))
+            ended = (term | trunc) & np.isnan(miss)
+            miss[ended] = info["miss_distance"][ended]
+            if not np.isnan(miss).any():
+                break
+        return miss
+
+    return fly

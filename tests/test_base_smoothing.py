@@ -137,7 +137,7 @@ def _fly(policy, n, seed):
     return evaluate(policy, n, seed, env_id=GUSTY).miss
 
 
-def test_a_saved_smoothing_policy_loads_and_flies_its_smoothed_base(tmp_path):
+def test_a_saved_smoothing_policy_loads_and_flies_its_smoothed_base(tmp_path, zero_action_misses):
     folder = _zero_residual(tmp_path / "p", 0.9)
     assert json.loads((folder / "residual.json").read_text())["base_smoothing"] == 0.9
     assert policy_base_smoothing(folder) == 0.9
@@ -157,15 +157,7 @@ def test_a_saved_smoothing_policy_loads_and_flies_its_smoothed_base(tmp_path):
     # the training wrapper flies the same base: zero corrections land where the loaded policy lands
     venv = make_vec_env(n, 0, env_id=GUSTY, training=False, residual_scale=1.0, residual_mode="aim",
                         wind_features=True, base_policy=STUDENT, base_smoothing=0.9).venv.venv.venv
-    obs, _ = venv.reset(seed=seed)
-    miss = np.full(n, np.nan)
-    for _ in range(400):
-        obs, _, term, trunc, info = venv.step(np.zeros((n, 2), np.float32))
-        ended = (term | trunc) & np.isnan(miss)
-        miss[ended] = info["miss_distance"][ended]
-        if not np.isnan(miss).any():
-            break
-    np.testing.assert_array_equal(miss, loaded)
+    np.testing.assert_array_equal(zero_action_misses(venv, seed), loaded)
 
 
 def test_train_agent_refuses_smoothing_without_a_base_or_out_of_range(tmp_path, capsys):

@@ -83,20 +83,12 @@ def _first_error(seed, n, gain):
     return npc.error
 
 
-def test_a_zero_residual_flies_the_predictor_corrector_in_both_wrappers():
+def test_a_zero_residual_flies_the_predictor_corrector_in_both_wrappers(zero_action_misses):
     n, seed = 8, 63300
     ev = evaluate(PredictorCorrector(), n, seed, env_id=GUSTY)
     venv = ResidualGuidanceVector(_vec(n, seed)[0], 1.0, "aim", wind_features=True, predictor=SPEC)
     assert venv.single_observation_space.shape == (14 + 3 + 4,)
-    obs, _ = venv.reset(seed=seed)
-    miss = np.full(n, np.nan)
-    for _ in range(400):
-        obs, _, term, trunc, info = venv.step(np.zeros((n, 2), np.float32))
-        ended = (term | trunc) & np.isnan(miss)
-        miss[ended] = info["miss_distance"][ended]
-        if not np.isnan(miss).any():
-            break
-    np.testing.assert_array_equal(miss, ev.miss)
+    np.testing.assert_array_equal(zero_action_misses(venv, seed), ev.miss)
     single = ResidualGuidance(gym.make(GUSTY), 1.0, "aim", wind_features=True, predictor=SPEC)
     obs, _ = single.reset(seed=seed + 2)
     for _ in range(400):
