@@ -85,7 +85,8 @@ def save_dispatch(out, members, edges, *, field: str = "amplitude", env_id: str 
     (the slice itself, or wider: a generalist may fly a slice; the other keys as
     :func:`agents.training.config_mismatch` compares them), where the outer edges are not the
     task's own range, or where a member is itself a dispatch."""
-    from .training import check_env_id, check_policy_out, config_mismatch, policy_task, replace_folder, staging_folder
+    from .training import (check_env_id, check_policy_out, config_mismatch, policy_predictor, policy_task,
+                           replace_folder, staging_folder)
 
     check_env_id(env_id)
     e = _check_edges(field, edges)
@@ -102,6 +103,9 @@ def save_dispatch(out, members, edges, *, field: str = "amplitude", env_id: str 
         if not (m / "model.zip").is_file() or not (m / "policy.json").is_file():
             raise ValueError(f"member {m} is not a policy folder in the safe format (no model.zip or policy.json; "
                              "scripts/convert_policy.py converts an older one)")
+        if policy_predictor(m) is not None:
+            raise ValueError(f"member {m} corrects the predictor-corrector, whose rollouts bind to the env: a "
+                             "dispatch flies members that read the observations alone")
         trained_id, trained_cfg = policy_task(m)
         own = trained_cfg.get(key, [lo, hi]) if trained_id == env_id else [lo, hi]
         # a member trained on exactly the task, its range narrowed to one that holds its slice

@@ -81,7 +81,8 @@ class PredictorCorrector:
 
     def __init__(self, config: dict | None = None, *, gain: float = 0.5, every: int = 1, max_offset: float = 20.0,
                  wind: str = "identified", **gains) -> None:
-        self.config = None if config is None else make_config(config)
+        self._given = None if config is None else make_config(config)  # what a bound env must match
+        self.config = self._given
         self.gain = finite_real("gain", gain, positive=True)
         if self.gain >= 2.0:
             raise ValueError(f"gain must lie in (0, 2) (2 and above overshoot without converging), got {gain}")
@@ -93,7 +94,9 @@ class PredictorCorrector:
         for key in ("aim_x", "aim_y"):
             if key in gains:
                 raise ValueError(f"{key}: the predictor-corrector sets the aim point itself")
-        self.gains = dict(gains)
+        from .wrappers import check_guidance_gains
+
+        self.gains = check_guidance_gains(gains)  # an unknown or bad gain is refused here, by name
         self._task: GlideTask | None = None
         self._sims: dict[int, GlideTask] = {}
         self.rollouts = 0  # rollouts to the ground so far
@@ -105,7 +108,7 @@ class PredictorCorrector:
         vector env or single env, wrapped or not) at every call. Returns self."""
         from .planner import bound_task
 
-        base, task = bound_task(env, self.config, "the predictor-corrector")
+        base, task = bound_task(env, self._given, "the predictor-corrector")
         if self._task is None or self._task.cfg is not base.config:
             self.config = dict(base.config)
             self.guidance = GuidanceController(self.config, **self.gains)
@@ -119,7 +122,8 @@ class PredictorCorrector:
         self._task = task
         n = task.n
         self._offset = np.zeros((n, 2))
-        self._extra = np.zeros((n, 2))  # what was flown on top of the offset on the last step (held())
+        self._extra = np.zeros((n, 2))  # what was flown on top of the offset on the last step (hold())
+        self._fade = 0.0  # the height over which that extra fades (hold())
         self._error = np.zeros((n, 2))
         self._age = np.zeros(n, dtype=np.int64)
         self._last_t = np.full(n, np.inf)
@@ -147,8 +151,11 @@ class PredictorCorrector:
         if task is None:
             raise RuntimeError("bind the predictor-corrector to an env first: PredictorCorrector(...).bind(env)")
         o = np.asarray(obs, dtype=np.float64).reshape(task.n, -1)[:, :14]
-        # A parachute whose clock went back has started a new episode: it flies without an offset.
-        new = task.T <= self._last_t - 1e-12
+        # A parachute whose clock went back, or stands at 0, has started a new episode: it flies
+        # without an offset. One whose clock did not move (seen again in the same control step, as
+        # a vector env's partial reset shows the rows that go on) is not corrected again.
+        new = (task.T <= self._last_t - 1e-12) | (task.T <= 1e-12)
+        moved = new | (task.T > self._last_t + 1e-12)
         self._offset[new] = 0.0
         self._extra[new] = 0.0
         self._error[new] = 0.0
@@ -161,32 +168,36 @@ class PredictorCorrector:
         else:
             guided = o.copy()
         age = self._age - start
-        due = (age >= 0) & (age % self.every == 0)
+        due = moved & (age >= 0) & (age % self.every == 0)
         if due.any():
             rows = np.flatnonzero(due)
-            err, landed = self._predict(rows, self._offset[rows] + self._extra[rows])
+            err, landed = self._predict(rows, self._offset[rows], self._extra[rows])
             ok = rows[landed]
             self._error[ok] = err[landed]
             self._offset[ok] = np.clip(self._offset[ok] - self.gain * err[landed], -self.max_offset, self.max_offset)
-        self._age += 1
-        self.decisions += task.n
+        self._age[moved] += 1
+        self.decisions += int(moved.sum())
         self._guided = guided
         return guided
 
-    def act(self, guided: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
+    def act(self, guided: np.ndarray, extra: np.ndarray | None = None, fade: float = 0.0) -> np.ndarray:
         """The guidance's actions for ``guided`` (what :meth:`update` returned) aimed at the target
-        moved by :attr:`offset`, plus ``extra`` (L, (n, 2)) where given (:meth:`hold`)."""
-        self.hold(extra)
+        moved by :attr:`offset`, plus ``extra`` (L, (n, 2)) where given, faded over ``fade`` L
+        (:meth:`hold`)."""
+        self.hold(extra, fade)
         g = np.array(guided, dtype=np.float64, copy=True)
-        g[:, 9:11] -= self._offset + self._extra  # obs[9:11] = payload - target
+        g[:, 9:11] -= self._offset + self._faded(self._extra, g)  # obs[9:11] = payload - target
         return self.guidance(g)
 
-    def hold(self, extra: np.ndarray | None) -> None:
+    def hold(self, extra: np.ndarray | None, fade: float = 0.0) -> None:
         """Record the aim offset ``extra`` (L, (n, 2); None: 0) flown this step on top of
-        :attr:`offset` (an agent's correction): the next correction's rollout holds the whole aim,
-        offset plus extra, so the offset converges to the plan that lands *with* the extra flown."""
+        :attr:`offset` (an agent's correction), times min(1, h / fade) at the height h where
+        ``fade`` > 0: the next correction's rollout holds the whole aim, offset plus extra, faded
+        the same way along the rollout's own heights, so the offset converges to the plan that
+        lands *with* the extra flown."""
         if self._task is None:
             raise RuntimeError("bind the predictor-corrector to an env first: PredictorCorrector(...).bind(env)")
+        self._fade = finite_real("fade", fade, nonneg=True)
         if extra is None:
             self._extra[:] = 0.0
             return
@@ -194,6 +205,12 @@ class PredictorCorrector:
         if not np.all(np.isfinite(e)):
             raise ValueError("extra aim offsets must be finite")
         self._extra[:] = e
+
+    def _faded(self, extra: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """``extra`` (n, 2) times min(1, h / fade) at the heights of ``obs`` (all of it without a fade)."""
+        if not self._fade:
+            return extra
+        return extra * np.clip(obs[:, 11] / self._fade, 0.0, 1.0)[:, None]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         o = np.asarray(obs)
@@ -207,9 +224,9 @@ class PredictorCorrector:
         if self._task is None:
             raise RuntimeError("bind the predictor-corrector to an env first: PredictorCorrector(...).bind(env)")
         off = self._offset if offsets is None else np.asarray(offsets, dtype=np.float64).reshape(self._task.n, 2)
-        return self._predict(np.arange(self._task.n), off)
+        return self._predict(np.arange(self._task.n), off, np.zeros_like(off))
 
-    def _predict(self, rows: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _predict(self, rows: np.ndarray, offsets: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         task, cfg = self._task, self.config
         k = rows.size
         sim = self._sims.get(k)
@@ -226,12 +243,12 @@ class PredictorCorrector:
 
             def fly(ob):
                 g = read_law_ahead(ob, mean, omega)
-                g[:, 9:11] -= offsets
+                g[:, 9:11] -= offsets + self._faded(extra, g)
                 return self.guidance(g)
         else:
             def fly(ob):
                 g = ob.astype(np.float64)
-                g[:, 9:11] -= offsets
+                g[:, 9:11] -= offsets + self._faded(extra, g)
                 return self.guidance(g)
 
         reason, point, _, steps = sim.fly(fly, left)

@@ -276,6 +276,9 @@ def base_actor(path):
                          f"got scale {scale} and mode {mode!r}")
     if base_folder(path) is not None:
         raise ValueError(f"base policy {path} has a base policy of its own: one level only")
+    if policy_predictor(path) is not None:
+        raise ValueError(f"base policy {path} corrects the predictor-corrector (its residual.json has a predictor): "
+                         "a base or a planner prior proposes offsets for the plain guidance")
     if policy_wind_moments(path):
         raise ValueError(f"base policy {path} reads {policy_wind_moments(path)} wind moments: a base reads the "
                          "observation and the identified wind only")

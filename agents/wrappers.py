@@ -414,6 +414,9 @@ def check_predictor(spec) -> dict | None:
         raise ValueError(f"predictor: agent_in_rollouts must be true or false, got {inside!r}")
     fade = finite_real("predictor: agent_fade", spec.get("agent_fade", 0.0), nonneg=True)
     npc = PredictorCorrector(**predictor_settings(spec))  # checks every value, naming it; defaults fill the rest
+    if npc.max_offset > PREDICTOR_BOUND:
+        raise ValueError(f"predictor: max_offset must be at most {PREDICTOR_BOUND} (the bound of its observation "
+                         f"column), got {npc.max_offset}")
     return {"gain": npc.gain, "every": int(npc.every), "max_offset": npc.max_offset, "agent_in_rollouts": bool(inside),
             "agent_fade": fade}
 
@@ -431,11 +434,13 @@ def predictor_share(predictor, spec: dict, guided, actions, scale: float):
     it where ``spec["agent_in_rollouts"]``."""
     from .wind_id import H
 
-    a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+    raw = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+    a = raw
     if spec["agent_fade"]:
         h = np.asarray(guided, dtype=np.float64)[..., H]
-        a = a * np.clip(h / spec["agent_fade"], 0.0, 1.0)[..., None]
-    predictor.hold(scale * a.reshape(-1, 2) if spec["agent_in_rollouts"] else None)
+        a = raw * np.clip(h / spec["agent_fade"], 0.0, 1.0)[..., None]
+    # the rollout fades the held correction along its own heights, as the flight will
+    predictor.hold(scale * raw.reshape(-1, 2) if spec["agent_in_rollouts"] else None, spec["agent_fade"])
     return a
 
 

@@ -141,6 +141,8 @@ def main(argv=None) -> dict:
         ap.error(f"--env-config must be a JSON object, got {cfg!r}")
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.no_predictor and (args.predictor_gain != 0.5 or args.predictor_every != 1):
+        ap.error("--predictor-gain and --predictor-every set the predictor-corrector: leave out --no-predictor")
     if args.calibration_episodes < 0:
         ap.error(f"--calibration-episodes must be >= 0, got {args.calibration_episodes}")
     if args.seed < args.calibration_episodes:

@@ -216,8 +216,72 @@ def test_the_agent_fades_over_the_last_heights_and_the_predictor_holds_what_was_
     spec = check_predictor({"agent_fade": 20.0})
     a = predictor_share(npc, spec, guided, np.array([[0.8, -2.0]] * 3), 0.5)
     np.testing.assert_allclose(a, [[0.8, -1.0], [0.4, -0.5], [0.0, 0.0]])  # clipped, then times min(1, h / 20)
-    np.testing.assert_allclose(npc._extra, 0.5 * a)
+    # held unfaded, with the fade: the rollout fades it along its own heights
+    np.testing.assert_allclose(npc._extra, 0.5 * np.array([[0.8, -1.0]] * 3))
+    assert npc._fade == 20.0
     predictor_share(npc, {**spec, "agent_in_rollouts": False}, guided, a, 0.5)
     np.testing.assert_array_equal(npc._extra, 0.0)
     with pytest.raises(ValueError, match="agent_fade"):
         check_predictor({"agent_fade": -1.0})
+
+
+def test_the_training_stack_flies_the_predictor_corrector_exactly():
+    """Through make_vec_env (the SB3 adapter restarts ended rows by a partial reset, which shows the
+    rows that go on their observation again): a zero action still flies the predictor-corrector,
+    every row corrected once per control step."""
+    n, seed = 24, 63800
+    venv = make_vec_env(n, seed, env_id=GUSTY, training=False, residual_scale=1.0, residual_mode="aim",
+                        wind_features=True, predictor=SPEC)
+    venv.reset()
+    miss, starts = np.full(n, np.nan), n
+    for _ in range(400):
+        _, _, dones, infos = venv.step(np.zeros((n, 2), np.float32))
+        starts += int(dones.sum())  # each restarts at once, seen in the same step
+        for i in np.flatnonzero(dones & np.isnan(miss)):
+            miss[i] = infos[i]["miss_distance"]
+        if not np.isnan(miss).any():
+            break
+    np.testing.assert_array_equal(miss, evaluate(PredictorCorrector(), n, seed, env_id=GUSTY).miss)
+    npc = venv.venv.venv.venv.predictor
+    assert npc.decisions == npc.rollouts + starts  # one rollout per row and step but each episode's first
+
+
+def test_a_second_reset_starts_the_episode_anew():
+    env = ResidualGuidance(gym.make(GUSTY), 1.0, "aim", wind_features=True, predictor=SPEC)
+    env.reset(seed=1)
+    obs, _ = env.reset(seed=2)
+    fresh, _ = ResidualGuidance(gym.make(GUSTY), 1.0, "aim", wind_features=True, predictor=SPEC).reset(seed=2)
+    np.testing.assert_array_equal(obs, fresh)
+    np.testing.assert_array_equal(obs[17:], 0.0)
+
+
+def test_a_faded_correction_is_taken_back_along_the_rollouts_fade():
+    """The exact model (the paper's wind): a constant correction of half an L, faded over the last
+    40 L, still lands on the target: the rollouts fade it as the flight does."""
+    n, seed, extra = 20, 63900, np.array([0.4, -0.3])
+
+    class Faded(PredictorCorrector):
+        def __call__(self, obs):
+            return self.act(self.update(obs), np.tile(extra, (self._task.n, 1)), fade=40.0)
+
+    ev = evaluate(Faded(wind="true"), n, seed, env_id=PAPER)
+    assert np.median(ev.miss) < 1e-3 and np.quantile(ev.miss, 0.9) < 0.01
+
+
+def test_a_predictor_policy_is_no_base_prior_or_member_and_rebinds_to_another_config(tmp_path):
+    from agents.dispatch import save_dispatch
+    from agents.planner import lean_planner
+
+    folder = _zero_residual(tmp_path / "p")
+    with pytest.raises(ValueError, match="corrects the predictor-corrector"):
+        lean_planner(folder)
+    with pytest.raises(ValueError, match="corrects the predictor-corrector"):
+        save_dispatch(tmp_path / "d", [folder, folder], [0.0, 0.15, 0.3], env_id=GUSTY)
+    policy = load_policy(folder, env_id=GUSTY)
+    evaluate(policy, 2, 64000, env_id=GUSTY)
+    narrow = {"wind_omega_range": [0.05, 0.3]}
+    assert evaluate(policy, 2, 64000, narrow, env_id=GUSTY).miss.shape == (2,)  # bound anew, to that config
+    with pytest.raises(ValueError, match="max_offset must be at most"):
+        check_predictor({"max_offset": 100.0})
+    with pytest.raises(ValueError, match="unknown guidance gain"):
+        PredictorCorrector(k_trun=1.0)
