@@ -166,6 +166,12 @@ def load_dispatch(path, config: dict | None = None, env_id: str = "ParachuteGlid
     bad = [n for n in names if not (isinstance(n, str) and re.fullmatch(r"member\d+", n) and (path / n).is_dir())]
     if bad:
         raise ValueError(f"{file}: members must be the folder's own member0, member1, ... subfolders, got {bad}")
+    from .training import policy_predictor
+
+    for n in names:
+        if policy_predictor(path / n) is not None:
+            raise ValueError(f"{file}: member {n} corrects the predictor-corrector, whose rollouts bind to the env: a "
+                             "dispatch flies members that read the observations alone")
     members = [load_policy(path / n, config=config, env_id=env_id, trusted=trusted) for n in names]
     identifier = WindIdentifier(gym.make(env_id, config=config).unwrapped.config)
     column = FEATURE_NAMES.index(field)

@@ -188,7 +188,8 @@ class Planner:
                  first_iterations: int = 8, first_candidates: int | None = None, replan_every: int = 4,
                  sigma: float = 1.0, elite: float = 0.25, max_offset: float = 20.0, failure_cost: float = 100.0,
                  seed: int = 0, wind: str = "true", guidance_wind: str = "felt", prior=None) -> None:
-        self.config = None if config is None else make_config(config)
+        self._given = None if config is None else make_config(config)  # what a bound env must match
+        self.config = self._given
         whole_number("candidates", candidates, 2)
         whole_number("iterations", iterations, 1)
         whole_number("first_iterations", first_iterations, 1)
@@ -243,7 +244,7 @@ class Planner:
     def bind(self, env) -> "Planner":
         """Read the true state, wind and target from ``env`` (a ParachuteGlide vector env or single
         env, wrapped or not) at every call. Returns self."""
-        base, task = bound_task(env, self.config, "the planner")
+        base, task = bound_task(env, self._given, "the planner")
         if self._task is None or self._task.cfg is not base.config:
             self.config = dict(base.config)
             self.guidance = GuidanceController(self.config)

@@ -104,9 +104,10 @@ def main(argv=None) -> dict:
                     help="evaluate a policy on a task config other than the one it was trained on")
     ap.add_argument("--no-planner", action="store_true", help="leave out the planner (the costliest controller)")
     ap.add_argument("--no-predictor", action="store_true", help="leave out the predictor-corrector guidance")
-    ap.add_argument("--predictor-gain", type=float, default=0.5, help="the predictor-corrector's gain, in (0, 2)")
-    ap.add_argument("--predictor-every", type=int, default=1,
-                    help="control steps between the predictor-corrector's rollouts")
+    ap.add_argument("--predictor-gain", type=float, default=None, help="the predictor-corrector's gain, in (0, 2) "
+                    "(default 0.5)")
+    ap.add_argument("--predictor-every", type=int, default=None,
+                    help="control steps between the predictor-corrector's rollouts (default 1)")
     ap.add_argument("--planner-candidates", type=int, default=32, help="planner rollouts per iteration")
     ap.add_argument("--planner-iterations", type=int, default=3, help="planner cross-entropy iterations per decision")
     ap.add_argument("--planner-replan-every", type=int, default=4, help="control steps between planner decisions")
@@ -141,8 +142,10 @@ def main(argv=None) -> dict:
         ap.error(f"--env-config must be a JSON object, got {cfg!r}")
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
-    if args.no_predictor and (args.predictor_gain != 0.5 or args.predictor_every != 1):
+    if args.no_predictor and (args.predictor_gain is not None or args.predictor_every is not None):
         ap.error("--predictor-gain and --predictor-every set the predictor-corrector: leave out --no-predictor")
+    args.predictor_gain = 0.5 if args.predictor_gain is None else args.predictor_gain
+    args.predictor_every = 1 if args.predictor_every is None else args.predictor_every
     if args.calibration_episodes < 0:
         ap.error(f"--calibration-episodes must be >= 0, got {args.calibration_episodes}")
     if args.seed < args.calibration_episodes:

@@ -268,19 +268,28 @@ def test_a_faded_correction_is_taken_back_along_the_rollouts_fade():
     assert np.median(ev.miss) < 1e-3 and np.quantile(ev.miss, 0.9) < 0.01
 
 
-def test_a_predictor_policy_is_no_base_prior_or_member_and_rebinds_to_another_config(tmp_path):
-    from agents.dispatch import save_dispatch
-    from agents.planner import lean_planner
+def test_a_predictor_policy_is_no_base_prior_or_member_and_rebinds_to_another_config(tmp_path, monkeypatch):
+    import agents.training
+    from agents.dispatch import load_dispatch, save_dispatch
+    from agents.planner import Planner, lean_planner
 
     folder = _zero_residual(tmp_path / "p")
     with pytest.raises(ValueError, match="corrects the predictor-corrector"):
         lean_planner(folder)
     with pytest.raises(ValueError, match="corrects the predictor-corrector"):
         save_dispatch(tmp_path / "d", [folder, folder], [0.0, 0.15, 0.3], env_id=GUSTY)
+    with monkeypatch.context() as m:  # a dispatch written by hand (or before the check) is refused on loading
+        m.setattr(agents.training, "policy_predictor", lambda path: None)
+        save_dispatch(tmp_path / "d", [folder, folder], [0.0, 0.15, 0.3], env_id=GUSTY)
+    with pytest.raises(ValueError, match="member member0 corrects the predictor-corrector"):
+        load_dispatch(tmp_path / "d", env_id=GUSTY)
     policy = load_policy(folder, env_id=GUSTY)
     evaluate(policy, 2, 64000, env_id=GUSTY)
     narrow = {"wind_omega_range": [0.05, 0.3]}
     assert evaluate(policy, 2, 64000, narrow, env_id=GUSTY).miss.shape == (2,)  # bound anew, to that config
+    planner = Planner(candidates=2, iterations=1, first_iterations=1)
+    for cfg in (None, narrow):  # so is a planner given no config
+        assert evaluate(planner, 2, 64000, cfg, env_id=GUSTY).miss.shape == (2,)
     with pytest.raises(ValueError, match="max_offset must be at most"):
         check_predictor({"max_offset": 100.0})
     with pytest.raises(ValueError, match="unknown guidance gain"):

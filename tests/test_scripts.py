@@ -89,6 +89,7 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     (["--planner-iterations", "0"], "iterations must be"),
     (["--predictor-gain", "nan"], "gain must be finite"),
     (["--predictor-every", "0"], "every must be"),
+    (["--no-predictor", "--predictor-gain", "0.5"], "leave out --no-predictor"),
     (["--env-config", '{"wind": null}'], "trained on another task config: it differs in ['wind']"),
     (["--env-id", "ParachuteGlideCalm-v0", "--policy", str(ROOT / "agents/policies/ppo")], "it differs in ['wind']"),
     (["--json", "/nonexistent/e.json"], "cannot write /nonexistent/e.json"),
