@@ -80,6 +80,25 @@ WIND_MODES = ("true", "identified")
 GUIDANCE_WINDS = ("felt", "identified")
 
 
+def rollout_sim(cache: dict, config: dict, n: int) -> GlideTask:
+    """A :class:`GlideTask` of ``n`` parachutes with ``config`` to fly rollouts on, kept in ``cache``
+    (a dict by size, emptied once it holds more than 32 sizes): the planner's, the
+    predictor-corrector's and the hold shaping's rollouts reuse their kernels' buffers."""
+    sim = cache.get(n)
+    if sim is None:
+        if len(cache) > 32:
+            cache.clear()
+        sim = cache[n] = GlideTask(config, n)
+    return sim
+
+
+def steps_left(task: GlideTask, rows) -> int:
+    """Control steps a rollout of ``task``'s parachutes ``rows`` may take: to the episode limit of
+    the earliest of them (at least one)."""
+    cfg = task.cfg
+    return max(int(cfg["max_episode_steps"] - round(float(task.T[rows].min()) / cfg["control_dt"])), 1)
+
+
 def bound_task(env, config: dict | None, who: str):
     """(the unwrapped env, its :class:`GlideTask`) of ``env`` (a ParachuteGlide vector env or single
     env, wrapped or not, or anything with ``_task`` and ``config``), for a controller ``who`` that
@@ -389,12 +408,7 @@ class Planner:
         return self._fly(read_law_ahead(obs, self._identifier.mean, omega), offsets)
 
     def _sim(self, n: int) -> GlideTask:
-        sim = self._sims.get(n)
-        if sim is None:
-            if len(self._sims) > 32:
-                self._sims.clear()
-            sim = self._sims[n] = GlideTask(self.config, n)
-        return sim
+        return rollout_sim(self._sims, self.config, n)
 
     def _decide(self, rows: np.ndarray, iterations: int, K: int) -> None:
         task = self._task
@@ -441,10 +455,7 @@ class Planner:
         self.decisions += n
 
     def _steps_left(self, rows: np.ndarray) -> int:
-        """Control steps a rollout of parachutes ``rows`` may take: to the episode limit of the
-        earliest of them (at least one)."""
-        cfg = self._task.cfg
-        return max(int(cfg["max_episode_steps"] - round(float(self._task.T[rows].min()) / cfg["control_dt"])), 1)
+        return steps_left(self._task, rows)
 
     def _rollout(self, rows: np.ndarray, offsets: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fly parachutes ``rows`` (each repeated len(offsets) / len(rows) times) to the end under

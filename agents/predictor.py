@@ -163,7 +163,7 @@ class PredictorCorrector:
         self._last_t = task.T.copy()
         start = 0
         if self.wind == "identified":
-            seen, guided = self._identifier.observe(o)
+            guided = self._identifier.guidance_obs(o, self._identifier.update(o))
             start = 1  # the identifier needs two observations for omega
         else:
             guided = o.copy()
@@ -227,15 +227,12 @@ class PredictorCorrector:
         return self._predict(np.arange(self._task.n), off, np.zeros_like(off))
 
     def _predict(self, rows: np.ndarray, offsets: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        task, cfg = self._task, self.config
-        k = rows.size
-        sim = self._sims.get(k)
-        if sim is None:
-            if len(self._sims) > 32:
-                self._sims.clear()
-            sim = self._sims[k] = GlideTask(cfg, k)
+        from .planner import rollout_sim, steps_left
+
+        task, k = self._task, rows.size
+        sim = rollout_sim(self._sims, self.config, k)
         sim.copy_rows(task, rows)
-        left = max(int(cfg["max_episode_steps"] - round(float(task.T[rows].min()) / cfg["control_dt"])), 1)
+        left = steps_left(task, rows)
         if self.wind == "identified":
             laws = self._identifier.laws(task.X[:, Z1])[rows]
             sim.set_rows(slice(None), wind=WindBatch(ALTITUDE_PERIODIC, laws))

@@ -190,18 +190,16 @@ class HoldPotential:
         self.rollout_steps = 0  # their control steps
 
     def __call__(self, rows: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-        from parachute_env.envs.task import LANDED, GlideTask
+        from parachute_env.envs.task import LANDED
         from parachute_env.wind import ALTITUDE_PERIODIC
 
         from .wind_id import read_law_ahead
 
+        from .planner import rollout_sim, steps_left
+
         task, rows = self.task, np.asarray(rows)
         n = rows.size
-        sim = self._sims.get(n)
-        if sim is None:
-            if len(self._sims) > 32:
-                self._sims.clear()
-            sim = self._sims[n] = GlideTask(task.cfg, n)
+        sim = rollout_sim(self._sims, task.cfg, n)
         sim.copy_rows(task, rows)
         off = np.asarray(offsets, dtype=np.float64).reshape(n, 2)
         periodic = sim.codes == ALTITUDE_PERIODIC
@@ -212,9 +210,7 @@ class HoldPotential:
             o[:, 9:11] -= off
             return self.guidance(o)
 
-        cfg = task.cfg
-        left = max(int(cfg["max_episode_steps"] - round(float(sim.T.min()) / cfg["control_dt"])), 1)
-        reason, _, dist, steps = sim.fly(fly, left)
+        reason, _, dist, steps = sim.fly(fly, steps_left(sim, slice(None)))
         self.rollouts += n
         self.rollout_steps += steps
         return -(dist + np.where(reason == LANDED, 0.0, self.penalty))
