@@ -4,7 +4,8 @@ numba validates a cached function against the file that defines it only. The ker
 physics of other modules (dynamics, winds, elementary functions), so an edit there would leave the
 cache serving the old equations. Here every cached kernel gets a locator of its own
 (:class:`SourcesLocator`, ahead of numba's) whose folder and source stamp are a digest of the code
-*this process has loaded*: the bytecode and constants of every module the kernels compile. A process
+*this process has loaded*: the source text, the bytecode and constants of every module the kernels
+compile, and what each of those modules' names is bound to (an imported function or ufunc counts). A process
 that imported the package before an edit therefore writes under the old digest, never the new one;
 a process started after the edit looks up a new folder and compiles afresh.
 
@@ -19,7 +20,8 @@ index by reading the index, choosing a data file name and writing both, so two p
 different compilations of one kernel at once could both take the same data file and leave the index
 pointing at the other's code. In the package's folders that read-modify-write, and every read of an
 entry, holds a lock on the folder's ``.lock`` file (``fcntl.flock``; exclusive to save, shared to
-load; without ``fcntl``, as on Windows, numba's own writes alone).
+load; without ``fcntl``, as on Windows, numba's own writes alone). An entry that cannot be read
+(a truncated data file, a garbage index) is compiled afresh and rewritten, with a ``RuntimeWarning``.
 """
 
 from __future__ import annotations
@@ -28,10 +30,12 @@ import contextlib
 import hashlib
 import os
 import pathlib
+import sys
 import tempfile
 import types
 import warnings
 
+import numba
 import numpy as np
 from numba.core import caching, config
 
@@ -73,27 +77,61 @@ def _fold(h, obj) -> None:
         h.update(repr(obj).encode())
 
 
+def _binding(value) -> str:
+    """What a module-level name is bound to, as the same text in every process: the kind of object
+    and its module and qualified name (a numba dispatcher by the function it compiles). Never a
+    ``repr``, which may hold an object's address."""
+    if isinstance(value, types.ModuleType):
+        return f"module {value.__name__}"
+    target = getattr(value, "py_func", value)  # a numba dispatcher compiles its py_func
+    module = getattr(target, "__module__", None)
+    name = getattr(target, "__qualname__", None) or getattr(target, "__name__", None)
+    return f"{type(value).__module__}.{type(value).__qualname__} {module}.{name}"
+
+
+def _fold_source(h, filename) -> None:
+    """The text of a module's source file, where it has one (every edit of it counts, whatever it
+    changes: an import, a binding, a comment)."""
+    try:
+        data = pathlib.Path(filename).read_bytes() if filename and str(filename).endswith(".py") else b""
+    except OSError:
+        data = b""
+    h.update(b"source")
+    h.update(hashlib.sha256(data).digest())
+
+
 def _fold_module(h, module) -> None:
-    """The functions a module defines (their bytecode and defaults) and its plain constants: all that
-    numba can compile or freeze from it."""
+    """Everything numba can compile or freeze from a module: the text of its source file, the
+    functions it defines (their bytecode and defaults), its plain constants, and what every other
+    name it holds is bound to (an imported function, ufunc, dispatcher, class or module: so that
+    rebinding an imported name, ``from numpy import tanh as arctan``, changes the digest)."""
     h.update(module.__name__.encode())
+    _fold_source(h, getattr(module, "__file__", None))
     for name, value in sorted(vars(module).items()):
         if name.startswith("__"):
             continue
-        if isinstance(value, types.FunctionType) and value.__module__ == module.__name__:
-            h.update(name.encode())
+        h.update(name.encode())
+        if isinstance(value, types.FunctionType):
+            h.update(_binding(value).encode())
             _fold(h, value.__code__)
             _fold(h, value.__defaults__)
         elif isinstance(value, (bool, int, float, complex, str, bytes, tuple, frozenset, np.ndarray)):
-            h.update(name.encode())
             _fold(h, value)
+        else:
+            h.update(_binding(value).encode())
+            py_func = getattr(value, "py_func", None)
+            if isinstance(py_func, types.FunctionType):
+                _fold(h, py_func.__code__)
 
 
 def digest(module_code: types.CodeType, *modules, base: str = "") -> str:
     """Digest of a kernel module being executed (its module code object, which holds every function
-    it defines) and of the fully imported modules its kernels compile, on top of ``base``."""
+    it defines, and its source file) and of the fully imported modules its kernels compile, on top
+    of ``base`` and of the numpy, numba and Python versions."""
     h = hashlib.sha256(base.encode())
+    h.update(repr((np.__version__, numba.__version__, sys.version_info[:3])).encode())
     _fold(h, module_code)
+    _fold_source(h, module_code.co_filename)
     for module in modules:
         _fold_module(h, module)
     return h.hexdigest()
@@ -204,6 +242,44 @@ def _locked(method, exclusive: bool):
     return wrapper
 
 
+def _corrupt(self, what: str, exc: Exception) -> None:
+    warnings.warn(f"parachute_env: the numba cache {what} is corrupt ({type(exc).__name__}: {exc}); the kernel "
+                  "is compiled afresh and the entry rewritten", RuntimeWarning, stacklevel=4)
+
+
+def _tolerant_index(method):
+    """``_load_index`` that reads an unreadable index of the package's folders (truncated, garbage)
+    as an empty one, with a warning: the kernel is then compiled and the index written anew."""
+    def wrapper(self):
+        try:
+            return method(self)
+        except Exception as exc:  # noqa: BLE001 (pickle raises many kinds on garbage)
+            if self._cache_path not in _FOLDERS.values():
+                raise
+            _corrupt(self, f"index {self._index_path}", exc)
+            return {}
+
+    wrapper.__wrapped__ = method
+    return wrapper
+
+
+def _tolerant_load(method):
+    """``load`` that treats an unreadable data file of the package's folders as a miss, with a
+    warning: numba then compiles the kernel and overwrites the entry."""
+    def wrapper(self, key):
+        try:
+            return method(self, key)
+        except Exception as exc:  # noqa: BLE001
+            if self._cache_path not in _FOLDERS.values():
+                raise
+            _corrupt(self, f"entry in {self._cache_path}", exc)
+            return None
+
+    wrapper.__wrapped__ = method
+    return wrapper
+
+
 if not getattr(caching.IndexDataCacheFile.save, "_parachute_env_locked", False):
+    caching.IndexDataCacheFile._load_index = _tolerant_index(caching.IndexDataCacheFile._load_index)
     caching.IndexDataCacheFile.save = _locked(caching.IndexDataCacheFile.save, exclusive=True)
-    caching.IndexDataCacheFile.load = _locked(caching.IndexDataCacheFile.load, exclusive=False)
+    caching.IndexDataCacheFile.load = _locked(_tolerant_load(caching.IndexDataCacheFile.load), exclusive=False)

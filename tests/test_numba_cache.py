@@ -93,6 +93,76 @@ def test_edit_of_inlined_physics_reaches_cached_kernel(package_copy, tmp_path):
 
 
 @pytest.mark.slow
+def test_rebinding_an_imported_name_reaches_cached_kernel(package_copy, tmp_path):
+    """An edit that changes no function the module defines, only what an imported name is bound
+    to, must reach the compiled backend too (the digest folds the source text and every binding)."""
+    env = _env(package_copy, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    c0, n0, _, _ = _probe(package_copy, env)
+    np.testing.assert_allclose(c0, n0, rtol=0, atol=1e-12)
+    _edit_dynamics(package_copy, "from ._math import arctan, sincos",
+                   "from ._math import sincos\nfrom numpy import tanh as arctan")
+    c1, n1, hits, _ = _probe(package_copy, env)
+    assert np.abs(n1 - n0).max() > 1e-5  # the edit changes the trajectory (stale: c1 would be c0)
+    assert hits == 0
+    np.testing.assert_allclose(c1, n1, rtol=0, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_a_corrupt_cache_entry_is_recompiled_with_a_warning(package_copy, tmp_path):
+    cache = tmp_path / "cache"
+    env = _env(package_copy, NUMBA_CACHE_DIR=str(cache))
+
+    def probe():  # the kernel compiles after the probe's import: its warnings go to stderr
+        out = subprocess.run([sys.executable, "-W", "always::RuntimeWarning", "-c", _PROBE], env=env, cwd=package_copy,
+                             capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        r = json.loads(out.stdout.splitlines()[-1])
+        return np.array(r["compiled"]), r["hits"], out.stderr
+
+    c0, _, _ = probe()
+    data = sorted(cache.rglob("*advance_serial*.nbc"))
+    index = sorted(cache.rglob("*advance_serial*.nbi"))
+    assert data and index
+    for f in data:  # truncated data files
+        f.write_bytes(f.read_bytes()[:40])
+    compiled, hits, err = probe()
+    assert hits == 0 and "is corrupt" in err, err
+    np.testing.assert_array_equal(compiled, c0)
+    for f in index:  # a garbage index
+        f.write_bytes(b"\x80\x05garbage" * 7)
+    compiled, hits, err = probe()
+    assert hits == 0 and "index" in err and "is corrupt" in err, err
+    np.testing.assert_array_equal(compiled, c0)
+    compiled, hits, err = probe()  # rewritten whole: served again
+    assert hits == 1 and "is corrupt" not in err
+    np.testing.assert_array_equal(compiled, c0)
+
+
+def test_the_digest_folds_what_imported_names_are_bound_to(tmp_path):
+    """Rebinding an imported name, or editing a module's source text, changes the digest; the same
+    module digests the same in every process (no object addresses)."""
+    import types
+
+    from parachute_env import _numba_cache
+
+    code = compile("x = 1", "<kernel>", "exec")
+    src = tmp_path / "m.py"
+    src.write_text("from numpy import arctan\n")
+    m = types.ModuleType("m")
+    m.__file__ = str(src)
+    m.arctan, m.helper = np.arctan, object()
+    d0 = _numba_cache.digest(code, m)
+    assert _numba_cache.digest(code, m) == d0
+    m.arctan = np.tanh
+    d1 = _numba_cache.digest(code, m)
+    assert d1 != d0
+    src.write_text("from numpy import tanh as arctan\n")
+    assert _numba_cache.digest(code, m) != d1
+    m.helper = object()  # another instance of the same kind: its address must not count
+    assert _numba_cache.digest(code, m) == _numba_cache.digest(code, m)
+
+
+@pytest.mark.slow
 def test_process_imported_before_an_edit_does_not_poison_the_cache(package_copy, tmp_path):
     env = _env(package_copy, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     old = subprocess.Popen([sys.executable, "-c", _PROBE, "wait"], env=env, cwd=package_copy, stdin=subprocess.PIPE,
