@@ -335,6 +335,19 @@ def test_reset_refuses_starts_outside_the_space():
         gym.make("ParachuteGlide-v0", wind=ShearWind()).reset(seed=0)
 
 
+@pytest.mark.parametrize("config, match", [({"wind": ShearWind()}, "no valid start.*does not land"),
+                                           ({"target_radius": 1000.0}, "64 of 64 trial starts.*position_limit")])
+@pytest.mark.parametrize("vector", [False, True])
+def test_a_config_with_no_valid_start_is_refused_when_the_env_is_built(config, match, vector):
+    """Not at the first autoreset inside step(): the vector env used to build with these configs,
+    take a first reset naming its targets, and raise at the step where an episode ended."""
+    with pytest.raises(ValueError, match=match):
+        if vector:
+            gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point", config=config)
+        else:
+            gym.make("ParachuteGlide-v0", config=config)
+
+
 def test_strong_wind_keeps_observations_in_the_space():
     env = gym.make("ParachuteGlide-v0")
     obs, _ = env.reset(seed=0, options={"wind": AltitudePeriodicWind(mean=300.0), "target": (0.0, 0.0)})
@@ -699,8 +712,8 @@ def test_refused_targets_are_drawn_again_from_the_conditioned_law():
     assert np.abs(targets).max() <= h
     se = np.sqrt((1 - p) / p**2 / m)  # geometric number of draws
     assert abs(calls[0] / m - 1 / p) < 4 * se and calls[0] > m
-    # A position_limit that refuses every draw is an error at reset, naming it.
-    with pytest.raises(ValueError, match=r"100 draws in a row .*config\['position_limit'\]"):
+    # A position_limit that refuses every draw is an error when the env is built, naming it.
+    with pytest.raises(ValueError, match=r"64 of 64 trial starts .*config\['position_limit'\]"):
         gym.make("ParachuteGlide-v0", position_limit=5.0).reset(seed=0)
 
 

@@ -61,9 +61,9 @@ def test_vector_env_stays_in_the_space(seed, actions):
 @given(seed=st.integers(0, 2**31 - 1), rate=st.floats(1.5, 10.0), pos=st.floats(60.0, 1000.0),
        mean=st.floats(-40.0, 40.0), authority=st.floats(0.0, 1.0), a0=st.floats(-1, 1), a1=st.floats(-1, 1))
 def test_any_config_keeps_observations_in_the_space(seed, rate, pos, mean, authority, a0, a1):
-    env = gym.make("ParachuteGlide-v0", rate_limit=rate, position_limit=pos, control_authority=authority,
-                   max_episode_steps=250)
-    try:
+    try:  # a config whose drawn starts are mostly refused is refused when built
+        env = gym.make("ParachuteGlide-v0", rate_limit=rate, position_limit=pos, control_authority=authority,
+                       max_episode_steps=250)
         obs, _ = env.reset(seed=seed, options={"wind": AltitudePeriodicWind(mean=mean), "target": (0.0, 0.0)})
     except ValueError as err:  # a start outside the space is refused, with the culprit named
         assert "position_limit" in str(err) or "rate_limit" in str(err) or "target" in str(err)

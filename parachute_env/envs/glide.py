@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import TimeLimit
 
-from .task import (check_actions, check_seed, INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
+from .task import (check_actions, check_seed, check_starts, INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
                     observation_bounds)
 
 #: How many callers up reset() looks for a TimeLimit wrapper around the env.
@@ -100,7 +100,10 @@ class ParachuteGlideEnv(gym.Env):
     from the same generator (the laws above, conditioned on a valid start), so a reset with drawn
     values never fails for an unlucky draw; a refused value that no redraw changes (one given in
     ``options``, a fixed wind or theta0) raises ``ValueError`` naming it, as does a config refused
-    100 draws in a row. After a ``reset`` that raised, ``step`` raises ``RuntimeError`` until a
+    1000 draws in a row. A config that can produce no valid start without ``options`` (a fixed wind
+    the steady glide does not land in), or whose trial starts are refused nine times in ten, is
+    refused when the env is built (:func:`parachute_env.envs.task.check_starts`), so that an
+    autoreset inside ``step`` never raises. After a ``reset`` that raised, ``step`` raises ``RuntimeError`` until a
     reset succeeds.
 
     ## Episode End
@@ -188,6 +191,7 @@ class ParachuteGlideEnv(gym.Env):
         self.config = env_config(type(self).__qualname__ + ".__init__", preset, config, overrides, limit)
         self.render_mode = render_mode
         self._task = GlideTask(self.config, 1)
+        check_starts(self.config, type(self).__qualname__)
         low, high = observation_bounds(self.config)
         self.observation_space = spaces.Box(low, high, shape=(N_OBS,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)

@@ -10,7 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .task import check_actions, check_seed, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
+from .task import check_actions, check_seed, check_starts, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
 from ..validate import whole_number
 
 
@@ -79,6 +79,7 @@ class ParachuteGlideVectorEnv(VectorEnv):
         self.config = env_config(type(self).__qualname__ + ".__init__", preset, config, overrides, limit)
         self.max_episode_steps = self.config["max_episode_steps"]
         self._task = GlideTask(self.config, self.num_envs)
+        check_starts(self.config, type(self).__qualname__)
         low, high = observation_bounds(self.config)
         self.single_observation_space = spaces.Box(low, high, shape=(N_OBS,), dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)

@@ -29,7 +29,7 @@ from ._task_kernels import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, REASONS, R
 __all__ = ["GlideTask", "StepResult", "DEFAULT_CONFIG", "REWARD_KEYS", "REWARD_MODES", "make_config", "env_config",
            "task_differences", "check_seed", "check_actions", "observation_bounds", "OBS_NAMES", "N_OBS",
            "INFO_KEYS", "REASONS", "LANDED", "ATTITUDE", "DIVERGED", "OUT_OF_BOUNDS", "TIME_LIMIT", "RUNNING",
-           "SUCCESS_RADIUS", "WIND_OBS_CLIP", "MAX_DRAWS"]
+           "SUCCESS_RADIUS", "WIND_OBS_CLIP", "MAX_DRAWS", "check_starts"]
 
 OBS_NAMES = ("theta", "phi", "sin_psi", "cos_psi", "u", "v", "w", "p", "q",
              "dx_target", "dy_target", "height", "wind", "wind_dz")
@@ -40,7 +40,12 @@ WIND_OBS_CLIP = 20.0
 #: An episode is a success (``info["is_success"]``) when it lands within this distance of the target (L).
 SUCCESS_RADIUS = 0.5
 #: How many times a refused start is drawn again before reset gives up (GlideTask.reset).
-MAX_DRAWS = 100
+MAX_DRAWS = 1000
+#: How many trial starts an env draws when it is built (check_starts), and the fraction of them
+#: the rules may refuse: above it the config is refused (a reset would risk MAX_DRAWS refusals in a
+#: row: TRIAL_REFUSED ** MAX_DRAWS is 2e-46 per parachute at the bound, and a config whose true
+#: refusal rate is 0.97, which 64 trials would put above the bound but for a 4-sigma chance, 6e-14).
+TRIAL_STARTS, TRIAL_REFUSED = 64, 0.9
 #: :meth:`GlideTask.set_rows`' default: leave that part of the rows as it is.
 _KEEP = object()
 #: A row of ``GlideTask._wind_objects`` whose wind was given as a WindBatch: its object is rebuilt
@@ -122,6 +127,28 @@ def env_config(owner: str, preset: str | None, config: dict | None, overrides: d
         whole_number("max_episode_steps", step_limit, 1)
         cfg["max_episode_steps"] = min(cfg["max_episode_steps"], int(step_limit))
     return cfg
+
+
+def check_starts(cfg: dict, owner: str) -> None:
+    """Refuse, when an env is built, a config whose resets would fail: one that can produce no valid
+    start without ``options`` (a fixed wind in which the steady glide does not land, so that no
+    target can be drawn; a rate limit below every start), or whose draws are refused so often
+    that a reset, an autoreset inside ``step`` included, could meet :data:`MAX_DRAWS` refusals in a
+    row. Draws :data:`TRIAL_STARTS` trial starts from a fixed seed (no target probes) and raises
+    ValueError naming the culprit, as ``owner``."""
+    trial = GlideTask(cfg, TRIAL_STARTS)
+    trial.probe_targets = False
+    rng = np.random.default_rng(0)
+    idx = np.arange(TRIAL_STARTS)
+    try:
+        refused, cause = trial._start(idx, [rng] * TRIAL_STARTS, [None] * TRIAL_STARTS)
+    except ValueError as exc:
+        raise ValueError(f"{owner}: this config can produce no valid start without reset options (every "
+                         f"autoreset draws one): {exc}") from None
+    if refused.mean() > TRIAL_REFUSED:
+        raise ValueError(f"{owner}: {int(refused.sum())} of {TRIAL_STARTS} trial starts of this config were refused "
+                         f"(the last: {cause}); a reset could fail {MAX_DRAWS} draws in a row: narrow the "
+                         "config's ranges")
 
 
 def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
