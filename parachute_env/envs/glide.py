@@ -125,9 +125,10 @@ class ParachuteGlideEnv(gym.Env):
     ## Info
 
     Every ``info``, from ``reset`` and from each ``step``, holds the same keys
-    (``parachute_env.envs.glide.INFO_KEYS``), numbers as numpy scalars (``np.float64``,
-    ``np.bool_``): while the parachute flies, its current values; at the episode's end, the
-    episode's results.
+    (``parachute_env.envs.glide.INFO_KEYS``) of the same types: the numbers as numpy scalars
+    (``np.float64``, ``is_success`` an ``np.bool_``), ``landing_point`` a ``(2,)`` float64 array
+    and ``termination_reason`` a ``str``: while the parachute flies, its current values; at the
+    episode's end, the episode's results.
 
     | Key                  | While flying                         | At the end                              |
     |----------------------|--------------------------------------|-----------------------------------------|

@@ -686,7 +686,7 @@ class GlideTask:
         return -float(self.dist[i]) - self.cfg["failure_penalty"]
 
     def info(self, i: int, reason: int = RUNNING) -> dict[str, Any]:
-        """The info of parachute i (INFO_KEYS, numpy scalars; see the env's docstring): its
+        """The info of parachute i (INFO_KEYS: numpy scalars, a (2,) array and a str; see the env's docstring): its
         current values while it flies (``reason`` RUNNING), its episode's end values otherwise."""
         d = self.dist[i]  # indexing a float64 array gives numpy scalars
         return {
