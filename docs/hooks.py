@@ -53,7 +53,10 @@ OLD_KEYS = {"heuristic": "guidance", "heuristic_calibrated": "guidance_calibrate
 STATE_POLICIES = {"ParachuteGlideGusty-v0"}
 #: The seed groups of the shipped recipes, as the leaderboard names them.
 GROUPS = {"ppo": "PPO", "ppo+targets": "PPO fine-tuned on wide targets", "ppo+gains": "PPO on the turn-around guidance",
-          "ppo+wind+predictor0.5x1+fade40": "PPO on the predictor-corrector"}
+          "ppo+wind+predictor0.5x1+fade40": "PPO on the predictor-corrector",
+          "v0": "recipe `v0`", "v0-wide": "recipe `v0-wide`", "calm-turn": "recipe `calm-turn`",
+          "gusty-pred": "recipe `gusty-pred`", "largetilt": "recipe `largetilt`", "unstable": "recipe `unstable`",
+          "unstable-wide": "recipe `unstable-wide`"}
 
 _nav_envs: list = []
 _nav_api: list = []
@@ -135,7 +138,7 @@ def table_task(board: dict, env_id: str) -> str:
         label = GROUPS.get(algo, algo)
         rates = [r["success_rate"] for r in runs if "success_rate" in r]
         succ = f"{100 * sum(rates) / len(rates):.1f} %" if rates else ""
-        reads = "**simulator state** (oracle)" if "predictor" in algo else "observation"
+        reads = "**simulator state** (oracle)" if ("predictor" in algo or "pred" in algo) else "observation"
         lines.append(f"| {label}, IQM of {len(runs) or 5} training seeds [95 % CI] | {reads} | "
                      f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] / {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] | "
                      f"{succ} | | | |")
@@ -296,10 +299,14 @@ _MARKER = re.compile(r"<!-- leaderboard:(\S+) -->")
 def on_page_markdown(markdown, page, config, files, **kwargs):
     if "<!-- leaderboard:" not in markdown:
         return markdown
-    board = load_board()
+    board = load_board() if LEADERBOARD.is_file() else {}
 
     def render(m):
         what = m.group(1)
+        if what == "presets":
+            rows = preset_rows()
+            return "\n".join(["| id | what differs from `ParachuteGlide-v0` |", "|---|---|"]
+                             + [f"| [`{i}`]({i}.md) | {rows.get(i, '')} |" for i in env_ids()])
         if what == "headline":
             return table_headline(board)
         if what == "all":
