@@ -12,6 +12,9 @@ Writes into ``--out`` (default ``docs/figures``):
   onto the episode's target. Right, the landing footprint of ``--n-samples`` random drops
   (``stochastic.landing_footprint``) in the random winds of the Gusty preset, uncontrolled and
   steered by the guidance baseline, about the nominal drift point, with the steered CEP circles.
+* ``footprint_compare.png``: the same two footprints as ``parachute-glide footprint --compare``
+  draws them (``stochastic.footprint.figures.plot_steered``), with the steered CEP90's interval
+  against the number of drops.
 * ``headline.png``: median miss and CEP90 per task of the deployable controllers that read only the
   observation (the guidance baseline, calibrated, with the identified wind, and the shipped policy
   where it reads only the observation), from the leaderboard JSON.
@@ -134,6 +137,7 @@ def descents_figure(out: pathlib.Path, n_descents: int, n_samples: int, seed: in
     import parachute_env  # noqa: F401 - registers the ids
     from parachute_env.guidance import GuidanceController
     from stochastic import FootprintInputs, Uniform, landing_footprint
+    from stochastic.footprint.figures import plot_steered
 
     fig = matplotlib.figure.Figure(figsize=(12, 5.0), layout="constrained")
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
@@ -188,6 +192,8 @@ def descents_figure(out: pathlib.Path, n_descents: int, n_samples: int, seed: in
     ax.legend(fontsize=8, loc="lower right")
     path = out / "descents.png"
     fig.savefig(path, dpi=100)
+    compare = plot_steered(free, steered)
+    compare.savefig(out / "footprint_compare.png", dpi=90)
     return path
 
 
@@ -220,6 +226,7 @@ def main(argv=None) -> int:
         written += [headline_chart(board, args.out), leaderboard_chart(board, args.out)]
     if "picture" in only:
         written.append(descents_figure(args.out, args.n_descents, args.n_samples, args.seed))
+        written.append(args.out / "footprint_compare.png")
     if "paper" in only and args.paper is not None:
         written += copy_paper(args.paper, args.out)
     for path in written:
