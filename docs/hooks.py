@@ -297,6 +297,8 @@ _MARKER = re.compile(r"<!-- leaderboard:(\S+) -->")
 
 
 def on_page_markdown(markdown, page, config, files, **kwargs):
+    if page.file.src_uri == "changelog.md":  # CHANGELOG.md links from the repository root
+        markdown = markdown.replace("](docs/", "](")
     if "<!-- leaderboard:" not in markdown:
         return markdown
     board = load_board() if LEADERBOARD.is_file() else {}
