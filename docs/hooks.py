@@ -36,7 +36,7 @@ LEADERBOARD = ROOT / "docs" / "data" / "leaderboard.json"
 
 #: How the tables name the controllers (the evaluator's JSON keys; the older keys are read too).
 CONTROLLERS = {
-    "uncontrolled": ("uncontrolled", "observation"),
+    "uncontrolled": ("uncontrolled (zero action)", None),
     "guidance": ("guidance baseline", "observation"),
     "guidance_calibrated": ("guidance, calibrated", "observation"),
     "guidance_identified": ("guidance, identified wind", "observation"),
@@ -297,8 +297,9 @@ _MARKER = re.compile(r"<!-- leaderboard:(\S+) -->")
 
 
 def on_page_markdown(markdown, page, config, files, **kwargs):
-    if page.file.src_uri == "changelog.md":  # CHANGELOG.md links from the repository root
-        markdown = markdown.replace("](docs/", "](")
+    if page.file.src_uri == "changelog.md":  # CHANGELOG.md, its links made relative to docs/
+        text = (ROOT / "CHANGELOG.md").read_text().replace("](docs/", "](")
+        markdown = re.sub(r"<!-- include: CHANGELOG.md[^>]*-->", lambda _: text, markdown)
     if "<!-- leaderboard:" not in markdown:
         return markdown
     board = load_board() if LEADERBOARD.is_file() else {}
