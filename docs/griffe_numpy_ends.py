@@ -5,7 +5,8 @@ The package's docstrings are numpy style, and some continue a ``Parameters`` / `
 unpacks it ..., ``>>> ...``). Griffe's numpy parser ends a section only at the next section header,
 so it would read that paragraph as one more item (and warn, or fail on an empty name). This
 extension, loaded by ``mkdocs.yml`` only, puts a ``Notes`` header (an ``Examples`` header before a
-doctest) in front of such a paragraph. The code's docstrings are not changed.
+doctest) in front of such a paragraph, and renders Sphinx roles (``:func:`x```) as code. The code's
+docstrings are not changed.
 """
 
 from __future__ import annotations
@@ -21,7 +22,11 @@ _ITEM = re.compile(r"^\*{0,2}[A-Za-z_][\w]*(\s*,\s*\*{0,2}[A-Za-z_]\w*)*\s*(:.*)
 _DASHES = re.compile(r"^\s*-{3,}\s*$")
 
 
+_ROLE = re.compile(r":(?:class|func|data|mod|meth|attr|exc|obj|const|py:\w+):`~?([^`]+)`")
+
+
 def _fix(text: str) -> str:
+    text = _ROLE.sub(r"`\1`", text)  # Sphinx roles read as code in Markdown
     lines = text.split("\n")
     out: list[str] = []
     section = None
