@@ -169,7 +169,10 @@ def env_page(env_id: str, rows: dict[str, str], board: dict | None) -> str:
     cfg = PRESETS[env_id]
     overrides = "\n".join(f"| `{k}` | `{_fmt_value(v)}` |" for k, v in cfg.items()) or "| (none) | |"
     try:
-        from agents.training import SHIPPED_POLICIES
+        try:
+            from agents.policy_folder import SHIPPED_POLICIES  # reads no model: no torch needed
+        except ImportError:
+            from agents.training import SHIPPED_POLICIES
 
         folder = SHIPPED_POLICIES.get(env_id)
         shipped = f"`{pathlib.Path(folder).relative_to(ROOT)}`" if folder is not None else "none"
