@@ -65,9 +65,6 @@ markdown_extensions:
   - pymdownx.inlinehilite
   - pymdownx.arithmatex:
       generic: true
-  - pymdownx.snippets:
-      base_path: ["."]
-      check_paths: true
 
 extra_javascript:
   - javascripts/mathjax.js

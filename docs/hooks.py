@@ -109,6 +109,7 @@ def _fmt_value(v) -> str:
 
 def load_board() -> dict:
     board = json.loads(LEADERBOARD.read_text())
+    board = {k: v for k, v in board.items() if isinstance(v, dict) and "controllers" in v}  # tasks only
     for entry in board.values():
         entry["controllers"] = {OLD_KEYS.get(k, k): s for k, s in entry.get("controllers", {}).items()}
     return board

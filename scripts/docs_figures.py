@@ -20,6 +20,7 @@ Writes into ``--out`` (default ``docs/figures``):
   where it reads only the observation), from the leaderboard JSON.
 * ``leaderboard.png``: every controller of the leaderboard JSON per task, the oracles (they read the
   simulator's state) hatched.
+* on stdout, with the charts, the README's results table from the same JSON.
 * ``paper/fig*.png``: with ``--paper DIR``, the figures that ``parachute-glide reproduce --out DIR``
   wrote, copied as they are.
 
@@ -63,6 +64,7 @@ FLOOR = 1e-3  # misses are drawn on a log axis; a 0.000 L miss sits on this floo
 
 def load_board(path: pathlib.Path) -> dict:
     board = json.loads(path.read_text())
+    board = {k: v for k, v in board.items() if isinstance(v, dict) and "controllers" in v}  # tasks only
     for entry in board.values():
         entry["controllers"] = {OLD_KEYS.get(k, k): s for k, s in entry.get("controllers", {}).items()}
     return board
@@ -91,6 +93,24 @@ def _bars(ax, board, keys, stat, title, floor=FLOOR):
     ax.axhline(0.5, color="k", lw=0.6, ls=":")
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", which="both", alpha=0.2)
+
+
+def headline_markdown(board: dict) -> str:
+    """The README's results table (median / CEP90 in L of the deployable controllers)."""
+    lines = ["| task | guidance | guidance, calibrated | guidance, identified wind | shipped policy |",
+             "|---|---|---|---|---|"]
+    for env_id, entry in board.items():
+        cells = []
+        for key in DEPLOYABLE:
+            s = entry["controllers"].get(key)
+            if s is None:
+                cells.append("")
+            elif key == "policy" and env_id in STATE_POLICIES:
+                cells.append("(reads the simulator's state)")
+            else:
+                cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")
+        lines.append(f"| `{env_id}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def headline_chart(board: dict, out: pathlib.Path) -> pathlib.Path:
@@ -224,6 +244,8 @@ def main(argv=None) -> int:
     if "charts" in only:
         board = load_board(args.leaderboard)
         written += [headline_chart(board, args.out), leaderboard_chart(board, args.out)]
+        print("The README's results table, from", args.leaderboard)
+        print(headline_markdown(board))
     if "picture" in only:
         written.append(descents_figure(args.out, args.n_descents, args.n_samples, args.seed))
         written.append(args.out / "footprint_compare.png")
