@@ -1,6 +1,6 @@
 """Convert policy folders of the older, pickle-based format to the safe one.
 
-    python scripts/convert_policy.py agents/policies/*
+    parachute-glide convert-policy agents/policies/*
 
 For each folder that holds ``vecnormalize.pkl`` (an SB3 VecNormalize pickle): loads it, trusted,
 writes its statistics, the algorithm and the spaces as numbers into ``policy.json``, checks that the
@@ -10,11 +10,11 @@ left as it is; one whose check fails keeps its pickle (and loses the new policy.
 
 Run it only on folders you trust: reading the pickle runs whatever code it holds.
 
-    python scripts/convert_policy.py --checkpoint RUN 4000000 --out OUT [--like DIR]
+    parachute-glide convert-policy --checkpoint RUN 4000000 --out OUT [--like DIR]
 
 writes the checkpoint of the training run RUN at 4000000 steps (``RUN/checkpoints/ALGO_4000000_steps.zip``
-and ``ALGO_vecnormalize_4000000_steps.pkl``, as ``scripts/train_agent.py --checkpoint-freq`` writes them)
-as the policy folder OUT in the safe format, with the residual set-up (``residual.json``, ``base/``)
+and ``ALGO_vecnormalize_4000000_steps.pkl``, as ``parachute-glide train --checkpoint-freq`` writes them)
+as the policy folder OUT in the safe format, with the residual set-up (``residual.json``)
 and ``train_args.json`` of DIR (default RUN). A run that was killed before it finished keeps its
 checkpoints in its hidden staging folder ``.OUT.partial-*`` beside OUT (one stopped by an exception
 or Ctrl-C removes it): give that as RUN and a finished run of the same command as DIR, whose
@@ -32,15 +32,12 @@ import argparse
 import json
 import os
 import pathlib
-import sys
 
 import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
-
-from agents.training import (LEGACY_NORM_FILE, MODEL_FILE, POLICY_FILE, _load_model_trusted,  # noqa: E402
-                             load_policy, policy_record, policy_task)
+from agents.training import (LEGACY_NORM_FILE, MODEL_FILE, POLICY_FILE, _load_model_trusted, load_policy,
+                             policy_record, policy_task)
 
 
 def probe_observations(space, n: int = 512, seed: int = 0) -> np.ndarray:
@@ -87,12 +84,10 @@ def convert(folder) -> str:
 
 
 #: What a checkpoint's --like folder must share with the run that wrote it (train_args.json keys).
-SETUP_KEYS = ("algo", "env_id", "env_config", "residual_scale", "residual_mode", "wind_features", "base_policy",
-              "guidance_gains", "action_repeat", "wind_moments", "base_smoothing", "predictor", "predictor_gain",
-              "predictor_every", "predictor_outside", "predictor_fade")
+SETUP_KEYS = ("algo", "env_id", "env_config", "residual_scale", "residual_mode", "wind_features", "guidance_gains",
+              "predictor", "predictor_gain", "predictor_every", "predictor_outside", "predictor_fade", "recipe")
 #: What a record without a key of SETUP_KEYS had (runs from before the key existed).
-SETUP_DEFAULTS = {"wind_moments": "0", "base_smoothing": "0.0", "predictor": "False", "predictor_gain": "0.5",
-                  "predictor_every": "1",
+SETUP_DEFAULTS = {"predictor": "False", "predictor_gain": "0.5", "predictor_every": "1",
                   "predictor_outside": "False", "predictor_fade": "0.0"}
 
 
@@ -104,7 +99,7 @@ def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
     failure leaves ``out`` as it was. ValueError naming what is missing or does not match."""
     import shutil
 
-    from agents.training import BASE_FOLDER, check_policy_out, replace_folder, staging_folder
+    from agents.training import check_policy_out, replace_folder, staging_folder
 
     run, out = pathlib.Path(run), pathlib.Path(out)
     like = run if like is None else pathlib.Path(like)
@@ -119,7 +114,7 @@ def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
     prefix = models[0].name[: -len(f"_{steps}_steps.zip")]
     norm = run / "checkpoints" / f"{prefix}_vecnormalize_{steps}_steps.pkl"
     if not norm.is_file():
-        raise ValueError(f"{norm} is missing: the run was not written with scripts/train_agent.py --checkpoint-freq")
+        raise ValueError(f"{norm} is missing: the run was not written with parachute-glide train --checkpoint-freq")
     args_file = like / "train_args.json"
     if not args_file.is_file():
         raise ValueError(f"{like} has no train_args.json: give --like a finished run of the same command")
@@ -136,8 +131,6 @@ def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
         shutil.copy(norm, staging / LEGACY_NORM_FILE)
         if (like / "residual.json").is_file():
             shutil.copy(like / "residual.json", staging / "residual.json")
-        if (like / BASE_FOLDER).is_dir():
-            shutil.copytree(like / BASE_FOLDER, staging / BASE_FOLDER)
         record["checkpoint"] = {"run": str(run), "steps": steps}
         (staging / "train_args.json").write_text(json.dumps(record, indent=1))
         convert(staging)
@@ -148,13 +141,20 @@ def from_checkpoint(run, steps: int, out, like=None) -> pathlib.Path:
     return out
 
 
-def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="parachute-glide convert-policy", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("folders", nargs="*", type=pathlib.Path, metavar="DIR", help="policy folders (trusted)")
     ap.add_argument("--checkpoint", nargs=2, metavar=("RUN", "STEPS"),
                     help="write RUN's checkpoint at STEPS as the policy folder --out (trusted)")
     ap.add_argument("--out", type=pathlib.Path)
     ap.add_argument("--like", type=pathlib.Path, help="take the residual set-up and train_args.json from here")
+    return ap
+
+
+def run(argv=None) -> dict:
+    """The command; returns {folder: what was done}."""
+    ap = build_parser()
     args = ap.parse_args(argv)
     if args.checkpoint is not None:
         if args.folders or args.out is None:
@@ -182,5 +182,6 @@ def main(argv=None) -> dict:
     return done
 
 
-if __name__ == "__main__":
-    main()
+def main(argv=None) -> int:
+    run(argv)
+    return 0

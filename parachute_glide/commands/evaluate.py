@@ -1,34 +1,30 @@
 """Landing-miss statistics of every controller on the same seeded episodes of one task:
-`python scripts/evaluate_agent.py --env-id ParachuteGlideGusty-v0 --episodes 200 --seed 50000 --json eval.json`.
+`parachute-glide evaluate --env-id ParachuteGlideGusty-v0 --n-episodes 200 --seed 50000 --json eval.json`.
 
 Each controller flies the same N episodes (sub-env i of one native vector env replays the single
-env reset with seed + i). The controllers are "uncontrolled", "heuristic" (the guidance baseline
-with its default gains), "heuristic_wind_id" (the same law on the wind it identifies along the
-way, agents.heuristic.WindIdentifiedGuidance; for altitude-periodic winds and calm air),
+env reset with seed + i). The controllers are "uncontrolled", "guidance" (the guidance baseline
+with its default gains), "guidance_identified" (the same law on the wind it identifies along the
+way, agents.guidance.WindIdentifiedGuidance; for altitude-periodic winds and calm air),
 "predictor_corrector" (the same law with its aim point corrected by one model rollout in the
 identified wind per control step, agents.predictor.PredictorCorrector; the same winds; knows the
 model, not the wind; --no-predictor leaves it out),
-"heuristic_turn_around" (the law with the turn-around gains
+"guidance_turn_around" (the law with the turn-around gains
 parachute_env.guidance.TURN_AROUND_GAINS, which the calm policy corrects),
-"heuristic_calibrated" (the same with its median landing offset on
+"guidance_calibrated" (the same with its median landing offset on
 ``--calibration-episodes`` episodes from seed 0 aimed out, agents.evaluation.calibrated_controller),
 "planner" (agents.planner.Planner: knows the true model and wind, the achievable-miss yardstick),
 "planner_wind_id" (the same planner knowing the model but not the wind: it plans in the law it
 identifies from its observations, Planner(wind="identified"); for altitude-periodic winds and calm
 air; --no-planner leaves both out)
-"planner_prior" (agents.planner.lean_planner: the same, identified wind, with a lean search of
-about 4 rollouts per decision seeded by a policy that proposes the aim offset, the task's DAgger
-student by default, agents.training.PLANNER_PRIORS, or --planner-prior DIR; a controller a real
-parachute could fly: about 4 rollouts per decision against the planner's about 100)
-and "policy". The JSON has a top-level key per controller holding median_miss, mean_miss, cep50,
+and "policy" (the learned controller). The JSON has a top-level key per controller holding median_miss, mean_miss, cep50,
 cep90 (about the target, in L), failure_rate, control_effort, compute_per_decision_ms (wall time
 of the controller per parachute and control step), and CEP50/CEP90 as fractions of the reach
 radius z_ground tan(alpha0). ``--plot`` writes the landing scatter relative to the target with the
 CEP circles, ``--curve`` the policy's training curve (its evaluations.npz).
 
 The policy defaults to the one shipped for the task (agents.training.SHIPPED_POLICIES; each
-folder's train_args.json holds the command that trained it); ``--policy DIR`` evaluates another,
-``--no-policy`` leaves it out. A policy trained on another task config (other than in the keys
+folder's train_args.json holds the recipe that trained it); ``--controller DIR`` evaluates another
+policy folder (``--policy DIR``: its deprecated spelling), ``--no-policy`` leaves it out. A policy trained on another task config (other than in the keys
 that shape only the reward) is refused unless ``--allow-config-mismatch`` is given.
 Seeds: 0-999 calibrate the baseline; evaluate from --seed on, apart from them and from the
 training seeds in the policies' train_args.json.
@@ -45,13 +41,7 @@ import numpy as np
 import gymnasium as gym
 
 import parachute_env
-from agents.evaluation import calibrated_controller, evaluate, zero_policy
-from agents.heuristic import GuidanceController, WindIdentifiedGuidance
-from parachute_env.guidance import TURN_AROUND_GAINS
-from agents.planner import Planner, lean_planner
-from agents.predictor import PredictorCorrector
-from agents.training import PLANNER_PRIORS, SHIPPED_POLICIES, config_mismatch, load_policy
-from parachute_env.wind import AltitudePeriodicWind
+from parachute_glide._args import add_alias
 
 
 def plot(evals: dict, path: pathlib.Path) -> None:
@@ -80,6 +70,8 @@ def plot(evals: dict, path: pathlib.Path) -> None:
 def _check_task(ap, args, folder, flag: str, what: str) -> None:
     """Refuse (an argparse error) a policy ``folder`` trained on another task config than the one
     evaluated, unless --allow-config-mismatch."""
+    from agents.training import config_mismatch
+
     try:
         differ = config_mismatch(folder, args.env_id, args.env_config)
     except (ValueError, FileNotFoundError) as err:
@@ -89,16 +81,20 @@ def _check_task(ap, args, folder, flag: str, what: str) -> None:
                  "(--allow-config-mismatch evaluates it anyway)")
 
 
-def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="parachute-glide evaluate", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env-id", default="ParachuteGlide-v0", help=f"the task, one of {', '.join(parachute_env.ENV_IDS)}")
-    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--n-episodes", type=int, default=100, help="episodes each controller flies")
+    add_alias(ap, "--episodes", "--n-episodes", dest="n_episodes", type=int)
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--json", type=pathlib.Path, default=None)
     ap.add_argument("--plot", type=pathlib.Path, default=None, help="landing scatter PNG")
     ap.add_argument("--curve", type=pathlib.Path, default=None, help="training-curve PNG of the policy")
-    ap.add_argument("--policy", type=pathlib.Path, default=None,
-                    help="policy folder (model.zip, policy.json); default: the one shipped for --env-id")
+    ap.add_argument("--controller", type=pathlib.Path, default=None, metavar="NAME_OR_FOLDER",
+                    help="the policy flown as \"policy\": a policy folder (model.zip, policy.json) or a task id "
+                         "(its shipped policy); default: the one shipped for --env-id")
+    add_alias(ap, "--policy", "--controller", dest="controller", type=pathlib.Path)
     ap.add_argument("--no-policy", action="store_true")
     ap.add_argument("--allow-config-mismatch", action="store_true",
                     help="evaluate a policy on a task config other than the one it was trained on")
@@ -111,9 +107,6 @@ def main(argv=None) -> dict:
     ap.add_argument("--planner-candidates", type=int, default=32, help="planner rollouts per iteration")
     ap.add_argument("--planner-iterations", type=int, default=3, help="planner cross-entropy iterations per decision")
     ap.add_argument("--planner-replan-every", type=int, default=4, help="control steps between planner decisions")
-    ap.add_argument("--planner-prior", type=pathlib.Path, default=None,
-                    help="policy folder that seeds the lean identified-wind planner (controller planner_prior); "
-                         "default: the task's entry of agents.training.PLANNER_PRIORS, if any")
     ap.add_argument("--calibration-episodes", type=int, default=1000,
                     help="episodes (seeds 0, 1, ...) the calibrated baseline's aim offset is fitted on (0: leave it out)")
     ap.add_argument("--by-wind-omega", type=float, nargs="+", metavar="EDGE",
@@ -132,7 +125,22 @@ def main(argv=None) -> dict:
     ap.add_argument("--env-config", type=json.loads, default=None,
                     help='config overrides as JSON on top of the task\'s, e.g. \'{"target_radius": 0.9}\' '
                          "(the calibration flies it too)")
+    return ap
+
+
+def run(argv=None) -> dict:
+    """The command; returns the JSON it writes ({controller: statistics})."""
+    ap = build_parser()
     args = ap.parse_args(argv)
+    # Imported here, not above: `parachute-glide evaluate --help` loads no torch.
+    from agents.evaluation import calibrated_controller, evaluate, zero_policy
+    from agents.guidance import GuidanceController, WindIdentifiedGuidance
+    from parachute_env.guidance import TURN_AROUND_GAINS
+    from agents.planner import Planner
+    from agents.predictor import PredictorCorrector
+    from agents.training import SHIPPED_POLICIES, config_mismatch, load_policy
+    from parachute_env.wind import AltitudePeriodicWind
+
     if args.by_target_bearing and not all(0.0 <= e <= 180.0 for e in args.by_target_bearing):
         ap.error(f"--by-target-bearing edges must lie in [0, 180] degrees, got {args.by_target_bearing}")
     if args.env_id not in parachute_env.ENV_IDS:
@@ -140,8 +148,8 @@ def main(argv=None) -> dict:
     cfg = args.env_config
     if cfg is not None and not isinstance(cfg, dict):
         ap.error(f"--env-config must be a JSON object, got {cfg!r}")
-    if args.episodes < 1:
-        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.n_episodes < 1:
+        ap.error(f"--n-episodes must be >= 1, got {args.n_episodes}")
     if args.no_predictor and (args.predictor_gain is not None or args.predictor_every is not None):
         ap.error("--predictor-gain and --predictor-every set the predictor-corrector: leave out --no-predictor")
     args.predictor_gain = 0.5 if args.predictor_gain is None else args.predictor_gain
@@ -166,62 +174,36 @@ def main(argv=None) -> dict:
         planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
     except ValueError as err:
         ap.error(str(err))
-    lean = None
-    if args.planner_prior is not None and args.no_planner:
-        ap.error("--planner-prior seeds a planner: leave out --no-planner")
-    prior_dir = args.planner_prior if args.planner_prior is not None else PLANNER_PRIORS.get(args.env_id)
-    if prior_dir is not None and not args.no_planner:
-        if args.planner_prior is None:
-            # The task's default prior: left out, with a note, where it does not fit this evaluation.
-            why = None if identifiable else "the wind is not altitude-periodic or calm"
-            if why is None:
-                try:
-                    differ = config_mismatch(prior_dir, args.env_id, cfg)
-                except (ValueError, FileNotFoundError) as err:
-                    differ = [str(err)]
-                why = f"its config differs in {differ}" if differ else None
-            if why is not None:
-                print(f"planner_prior left out: the default prior {prior_dir} does not fit ({why})")
-                prior_dir = None
-        else:
-            if not identifiable:
-                ap.error(f"--planner-prior: the lean planner identifies the wind, and {args.env_id}'s wind is not "
-                         "altitude-periodic or calm")
-            _check_task(ap, args, prior_dir, "--planner-prior", "planner prior")
-    if prior_dir is not None and not args.no_planner:
-        try:
-            lean = lean_planner(prior_dir, task_config)
-        except ValueError as err:
-            ap.error(f"--planner-prior {prior_dir}: {err}")
     policy = None
     if not args.no_policy:
-        folder = args.policy
+        folder = args.controller
+        if folder is not None and str(folder) in SHIPPED_POLICIES:  # a task's name: its shipped policy
+            folder = SHIPPED_POLICIES[str(folder)]
         if folder is None:
             if args.env_id not in SHIPPED_POLICIES:
-                ap.error(f"no policy is shipped for {args.env_id}: give --policy DIR or --no-policy")
+                ap.error(f"no policy is shipped for {args.env_id}: give --controller DIR or --no-policy")
             folder = SHIPPED_POLICIES[args.env_id]
-        args.policy = folder
-        _check_task(ap, args, folder, "--policy", "policy")
+        args.controller = folder
+        _check_task(ap, args, folder, "--controller", "policy")
         policy = load_policy(folder, config=cfg, env_id=args.env_id)  # a missing or unfit policy fails first
-    run = dict(episodes=args.episodes, seed=args.seed, config=cfg, env_id=args.env_id)
-    evals = {"uncontrolled": evaluate(zero_policy, **run),
-             "heuristic": evaluate(GuidanceController(task_config), **run)}
+    def fly(controller):  # every controller on the same episodes
+        return evaluate(controller, args.n_episodes, seed=args.seed, config=cfg, env_id=args.env_id)
+
+    evals = {"uncontrolled": fly(zero_policy), "guidance": fly(GuidanceController(task_config))}
     if identifiable:
-        evals["heuristic_wind_id"] = evaluate(WindIdentifiedGuidance(task_config), **run)
+        evals["guidance_identified"] = fly(WindIdentifiedGuidance(task_config))
     if predictor is not None:
-        evals["predictor_corrector"] = evaluate(predictor, **run)
-    evals["heuristic_turn_around"] = evaluate(GuidanceController(task_config, **TURN_AROUND_GAINS), **run)
+        evals["predictor_corrector"] = fly(predictor)
+    evals["guidance_turn_around"] = fly(GuidanceController(task_config, **TURN_AROUND_GAINS))
     if args.calibration_episodes:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)
-        evals["heuristic_calibrated"] = evaluate(calibrated, **run)
+        evals["guidance_calibrated"] = fly(calibrated)
     if planner is not None:
-        evals["planner"] = evaluate(planner, **run)
+        evals["planner"] = fly(planner)
         if identifiable:
-            evals["planner_wind_id"] = evaluate(planner_id, **run)
-    if lean is not None:
-        evals["planner_prior"] = evaluate(lean, **run)
+            evals["planner_wind_id"] = fly(planner_id)
     if policy is not None:
-        evals["policy"] = evaluate(policy, **run)
+        evals["policy"] = fly(policy)
     out = {name: ev.to_dict() for name, ev in evals.items()}
     if planner is not None:
         out["planner"]["planner_rollouts_per_decision"] = planner.compute_per_decision()
@@ -229,10 +211,7 @@ def main(argv=None) -> dict:
             out["planner_wind_id"]["planner_rollouts_per_decision"] = planner_id.compute_per_decision()
     if predictor is not None:
         out["predictor_corrector"]["rollouts_per_decision"] = predictor.compute_per_decision()
-    if lean is not None:
-        out["planner_prior"]["planner_rollouts_per_decision"] = lean.compute_per_decision()
-        out["planner_prior"]["prior"] = str(prior_dir)
-    print(f"{args.env_id}, {args.episodes} episodes from seed {args.seed}")
+    print(f"{args.env_id}, {args.n_episodes} episodes from seed {args.seed}")
     for name, s in out.items():
         print(f"{name:>20}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
               f"({100 * s['cep50_fraction_of_reach']:.1f} % of reach)  CEP90 {s['cep90']:7.3f}  "
@@ -250,25 +229,30 @@ def main(argv=None) -> dict:
             out[name][f"by_wind_{field}"] = rows
             print(f"{name:>20}: " + "  ".join(f"{r['median_miss']:7.3f}" for r in rows))
     if args.by_target_distance or args.by_target_bearing:
-        distance, bearing, radial = target_polar(args.env_id, cfg, args.episodes, args.seed, direction=True)
+        distance, bearing, radial = target_polar(args.env_id, cfg, args.n_episodes, args.seed, direction=True)
         by_target(evals, out, distance, bearing, radial, args.by_target_distance, args.by_target_bearing)
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
     if args.plot:
         plot(evals, args.plot)
     if args.curve and policy is not None:
-        curve(pathlib.Path(args.policy) / "evaluations.npz", args.curve)
+        curve(pathlib.Path(args.controller) / "evaluations.npz", args.curve)
     return out
 
 
-def target_polar(env_id: str, config: dict | None, episodes: int, seed: int, *,
+def main(argv=None) -> int:
+    run(argv)
+    return 0
+
+
+def target_polar(env_id: str, config: dict | None, n_episodes: int, seed: int, *,
                  direction: bool = False) -> tuple[np.ndarray, ...]:
     """Each episode's target seen from its drift point (the centre of the disc the target is drawn
     in): its distance in units of the reach R, and the absolute value of its bearing from +x1, the
     direction the parachute glides at the start, in degrees (0: ahead, 180: behind); the same
     episodes evaluate() flies (sub-env i reset with seed + i). ``direction``: also the unit vector
     from the drift point to the target, (N, 2) (zero where they coincide)."""
-    envs = gym.make_vec(env_id, num_envs=int(episodes), vectorization_mode="vector_entry_point", config=config)
+    envs = gym.make_vec(env_id, num_envs=int(n_episodes), vectorization_mode="vector_entry_point", config=config)
     envs.reset(seed=seed)
     task = envs.unwrapped._task
     centre, _, _ = task._drift_points(np.arange(task.n))
@@ -324,7 +308,7 @@ def curve(npz: pathlib.Path, path: pathlib.Path) -> None:
     import matplotlib.pyplot as plt
 
     if not npz.is_file():
-        raise FileNotFoundError(f"no training log {npz}: train with scripts/train_agent.py --eval-freq N")
+        raise FileNotFoundError(f"no training log {npz}: train with parachute-glide train --eval-freq N")
     d = np.load(npz)
     r = d["results"]
     args_file = npz.parent / "train_args.json"
@@ -339,6 +323,3 @@ def curve(npz: pathlib.Path, path: pathlib.Path) -> None:
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
-
-if __name__ == "__main__":
-    main()

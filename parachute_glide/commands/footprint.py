@@ -1,15 +1,15 @@
 """Landing footprint of a random drop ensemble, in-process or on Dask (stochastic.footprint).
 
-    python scripts/landing_footprint.py --samples 100000 --seed 1 --out results/footprint
-    python scripts/landing_footprint.py --samples 1000000 --seed 1 --scheduler local:2 --streaming
-    python scripts/landing_footprint.py --samples 100000000 --seed 1 --scheduler tcp://scheduler-host:8786 --streaming \\
+    parachute-glide footprint --n-samples 100000 --seed 1 --out results/footprint
+    parachute-glide footprint --n-samples 1000000 --seed 1 --scheduler local:2 --streaming
+    parachute-glide footprint --n-samples 100000000 --seed 1 --scheduler tcp://scheduler-host:8786 --streaming \\
         --theta0-deg 0 10 --omega 0.4817 --cnalpha-normal 0.552 0.03
-    python scripts/landing_footprint.py --samples 100000 --seed 1 --controller guidance --compare
-    python scripts/landing_footprint.py --samples 100000 --seed 1 --controller agents/policies/runs/v0-ppo-s100000
+    parachute-glide footprint --n-samples 100000 --seed 1 --controller guidance --compare
+    parachute-glide footprint --n-samples 100000 --seed 1 --controller agents/policies/runs/v0Wide-ppo-s100000
 
 --controller steers every drop (stochastic.steered): ``none`` (the default), ``guidance``,
-``planner``, ``predictor`` (agents.predictor.PredictorCorrector), ``lean:DIR`` (agents.planner.lean_planner seeded by the policy folder DIR), or a
-policy folder; misses are measured from --target X Y (default: the nominal drift
+``planner`` (agents.planner.Planner, an oracle: it reads the true state and wind), ``predictor``
+(agents.predictor.PredictorCorrector), or a policy folder; misses are measured from --target X Y (default: the nominal drift
 point, the centre of the region a steered parachute can reach) and printed as CEP50, CEP90 and the
 99th percentile with 95 % order-statistic intervals. --compare also flies the same drops
 uncontrolled and writes OUT.compare.png: both footprints about the target with their CEP circles,
@@ -36,13 +36,15 @@ import math
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 from parachute_env._outputs import OutputSet, writable_or_error
 from parachute_env.validate import whole_number
+from parachute_glide._args import add_alias
 from stochastic.beta import BetaLaw
 from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, landing_footprint, local_cluster,
                                   plot_footprint, plot_steered)
+
+#: The --controller values stochastic builds itself; the others come from agents (registered when it is imported).
+BUILT_IN = ("none", "guidance")
 
 
 def _dist(fixed, uniform=None, normal=None):
@@ -65,9 +67,11 @@ def build_inputs(a: argparse.Namespace) -> FootprintInputs:
                            dt=a.dt, max_time=a.max_time)
 
 
-def parse(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--samples", type=int, required=True)
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="parachute-glide footprint", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--n-samples", type=int, help="drops (required)")
+    add_alias(p, "--samples", "--n-samples", dest="n_samples", type=int)
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--scheduler", default="none", help="none | local:K | ADDRESS (default none)")
     p.add_argument("--chunk-size", type=int, default=50_000)
@@ -97,8 +101,8 @@ def parse(argv=None) -> argparse.Namespace:
     p.add_argument("--dt", type=float, default=0.05)
     p.add_argument("--max-time", type=float)
     p.add_argument("--controller", default="none",
-                   help="none | guidance | planner | predictor | lean:POLICY_FOLDER (the lean identified-wind planner seeded by "
-                        "that policy) | POLICY_FOLDER: what steers every drop (default none)")
+                   metavar="NAME_OR_FOLDER",
+                   help="none | guidance | planner | predictor | POLICY_FOLDER: what steers every drop (default none)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"),
                    help="the point misses are measured from (default: the nominal drift point)")
     p.add_argument("--allow-config-mismatch", action="store_true",
@@ -107,14 +111,23 @@ def parse(argv=None) -> argparse.Namespace:
                    help="with --controller: also fly the drops uncontrolled and write OUT.compare.png")
     p.add_argument("--out", default="footprint", help="output stem: OUT.npz, OUT.csv, OUT.png")
     p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def parse(argv=None) -> argparse.Namespace:
+    p = build_parser()
     a = p.parse_args(argv)
+    if a.n_samples is None:
+        p.error("the following arguments are required: --n-samples")
     # Bad values are argparse errors naming the option, before any computation.
     try:
-        whole_number("--samples", a.samples, 1)
+        whole_number("--n-samples", a.n_samples, 1)
         whole_number("--chunk-size", a.chunk_size, 1)
         whole_number("--bins", a.bins, 1)
         inputs = build_inputs(a)
         if a.controller != "none":
+            if a.controller not in BUILT_IN:
+                import agents  # noqa: F401  (registers "planner", "predictor" and policy folders with stochastic)
             from stochastic.steered import check_controller
 
             check_controller(a.controller, inputs, a.allow_config_mismatch)
@@ -202,20 +215,21 @@ def write_csv(fp, path: Path) -> None:
                 w.writerow([k, v])
 
 
-def main(argv=None):
+def run(argv=None):
+    """The command; returns the footprint (stochastic.footprint.Footprint)."""
     a = parse(argv)
     inputs = build_inputs(a)
     extent = None if a.extent is None else ((a.extent[0], a.extent[1]), (a.extent[2], a.extent[3]))
     client, cluster = _client(a.scheduler)
-    progress, bar = _progress(a.samples, not a.no_progress)
+    progress, bar = _progress(a.n_samples, not a.no_progress)
     try:
         steer = dict(controller=None if a.controller == "none" else a.controller, target=a.target,
                      allow_config_mismatch=a.allow_config_mismatch)
-        fp = landing_footprint(a.samples, seed=a.seed, client=client, chunk_size=a.chunk_size, inputs=inputs,
+        fp = landing_footprint(a.n_samples, seed=a.seed, client=client, chunk_size=a.chunk_size, inputs=inputs,
                                streaming=a.streaming, bins=a.bins, extent=extent, progress=progress, **steer)
         free = None
         if a.compare:
-            free = landing_footprint(a.samples, seed=a.seed, client=client, chunk_size=a.chunk_size, inputs=inputs,
+            free = landing_footprint(a.n_samples, seed=a.seed, client=client, chunk_size=a.chunk_size, inputs=inputs,
                                      bins=a.bins, extent=extent, target=fp.target)
     finally:
         if bar is not None:
@@ -241,5 +255,6 @@ def main(argv=None):
     return fp
 
 
-if __name__ == "__main__":
-    main()
+def main(argv=None) -> int:
+    run(argv)
+    return 0

@@ -1,0 +1,3 @@
+"""Deprecated: `parachute-glide train` (this shim goes in the next release)."""
+from parachute_glide.cli import deprecated_script
+if __name__ == "__main__": raise SystemExit(deprecated_script("train_agent", "train"))
