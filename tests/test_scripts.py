@@ -1,20 +1,72 @@
-"""The command-line scripts: thin, but their output is what users read."""
+"""The parachute-glide subcommands (parachute_glide.commands, run in-process through their
+``run(argv)``, which returns what the command computed) and the developer scripts: thin, but their
+output is what users read."""
 
+import importlib
 import importlib.util
 import json
 import pathlib
+import sys
 
 import numpy as np
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
+try:  # until the prune branch (agents.heuristic -> agents.guidance) is merged: the new module name
+    importlib.import_module("agents.guidance")
+except ImportError:
+    sys.modules["agents.guidance"] = importlib.import_module("agents.heuristic")
+
+COMMANDS = {"reproduce_paper": "reproduce", "evaluate_agent": "evaluate", "train_agent": "train",
+            "leaderboard": "leaderboard", "neighbours": "neighbours", "landing_footprint": "footprint",
+            "convert_policy": "convert_policy"}
+
+
+class _Command:
+    """A subcommand's module, with ``main`` returning what it computed (its ``run``); patch the
+    module itself (``command(name)``), not this."""
+
+    def __init__(self, module):
+        self._module = module
+
+    def __getattr__(self, name):
+        return getattr(self._module, "run" if name == "main" else name)
+
+
+def command(name):
+    return importlib.import_module(f"parachute_glide.commands.{name}")
+
 
 def load(name):
+    """A subcommand by its old script's name (``main`` is its ``run``), or a developer script."""
+    if name in COMMANDS:
+        return _Command(command(COMMANDS[name]))
     spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+TINY_RECIPE = """name: tiny
+description: a few hundred steps of PPO for the tests
+env_id: ParachuteGlide-v0
+algo: ppo
+total_timesteps: 256
+n_envs: 4
+reward: {kind: landing, effort_cost: 0.001}
+residual: {scale: 0.5, mode: aim}
+hyperparams: {n_steps: 64, batch_size: 64, n_epochs: 1}
+eval_freq: 0
+"""
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    """The path of a tiny recipe file (256 steps on 4 parachutes)."""
+    path = tmp_path / "tiny.yml"
+    path.write_text(TINY_RECIPE)
+    return str(path)
 
 
 @pytest.mark.slow
@@ -62,18 +114,18 @@ def test_bench_env_part_runs():
 
 @pytest.mark.slow
 def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
-    out = load("evaluate_agent").main(["--episodes", "16", "--seed", "5000", "--json", str(tmp_path / "e.json"),
+    out = load("evaluate_agent").main(["--n-episodes", "16", "--seed", "5000", "--json", str(tmp_path / "e.json"),
                                        "--calibration-episodes", "64",
                                        "--plot", str(tmp_path / "e.png"), "--curve", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
-    assert set(saved) == {"uncontrolled", "heuristic", "heuristic_wind_id", "predictor_corrector", "heuristic_turn_around",
-                          "heuristic_calibrated", "planner", "planner_wind_id", "policy"}
+    assert set(saved) == {"uncontrolled", "guidance", "guidance_identified", "predictor_corrector", "guidance_turn_around",
+                          "guidance_calibrated", "planner", "planner_wind_id", "policy"}
     assert saved == json.loads(json.dumps(out))
     # The planner flies the exact model: its plan is the flight, so it lands on the target.
     assert saved["planner"]["cep90"] < 1e-3 and saved["planner"]["failure_rate"] == 0.0
-    assert saved["planner"]["compute_per_decision_ms"] > saved["heuristic"]["compute_per_decision_ms"]
-    for name in ("heuristic", "heuristic_wind_id", "heuristic_turn_around", "heuristic_calibrated", "planner",
+    assert saved["planner"]["compute_per_decision_ms"] > saved["guidance"]["compute_per_decision_ms"]
+    for name in ("guidance", "guidance_identified", "guidance_turn_around", "guidance_calibrated", "planner",
                  "planner_wind_id", "policy"):
         for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
             assert key in saved[name]
@@ -91,114 +143,75 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     (["--predictor-every", "0"], "every must be"),
     (["--no-predictor", "--predictor-gain", "0.5"], "leave out --no-predictor"),
     (["--env-config", '{"wind": null}'], "trained on another task config: it differs in ['wind']"),
-    (["--env-id", "ParachuteGlideCalm-v0", "--policy", str(ROOT / "agents/policies/ppo")], "it differs in ['wind']"),
+    (["--env-id", "ParachuteGlideCalm-v0", "--controller", str(ROOT / "agents/policies/runs/GustyPred-ppo-s100000")],
+     "it differs in ['wind"),
+    (["--n-episodes", "0"], "--n-episodes must be >= 1"),
     (["--json", "/nonexistent/e.json"], "cannot write /nonexistent/e.json"),
 ])
 def test_evaluate_agent_refuses_bad_input_before_computing(capsys, args, message):
     with pytest.raises(SystemExit):
-        load("evaluate_agent").main(["--episodes", "2", "--seed", "5000", *args])
+        load("evaluate_agent").main(["--n-episodes", "2", "--seed", "5000", *args])
     assert message in capsys.readouterr().err
-
-
-def test_evaluate_agent_reports_the_lean_planner_of_a_task_with_a_prior(capsys):
-    """Gusty has a planner prior (agents.training.PLANNER_PRIORS): its evaluation adds the lean
-    planner seeded by it, with its rollouts per decision; a prior for another task is refused."""
-    out = load("evaluate_agent").main(["--env-id", "ParachuteGlideGusty-v0", "--episodes", "4", "--seed", "5000",
-                                       "--calibration-episodes", "0", "--no-policy", "--planner-candidates", "2",
-                                       "--planner-iterations", "1"])
-    lean = out["planner_prior"]
-    assert lean["prior"].endswith("GustyDAgger-s310000") and lean["failure_rate"] == 0.0
-    assert 2 <= lean["planner_rollouts_per_decision"]["rollouts"] <= 8
-    assert lean["median_miss"] < out["heuristic_wind_id"]["median_miss"]
-    with pytest.raises(SystemExit):
-        load("evaluate_agent").main(["--env-id", "ParachuteGlideCalm-v0", "--episodes", "2", "--seed", "5000",
-                                     "--planner-prior", str(ROOT / "agents/policies/pilots/GustyDAgger-s310000")])
-    assert "planner prior in" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        load("evaluate_agent").main(["--env-id", "ParachuteGlideGusty-v0", "--episodes", "2", "--seed", "5000",
-                                     "--no-planner", "--planner-prior", str(ROOT / "agents/policies/pilots/GustyDAgger-s310000")])
-    assert "leave out --no-planner" in capsys.readouterr().err
-
-
-def test_evaluate_agent_leaves_out_a_default_prior_that_does_not_fit(capsys):
-    """A config the task's default prior was not trained on: the evaluation runs without the lean
-    planner and says why (an explicit --planner-prior is refused instead, above)."""
-    out = load("evaluate_agent").main(["--env-id", "ParachuteGlideGusty-v0", "--episodes", "2", "--seed", "5000",
-                                       "--calibration-episodes", "0", "--no-policy", "--planner-candidates", "2",
-                                       "--planner-iterations", "1", "--env-config", '{"target_radius": 5.0}'])
-    assert "planner_prior" not in out and "planner_wind_id" in out
-    assert "planner_prior left out" in capsys.readouterr().out
-
-
-@pytest.mark.slow
-def test_planner_budget_rows(tmp_path, capsys):
-    """Every budget flies the same episodes; in the paper's wind even the leanest search lands
-    on the target, and a bigger budget spends more rollouts per decision."""
-    rows = load("planner_budget").main(["--env-id", "ParachuteGlide-v0", "--episodes", "3", "--seed", "5000",
-                                        "--no-prior", "--json", str(tmp_path / "b.json")])
-    assert len(rows) == 6 and not any(r["prior"] for r in rows)
-    assert json.loads((tmp_path / "b.json").read_text()) == json.loads(json.dumps(rows))
-    assert all(r["failure_rate"] == 0.0 and r["max_miss"] < 0.1 for r in rows)
-    per = [r["rollouts_per_decision"] for r in rows]
-    assert per[0] == max(per) and per[0] > 10 * min(per)
-    with pytest.raises(SystemExit):
-        load("planner_budget").main(["--env-id", "ParachuteGlide-v0", "--episodes", "2"])
-    assert "no planner prior for ParachuteGlide-v0" in capsys.readouterr().err
 
 
 def test_evaluate_agent_names_a_missing_policy(tmp_path):
     with pytest.raises(FileNotFoundError, match="model.zip"):
-        load("evaluate_agent").main(["--episodes", "2", "--policy", str(tmp_path)])
+        load("evaluate_agent").main(["--n-episodes", "2", "--controller", str(tmp_path)])
 
 
 def test_evaluate_agent_refuses_calibration_seeds(capsys):
     with pytest.raises(SystemExit):
-        load("evaluate_agent").main(["--episodes", "2", "--seed", "10", "--no-policy"])
+        load("evaluate_agent").main(["--n-episodes", "2", "--seed", "10", "--no-policy"])
     assert "overlaps the calibration seeds 0-999" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("args,message", [
-    (["--residual-mode", "aim"], "needs --residual-scale > 0"),
-    (["--reward-effort-cost", "0.1"], "give --reward landing"),
-    (["--env-config", "[1, 2]"], "must be a JSON object"),
-    (["--guidance-gains", '{"k_turn": 0.2}'], "--guidance-gains needs --residual-scale > 0"),
-    (["--residual-scale", "1", "--guidance-gains", '{"k_trn": 0.2}'], "unknown guidance gain(s) ['k_trn']"),
-    (["--residual-scale", "1", "--guidance-gains", '{"tilt_max": -1}'], "tilt_max must be >= 0"),
-    (["--sde-sample-freq", "4"], "--sde-sample-freq needs --use-sde"),
-    (["--use-sde", "--sde-sample-freq", "0"], "--sde-sample-freq must be -1 (once per rollout) or an integer >= 1"),
+    (["--recipe", "nope"], "unknown recipe 'nope'"),
+    ([], "give --recipe NAME"),
+    (["--recipe", "v0-wide"], "fine-tunes the v0 recipe's run at the same seed"),
+    (["--recipe", "v0", "--set", "hyperparams.gamma=1.5"], "hyperparams.gamma must be at most 1"),
+    (["--recipe", "v0", "--set", "residual.scael=1"], "unknown key(s) ['scael'] in residual"),
+    (["--recipe", "v0", "--set", "gamma"], "--set takes KEY=VALUE"),
+    (["--recipe", "v0", "--total-timesteps", "0"], "total_timesteps must be at least 1, got 0"),
+    (["--recipe", "v0", "--checkpoint-freq", "-1"], "--checkpoint-freq must be >= 0"),
+    (["--recipe", "v0", "--init-policy", "/nonexistent"], "no model.zip there"),
 ])
-def test_train_agent_refuses_inconsistent_flags(capsys, args, message):
+def test_train_refuses_bad_input_before_computing(capsys, monkeypatch, tmp_path, args, message):
+    import agents.training
+
+    monkeypatch.setattr(agents.training, "train", lambda *a, **k: pytest.fail("trained before refusing"))
     with pytest.raises(SystemExit):
-        load("train_agent").main(["--steps", "64", *args])
+        load("train_agent").main([*args, "--out", str(tmp_path / "o")])
     assert message in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("given,start", [(["--learning-rate", "1e-3"], 1e-3), ([], 3e-4)])
-def test_train_agent_linear_learning_rate(tmp_path, monkeypatch, given, start):
-    # --lr-schedule linear hands SB3 a schedule of its progress_remaining (1 at the start, 0 at the
+@pytest.mark.parametrize("given,start", [(["--set", "hyperparams.learning_rate=1.0e-3"], 1e-3), ([], 3e-4)])
+def test_train_linear_learning_rate(tmp_path, monkeypatch, tiny, given, start):
+    # lr_schedule linear hands SB3 a schedule of its progress_remaining (1 at the start, 0 at the
     # end): the given rate (SB3's 3e-4 without one) falling linearly to 0.
-    mod = load("train_agent")
+    import agents.training
+
     seen = {}
 
     def captured(*args, hyperparams=None, **kwargs):
         seen.update(hyperparams)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(mod, "train", captured)
+    monkeypatch.setattr(agents.training, "train", captured)
     with pytest.raises(KeyboardInterrupt):
-        mod.main(["--steps", "64", "--lr-schedule", "linear", "--out", str(tmp_path / "o"), *given])
+        load("train_agent").main(["--recipe", tiny, "--set", "lr_schedule=linear", "--out", str(tmp_path / "o"),
+                                  *given])
     lr = seen["learning_rate"]
     assert lr(1.0) == pytest.approx(start) and lr(0.25) == pytest.approx(start / 4) and lr(0.0) == 0.0
 
 
 @pytest.mark.slow
-def test_a_policy_trained_on_a_schedule_loads_safely(tmp_path):
+def test_a_policy_trained_on_a_schedule_loads_safely(tmp_path, tiny):
     # SB3 keeps a schedule as a pickled object in the model's data: the safe loader must not need it
     from agents.training import load_policy
 
-    load("train_agent").main(["--steps", "256", "--n-envs", "4", "--n-steps", "64", "--batch-size", "64",
-                              "--n-epochs", "1", "--lr-schedule", "linear", "--no-progress", "--out", str(tmp_path)])
-    assert load_policy(tmp_path)(np.zeros((3, 14), np.float32)).shape == (3, 2)
+    load("train_agent").main(["--recipe", tiny, "--set", "lr_schedule=linear", "--no-progress", "--out", str(tmp_path / "p")])
+    assert load_policy(tmp_path / "p")(np.zeros((3, 14), np.float32)).shape == (3, 2)
 
 
 @pytest.mark.slow
@@ -209,54 +222,34 @@ def test_bench_training_runs():
 
 
 @pytest.mark.slow
-def test_train_agent_records_its_command(tmp_path):
+def test_train_records_its_recipe_and_command(tmp_path, tiny):
     import shlex
 
-    args = ["--steps", "256", "--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
-            "--eval-freq", "0", "--no-progress", "--out", str(tmp_path), "--residual-scale", "0.5",
-            "--residual-mode", "aim", "--reward", "landing", "--reward-effort-cost", "0.001"]
+    args = ["--recipe", tiny, "--seed", "7", "--no-progress", "--out", str(tmp_path / "p")]
     load("train_agent").main(args)
-    record = json.loads((tmp_path / "train_args.json").read_text())
+    record = json.loads((tmp_path / "p" / "train_args.json").read_text())
+    assert shlex.split(record["command"])[:2] == ["parachute-glide", "train"]
     assert shlex.split(record["command"])[2:] == args and float(record["wall_time_s"]) >= 0
+    assert record["recipe"] == "tiny" and record["seed"] == 7 and record["total_timesteps"] == 256
+    assert record["recipe_fields"]["hyperparams"] == {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
     import torch
 
     assert record["torch_threads"] == torch.get_num_threads()
-    assert json.loads((tmp_path / "residual.json").read_text()) == {"residual_scale": 0.5, "residual_mode": "aim"}
-    from agents.training import load_policy
+    assert json.loads((tmp_path / "p" / "residual.json").read_text()) == {"residual_scale": 0.5, "residual_mode": "aim"}
+    from agents.training import load_policy, policy_task
 
-    assert load_policy(tmp_path)(np.zeros((3, 14), np.float32)).shape == (3, 2)
-
-
-@pytest.mark.slow
-def test_train_agent_with_state_dependent_exploration(tmp_path):
-    # gSDE: the model keeps use_sde, loads in the safe format, and its deterministic action is the
-    # mean (exploration noise off), so two loads act alike.
-    args = ["--steps", "256", "--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
-            "--eval-freq", "0", "--no-progress", "--out", str(tmp_path), "--residual-scale", "0.5",
-            "--residual-mode", "aim", "--reward", "landing", "--use-sde", "--sde-sample-freq", "16",
-            "--log-std-init", "-3"]
-    model = load("train_agent").main(args)
-    assert model.use_sde and model.sde_sample_freq == 16 and model.policy.log_std.shape == (64, 2)
-    from agents.training import load_policy
-
-    from agents.training import _load_model_safely
-
-    record = json.loads((tmp_path / "policy.json").read_text())
-    loaded = _load_model_safely(tmp_path / "model.zip", record)
-    assert loaded.use_sde and loaded.sde_sample_freq == 16
-    np.testing.assert_array_equal(loaded.policy.log_std.detach().numpy(), model.policy.log_std.detach().numpy())
-    obs = np.random.default_rng(0).normal(size=(5, 14)).astype(np.float32)
-    assert load_policy(tmp_path)(obs).shape == (5, 2)
+    assert policy_task(tmp_path / "p") == ("ParachuteGlide-v0", {})
+    assert load_policy(tmp_path / "p")(np.zeros((3, 14), np.float32)).shape == (3, 2)
 
 
 def test_evaluate_agent_by_wind_omega():
-    out = load("evaluate_agent").main(["--episodes", "8", "--seed", "5000", "--calibration-episodes", "0",
+    out = load("evaluate_agent").main(["--n-episodes", "8", "--seed", "5000", "--calibration-episodes", "0",
                                        "--no-policy", "--no-planner", "--env-config", '{"wind_omega_range": [0.05, 0.6]}',
                                        "--by-wind-omega", "0.05", "0.3", "0.6", "--by-wind-amplitude", "0", "0.05",
                                        "0.1", "0.2"])
-    assert set(out) == {"uncontrolled", "heuristic", "heuristic_wind_id", "predictor_corrector", "heuristic_turn_around"}
+    assert set(out) == {"uncontrolled", "guidance", "guidance_identified", "predictor_corrector", "guidance_turn_around"}
     # Identifying the wind pays where the wind changes over the descent (omega * 60 L >> 1).
-    assert out["heuristic_wind_id"]["median_miss"] < out["heuristic"]["median_miss"]
+    assert out["guidance_identified"]["median_miss"] < out["guidance"]["median_miss"]
     for name in out:
         rows = out[name]["by_wind_omega"]
         assert len(rows) == 2 and sum(r["episodes"] for r in rows) == 8
@@ -269,7 +262,7 @@ def test_evaluate_agent_by_target_distance():
     the bins hold every episode, and the uncontrolled parachute, which glides R beyond the drift
     point, misses each target by between R minus and R plus its distance."""
     mod = load("evaluate_agent")
-    out = mod.main(["--episodes", "8", "--seed", "5000", "--calibration-episodes", "0", "--no-policy", "--no-planner",
+    out = mod.main(["--n-episodes", "8", "--seed", "5000", "--calibration-episodes", "0", "--no-policy", "--no-planner",
                     "--by-target-distance", "0", "0.25", "0.5", "1.0"])
     for name in out:
         rows = out[name]["by_target_distance"]
@@ -287,7 +280,7 @@ def test_evaluate_agent_by_target_bearing():
     target at distance d R and bearing b from there by R sqrt(1 + d^2 - 2 d cos b) (law of
     cosines); the bearing bins, alone and per distance bin, hold every episode once."""
     mod = load("evaluate_agent")
-    out = mod.main(["--episodes", "12", "--seed", "5100", "--calibration-episodes", "0", "--no-policy", "--no-planner",
+    out = mod.main(["--n-episodes", "12", "--seed", "5100", "--calibration-episodes", "0", "--no-policy", "--no-planner",
                     "--by-target-distance", "0", "0.25", "0.5", "--by-target-bearing", "0", "90", "180"])
     d, b = mod.target_polar("ParachuteGlide-v0", None, 12, 5100)
     assert np.all((b >= 0) & (b <= 180)) and b.min() < 90 < b.max()
@@ -307,7 +300,7 @@ def test_evaluate_agent_by_target_bearing():
     radial = out["uncontrolled"]["by_target_bearing"][1]["radial_offset_mean"] / ev.reach
     assert radial == pytest.approx(np.mean(np.cos(np.radians(b[behind])) - d[behind]), abs=0.05)
     with pytest.raises(SystemExit):
-        mod.main(["--episodes", "2", "--no-policy", "--no-planner", "--by-target-bearing", "0", "200"])
+        mod.main(["--n-episodes", "2", "--no-policy", "--no-planner", "--by-target-bearing", "0", "200"])
     # Bins are half-open but for 180 deg, the closed end of the range; bearings past the last edge
     # fall in no bin.
     ev3 = evaluate(zero_policy, 3, 5100)
@@ -328,33 +321,34 @@ def test_leaderboard_aggregates_training_seeds(tmp_path):
 
     runs = tmp_path / "runs"
     for k in range(3):
-        shutil.copytree(DEFAULT_POLICY, runs / f"v0-ppo-s{k}")
-    out = load("leaderboard").main(["--env-ids", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
+        shutil.copytree(DEFAULT_POLICY, runs / f"v0Wide-ppo-s{k}")
+    out = load("leaderboard").main(["--env-ids", "ParachuteGlide-v0", "--n-episodes", "4", "--seed", "5000",
                                     "--calibration-episodes", "8", "--no-planner", "--runs", str(runs),
                                     "--markdown", str(tmp_path / "board.md"), "--json", str(tmp_path / "b.json")])
     entry = out["ParachuteGlide-v0"]
-    agg = entry["seeds"]["ppo+targets"]  # the shipped policy was fine-tuned on wide targets
-    assert len(agg["runs"]) == 3 and list(entry["seeds"]) == ["ppo+targets"]
+    agg = entry["seeds"]["v0-wide"]  # the runs of the v0-wide recipe
+    assert len(agg["runs"]) == 3 and list(entry["seeds"]) == ["v0-wide"]
     m = agg["median_miss_iqm_ci"]
     assert m[0] == pytest.approx(entry["controllers"]["policy"]["median_miss"]) and m[1] == m[2] == pytest.approx(m[0])
     text = (tmp_path / "board.md").read_text()
-    assert "PPO on wide targets, IQM of 3 training seeds" in text and "planner" not in text
+    assert "recipe v0-wide, IQM of 3 training seeds" in text and "planner" not in text
+    assert "guidance baseline" in text and "heuristic" not in text
 
 
 def test_neighbours_flies_the_task_and_its_neighbours(tmp_path):
     """The task row's calibrated baseline is evaluate_agent's (same calibration seeds, same
     episodes); moved into reach, the wide targets are reached by the planner; "holds" is the
     comparison it names."""
-    out = load("neighbours").main(["--env-ids", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
+    out = load("neighbours").main(["--env-ids", "ParachuteGlide-v0", "--n-episodes", "4", "--seed", "5000",
                                    "--calibration-episodes", "8", "--markdown", str(tmp_path / "n.md")])
-    ref = load("evaluate_agent").main(["--env-id", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
+    ref = load("evaluate_agent").main(["--env-id", "ParachuteGlide-v0", "--n-episodes", "4", "--seed", "5000",
                                        "--calibration-episodes", "8", "--no-planner", "--no-policy"])
     cells = out["ParachuteGlide-v0"]
-    assert cells["task"]["heuristic_calibrated"]["median_miss"] == pytest.approx(ref["heuristic_calibrated"]["median_miss"])
-    assert cells["task"]["heuristic"]["cep90"] == pytest.approx(ref["heuristic"]["cep90"])
+    assert cells["task"]["guidance_calibrated"]["median_miss"] == pytest.approx(ref["guidance_calibrated"]["median_miss"])
+    assert cells["task"]["guidance"]["cep90"] == pytest.approx(ref["guidance"]["cep90"])
     assert cells["wide targets"]["planner"]["within_half_L"] == 1.0
     for name in ("task", "wide targets", "near the centre"):
-        p, c = cells[name]["policy"], cells[name]["heuristic_calibrated"]
+        p, c = cells[name]["policy"], cells[name]["guidance_calibrated"]
         assert cells[name]["holds"] == (p["median_miss"] < c["median_miss"] and p["cep90"] < c["cep90"])
     assert (tmp_path / "n.md").read_text().count("| ParachuteGlide-v0 |") == 3
 
@@ -367,25 +361,29 @@ def test_neighbours_aggregates_training_seeds(tmp_path):
     from agents.training import DEFAULT_POLICY
 
     for k in range(3):
-        shutil.copytree(DEFAULT_POLICY, tmp_path / "runs" / f"v0-ppo-s{k}")
-    shutil.copytree(ROOT / "agents" / "policies" / "runs" / "v0-ppo-s100000", tmp_path / "runs" / "v0-own-disc")
-    out = load("neighbours").main(["--env-ids", "ParachuteGlide-v0", "--episodes", "4", "--seed", "5000",
+        shutil.copytree(DEFAULT_POLICY, tmp_path / "runs" / f"v0Wide-ppo-s{k}")
+    own = tmp_path / "runs" / "v0-own-disc"  # a run on the task's own target disc
+    shutil.copytree(DEFAULT_POLICY, own)
+    record = json.loads((own / "train_args.json").read_text())
+    (own / "train_args.json").write_text(json.dumps({**record, "env_config": None}))
+    out = load("neighbours").main(["--env-ids", "ParachuteGlide-v0", "--n-episodes", "4", "--seed", "5000",
                                    "--calibration-episodes", "8", "--no-planner", "--runs", str(tmp_path / "runs"),
                                    "--policy", f"ParachuteGlide-v0={DEFAULT_POLICY}"])
     for name in ("task", "wide targets", "near the centre"):
         cell = out["ParachuteGlide-v0"][name]
-        m = cell["seeds"]["ppo+targets"]["median_miss_iqm_ci"]
+        m = cell["seeds"]["v0-wide"]["median_miss_iqm_ci"]
         assert m[0] == pytest.approx(cell["policy"]["median_miss"]) and m[1] == m[2] == pytest.approx(m[0])
-        assert len(cell["seeds"]["ppo"]["runs"]) == 1
+        assert len(cell["seeds"]["v0-own-disc"]["runs"]) == 1
 
 
 @pytest.mark.parametrize("args, message", [
     (["--policy", "Nope-v0=x"], "--policy takes ID=DIR"),
     (["--policy", "ParachuteGlide-v0=/nonexistent"], "holds no model.zip"),
-    (["--policy", f"ParachuteGlideCalm-v0={ROOT / 'agents/policies/runs/GustyOD-ppo-s100000'}"],
+    (["--policy", f"ParachuteGlideCalm-v0={ROOT / 'agents/policies/runs/GustyPred-ppo-s100000'}"],
      "was trained for another task than ParachuteGlideCalm-v0 (it differs in ['wind"),
     (["--env-ids", "Nope-v0"], "unknown env ids"),
     (["--seed", "10"], "overlaps the calibration seeds"),
+    (["--n-episodes", "0"], "--n-episodes must be >= 1"),
 ])
 def test_neighbours_refuses_bad_input(capsys, args, message):
     with pytest.raises(SystemExit):
@@ -393,59 +391,32 @@ def test_neighbours_refuses_bad_input(capsys, args, message):
     assert message in capsys.readouterr().err
 
 
-def test_leaderboard_groups_runs_on_their_own_target_draw_apart(tmp_path):
-    for name, cfg in (("a", None), ("b", {"target_radius": 0.9, "target_reachable": True}), ("c", {"effort_cost": 0.1})):
+def test_leaderboard_groups_runs_by_recipe(tmp_path):
+    """A run's group is the recipe its train_args.json names, else its folder's family (the shipped
+    runs: FAMILY-ALGO-sSEED), else the folder's name."""
+    for name, record in (("a", {"recipe": "calm-turn"}), ("CalmTurn-ppo-s1", {}), ("v0Wide-sac-s2", {}),
+                         ("mine", {})):
         (tmp_path / name).mkdir()
         (tmp_path / name / "model.zip").write_bytes(b"")
-        (tmp_path / name / "train_args.json").write_text(json.dumps({"env_id": "ParachuteGlide-v0", "algo": "ppo",
-                                                                      "env_config": cfg}))
+        (tmp_path / name / "train_args.json").write_text(json.dumps({"env_id": "ParachuteGlideCalm-v0", **record}))
     groups = load("leaderboard").seed_runs(tmp_path)
     assert {k: [p.name for p in v] for k, v in groups.items()} == {
-        ("ParachuteGlide-v0", "ppo"): ["a", "c"], ("ParachuteGlide-v0", "ppo+targets"): ["b"]}
+        ("ParachuteGlideCalm-v0", "calm-turn"): ["CalmTurn-ppo-s1", "a"],
+        ("ParachuteGlideCalm-v0", "v0-wide"): ["v0Wide-sac-s2"], ("ParachuteGlideCalm-v0", "mine"): ["mine"]}
 
 
+def test_leaderboard_default_runs_are_the_shipped_recipes_five_seeds():
+    board = load("leaderboard")
+    groups = board.seed_runs(board.RUNS, set(board.RUN_FAMILIES.values()))
+    assert {k: len(v) for k, v in groups.items()} == {
+        ("ParachuteGlide-v0", "v0-wide"): 5, ("ParachuteGlideCalm-v0", "calm-turn"): 5,
+        ("ParachuteGlideGusty-v0", "gusty-pred"): 5, ("ParachuteGlideLargeTilt-v0", "largetilt"): 5,
+        ("ParachuteGlideUnstable-v0", "unstable-wide"): 5}
 
-def test_leaderboard_groups_runs_on_other_guidance_gains_apart(tmp_path):
-    for name, gains in (("a", None), ("b", {"k_turn": 0.2, "turn_error": 1.0})):
-        (tmp_path / name).mkdir()
-        (tmp_path / name / "model.zip").write_bytes(b"")
-        (tmp_path / name / "train_args.json").write_text(json.dumps({"env_id": "ParachuteGlideCalm-v0", "algo": "ppo"}))
-        spec = {"residual_scale": 1.0, "residual_mode": "aim", **({"guidance_gains": gains} if gains else {})}
-        (tmp_path / name / "residual.json").write_text(json.dumps(spec))
-    groups = load("leaderboard").seed_runs(tmp_path)
-    assert {k: [p.name for p in v] for k, v in groups.items()} == {
-        ("ParachuteGlideCalm-v0", "ppo"): ["a"], ("ParachuteGlideCalm-v0", "ppo+gains"): ["b"]}
-
-
-def test_guidance_gains_script_flies_the_law_evaluate_agent_flies(tmp_path):
-    """Its default-gains row on the task is evaluate_agent's "heuristic", its turn-around row
-    evaluate_agent's "heuristic_turn_around" (same episodes, same law)."""
-    out = load("guidance_gains").main(["--env-ids", "ParachuteGlideCalm-v0", "--episodes", "12", "--seed", "5000",
-                                       "--gains", "{}", '{"k_turn": 0.2, "turn_error": 1.0}',
-                                       "--json", str(tmp_path / "g.json")])
-    ref = load("evaluate_agent").main(["--env-id", "ParachuteGlideCalm-v0", "--episodes", "12", "--seed", "5000",
-                                       "--calibration-episodes", "0", "--no-planner", "--no-policy"])
-    task = out["ParachuteGlideCalm-v0"]["task"]
-    assert task[0]["median_miss"] == pytest.approx(ref["heuristic"]["median_miss"])
-    assert task[1]["cep90"] == pytest.approx(ref["heuristic_turn_around"]["cep90"])
-    assert set(out["ParachuteGlideCalm-v0"]) == {"task", "wide targets", "near the centre"}
-    wide = out["ParachuteGlideCalm-v0"]["wide targets"]  # some behind the glide: the two laws land apart
-    assert (wide[0]["median_miss"], wide[0]["cep90"]) != (wide[1]["median_miss"], wide[1]["cep90"])
-    assert json.loads((tmp_path / "g.json").read_text()) == json.loads(json.dumps(out))
-
-
-@pytest.mark.parametrize("args, message", [(["--gains", '{"k_trun": 1}'], "unknown guidance gain(s) ['k_trun']"),
-                                           (["--gains", '{"k_turn": -1}'], "k_turn must be >= 0"),
-                                           (["--env-ids", "Nope-v0"], "unknown env id 'Nope-v0'"),
-                                           (["--episodes", "0"], "--episodes must be")])
-def test_guidance_gains_script_refuses_bad_input(capsys, args, message):
-    with pytest.raises(SystemExit):
-        load("guidance_gains").main(args)
-    assert message in capsys.readouterr().err
 
 # --- outputs appear whole or not at all -------------------------------------------------------------
 
-_FOOTPRINT = ["--samples", "200", "--seed", "1", "--chunk-size", "100", "--no-progress"]
+_FOOTPRINT = ["--n-samples", "200", "--seed", "1", "--chunk-size", "100", "--no-progress"]
 
 
 def _snapshot(folder):
@@ -465,7 +436,7 @@ def test_footprint_stems_differing_after_a_dot_do_not_share_files(tmp_path):
 def test_interrupted_footprint_leaves_the_previous_outputs(tmp_path, monkeypatch, fail_in):
     load("landing_footprint").main([*_FOOTPRINT, "--out", str(tmp_path / "run")])
     before = _snapshot(tmp_path)
-    mod = load("landing_footprint")
+    mod = command("footprint")
     real = getattr(mod, fail_in)
 
     def interrupted(*args, **kwargs):
@@ -475,22 +446,22 @@ def test_interrupted_footprint_leaves_the_previous_outputs(tmp_path, monkeypatch
 
     monkeypatch.setattr(mod, fail_in, interrupted)
     with pytest.raises(KeyboardInterrupt):
-        mod.main([*_FOOTPRINT, "--seed", "9", "--out", str(tmp_path / "run")])
+        mod.run([*_FOOTPRINT, "--seed", "9", "--out", str(tmp_path / "run")])
     assert _snapshot(tmp_path) == before  # the old set, whole; no temporary file left
 
 
 def test_unwritable_out_is_refused_before_the_computation(tmp_path, monkeypatch, capsys):
     blocker = tmp_path / "a-file"
     blocker.write_text("")
-    mod = load("landing_footprint")
+    mod = command("footprint")
     monkeypatch.setattr(mod, "landing_footprint", lambda *a, **k: pytest.fail("computed before refusing"))
     with pytest.raises(SystemExit):
-        mod.main([*_FOOTPRINT, "--out", str(blocker / "run")])
+        mod.run([*_FOOTPRINT, "--out", str(blocker / "run")])
     assert f"--out {blocker / 'run.csv'}: cannot write there" in capsys.readouterr().err
-    rep = load("reproduce_paper")
+    rep = command("reproduce")
     monkeypatch.setattr(rep, "model_results", lambda: pytest.fail("computed before refusing"))
     with pytest.raises(SystemExit):
-        rep.main(["--out", str(blocker), "--quick"])
+        rep.run(["--out", str(blocker), "--quick"])
     assert f"--out {blocker}: cannot write there" in capsys.readouterr().err
 
 
@@ -499,14 +470,14 @@ def test_interrupted_reproduce_paper_leaves_the_previous_outputs(tmp_path, monke
     old = {"fig2a.png": b"old figure", "results.json": b"{}", "report.md": b"old report"}
     for name, data in old.items():
         (tmp_path / name).write_bytes(data)
-    mod = load("reproduce_paper")
+    mod = command("reproduce")
 
     def interrupted(*_a, **_k):  # after Figs. 2 and 3 were drawn
         raise KeyboardInterrupt
 
     monkeypatch.setattr(mod, "theta_curves", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        mod.main(["--out", str(tmp_path), "--quick"])
+        mod.run(["--out", str(tmp_path), "--quick"])
     assert _snapshot(tmp_path) == old
 
 
@@ -514,18 +485,18 @@ def test_train_agent_refuses_an_out_folder_it_would_clobber(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("mine")
     mod = load("train_agent")
     with pytest.raises(SystemExit):
-        mod.main(["--steps", "64", "--out", str(tmp_path)])
+        mod.main(["--recipe", "v0", "--out", str(tmp_path)])
     assert "--out: policy folder" in capsys.readouterr().err and (tmp_path / "notes.txt").read_text() == "mine"
 
 
 @pytest.mark.parametrize("args,message", [
-    (["--samples", "0"], "--samples must be an integer >= 1, got 0"),
+    (["--n-samples", "0"], "--n-samples must be an integer >= 1, got 0"),
     (["--dt", "-1"], "dt must be > 0, got -1.0"),
     (["--z-ground", "nan"], "z_ground must be finite, got nan"),
     (["--theta0-deg", "0", "95"], "theta0 must have its support inside (-pi/2, pi/2)"),
 ])
 def test_footprint_cli_value_errors_are_argparse_messages(args, message, capsys):
-    base = {"--samples": "10", "--seed": "1"}
+    base = {"--n-samples": "10", "--seed": "1"}
     for flag, value in zip(args[::2], args[1::2]):
         base.pop(flag, None)
     argv = [*sum(([k, v] for k, v in base.items()), []), *args]
@@ -534,10 +505,15 @@ def test_footprint_cli_value_errors_are_argparse_messages(args, message, capsys)
     assert exc.value.code == 2 and message in capsys.readouterr().err
 
 
+def test_footprint_needs_a_sample_count(capsys):
+    with pytest.raises(SystemExit):
+        command("footprint").parse(["--seed", "1"])
+    assert "the following arguments are required: --n-samples" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("script,args,message", [
-    ("train_agent", ["--steps", "0"], "--steps must be an integer >= 1, got 0"),
-    ("train_agent", ["--gamma", "1.5"], "--gamma must be at most 1"),
-    ("train_agent", ["--residual-scale", "nan"], "--residual-scale must be finite"),
+    ("train_agent", ["--recipe", "v0", "--n-envs", "0"], "n_envs must be at least 1, got 0"),
+    ("train_agent", ["--recipe", "v0", "--set", "residual.scale=.nan"], "residual.scale must be finite"),
     ("reproduce_paper", ["--mc", "1"], "--mc must be an integer >= 2, got 1"),
     ("reproduce_paper", ["--large-deg", "95"], "--large-deg must be below 89 deg"),
     ("reproduce_paper", ["--group-half-width", "-1"], "--group-half-width must be >= 0"),
@@ -561,11 +537,12 @@ def test_a_checkpoint_is_the_policy_one_update_before_its_steps(tmp_path, capsys
 
     from agents.training import load_policy
 
-    flags = ["--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1", "--seed", "3",
-             "--residual-scale", "0.5", "--residual-mode", "aim", "--reward", "landing", "--no-progress"]
+    tiny = tmp_path / "tiny.yml"
+    tiny.write_text(TINY_RECIPE)
+    flags = ["--recipe", str(tiny), "--seed", "3", "--no-progress"]
     train = load("train_agent")
-    train.main(["--steps", "512", "--checkpoint-freq", "512", "--out", str(tmp_path / "run"), *flags])
-    train.main(["--steps", "256", "--out", str(tmp_path / "short"), *flags])
+    train.main(["--total-timesteps", "512", "--checkpoint-freq", "512", "--out", str(tmp_path / "run"), *flags])
+    train.main(["--total-timesteps", "256", "--out", str(tmp_path / "short"), *flags])
     convert = load("convert_policy")
     convert.main(["--checkpoint", str(tmp_path / "run"), "512", "--out", str(tmp_path / "ck")])
     assert not (tmp_path / "ck" / "vecnormalize.pkl").exists()  # in the safe format
@@ -589,8 +566,10 @@ def test_a_checkpoint_is_the_policy_one_update_before_its_steps(tmp_path, capsys
 
 @pytest.mark.slow
 def test_checkpoint_conversion_keeps_the_run_and_refuses_an_out_inside_it(tmp_path, capsys):
-    flags = ["--n-envs", "4", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1", "--no-progress"]
-    load("train_agent").main(["--steps", "256", "--checkpoint-freq", "256", "--out", str(tmp_path / "run"), *flags])
+    tiny = tmp_path / "tiny.yml"
+    tiny.write_text(TINY_RECIPE)
+    flags = ["--recipe", str(tiny), "--no-progress"]
+    load("train_agent").main(["--checkpoint-freq", "256", "--out", str(tmp_path / "run"), *flags])
     before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "run").rglob("*"))
     convert = load("convert_policy")
     for out in (tmp_path / "run", tmp_path / "run" / "ck", tmp_path):
@@ -598,8 +577,8 @@ def test_checkpoint_conversion_keeps_the_run_and_refuses_an_out_inside_it(tmp_pa
             convert.main(["--checkpoint", str(tmp_path / "run"), "256", "--out", str(out)])
         assert "must lie apart from RUN" in capsys.readouterr().err
     assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "run").rglob("*")) == before
-    load("train_agent").main(["--steps", "256", "--algo", "sac", "--out", str(tmp_path / "sac"), *flags[:2],
-                              "--no-progress"])
+    load("train_agent").main(["--set", "algo=sac", "--set", "hyperparams={}", "--out", str(tmp_path / "sac"),
+                              *flags])
     with pytest.raises(SystemExit):
         convert.main(["--checkpoint", str(tmp_path / "run"), "256", "--out", str(tmp_path / "ck"),
                       "--like", str(tmp_path / "sac")])
