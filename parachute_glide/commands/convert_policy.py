@@ -36,8 +36,9 @@ import pathlib
 import gymnasium as gym
 import numpy as np
 
-from agents.training import (LEGACY_NORM_FILE, MODEL_FILE, POLICY_FILE, _load_model_trusted, load_policy,
-                             policy_record, policy_task)
+#: The policy folder's files (agents.training's names; that module, which loads torch, is imported
+#: only when a folder is converted).
+MODEL_FILE, POLICY_FILE, LEGACY_NORM_FILE = "model.zip", "policy.json", "vecnormalize.pkl"
 
 
 def probe_observations(space, n: int = 512, seed: int = 0) -> np.ndarray:
@@ -51,6 +52,8 @@ def probe_observations(space, n: int = 512, seed: int = 0) -> np.ndarray:
 
 def convert(folder) -> str:
     """Convert one folder; returns what was done ("converted" or "already converted")."""
+    from agents.training import _load_model_trusted, load_policy, policy_record, policy_task
+
     import pickle
 
     folder = pathlib.Path(folder)
