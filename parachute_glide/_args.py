@@ -26,3 +26,10 @@ def add_alias(parser, old: str, new: str, *, dest: str, type=None, nargs=None) -
     ``dest``; same ``type`` and ``nargs``), hidden from the help."""
     parser.add_argument(old, dest=dest, action=_DeprecatedAlias, new=new, type=type, nargs=nargs,
                         default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+
+
+def check_out_folders(parser, *paths) -> None:
+    """An argparse error for an output file whose folder does not exist (before any compute)."""
+    for path in paths:
+        if path is not None and not path.parent.is_dir():
+            parser.error(f"cannot write {path}: no folder {path.parent}")

@@ -41,7 +41,7 @@ import numpy as np
 import gymnasium as gym
 
 import parachute_env
-from parachute_glide._args import add_alias
+from parachute_glide._args import add_alias, check_out_folders
 
 
 def plot(evals: dict, path: pathlib.Path) -> None:
@@ -159,9 +159,7 @@ def run(argv=None) -> dict:
     if args.seed < args.calibration_episodes:
         ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}: "
                  "evaluate on held-out seeds")
-    for out_path in (args.json, args.plot, args.curve):
-        if out_path is not None and not out_path.parent.is_dir():
-            ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
+    check_out_folders(ap, args.json, args.plot, args.curve)
     try:
         task_config = gym.make(args.env_id, config=cfg).unwrapped.config
         search = dict(candidates=args.planner_candidates, iterations=args.planner_iterations,

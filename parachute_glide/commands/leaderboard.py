@@ -26,7 +26,7 @@ import numpy as np
 
 import agents
 import parachute_env
-from parachute_glide._args import add_alias
+from parachute_glide._args import add_alias, check_out_folders
 
 #: The shipped training runs (the seed spread of the shipped recipes).
 RUNS = pathlib.Path(agents.__file__).resolve().parent / "policies" / "runs"
@@ -126,9 +126,7 @@ def run(argv=None) -> dict:
     unknown = [e for e in args.env_ids if e not in parachute_env.ENV_IDS]
     if unknown:
         ap.error(f"unknown env ids {unknown}; registered: {list(parachute_env.ENV_IDS)}")
-    for out_path in (args.json, args.markdown):
-        if out_path is not None and not out_path.parent.is_dir():
-            ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
+    check_out_folders(ap, args.json, args.markdown)
     runs = RUNS if args.runs is None else args.runs
     groups = seed_runs(runs, set(RUN_FAMILIES.values()) if args.runs is None else None) if runs.is_dir() else {}
     board: dict = {}

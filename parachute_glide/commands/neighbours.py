@@ -40,7 +40,7 @@ import json
 import pathlib
 
 import parachute_env
-from parachute_glide._args import add_alias
+from parachute_glide._args import add_alias, check_out_folders
 from parachute_glide.commands import leaderboard as board_mod
 
 #: The planner's search for the reach check (a lean search: 4 x 1 after a first 32 x 8).
@@ -122,9 +122,7 @@ def run(argv=None) -> dict:
         ap.error(f"--calibration-episodes must be >= 1, got {args.calibration_episodes}")
     if args.seed < args.calibration_episodes:
         ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}")
-    for out_path in (args.json, args.markdown):
-        if out_path is not None and not out_path.parent.is_dir():
-            ap.error(f"cannot write {out_path}: no folder {out_path.parent}")
+    check_out_folders(ap, args.json, args.markdown)
     policies = _policies(ap, args.policy, args.allow_config_mismatch)
     if args.runs is not None and not args.runs.is_dir():
         ap.error(f"--runs {args.runs}: no such folder")
