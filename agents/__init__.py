@@ -1,29 +1,35 @@
 """Steering controllers, their training and their evaluation on the ParachuteGlide tasks.
 
-* :mod:`agents.heuristic`: the guidance baseline and its identified-wind variant;
+* :mod:`agents.guidance`: the guidance baseline and its identified-wind variant;
 * :mod:`agents.wind_id`: identification of an altitude-periodic wind from the observations;
 * :mod:`agents.planner`: a model-predictive planner that knows the true model and wind, the
-  achievable-miss yardstick;
+  achievable-miss yardstick (an oracle);
 * :mod:`agents.predictor`: the predictor-corrector guidance, the guidance's aim point corrected by
   one model rollout per step in the identified wind;
+* :mod:`agents.rollouts`: what the planner and the predictor-corrector share (binding, rollouts);
 * :mod:`agents.wrappers`: Gymnasium wrappers that make an action a correction of the guidance;
-* :mod:`agents.training`: Stable-Baselines3 PPO/SAC on the batched physics, policy folders;
-* :mod:`agents.dispatch`: one policy of specialists, each flying the parachutes of its slice of the
-  identified wind;
+* :mod:`agents.policy_folder`: reading a policy folder (its task, its residual), the shipped policies;
+* :mod:`agents.training`: Stable-Baselines3 PPO/SAC on the batched physics, saving and loading policies;
 * :class:`agents.vec_adapter.NativeVecEnvAdapter`: SB3's ``VecEnv`` over the native Gymnasium
   vector env, so SB3 trains on the batched physics;
 * :mod:`agents.evaluation`: landing-miss statistics on seeded episodes, and the guidance calibrated on them;
+* :mod:`agents.steering`: the controllers of a closed-loop landing footprint (registered with
+  :mod:`stochastic.steered` on ``import agents``);
 * :mod:`agents.stats`: interquartile mean and bootstrap interval over training runs.
+
+``agents.heuristic`` is the deprecated old name of :mod:`agents.guidance`.
 """
 
 import importlib as _importlib
 
+from . import steering  # registers the footprint controllers with stochastic.steered (light: no torch)
+
 #: The submodules (imported on first use: ``agents.training`` loads Stable-Baselines3 and torch).
-__all__ = ["heuristic", "wind_id", "planner", "predictor", "wrappers", "training", "vec_adapter", "evaluation", "stats", "distill",
-           "dispatch"]
+__all__ = ["guidance", "wind_id", "planner", "predictor", "rollouts", "wrappers", "policy_folder", "training",
+           "vec_adapter", "evaluation", "steering", "stats"]
 
 
 def __getattr__(name: str):
-    if name in __all__:
+    if name in __all__ or name == "heuristic":
         return _importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,9 +1,10 @@
-"""Landing-miss statistics of a steering policy on ParachuteGlide-v0 (issue: evaluation).
+"""Landing-miss statistics of a controller on the ParachuteGlide tasks.
 
-:func:`evaluate` flies ``episodes`` parachutes from seed ``seed`` in one native vector env (sub-env
-i replays the single env reset with ``seed + i``), each exactly one episode, under a batched policy
-``policy(obs (N, 14)) -> actions (N, 2)``, and reports the miss statistics. The same seed gives the
-same starts, winds and targets to every policy, so their numbers compare episode for episode.
+:func:`evaluate` flies ``n_episodes`` parachutes from seed ``seed`` in one native vector env (sub-env
+i replays the single env reset with ``seed + i``), each exactly one episode, under a batched
+controller ``controller(obs (N, 14)) -> actions (N, 2)`` (the guidance, a planner, a loaded
+policy...), and reports the miss statistics. The same seed gives the same starts, winds and targets
+to every controller, so their numbers compare episode for episode.
 :func:`calibrated_controller` is the guidance baseline with the landing bias such an evaluation
 measures aimed out.
 """
@@ -11,6 +12,7 @@ measures aimed out.
 from __future__ import annotations
 
 import dataclasses
+import time
 from typing import Any, Callable
 
 import gymnasium as gym
@@ -20,7 +22,7 @@ import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
 from parachute_env.envs.task import SUCCESS_RADIUS
 from parachute_env.guidance import GuidanceController
 from parachute_env.results import Result
-from parachute_env.validate import whole_number
+from parachute_env.validate import renamed, whole_number
 
 __all__ = ["NEIGHBOURS", "Evaluation", "evaluate", "zero_policy", "calibrated_controller"]
 
@@ -118,25 +120,26 @@ class Evaluation(Result):
         return self.to_dict()
 
 
-def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, seed: int = 0,
+@renamed(policy="controller", episodes="n_episodes")
+def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 100, seed: int = 0,
              config: dict | None = None, max_steps: int | None = None, env_id: str = "ParachuteGlide-v0") -> Evaluation:
-    """Fly ``episodes`` episodes (one per sub-env) of the task ``env_id`` (``config`` updating its
-    config) under ``policy`` and collect their ends. A controller that reads the true state (one
-    with a ``bind`` method, as :class:`agents.planner.Planner`) is bound to the vector env first."""
-    import time
-
-    whole_number("episodes", episodes, 1)
+    """Fly ``n_episodes`` episodes (one per sub-env) of the task ``env_id`` (``config``
+    updating its config) under ``controller`` and collect their ends. A controller that reads the
+    true state (one with a ``bind`` method, as :class:`agents.planner.Planner`) is bound to the
+    vector env first. ``policy`` and ``episodes``, the old names of ``controller`` and
+    ``n_episodes``, are deprecated."""
+    episodes = whole_number("n_episodes", n_episodes, 1)
     if env_id not in parachute_env.ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; registered: {list(parachute_env.ENV_IDS)}")
     envs = gym.make_vec(env_id, num_envs=int(episodes), vectorization_mode="vector_entry_point", config=config)
-    if hasattr(policy, "bind"):
-        policy.bind(envs)
+    if hasattr(controller, "bind"):
+        controller.bind(envs)
     base = envs.unwrapped
     limit = max_steps if max_steps is not None else base.max_episode_steps
     obs, _ = envs.reset(seed=seed)
     # Only each sub-env's first episode is read: the ones its autoreset starts after it are not
     # worth the reachable-target probe (a descent of the guidance law per reset), so they go without.
-    # The episodes read are unchanged for a policy whose action on a row depends on that row's own
+    # The episodes read are unchanged for a controller whose action on a row depends on that row's own
     # observations; a bound Planner couples rows (one rng, groups that decide together), so with
     # it a sub-env that ends a second episode while another flies its first could be planned for
     # differently (scripts/evaluate_agent.py on 100 Gusty episodes, the planners included, gave the
@@ -153,11 +156,11 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
     spent, calls = 0.0, 0
     for _ in range(limit + 1):
         t0 = time.perf_counter()
-        actions = np.asarray(policy(obs), dtype=np.float32)
+        actions = np.asarray(controller(obs), dtype=np.float32)
         spent += time.perf_counter() - t0
         calls += int((~done).sum())
         if actions.shape != (n, 2) or not np.all(np.isfinite(actions)):
-            raise ValueError(f"policy must return finite actions of shape ({n}, 2), got {actions.shape}")
+            raise ValueError(f"the controller must return finite actions of shape ({n}, 2), got {actions.shape}")
         obs, _, term, trunc, info = envs.step(actions)
         # Every info carries the end-of-episode keys; their values are the episode's results on
         # the step where it terminates or truncates (the termination masks), not before.
@@ -179,15 +182,17 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], episodes: int = 100, se
                       winds=winds, decision_s=spent / max(calls, 1))
 
 
-def calibrated_controller(episodes: int = 1000, seed: int = 0, config: dict | None = None,
+@renamed(episodes="n_episodes")
+def calibrated_controller(n_episodes: int = 1000, seed: int = 0, config: dict | None = None,
                           env_id: str = "ParachuteGlide-v0", **gains: Any) -> GuidanceController:
-    """The guidance with its systematic landing bias calibrated out: fly ``episodes`` episodes of
+    """The guidance with its systematic landing bias calibrated out: fly ``n_episodes`` episodes of
     the task ``env_id`` (``config`` updating it) from ``seed`` (training seeds, apart from the held-out ones an evaluation uses) with ``gains``,
     and aim at the target minus their median landing offset (per axis).
 
     This is the engineer's answer to the question "does learning beat classical guidance?": a
     learned policy must beat a calibrated baseline, not only one that leaves a constant error in.
     """
+    episodes = n_episodes
     gains.pop("aim_x", None), gains.pop("aim_y", None)
     full = gym.make(env_id, config=config).unwrapped.config  # the task's config, preset included
     ev = evaluate(GuidanceController(full, **gains), episodes, seed, config, env_id=env_id)

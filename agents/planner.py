@@ -9,7 +9,7 @@ How it plans
 The episode is deterministic once it has started (the start, the wind and the target are drawn at
 reset), so a plan rolled out on the exact model lands exactly where the env will land it. The
 planner searches over the guidance baseline's aim point: a candidate is the aim offset ``o`` (in L,
-earth axes), flown closed-loop to the ground by :class:`agents.heuristic.GuidanceController`
+earth axes), flown closed-loop to the ground by :class:`agents.guidance.GuidanceController`
 aiming at ``target + o``; that family spans the reachable disc with smooth, attitude-stabilised
 trajectories, and a two-number plan is cheap to search. At every ``replan_every``-th control step,
 for each parachute:
@@ -35,12 +35,8 @@ the wind, and plans in the altitude-periodic law it has identified from its own 
 guidance baseline on its first control step, when one observation cannot give omega yet, and plans
 from the second on; its rollouts are then no longer the flight, only as good as the identified law.
 
-``prior=`` seeds the search with a policy's proposed aim offset (a DAgger student of
-:mod:`agents.distill`, :func:`policy_prior`): it is a candidate at every decision and the start of
-an episode's first search. :func:`lean_planner` is the identified-wind planner with such a prior
-and the lean search :data:`LEAN_SEARCH` (about 4 rollouts per decision instead of about 100): on
-the Gusty task it keeps the median miss at 0.000 L for about a twentieth of the default search's
-compute (``scripts/planner_budget.py``, both in one run).
+``prior=`` seeds the search with a proposed aim offset (any callable from observations to
+offsets): it is a candidate at every decision and the start of an episode's first search.
 
 Use it on a vector env (or a single env) by binding it, then call it like any batched policy:
 
@@ -58,99 +54,20 @@ from __future__ import annotations
 import numpy as np
 
 from parachute_env.dynamics import Z1
-from parachute_env.envs.task import LANDED, GlideTask, make_config, task_differences
+from parachute_env.envs.task import LANDED, GlideTask, make_config
+from parachute_env.guidance import GuidanceController
 from parachute_env.validate import finite_real, generator, whole_number
 from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 
-from .heuristic import GuidanceController
-from .wind_id import read_law_ahead
+from .rollouts import bound_task, rollout_sim, steps_left
+from .wind_id import WindIdentifier, read_law_ahead
 
-__all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS", "LEAN_SEARCH", "lean_planner", "policy_prior"]
-
-#: The lean search of :func:`lean_planner`: 2 candidates and 2 iterations at every decision and at
-#: the first, re-planned every 4 control steps (about 4 rollouts per decision). With 2 candidates
-#: no random sample is flown: an iteration rolls out the current plan (at the first decision the
-#: prior's proposal) and one more, the prior's proposal (at the first: a point of the polar grid),
-#: then the best and its fixed-point correction; so ``sigma``, ``elite`` and ``seed`` do not act.
-LEAN_SEARCH = {"candidates": 2, "iterations": 2, "first_candidates": 2, "first_iterations": 2, "replan_every": 4}
+__all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS"]
 
 #: What the planner's rollouts fly: the episode's true wind, or the one it identified.
 WIND_MODES = ("true", "identified")
 #: What the guidance of a plan reads as the wind (the ``guidance_wind`` argument).
 GUIDANCE_WINDS = ("felt", "identified")
-
-
-def rollout_sim(cache: dict, config: dict, n: int) -> GlideTask:
-    """A :class:`GlideTask` of ``n`` parachutes with ``config`` to fly rollouts on, kept in ``cache``
-    (a dict by size, emptied once it holds more than 32 sizes): the planner's, the
-    predictor-corrector's and the hold shaping's rollouts reuse their kernels' buffers."""
-    sim = cache.get(n)
-    if sim is None:
-        if len(cache) > 32:
-            cache.clear()
-        sim = cache[n] = GlideTask(config, n)
-    return sim
-
-
-def steps_left(task: GlideTask, rows) -> int:
-    """Control steps a rollout of ``task``'s parachutes ``rows`` may take: to the episode limit of
-    the earliest of them (at least one)."""
-    cfg = task.cfg
-    return max(int(cfg["max_episode_steps"] - round(float(task.T[rows].min()) / cfg["control_dt"])), 1)
-
-
-def bound_task(env, config: dict | None, who: str):
-    """(the unwrapped env, its :class:`GlideTask`) of ``env`` (a ParachuteGlide vector env or single
-    env, wrapped or not, or anything with ``_task`` and ``config``), for a controller ``who`` that
-    reads the env's state at every call; TypeError for another env, ValueError where ``config`` (if
-    given) differs from the env's in a key that is not the reward's."""
-    base = env.unwrapped if hasattr(env, "unwrapped") else env
-    task = getattr(base, "_task", None)
-    if not isinstance(task, GlideTask):
-        raise TypeError(f"{who} binds to a ParachuteGlide env, got {env!r}")
-    if config is not None:
-        differ = task_differences(config, base.config)
-        if differ:
-            raise ValueError(f"{who}'s config differs from the env's in {differ}")
-    return base, task
-
-
-def policy_prior(path):
-    """The aim offsets (L) that the policy folder ``path`` (an aim residual without a base, e.g. a
-    DAgger student of :mod:`agents.distill`) flies, as a ``prior`` for :class:`Planner`: a callable
-    from the policy's observations to ``scale * action``, with attributes ``scale`` and
-    ``wind_features``. A student trained with ``wind_features`` proposes offsets for the guidance on
-    the identified wind, so its planner must use ``wind="identified", guidance_wind="identified"``."""
-    from .training import base_actor, policy_guidance_gains
-
-    actor, scale, wind_features = base_actor(path)
-    gains = policy_guidance_gains(path)
-    if gains:
-        raise ValueError(f"policy {path} proposes aim offsets for the guidance with gains {gains}; the planner's "
-                         "plans fly the default guidance, so it cannot seed them: give a policy trained on it")
-
-    def prior(obs: np.ndarray) -> np.ndarray:
-        return scale * actor(np.asarray(obs, dtype=np.float32))
-
-    prior.scale, prior.wind_features, prior.path = scale, wind_features, str(path)
-    return prior
-
-
-def lean_planner(prior, config: dict | None = None, **search) -> "Planner":
-    """A controller a real parachute could fly: :class:`Planner` in the wind it identifies, with the
-    lean search :data:`LEAN_SEARCH` (``search`` overrides it) seeded by ``prior``, a policy folder
-    (:func:`policy_prior`, e.g. the DAgger student) or a callable of the same kind with attributes
-    ``scale`` and ``wind_features``. The prior finds the plan and the rollouts refine it; the guidance
-    of the plans is the prior's own (on the identified wind if it was trained with ``wind_features``),
-    and the aim offset is bounded by the prior's scale."""
-    if not callable(prior):
-        prior = policy_prior(prior)
-    for key in ("scale", "wind_features"):
-        if not hasattr(prior, key):
-            raise ValueError(f"a lean planner's prior needs the attribute {key!r} (policy_prior makes one of a folder)")
-    kwargs = {**LEAN_SEARCH, **search}
-    return Planner(config, wind="identified", guidance_wind="identified" if prior.wind_features else "felt",
-                   max_offset=float(prior.scale), prior=prior, **kwargs)
 
 
 class Planner:
@@ -171,7 +88,7 @@ class Planner:
         Rollouts per iteration of an episode's first decision (>= 2; default ``candidates``). The
         first decision finds the plan that the later ones refine: 2 candidates and 1 iteration after
         a first search of 32 x 8 keep most of the default search's precision at a sixth of its
-        compute (the README's budget table, ``scripts/planner_budget.py``).
+        compute.
     replan_every : int
         Control steps between decisions (>= 1); in between the current plan is flown.
     sigma : float
@@ -192,15 +109,14 @@ class Planner:
         baseline's own input), or (with ``wind="identified"``) the identified mean wind ahead, as
         the guidance of a ``wind_features`` residual policy does
         (:meth:`agents.wind_id.WindIdentifier.guidance_obs`); then an aim offset ``o`` of the plan is
-        the residual action ``o / scale`` of such a policy (the teacher of :mod:`agents.distill`).
+        the residual action ``o / scale`` of such a policy.
     prior : callable, optional
         A proposal of the aim offset: maps the observations of the parachutes deciding, with the
         identifier's columns after them where the prior reads them (what a ``wind_features`` policy
         reads: its attribute ``wind_features``, else ``guidance_wind == "identified"``), shape
-        (m, D), to offsets in L, shape (m, 2); :func:`agents.planner.policy_prior`
-        makes one of a DAgger student. At every decision the proposal is a candidate beside the
-        current plan, and an episode's first decision starts its search from it, so a lean search
-        refines what the student proposes instead of finding a plan from nothing.
+        (m, D), to offsets in L, shape (m, 2). At every decision the proposal is a candidate beside
+        the current plan, and an episode's first decision starts its search from it, so a small
+        search refines what the prior proposes instead of finding a plan from nothing.
     """
 
     def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3,
@@ -277,8 +193,6 @@ class Planner:
         self._last_t = np.full(n, np.inf)
         self._age = np.zeros(n, dtype=np.int64)
         if self.wind == "identified":
-            from .wind_id import WindIdentifier
-
             self._identifier = WindIdentifier(self.config, n)
         return self
 
@@ -354,9 +268,8 @@ class Planner:
         rollouts to the ground per parachute. A row whose probes did not all land is NaN.
 
         Where the guidance saturates at the edge of the reachable region, J is nearly singular: the
-        landing hardly moves along some direction of the offset. A student fitted to the plan's
-        offset can then err along that direction at no cost in landing (:mod:`agents.distill`'s
-        ``loss="landing"`` weighs the offset error by J)."""
+        landing hardly moves along some direction of the offset: a controller fitted to the plan's
+        offset can then err along that direction at no cost in landing."""
         task = self._task
         if task is None:
             raise RuntimeError("bind the planner to an env first: Planner(...).bind(env)")

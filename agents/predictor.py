@@ -19,7 +19,7 @@ exactly known model and wind, is a plan that lands on the target.
 ``wind="identified"`` (the default) is the controller a real parachute could fly: it knows the
 model, not the wind; its rollouts fly the altitude-periodic law identified from its own
 observations so far (:class:`agents.wind_id.WindIdentifier`), and both the flight's guidance and
-the rollouts' read that law's mean wind ahead (as :class:`agents.heuristic.WindIdentifiedGuidance`
+the rollouts' read that law's mean wind ahead (as :class:`agents.guidance.WindIdentifiedGuidance`
 does). It corrects from an episode's second observation on (the first cannot give omega).
 ``wind="true"`` rolls out in the episode's own wind with the guidance reading the wind felt, so a
 prediction is the flight it predicts: a check of the controller, not a controller to fly.
@@ -49,6 +49,8 @@ from parachute_env.guidance import GuidanceController
 from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 
+from .guidance import check_guidance_gains
+from .rollouts import bound_task, rollout_sim, steps_left
 from .wind_id import WindIdentifier, read_law_ahead
 
 __all__ = ["PredictorCorrector", "PREDICTOR_WINDS"]
@@ -94,8 +96,6 @@ class PredictorCorrector:
         for key in ("aim_x", "aim_y"):
             if key in gains:
                 raise ValueError(f"{key}: the predictor-corrector sets the aim point itself")
-        from .wrappers import check_guidance_gains
-
         self.gains = check_guidance_gains(gains)  # an unknown or bad gain is refused here, by name
         self._task: GlideTask | None = None
         self._sims: dict[int, GlideTask] = {}
@@ -106,8 +106,6 @@ class PredictorCorrector:
     def bind(self, env) -> "PredictorCorrector":
         """Read the state, target (and, with ``wind="true"``, the wind) of ``env`` (a ParachuteGlide
         vector env or single env, wrapped or not) at every call. Returns self."""
-        from .planner import bound_task
-
         base, task = bound_task(env, self._given, "the predictor-corrector")
         if self._task is None or self._task.cfg is not base.config:
             self.config = dict(base.config)
@@ -227,8 +225,6 @@ class PredictorCorrector:
         return self._predict(np.arange(self._task.n), off, np.zeros_like(off))
 
     def _predict(self, rows: np.ndarray, offsets: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from .planner import rollout_sim, steps_left
-
         task, k = self._task, rows.size
         sim = rollout_sim(self._sims, self.config, k)
         sim.copy_rows(task, rows)

@@ -6,21 +6,24 @@ Controllers
 ``controller`` names what flies every drop of a chunk, as one batch:
 
 * ``None``: nobody (the uncontrolled ensemble of :func:`parachute_env.simulate.descend`, unchanged);
-* ``"guidance"``: the guidance baseline, :class:`parachute_env.guidance.GuidanceController`;
-* ``"planner"``: :class:`agents.planner.Planner` (knows the true model and wind; costly: about 100
-  closed-loop rollouts per decision);
-* ``"predictor"``: :class:`agents.predictor.PredictorCorrector` (the guidance with its aim point
-  corrected by one model rollout per step in the wind it identifies; altitude-periodic winds and
-  calm air);
-* ``"lean:DIR"``: :func:`agents.planner.lean_planner` seeded by the policy folder DIR (the
-  identified-wind planner with about 4 rollouts per decision; DIR is checked as a policy is);
-* a policy folder (``str`` or ``pathlib.Path``) written by ``scripts/train_agent.py``, loaded on the
-  worker with :func:`agents.training.load_policy`; one whose task config differs from what the
-  footprint's inputs imply (:func:`implied_config`) is refused, naming the keys, unless
+* ``"guidance"``: the guidance baseline, :class:`parachute_env.guidance.GuidanceController` (built in);
+* a name registered with :func:`register_controller`: importing :mod:`agents` registers
+  ``"planner"`` (:class:`agents.planner.Planner`, the oracle yardstick: it knows the true model and
+  wind; costly, about 100 closed-loop rollouts per decision) and ``"predictor"``
+  (:class:`agents.predictor.PredictorCorrector`, the guidance with its aim point corrected by one
+  model rollout per step in the wind it identifies; altitude-periodic winds and calm air);
+* a policy folder (``str`` or ``pathlib.Path``), once :mod:`agents` is imported (it registers the
+  loader, :func:`register_policy_loader`); one whose task config differs from what the footprint's
+  inputs imply (:func:`implied_config`) is refused, naming the keys, unless
   ``allow_config_mismatch=True``;
+* a :class:`ControllerFactory` (say ``agents.steering.footprint_controller(name_or_folder)``): it is
+  pickled to the workers, and each chunk builds its controller with ``factory.build(config, seed)``;
 * any callable mapping a batch of observations (n, 14) (``ParachuteGlide-v0``'s observation) to a
   batch of actions (n, 2) in [-1, 1]. On Dask it is pickled to the workers. A stateful callable
   sees the chunk's drops from their first step to the end of the slowest.
+
+This module imports nothing from :mod:`agents` (the layer above it): the controllers that live
+there reach it through the factory protocol.
 
 A chunk flies its drops on the env's task kernel (:class:`parachute_env.envs.task.GlideTask`): one
 compiled step for the whole chunk and one controller call per control step of ``CONTROL_DT``. Each
@@ -58,22 +61,27 @@ import contextlib
 import dataclasses
 import math
 import pathlib
+from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 from scipy import stats
 
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
+from parachute_env.envs.task import ATTITUDE, DEFAULT_CONFIG, DIVERGED, LANDED, OUT_OF_BOUNDS, GlideTask, make_config
+from parachute_env.guidance import GuidanceController
 from parachute_env.results import Result
 from parachute_env.simulate import Status, descend
 from parachute_env.wind import AltitudePeriodicWind
 
-__all__ = ["CONTROLLERS", "CONTROL_DT", "POSITION_LIMIT", "MISS_BINS", "MissSummary", "implied_config",
-           "nominal_target", "quantile_ci", "miss_summary", "histogram_miss_summary"]
+from .beta import BetaLaw
+from .footprint.inputs import Fixed, Uniform
 
-#: The controllers named by a string.
+__all__ = ["CONTROLLERS", "CONTROL_DT", "POSITION_LIMIT", "MISS_BINS", "ControllerFactory", "GuidanceFactory", "MissSummary",
+           "controller_names", "implied_config", "nominal_target", "quantile_ci", "miss_summary",
+           "histogram_miss_summary", "register_controller", "register_policy_loader"]
+
+#: The controllers named by a string: "guidance" is built in; importing :mod:`agents` registers the others.
 CONTROLLERS = ("guidance", "planner", "predictor")
-#: A controller string ``LEAN_PREFIX + DIR``: the lean planner seeded by the policy folder DIR.
-LEAN_PREFIX = "lean:"
 #: Control interval of a steered drop (the env's).
 CONTROL_DT = 0.5
 #: A steered drop farther than this from the target along an axis counts as DIVERGED (L).
@@ -93,11 +101,6 @@ def implied_config(inputs) -> tuple[dict, list[str]]:
     """The env config (``make_config``-valid) whose drops the footprint's ``inputs`` fly, and the
     config keys no env config can express for these inputs (a random wind mean or C_Nalpha, a
     theta0 law other than the env's beta law): a policy trained on an env differs there for sure."""
-    from parachute_env.envs.task import DEFAULT_CONFIG
-    from stochastic.beta import BetaLaw
-
-    from .footprint import Fixed, Uniform
-
     loose: list[str] = []
     cfg: dict = {"z_ground": inputs.z_ground, "substep_dt": inputs.dt, "control_dt": CONTROL_DT,
                  "position_limit": POSITION_LIMIT, "target_reachable": False,
@@ -154,87 +157,109 @@ def nominal_target(inputs) -> tuple[float, float]:
     return float(d.x_land[0, X1] - run), float(d.x_land[0, Y1])
 
 
+@runtime_checkable
+class ControllerFactory(Protocol):
+    """What builds a footprint's controller on a worker: a picklable object with a ``name`` (how the
+    footprint names its controller) and ``build(config, seed)``, which returns the controller of one
+    chunk: a callable from observations (n, 14) to actions (n, 2) in [-1, 1], optionally with a
+    ``bind(env)`` method (a controller that reads the true state; it is bound to the chunk's task).
+    ``config`` is the chunk's full env config (:func:`implied_config`, validated), ``seed`` the
+    chunk's :class:`numpy.random.SeedSequence` (the chunk's draws use it itself: a controller that
+    samples takes a child of it).
+
+    Optional members, read with ``getattr``: ``check(inputs, allow_config_mismatch)``, run once on
+    the client before any chunk flies (ValueError where the controller cannot fly these inputs),
+    and ``flying()``, a context manager each chunk's flight runs in (say, torch on one thread)."""
+
+    name: str
+
+    def build(self, config: dict, seed: np.random.SeedSequence) -> Callable[[np.ndarray], np.ndarray]: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class GuidanceFactory:
+    """The built-in ``"guidance"``: the guidance baseline of the chunk's config (a :class:`ControllerFactory`)."""
+
+    name: str = "guidance"
+
+    def build(self, config: dict, seed: np.random.SeedSequence) -> GuidanceController:
+        return GuidanceController(config)
+
+
+_REGISTRY: dict[str, ControllerFactory] = {"guidance": GuidanceFactory()}
+_POLICY_LOADER: list = []  # the registered loader of policy folders (at most one)
+
+
+def register_controller(name: str, factory: ControllerFactory) -> None:
+    """Make ``landing_footprint(controller=name)`` fly what ``factory`` (a :class:`ControllerFactory`)
+    builds. :mod:`agents` registers ``"planner"`` and ``"predictor"`` when it is imported; registering
+    a name again replaces its factory."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"a controller's name must be a non-empty string, got {name!r}")
+    if not isinstance(factory, ControllerFactory):
+        raise TypeError(f"factory must be a ControllerFactory (a name and build(config, seed)), got {factory!r}")
+    _REGISTRY[name] = factory
+
+
+def register_policy_loader(loader: Callable[[str | pathlib.Path], ControllerFactory]) -> None:
+    """Make ``landing_footprint(controller=FOLDER)`` fly the policy folder FOLDER: ``loader(FOLDER)``
+    returns its :class:`ControllerFactory` (ValueError for a folder that is no policy). :mod:`agents`
+    registers :func:`agents.steering.footprint_controller`."""
+    if not callable(loader):
+        raise TypeError(f"loader must be a callable from a folder to a ControllerFactory, got {loader!r}")
+    _POLICY_LOADER[:] = [loader]
+
+
+def controller_names() -> tuple[str, ...]:
+    """The controller names :func:`stochastic.footprint.landing_footprint` knows now."""
+    return tuple(_REGISTRY)
+
+
 def check_controller(controller, inputs, allow_config_mismatch: bool):
-    """``controller`` as a picklable spec for the workers; a policy folder is checked here, on the
-    client: it must exist and, unless allowed, have been trained on the task the inputs imply."""
-    if controller is None or callable(controller):
+    """``controller`` as a picklable spec for the workers (None, a :class:`ControllerFactory` or a
+    callable); a factory's ``check`` runs here, on the client (a policy folder: it must exist and,
+    unless allowed, have been trained on the task the inputs imply)."""
+    if controller is None:
+        return None
+    what = f"controller must be None, one of {controller_names()}, a policy folder, a ControllerFactory or a callable"
+    if isinstance(controller, str) and controller in _REGISTRY:
+        controller = _REGISTRY[controller]
+    elif isinstance(controller, str) and controller in CONTROLLERS:
+        raise ValueError(f"controller {controller!r} is implemented in the agents package: import agents first (it "
+                         f"registers {', '.join(repr(c) for c in CONTROLLERS[1:])} and policy folders), or pass "
+                         f"agents.steering.footprint_controller({controller!r})")
+    elif isinstance(controller, str) and controller.startswith("lean:"):
+        raise ValueError(f"controller {controller!r}: the lean planner was a research device, removed in this release")
+    elif isinstance(controller, (str, pathlib.Path)):
+        if not _POLICY_LOADER:
+            if (pathlib.Path(controller) / "model.zip").is_file():
+                raise ValueError(f"controller {str(controller)!r} is a policy folder: import agents first (it "
+                                 "registers the policy loader), or pass agents.steering.footprint_controller(folder)")
+            raise ValueError(f"{what}; {str(controller)!r} is none of them")
+        controller = _POLICY_LOADER[0](controller)
+    if isinstance(controller, ControllerFactory):
+        check = getattr(controller, "check", None)
+        if check is not None:
+            check(inputs, allow_config_mismatch)
         return controller
-    if isinstance(controller, str) and controller in CONTROLLERS:
+    if callable(controller):
         return controller
-    lean = isinstance(controller, str) and controller.startswith(LEAN_PREFIX)
-    if lean:
-        controller = controller[len(LEAN_PREFIX):]
-    if isinstance(controller, (str, pathlib.Path)):
-        path = pathlib.Path(controller)
-        if not (path / "model.zip").is_file():
-            raise ValueError(f"controller must be None, one of {CONTROLLERS}, a policy folder or a callable; "
-                             f"{str(controller)!r} is none of them (no {path / 'model.zip'})")
-        if not allow_config_mismatch:
-            differ = policy_mismatch(path, inputs)
-            if differ:
-                raise ValueError(f"the policy in {path} was trained on another task than the footprint's inputs: "
-                                 f"they differ in {differ} (allow_config_mismatch=True flies it anyway)")
-        return ("lean" if lean else "policy", str(path.resolve()))
-    raise ValueError(f"controller must be None, one of {CONTROLLERS}, a policy folder or a callable, "
-                     f"got {controller!r}")
+    raise ValueError(f"{what}, got {controller!r}")
 
 
-def policy_mismatch(path, inputs) -> list[str]:
-    """The task config keys in which the policy in ``path`` and the footprint's inputs differ
-    (leaving out those of the reward, the target draw and the episode's bounds)."""
-    from agents.training import TARGET_KEYS, policy_task
-    from parachute_env.envs.task import make_config, task_differences
-    from parachute_env.envs.presets import preset_config
-
-    env_id, overrides = policy_task(path)
-    trained = make_config(preset_config(env_id, overrides))
-    cfg, loose = implied_config(inputs)
-    mine = make_config(cfg)
-    ignore = {*TARGET_KEYS, "max_episode_steps", "position_limit"}
-    return sorted((set(task_differences(trained, mine)) | set(loose)) - ignore)
-
-
-def spec_name(spec: tuple) -> str:
-    """How a footprint names the controller of a checked spec ``("policy" | "lean", folder)``."""
-    return f"{'lean planner on' if spec[0] == 'lean' else 'policy'} {spec[1]}"
+def spec_name(spec) -> str:
+    """How a footprint names the controller of a checked spec."""
+    if spec is None:
+        return "none"
+    if isinstance(spec, ControllerFactory):
+        return spec.name
+    return getattr(spec, "__name__", type(spec).__name__)
 
 
 def _make_controller(spec, cfg: dict, seed: np.random.SeedSequence):
-    if spec == "guidance":
-        from parachute_env.guidance import GuidanceController
-
-        return GuidanceController(cfg), "guidance"
-    if spec == "planner":
-        from agents.planner import Planner
-
-        # Its own stream, a child of the chunk's seed (the draws use the chunk's seed itself).
-        child = np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 1), pool_size=seed.pool_size)
-        return Planner(cfg, seed=int(child.generate_state(1)[0])), "planner"
-    if spec == "predictor":
-        from agents.predictor import PredictorCorrector
-
-        return PredictorCorrector(cfg), "predictor"
-    if isinstance(spec, tuple) and spec[0] == "lean":
-        from agents.planner import lean_planner
-
-        child = np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 1), pool_size=seed.pool_size)
-        return lean_planner(spec[1], cfg, seed=int(child.generate_state(1)[0])), spec_name(spec)
-    if isinstance(spec, tuple) and spec[0] == "policy":
-        from agents.training import load_policy, policy_task
-
-        env_id, _ = policy_task(spec[1])
-        return load_policy(spec[1], config=_policy_overrides(cfg, env_id), env_id=env_id), spec_name(spec)
-    return spec, getattr(spec, "__name__", type(spec).__name__)
-
-
-def _policy_overrides(cfg: dict, env_id: str) -> dict:
-    """The footprint's config as overrides of the policy's preset (so its guidance is built for the
-    drops it flies), leaving the reward, and the bounds that shape its observation space
-    (position_limit) and its episodes, as the policy has them."""
-    from parachute_env.envs.task import REWARD_KEYS
-
-    keep = set(REWARD_KEYS) | {"position_limit", "max_episode_steps"}
-    return {k: v for k, v in cfg.items() if k not in keep}
+    if isinstance(spec, ControllerFactory):
+        return spec.build(cfg, seed), spec.name
+    return spec, spec_name(spec)
 
 
 class _Bound:
@@ -246,28 +271,9 @@ class _Bound:
         self.unwrapped = self
 
 
-@contextlib.contextmanager
-def _single_threaded_torch(on: bool):
-    """A policy's small MLP runs fastest on one thread, and torch's intra-op pool would fight the
-    kernel's numba pool for the cores; restored afterwards."""
-    if not on:
-        yield
-        return
-    import torch
-
-    saved = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(saved)
-
-
 def fly_chunk(index: int, inputs, drawn: dict, spec, target, seed: np.random.SeedSequence):
     """Fly the drops ``drawn`` (FootprintInputs.draw) under the controller ``spec`` toward ``target``;
     returns (x, y, status) with NaN positions where a drop did not land."""
-    from parachute_env.envs.task import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, GlideTask, make_config
-
     cfg = make_config(implied_config(inputs)[0])
     n = drawn["theta0"].size
     task = GlideTask(cfg, n)
@@ -293,7 +299,8 @@ def fly_chunk(index: int, inputs, drawn: dict, spec, target, seed: np.random.See
                              f"shape ({n}, 2))")
         return arr.astype(np.float64)
 
-    with _single_threaded_torch(isinstance(spec, tuple)):  # a policy, or the prior of a lean planner
+    flying = getattr(spec, "flying", None) if isinstance(spec, ControllerFactory) else None
+    with (contextlib.nullcontext() if flying is None else flying()):
         reason, point, _, _ = task.fly(checked, cfg["max_episode_steps"])
     status = np.full(n, int(Status.TIMEOUT), dtype=np.int8)
     status[reason == LANDED] = int(Status.LANDED)

@@ -356,8 +356,10 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
         Drops per chunk (the last chunk holds the remainder). Part of what a run depends on.
     inputs : FootprintInputs, optional
         The input distributions (default ``FootprintInputs()``).
-    controller : None, "guidance", "planner", policy folder or callable
+    controller : None, a controller name, a policy folder, a ControllerFactory or a callable
         What steers every drop (:mod:`stochastic.steered`); None flies them uncontrolled, as before.
+        "guidance" is built in; "planner", "predictor" and policy folders once :mod:`agents` is
+        imported (it registers them).
     target : (x, y), optional
         The point misses are measured from (and the steered drops aim at). Default: the nominal
         impact point, :func:`stochastic.steered.nominal_target`.
@@ -517,14 +519,5 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
                      status=status, counts=count_dict, summary=summary, hist=hist, x_edges=x_edges, y_edges=y_edges,
                      hist_outside=count_dict["LANDED"] - int(hist.sum()), chunk_sizes=sizes, chunk_wall_s=wall,
                      chunk_workers=tuple(workers), wall_s=time.perf_counter() - t_start,
-                     controller=_controller_name(spec_controller), target=target, miss=miss)
+                     controller=steered.spec_name(spec_controller), target=target, miss=miss)
 
-
-def _controller_name(spec) -> str:
-    if spec is None:
-        return "none"
-    if isinstance(spec, str):
-        return spec
-    if isinstance(spec, tuple):
-        return steered.spec_name(spec)
-    return getattr(spec, "__name__", type(spec).__name__)
