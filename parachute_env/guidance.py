@@ -2,7 +2,7 @@
 
 It lives with the model because the envs use it too: a preset with ``target_reachable`` places each
 target where this law, aimed at a drawn point, actually lands (:mod:`parachute_env.envs.task`).
-:mod:`agents.heuristic` presents it as the steering baseline, with its calibrated variant.
+:mod:`agents.guidance` presents it as the steering baseline, with its calibrated variant.
 
 
 :class:`GuidanceController` maps observations of ``ParachuteGlide-v0`` (one, shape (14,), or a
@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from .dynamics import direction_cosines
+from .envs.config import make_config
 
 __all__ = ["GuidanceGains", "GuidanceController", "TURN_AROUND_GAINS"]
 
@@ -184,8 +185,6 @@ class GuidanceController:
     """
 
     def __init__(self, config: dict | None = None, **gains: Any) -> None:
-        from .envs.task import make_config
-
         cfg = make_config(config)  # the env's own validation: a misspelt key is an error
         self.gains = GuidanceGains(**gains)
         params = cfg["params"]

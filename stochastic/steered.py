@@ -257,6 +257,8 @@ def spec_name(spec) -> str:
 
 
 def _make_controller(spec, cfg: dict, seed: np.random.SeedSequence):
+    if isinstance(spec, str) and spec in _REGISTRY:  # a name, given to fly_chunk directly
+        spec = _REGISTRY[spec]
     if isinstance(spec, ControllerFactory):
         return spec.build(cfg, seed), spec.name
     return spec, spec_name(spec)
@@ -299,7 +301,7 @@ def fly_chunk(index: int, inputs, drawn: dict, spec, target, seed: np.random.See
                              f"shape ({n}, 2))")
         return arr.astype(np.float64)
 
-    flying = getattr(spec, "flying", None) if isinstance(spec, ControllerFactory) else None
+    flying = getattr(spec, "flying", None)
     with (contextlib.nullcontext() if flying is None else flying()):
         reason, point, _, _ = task.fly(checked, cfg["max_episode_steps"])
     status = np.full(n, int(Status.TIMEOUT), dtype=np.int8)

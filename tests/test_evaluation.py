@@ -8,7 +8,7 @@ from parachute_env.wind import AltitudePeriodicWind
 
 
 def test_uncontrolled_evaluation_lands_where_descend_says():
-    ev = evaluate(zero_policy, episodes=12, seed=5)
+    ev = evaluate(zero_policy, n_episodes=12, seed=5)
     s = ev.summary()
     assert s["episodes"] == 12 and s["failure_rate"] == 0.0 and s["control_effort"] == 0.0
     assert np.all(ev.landed)
@@ -18,7 +18,7 @@ def test_uncontrolled_evaluation_lands_where_descend_says():
     assert np.all((ev.miss > R / 2 - 1) & (ev.miss < 1.5 * R + 1))
     assert abs(s["reach_radius"] - R) < 1e-12
     # theta0 = 0 with a known target: the landing point is the steady glide's in the default wind.
-    ev0 = evaluate(zero_policy, episodes=1, seed=0, config={"theta0_range": (0.0, 1e-12)})
+    ev0 = evaluate(zero_policy, n_episodes=1, seed=0, config={"theta0_range": (0.0, 1e-12)})
     x = descend(initial_state(0.0), None, AltitudePeriodicWind()).x_land[0, [3, 4]]
     np.testing.assert_allclose(ev0.offset[0] + ev0.target[0], x, atol=1e-8)
     assert abs(np.hypot(*ev0.offset[0]) - ev0.miss[0]) < 1e-9
@@ -26,7 +26,7 @@ def test_uncontrolled_evaluation_lands_where_descend_says():
 
 def test_statistics_against_a_closed_form():
     # A policy-independent check of the CEP definition: quantiles of the misses about the target.
-    ev = evaluate(zero_policy, episodes=30, seed=9)
+    ev = evaluate(zero_policy, n_episodes=30, seed=9)
     s = ev.summary()
     assert s["cep50"] == np.quantile(ev.miss, 0.5) and s["cep90"] == np.quantile(ev.miss, 0.9)
     assert s["median_miss"] == s["cep50"] and s["cep50_fraction_of_reach"] == s["cep50"] / s["reach_radius"]
@@ -37,7 +37,7 @@ def test_offset_statistics_of_the_uncontrolled_glide():
     # lands R along +x1 beyond it, so the landing offset has mean (R, 0) and, per axis, the disc's
     # standard deviation R/4 (uniform disc of radius a: a/2), up to the small theta0 scatter.
     n = 400
-    s = evaluate(zero_policy, episodes=n, seed=11).summary()
+    s = evaluate(zero_policy, n_episodes=n, seed=11).summary()
     R = s["reach_radius"]
     se = R / 4 / np.sqrt(n)
     assert abs(s["offset_mean"][0] - R) < 4 * se + 0.2 and abs(s["offset_mean"][1]) < 4 * se + 0.2
@@ -48,7 +48,7 @@ def test_by_wind_bins_cover_the_drawn_winds():
     import pytest
 
     cfg = {"wind_omega_range": (0.1, 0.3)}
-    ev = evaluate(zero_policy, episodes=40, seed=2, config=cfg)
+    ev = evaluate(zero_policy, n_episodes=40, seed=2, config=cfg)
     omegas = np.array([w.omega for w in ev.winds])
     assert np.all((omegas >= 0.1) & (omegas < 0.3)) and np.unique(omegas).size == 40  # one draw per episode
     rows = ev.by_wind("omega", [0.0, 0.1, 0.2, 0.3, 1.0])
@@ -57,7 +57,7 @@ def test_by_wind_bins_cover_the_drawn_winds():
     low = omegas < 0.2
     assert rows[1]["median_miss"] == np.median(ev.miss[low]) and rows[1]["failure_rate"] == 0.0
     with pytest.raises(ValueError, match="no field 'omega'"):
-        evaluate(zero_policy, episodes=2, seed=0, config={"wind": None}).by_wind("omega", [0, 1])
+        evaluate(zero_policy, n_episodes=2, seed=0, config={"wind": None}).by_wind("omega", [0, 1])
 
 
 def test_cep_of_circular_gaussian_landings():

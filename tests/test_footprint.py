@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import agents  # noqa: F401  (registers the controllers "planner", "predictor" and policy folders)
 from parachute_env import GlideParams
 from parachute_env.dynamics import X1, initial_state
 from parachute_env.simulate import Status, default_max_time, descend
@@ -489,7 +490,7 @@ def test_bad_controller_output_names_controller_and_chunk(ctrl, message, cluster
 
 
 def test_policy_folder_for_another_task_is_refused():
-    pol = ROOT / "agents" / "policies" / "runs" / "v0-ppo-s100000"
+    pol = ROOT / "agents" / "policies" / "runs" / "v0Wide-ppo-s100000"
     with pytest.raises(ValueError, match=r"differ in \['params'\]"):
         landing_footprint(10, seed=0, inputs=FootprintInputs(CNalpha=Uniform(0.5, 0.6)), controller=pol)
     with pytest.raises(ValueError, match=r"wind_omega_range"):
@@ -507,7 +508,7 @@ def test_a_policy_trained_on_its_own_target_draw_fits_the_footprint_of_its_task(
     difference there (whatever its radius, density or move into reach); its wind still is."""
     import json
 
-    from stochastic.steered import policy_mismatch
+    from agents.steering import policy_mismatch
 
     (tmp_path / "train_args.json").write_text(json.dumps({
         "env_id": "ParachuteGlide-v0",
@@ -564,24 +565,77 @@ def test_gusty_policy_flies_the_gusty_laws_it_was_trained_on():
             wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.5), wind_phase=Uniform(0.0, 2 * math.pi)))
 
 
-def test_lean_planner_footprint_refines_the_students_landings():
-    """``lean:DIR`` flies the lean identified-wind planner seeded by the policy DIR: on the Gusty
-    laws it lands the same drops closer to the drift point than that policy alone, and a prior
-    trained on another task is refused as the policy would be."""
-    from agents.training import PLANNER_PRIORS
+def test_named_controllers_need_agents_and_say_so(monkeypatch):
+    """stochastic builds only "guidance": "planner", "predictor" and policy folders are registered
+    by ``import agents``; without them the footprint names the fix."""
+    import stochastic.steered as S
 
-    gusty = FootprintInputs(wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.6),
-                            wind_phase=Uniform(0.0, 2 * math.pi))
-    prior = PLANNER_PRIORS["ParachuteGlideGusty-v0"]
-    lean = landing_footprint(16, seed=5, chunk_size=16, inputs=gusty, controller=f"lean:{prior}")
-    alone = landing_footprint(16, seed=5, chunk_size=16, inputs=gusty, controller=prior)
-    assert lean.counts["LANDED"] == 16 and lean.controller.startswith("lean planner on")
-    assert lean.miss.cep50 < 0.5 * alone.miss.cep50
-    with pytest.raises(ValueError, match=r"differ in \['wind_omega_range'\]"):
-        landing_footprint(8, seed=0, controller=f"lean:{prior}", inputs=FootprintInputs(
-            wind_amplitude=Uniform(0.0, 0.3), wind_omega=Uniform(0.05, 0.5), wind_phase=Uniform(0.0, 2 * math.pi)))
+    monkeypatch.setattr(S, "_REGISTRY", {"guidance": S.GuidanceFactory()})
+    monkeypatch.setattr(S, "_POLICY_LOADER", [])
+    for name in ("planner", "predictor"):
+        with pytest.raises(ValueError, match=rf"controller '{name}' is implemented in the agents package: import agents"):
+            landing_footprint(4, seed=0, controller=name)
+    with pytest.raises(ValueError, match="is a policy folder: import agents first"):
+        landing_footprint(4, seed=0, controller=ROOT / "agents" / "policies" / "ppo-largetilt")
     with pytest.raises(ValueError, match="none of them"):
-        landing_footprint(8, seed=0, controller="lean:no-such-folder")
+        landing_footprint(4, seed=0, controller="no-such-folder")
+    assert S.controller_names() == ("guidance",)
+
+
+def test_stochastic_imports_nothing_of_agents():
+    code = "import sys, stochastic, stochastic.steered, stochastic.footprint; print(sorted(m for m in sys.modules if m.split('.')[0] == 'agents'))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "[]"
+
+
+def test_footprint_controller_factories_are_picklable_and_fly_as_their_names():
+    """agents.steering.footprint_controller returns the factory a name stands for; pickled and
+    back (what a Dask or process worker gets) it flies the same drops bit for bit."""
+    import pickle
+
+    from agents.steering import PlannerFactory, PolicyFactory, PredictorFactory, footprint_controller
+    from stochastic.steered import ControllerFactory, controller_names
+
+    assert set(controller_names()) >= {"guidance", "planner", "predictor"}
+    assert isinstance(footprint_controller("planner"), PlannerFactory)
+    assert isinstance(footprint_controller("predictor"), PredictorFactory)
+    pol = footprint_controller(ROOT / "agents" / "policies" / "ppo-largetilt")
+    assert isinstance(pol, PolicyFactory) and isinstance(pol, ControllerFactory) and pol.name.startswith("policy ")
+    assert pickle.loads(pickle.dumps(pol)) == pol
+    inputs = FootprintInputs(CNalpha=Uniform(0.4, 0.6))
+    named = landing_footprint(4, seed=2, chunk_size=2, inputs=inputs, controller="planner")
+    factory = pickle.loads(pickle.dumps(footprint_controller("planner")))
+    again = landing_footprint(4, seed=2, chunk_size=2, inputs=inputs, controller=factory)
+    _same(named, again)
+    assert named.controller == again.controller == "planner"
+    with pytest.raises(ValueError, match="none of them"):
+        footprint_controller("no-such-folder")
+    with pytest.raises(ValueError, match="lean planner was a research device"):
+        landing_footprint(4, seed=0, controller="lean:somewhere")
+
+
+def test_a_policy_folder_asking_for_a_removed_device_is_refused(tmp_path):
+    import json
+    import shutil
+
+    src = ROOT / "agents" / "policies" / "ppo-largetilt"
+    for key, value in (("base", "base"), ("base_smoothing", 0.5), ("wind_moments", 3)):
+        folder = tmp_path / key
+        shutil.copytree(src, folder)
+        spec = json.loads((folder / "residual.json").read_text())
+        (folder / "residual.json").write_text(json.dumps({**spec, key: value}))
+        with pytest.raises(ValueError, match="research device removed in this release"):
+            landing_footprint(4, seed=0, controller=folder, allow_config_mismatch=True)
+
+
+@pytest.mark.slow
+def test_planner_footprint_on_dask_matches_in_process(cluster):
+    """The registered factories are pickled to the workers: the same drops, bit for bit."""
+    _, client = cluster
+    inputs = FootprintInputs(CNalpha=Uniform(0.4, 0.6))
+    local = landing_footprint(4, seed=7, chunk_size=2, inputs=inputs, controller="planner")
+    remote = landing_footprint(4, seed=7, chunk_size=2, inputs=inputs, controller="planner", client=client)
+    _same(local, remote)
 
 
 def test_predictor_footprint_lands_the_gusty_drops_near_the_drift_point():

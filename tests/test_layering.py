@@ -62,3 +62,129 @@ def test_the_check_finds_private_imports(tmp_path):
                    "parachute_env.dynamics._check_state\n"
                    "from parachute_env.simulate import cross_levels\n")
     assert [f.split(":")[0] for f in _private_imports(src)] == ["1", "2", "3", "4", "6"]
+
+
+# --- layers and import circles ---------------------------------------------------------------------
+
+#: The layers, lowest first: a package may import only packages to its left.
+LAYERS = ("parachute_env", "stochastic", "agents", "parachute_glide")
+_REPO = _ROOT.parent
+
+
+def _module_name(root: pathlib.Path, path: pathlib.Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def import_graph(root: pathlib.Path, packages=LAYERS) -> dict[str, set[str]]:
+    """The import graph of every module of ``packages`` under ``root``: module -> the modules of
+    those packages it imports, by any import statement at any depth (a function's imports count),
+    relative imports resolved. ``from a import b`` counts as importing the module ``a.b`` where that
+    is a module, else ``a``; importing ``a.b`` does not count as importing its parent package ``a``
+    (whose ``__init__`` Python runs first: every package would be a circle with its submodules)."""
+    files = {}
+    for pkg in packages:
+        if (root / pkg).is_dir():
+            files.update({_module_name(root, p): p for p in sorted((root / pkg).rglob("*.py"))})
+    modules = set(files)
+
+    def known(name: str) -> str | None:
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    graph: dict[str, set[str]] = {}
+    for mod, path in files.items():
+        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        out = graph.setdefault(mod, set())
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")
+                    base = base[:len(base) - (node.level - 1)] if node.level > 1 else base
+                    base = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    base = node.module or ""
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+            else:
+                continue
+            for t in targets:
+                hit = known(t)
+                if hit is not None and hit != mod:
+                    out.add(hit)
+    return graph
+
+
+def upward_imports(graph: dict[str, set[str]], layers=LAYERS) -> list[str]:
+    """Every import of a package to the importer's right in ``layers``, as 'importer -> imported'."""
+    rank = {p: i for i, p in enumerate(layers)}
+    return sorted(f"{m} -> {t}" for m, ts in graph.items() for t in ts
+                  if rank[t.split(".")[0]] > rank[m.split(".")[0]])
+
+
+def cycles_within_packages(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The import circles among the modules of one top-level package (Tarjan's strongly connected
+    components of more than one module), each sorted."""
+    index, low, stack, on, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w.split(".")[0] != v.split(".")[0]:
+                continue
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(found)
+
+
+def test_no_package_imports_a_layer_to_its_right():
+    graph = import_graph(_REPO)
+    assert {m.split(".")[0] for m in graph} >= {"parachute_env", "stochastic", "agents"}
+    assert upward_imports(graph) == []
+
+
+def test_no_import_circle_inside_any_package():
+    assert cycles_within_packages(import_graph(_REPO)) == []
+
+
+def test_the_layer_checks_find_a_planted_cycle_and_an_upward_import(tmp_path):
+    for pkg in ("parachute_env", "stochastic", "agents"):
+        (tmp_path / pkg).mkdir()
+        (tmp_path / pkg / "__init__.py").write_text("")
+    (tmp_path / "parachute_env" / "core.py").write_text("import numpy\n")
+    (tmp_path / "agents" / "a.py").write_text("from .b import thing\n")
+    (tmp_path / "agents" / "b.py").write_text("def f():\n    from . import c\n")
+    (tmp_path / "agents" / "c.py").write_text("def g():\n    import agents.a\n")
+    (tmp_path / "stochastic" / "s.py").write_text("from parachute_env.core import x\n\n"
+                                                   "def h():\n    from agents.a import y\n")
+    (tmp_path / "agents" / "sub").mkdir()
+    (tmp_path / "agents" / "sub" / "__init__.py").write_text("from . import d\n")
+    (tmp_path / "agents" / "sub" / "d.py").write_text("from ..a import y\nfrom .. import c\n")
+    graph = import_graph(tmp_path)
+    assert cycles_within_packages(graph) == [["agents.a", "agents.b", "agents.c"]]
+    assert upward_imports(graph) == ["stochastic.s -> agents.a"]
+    assert graph["stochastic.s"] == {"parachute_env.core", "agents.a"}
+    assert graph["agents.sub.d"] == {"agents.a", "agents.c"} and graph["agents.sub"] == {"agents.sub.d"}

@@ -60,4 +60,4 @@ def test_whole_number_accepts_integral_values():
     from agents.evaluation import evaluate, zero_policy
 
     with pytest.raises(ValueError, match="episodes must be an integer >= 1, got None"):
-        evaluate(zero_policy, episodes=None)
+        evaluate(zero_policy, n_episodes=None)

@@ -16,13 +16,13 @@ from agents.training import load_policy, save_policy, train
 ])
 def test_train_save_load_evaluate(tmp_path, algo, steps, hp):
     model, vecnorm = train(algo, steps, n_envs=16, seed=0, hyperparams=hp, out_dir=tmp_path, eval_freq=1024,
-                           eval_episodes=8)
+                           n_eval_episodes=8)
     assert model.num_timesteps >= steps
     save_policy(model, vecnorm, tmp_path / "policy")
     policy = load_policy(tmp_path / "policy")
     a = policy(np.zeros((5, 14), np.float32))
     assert a.shape == (5, 2) and np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1)
-    ev = evaluate(policy, episodes=4, seed=123).summary()
+    ev = evaluate(policy, n_episodes=4, seed=123).summary()
     assert ev["episodes"] == 4 and 0.0 <= ev["failure_rate"] <= 1.0
 
 
@@ -45,7 +45,7 @@ def test_policy_for_another_observation_space_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_residual_policy_corrects_the_guidance(tmp_path):
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
 
     model, vecnorm = train("ppo", 256, n_envs=4, seed=2, residual_scale=0.3,
                            hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
@@ -62,13 +62,13 @@ def test_residual_policy_corrects_the_guidance(tmp_path):
 def test_aim_residual_moves_the_landing_point_by_its_offset():
     """An aim-mode residual that holds a constant output (0.5, 0) at scale 1 L asks the guidance to
     land 0.5 L further down +x1: the landings must move by that much along x1 and not across."""
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.training import residual_action
 
     guidance = GuidanceController()
-    base = evaluate(guidance, episodes=48, seed=300)
+    base = evaluate(guidance, n_episodes=48, seed=300)
     shifted = evaluate(lambda o: residual_action(guidance, o, np.tile([0.5, 0.0], (len(o), 1)), 1.0, "aim"),
-                       episodes=48, seed=300)
+                       n_episodes=48, seed=300)
     assert base.landed.all() and shifted.landed.all()
     dx, dy = (shifted.offset - base.offset).mean(axis=0)
     assert abs(dx - 0.5) < 0.1 and abs(dy) < 0.1
@@ -127,7 +127,7 @@ def test_landing_reward_is_minus_the_miss_and_the_env_counted_effort():
 def test_aim_residual_policy_round_trip(tmp_path):
     import json
 
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.training import residual_action
 
     model, vecnorm = train("ppo", 256, n_envs=4, seed=3, residual_scale=0.8, residual_mode="aim", reward="landing",
@@ -147,7 +147,7 @@ def test_aim_residual_policy_round_trip(tmp_path):
 def test_residual_over_landing_reward_charges_the_env_action():
     """In the training stack the effort cost falls on what the env flies (guidance + residual),
     so a zero agent output is charged the guidance's own |action|^2, step by step."""
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.training import make_vec_env
 
     n, c = 4, 0.5
@@ -324,7 +324,7 @@ def test_residual_on_other_guidance_gains_flies_that_law_at_zero_action():
     # landings of GuidanceController(config, **gains) itself.
     import gymnasium as gym
 
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.wrappers import ResidualGuidanceVector
     from parachute_env.guidance import TURN_AROUND_GAINS
 
@@ -355,7 +355,7 @@ def test_residual_on_other_guidance_gains_flies_that_law_at_zero_action():
 def test_guidance_gains_round_trip(tmp_path):
     import json
 
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.training import residual_action
     from parachute_env.guidance import TURN_AROUND_GAINS
 

@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import quad
 
 import parachute_env  # noqa: F401
-from agents.heuristic import GuidanceController
+from agents.guidance import GuidanceController
 from agents.wind_id import WindIdentifier
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector
 from parachute_env.wind import AltitudePeriodicWind, ShearWind

@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import TimeLimit
 
+from ..rendering import GlideRenderer
 from .task import (check_actions, check_seed, INFO_KEYS, N_OBS, REASONS, RUNNING, SUCCESS_RADIUS, TIME_LIMIT, GlideTask, env_config,
                     observation_bounds)
 
@@ -274,8 +275,6 @@ class ParachuteGlideEnv(gym.Env):
         if self._done and not self._history:
             raise RuntimeError("render() called before reset()")
         if self._renderer is None:
-            from ..rendering import GlideRenderer
-
             self._renderer = GlideRenderer(self.config, human=self.render_mode == "human",
                                            fps=self.metadata["render_fps"])
         frame = self._renderer.draw(np.array(self._history), self._task.target[0], self._task.winds[0],

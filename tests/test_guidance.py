@@ -1,11 +1,11 @@
-"""Tests of the classical guidance baseline :mod:`agents.heuristic`."""
+"""Tests of the classical guidance baseline :mod:`agents.guidance`."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import parachute_env  # noqa: F401  (registers ParachuteGlide-v0)
-from agents.heuristic import GuidanceController
+from agents.guidance import GuidanceController
 
 N_SEEDS = 20
 
