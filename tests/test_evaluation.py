@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from agents.evaluation import evaluate, zero_policy
 from parachute_env import GlideParams
@@ -125,3 +126,15 @@ def test_starts_without_the_probe_are_the_draws_of_a_task_without_it():
     drawn.reset(seed=61900)
     np.testing.assert_array_equal(probed.unwrapped._task.target, drawn.unwrapped._task.target)
     assert np.all(np.hypot(*(moved - drawn.unwrapped._task.target).T) > 1e-6)  # the probe moves every target
+
+
+def test_evaluate_takes_controller_and_n_episodes_and_the_old_names_with_a_warning():
+    new = evaluate(controller=zero_policy, n_episodes=3, seed=4)
+    with pytest.deprecated_call(match=r"evaluate\(policy=\.\.\.\) is deprecated: use controller"):
+        old = evaluate(policy=zero_policy, n_episodes=3, seed=4)
+    np.testing.assert_array_equal(new.miss, old.miss)
+    with pytest.deprecated_call(match=r"evaluate\(episodes=\.\.\.\) is deprecated: use n_episodes"):
+        old = evaluate(zero_policy, episodes=3, seed=4)
+    np.testing.assert_array_equal(new.miss, old.miss)
+    with pytest.raises(TypeError, match="give n_episodes= only"):
+        evaluate(zero_policy, episodes=3, n_episodes=3)

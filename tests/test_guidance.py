@@ -1,4 +1,4 @@
-"""Tests of the classical guidance baseline :mod:`agents.guidance`."""
+"""Tests of the guidance baseline :mod:`agents.guidance` (and its deprecated old name, agents.heuristic)."""
 
 import gymnasium as gym
 import numpy as np
@@ -180,3 +180,25 @@ def test_turn_rate_gate_switches_the_term_off_while_the_canopy_swings():
     # ungated, the term acts on the swinging canopy too (so the second check could fail)
     assert not np.allclose(GuidanceController(**gains)(swinging), GuidanceController(**{**gains, "k_turn": 0.0})(swinging),
                            atol=1e-3)
+
+
+def test_agents_heuristic_is_a_deprecated_alias_of_agents_guidance():
+    import importlib
+    import sys
+
+    import agents.guidance
+
+    sys.modules.pop("agents.heuristic", None)
+    with pytest.deprecated_call(match="agents.guidance"):
+        old = importlib.import_module("agents.heuristic")
+    assert old.GuidanceController is agents.guidance.GuidanceController
+    assert old.WindIdentifiedGuidance is agents.guidance.WindIdentifiedGuidance
+
+
+def test_calibrated_controller_takes_n_episodes_and_the_old_name_with_a_warning():
+    from agents.evaluation import calibrated_controller
+
+    new = calibrated_controller(n_episodes=20, seed=0)
+    with pytest.deprecated_call(match=r"episodes=\.\.\.\) is deprecated: use n_episodes"):
+        old = calibrated_controller(episodes=20, seed=0)
+    assert (new.gains.aim_x, new.gains.aim_y) == (old.gains.aim_x, old.gains.aim_y)

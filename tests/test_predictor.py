@@ -1,8 +1,6 @@
 """The predictor-corrector guidance (agents.predictor) and the residual that corrects it (predictor=)."""
 
-import importlib.util
 import json
-import pathlib
 
 import gymnasium as gym
 import numpy as np
@@ -16,7 +14,6 @@ from agents.training import load_policy, make_vec_env, policy_predictor, save_po
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector, check_predictor
 from parachute_env.guidance import GuidanceController
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 GUSTY = "ParachuteGlideGusty-v0"
 PAPER = "ParachuteGlide-v0"
 SPEC = {"gain": 0.5, "every": 1, "max_offset": 20.0, "agent_in_rollouts": True, "agent_fade": 0.0}
@@ -158,27 +155,6 @@ def test_a_saved_predictor_policy_loads_binds_and_flies_the_predictor(tmp_path):
                                   evaluate(PredictorCorrector(), n, seed, env_id=GUSTY).miss)
     with pytest.raises(RuntimeError, match="bind"):  # unbound, it cannot roll out
         load_policy(folder, env_id=GUSTY)(np.zeros((1, 14), np.float32))
-    spec = importlib.util.spec_from_file_location("leaderboard", ROOT / "scripts" / "leaderboard.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    assert [a for _, a in mod.seed_runs(tmp_path / "runs")] == ["ppo+predictor0.5x1"]
-
-
-def test_train_agent_refuses_a_predictor_without_the_identified_wind(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("train_agent", ROOT / "scripts" / "train_agent.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    base = ["--env-id", GUSTY, "--steps", "64", "--residual-scale", "1", "--residual-mode", "aim", "--out",
-            str(tmp_path / "o")]
-    with pytest.raises(SystemExit):
-        mod.main(base + ["--predictor"])
-    assert "--predictor needs --wind-features" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        mod.main(base + ["--wind-features", "--predictor", "--predictor-gain", "nan"])
-    assert "gain must be finite" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        mod.main(base + ["--wind-features", "--predictor-every", "2"])
-    assert "give --predictor" in capsys.readouterr().err
 
 
 def test_the_predictor_takes_back_a_constant_correction_flown_on_top():
@@ -268,21 +244,10 @@ def test_a_faded_correction_is_taken_back_along_the_rollouts_fade():
     assert np.median(ev.miss) < 1e-3 and np.quantile(ev.miss, 0.9) < 0.01
 
 
-def test_a_predictor_policy_is_no_base_prior_or_member_and_rebinds_to_another_config(tmp_path, monkeypatch):
-    import agents.training
-    from agents.dispatch import load_dispatch, save_dispatch
-    from agents.planner import Planner, lean_planner
+def test_a_predictor_policy_rebinds_to_another_config(tmp_path):
+    from agents.planner import Planner
 
     folder = _zero_residual(tmp_path / "p")
-    with pytest.raises(ValueError, match="corrects the predictor-corrector"):
-        lean_planner(folder)
-    with pytest.raises(ValueError, match="corrects the predictor-corrector"):
-        save_dispatch(tmp_path / "d", [folder, folder], [0.0, 0.15, 0.3], env_id=GUSTY)
-    with monkeypatch.context() as m:  # a dispatch written by hand (or before the check) is refused on loading
-        m.setattr(agents.training, "policy_predictor", lambda path: None)
-        save_dispatch(tmp_path / "d", [folder, folder], [0.0, 0.15, 0.3], env_id=GUSTY)
-    with pytest.raises(ValueError, match="member member0 corrects the predictor-corrector"):
-        load_dispatch(tmp_path / "d", env_id=GUSTY)
     policy = load_policy(folder, env_id=GUSTY)
     evaluate(policy, 2, 64000, env_id=GUSTY)
     narrow = {"wind_omega_range": [0.05, 0.3]}

@@ -276,24 +276,6 @@ def test_legacy_pickle_folder_is_trusted_only_and_converts_to_identical_actions(
     assert convert.main([str(tmp_path)]) == {str(tmp_path): "already converted"}
 
 
-@pytest.mark.parametrize("name", ["ppo"])
-def test_shipped_policies_are_safe_and_act_as_before_conversion(name):
-    """tests/data/shipped_policy_actions.npz: observations from rollouts and the actions the
-    shipped policies took on them when loaded from their vecnormalize.pkl, before the conversion."""
-    from agents.training import DEFAULT_POLICY, policy_task
-
-    folder = DEFAULT_POLICY.parents[1] / name
-    assert not (folder / "vecnormalize.pkl").exists()
-    env_id, cfg = policy_task(folder)
-    ref = np.load(pathlib.Path(__file__).parent / "data" / "shipped_policy_actions.npz")
-    # The reference was recorded on another CPU: torch's float32 kernels there and here may round a
-    # sum differently in the last bit (1 ulp, ~6e-8 of an action of 1), which an exact comparison
-    # cannot tell from a conversion error. A wrong normalisation would move actions by 1e-3 or more.
-    got = load_policy(folder, config=cfg, env_id=env_id)(ref[name + "_obs"])
-    np.testing.assert_allclose(got, ref[name], rtol=0, atol=1e-6)
-    assert np.mean(got == ref[name]) > 0.5  # most actions still agree bit for bit
-
-
 def _trained_on(folder: pathlib.Path, env_id: str, env_config: dict | None) -> pathlib.Path:
     import json
 
@@ -374,13 +356,10 @@ def test_guidance_gains_round_trip(tmp_path):
     turn = residual_action(GuidanceController({"wind": None}, **gains), obs, raw, 0.8, "aim")
     np.testing.assert_allclose(load_policy(tmp_path / "p", env_id="ParachuteGlideCalm-v0")(obs), turn, atol=1e-6)
     assert not np.allclose(turn, residual_action(GuidanceController({"wind": None}), obs, raw, 0.8, "aim"), atol=1e-4)
-    # Fine-tuning it, or correcting it as a base, on the default law is refused, naming the gains.
+    # Fine-tuning it on the default law is refused, naming the gains.
     with pytest.raises(ValueError, match="corrects the guidance with gains"):
         train("ppo", 64, n_envs=4, seed=3, env_id="ParachuteGlideCalm-v0", residual_scale=0.8, residual_mode="aim",
               reward="landing", hyperparams=hp, init_policy=tmp_path / "p")
-    with pytest.raises(ValueError, match="corrects the guidance with gains"):
-        train("ppo", 64, n_envs=4, seed=3, env_id="ParachuteGlideCalm-v0", residual_scale=0.8, residual_mode="aim",
-              reward="landing", hyperparams=hp, base_policy=tmp_path / "p")
 
 
 def test_a_policy_trained_on_a_shaped_landing_penalty_flies_its_task(tmp_path):
@@ -395,3 +374,36 @@ def test_a_policy_trained_on_a_shaped_landing_penalty_flies_its_task(tmp_path):
     other = _trained_on(tmp_path / "lowa", "ParachuteGlideGusty-v0", {"miss_scale": 0.05,
                                                                       "wind_amplitude_range": [0.0, 0.1]})
     assert config_mismatch(other, "ParachuteGlideGusty-v0") == ["wind_amplitude_range"]
+
+
+def test_a_policy_folder_asking_for_a_removed_research_device_is_refused(tmp_path):
+    """Folders written before this release may ask for a frozen base policy, base smoothing, wind
+    moments or action repeat: load_policy (and fine-tuning from one) says it was a research device."""
+    import json
+    import shutil
+
+    from agents.training import DEFAULT_POLICY, load_policy, train
+
+    for key, value, file in (("base", "base", "residual.json"), ("base_smoothing", 0.5, "residual.json"),
+                             ("wind_moments", 3, "residual.json"), ("action_repeat", 4, "policy.json")):
+        folder = tmp_path / key
+        shutil.copytree(DEFAULT_POLICY, folder)
+        record = json.loads((folder / file).read_text())
+        (folder / file).write_text(json.dumps({**record, key: value}))
+        with pytest.raises(ValueError, match=rf"\({key}: .*a research device removed in this release"):
+            load_policy(folder)
+    with pytest.raises(ValueError, match="research device removed"):
+        train("ppo", 64, n_envs=4, seed=0, residual_scale=1.0, residual_mode="aim", reward="landing",
+              hyperparams={"n_steps": 16, "batch_size": 64}, init_policy=tmp_path / "base")
+    load_policy(DEFAULT_POLICY)  # the shipped one flies
+
+
+def test_train_takes_n_eval_episodes_and_the_old_name_with_a_warning(tmp_path):
+    from agents.training import train
+
+    hp = {"n_steps": 16, "batch_size": 64}
+    train("ppo", 64, n_envs=4, seed=0, hyperparams=hp, eval_freq=32, n_eval_episodes=2, out_dir=tmp_path / "a")
+    with pytest.deprecated_call(match="eval_episodes"):
+        train("ppo", 64, n_envs=4, seed=0, hyperparams=hp, eval_freq=32, eval_episodes=2, out_dir=tmp_path / "b")
+    with pytest.raises(TypeError, match="give n_eval_episodes= only"):
+        train("ppo", 64, n_envs=4, seed=0, hyperparams=hp, eval_episodes=2, n_eval_episodes=2)

@@ -200,15 +200,19 @@ def test_same_step_final_observation_carries_the_identified_columns():
     assert checked >= 3
 
 
-def test_shipped_wind_feature_policy_loads_as_its_training_stack_acts():
+def test_a_wind_feature_policy_loads_as_its_training_stack_acts(tmp_path):
     """load_policy's stateful closure against the training stack itself: ResidualGuidanceVector
     (wind_features) + the saved normalisation + the model, on the same observations, across episode
     ends (NEXT_STEP autoreset), give the same env actions."""
     import json
 
-    from agents.training import _POLICIES, _load_model_safely, load_policy
+    from agents.training import _load_model_safely, load_policy, save_policy, train
 
-    folder = _POLICIES / "runs" / "GustyWF-ppo-s100000"  # a wind-feature residual on the bare guidance
+    # a wind-feature residual on the bare guidance, briefly trained
+    model, vecnorm = train("ppo", 64, n_envs=4, seed=0, env_id="ParachuteGlideGusty-v0", residual_scale=1.0,
+                           residual_mode="aim", wind_features=True, reward="landing",
+                           hyperparams={"n_steps": 16, "batch_size": 64})
+    folder = save_policy(model, vecnorm, tmp_path / "wf", residual_scale=1.0, residual_mode="aim", wind_features=True)
     policy = load_policy(folder, env_id="ParachuteGlideGusty-v0")
     record = json.loads((folder / "policy.json").read_text())
     model = _load_model_safely(folder / "model.zip", record)
@@ -232,77 +236,3 @@ def test_shipped_wind_feature_policy_loads_as_its_training_stack_acts():
         raw = venv.unwrapped._task.observe()
         ends += int((term | trunc).sum())
     assert ends >= n  # every parachute started a second episode (the 40-step limit)
-
-
-@pytest.mark.slow
-def test_wind_moments_columns_are_the_identified_laws_moments_and_a_policy_reads_them_back(tmp_path):
-    """wind_moments=K appends K columns after the identifier's three: moment 0 is h times the mean
-    wind deviation ahead (the identifier's own closed form, agents.wind_id.wind_ahead), moment 1 by
-    quadrature of the flown law; single and vector wrappers agree; a policy trained with them is
-    saved with its count and loaded as its training stack acts; misfits are refused by name."""
-    from agents.training import load_policy, policy_wind_moments, save_policy, train
-    from agents.wind_id import H
-
-    cfg = {"reward": "landing"}
-    single = ResidualGuidance(gym.make("ParachuteGlideGusty-v0", config=cfg), 1.0, "aim", wind_features=True,
-                              wind_moments=3)
-    vec = ResidualGuidanceVector(gym.make_vec("ParachuteGlideGusty-v0", num_envs=2,
-                                              vectorization_mode="vector_entry_point", config=cfg),
-                                 1.0, "aim", wind_features=True, wind_moments=3)
-    assert single.observation_space.shape == (20,) and vec.single_observation_space.shape == (20,)
-    sobs, _ = single.reset(seed=21)
-    vobs, _ = vec.reset(seed=20)
-    law = single.unwrapped._task.winds[0]
-    for k in range(12):
-        assert single.observation_space.contains(sobs)
-        np.testing.assert_array_equal(sobs[:17], vobs[1, :17])
-        # the quadrature is a matrix product: its last bit may depend on the batch's size
-        np.testing.assert_allclose(sobs[17:], vobs[1, 17:], rtol=1e-6, atol=1e-12)
-        if k >= 2:  # omega identified
-            h, z = float(sobs[H]), float(single.unwrapped._task.X[0, 5])
-            dev = lambda y: law.amplitude * math.sin(law.omega * (z + y) + law.phase)  # noqa: E731  (z1 grows downward)
-            assert sobs[17] == pytest.approx(h * (sobs[14] - law.mean), abs=2e-3 * h)
-            m1 = quad(lambda y: dev(y) * (2 * y / h - 1), 0, h)[0]
-            assert sobs[18] == pytest.approx(m1, abs=2e-3 * h)
-        sobs, *_ = single.step(np.zeros(2, np.float32))
-        vobs, *_ = vec.step(np.zeros((2, 2), np.float32))
-    with pytest.raises(ValueError, match="give wind_features=True"):
-        ResidualGuidance(gym.make("ParachuteGlideGusty-v0"), 1.0, "aim", wind_moments=2)
-    with pytest.raises(ValueError, match="wind_moments must be"):
-        ResidualGuidance(gym.make("ParachuteGlideGusty-v0"), 1.0, "aim", wind_features=True, wind_moments=-1)
-    model, vecnorm = train("ppo", 128, n_envs=2, seed=3, env_id="ParachuteGlideGusty-v0", residual_scale=1.0,
-                           residual_mode="aim", wind_features=True, wind_moments=3,
-                           hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
-    assert model.observation_space.shape == (20,)
-    save_policy(model, vecnorm, tmp_path, residual_scale=1.0, residual_mode="aim", wind_features=True, wind_moments=3)
-    assert policy_wind_moments(tmp_path) == 3
-    policy = load_policy(tmp_path, env_id="ParachuteGlideGusty-v0")
-    venv = gym.make_vec("ParachuteGlideGusty-v0", num_envs=2, vectorization_mode="vector_entry_point")
-    wrapped = ResidualGuidanceVector(venv, 1.0, "aim", wind_features=True, wind_moments=3)
-    seen, _ = wrapped.reset(seed=7)
-    raw = venv.unwrapped._task.observe()
-    from agents.wrappers import residual_action
-
-    for _ in range(6):
-        a, _ = model.predict(vecnorm.normalize_obs(seen), deterministic=True)
-        want = residual_action(wrapped.guidance, wrapped._obs, np.asarray(a), 1.0, "aim")
-        np.testing.assert_allclose(policy(raw), want, rtol=0, atol=1e-6)
-        seen, *_ = wrapped.step(a)
-        raw = venv.unwrapped._task.observe()
-
-
-def test_wind_moments_before_omega_is_known_hold_the_deviation_felt():
-    """On an episode's first observation omega is not identified yet: the moments hold the deviation
-    felt now over the remaining height (moment 0 = h (wind - mean), the others 0), the same fallback
-    as the identifier's wind ahead (its column 0), not the shear extrapolated 60 L down."""
-    from agents.wind_id import H, WIND
-
-    env = ResidualGuidance(gym.make("ParachuteGlideGusty-v0"), 1.0, "aim", wind_features=True, wind_moments=4)
-    for seed in (3, 4, 5):
-        obs, _ = env.reset(seed=seed)
-        assert obs[15] == 0.0  # omega not identified on the first observation
-        assert obs[17] == pytest.approx(obs[H] * (obs[WIND] - env.identifier.mean), rel=1e-5)
-        assert obs[17] == pytest.approx(obs[H] * (obs[14] - env.identifier.mean), rel=1e-5)
-        np.testing.assert_array_equal(obs[18:], 0.0)
-        obs, *_ = env.step(np.zeros(2, np.float32))
-        assert obs[15] > 0.0 and np.any(obs[18:] != 0.0)  # identified from the second on
