@@ -67,9 +67,10 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         hp = ppo[env_id]
         rec = json.loads((SHIPPED_POLICIES[env_id] / "train_args.json").read_text())
         if rec.get("init_policy") not in (None, "None"):
-            # A policy fine-tuned on wider targets: the entry is its first stage, the run it started from.
+            # A policy fine-tuned on wider targets: the entry is its first stage (not shipped), the same
+            # recipe on the default targets with the first stage's spread.
             assert rec["env_config"] == {"target_radius": 0.9, "target_density": "radius"}
-            rec = json.loads((ROOT / rec["init_policy"] / "train_args.json").read_text())
+            rec = {**rec, "env_config": None, "log_std_init": "-1.5"}
         assert rec["algo"] == "ppo" and rec["env_id"] == env_id and rec["env_config"] in (None, "None")
         assert (hp["n_envs"], hp["n_timesteps"], hp["n_steps"], hp["batch_size"], hp["n_epochs"]) == tuple(
             int(rec[k]) for k in ("n_envs", "steps", "n_steps", "batch_size", "n_epochs"))
@@ -81,8 +82,6 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         want = {"scale": float(rec["residual_scale"]), "mode": rec["residual_mode"]}
         if rec.get("wind_features") == "True":
             want["wind_features"] = True
-        if rec.get("base_policy") not in (None, "None"):
-            want["base_policy"] = rec["base_policy"]
         if rec.get("guidance_gains") not in (None, "None"):
             want["guidance_gains"] = rec["guidance_gains"]
         if float(rec.get("residual_cost", 0.0)):
@@ -99,27 +98,18 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
         module, name = wrapper.rsplit(".", 1)
         env = getattr(importlib.import_module(module), name)(gym.make(env_id, **hp["env_kwargs"]), **kwargs)
         assert env.unwrapped.config["reward"] == "landing" and env.mode == "aim"
-        # SAC: the same task and objective; run I's residual (0.3 L per unit, a residual cost) with
-        # each action held 4 control steps, over the PPO entry's mode, wind features and base, on the
-        # default guidance (SAC's runs were).
+        # SAC: the same task and objective; a finer residual (0.3 L per unit, a residual cost) over the
+        # PPO entry's mode and wind features, on the default guidance without the predictor.
         want.pop("guidance_gains", None)
-        predictor = want.pop("predictor", None)
+        want.pop("predictor", None)
         want.pop("residual_cost", None)
         assert {k: sac[env_id][k] for k in ("env_kwargs", "normalize")} == {k: hp[k] for k in ("env_kwargs", "normalize")}
-        (s_wrapper, s_kwargs), (repeat, repeat_kwargs) = (next(iter(w.items())) for w in sac[env_id]["env_wrapper"])
-        # SAC corrects a base where PPO does, the one its own runs trained on (the Gusty task's SAC runs
-        # are on the planner's DAgger student; its PPO recipe moved on to the oracle-DAgger student)
-        s_base, p_base = s_kwargs.get("base_policy"), want.pop("base_policy", None)
-        # (on the Gusty task SAC's runs are on the DAgger student, where PPO moved on to the predictor)
-        assert (s_base is None) == (p_base is None and predictor is None)
-        if s_base is not None:
-            assert (ROOT / s_base / "model.zip").is_file()
-            want["base_policy"] = s_base
+        (s_wrapper, s_kwargs), = (next(iter(w.items())) for w in sac[env_id]["env_wrapper"])
         assert s_wrapper == wrapper and s_kwargs == {**want, "scale": 0.3, "residual_cost": 0.002}
-        assert repeat == "agents.wrappers.ActionRepeat" and repeat_kwargs == {"repeat": 4}
-        held = getattr(importlib.import_module(module), "ActionRepeat")(
-            getattr(importlib.import_module(module), name)(gym.make(env_id, **hp["env_kwargs"]), **s_kwargs), **repeat_kwargs)
-        assert held.repeat == 4 and held.env.residual_cost == 0.002
+        env = getattr(importlib.import_module(module), name)(gym.make(env_id, **hp["env_kwargs"]), **s_kwargs)
+        assert env.residual_cost == 0.002
+        for entry in (hp, sac[env_id]):  # no path a working folder would have to resolve
+            assert not any(isinstance(v, str) and "/" in v for w in entry["env_wrapper"] for v in next(iter(w.values())).values())
     with pytest.raises(ValueError, match="algo must be one of"):
         conf_file("td3")
     assert importlib.import_module("agents.hyperparams.ppo").hyperparams == ppo  # --conf-file agents.hyperparams.ppo

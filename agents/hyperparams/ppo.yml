@@ -8,7 +8,8 @@
 # shipped policies' records. The shipped policies of ParachuteGlide-v0 and ParachuteGlideUnstable-v0 are
 # this recipe fine-tuned 4 million steps more on wider targets (train_agent.py --init-policy, --log-std-init
 # -2.5, --env-config '{"target_radius": 0.9, "target_density": "radius"}'; rl-zoo3's -i continues a
-# trained agent but keeps its spread): these entries are their first stage.
+# trained agent but keeps its spread): these entries are their first stage (not shipped; the recipe of
+# the fine-tuned folders' train_args.json but for log_std_init -1.5 and the default targets).
 ParachuteGlide-v0: &recipe
   env_wrapper:
     - agents.wrappers.ResidualGuidance:
