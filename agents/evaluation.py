@@ -26,7 +26,7 @@ from parachute_env.validate import renamed, whole_number
 
 __all__ = ["NEIGHBOURS", "Evaluation", "evaluate", "zero_policy", "calibrated_controller"]
 
-#: The neighbours of every task (``scripts/neighbours.py``): config overrides on top of the task's
+#: The neighbours of every task (``parachute-glide neighbours``): config overrides on top of the task's
 #: own (None: the task). Wide targets: drawn in a disc of 0.9 R around the drift point instead of
 #: 0.5 R, each moved to where the guidance law aimed at it lands (``target_reachable``); near the
 #: centre: within 0.1 R of the drift point, moved the same way.
@@ -142,7 +142,7 @@ def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 1
     # The episodes read are unchanged for a controller whose action on a row depends on that row's own
     # observations; a bound Planner couples rows (one rng, groups that decide together), so with
     # it a sub-env that ends a second episode while another flies its first could be planned for
-    # differently (scripts/evaluate_agent.py on 100 Gusty episodes, the planners included, gave the
+    # differently (the evaluator on 100 Gusty episodes, the planners included, gave the
     # same figures with the probe and without).
     base._task.probe_targets = False
     n = int(episodes)

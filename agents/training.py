@@ -392,14 +392,14 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     in the older format keeps the statistics in ``vecnormalize.pkl``, a pickle, which can run any
     code when loaded: such a folder is trusted-only, loaded with ``trusted=True`` (and then through
     SB3's own pickle-based ``load``), else refused with a ValueError;
-    ``scripts/convert_policy.py`` rewrites it in the safe format.
+    ``parachute-glide convert-policy`` rewrites it in the safe format.
 
     Raises FileNotFoundError naming the missing file, and ValueError when the policy's spaces do not
     fit the env. (Whether the policy was trained for this task is :func:`config_mismatch`.)
     """
     path = pathlib.Path(path)
     if not (path / MODEL_FILE).is_file():
-        raise FileNotFoundError(f"policy folder {path} has no {MODEL_FILE}: train one with scripts/train_agent.py")
+        raise FileNotFoundError(f"policy folder {path} has no {MODEL_FILE}: train one with parachute-glide train")
     if (path / POLICY_FILE).is_file():
         record = json.loads((path / POLICY_FILE).read_text())
         model = _load_model_safely(path / MODEL_FILE, record)
@@ -407,11 +407,11 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         if not trusted:
             raise ValueError(f"policy folder {path} keeps its statistics in {LEGACY_NORM_FILE}, a pickle, which can "
                              "run arbitrary code when loaded: if you trust the folder, load it with trusted=True or "
-                             "convert it once with scripts/convert_policy.py")
+                             "convert it once with parachute-glide convert-policy")
         record = None
         model = _load_model_trusted(path / MODEL_FILE)
     else:
-        raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with scripts/train_agent.py")
+        raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with parachute-glide train")
     check_removed_devices(path)
     scale, mode, wind_features = residual_spec(path)
     gains = policy_guidance_gains(path)

@@ -68,7 +68,7 @@ def read_law_ahead(obs: np.ndarray, mean, omega) -> np.ndarray:
     """What the guidance of a flight in a known law (mean ``mean``, ``omega`` per row) reads: ``obs``
     (float64 copy) with the wind replaced by the law's mean wind ahead (:func:`wind_ahead`; the wind
     felt where omega is 0), clipped as the identifier's column is, and the shear by 0, as
-    :meth:`WindIdentifier.guidance_obs` substitutes them. The planner's and the hold shaping's
+    :meth:`WindIdentifier.guidance_obs` substitutes them. The planner's and the predictor-corrector's
     rollouts fly it."""
     o = np.array(obs, dtype=np.float64, copy=True)
     ahead = np.where(omega > 1e-9, wind_ahead(mean, o[:, WIND] - mean, o[:, SHEAR], o[:, H], omega), o[:, WIND])

@@ -21,7 +21,9 @@ PACKAGES = [
     "stochastic.sphere", "stochastic.sphere.model", "stochastic.sphere.statistics", "stochastic.sphere.figures",
     "stochastic.group", "stochastic.group.model", "stochastic.group.statistics", "stochastic.group.figures",
     "stochastic.footprint", "stochastic.footprint.inputs", "stochastic.footprint.ensemble",
-    "stochastic.footprint.figures", "agents",
+    "stochastic.footprint.figures", "parachute_env.envs.config", "agents", "agents.guidance", "agents.wind_id",
+    "agents.rollouts", "agents.planner", "agents.predictor", "agents.wrappers", "agents.policy_folder",
+    "agents.training", "agents.evaluation", "agents.steering",
 ]
 
 

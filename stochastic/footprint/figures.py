@@ -65,7 +65,7 @@ def plot_steered(free: Footprint, steered_fp: Footprint, max_points: int = 20_00
     axes = fig.subplots(1, 3)
     tx, ty = steered_fp.target
     name = steered_fp.controller
-    for prefix in ("policy ", "lean planner on "):
+    for prefix in ("policy ",):
         if name.startswith(prefix):
             name = prefix + pathlib.Path(name.removeprefix(prefix)).name
     for ax, fp, label in ((axes[0], free, "uncontrolled"), (axes[1], steered_fp, f"steered: {name}")):
