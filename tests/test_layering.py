@@ -78,44 +78,54 @@ def _module_name(root: pathlib.Path, path: pathlib.Path) -> str:
     return ".".join(parts)
 
 
-def import_graph(root: pathlib.Path, packages=LAYERS) -> dict[str, set[str]]:
-    """The import graph of every module of ``packages`` under ``root``: module -> the modules of
-    those packages it imports, by any import statement at any depth (a function's imports count),
-    relative imports resolved. ``from a import b`` counts as importing the module ``a.b`` where that
-    is a module, else ``a``; importing ``a.b`` does not count as importing its parent package ``a``
-    (whose ``__init__`` Python runs first: every package would be a circle with its submodules)."""
+def _files(root: pathlib.Path, packages) -> dict[str, pathlib.Path]:
     files = {}
     for pkg in packages:
         if (root / pkg).is_dir():
             files.update({_module_name(root, p): p for p in sorted((root / pkg).rglob("*.py"))})
-    modules = set(files)
+    return files
 
-    def known(name: str) -> str | None:
+
+def _imported(node, mod: str, path: pathlib.Path, modules: set[str]) -> set[str]:
+    """The modules (of ``modules``) that the import statement ``node`` in module ``mod`` imports."""
+    if isinstance(node, ast.Import):
+        names = [a.name for a in node.names]
+    elif isinstance(node, ast.ImportFrom):
+        if node.level:
+            package = (mod if path.name == "__init__.py" else mod.rpartition(".")[0]).split(".")
+            base = ".".join(package[:len(package) - (node.level - 1)] + ([node.module] if node.module else []))
+        else:
+            base = node.module or ""
+        names = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+    else:
+        return set()
+    out = set()
+    for name in names:
         while name and name not in modules:
             name = name.rpartition(".")[0]
-        return name or None
+        if name and name != mod:
+            out.add(name)
+    return out
 
+
+def import_graph(root: pathlib.Path, packages=LAYERS, *, functions_only: bool = False) -> dict[str, set[str]]:
+    """The import graph of every module of ``packages`` under ``root``: module -> the modules of
+    those packages it imports, by any import statement at any depth (a function's imports count),
+    relative imports resolved; ``functions_only``: the imports inside functions alone. ``from a
+    import b`` counts as importing the module ``a.b`` where that is a module, else ``a``; importing
+    ``a.b`` does not count as importing its parent package ``a`` (whose ``__init__`` Python runs
+    first: every package would be a circle with its submodules)."""
+    files = _files(root, packages)
+    modules = set(files)
     graph: dict[str, set[str]] = {}
     for mod, path in files.items():
-        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        tree = ast.parse(path.read_text(), str(path))
+        scopes = [f for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))] \
+            if functions_only else [tree]
         out = graph.setdefault(mod, set())
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.Import):
-                targets = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                if node.level:
-                    base = package.split(".")
-                    base = base[:len(base) - (node.level - 1)] if node.level > 1 else base
-                    base = ".".join(base + ([node.module] if node.module else []))
-                else:
-                    base = node.module or ""
-                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
-            else:
-                continue
-            for t in targets:
-                hit = known(t)
-                if hit is not None and hit != mod:
-                    out.add(hit)
+        for scope in scopes:
+            for node in ast.walk(scope):
+                out |= _imported(node, mod, path, modules)
     return graph
 
 
@@ -188,3 +198,17 @@ def test_the_layer_checks_find_a_planted_cycle_and_an_upward_import(tmp_path):
     assert upward_imports(graph) == ["stochastic.s -> agents.a"]
     assert graph["stochastic.s"] == {"parachute_env.core", "agents.a"}
     assert graph["agents.sub.d"] == {"agents.a", "agents.c"} and graph["agents.sub"] == {"agents.sub.d"}
+    assert _deferred(tmp_path) == {("agents.b", "agents.c"), ("agents.c", "agents.a"), ("stochastic.s", "agents.a")}
+
+
+#: The function-level imports of the packages' own modules that may stay: each defers a heavy
+#: optional dependency (agents.training loads Stable-Baselines3 and torch) to where it is used.
+DEFERRED = {("agents.steering", "agents.training")}
+
+
+def _deferred(root: pathlib.Path) -> set[tuple[str, str]]:
+    return {(m, t) for m, ts in import_graph(root, functions_only=True).items() for t in ts}
+
+
+def test_function_level_imports_only_defer_heavy_dependencies():
+    assert _deferred(_REPO) <= DEFERRED
