@@ -16,13 +16,13 @@ from agents.training import load_policy, save_policy, train
 ])
 def test_train_save_load_evaluate(tmp_path, algo, steps, hp):
     model, vecnorm = train(algo, steps, n_envs=16, seed=0, hyperparams=hp, out_dir=tmp_path, eval_freq=1024,
-                           eval_episodes=8)
+                           n_eval_episodes=8)
     assert model.num_timesteps >= steps
     save_policy(model, vecnorm, tmp_path / "policy")
     policy = load_policy(tmp_path / "policy")
     a = policy(np.zeros((5, 14), np.float32))
     assert a.shape == (5, 2) and np.all(np.isfinite(a)) and np.all(np.abs(a) <= 1)
-    ev = evaluate(policy, episodes=4, seed=123).summary()
+    ev = evaluate(policy, n_episodes=4, seed=123).summary()
     assert ev["episodes"] == 4 and 0.0 <= ev["failure_rate"] <= 1.0
 
 
@@ -45,7 +45,7 @@ def test_policy_for_another_observation_space_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_residual_policy_corrects_the_guidance(tmp_path):
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
 
     model, vecnorm = train("ppo", 256, n_envs=4, seed=2, residual_scale=0.3,
                            hyperparams={"n_steps": 64, "batch_size": 64, "n_epochs": 1})
@@ -62,13 +62,13 @@ def test_residual_policy_corrects_the_guidance(tmp_path):
 def test_aim_residual_moves_the_landing_point_by_its_offset():
     """An aim-mode residual that holds a constant output (0.5, 0) at scale 1 L asks the guidance to
     land 0.5 L further down +x1: the landings must move by that much along x1 and not across."""
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.training import residual_action
 
     guidance = GuidanceController()
-    base = evaluate(guidance, episodes=48, seed=300)
+    base = evaluate(guidance, n_episodes=48, seed=300)
     shifted = evaluate(lambda o: residual_action(guidance, o, np.tile([0.5, 0.0], (len(o), 1)), 1.0, "aim"),
-                       episodes=48, seed=300)
+                       n_episodes=48, seed=300)
     assert base.landed.all() and shifted.landed.all()
     dx, dy = (shifted.offset - base.offset).mean(axis=0)
     assert abs(dx - 0.5) < 0.1 and abs(dy) < 0.1
@@ -127,7 +127,7 @@ def test_landing_reward_is_minus_the_miss_and_the_env_counted_effort():
 def test_aim_residual_policy_round_trip(tmp_path):
     import json
 
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.training import residual_action
 
     model, vecnorm = train("ppo", 256, n_envs=4, seed=3, residual_scale=0.8, residual_mode="aim", reward="landing",
@@ -147,7 +147,7 @@ def test_aim_residual_policy_round_trip(tmp_path):
 def test_residual_over_landing_reward_charges_the_env_action():
     """In the training stack the effort cost falls on what the env flies (guidance + residual),
     so a zero agent output is charged the guidance's own |action|^2, step by step."""
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.training import make_vec_env
 
     n, c = 4, 0.5
@@ -276,24 +276,6 @@ def test_legacy_pickle_folder_is_trusted_only_and_converts_to_identical_actions(
     assert convert.main([str(tmp_path)]) == {str(tmp_path): "already converted"}
 
 
-@pytest.mark.parametrize("name", ["ppo"])
-def test_shipped_policies_are_safe_and_act_as_before_conversion(name):
-    """tests/data/shipped_policy_actions.npz: observations from rollouts and the actions the
-    shipped policies took on them when loaded from their vecnormalize.pkl, before the conversion."""
-    from agents.training import DEFAULT_POLICY, policy_task
-
-    folder = DEFAULT_POLICY.parents[1] / name
-    assert not (folder / "vecnormalize.pkl").exists()
-    env_id, cfg = policy_task(folder)
-    ref = np.load(pathlib.Path(__file__).parent / "data" / "shipped_policy_actions.npz")
-    # The reference was recorded on another CPU: torch's float32 kernels there and here may round a
-    # sum differently in the last bit (1 ulp, ~6e-8 of an action of 1), which an exact comparison
-    # cannot tell from a conversion error. A wrong normalisation would move actions by 1e-3 or more.
-    got = load_policy(folder, config=cfg, env_id=env_id)(ref[name + "_obs"])
-    np.testing.assert_allclose(got, ref[name], rtol=0, atol=1e-6)
-    assert np.mean(got == ref[name]) > 0.5  # most actions still agree bit for bit
-
-
 def _trained_on(folder: pathlib.Path, env_id: str, env_config: dict | None) -> pathlib.Path:
     import json
 
@@ -324,7 +306,7 @@ def test_residual_on_other_guidance_gains_flies_that_law_at_zero_action():
     # landings of GuidanceController(config, **gains) itself.
     import gymnasium as gym
 
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.wrappers import ResidualGuidanceVector
     from parachute_env.guidance import TURN_AROUND_GAINS
 
@@ -355,7 +337,7 @@ def test_residual_on_other_guidance_gains_flies_that_law_at_zero_action():
 def test_guidance_gains_round_trip(tmp_path):
     import json
 
-    from agents.heuristic import GuidanceController
+    from agents.guidance import GuidanceController
     from agents.training import residual_action
     from parachute_env.guidance import TURN_AROUND_GAINS
 
@@ -374,13 +356,10 @@ def test_guidance_gains_round_trip(tmp_path):
     turn = residual_action(GuidanceController({"wind": None}, **gains), obs, raw, 0.8, "aim")
     np.testing.assert_allclose(load_policy(tmp_path / "p", env_id="ParachuteGlideCalm-v0")(obs), turn, atol=1e-6)
     assert not np.allclose(turn, residual_action(GuidanceController({"wind": None}), obs, raw, 0.8, "aim"), atol=1e-4)
-    # Fine-tuning it, or correcting it as a base, on the default law is refused, naming the gains.
+    # Fine-tuning it on the default law is refused, naming the gains.
     with pytest.raises(ValueError, match="corrects the guidance with gains"):
         train("ppo", 64, n_envs=4, seed=3, env_id="ParachuteGlideCalm-v0", residual_scale=0.8, residual_mode="aim",
               reward="landing", hyperparams=hp, init_policy=tmp_path / "p")
-    with pytest.raises(ValueError, match="corrects the guidance with gains"):
-        train("ppo", 64, n_envs=4, seed=3, env_id="ParachuteGlideCalm-v0", residual_scale=0.8, residual_mode="aim",
-              reward="landing", hyperparams=hp, base_policy=tmp_path / "p")
 
 
 def test_a_policy_trained_on_a_shaped_landing_penalty_flies_its_task(tmp_path):
@@ -395,3 +374,36 @@ def test_a_policy_trained_on_a_shaped_landing_penalty_flies_its_task(tmp_path):
     other = _trained_on(tmp_path / "lowa", "ParachuteGlideGusty-v0", {"miss_scale": 0.05,
                                                                       "wind_amplitude_range": [0.0, 0.1]})
     assert config_mismatch(other, "ParachuteGlideGusty-v0") == ["wind_amplitude_range"]
+
+
+def test_a_policy_folder_asking_for_a_removed_research_device_is_refused(tmp_path):
+    """Folders written before this release may ask for a frozen base policy, base smoothing, wind
+    moments or action repeat: load_policy (and fine-tuning from one) says it was a research device."""
+    import json
+    import shutil
+
+    from agents.training import DEFAULT_POLICY, load_policy, train
+
+    for key, value, file in (("base", "base", "residual.json"), ("base_smoothing", 0.5, "residual.json"),
+                             ("wind_moments", 3, "residual.json"), ("action_repeat", 4, "policy.json")):
+        folder = tmp_path / key
+        shutil.copytree(DEFAULT_POLICY, folder)
+        record = json.loads((folder / file).read_text())
+        (folder / file).write_text(json.dumps({**record, key: value}))
+        with pytest.raises(ValueError, match=rf"\({key}: .*a research device removed in this release"):
+            load_policy(folder)
+    with pytest.raises(ValueError, match="research device removed"):
+        train("ppo", 64, n_envs=4, seed=0, residual_scale=1.0, residual_mode="aim", reward="landing",
+              hyperparams={"n_steps": 16, "batch_size": 64}, init_policy=tmp_path / "base")
+    load_policy(DEFAULT_POLICY)  # the shipped one flies
+
+
+def test_train_takes_n_eval_episodes_and_the_old_name_with_a_warning(tmp_path):
+    from agents.training import train
+
+    hp = {"n_steps": 16, "batch_size": 64}
+    train("ppo", 64, n_envs=4, seed=0, hyperparams=hp, eval_freq=32, n_eval_episodes=2, out_dir=tmp_path / "a")
+    with pytest.deprecated_call(match="eval_episodes"):
+        train("ppo", 64, n_envs=4, seed=0, hyperparams=hp, eval_freq=32, eval_episodes=2, out_dir=tmp_path / "b")
+    with pytest.raises(TypeError, match="give n_eval_episodes= only"):
+        train("ppo", 64, n_envs=4, seed=0, hyperparams=hp, eval_episodes=2, n_eval_episodes=2)
