@@ -15,7 +15,8 @@
 * :mod:`agents.evaluation`: landing-miss statistics on seeded episodes, and the guidance calibrated on them;
 * :mod:`agents.steering`: the controllers of a closed-loop landing footprint (registered with
   :mod:`stochastic.steered` on ``import agents``);
-* :mod:`agents.stats`: interquartile mean and bootstrap interval over training runs.
+* :mod:`agents.stats`: interquartile mean and bootstrap interval over training runs;
+* :mod:`agents.recipes`: the training recipes (YAML files) and :func:`agents.recipes.train_recipe`.
 
 ``agents.heuristic`` is the deprecated old name of :mod:`agents.guidance`.
 """
@@ -26,7 +27,7 @@ from . import steering  # registers the footprint controllers with stochastic.st
 
 #: The submodules (imported on first use: ``agents.training`` loads Stable-Baselines3 and torch).
 __all__ = ["guidance", "wind_id", "planner", "predictor", "rollouts", "wrappers", "policy_folder", "training",
-           "vec_adapter", "evaluation", "steering", "stats"]
+           "vec_adapter", "evaluation", "steering", "stats", "recipes"]
 
 
 def __getattr__(name: str):

@@ -14,11 +14,6 @@ from parachute_glide import cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-try:  # until the prune branch (agents.heuristic -> agents.guidance) is merged: the new module name
-    importlib.import_module("agents.guidance")
-except ImportError:
-    sys.modules["agents.guidance"] = importlib.import_module("agents.heuristic")
-
 SUBCOMMANDS = ["reproduce", "evaluate", "train", "leaderboard", "neighbours", "footprint", "convert-policy", "recipes"]
 #: The old scripts and the subcommand each now calls.
 SHIMS = {"reproduce_paper": "reproduce", "evaluate_agent": "evaluate", "train_agent": "train",

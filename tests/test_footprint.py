@@ -308,7 +308,7 @@ def test_bad_distributions(make, culprit):
 def test_cli_writes_npz_csv_png(tmp_path):
     out = tmp_path / "fp"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "landing_footprint.py"), "--samples", "300",
+    r = subprocess.run([sys.executable, "-m", "parachute_glide", "footprint", "--n-samples", "300",
                         "--seed", "2", "--chunk-size", "100", "--theta0-deg", "0", "10", "--omega", "0.4817",
                         "--cnalpha-normal", "0.552", "0.02", "--out", str(out), "--no-progress"],
                        check=False, capture_output=True, text=True, env=env, timeout=120)
@@ -333,17 +333,12 @@ def test_a_params_cnalpha_that_would_be_ignored_is_refused():
 
 
 def test_cli_refuses_two_laws_for_one_input(capsys):
-    import importlib.util
-    import pathlib
+    from parachute_glide.commands import footprint as cli
 
-    path = pathlib.Path(__file__).resolve().parents[1] / "scripts" / "landing_footprint.py"
-    spec = importlib.util.spec_from_file_location("landing_footprint_cli", path)
-    cli = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cli)
     for flags in (["--x0-uniform", "0", "1", "--x0-normal", "0", "1"],
                   ["--cnalpha-uniform", "0.5", "0.6", "--cnalpha-normal", "0.55", "0.01"]):
         with pytest.raises(SystemExit):
-            cli.parse(["--samples", "10", "--seed", "0", *flags])
+            cli.parse(["--n-samples", "10", "--seed", "0", *flags])
         assert "not allowed with argument" in capsys.readouterr().err
 
 
@@ -518,13 +513,10 @@ def test_a_policy_trained_on_its_own_target_draw_fits_the_footprint_of_its_task(
 
 
 def test_cli_steered_compare_prints_intervals_and_writes_the_figure(tmp_path, capsys):
-    import importlib.util
+    from parachute_glide.commands import footprint as cli
 
-    spec = importlib.util.spec_from_file_location("landing_footprint_cli2", ROOT / "scripts" / "landing_footprint.py")
-    cli = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cli)
     out = tmp_path / "st"
-    fp = cli.main(["--samples", "400", "--seed", "3", "--chunk-size", "200", "--controller", "guidance", "--compare",
+    fp = cli.run(["--n-samples", "400", "--seed", "3", "--chunk-size", "200", "--controller", "guidance", "--compare",
                    "--amplitude-uniform", "0", "0.3", "--omega-uniform", "0.05", "0.6", "--out", str(out),
                    "--no-progress"])
     text = capsys.readouterr().out
@@ -536,7 +528,7 @@ def test_cli_steered_compare_prints_intervals_and_writes_the_figure(tmp_path, ca
     for flags, message in ((["--compare"], "--compare needs --controller"),
                            (["--controller", "nowhere"], "none of them")):
         with pytest.raises(SystemExit):
-            cli.parse(["--samples", "10", "--seed", "0", "--out", str(tmp_path / "x"), *flags])
+            cli.parse(["--n-samples", "10", "--seed", "0", "--out", str(tmp_path / "x"), *flags])
         assert message in capsys.readouterr().err
 
 

@@ -203,7 +203,7 @@ def test_the_layer_checks_find_a_planted_cycle_and_an_upward_import(tmp_path):
 
 #: The function-level imports of the packages' own modules that may stay: each defers a heavy
 #: optional dependency (agents.training loads Stable-Baselines3 and torch) to where it is used.
-DEFERRED = {("agents.steering", "agents.training")}
+DEFERRED = {("agents.steering", "agents.training"), ("agents.recipes", "agents.training")}
 
 
 def _deferred(root: pathlib.Path) -> set[tuple[str, str]]:
@@ -211,4 +211,7 @@ def _deferred(root: pathlib.Path) -> set[tuple[str, str]]:
 
 
 def test_function_level_imports_only_defer_heavy_dependencies():
-    assert _deferred(_REPO) <= DEFERRED
+    """In the library packages. The CLI (parachute_glide, the top layer, imported by nothing) imports
+    each command's libraries inside the command, so that ``--help`` loads neither torch nor numba's
+    kernels; its own modules still form no circle (test above)."""
+    assert {(m, t) for m, t in _deferred(_REPO) if not m.startswith("parachute_glide")} <= DEFERRED

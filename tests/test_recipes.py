@@ -149,7 +149,7 @@ def _recorded_train_kwargs(rec: dict) -> dict:
     config = rec.get("env_config")
     return dict(algo=rec["algo"], total_timesteps=int(rec["steps"]), n_envs=int(rec["n_envs"]), seed=int(rec["seed"]),
                 env_id=rec["env_id"], config=config if isinstance(config, dict) else None, hyperparams=hp,
-                out_dir=None, eval_freq=int(rec["eval_freq"]), eval_episodes=int(rec["eval_episodes"]),
+                out_dir=None, eval_freq=int(rec["eval_freq"]), n_eval_episodes=int(rec["eval_episodes"]),
                 checkpoint_freq=int(rec["checkpoint_freq"]), tensorboard=given("tensorboard"),
                 progress_bar=str(rec["no_progress"]) != "True", verbose=0,
                 residual_scale=float(rec["residual_scale"]), residual_mode=rec["residual_mode"], reward=rec["reward"],

@@ -13,11 +13,6 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-try:  # until the prune branch (agents.heuristic -> agents.guidance) is merged: the new module name
-    importlib.import_module("agents.guidance")
-except ImportError:
-    sys.modules["agents.guidance"] = importlib.import_module("agents.heuristic")
-
 COMMANDS = {"reproduce_paper": "reproduce", "evaluate_agent": "evaluate", "train_agent": "train",
             "leaderboard": "leaderboard", "neighbours": "neighbours", "landing_footprint": "footprint",
             "convert_policy": "convert_policy"}

@@ -266,14 +266,12 @@ def test_legacy_pickle_folder_is_trusted_only_and_converts_to_identical_actions(
     trusted = load_policy(tmp_path, trusted=True)(obs)
     np.testing.assert_array_equal(trusted, _raw_actions(m1, v1, obs))
 
-    spec = importlib.util.spec_from_file_location("convert_policy", pathlib.Path(__file__).parents[1] / "scripts"
-                                                  / "convert_policy.py")
-    convert = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(convert)
-    assert convert.main([str(tmp_path)]) == {str(tmp_path): "converted"}
+    from parachute_glide.commands import convert_policy as convert
+
+    assert convert.run([str(tmp_path)]) == {str(tmp_path): "converted"}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip", "policy.json"]
     np.testing.assert_array_equal(load_policy(tmp_path)(obs), trusted)
-    assert convert.main([str(tmp_path)]) == {str(tmp_path): "already converted"}
+    assert convert.run([str(tmp_path)]) == {str(tmp_path): "already converted"}
 
 
 def _trained_on(folder: pathlib.Path, env_id: str, env_config: dict | None) -> pathlib.Path:

@@ -38,6 +38,10 @@ import math
 import pathlib
 from typing import Any, Mapping
 
+import parachute_env
+
+from ..wrappers import check_guidance_gains, check_predictor  # gymnasium and numpy, no torch
+
 __all__ = ["Recipe", "Reward", "Residual", "RecipeError", "RECIPES", "RECIPE_DIR", "load_recipe", "recipe_path",
            "train_recipe"]
 
@@ -247,14 +251,12 @@ class Recipe:
         res = self.residual
         predictor = None
         if res.predictor is not None:
-            from agents.wrappers import check_predictor
-
             predictor = check_predictor(dict(res.predictor))
         return dict(algo=self.algo, total_timesteps=self.total_timesteps, n_envs=self.n_envs, seed=seed,
                     env_id=self.env_id, config=None if self.env_config is None else dict(self.env_config),
                     hyperparams=hp, out_dir=out_dir,
                     eval_freq=int(run_options.pop("eval_freq", self.eval_freq)),
-                    eval_episodes=int(run_options.pop("eval_episodes", self.eval_episodes)),
+                    n_eval_episodes=int(run_options.pop("eval_episodes", self.eval_episodes)),
                     checkpoint_freq=int(run_options.pop("checkpoint_freq", 0)),
                     tensorboard=run_options.pop("tensorboard", None),
                     progress_bar=bool(run_options.pop("progress_bar", False)),
@@ -273,7 +275,6 @@ def check_recipe(r: Recipe) -> None:
         _fail(where, "name must be a non-empty string")
     if not isinstance(r.description, str):
         _fail(where, f"description must be text, got {r.description!r}")
-    import parachute_env
 
     if r.env_id not in parachute_env.ENV_IDS:
         _fail(where, f"env_id must be a registered task, one of {', '.join(parachute_env.ENV_IDS)}; got {r.env_id!r}")
@@ -302,7 +303,6 @@ def check_recipe(r: Recipe) -> None:
                            ("predictor", res.predictor is not None)):
             if value:
                 _fail(where, f"residual.{key} needs residual.scale > 0")
-    from agents.wrappers import check_guidance_gains, check_predictor  # gymnasium and numpy, no torch
 
     try:
         check_guidance_gains(None if res.guidance_gains is None else dict(res.guidance_gains))
