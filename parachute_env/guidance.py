@@ -93,7 +93,7 @@ class GuidanceGains:
         :func:`agents.evaluation.calibrated_controller` sets them to minus the median landing offset of the
         controller's other gains on training seeds, which removes the baseline's systematic bias:
         with the default env it lands 0.28 L short along the wind on average (offset mean from
-        ``scripts/evaluate_agent.py --episodes 1000 --seed 0 --calibration-episodes 0 --no-policy``)
+        ``parachute-glide evaluate --n-episodes 1000 --seed 0 --calibration-episodes 0 --no-policy``)
         and 0.27 L at the median (``calibrated_controller().gains.aim_x``), an error of its
         straight-glide, current-wind landing prediction that no gain of the grid search removed.
     """
