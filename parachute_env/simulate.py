@@ -27,7 +27,8 @@ from .wind import WindBatch, kernel_spec
 
 __all__ = ["Status", "Outcomes", "Descent", "LevelCrossings", "IntegrateResult", "AdvanceResult", "integrate", "descend", "advance", "cross_levels",
            "cross_levels_field", "model_field", "check_levels", "default_max_time", "DEFAULT_THETA_LIMIT",
-           "DEFAULT_DIVERGENCE_LIMIT", "MAX_STEPS", "MAX_TIME_FACTOR"]
+           "DEFAULT_DIVERGENCE_LIMIT", "MAX_STEPS", "MAX_ARRAY_BYTES", "MAX_TRAJECTORIES", "MAX_TIME_FACTOR",
+           "check_array_bytes"]
 
 #: |theta| at which a trajectory is stopped as SINGULAR: the 3-2-1 Euler angles are singular at
 #: +/- 90 deg (dphi/dt and dpsi/dt carry 1 / cos(theta)).
@@ -37,6 +38,17 @@ DEFAULT_DIVERGENCE_LIMIT = 100.0
 #: Most RK4 steps one call may take per trajectory (max_time / dt, t_end / dt, n_steps): more is
 #: a mistake in the arguments (dt = 1e-300, max_time = 1e20), not an integration.
 MAX_STEPS = 10**9
+#: The bounds on what one call may ask for, in one place (this one; refused by name before anything
+#: is allocated or integrated, so that a mistake in the arguments is an error, not a MemoryError or
+#: a run of days). MAX_STEPS above; MAX_ARRAY_BYTES: the largest array one call allocates for what it
+#: returns or reduces into (an integrate record, a footprint's landings or histogram, theta_moments'
+#: node values): 4 GiB (bins=10**6, or t_end=1e7 with record_every=1, ask for TiB); MAX_TRAJECTORIES:
+#: the most trajectories one adaptive quadrature may run (theta_moments' max_points; 10^7 descents
+#: take minutes). Both are read when a call checks, so a machine with the memory and the time may
+#: raise them (``parachute_env.simulate.MAX_ARRAY_BYTES = 64 * 2**30``). :func:`check_array_bytes`
+#: is the check.
+MAX_ARRAY_BYTES = 4 * 2**30
+MAX_TRAJECTORIES = 10**7
 #: Batches smaller than this run on the calling thread: for a handful of trajectories, waking the
 #: thread pool costs more than the integration (measured: 8 ms against 0.6 ms for one descent).
 SERIAL_BELOW = 64
@@ -214,6 +226,30 @@ def _step_count(name: str, duration: float, dt: float, note: str = "") -> int:
         raise ValueError(f"{name} / dt = {duration:g} / {dt:g} = {steps:.3g} steps, more than MAX_STEPS = "
                          f"{MAX_STEPS:.0e}: raise dt or lower {name}{note}")
     return int(math.ceil(steps - 1e-9))
+
+
+def _size(nbytes: int) -> str:
+    for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.3g} {unit}"
+    return f"{nbytes} bytes"
+
+
+def check_array_bytes(name: str, shape, itemsize: int = 8, hint: str = "") -> int:
+    """The bytes of an array of ``shape`` and ``itemsize``; ValueError naming ``name`` (the argument
+    that asks for it) when that exceeds :data:`MAX_ARRAY_BYTES`, before anything is allocated.
+
+    >>> check_array_bytes("bins", (10**6, 10**6))
+    Traceback (most recent call last):
+    ...
+    ValueError: bins asks for an array of shape (1000000, 1000000) (7.28 TiB), more than MAX_ARRAY_BYTES = 4 GiB
+    """
+    shape = tuple(int(n) for n in shape)
+    nbytes = int(itemsize) * math.prod(shape)
+    if nbytes > MAX_ARRAY_BYTES:
+        raise ValueError(f"{name} asks for an array of shape {shape} ({_size(nbytes)}), more than MAX_ARRAY_BYTES = "
+                         f"{_size(MAX_ARRAY_BYTES)}{hint}")
+    return nbytes
 
 
 def _params_rows(params, n: int) -> np.ndarray:
@@ -575,8 +611,11 @@ def integrate(x0, t_end: float, params: GlideParams | None = None, wind=None, *,
     n_steps = max(1, _step_count("t_end", t_end, dt))
     h = t_end / n_steps
     n_rec = n_steps // record_every + 1
-    t = float(t0) + h * record_every * np.arange(n_rec)
     N = X.shape[0]
+    check_array_bytes("record_every", (n_rec, N, N_STATES),
+                      hint=f" (the record of t_end / dt = {n_steps} steps, one kept every record_every = "
+                           f"{record_every}): raise record_every or dt, or lower t_end")
+    t = float(t0) + h * record_every * np.arange(n_rec)
     winds, kind = _one_wind(wind, N, backend, "integrate")
     if kind == "numba":
         out = np.empty((n_rec, N, N_STATES))

@@ -1,9 +1,13 @@
-"""Argument helpers the subcommands share: deprecated flag spellings."""
+"""Argument helpers the subcommands share: deprecated flag spellings, the check of output files."""
 
 from __future__ import annotations
 
 import argparse
+import os
+import pathlib
 import warnings
+
+from parachute_env._outputs import writable_or_error
 
 
 class _DeprecatedAlias(argparse.Action):
@@ -28,8 +32,42 @@ def add_alias(parser, old: str, new: str, *, dest: str, type=None, nargs=None) -
                         default=argparse.SUPPRESS, help=argparse.SUPPRESS)
 
 
-def check_out_folders(parser, *paths) -> None:
-    """An argparse error for an output file whose folder does not exist (before any compute)."""
-    for path in paths:
-        if path is not None and not path.parent.is_dir():
-            parser.error(f"cannot write {path}: no folder {path.parent}")
+def plot_path(path) -> pathlib.Path:
+    """The file matplotlib's ``savefig(path)`` writes: ``path`` itself when its suffix names an image
+    format matplotlib writes, ``path`` + ".png" when it has none; ValueError for another suffix."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    path = pathlib.Path(path)
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if not path.suffix:
+        return path.with_name(path.name + ".png")
+    if path.suffix[1:].lower() not in formats:
+        raise ValueError(f"{path}: {path.suffix!r} is not an image format matplotlib writes "
+                         f"(one of {', '.join(sorted(formats))})")
+    return path
+
+
+def check_outputs(parser, files: dict, *, plots=(), create_parent: bool = False) -> dict:
+    """Check, before any computation, every output file of a command (``{flag: path or None}``;
+    parachute_env._outputs.check_output): an argparse error naming the flag for one that cannot be
+    written. The flags in ``plots`` are images (:func:`plot_path`). Returns ``{flag: the file to
+    write}`` for the paths given (a plot's with its suffix)."""
+    out = {}
+    for flag, path in files.items():
+        if path is None:
+            continue
+        target = pathlib.Path(path)
+        if flag in plots:
+            try:
+                target = plot_path(target)
+            except ValueError as exc:
+                parser.error(f"{flag} {exc}")
+        writable_or_error(parser, flag, target, create_parent=create_parent)
+        out[flag] = target
+    seen = {}
+    for flag, target in out.items():
+        key = os.path.abspath(target)
+        if key in seen:
+            parser.error(f"{seen[key]} and {flag} name the same file {target}")
+        seen[key] = flag
+    return out

@@ -41,7 +41,8 @@ import numpy as np
 import gymnasium as gym
 
 import parachute_env
-from parachute_glide._args import add_alias, check_out_folders
+from parachute_env._outputs import OutputSet
+from parachute_glide._args import add_alias, check_outputs
 
 
 def plot(evals: dict, path: pathlib.Path) -> None:
@@ -159,7 +160,13 @@ def run(argv=None) -> dict:
     if args.seed < args.calibration_episodes:
         ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}: "
                  "evaluate on held-out seeds")
-    check_out_folders(ap, args.json, args.plot, args.curve)
+    if args.no_policy and args.controller is not None:
+        ap.error(f"--controller {args.controller} and --no-policy contradict each other: give one")
+    if args.no_policy and args.curve is not None:
+        ap.error("--curve plots the policy's training curve: leave out --no-policy")
+    targets = check_outputs(ap, {"--json": args.json, "--plot": args.plot, "--curve": args.curve},
+                            plots=("--plot", "--curve"))
+    args.plot, args.curve = targets.get("--plot"), targets.get("--curve")
     try:
         task_config = gym.make(args.env_id, config=cfg).unwrapped.config
         search = dict(candidates=args.planner_candidates, iterations=args.planner_iterations,
@@ -184,6 +191,9 @@ def run(argv=None) -> dict:
         args.controller = folder
         _check_task(ap, args, folder, "--controller", "policy")
         policy = load_policy(folder, config=cfg, env_id=args.env_id)  # a missing or unfit policy fails first
+        if args.curve is not None and not (pathlib.Path(folder) / "evaluations.npz").is_file():
+            ap.error(f"--curve: no training log {pathlib.Path(folder) / 'evaluations.npz'} "
+                     "(train with parachute-glide train --eval-freq N)")
     def fly(controller):  # every controller on the same episodes
         return evaluate(controller, args.n_episodes, seed=args.seed, config=cfg, env_id=args.env_id)
 
@@ -229,12 +239,14 @@ def run(argv=None) -> dict:
     if args.by_target_distance or args.by_target_bearing:
         distance, bearing, radial = target_polar(args.env_id, cfg, args.n_episodes, args.seed, direction=True)
         by_target(evals, out, distance, bearing, radial, args.by_target_distance, args.by_target_bearing)
-    if args.json:
-        args.json.write_text(json.dumps(out, indent=2))
-    if args.plot:
-        plot(evals, args.plot)
-    if args.curve and policy is not None:
-        curve(pathlib.Path(args.controller) / "evaluations.npz", args.curve)
+    with OutputSet() as outputs:  # every file whole, --json last
+        if args.plot:
+            plot(evals, outputs.path(args.plot))
+        if args.curve and policy is not None:
+            curve(pathlib.Path(args.controller) / "evaluations.npz", outputs.path(args.curve))
+        if args.json:
+            outputs.path(args.json, summary=True).write_text(json.dumps(out, indent=2))
+        outputs.commit()
     return out
 
 

@@ -20,8 +20,11 @@ Writes OUT.npz (landings unless --streaming, counts, histogram, summary, chunk m
 outcome, mean, covariance, CEP50/90, ellipses); the suffixes are appended to OUT (``--out run.a``
 writes run.a.npz, ...). They are written under temporary names and renamed into place at the end,
 the summary OUT.csv last (an older OUT.csv is removed first): an OUT.csv stands beside a complete
-set of its run, and an interrupted run leaves the previous outputs as they were. An --out that
-cannot be written is refused before the computation.
+set of its run, and an interrupted run leaves the previous outputs as they were. An --out any of
+whose files cannot be written (an existing folder OUT.npz, a folder that takes no file) is refused
+before the computation, and so are settings that would ask for more than the bounds of
+parachute_env.simulate (MAX_STEPS steps per descent; a histogram, or the landings without
+--streaming, over MAX_ARRAY_BYTES).
 
 --scheduler: ``none`` (this process, the default), ``local:K`` (a LocalCluster of K single-threaded
 worker processes started here), or the address of a running Dask scheduler, whose workers must
@@ -37,9 +40,13 @@ import sys
 from pathlib import Path
 
 from parachute_env._outputs import OutputSet, writable_or_error
-from parachute_env.validate import whole_number
+from parachute_env import GlideParams
+from parachute_env.simulate import MAX_STEPS, default_max_time
+from parachute_env.validate import finite_real, whole_number
+from parachute_env.wind import MAX_PHASE
 from parachute_glide._args import add_alias
 from stochastic.beta import BetaLaw
+from stochastic.footprint.ensemble import check_memory
 from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, landing_footprint, local_cluster,
                                   plot_footprint, plot_steered)
 
@@ -124,6 +131,8 @@ def parse(argv=None) -> argparse.Namespace:
         whole_number("--n-samples", a.n_samples, 1)
         whole_number("--chunk-size", a.chunk_size, 1)
         whole_number("--bins", a.bins, 1)
+        check_memory(a.n_samples, a.bins, a.bins, a.streaming, names=("--n-samples", "--bins"))
+        check_flags(a)
         inputs = build_inputs(a)
         if a.controller != "none":
             if a.controller not in BUILT_IN:
@@ -137,8 +146,52 @@ def parse(argv=None) -> argparse.Namespace:
         p.error("--compare needs --controller")
     if a.compare and a.streaming:
         p.error("--compare plots the drops themselves: leave out --streaming")
-    writable_or_error(p, "--out", output_paths(a.out)["csv"])
+    paths = output_paths(a.out)
+    if not a.compare:
+        del paths["compare"]
+    for target in paths.values():  # every file of the run, not only the summary
+        writable_or_error(p, "--out", target)
     return a
+
+
+def scheduler_workers(scheduler: str) -> int | None:
+    """K of ``--scheduler local:K`` (None for ``none`` or an address); ValueError naming the flag."""
+    if not scheduler.startswith("local:"):
+        return None
+    k = scheduler.split(":", 1)[1]
+    if not (k.isdigit() and int(k) >= 1):
+        raise ValueError(f"--scheduler local:K needs a whole number K >= 1, got {scheduler!r}")
+    return int(k)
+
+
+def check_flags(a: argparse.Namespace) -> None:
+    """The checks of the settings every drop shares, naming the flag (ValueError): the extent, the
+    wind phase, the step, the time limit, the ground level and the scheduler. FootprintInputs and
+    landing_footprint check the same, by their own names."""
+    if a.extent is not None:
+        lo_x, hi_x, lo_y, hi_y = (finite_real("--extent", v) for v in a.extent)
+        if not (lo_x < hi_x and lo_y < hi_y):
+            raise ValueError(f"--extent XLO XHI YLO YHI needs XLO < XHI and YLO < YHI, got {' '.join(map(str, a.extent))}")
+    for flag, values in (("--phase", [a.phase]), ("--phase-uniform", a.phase_uniform or [])):
+        for v in values:
+            if abs(finite_real(flag, v)) > MAX_PHASE:
+                raise ValueError(f"{flag} must lie within +/- MAX_PHASE = {MAX_PHASE:g} rad (reduce it modulo 2 pi), "
+                                 f"got {v}")
+    dt = finite_real("--dt", a.dt, positive=True)
+    z_ground = finite_real("--z-ground", a.z_ground)
+    if a.max_time is not None:
+        max_time, flag, note = finite_real("--max-time", a.max_time, positive=True), "--max-time", ""
+    else:
+        params = GlideParams()
+        if not z_ground > params.e:
+            raise ValueError(f"--z-ground must lie below every start (> e = {params.e}), got {z_ground}")
+        max_time = default_max_time(0.0, z_ground, params)
+        flag, note = "--z-ground", f": its default --max-time {max_time:g} follows --z-ground"
+    if not max_time / dt <= MAX_STEPS:
+        raise ValueError(f"{flag} {a.max_time if a.max_time is not None else z_ground:g} with --dt {dt:g}: "
+                         f"{max_time / dt:.3g} steps per descent, more than MAX_STEPS = {MAX_STEPS:.0e}{note}; "
+                         "raise --dt or lower " + ("--max-time" if a.max_time is not None else "--z-ground (or give --max-time)"))
+    scheduler_workers(a.scheduler)
 
 
 def output_paths(out) -> dict:
@@ -169,10 +222,8 @@ def _client(scheduler: str):
         return None, None
     from distributed import Client
 
-    if scheduler.startswith("local:"):
-        k = int(scheduler.split(":", 1)[1])
-        if k < 1:
-            raise ValueError(f"--scheduler local:K needs K >= 1, got {k}")
+    k = scheduler_workers(scheduler)
+    if k is not None:
         cluster, client = local_cluster(k)  # the workers' numba pools share the cores
         return client, cluster
     return Client(scheduler), None

@@ -26,7 +26,8 @@ import numpy as np
 
 import agents
 import parachute_env
-from parachute_glide._args import add_alias, check_out_folders
+from parachute_env._outputs import OutputSet
+from parachute_glide._args import add_alias, check_outputs
 
 #: The shipped training runs (the seed spread of the shipped recipes).
 RUNS = pathlib.Path(agents.__file__).resolve().parent / "policies" / "runs"
@@ -126,9 +127,13 @@ def run(argv=None) -> dict:
     unknown = [e for e in args.env_ids if e not in parachute_env.ENV_IDS]
     if unknown:
         ap.error(f"unknown env ids {unknown}; registered: {list(parachute_env.ENV_IDS)}")
-    check_out_folders(ap, args.json, args.markdown)
+    if args.runs is not None and not args.runs.is_dir():
+        ap.error(f"--runs {args.runs}: no such folder")
+    check_outputs(ap, {"--json": args.json, "--markdown": args.markdown})
     runs = RUNS if args.runs is None else args.runs
     groups = seed_runs(runs, set(RUN_FAMILIES.values()) if args.runs is None else None) if runs.is_dir() else {}
+    if args.runs is not None and not groups:
+        ap.error(f"--runs {args.runs}: no training runs there (folders holding model.zip and train_args.json)")
     board: dict = {}
     for env_id in args.env_ids:
         cli = ["--env-id", env_id, "--n-episodes", str(args.n_episodes), "--seed", str(args.seed),
@@ -154,10 +159,12 @@ def run(argv=None) -> dict:
             per_run, med, c90 = agg["runs"], agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
             print(f"{env_id} {algo}: {len(per_run)} runs, IQM median miss {med[0]:.3f} L [{med[1]:.3f}, {med[2]:.3f}], "
                   f"IQM CEP90 {c90[0]:.3f} [{c90[1]:.3f}, {c90[2]:.3f}]")
-    if args.json:
-        args.json.write_text(json.dumps(board, indent=2))
-    if args.markdown:
-        args.markdown.write_text(markdown(board, args))
+    with OutputSet() as outputs:  # both files whole, --json last
+        if args.markdown:
+            outputs.path(args.markdown).write_text(markdown(board, args))
+        if args.json:
+            outputs.path(args.json, summary=True).write_text(json.dumps(board, indent=2))
+        outputs.commit()
     return board
 
 

@@ -40,7 +40,8 @@ import json
 import pathlib
 
 import parachute_env
-from parachute_glide._args import add_alias, check_out_folders
+from parachute_env._outputs import OutputSet
+from parachute_glide._args import add_alias, check_outputs
 from parachute_glide.commands import leaderboard as board_mod
 
 #: The planner's search for the reach check (a lean search: 4 x 1 after a first 32 x 8).
@@ -122,7 +123,7 @@ def run(argv=None) -> dict:
         ap.error(f"--calibration-episodes must be >= 1, got {args.calibration_episodes}")
     if args.seed < args.calibration_episodes:
         ap.error(f"--seed {args.seed} overlaps the calibration seeds 0-{args.calibration_episodes - 1}")
-    check_out_folders(ap, args.json, args.markdown)
+    check_outputs(ap, {"--json": args.json, "--markdown": args.markdown})
     policies = _policies(ap, args.policy, args.allow_config_mismatch)
     if args.runs is not None and not args.runs.is_dir():
         ap.error(f"--runs {args.runs}: no such folder")
@@ -162,10 +163,12 @@ def run(argv=None) -> dict:
                       f"[{med[1]:.3f}, {med[2]:.3f}], IQM CEP90 {c90[0]:.3f} L [{c90[1]:.3f}, {c90[2]:.3f}]", flush=True)
             board.setdefault(env_id, {})[name] = rows
         board[env_id]["policy_folder"] = str(policies.get(env_id))
-    if args.json:
-        args.json.write_text(json.dumps(board, indent=2))
-    if args.markdown:
-        args.markdown.write_text(markdown(board))
+    with OutputSet() as outputs:  # both files whole, --json last
+        if args.markdown:
+            outputs.path(args.markdown).write_text(markdown(board))
+        if args.json:
+            outputs.path(args.json, summary=True).write_text(json.dumps(board, indent=2))
+        outputs.commit()
     return board
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from parachute_env.dynamics import X1, Y1
 from parachute_env.results import Result, jsonable
-from parachute_env.simulate import Status
+from parachute_env.simulate import Status, check_array_bytes
 from parachute_env.validate import finite_real, whole_number
 
 from .. import steered
@@ -233,6 +233,16 @@ def _check_bins(bins) -> tuple[int, int]:
     return whole_number("bins", bins[0]), whole_number("bins", bins[1])
 
 
+def check_memory(n_samples: int, nx: int, ny: int, streaming: bool, names=("n_samples", "bins")) -> None:
+    """ValueError naming the argument (``names``: of the drop count and of the bins) when the
+    histogram (nx, ny) or, unless ``streaming``, the landings of every drop (x, y, status: 17 bytes a
+    drop) would exceed :data:`parachute_env.simulate.MAX_ARRAY_BYTES`."""
+    check_array_bytes(names[1], (nx, ny), hint=": fewer bins")
+    if not streaming:
+        check_array_bytes(names[0], (n_samples,), itemsize=17,
+                          hint=" (the landing and outcome of every drop): stream them (streaming=True, --streaming)")
+
+
 def _check_extent(extent):
     if extent is None:
         return None
@@ -395,6 +405,7 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
     if not isinstance(streaming, (bool, np.bool_)):
         raise ValueError(f"streaming must be True or False, got {streaming!r}")  # noqa: TRY004 (bad input is a ValueError)
     nx, ny = _check_bins(bins)
+    check_memory(n_samples, nx, ny, bool(streaming))
     extent = _check_extent(extent)
     spec_controller = steered.check_controller(controller, inputs, bool(allow_config_mismatch))
     if target is None:

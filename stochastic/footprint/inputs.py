@@ -12,9 +12,9 @@ import numpy as np
 from parachute_env import GlideParams
 from parachute_env.dynamics import X1, Y1, initial_state
 from parachute_env.params import ParamsBatch
-from parachute_env.simulate import default_max_time, descend
+from parachute_env.simulate import _step_count, default_max_time, descend
 from parachute_env.validate import finite_real, generator, renamed, whole_number
-from parachute_env.wind import WindBatch
+from parachute_env.wind import MAX_PHASE, WindBatch
 
 from ..beta import BetaLaw
 
@@ -115,10 +115,19 @@ class Normal:
 
 
 _DISTRIBUTIONS = (Fixed, Uniform, Normal, BetaLaw)
+#: Draws of a Normal beyond this many standard deviations are taken not to happen (P < 1e-300).
+_NORMAL_REACH = 40.0
 
 
 def _support(dist) -> tuple[float, float]:
     return (dist.lo, dist.hi) if isinstance(dist, BetaLaw) else dist.support
+
+
+def _phase_range(dist) -> tuple[float, float]:
+    """Where the draws of ``dist`` lie (a Normal's to 40 standard deviations)."""
+    if isinstance(dist, Normal):
+        return dist.mean - _NORMAL_REACH * dist.std, dist.mean + _NORMAL_REACH * dist.std
+    return _support(dist)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,6 +209,14 @@ class FootprintInputs:
             object.__setattr__(self, "max_time", finite_real("FootprintInputs.max_time", self.max_time))
             if self.max_time <= 0.0:
                 raise ValueError(f"FootprintInputs.max_time must be > 0 or None, got {self.max_time}")
+
+        lo, hi = _phase_range(self.wind_phase)
+        if max(abs(lo), abs(hi)) > MAX_PHASE:
+            raise ValueError(f"FootprintInputs.wind_phase must stay within +/- MAX_PHASE = {MAX_PHASE:g} rad (reduce it "
+                             f"modulo 2 pi), got {self.wind_phase!r}")
+        # The step count of every descent, refused here rather than in the first chunk.
+        _step_count("FootprintInputs.max_time", self.resolved_max_time, self.dt,
+                    "" if self.max_time is not None else f" (its default follows z_ground = {self.z_ground:g})")
 
     @property
     def resolved_max_time(self) -> float:
