@@ -64,7 +64,8 @@ from scipy.stats import qmc
 
 from parachute_env import GlideParams
 from parachute_env.dynamics import THETA, initial_state
-from parachute_env.simulate import DEFAULT_THETA_LIMIT, cross_levels
+from parachute_env import simulate as _simulate
+from parachute_env.simulate import DEFAULT_THETA_LIMIT, check_array_bytes, cross_levels
 from parachute_env.results import Result
 from parachute_env.validate import finite_real, generator, renamed, whole_number
 
@@ -299,7 +300,9 @@ def theta_moments(levels, theta0_range, a, b, params: GlideParams | None = None,
         whole number (8, 16, ... max_nodes; 0 or 8 leave it out).
     max_points : int
         Quadrature: the most trajectories run in all (fast path and adaptive rule together); at
-        least 15, one Kronrod panel. Past it the result says ``converged=False``.
+        least 15, one Kronrod panel, at most :data:`parachute_env.simulate.MAX_TRAJECTORIES`
+        (10^7), so that a call always ends, whatever ``tol``. Past it the result says
+        ``converged=False``.
     n_samples : int, optional
         Monte Carlo draws (default 100,000); Sobol points (a power of 2, at least 2 per replicate;
         default 2^14).
@@ -321,6 +324,7 @@ def theta_moments(levels, theta0_range, a, b, params: GlideParams | None = None,
 
     if method == "monte_carlo":
         n = whole_number("n_samples", 100_000 if n_samples is None else n_samples, 2)
+        check_array_bytes("n_samples", (n, levels.size + 11), hint=": fewer draws")
         theta = theta_at(law.sample(n, generator("seed", seed)))
         return moments_from_rollouts(theta, levels)
     if method == "sobol":
@@ -331,10 +335,15 @@ def theta_moments(levels, theta0_range, a, b, params: GlideParams | None = None,
         if n & (n - 1):
             raise ValueError(f"n_samples must be a power of 2 for method='sobol' (the Sobol points' "
                              f"balance), got {n}; the next one up is {1 << (n - 1).bit_length()}")
+        check_array_bytes("n_samples", (n, levels.size + 11), hint=": fewer points")
         return _sobol(law, theta_at, levels, n, R, generator("seed", seed))
 
     max_nodes = whole_number("max_nodes", max_nodes, 0)
     budget = whole_number("max_points", max_points, RULE_SIZE)
+    if budget > _simulate.MAX_TRAJECTORIES:  # the bound on the run time (tol may be unreachable: 1e-300)
+        raise ValueError(f"max_points must be <= MAX_TRAJECTORIES = {_simulate.MAX_TRAJECTORIES:.0e} "
+                         f"(parachute_env.simulate), got {budget}")
+    check_array_bytes("max_points", (budget, levels.size, 3, 2), hint=": fewer points or levels")
     spent = 0
     if max_nodes >= 16 and not (law.a.is_integer() and law.b.is_integer()):
         fast, spent = _gauss_jacobi(law, theta_at, tol, max_nodes, budget - RULE_SIZE)

@@ -30,11 +30,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
 
 import gymnasium as gym
 import numpy as np
+
+from parachute_env._outputs import write_text
 
 #: The policy folder's files (agents.training's names; that module, which loads torch, is imported
 #: only when a folder is converted).
@@ -68,10 +69,7 @@ def convert(folder) -> str:
     model = _load_model_trusted(folder / MODEL_FILE)
     with open(folder / LEGACY_NORM_FILE, "rb") as f:  # VecNormalize.load without an env to attach (trusted)
         vecnorm = pickle.load(f)
-    record = policy_record(model, vecnorm)
-    tmp = folder / f".{POLICY_FILE}.partial"
-    tmp.write_text(json.dumps(record, indent=1))
-    os.replace(tmp, folder / POLICY_FILE)
+    write_record(folder, policy_record(model, vecnorm))
     try:
         # the env's own observations: a residual policy builds the rest of what its model reads from them
         obs = probe_observations(gym.make(env_id, config=cfg).observation_space)
@@ -80,10 +78,17 @@ def convert(folder) -> str:
             raise RuntimeError(f"{folder}: the converted policy acts differently from the pickle-based one; "
                                f"{LEGACY_NORM_FILE} kept")
     except BaseException:
-        (folder / POLICY_FILE).unlink(missing_ok=True)
+        if (folder / LEGACY_NORM_FILE).is_file():  # else a concurrent run converted it: its policy.json stays
+            (folder / POLICY_FILE).unlink(missing_ok=True)
         raise
-    (folder / LEGACY_NORM_FILE).unlink()
+    (folder / LEGACY_NORM_FILE).unlink(missing_ok=True)
     return "converted"
+
+
+def write_record(folder, record: dict) -> pathlib.Path:
+    """Write ``record`` as ``folder``'s policy.json whole, under a temporary name of this process's
+    own (parachute_env._outputs.write_text), so that concurrent runs never share one."""
+    return write_text(pathlib.Path(folder) / POLICY_FILE, json.dumps(record, indent=1))
 
 
 #: What a checkpoint's --like folder must share with the run that wrote it (train_args.json keys).

@@ -3,7 +3,7 @@
 Writes fig2a ... fig8c (PNG), ``results.json`` (every key number) and ``report.md`` (each result
 beside the paper's claim, and the distance of each density method from a Monte Carlo of 10^6
 draws at every plotted altitude) into DIR. ``--quick`` runs everything on small samples (a smoke
-test, not a reproduction). The paper gives no theta0 intervals and no Fig. 8 spreads; the choices
+test, not a reproduction) wherever no flag sets the size. The paper gives no theta0 intervals and no Fig. 8 spreads; the choices
 are the options below, and the report states them.
 
 The outputs appear together at the end of the run (written under temporary names, then renamed,
@@ -23,7 +23,7 @@ import numpy as np
 from parachute_env import GlideParams
 from parachute_env._outputs import OutputSet, writable_or_error
 from parachute_env.dynamics import THETA, initial_state
-from parachute_env.simulate import cross_levels, descend
+from parachute_env.simulate import check_array_bytes, cross_levels, descend
 from parachute_env.stability import lateral_eigenvalues, longitudinal_eigenvalues, stability_boundary
 from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import AltitudePeriodicWind
@@ -102,26 +102,40 @@ def density_case(name, law_ab, theta0_range, params, wind, levels, args, mc_roll
     return {"exact": exact, "liouville": liou, "monte_carlo": mc}
 
 
+#: The sample sizes: flag -> (the default, the default with --quick). A flag given wins over both.
+SIZES = {"mc": (1_000_000, 20_000), "mc_moments": (50_000, 5_000), "n_theta0": (801, 201), "n_liouville": (201, 101),
+         "n_omega": (50, 8), "mc_group": (100_000, 5_000)}
+#: The files a run writes into --out (each checked before the computation).
+FIGURES = ("fig2a", "fig2b", "fig3a", "fig3b", "fig4a", "fig4b", "fig4c", "fig7a", "fig7b", "fig7c", "fig5a", "fig5b",
+           "fig6a", "fig6b", "fig7d_sweep", "fig8a", "fig8b", "fig8c")
+OUTPUT_FILES = tuple(f"{name}.png" for name in FIGURES) + ("results.json", "report.md")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="parachute-glide reproduce", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("results"), help="output folder")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--mc", type=int, default=1_000_000, help="Monte Carlo draws judging the densities")
-    ap.add_argument("--mc-moments", type=int, default=50_000, help="Monte Carlo draws for mean / std")
-    ap.add_argument("--n-theta0", type=int, default=801, help="theta0 samples of the exact method")
-    ap.add_argument("--n-liouville", type=int, default=201, help="theta0 samples of the Liouville method")
+    ap.add_argument("--mc", type=int, help="Monte Carlo draws judging the densities")
+    ap.add_argument("--mc-moments", type=int, help="Monte Carlo draws for mean / std")
+    ap.add_argument("--n-theta0", type=int, help="theta0 samples of the exact method")
+    ap.add_argument("--n-liouville", type=int, help="theta0 samples of the Liouville method")
     ap.add_argument("--small-deg", type=float, default=10.0, help="small perturbations: theta0 in [0, this] deg")
     ap.add_argument("--large-deg", type=float, default=60.0, help="large perturbations: theta0 in [0, this] deg")
-    ap.add_argument("--n-omega", type=int, default=50, help="Omega_z values of the wind sweep in [0.05, 2.5]")
-    ap.add_argument("--mc-group", type=int, default=100_000, help="Monte Carlo drops per case of Fig. 8")
+    ap.add_argument("--n-omega", type=int, help="Omega_z values of the wind sweep in [0.05, 2.5]")
+    ap.add_argument("--mc-group", type=int, help="Monte Carlo drops per case of Fig. 8")
     ap.add_argument("--group-mean-z", type=float, default=40.0, help="Fig. 8: mean drop altitude z1(0)")
     ap.add_argument("--group-half-width", type=float, default=5.0,
                     help="Fig. 8: half-width of the beta laws of y1(0) and z1(0)")
     ap.add_argument("--group-wind-scale", type=float, default=-0.23,
                     help="Fig. 8c: scale of the shear law scale (1 + 0.03 x1) (60 - z1)^0.7 (the paper prints "
                          "0.23; the default -0.23 blows against the glide, see the report)")
-    ap.add_argument("--quick", action="store_true", help="small samples everywhere (smoke test)")
+    ap.add_argument("--quick", action="store_true",
+                    help="small samples wherever no flag sets one (smoke test)")
+    for action in ap._actions:
+        if action.dest in SIZES:
+            full, quick = SIZES[action.dest]
+            action.help += f" (default {full:,}; --quick {quick:,})"
     return ap
 
 
@@ -129,9 +143,9 @@ def run(argv=None) -> dict:
     """The command; returns results.json's content."""
     ap = build_parser()
     args = ap.parse_args(argv)
-    if args.quick:
-        args.mc, args.mc_moments, args.n_theta0, args.n_liouville, args.n_omega = 20_000, 5_000, 201, 101, 8
-        args.mc_group = 5_000
+    for flag, (full, quick) in SIZES.items():  # --quick sets only what no flag gave
+        if getattr(args, flag) is None:
+            setattr(args, flag, quick if args.quick else full)
     try:  # numeric flags: an argparse message naming the flag, not a traceback midway through the run
         for flag in ("mc", "mc_moments", "n_theta0", "n_liouville", "n_omega", "mc_group"):
             whole_number("--" + flag.replace("_", "-"), getattr(args, flag), 2)
@@ -144,7 +158,14 @@ def run(argv=None) -> dict:
         finite_real("--group-wind-scale", args.group_wind_scale)
     except ValueError as exc:
         ap.error(str(exc))
+    try:  # the Monte Carlo arrays (the draws through the density levels)
+        check_array_bytes("--mc", (args.mc, 9, 2), hint=": fewer draws")
+        check_array_bytes("--mc-group", (args.mc_group, 11, 2), hint=": fewer drops")
+    except ValueError as exc:
+        ap.error(str(exc))
     writable_or_error(ap, "--out", args.out, folder=True)
+    for name in OUTPUT_FILES:  # every file the run will write there
+        writable_or_error(ap, "--out", args.out / name)
     out = args.out
     # Every output is written under a temporary name and renamed into place at the end, report.md
     # last (an older results.json and report.md are removed first): an interrupted run leaves the
@@ -162,6 +183,8 @@ def _run(args, out, outputs) -> dict:
     figures: dict = {}
 
     def save(name, fig):
+        if name not in FIGURES:  # FIGURES lists what the run writes: each is checked up front
+            raise RuntimeError(f"{name} is not in FIGURES")
         fig.savefig(outputs.path(out / f"{name}.png"), dpi=110)
         figures[name] = f"{name}.png"
         import matplotlib.pyplot as plt

@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--tensorboard", help="TensorBoard log folder")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--list", action="store_true", help="list the shipped recipes and exit")
+    ap.add_argument("--replace-shipped", action="store_true",
+                    help="let --out be a folder of the shipped policies (agents/policies), which it replaces")
     return ap
 
 
@@ -92,11 +94,27 @@ def resolve(ap, args):
         ap.error(str(err))
     from agents.training import check_policy_out
 
+    shipped = shipped_folder(args.out)
+    if shipped is not None and not args.replace_shipped:
+        ap.error(f"--out {args.out} is the shipped policy folder {shipped} (or lies in it): training there would "
+                 "replace what the package ships; choose another --out, or give --replace-shipped")
     try:
         check_policy_out(args.out)
     except ValueError as exc:
         ap.error(f"--out: {exc}")
     return recipe, options
+
+
+def shipped_folder(out) -> pathlib.Path | None:
+    """The folder of the package's shipped policies (agents/policies) that ``out`` is, lies in, or
+    holds; None if none."""
+    import agents
+
+    root = (pathlib.Path(agents.__file__).resolve().parent / "policies")
+    out = pathlib.Path(out).resolve()
+    if out == root or root in out.parents or out in root.parents:
+        return root
+    return None
 
 
 def run(argv=None):
