@@ -58,6 +58,7 @@ def check_outputs(parser, files: dict, *, plots=(), create_parent: bool = False)
             continue
         target = pathlib.Path(path)
         if flag in plots:
+            writable_or_error(parser, flag, target, create_parent=create_parent)  # not a folder, say
             try:
                 target = plot_path(target)
             except ValueError as exc:
