@@ -141,7 +141,7 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     (["--env-id", "ParachuteGlideCalm-v0", "--controller", str(ROOT / "agents/policies/runs/GustyPred-ppo-s100000")],
      "it differs in ['wind"),
     (["--n-episodes", "0"], "--n-episodes must be >= 1"),
-    (["--json", "/nonexistent/e.json"], "cannot write /nonexistent/e.json"),
+    (["--json", "/nonexistent/e.json"], "--json /nonexistent/e.json: cannot write there (no folder /nonexistent)"),
 ])
 def test_evaluate_agent_refuses_bad_input_before_computing(capsys, args, message):
     with pytest.raises(SystemExit):
@@ -452,7 +452,7 @@ def test_unwritable_out_is_refused_before_the_computation(tmp_path, monkeypatch,
     monkeypatch.setattr(mod, "landing_footprint", lambda *a, **k: pytest.fail("computed before refusing"))
     with pytest.raises(SystemExit):
         mod.run([*_FOOTPRINT, "--out", str(blocker / "run")])
-    assert f"--out {blocker / 'run.csv'}: cannot write there" in capsys.readouterr().err
+    assert f"--out {blocker / 'run.npz'}: cannot write there" in capsys.readouterr().err
     rep = command("reproduce")
     monkeypatch.setattr(rep, "model_results", lambda: pytest.fail("computed before refusing"))
     with pytest.raises(SystemExit):
@@ -486,8 +486,8 @@ def test_train_agent_refuses_an_out_folder_it_would_clobber(tmp_path, capsys):
 
 @pytest.mark.parametrize("args,message", [
     (["--n-samples", "0"], "--n-samples must be an integer >= 1, got 0"),
-    (["--dt", "-1"], "dt must be > 0, got -1.0"),
-    (["--z-ground", "nan"], "z_ground must be finite, got nan"),
+    (["--dt", "-1"], "--dt must be > 0, got -1.0"),
+    (["--z-ground", "nan"], "--z-ground must be finite, got nan"),
     (["--theta0-deg", "0", "95"], "theta0 must have its support inside (-pi/2, pi/2)"),
 ])
 def test_footprint_cli_value_errors_are_argparse_messages(args, message, capsys):
