@@ -28,7 +28,7 @@ from .wind import WindBatch, kernel_spec
 __all__ = ["Status", "Outcomes", "Descent", "LevelCrossings", "IntegrateResult", "AdvanceResult", "integrate", "descend", "advance", "cross_levels",
            "cross_levels_field", "model_field", "check_levels", "default_max_time", "DEFAULT_THETA_LIMIT",
            "DEFAULT_DIVERGENCE_LIMIT", "MAX_STEPS", "MAX_ARRAY_BYTES", "MAX_TRAJECTORIES", "MAX_TIME_FACTOR",
-           "check_array_bytes"]
+           "check_array_bytes", "check_step_count"]
 
 #: |theta| at which a trajectory is stopped as SINGULAR: the 3-2-1 Euler angles are singular at
 #: +/- 90 deg (dphi/dt and dpsi/dt carry 1 / cos(theta)).
@@ -219,7 +219,7 @@ def _positive(name: str, value) -> float:
     return finite_real(name, value, positive=True)
 
 
-def _step_count(name: str, duration: float, dt: float, note: str = "") -> int:
+def check_step_count(name: str, duration: float, dt: float, note: str = "") -> int:
     """ceil(duration / dt) steps, or a ValueError naming ``name`` and dt when that exceeds MAX_STEPS."""
     steps = duration / dt
     if not steps <= MAX_STEPS:
@@ -250,6 +250,9 @@ def check_array_bytes(name: str, shape, itemsize: int = 8, hint: str = "") -> in
         raise ValueError(f"{name} asks for an array of shape {shape} ({_size(nbytes)}), more than MAX_ARRAY_BYTES = "
                          f"{_size(MAX_ARRAY_BYTES)}{hint}")
     return nbytes
+
+
+_step_count = check_step_count
 
 
 def _params_rows(params, n: int) -> np.ndarray:

@@ -12,7 +12,7 @@ import numpy as np
 from parachute_env import GlideParams
 from parachute_env.dynamics import X1, Y1, initial_state
 from parachute_env.params import ParamsBatch
-from parachute_env.simulate import _step_count, default_max_time, descend
+from parachute_env.simulate import check_step_count, default_max_time, descend
 from parachute_env.validate import finite_real, generator, renamed, whole_number
 from parachute_env.wind import MAX_PHASE, WindBatch
 
@@ -215,7 +215,7 @@ class FootprintInputs:
             raise ValueError(f"FootprintInputs.wind_phase must stay within +/- MAX_PHASE = {MAX_PHASE:g} rad (reduce it "
                              f"modulo 2 pi), got {self.wind_phase!r}")
         # The step count of every descent, refused here rather than in the first chunk.
-        _step_count("FootprintInputs.max_time", self.resolved_max_time, self.dt,
+        check_step_count("FootprintInputs.max_time", self.resolved_max_time, self.dt,
                     "" if self.max_time is not None else f" (its default follows z_ground = {self.z_ground:g})")
 
     @property
