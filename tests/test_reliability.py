@@ -381,3 +381,24 @@ def test_two_processes_writing_one_policy_json_never_collide(tmp_path):
     record = json.loads((tmp_path / "policy.json").read_text())
     assert record["writer"] in "ab" and record["k"] == 299
     assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.json"]
+
+
+# --- the Guarantees page names the tests that hold each promise ---------------------------------------------
+
+def test_every_guarantee_names_tests_that_exist():
+    import re
+
+    text = (ROOT / "docs" / "guarantees.md").read_text()
+    bullets = [b for b in re.split(r"\n\* ", text)[1:]]
+    assert len(bullets) >= 10
+    for bullet in bullets:
+        promise = bullet.split("**")[1]
+        named, current = [], None
+        for file, func in re.findall(r"`(tests/[\w/]+\.py)?::(\w+)`", bullet):
+            current = file or current
+            assert current is not None, f"{promise}: ::{func} names no file"
+            named.append((current, func))
+        assert named, f"the guarantee {promise!r} names no test"
+        for file, func in named:
+            source = (ROOT / file).read_text()
+            assert re.search(rf"^(async )?def {func}\(", source, re.M), f"{promise}: {file}::{func} does not exist"
