@@ -509,6 +509,7 @@ def test_footprint_needs_a_sample_count(capsys):
 @pytest.mark.parametrize("script,args,message", [
     ("train_agent", ["--recipe", "v0", "--n-envs", "0"], "n_envs must be at least 1, got 0"),
     ("train_agent", ["--recipe", "v0", "--set", "residual.scale=.nan"], "residual.scale must be finite"),
+    ("train_agent", ["--recipe", "v0", "--set", "hyperparams.batch_size=0"], "hyperparams.batch_size must be > 0, got 0"),
     ("reproduce_paper", ["--mc", "1"], "--mc must be an integer >= 2, got 1"),
     ("reproduce_paper", ["--large-deg", "95"], "--large-deg must be below 89 deg"),
     ("reproduce_paper", ["--group-half-width", "-1"], "--group-half-width must be >= 0"),

@@ -20,7 +20,10 @@ and "policy" (the learned controller). The JSON has a top-level key per controll
 cep90 (about the target, in L), failure_rate, control_effort, compute_per_decision_ms (wall time
 of the controller per parachute and control step), and CEP50/CEP90 as fractions of the reach
 radius z_ground tan(alpha0). ``--plot`` writes the landing scatter relative to the target with the
-CEP circles, ``--curve`` the policy's training curve (its evaluations.npz).
+CEP circles, ``--curve`` the policy's training curve (its evaluations.npz). Every output is
+checked before the evaluation (parachute_env._outputs.check_output: not a folder, not under /proc,
+its folder there; a plot's suffix an image format, none adding .png) and written whole at the end,
+the JSON last.
 
 The policy defaults to the one shipped for the task (agents.training.SHIPPED_POLICIES; each
 folder's train_args.json holds the recipe that trained it); ``--controller DIR`` evaluates another

@@ -8,6 +8,7 @@ Writes OUT/model.zip and OUT/policy.json (load with agents.training.load_policy)
 the evaluation log (OUT/evaluations.npz, the best model), checkpoints and OUT/train_args.json (the
 recipe and the keywords of agents.training.train it ran). The run writes into a hidden folder
 beside OUT, which replaces OUT whole at the end: an interrupted run leaves OUT as it was.
+An OUT in the package's shipped policies (agents/policies) is refused unless --replace-shipped.
 A recipe with ``init`` fine-tunes that recipe's run at the same seed: give its folder as
 --init-policy. A recipe is a file: --recipe also takes the path of a .yml file, and --set changes
 one field (dotted into the nested ones: total_timesteps, hyperparams.gamma, residual.scale, ...).
