@@ -31,7 +31,7 @@ import numpy as np
 
 from parachute_env import GlideParams, check_params
 from parachute_env.dynamics import THETA, initial_state
-from parachute_env.simulate import cross_levels
+from parachute_env.simulate import check_array_bytes, cross_levels
 from parachute_env.results import Result
 from parachute_env.validate import generator, renamed, whole_number
 
@@ -215,6 +215,8 @@ def theta_density(levels, theta0_range, a, b, params: GlideParams | None = None,
     K = levels.size
     for name, v in (("n_theta0", n_theta0), ("n_samples", n_samples), ("n_bins", n_bins)):
         whole_number(name, v, 2)
+        # a trajectory's state and theta at every level (theta0 samples, draws; bins per level)
+        check_array_bytes(name, (int(v), K + 11) if name != "n_bins" else (K, int(v)))
     if edges is not None:
         if len(edges) != K:
             raise ValueError(f"edges must hold one array per level ({K}), got {len(edges)}")

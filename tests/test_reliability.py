@@ -348,6 +348,17 @@ def test_theta_moments_is_bounded_whatever_tol(monkeypatch):
         theta_moments([10.0, 20.0], (0.0, 0.17), 2, 2, method="monte_carlo", n_samples=10**9)
 
 
+def test_density_and_group_monte_carlos_are_bounded(monkeypatch):
+    from stochastic import density, theta_density
+    from stochastic.group import model
+
+    monkeypatch.setattr(density, "cross_levels", _no_compute)
+    with pytest.raises(ValueError, match=r"^n_samples asks for an array of shape \(10000000000, 13\)"):
+        theta_density([10.0, 20.0], (0.0, 0.17), 2, 2, method="monte_carlo", n_samples=10**10)
+    with pytest.raises(ValueError, match=r"^n_samples asks for an array of shape \(10000000000, 11\)"):
+        model.GroupDrop().sample(10**10, 0)
+
+
 def test_footprint_inputs_refuse_an_endless_descent_or_a_huge_phase_when_built():
     from stochastic.footprint import Fixed, FootprintInputs
 

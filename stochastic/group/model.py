@@ -12,7 +12,8 @@ import numpy as np
 
 from parachute_env import GlideParams
 from parachute_env.dynamics import X1, Y1, Z1, initial_state
-from parachute_env.simulate import Outcomes, Status, cross_levels_field, default_max_time, model_field
+from parachute_env.simulate import (Outcomes, Status, check_array_bytes, cross_levels_field, default_max_time,
+                                     model_field)
 from parachute_env.validate import finite_real, generator, renamed, whole_number
 from parachute_env.wind import ShearWind
 
@@ -112,6 +113,7 @@ class GroupDrop:
         """``n_samples`` drop points (y1(0), z1(0)) drawn from ``seed`` (an int, a SeedSequence or a
         Generator; y first, then z)."""
         n_samples = whole_number("n_samples", n_samples, 1)
+        check_array_bytes("n_samples", (n_samples, 11), hint=": fewer drops")  # their start states
         rng = generator("seed", seed)
         return self.y_law.sample(n_samples, rng), self.z_law.sample(n_samples, rng)
 
