@@ -207,6 +207,38 @@ def test_footprint_run_cleans_the_partials_a_killed_run_left(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.npz", "run.png"]
 
 
+_KILLED_MID_COMMIT = """
+import os, signal, sys
+real = os.replace
+def replace(src, dst):
+    real(src, dst)
+    os.kill(os.getpid(), signal.SIGKILL)  # killed after the first rename
+os.replace = replace
+from parachute_glide.commands import footprint
+footprint.run(sys.argv[1:])
+"""
+
+
+def test_a_writer_killed_mid_commit_leaves_no_summary_and_the_next_run_cleans_up(tmp_path):
+    """SIGKILLed between two renames: the old summary is gone (the set is recognisably incomplete),
+    no old file is half-written, and the next run removes the dead run's temporary files."""
+    out = str(tmp_path / "run")
+    command("footprint").run([*FOOTPRINT, "--out", out])
+    old = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-c", _KILLED_MID_COMMIT, *FOOTPRINT, "--seed", "2", "--out", out],
+                          env=env, capture_output=True, timeout=300)
+    assert proc.returncode == -9, proc.stderr.decode()
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert "run.csv" not in names and "run.npz" in names  # the new landings, no summary yet
+    assert (tmp_path / "run.png").read_bytes() == old["run.png"]  # not yet replaced: the old one, whole
+    assert len([n for n in names if ".partial-" in n]) == 2  # the dead run's png and csv
+    fp = command("footprint").run([*FOOTPRINT, "--seed", "2", "--out", out])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.npz", "run.png"]
+    with np.load(tmp_path / "run.npz") as saved:
+        np.testing.assert_array_equal(saved["x"], fp.x)
+
+
 def test_evaluate_writes_its_files_as_a_set_json_last(tmp_path, monkeypatch):
     """Stopped while drawing the plot, the run leaves the previous --json as it was (it was written
     first, in place, before)."""
