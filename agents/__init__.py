@@ -16,7 +16,10 @@
 * :mod:`agents.steering`: the controllers of a closed-loop landing footprint (registered with
   :mod:`stochastic.steered` on ``import agents``);
 * :mod:`agents.stats`: interquartile mean and bootstrap interval over training runs;
-* :mod:`agents.recipes`: the training recipes (YAML files) and :func:`agents.recipes.train_recipe`.
+* :mod:`agents.recipes`: the training recipes (YAML files) and :func:`agents.recipes.train_recipe`;
+* :func:`agents.load_policy` (:mod:`agents.loading`): one protocol for a controller trained by any
+  client (a policy folder, an SB3 zip, an rl-zoo3 run, a CleanRL checkpoint, ``module:function``);
+* :mod:`agents.clients`: what other RL libraries need around the env (:class:`agents.clients.NumericInfo`).
 
 ``agents.heuristic`` is the deprecated old name of :mod:`agents.guidance`.
 """
@@ -27,10 +30,15 @@ from . import steering  # registers the footprint controllers with stochastic.st
 
 #: The submodules (imported on first use: ``agents.training`` loads Stable-Baselines3 and torch).
 __all__ = ["guidance", "wind_id", "planner", "predictor", "rollouts", "wrappers", "policy_folder", "training",
-           "vec_adapter", "evaluation", "steering", "stats", "recipes"]
+           "vec_adapter", "evaluation", "steering", "stats", "recipes", "loading", "clients", "load_policy",
+           "policy_format"]
+#: Functions re-exported from a submodule, imported on first use (agents.loading loads torch).
+_FUNCTIONS = {"load_policy": "loading", "policy_format": "loading"}
 
 
 def __getattr__(name: str):
+    if name in _FUNCTIONS:
+        return getattr(_importlib.import_module(f".{_FUNCTIONS[name]}", __name__), name)
     if name in __all__ or name == "heuristic":
         return _importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

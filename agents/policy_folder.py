@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import json
+import math
 import pathlib
 
 import parachute_env
@@ -20,11 +21,12 @@ from parachute_env.envs.task import REWARD_KEYS, make_config, task_differences
 from .guidance import check_guidance_gains
 from .wrappers import RESIDUAL_MODES, check_predictor
 
-__all__ = ["DEFAULT_POLICY", "SHIPPED_POLICIES", "MODEL_FILE", "POLICY_FILE", "TARGET_KEYS", "REMOVED_DEVICES",
-           "check_env_id", "check_removed_devices", "config_mismatch", "covers_targets", "policy_guidance_gains",
-           "policy_predictor", "policy_task", "residual_spec"]
+__all__ = ["DEFAULT_POLICY", "SHIPPED_POLICIES", "MODEL_FILE", "POLICY_FILE", "RESIDUAL_FILE", "TARGET_KEYS",
+           "REMOVED_DEVICES", "NORMALIZATION_KEYS", "check_env_id", "check_members", "check_normalization",
+           "check_policy_record", "check_removed_devices", "check_residual_record", "config_mismatch", "covers_targets",
+           "policy_guidance_gains", "policy_predictor", "policy_task", "read_json", "residual_spec", "task_mismatch"]
 
-MODEL_FILE, POLICY_FILE = "model.zip", "policy.json"
+MODEL_FILE, POLICY_FILE, RESIDUAL_FILE = "model.zip", "policy.json", "residual.json"
 #: The pickle of SB3's VecNormalize that older policy folders hold instead of POLICY_FILE: trusted-only.
 LEGACY_NORM_FILE = "vecnormalize.pkl"
 #: What a policy folder may hold (save_policy replaces only a folder of these).
@@ -63,10 +65,109 @@ REMOVED_DEVICES = {"base": "a frozen base policy", "base_smoothing": "base smoot
 REMOVED_IN = "7ada5ea"
 
 
+def read_json(file, what: str = "a JSON object") -> dict:
+    """The JSON object in ``file``; ValueError naming the file when it is not valid JSON or not an
+    object (an empty file, a truncated one, a list)."""
+    file = pathlib.Path(file)
+    try:
+        value = json.loads(file.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{file}: not valid JSON ({exc}); it should hold {what}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{file}: holds a JSON {type(value).__name__}, not {what}")
+    return value
+
+
+def check_members(path) -> None:
+    """ValueError if a member of the policy folder ``path`` (:data:`POLICY_ENTRIES`) is a symbolic
+    link that leads out of the folder: a folder is read as one whole, never partly from elsewhere."""
+    path = pathlib.Path(path)
+    inside = path.resolve()
+    for name in sorted(POLICY_ENTRIES):
+        member = path / name
+        if member.is_symlink():
+            target = member.resolve()
+            if target != inside and inside not in target.parents:
+                raise ValueError(f"{member}: a symbolic link to {target}, outside the policy folder {path}: "
+                                 "copy the file into the folder")
+
+
 def _residual(path) -> dict:
-    """The residual.json of the policy folder ``path`` ({} without one)."""
-    file = pathlib.Path(path) / "residual.json"
-    return json.loads(file.read_text()) if file.is_file() else {}
+    """The residual.json of the policy folder ``path`` ({} without one), checked
+    (:func:`check_residual_record`)."""
+    file = pathlib.Path(path) / RESIDUAL_FILE
+    return check_residual_record(read_json(file, "the residual record"), file) if file.is_file() else {}
+
+
+def check_residual_record(spec: dict, where) -> dict:
+    """``spec`` (a residual.json) if its fields are of the right kind: ``residual_scale`` a finite
+    real number >= 0 (0: the policy flies the env bare), ``residual_mode`` one of RESIDUAL_MODES,
+    ``wind_features`` true or false; else a ValueError naming ``where`` and the field."""
+    if "residual_scale" not in spec:
+        raise ValueError(f"{where}: no residual_scale field (L per unit action; 0 for a policy that flies the env bare)")
+    scale = spec["residual_scale"]
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) or scale < 0:
+        raise ValueError(f"{where}: residual_scale must be a finite number >= 0, got {scale!r}")
+    mode = spec.get("residual_mode", "action")
+    if mode not in RESIDUAL_MODES:
+        raise ValueError(f"{where}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
+    if not isinstance(spec.get("wind_features", False), bool):
+        raise ValueError(f"{where}: wind_features must be true or false, got {spec['wind_features']!r}")
+    return spec
+
+
+#: The fields of a policy.json's ``normalization`` that flying it reads.
+NORMALIZATION_KEYS = ("norm_obs", "obs_mean", "obs_var", "clip_obs", "epsilon")
+
+
+def check_normalization(stats, where) -> dict:
+    """``stats`` (a policy.json's ``normalization``, VecNormalize's observation statistics) if
+    flying can use it: ``norm_obs`` true or false, ``obs_mean`` finite, ``obs_var`` finite and >= 0
+    (one number per observation each), ``clip_obs`` and ``epsilon`` finite and > 0; else a
+    ValueError naming ``where`` and the field."""
+    if not isinstance(stats, dict):
+        raise ValueError(f"{where}: normalization must be an object of {', '.join(NORMALIZATION_KEYS)}, got {stats!r}")
+    missing = [k for k in NORMALIZATION_KEYS if k not in stats]
+    if missing:
+        raise ValueError(f"{where}: normalization has no {', '.join(missing)}")
+    if not isinstance(stats["norm_obs"], bool):
+        raise ValueError(f"{where}: normalization.norm_obs must be true or false, got {stats['norm_obs']!r}")
+    for key in ("obs_mean", "obs_var"):
+        v = stats[key]
+        if (not isinstance(v, list) or not v
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
+            raise ValueError(f"{where}: normalization.{key} must be a list of finite numbers, got {str(v)[:80]}")
+    if min(stats["obs_var"]) < 0:
+        raise ValueError(f"{where}: normalization.obs_var must be >= 0, got {min(stats['obs_var'])}")
+    for key in ("clip_obs", "epsilon"):
+        v = stats[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise ValueError(f"{where}: normalization.{key} must be a finite number > 0, got {v!r}")
+    return stats
+
+
+def _check_box(record, where, key) -> None:
+    box = record.get(key)
+    if (not isinstance(box, dict) or not isinstance(box.get("low"), list) or not isinstance(box.get("high"), list)
+            or box.get("dtype") not in ("float32", "float64") or len(box["low"]) != len(box["high"])):
+        raise ValueError(f"{where}: {key} must be an object of low, high (lists of one length) and dtype "
+                         f"(float32 or float64), got {str(box)[:80]}")
+
+
+def check_policy_record(record: dict, where, algos=("ppo", "sac")) -> dict:
+    """``record`` (a policy.json) if its fields are of the right kind (``algo``, the spaces, the
+    ``normalization``: :func:`check_normalization`); else a ValueError naming ``where`` and the field."""
+    if record.get("algo") not in algos:
+        raise ValueError(f"{where}: algo must be one of {algos}, got {record.get('algo')!r}")
+    for key in ("observation_space", "action_space"):
+        _check_box(record, where, key)
+    if "normalization" not in record:
+        raise ValueError(f"{where}: no normalization field (the observation statistics the policy was trained with)")
+    check_normalization(record["normalization"], where)
+    if len(record["normalization"]["obs_mean"]) != len(record["observation_space"]["low"]):
+        raise ValueError(f"{where}: normalization.obs_mean has {len(record['normalization']['obs_mean'])} numbers, "
+                         f"the observation space {len(record['observation_space']['low'])}")
+    return record
 
 
 def check_removed_devices(path) -> None:
@@ -76,7 +177,7 @@ def check_removed_devices(path) -> None:
     asked = {k: v for k, v in _residual(path).items() if k in REMOVED_DEVICES and v}
     record = path / POLICY_FILE
     if record.is_file():
-        repeat = json.loads(record.read_text()).get("action_repeat", 1)
+        repeat = read_json(record, "the policy record").get("action_repeat", 1)
         if repeat not in (1, None):
             asked["action_repeat"] = repeat
     if asked:
@@ -94,15 +195,37 @@ def check_env_id(env_id: str) -> str:
 
 def residual_spec(path) -> tuple[float, str, bool]:
     """(residual_scale, residual_mode, wind_features) of the policy folder ``path``, from its
-    ``residual.json``; (0.0, "action", False) for a policy without a residual."""
-    file = pathlib.Path(path) / "residual.json"
-    if not file.is_file():
+    ``residual.json`` ((0.0, "action", False) for a policy that flies the env bare: residual_scale
+    0 there). A folder without residual.json says how it flies in its ``train_args.json``
+    (``residual_scale``, as the older folders of :func:`agents.training.save_policy` do); a folder
+    with neither is refused (ValueError): flying a residual policy bare, or a bare one as a
+    residual, scores it wrongly without a sign (a model.zip converted from another library's run
+    needs its residual.json written: ``{"residual_scale": 1.0, "residual_mode": "aim"}`` for the
+    shipped recipe, ``{"residual_scale": 0}`` for a policy that flies the env itself)."""
+    path = pathlib.Path(path)
+    file = path / RESIDUAL_FILE
+    if file.is_file():
+        spec = _residual(path)
+    else:
+        args = path / "train_args.json"
+        scale = read_json(args, "the training record").get("residual_scale") if args.is_file() else None
+        try:
+            scale = float(scale) if scale is not None else None  # older records keep strings
+        except (TypeError, ValueError):
+            raise ValueError(f"{args}: residual_scale must be a number, got {scale!r}") from None
+        if scale is None:
+            raise ValueError(f"policy folder {path} has no {RESIDUAL_FILE} (nor a residual_scale in train_args.json): "
+                             "whether it corrects the guidance (agents.wrappers.ResidualGuidance, and with which "
+                             "scale and mode) or flies the env bare cannot be told; write its residual.json, e.g. "
+                             '{"residual_scale": 1.0, "residual_mode": "aim"}, or {"residual_scale": 0} for a bare policy')
+        if scale:
+            raise ValueError(f"policy folder {path} was trained with residual_scale {scale} (train_args.json) but "
+                             f"has no {RESIDUAL_FILE} saying its mode: write it")
         return 0.0, "action", False
-    spec = json.loads(file.read_text())
-    mode = spec.get("residual_mode", "action")
-    if mode not in RESIDUAL_MODES:
-        raise ValueError(f"{file}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
-    return float(spec["residual_scale"]), mode, bool(spec.get("wind_features", False))
+    scale = float(spec["residual_scale"])
+    if not scale:
+        return 0.0, "action", False
+    return scale, spec.get("residual_mode", "action"), bool(spec.get("wind_features", False))
 
 
 def policy_predictor(path) -> dict | None:
@@ -131,7 +254,7 @@ def policy_task(path) -> tuple[str, dict]:
     args_file = pathlib.Path(path) / "train_args.json"
     if not args_file.is_file():
         return "ParachuteGlide-v0", {}
-    record = json.loads(args_file.read_text())
+    record = read_json(args_file, "the training record")
     env_id = record.get("env_id", "ParachuteGlide-v0")
     cfg = record.get("env_config")
     if isinstance(cfg, str):  # older records kept str(dict)
@@ -155,6 +278,12 @@ def config_mismatch(path, env_id: str = "ParachuteGlide-v0", config: dict | None
     the target draw's (TARGET_KEYS) where the policy's covers the task's (:func:`covers_targets`: a
     policy trained on wider targets is fit for the task's narrower ones, not the other way round)."""
     trained_id, trained_cfg = policy_task(path)
+    return task_mismatch(trained_id, trained_cfg, env_id, config)
+
+
+def task_mismatch(trained_id: str, trained_cfg: dict | None, env_id: str, config: dict | None) -> list[str]:
+    """The config keys in which the task ``env_id`` with ``config`` differs from ``trained_id`` with
+    ``trained_cfg`` (:func:`config_mismatch`'s rule, for a policy of any format)."""
     a = make_config(preset_config(check_env_id(trained_id), trained_cfg))
     b = make_config(preset_config(check_env_id(env_id), config))
     differ = task_differences(a, b)

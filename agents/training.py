@@ -10,8 +10,10 @@ the env.
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import pickle
 import pathlib
 import shutil
 import tempfile
@@ -35,9 +37,10 @@ from parachute_env.guidance import GuidanceController
 from parachute_env.validate import finite_real, renamed, whole_number
 
 from .guidance import check_guidance_gains
-from .policy_folder import (DEFAULT_POLICY, LEGACY_NORM_FILE, MODEL_FILE, POLICY_ENTRIES, POLICY_FILE,
-                            SHIPPED_POLICIES, TARGET_KEYS, check_env_id, check_removed_devices, config_mismatch,
-                            covers_targets, policy_guidance_gains, policy_predictor, policy_task, residual_spec)
+from .policy_folder import (DEFAULT_POLICY, LEGACY_NORM_FILE, MODEL_FILE, POLICY_ENTRIES, POLICY_FILE, RESIDUAL_FILE,
+                            SHIPPED_POLICIES, TARGET_KEYS, check_env_id, check_members, check_normalization,
+                            check_policy_record, check_removed_devices, config_mismatch, covers_targets,
+                            policy_guidance_gains, policy_predictor, policy_task, read_json, residual_spec)
 from .predictor import PredictorCorrector
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
@@ -175,7 +178,9 @@ def _normalizer(stats: dict, shape: tuple, where) -> Callable[[np.ndarray], np.n
     """VecNormalize's observation normalisation from the numbers of a ``policy.json``
     (``normalization``): ``clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs)`` as
     float32, or the observations as they are when ``norm_obs`` is off; ValueError naming ``where``
-    when the statistics do not have the observations' ``shape``."""
+    when the statistics do not have the observations' ``shape`` or are not statistics
+    (:func:`agents.policy_folder.check_normalization`)."""
+    check_normalization(stats, where)
     mean, var = np.asarray(stats["obs_mean"], np.float64), np.asarray(stats["obs_var"], np.float64)
     if mean.shape != tuple(shape) or var.shape != tuple(shape):
         raise ValueError(f"{where}: the normalisation statistics have shape {mean.shape}, the observations {tuple(shape)}")
@@ -193,8 +198,9 @@ def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_feat
     path = pathlib.Path(path)
     if not (path / POLICY_FILE).is_file() or not (path / MODEL_FILE).is_file():
         raise ValueError(f"init_policy {path} is not a policy folder (no {POLICY_FILE} or {MODEL_FILE})")
+    check_members(path)
     check_removed_devices(path)
-    record = json.loads((path / POLICY_FILE).read_text())
+    record = check_policy_record(read_json(path / POLICY_FILE, "the policy record"), path / POLICY_FILE, ALGOS)
     if record.get("algo") != algo:
         raise ValueError(f"init_policy {path} is a {record.get('algo')} policy, this run trains {algo}")
     theirs = residual_spec(path)
@@ -297,9 +303,10 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
                 logs=None, train_args: dict | None = None, wind_features: bool = False,
                 guidance_gains: dict | None = None, predictor: dict | None = None) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
-    spaces and the observation-normalisation statistics, as numbers), ``residual.json`` for a
-    residual policy (with its ``guidance_gains`` where it corrects a guidance with other gains, and
-    ``predictor`` where the guidance corrected is the predictor-corrector,
+    spaces and the observation-normalisation statistics, as numbers), ``residual.json`` (for a
+    policy that flies the env bare ``{"residual_scale": 0.0}``; for a residual policy its scale and
+    mode, its ``guidance_gains`` where it corrects a guidance with other gains, and ``predictor``
+    where the guidance corrected is the predictor-corrector,
     :class:`agents.predictor.PredictorCorrector`), ``train_args.json`` from ``train_args``, and the
     contents of the folder ``logs`` (the evaluation log and checkpoints :func:`train` wrote there),
     which is moved in.
@@ -325,6 +332,8 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
                 shutil.move(str(entry), str(staging / entry.name))
         model.save(staging / MODEL_FILE)
         (staging / POLICY_FILE).write_text(json.dumps(record, indent=1))
+        # Always: a folder without it is refused (policy_folder.residual_spec), bare or not.
+        spec = {"residual_scale": 0.0}
         if residual_scale:
             spec = {"residual_scale": float(residual_scale), "residual_mode": residual_mode}
             if wind_features:
@@ -334,7 +343,7 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
                 spec["guidance_gains"] = gains
             if spec_predictor is not None:
                 spec["predictor"] = spec_predictor
-            (staging / "residual.json").write_text(json.dumps(spec))
+        (staging / RESIDUAL_FILE).write_text(json.dumps(spec))
         if train_args is not None:
             (staging / "train_args.json").write_text(json.dumps(train_args, indent=2))
         replace_folder(staging, path)
@@ -344,21 +353,88 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
     return pathlib.Path(path)
 
 
+#: The policy class of each algorithm, as SB3's zip names it, and the default hidden layers
+#: (SB3's: PPO's MlpPolicy 64-64, SAC's 256-256) with the weights that hold each network's layers.
+_NETS = {"ppo": ("ActorCriticPolicy", [64, 64], {"pi": "mlp_extractor.policy_net", "vf": "mlp_extractor.value_net"}),
+         "sac": ("SACPolicy", [256, 256], {"pi": "actor.latent_pi", "qf": "critic.qf0"})}
+
+
+def _zip_data(file) -> dict:
+    try:
+        with zipfile.ZipFile(file) as archive:
+            return json.loads(archive.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"{file} is not a Stable-Baselines3 model ({exc})") from None
+
+
+def zip_algo(file, data: dict | None = None) -> str | None:
+    """The algorithm (one of ALGOS) whose policy class SB3's zip ``file`` names, read from the zip's
+    ``data`` without unpickling it; None for another class."""
+    data = _zip_data(file) if data is None else data
+    cls = data.get("policy_class")
+    init = str(cls.get("__init__", "")) if isinstance(cls, dict) else ""
+    for algo, (name, _, _) in _NETS.items():
+        if init.startswith(f"<function {name}.__init__"):
+            return algo
+    return None
+
+
+def check_model_zip(file, algo: str, n_obs: int, n_act: int, where=None) -> dict:
+    """Check SB3's zip ``file`` against what its record says, before any network is built: its
+    policy class is ``algo``'s, and the layers of its saved weights (``policy.pth``, read as tensors
+    only) are those its ``policy_kwargs`` (``net_arch``) would build, from ``n_obs`` observations
+    to ``n_act`` actions. ValueError naming the file and the field; returns the zip's ``data``."""
+    where = where or file
+    data = _zip_data(file)
+    theirs = zip_algo(file, data)
+    if theirs != algo:
+        raise ValueError(f"{where}: algo is {algo!r} but {file} holds a {theirs or 'another'} model "
+                         f"(policy_class {str((data.get('policy_class') or {}).get('__init__', '?'))[:60]})")
+    kwargs = data.get("policy_kwargs") or {}
+    if not isinstance(kwargs, dict):
+        raise ValueError(f"{file}: data: policy_kwargs must be an object, got {kwargs!r}")
+    name, default, nets = _NETS[algo]
+    arch = kwargs.get("net_arch", default)
+    arch = default if arch is None else arch
+    want = {k: arch.get(k, []) for k in nets} if isinstance(arch, dict) else {k: arch for k in nets}
+    if not all(isinstance(v, list) and all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in v)
+               for v in want.values()):
+        raise ValueError(f"{file}: data: policy_kwargs.net_arch must be a list of layer widths (or pi/{'/'.join(nets)}),"
+                         f" got {arch!r}")
+    try:
+        with zipfile.ZipFile(file) as archive, archive.open("policy.pth") as f:
+            weights = torch.load(io.BytesIO(f.read()), map_location="cpu", weights_only=True)
+    except (OSError, KeyError, RuntimeError, zipfile.BadZipFile, pickle.UnpicklingError) as exc:
+        raise ValueError(f"{file}: policy.pth is not a state dict of tensors ({exc})") from None
+    for net, prefix in nets.items():
+        layers = sorted((int(k[len(prefix) + 1:].split(".")[0]), tuple(v.shape)) for k, v in weights.items()
+                        if k.startswith(prefix + ".") and k.endswith(".weight"))
+        widths = [shape[0] for _, shape in layers]
+        if widths != want[net]:
+            raise ValueError(f"{file}: data: policy_kwargs.net_arch builds {net} layers {want[net]}, its weights "
+                             f"(policy.pth, {prefix}) have {widths}")
+        if layers and layers[0][1][1] != n_obs:
+            raise ValueError(f"{file}: its {net} network reads {layers[0][1][1]} observations, the record {n_obs}")
+    out = weights.get("action_net.weight" if algo == "ppo" else "actor.mu.weight")
+    if out is None or out.shape[0] != n_act:
+        raise ValueError(f"{file}: its actor's output ({None if out is None else out.shape[0]}) is not the "
+                         f"record's {n_act} actions")
+    return data
+
+
 def _load_model_safely(file, record: dict):
     """The SB3 model in ``file`` without unpickling anything. SB3's own ``load`` reads the weights with
     ``torch.load(weights_only=True)`` but cloudpickle-loads every entry of the zip's ``data`` JSON
     marked ``:serialized:`` (the policy class, the spaces, the schedules, buffers); here every such
     entry is replaced (SB3's ``custom_objects``) by its value rebuilt from ``record``, by a
     placeholder where only training uses it (schedules, buffer classes, train_freq: a loaded
-    policy is for inference, not for resuming training), or by None."""
+    policy is for inference, not for resuming training), or by None. The zip is checked against the
+    record first (:func:`check_model_zip`): nothing is built from a zip that does not fit."""
     algo = record.get("algo")
     if algo not in ALGOS:
         raise ValueError(f"{file.parent / POLICY_FILE}: algo must be one of {ALGOS}, got {algo!r}")
-    try:
-        with zipfile.ZipFile(file) as archive:
-            data = json.loads(archive.read("data"))
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
-        raise ValueError(f"{file} is not a Stable-Baselines3 model ({exc})") from None
+    data = check_model_zip(file, algo, len(record["observation_space"]["low"]), len(record["action_space"]["low"]),
+                           where=file.parent / POLICY_FILE)
     constant = lambda _progress: 0.0  # noqa: E731  (schedules: training only)
     known = {"policy_class": ActorCriticPolicy if algo == "ppo" else SACPolicy,
              "observation_space": _box(record["observation_space"]), "action_space": _box(record["action_space"]),
@@ -400,8 +476,13 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     path = pathlib.Path(path)
     if not (path / MODEL_FILE).is_file():
         raise FileNotFoundError(f"policy folder {path} has no {MODEL_FILE}: train one with parachute-glide train")
+    check_members(path)
+    check_removed_devices(path)
+    scale, mode, wind_features = residual_spec(path)  # refused first where it cannot be told
+    gains = policy_guidance_gains(path)
+    predictor = policy_predictor(path)
     if (path / POLICY_FILE).is_file():
-        record = json.loads((path / POLICY_FILE).read_text())
+        record = check_policy_record(read_json(path / POLICY_FILE, "the policy record"), path / POLICY_FILE, ALGOS)
         model = _load_model_safely(path / MODEL_FILE, record)
     elif (path / LEGACY_NORM_FILE).is_file():
         if not trusted:
@@ -412,10 +493,6 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         model = _load_model_trusted(path / MODEL_FILE)
     else:
         raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with parachute-glide train")
-    check_removed_devices(path)
-    scale, mode, wind_features = residual_spec(path)
-    gains = policy_guidance_gains(path)
-    predictor = policy_predictor(path)
     env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=mode,
                        wind_features=wind_features, guidance_gains=gains, predictor=predictor)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
@@ -428,10 +505,27 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         normalize = norm.normalize_obs
     else:
         normalize = _normalizer(record["normalization"], env.observation_space.shape, path / POLICY_FILE)
+    task_config = env.get_attr("config")[0]
+    env.close()
+    return residual_controller(lambda x: model.predict(x, deterministic=True)[0], normalize, task_config,
+                               scale=scale, mode=mode, wind_features=wind_features, guidance_gains=gains,
+                               predictor=predictor)
 
-    identifier = None
+
+def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Callable[[np.ndarray], np.ndarray],
+                        task_config: dict, *, scale: float = 0.0, mode: str = "action", wind_features: bool = False,
+                        guidance_gains: dict | None = None, predictor: dict | None = None
+                        ) -> Callable[[np.ndarray], np.ndarray]:
+    """The batched controller ``obs (N, 14) -> env actions (N, 2)`` of a trained network ``act``
+    (normalised agent observations -> the agent's actions, deterministic) flown as it was trained:
+    the agent's observations as :class:`agents.wrappers.ResidualGuidance` with these settings made
+    them (the identified wind's columns, the predictor's), normalised by ``normalize``, and its
+    actions turned into the env's (a correction of the guidance of ``task_config`` with
+    ``guidance_gains`` when ``scale`` > 0; the env's action itself at 0). Whatever library trained
+    ``act``, it flies through here (:func:`agents.load_policy`)."""
+    gains = guidance_gains or {}
+    identifier = guidance = None
     if scale:
-        task_config = env.get_attr("config")[0]
         guidance = GuidanceController(task_config, **gains)
         identifier = WindIdentifier(task_config) if wind_features else None
     npc = None
@@ -447,8 +541,7 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
         if npc is not None:
             npc.update(obs)
             seen, offset = predictor_columns(npc, seen), npc.offset
-        action, _ = model.predict(normalize(seen), deterministic=True)
-        action = np.asarray(action, dtype=np.float32)
+        action = np.asarray(act(normalize(seen)), dtype=np.float32)
         if npc is not None:  # the correction flown on top of the predictor (and held in its next rollout)
             action = predictor_share(npc, predictor, guided, action, scale)
         if scale:

@@ -14,7 +14,10 @@ the failure's cost, so it is not bootstrapped either). Observations and rewards 
 running statistics and clipped at 10, as Stable-Baselines3's VecNormalize does. Seeded: the envs (sub-env i from seed + i), torch (initial weights and action
 sampling) and a numpy Generator (minibatches). Each iteration prints the episodes that ended in it,
 their success rate (within 0.5 L) and median miss; ``--save`` writes the networks and the
-observation statistics (``torch.load(path, weights_only=True)`` reads them back).
+observation statistics, with all that flying it needs (the env id, the task config, the residual
+scale and mode, the clip and epsilon of the normalisation: ``torch.load(path, weights_only=True)``
+reads them back), so that ``parachute-glide evaluate --controller ppo.pt`` scores it;
+:func:`evaluate` is the script's own evaluation of a checkpoint.
 """
 
 from __future__ import annotations
@@ -35,12 +38,14 @@ from agents.wrappers import ResidualGuidanceVector
 from parachute_env.validate import finite_real, whole_number
 
 CLIP = 10.0  # normalised observations and rewards are clipped to [-CLIP, CLIP]
+EPSILON = 1e-8  # added to the variances before the square root
 
 
-def make_envs(env_id: str, num_envs: int, effort_cost: float = 0.001, residual_scale: float = 1.0):
+def make_envs(env_id: str, num_envs: int, effort_cost: float = 0.001, residual_scale: float = 1.0,
+              autoreset=gym.vector.AutoresetMode.SAME_STEP):
     """The native vector env, SAME_STEP autoreset, under the landing objective and the aim residual."""
     envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                        config=landing_config(effort_cost), autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+                        config=landing_config(effort_cost), autoreset_mode=autoreset)
     return ResidualGuidanceVector(envs, scale=residual_scale, mode="aim")
 
 
@@ -55,7 +60,7 @@ class Normalizer:
 
     def obs(self, obs: np.ndarray) -> torch.Tensor:
         self.obs_rms.update(obs)
-        z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + 1e-8)
+        z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + EPSILON)
         return torch.as_tensor(np.clip(z, -CLIP, CLIP), dtype=torch.float32)
 
     def reward(self, reward: np.ndarray, done: np.ndarray) -> torch.Tensor:
@@ -93,6 +98,51 @@ class Agent(nn.Module):
         return action, dist.log_prob(action).sum(-1), dist.entropy().sum(-1), self.value(obs)
 
 
+#: What a checkpoint says it is (agents.load_policy reads this format).
+FORMAT = "parachute-glide/cleanrl-ppo/1"
+
+
+def checkpoint(agent: Agent, norm: Normalizer, args) -> dict:
+    """What ``--save`` writes, all that flying the agent needs: the networks, the env id and the
+    task config it trained on, its residual (agents.wrappers.ResidualGuidanceVector's scale and
+    mode, as a policy folder's residual.json), the observation statistics with their epsilon and
+    clip, and the run's arguments (plain numbers and strings: ``torch.load(weights_only=True)``)."""
+    return {"format": FORMAT, "agent": agent.state_dict(), "env_id": args.env_id,
+            "config": landing_config(args.effort_cost),
+            "residual": {"residual_scale": float(args.residual_scale), "residual_mode": "aim"},
+            "obs_mean": torch.as_tensor(norm.obs_rms.mean), "obs_var": torch.as_tensor(norm.obs_rms.var),
+            "clip_obs": CLIP, "epsilon": EPSILON,
+            "args": {k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in vars(args).items()}}
+
+
+def evaluate(path, n_episodes: int = 100, seed: int = 1000) -> dict:
+    """This script's own evaluation of a checkpoint: the deterministic agent (the actor's mean)
+    flies ``n_episodes`` descents of its task in its wrapper, sub-env i reset with ``seed + i`` (the
+    episodes ``agents.evaluation.evaluate`` flies), with the saved statistics frozen; returns the
+    median miss (L) and success rate of the episodes, each ended once."""
+    saved = torch.load(path, weights_only=True)
+    a = saved["args"]
+    envs = make_envs(saved["env_id"], n_episodes, a["effort_cost"], a["residual_scale"],
+                     autoreset=gym.vector.AutoresetMode.NEXT_STEP)
+    n_obs, n_act = envs.single_observation_space.shape[0], envs.single_action_space.shape[0]
+    agent = Agent(n_obs, n_act, a["hidden"], a["log_std_init"])
+    agent.load_state_dict(saved["agent"])
+    mean, var = saved["obs_mean"].numpy(), saved["obs_var"].numpy()
+    obs, _ = envs.reset(seed=seed)
+    miss, success = np.full(n_episodes, np.nan), np.zeros(n_episodes, bool)
+    running = np.ones(n_episodes, bool)
+    while running.any():
+        z = np.clip((obs - mean) / np.sqrt(var + saved["epsilon"]), -saved["clip_obs"], saved["clip_obs"])
+        with torch.no_grad():
+            action = agent.actor_mean(torch.as_tensor(z, dtype=torch.float32)).numpy()
+        obs, _, terminated, truncated, info = envs.step(action)
+        ended = running & (terminated | truncated)
+        miss[ended], success[ended] = info["miss_distance"][ended], info["is_success"][ended]
+        running &= ~ended
+    envs.close()
+    return {"median_miss": float(np.median(miss)), "success_rate": float(success.mean())}
+
+
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env-id", choices=parachute_env.ENV_IDS, default="ParachuteGlide-v0")
@@ -110,6 +160,8 @@ def parse_args(argv=None):
     ap.add_argument("--ent-coef", type=float, default=0.0)
     ap.add_argument("--max-grad-norm", type=float, default=0.5)
     ap.add_argument("--log-std-init", type=float, default=-1.5)
+    ap.add_argument("--residual-scale", type=float, default=1.0, help="L of aim offset per unit action")
+    ap.add_argument("--effort-cost", type=float, default=0.001, help="the landing objective's cost per |action|^2")
     ap.add_argument("--hidden", type=int, default=64, help="units of each of the two hidden layers")
     ap.add_argument("--torch-threads", type=int, default=1,
                     help="torch's CPU threads (networks this small run fastest on one, leaving the cores to the physics)")
@@ -124,6 +176,8 @@ def parse_args(argv=None):
         for name in ("gae_lambda", "vf_coef", "ent_coef"):
             finite_real("--" + name.replace("_", "-"), getattr(args, name), nonneg=True)
         finite_real("--log-std-init", args.log_std_init)
+        finite_real("--residual-scale", args.residual_scale, positive=True)
+        finite_real("--effort-cost", args.effort_cost, nonneg=True)
         if args.gamma > 1.0 or args.gae_lambda > 1.0:
             raise ValueError(f"--gamma and --gae-lambda must be at most 1, got {args.gamma} and {args.gae_lambda}")
         if args.minibatch_size > args.num_envs * args.num_steps:
@@ -140,7 +194,7 @@ def main(argv=None) -> dict:
     torch.set_num_threads(args.torch_threads)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
-    envs = make_envs(args.env_id, args.num_envs)
+    envs = make_envs(args.env_id, args.num_envs, args.effort_cost, args.residual_scale)
     n_obs, n_act = envs.single_observation_space.shape[0], envs.single_action_space.shape[0]
     norm = Normalizer(n_obs, args.num_envs, args.gamma)
     agent = Agent(n_obs, n_act, args.hidden, args.log_std_init)
@@ -207,9 +261,7 @@ def main(argv=None) -> dict:
               f"{entry['steps_per_s']:.0f} env-steps/s", flush=True)
     envs.close()
     if args.save is not None:
-        torch.save({"agent": agent.state_dict(), "env_id": args.env_id,
-                    "obs_mean": torch.as_tensor(norm.obs_rms.mean), "obs_var": torch.as_tensor(norm.obs_rms.var)},
-                   args.save)
+        torch.save(checkpoint(agent, norm, args), args.save)
         print(f"saved {args.save}")
     return {"log": log}
 
