@@ -362,3 +362,107 @@ def test_cleanrl_script_trains_seeded(tmp_path):
     assert drop(again) == drop(first)
     with pytest.raises(SystemExit):
         mod.main(["--minibatch-size", "100000", "--num-envs", "8", "--num-steps", "16", "--total-timesteps", "128"])
+
+
+# --- one policy protocol: each client's model scored as that client scores it ----------------------
+
+#: The held-out episodes both evaluations fly: seeds SEED, SEED + 1, ... (agents.evaluation.evaluate's
+#: sub-env i replays the single env reset with SEED + i).
+AGREE_SEED, AGREE_EPISODES = 5000, 30
+
+
+def _protocol_median(spec, env_id: str = "ParachuteGlide-v0", **kwargs) -> float:
+    import agents
+    from agents.evaluation import evaluate
+
+    return evaluate(agents.load_policy(spec, env_id=env_id, **kwargs), AGREE_EPISODES, seed=AGREE_SEED,
+                    env_id=env_id).to_dict()["median_miss"]
+
+
+def _own_median(model, venv_for_seed) -> float:
+    """The client's own loop: its vec env (with its normalisation), reset with each seed, the model's
+    deterministic actions until the episode's end; the median of the ends' miss_distance."""
+    misses = []
+    for seed in range(AGREE_SEED, AGREE_SEED + AGREE_EPISODES):
+        venv = venv_for_seed(seed)
+        obs = venv.reset()
+        while True:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, done, info = venv.step(action)
+            if done[0]:
+                misses.append(info[0]["miss_distance"])
+                break
+        venv.close()
+    return float(np.median(misses))
+
+
+def _agree(theirs: float, ours: float) -> None:
+    print(f"median miss over {AGREE_EPISODES} episodes from seed {AGREE_SEED}: the client's own evaluation "
+          f"{theirs:.4f} L, agents.load_policy {ours:.4f} L")
+    assert abs(ours - theirs) <= 0.1 * theirs, (theirs, ours)
+
+
+@pytest.mark.slow
+def test_sb3_zip_scores_as_sb3_scores_it(tmp_path):
+    client("torch")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    def make():
+        return ResidualGuidance(gym.make("ParachuteGlide-v0", config=LANDING), scale=1.0, mode="aim")
+
+    venv = VecNormalize(DummyVecEnv([make] * 4), gamma=0.999)
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=4, gamma=0.999, seed=0, device="cpu",
+                policy_kwargs={"log_std_init": -1.5})
+    model.learn(2048)
+    model.save(tmp_path / "ppo.zip")
+    venv.save(str(tmp_path / "vecnormalize.pkl"))
+    (tmp_path / "residual.json").write_text(json.dumps({"residual_scale": 1.0, "residual_mode": "aim"}))
+
+    def own(seed):
+        v = VecNormalize.load(str(tmp_path / "vecnormalize.pkl"), DummyVecEnv([make]))
+        v.training, v.norm_reward = False, False
+        v.seed(seed)
+        return v
+
+    _agree(_own_median(PPO.load(tmp_path / "ppo.zip", device="cpu"), own), _protocol_median(tmp_path / "ppo.zip"))
+
+
+@pytest.mark.slow
+def test_zoo_run_scores_as_rl_zoo3_scores_it(zoo_run):
+    client("rl_zoo3")
+    from rl_zoo3.utils import ALGOS, create_test_env, get_saved_hyperparams
+
+    _, run_dir, _ = zoo_run
+    hp, stats = get_saved_hyperparams(str(run_dir / ZOO_ENV), norm_reward=False, test_mode=True)
+    model = ALGOS["ppo"].load(run_dir / f"{ZOO_ENV}.zip", device="cpu")
+
+    def own(seed):  # rl-zoo3's own test env, as rl_zoo3.enjoy makes it: the saved wrapper and normalisation
+        saved = dict(hp)  # create_test_env deletes the wrapper from what it is given
+        return create_test_env(ZOO_ENV, n_envs=1, stats_path=stats, seed=seed, should_render=False,
+                               hyperparams=saved, env_kwargs=saved.pop("env_kwargs"))
+
+    theirs = _own_median(model, own)
+    _agree(theirs, _protocol_median(run_dir))
+    _agree(theirs, _protocol_median(run_dir / f"{ZOO_ENV}.zip"))  # the zip inside it: the same run
+    # The issue's conversion, model.zip and vecnormalize.pkl copied into a folder: refused, not flown bare.
+    import agents
+
+    bare = run_dir.parent / "converted"
+    bare.mkdir()
+    for src, dst in ((run_dir / f"{ZOO_ENV}.zip", "model.zip"), (run_dir / ZOO_ENV / "vecnormalize.pkl", "vecnormalize.pkl")):
+        bare.joinpath(dst).write_bytes(src.read_bytes())
+    with pytest.raises(ValueError, match="has no residual.json"):
+        agents.load_policy(bare, trusted=True)
+
+
+@pytest.mark.slow
+def test_cleanrl_checkpoint_scores_as_the_script_scores_it(tmp_path):
+    client("torch")
+    spec = importlib.util.spec_from_file_location("cleanrl_ppo", ROOT / "scripts" / "cleanrl_ppo.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.main(["--num-envs", "16", "--num-steps", "256", "--total-timesteps", "8192", "--minibatch-size", "1024",
+              "--update-epochs", "4", "--seed", "0", "--save", str(tmp_path / "ppo.pt")])
+    theirs = mod.evaluate(tmp_path / "ppo.pt", AGREE_EPISODES, AGREE_SEED)["median_miss"]
+    _agree(theirs, _protocol_median(tmp_path / "ppo.pt"))

@@ -182,8 +182,14 @@ def run(argv=None) -> dict:
                 ap.error(f"no policy is shipped for {args.env_id}: give --controller DIR or --no-policy")
             folder = SHIPPED_POLICIES[args.env_id]
         args.controller = folder
-        _check_task(ap, args, folder, "--controller", "policy")
-        policy = load_policy(folder, config=cfg, env_id=args.env_id)  # a missing or unfit policy fails first
+        # Any client's policy (agents.load_policy: a policy folder, an SB3 zip, an rl-zoo3 run, a
+        # CleanRL checkpoint, module:function); a policy folder's task is checked here.
+        import agents
+
+        if agents.policy_format(folder) == "folder":
+            _check_task(ap, args, folder, "--controller", "policy")
+        policy = agents.load_policy(folder, config=cfg, env_id=args.env_id,
+                                    allow_config_mismatch=args.allow_config_mismatch)  # a missing or unfit policy fails first
     def fly(controller):  # every controller on the same episodes
         return evaluate(controller, args.n_episodes, seed=args.seed, config=cfg, env_id=args.env_id)
 
