@@ -23,6 +23,7 @@ import pytest
 import parachute_env
 from agents.hyperparams import conf_file
 from agents.training import SHIPPED_POLICIES, landing_config
+from agents.clients import NumericInfo
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector
 from parachute_env.envs.task import INFO_KEYS, REASONS
 
@@ -266,24 +267,55 @@ def test_torchrl_vector_env(mode):
     _check_ends(td, n)
 
 
-class NumericInfo(gym.vector.VectorWrapper):
-    """The README's SAME_STEP snippet for torchrl: info without the string key, final_info included."""
+def test_torchrl_gymenv_batched_passes_check_env_specs():
+    """torchrl's own batched constructor (worker processes, every info entry a tensor): the env's
+    ``numeric_info=True``, the id with its package (imported in the workers)."""
+    torch = client("torch")
+    client("torchrl")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.utils import check_env_specs
 
-    def _numeric(self, info):
-        return {k: self._numeric(v) if isinstance(v, dict) else v for k, v in info.items()
-                if k not in ("termination_reason", "_termination_reason")}
+    env = GymEnv("parachute_env:ParachuteGlide-v0", num_envs=4, numeric_info=True)
+    try:
+        check_env_specs(env)
+        env.set_seed(0)
+        torch.manual_seed(0)
+        td = env.rollout(300, break_when_any_done=False)
+    finally:
+        env.close()
+    nxt = td["next"]
+    done = nxt["done"].squeeze(-1)
+    assert td.shape == (4, 300) and done.sum(-1).min() >= 2
+    codes = nxt["termination_code"][done]
+    assert set(codes.tolist()) <= set(range(len(REASONS))) and (nxt["termination_code"][~done] == -1).all()
 
-    @property
-    def autoreset_mode(self):
-        return self.env.metadata["autoreset_mode"]
 
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        return obs, self._numeric(info)
+def test_numeric_info_drops_only_the_string():
+    from agents.clients import NumericInfo, NumericInfoSingle, REASON_CODES
 
-    def step(self, actions):
-        *out, info = self.env.step(actions)
-        return (*out, self._numeric(info))
+    envs = NumericInfo(gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP))
+    plain = gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    for e in (envs, plain):
+        e.reset(seed=0)
+    for _ in range(200):
+        *_, info = envs.step(np.zeros((3, 2), np.float32))
+        *_, want = plain.step(np.zeros((3, 2), np.float32))
+        if "final_info" in want:
+            break
+    assert "final_info" in info and "termination_reason" not in info["final_info"]
+    ended = want["_final_info"]
+    assert info["final_info"]["termination_code"][ended].tolist() == [
+        REASON_CODES[r] for r in want["final_info"]["termination_reason"][ended]]
+    np.testing.assert_array_equal(info["final_info"]["miss_distance"], want["final_info"]["miss_distance"])
+    single = NumericInfoSingle(gym.make("ParachuteGlide-v0"))
+    _, first = single.reset(seed=0)
+    assert first["termination_code"] == -1 and "termination_reason" not in first
+    made = gym.make("ParachuteGlide-v0", numeric_info=True)
+    assert made.reset(seed=0)[1].keys() == first.keys()
+    with pytest.raises(ValueError, match="numeric_info must be True or False"):
+        gym.make("ParachuteGlide-v0", numeric_info="yes")
 
 
 # --- tianshou ------------------------------------------------------------------------------------

@@ -16,6 +16,30 @@ from .task import (check_actions, check_seed, check_starts, INFO_KEYS, N_OBS, RE
 
 #: How many callers up reset() looks for a TimeLimit wrapper around the env.
 _WRAPPER_DEPTH = 32
+#: ``termination_code`` of :func:`numeric_info`: -1 while flying, else the index of the reason in REASONS.
+REASON_CODES = {"": -1, **{reason: i for i, reason in enumerate(REASONS)}}
+
+
+def numeric_info(info: dict) -> dict:
+    """``info`` (a single env's, a vector env's, with its ``final_info``) with every value a number:
+    ``termination_reason`` (a str, or an object array of them) replaced by ``termination_code``
+    (:data:`REASON_CODES`: -1 while flying, else the index into REASONS; int64), its mask
+    ``_termination_reason`` by ``_termination_code``. For libraries that turn every info entry
+    into a tensor (torchrl); the env does it itself with ``numeric_info=True``."""
+    out = {}
+    for key, value in info.items():
+        if isinstance(value, dict):
+            out[key] = numeric_info(value)
+        elif key == "termination_reason":
+            if isinstance(value, np.ndarray):
+                out["termination_code"] = np.array([REASON_CODES[v or ""] for v in value], dtype=np.int64)
+            else:
+                out["termination_code"] = np.int64(REASON_CODES[value])
+        elif key == "_termination_reason":
+            out["_termination_code"] = value
+        else:
+            out[key] = value
+    return out
 
 
 class ParachuteGlideEnv(gym.Env):
@@ -190,6 +214,7 @@ class ParachuteGlideEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.preset = preset
         limit = overrides.pop("max_episode_steps", None)
+        self.numeric_info = _numeric_flag(overrides.pop("numeric_info", False))
         self.config = env_config(type(self).__qualname__ + ".__init__", preset, config, overrides, limit)
         self.render_mode = render_mode
         self._task = GlideTask(self.config, 1)
@@ -242,7 +267,8 @@ class ParachuteGlideEnv(gym.Env):
         self._history = [self._task.X[0].copy()] if self.render_mode is not None else []
         if self.render_mode == "human":
             self.render()
-        return self._task.observe()[0], self._task.info(0)
+        info = self._task.info(0)
+        return self._task.observe()[0], numeric_info(info) if self.numeric_info else info
 
     def step(self, action):
         if self._done:
@@ -265,7 +291,7 @@ class ParachuteGlideEnv(gym.Env):
             self._history.append(self._task.X[0].copy())
         if self.render_mode == "human":
             self.render()
-        return res.obs[0], reward, terminated, truncated, info
+        return res.obs[0], reward, terminated, truncated, numeric_info(info) if self.numeric_info else info
 
     def __getstate__(self):
         # The renderer holds matplotlib objects (modules, figures): dropped, and rebuilt by the next render().
@@ -292,4 +318,10 @@ class ParachuteGlideEnv(gym.Env):
             self._renderer = None
 
 
-__all__ = ["ParachuteGlideEnv", "REASONS", "SUCCESS_RADIUS", "INFO_KEYS"]
+def _numeric_flag(value) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"numeric_info must be True or False, got {value!r}")
+    return bool(value)
+
+
+__all__ = ["ParachuteGlideEnv", "REASONS", "REASON_CODES", "SUCCESS_RADIUS", "INFO_KEYS", "numeric_info"]

@@ -10,6 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .glide import _numeric_flag, numeric_info
 from .task import check_actions, check_seed, check_starts, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
 from ..validate import whole_number
 
@@ -75,6 +76,7 @@ class ParachuteGlideVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.render_mode = None
         self.preset = preset
+        self.numeric_info = _numeric_flag(overrides.pop("numeric_info", False))
         limit = overrides.pop("max_episode_steps", None)
         self.config = env_config(type(self).__qualname__ + ".__init__", preset, config, overrides, limit)
         self.max_episode_steps = self.config["max_episode_steps"]
@@ -146,7 +148,7 @@ class ParachuteGlideVectorEnv(VectorEnv):
         for key, value in info.items():
             out[key] = value
             out["_" + key] = mask.copy()
-        return out
+        return numeric_info(out) if self.numeric_info else out
 
     def step(self, actions):
         if self._rngs is None:
