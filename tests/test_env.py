@@ -460,6 +460,13 @@ def test_an_outer_time_limit_truncates_with_a_reason(env_id):
     env = gym.make(env_id, max_episode_steps=50, config={"max_episode_steps": 3})
     _, n, info = run_episode(env, zero, seed=1)
     assert n == 3 and info["termination_reason"] == "time_limit"
+    # A user's own TimeLimit around gym.make's (400): the tighter one, outermost, wins (issue 33).
+    env = gym.wrappers.TimeLimit(gym.make(env_id), 50)
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 50 and info["termination_reason"] == "time_limit" and not info["is_success"]
+    env = gym.wrappers.TimeLimit(gym.wrappers.TimeLimit(gym.make(env_id, max_episode_steps=11), 300), 200)
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 11 and info["termination_reason"] == "time_limit"
 
 
 def test_landing_reward_charges_an_outer_time_limit_like_its_own():

@@ -139,8 +139,9 @@ class ParachuteGlideEnv(gym.Env):
     farther than ``position_limit`` from the target along x1 or y1 ("out_of_bounds"). Truncation:
     after ``max_episode_steps`` control steps, reason "time_limit" (a descent takes about 130).
     The limit is the smallest of ``config["max_episode_steps"]`` (default 400), a
-    ``max_episode_steps`` keyword to the constructor, the env's spec, and a ``TimeLimit`` wrapper
-    around the env: the ids are registered with ``max_episode_steps=400``
+    ``max_episode_steps`` keyword to the constructor, the env's spec, and every ``TimeLimit`` wrapper
+    around the env (``gymnasium.wrappers.TimeLimit(gym.make(id), 50)`` ends at step 50 with reason
+    "time_limit"): the ids are registered with ``max_episode_steps=400``
     (``gym.spec(id).max_episode_steps``, so ``TimeAwareObservation`` accepts ``gym.make(id)``), and
     ``gym.make(id, max_episode_steps=N)`` wraps the env in a TimeLimit of N, which the env reads
     from the wrapper at reset and applies itself, ending on the same step with reason
@@ -232,9 +233,11 @@ class ParachuteGlideEnv(gym.Env):
     def _step_limit(self) -> int:
         """The episode's step limit: config["max_episode_steps"], lowered to the limit of this
         env's spec and of a TimeLimit wrapper around it (``gym.make`` adds one with the
-        registered or the given ``max_episode_steps``; the env truncates itself on the same step,
-        so that the final info says "time_limit"). The wrapper is the one whose reset() is
-        calling this env's, found on the call stack."""
+        registered or the given ``max_episode_steps``, and a user may add their own; the env
+        truncates itself on the same step as the tightest, so that the final info says
+        "time_limit"). The wrappers are those whose reset() is calling this env's, found on the
+        call stack (up to _WRAPPER_DEPTH frames): Gymnasium gives a wrapped env no other sign of a
+        TimeLimit around it (``gym.make`` even clears ``max_episode_steps`` in the env's own spec)."""
         limit = self.config["max_episode_steps"]
         spec_limit = getattr(self.spec, "max_episode_steps", None)
         if spec_limit is not None:
@@ -244,9 +247,10 @@ class ParachuteGlideEnv(gym.Env):
             if frame is None:
                 break
             caller = frame.f_locals.get("self")
+            # Every TimeLimit around the env, not only the innermost: a user's own
+            # TimeLimit(gym.make(id), 50) wraps gym.make's TimeLimit(400).
             if isinstance(caller, TimeLimit) and caller.unwrapped is self:
                 limit = min(limit, int(caller._max_episode_steps))
-                break
             frame = frame.f_back
         return limit
 
