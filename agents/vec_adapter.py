@@ -26,7 +26,18 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-__all__ = ["NativeVecEnvAdapter"]
+from parachute_env.validate import whole_number
+
+__all__ = ["NativeVecEnvAdapter", "SETTABLE"]
+
+
+def _steps(name: str, value) -> int:
+    return int(whole_number(name, value, 1))
+
+
+#: What ``set_attr`` may change on the native vector env after it is built, with the check of the
+#: value: ``max_episode_steps``, the step limit its next steps truncate at.
+SETTABLE = {"max_episode_steps": _steps}
 
 
 class NativeVecEnvAdapter(VecEnv):
@@ -113,22 +124,49 @@ class NativeVecEnvAdapter(VecEnv):
         self.venv.close()
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        value = getattr(self.venv.unwrapped if hasattr(self.venv, "unwrapped") else self.venv, attr_name)
+        value = getattr(self._base, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self.venv.unwrapped if hasattr(self.venv, "unwrapped") else self.venv, attr_name, value)
+        """Set one of :data:`SETTABLE` (the native env is one object: for every sub-env at once);
+        AttributeError for any other name, ValueError for a subset of the sub-envs."""
+        if attr_name not in SETTABLE:
+            raise AttributeError(f"set_attr({attr_name!r}): the native vector env takes only {sorted(SETTABLE)} after "
+                                 "it is built (a config is fixed at construction: make a new env)")
+        self._all(indices, "set_attr")
+        setattr(self._base, attr_name, SETTABLE[attr_name](attr_name, value))
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        raise NotImplementedError(f"a native vector env has no sub-env objects to call {method_name!r} on")
+        """Call the native vector env's public method ``method_name`` once (it is one object for
+        every sub-env; its result is returned for each); AttributeError for a name it lacks,
+        ValueError for a subset of the sub-envs."""
+        method = getattr(self._base, method_name, None) if not method_name.startswith("_") else None
+        if not callable(method):
+            raise AttributeError(f"env_method({method_name!r}): the native vector env has no such method")
+        self._all(indices, "env_method")
+        result = method(*method_args, **method_kwargs)
+        return [result for _ in range(self.num_envs)]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self):
-        raise NotImplementedError("the native vector env does not render; render a single env")
+        """The native env's frame (``render_mode="rgb_array"``: the first parachute) as the one image
+        SB3's ``render()`` tiles (``VecVideoRecorder`` records it)."""
+        if self._base.render_mode != "rgb_array":
+            raise ValueError("get_images() needs the native vector env made with render_mode='rgb_array'")
+        return [self.venv.render()]
 
     # --- helpers ---------------------------------------------------------------------------------
+
+    @property
+    def _base(self):
+        return self.venv.unwrapped if hasattr(self.venv, "unwrapped") else self.venv
+
+    def _all(self, indices, what: str) -> None:
+        if indices is not None and sorted(self._get_indices(indices)) != list(range(self.num_envs)):
+            raise ValueError(f"{what}: the native vector env is one object for all {self.num_envs} sub-envs; "
+                             f"indices {indices} cannot be set apart")
 
     def _get_indices(self, indices):
         if indices is None:

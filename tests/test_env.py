@@ -1,3 +1,4 @@
+import time
 import warnings
 
 import gymnasium as gym
@@ -759,3 +760,18 @@ def test_complex_actions_bool_seeds_and_unbounded_limits_are_named():
         venv.step(np.zeros((2, 2), complex))
     with pytest.raises(ValueError, match="within float32 range"):
         gym.make("ParachuteGlide-v0", config={"position_limit": 1e39})
+
+
+def test_human_rendering_without_a_display_draws_nothing_and_costs_nothing():
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    if matplotlib.get_backend().lower() != "agg":
+        pytest.skip("a display: human rendering draws")
+    env = gym.make("ParachuteGlide-v0", render_mode="human")
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for _ in range(20):
+        env.step(np.zeros(2, np.float32))
+    assert (time.perf_counter() - start) / 20 < 0.02  # drawing a frame takes ~0.2 s
+    assert env.unwrapped._renderer is None

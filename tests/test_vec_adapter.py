@@ -129,3 +129,52 @@ def test_per_env_reset_options_match_single_envs():
         np.testing.assert_array_equal(obs[i], ref)
         assert env.reset_infos[i]["distance"] == info["distance"]
     assert obs[0][0] == pytest.approx(0.05) and obs[1][0] != pytest.approx(0.05)
+
+
+def test_the_native_env_renders_its_first_parachute_and_sb3_records_it(tmp_path):
+    pytest.importorskip("moviepy")
+    from stable_baselines3.common.vec_env import VecVideoRecorder
+
+    venv = gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                        render_mode="rgb_array")
+    single = gym.make("ParachuteGlide-v0", render_mode="rgb_array")
+    venv.reset(seed=4)
+    single.reset(seed=4)
+    for _ in range(3):
+        venv.step(np.zeros((3, 2), np.float32))
+        single.step(np.zeros(2, np.float32))
+    frame = venv.render()
+    assert frame.shape == (480, 960, 3) and frame.dtype == np.uint8
+    np.testing.assert_array_equal(frame, single.render())  # sub-env 0 is the single env with the same seed
+    env = VecVideoRecorder(NativeVecEnvAdapter(venv), str(tmp_path), record_video_trigger=lambda step: step == 0,
+                           video_length=5)
+    env.reset()
+    for _ in range(6):
+        env.step(np.zeros((3, 2), np.float32))
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+    with pytest.raises(ValueError, match="render_mode must be 'rgb_array'"):
+        gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point", render_mode="human")
+
+
+def test_env_method_and_set_attr_work_or_raise():
+    venv = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    env = NativeVecEnvAdapter(venv)
+    env.reset()
+    env.set_attr("max_episode_steps", 3)
+    assert env.get_attr("max_episode_steps") == [3, 3]
+    for _ in range(3):
+        _, _, dones, infos = env.step(np.zeros((2, 2), np.float32))
+    assert dones.all() and [i["termination_reason"] for i in infos] == ["time_limit", "time_limit"]
+    with pytest.raises(AttributeError, match=r"set_attr\('config'\): the native vector env takes only"):
+        env.set_attr("config", {})
+    with pytest.raises(ValueError, match="max_episode_steps must be"):
+        env.set_attr("max_episode_steps", 0)
+    with pytest.raises(ValueError, match="cannot be set apart"):
+        env.set_attr("max_episode_steps", 5, indices=[0])
+    assert env.env_method("render") == [None, None]  # no render mode: nothing drawn
+    with pytest.raises(AttributeError, match=r"env_method\('no_such'\)"):
+        env.env_method("no_such")
+    with pytest.raises(AttributeError):
+        env.env_method("_start")

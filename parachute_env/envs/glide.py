@@ -200,6 +200,11 @@ class ParachuteGlideEnv(gym.Env):
     NEXT_STEP, the default, SAME_STEP or DISABLED).
 
     The env can be pickled and deep-copied, rendered or not (the renderer is rebuilt on demand).
+    ``render_mode="rgb_array"`` returns each frame; ``"human"`` shows it in a matplotlib window and
+    on a machine without a display (a non-interactive matplotlib backend such as Agg) draws
+    nothing, with one warning, instead of spending a frame's drawing (about 0.2 s) on every step.
+    The vector env renders too (``render_mode="rgb_array"``: the first parachute), so video
+    recorders work over it.
 
     >>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=8, vectorization_mode="vector_entry_point")
     >>> obs, infos = envs.reset(seed=0)
@@ -309,6 +314,13 @@ class ParachuteGlideEnv(gym.Env):
             return None
         if self._done and not self._history:
             raise RuntimeError("render() called before reset()")
+        if self.render_mode == "human" and not _can_show():
+            # Nothing can be shown: drawing would cost ~0.2 s a step for no window.
+            if not getattr(self, "_warned_headless", False):
+                gym.logger.warn("render_mode='human' without an interactive matplotlib backend (no display): "
+                                "nothing is drawn; use render_mode='rgb_array' to record frames")
+                self._warned_headless = True
+            return None
         if self._renderer is None:
             self._renderer = GlideRenderer(self.config, human=self.render_mode == "human",
                                            fps=self.metadata["render_fps"])
@@ -320,6 +332,20 @@ class ParachuteGlideEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+#: matplotlib's backends that draw to files or buffers only: "human" rendering shows nothing there.
+_NON_INTERACTIVE = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
+
+
+def _can_show() -> bool:
+    """Whether matplotlib can open a window (an interactive backend, which needs a display)."""
+    try:
+        import matplotlib
+    except ImportError:
+        return True  # the renderer raises its own ImportError naming the extra
+    backend = str(matplotlib.get_backend()).lower()
+    return backend not in _NON_INTERACTIVE
 
 
 def _numeric_flag(value) -> bool:

@@ -58,14 +58,15 @@ class ParachuteGlideVectorEnv(VectorEnv):
     >>> obs, rewards, terminated, truncated, infos = envs.step(np.zeros((4, 2), np.float32))
     """
 
-    metadata = {"render_modes": [], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, config: dict | None = None,
                  preset: str | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  **overrides: Any):
         whole_number("num_envs", num_envs, 1)
-        if render_mode is not None:
-            raise ValueError("the vector env does not render; render a single ParachuteGlide-v0 instead")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be 'rgb_array' (the first parachute's flight) or None, got "
+                             f"{render_mode!r}; render a single ParachuteGlide-v0 for 'human'")
         try:
             mode = AutoresetMode(autoreset_mode)
         except ValueError:
@@ -74,7 +75,9 @@ class ParachuteGlideVectorEnv(VectorEnv):
         self.autoreset_mode = mode
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.num_envs = int(num_envs)
-        self.render_mode = None
+        self.render_mode = render_mode
+        self._renderer = None
+        self._history: list[np.ndarray] = []  # sub-env 0's path since its episode started (rendering)
         self.preset = preset
         self.numeric_info = _numeric_flag(overrides.pop("numeric_info", False))
         limit = overrides.pop("max_episode_steps", None)
@@ -140,6 +143,8 @@ class ParachuteGlideVectorEnv(VectorEnv):
         self._unstarted[idx] = False
         if not self._unstarted.any():
             self._reset_error = None
+        if self.render_mode is not None and idx.size and idx[0] == 0:
+            self._history = [self._task.X[0].copy()]
         self._steps[idx] = 0
         self._prev_done[idx] = False
 
@@ -167,6 +172,8 @@ class ParachuteGlideVectorEnv(VectorEnv):
         # one batched call for all is cheaper than splitting the batch.
         res = self._task.step(np.where(restart[:, None], 0.0, actions))
         self._steps += 1
+        if self.render_mode is not None:
+            self._history.append(self._task.X[0].copy())
         terminated = res.terminated & ~restart
         truncated = ~terminated & ~restart & (self._steps >= self.max_episode_steps)
         ended = terminated | truncated
@@ -196,6 +203,30 @@ class ParachuteGlideVectorEnv(VectorEnv):
         self._prev_done = ended
         obs = self._task.observe() if restart.any() else res.obs
         return obs, rewards, terminated, truncated, infos
+
+    def render(self):
+        """With ``render_mode="rgb_array"``: the frame of the first parachute (sub-env 0), its flight
+        since its episode started, as the single env draws it ((480, 960, 3) uint8); None without
+        a render mode. Gymnasium's and SB3's video recorders read it (SB3's through
+        :class:`agents.vec_adapter.NativeVecEnvAdapter`)."""
+        if self.render_mode is None:
+            return None
+        if not self._history:
+            raise RuntimeError("render() called before reset()")
+        if self._renderer is None:
+            from ..rendering import GlideRenderer
+
+            self._renderer = GlideRenderer(self.config, fps=self.metadata["render_fps"])
+        return self._renderer.draw(np.array(self._history), self._task.target[0], self._task.winds[0],
+                                   float(self._task.T[0]))
+
+    def close_extras(self, **kwargs):
+        self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
 
 
 __all__ = ["ParachuteGlideVectorEnv", "REASONS"]
