@@ -428,6 +428,45 @@ def _own_median(model, venv_for_seed) -> float:
     return float(np.median(misses))
 
 
+DOCS = ROOT / "docs" / "integrations.md"
+
+
+def _docs_blocks(lang: str) -> list[str]:
+    text = DOCS.read_text()
+    return [b.split("\n", 1)[1] for b in text.split("```")[1::2] if b.startswith(lang + "\n")]
+
+
+def _docs_block(lang: str, containing: str) -> str:
+    found = [b for b in _docs_blocks(lang) if containing in b]
+    assert len(found) == 1, f"docs/integrations.md: {len(found)} {lang} blocks hold {containing!r}"
+    return found[0]
+
+
+def _docs_evaluate(written: str, actual, cwd=None) -> dict:
+    """Run the integrations page's ``parachute-glide evaluate --controller WRITTEN ...`` command on
+    ``actual`` (the test's own file), on 5 episodes and without the calibrated baseline (the
+    command's other flags as written)."""
+    import shlex
+
+    from parachute_glide.commands import evaluate
+
+    line = next(ln for ln in _docs_block("bash", f"--controller {written}").splitlines()
+                if f"--controller {written}" in ln)
+    argv = shlex.split(line)[2:]
+    argv[argv.index(written)] = str(actual)
+    if "--n-episodes" in argv:
+        argv[argv.index("--n-episodes") + 1] = "5"
+    old = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        out = evaluate.run(argv + ["--calibration-episodes", "0", "--no-predictor"])
+    finally:
+        os.chdir(old)
+    assert out["policy"]["failure_rate"] < 1.0
+    return out
+
+
 def _agree(theirs: float, ours: float) -> None:
     print(f"median miss over {AGREE_EPISODES} episodes from seed {AGREE_SEED}: the client's own evaluation "
           f"{theirs:.4f} L, agents.load_policy {ours:.4f} L")
@@ -458,6 +497,7 @@ def test_sb3_zip_scores_as_sb3_scores_it(tmp_path):
         return v
 
     _agree(_own_median(PPO.load(tmp_path / "ppo.zip", device="cpu"), own), _protocol_median(tmp_path / "ppo.zip"))
+    _docs_evaluate("sb3-run/ppo.zip", tmp_path / "ppo.zip")
 
 
 @pytest.mark.slow
@@ -477,6 +517,7 @@ def test_zoo_run_scores_as_rl_zoo3_scores_it(zoo_run):
     theirs = _own_median(model, own)
     _agree(theirs, _protocol_median(run_dir))
     _agree(theirs, _protocol_median(run_dir / f"{ZOO_ENV}.zip"))  # the zip inside it: the same run
+    _docs_evaluate("logs/ppo/ParachuteGlide-v0_1", run_dir)
     # The issue's conversion, model.zip and vecnormalize.pkl copied into a folder: refused, not flown bare.
     import agents
 
@@ -498,3 +539,31 @@ def test_cleanrl_checkpoint_scores_as_the_script_scores_it(tmp_path):
               "--update-epochs", "4", "--seed", "0", "--save", str(tmp_path / "ppo.pt")])
     theirs = mod.evaluate(tmp_path / "ppo.pt", AGREE_EPISODES, AGREE_SEED)["median_miss"]
     _agree(theirs, _protocol_median(tmp_path / "ppo.pt"))
+    _docs_evaluate("ppo.pt", tmp_path / "ppo.pt")
+
+
+def test_docs_module_function_export(tmp_path, monkeypatch):
+    """The integrations page's export of a torchrl or tianshou actor: its module, as written, over
+    a small network saved as actor.pt, evaluated by the page's command."""
+    torch = client("torch")
+    torch.save(torch.nn.Sequential(torch.nn.Linear(14, 8), torch.nn.Tanh(), torch.nn.Linear(8, 2)), tmp_path / "actor.pt")
+    code = _docs_block("python", "# my_controller.py")
+    (tmp_path / "my_controller.py").write_text(code)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    out = _docs_evaluate("my_controller:controller", "my_controller:controller", cwd=tmp_path)
+    assert out["policy"]["median_miss"] < 5 * out["guidance"]["median_miss"]  # a small residual on the guidance
+
+
+def test_docs_torchrl_batched_snippet():
+    client("torchrl")
+    exec(_docs_block("python", 'GymEnv("parachute_env:ParachuteGlide-v0"'), {})
+
+
+@pytest.mark.slow
+def test_docs_video_of_any_controller(tmp_path, monkeypatch):
+    client("moviepy")
+    monkeypatch.chdir(tmp_path)
+    exec(_docs_block("python", "def record(controller, folder"), {})
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
