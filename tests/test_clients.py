@@ -369,6 +369,49 @@ def test_tianshou_collector_and_a_ppo_update():
     assert any(not torch.equal(a, b) for a, b in zip(before, algo.parameters()))
 
 
+def test_tianshou_high_level_api_imports():
+    """tianshou.highlevel imports joblib and rliable (tianshou's "eval" extra): the clients extra has them."""
+    client("tianshou", python=(3, 11))
+    client("joblib", python=(3, 11))
+    client("rliable", python=(3, 11))
+    from tianshou.highlevel.experiment import PPOExperimentBuilder  # noqa: F401
+
+
+# --- RLlib -----------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_rllib_trains_on_two_env_runners_and_scores_through_the_protocol(tmp_path):
+    """scripts/rllib_ppo.py on a local 2-CPU cluster, 2 env runners stepping the native vector env,
+    3 small iterations; its exported actor scores as RLlib's own module does (deterministic, the
+    same 30 seeds). ray[rllib] is the "rllib" extra, not "clients" (it pins gymnasium 1.2.2): this
+    test skips without it, under CI too."""
+    pytest.importorskip("ray.rllib")
+    torch = client("torch")
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    spec = importlib.util.spec_from_file_location("rllib_ppo", ROOT / "scripts" / "rllib_ppo.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.main(["--num-cpus", "2", "--num-env-runners", "2", "--num-envs-per-env-runner", "4",
+                    "--rollout-fragment-length", "128", "--iterations", "3", "--train-batch-size", "1024",
+                    "--minibatch-size", "256", "--num-epochs", "2", "--save", str(tmp_path / "run")])
+    assert [e["env_steps"] for e in out["log"]] == [1024, 2048, 3072] and out["sb3_steps_per_s"] > 0
+    module = RLModule.from_checkpoint(next((tmp_path / "run").rglob("default_policy")))
+    misses = []
+    for seed in range(AGREE_SEED, AGREE_SEED + AGREE_EPISODES):
+        env = mod.make_env({})
+        obs, _ = env.reset(seed=seed)
+        while True:
+            dist = module.forward_inference({"obs": torch.as_tensor(obs[None], dtype=torch.float32)})
+            obs, _, terminated, truncated, info = env.step(dist["action_dist_inputs"][0, :2].detach().numpy())
+            if terminated or truncated:
+                misses.append(info["miss_distance"])
+                break
+    _agree(float(np.median(misses)), _protocol_median(tmp_path / "run" / "policy.pt"))
+    with pytest.raises(SystemExit):
+        mod.main(["--num-env-runners", "1"])
+
+
 # --- CleanRL-style script ------------------------------------------------------------------------
 
 @pytest.mark.slow
