@@ -410,11 +410,14 @@ def check_model_zip(file, algo: str, n_obs: int, n_act: int, where=None) -> dict
         layers = sorted((int(k[len(prefix) + 1:].split(".")[0]), tuple(v.shape)) for k, v in weights.items()
                         if k.startswith(prefix + ".") and k.endswith(".weight"))
         widths = [shape[0] for _, shape in layers]
+        if net == "qf":  # SAC's critic holds its output layer (one Q value) in the same Sequential
+            widths = widths[:-1] if widths and widths[-1] == 1 else widths + ["no Q output"]
         if widths != want[net]:
             raise ValueError(f"{file}: data: policy_kwargs.net_arch builds {net} layers {want[net]}, its weights "
                              f"(policy.pth, {prefix}) have {widths}")
-        if layers and layers[0][1][1] != n_obs:
-            raise ValueError(f"{file}: its {net} network reads {layers[0][1][1]} observations, the record {n_obs}")
+        n_in = n_obs + n_act if net == "qf" else n_obs  # SAC's critic reads the action too
+        if layers and layers[0][1][1] != n_in:
+            raise ValueError(f"{file}: its {net} network reads {layers[0][1][1]} inputs, the record's spaces give {n_in}")
     out = weights.get("action_net.weight" if algo == "ppo" else "actor.mu.weight")
     if out is None or out.shape[0] != n_act:
         raise ValueError(f"{file}: its actor's output ({None if out is None else out.shape[0]}) is not the "
@@ -477,18 +480,18 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     if not (path / MODEL_FILE).is_file():
         raise FileNotFoundError(f"policy folder {path} has no {MODEL_FILE}: train one with parachute-glide train")
     check_members(path)
+    if not (path / POLICY_FILE).is_file() and (path / LEGACY_NORM_FILE).is_file() and not trusted:
+        raise ValueError(f"policy folder {path} keeps its statistics in {LEGACY_NORM_FILE}, a pickle, which can "
+                         "run arbitrary code when loaded: if you trust the folder, load it with trusted=True or "
+                         "convert it once with parachute-glide convert-policy")
     check_removed_devices(path)
-    scale, mode, wind_features = residual_spec(path)  # refused first where it cannot be told
+    scale, mode, wind_features = residual_spec(path)  # refused before any model where it cannot be told
     gains = policy_guidance_gains(path)
     predictor = policy_predictor(path)
     if (path / POLICY_FILE).is_file():
         record = check_policy_record(read_json(path / POLICY_FILE, "the policy record"), path / POLICY_FILE, ALGOS)
         model = _load_model_safely(path / MODEL_FILE, record)
     elif (path / LEGACY_NORM_FILE).is_file():
-        if not trusted:
-            raise ValueError(f"policy folder {path} keeps its statistics in {LEGACY_NORM_FILE}, a pickle, which can "
-                             "run arbitrary code when loaded: if you trust the folder, load it with trusted=True or "
-                             "convert it once with parachute-glide convert-policy")
         record = None
         model = _load_model_trusted(path / MODEL_FILE)
     else:

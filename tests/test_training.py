@@ -199,7 +199,7 @@ def test_resave_into_a_folder_leaves_nothing_of_the_older_policy(tmp_path, tiny_
                                                    "train_args.json"}
     assert not logs.exists() or not any(logs.iterdir())
     save_policy(m2, v2, folder)  # a plain policy, retrained into the same folder
-    assert {p.name for p in folder.iterdir()} == {"model.zip", "policy.json"}
+    assert {p.name for p in folder.iterdir()} == {"model.zip", "policy.json", "residual.json"}  # bare: scale 0
     obs = _obs()
     np.testing.assert_array_equal(load_policy(folder)(obs), _raw_actions(m2, v2, obs))
     assert not np.array_equal(_raw_actions(m1, v1, obs), _raw_actions(m2, v2, obs))  # the check can fail
@@ -262,6 +262,10 @@ def test_legacy_pickle_folder_is_trusted_only_and_converts_to_identical_actions(
     v1.save(str(tmp_path / "vecnormalize.pkl"))  # the older format
     with pytest.raises(ValueError, match="vecnormalize.pkl, a pickle"):
         load_policy(tmp_path)
+    # Without its wrapper record (a run of another library copied in) it is refused even when trusted.
+    with pytest.raises(ValueError, match="has no residual.json"):
+        load_policy(tmp_path, trusted=True)
+    (tmp_path / "residual.json").write_text('{"residual_scale": 0}')  # it flies the env bare
     obs = _obs()
     trusted = load_policy(tmp_path, trusted=True)(obs)
     np.testing.assert_array_equal(trusted, _raw_actions(m1, v1, obs))
@@ -269,7 +273,7 @@ def test_legacy_pickle_folder_is_trusted_only_and_converts_to_identical_actions(
     from parachute_glide.commands import convert_policy as convert
 
     assert convert.run([str(tmp_path)]) == {str(tmp_path): "converted"}
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip", "policy.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip", "policy.json", "residual.json"]
     np.testing.assert_array_equal(load_policy(tmp_path)(obs), trusted)
     assert convert.run([str(tmp_path)]) == {str(tmp_path): "already converted"}
 

@@ -62,8 +62,7 @@ def test_vecenv_interface_and_sb3_training_smoke():
     env = make(8)
     assert env.env_is_wrapped(gym.Wrapper) == [False] * 8
     assert env.get_attr("num_envs") == [8] * 8
-    with pytest.raises(NotImplementedError):
-        env.env_method("render")
+    assert env.env_method("render") == [None] * 8  # one call on the native env (no render mode: no frame)
     venv = VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=True)
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=2, seed=0, device="cpu")
     model.learn(1024)

@@ -10,6 +10,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..rendering import GlideRenderer
 from .glide import _numeric_flag, numeric_info
 from .task import check_actions, check_seed, check_starts, N_OBS, REASONS, RUNNING, TIME_LIMIT, GlideTask, env_config, observation_bounds
 from ..validate import whole_number
@@ -214,8 +215,6 @@ class ParachuteGlideVectorEnv(VectorEnv):
         if not self._history:
             raise RuntimeError("render() called before reset()")
         if self._renderer is None:
-            from ..rendering import GlideRenderer
-
             self._renderer = GlideRenderer(self.config, fps=self.metadata["render_fps"])
         return self._renderer.draw(np.array(self._history), self._task.target[0], self._task.winds[0],
                                    float(self._task.T[0]))
