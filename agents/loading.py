@@ -38,24 +38,18 @@ import io
 import pathlib
 import pickle
 import re
-import zipfile
 from typing import Callable
 
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
-from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
-from stable_baselines3.sac.policies import SACPolicy
 
 from parachute_env.envs.task import REWARD_KEYS
 
 from .policy_folder import (LEGACY_NORM_FILE, MODEL_FILE, POLICY_FILE, RESIDUAL_FILE, SHIPPED_POLICIES,
                             check_env_id, check_residual_record, read_json, task_mismatch)
-from .training import (ALGOS, _normalizer, _zip_data, check_model_zip, load_policy as load_folder, make_vec_env,
-                       residual_controller, zip_algo)
+from .training import (ALGOS, _normalizer, _zip_data, build_model, check_model_zip, load_policy as load_folder,
+                       make_vec_env, residual_controller, zip_algo)
 from .wrappers import check_predictor
 
 __all__ = ["FORMATS", "CLEANRL_FORMAT", "load_policy", "policy_format", "read_vecnormalize", "zoo_record"]
@@ -303,25 +297,13 @@ def _fly_zip(zip_file, algo: str | None, residual: dict, stats: dict | None, env
             raise ValueError(f"{zip_file}: its {key} has shape {list(shape)}; {env_id} with the wrapper of {where} "
                              f"has {list(space.shape)}")
     check_model_zip(zip_file, algo, obs_space.shape[0], act_space.shape[0], where=where)
-    model = _load_zip(zip_file, algo, data, obs_space, act_space)
+    model = build_model(zip_file, algo, data, obs_space, act_space)
     if stats is None:
         normalize = lambda obs: np.asarray(obs, np.float32)  # noqa: E731
     else:
         normalize = _normalizer(stats, obs_space.shape, where)
     return residual_controller(lambda x: model.predict(x, deterministic=True)[0], normalize, task_config,
                                **residual)
-
-
-def _load_zip(file, algo, data, obs_space, act_space):
-    constant = lambda _progress: 0.0  # noqa: E731
-    known = {"policy_class": ActorCriticPolicy if algo == "ppo" else SACPolicy, "observation_space": obs_space,
-             "action_space": act_space, "lr_schedule": constant, "learning_rate": constant, "clip_range": constant,
-             "rollout_buffer_class": RolloutBuffer, "replay_buffer_class": ReplayBuffer,
-             "train_freq": TrainFreq(1, TrainFrequencyUnit.STEP)}
-    custom = {k: known.get(k) for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v}
-    if algo == "ppo":
-        return PPO.load(file, device="cpu", custom_objects=custom)
-    return SAC.load(file, device="cpu", custom_objects=custom, n_steps=1, replay_buffer_kwargs={})
 
 
 def _residual_env(residual: dict, env_id: str, config, where):

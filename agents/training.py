@@ -49,7 +49,8 @@ from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, check_predictor, 
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
            "policy_guidance_gains", "policy_predictor", "residual_spec", "check_env_id", "ALGOS", "DEFAULT_POLICY",
-           "SHIPPED_POLICIES", "REWARD_KEYS", "TARGET_KEYS", "covers_targets"]
+           "SHIPPED_POLICIES", "REWARD_KEYS", "TARGET_KEYS", "covers_targets", "residual_controller", "check_model_zip",
+           "build_model", "zip_algo"]
 
 ALGOS = ("ppo", "sac")
 REWARDS = ("env", "landing")
@@ -438,9 +439,15 @@ def _load_model_safely(file, record: dict):
         raise ValueError(f"{file.parent / POLICY_FILE}: algo must be one of {ALGOS}, got {algo!r}")
     data = check_model_zip(file, algo, len(record["observation_space"]["low"]), len(record["action_space"]["low"]),
                            where=file.parent / POLICY_FILE)
+    return build_model(file, algo, data, _box(record["observation_space"]), _box(record["action_space"]))
+
+
+def build_model(file, algo: str, data: dict, observation_space, action_space):
+    """The SB3 ``algo`` model of the zip ``file`` (its ``data`` read already, checked by
+    :func:`check_model_zip`) with these spaces, unpickling nothing (:func:`_load_model_safely`)."""
     constant = lambda _progress: 0.0  # noqa: E731  (schedules: training only)
     known = {"policy_class": ActorCriticPolicy if algo == "ppo" else SACPolicy,
-             "observation_space": _box(record["observation_space"]), "action_space": _box(record["action_space"]),
+             "observation_space": observation_space, "action_space": action_space,
              "lr_schedule": constant, "learning_rate": constant, "clip_range": constant,
              "rollout_buffer_class": RolloutBuffer,
              "replay_buffer_class": ReplayBuffer, "train_freq": TrainFreq(1, TrainFrequencyUnit.STEP)}

@@ -34,7 +34,6 @@ import pathlib
 import time
 
 import gymnasium as gym
-import numpy as np
 
 import parachute_env
 from parachute_env.validate import finite_real, whole_number

@@ -54,7 +54,6 @@ def no_build(monkeypatch):
 
     for name in ("PPO", "SAC"):
         monkeypatch.setattr(training, name, Refuse)
-        monkeypatch.setattr(agents.loading, name, Refuse)
 
 
 def test_import_agents_loads_no_torch():
