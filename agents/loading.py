@@ -52,7 +52,8 @@ from .training import (ALGOS, _normalizer, _zip_data, build_model, check_model_z
                        make_vec_env, residual_controller, zip_algo)
 from .wrappers import check_predictor
 
-__all__ = ["FORMATS", "CLEANRL_FORMAT", "load_policy", "policy_format", "read_vecnormalize", "zoo_record"]
+__all__ = ["FORMATS", "CLEANRL_FORMAT", "load_policy", "policy_folder_of", "policy_format", "read_vecnormalize",
+           "zoo_record"]
 
 FORMATS = ("folder", "zip", "zoo", "cleanrl", "callable")
 #: The ``format`` field of a checkpoint of scripts/cleanrl_ppo.py.
@@ -102,11 +103,23 @@ def policy_format(spec) -> str:
             return "folder"
         return "zoo" if _zoo_parts(path) is not None else "folder"  # an empty folder: "no model.zip"
     if path.suffix == ".zip":
+        if (path.parent / POLICY_FILE).is_file():  # a policy folder's model: its statistics are in policy.json
+            if path.name != MODEL_FILE:
+                raise ValueError(f"controller {path}: a zip in the policy folder {path.parent}, whose model is "
+                                 f"{MODEL_FILE}: give the folder")
+            return "folder"
         return "zoo" if _zoo_parts(path) is not None else "zip"
     if path.suffix in (".pt", ".pth"):
         return "cleanrl"
     raise ValueError(f"controller {path}: unknown format (known: a policy folder, an SB3 .zip, an rl-zoo3 run "
                      "folder, a scripts/cleanrl_ppo.py .pt checkpoint, module:function)")
+
+
+def policy_folder_of(spec) -> pathlib.Path:
+    """The policy folder a ``"folder"`` spec names: a task id's shipped folder, a folder's
+    ``model.zip``'s folder, or the folder itself."""
+    folder = pathlib.Path(SHIPPED_POLICIES.get(str(spec), spec))
+    return folder.parent if folder.suffix == ".zip" else folder
 
 
 # --- the records other libraries leave ---------------------------------------------------------
@@ -442,8 +455,7 @@ def load_policy(spec, config: dict | None = None, env_id: str = "ParachuteGlide-
     if kind == "folder":
         if residual is not None:
             raise ValueError("a policy folder records its residual (residual.json): leave out residual=")
-        folder = SHIPPED_POLICIES.get(str(spec), spec)
-        return load_folder(folder, config=config, env_id=env_id, trusted=trusted)
+        return load_folder(policy_folder_of(spec), config=config, env_id=env_id, trusted=trusted)
     if kind == "zoo":
         record = zoo_record(spec)
         if residual is not None:

@@ -132,7 +132,14 @@ def test_a_symlinked_member_leading_out_of_the_folder_is_refused(folder, tmp_pat
 
 def test_an_untampered_copy_flies_as_the_shipped_folder(folder):
     obs = _obs()
-    np.testing.assert_array_equal(agents.load_policy(folder)(obs), training.load_policy(DEFAULT_POLICY)(obs))
+    want = training.load_policy(DEFAULT_POLICY)(obs)
+    np.testing.assert_array_equal(agents.load_policy(folder)(obs), want)
+    # Its model.zip given alone is the folder (its statistics are in policy.json, not beside as a pickle).
+    assert policy_format(folder / "model.zip") == "folder"
+    np.testing.assert_array_equal(agents.load_policy(folder / "model.zip")(obs), want)
+    shutil.copy(folder / "model.zip", folder / "other.zip")
+    with pytest.raises(ValueError, match="other.zip: a zip in the policy folder"):
+        agents.load_policy(folder / "other.zip")
 
 
 def _vecnormalize_beside(folder: pathlib.Path, out: pathlib.Path, env_id="ParachuteGlide-v0"):

@@ -185,9 +185,11 @@ def run(argv=None) -> dict:
         # Any client's policy (agents.load_policy: a policy folder, an SB3 zip, an rl-zoo3 run, a
         # CleanRL checkpoint, module:function); a policy folder's task is checked here.
         import agents
+        from agents.loading import policy_folder_of
 
         if agents.policy_format(folder) == "folder":
-            _check_task(ap, args, folder, "--controller", "policy")
+            args.controller = policy_folder_of(folder)  # (--curve reads its evaluations.npz)
+            _check_task(ap, args, args.controller, "--controller", "policy")
         policy = agents.load_policy(folder, config=cfg, env_id=args.env_id,
                                     allow_config_mismatch=args.allow_config_mismatch)  # a missing or unfit policy fails first
     def fly(controller):  # every controller on the same episodes
