@@ -23,6 +23,7 @@ import pytest
 import parachute_env
 from agents.hyperparams import conf_file
 from agents.training import SHIPPED_POLICIES, landing_config
+from agents.clients import NumericInfo
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector
 from parachute_env.envs.task import INFO_KEYS, REASONS
 
@@ -266,24 +267,55 @@ def test_torchrl_vector_env(mode):
     _check_ends(td, n)
 
 
-class NumericInfo(gym.vector.VectorWrapper):
-    """The README's SAME_STEP snippet for torchrl: info without the string key, final_info included."""
+def test_torchrl_gymenv_batched_passes_check_env_specs():
+    """torchrl's own batched constructor (worker processes, every info entry a tensor): the env's
+    ``numeric_info=True``, the id with its package (imported in the workers)."""
+    torch = client("torch")
+    client("torchrl")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.utils import check_env_specs
 
-    def _numeric(self, info):
-        return {k: self._numeric(v) if isinstance(v, dict) else v for k, v in info.items()
-                if k not in ("termination_reason", "_termination_reason")}
+    env = GymEnv("parachute_env:ParachuteGlide-v0", num_envs=4, numeric_info=True)
+    try:
+        check_env_specs(env)
+        env.set_seed(0)
+        torch.manual_seed(0)
+        td = env.rollout(300, break_when_any_done=False)
+    finally:
+        env.close()
+    nxt = td["next"]
+    done = nxt["done"].squeeze(-1)
+    assert td.shape == (4, 300) and done.sum(-1).min() >= 2
+    codes = nxt["termination_code"][done]
+    assert set(codes.tolist()) <= set(range(len(REASONS))) and (nxt["termination_code"][~done] == -1).all()
 
-    @property
-    def autoreset_mode(self):
-        return self.env.metadata["autoreset_mode"]
 
-    def reset(self, **kwargs):
-        obs, info = self.env.reset(**kwargs)
-        return obs, self._numeric(info)
+def test_numeric_info_drops_only_the_string():
+    from agents.clients import NumericInfo, NumericInfoSingle, REASON_CODES
 
-    def step(self, actions):
-        *out, info = self.env.step(actions)
-        return (*out, self._numeric(info))
+    envs = NumericInfo(gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP))
+    plain = gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    for e in (envs, plain):
+        e.reset(seed=0)
+    for _ in range(200):
+        *_, info = envs.step(np.zeros((3, 2), np.float32))
+        *_, want = plain.step(np.zeros((3, 2), np.float32))
+        if "final_info" in want:
+            break
+    assert "final_info" in info and "termination_reason" not in info["final_info"]
+    ended = want["_final_info"]
+    assert info["final_info"]["termination_code"][ended].tolist() == [
+        REASON_CODES[r] for r in want["final_info"]["termination_reason"][ended]]
+    np.testing.assert_array_equal(info["final_info"]["miss_distance"], want["final_info"]["miss_distance"])
+    single = NumericInfoSingle(gym.make("ParachuteGlide-v0"))
+    _, first = single.reset(seed=0)
+    assert first["termination_code"] == -1 and "termination_reason" not in first
+    made = gym.make("ParachuteGlide-v0", numeric_info=True)
+    assert made.reset(seed=0)[1].keys() == first.keys()
+    with pytest.raises(ValueError, match="numeric_info must be True or False"):
+        gym.make("ParachuteGlide-v0", numeric_info="yes")
 
 
 # --- tianshou ------------------------------------------------------------------------------------
@@ -337,6 +369,49 @@ def test_tianshou_collector_and_a_ppo_update():
     assert any(not torch.equal(a, b) for a, b in zip(before, algo.parameters()))
 
 
+def test_tianshou_high_level_api_imports():
+    """tianshou.highlevel imports joblib and rliable (tianshou's "eval" extra): the clients extra has them."""
+    client("tianshou", python=(3, 11))
+    client("joblib", python=(3, 11))
+    client("rliable", python=(3, 11))
+    from tianshou.highlevel.experiment import PPOExperimentBuilder  # noqa: F401
+
+
+# --- RLlib -----------------------------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_rllib_trains_on_two_env_runners_and_scores_through_the_protocol(tmp_path):
+    """scripts/rllib_ppo.py on a local 2-CPU cluster, 2 env runners stepping the native vector env,
+    3 small iterations; its exported actor scores as RLlib's own module does (deterministic, the
+    same 30 seeds). ray[rllib] is the "rllib" extra, not "clients" (it pins gymnasium 1.2.2): this
+    test skips without it, under CI too."""
+    pytest.importorskip("ray.rllib")
+    torch = client("torch")
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    spec = importlib.util.spec_from_file_location("rllib_ppo", ROOT / "scripts" / "rllib_ppo.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.main(["--num-cpus", "2", "--num-env-runners", "2", "--num-envs-per-env-runner", "4",
+                    "--rollout-fragment-length", "128", "--iterations", "3", "--train-batch-size", "1024",
+                    "--minibatch-size", "256", "--num-epochs", "2", "--save", str(tmp_path / "run")])
+    assert [e["env_steps"] for e in out["log"]] == [1024, 2048, 3072] and out["sb3_steps_per_s"] > 0
+    module = RLModule.from_checkpoint(next((tmp_path / "run").rglob("default_policy")))
+    misses = []
+    for seed in range(AGREE_SEED, AGREE_SEED + AGREE_EPISODES):
+        env = mod.make_env({})
+        obs, _ = env.reset(seed=seed)
+        while True:
+            dist = module.forward_inference({"obs": torch.as_tensor(obs[None], dtype=torch.float32)})
+            obs, _, terminated, truncated, info = env.step(dist["action_dist_inputs"][0, :2].detach().numpy())
+            if terminated or truncated:
+                misses.append(info["miss_distance"])
+                break
+    _agree(float(np.median(misses)), _protocol_median(tmp_path / "run" / "policy.pt"))
+    with pytest.raises(SystemExit):
+        mod.main(["--num-env-runners", "1"])
+
+
 # --- CleanRL-style script ------------------------------------------------------------------------
 
 @pytest.mark.slow
@@ -362,3 +437,176 @@ def test_cleanrl_script_trains_seeded(tmp_path):
     assert drop(again) == drop(first)
     with pytest.raises(SystemExit):
         mod.main(["--minibatch-size", "100000", "--num-envs", "8", "--num-steps", "16", "--total-timesteps", "128"])
+
+
+# --- one policy protocol: each client's model scored as that client scores it ----------------------
+
+#: The held-out episodes both evaluations fly: seeds SEED, SEED + 1, ... (agents.evaluation.evaluate's
+#: sub-env i replays the single env reset with SEED + i).
+AGREE_SEED, AGREE_EPISODES = 5000, 30
+
+
+def _protocol_median(spec, env_id: str = "ParachuteGlide-v0", **kwargs) -> float:
+    import agents
+    from agents.evaluation import evaluate
+
+    return evaluate(agents.load_policy(spec, env_id=env_id, **kwargs), AGREE_EPISODES, seed=AGREE_SEED,
+                    env_id=env_id).to_dict()["median_miss"]
+
+
+def _own_median(model, venv_for_seed) -> float:
+    """The client's own loop: its vec env (with its normalisation), reset with each seed, the model's
+    deterministic actions until the episode's end; the median of the ends' miss_distance."""
+    misses = []
+    for seed in range(AGREE_SEED, AGREE_SEED + AGREE_EPISODES):
+        venv = venv_for_seed(seed)
+        obs = venv.reset()
+        while True:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, done, info = venv.step(action)
+            if done[0]:
+                misses.append(info[0]["miss_distance"])
+                break
+        venv.close()
+    return float(np.median(misses))
+
+
+DOCS = ROOT / "docs" / "integrations.md"
+
+
+def _docs_blocks(lang: str) -> list[str]:
+    text = DOCS.read_text()
+    return [b.split("\n", 1)[1] for b in text.split("```")[1::2] if b.startswith(lang + "\n")]
+
+
+def _docs_block(lang: str, containing: str) -> str:
+    found = [b for b in _docs_blocks(lang) if containing in b]
+    assert len(found) == 1, f"docs/integrations.md: {len(found)} {lang} blocks hold {containing!r}"
+    return found[0]
+
+
+def _docs_evaluate(written: str, actual, cwd=None) -> dict:
+    """Run the integrations page's ``parachute-glide evaluate --controller WRITTEN ...`` command on
+    ``actual`` (the test's own file), on 5 episodes and without the calibrated baseline (the
+    command's other flags as written)."""
+    import shlex
+
+    from parachute_glide.commands import evaluate
+
+    line = next(ln for ln in _docs_block("bash", f"--controller {written}").splitlines()
+                if f"--controller {written}" in ln)
+    argv = shlex.split(line)[2:]
+    argv[argv.index(written)] = str(actual)
+    if "--n-episodes" in argv:
+        argv[argv.index("--n-episodes") + 1] = "5"
+    old = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        out = evaluate.run(argv + ["--calibration-episodes", "0", "--no-predictor"])
+    finally:
+        os.chdir(old)
+    assert out["policy"]["failure_rate"] < 1.0
+    return out
+
+
+def _agree(theirs: float, ours: float) -> None:
+    print(f"median miss over {AGREE_EPISODES} episodes from seed {AGREE_SEED}: the client's own evaluation "
+          f"{theirs:.4f} L, agents.load_policy {ours:.4f} L")
+    assert abs(ours - theirs) <= 0.1 * theirs, (theirs, ours)
+
+
+@pytest.mark.slow
+def test_sb3_zip_scores_as_sb3_scores_it(tmp_path):
+    client("torch")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    def make():
+        return ResidualGuidance(gym.make("ParachuteGlide-v0", config=LANDING), scale=1.0, mode="aim")
+
+    venv = VecNormalize(DummyVecEnv([make] * 4), gamma=0.999)
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=256, n_epochs=4, gamma=0.999, seed=0, device="cpu",
+                policy_kwargs={"log_std_init": -1.5})
+    model.learn(2048)
+    model.save(tmp_path / "ppo.zip")
+    venv.save(str(tmp_path / "vecnormalize.pkl"))
+    (tmp_path / "residual.json").write_text(json.dumps({"residual_scale": 1.0, "residual_mode": "aim"}))
+
+    def own(seed):
+        v = VecNormalize.load(str(tmp_path / "vecnormalize.pkl"), DummyVecEnv([make]))
+        v.training, v.norm_reward = False, False
+        v.seed(seed)
+        return v
+
+    _agree(_own_median(PPO.load(tmp_path / "ppo.zip", device="cpu"), own), _protocol_median(tmp_path / "ppo.zip"))
+    _docs_evaluate("sb3-run/ppo.zip", tmp_path / "ppo.zip")
+
+
+@pytest.mark.slow
+def test_zoo_run_scores_as_rl_zoo3_scores_it(zoo_run):
+    client("rl_zoo3")
+    from rl_zoo3.utils import ALGOS, create_test_env, get_saved_hyperparams
+
+    _, run_dir, _ = zoo_run
+    hp, stats = get_saved_hyperparams(str(run_dir / ZOO_ENV), norm_reward=False, test_mode=True)
+    model = ALGOS["ppo"].load(run_dir / f"{ZOO_ENV}.zip", device="cpu")
+
+    def own(seed):  # rl-zoo3's own test env, as rl_zoo3.enjoy makes it: the saved wrapper and normalisation
+        saved = dict(hp)  # create_test_env deletes the wrapper from what it is given
+        return create_test_env(ZOO_ENV, n_envs=1, stats_path=stats, seed=seed, should_render=False,
+                               hyperparams=saved, env_kwargs=saved.pop("env_kwargs"))
+
+    theirs = _own_median(model, own)
+    _agree(theirs, _protocol_median(run_dir))
+    _agree(theirs, _protocol_median(run_dir / f"{ZOO_ENV}.zip"))  # the zip inside it: the same run
+    _docs_evaluate("logs/ppo/ParachuteGlide-v0_1", run_dir)
+    # The issue's conversion, model.zip and vecnormalize.pkl copied into a folder: refused, not flown bare.
+    import agents
+
+    bare = run_dir.parent / "converted"
+    bare.mkdir()
+    for src, dst in ((run_dir / f"{ZOO_ENV}.zip", "model.zip"), (run_dir / ZOO_ENV / "vecnormalize.pkl", "vecnormalize.pkl")):
+        bare.joinpath(dst).write_bytes(src.read_bytes())
+    with pytest.raises(ValueError, match="has no residual.json"):
+        agents.load_policy(bare, trusted=True)
+
+
+@pytest.mark.slow
+def test_cleanrl_checkpoint_scores_as_the_script_scores_it(tmp_path):
+    client("torch")
+    spec = importlib.util.spec_from_file_location("cleanrl_ppo", ROOT / "scripts" / "cleanrl_ppo.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.main(["--num-envs", "16", "--num-steps", "256", "--total-timesteps", "8192", "--minibatch-size", "1024",
+              "--update-epochs", "4", "--seed", "0", "--save", str(tmp_path / "ppo.pt")])
+    theirs = mod.evaluate(tmp_path / "ppo.pt", AGREE_EPISODES, AGREE_SEED)["median_miss"]
+    _agree(theirs, _protocol_median(tmp_path / "ppo.pt"))
+    _docs_evaluate("ppo.pt", tmp_path / "ppo.pt")
+
+
+def test_docs_module_function_export(tmp_path, monkeypatch):
+    """The integrations page's export of a torchrl or tianshou actor: its module, as written, over
+    a small network saved as actor.pt, evaluated by the page's command."""
+    torch = client("torch")
+    torch.save(torch.nn.Sequential(torch.nn.Linear(14, 8), torch.nn.Tanh(), torch.nn.Linear(8, 2)), tmp_path / "actor.pt")
+    code = _docs_block("python", "# my_controller.py")
+    (tmp_path / "my_controller.py").write_text(code)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    out = _docs_evaluate("my_controller:controller", "my_controller:controller", cwd=tmp_path)
+    assert out["policy"]["median_miss"] < 5 * out["guidance"]["median_miss"]  # a small residual on the guidance
+
+
+def test_docs_torchrl_batched_snippet():
+    client("torchrl")
+    exec(_docs_block("python", 'GymEnv("parachute_env:ParachuteGlide-v0"'), {})
+
+
+@pytest.mark.slow
+def test_docs_video_of_any_controller(tmp_path, monkeypatch):
+    client("moviepy")
+    monkeypatch.chdir(tmp_path)
+    exec(_docs_block("python", "def record(controller, folder"), {})
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000

@@ -1,3 +1,4 @@
+import time
 import warnings
 
 import gymnasium as gym
@@ -460,6 +461,13 @@ def test_an_outer_time_limit_truncates_with_a_reason(env_id):
     env = gym.make(env_id, max_episode_steps=50, config={"max_episode_steps": 3})
     _, n, info = run_episode(env, zero, seed=1)
     assert n == 3 and info["termination_reason"] == "time_limit"
+    # A user's own TimeLimit around gym.make's (400): the tighter one, outermost, wins (issue 33).
+    env = gym.wrappers.TimeLimit(gym.make(env_id), 50)
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 50 and info["termination_reason"] == "time_limit" and not info["is_success"]
+    env = gym.wrappers.TimeLimit(gym.wrappers.TimeLimit(gym.make(env_id, max_episode_steps=11), 300), 200)
+    _, n, info = run_episode(env, zero, seed=1)
+    assert n == 11 and info["termination_reason"] == "time_limit"
 
 
 def test_landing_reward_charges_an_outer_time_limit_like_its_own():
@@ -752,3 +760,18 @@ def test_complex_actions_bool_seeds_and_unbounded_limits_are_named():
         venv.step(np.zeros((2, 2), complex))
     with pytest.raises(ValueError, match="within float32 range"):
         gym.make("ParachuteGlide-v0", config={"position_limit": 1e39})
+
+
+def test_human_rendering_without_a_display_draws_nothing_and_costs_nothing():
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    if matplotlib.get_backend().lower() != "agg":
+        pytest.skip("a display: human rendering draws")
+    env = gym.make("ParachuteGlide-v0", render_mode="human")
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for _ in range(20):
+        env.step(np.zeros(2, np.float32))
+    assert (time.perf_counter() - start) / 20 < 0.02  # drawing a frame takes ~0.2 s
+    assert env.unwrapped._renderer is None

@@ -16,6 +16,30 @@ from .task import (check_actions, check_seed, check_starts, INFO_KEYS, N_OBS, RE
 
 #: How many callers up reset() looks for a TimeLimit wrapper around the env.
 _WRAPPER_DEPTH = 32
+#: ``termination_code`` of :func:`numeric_info`: -1 while flying, else the index of the reason in REASONS.
+REASON_CODES = {"": -1, **{reason: i for i, reason in enumerate(REASONS)}}
+
+
+def numeric_info(info: dict) -> dict:
+    """``info`` (a single env's, a vector env's, with its ``final_info``) with every value a number:
+    ``termination_reason`` (a str, or an object array of them) replaced by ``termination_code``
+    (:data:`REASON_CODES`: -1 while flying, else the index into REASONS; int64), its mask
+    ``_termination_reason`` by ``_termination_code``. For libraries that turn every info entry
+    into a tensor (torchrl); the env does it itself with ``numeric_info=True``."""
+    out = {}
+    for key, value in info.items():
+        if isinstance(value, dict):
+            out[key] = numeric_info(value)
+        elif key == "termination_reason":
+            if isinstance(value, np.ndarray):
+                out["termination_code"] = np.array([REASON_CODES[v or ""] for v in value], dtype=np.int64)
+            else:
+                out["termination_code"] = np.int64(REASON_CODES[value])
+        elif key == "_termination_reason":
+            out["_termination_code"] = value
+        else:
+            out[key] = value
+    return out
 
 
 class ParachuteGlideEnv(gym.Env):
@@ -115,8 +139,9 @@ class ParachuteGlideEnv(gym.Env):
     farther than ``position_limit`` from the target along x1 or y1 ("out_of_bounds"). Truncation:
     after ``max_episode_steps`` control steps, reason "time_limit" (a descent takes about 130).
     The limit is the smallest of ``config["max_episode_steps"]`` (default 400), a
-    ``max_episode_steps`` keyword to the constructor, the env's spec, and a ``TimeLimit`` wrapper
-    around the env: the ids are registered with ``max_episode_steps=400``
+    ``max_episode_steps`` keyword to the constructor, the env's spec, and every ``TimeLimit`` wrapper
+    around the env (``gymnasium.wrappers.TimeLimit(gym.make(id), 50)`` ends at step 50 with reason
+    "time_limit"): the ids are registered with ``max_episode_steps=400``
     (``gym.spec(id).max_episode_steps``, so ``TimeAwareObservation`` accepts ``gym.make(id)``), and
     ``gym.make(id, max_episode_steps=N)`` wraps the env in a TimeLimit of N, which the env reads
     from the wrapper at reset and applies itself, ending on the same step with reason
@@ -175,6 +200,11 @@ class ParachuteGlideEnv(gym.Env):
     NEXT_STEP, the default, SAME_STEP or DISABLED).
 
     The env can be pickled and deep-copied, rendered or not (the renderer is rebuilt on demand).
+    ``render_mode="rgb_array"`` returns each frame; ``"human"`` shows it in a matplotlib window and
+    on a machine without a display (a non-interactive matplotlib backend such as Agg) draws
+    nothing, silently, instead of spending a frame's drawing (about 0.2 s) on every step.
+    The vector env renders too (``render_mode="rgb_array"``: the first parachute), so video
+    recorders work over it.
 
     >>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=8, vectorization_mode="vector_entry_point")
     >>> obs, infos = envs.reset(seed=0)
@@ -190,6 +220,7 @@ class ParachuteGlideEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.preset = preset
         limit = overrides.pop("max_episode_steps", None)
+        self.numeric_info = _numeric_flag(overrides.pop("numeric_info", False))
         self.config = env_config(type(self).__qualname__ + ".__init__", preset, config, overrides, limit)
         self.render_mode = render_mode
         self._task = GlideTask(self.config, 1)
@@ -207,9 +238,11 @@ class ParachuteGlideEnv(gym.Env):
     def _step_limit(self) -> int:
         """The episode's step limit: config["max_episode_steps"], lowered to the limit of this
         env's spec and of a TimeLimit wrapper around it (``gym.make`` adds one with the
-        registered or the given ``max_episode_steps``; the env truncates itself on the same step,
-        so that the final info says "time_limit"). The wrapper is the one whose reset() is
-        calling this env's, found on the call stack."""
+        registered or the given ``max_episode_steps``, and a user may add their own; the env
+        truncates itself on the same step as the tightest, so that the final info says
+        "time_limit"). The wrappers are those whose reset() is calling this env's, found on the
+        call stack (up to _WRAPPER_DEPTH frames): Gymnasium gives a wrapped env no other sign of a
+        TimeLimit around it (``gym.make`` even clears ``max_episode_steps`` in the env's own spec)."""
         limit = self.config["max_episode_steps"]
         spec_limit = getattr(self.spec, "max_episode_steps", None)
         if spec_limit is not None:
@@ -219,9 +252,10 @@ class ParachuteGlideEnv(gym.Env):
             if frame is None:
                 break
             caller = frame.f_locals.get("self")
+            # Every TimeLimit around the env, not only the innermost: a user's own
+            # TimeLimit(gym.make(id), 50) wraps gym.make's TimeLimit(400).
             if isinstance(caller, TimeLimit) and caller.unwrapped is self:
                 limit = min(limit, int(caller._max_episode_steps))
-                break
             frame = frame.f_back
         return limit
 
@@ -242,7 +276,8 @@ class ParachuteGlideEnv(gym.Env):
         self._history = [self._task.X[0].copy()] if self.render_mode is not None else []
         if self.render_mode == "human":
             self.render()
-        return self._task.observe()[0], self._task.info(0)
+        info = self._task.info(0)
+        return self._task.observe()[0], numeric_info(info) if self.numeric_info else info
 
     def step(self, action):
         if self._done:
@@ -265,7 +300,7 @@ class ParachuteGlideEnv(gym.Env):
             self._history.append(self._task.X[0].copy())
         if self.render_mode == "human":
             self.render()
-        return res.obs[0], reward, terminated, truncated, info
+        return res.obs[0], reward, terminated, truncated, numeric_info(info) if self.numeric_info else info
 
     def __getstate__(self):
         # The renderer holds matplotlib objects (modules, figures): dropped, and rebuilt by the next render().
@@ -279,6 +314,10 @@ class ParachuteGlideEnv(gym.Env):
             return None
         if self._done and not self._history:
             raise RuntimeError("render() called before reset()")
+        if self.render_mode == "human" and not _can_show():
+            # Nothing can be shown (no display): drawing would cost ~0.2 s a step for no window. No
+            # warning either: checkers (SB3's check_env) render every mode with warnings as errors.
+            return None
         if self._renderer is None:
             self._renderer = GlideRenderer(self.config, human=self.render_mode == "human",
                                            fps=self.metadata["render_fps"])
@@ -292,4 +331,24 @@ class ParachuteGlideEnv(gym.Env):
             self._renderer = None
 
 
-__all__ = ["ParachuteGlideEnv", "REASONS", "SUCCESS_RADIUS", "INFO_KEYS"]
+#: matplotlib's backends that draw to files or buffers only: "human" rendering shows nothing there.
+_NON_INTERACTIVE = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
+
+
+def _can_show() -> bool:
+    """Whether matplotlib can open a window (an interactive backend, which needs a display)."""
+    try:
+        import matplotlib
+    except ImportError:
+        return True  # the renderer raises its own ImportError naming the extra
+    backend = str(matplotlib.get_backend()).lower()
+    return backend not in _NON_INTERACTIVE
+
+
+def _numeric_flag(value) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"numeric_info must be True or False, got {value!r}")
+    return bool(value)
+
+
+__all__ = ["ParachuteGlideEnv", "REASONS", "REASON_CODES", "SUCCESS_RADIUS", "INFO_KEYS", "numeric_info"]

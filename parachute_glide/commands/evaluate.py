@@ -192,11 +192,20 @@ def run(argv=None) -> dict:
                 ap.error(f"no policy is shipped for {args.env_id}: give --controller DIR or --no-policy")
             folder = SHIPPED_POLICIES[args.env_id]
         args.controller = folder
-        _check_task(ap, args, folder, "--controller", "policy")
-        policy = load_policy(folder, config=cfg, env_id=args.env_id)  # a missing or unfit policy fails first
-        if args.curve is not None and not (pathlib.Path(folder) / "evaluations.npz").is_file():
-            ap.error(f"--curve: no training log {pathlib.Path(folder) / 'evaluations.npz'} "
-                     "(train with parachute-glide train --eval-freq N)")
+        # Any client's policy (agents.load_policy: a policy folder, an SB3 zip, an rl-zoo3 run, a
+        # CleanRL checkpoint, module:function); a policy folder's task is checked here.
+        import agents
+        from agents.loading import policy_folder_of
+
+        if agents.policy_format(folder) == "folder":
+            args.controller = policy_folder_of(folder)  # (--curve reads its evaluations.npz)
+            _check_task(ap, args, args.controller, "--controller", "policy")
+        policy = agents.load_policy(folder, config=cfg, env_id=args.env_id,
+                                    allow_config_mismatch=args.allow_config_mismatch)  # a missing or unfit policy fails first
+        curve_log = pathlib.Path(args.controller) / "evaluations.npz"
+        if args.curve is not None and not curve_log.is_file():
+            ap.error(f"--curve: no training log {curve_log} (train with parachute-glide train --eval-freq N)")
+
     def fly(controller):  # every controller on the same episodes
         return evaluate(controller, args.n_episodes, seed=args.seed, config=cfg, env_id=args.env_id)
 
