@@ -115,6 +115,26 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                         gamma=float(gamma))
 
 
+#: What ``train(recipe, ...)`` takes besides the recipe: how the run goes, not what it trains.
+RECIPE_RUN_OPTIONS = ("seed", "out_dir", "eval_freq", "n_eval_episodes", "checkpoint_freq", "tensorboard",
+                      "progress_bar", "verbose", "init_policy")
+
+
+def _train_recipe(recipe, given: dict):
+    """:func:`train` of a recipe: the recipe's keywords, ``given``'s run options (those that differ
+    from train's defaults; a set-up keyword that differs is refused)."""
+    import inspect
+
+    defaults = {k: p.default for k, p in inspect.signature(train).parameters.items()}
+    fixed = sorted(k for k, v in given.items() if k not in RECIPE_RUN_OPTIONS and v != defaults[k])
+    if fixed:
+        raise TypeError(f"train(recipe, ...) takes the run's set-up from the recipe {recipe.name!r}: {fixed} "
+                        "are recipe fields (change them with recipe.override({...})); the run options are "
+                        f"{', '.join(RECIPE_RUN_OPTIONS)}")
+    options = {k: given[k] for k in RECIPE_RUN_OPTIONS[2:] if given[k] != defaults[k]}
+    return train(**recipe.train_kwargs(seed=given["seed"], out_dir=given["out_dir"], **options))
+
+
 @renamed(eval_episodes="n_eval_episodes")
 def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64, seed: int = 0,
           env_id: str = "ParachuteGlide-v0", config: dict | None = None, hyperparams: dict[str, Any] | None = None,
@@ -124,6 +144,14 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           wind_features: bool = False, init_policy=None, residual_cost: float = 0.0,
           guidance_gains: dict | None = None, predictor: dict | None = None):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
+
+    ``train(recipe, seed=S, out_dir=D)``: ``algo`` may be a recipe (:class:`agents.recipes.Recipe`,
+    from :func:`agents.recipes.load_recipe`), which sets every keyword of the run's set-up; then
+    only the run options may be given (``seed``, ``out_dir``, ``eval_freq``, ``n_eval_episodes``,
+    ``checkpoint_freq``, ``tensorboard``, ``progress_bar``, ``verbose``, ``init_policy``), and a
+    recipe field passed as a keyword is a TypeError (``recipe.override({...})`` changes a field).
+    The keywords below are the engine the recipe fills in. :func:`agents.recipes.train_recipe`
+    also writes the policy folder.
 
     ``eval_freq`` and ``checkpoint_freq`` count environment steps (0: off); ``n_eval_episodes``
     (``eval_episodes``, its old name, is deprecated) episodes per evaluation, from seed
@@ -144,6 +172,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     ``predictor``: the guidance a residual corrects is the predictor-corrector with these settings
     (:class:`agents.predictor.PredictorCorrector`); save with ``save_policy(..., predictor=...)``.
     """
+    if not isinstance(algo, str) and hasattr(algo, "train_kwargs"):  # a recipe
+        return _train_recipe(algo, {k: v for k, v in locals().items() if k != "algo"})
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     whole_number("total_timesteps", total_timesteps, 1)

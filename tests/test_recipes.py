@@ -186,3 +186,25 @@ def test_every_shipped_policy_has_its_recipe():
 
     shipped = {pathlib.Path(f).resolve() for f in SHIPPED_POLICIES.values()}
     assert shipped <= {f.resolve() for _, f, _ in SHIPPED}
+
+
+def test_train_takes_a_recipe_and_trains_what_its_keywords_train(tmp_path):
+    """``train(recipe, seed=...)`` is ``train(**recipe.train_kwargs(seed=...))``: the same weights
+    to the bit (same seed, one torch thread per process as pytest runs it), and a recipe field
+    passed beside the recipe is refused by name."""
+    import torch
+
+    from agents.training import train
+
+    tiny = load_recipe("v0").override({"total_timesteps": 128, "n_envs": 4, "eval_freq": 0,
+                                       "hyperparams.n_steps": 32, "hyperparams.batch_size": 64,
+                                       "hyperparams.n_epochs": 1})
+    a, _ = train(tiny, seed=7)
+    b, _ = train(**tiny.train_kwargs(seed=7))
+    for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items()):
+        assert ka == kb and torch.equal(va, vb), ka
+    c, _ = train(tiny, seed=8)
+    assert not all(torch.equal(va, vc) for va, vc in zip(a.policy.state_dict().values(),
+                                                         c.policy.state_dict().values()))
+    with pytest.raises(TypeError, match=r"\['residual_scale'\] are recipe fields"):
+        train(tiny, seed=7, residual_scale=0.3)

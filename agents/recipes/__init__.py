@@ -28,7 +28,7 @@ File format (every key but ``name`` optional; the defaults are those of :class:`
     lr_schedule: constant           # constant | linear (learning_rate falls to 0 at the last step)
     policy_kwargs: {log_std_init: -2.5}                        # net_arch, log_std_init
     eval_freq: 2000000              # environment steps between evaluations (0: off)
-    eval_episodes: 64
+    n_eval_episodes: 64
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ _INTEGER_HYPERPARAMS = {"n_steps", "batch_size", "n_epochs", "buffer_size", "lea
 _BOOL_HYPERPARAMS = {"normalize_advantage", "use_sde", "use_sde_at_warmup"}
 POLICY_KWARGS = ("net_arch", "log_std_init")
 #: What ``train_recipe`` passes on to :func:`agents.training.train` besides the recipe.
-RUN_OPTIONS = ("init_policy", "eval_freq", "eval_episodes", "checkpoint_freq", "tensorboard", "progress_bar", "verbose")
+RUN_OPTIONS = ("init_policy", "eval_freq", "n_eval_episodes", "checkpoint_freq", "tensorboard", "progress_bar", "verbose")
 
 
 class RecipeError(ValueError):
@@ -161,7 +161,7 @@ class Recipe:
     lr_schedule: str = "constant"
     policy_kwargs: dict = dataclasses.field(default_factory=dict)
     eval_freq: int = 100_000
-    eval_episodes: int = 64
+    n_eval_episodes: int = 64
     init: str | None = None
 
     def __post_init__(self):
@@ -226,7 +226,7 @@ class Recipe:
         """The keywords of :func:`agents.training.train` that train this recipe at ``seed``, the
         evaluation log and checkpoints going to ``out_dir``; ``run_options`` (:data:`RUN_OPTIONS`)
         set how it runs: ``init_policy`` (the folder of the ``init`` recipe's run, which a
-        fine-tuning recipe needs), ``eval_freq`` and ``eval_episodes`` (default the recipe's),
+        fine-tuning recipe needs), ``eval_freq`` and ``n_eval_episodes`` (default the recipe's),
         ``checkpoint_freq``, ``tensorboard``, ``progress_bar``, ``verbose``."""
         unknown = sorted(set(run_options) - set(RUN_OPTIONS))
         if unknown:
@@ -256,7 +256,7 @@ class Recipe:
                     env_id=self.env_id, config=None if self.env_config is None else dict(self.env_config),
                     hyperparams=hp, out_dir=out_dir,
                     eval_freq=int(run_options.pop("eval_freq", self.eval_freq)),
-                    n_eval_episodes=int(run_options.pop("eval_episodes", self.eval_episodes)),
+                    n_eval_episodes=int(run_options.pop("n_eval_episodes", self.n_eval_episodes)),
                     checkpoint_freq=int(run_options.pop("checkpoint_freq", 0)),
                     tensorboard=run_options.pop("tensorboard", None),
                     progress_bar=bool(run_options.pop("progress_bar", False)),
@@ -349,7 +349,7 @@ def check_recipe(r: Recipe) -> None:
     if "log_std_init" in r.policy_kwargs:
         _number(where, "policy_kwargs.log_std_init", r.policy_kwargs["log_std_init"])
     _number(where, "eval_freq", r.eval_freq, integer=True, low=0)
-    _number(where, "eval_episodes", r.eval_episodes, integer=True, low=1)
+    _number(where, "n_eval_episodes", r.n_eval_episodes, integer=True, low=1)
     if r.init is not None and r.init not in RECIPES:
         _fail(where, f"init must name a shipped recipe ({', '.join(RECIPES)}), got {r.init!r}")
 

@@ -10,7 +10,7 @@ n_envs: 256
 reward: {kind: landing, effort_cost: 0.001}
 hyperparams: {learning_rate: 3.0e-4, gamma: 0.999, batch_size: 8192, n_steps: 256, n_epochs: 10}
 eval_freq: 1000000
-eval_episodes: 64
+n_eval_episodes: 64
 residual:
   scale: 0.5
   mode: aim

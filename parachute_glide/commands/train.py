@@ -38,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--init-policy", type=pathlib.Path,
                     help="start from this policy folder's weights (the run of the recipe's init at this seed)")
     ap.add_argument("--eval-freq", type=int, help="environment steps between evaluations (0: off; default: the recipe's)")
-    ap.add_argument("--eval-episodes", type=int, help="episodes per evaluation (default: the recipe's)")
+    ap.add_argument("--n-eval-episodes", type=int, help="episodes per evaluation (default: the recipe's)")
+    add_alias(ap, "--eval-episodes", "--n-eval-episodes", dest="n_eval_episodes", type=int)
     ap.add_argument("--checkpoint-freq", type=int, default=0, help="environment steps between checkpoints (0: off)")
     ap.add_argument("--tensorboard", help="TensorBoard log folder")
     ap.add_argument("--no-progress", action="store_true")
@@ -79,15 +80,15 @@ def resolve(ap, args):
             recipe = recipe.override(changes)
         options = {"checkpoint_freq": args.checkpoint_freq, "tensorboard": args.tensorboard,
                    "progress_bar": not args.no_progress}
-        for key in ("eval_freq", "eval_episodes", "init_policy"):
+        for key in ("eval_freq", "n_eval_episodes", "init_policy"):
             if getattr(args, key) is not None:
                 options[key] = getattr(args, key)
         if args.checkpoint_freq < 0:
             raise ValueError(f"--checkpoint-freq must be >= 0, got {args.checkpoint_freq}")
         if args.eval_freq is not None and args.eval_freq < 0:
             raise ValueError(f"--eval-freq must be >= 0, got {args.eval_freq}")
-        if args.eval_episodes is not None and args.eval_episodes < 1:
-            raise ValueError(f"--eval-episodes must be >= 1, got {args.eval_episodes}")
+        if args.n_eval_episodes is not None and args.n_eval_episodes < 1:
+            raise ValueError(f"--n-eval-episodes must be >= 1, got {args.n_eval_episodes}")
         if args.init_policy is not None and not (args.init_policy / "model.zip").is_file():
             raise ValueError(f"--init-policy {args.init_policy}: no model.zip there")
         recipe.train_kwargs(seed=args.seed, **options)  # a fine-tuning recipe without --init-policy, a bad seed
