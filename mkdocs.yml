@@ -75,6 +75,7 @@ nav:
   - Installation: installation.md
   - Quickstart: quickstart.md
   - The model: model.md
+  - Turbulence: turbulence.md
   - The paper's results: paper.md
   - Environments: envs/index.md
   - Steering: steering.md
