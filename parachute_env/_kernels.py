@@ -93,10 +93,12 @@ _PADDING, _CROSSING = -3, -2
 #: than 8 (more independent chains in flight), and a block's scratch (84 x 32 doubles) stays in L1.
 LANES = 32
 # Scratch slots of a block (each LANES wide): states, stage state, next state, RK4 stages, wind
-# values, time, control, wind parameters, model parameters (GlideParams.as_array, per lane).
+# values, time, control, wind parameters (the formula's four), model parameters
+# (GlideParams.as_array, per lane), the wind direction's cosine and sine.
 _X, _XT, _XN, _K1, _K2, _K3, _K4 = 0, 11, 22, 33, 44, 55, 66
-_WIND, _T, _CTL, _WP, _PP = 77, 81, 82, 84, 88
-_NSLOT = 96
+_WIND, _T, _CTL, _WP, _PP, _DIR = 77, 81, 82, 84, 88, 96
+_NSLOT = 98
+_NWF = _wind.N_FORMULA_PARAMS
 
 
 
@@ -112,35 +114,55 @@ def _wind_at(code, x1, z1, t, w0, w1, w2, w3):
     return 0.0, 0.0, 0.0, 0.0
 
 
+@_inline
+def direction_cs(wp):
+    """(cos chi, sin chi) of a wind row's direction chi (its entry N_FORMULA_PARAMS; a row without
+    one is the wind along +x1): exactly (1, 0) for chi = 0, so that the along-wind coordinate
+    x1 cos chi + y1 sin chi and the rotated wind are x1 and the wind along +x1 bit for bit."""
+    d = wp[_NWF] if wp.shape[0] > _NWF else 0.0
+    if d == 0.0:
+        return 1.0, 0.0
+    return math.cos(d), math.sin(d)
+
+
 @_inner
-def wind_eval(code, wp, x1, z1, t):
-    return _wind_at(code, x1, z1, t, wp[0], wp[1], wp[2], wp[3])
+def wind_eval(code, wp, x1, y1, z1, t):
+    """The wind row's (V_w, dV_w/ds, dV_w/dz1, dV_w/dt) at the payload (x1, y1, z1): its formula
+    at the along-wind coordinate s = x1 cos chi + y1 sin chi."""
+    cw, sw = direction_cs(wp)
+    return _wind_at(code, x1 * cw + y1 * sw, z1, t, wp[0], wp[1], wp[2], wp[3])
 
 
 # --- scalar layout ---------------------------------------------------------------------------------
 
 @_inner
-def deriv(t, x, P, code, wp, Mp, Mq, out):
-    Vw, dVdx, dVdz, dVdt = wind_eval(code, wp, x[3], x[5], t)
-    r = rhs(x[0], x[1], x[2], x[6], x[7], x[8], x[9], x[10], Vw, dVdx, dVdz, dVdt, Mp, Mq,
-            P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7])
+def deriv(t, x, P, code, wp, cw, sw, Mp, Mq, out):
+    """f(t, x) of one trajectory whose wind (row ``wp``) blows along (cw, sw)."""
+    if sw == 0.0 and cw == 1.0:  # the wind along +x1: the paper's arithmetic
+        Vw, dVdx, dVdz, dVdt = _wind_at(code, x[3], x[5], t, wp[0], wp[1], wp[2], wp[3])
+        r = rhs(x[0], x[1], x[2], x[6], x[7], x[8], x[9], x[10], Vw, dVdx, dVdz, dVdt, Mp, Mq,
+                P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7])
+    else:
+        Vw, dVdx, dVdz, dVdt = _wind_at(code, x[3] * cw + x[4] * sw, x[5], t, wp[0], wp[1], wp[2], wp[3])
+        r = rhs(x[0], x[1], x[2], x[6], x[7], x[8], x[9], x[10], Vw, dVdx, dVdz, dVdt, Mp, Mq,
+                P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], True, cw, sw)
     for j in range(11):
         out[j] = r[j]
 
 
 @_inner
-def rk4_step(t, x, dt, P, code, wp, Mp, Mq, k1, k2, k3, k4, xt, xn):
+def rk4_step(t, x, dt, P, code, wp, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn):
     """One classical RK4 step from (t, x) into xn; k1 is left holding f(t, x)."""
-    deriv(t, x, P, code, wp, Mp, Mq, k1)
+    deriv(t, x, P, code, wp, cw, sw, Mp, Mq, k1)
     for j in range(11):
         xt[j] = x[j] + 0.5 * dt * k1[j]
-    deriv(t + 0.5 * dt, xt, P, code, wp, Mp, Mq, k2)
+    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k2)
     for j in range(11):
         xt[j] = x[j] + 0.5 * dt * k2[j]
-    deriv(t + 0.5 * dt, xt, P, code, wp, Mp, Mq, k3)
+    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k3)
     for j in range(11):
         xt[j] = x[j] + dt * k3[j]
-    deriv(t + dt, xt, P, code, wp, Mp, Mq, k4)
+    deriv(t + dt, xt, P, code, wp, cw, sw, Mp, Mq, k4)
     for j in range(11):
         xn[j] = x[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
@@ -179,17 +201,18 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
     code = codes[i]
     wpi = wp[i]
     Pi = P[i]
+    cw, sw = direction_cs(wpi)
     Mp = control[i, 0]
     Mq = control[i, 1]
     st = RUNNING
     mt = max_abs_theta[i]
     for _ in range(n_steps):
-        rk4_step(t, x, dt, Pi, code, wpi, Mp, Mq, k1, k2, k3, k4, xt, xn)
+        rk4_step(t, x, dt, Pi, code, wpi, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn)
         if is_diverged(xn, div_limit):
             st = DIVERGED
             break
         if xn[5] >= z_ground:
-            deriv(t + dt, xn, Pi, code, wpi, Mp, Mq, k4)
+            deriv(t + dt, xn, Pi, code, wpi, cw, sw, Mp, Mq, k4)
             tau = crossing_fraction(x[5], k1[5], xn[5], k4[5], dt, z_ground)
             for j in range(11):
                 x[j] = hermite(x[j], k1[j], xn[j], k4[j], tau, dt)
@@ -223,46 +246,28 @@ def advance_serial(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
 
 
 @_jit
-def wind_batch(codes, wp, x1, z1, t, out):
-    """Wind values (V_w, dV_w/dx1, dV_w/dz1, dV_w/dt) of trajectory i into out[i]."""
+def wind_batch(codes, wp, x1, y1, z1, t, out):
+    """Wind values (V_w, dV_w/ds, dV_w/dz1, dV_w/dt) of trajectory i at (x1, y1, z1)[i] into out[i]."""
     for i in range(x1.shape[0]):
-        r = wind_eval(codes[i], wp[i], x1[i], z1[i], t[i])
+        r = wind_eval(codes[i], wp[i], x1[i], y1[i], z1[i], t[i])
         for j in range(4):
             out[i, j] = r[j]
 
 
 # --- lane blocks -------------------------------------------------------------------------------------
 
-@_inner
-def _wind_lanes(S, src, tofs, code):
-    """Wind values at the payload of every lane of state slot src, time T + tofs, into _WIND.
-
-    The wind kind is the block's and its parameters are per lane; the kind's branch is the same in
-    every lane, so the compiler takes it out of the loop (one loop per kind)."""
-    W = _WP * LANES
-    for l in range(LANES):
-        r = _wind_at(code, S[(src + 3) * LANES + l], S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
-                     S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
-        for j in range(4):
-            S[(_WIND + j) * LANES + l] = r[j]
-
-
-@_inner
-def _deriv_lanes(S, src, dst, tofs, code):
-    """dst = f(T + tofs, src) for every lane of the block (slots of 11)."""
-    _wind_lanes(S, src, tofs, code)
+@_inline
+def _rhs_lane(S, src, l, vector):
+    """rhs of lane l of state slot src (the wind values in _WIND); ``vector`` a constant."""
     Q = _PP * LANES
-    for l in range(LANES):
-        p0, p1, p2, p3 = S[Q + l], S[Q + LANES + l], S[Q + 2 * LANES + l], S[Q + 3 * LANES + l]
-        p4, p5, p6, p7 = S[Q + 4 * LANES + l], S[Q + 5 * LANES + l], S[Q + 6 * LANES + l], S[Q + 7 * LANES + l]
-        r = rhs(S[(src + 0) * LANES + l], S[(src + 1) * LANES + l], S[(src + 2) * LANES + l],
-                S[(src + 6) * LANES + l], S[(src + 7) * LANES + l], S[(src + 8) * LANES + l],
-                S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
-                S[(_WIND + 0) * LANES + l], S[(_WIND + 1) * LANES + l], S[(_WIND + 2) * LANES + l],
-                S[(_WIND + 3) * LANES + l], S[(_CTL + 0) * LANES + l], S[(_CTL + 1) * LANES + l],
-                p0, p1, p2, p3, p4, p5, p6, p7)
-        for j in range(11):
-            S[(dst + j) * LANES + l] = r[j]
+    p0, p1, p2, p3 = S[Q + l], S[Q + LANES + l], S[Q + 2 * LANES + l], S[Q + 3 * LANES + l]
+    p4, p5, p6, p7 = S[Q + 4 * LANES + l], S[Q + 5 * LANES + l], S[Q + 6 * LANES + l], S[Q + 7 * LANES + l]
+    return rhs(S[(src + 0) * LANES + l], S[(src + 1) * LANES + l], S[(src + 2) * LANES + l],
+               S[(src + 6) * LANES + l], S[(src + 7) * LANES + l], S[(src + 8) * LANES + l],
+               S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
+               S[(_WIND + 0) * LANES + l], S[(_WIND + 1) * LANES + l], S[(_WIND + 2) * LANES + l],
+               S[(_WIND + 3) * LANES + l], S[(_CTL + 0) * LANES + l], S[(_CTL + 1) * LANES + l],
+               p0, p1, p2, p3, p4, p5, p6, p7, vector, S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l])
 
 
 @_inner
@@ -272,19 +277,82 @@ def _stage_state(S, h, k):
         S[_XT * LANES + m] = S[_X * LANES + m] + h * S[k * LANES + m]
 
 
+def _lane_functions(directed: bool):
+    """The lane loops of a block, compiled twice with ``directed`` a constant: for blocks whose
+    winds all blow along +x1 (the paper's arithmetic, at x1) and for blocks with a directed wind in
+    some lane (every lane at its along-wind coordinate; the same bits where chi = 0). A run-time
+    flag inside the loops costs the undirected case ~15 %; the constant costs nothing."""
+
+    @_inner
+    def wind_lanes(S, src, tofs, code):
+        """Wind values at the payload of every lane of state slot src, time T + tofs, into _WIND.
+
+        The wind kind is the block's and its parameters are per lane; the kind's branch is the same
+        in every lane, so the compiler takes it out of the loop (one loop per kind)."""
+        W = _WP * LANES
+        for l in range(LANES):
+            if directed:
+                x = S[(src + 3) * LANES + l] * S[_DIR * LANES + l] + S[(src + 4) * LANES + l] * S[(_DIR + 1) * LANES + l]
+            else:
+                x = S[(src + 3) * LANES + l]
+            r = _wind_at(code, x, S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
+                         S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
+            for j in range(4):
+                S[(_WIND + j) * LANES + l] = r[j]
+
+    @_inner
+    def deriv_lanes(S, src, dst, tofs, code):
+        """dst = f(T + tofs, src) for every lane of the block (slots of 11)."""
+        wind_lanes(S, src, tofs, code)
+        for l in range(LANES):
+            r = _rhs_lane(S, src, l, directed)
+            for j in range(11):
+                S[(dst + j) * LANES + l] = r[j]
+
+    @_inner
+    def rk4_lanes(S, dt, code):
+        """One classical RK4 step of every lane from (_T, _X) into _XN; _K1 is left holding f(t, x)."""
+        deriv_lanes(S, _X, _K1, 0.0, code)
+        _stage_state(S, 0.5 * dt, _K1)
+        deriv_lanes(S, _XT, _K2, 0.5 * dt, code)
+        _stage_state(S, 0.5 * dt, _K2)
+        deriv_lanes(S, _XT, _K3, 0.5 * dt, code)
+        _stage_state(S, dt, _K3)
+        deriv_lanes(S, _XT, _K4, dt, code)
+        for m in range(11 * LANES):
+            S[_XN * LANES + m] = S[_X * LANES + m] + dt / 6.0 * (
+                S[_K1 * LANES + m] + 2.0 * S[_K2 * LANES + m] + 2.0 * S[_K3 * LANES + m] + S[_K4 * LANES + m])
+
+    return deriv_lanes, rk4_lanes
+
+
+_deriv_plain, _rk4_plain = _lane_functions(False)
+_deriv_directed, _rk4_directed = _lane_functions(True)
+
+
 @_inner
-def _rk4_lanes(S, dt, code):
-    """One classical RK4 step of every lane from (_T, _X) into _XN; _K1 is left holding f(t, x)."""
-    _deriv_lanes(S, _X, _K1, 0.0, code)
-    _stage_state(S, 0.5 * dt, _K1)
-    _deriv_lanes(S, _XT, _K2, 0.5 * dt, code)
-    _stage_state(S, 0.5 * dt, _K2)
-    _deriv_lanes(S, _XT, _K3, 0.5 * dt, code)
-    _stage_state(S, dt, _K3)
-    _deriv_lanes(S, _XT, _K4, dt, code)
-    for m in range(11 * LANES):
-        S[_XN * LANES + m] = S[_X * LANES + m] + dt / 6.0 * (
-            S[_K1 * LANES + m] + 2.0 * S[_K2 * LANES + m] + 2.0 * S[_K3 * LANES + m] + S[_K4 * LANES + m])
+def _directed(S):
+    """Whether some lane's wind has a direction (sin chi != 0 or cos chi != 1)."""
+    for l in range(LANES):
+        if S[(_DIR + 1) * LANES + l] != 0.0 or S[_DIR * LANES + l] != 1.0:
+            return True
+    return False
+
+
+@_inline
+def _rk4_lanes(S, dt, code, directed):
+    if directed:
+        _rk4_directed(S, dt, code)
+    else:
+        _rk4_plain(S, dt, code)
+
+
+@_inline
+def _deriv_lanes(S, src, dst, tofs, code, directed):
+    if directed:
+        _deriv_directed(S, src, dst, tofs, code)
+    else:
+        _deriv_plain(S, src, dst, tofs, code)
 
 
 @_inner
@@ -323,6 +391,7 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
             S[(_X + j) * LANES + l] = X[i, j]
         for j in range(4):
             S[(_WP + j) * LANES + l] = wp[i, j]
+        S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l] = direction_cs(wp[i])
         for j in range(8):
             S[(_PP + j) * LANES + l] = P[i, j]
         S[_T * LANES + l] = T[i]
@@ -331,10 +400,11 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
         mt[l] = max_abs_theta[i]
         st[l] = RUNNING if l < n else _PADDING
     running = n
+    directed = _directed(S)
     for _ in range(n_steps):
         if running == 0:
             break
-        _rk4_lanes(S, dt, code)
+        _rk4_lanes(S, dt, code, directed)
         crossing = 0
         for l in range(LANES):
             if st[l] != RUNNING:
@@ -355,7 +425,7 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
                 mt[l] = max(mt[l], abs(S[_X * LANES + l]))
         if crossing > 0:
             # f(t + dt, x_next) for the Hermite interpolation (k1 still holds f(t, x)).
-            _deriv_lanes(S, _XN, _K4, dt, code)
+            _deriv_lanes(S, _XN, _K4, dt, code, directed)
             for l in range(LANES):
                 if st[l] != _CROSSING:
                     continue
@@ -408,6 +478,7 @@ def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, di
                 S[(_X + j) * LANES + l] = X0[i, j]
             for j in range(4):
                 S[(_WP + j) * LANES + l] = wp[j]
+            S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l] = direction_cs(wp)
             for j in range(8):
                 S[(_PP + j) * LANES + l] = P[j]
             S[_CTL * LANES + l] = 0.0
@@ -416,12 +487,13 @@ def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, di
             for j in range(11):
                 out[0, i0 + l, j] = S[(_X + j) * LANES + l]
         n_dead = 0
+        directed = _directed(S)
         r = 1
         for s in range(1, n_steps + 1):
             if n_dead < n:
                 for l in range(LANES):
                     S[_T * LANES + l] = t0 + (s - 1) * dt
-                _rk4_lanes(S, dt, code)
+                _rk4_lanes(S, dt, code, directed)
                 for l in range(n):
                     if dead[l]:
                         continue
@@ -463,6 +535,7 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
             S[(_X + j) * LANES + l] = X[i, j]
         for j in range(4):
             S[(_WP + j) * LANES + l] = wp[i, j]
+        S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l] = direction_cs(wp[i])
         for j in range(8):
             S[(_PP + j) * LANES + l] = P[i, j]
         S[_T * LANES + l] = 0.0
@@ -471,10 +544,11 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
         mt[l] = abs(X[i, 0])
         st[l] = RUNNING if l < n else _PADDING
     running = n
+    directed = _directed(S)
     for _ in range(n_steps):
         if running == 0:
             break
-        _rk4_lanes(S, dt, code)
+        _rk4_lanes(S, dt, code, directed)
         any_pending = False
         for l in range(LANES):
             pending[l] = False
@@ -487,7 +561,7 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
                 pending[l] = True
                 any_pending = True
         if any_pending:
-            _deriv_lanes(S, _XN, _K4, dt, code)
+            _deriv_lanes(S, _XN, _K4, dt, code, directed)
             for l in range(LANES):
                 if not pending[l]:
                     continue

@@ -22,6 +22,42 @@ The equations correct the OCR copy of the paper's Eq. (3), whose signs and subsc
 With these the linearised model gives the paper's stability boundary and characteristic
 frequencies (:mod:`parachute_env.stability`).
 
+The wind vector
+---------------
+The paper's wind blows along +x1. Here the wind at the payload is
+
+    W = V_w(s, z1, t) e_w + W_c e_c + W_z k,    e_w = (cos chi, sin chi, 0), e_c = (-sin chi, cos chi, 0),
+
+a speed V_w along the horizontal unit vector e_w (the direction chi, from +x1 towards +y1), a
+function of the along-wind coordinate s = e_w . (x1, y1), of z1 and of t, plus a cross-wind part W_c
+and a vertical part W_z (positive down: the two a gust model gives). Its two effects are those of
+the paper's V_w, derived the same way:
+
+* kinematics: the payload's ground velocity is its air-relative velocity plus the wind,
+  (x1', y1', z1') = L^T (u + q e, v - p e, w) + W;
+* dynamics: (u, v, w) is the velocity of O relative to the air, so in the air's frame, which
+  accelerates at the material derivative of the wind along the path, DW/Dt = dW/dt + (grad W) .
+  (x1', y1', z1'), each mass element feels the inertial force -m DW/Dt. It acts at the total
+  mass centre O (apparent mass included), so it has no moment about O, and adds
+  -L DW/Dt to (u', v', w'). For the wind above, since e_w is constant,
+
+      DW/Dt = (DV_w/Dt) e_w + (DW_c/Dt) e_c + (DW_z/Dt) k,
+      DV_w/Dt = dV_w/ds s' + dV_w/dz1 z1' + dV_w/dt,   s' = e_w . (x1', y1'),
+
+  and L e_w = (l11 cos chi + l12 sin chi, l21 cos chi + l22 sin chi, l31 cos chi + l32 sin chi),
+  L e_c = (l12 cos chi - l11 sin chi, ...), L k = (l13, l23, l33).
+
+At chi = 0 with W_c = W_z = 0 this is the paper's model term for term (s = x1, L e_w = (l11, l21,
+l31), s' = x1'). :func:`rhs` computes the paper's case (``vector=False``, the default) operation for
+operation as before, and the general one (``vector=True``) gives the same bits at chi = 0 without
+cross or vertical wind (x * 1 and x + 0 are exact), so a wind along +x1 gives today's trajectories
+to the last bit on every path. The equations are
+invariant under a rotation by an angle beta about the vertical (gravity and the body's axial
+symmetry have no horizontal direction): psi -> psi + beta, (x1, y1) rotated, chi -> chi + beta
+maps solutions onto solutions, since L(psi + beta) = L(psi) R_z(beta)^T leaves L e_w, L e_c and
+L k unchanged. The caller gives W_c, W_z and their material derivatives; the built-in winds (the
+``direction`` field of :mod:`parachute_env.wind`) give V_w at s and chi.
+
 State vector (nondimensional, earth axes z1 positive down, angles in radians)::
 
     index  name   meaning
@@ -40,6 +76,8 @@ State vector (nondimensional, earth axes z1 positive down, angles in radians)::
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._math import arctan, sincos
@@ -53,13 +91,24 @@ THETA, PHI, PSI, X1, Y1, Z1, U, V, W, P, Q = range(N_STATES)
 
 
 def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
-        R1, R2, k, i, alpha0, CT0, CTalpha, CNalpha):
+        R1, R2, k, i, alpha0, CT0, CTalpha, CNalpha, vector=False, cw=1.0, sw=0.0, Wc=0.0, Wz=0.0, DWc_Dt=0.0,
+        DWz_Dt=0.0):
     """Time derivative of the 11 states, elementwise (the corrected Eq. 3).
 
     The positions x1, y1, z1 enter only through the wind values (V_w and its partial derivatives at
     the payload), which the caller evaluates. ``Mp`` and ``Mq`` are steering angular accelerations
     added to dp/dt and dq/dt (zero: the paper's uncontrolled parachute). Returns the 11 derivatives
     in :data:`STATE_NAMES` order.
+
+    With ``vector`` false (the default) the wind is the paper's, V_w along +x1, and the arguments
+    after ``vector`` are not read. With ``vector`` true it is the wind vector of the module
+    docstring ("The wind vector"): V_w along the horizontal unit vector (``cw``, ``sw``) =
+    (cos chi, sin chi), a function of the along-wind coordinate s = cw x1 + sw y1, of z1 and of t
+    (``dVw_dx1`` is dV_w/ds), plus a cross-wind component ``Wc`` along (-sw, cw) and a vertical one
+    ``Wz`` (positive down), whose material derivatives ``DWc_Dt`` and ``DWz_Dt`` along the payload's
+    path the caller gives. ``vector=True`` with chi = 0 and no cross or vertical wind gives the
+    result of ``vector=False`` bit for bit (x * 1 and x + 0 are exact); the flag only spares the
+    paper's case the extra arithmetic (the kernels pass it as a constant, which compiles it away).
     """
     d = 1.0 / (1.0 + R1)
     e = R1 * d
@@ -94,16 +143,38 @@ def rhs(theta, phi, psi, u, v, w, p, q, Vw, dVw_dx1, dVw_dz1, dVw_dt, Mp, Mq,
     # Payload velocity relative to the air, v_O + omega x (0, 0, e), rotated to earth axes.
     b1 = u + q * e
     b2 = v - p * e
-    dx1 = l11 * b1 + l21 * b2 + l31 * w + Vw
-    dy1 = l12 * b1 + l22 * b2 + l32 * w
-    dz1 = l13 * b1 + l23 * b2 + l33 * w
-    # Material derivative of the wind felt along the payload's path (the paper's DV_w/Dt).
-    aw = dVw_dx1 * dx1 + dVw_dz1 * dz1 + dVw_dt
+    xa = l11 * b1 + l21 * b2 + l31 * w
+    ya = l12 * b1 + l22 * b2 + l32 * w
+    za = l13 * b1 + l23 * b2 + l33 * w
+    if vector:
+        # Ground velocity: air-relative velocity plus the wind V_w e_w + W_c e_c + W_z k (earth axes).
+        dx1 = xa + Vw * cw - Wc * sw
+        dy1 = ya + Vw * sw + Wc * cw
+        dz1 = za + Wz
+        # DV_w/Dt along the payload's path, s' = e_w . (x1', y1') its along-wind ground speed.
+        aw = dVw_dx1 * (dx1 * cw + dy1 * sw) + dVw_dz1 * dz1 + dVw_dt
+        # Body components of the wind's direction e_w = (cw, sw, 0): L e_w.
+        e1 = l11 * cw + l12 * sw
+        e2 = l21 * cw + l22 * sw
+        e3 = l31 * cw + l32 * sw
+    else:
+        dx1 = xa + Vw
+        dy1 = ya
+        dz1 = za
+        # Material derivative of the wind felt along the payload's path (the paper's DV_w/Dt).
+        aw = dVw_dx1 * dx1 + dVw_dz1 * dz1 + dVw_dt
+        e1, e2, e3 = l11, l21, l31
 
     g = CT0 * inv2k
-    du = -n * uc * inv2k - g * st - q * w - aw * l11
-    dv = -n * vc * inv2k + g * ct * sf + p * w - aw * l21
-    dw = -CT * Vc2 * inv2k + g * ct * cf + q * u - p * v - aw * l31
+    # The apparent acceleration -L DW/Dt, the along-wind term first.
+    du = -n * uc * inv2k - g * st - q * w - aw * e1
+    dv = -n * vc * inv2k + g * ct * sf + p * w - aw * e2
+    dw = -CT * Vc2 * inv2k + g * ct * cf + q * u - p * v - aw * e3
+    if vector:
+        # ... and those of the cross-wind and vertical parts, e_c = (-sw, cw, 0) and k.
+        du = du - (DWc_Dt * (l12 * cw - l11 * sw) + DWz_Dt * l13)
+        dv = dv - (DWc_Dt * (l22 * cw - l21 * sw) + DWz_Dt * l23)
+        dw = dw - (DWc_Dt * (l32 * cw - l31 * sw) + DWz_Dt * l33)
     # Normal force at the canopy, gravity at the real-mass centre R2/(1+R1) below O.
     dp = -n * vc * inv2I - CT0 * R2 * ct * sf * inv2I + Mp
     dq = n * uc * inv2I - CT0 * R2 * st * inv2I + Mq
@@ -215,9 +286,17 @@ def state_derivative(t, x, params: GlideParams | None = None, wind=None, control
         if control.shape not in ((2,), x.shape[:-1] + (2,)):
             raise ValueError(f"control must have shape (2,) or {x.shape[:-1] + (2,)}, got {control.shape}")
         Mp, Mq = np.moveaxis(control, -1, 0)
-    Vw = evaluate_wind(wind, cols[X1], cols[Z1], t)
-    out = rhs(cols[THETA], cols[PHI], cols[PSI], cols[U], cols[V], cols[W], cols[P], cols[Q],
-              *Vw, Mp, Mq, *params.as_array())
+    chi = getattr(wind, "direction", 0.0) if hasattr(wind, "along") else 0.0
+    if chi == 0.0:
+        Vw = evaluate_wind(wind, cols[X1], cols[Z1], t)
+        out = rhs(cols[THETA], cols[PHI], cols[PSI], cols[U], cols[V], cols[W], cols[P], cols[Q],
+                  *Vw, Mp, Mq, *params.as_array())
+    else:
+        # A built-in wind along (cos chi, sin chi): its formula at the along-wind coordinate s.
+        cw, sw = math.cos(chi), math.sin(chi)
+        Vw = evaluate_wind(wind.along, cols[X1] * cw + cols[Y1] * sw, cols[Z1], t)
+        out = rhs(cols[THETA], cols[PHI], cols[PSI], cols[U], cols[V], cols[W], cols[P], cols[Q],
+                  *Vw, Mp, Mq, *params.as_array(), True, cw, sw)
     return np.stack(np.broadcast_arrays(*out), axis=-1)
 
 

@@ -1,4 +1,4 @@
-"""Horizontal winds along +x1 (paper Sec. V and VI).
+"""Horizontal winds along +x1 (paper Sec. V and VI), or along any horizontal direction.
 
 The wind protocol
 -----------------
@@ -9,6 +9,19 @@ quantity is nondimensional (velocities in V0*, lengths in L, time in L/V0*). The
 +x1 only, and the equations of motion feel it through its value (ground track) and its material
 derivative DV_w/Dt (attitude and air velocity), so a constant wind only shifts the ground track.
 Calm air is ``None``.
+
+A wind's direction
+------------------
+Each built-in wind has a last field ``direction`` (chi, radians, default 0): it blows along the
+horizontal unit vector e = (cos chi, sin chi) (from +x1 towards +y1), and its formula is a function
+of the along-wind coordinate s = x1 cos chi + y1 sin chi instead of x1 (so that rotating the wind
+and the parachute's start together about the vertical rotates the whole problem: the derivation is
+in :mod:`parachute_env.dynamics`, "The wind vector"). ``direction = 0`` is the wind along +x1, bit
+for bit. A wind with ``direction != 0`` runs through :func:`parachute_env.dynamics.state_derivative`,
+the compiled kernels (``descend(..., backend="numba")``, the environments) and ``along``; calling
+it through the protocol above (which passes x1, not s, and returns no direction) is a ValueError
+rather than a silently wrong wind, and so is the numpy backend of :mod:`parachute_env.simulate`,
+which does not carry a direction yet.
 
 The three built-in winds below also carry a compact description that the compiled integrator
 reads; any other callable runs on the numpy path of :mod:`parachute_env.simulate`.
@@ -40,7 +53,9 @@ __all__ = [
 
 # Kernel codes for the compiled integrator (parachute_env._kernels.wind_eval).
 CALM, ALTITUDE_PERIODIC, TIME_PERIODIC, SHEAR = 0, 1, 2, 3
-N_WIND_PARAMS = 4
+#: The kernels' parameters per wind: the formula's four and the direction (radians, last).
+N_WIND_PARAMS = 5
+N_FORMULA_PARAMS = 4
 
 
 @runtime_checkable
@@ -118,7 +133,16 @@ class _FormulaWind:
     _formula: staticmethod
 
     def _values(self) -> tuple[float, ...]:
+        """Every field, the formula's and then the direction: the kernels' row."""
         return tuple(getattr(self, f.name) for f in dataclasses.fields(self))
+
+    def _formula_values(self) -> tuple[float, ...]:
+        return self._values()[:N_FORMULA_PARAMS]
+
+    def __repr__(self) -> str:
+        # The direction is shown only where it is not 0: a wind along +x1 reads as it always did.
+        shown = [f.name for f in dataclasses.fields(self) if f.name != "direction" or self.direction != 0.0]
+        return f"{type(self).__name__}({', '.join(f'{n}={getattr(self, n)!r}' for n in shown)})"
 
     def __post_init__(self) -> None:
         names = [f.name for f in dataclasses.fields(self)]
@@ -127,14 +151,23 @@ class _FormulaWind:
             object.__setattr__(self, name, value)
 
     def __call__(self, x1, z1, t):
-        return self._formula(_real_or_complex(x1), _real_or_complex(z1), t, *self._values())
+        if self.direction != 0.0:
+            raise ValueError(f"{type(self).__name__}(direction={self.direction}) blows along (cos chi, sin chi), "
+                             "not +x1: the wind protocol wind(x1, z1, t) cannot give it. Use "
+                             "parachute_env.dynamics.state_derivative, the numba backend or .along(s, z1, t)")
+        return self.along(x1, z1, t)
+
+    def along(self, s, z1, t):
+        """(V_w, dV_w/ds, dV_w/dz1, dV_w/dt) at the along-wind coordinate ``s`` = x1 cos chi +
+        y1 sin chi (``s = x1`` for direction 0): the wind's speed along its direction."""
+        return self._formula(_real_or_complex(s), _real_or_complex(z1), t, *self._formula_values())
 
     @property
     def kernel_spec(self) -> tuple[int, np.ndarray]:
         return self._code, np.array(self._values())
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, repr=False)
 class _PeriodicWind(_FormulaWind):
     """The fields of the two periodic winds, mean + amplitude sin(omega * (z1 or t) + phase)."""
 
@@ -142,9 +175,10 @@ class _PeriodicWind(_FormulaWind):
     amplitude: float = 0.1
     omega: float = 0.1
     phase: float = 0.0
+    direction: float = 0.0
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, repr=False)
 class AltitudePeriodicWind(_PeriodicWind):
     """Wind varying periodically with altitude: V_w = mean + amplitude sin(omega z1 + phase).
 
@@ -156,7 +190,7 @@ class AltitudePeriodicWind(_PeriodicWind):
     _formula = staticmethod(altitude_periodic)
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, repr=False)
 class TimePeriodicWind(_PeriodicWind):
     """Wind varying periodically with time: V_w = mean + amplitude sin(omega t + phase).
 
@@ -168,11 +202,12 @@ class TimePeriodicWind(_PeriodicWind):
     _formula = staticmethod(time_periodic)
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, repr=False)
 class ShearWind(_FormulaWind):
     """Shear wind of the group drop (Sec. VI): V_w = scale (1 + x_gradient x1) (z_ground - z1)^exponent.
 
     Defaults are the paper's 0.23 (1 + 0.03 x1) (60 - z1)^0.7, zero at and below z1 = z_ground.
+    With a ``direction`` chi, x1 is the along-wind coordinate s = x1 cos chi + y1 sin chi.
     """
 
     _code = SHEAR
@@ -182,6 +217,7 @@ class ShearWind(_FormulaWind):
     x_gradient: float = 0.03
     exponent: float = 0.7
     z_ground: float = 60.0
+    direction: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -210,13 +246,13 @@ _FORMULAS = {ALTITUDE_PERIODIC: altitude_periodic, TIME_PERIODIC: time_periodic,
 
 def _param_names(code: int) -> tuple[str, ...]:
     cls = _CLASSES.get(code)
-    return tuple(f.name for f in dataclasses.fields(cls)) if cls else ("p0", "p1", "p2", "p3")
+    return tuple(f.name for f in dataclasses.fields(cls)) if cls else ("p0", "p1", "p2", "p3", "direction")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class WindBatch:
     """N built-in winds (calm air included) in the compiled kernels' layout: a wind code per
-    trajectory and its four parameters, what :func:`kernel_spec` gives for one wind.
+    trajectory and its parameters, what :func:`kernel_spec` gives for one wind.
 
     Attributes
     ----------
@@ -224,8 +260,9 @@ class WindBatch:
         CALM (0), ALTITUDE_PERIODIC (1), TIME_PERIODIC (2) or SHEAR (3).
     params : ndarray of float64, shape (n, N_WIND_PARAMS)
         Row k holds the fields of trajectory k's wind in declaration order: (mean, amplitude,
-        omega, phase) for the periodic winds, (scale, x_gradient, exponent, z_ground) for the shear;
-        ignored for calm air.
+        omega, phase, direction) for the periodic winds, (scale, x_gradient, exponent, z_ground,
+        direction) for the shear; ignored for calm air. Given with 4 columns (the layout before
+        the direction existed), the direction is 0 (the wind along +x1).
 
     ``codes`` may be one code and ``params`` one row (4,): they are broadcast to the other's
     length; a batch of length 1 applies to a batch of trajectories of any size. The values are
@@ -240,7 +277,7 @@ class WindBatch:
 
     >>> w = WindBatch.altitude_periodic(amplitude=[0.1, 0.2], phase=0.5)
     >>> len(w), w.params.tolist()
-    (2, [[1.0, 0.1, 0.1, 0.5], [1.0, 0.2, 0.1, 0.5]])
+    (2, [[1.0, 0.1, 0.1, 0.5, 0.0], [1.0, 0.2, 0.1, 0.5, 0.0]])
     >>> w[1]
     AltitudePeriodicWind(mean=1.0, amplitude=0.2, omega=0.1, phase=0.5)
     >>> WindBatch.altitude_periodic(omega=[0.1, float("nan")])
@@ -256,9 +293,13 @@ class WindBatch:
         codes, params = np.asarray(self.codes), np.asarray(self.params)
         if codes.dtype.kind not in "iu" or codes.ndim > 1:
             raise ValueError(f"WindBatch: codes must be an integer or a 1-D integer array, got {self.codes!r}")
-        if params.dtype.kind not in "iuf" or params.ndim not in (1, 2) or params.shape[-1] != N_WIND_PARAMS:
-            raise ValueError(f"WindBatch: params must be real numbers of shape ({N_WIND_PARAMS},) or "
-                             f"(n, {N_WIND_PARAMS}), got {params.dtype} of shape {params.shape}")
+        if (params.dtype.kind not in "iuf" or params.ndim not in (1, 2)
+                or params.shape[-1] not in (N_FORMULA_PARAMS, N_WIND_PARAMS)):
+            raise ValueError(f"WindBatch: params must be real numbers of shape ({N_FORMULA_PARAMS},) or "
+                             f"(n, {N_FORMULA_PARAMS}) (direction 0), or ({N_WIND_PARAMS},) or (n, {N_WIND_PARAMS}) "
+                             f"(the direction last), got {params.dtype} of shape {params.shape}")
+        if params.shape[-1] == N_FORMULA_PARAMS:
+            params = np.concatenate([params, np.zeros(params.shape[:-1] + (1,), dtype=params.dtype)], axis=-1)
         n_codes = codes.size if codes.ndim else 1
         n_params = params.shape[0] if params.ndim == 2 else 1
         if 0 in (n_codes, n_params) or (n_codes != n_params and 1 not in (n_codes, n_params)):
@@ -302,21 +343,23 @@ class WindBatch:
         return cls(np.int64(code), np.stack(columns, axis=-1))
 
     @classmethod
-    def altitude_periodic(cls, mean=1.0, amplitude=0.1, omega=0.1, phase=0.0) -> "WindBatch":
+    def altitude_periodic(cls, mean=1.0, amplitude=0.1, omega=0.1, phase=0.0, direction=0.0) -> "WindBatch":
         """Altitude-periodic winds (:class:`AltitudePeriodicWind`), each field a number or an array
         with one value per trajectory (defaults: the paper's 1 + 0.1 sin(0.1 z1))."""
-        return cls._of(ALTITUDE_PERIODIC, {"mean": mean, "amplitude": amplitude, "omega": omega, "phase": phase})
+        return cls._of(ALTITUDE_PERIODIC, {"mean": mean, "amplitude": amplitude, "omega": omega, "phase": phase,
+                                           "direction": direction})
 
     @classmethod
-    def time_periodic(cls, mean=1.0, amplitude=0.1, omega=0.1, phase=0.0) -> "WindBatch":
+    def time_periodic(cls, mean=1.0, amplitude=0.1, omega=0.1, phase=0.0, direction=0.0) -> "WindBatch":
         """Time-periodic winds (:class:`TimePeriodicWind`), each field a number or an array."""
-        return cls._of(TIME_PERIODIC, {"mean": mean, "amplitude": amplitude, "omega": omega, "phase": phase})
+        return cls._of(TIME_PERIODIC, {"mean": mean, "amplitude": amplitude, "omega": omega, "phase": phase,
+                                       "direction": direction})
 
     @classmethod
-    def shear(cls, scale=0.23, x_gradient=0.03, exponent=0.7, z_ground=60.0) -> "WindBatch":
+    def shear(cls, scale=0.23, x_gradient=0.03, exponent=0.7, z_ground=60.0, direction=0.0) -> "WindBatch":
         """Shear winds (:class:`ShearWind`), each field a number or an array."""
         return cls._of(SHEAR, {"scale": scale, "x_gradient": x_gradient, "exponent": exponent,
-                               "z_ground": z_ground})
+                               "z_ground": z_ground, "direction": direction})
 
     @classmethod
     def from_winds(cls, winds) -> "WindBatch":
@@ -363,6 +406,11 @@ class WindBatch:
         codes, params = pick(self.codes), pick(self.params)
         if codes.shape != x1.shape:
             raise ValueError(f"WindBatch.values: {codes.shape[0]} rows for positions of shape {x1.shape}")
+        directed = (params[:, N_FORMULA_PARAMS] != 0.0) & (codes != CALM)
+        if directed.any():
+            k = int(np.argmax(directed))
+            raise ValueError(f"WindBatch.values: row {k} has direction {params[k, N_FORMULA_PARAMS]} != 0, which the "
+                             "numpy path (x1, not the along-wind coordinate) cannot give; use the numba backend")
         out = tuple(np.zeros(x1.shape) for _ in range(4))
         finite = np.isfinite(x1) & np.isfinite(z1)
         for code, formula in _FORMULAS.items():
@@ -375,7 +423,7 @@ class WindBatch:
                 if not m.any():
                     continue
                 p = params[m]
-                args = [p[:, j] for j in range(N_WIND_PARAMS)]
+                args = [p[:, j] for j in range(N_FORMULA_PARAMS)]
                 if exponent is not None:
                     args[2] = exponent
                 for o, v in zip(out, formula(x1[m], z1[m], t[m], *args)):

@@ -110,7 +110,7 @@ def _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, s
     for j in range(11):
         X[i, j] = X_out[i, j]
     T[i] = T_out[i]
-    w = K.wind_eval(codes[i], wp[i], X[i, 3], X[i, 5], T[i])
+    w = K.wind_eval(codes[i], wp[i], X[i, 3], X[i, 4], X[i, 5], T[i])
     finish_one(i, X, status, a0, a1, target, dist, effort, C, w[0], w[2], reward, reason, obs)
 
 

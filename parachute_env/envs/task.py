@@ -23,7 +23,7 @@ from ..guidance import GuidanceController
 from ..params import FIELDS, GlideParams, ParamsBatch
 from ..simulate import SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
 from ..validate import finite_real
-from ..wind import WindBatch, kernel_spec
+from ..wind import N_WIND_PARAMS, WindBatch, kernel_spec
 from . import _task_kernels as _tk
 from .config import DEFAULT_CONFIG, REWARD_KEYS, REWARD_MODES, env_config, make_config, task_differences
 from ._task_kernels import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, REASONS, RUNNING, TIME_LIMIT
@@ -134,7 +134,7 @@ class GlideTask:
     ``cfg`` is a validated config (:func:`make_config`); the state lives in plain arrays, one row
     per parachute: ``X`` (n, 11) and ``T`` (n,) the state and clock, ``target`` (n, 2), ``P`` (n, 8)
     the model parameters (:meth:`GlideParams.as_array` rows), and the wind in the kernels' layout,
-    ``codes`` (n,) and ``wp`` (n, 4), where ``compilable`` (calm air and the built-in winds; any
+    ``codes`` (n,) and ``wp`` (n, 5: the formula's four parameters and the direction), where ``compilable`` (calm air and the built-in winds; any
     other callable runs on the numpy path); :attr:`winds` gives each row's wind as an object.
     Write the state arrays freely; change the model parameters and the winds of some rows with
     :meth:`set_rows` only, which keeps ``P``, ``codes``, ``wp``, ``compilable`` and :attr:`winds`
@@ -158,7 +158,7 @@ class GlideTask:
         self._wind_objects: list = [None] * n  # what set_rows got per row, or _FROM_ARRAYS
         self._winds: list | None = [None] * n  # the objects of every row, built when first read
         self.codes = np.zeros(n, dtype=np.int64)
-        self.wp = np.zeros((n, 4))
+        self.wp = np.zeros((n, N_WIND_PARAMS))
         self.compilable = np.ones(n, dtype=bool)
         self._all_compilable = True
         # Preallocated kernel outputs.
@@ -532,7 +532,7 @@ class GlideTask:
     def _wind_values(self) -> np.ndarray:
         X = self.X
         if self._all_compilable:
-            _kernels.wind_batch(self.codes, self.wp, X[:, X1], X[:, Z1], self.T, self._wind_vals)
+            _kernels.wind_batch(self.codes, self.wp, X[:, X1], X[:, Y1], X[:, Z1], self.T, self._wind_vals)
         else:
             vals = _WindBatch(self.winds, self.n)(X[:, X1], X[:, Z1], self.T, np.arange(self.n))
             self._wind_vals[:] = np.stack(vals, axis=-1)
