@@ -200,36 +200,66 @@ class Dryden:
         out[..., 2:3] = s2[2] * (1.0 - a / (2.0 * Lw)) * np.exp(-a / Lw)
         return out
 
+    @staticmethod
+    def _steps(caller: str, distance) -> np.ndarray:
+        """The spacings of a valid grid (ValueError naming ``caller`` otherwise)."""
+        xi = np.asarray(distance)
+        if xi.dtype.kind not in "iuf" or xi.ndim != 1 or xi.size == 0:
+            raise ValueError(f"Dryden.{caller}: distance must be a non-empty 1-D array of real numbers, got "
+                             f"{xi.dtype} of shape {xi.shape}")
+        xi = xi.astype(float)
+        if not np.isfinite(xi).all():
+            raise ValueError(f"Dryden.{caller}: distance must be finite")
+        h = np.diff(xi)
+        if (h < 0.0).any():
+            k = int(np.argmax(h < 0.0))
+            raise ValueError(f"Dryden.{caller}: distance must be non-decreasing, got distance[{k + 1}] = {xi[k + 1]} "
+                             f"< distance[{k}] = {xi[k]}")
+        return h
+
     def realise(self, distance, seed) -> np.ndarray:
         """Gust velocities (u, v, w) in V0* at the flown distances ``distance`` (L; a non-empty,
         finite, non-decreasing 1-D array, uniform or not): shape (len(distance), 3). One
         realisation of the stationary process per ``seed`` (an int >= 0, a SeedSequence or a
         Generator), exact at the grid points for any spacing (module docstring)."""
-        xi = np.asarray(distance)
-        if xi.dtype.kind not in "iuf" or xi.ndim != 1 or xi.size == 0:
-            raise ValueError(f"Dryden.realise: distance must be a non-empty 1-D array of real numbers, got "
-                             f"{xi.dtype} of shape {xi.shape}")
-        xi = xi.astype(float)
-        if not np.isfinite(xi).all():
-            raise ValueError("Dryden.realise: distance must be finite")
-        h = np.diff(xi)
-        if (h < 0.0).any():
-            k = int(np.argmax(h < 0.0))
-            raise ValueError(f"Dryden.realise: distance must be non-decreasing, got distance[{k + 1}] = {xi[k + 1]} "
-                             f"< distance[{k}] = {xi[k]}")
-        rng = generator("Dryden.realise: seed", seed)
-        eps = rng.standard_normal((xi.size, 5))
-        out = np.empty((xi.size, 3))
+        h = self._steps("realise", distance)
+        eps = generator("Dryden.realise: seed", seed).standard_normal((h.size + 1, 5))
+        out = np.empty((h.size + 1, 3))
         out[:, 0] = self.sigma[0] * _ou(h / self.length[0], eps[:, 0])
         out[:, 1] = self.sigma[1] * _second_order(h / self.length[1], eps[:, 1], eps[:, 2])
         out[:, 2] = self.sigma[2] * _second_order(h / self.length[2], eps[:, 3], eps[:, 4])
         return out
 
+    def realise_many(self, distance, seeds) -> np.ndarray:
+        """One realisation per seed on one grid, shape (len(seeds), len(distance), 3): row k is
+        ``realise(distance, seeds[k])`` bit for bit (the recursion runs over all of them at once,
+        the same operations in the same order). For the gust tables of a batch of trajectories,
+        e.g. ``seeds = numpy.random.SeedSequence(seed).spawn(n)``: each trajectory's gusts then
+        depend on its own seed only, however the batch is split."""
+        h = self._steps("realise_many", distance)
+        seeds = list(seeds)
+        if not seeds:
+            raise ValueError("Dryden.realise_many: seeds must hold at least one seed, got none")
+        eps = np.stack([generator(f"Dryden.realise_many: seeds[{k}]", s).standard_normal((h.size + 1, 5))
+                        for k, s in enumerate(seeds)], axis=-1)  # (n points, 5, n seeds)
+        out = np.empty((len(seeds), h.size + 1, 3))
+        out[:, :, 0] = (self.sigma[0] * _ou(h / self.length[0], eps[:, 0])).T
+        out[:, :, 1] = (self.sigma[1] * _second_order(h / self.length[1], eps[:, 1], eps[:, 2])).T
+        out[:, :, 2] = (self.sigma[2] * _second_order(h / self.length[2], eps[:, 3], eps[:, 4])).T
+        return out
+
 
 def _ou(r: np.ndarray, eps: np.ndarray) -> np.ndarray:
-    """Unit-variance exponentially correlated samples at steps r = h / L (exact AR(1))."""
+    """Unit-variance exponentially correlated samples at steps r = h / L (exact AR(1)); ``eps`` of
+    shape (n,), or (n, m) for m sequences at once (the same operations, vectorised)."""
     a = np.exp(-r)
     b = np.sqrt(-np.expm1(-2.0 * r))
+    if eps.ndim == 2:
+        z = np.empty(eps.shape)
+        z[0] = zk = eps[0]
+        for k in range(1, eps.shape[0]):
+            z[k] = zk = a[k - 1] * zk + b[k - 1] * eps[k]
+        return z
     z = np.empty(eps.size)
     zk = float(eps[0])
     z[0] = zk
@@ -253,6 +283,16 @@ def _second_order(r: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
     c11 = np.sqrt(q11)
     c21 = np.divide(q12, c11, out=np.zeros_like(q12), where=c11 > 0.0)
     c22 = np.sqrt(np.maximum(q22 - c21 * c21, 0.0))
+    if e1.ndim == 2:
+        y = np.empty(e1.shape)
+        z1, z2 = e1[0], e2[0]
+        y[0] = 0.5 * (z1 + _SQRT3 * z2)
+        for k in range(1, e1.shape[0]):
+            Ek, rk, n1, n2 = E[k - 1], r[k - 1], e1[k], e2[k]
+            z1, z2 = (Ek * ((1.0 + rk) * z1 + rk * z2) + c11[k - 1] * n1,
+                      Ek * (-rk * z1 + (1.0 - rk) * z2) + c21[k - 1] * n1 + c22[k - 1] * n2)
+            y[k] = 0.5 * (z1 + _SQRT3 * z2)
+        return y
     z1, z2 = float(e1[0]), float(e2[0])
     y = np.empty(e1.size)
     y[0] = 0.5 * (z1 + _SQRT3 * z2)

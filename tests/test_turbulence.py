@@ -155,3 +155,20 @@ def test_bad_parameters_are_named(kwargs, match):
 def test_bad_calls_are_named(call, match):
     with pytest.raises(ValueError, match=match):
         call(D)
+
+
+def test_realise_many_is_realise_per_seed_bit_for_bit():
+    xi = np.concatenate([[0.0], np.cumsum(np.random.default_rng(3).uniform(0.1, 2.0, 400))])
+    seeds = np.random.SeedSequence(77).spawn(5)
+    many = D.realise_many(xi, seeds)
+    assert many.shape == (5, xi.size, 3)
+    for k, s in enumerate(np.random.SeedSequence(77).spawn(5)):
+        np.testing.assert_array_equal(many[k], D.realise(xi, s))
+    # A sub-batch gives the same rows (a trajectory's gusts depend on its own seed only).
+    np.testing.assert_array_equal(D.realise_many(xi, np.random.SeedSequence(77).spawn(5)[3:]), many[3:])
+    with pytest.raises(ValueError, match="seeds must hold at least one seed"):
+        D.realise_many(xi, [])
+    with pytest.raises(ValueError, match=r"seeds\[1\] must be an integer >= 0"):
+        D.realise_many(xi, [1, -2])
+    with pytest.raises(ValueError, match=r"realise_many: distance must be non-decreasing"):
+        D.realise_many([1.0, 0.0], [1])
