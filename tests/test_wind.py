@@ -317,7 +317,7 @@ def test_undirected_rows_in_a_block_with_a_directed_wind_keep_their_bits():
     from parachute_env.simulate import descend
     from parachute_env.wind import WindBatch
 
-    n = 40
+    n = 100  # above simulate.SERIAL_BELOW: the lane blocks
     x0 = initial_state(np.deg2rad(np.linspace(0.0, 9.0, n)))
     x0[:, 2] = np.linspace(-1.0, 1.0, n)
     chi = np.zeros(n)
@@ -328,3 +328,20 @@ def test_undirected_rows_in_a_block_with_a_directed_wind_keep_their_bits():
     np.testing.assert_array_equal(mixed.x_land[along], plain.x_land[along])
     np.testing.assert_array_equal(mixed.t_land[along], plain.t_land[along])
     assert not np.allclose(mixed.x_land[~along], plain.x_land[~along])
+
+
+def test_rotated_problem_in_the_lane_blocks():
+    """The rotated problem through the lane-block kernels (a batch above simulate.SERIAL_BELOW;
+    the tests above, with 3 trajectories, fly the one-at-a-time kernel)."""
+    from parachute_env.simulate import SERIAL_BELOW, Status, descend
+
+    x0 = np.tile(_lateral_starts(), (30, 1))
+    x0[:, 0] += np.linspace(0.0, 0.05, len(x0))
+    assert len(x0) > SERIAL_BELOW
+    chi, wind = 1.1, AltitudePeriodicWind(omega=0.4817, amplitude=0.2)
+    ref = descend(x0, None, wind, backend="numba")
+    rot = descend(_rotate(x0, chi), None, AltitudePeriodicWind(omega=0.4817, amplitude=0.2, direction=chi),
+                  backend="numba")
+    assert (ref.status == Status.LANDED).all() and (rot.status == Status.LANDED).all()
+    np.testing.assert_allclose(rot.t_land, ref.t_land, rtol=1e-11)
+    np.testing.assert_allclose(rot.x_land, _rotate(ref.x_land, chi), rtol=1e-9, atol=1e-9)
