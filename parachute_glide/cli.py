@@ -57,7 +57,13 @@ def main(argv=None) -> int:
         sys.stderr.write(usage())
         sys.stderr.write(f"parachute-glide: error: unknown subcommand {name!r} (choose from {', '.join(COMMANDS)})\n")
         return 2
-    return int(command_module(name).main(rest) or 0)
+    try:
+        return int(command_module(name).main(rest) or 0)
+    except BrokenPipeError:  # the reader went away (`parachute-glide recipes | head -1`): as a Unix tool does
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+        return 141  # 128 + SIGPIPE
 
 
 def deprecated_script(script: str, subcommand: str, argv=None) -> int:

@@ -65,9 +65,9 @@ for env_id, folder in SHIPPED_POLICIES.items():
     print(f"{env_id}: shipped policy {pathlib.Path(folder).name}, median miss {s['median_miss']:.3f} L")
 EOF
 step "parachute-glide --help, recipes"
-parachute-glide --help | grep -q "footprint"
+parachute-glide --help > help.txt && grep -q "footprint" help.txt
 parachute-glide train --help > /dev/null
-parachute-glide recipes | grep -q "gusty-pred"
+parachute-glide recipes > recipes.txt && grep -q "gusty-pred" recipes.txt
 step "parachute-glide reproduce --quick"
 parachute-glide reproduce --quick --out repro > repro.log
 test -s repro/report.md && test -s repro/fig8c.png

@@ -173,3 +173,18 @@ def test_train_resolves_the_recipe_and_its_run_options(monkeypatch, tmp_path):
     assert seen["seed"] == 4 and seen["options"] == {"checkpoint_freq": 0, "tensorboard": None, "progress_bar": False,
                                                      "eval_freq": 0, "init_policy": init}
     assert seen["command"].startswith("parachute-glide train --recipe v0-wide")
+
+
+def test_a_reader_that_goes_away_is_not_a_traceback():
+    """`parachute-glide recipes | grep -q NAME` (grep leaves at the first match): the writer's
+    BrokenPipeError ends the command with 141, as a Unix tool ends on SIGPIPE, not a traceback."""
+    code = ("import sys\n"
+            "from parachute_glide import cli\n"
+            "mod = cli.command_module('recipes')\n"
+            "def main(argv):\n"
+            "    raise BrokenPipeError(32, 'Broken pipe')\n"
+            "mod.main = main\n"
+            "sys.exit(cli.main(['recipes']))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 141 and "Traceback" not in r.stderr, r.stderr
