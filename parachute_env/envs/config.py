@@ -5,15 +5,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
 from typing import Any
+
+import numpy as np
 
 from ..params import GlideParams
 from ..validate import finite_real, whole_number
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 from .presets import preset_config
 
-__all__ = ["DEFAULT_CONFIG", "REWARD_KEYS", "REWARD_MODES", "TARGET_DENSITIES", "env_config", "make_config",
+__all__ = ["DEFAULT_CONFIG", "PARAM_RANGE_FIELDS", "SENSOR_GROUPS", "REWARD_KEYS", "REWARD_MODES", "TARGET_DENSITIES", "env_config", "make_config",
            "task_differences"]
 
 DEFAULT_CONFIG: dict[str, Any] = {
@@ -41,7 +45,58 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "max_episode_steps": 400,
     "reward": "progress",
     "target_reachable": False,
+    # The uncertain world (issue 31), each off by default (None / False): see the keys' comments below.
+    "params_ranges": None,
+    "sensor_noise": None,
+    "info_truth": False,
 }
+#: ``config["params_ranges"]``: hidden parameters. None (default: every episode flies
+#: ``config["params"]``) or a dict ``{field: (low, high)}`` over PARAM_RANGE_FIELDS; each episode of
+#: each parachute flies ``config["params"]`` with these fields replaced by independent uniform draws
+#: U[low, high] (low == high: a fixed value), drawn at reset from the episode's generator after
+#: every other start draw (theta0, wind, target), so that the start draws of a config without it are
+#: unchanged. The drawn values are hidden: never in the observation (``info`` holds them only with
+#: ``info_truth``); ``config["params"]`` stays the nominal model a deployable controller is given,
+#: and the target disc and the reward's reach R are those of the nominal model. The drop (Eq. 22)
+#: is the drawn parachute's own trim (its alpha0). Refused when the env is built (ValueError naming
+#: the field): an unknown field, a range that is not a finite pair with low <= high, a value the
+#: model refuses (alpha0 outside (0, pi/2), k or i not positive), and, where the nominal parachute
+#: is stable (C_Nalpha above :func:`parachute_env.stability.stability_boundary`), a C_Nalpha range
+#: that reaches down to the boundary at any corner of the other ranges (a preset that promises a
+#: stable parachute stays stable in every draw).
+PARAM_RANGE_FIELDS = ("CNalpha", "CT0", "CTalpha", "alpha0", "i", "k", "R1", "R2")
+#: ``config["sensor_noise"]``: the observation model. None (default: the observation is the exact
+#: state) or a dict over the groups below, each a standard deviation (a number for the whole group,
+#: or one per column), in the observation's units; absent groups are exact. A measurement is the
+#: exact observation plus independent zero-mean Gaussian noise per column and step, drawn from a
+#: child stream of the episode's generator (``Generator.spawn``: the start draws are unchanged, and
+#: the vector env's sub-env i and the single env seeded alike measure alike), then clipped to the
+#: observation space's bounds (so a measurement near a bound is biased toward the inside).
+#:
+#: ==================  ===========  =====================================================
+#: group               columns      noise
+#: ==================  ===========  =====================================================
+#: ``"attitude"``      0-3          theta, phi, psi (rad; psi's noise enters sin/cos psi,
+#:                                  which stay on the unit circle); 1 or 3 values
+#: ``"air_velocity"``  4-6          u, v, w (V0*); 1 or 3 values
+#: ``"rates"``         7-8          p, q (V0*/L); 1 or 2 values
+#: ``"position"``      9-10         x1, y1 relative to the target (L); 1 or 2 values
+#: ``"height"``        11           the height above ground (L); 1 value
+#: ``"wind"``          12-13        the wind speed and shear (V0*, V0*/L); 1 or 2 values
+#: ``"position_bias"`` 9-10         a drifting bias added to the position columns: a
+#:                                  random walk from 0 at reset, each control step adding
+#:                                  N(0, s^2) per axis (so after n steps its variance is
+#:                                  n s^2); 1 or 2 values (L per step)
+#: ==================  ===========  =====================================================
+#:
+#: A negative or non-finite value, a wrong count or an unknown group: ValueError when the env is built.
+SENSOR_GROUPS = {"attitude": 3, "air_velocity": 3, "rates": 2, "position": 2, "height": 1, "wind": 2,
+                 "position_bias": 2}
+#: ``config["info_truth"]``: False (default) or True, which adds to every ``info`` (reset and step,
+#: single and vector env) the hidden truth for analysis code: ``true_params`` (the parachute's
+#: GlideParams as an (8,) float64 array in :data:`parachute_env.params.FIELDS` order),
+#: ``true_state`` (the (11,) float64 state) and ``true_obs`` (the noise-free (14,) float32
+#: observation). A deployable controller never reads them.
 #: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
 REWARD_KEYS = ("reward", "effort_cost", "failure_penalty", "miss_scale")
 #: Values of config["target_density"]: targets uniform over the disc's area, or uniform in their
@@ -130,10 +185,90 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
         raise ValueError(f"config['target_density'] must be one of {TARGET_DENSITIES}, got {cfg['target_density']!r}")
     if not isinstance(cfg["target_reachable"], bool):
         raise ValueError(f"config['target_reachable'] must be True or False, got {cfg['target_reachable']!r}")
+    cfg["params_ranges"] = _params_ranges(cfg["params_ranges"], cfg["params"])
+    cfg["sensor_noise"] = _sensor_noise(cfg["sensor_noise"])
+    if not isinstance(cfg["info_truth"], bool):
+        raise ValueError(f"config['info_truth'] must be True or False, got {cfg['info_truth']!r}")
     steps = cfg["max_episode_steps"]
     whole_number("config['max_episode_steps']", steps, 1)
     cfg["max_episode_steps"] = int(steps)
     return cfg
+
+
+def _params_ranges(value, nominal: GlideParams):
+    """config['params_ranges'] validated: None, or a dict field -> (low, high) floats."""
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(f"config['params_ranges'] must be None or a dict {{field: (low, high)}}, got {value!r}")
+    out = {}
+    for field, rng in value.items():
+        if field not in PARAM_RANGE_FIELDS:
+            raise ValueError(f"config['params_ranges'] has an unknown field {field!r}; known: {list(PARAM_RANGE_FIELDS)}")
+        name = f"config['params_ranges'][{field!r}]"
+        try:
+            lo, hi = rng
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a pair (low, high), got {rng!r}") from None
+        lo, hi = finite_real(name, lo), finite_real(name, hi)
+        if not lo <= hi:
+            raise ValueError(f"{name} must have low <= high, got {rng!r}")
+        out[field] = (lo, hi)
+    for field, (lo, hi) in out.items():
+        for end in (lo, hi):
+            try:
+                dataclasses.replace(nominal, **{field: end})
+            except ValueError as exc:
+                raise ValueError(f"config['params_ranges'][{field!r}] = {out[field]} leaves the model's "
+                                 f"validity: {exc}") from None
+    if "CNalpha" in out:
+        from ..stability import stability_boundary  # scipy: only when a C_Nalpha range is given
+        try:
+            stable = nominal.CNalpha > stability_boundary(nominal)
+        except ValueError:
+            stable = False
+        if stable:
+            others = [f for f in out if f != "CNalpha"]
+            worst = -math.inf
+            for corner in itertools.product(*(out[f] for f in others)):
+                try:
+                    worst = max(worst, stability_boundary(dataclasses.replace(nominal, **dict(zip(others, corner)))))
+                except ValueError as exc:
+                    raise ValueError(f"config['params_ranges']: no stability boundary at the corner "
+                                     f"{dict(zip(others, corner))} of the ranges ({exc})") from None
+            if out["CNalpha"][0] <= worst:
+                raise ValueError(f"config['params_ranges']['CNalpha'] = {out['CNalpha']} reaches the stability "
+                                 f"boundary C_Nalpha = {worst:.4f} (at a corner of the other ranges) while the "
+                                 f"nominal parachute (C_Nalpha = {nominal.CNalpha}) is stable: raise its low end "
+                                 "above the boundary, or give an unstable nominal params")
+    return out
+
+
+def _sensor_noise(value):
+    """config['sensor_noise'] validated: None, or a dict group -> float64 array of the group's width."""
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(f"config['sensor_noise'] must be None or a dict {{group: std}}, got {value!r}")
+    out = {}
+    for group, std in value.items():
+        if group not in SENSOR_GROUPS:
+            raise ValueError(f"config['sensor_noise'] has an unknown group {group!r}; known: {list(SENSOR_GROUPS)}")
+        width = SENSOR_GROUPS[group]
+        try:
+            arr = np.array(std, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"config['sensor_noise'][{group!r}] must be a number or {width} numbers, got {std!r}") from None
+        if arr.ndim == 0:
+            arr = np.full(width, float(arr))
+        if arr.shape != (width,) or (width == 1 and np.ndim(std) > 1):
+            raise ValueError(f"config['sensor_noise'][{group!r}] must be a number or {width} numbers "
+                             f"(one per column), got shape {np.shape(std)}")
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise ValueError(f"config['sensor_noise'][{group!r}] must be finite and >= 0, got {std!r}")
+        arr.setflags(write=False)
+        out[group] = arr
+    return out
 
 
 def task_differences(a: dict, b: dict) -> list[str]:
@@ -143,6 +278,8 @@ def task_differences(a: dict, b: dict) -> list[str]:
 
 
 def _same(a, b) -> bool:
+    if isinstance(a, dict) and isinstance(b, dict):  # params_ranges, sensor_noise (arrays)
+        return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
     try:
         return bool(a == b)
     except Exception:  # noqa: BLE001  (a custom wind without a usable ==)

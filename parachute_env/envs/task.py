@@ -25,10 +25,10 @@ from ..simulate import SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, 
 from ..validate import finite_real
 from ..wind import N_WIND_PARAMS, WindBatch, kernel_spec
 from . import _task_kernels as _tk
-from .config import DEFAULT_CONFIG, REWARD_KEYS, REWARD_MODES, env_config, make_config, task_differences
+from .config import PARAM_RANGE_FIELDS, DEFAULT_CONFIG, REWARD_KEYS, REWARD_MODES, env_config, make_config, task_differences
 from ._task_kernels import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, REASONS, RUNNING, TIME_LIMIT
 
-__all__ = ["GlideTask", "StepResult", "DEFAULT_CONFIG", "REWARD_KEYS", "REWARD_MODES", "make_config", "env_config",
+__all__ = ["GlideTask", "StepResult", "TRUTH_KEYS", "DEFAULT_CONFIG", "REWARD_KEYS", "REWARD_MODES", "make_config", "env_config",
            "task_differences", "check_seed", "check_actions", "observation_bounds", "OBS_NAMES", "N_OBS",
            "INFO_KEYS", "REASONS", "LANDED", "ATTITUDE", "DIVERGED", "OUT_OF_BOUNDS", "TIME_LIMIT", "RUNNING",
            "SUCCESS_RADIUS", "WIND_OBS_CLIP", "MAX_DRAWS", "check_starts"]
@@ -57,6 +57,36 @@ _FROM_ARRAYS = object()
 #: The keys of every ``info`` the envs return (reset and step alike), in this order.
 INFO_KEYS = ("distance", "landing_point", "miss_distance", "flight_time", "max_abs_theta", "control_effort",
              "termination_reason", "is_success")
+#: The keys ``config["info_truth"]`` adds to every info, after INFO_KEYS.
+TRUTH_KEYS = ("true_params", "true_state", "true_obs")
+#: Standard normal draws per parachute and measurement (sensor_noise): one per observation column
+#: (column 2 drives psi's noise, column 3 is unused), then the two position-bias increments.
+_N_NOISE = N_OBS + 2
+
+
+def _child_stream(rng: np.random.Generator) -> np.random.Generator:
+    """A generator of its own for an episode's sensor noise, spawned from the episode's generator
+    without drawing from it (its start draws are unchanged): each reset spawns the next child. A
+    generator without a seed sequence to spawn from (one built from a raw state) seeds the child
+    from a copy of itself, which leaves the original untouched too."""
+    try:
+        return rng.spawn(1)[0]
+    except (TypeError, ValueError, AttributeError):
+        import copy
+        return np.random.default_rng(copy.deepcopy(rng).integers(2 ** 63))
+
+
+def _sensor_columns(noise: dict | None) -> tuple[np.ndarray, np.ndarray]:
+    """config['sensor_noise'] as per-column stds (N_OBS,: column 2 is psi's, 3 unused) and the
+    position bias's per-step stds (2,)."""
+    sigma, bias = np.zeros(N_OBS), np.zeros(2)
+    for group, cols in (("attitude", [0, 1, 2]), ("air_velocity", [4, 5, 6]), ("rates", [7, 8]),
+                        ("position", [9, 10]), ("height", [11]), ("wind", [12, 13])):
+        if noise and group in noise:
+            sigma[cols] = noise[group]
+    if noise and "position_bias" in noise:
+        bias[:] = noise["position_bias"]
+    return sigma, bias
 
 def check_starts(cfg: dict, owner: str) -> None:
     """Refuse, when an env is built, a config whose resets would fail: one that can produce no valid
@@ -192,6 +222,19 @@ class GlideTask:
         #: parachute (:func:`agents.evaluation.evaluate`) turns it off after the first reset: the
         #: starts an autoreset draws after that are then not moved into the reachable set.
         self.probe_targets = True
+        # The uncertain world (config["params_ranges"], ["sensor_noise"], ["info_truth"]; all off by default).
+        self._ranges = cfg.get("params_ranges")
+        self._truth = bool(cfg.get("info_truth", False))
+        self._sigma, self._bias_std = _sensor_columns(cfg.get("sensor_noise"))
+        self.noisy = bool(self._sigma.any() or self._bias_std.any())
+        if self.noisy:
+            low, high = observation_bounds(cfg)
+            self._obs_low, self._obs_high = low.astype(np.float64), high.astype(np.float64)
+            #: Each row's sensor-noise generator (a child of its episode's generator), position bias
+            #: (n, 2) and last measurement (what reset, step and observe return).
+            self._noise_rngs: list = [None] * n
+            self.bias = np.zeros((n, 2))
+            self._meas = np.zeros((n, N_OBS), dtype=np.float32)
 
     # --- per-row parameters and winds ----------------------------------------------------------
 
@@ -309,6 +352,31 @@ class GlideTask:
         else:
             raise ValueError(f"{MAX_DRAWS} draws in a row gave no valid start (the last: {cause}); "
                              "narrow the config's ranges")
+        if self.noisy or self._truth:
+            _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)  # the true obs
+        if self.noisy:
+            for k, i in enumerate(idx.tolist()):
+                self._noise_rngs[i] = _child_stream(rngs[k])
+            self.bias[idx] = 0.0
+            self._measure(idx, drift=False)
+
+    def _measure(self, rows, drift: bool) -> None:
+        """The sensors' measurements of parachutes ``rows`` (config["sensor_noise"]) into ``_meas``:
+        the true observation (``_obs``) plus each row's Gaussian noise and position bias (advanced
+        one random-walk step first when ``drift``), clipped to the observation bounds."""
+        sigma, bias_std, low, high = self._sigma, self._bias_std, self._obs_low, self._obs_high
+        for i in rows:
+            z = self._noise_rngs[i].standard_normal(_N_NOISE)
+            if drift:
+                self.bias[i] += bias_std * z[N_OBS:]
+            m = self._obs[i].astype(np.float64) + sigma * z[:N_OBS]
+            if sigma[2]:
+                psi = math.atan2(float(self._obs[i, 2]), float(self._obs[i, 3])) + sigma[2] * z[2]
+                m[2], m[3] = math.sin(psi), math.cos(psi)
+            else:
+                m[2], m[3] = self._obs[i, 2], self._obs[i, 3]
+            m[9:11] += self.bias[i]
+            self._meas[i] = np.clip(m, low, high)
 
     def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
         """One draw of the starts of parachutes ``idx``: which rows the rules refused for a drawn
@@ -320,6 +388,7 @@ class GlideTask:
         drawn_wind = np.zeros(idx.size, dtype=bool)
         polar = np.full((idx.size, 2), np.nan)  # (radius, angle) of targets still to place
         winds = [None] * idx.size
+        drawn = [None] * idx.size  # with params_ranges: each row's drawn GlideParams
         for k, i in enumerate(idx):
             opts = options[k] or {}
             rng = rngs[k]
@@ -347,8 +416,15 @@ class GlideTask:
                 polar[k] = (self.cfg["target_radius"] * self.reach * (u if self.cfg["target_density"] == "radius"
                                                                       else math.sqrt(u)),
                             2.0 * math.pi * rng.uniform())
-        self.set_rows(idx, wind=winds)
-        self.X[idx] = initial_state(theta0, self.params)
+            if self._ranges:  # hidden parameters: after every other draw of this start
+                drawn[k] = dataclasses.replace(self.params, **{
+                    f: rng.uniform(*self._ranges[f]) for f in PARAM_RANGE_FIELDS if f in self._ranges})
+        if self._ranges:
+            self.set_rows(idx, params=drawn, wind=winds)
+            self.X[idx] = np.array([initial_state(t, gp) for t, gp in zip(theta0, drawn)]).reshape(idx.size, -1)
+        else:
+            self.set_rows(idx, wind=winds)
+            self.X[idx] = initial_state(theta0, self.params)
         self.T[idx] = 0.0
         self.max_abs_theta[idx] = np.abs(theta0)
         self.effort[idx] = 0.0
@@ -450,7 +526,8 @@ class GlideTask:
         if probe is None:
             if len(self._probes) > 64:
                 self._probes.clear()
-            probe = self._probes[k] = GlideTask({**self.cfg, "target_reachable": False}, k)
+            probe = self._probes[k] = GlideTask({**self.cfg, "target_reachable": False, "sensor_noise": None,
+                                                 "info_truth": False}, k)
             probe._guidance = GuidanceController(self.cfg)
         probe.copy_rows(self, idx)
         reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
@@ -524,7 +601,9 @@ class GlideTask:
             self._status[:] = step.status
             _tk.finish_all(self.X, self._status, a, self.target, self.dist, self.effort, self.C,
                            self._wind_values(), self._reward, self._reason, self._obs)
-        return StepResult(obs=self._obs.copy(), reward=self._reward.copy(), terminated=self._reason != RUNNING,
+        if self.noisy:
+            self._measure(range(self.n), drift=True)
+        return StepResult(obs=(self._meas if self.noisy else self._obs).copy(), reward=self._reward.copy(), terminated=self._reason != RUNNING,
                           reason=self._reason.copy())
 
     # --- observation -----------------------------------------------------------------------------
@@ -539,9 +618,10 @@ class GlideTask:
         return self._wind_vals
 
     def observe(self) -> np.ndarray:
-        """The current observations, shape (n, N_OBS), float32."""
+        """The current observations, shape (n, N_OBS), float32. With config["sensor_noise"], the
+        last measurements (taken by reset and step; observing again draws no new noise)."""
         _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)
-        return self._obs.copy()
+        return (self._meas if self.noisy else self._obs).copy()
 
     def time_limit_reward(self, i: int) -> float:
         """What a truncation at the step limit adds to that step's reward: nothing for the progress
@@ -554,7 +634,7 @@ class GlideTask:
         """The info of parachute i (INFO_KEYS: numpy scalars, a (2,) array and a str; see the env's docstring): its
         current values while it flies (``reason`` RUNNING), its episode's end values otherwise."""
         d = self.dist[i]  # indexing a float64 array gives numpy scalars
-        return {
+        info = {
             "distance": d,
             "landing_point": self.X[i, X1:Y1 + 1].copy(),
             "miss_distance": d,
@@ -564,6 +644,9 @@ class GlideTask:
             "termination_reason": "" if reason == RUNNING else REASONS[reason],
             "is_success": np.bool_(reason == LANDED and d <= SUCCESS_RADIUS),
         }
+        if self._truth:
+            info.update(true_params=self.P[i].copy(), true_state=self.X[i].copy(), true_obs=self._obs[i].copy())
+        return info
 
     def batch_info(self, reasons: np.ndarray) -> dict[str, np.ndarray]:
         """:meth:`info` of all n parachutes as arrays over them (``reasons`` (n,), RUNNING or an
@@ -571,7 +654,7 @@ class GlideTask:
         object array of strings, ``is_success`` bool."""
         reasons = np.asarray(reasons)
         names = np.array(("",) + REASONS, dtype=object)[reasons + 1]
-        return {
+        info = {
             "distance": self.dist.copy(),
             "landing_point": self.X[:, [X1, Y1]].copy(),
             "miss_distance": self.dist.copy(),
@@ -581,3 +664,6 @@ class GlideTask:
             "termination_reason": names,
             "is_success": (reasons == LANDED) & (self.dist <= SUCCESS_RADIUS),
         }
+        if self._truth:
+            info.update(true_params=self.P.copy(), true_state=self.X.copy(), true_obs=self._obs.copy())
+        return info
