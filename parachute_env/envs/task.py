@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from ..dynamics import X1, Y1, Z1, U, initial_state
+from ..dynamics import THETA, X1, Y1, Z1, U, initial_state
 from ..guidance import GuidanceController
 from ..params import FIELDS, GlideParams, ParamsBatch
 from ..simulate import SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
@@ -352,11 +352,25 @@ class GlideTask:
         else:
             raise ValueError(f"{MAX_DRAWS} draws in a row gave no valid start (the last: {cause}); "
                              "narrow the config's ranges")
+        # The episode's own stream for the uncertain world: a child of its generator, spawned once
+        # the start is accepted (after every other draw, and drawing nothing from the generator:
+        # the start draws of this and every later episode are those of the config without it).
+        # It draws the hidden parameters, then the sensor noise, step after step.
+        if self._ranges or self.noisy:
+            streams = [_child_stream(rng) for rng in rngs]
+        if self._ranges:
+            # The drop is the drawn parachute's own trim (its alpha0) at the drawn theta0.
+            drawn = [dataclasses.replace(self.params, **{f: streams[k].uniform(*self._ranges[f])
+                                                         for f in PARAM_RANGE_FIELDS if f in self._ranges})
+                     for k in range(idx.size)]
+            self.set_rows(idx, params=drawn)
+            theta0 = self.X[idx, THETA].copy()
+            self.X[idx] = np.array([initial_state(t, gp) for t, gp in zip(theta0, drawn)]).reshape(idx.size, -1)
         if self.noisy or self._truth:
             _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)  # the true obs
         if self.noisy:
             for k, i in enumerate(idx.tolist()):
-                self._noise_rngs[i] = _child_stream(rngs[k])
+                self._noise_rngs[i] = streams[k]
             self.bias[idx] = 0.0
             self._measure(idx, drift=False)
 
@@ -388,7 +402,6 @@ class GlideTask:
         drawn_wind = np.zeros(idx.size, dtype=bool)
         polar = np.full((idx.size, 2), np.nan)  # (radius, angle) of targets still to place
         winds = [None] * idx.size
-        drawn = [None] * idx.size  # with params_ranges: each row's drawn GlideParams
         for k, i in enumerate(idx):
             opts = options[k] or {}
             rng = rngs[k]
@@ -416,15 +429,11 @@ class GlideTask:
                 polar[k] = (self.cfg["target_radius"] * self.reach * (u if self.cfg["target_density"] == "radius"
                                                                       else math.sqrt(u)),
                             2.0 * math.pi * rng.uniform())
-            if self._ranges:  # hidden parameters: after every other draw of this start
-                drawn[k] = dataclasses.replace(self.params, **{
-                    f: rng.uniform(*self._ranges[f]) for f in PARAM_RANGE_FIELDS if f in self._ranges})
-        if self._ranges:
-            self.set_rows(idx, params=drawn, wind=winds)
-            self.X[idx] = np.array([initial_state(t, gp) for t, gp in zip(theta0, drawn)]).reshape(idx.size, -1)
+        if self._ranges:  # the start is drawn and checked (targets probed) with the nominal parachute
+            self.set_rows(idx, params=self.params, wind=winds)
         else:
             self.set_rows(idx, wind=winds)
-            self.X[idx] = initial_state(theta0, self.params)
+        self.X[idx] = initial_state(theta0, self.params)
         self.T[idx] = 0.0
         self.max_abs_theta[idx] = np.abs(theta0)
         self.effort[idx] = 0.0
