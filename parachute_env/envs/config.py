@@ -53,9 +53,11 @@ DEFAULT_CONFIG: dict[str, Any] = {
 #: ``config["params_ranges"]``: hidden parameters. None (default: every episode flies
 #: ``config["params"]``) or a dict ``{field: (low, high)}`` over PARAM_RANGE_FIELDS; each episode of
 #: each parachute flies ``config["params"]`` with these fields replaced by independent uniform draws
-#: U[low, high] (low == high: a fixed value), drawn at reset from the episode's generator after
-#: every other start draw (theta0, wind, target), so that the start draws of a config without it are
-#: unchanged. The drawn values are hidden: never in the observation (``info`` holds them only with
+#: U[low, high] (low == high: a fixed value), in PARAM_RANGE_FIELDS order, drawn at reset once the
+#: start (theta0, wind, target) is drawn and accepted, from a child stream of the episode's generator
+#: (``Generator.spawn``, which draws nothing from it): the start draws of this and every later
+#: episode are those of the config without the key. Targets (the disc, ``target_reachable``'s probe)
+#: are placed with the nominal parachute. The drawn values are hidden: never in the observation (``info`` holds them only with
 #: ``info_truth``); ``config["params"]`` stays the nominal model a deployable controller is given,
 #: and the target disc and the reward's reach R are those of the nominal model. The drop (Eq. 22)
 #: is the drawn parachute's own trim (its alpha0). Refused when the env is built (ValueError naming
@@ -68,9 +70,10 @@ PARAM_RANGE_FIELDS = ("CNalpha", "CT0", "CTalpha", "alpha0", "i", "k", "R1", "R2
 #: ``config["sensor_noise"]``: the observation model. None (default: the observation is the exact
 #: state) or a dict over the groups below, each a standard deviation (a number for the whole group,
 #: or one per column), in the observation's units; absent groups are exact. A measurement is the
-#: exact observation plus independent zero-mean Gaussian noise per column and step, drawn from a
-#: child stream of the episode's generator (``Generator.spawn``: the start draws are unchanged, and
-#: the vector env's sub-env i and the single env seeded alike measure alike), then clipped to the
+#: exact observation plus independent zero-mean Gaussian noise per column and measurement (at reset
+#: and after each step), drawn from the episode's child stream after its hidden parameters (see
+#: above: the start draws are unchanged, and the vector env's sub-env i and the single env seeded
+#: alike measure alike), added after the compiled kernel computes the observation, then clipped to the
 #: observation space's bounds (so a measurement near a bound is biased toward the inside).
 #:
 #: ==================  ===========  =====================================================

@@ -86,6 +86,41 @@ class ParachuteGlideEnv(gym.Env):
     (attitude failure, divergence or out of bounds) before a state could, and the position entries
     are clipped to the bounds in the one case that can outrun them (a wind stronger than 20 V0*).
 
+    With ``config["sensor_noise"]`` the observation is a measurement (see Uncertainty below),
+    clipped to the same bounds.
+
+    ## Uncertainty: hidden parameters, sensors, the truth in info
+
+    Three config keys, each off by default (a config without them flies bit for bit as before;
+    the exact rules are in the comments of ``parachute_env.envs.config``):
+
+    * ``params_ranges`` (default None): ``{field: (low, high)}`` over ``CNalpha``, ``CT0``,
+      ``CTalpha``, ``alpha0``, ``i``, ``k``, ``R1``, ``R2``. Each episode flies ``config["params"]``
+      with these fields drawn uniformly, independently, once the start is drawn, from a child
+      stream of the episode's generator (the start draws, this episode's and every later one's,
+      are unchanged). The drop is the drawn parachute's trim; the target disc, the reachable-target
+      probe and the reward's reach R use the nominal ``config["params"]``, which is what a
+      deployable controller is given. The drawn values are never in the observation.
+    * ``sensor_noise`` (default None): ``{group: std}`` with groups ``"attitude"`` (theta, phi,
+      psi; rad), ``"air_velocity"`` (u, v, w; V0*), ``"rates"`` (p, q; V0*/L), ``"position"`` (x1,
+      y1 to the target; L), ``"height"`` (L), ``"wind"`` (speed V0*, shear V0*/L), each a number
+      or one per column, and ``"position_bias"`` (L per step, one or two values): a random walk
+      from 0 at reset added to the position columns, each step adding N(0, s^2) per axis. Every
+      measurement (at reset and after each step) is the exact observation plus zero-mean Gaussian
+      noise of these stds (psi's noise enters sin/cos psi, which stay on the unit circle),
+      clipped to the observation space. The noise comes from the episode's child stream, so the
+      vector env's sub-env i measures exactly as the single env reset with seed s + i.
+    * ``info_truth`` (default False): True adds ``true_params`` ((8,) float64, the parachute's
+      GlideParams in ``parachute_env.params.FIELDS`` order), ``true_state`` ((11,) float64) and
+      ``true_obs`` (the noise-free (14,) float32 observation) to every info, after INFO_KEYS, for
+      analysis code; a deployable controller never reads them.
+
+    An unknown field or group, a range that is not a finite pair with low <= high, a value the
+    model refuses (alpha0 outside (0, pi/2), i or k not positive), a C_Nalpha range reaching the
+    stability boundary (:func:`parachute_env.stability.stability_boundary`, at any corner of the
+    other ranges) while the nominal parachute is stable, a noise std that is negative, non-finite
+    or of the wrong count: ``ValueError`` naming the key, when the env is built.
+
     ## Rewards
 
     With d the horizontal distance from the payload to the target and R = z_ground tan(alpha0) the
@@ -154,7 +189,8 @@ class ParachuteGlideEnv(gym.Env):
     (``parachute_env.envs.glide.INFO_KEYS``) of the same types: the numbers as numpy scalars
     (``np.float64``, ``is_success`` an ``np.bool_``), ``landing_point`` a ``(2,)`` float64 array
     and ``termination_reason`` a ``str``: while the parachute flies, its current values; at the
-    episode's end, the episode's results.
+    episode's end, the episode's results. ``config["info_truth"]`` adds the hidden truth
+    (``parachute_env.envs.task.TRUTH_KEYS``, see Uncertainty) after these keys.
 
     | Key                  | While flying                         | At the end                              |
     |----------------------|--------------------------------------|-----------------------------------------|
@@ -179,7 +215,8 @@ class ParachuteGlideEnv(gym.Env):
     ``beta_a``, ``beta_b``, ``wind``, ``wind_omega_range``, ``wind_amplitude_range``,
     ``wind_phase_range``, ``target_radius``, ``target_density``, ``control_authority``, ``effort_cost``,
     ``failure_penalty``, ``miss_scale``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
-    ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``. An unknown
+    ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``,
+    ``params_ranges``, ``sensor_noise``, ``info_truth`` (see Uncertainty). An unknown
     keyword raises the ``TypeError`` Python raises for an unexpected keyword argument (with the
     list of keys); an unknown key inside ``config`` raises ``ValueError``. A ``max_episode_steps``
     keyword lowers ``config["max_episode_steps"]`` (the smaller limit wins; see Episode End).
