@@ -316,3 +316,31 @@ def test_an_unstable_preset_may_draw_below_the_boundary():
     env = gym.make("ParachuteGlideUnstable-v0", config={"params_ranges": {"CNalpha": (0.1, 0.3)}, "info_truth": True})
     _, info = env.reset(seed=0)
     assert 0.1 <= info["true_params"][FIELDS.index("CNalpha")] <= 0.3
+
+
+# --- 6. the task's other users ------------------------------------------------------------------------
+
+def test_copy_rows_replays_the_sensors():
+    from parachute_env.envs.task import GlideTask
+    env = gym.make("ParachuteGlide-v0", config={"params_ranges": RANGES, "sensor_noise": {**NOISE, "position_bias": 0.05}})
+    env.reset(seed=2)
+    for _ in range(3):
+        env.step(np.zeros(2, np.float32))
+    src = env.unwrapped._task
+    copy = GlideTask(env.unwrapped.config, 1)
+    copy.copy_rows(src, np.array([0]))
+    assert np.array_equal(copy.observe(), src.observe())
+    a = np.array([[0.3, -0.2]])
+    assert np.array_equal(copy.step(a).obs, src.step(a).obs)
+    fresh = GlideTask(env.unwrapped.config, 1)
+    with pytest.raises(RuntimeError, match="never reset"):
+        fresh.step(a)
+
+
+def test_task_differences_of_the_new_keys():
+    from parachute_env.envs.config import make_config, task_differences
+    base = make_config()
+    assert task_differences(base, make_config(info_truth=True)) == []
+    assert task_differences(make_config(sensor_noise={"height": 0.1}), make_config(sensor_noise={"height": 0.1})) == []
+    assert task_differences(base, make_config(sensor_noise={"height": 0.1})) == ["sensor_noise"]
+    assert task_differences(base, make_config(params_ranges={"CT0": (0.6, 0.8)})) == ["params_ranges"]

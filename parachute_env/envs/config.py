@@ -17,7 +17,7 @@ from ..validate import finite_real, whole_number
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 from .presets import preset_config
 
-__all__ = ["DEFAULT_CONFIG", "PARAM_RANGE_FIELDS", "SENSOR_GROUPS", "REWARD_KEYS", "REWARD_MODES", "TARGET_DENSITIES", "env_config", "make_config",
+__all__ = ["DEFAULT_CONFIG", "PARAM_RANGE_FIELDS", "SENSOR_GROUPS", "INFO_ONLY_KEYS", "REWARD_KEYS", "REWARD_MODES", "TARGET_DENSITIES", "env_config", "make_config",
            "task_differences"]
 
 DEFAULT_CONFIG: dict[str, Any] = {
@@ -102,6 +102,8 @@ SENSOR_GROUPS = {"attitude": 3, "air_velocity": 3, "rates": 2, "position": 2, "h
 #: observation). A deployable controller never reads them.
 #: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
 REWARD_KEYS = ("reward", "effort_cost", "failure_penalty", "miss_scale")
+#: Config keys that shape only what ``info`` holds (not the task): ignored by :func:`task_differences`.
+INFO_ONLY_KEYS = ("info_truth",)
 #: Values of config["target_density"]: targets uniform over the disc's area, or uniform in their
 #: distance from its centre (as many within 0.1 of the radius as in the outermost tenth).
 TARGET_DENSITIES = ("area", "radius")
@@ -276,8 +278,9 @@ def _sensor_noise(value):
 
 def task_differences(a: dict, b: dict) -> list[str]:
     """The keys in which two validated configs (``make_config``) differ as tasks: every key but
-    REWARD_KEYS, compared with ``==`` (params and the built-in winds are frozen dataclasses)."""
-    return sorted(k for k in a if k not in REWARD_KEYS and not _same(a[k], b[k]))
+    REWARD_KEYS and INFO_ONLY_KEYS, compared with ``==`` (params and the built-in winds are frozen
+    dataclasses; params_ranges and sensor_noise dicts by their values)."""
+    return sorted(k for k in a if k not in REWARD_KEYS and k not in INFO_ONLY_KEYS and not _same(a[k], b[k]))
 
 
 def _same(a, b) -> bool:

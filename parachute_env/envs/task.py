@@ -380,6 +380,9 @@ class GlideTask:
         one random-walk step first when ``drift``), clipped to the observation bounds."""
         sigma, bias_std, low, high = self._sigma, self._bias_std, self._obs_low, self._obs_high
         for i in rows:
+            if self._noise_rngs[i] is None:
+                raise RuntimeError(f"sensor noise: parachute {i} was never reset (GlideTask.reset or copy_rows "
+                                   "from a noisy task gives it its noise stream)")
             z = self._noise_rngs[i].standard_normal(_N_NOISE)
             if drift:
                 self.bias[i] += bias_std * z[N_OBS:]
@@ -570,7 +573,9 @@ class GlideTask:
 
     def copy_rows(self, src: "GlideTask", idx: np.ndarray) -> None:
         """Make this task's n parachutes copies of ``src``'s parachutes ``idx`` (len n): state,
-        clock, model parameters, target, wind and episode accumulators, so that stepping them replays what ``src``
+        clock, model parameters, target, wind and episode accumulators (and, where both tasks have
+        ``sensor_noise``, copies of the rows' noise generators, position biases and last
+        measurements), so that stepping them replays what ``src``
         would do under the same actions (a planner's rollouts)."""
         idx = np.asarray(idx)
         if idx.shape != (self.n,):
@@ -580,6 +585,12 @@ class GlideTask:
         self._wind_objects = [src._wind_objects[i] for i in idx]
         self._winds = None
         self._all_compilable = bool(self.compilable.all())
+        if self.noisy and getattr(src, "noisy", False):
+            # The sensors too: copies of the source rows' noise generators, biases and measurements.
+            import copy
+            self._noise_rngs = [copy.deepcopy(src._noise_rngs[i]) for i in idx]
+            self.bias[:] = src.bias[idx]
+            self._meas[:] = src._meas[idx]
 
     # --- dynamics --------------------------------------------------------------------------------
 
