@@ -379,21 +379,28 @@ class GlideTask:
         the true observation (``_obs``) plus each row's Gaussian noise and position bias (advanced
         one random-walk step first when ``drift``), clipped to the observation bounds."""
         sigma, bias_std, low, high = self._sigma, self._bias_std, self._obs_low, self._obs_high
-        for i in rows:
-            if self._noise_rngs[i] is None:
+        rows = np.asarray(rows, dtype=np.int64)
+        Z = np.empty((rows.size, _N_NOISE))
+        for j, i in enumerate(rows.tolist()):  # one generator per row: the draws cannot be batched
+            rng = self._noise_rngs[i]
+            if rng is None:
                 raise RuntimeError(f"sensor noise: parachute {i} was never reset (GlideTask.reset or copy_rows "
                                    "from a noisy task gives it its noise stream)")
-            z = self._noise_rngs[i].standard_normal(_N_NOISE)
-            if drift:
-                self.bias[i] += bias_std * z[N_OBS:]
-            m = self._obs[i].astype(np.float64) + sigma * z[:N_OBS]
-            if sigma[2]:
-                psi = math.atan2(float(self._obs[i, 2]), float(self._obs[i, 3])) + sigma[2] * z[2]
-                m[2], m[3] = math.sin(psi), math.cos(psi)
-            else:
-                m[2], m[3] = self._obs[i, 2], self._obs[i, 3]
-            m[9:11] += self.bias[i]
-            self._meas[i] = np.clip(m, low, high)
+            rng.standard_normal(out=Z[j])
+        # Elementwise arithmetic only (exact in IEEE, whatever the batch): the single env and the
+        # vector env measure bit for bit alike; psi's trigonometry per row, with math, likewise.
+        if drift:
+            self.bias[rows] += bias_std * Z[:, N_OBS:]
+        true = self._obs[rows]
+        m = true.astype(np.float64) + sigma * Z[:, :N_OBS]
+        if sigma[2]:
+            for j in range(rows.size):
+                psi = math.atan2(float(true[j, 2]), float(true[j, 3])) + sigma[2] * Z[j, 2]
+                m[j, 2], m[j, 3] = math.sin(psi), math.cos(psi)
+        else:
+            m[:, 2:4] = true[:, 2:4]
+        m[:, 9:11] += self.bias[rows]
+        self._meas[rows] = np.clip(m, low, high)
 
     def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
         """One draw of the starts of parachutes ``idx``: which rows the rules refused for a drawn
