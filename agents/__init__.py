@@ -39,6 +39,14 @@ _FUNCTIONS = {"load_policy": "loading", "policy_format": "loading"}
 def __getattr__(name: str):
     if name in _FUNCTIONS:
         return getattr(_importlib.import_module(f".{_FUNCTIONS[name]}", __name__), name)
-    if name in __all__ or name == "heuristic":
+    if name == "heuristic":  # the deprecated alias: its warning points at the caller, whatever the filters
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # the module's own points into importlib
+            module = _importlib.import_module(".heuristic", __name__)
+        warnings.warn("agents.heuristic is deprecated: import agents.guidance instead", DeprecationWarning, stacklevel=2)
+        return module
+    if name in __all__:
         return _importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

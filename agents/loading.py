@@ -47,7 +47,7 @@ import torch
 from parachute_env.envs.task import REWARD_KEYS
 
 from .policy_folder import (LEGACY_NORM_FILE, MODEL_FILE, POLICY_FILE, RESIDUAL_FILE, SHIPPED_POLICIES,
-                            check_env_id, check_residual_record, read_json, task_mismatch)
+                            check_env_id, check_residual_record, config_mismatch, read_json, task_mismatch)
 from .training import (ALGOS, _normalizer, _zip_data, build_model, check_model_zip, load_policy as load_folder,
                        make_vec_env, residual_controller, zip_algo)
 from .wrappers import check_predictor
@@ -441,8 +441,8 @@ def load_policy(spec, config: dict | None = None, env_id: str = "ParachuteGlide-
     residual.json's fields: ``{"residual_scale": 1.0, "residual_mode": "aim"}``, or
     ``{"residual_scale": 0}``) where no file says it; refused where a file does. ``trusted``: a
     policy folder in the older pickle format (:func:`agents.training.load_policy`).
-    ``allow_config_mismatch``: fly a zoo run or a CleanRL checkpoint on a task other than its own
-    (for a policy folder, :func:`agents.policy_folder.config_mismatch` is the caller's check).
+    ``allow_config_mismatch``: fly a policy folder, a zoo run or a CleanRL checkpoint on a task
+    other than its own (:func:`agents.policy_folder.config_mismatch` for a folder).
     Raises FileNotFoundError for a path that is not there, ValueError for anything that cannot be
     flown as trained, before any episode.
     """
@@ -455,7 +455,12 @@ def load_policy(spec, config: dict | None = None, env_id: str = "ParachuteGlide-
     if kind == "folder":
         if residual is not None:
             raise ValueError("a policy folder records its residual (residual.json): leave out residual=")
-        return load_folder(policy_folder_of(spec), config=config, env_id=env_id, trusted=trusted)
+        folder = policy_folder_of(spec)
+        differ = [] if allow_config_mismatch else config_mismatch(folder, env_id, config)
+        if differ:
+            raise ValueError(f"the policy in {folder} was trained on another task than {env_id} with this config: they "
+                             f"differ in {differ} (allow_config_mismatch=True flies it anyway)")
+        return load_folder(folder, config=config, env_id=env_id, trusted=trusted)
     if kind == "zoo":
         record = zoo_record(spec)
         if residual is not None:

@@ -30,7 +30,7 @@ from stochastic.steered import (GuidanceFactory, implied_config, register_contro
                                 register_policy_loader)
 
 from .planner import Planner
-from .policy_folder import MODEL_FILE, TARGET_KEYS, check_removed_devices, policy_task
+from .policy_folder import MODEL_FILE, SHIPPED_POLICIES, TARGET_KEYS, check_removed_devices, policy_task
 from .predictor import PredictorCorrector
 
 __all__ = ["PlannerFactory", "PolicyFactory", "PredictorFactory", "footprint_controller", "policy_mismatch"]
@@ -127,10 +127,13 @@ _NAMED = {"guidance": GuidanceFactory, "planner": PlannerFactory, "predictor": P
 
 def footprint_controller(name_or_folder):
     """The picklable :class:`stochastic.steered.ControllerFactory` of ``name_or_folder``: "planner",
-    "predictor", "guidance", or a policy folder (``str`` or ``pathlib.Path``, holding ``model.zip``;
-    ValueError otherwise, or where it asks for a device this release removed)."""
+    "predictor", "guidance", a policy folder (``str`` or ``pathlib.Path``, holding ``model.zip``) or
+    a task id (its shipped policy, :data:`agents.policy_folder.SHIPPED_POLICIES`); ValueError
+    otherwise, or where it asks for a device this release removed."""
     if isinstance(name_or_folder, str) and name_or_folder in _NAMED:
         return _NAMED[name_or_folder]()
+    if isinstance(name_or_folder, str) and name_or_folder in SHIPPED_POLICIES:
+        name_or_folder = SHIPPED_POLICIES[name_or_folder]
     if not isinstance(name_or_folder, (str, pathlib.Path)):
         raise ValueError(f"a footprint controller is one of {sorted(_NAMED)} or a policy folder, got {name_or_folder!r}")
     path = pathlib.Path(name_or_folder)

@@ -20,8 +20,11 @@ class _DeprecatedAlias(argparse.Action):
         super().__init__(option_strings, dest, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        warnings.warn(f"{option_string} is deprecated and will be removed in the next release: use {self.new}",
-                      DeprecationWarning, stacklevel=2)
+        # Shown whatever the warning filters (Python hides a DeprecationWarning raised outside __main__).
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", DeprecationWarning)
+            warnings.warn(f"{option_string} is deprecated and will be removed in the next release: use {self.new}",
+                          DeprecationWarning, stacklevel=2)
         setattr(namespace, self.dest, True if self.store_true else values)
 
 

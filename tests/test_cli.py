@@ -188,3 +188,11 @@ def test_a_reader_that_goes_away_is_not_a_traceback():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                        env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 141 and "Traceback" not in r.stderr, r.stderr
+
+
+def test_a_deprecated_flag_warns_where_a_user_sees_it():
+    """Outside pytest's catch-all: Python's default filters hide a DeprecationWarning raised outside
+    __main__, so the alias must show it itself."""
+    r = subprocess.run([sys.executable, "-m", "parachute_glide", "train", "--list", "--steps", "5"],
+                       capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0 and "--steps is deprecated" in r.stderr and "--total-timesteps" in r.stderr, r.stderr

@@ -203,7 +203,9 @@ def test_the_layer_checks_find_a_planted_cycle_and_an_upward_import(tmp_path):
 
 #: The function-level imports of the packages' own modules that may stay: each defers a heavy
 #: optional dependency (agents.training loads Stable-Baselines3 and torch) to where it is used.
-DEFERRED = {("agents.steering", "agents.training"), ("agents.recipes", "agents.training")}
+DEFERRED = {("agents.steering", "agents.training"), ("agents.recipes", "agents.training"),
+            # scipy.optimize, only when a config draws C_Nalpha (params_ranges)
+            ("parachute_env.envs.config", "parachute_env.stability")}
 
 
 def _deferred(root: pathlib.Path) -> set[tuple[str, str]]:

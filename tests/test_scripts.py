@@ -149,9 +149,23 @@ def test_evaluate_agent_refuses_bad_input_before_computing(capsys, args, message
     assert message in capsys.readouterr().err
 
 
-def test_evaluate_agent_names_a_missing_policy(tmp_path):
-    with pytest.raises(FileNotFoundError, match="model.zip"):
+def test_evaluate_agent_names_a_missing_policy(tmp_path, capsys):
+    with pytest.raises(SystemExit):
         load("evaluate_agent").main(["--n-episodes", "2", "--controller", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert "--controller" in err and "model.zip" in err
+
+
+def test_evaluate_refuses_a_policy_folder_of_another_task_by_name(capsys):
+    """agents.load_policy checks a folder's task as it checks a zoo run's: the v0 policy is not
+    flown on the unstable parachute unless asked (--allow-config-mismatch)."""
+    import agents
+    from agents.policy_folder import SHIPPED_POLICIES
+
+    with pytest.raises(ValueError, match="trained on another task"):
+        agents.load_policy(SHIPPED_POLICIES["ParachuteGlide-v0"], env_id="ParachuteGlideUnstable-v0")
+    assert callable(agents.load_policy(SHIPPED_POLICIES["ParachuteGlide-v0"], env_id="ParachuteGlideUnstable-v0",
+                                       allow_config_mismatch=True))
 
 
 def test_evaluate_agent_refuses_calibration_seeds(capsys):

@@ -228,6 +228,7 @@ class Recipe:
         set how it runs: ``init_policy`` (the folder of the ``init`` recipe's run, which a
         fine-tuning recipe needs), ``eval_freq`` and ``n_eval_episodes`` (default the recipe's),
         ``checkpoint_freq``, ``tensorboard``, ``progress_bar``, ``verbose``."""
+        check_recipe(self)  # again: its nested dicts could have been changed in place since it was loaded
         unknown = sorted(set(run_options) - set(RUN_OPTIONS))
         if unknown:
             raise TypeError(f"unknown run option(s) {unknown} (known: {', '.join(RUN_OPTIONS)})")
@@ -332,11 +333,15 @@ def check_recipe(r: Recipe) -> None:
         elif key == "sde_sample_freq":
             _number(where, f"hyperparams.{key}", value, integer=True, low=-1)
         else:
+            counts_from_zero = key in ("learning_starts",)  # SAC may learn from the first step
             _number(where, f"hyperparams.{key}", value, integer=key in _INTEGER_HYPERPARAMS,
-                    positive=key in ("learning_rate", "gamma", "tau", "clip_range") or key in _INTEGER_HYPERPARAMS,
-                    nonneg=key == "ent_coef")
-    if r.hyperparams.get("gamma", 0.0) > 1.0:
-        _fail(where, f"hyperparams.gamma must be at most 1, got {r.hyperparams['gamma']}")
+                    positive=key in ("learning_rate", "gamma", "tau", "clip_range", "gae_lambda")
+                    or (key in _INTEGER_HYPERPARAMS and not counts_from_zero),
+                    nonneg=key in ("ent_coef", "vf_coef", "max_grad_norm", "clip_range_vf", "target_kl")
+                    or counts_from_zero)
+    for key in ("gamma", "gae_lambda", "tau"):
+        if r.hyperparams.get(key, 0.0) > 1.0:
+            _fail(where, f"hyperparams.{key} must be at most 1, got {r.hyperparams[key]}")
     _choice(where, "lr_schedule", r.lr_schedule, LR_SCHEDULES)
     unknown = sorted(set(r.policy_kwargs) - set(POLICY_KWARGS))
     if unknown:

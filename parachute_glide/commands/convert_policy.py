@@ -1,6 +1,6 @@
 """Convert policy folders of the older, pickle-based format to the safe one.
 
-    parachute-glide convert-policy agents/policies/*
+    parachute-glide convert-policy agents/policies/*/ agents/policies/runs/*/
 
 For each folder that holds ``vecnormalize.pkl`` (an SB3 VecNormalize pickle): loads it, trusted,
 writes its statistics, the algorithm and the spaces as numbers into ``policy.json``, checks that the

@@ -74,7 +74,7 @@ def plot(evals: dict, path: pathlib.Path) -> None:
 def _check_task(ap, args, folder, flag: str, what: str) -> None:
     """Refuse (an argparse error) a policy ``folder`` trained on another task config than the one
     evaluated, unless --allow-config-mismatch."""
-    from agents.training import config_mismatch
+    from agents.policy_folder import config_mismatch
 
     try:
         differ = config_mismatch(folder, args.env_id, args.env_config)
@@ -96,8 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--plot", type=pathlib.Path, default=None, help="landing scatter PNG")
     ap.add_argument("--curve", type=pathlib.Path, default=None, help="training-curve PNG of the policy")
     ap.add_argument("--controller", type=pathlib.Path, default=None, metavar="NAME_OR_FOLDER",
-                    help="the policy flown as \"policy\": a policy folder (model.zip, policy.json) or a task id "
-                         "(its shipped policy); default: the one shipped for --env-id")
+                    help="the policy flown as \"policy\", anything agents.load_policy takes: a policy folder, a "
+                         "task id (its shipped policy), an SB3 zip with its residual.json, an rl-zoo3 run folder, a "
+                         "CleanRL-style checkpoint (.pt) or module:function; default: the one shipped for --env-id")
     add_alias(ap, "--policy", "--controller", dest="controller", type=pathlib.Path)
     ap.add_argument("--no-policy", action="store_true")
     ap.add_argument("--allow-config-mismatch", action="store_true",
@@ -142,7 +143,7 @@ def run(argv=None) -> dict:
     from parachute_env.guidance import TURN_AROUND_GAINS
     from agents.planner import Planner
     from agents.predictor import PredictorCorrector
-    from agents.training import SHIPPED_POLICIES, config_mismatch, load_policy
+    from agents.policy_folder import SHIPPED_POLICIES
     from parachute_env.wind import AltitudePeriodicWind
 
     if args.by_target_bearing and not all(0.0 <= e <= 180.0 for e in args.by_target_bearing):
@@ -197,11 +198,14 @@ def run(argv=None) -> dict:
         import agents
         from agents.loading import policy_folder_of
 
-        if agents.policy_format(folder) == "folder":
-            args.controller = policy_folder_of(folder)  # (--curve reads its evaluations.npz)
-            _check_task(ap, args, args.controller, "--controller", "policy")
-        policy = agents.load_policy(folder, config=cfg, env_id=args.env_id,
-                                    allow_config_mismatch=args.allow_config_mismatch)  # a missing or unfit policy fails first
+        try:  # a missing or unfit policy fails first, as an error naming the flag
+            if agents.policy_format(folder) == "folder":
+                args.controller = policy_folder_of(folder)  # (--curve reads its evaluations.npz)
+                _check_task(ap, args, args.controller, "--controller", "policy")
+            policy = agents.load_policy(folder, config=cfg, env_id=args.env_id,
+                                        allow_config_mismatch=args.allow_config_mismatch)
+        except (FileNotFoundError, ValueError) as err:
+            ap.error(f"--controller {folder}: {err}")
         curve_log = pathlib.Path(args.controller) / "evaluations.npz"
         if args.curve is not None and not curve_log.is_file():
             ap.error(f"--curve: no training log {curve_log} (train with parachute-glide train --eval-freq N)")

@@ -5,7 +5,7 @@
     parachute-glide footprint --n-samples 100000000 --seed 1 --scheduler tcp://scheduler-host:8786 --streaming \\
         --theta0-deg 0 10 --omega 0.4817 --cnalpha-normal 0.552 0.03
     parachute-glide footprint --n-samples 100000 --seed 1 --controller guidance --compare
-    parachute-glide footprint --n-samples 100000 --seed 1 --controller agents/policies/runs/v0Wide-ppo-s100000
+    parachute-glide footprint --n-samples 100000 --seed 1 --controller ParachuteGlide-v0   # its shipped policy
 
 --controller steers every drop (stochastic.steered): ``none`` (the default), ``guidance``,
 ``planner`` (agents.planner.Planner, an oracle: it reads the true state and wind), ``predictor``

@@ -59,7 +59,7 @@ def seed_runs(runs: pathlib.Path, families=None) -> dict[tuple[str, str], list[p
     from agents.training import policy_task
 
     groups: dict[tuple[str, str], list[pathlib.Path]] = {}
-    for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file()):
+    for folder in sorted(p for p in runs.glob("*") if (p / "model.zip").is_file() and (p / "train_args.json").is_file()):
         env_id, _ = policy_task(folder)
         record = json.loads((folder / "train_args.json").read_text())
         group = run_family(folder, record)

@@ -128,6 +128,8 @@ def run(argv=None) -> dict:
     if args.runs is not None and not args.runs.is_dir():
         ap.error(f"--runs {args.runs}: no such folder")
     groups = board_mod.seed_runs(args.runs) if args.runs is not None else {}
+    if args.runs is not None and not groups:
+        ap.error(f"--runs {args.runs}: no training runs there (folders holding model.zip and train_args.json)")
     board: dict = {}
     for env_id in args.env_ids:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, env_id=env_id)
