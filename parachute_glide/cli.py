@@ -38,6 +38,11 @@ def usage() -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The optional dependencies a subcommand may need, and the extra that installs each.
+EXTRAS = {"torch": "rl", "stable_baselines3": "rl", "yaml": "rl", "tqdm": "rl", "rich": "rl",
+          "matplotlib": "plot", "dask": "dask", "distributed": "dask"}
+
+
 def main(argv=None) -> int:
     """Run ``parachute-glide`` with ``argv`` (default: the process's arguments); the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -59,6 +64,13 @@ def main(argv=None) -> int:
         return 2
     try:
         return int(command_module(name).main(rest) or 0)
+    except ModuleNotFoundError as err:
+        extra = EXTRAS.get((err.name or "").split(".")[0])
+        if extra is None:
+            raise
+        sys.stderr.write(f"parachute-glide {name}: needs {err.name}, which the {extra!r} extra installs: "
+                         f"pip install 'parachute-glide[{extra}]'\n")
+        return 2
     except BrokenPipeError:  # the reader went away (`parachute-glide recipes | head -1`): as a Unix tool does
         import os
 

@@ -196,3 +196,18 @@ def test_a_deprecated_flag_warns_where_a_user_sees_it():
     r = subprocess.run([sys.executable, "-m", "parachute_glide", "train", "--list", "--steps", "5"],
                        capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 0 and "--steps is deprecated" in r.stderr and "--total-timesteps" in r.stderr, r.stderr
+
+
+def test_a_missing_extra_is_named_not_a_traceback():
+    """A core-only install (``pip install .``): a subcommand that needs an extra says which."""
+    code = ("import sys\n"
+            "from parachute_glide import cli\n"
+            "mod = cli.command_module('recipes')\n"
+            "def main(argv):\n"
+            "    raise ModuleNotFoundError(\"No module named 'yaml'\", name='yaml')\n"
+            "mod.main = main\n"
+            "sys.exit(cli.main(['recipes']))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "pip install 'parachute-glide[rl]'" in r.stderr
