@@ -24,7 +24,7 @@ from parachute_env.guidance import GuidanceController
 from parachute_env.results import Result
 from parachute_env.validate import renamed, whole_number
 
-__all__ = ["NEIGHBOURS", "Evaluation", "evaluate", "zero_policy", "calibrated_controller"]
+__all__ = ["NEIGHBOURS", "Evaluation", "evaluate", "is_privileged", "zero_policy", "calibrated_controller"]
 
 #: The neighbours of every task (``parachute-glide neighbours``): config overrides on top of the task's
 #: own (None: the task). Wide targets: drawn in a disc of 0.9 R around the drift point instead of
@@ -56,6 +56,7 @@ class Evaluation(Result):
     target: np.ndarray
     winds: list = dataclasses.field(default_factory=list)  # each episode's wind (None: calm air)
     decision_s: float = float("nan")  # wall time of the controller per parachute per control step
+    privileged: bool = False  # the controller read the simulator's truth: an oracle (is_privileged)
 
     @property
     def landed(self) -> np.ndarray:
@@ -106,6 +107,7 @@ class Evaluation(Result):
             "success_rate": float(np.mean(self.landed & (self.miss <= SUCCESS_RADIUS))),
             "control_effort": float(np.mean(self.effort)),
             "compute_per_decision_ms": 1e3 * self.decision_s,
+            "privileged": bool(self.privileged),
             "reach_radius": self.reach,
             # Bias and spread of the landing point minus the target, per earth axis (x1 along the wind).
             "offset_mean": [float(v) for v in self.offset[self.landed].mean(axis=0)] if m.size else [np.nan] * 2,
@@ -120,13 +122,22 @@ class Evaluation(Result):
         return self.to_dict()
 
 
+def is_privileged(controller) -> bool:
+    """Whether ``controller`` reads the simulator's truth (an oracle: it says so with
+    ``privileged = True``, as :class:`agents.planner.Planner`, :class:`agents.predictor.PredictorCorrector`
+    and a policy that carries a predictor do) rather than only the observations and a nominal model."""
+    return bool(getattr(controller, "privileged", False))
+
+
 @renamed(policy="controller", episodes="n_episodes")
 def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 100, seed: int = 0,
              config: dict | None = None, max_steps: int | None = None, env_id: str = "ParachuteGlide-v0") -> Evaluation:
     """Fly ``n_episodes`` episodes (one per sub-env) of the task ``env_id`` (``config``
-    updating its config) under ``controller`` and collect their ends. A controller that reads the
-    true state (one with a ``bind`` method, as :class:`agents.planner.Planner`) is bound to the
-    vector env first. ``policy`` and ``episodes``, the old names of ``controller`` and
+    updating its config) under ``controller`` and collect their ends. The scorer reads each
+    episode's target and wind from the vector env's public view (``targets``, ``winds``) to score
+    the landing; the controller sees only the observations, unless it is an oracle (one with a
+    ``bind`` method and ``privileged = True``, as :class:`agents.planner.Planner`), which is bound
+    to the vector env first and reads its true state. ``policy`` and ``episodes``, the old names of ``controller`` and
     ``n_episodes``, are deprecated."""
     episodes = whole_number("n_episodes", n_episodes, 1)
     if env_id not in parachute_env.ENV_IDS:
@@ -144,15 +155,15 @@ def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 1
     # it a sub-env that ends a second episode while another flies its first could be planned for
     # differently (the evaluator on 100 Gusty episodes, the planners included, gave the
     # same figures with the probe and without).
-    base._task.probe_targets = False
+    base.probe_targets = False
     n = int(episodes)
     done = np.zeros(n, dtype=bool)
     miss = np.full(n, np.nan)
     offset = np.full((n, 2), np.nan)
     reason = np.full(n, None, dtype=object)
     effort = np.full(n, np.nan)
-    targets = base._task.target.copy()
-    winds = list(base._task.winds)  # drawn at reset; fixed for the episode
+    targets = base.targets
+    winds = base.winds  # drawn at reset; fixed for the episode
     spent, calls = 0.0, 0
     for _ in range(limit + 1):
         t0 = time.perf_counter()
@@ -179,7 +190,7 @@ def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 1
     reach = base.config["z_ground"] * base.config["params"].glide_ratio
     envs.close()
     return Evaluation(miss=miss, offset=offset, reason=reason, effort=effort, reach=reach, target=targets,
-                      winds=winds, decision_s=spent / max(calls, 1))
+                      winds=winds, decision_s=spent / max(calls, 1), privileged=is_privileged(controller))
 
 
 @renamed(episodes="n_episodes")

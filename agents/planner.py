@@ -71,7 +71,9 @@ GUIDANCE_WINDS = ("felt", "identified")
 
 
 class Planner:
-    """Cross-entropy model-predictive control over the guidance baseline's aim point.
+    """**Oracle.** Cross-entropy model-predictive control over the guidance baseline's aim point.
+    It binds to the env it flies and rolls out that env's true state (``privileged = True``): a
+    yardstick of what can be achieved, not a deployable controller; every table labels it so.
 
     Parameters
     ----------
@@ -118,6 +120,9 @@ class Planner:
         the current plan, and an episode's first decision starts its search from it, so a small
         search refines what the prior proposes instead of finding a plan from nothing.
     """
+
+    #: Reads the simulator's true state (agents.evaluation.is_privileged).
+    privileged = True
 
     def __init__(self, config: dict | None = None, *, candidates: int = 32, iterations: int = 3,
                  first_iterations: int = 8, first_candidates: int | None = None, replan_every: int = 4,
@@ -166,7 +171,7 @@ class Planner:
         ang = 2.0 * np.pi * np.arange(m) / m
         rad = self.max_offset * np.array([0.125, 0.25, 0.5, 1.0])
         self._grid = (rad[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)[None]).reshape(-1, 2)
-        self._task: GlideTask | None = None
+        self._task: GlideTask | None = None  # the bound env's truth: this is an oracle (privileged)
         self.n_sub = 0
         self._sims: dict[int, GlideTask] = {}
         self.rollouts = 0  # closed-loop rollouts run so far

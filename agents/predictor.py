@@ -60,8 +60,9 @@ PREDICTOR_WINDS = ("identified", "true")
 
 
 class PredictorCorrector:
-    """The guidance law aimed at ``target + c``, ``c`` corrected by the landing one model rollout
-    predicts (see the module).
+    """**Oracle.** The guidance law aimed at ``target + c``, ``c`` corrected by the landing one model
+    rollout predicts (see the module). Its rollouts start from the bound env's true state and fly
+    its true parameters (``privileged = True``): every table labels it an oracle.
 
     Parameters
     ----------
@@ -80,6 +81,9 @@ class PredictorCorrector:
         :class:`parachute_env.guidance.GuidanceGains` of the guidance flown and rolled out (not the
         aim point, which is the controller's).
     """
+
+    #: Reads the simulator's true state (agents.evaluation.is_privileged).
+    privileged = True
 
     def __init__(self, config: dict | None = None, *, gain: float = 0.5, every: int = 1, max_offset: float = 20.0,
                  wind: str = "identified", **gains) -> None:

@@ -596,4 +596,5 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
             return policy
 
         policy.bind = bind
+        policy.privileged = True  # an oracle: its predictor rolls out the simulator's true state
     return policy

@@ -147,21 +147,13 @@ def table_task(board: dict, env_id: str) -> str:
 
 
 def table_headline(board: dict) -> str:
-    cols = ("guidance", "guidance_calibrated", "guidance_identified", "policy")
-    lines = ["| task | guidance | guidance, calibrated | guidance, identified wind | shipped policy |",
-             "|---|---|---|---|---|"]
-    for env_id, entry in board.items():
-        cells = []
-        for key in cols:
-            s = entry["controllers"].get(key)
-            if s is None:
-                cells.append("")
-            elif key == "policy" and env_id in STATE_POLICIES:
-                cells.append(f"({_miss(s)}: reads the simulator's state)")
-            else:
-                cells.append(_miss(s))
-        lines.append(f"| `{env_id}` | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    """The README's results table, as scripts/docs_figures.py prints it (one source for both)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("docs_figures", ROOT / "scripts" / "docs_figures.py")
+    figures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(figures)
+    return figures.headline_markdown(board)
 
 
 def env_page(env_id: str, rows: dict[str, str], board: dict | None) -> str:

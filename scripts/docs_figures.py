@@ -105,7 +105,7 @@ def headline_markdown(board: dict) -> str:
             s = entry["controllers"].get(key)
             if s is None:
                 cells.append("")
-            elif key == "policy" and env_id in STATE_POLICIES:
+            elif key == "policy" and (env_id in STATE_POLICIES or s.get("privileged")):
                 cells.append("(reads the simulator's state)")
             else:
                 cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")

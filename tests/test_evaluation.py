@@ -1,4 +1,6 @@
 import numpy as np
+import gymnasium as gym
+import parachute_env  # noqa: F401  (registers the ids)
 import pytest
 
 from agents.evaluation import evaluate, zero_policy
@@ -138,3 +140,34 @@ def test_evaluate_takes_controller_and_n_episodes_and_the_old_names_with_a_warni
     np.testing.assert_array_equal(new.miss, old.miss)
     with pytest.raises(TypeError, match="give n_episodes= only"):
         evaluate(zero_policy, episodes=3, n_episodes=3)
+
+
+def test_oracles_say_so_in_every_result():
+    """A controller that reads the simulator's truth is an oracle: the planner, the
+    predictor-corrector and the Gusty policy (which carries a predictor) say so, and so does
+    every evaluation of them; the guidance baseline and a plain policy read only observations."""
+    from agents.evaluation import evaluate, is_privileged
+    from agents.guidance import GuidanceController
+    from agents.planner import Planner
+    from agents.policy_folder import SHIPPED_POLICIES
+    from agents.predictor import PredictorCorrector
+    from agents.training import load_policy
+
+    assert Planner.privileged and PredictorCorrector.privileged
+    assert is_privileged(load_policy(SHIPPED_POLICIES["ParachuteGlideGusty-v0"], env_id="ParachuteGlideGusty-v0"))
+    assert not is_privileged(load_policy(SHIPPED_POLICIES["ParachuteGlide-v0"]))
+    cfg = gym.make("ParachuteGlide-v0").unwrapped.config
+    assert not is_privileged(GuidanceController(cfg))
+    assert evaluate(PredictorCorrector(), 2, seed=61000).to_dict()["privileged"] is True
+    assert evaluate(GuidanceController(cfg), 2, seed=61000).to_dict()["privileged"] is False
+
+
+def test_the_scorer_reads_the_public_view_of_the_vector_env():
+    envs = gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    envs.reset(seed=61000)
+    base = envs.unwrapped
+    targets = base.targets
+    targets[:] = 0.0  # a copy: the scorer cannot move a target
+    assert np.all(base.targets != 0.0) and len(base.winds) == 3
+    base.probe_targets = False
+    assert base.probe_targets is False

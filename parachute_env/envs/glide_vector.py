@@ -207,6 +207,28 @@ class ParachuteGlideVectorEnv(VectorEnv):
         obs = self._task.observe() if restart.any() else res.obs
         return obs, rewards, terminated, truncated, infos
 
+    # -- what a scorer reads (agents.evaluation.evaluate): the episode's truth, never a controller's input --
+    @property
+    def targets(self) -> np.ndarray:
+        """Each parachute's target (n, 2), as drawn at its last reset (a copy)."""
+        return self._task.target.copy()
+
+    @property
+    def winds(self) -> list:
+        """Each parachute's wind, as drawn at its last reset (the objects)."""
+        return list(self._task.winds)
+
+    @property
+    def probe_targets(self) -> bool:
+        """With ``target_reachable``, whether a reset moves its target to where the guidance law
+        lands (one descent per reset); a scorer that reads only each parachute's first episode
+        turns it off after the first reset."""
+        return self._task.probe_targets
+
+    @probe_targets.setter
+    def probe_targets(self, on: bool) -> None:
+        self._task.probe_targets = bool(on)
+
     def render(self):
         """With ``render_mode="rgb_array"``: the frame of the first parachute (sub-env 0), its flight
         since its episode started, as the single env draws it ((480, 960, 3) uint8); None without

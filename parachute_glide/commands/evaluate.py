@@ -63,7 +63,7 @@ def plot(evals: dict, path: pathlib.Path) -> None:
         for r, ls in ((s["cep50"], "--"), (s["cep90"], ":")):
             ax.plot(r * np.cos(t), r * np.sin(t), "k", ls=ls, lw=1)
         ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"{name}: CEP50 {s['cep50']:.2f} L, CEP90 {s['cep90']:.2f} L", fontsize=9)
+        ax.set_title(f"{name}{' [oracle]' if s['privileged'] else ''}: CEP50 {s['cep50']:.2f} L, CEP90 {s['cep90']:.2f} L", fontsize=9)
         ax.set_xlabel("x1 - target [L]")
         ax.set_ylabel("y1 - target [L]")
     fig.tight_layout()
@@ -237,7 +237,8 @@ def run(argv=None) -> dict:
         out["predictor_corrector"]["rollouts_per_decision"] = predictor.compute_per_decision()
     print(f"{args.env_id}, {args.n_episodes} episodes from seed {args.seed}")
     for name, s in out.items():
-        print(f"{name:>20}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
+        label = f"{name} [oracle]" if s["privileged"] else name  # it read the simulator's truth
+        print(f"{label:>29}: median miss {s['median_miss']:7.3f} L  mean {s['mean_miss']:7.3f}  CEP50 {s['cep50']:7.3f} "
               f"({100 * s['cep50_fraction_of_reach']:.1f} % of reach)  CEP90 {s['cep90']:7.3f}  "
               f"failures {100 * s['failure_rate']:.1f} %  effort {s['control_effort']:.2f}  "
               f"{s['compute_per_decision_ms']:.3f} ms/decision  "

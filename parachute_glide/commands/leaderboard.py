@@ -180,7 +180,8 @@ def markdown(board: dict, args) -> str:
              "|---|---|---|---|---|---|---|---|"]
     for env_id, entry in board.items():
         for key, s in entry["controllers"].items():
-            lines.append(f"| {env_id} | {NAMES.get(key, key)} | {s['median_miss']:.3f} L | {s['cep90']:.3f} L | "
+            label = NAMES.get(key, key) + (" (oracle: reads the simulator's state)" if s.get("privileged") else "")
+            lines.append(f"| {env_id} | {label} | {s['median_miss']:.3f} L | {s['cep90']:.3f} L | "
                          f"{100 * s['success_rate']:.1f} % | {100 * s['failure_rate']:.1f} % | {s['control_effort']:.1f} | "
                          f"{s['compute_per_decision_ms']:.3f} ms |")
         for algo, agg in entry["seeds"].items():
