@@ -46,6 +46,8 @@ __all__ = [
     "TimePeriodicWind",
     "ShearWind",
     "WindBatch",
+    "forecast_wind",
+    "kernel_row",
     "altitude_periodic",
     "time_periodic",
     "shear",
@@ -235,6 +237,44 @@ def kernel_spec(wind) -> tuple[int, np.ndarray] | None:
     if not callable(wind):
         raise ValueError(f"wind must be None or a callable wind(x1, z1, t), got {wind!r}")
     return None
+
+
+def kernel_row(wind) -> np.ndarray:
+    """A built-in wind (or None, calm air) as one float64 row of 1 + N_WIND_PARAMS numbers: its
+    kernel code, then its parameters (:func:`kernel_spec`): the layout of the forecast an env
+    tells in ``info["wind_forecast"]``. ValueError for any other callable (which has no row).
+
+    >>> kernel_row(AltitudePeriodicWind(omega=0.3)).tolist()
+    [1.0, 1.0, 0.1, 0.3, 0.0, 0.0]
+    """
+    spec = kernel_spec(wind)
+    if spec is None:
+        raise ValueError(f"only calm air (None) and the built-in winds have a kernel row, got {wind!r}")
+    return np.concatenate([[float(spec[0])], spec[1]])
+
+
+def forecast_wind(row):
+    """The wind object of a kernel row (:func:`kernel_row`; an env's ``info["wind_forecast"]``):
+    a built-in wind, or None for calm air (code 0). ``kernel_row(forecast_wind(row))`` gives the
+    row back, bit for bit (calm air: zeros). ValueError for a row of another shape, an unknown
+    code or values the wind refuses.
+
+    >>> forecast_wind([3.0, 0.23, 0.03, 0.7, 60.0, 0.5])
+    ShearWind(scale=0.23, x_gradient=0.03, exponent=0.7, z_ground=60.0, direction=0.5)
+    >>> forecast_wind(np.zeros(6)) is None
+    True
+    """
+    arr = np.asarray(row)
+    if arr.dtype.kind not in "iuf" or arr.shape != (1 + N_WIND_PARAMS,):
+        raise ValueError(f"a forecast row must hold {1 + N_WIND_PARAMS} real numbers (code, four formula "
+                         f"parameters, direction), got {row!r}")
+    code = float(arr[0])
+    if code == CALM:
+        return None
+    if code not in _CLASSES:
+        raise ValueError(f"a forecast row's code must be CALM (0), ALTITUDE_PERIODIC (1), TIME_PERIODIC (2) or "
+                         f"SHEAR (3), got {arr[0]!r}")
+    return _CLASSES[int(code)](*(float(v) for v in arr[1:]))
 
 
 # --- batches of built-in winds, as arrays -------------------------------------------------------------

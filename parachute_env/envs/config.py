@@ -14,10 +14,10 @@ import numpy as np
 
 from ..params import GlideParams
 from ..validate import finite_real, whole_number
-from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
+from ..wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind, kernel_spec
 from .presets import preset_config
 
-__all__ = ["DEFAULT_CONFIG", "PARAM_RANGE_FIELDS", "SENSOR_GROUPS", "INFO_ONLY_KEYS", "REWARD_KEYS", "REWARD_MODES", "TARGET_DENSITIES", "env_config", "make_config",
+__all__ = ["DEFAULT_CONFIG", "PARAM_RANGE_FIELDS", "SENSOR_GROUPS", "WIND_COLUMNS", "FORECAST_FIELDS", "INFO_ONLY_KEYS", "REWARD_KEYS", "REWARD_MODES", "TARGET_DENSITIES", "env_config", "make_config",
            "task_differences"]
 
 DEFAULT_CONFIG: dict[str, Any] = {
@@ -49,6 +49,9 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "params_ranges": None,
     "sensor_noise": None,
     "info_truth": False,
+    "wind_columns": "true",
+    "wind_direction_range": None,
+    "wind_forecast_error": None,
 }
 #: ``config["params_ranges"]``: hidden parameters. None (default: every episode flies
 #: ``config["params"]``) or a dict ``{field: (low, high)}`` over PARAM_RANGE_FIELDS; each episode of
@@ -76,30 +79,78 @@ PARAM_RANGE_FIELDS = ("CNalpha", "CT0", "CTalpha", "alpha0", "i", "k", "R1", "R2
 #: alike measure alike), added after the compiled kernel computes the observation, then clipped to the
 #: observation space's bounds (so a measurement near a bound is biased toward the inside).
 #:
-#: ==================  ===========  =====================================================
-#: group               columns      noise
-#: ==================  ===========  =====================================================
-#: ``"attitude"``      0-3          theta, phi, psi (rad; psi's noise enters sin/cos psi,
-#:                                  which stay on the unit circle); 1 or 3 values
-#: ``"air_velocity"``  4-6          u, v, w (V0*); 1 or 3 values
-#: ``"rates"``         7-8          p, q (V0*/L); 1 or 2 values
-#: ``"position"``      9-10         x1, y1 relative to the target (L); 1 or 2 values
-#: ``"height"``        11           the height above ground (L); 1 value
-#: ``"wind"``          12-13        the wind speed and shear (V0*, V0*/L); 1 or 2 values
-#: ``"position_bias"`` 9-10         a drifting bias added to the position columns: a
-#:                                  random walk from 0 at reset, each control step adding
-#:                                  N(0, s^2) per axis (so after n steps its variance is
-#:                                  n s^2); 1 or 2 values (L per step)
-#: ==================  ===========  =====================================================
+#: =====================  ===========  =====================================================
+#: group                  columns      noise
+#: =====================  ===========  =====================================================
+#: ``"attitude"``         0-3          theta, phi, psi (rad; psi's noise enters sin/cos psi,
+#:                                     which stay on the unit circle); 1 or 3 values
+#: ``"air_velocity"``     4-6          u, v, w (V0*); 1 or 3 values
+#: ``"rates"``            7-8          p, q (V0*/L); 1 or 2 values
+#: ``"position"``         9-10         x1, y1 relative to the target (L); 1 or 2 values
+#: ``"height"``           11           the height above ground (L); 1 value
+#: ``"wind"``             12-13        the wind speed and shear (V0*, V0*/L); 1 or 2 values
+#:                                     (with ``wind_columns`` "estimated": the estimate's own
+#:                                     error, on top of what the sensors below give it)
+#: ``"ground_velocity"``  (12-13)      the GNSS ground velocity (x1', y1'; V0*), which only
+#:                                     the "estimated" wind columns read; 1 or 2 values
+#: ``"position_bias"``    9-10         a drifting bias added to the position columns: a
+#:                                     random walk from 0 at reset, each control step adding
+#:                                     N(0, s^2) per axis (so after n steps its variance is
+#:                                     n s^2); 1 or 2 values (L per step)
+#: =====================  ===========  =====================================================
 #:
 #: A negative or non-finite value, a wrong count or an unknown group: ValueError when the env is built.
 SENSOR_GROUPS = {"attitude": 3, "air_velocity": 3, "rates": 2, "position": 2, "height": 1, "wind": 2,
-                 "position_bias": 2}
+                 "position_bias": 2, "ground_velocity": 2}
+#: ``config["wind_columns"]``: what observation columns 12 and 13 hold.
+#:
+#: * ``"true"`` (default): the wind speed V_w along the wind's direction and its shear dV_w/dz1 at
+#:   the payload, exact (plus the ``"wind"`` noise of ``sensor_noise``), clipped to +/- 20.
+#: * ``"estimated"``: what the parachute's own sensors give. Column 12 is the wind along the
+#:   *forecast's* direction chi_f (the episode's wind, or its forecast with
+#:   ``wind_forecast_error``), formed as ground velocity minus air velocity:
+#:   (g - L_m^T (u_m + q_m e, v_m - p_m e, w_m)) . (cos chi_f, sin chi_f), where g is the GNSS
+#:   ground velocity (the payload's true (x1', y1') from the model state, plus the
+#:   ``"ground_velocity"`` noise), L_m the direction cosines of the measured attitude, u_m ... q_m
+#:   the measured air velocity and rates (their ``sensor_noise`` groups) and e = R1 / (1 + R1) of
+#:   the nominal ``config["params"]``; plus the ``"wind"`` noise. Without noise it is the true wind
+#:   vector at the payload projected on chi_f (V_w cos(chi - chi_f)), to round-off. Column 13 is
+#:   the finite difference of successive estimates over the measured height change,
+#:   -(est_k - est_{k-1}) / (h_k - h_{k-1}) (dV/dz1; the last value is kept where the height
+#:   changed by less than 1e-6 L), plus the ``"wind"`` noise; at reset, with no earlier estimate,
+#:   the forecast's shear dV_w/dz1 at the measured position. A time-varying wind shows in it as
+#:   shear (its change over the step is attributed to the height change), as it would to a real
+#:   estimator.
+#: * ``"none"``: both columns are 0 (their bounds too): no wind information in the observation.
+WIND_COLUMNS = ("true", "estimated", "none")
+#: ``config["wind_direction_range"]``: None (default: the wind's own ``direction``) or (low, high)
+#: radians: each episode's built-in wind gets a ``direction`` drawn uniformly on [low, high] from
+#: the episode's generator, after its omega, amplitude and phase (``wind_omega_range`` etc.). The
+#: target disc's centre, the drift point, rotates with the wind (the drift of the steady glide
+#: flown along the wind); the reachable-target probe flies in the wind's frame. Calm air or a
+#: custom wind: ValueError.
+#: ``config["wind_forecast_error"]``: None (default) or a dict of standard deviations of the
+#: errors of the forecast the controller is told, by field of the wind: ``"mean"``
+#: (V0*), ``"amplitude"`` (V0*), ``"omega"`` (1/L or 1/time), ``"phase"`` (rad) and
+#: ``"direction"`` (rad) for the periodic winds; ``"scale"``, ``"x_gradient"`` and
+#: ``"direction"`` for the shear wind. Each episode's forecast is its true wind (drawn as above)
+#: with each field plus an independent N(0, std^2) error (one standard normal drawn per field of
+#: :data:`FORECAST_FIELDS` in its order, absent fields too), from a child stream of its own
+#: (spawned from the episode's generator after the sensor stream, and after the turbulence's
+#: when that is on); a forecast phase beyond MAX_PHASE is reduced modulo 2 pi. Missing fields
+#: have no error. An unknown field, a std that is negative or not finite, calm air or a custom
+#: wind: ValueError. With this key or ``wind_direction_range`` set, every ``info`` (reset and step;
+#: constant over the episode) holds ``"wind_forecast"``, the forecast's kernel row (float64 (6,):
+#: code, the four formula parameters, direction; :func:`parachute_env.wind.forecast_wind` turns
+#: it into a wind), (N, 6) in the vector env.
+FORECAST_FIELDS = {"periodic": ("mean", "amplitude", "omega", "phase", "direction"),
+                   "shear": ("scale", "x_gradient", "direction")}
 #: ``config["info_truth"]``: False (default) or True, which adds to every ``info`` (reset and step,
 #: single and vector env) the hidden truth for analysis code: ``true_params`` (the parachute's
 #: GlideParams as an (8,) float64 array in :data:`parachute_env.params.FIELDS` order),
 #: ``true_state`` (the (11,) float64 state) and ``true_obs`` (the noise-free (14,) float32
 #: observation). A deployable controller never reads them.
+_BUILT_IN = (AltitudePeriodicWind, TimePeriodicWind, ShearWind)
 #: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
 REWARD_KEYS = ("reward", "effort_cost", "failure_penalty", "miss_scale")
 #: Config keys that shape only what ``info`` holds (not the task): ignored by :func:`task_differences`.
@@ -194,6 +245,13 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
     cfg["sensor_noise"] = _sensor_noise(cfg["sensor_noise"])
     if not isinstance(cfg["info_truth"], bool):
         raise ValueError(f"config['info_truth'] must be True or False, got {cfg['info_truth']!r}")
+    if not isinstance(cfg["wind_columns"], str) or cfg["wind_columns"] not in WIND_COLUMNS:
+        raise ValueError(f"config['wind_columns'] must be one of {WIND_COLUMNS}, got {cfg['wind_columns']!r}")
+    cfg["wind_direction_range"] = _range("wind_direction_range", cfg["wind_direction_range"], optional=True)
+    if cfg["wind_direction_range"] is not None and not isinstance(cfg["wind"], _BUILT_IN):
+        raise ValueError(f"config['wind_direction_range'] turns a built-in wind (AltitudePeriodicWind, "
+                         f"TimePeriodicWind, ShearWind); config['wind'] is {cfg['wind']!r}")
+    cfg["wind_forecast_error"] = _forecast_error(cfg["wind_forecast_error"], cfg["wind"])
     steps = cfg["max_episode_steps"]
     whole_number("config['max_episode_steps']", steps, 1)
     cfg["max_episode_steps"] = int(steps)
@@ -273,6 +331,25 @@ def _sensor_noise(value):
             raise ValueError(f"config['sensor_noise'][{group!r}] must be finite and >= 0, got {std!r}")
         arr.setflags(write=False)
         out[group] = arr
+    return out
+
+
+def _forecast_error(value, wind):
+    """config['wind_forecast_error'] validated: None, or a dict field -> std (float >= 0)."""
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(f"config['wind_forecast_error'] must be None or a dict {{field: std}}, got {value!r}")
+    if not isinstance(wind, _BUILT_IN):
+        raise ValueError(f"config['wind_forecast_error'] perturbs the forecast of a built-in wind (AltitudePeriodicWind, "
+                         f"TimePeriodicWind, ShearWind); config['wind'] is {wind!r}")
+    known = FORECAST_FIELDS["shear" if isinstance(wind, ShearWind) else "periodic"]
+    out = {}
+    for field, std in value.items():
+        if field not in known:
+            raise ValueError(f"config['wind_forecast_error'] has an unknown field {field!r} for a "
+                             f"{type(wind).__name__}; known: {list(known)}")
+        out[field] = finite_real(f"config['wind_forecast_error'][{field!r}]", std, nonneg=True)
     return out
 
 

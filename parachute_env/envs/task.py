@@ -18,20 +18,21 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from ..dynamics import THETA, X1, Y1, Z1, U, initial_state
+from ..dynamics import PSI, THETA, X1, Y1, Z1, U, initial_state
 from ..guidance import GuidanceController
 from ..params import FIELDS, GlideParams, ParamsBatch
 from ..simulate import SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
 from ..validate import finite_real
-from ..wind import N_WIND_PARAMS, WindBatch, kernel_spec
+from ..wind import MAX_PHASE, N_WIND_PARAMS, SHEAR as _FORECAST_SHEAR, ShearWind, WindBatch, kernel_row, kernel_spec
+from . import _sensor_kernels as _sk
 from . import _task_kernels as _tk
-from .config import PARAM_RANGE_FIELDS, DEFAULT_CONFIG, REWARD_KEYS, REWARD_MODES, env_config, make_config, task_differences
+from .config import FORECAST_FIELDS, PARAM_RANGE_FIELDS, DEFAULT_CONFIG, REWARD_KEYS, REWARD_MODES, env_config, make_config, task_differences
 from ._task_kernels import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, REASONS, RUNNING, TIME_LIMIT
 
 __all__ = ["GlideTask", "StepResult", "TRUTH_KEYS", "DEFAULT_CONFIG", "REWARD_KEYS", "REWARD_MODES", "make_config", "env_config",
            "task_differences", "check_seed", "check_actions", "observation_bounds", "OBS_NAMES", "N_OBS",
            "INFO_KEYS", "REASONS", "LANDED", "ATTITUDE", "DIVERGED", "OUT_OF_BOUNDS", "TIME_LIMIT", "RUNNING",
-           "SUCCESS_RADIUS", "WIND_OBS_CLIP", "MAX_DRAWS", "check_starts"]
+           "SUCCESS_RADIUS", "WIND_OBS_CLIP", "MAX_DRAWS", "check_starts", "FORECAST_KEYS", "forecast_of"]
 
 OBS_NAMES = ("theta", "phi", "sin_psi", "cos_psi", "u", "v", "w", "p", "q",
              "dx_target", "dy_target", "height", "wind", "wind_dz")
@@ -57,11 +58,14 @@ _FROM_ARRAYS = object()
 #: The keys of every ``info`` the envs return (reset and step alike), in this order.
 INFO_KEYS = ("distance", "landing_point", "miss_distance", "flight_time", "max_abs_theta", "control_effort",
              "termination_reason", "is_success")
-#: The keys ``config["info_truth"]`` adds to every info, after INFO_KEYS.
-TRUTH_KEYS = ("true_params", "true_state", "true_obs")
-#: Standard normal draws per parachute and measurement (sensor_noise): one per observation column
-#: (column 2 drives psi's noise, column 3 is unused), then the two position-bias increments.
-_N_NOISE = N_OBS + 2
+#: The key a told wind forecast (``config["wind_forecast_error"]`` or ``["wind_direction_range"]``)
+#: adds to every info, after INFO_KEYS.
+FORECAST_KEYS = ("wind_forecast",)
+#: The keys ``config["info_truth"]`` adds to every info, after INFO_KEYS (and FORECAST_KEYS).
+TRUTH_KEYS = ("true_params", "true_state", "true_obs", "true_wind")
+#: The columns of a forecast row's formula parameters that each config["wind_forecast_error"]
+#: field perturbs (column 5 is the direction).
+_FORECAST_COLUMNS = {"mean": 1, "amplitude": 2, "omega": 3, "phase": 4, "scale": 1, "x_gradient": 2, "direction": 5}
 
 
 def _child_stream(rng: np.random.Generator) -> np.random.Generator:
@@ -76,17 +80,36 @@ def _child_stream(rng: np.random.Generator) -> np.random.Generator:
         return np.random.default_rng(copy.deepcopy(rng).integers(2 ** 63))
 
 
-def _sensor_columns(noise: dict | None) -> tuple[np.ndarray, np.ndarray]:
-    """config['sensor_noise'] as per-column stds (N_OBS,: column 2 is psi's, 3 unused) and the
-    position bias's per-step stds (2,)."""
-    sigma, bias = np.zeros(N_OBS), np.zeros(2)
+def forecast_of(config: dict | None = None) -> np.ndarray:
+    """The forecast without error of ``config``'s nominal wind (``config["wind"]``, default
+    DEFAULT_CONFIG's) as a kernel row, float64 (6,): code, the four formula parameters, direction
+    (:func:`parachute_env.wind.kernel_row`; the layout of ``info["wind_forecast"]``; calm air is
+    zeros). Per-episode draws (``wind_direction_range``, ``wind_omega_range``, ...) are not in it:
+    each episode's own forecast is in its info. ValueError for a custom wind (no kernel row).
+
+    >>> forecast_of({"wind": None}).tolist()
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    """
+    wind = (config or {}).get("wind", DEFAULT_CONFIG["wind"])
+    try:
+        return kernel_row(wind)
+    except ValueError as exc:
+        raise ValueError(f"forecast_of: config['wind']: {exc}") from None
+
+
+def _sensor_columns(noise: dict | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """config['sensor_noise'] as per-column stds (N_OBS,: column 2 is psi's, 3 unused), the
+    position bias's per-step stds (2,) and the GNSS ground velocity's stds (2,)."""
+    sigma, bias, gnss = np.zeros(N_OBS), np.zeros(2), np.zeros(2)
     for group, cols in (("attitude", [0, 1, 2]), ("air_velocity", [4, 5, 6]), ("rates", [7, 8]),
                         ("position", [9, 10]), ("height", [11]), ("wind", [12, 13])):
         if noise and group in noise:
             sigma[cols] = noise[group]
     if noise and "position_bias" in noise:
         bias[:] = noise["position_bias"]
-    return sigma, bias
+    if noise and "ground_velocity" in noise:
+        gnss[:] = noise["ground_velocity"]
+    return sigma, bias, gnss
 
 def check_starts(cfg: dict, owner: str) -> None:
     """Refuse, when an env is built, a config whose resets would fail: one that can produce no valid
@@ -145,6 +168,8 @@ def observation_bounds(cfg: dict) -> tuple[np.ndarray, np.ndarray]:
     high = high.astype(np.float32)
     low = -high
     low[11] = -1.0
+    if cfg.get("wind_columns") == "none":  # no wind information: the columns are 0
+        low[12:14] = high[12:14] = 0.0
     return low, high
 
 
@@ -222,19 +247,71 @@ class GlideTask:
         #: parachute (:func:`agents.evaluation.evaluate`) turns it off after the first reset: the
         #: starts an autoreset draws after that are then not moved into the reachable set.
         self.probe_targets = True
-        # The uncertain world (config["params_ranges"], ["sensor_noise"], ["info_truth"]; all off by default).
+        # The uncertain world (config["params_ranges"], ["sensor_noise"], ["info_truth"],
+        # ["wind_columns"], ["wind_direction_range"], ["wind_forecast_error"]; all off by default).
         self._ranges = cfg.get("params_ranges")
         self._truth = bool(cfg.get("info_truth", False))
-        self._sigma, self._bias_std = _sensor_columns(cfg.get("sensor_noise"))
-        self.noisy = bool(self._sigma.any() or self._bias_std.any())
+        self._init_sensors(cfg)
+
+    def _init_sensors(self, cfg: dict) -> None:
+        """The sensor model's state (config["sensor_noise"], ["wind_columns"]) and the told forecast
+        (["wind_forecast_error"], ["wind_direction_range"])."""
+        n = self.n
+        sigma, bias_std, gnss = _sensor_columns(cfg.get("sensor_noise"))
+        self._wind_mode = _sk.WIND_COLUMNS.index(cfg.get("wind_columns", "true"))
+        self.noisy = bool(sigma.any() or bias_std.any() or (gnss.any() and self._wind_mode == _sk.ESTIMATED))
+        #: Whether the observation is a measurement (noise, or wind columns other than the true ones).
+        self.measured = self.noisy or self._wind_mode != _sk.TRUE
+        self._forecast_error = cfg.get("wind_forecast_error")
+        #: Whether every info tells the episode's wind forecast (FORECAST_KEYS).
+        self.told = self._forecast_error is not None or cfg.get("wind_direction_range") is not None
+        if not (self.measured or self.told):
+            return
+        #: Per parachute: the position bias, the last wind estimate, the forecast row, ...
+        #: (the layout of parachute_env.envs._sensor_kernels); ``forecast`` and ``bias`` are views.
+        self._R = np.zeros((n, _sk.N_ROW))
+        self._R[:, _sk.FORECAST:_sk.FORECAST + 6] = np.nan
+        self.forecast = self._R[:, _sk.FORECAST:_sk.FORECAST + 6]
+        self.bias = self._R[:, _sk.BIAS:_sk.BIAS + 2]
+        if not self.measured:
+            return
+        low, high = observation_bounds(cfg)
+        cs = np.zeros(_sk.N_CONSTANTS)
+        cs[_sk.SIGMA:_sk.SIGMA + N_OBS] = sigma
+        cs[_sk.BIAS_STD:_sk.BIAS_STD + 2] = bias_std
+        cs[_sk.GNSS_STD:_sk.GNSS_STD + 2] = gnss
+        cs[_sk.MODE] = self._wind_mode
+        cs[_sk.E_NOMINAL] = self.params.e
+        cs[_sk.DRAW] = float(self.noisy)
+        cs[_sk.LOW:_sk.LOW + N_OBS] = low
+        cs[_sk.HIGH:_sk.HIGH + N_OBS] = high
+        cs[_sk.Z_GROUND] = cfg["z_ground"]
+        self._cs = cs
+        self._given_wind = False
+        #: The last measurement of each parachute (what reset, step and observe return).
+        self._meas = np.zeros((n, N_OBS), dtype=np.float32)
+        self._all_rows = np.arange(n)
+        self._measure_kernel = _sk.measure_serial if n < SERIAL_BELOW else _sk.measure_parallel
+        self._spent = np.zeros(n, dtype=bool)
         if self.noisy:
-            low, high = observation_bounds(cfg)
-            self._obs_low, self._obs_high = low.astype(np.float64), high.astype(np.float64)
-            #: Each row's sensor-noise generator (a child of its episode's generator), position bias
-            #: (n, 2) and last measurement (what reset, step and observe return).
+            #: Each row's sensor-noise generator: one object per row, set to its episode's child
+            #: stream at reset (its bit generator's state), and its block of draws.
             self._noise_rngs: list = [None] * n
-            self.bias = np.zeros((n, 2))
-            self._meas = np.zeros((n, N_OBS), dtype=np.float32)
+            self._has_stream = np.zeros(n, dtype=bool)
+            self._all_streams = False
+            self._gen_list = None  # the generators as a numba typed list (refill), built when needed
+            self._Z = np.zeros((n, _sk.BLOCK, _sk.N_DRAWS))
+            self._cur = np.zeros(n, dtype=np.int64)
+        else:
+            self._Z = np.zeros((1, 1, _sk.N_DRAWS))
+            self._cur = np.zeros(1, dtype=np.int64)
+
+    def __getstate__(self):
+        # The typed list of generators does not pickle: rebuilt from _noise_rngs when next needed.
+        state = self.__dict__.copy()
+        if "_gen_list" in state:
+            state["_gen_list"] = None
+        return state
 
     # --- per-row parameters and winds ----------------------------------------------------------
 
@@ -318,13 +395,13 @@ class GlideTask:
 
     def _draw_wind(self, rng: np.random.Generator):
         base, cfg = self.cfg["wind"], self.cfg
-        if base is None or all(cfg[k] is None for k in ("wind_omega_range", "wind_amplitude_range",
-                                                        "wind_phase_range")):
+        keys = (("wind_omega_range", "omega"), ("wind_amplitude_range", "amplitude"),
+                ("wind_phase_range", "phase"), ("wind_direction_range", "direction"))
+        if base is None or all(cfg.get(k) is None for k, _ in keys):
             return base
         changes = {}
-        for key, field in (("wind_omega_range", "omega"), ("wind_amplitude_range", "amplitude"),
-                           ("wind_phase_range", "phase")):
-            if cfg[key] is not None:
+        for key, field in keys:
+            if cfg.get(key) is not None:
                 changes[field] = rng.uniform(*cfg[key])
         return dataclasses.replace(base, **changes)
 
@@ -366,41 +443,85 @@ class GlideTask:
             self.set_rows(idx, params=drawn)
             theta0 = self.X[idx, THETA].copy()
             self.X[idx] = np.array([initial_state(t, gp) for t, gp in zip(theta0, drawn)]).reshape(idx.size, -1)
-        if self.noisy or self._truth:
+        if self.told or self.measured:
+            self._tell_forecasts(idx, rngs)
+        if self.measured or self._truth:
             _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)  # the true obs
-        if self.noisy:
-            for k, i in enumerate(idx.tolist()):
-                self._noise_rngs[i] = streams[k]
-            self.bias[idx] = 0.0
+        if self.measured:
+            self._R[idx, :_sk.FORECAST] = 0.0  # bias, last estimates
+            if self.noisy:
+                self._set_streams(idx, streams)
             self._measure(idx, drift=False)
 
+    def _truth_rows(self, idx) -> np.ndarray:
+        """The kernel rows (code, parameters, direction) of parachutes ``idx``' winds; NaN for a
+        custom wind (no row)."""
+        rows = np.concatenate([self.codes[idx, None].astype(np.float64), self.wp[idx]], axis=1)
+        rows[~self.compilable[idx]] = np.nan
+        return rows
+
+    def _tell_forecasts(self, idx: np.ndarray, rngs: list) -> None:
+        """The wind forecasts of parachutes ``idx`` into ``forecast``: each episode's wind plus,
+        with config["wind_forecast_error"], its drawn errors (a child stream of its own, spawned
+        after every other)."""
+        rows = self._truth_rows(idx)
+        if self._forecast_error is not None:
+            fields = FORECAST_FIELDS["shear" if isinstance(self.cfg["wind"], ShearWind) else "periodic"]
+            std = np.array([self._forecast_error.get(f, 0.0) for f in fields])
+            for k, rng in enumerate(rngs):
+                err = _child_stream(rng).standard_normal(len(fields)) * std
+                code = rows[k, 0]
+                if not code == code or code == 0:  # calm air or a custom wind (reset options): as it is
+                    continue
+                family = "shear" if code == _FORECAST_SHEAR else "periodic"
+                for f, e in zip(fields, err):
+                    if f in FORECAST_FIELDS[family]:
+                        rows[k, _FORECAST_COLUMNS[f]] += e
+                if family == "periodic" and abs(rows[k, 4]) > MAX_PHASE:
+                    rows[k, 4] = math.remainder(rows[k, 4], 2.0 * math.pi)
+        self.forecast[idx] = rows
+
+    def _set_streams(self, idx: np.ndarray, streams: list) -> None:
+        """Give parachutes ``idx`` their episodes' noise streams and draw their first blocks. Each
+        row keeps one generator object (the typed list that ``refill`` reads holds it), set to
+        the stream's state; a stream of another bit generator replaces it."""
+        for k, i in enumerate(idx.tolist()):
+            own, new = self._noise_rngs[i], streams[k]
+            if own is not None and type(own.bit_generator) is type(new.bit_generator):
+                own.bit_generator.state = new.bit_generator.state
+            else:
+                self._noise_rngs[i] = new
+                self._gen_list = None
+        self._has_stream[idx] = True
+        self._all_streams = bool(self._has_stream.all())
+        self._refill(np.asarray(idx, dtype=np.int64))
+
+    def _refill(self, rows: np.ndarray) -> None:
+        if self._gen_list is None:
+            from numba.typed import List
+            spare = np.random.default_rng(0)  # rows never reset: never drawn from
+            self._gen_list = List([g if g is not None else spare for g in self._noise_rngs])
+        _sk.refill(self._gen_list, rows, self._Z, self._cur, self._spent)
+
     def _measure(self, rows, drift: bool) -> None:
-        """The sensors' measurements of parachutes ``rows`` (config["sensor_noise"]) into ``_meas``:
-        the true observation (``_obs``) plus each row's Gaussian noise and position bias (advanced
-        one random-walk step first when ``drift``), clipped to the observation bounds."""
-        sigma, bias_std, low, high = self._sigma, self._bias_std, self._obs_low, self._obs_high
-        rows = np.asarray(rows, dtype=np.int64)
-        Z = np.empty((rows.size, _N_NOISE))
-        for j, i in enumerate(rows.tolist()):  # one generator per row: the draws cannot be batched
-            rng = self._noise_rngs[i]
-            if rng is None:
-                raise RuntimeError(f"sensor noise: parachute {i} was never reset (GlideTask.reset or copy_rows "
-                                   "from a noisy task gives it its noise stream)")
-            rng.standard_normal(out=Z[j])
-        # Elementwise arithmetic only (exact in IEEE, whatever the batch): the single env and the
-        # vector env measure bit for bit alike; psi's trigonometry per row, with math, likewise.
-        if drift:
-            self.bias[rows] += bias_std * Z[:, N_OBS:]
-        true = self._obs[rows]
-        m = true.astype(np.float64) + sigma * Z[:, :N_OBS]
-        if sigma[2]:
-            for j in range(rows.size):
-                psi = math.atan2(float(true[j, 2]), float(true[j, 3])) + sigma[2] * Z[j, 2]
-                m[j, 2], m[j, 3] = math.sin(psi), math.cos(psi)
-        else:
-            m[:, 2:4] = true[:, 2:4]
-        m[:, 9:11] += self.bias[rows]
-        self._meas[rows] = np.clip(m, low, high)
+        """The sensors' measurements of parachutes ``rows`` (config["sensor_noise"],
+        ["wind_columns"]) into ``_meas``: the true observation (``_obs``) plus each row's Gaussian
+        noise and position bias (advanced one random-walk step first when ``drift``, i.e. after a
+        step), the wind columns as configured, clipped to the observation bounds
+        (:mod:`parachute_env.envs._sensor_kernels`)."""
+        if self.noisy and not self._all_streams and not self._has_stream[rows].all():
+            i = int(np.asarray(rows)[~self._has_stream[rows]][0])
+            raise RuntimeError(f"sensor noise: parachute {i} was never reset (GlideTask.reset or copy_rows "
+                               "from a noisy task gives it its noise stream)")
+        given = self._wind_mode == _sk.ESTIMATED and not self._all_compilable
+        if given != self._given_wind:
+            self._cs[_sk.GIVEN_WIND] = float(given)
+            self._given_wind = given
+        if given:  # a custom wind (the numpy path): its values, evaluated here
+            self._R[:, _sk.WIND_VALUES:_sk.WIND_VALUES + 4] = self._wind_values()
+        if self._measure_kernel(rows, drift, self._obs, self.X, self.T, self.P, self.codes, self.wp, self._R,
+                                self._Z, self._cur, self._cs, self._meas, self._spent):
+            self._refill(np.flatnonzero(self._spent))
 
     def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
         """One draw of the starts of parachutes ``idx``: which rows the rules refused for a drawn
@@ -494,27 +615,37 @@ class GlideTask:
 
     def _drift_points(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
         """Centre of the reachable region: where the steady glide from the drop point lands in the
-        episode's wind, less the glide's own run along +x1 (the wind drift alone). Cached per wind
-        (the built-in winds are frozen and hashable), so a fixed wind costs one descent in all.
-        Returns the centres (NaN where the glide does not land), which rows landed, and why one
-        did not ("" when all did)."""
+        episode's wind, less the glide's own run along +x1 (the wind drift alone). For a built-in
+        wind with a direction chi, the centre of the same wind along +x1 rotated by chi (the drift
+        of the glide flown along the wind: the problem rotates with the wind). Cached per wind (the
+        built-in winds are frozen and hashable; the direction apart), so a fixed wind costs one
+        descent in all. Returns the centres (NaN where the glide does not land), which rows
+        landed, and why one did not ("" when all did)."""
         out = np.full((idx.size, 2), np.nan)
         ok = np.ones(idx.size, dtype=bool)
         why = ""
         todo = []
         all_winds = self.winds
+        bases, chis = [], np.zeros(idx.size)
         for k, i in enumerate(idx):
+            w = all_winds[i]
+            chi = getattr(w, "direction", 0.0) if kernel_spec(w) is not None and w is not None else 0.0
+            if chi != 0.0:
+                w = dataclasses.replace(w, direction=0.0)
+            bases.append(w)
+            chis[k] = chi
             try:
-                out[k] = self._drift_cache[all_winds[i]]
+                out[k] = self._drift_cache[w]
             except (KeyError, TypeError):
                 todo.append(k)
         if todo:
             x0 = initial_state(np.zeros(len(todo)), self.params)
-            winds = [all_winds[idx[k]] for k in todo]
+            winds = [bases[k] for k in todo]
             r = descend(x0, self.params, winds, z_ground=self.cfg["z_ground"], dt=self.cfg["substep_dt"])
             if not r.ok.all():
                 bad = int(np.argmin(r.ok))
-                why = (f"the steady glide does not land in the wind {winds[bad]!r} "
+                shown = all_winds[idx[todo[bad]]]
+                why = (f"the steady glide does not land in the wind {shown!r} "
                        f"({Status(r.status[bad]).name}): no reachable region to draw a target in; "
                        "give options['target'] or a milder wind")
             run = (self.cfg["z_ground"] - x0[0, Z1]) * self.params.glide_ratio
@@ -530,6 +661,11 @@ class GlideTask:
                     self._drift_cache[w] = c
                 except TypeError:  # an unhashable custom wind: no caching
                     pass
+        turned = np.flatnonzero(chis != 0.0)
+        if turned.size:
+            c, s_ = np.cos(chis[turned]), np.sin(chis[turned])
+            x, y = out[turned, 0].copy(), out[turned, 1].copy()
+            out[turned, 0], out[turned, 1] = c * x - s_ * y, s_ * x + c * y
         return out, ok, why
 
     def _reachable_targets(self, idx: np.ndarray) -> None:
@@ -546,10 +682,28 @@ class GlideTask:
             if len(self._probes) > 64:
                 self._probes.clear()
             probe = self._probes[k] = GlideTask({**self.cfg, "target_reachable": False, "sensor_noise": None,
-                                                 "info_truth": False}, k)
+                                                 "info_truth": False, "wind_columns": "true",
+                                                 "wind_direction_range": None, "wind_forecast_error": None}, k)
             probe._guidance = GuidanceController(self.cfg)
         probe.copy_rows(self, idx)
+        # The guidance law reads the wind as blowing along +x1: a row whose wind has a direction chi
+        # flies its problem rotated by -chi about the vertical (the wind along +x1, the start's yaw
+        # -chi), whose landing point, rotated back, is where the law aimed in the wind's frame lands.
+        chi = np.where(probe.compilable, probe.wp[:, N_WIND_PARAMS - 1], 0.0)
+        turned = np.flatnonzero(chi != 0.0)
+        if turned.size:
+            c, s_ = np.cos(chi[turned]), np.sin(chi[turned])
+            probe.set_rows(turned, wind=[dataclasses.replace(probe.winds[j], direction=0.0) for j in turned])
+            x, y = probe.X[turned, X1].copy(), probe.X[turned, Y1].copy()
+            probe.X[turned, X1], probe.X[turned, Y1] = c * x + s_ * y, c * y - s_ * x
+            tx, ty = probe.target[turned, 0].copy(), probe.target[turned, 1].copy()
+            probe.target[turned, 0], probe.target[turned, 1] = c * tx + s_ * ty, c * ty - s_ * tx
+            probe.X[turned, PSI] -= chi[turned]
+            probe.dist[turned] = probe._distance(turned)
         reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
+        if turned.size:
+            px, py = point[turned, 0].copy(), point[turned, 1].copy()
+            point[turned, 0], point[turned, 1] = c * px - s_ * py, s_ * px + c * py
         landed = reason == LANDED
         self.target[idx[landed]] = point[landed]
 
@@ -592,12 +746,26 @@ class GlideTask:
         self._wind_objects = [src._wind_objects[i] for i in idx]
         self._winds = None
         self._all_compilable = bool(self.compilable.all())
-        if self.noisy and getattr(src, "noisy", False):
-            # The sensors too: copies of the source rows' noise generators, biases and measurements.
-            import copy
-            self._noise_rngs = [copy.deepcopy(src._noise_rngs[i]) for i in idx]
-            self.bias[:] = src.bias[idx]
+        if (self.measured or self.told) and (src.measured or src.told):
+            self._R[:] = src._R[idx]  # forecasts, biases, last wind estimates
+        if self.measured and src.measured:
             self._meas[:] = src._meas[idx]
+        if self.noisy and src.noisy:
+            # The sensors too: the source rows' noise generators (their states), blocks of draws.
+            import copy
+            for j, i in enumerate(idx.tolist()):
+                own, theirs = self._noise_rngs[j], src._noise_rngs[i]
+                if theirs is None:
+                    continue
+                if own is not None and type(own.bit_generator) is type(theirs.bit_generator):
+                    own.bit_generator.state = theirs.bit_generator.state
+                else:
+                    self._noise_rngs[j] = copy.deepcopy(theirs)
+                    self._gen_list = None
+            self._has_stream[:] = src._has_stream[idx]
+            self._all_streams = bool(self._has_stream.all())
+            self._Z[:] = src._Z[idx]
+            self._cur[:] = src._cur[idx]
 
     # --- dynamics --------------------------------------------------------------------------------
 
@@ -628,9 +796,9 @@ class GlideTask:
             self._status[:] = step.status
             _tk.finish_all(self.X, self._status, a, self.target, self.dist, self.effort, self.C,
                            self._wind_values(), self._reward, self._reason, self._obs)
-        if self.noisy:
-            self._measure(range(self.n), drift=True)
-        return StepResult(obs=(self._meas if self.noisy else self._obs).copy(), reward=self._reward.copy(), terminated=self._reason != RUNNING,
+        if self.measured:
+            self._measure(self._all_rows, drift=True)
+        return StepResult(obs=(self._meas if self.measured else self._obs).copy(), reward=self._reward.copy(), terminated=self._reason != RUNNING,
                           reason=self._reason.copy())
 
     # --- observation -----------------------------------------------------------------------------
@@ -646,9 +814,10 @@ class GlideTask:
 
     def observe(self) -> np.ndarray:
         """The current observations, shape (n, N_OBS), float32. With config["sensor_noise"], the
-        last measurements (taken by reset and step; observing again draws no new noise)."""
+        last measurements (taken by reset and step; observing again draws no new noise), as with
+        config["wind_columns"] other than "true"."""
         _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)
-        return (self._meas if self.noisy else self._obs).copy()
+        return (self._meas if self.measured else self._obs).copy()
 
     def time_limit_reward(self, i: int) -> float:
         """What a truncation at the step limit adds to that step's reward: nothing for the progress
@@ -671,8 +840,11 @@ class GlideTask:
             "termination_reason": "" if reason == RUNNING else REASONS[reason],
             "is_success": np.bool_(reason == LANDED and d <= SUCCESS_RADIUS),
         }
+        if self.told:
+            info["wind_forecast"] = self.forecast[i].copy()
         if self._truth:
-            info.update(true_params=self.P[i].copy(), true_state=self.X[i].copy(), true_obs=self._obs[i].copy())
+            info.update(true_params=self.P[i].copy(), true_state=self.X[i].copy(), true_obs=self._obs[i].copy(),
+                        true_wind=self._truth_rows([i])[0])
         return info
 
     def batch_info(self, reasons: np.ndarray) -> dict[str, np.ndarray]:
@@ -691,6 +863,9 @@ class GlideTask:
             "termination_reason": names,
             "is_success": (reasons == LANDED) & (self.dist <= SUCCESS_RADIUS),
         }
+        if self.told:
+            info["wind_forecast"] = self.forecast.copy()
         if self._truth:
-            info.update(true_params=self.P.copy(), true_state=self.X.copy(), true_obs=self._obs.copy())
+            info.update(true_params=self.P.copy(), true_state=self.X.copy(), true_obs=self._obs.copy(),
+                        true_wind=self._truth_rows(slice(None)))
         return info
