@@ -9,7 +9,8 @@ measure bit for bit alike). The standard normal draws come from each parachute's
 (``refill``, which draws with numba's port of numpy's own algorithm, from the same bit generator
 state), so that no Python call per parachute and step is left.
 
-The noise inputs of one measurement, :data:`N_DRAWS` standard normals, in this order:
+The noise inputs of one measurement, :data:`N_DRAWS` of them; those of a non-zero std are drawn,
+one standard normal each, in this order (the others are 0 and draw nothing):
 
 =======  ==================================================================
 index    what it drives
@@ -35,15 +36,17 @@ import numpy as np
 
 from .. import _kernels as K
 from .. import _numba_cache
+from .._math import sincos
 
 _CACHE = _numba_cache.enable(__file__, _numba_cache.digest(sys._getframe(0).f_code, base=K.SOURCES_DIGEST))
 _jit = nb.njit(cache=_CACHE, error_model="numpy")
 _inner = nb.njit(error_model="numpy")
+_inline = nb.njit(error_model="numpy", inline="always")
 
 #: Standard normals per parachute and measurement (the table above).
 N_DRAWS = 17
 #: Measurements per block of draws: each parachute draws N_DRAWS * BLOCK normals at once.
-BLOCK = 64
+BLOCK = 16
 #: Values of config["wind_columns"], in the order of their codes.
 WIND_COLUMNS = ("true", "estimated", "none")
 TRUE, ESTIMATED, NONE = range(3)
@@ -51,15 +54,21 @@ TRUE, ESTIMATED, NONE = range(3)
 # Layout of the constants array: per-column stds (14; column 2 is psi's, 3 unused), the bias's
 # per-step stds (2), the GNSS velocity stds (2), the wind-column mode, the nominal payload offset
 # e = R1 / (1 + R1), whether noise is drawn, whether the wind values are given (not evaluated from
-# the kernel rows), the observation bounds (14 + 14), z_ground.
-SIGMA, BIAS_STD, GNSS_STD, MODE, E_NOMINAL, DRAW, GIVEN_WIND, LOW, HIGH, Z_GROUND = 0, 14, 16, 18, 19, 20, 21, 22, 36, 50
-N_CONSTANTS = 51
+# the kernel rows), the observation bounds (14 + 14), z_ground, and whether each of the N_DRAWS
+# noise inputs is drawn (1; -1: not drawn, its std is 0 and its entries of the blocks are 0).
+SIGMA, BIAS_STD, GNSS_STD, MODE, E_NOMINAL, DRAW, GIVEN_WIND, LOW, HIGH, Z_GROUND, DRAW_AT = (
+    0, 14, 16, 18, 19, 20, 21, 22, 36, 50, 51)
+N_CONSTANTS = DRAW_AT + N_DRAWS
+#: The std (index into the constants) of each noise input of the table above.
+INPUT_STD = (SIGMA, SIGMA + 1, SIGMA + 2, SIGMA + 4, SIGMA + 5, SIGMA + 6, SIGMA + 7, SIGMA + 8, SIGMA + 9,
+             SIGMA + 10, SIGMA + 11, SIGMA + 12, SIGMA + 13, BIAS_STD, BIAS_STD + 1, GNSS_STD, GNSS_STD + 1)
 # Layout of a parachute's float64 row data R: the position bias (2), the previous wind estimate
 # and measured height, the last shear estimate, the forecast row (code, four formula parameters,
-# direction: parachute_env.wind.kernel_spec), the wind values (V_w, dV_w/ds, dV_w/dz1, dV_w/dt;
-# read where GIVEN_WIND), the gust velocity at the payload (along the wind, across it, down).
-BIAS, PREV_EST, PREV_H, LAST_SHEAR, FORECAST, WIND_VALUES, GUST = 0, 2, 3, 4, 5, 11, 15
-N_ROW = 18
+# direction: parachute_env.wind.kernel_row), the wind values (V_w, dV_w/ds, dV_w/dz1, dV_w/dt;
+# read where GIVEN_WIND), the gust velocity at the payload (along the wind, across it, down), the
+# cosine and sine of the forecast's direction.
+BIAS, PREV_EST, PREV_H, LAST_SHEAR, FORECAST, WIND_VALUES, GUST, FORECAST_CS = 0, 2, 3, 4, 5, 11, 15, 18
+N_ROW = 20
 #: Smallest height change (L) over which successive wind estimates are differenced for the shear.
 MIN_DH = 1e-6
 
@@ -69,143 +78,147 @@ def _clip(x, lo, hi):
     return min(max(x, lo), hi)
 
 
-@_inner
+@_inline
 def _earth_horizontal(theta, phi, psi, b1, b2, b3):
     """The horizontal earth components of the body vector (b1, b2, b3): L^T b, 3-2-1 angles."""
-    st, ct = math.sin(theta), math.cos(theta)
-    sf, cf = math.sin(phi), math.cos(phi)
-    sp, cp = math.sin(psi), math.cos(psi)
+    st, ct = sincos(theta)
+    sf, cf = sincos(phi)
+    sp, cp = sincos(psi)
     l11, l12 = ct * cp, ct * sp
     l21, l22 = sf * st * cp - cf * sp, sf * st * sp + cf * cp
     l31, l32 = cf * st * cp + sf * sp, cf * st * sp - sf * cp
     return l11 * b1 + l21 * b2 + l31 * b3, l12 * b1 + l22 * b2 + l32 * b3
 
 
-@_inner
-def measure_one(i, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas):
-    """Measure parachute i into ``meas[i]`` from its true observation ``obs[i]`` and state; returns
-    whether its block of draws is used up (to be refilled before its next measurement)."""
+@_inline
+def _wind_speed(code, w0, w1, w2, w3, d, x1, y1, z1, t):
+    """(V_w, dV_w/dz1, cos chi, sin chi) of a wind row (code, w0..w3, direction d) at the payload."""
+    if d == 0.0:
+        cw, sw = 1.0, 0.0
+    else:
+        sw, cw = sincos(d)
+    v = K._wind_at(code, x1 * cw + y1 * sw, z1, t, w0, w1, w2, w3)
+    return v[0], v[2], cw, sw
+
+
+def _measure_rows(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spent):
+    """Measure parachutes ``rows`` into ``meas`` from their true observations ``obs`` and states
+    (written out in one loop body: a call passing arrays would cost more than the arithmetic);
+    returns how many used up their block of draws (flagged in ``spent``, for :func:`refill`)."""
+    n_spent = 0
     draw = Cs[DRAW] != 0.0
-    zi = i if draw else 0
-    r = cur[i] if draw else 0
-    z = Z[zi, r]
-    spent = False
-    if draw:
-        cur[i] = r + 1
-        spent = r + 1 >= Z.shape[1]
-    if drift:
-        R[i, BIAS] += Cs[BIAS_STD] * z[13]
-        R[i, BIAS + 1] += Cs[BIAS_STD + 1] * z[14]
-    lo, hi = LOW, HIGH
-    meas[i, 0] = _clip(obs[i, 0] + Cs[SIGMA] * z[0], Cs[lo], Cs[hi])
-    meas[i, 1] = _clip(obs[i, 1] + Cs[SIGMA + 1] * z[1], Cs[lo + 1], Cs[hi + 1])
-    if Cs[SIGMA + 2] != 0.0:
-        psi = math.atan2(float(obs[i, 2]), float(obs[i, 3])) + Cs[SIGMA + 2] * z[2]
-        meas[i, 2] = math.sin(psi)
-        meas[i, 3] = math.cos(psi)
-    else:
-        meas[i, 2] = obs[i, 2]
-        meas[i, 3] = obs[i, 3]
-    for c in range(4, 9):
-        meas[i, c] = _clip(obs[i, c] + Cs[SIGMA + c] * z[c - 1], Cs[lo + c], Cs[hi + c])
-    meas[i, 9] = _clip(obs[i, 9] + Cs[SIGMA + 9] * z[8] + R[i, BIAS], Cs[lo + 9], Cs[hi + 9])
-    meas[i, 10] = _clip(obs[i, 10] + Cs[SIGMA + 10] * z[9] + R[i, BIAS + 1], Cs[lo + 10], Cs[hi + 10])
-    h = obs[i, 11] + Cs[SIGMA + 11] * z[10]
-    meas[i, 11] = _clip(h, Cs[lo + 11], Cs[hi + 11])
     mode = int(Cs[MODE])
-    if mode == TRUE:
-        w12 = obs[i, 12] + Cs[SIGMA + 12] * z[11]
-        w13 = obs[i, 13] + Cs[SIGMA + 13] * z[12]
-    elif mode == NONE:
-        w12 = 0.0
-        w13 = 0.0
-    else:
-        # Ground velocity (GNSS) minus the air velocity read by the air data and the attitude sensors,
-        # the payload's: (u + q e, v - p e, w) rotated to earth axes.
-        e = Cs[E_NOMINAL]
-        ua = X[i, 6] + Cs[SIGMA + 4] * z[3]
-        va = X[i, 7] + Cs[SIGMA + 5] * z[4]
-        wa = X[i, 8] + Cs[SIGMA + 6] * z[5]
-        pa = X[i, 9] + Cs[SIGMA + 7] * z[6]
-        qa = X[i, 10] + Cs[SIGMA + 8] * z[7]
-        ax, ay = _earth_horizontal(X[i, 0] + Cs[SIGMA] * z[0], X[i, 1] + Cs[SIGMA + 1] * z[1],
-                                   X[i, 2] + Cs[SIGMA + 2] * z[2], ua + qa * e, va - pa * e, wa)
-        # The true ground velocity, from the model state: the payload's air velocity (its true
-        # offset e) plus the wind (V_w + gust_u) e_w + gust_v e_c at the payload.
-        et = P[i, 0] / (1.0 + P[i, 0])
-        tx, ty = _earth_horizontal(X[i, 0], X[i, 1], X[i, 2], X[i, 6] + X[i, 10] * et, X[i, 7] - X[i, 9] * et,
-                                   X[i, 8])
-        if Cs[GIVEN_WIND] != 0.0:
-            vw, cw, sw = R[i, WIND_VALUES], 1.0, 0.0
-        else:
-            vw = K.wind_eval(codes[i], wp[i], X[i, 3], X[i, 4], X[i, 5], T[i])[0]
-            cw, sw = K.direction_cs(wp[i])
-        along = vw + R[i, GUST]
-        across = R[i, GUST + 1]
-        gx = tx + along * cw - across * sw + Cs[GNSS_STD] * z[15]
-        gy = ty + along * sw + across * cw + Cs[GNSS_STD + 1] * z[16]
-        fd = R[i, FORECAST + 5]
-        if fd == 0.0 or fd != fd:
-            cf, sf = 1.0, 0.0
-        else:
-            cf, sf = math.cos(fd), math.sin(fd)
-        est = (gx - ax) * cf + (gy - ay) * sf + Cs[SIGMA + 12] * z[11]
-        if drift:
-            dh = h - R[i, PREV_H]
-            shear = -(est - R[i, PREV_EST]) / dh if abs(dh) > MIN_DH else R[i, LAST_SHEAR]
-        else:
-            # No earlier estimate: the forecast's shear at the measured position.
-            shear = 0.0
-            code = R[i, FORECAST]
-            if code == code:
-                xm = X[i, 3] + Cs[SIGMA + 9] * z[8] + R[i, BIAS]
-                ym = X[i, 4] + Cs[SIGMA + 10] * z[9] + R[i, BIAS + 1]
-                shear = K.wind_eval(int(code), R[i, FORECAST + 1:FORECAST + 6], xm, ym, Cs[Z_GROUND] - h, T[i])[2]
-        shear += Cs[SIGMA + 13] * z[12]
-        R[i, PREV_EST] = est
-        R[i, PREV_H] = h
-        R[i, LAST_SHEAR] = shear
-        w12 = est
-        w13 = shear
-    meas[i, 12] = _clip(w12, Cs[lo + 12], Cs[hi + 12])
-    meas[i, 13] = _clip(w13, Cs[lo + 13], Cs[hi + 13])
-    return spent
-
-
-@_jit
-def measure_serial(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spent):
-    """Measure parachutes ``rows`` one after the other; returns how many used up their block
-    (flagged in ``spent``)."""
-    n = 0
-    for k in range(rows.size):
-        i = rows[k]
-        if measure_one(i, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas):
-            spent[i] = True
-            n += 1
-    return n
-
-
-@nb.njit(cache=_CACHE, parallel=True, error_model="numpy")
-def measure_parallel(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spent):
-    """:func:`measure_serial` for a large batch, parachutes in parallel."""
-    n = 0
+    given = Cs[GIVEN_WIND] != 0.0
+    e = Cs[E_NOMINAL]
     for k in nb.prange(rows.size):
         i = rows[k]
-        if measure_one(i, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas):
-            spent[i] = True
-            n += 1
-    return n
+        zi = i if draw else 0
+        r = cur[i] if draw else 0
+        if draw:
+            cur[i] = r + 1
+            if r + 1 >= Z.shape[1]:
+                spent[i] = True
+                n_spent += 1
+        if drift:
+            R[i, BIAS] += Cs[BIAS_STD] * Z[zi, r, 13]
+            R[i, BIAS + 1] += Cs[BIAS_STD + 1] * Z[zi, r, 14]
+        n_theta = Cs[SIGMA] * Z[zi, r, 0]
+        n_phi = Cs[SIGMA + 1] * Z[zi, r, 1]
+        n_psi = Cs[SIGMA + 2] * Z[zi, r, 2]
+        meas[i, 0] = _clip(obs[i, 0] + n_theta, Cs[LOW], Cs[HIGH])
+        meas[i, 1] = _clip(obs[i, 1] + n_phi, Cs[LOW + 1], Cs[HIGH + 1])
+        if Cs[SIGMA + 2] != 0.0:
+            sp, cp = sincos(X[i, 2] + n_psi)
+            meas[i, 2] = sp
+            meas[i, 3] = cp
+        else:
+            meas[i, 2] = obs[i, 2]
+            meas[i, 3] = obs[i, 3]
+        n_u = Cs[SIGMA + 4] * Z[zi, r, 3]
+        n_v = Cs[SIGMA + 5] * Z[zi, r, 4]
+        n_w = Cs[SIGMA + 6] * Z[zi, r, 5]
+        n_p = Cs[SIGMA + 7] * Z[zi, r, 6]
+        n_q = Cs[SIGMA + 8] * Z[zi, r, 7]
+        meas[i, 4] = _clip(obs[i, 4] + n_u, Cs[LOW + 4], Cs[HIGH + 4])
+        meas[i, 5] = _clip(obs[i, 5] + n_v, Cs[LOW + 5], Cs[HIGH + 5])
+        meas[i, 6] = _clip(obs[i, 6] + n_w, Cs[LOW + 6], Cs[HIGH + 6])
+        meas[i, 7] = _clip(obs[i, 7] + n_p, Cs[LOW + 7], Cs[HIGH + 7])
+        meas[i, 8] = _clip(obs[i, 8] + n_q, Cs[LOW + 8], Cs[HIGH + 8])
+        n_x = Cs[SIGMA + 9] * Z[zi, r, 8] + R[i, BIAS]
+        n_y = Cs[SIGMA + 10] * Z[zi, r, 9] + R[i, BIAS + 1]
+        meas[i, 9] = _clip(obs[i, 9] + n_x, Cs[LOW + 9], Cs[HIGH + 9])
+        meas[i, 10] = _clip(obs[i, 10] + n_y, Cs[LOW + 10], Cs[HIGH + 10])
+        h = obs[i, 11] + Cs[SIGMA + 11] * Z[zi, r, 10]
+        meas[i, 11] = _clip(h, Cs[LOW + 11], Cs[HIGH + 11])
+        n_wind = Cs[SIGMA + 12] * Z[zi, r, 11]
+        n_shear = Cs[SIGMA + 13] * Z[zi, r, 12]
+        if mode == TRUE:
+            w12 = obs[i, 12] + n_wind
+            w13 = obs[i, 13] + n_shear
+        elif mode == NONE:
+            w12 = 0.0
+            w13 = 0.0
+        else:
+            # Ground velocity (GNSS) minus the air velocity read by the air data and the attitude
+            # sensors, the payload's: (u + q e, v - p e, w) rotated to earth axes.
+            ua, va, wa = X[i, 6] + n_u, X[i, 7] + n_v, X[i, 8] + n_w
+            pa, qa = X[i, 9] + n_p, X[i, 10] + n_q
+            ax, ay = _earth_horizontal(X[i, 0] + n_theta, X[i, 1] + n_phi, X[i, 2] + n_psi, ua + qa * e,
+                                       va - pa * e, wa)
+            # The true ground velocity, from the model state: the payload's air velocity (its true
+            # offset e) plus the wind (V_w + gust_u) e_w + gust_v e_c at the payload.
+            et = P[i, 0] / (1.0 + P[i, 0])
+            tx, ty = _earth_horizontal(X[i, 0], X[i, 1], X[i, 2], X[i, 6] + X[i, 10] * et,
+                                       X[i, 7] - X[i, 9] * et, X[i, 8])
+            if given:
+                vw, cw, sw = R[i, WIND_VALUES], 1.0, 0.0
+            else:
+                vw, _, cw, sw = _wind_speed(codes[i], wp[i, 0], wp[i, 1], wp[i, 2], wp[i, 3], wp[i, 4], X[i, 3],
+                                            X[i, 4], X[i, 5], T[i])
+            along = vw + R[i, GUST]
+            across = R[i, GUST + 1]
+            gx = tx + along * cw - across * sw + Cs[GNSS_STD] * Z[zi, r, 15]
+            gy = ty + along * sw + across * cw + Cs[GNSS_STD + 1] * Z[zi, r, 16]
+            est = (gx - ax) * R[i, FORECAST_CS] + (gy - ay) * R[i, FORECAST_CS + 1] + n_wind
+            if drift:
+                dh = h - R[i, PREV_H]
+                shear = -(est - R[i, PREV_EST]) / dh if abs(dh) > MIN_DH else R[i, LAST_SHEAR]
+            else:
+                # No earlier estimate: the forecast's shear at the measured position.
+                shear = 0.0
+                code = R[i, FORECAST]
+                if code == code:
+                    f = FORECAST
+                    _, shear, _, _ = _wind_speed(int(code), R[i, f + 1], R[i, f + 2], R[i, f + 3], R[i, f + 4],
+                                                 R[i, f + 5], X[i, 3] + n_x, X[i, 4] + n_y, Cs[Z_GROUND] - h, T[i])
+            shear += n_shear
+            R[i, PREV_EST] = est
+            R[i, PREV_H] = h
+            R[i, LAST_SHEAR] = shear
+            w12 = est
+            w13 = shear
+        meas[i, 12] = _clip(w12, Cs[LOW + 12], Cs[HIGH + 12])
+        meas[i, 13] = _clip(w13, Cs[LOW + 13], Cs[HIGH + 13])
+    return n_spent
+
+
+#: Measure a few parachutes, one after the other (the single env).
+measure_serial = nb.njit(cache=_CACHE, error_model="numpy")(_measure_rows)
+#: Measure a large batch, parachutes in parallel (the same loop, the same bits).
+measure_parallel = nb.njit(cache=_CACHE, parallel=True, error_model="numpy")(_measure_rows)
 
 
 @nb.njit(cache=_CACHE, parallel=True, error_model="numpy")
-def refill(gens, rows, Z, cur, spent):
-    """Draw the next block of standard normals of parachutes ``rows`` from their generators
-    (``gens[i]``, a numba typed list), in C order, as ``Generator.standard_normal(out=Z[i])``."""
+def refill(gens, rows, Z, cur, spent, Cs):
+    """Draw the next block of parachutes ``rows``' standard normals from their generators
+    (``gens[i]``, a numba typed list, as ``Generator.standard_normal`` draws them, in order):
+    per measurement, one for each noise input with a non-zero std, in table order (the
+    others are 0)."""
     for k in nb.prange(rows.size):
         i = rows[k]
         g = gens[i]
         for r in range(Z.shape[1]):
             for j in range(Z.shape[2]):
-                Z[i, r, j] = g.standard_normal()
+                Z[i, r, j] = g.standard_normal() if Cs[DRAW_AT + j] >= 0.0 else 0.0
         cur[i] = 0
         spent[i] = False

@@ -259,7 +259,13 @@ class GlideTask:
         n = self.n
         sigma, bias_std, gnss = _sensor_columns(cfg.get("sensor_noise"))
         self._wind_mode = _sk.WIND_COLUMNS.index(cfg.get("wind_columns", "true"))
-        self.noisy = bool(sigma.any() or bias_std.any() or (gnss.any() and self._wind_mode == _sk.ESTIMATED))
+        if self._wind_mode != _sk.ESTIMATED:
+            gnss[:] = 0.0  # read by the estimated wind columns only
+        if self._wind_mode == _sk.NONE:
+            sigma[12:] = 0.0
+        stds = np.concatenate([sigma, bias_std, gnss])
+        drawn = np.array([stds[j] != 0.0 for j in _sk.INPUT_STD])  # the noise inputs drawn, in order
+        self.noisy = bool(drawn.any())
         #: Whether the observation is a measurement (noise, or wind columns other than the true ones).
         self.measured = self.noisy or self._wind_mode != _sk.TRUE
         self._forecast_error = cfg.get("wind_forecast_error")
@@ -286,20 +292,21 @@ class GlideTask:
         cs[_sk.LOW:_sk.LOW + N_OBS] = low
         cs[_sk.HIGH:_sk.HIGH + N_OBS] = high
         cs[_sk.Z_GROUND] = cfg["z_ground"]
+        cs[_sk.DRAW_AT:_sk.DRAW_AT + _sk.N_DRAWS] = np.where(drawn, 1.0, -1.0)
         self._cs = cs
         self._given_wind = False
         #: The last measurement of each parachute (what reset, step and observe return).
         self._meas = np.zeros((n, N_OBS), dtype=np.float32)
         self._all_rows = np.arange(n)
-        self._measure_kernel = _sk.measure_serial if n < SERIAL_BELOW else _sk.measure_parallel
+        self._serial = n < SERIAL_BELOW
         self._spent = np.zeros(n, dtype=bool)
+        self._gen_list = None  # the generators as a numba typed list (refill), built when needed
         if self.noisy:
             #: Each row's sensor-noise generator: one object per row, set to its episode's child
             #: stream at reset (its bit generator's state), and its block of draws.
             self._noise_rngs: list = [None] * n
             self._has_stream = np.zeros(n, dtype=bool)
             self._all_streams = False
-            self._gen_list = None  # the generators as a numba typed list (refill), built when needed
             self._Z = np.zeros((n, _sk.BLOCK, _sk.N_DRAWS))
             self._cur = np.zeros(n, dtype=np.int64)
         else:
@@ -480,6 +487,9 @@ class GlideTask:
                 if family == "periodic" and abs(rows[k, 4]) > MAX_PHASE:
                     rows[k, 4] = math.remainder(rows[k, 4], 2.0 * math.pi)
         self.forecast[idx] = rows
+        d = np.where(np.isfinite(rows[:, 5]), rows[:, 5], 0.0)
+        self._R[idx, _sk.FORECAST_CS] = np.where(d == 0.0, 1.0, np.cos(d))
+        self._R[idx, _sk.FORECAST_CS + 1] = np.where(d == 0.0, 0.0, np.sin(d))
 
     def _set_streams(self, idx: np.ndarray, streams: list) -> None:
         """Give parachutes ``idx`` their episodes' noise streams and draw their first blocks. Each
@@ -496,12 +506,16 @@ class GlideTask:
         self._all_streams = bool(self._has_stream.all())
         self._refill(np.asarray(idx, dtype=np.int64))
 
-    def _refill(self, rows: np.ndarray) -> None:
+    def _generators(self):
+        """The rows' noise generators as the numba typed list the kernels draw from."""
         if self._gen_list is None:
             from numba.typed import List
-            spare = np.random.default_rng(0)  # rows never reset: never drawn from
-            self._gen_list = List([g if g is not None else spare for g in self._noise_rngs])
-        _sk.refill(self._gen_list, rows, self._Z, self._cur, self._spent)
+            spare = np.random.default_rng(0)  # rows never reset (or no noise): never drawn from
+            self._gen_list = List([g if g is not None else spare for g in getattr(self, "_noise_rngs", [None])])
+        return self._gen_list
+
+    def _refill(self, rows: np.ndarray) -> None:
+        _sk.refill(self._generators(), rows, self._Z, self._cur, self._spent, self._cs)
 
     def _measure(self, rows, drift: bool) -> None:
         """The sensors' measurements of parachutes ``rows`` (config["sensor_noise"],
@@ -519,8 +533,9 @@ class GlideTask:
             self._given_wind = given
         if given:  # a custom wind (the numpy path): its values, evaluated here
             self._R[:, _sk.WIND_VALUES:_sk.WIND_VALUES + 4] = self._wind_values()
-        if self._measure_kernel(rows, drift, self._obs, self.X, self.T, self.P, self.codes, self.wp, self._R,
-                                self._Z, self._cur, self._cs, self._meas, self._spent):
+        kernel = _sk.measure_serial if self._serial else _sk.measure_parallel
+        if kernel(rows, drift, self._obs, self.X, self.T, self.P, self.codes, self.wp, self._R, self._Z, self._cur,
+                  self._cs, self._meas, self._spent):
             self._refill(np.flatnonzero(self._spent))
 
     def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
