@@ -15,6 +15,7 @@ from scipy import stats
 
 import parachute_env  # noqa: F401  (registers the ids)
 from parachute_env.dynamics import PSI, X1, Y1, Z1, initial_state
+from parachute_env.envs._sensor_kernels import measure_serial
 from parachute_env.envs.task import FORECAST_KEYS, INFO_KEYS, TRUTH_KEYS, GlideTask, forecast_of, make_config
 from parachute_env.simulate import descend
 from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind, forecast_wind, kernel_row
@@ -363,7 +364,7 @@ def test_parallel_sensor_kernel_measures_as_the_serial_one():
     measured by the serial kernel: the same bits, step after step."""
     cfg = make_config({k: v for k, v in FIELD.items() if k != "info_truth"})
     tasks = [GlideTask(cfg, 96) for _ in range(2)]
-    tasks[1]._serial = True
+    tasks[1]._serial, tasks[1]._measure_kernel = True, measure_serial
     for task in tasks:
         task.reset(np.arange(96), [np.random.default_rng(s) for s in range(96)], [None] * 96)
     assert not tasks[0]._serial

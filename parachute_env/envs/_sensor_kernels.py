@@ -208,8 +208,7 @@ measure_serial = nb.njit(cache=_CACHE, error_model="numpy")(_measure_rows)
 measure_parallel = nb.njit(cache=_CACHE, parallel=True, error_model="numpy")(_measure_rows)
 
 
-@nb.njit(cache=_CACHE, parallel=True, error_model="numpy")
-def refill(gens, rows, Z, cur, spent, Cs):
+def _refill(gens, rows, Z, cur, spent, Cs):
     """Draw the next block of parachutes ``rows``' standard normals from their generators
     (``gens[i]``, a numba typed list, as ``Generator.standard_normal`` draws them, in order):
     per measurement, one for each noise input with a non-zero std, in table order (the
@@ -222,3 +221,9 @@ def refill(gens, rows, Z, cur, spent, Cs):
                 Z[i, r, j] = g.standard_normal() if Cs[DRAW_AT + j] >= 0.0 else 0.0
         cur[i] = 0
         spent[i] = False
+
+
+#: Refill the blocks of a few parachutes, one after the other (the single env).
+refill_serial = nb.njit(cache=_CACHE, error_model="numpy")(_refill)
+#: Refill the blocks of many parachutes in parallel (the same draws).
+refill_parallel = nb.njit(cache=_CACHE, parallel=True, error_model="numpy")(_refill)

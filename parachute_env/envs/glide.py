@@ -48,7 +48,7 @@ class ParachuteGlideEnv(gym.Env):
 
     A symmetric parachute with its payload glides down from z1 ~ 0 to the ground at z1 = 60 (earth
     axes, z1 positive down, lengths in units of the canopy-payload distance L) in a horizontal wind
-    along +x1. The model is the 5-degree-of-freedom glide model of G. de Matteis and L. M. de Socio,
+    along +x1 (or along a direction drawn per episode, ``wind_direction_range``). The model is the 5-degree-of-freedom glide model of G. de Matteis and L. M. de Socio,
     *Effects of Random Initial Conditions and Deterministic Winds on Simulated Parachute Motion*,
     with the corrected equations derived in the docstring of ``parachute_env.dynamics``. The drop starts with a
     random pitch angle theta0 drawn from the paper's beta law; the agent pulls the risers (two
@@ -81,6 +81,10 @@ class ParachuteGlideEnv(gym.Env):
     | 12  | wind speed V_w at the payload, clipped    | -20            | 20            | V0*           |
     | 13  | wind shear dV_w/dz1, clipped              | -20            | 20            | V0*/L         |
 
+    Columns 12 and 13 are the true wind along its direction by default; ``config["wind_columns"]``
+    makes them the parachute's own estimate ("estimated") or 0 ("none", bounds 0 too): see
+    Uncertainty below.
+
     ``bound = position_limit`` plus the distance one control interval can cover at the rate limit
     and a 20 V0* wind. Observations never contain NaN and never leave the space: an episode ends
     (attitude failure, divergence or out of bounds) before a state could, and the position entries
@@ -89,9 +93,9 @@ class ParachuteGlideEnv(gym.Env):
     With ``config["sensor_noise"]`` the observation is a measurement (see Uncertainty below),
     clipped to the same bounds.
 
-    ## Uncertainty: hidden parameters, sensors, the truth in info
+    ## Uncertainty: hidden parameters, sensors, the wind's direction and forecast, the truth in info
 
-    Three config keys, each off by default (a config without them flies bit for bit as before;
+    Six config keys, each off by default (a config without them flies bit for bit as before;
     the exact rules are in the comments of ``parachute_env.envs.config``):
 
     * ``params_ranges`` (default None): ``{field: (low, high)}`` over ``CNalpha``, ``CT0``,
@@ -110,16 +114,41 @@ class ParachuteGlideEnv(gym.Env):
       noise of these stds (psi's noise enters sin/cos psi, which stay on the unit circle),
       clipped to the observation space. The noise comes from the episode's child stream, so the
       vector env's sub-env i measures exactly as the single env reset with seed s + i.
+      ``"ground_velocity"`` (V0*, one or two values) is the GNSS ground velocity's noise, which
+      the estimated wind columns read.
+    * ``wind_columns`` (default ``"true"``): ``"estimated"`` makes column 12 the wind a real
+      parachute can form, its GNSS ground velocity minus its air velocity (the measured air
+      velocity and rates rotated to earth axes by the measured attitude), projected on the told
+      forecast's direction: without noise V_w cos(chi - chi_f), with the sensors' noise carried
+      through; column 13 the finite difference of successive estimates over the measured height
+      change (at reset, the forecast's shear). ``"none"``: both columns 0.
+    * ``wind_direction_range`` (default None): (low, high) radians; each episode's wind blows
+      along a direction drawn uniformly from it (the built-in winds' ``direction``). The target
+      disc's drift point rotates with the wind, and the reachable-target probe flies in the wind's
+      frame.
+    * ``wind_forecast_error`` (default None): standard deviations ``{"mean", "amplitude",
+      "omega", "phase", "direction"}`` (a shear wind: ``"scale"``, ``"x_gradient"``,
+      ``"direction"``) of Gaussian errors added to the episode's true wind to make the forecast
+      the controller is told, drawn from a child stream of its own. With this key or
+      ``wind_direction_range``, every info holds ``wind_forecast``: the forecast's kernel row,
+      float64 (6,) (code, the four formula parameters, direction), constant over the episode;
+      ``parachute_env.wind.forecast_wind(row)`` gives the wind object, and
+      ``parachute_env.envs.task.forecast_of(config)`` the no-error forecast of a config's wind.
     * ``info_truth`` (default False): True adds ``true_params`` ((8,) float64, the parachute's
       GlideParams in ``parachute_env.params.FIELDS`` order), ``true_state`` ((11,) float64) and
-      ``true_obs`` (the noise-free (14,) float32 observation) to every info, after INFO_KEYS, for
-      analysis code; a deployable controller never reads them.
+      ``true_obs`` (the noise-free (14,) float32 observation, the true wind columns) and
+      ``true_wind`` (the episode's true wind as a kernel row, (6,) float64; NaN for a custom wind)
+      to every info, after INFO_KEYS (and ``wind_forecast``), for analysis code; a deployable
+      controller never reads them.
 
     An unknown field or group, a range that is not a finite pair with low <= high, a value the
     model refuses (alpha0 outside (0, pi/2), i or k not positive), a C_Nalpha range reaching the
     stability boundary (:func:`parachute_env.stability.stability_boundary`, at any corner of the
     other ranges) while the nominal parachute is stable, a noise std that is negative, non-finite
-    or of the wrong count: ``ValueError`` naming the key, when the env is built.
+    or of the wrong count, an unknown ``wind_columns``, a direction range that is not a finite pair
+    with low <= high, a forecast error of an unknown field or a negative or non-finite std, a
+    direction range or forecast error for calm air or a custom wind: ``ValueError`` naming the key,
+    when the env is built.
 
     ## Rewards
 
@@ -144,9 +173,11 @@ class ParachuteGlideEnv(gym.Env):
     earth axes, phi = psi = p = q = 0, and theta0 = lo + (hi - lo) s with s ~ Beta(a + 1, b + 1)
     (defaults: ``theta0_range`` = (0, 10 deg), a = b = 2, the paper's small-perturbation case). The
     wind is ``config["wind"]`` (default: the paper's 1 + 0.1 sin(0.1 z1)), with its omega, amplitude
-    and phase drawn uniformly per episode from ``wind_omega_range`` etc. when these are set. The
+    and phase (and direction, ``wind_direction_range``) drawn uniformly per episode from
+    ``wind_omega_range`` etc. when these are set. The
     target is drawn uniformly in a disc of radius ``target_radius * R`` (default 0.5 R) around the
-    drift point: where the steady glide would land in this wind, less the glide's own run
+    drift point: where the steady glide would land in this wind, less the glide's own run (for a
+    wind with a direction, the glide flown along the wind)
     (``target_density="radius"`` draws its distance from the drift point uniformly instead, as many
     targets near the centre of the reach as near its edge).
     With ``target_reachable`` (the Gusty preset) the drawn target is then moved to where the
@@ -189,7 +220,8 @@ class ParachuteGlideEnv(gym.Env):
     (``parachute_env.envs.glide.INFO_KEYS``) of the same types: the numbers as numpy scalars
     (``np.float64``, ``is_success`` an ``np.bool_``), ``landing_point`` a ``(2,)`` float64 array
     and ``termination_reason`` a ``str``: while the parachute flies, its current values; at the
-    episode's end, the episode's results. ``config["info_truth"]`` adds the hidden truth
+    episode's end, the episode's results. A told forecast adds ``wind_forecast``
+    (``parachute_env.envs.task.FORECAST_KEYS``) and ``config["info_truth"]`` the hidden truth
     (``parachute_env.envs.task.TRUTH_KEYS``, see Uncertainty) after these keys.
 
     | Key                  | While flying                         | At the end                              |
@@ -216,7 +248,8 @@ class ParachuteGlideEnv(gym.Env):
     ``wind_phase_range``, ``target_radius``, ``target_density``, ``control_authority``, ``effort_cost``,
     ``failure_penalty``, ``miss_scale``, ``theta_limit``, ``phi_limit``, ``rate_limit``, ``position_limit``,
     ``max_episode_steps``, ``reward`` ("progress" or "landing"), ``target_reachable``,
-    ``params_ranges``, ``sensor_noise``, ``info_truth`` (see Uncertainty). An unknown
+    ``params_ranges``, ``sensor_noise``, ``info_truth``, ``wind_columns``, ``wind_direction_range``,
+    ``wind_forecast_error`` (see Uncertainty). An unknown
     keyword raises the ``TypeError`` Python raises for an unexpected keyword argument (with the
     list of keys); an unknown key inside ``config`` raises ``ValueError``. A ``max_episode_steps``
     keyword lowers ``config["max_episode_steps"]`` (the smaller limit wins; see Episode End).

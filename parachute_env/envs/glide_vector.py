@@ -40,8 +40,10 @@ class ParachuteGlideVectorEnv(VectorEnv):
     Seeding: ``reset(seed=s)`` gives sub-env i its own generator seeded with ``s + i`` (a list of
     seeds sets each one), so sub-env i replays exactly the single env reset with ``seed=s + i``,
     episode after episode: its starts, its hidden parameters (``config["params_ranges"]``) and its
-    sensor noise (``config["sensor_noise"]``) alike; ``config["info_truth"]`` adds the truth
-    (``true_params`` (N, 8), ``true_state`` (N, 11), ``true_obs`` (N, 14)) to every info. ``reset(options=...)`` applies the single env's options
+    sensor noise (``config["sensor_noise"]``), its wind's direction and its told forecast alike
+    (``info["wind_forecast"]`` (N, 6), every info, with ``wind_forecast_error`` or
+    ``wind_direction_range``); ``config["info_truth"]`` adds the truth (``true_params`` (N, 8),
+    ``true_state`` (N, 11), ``true_obs`` (N, 14), ``true_wind`` (N, 6)) to every info. ``reset(options=...)`` applies the single env's options
     (``theta0``, ``wind``, ``target``) to every sub-env, or to those of ``options["reset_mask"]``
     (a bool array with at least one True). The first reset must start every sub-env (a partial
     mask then raises ``ValueError``), and so must the reset after one that raised; until a reset

@@ -299,6 +299,9 @@ class GlideTask:
         self._meas = np.zeros((n, N_OBS), dtype=np.float32)
         self._all_rows = np.arange(n)
         self._serial = n < SERIAL_BELOW
+        self._measure_kernel = _sk.measure_serial if self._serial else _sk.measure_parallel
+        self._estimating = self._wind_mode == _sk.ESTIMATED
+        self._all_streams = not self.noisy  # whether every row has its noise stream (nothing to check)
         self._spent = np.zeros(n, dtype=bool)
         self._gen_list = None  # the generators as a numba typed list (refill), built when needed
         if self.noisy:
@@ -306,7 +309,6 @@ class GlideTask:
             #: stream at reset (its bit generator's state), and its block of draws.
             self._noise_rngs: list = [None] * n
             self._has_stream = np.zeros(n, dtype=bool)
-            self._all_streams = False
             self._Z = np.zeros((n, _sk.BLOCK, _sk.N_DRAWS))
             self._cur = np.zeros(n, dtype=np.int64)
         else:
@@ -450,7 +452,7 @@ class GlideTask:
             self.set_rows(idx, params=drawn)
             theta0 = self.X[idx, THETA].copy()
             self.X[idx] = np.array([initial_state(t, gp) for t, gp in zip(theta0, drawn)]).reshape(idx.size, -1)
-        if self.told or self.measured:
+        if self.told or self._wind_mode == _sk.ESTIMATED:
             self._tell_forecasts(idx, rngs)
         if self.measured or self._truth:
             _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)  # the true obs
@@ -515,7 +517,8 @@ class GlideTask:
         return self._gen_list
 
     def _refill(self, rows: np.ndarray) -> None:
-        _sk.refill(self._generators(), rows, self._Z, self._cur, self._spent, self._cs)
+        kernel = _sk.refill_serial if self._serial or rows.size < 8 else _sk.refill_parallel
+        kernel(self._generators(), rows, self._Z, self._cur, self._spent, self._cs)
 
     def _measure(self, rows, drift: bool) -> None:
         """The sensors' measurements of parachutes ``rows`` (config["sensor_noise"],
@@ -523,19 +526,19 @@ class GlideTask:
         noise and position bias (advanced one random-walk step first when ``drift``, i.e. after a
         step), the wind columns as configured, clipped to the observation bounds
         (:mod:`parachute_env.envs._sensor_kernels`)."""
-        if self.noisy and not self._all_streams and not self._has_stream[rows].all():
+        if not self._all_streams and not self._has_stream[rows].all():
             i = int(np.asarray(rows)[~self._has_stream[rows]][0])
             raise RuntimeError(f"sensor noise: parachute {i} was never reset (GlideTask.reset or copy_rows "
                                "from a noisy task gives it its noise stream)")
-        given = self._wind_mode == _sk.ESTIMATED and not self._all_compilable
-        if given != self._given_wind:
-            self._cs[_sk.GIVEN_WIND] = float(given)
-            self._given_wind = given
-        if given:  # a custom wind (the numpy path): its values, evaluated here
-            self._R[:, _sk.WIND_VALUES:_sk.WIND_VALUES + 4] = self._wind_values()
-        kernel = _sk.measure_serial if self._serial else _sk.measure_parallel
-        if kernel(rows, drift, self._obs, self.X, self.T, self.P, self.codes, self.wp, self._R, self._Z, self._cur,
-                  self._cs, self._meas, self._spent):
+        if self._estimating:
+            given = not self._all_compilable
+            if given != self._given_wind:
+                self._cs[_sk.GIVEN_WIND] = float(given)
+                self._given_wind = given
+            if given:  # a custom wind (the numpy path): its values, evaluated here
+                self._R[:, _sk.WIND_VALUES:_sk.WIND_VALUES + 4] = self._wind_values()
+        if self._measure_kernel(rows, drift, self._obs, self.X, self.T, self.P, self.codes, self.wp, self._R,
+                                self._Z, self._cur, self._cs, self._meas, self._spent):
             self._refill(np.flatnonzero(self._spent))
 
     def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
