@@ -68,16 +68,17 @@ TRUTH_KEYS = ("true_params", "true_state", "true_obs", "true_wind")
 _FORECAST_COLUMNS = {"mean": 1, "amplitude": 2, "omega": 3, "phase": 4, "scale": 1, "x_gradient": 2, "direction": 5}
 
 
-def _child_stream(rng: np.random.Generator) -> np.random.Generator:
+def _child_stream(rng: np.random.Generator, which: int = 0) -> np.random.Generator:
     """A generator of its own for an episode's sensor noise, spawned from the episode's generator
     without drawing from it (its start draws are unchanged): each reset spawns the next child. A
     generator without a seed sequence to spawn from (one built from a raw state) seeds the child
-    from a copy of itself, which leaves the original untouched too."""
+    from a copy of itself, which leaves the original untouched too; ``which`` (0: the hidden
+    parameters' and sensors' stream, 2: the forecast error's) keeps such children apart."""
     try:
         return rng.spawn(1)[0]
     except (TypeError, ValueError, AttributeError):
         import copy
-        return np.random.default_rng(copy.deepcopy(rng).integers(2 ** 63))
+        return np.random.default_rng(copy.deepcopy(rng).integers(2 ** 63, size=which + 1)[which])
 
 
 def forecast_of(config: dict | None = None) -> np.ndarray:
@@ -478,7 +479,7 @@ class GlideTask:
             fields = FORECAST_FIELDS["shear" if isinstance(self.cfg["wind"], ShearWind) else "periodic"]
             std = np.array([self._forecast_error.get(f, 0.0) for f in fields])
             for k, rng in enumerate(rngs):
-                err = _child_stream(rng).standard_normal(len(fields)) * std
+                err = _child_stream(rng, which=2).standard_normal(len(fields)) * std
                 code = rows[k, 0]
                 if not code == code or code == 0:  # calm air or a custom wind (reset options): as it is
                     continue
@@ -647,7 +648,7 @@ class GlideTask:
         bases, chis = [], np.zeros(idx.size)
         for k, i in enumerate(idx):
             w = all_winds[i]
-            chi = getattr(w, "direction", 0.0) if kernel_spec(w) is not None and w is not None else 0.0
+            chi = getattr(w, "direction", 0.0) if kernel_spec(w) is not None else 0.0  # built-in winds
             if chi != 0.0:
                 w = dataclasses.replace(w, direction=0.0)
             bases.append(w)
