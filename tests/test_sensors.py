@@ -437,3 +437,18 @@ def test_estimated_columns_in_a_custom_wind():
         obs, _, _, _, info = env.step(np.zeros(2, np.float32))
     assert obs[12] == pytest.approx(0.7, abs=1e-6) and obs[13] == pytest.approx(0.0, abs=1e-5)
     assert np.isnan(info["true_wind"]).all()
+
+
+def test_gusts_enter_the_estimated_wind():
+    """The ground velocity includes the gust at the payload (GlideTask.gust: along the mean wind,
+    across it): the estimate along the told direction is (V_w + g_u) cos(d) - g_v sin(d), d = chi - chi_f."""
+    cfg = make_config(wind_columns="estimated", wind_forecast_error={"direction": 0.6})
+    task = GlideTask(cfg, 4)
+    task.reset(np.arange(4), [np.random.default_rng(s) for s in range(4)], [None] * 4)
+    gust = np.array([[0.2, 0.1, 0.05], [-0.3, 0.0, 0.0], [0.0, -0.4, 0.0], [0.1, 0.2, -0.1]])
+    task.gust[:] = gust
+    task._measure(np.arange(4), drift=False)
+    d = task.wp[:, 4] - task.forecast[:, 5]
+    assert np.abs(d).min() > 1e-3
+    expected = (task._obs[:, 12] + gust[:, 0]) * np.cos(d) - gust[:, 1] * np.sin(d)
+    np.testing.assert_allclose(task.observe()[:, 12], expected, rtol=0, atol=2e-6)

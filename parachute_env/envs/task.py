@@ -280,6 +280,10 @@ class GlideTask:
         self._R[:, _sk.FORECAST:_sk.FORECAST + 6] = np.nan
         self.forecast = self._R[:, _sk.FORECAST:_sk.FORECAST + 6]
         self.bias = self._R[:, _sk.BIAS:_sk.BIAS + 2]
+        #: The gust velocity at each payload (along the mean wind, across it, down; zero without
+        #: turbulence), which the estimated wind columns' ground velocity includes: whoever flies
+        #: gusts writes it before the measurement of a reset or a step.
+        self.gust = self._R[:, _sk.GUST:_sk.GUST + 3]
         if not self.measured:
             return
         low, high = observation_bounds(cfg)
