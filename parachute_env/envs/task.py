@@ -460,12 +460,24 @@ class GlideTask:
         if self.told or self._wind_mode == _sk.ESTIMATED:
             self._tell_forecasts(idx, rngs)
         if self.measured or self._truth:
-            _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)  # the true obs
+            self._observe_rows(idx)  # the true obs
         if self.measured:
             self._R[idx, :_sk.FORECAST] = 0.0  # bias, last estimates
             if self.noisy:
                 self._set_streams(idx, streams)
             self._measure(idx, drift=False)
+
+    def _observe_rows(self, idx: np.ndarray) -> None:
+        """The true observations of parachutes ``idx`` into ``_obs`` (all of them: observe_all)."""
+        if idx.size == self.n or not self._all_compilable:
+            _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)
+            return
+        X = self.X[idx]
+        vals = np.empty((idx.size, 4))
+        _kernels.wind_batch(self.codes[idx], self.wp[idx], X[:, X1], X[:, Y1], X[:, Z1], self.T[idx], vals)
+        obs = np.empty((idx.size, N_OBS), dtype=np.float32)
+        _tk.observe_all(X, self.target[idx], self.C, vals, obs)
+        self._obs[idx] = obs
 
     def _truth_rows(self, idx) -> np.ndarray:
         """The kernel rows (code, parameters, direction) of parachutes ``idx``' winds; NaN for a
