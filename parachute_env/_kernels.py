@@ -85,6 +85,8 @@ shear = _inline(_wind.shear)
 hermite = _inner(_interp.hermite)
 crossing_fraction = _inner(_interp.crossing_fraction)
 
+_SQRT3 = math.sqrt(3.0)
+
 # Block-internal lane states, beside the status codes of parachute_env._status.
 _PADDING, _CROSSING = -3, -2
 
@@ -94,10 +96,11 @@ _PADDING, _CROSSING = -3, -2
 LANES = 32
 # Scratch slots of a block (each LANES wide): states, stage state, next state, RK4 stages, wind
 # values, time, control, wind parameters (the formula's four), model parameters
-# (GlideParams.as_array, per lane), the wind direction's cosine and sine.
+# (GlideParams.as_array, per lane), the wind direction's cosine and sine, the gusts' cross-wind and
+# vertical parts and their time derivatives (W_c, W_z, DW_c/Dt, DW_z/Dt).
 _X, _XT, _XN, _K1, _K2, _K3, _K4 = 0, 11, 22, 33, 44, 55, 66
-_WIND, _T, _CTL, _WP, _PP, _DIR = 77, 81, 82, 84, 88, 96
-_NSLOT = 98
+_WIND, _T, _CTL, _WP, _PP, _DIR, _GST = 77, 81, 82, 84, 88, 96, 98
+_NSLOT = 102
 _NWF = _wind.N_FORMULA_PARAMS
 
 
@@ -135,10 +138,51 @@ def wind_eval(code, wp, x1, y1, z1, t):
 
 # --- scalar layout ---------------------------------------------------------------------------------
 
+@_inline
+def gust_at(G, M, i, gh, t):
+    """Gusts (u, v, w) of trajectory i at time t and their time derivatives, from its table: node k
+    at t = k gh holds G[i, k] and gh times the node slope M[i, k]; between nodes the cubic Hermite
+    (C1), before the first node the first value, after the last node the last value (slopes 0)."""
+    K = G.shape[1]
+    r = t / gh
+    if r <= 0.0:
+        return G[i, 0, 0], G[i, 0, 1], G[i, 0, 2], 0.0, 0.0, 0.0
+    k = int(r)
+    if k >= K - 1:
+        return G[i, K - 1, 0], G[i, K - 1, 1], G[i, K - 1, 2], 0.0, 0.0, 0.0
+    s = r - k
+    s2 = s * s
+    s3 = s2 * s
+    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
+    h10 = s3 - 2.0 * s2 + s
+    h01 = 3.0 * s2 - 2.0 * s3
+    h11 = s3 - s2
+    d00 = (6.0 * s2 - 6.0 * s) / gh
+    d10 = (3.0 * s2 - 4.0 * s + 1.0) / gh
+    d11 = (3.0 * s2 - 2.0 * s) / gh
+    a = G[i, k]
+    b = G[i, k + 1]
+    ma = M[i, k]
+    mb = M[i, k + 1]
+    gu = h00 * a[0] + h10 * ma[0] + h01 * b[0] + h11 * mb[0]
+    gv = h00 * a[1] + h10 * ma[1] + h01 * b[1] + h11 * mb[1]
+    gw = h00 * a[2] + h10 * ma[2] + h01 * b[2] + h11 * mb[2]
+    du = d00 * (a[0] - b[0]) + d10 * ma[0] + d11 * mb[0]
+    dv = d00 * (a[1] - b[1]) + d10 * ma[1] + d11 * mb[1]
+    dw = d00 * (a[2] - b[2]) + d10 * ma[2] + d11 * mb[2]
+    return gu, gv, gw, du, dv, dw
+
+
 @_inner
-def deriv(t, x, P, code, wp, cw, sw, Mp, Mq, out):
-    """f(t, x) of one trajectory whose wind (row ``wp``) blows along (cw, sw)."""
-    if sw == 0.0 and cw == 1.0:  # the wind along +x1: the paper's arithmetic
+def deriv(t, x, P, code, wp, cw, sw, Mp, Mq, out, G, M, gi, gh):
+    """f(t, x) of one trajectory whose wind (row ``wp``) blows along (cw, sw), with the gusts of
+    row ``gi`` of the table (G, M, gh) where G has nodes (G.shape[1] > 0)."""
+    if G.shape[1] > 0:
+        Vw, dVdx, dVdz, dVdt = _wind_at(code, x[3] * cw + x[4] * sw, x[5], t, wp[0], wp[1], wp[2], wp[3])
+        gu, gv, gw, du, dv, dw = gust_at(G, M, gi, gh, t)
+        r = rhs(x[0], x[1], x[2], x[6], x[7], x[8], x[9], x[10], Vw + gu, dVdx, dVdz, dVdt + du, Mp, Mq,
+                P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], True, cw, sw, gv, gw, dv, dw)
+    elif sw == 0.0 and cw == 1.0:  # the wind along +x1: the paper's arithmetic
         Vw, dVdx, dVdz, dVdt = _wind_at(code, x[3], x[5], t, wp[0], wp[1], wp[2], wp[3])
         r = rhs(x[0], x[1], x[2], x[6], x[7], x[8], x[9], x[10], Vw, dVdx, dVdz, dVdt, Mp, Mq,
                 P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7])
@@ -151,20 +195,38 @@ def deriv(t, x, P, code, wp, cw, sw, Mp, Mq, out):
 
 
 @_inner
-def rk4_step(t, x, dt, P, code, wp, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn):
+def rk4_step(t, x, dt, P, code, wp, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn, G, M, gi, gh):
     """One classical RK4 step from (t, x) into xn; k1 is left holding f(t, x)."""
-    deriv(t, x, P, code, wp, cw, sw, Mp, Mq, k1)
+    deriv(t, x, P, code, wp, cw, sw, Mp, Mq, k1, G, M, gi, gh)
     for j in range(11):
         xt[j] = x[j] + 0.5 * dt * k1[j]
-    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k2)
+    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k2, G, M, gi, gh)
     for j in range(11):
         xt[j] = x[j] + 0.5 * dt * k2[j]
-    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k3)
+    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k3, G, M, gi, gh)
     for j in range(11):
         xt[j] = x[j] + dt * k3[j]
-    deriv(t + dt, xt, P, code, wp, cw, sw, Mp, Mq, k4)
+    deriv(t + dt, xt, P, code, wp, cw, sw, Mp, Mq, k4, G, M, gi, gh)
     for j in range(11):
         xn[j] = x[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@_inline
+def actuate(m0, m1, c0, c1, tau, rate, dt):
+    """The actuator's outputs after one substep of dt from (m0, m1) toward the commands (c0, c1):
+    the first-order lag of time constant tau (exact for a command held over the substep; tau = 0
+    follows the command at once), its change per substep limited to rate * dt."""
+    if tau > 0.0:
+        f = -math.expm1(-dt / tau)
+        d0 = (c0 - m0) * f
+        d1 = (c1 - m1) * f
+    else:
+        d0 = c0 - m0
+        d1 = c1 - m1
+    lim = rate * dt
+    d0 = min(max(d0, -lim), lim)
+    d1 = min(max(d1, -lim), lim)
+    return m0 + d0, m1 + d1
 
 
 @_inner
@@ -180,15 +242,19 @@ def is_diverged(x, div_limit):
 
 @_inner
 def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
-                X_out, T_out, status, max_abs_theta):
+                X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state):
     """Advance trajectory i up to n_steps RK4 steps, stopping it at the ground or a failure.
 
     Trajectory i has model parameters ``P[i]`` and flies in wind ``codes[i]`` with parameters
-    ``wp[i]`` under the constant steering ``control[i]``. On return ``status[i]`` is RUNNING (still airborne), LANDED (X_out, T_out
-    interpolated at the crossing of z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit:
-    X_out is the last good state) or SINGULAR (the next step would reach |theta| >= theta_limit or
-    |phi| >= phi_limit: X_out is the last state inside the limits).
-    ``max_abs_theta[i]`` is updated in place.
+    ``wp[i]`` (plus, where the gust table G has nodes, the gusts of its row i) under the steering
+    ``control[i]`` (``control_prev[i]`` on the first ``switch`` steps: a transport delay's older
+    command). With an actuator (``act`` of N rows: time constant and rate limit of row i) the
+    steering flown over each step is the mean of the actuator's output ``m_state[i]`` at the step's
+    two ends (advanced toward the command by :func:`actuate`), left in ``m_state[i]``. On return
+    ``status[i]`` is RUNNING (still airborne), LANDED (X_out, T_out interpolated at the crossing of
+    z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit: X_out is the last good state)
+    or SINGULAR (the next step would reach |theta| >= theta_limit or |phi| >= phi_limit: X_out is
+    the last state inside the limits). ``max_abs_theta[i]`` is updated in place.
     """
     x = X[i].copy()
     xn = np.empty(11)
@@ -202,17 +268,32 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
     wpi = wp[i]
     Pi = P[i]
     cw, sw = direction_cs(wpi)
-    Mp = control[i, 0]
-    Mq = control[i, 1]
+    actuated = act.shape[0] > 0
+    c0, c1 = control_prev[i, 0], control_prev[i, 1]
+    if switch <= 0:
+        c0, c1 = control[i, 0], control[i, 1]
+    Mp, Mq = c0, c1
+    m0, m1 = 0.0, 0.0
+    if actuated:
+        m0, m1 = m_state[i, 0], m_state[i, 1]
     st = RUNNING
     mt = max_abs_theta[i]
-    for _ in range(n_steps):
-        rk4_step(t, x, dt, Pi, code, wpi, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn)
+    for s in range(n_steps):
+        if s == switch:
+            c0, c1 = control[i, 0], control[i, 1]
+            if not actuated:
+                Mp, Mq = c0, c1
+        if actuated:
+            # The step flies the mean of the actuator's output at its two ends (exact for a ramp).
+            n0, n1 = actuate(m0, m1, c0, c1, act[i, 0], act[i, 1], dt)
+            Mp, Mq = 0.5 * (m0 + n0), 0.5 * (m1 + n1)
+            m0, m1 = n0, n1
+        rk4_step(t, x, dt, Pi, code, wpi, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn, G, M, i, gh)
         if is_diverged(xn, div_limit):
             st = DIVERGED
             break
         if xn[5] >= z_ground:
-            deriv(t + dt, xn, Pi, code, wpi, cw, sw, Mp, Mq, k4)
+            deriv(t + dt, xn, Pi, code, wpi, cw, sw, Mp, Mq, k4, G, M, i, gh)
             tau = crossing_fraction(x[5], k1[5], xn[5], k4[5], dt, z_ground)
             for j in range(11):
                 x[j] = hermite(x[j], k1[j], xn[j], k4[j], tau, dt)
@@ -233,16 +314,19 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
     T_out[i] = t
     status[i] = st
     max_abs_theta[i] = mt
+    if actuated:
+        m_state[i, 0] = m0
+        m_state[i, 1] = m1
 
 
 @_jit
 def advance_serial(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
-                   X_out, T_out, status, max_abs_theta):
+                   X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state):
     """advance_one over a small batch on the calling thread: for a handful of trajectories (a single
     environment) waking the thread pool, or filling a block of lanes, costs more than the step."""
     for i in range(X.shape[0]):
         advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
-                    X_out, T_out, status, max_abs_theta)
+                    X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state)
 
 
 @_jit
@@ -258,7 +342,8 @@ def wind_batch(codes, wp, x1, y1, z1, t, out):
 
 @_inline
 def _rhs_lane(S, src, l, vector):
-    """rhs of lane l of state slot src (the wind values in _WIND); ``vector`` a constant."""
+    """rhs of lane l of state slot src (the wind values in _WIND, the gusts' cross-wind and vertical
+    parts in _GST); ``vector`` a constant."""
     Q = _PP * LANES
     p0, p1, p2, p3 = S[Q + l], S[Q + LANES + l], S[Q + 2 * LANES + l], S[Q + 3 * LANES + l]
     p4, p5, p6, p7 = S[Q + 4 * LANES + l], S[Q + 5 * LANES + l], S[Q + 6 * LANES + l], S[Q + 7 * LANES + l]
@@ -267,7 +352,9 @@ def _rhs_lane(S, src, l, vector):
                S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
                S[(_WIND + 0) * LANES + l], S[(_WIND + 1) * LANES + l], S[(_WIND + 2) * LANES + l],
                S[(_WIND + 3) * LANES + l], S[(_CTL + 0) * LANES + l], S[(_CTL + 1) * LANES + l],
-               p0, p1, p2, p3, p4, p5, p6, p7, vector, S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l])
+               p0, p1, p2, p3, p4, p5, p6, p7, vector, S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l],
+               S[_GST * LANES + l], S[(_GST + 1) * LANES + l], S[(_GST + 2) * LANES + l],
+               S[(_GST + 3) * LANES + l])
 
 
 @_inner
@@ -277,15 +364,18 @@ def _stage_state(S, h, k):
         S[_XT * LANES + m] = S[_X * LANES + m] + h * S[k * LANES + m]
 
 
-def _lane_functions(directed: bool):
-    """The lane loops of a block, compiled twice with ``directed`` a constant: for blocks whose
-    winds all blow along +x1 (the paper's arithmetic, at x1) and for blocks with a directed wind in
-    some lane (every lane at its along-wind coordinate; the same bits where chi = 0). A run-time
-    flag inside the loops costs the undirected case ~15 %; the constant costs nothing."""
+def _lane_functions(directed: bool, gusty: bool):
+    """The lane loops of a block, compiled with ``directed`` and ``gusty`` constants: for blocks
+    whose winds all blow along +x1 (the paper's arithmetic, at x1), for blocks with a directed wind
+    in some lane (every lane at its along-wind coordinate; the same bits where chi = 0), and for
+    blocks with gusts (directed, plus each lane's gusts from its row of the table G, M, gh: lane l
+    is row i0 + min(l, n - 1)). A run-time flag inside the loops costs the undirected case ~15 %;
+    the constant costs nothing."""
 
     @_inner
-    def wind_lanes(S, src, tofs, code):
-        """Wind values at the payload of every lane of state slot src, time T + tofs, into _WIND.
+    def wind_lanes(S, src, tofs, code, G, M, gh, i0, n):
+        """Wind values at the payload of every lane of state slot src, time T + tofs, into _WIND
+        (and the gusts' other parts into _GST).
 
         The wind kind is the block's and its parameters are per lane; the kind's branch is the same
         in every lane, so the compiler takes it out of the loop (one loop per kind)."""
@@ -299,26 +389,35 @@ def _lane_functions(directed: bool):
                          S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
             for j in range(4):
                 S[(_WIND + j) * LANES + l] = r[j]
+        if gusty:
+            for l in range(LANES):
+                gu, gv, gw, du, dv, dw = gust_at(G, M, i0 + min(l, n - 1), gh, S[_T * LANES + l] + tofs)
+                S[_WIND * LANES + l] += gu
+                S[(_WIND + 3) * LANES + l] += du
+                S[_GST * LANES + l] = gv
+                S[(_GST + 1) * LANES + l] = gw
+                S[(_GST + 2) * LANES + l] = dv
+                S[(_GST + 3) * LANES + l] = dw
 
     @_inner
-    def deriv_lanes(S, src, dst, tofs, code):
+    def deriv_lanes(S, src, dst, tofs, code, G, M, gh, i0, n):
         """dst = f(T + tofs, src) for every lane of the block (slots of 11)."""
-        wind_lanes(S, src, tofs, code)
+        wind_lanes(S, src, tofs, code, G, M, gh, i0, n)
         for l in range(LANES):
             r = _rhs_lane(S, src, l, directed)
             for j in range(11):
                 S[(dst + j) * LANES + l] = r[j]
 
     @_inner
-    def rk4_lanes(S, dt, code):
+    def rk4_lanes(S, dt, code, G, M, gh, i0, n):
         """One classical RK4 step of every lane from (_T, _X) into _XN; _K1 is left holding f(t, x)."""
-        deriv_lanes(S, _X, _K1, 0.0, code)
+        deriv_lanes(S, _X, _K1, 0.0, code, G, M, gh, i0, n)
         _stage_state(S, 0.5 * dt, _K1)
-        deriv_lanes(S, _XT, _K2, 0.5 * dt, code)
+        deriv_lanes(S, _XT, _K2, 0.5 * dt, code, G, M, gh, i0, n)
         _stage_state(S, 0.5 * dt, _K2)
-        deriv_lanes(S, _XT, _K3, 0.5 * dt, code)
+        deriv_lanes(S, _XT, _K3, 0.5 * dt, code, G, M, gh, i0, n)
         _stage_state(S, dt, _K3)
-        deriv_lanes(S, _XT, _K4, dt, code)
+        deriv_lanes(S, _XT, _K4, dt, code, G, M, gh, i0, n)
         for m in range(11 * LANES):
             S[_XN * LANES + m] = S[_X * LANES + m] + dt / 6.0 * (
                 S[_K1 * LANES + m] + 2.0 * S[_K2 * LANES + m] + 2.0 * S[_K3 * LANES + m] + S[_K4 * LANES + m])
@@ -326,33 +425,44 @@ def _lane_functions(directed: bool):
     return deriv_lanes, rk4_lanes
 
 
-_deriv_plain, _rk4_plain = _lane_functions(False)
-_deriv_directed, _rk4_directed = _lane_functions(True)
+_deriv_plain, _rk4_plain = _lane_functions(False, False)
+_deriv_directed, _rk4_directed = _lane_functions(True, False)
+_deriv_gusty, _rk4_gusty = _lane_functions(True, True)
+
+# The lane loops a block runs (_block_mode).
+_PLAIN, _DIRECTED, _GUSTY = 0, 1, 2
 
 
 @_inner
-def _directed(S):
-    """Whether some lane's wind has a direction (sin chi != 0 or cos chi != 1)."""
+def _block_mode(S, G):
+    """Which lane loops a block runs: _GUSTY where the gust table has nodes, else _DIRECTED where
+    some lane's wind has a direction (sin chi != 0 or cos chi != 1), else _PLAIN."""
+    if G.shape[1] > 0:
+        return _GUSTY
     for l in range(LANES):
         if S[(_DIR + 1) * LANES + l] != 0.0 or S[_DIR * LANES + l] != 1.0:
-            return True
-    return False
+            return _DIRECTED
+    return _PLAIN
 
 
 @_inline
-def _rk4_lanes(S, dt, code, directed):
-    if directed:
-        _rk4_directed(S, dt, code)
+def _rk4_lanes(S, dt, code, mode, G, M, gh, i0, n):
+    if mode == _GUSTY:
+        _rk4_gusty(S, dt, code, G, M, gh, i0, n)
+    elif mode == _DIRECTED:
+        _rk4_directed(S, dt, code, G, M, gh, i0, n)
     else:
-        _rk4_plain(S, dt, code)
+        _rk4_plain(S, dt, code, G, M, gh, i0, n)
 
 
 @_inline
-def _deriv_lanes(S, src, dst, tofs, code, directed):
-    if directed:
-        _deriv_directed(S, src, dst, tofs, code)
+def _deriv_lanes(S, src, dst, tofs, code, mode, G, M, gh, i0, n):
+    if mode == _GUSTY:
+        _deriv_gusty(S, src, dst, tofs, code, G, M, gh, i0, n)
+    elif mode == _DIRECTED:
+        _deriv_directed(S, src, dst, tofs, code, G, M, gh, i0, n)
     else:
-        _deriv_plain(S, src, dst, tofs, code)
+        _deriv_plain(S, src, dst, tofs, code, G, M, gh, i0, n)
 
 
 @_inner
@@ -367,8 +477,14 @@ def _lane_diverged(S, src, l, div_limit):
 
 
 @_inner
+def _zero_gusts(S):
+    for m in range(4 * LANES):
+        S[_GST * LANES + m] = 0.0
+
+
+@_inner
 def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
-                  X_out, T_out, status, max_abs_theta):
+                  X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state):
     """:func:`advance_one` for trajectories b*LANES ... b*LANES + LANES - 1 at once, in lanes.
 
     A block whose trajectories fly in winds of different kinds runs them one by one instead."""
@@ -380,11 +496,16 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
         if codes[i] != code:
             for k in range(i0, i0 + n):
                 advance_one(k, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit,
-                            div_limit, X_out, T_out, status, max_abs_theta)
+                            div_limit, X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act,
+                            m_state)
             return
     S = np.empty(_NSLOT * LANES)
     st = np.empty(LANES, dtype=np.int64)
     mt = np.empty(LANES)
+    actuated = act.shape[0] > 0
+    # The actuators' commands and outputs per lane (the outputs' step means go to _CTL).
+    cmd = np.empty((LANES, 2))
+    out = np.zeros((LANES, 2))
     for l in range(LANES):
         i = i0 + min(l, n - 1)  # padding lanes run a copy of the block's last trajectory
         for j in range(11):
@@ -395,16 +516,39 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
         for j in range(8):
             S[(_PP + j) * LANES + l] = P[i, j]
         S[_T * LANES + l] = T[i]
-        S[_CTL * LANES + l] = control[i, 0]
-        S[(_CTL + 1) * LANES + l] = control[i, 1]
+        if switch > 0:
+            cmd[l, 0], cmd[l, 1] = control_prev[i, 0], control_prev[i, 1]
+        else:
+            cmd[l, 0], cmd[l, 1] = control[i, 0], control[i, 1]
+        S[_CTL * LANES + l] = cmd[l, 0]
+        S[(_CTL + 1) * LANES + l] = cmd[l, 1]
+        if actuated:
+            out[l, 0], out[l, 1] = m_state[i, 0], m_state[i, 1]
         mt[l] = max_abs_theta[i]
         st[l] = RUNNING if l < n else _PADDING
+    _zero_gusts(S)
     running = n
-    directed = _directed(S)
-    for _ in range(n_steps):
+    mode = _block_mode(S, G)
+    for s in range(n_steps):
         if running == 0:
             break
-        _rk4_lanes(S, dt, code, directed)
+        if s == switch and switch > 0:
+            for l in range(LANES):
+                i = i0 + min(l, n - 1)
+                cmd[l, 0], cmd[l, 1] = control[i, 0], control[i, 1]
+                if not actuated:
+                    S[_CTL * LANES + l] = cmd[l, 0]
+                    S[(_CTL + 1) * LANES + l] = cmd[l, 1]
+        if actuated:
+            for l in range(LANES):
+                i = i0 + min(l, n - 1)
+                if st[l] != RUNNING and st[l] != _PADDING:
+                    continue
+                n0, n1 = actuate(out[l, 0], out[l, 1], cmd[l, 0], cmd[l, 1], act[i, 0], act[i, 1], dt)
+                S[_CTL * LANES + l] = 0.5 * (out[l, 0] + n0)
+                S[(_CTL + 1) * LANES + l] = 0.5 * (out[l, 1] + n1)
+                out[l, 0], out[l, 1] = n0, n1
+        _rk4_lanes(S, dt, code, mode, G, M, gh, i0, n)
         crossing = 0
         for l in range(LANES):
             if st[l] != RUNNING:
@@ -425,7 +569,7 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
                 mt[l] = max(mt[l], abs(S[_X * LANES + l]))
         if crossing > 0:
             # f(t + dt, x_next) for the Hermite interpolation (k1 still holds f(t, x)).
-            _deriv_lanes(S, _XN, _K4, dt, code, directed)
+            _deriv_lanes(S, _XN, _K4, dt, code, mode, G, M, gh, i0, n)
             for l in range(LANES):
                 if st[l] != _CROSSING:
                     continue
@@ -447,16 +591,18 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
         T_out[i] = S[_T * LANES + l]
         status[i] = st[l]
         max_abs_theta[i] = mt[l]
+        if actuated:
+            m_state[i, 0], m_state[i, 1] = out[l, 0], out[l, 1]
 
 
 @nb.njit(cache=_CACHE, parallel=True, fastmath=_FASTMATH, error_model="numpy")
 def advance(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
-            X_out, T_out, status, max_abs_theta):
+            X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state):
     """:func:`advance_one` over a batch, in blocks of LANES trajectories, blocks in parallel."""
     n_blocks = (X.shape[0] + LANES - 1) // LANES
     for b in nb.prange(n_blocks):
         advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
-                      X_out, T_out, status, max_abs_theta)
+                      X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state)
 
 
 @nb.njit(cache=_CACHE, parallel=True, fastmath=_FASTMATH, error_model="numpy")
@@ -487,13 +633,15 @@ def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, di
             for j in range(11):
                 out[0, i0 + l, j] = S[(_X + j) * LANES + l]
         n_dead = 0
-        directed = _directed(S)
+        G0 = np.empty((1, 0, 3))
+        _zero_gusts(S)
+        mode = _block_mode(S, G0)
         r = 1
         for s in range(1, n_steps + 1):
             if n_dead < n:
                 for l in range(LANES):
                     S[_T * LANES + l] = t0 + (s - 1) * dt
-                _rk4_lanes(S, dt, code, directed)
+                _rk4_lanes(S, dt, code, mode, G0, G0, 1.0, i0, n)
                 for l in range(n):
                     if dead[l]:
                         continue
@@ -544,11 +692,13 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
         mt[l] = abs(X[i, 0])
         st[l] = RUNNING if l < n else _PADDING
     running = n
-    directed = _directed(S)
+    G0 = np.empty((1, 0, 3))
+    _zero_gusts(S)
+    mode = _block_mode(S, G0)
     for _ in range(n_steps):
         if running == 0:
             break
-        _rk4_lanes(S, dt, code, directed)
+        _rk4_lanes(S, dt, code, mode, G0, G0, 1.0, i0, n)
         any_pending = False
         for l in range(LANES):
             pending[l] = False
@@ -561,7 +711,7 @@ def cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit,
                 pending[l] = True
                 any_pending = True
         if any_pending:
-            _deriv_lanes(S, _XN, _K4, dt, code, directed)
+            _deriv_lanes(S, _XN, _K4, dt, code, mode, G0, G0, 1.0, i0, n)
             for l in range(LANES):
                 if not pending[l]:
                     continue
@@ -608,3 +758,39 @@ def cross_levels(X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit, d
     for b in nb.prange(n_blocks):
         cross_block(b, X, dt, n_steps, levels, P, codes, wp, theta_limit, phi_limit, div_limit, fields,
                     out, t_out, reached, status, max_abs_theta)
+
+
+# --- gust tables ---------------------------------------------------------------------------------
+
+# IEEE arithmetic as written (no fast-math): the tables equal the numpy recursions of
+# parachute_env.turbulence bit for bit.
+_exact = nb.njit(cache=_CACHE, error_model="numpy")
+
+
+@_exact
+def _second_order_row(eps, i, col, co, scale, out, c):
+    Ek, rk, c11, c21, c22 = co[0], co[1], co[2], co[3], co[4]
+    z1, z2 = eps[i, 0, col], eps[i, 0, col + 1]
+    out[i, 0, c] = scale * (0.5 * (z1 + _SQRT3 * z2))
+    for k in range(1, eps.shape[1]):
+        n1, n2 = eps[i, k, col], eps[i, k, col + 1]
+        z1, z2 = (Ek * ((1.0 + rk) * z1 + rk * z2) + c11 * n1,
+                  Ek * (-rk * z1 + (1.0 - rk) * z2) + c21 * n1 + c22 * n2)
+        out[i, k, c] = scale * (0.5 * (z1 + _SQRT3 * z2))
+
+
+@_exact
+def dryden_tables(eps, sigma, ou, second_v, second_w, out):
+    """Dryden realisations on a uniform grid from standard normals ``eps`` (n, K, 5), one row per
+    trajectory, into ``out`` (n, K, 3): u the exact AR(1) ``ou = (a, b)``, v and w the normalised
+    second-order recursion with coefficients ``(E, r, c11, c21, c22)`` (see
+    :mod:`parachute_env.turbulence`), scaled by ``sigma``; the operations of its numpy recursion."""
+    a, b = ou[0], ou[1]
+    for i in range(eps.shape[0]):
+        z = eps[i, 0, 0]
+        out[i, 0, 0] = sigma[0] * z
+        for k in range(1, eps.shape[1]):
+            z = a * z + b * eps[i, k, 0]
+            out[i, k, 0] = sigma[0] * z
+        _second_order_row(eps, i, 1, second_v, sigma[1], out, 1)
+        _second_order_row(eps, i, 3, second_w, sigma[2], out, 2)

@@ -173,6 +173,24 @@ class IntegrateResult(Result):
         return iter((self.times, self.states))
 
 
+#: The kernels' "no actuator" (no rows) and "no gusts" (no nodes) arguments.
+NO_ACTUATOR = np.zeros((0, 2))
+NO_GUSTS = np.zeros((1, 0, 3))
+
+
+def gust_arrays(gusts, n: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """The kernels' gust arguments (G, M, spacing) of ``gusts`` (a GustTable of n rows, or None)."""
+    if gusts is None:
+        return NO_GUSTS, NO_GUSTS, 1.0
+    from .turbulence import GustTable
+
+    if not isinstance(gusts, GustTable):
+        raise ValueError(f"gusts must be a parachute_env.turbulence.GustTable or None, got {type(gusts).__name__}")
+    if gusts.n != n:
+        raise ValueError(f"gusts must hold one row per trajectory ({n}), got {gusts.n}")
+    return gusts.values, gusts.slopes, gusts.spacing
+
+
 def default_max_time(z_start, z_end: float, params=None) -> float:
     """The default time limit of a descent from ``z_start`` down to ``z_end``: MAX_TIME_FACTOR (5)
     times the straight-glide time, 5 (z_end - z_start) / cos(alpha0).
@@ -456,7 +474,7 @@ def _advance_numpy(X, T, dt, n_steps, z_ground, P, winds, control, theta_limit, 
 def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0.05, n_steps: int = 1,
             z_ground: float = 60.0, control=None, theta_limit: float = DEFAULT_THETA_LIMIT,
             phi_limit: float = math.inf, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
-            max_abs_theta=None, backend: str = "auto"):
+            max_abs_theta=None, gusts=None, backend: str = "auto"):
     """Advance a batch by up to ``n_steps`` RK4 steps of ``dt``, stopping each trajectory at the
     ground (interpolated crossing) or at a failure. The building block of :func:`descend` and of
     the environments.
@@ -476,6 +494,11 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
         Steering angular accelerations (dp/dt, dq/dt increments), held over the whole call.
     max_abs_theta : ndarray, shape (N,), optional
         Running maximum of |theta|, updated in place when given.
+    gusts : parachute_env.turbulence.GustTable, optional
+        Turbulence: row i holds trajectory i's gusts (N rows), at the times ``t`` (the table's
+        time 0 is the trajectory's t = 0). They add to the wind as in :mod:`parachute_env.dynamics`
+        ("The wind vector"): u along the wind's direction, v across it, w down. Compiled kernels
+        only (calm air or the built-in winds).
 
     Returns
     -------
@@ -517,12 +540,17 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
                 and mat.flags.c_contiguous and mat.flags.writeable):
             raise ValueError(f"max_abs_theta must be a writeable, C-contiguous float64 array of shape ({N},)")
     winds = _WindBatch(wind, N)
+    G, M, gh = gust_arrays(gusts, N)
     kind = _select_backend(backend, winds)
+    if gusts is not None and kind != "numba":
+        raise ValueError("gusts fly on the compiled kernels only: give calm air or a built-in wind "
+                         "(not a custom wind callable), and backend 'auto' or 'numba'")
     if kind == "numba":
         X_out, T_out = np.empty_like(X), np.empty(N)
         status = np.empty(N, dtype=np.int8)
         batch_kernel(N)(X, T, dt, n_steps, float(z_ground), P, winds.codes, winds.params, control,
-                         float(theta_limit), float(phi_limit), float(divergence_limit), X_out, T_out, status, mat)
+                         float(theta_limit), float(phi_limit), float(divergence_limit), X_out, T_out, status, mat,
+                         G, M, gh, control, 0, NO_ACTUATOR, NO_ACTUATOR)
     else:
         X_out, T_out, status = _advance_numpy(X, T, dt, n_steps, float(z_ground), P, winds, control,
                                               float(theta_limit), float(phi_limit), float(divergence_limit), mat)
@@ -532,7 +560,7 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
 def descend(x0, params: GlideParams | None = None, wind=None, *, z_ground: float = 60.0, dt: float = 0.05,
             max_time: float | None = None, theta_limit: float = DEFAULT_THETA_LIMIT,
             phi_limit: float = math.inf, divergence_limit: float = DEFAULT_DIVERGENCE_LIMIT,
-            backend: str = "auto") -> Descent:
+            gusts=None, backend: str = "auto") -> Descent:
     """Integrate every trajectory until its payload reaches z1 = z_ground.
 
     Memory is O(N): no history is kept.
@@ -560,6 +588,10 @@ def descend(x0, params: GlideParams | None = None, wind=None, *, z_ground: float
     theta_limit, phi_limit, divergence_limit : float
         Failure thresholds, see :data:`DEFAULT_THETA_LIMIT` and :data:`DEFAULT_DIVERGENCE_LIMIT`
         (no roll limit by default).
+    gusts : parachute_env.turbulence.GustTable, optional
+        Turbulence, one row per trajectory (:func:`advance`), e.g.
+        ``Dryden(...).gust_table(max_time, numpy.random.SeedSequence(seed).spawn(N))``; a
+        trajectory that outlives its table flies the last node's gust.
 
     Returns
     -------
@@ -582,7 +614,7 @@ def descend(x0, params: GlideParams | None = None, wind=None, *, z_ground: float
     max_time = _positive("max_time", max_time)
     n_steps = _step_count("max_time", max_time, dt, note)
     step = advance(X, 0.0, params, wind, dt=dt, n_steps=n_steps, z_ground=z_ground, theta_limit=theta_limit,
-                   phi_limit=phi_limit, divergence_limit=divergence_limit, backend=backend)
+                   phi_limit=phi_limit, divergence_limit=divergence_limit, gusts=gusts, backend=backend)
     status = step.status
     status[status == Status.RUNNING] = Status.TIMEOUT
     return Descent(t_land=step.times, x_land=step.states, status=status, max_abs_theta=step.max_abs_theta)

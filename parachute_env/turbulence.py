@@ -45,6 +45,21 @@ Random numbers: ``numpy.random.default_rng(seed)`` (:func:`parachute_env.validat
 draws one array of standard normals of shape (n, 5), row k holding eps for u and the two
 components' eps for v and then w of the step into point k (row 0: the stationary initial states).
 
+Gust tables: the gusts a trajectory flies
+-----------------------------------------
+:class:`GustTable` holds the gusts of N trajectories on a uniform grid of times t_k = k h (the
+frozen field traversed at the nominal airspeed V0* = 1, so that the flown distance is xi = t: the
+standard simulation of frozen turbulence, exact for a parachute flying at V0*; its airspeed
+varies by a few per cent in flight), built by :meth:`Dryden.gust_table`. Between nodes the gusts
+are the cubic Hermite interpolant with central-difference node slopes (C1, so that their time
+derivative, which the dynamics need as the material derivative of the air velocity, is
+continuous): the realisation band-limited at the grid's Nyquist frequency pi / h. With h = 0.5 L
+that cut-off (6.3 rad/L) lies above every Dryden corner frequency 1/L_i of the handbook's models
+at a parachute's heights (L_i of tens to hundreds of L) and above the parachute's own modes
+(about 0.5-1 rad per unit time). The components are u along the mean wind's direction chi, v
+across it (to its left, along (-sin chi, cos chi)) and w vertical, positive down like z1; they
+enter the dynamics as the wind does (:mod:`parachute_env.dynamics`, "The wind vector").
+
 Physical scale and the low-altitude model
 -----------------------------------------
 The only place a physical size enters is the handbook's low-altitude model, whose formulas are in
@@ -71,7 +86,7 @@ import numpy as np
 
 from .validate import finite_real, generator
 
-__all__ = ["Dryden", "low_altitude_parameters", "LENGTH_SCALE_M", "SPEED_SCALE_MPS", "FOOT_M", "KNOT_MPS",
+__all__ = ["Dryden", "GustTable", "low_altitude_parameters", "LENGTH_SCALE_M", "SPEED_SCALE_MPS", "FOOT_M", "KNOT_MPS",
            "W20_LIGHT_KT", "W20_MODERATE_KT", "W20_SEVERE_KT"]
 
 #: The nominal physical size of L (m) and of V0* (m/s), see the module docstring.
@@ -247,6 +262,133 @@ class Dryden:
         out[:, :, 1] = (self.sigma[1] * _second_order(h / self.length[1], eps[:, 1], eps[:, 2])).T
         out[:, :, 2] = (self.sigma[2] * _second_order(h / self.length[2], eps[:, 3], eps[:, 4])).T
         return out
+
+
+    def gust_table(self, duration: float, seeds, *, spacing: float = 0.5) -> "GustTable":
+        """The gusts of one trajectory per seed over [0, ``duration``] (time = flown distance, L):
+        a :class:`GustTable` on the grid t_k = k ``spacing``, k = 0 ... ceil(duration / spacing),
+        whose row j is ``realise(grid, seeds[j])`` bit for bit (the same draws, the same
+        arithmetic, compiled). ``seeds``: ints >= 0, SeedSequences or Generators (a Generator is
+        advanced by the draws), e.g. ``numpy.random.SeedSequence(seed).spawn(n)``."""
+        duration = finite_real("Dryden.gust_table: duration", duration, nonneg=True)
+        spacing = finite_real("Dryden.gust_table: spacing", spacing, positive=True)
+        K = int(math.ceil(duration / spacing)) + 1
+        K = max(K, 2)
+        seeds = list(seeds)
+        if not seeds:
+            raise ValueError("Dryden.gust_table: seeds must hold at least one seed, got none")
+        eps = np.empty((len(seeds), K, 5))
+        for j, s in enumerate(seeds):
+            generator(f"Dryden.gust_table: seeds[{j}]", s).standard_normal((K, 5), out=eps[j])
+        return GustTable(self.tables(eps, spacing), spacing)
+
+    def tables(self, eps: np.ndarray, spacing: float) -> np.ndarray:
+        """Realisations (n, K, 3) on the uniform grid of ``spacing`` from standard normals ``eps``
+        (n, K, 5) laid out as :meth:`realise` draws them (compiled; row j equals ``realise`` of a
+        generator whose next draws are eps[j])."""
+        from ._kernels import dryden_tables
+
+        r = np.array([spacing])
+        ou = np.array([np.exp(-r / self.length[0])[0], np.sqrt(-np.expm1(-2.0 * (r / self.length[0])))[0]])
+        out = np.empty(eps.shape[:2] + (3,))
+        dryden_tables(np.ascontiguousarray(eps, dtype=np.float64), np.array(self.sigma), ou,
+                      _second_order_coefficients(r / self.length[1]), _second_order_coefficients(r / self.length[2]),
+                      out)
+        return out
+
+
+class GustTable:
+    """The gusts (u, v, w) of N trajectories at times t_k = k ``spacing`` (module docstring, "Gust
+    tables"): ``values`` of shape (N, K, 3), K >= 2, in V0*; between nodes the cubic Hermite with
+    central-difference slopes, before t = 0 the first node, after the last node the last one held.
+
+    >>> table = GustTable(np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]]), 0.5)
+    >>> g, dg = table.at([0.25, 0.75])
+    >>> g[0, :, 0].tolist(), dg[0, :, 0].tolist()
+    ([0.5, 1.5], [2.0, 2.0])
+    """
+
+    def __init__(self, values, spacing: float):
+        v = np.asarray(values)
+        if v.dtype.kind not in "iuf" or v.ndim != 3 or v.shape[2] != 3 or v.shape[1] < 2 or v.shape[0] < 1:
+            raise ValueError(f"GustTable: values must be real numbers of shape (N, K, 3) with N >= 1 and K >= 2, "
+                             f"got {v.dtype} of shape {v.shape}")
+        v = np.ascontiguousarray(v, dtype=np.float64)
+        if not np.isfinite(v).all():
+            raise ValueError("GustTable: values must be finite")
+        self.values = v
+        self.spacing = finite_real("GustTable: spacing", spacing, positive=True)
+        self.slopes = node_slopes(v)
+
+    @property
+    def n(self) -> int:
+        """Trajectories (rows)."""
+        return self.values.shape[0]
+
+    @property
+    def duration(self) -> float:
+        """Time the nodes cover, (K - 1) spacing."""
+        return (self.values.shape[1] - 1) * self.spacing
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __repr__(self) -> str:
+        return f"GustTable(n={self.n}, nodes={self.values.shape[1]}, spacing={self.spacing})"
+
+    def rows(self, idx) -> "GustTable":
+        """The table of rows ``idx`` (an index array, mask or slice)."""
+        return GustTable(self.values[idx].reshape(-1, *self.values.shape[1:]), self.spacing)
+
+    @classmethod
+    def calm(cls, n: int, duration: float, spacing: float = 0.5) -> "GustTable":
+        """No gusts, as a table: n rows of zeros over [0, duration]."""
+        K = max(int(math.ceil(duration / spacing)) + 1, 2)
+        return cls(np.zeros((n, K, 3)), spacing)
+
+    def at(self, t, rows=None) -> tuple[np.ndarray, np.ndarray]:
+        """The gusts and their time derivatives of every row (or of ``rows``) at times ``t``
+        (1-D): two arrays of shape (rows, len(t), 3), the interpolation the kernels fly."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        V = self.values if rows is None else self.values[rows].reshape(-1, *self.values.shape[1:])
+        Mt = self.slopes if rows is None else self.slopes[rows].reshape(-1, *self.slopes.shape[1:])
+        h, K = self.spacing, V.shape[1]
+        r = t / h
+        k = np.clip(np.floor(r).astype(np.int64), 0, K - 2)
+        s = np.clip(r - k, 0.0, 1.0)[None, :, None]
+        before, after = r <= 0.0, r >= K - 1
+        a, b, ma, mb = V[:, k], V[:, k + 1], Mt[:, k], Mt[:, k + 1]
+        s2, s3 = s * s, s * s * s
+        g = (2 * s3 - 3 * s2 + 1) * a + (s3 - 2 * s2 + s) * ma + (3 * s2 - 2 * s3) * b + (s3 - s2) * mb
+        dg = ((6 * s2 - 6 * s) * (a - b) + (3 * s2 - 4 * s + 1) * ma + (3 * s2 - 2 * s) * mb) / h
+        g[:, before], dg[:, before] = V[:, :1], 0.0
+        g[:, after], dg[:, after] = V[:, -1:], 0.0
+        return g, dg
+
+
+def node_slopes(values: np.ndarray) -> np.ndarray:
+    """The node spacing times the node slopes of gust tables ``values`` (N, K, 3), K >= 2: central
+    differences, one-sided at the ends (what :class:`GustTable` and the kernels interpolate with)."""
+    m = np.empty_like(values)
+    m[:, 1:-1] = 0.5 * (values[:, 2:] - values[:, :-2])
+    m[:, 0] = values[:, 1] - values[:, 0]
+    m[:, -1] = values[:, -1] - values[:, -2]
+    return m
+
+
+def _second_order_coefficients(r: np.ndarray) -> np.ndarray:
+    """(E, r, c11, c21, c22) of the second-order recursion at one step r (shape (1,)): the numbers
+    :func:`_second_order` computes for that step."""
+    E = np.exp(-r)
+    E2 = E * E
+    om = -np.expm1(-2.0 * r)
+    q11 = np.maximum(om - E2 * (2.0 * r + 2.0 * r * r), 0.0)
+    q22 = np.maximum(om + E2 * (2.0 * r - 2.0 * r * r), 0.0)
+    q12 = 2.0 * r * r * E2
+    c11 = np.sqrt(q11)
+    c21 = np.divide(q12, c11, out=np.zeros_like(q12), where=c11 > 0.0)
+    c22 = np.sqrt(np.maximum(q22 - c21 * c21, 0.0))
+    return np.array([E[0], r[0], c11[0], c21[0], c22[0]])
 
 
 def _ou(r: np.ndarray, eps: np.ndarray) -> np.ndarray:

@@ -116,27 +116,41 @@ def _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, s
 
 @_jit
 def step_all_serial(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
-                    max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
-    """One control interval for a few parachutes, one after the other (the single env)."""
+                    max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs,
+                    G, M, gh, flown, flown_prev, control_prev, switch, act, m_state):
+    """One control interval for a few parachutes, one after the other (the single env).
+
+    ``actions`` are this interval's commands (charged as effort); the steering flown is ``flown``
+    (``flown_prev`` on the first ``switch`` substeps): the commands themselves, or those of a
+    transport delay. G, M, gh: the gust table (no nodes: no gusts); act, m_state: the actuators
+    (no rows: none), see :func:`parachute_env._kernels.advance_one`."""
     for i in range(X.shape[0]):
-        a0, a1 = _controls(i, actions, C, control)
+        a0, a1 = _clipped(i, actions)
+        _controls(i, flown, C, control)
+        if switch > 0:
+            _controls(i, flown_prev, C, control_prev)
         K.advance_one(i, X, T, dt, n_sub, C[Z_GROUND], P, codes, wp, control, theta_limit, phi_limit, rate_limit,
-                      X_out, T_out, status, max_abs_theta)
+                      X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state)
         _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason, obs)
 
 
 @nb.njit(cache=_CACHE, parallel=True, error_model="numpy")
 def step_all(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target, dist,
-             max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs):
-    """One control interval for a large batch: the physics in lane blocks, blocks in parallel."""
+             max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs,
+             G, M, gh, flown, flown_prev, control_prev, switch, act, m_state):
+    """One control interval for a large batch: the physics in lane blocks, blocks in parallel
+    (arguments as :func:`step_all_serial`)."""
     N = X.shape[0]
     for b in nb.prange((N + K.LANES - 1) // K.LANES):
         i0 = b * K.LANES
         i1 = min(N, i0 + K.LANES)
         for i in range(i0, i1):
-            _controls(i, actions, C, control)
+            _controls(i, flown, C, control)
+            if switch > 0:
+                _controls(i, flown_prev, C, control_prev)
         K.advance_block(b, X, T, dt, n_sub, C[Z_GROUND], P, codes, wp, control, theta_limit, phi_limit,
-                        rate_limit, X_out, T_out, status, max_abs_theta)
+                        rate_limit, X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act,
+                        m_state)
         for i in range(i0, i1):
             a0, a1 = _clipped(i, actions)
             _commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason,

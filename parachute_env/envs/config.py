@@ -17,7 +17,7 @@ from ..validate import finite_real, whole_number
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 from .presets import preset_config
 
-__all__ = ["DEFAULT_CONFIG", "PARAM_RANGE_FIELDS", "SENSOR_GROUPS", "INFO_ONLY_KEYS", "REWARD_KEYS", "REWARD_MODES", "TARGET_DENSITIES", "env_config", "make_config",
+__all__ = ["DEFAULT_CONFIG", "PARAM_RANGE_FIELDS", "TURBULENCE_KEYS", "ACTUATOR_KEYS", "SENSOR_GROUPS", "INFO_ONLY_KEYS", "REWARD_KEYS", "REWARD_MODES", "TARGET_DENSITIES", "env_config", "make_config",
            "task_differences"]
 
 DEFAULT_CONFIG: dict[str, Any] = {
@@ -49,6 +49,8 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "params_ranges": None,
     "sensor_noise": None,
     "info_truth": False,
+    "turbulence": None,
+    "actuator": None,
 }
 #: ``config["params_ranges"]``: hidden parameters. None (default: every episode flies
 #: ``config["params"]``) or a dict ``{field: (low, high)}`` over PARAM_RANGE_FIELDS; each episode of
@@ -100,6 +102,25 @@ SENSOR_GROUPS = {"attitude": 3, "air_velocity": 3, "rates": 2, "position": 2, "h
 #: GlideParams as an (8,) float64 array in :data:`parachute_env.params.FIELDS` order),
 #: ``true_state`` (the (11,) float64 state) and ``true_obs`` (the noise-free (14,) float32
 #: observation). A deployable controller never reads them.
+#: ``config["turbulence"]``: None (default: no gusts) or Dryden turbulence, a
+#: :class:`parachute_env.turbulence.Dryden` or a dict ``{"sigma": (su, sv, sw), "length": (Lu, Lv,
+#: Lw)}`` (V0*, L; optionally ``"spacing"``, the gust table's node spacing, default 0.5). Each
+#: episode of each parachute flies its own frozen realisation (:meth:`Dryden.gust_table`, the
+#: components along, across and below the mean wind's direction), drawn at reset from a child
+#: stream of the episode's generator of its own (spawned after the hidden parameters' and sensor
+#: noise's stream, drawing nothing from the generator): the start draws are those of the config
+#: without the key, and the single env and the vector env's sub-env seeded alike fly the same
+#: gusts. The gusts are hidden: the wind columns of the observation are the mean wind's.
+#: ``config["actuator"]``: None (default: the riser commands act at once) or a dict with any of
+#: ``"time_constant"`` (tau >= 0, a first-order lag), ``"delay"`` (a transport delay >= 0, in time
+#: units, a whole number of ``substep_dt``) and ``"rate_limit"`` (> 0, the largest rate of change
+#: of the output in action units per unit time; inf: none). The command of control step n is
+#: issued at its start and reaches the lag ``delay`` later (before the first command arrives the
+#: actuator holds 0); the lag's output moves toward it exactly for a held command, its change per
+#: substep clipped by the rate limit, and each substep flies the mean of the output at its two
+#: ends. The effort is charged on the commands. Every reset starts the actuator at 0.
+TURBULENCE_KEYS = ("sigma", "length", "spacing")
+ACTUATOR_KEYS = ("time_constant", "delay", "rate_limit")
 #: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
 REWARD_KEYS = ("reward", "effort_cost", "failure_penalty", "miss_scale")
 #: Config keys that shape only what ``info`` holds (not the task): ignored by :func:`task_differences`.
@@ -197,7 +218,61 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
     steps = cfg["max_episode_steps"]
     whole_number("config['max_episode_steps']", steps, 1)
     cfg["max_episode_steps"] = int(steps)
+    cfg["turbulence"] = _turbulence(cfg["turbulence"])
+    cfg["actuator"] = _actuator(cfg["actuator"], cfg)
     return cfg
+
+
+def _turbulence(value):
+    """config['turbulence'] validated: None, or a dict {"dryden": Dryden, "spacing": float}."""
+    from ..turbulence import Dryden
+
+    if value is None:
+        return None
+    if isinstance(value, dict) and set(value) == {"dryden", "spacing"} and isinstance(value["dryden"], Dryden):
+        return value  # already validated
+    if isinstance(value, Dryden):
+        return {"dryden": value, "spacing": 0.5}
+    if not isinstance(value, dict):
+        raise ValueError(f"config['turbulence'] must be None, a Dryden or a dict {{'sigma': (su, sv, sw), "
+                         f"'length': (Lu, Lv, Lw)}}, got {value!r}")
+    unknown = set(value) - set(TURBULENCE_KEYS)
+    if unknown:
+        raise ValueError(f"config['turbulence'] has unknown keys {sorted(unknown)}; known: {list(TURBULENCE_KEYS)}")
+    for key in ("sigma", "length"):
+        if key not in value:
+            raise ValueError(f"config['turbulence'] needs {key!r} (three numbers: u, v, w)")
+    try:
+        dryden = Dryden(sigma=value["sigma"], length=value["length"])
+    except ValueError as exc:
+        raise ValueError(f"config['turbulence']: {exc}") from None
+    spacing = finite_real("config['turbulence']['spacing']", value.get("spacing", 0.5), positive=True)
+    return {"dryden": dryden, "spacing": spacing}
+
+
+def _actuator(value, cfg):
+    """config['actuator'] validated: None, or a dict with all of ACTUATOR_KEYS (floats)."""
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(f"config['actuator'] must be None or a dict over {list(ACTUATOR_KEYS)}, got {value!r}")
+    unknown = set(value) - set(ACTUATOR_KEYS)
+    if unknown:
+        raise ValueError(f"config['actuator'] has unknown keys {sorted(unknown)}; known: {list(ACTUATOR_KEYS)}")
+    tau = finite_real("config['actuator']['time_constant']", value.get("time_constant", 0.0), nonneg=True)
+    delay = finite_real("config['actuator']['delay']", value.get("delay", 0.0), nonneg=True)
+    rate = value.get("rate_limit", math.inf)
+    if not (isinstance(rate, (int, float)) and not isinstance(rate, bool) and rate > 0 and not math.isnan(rate)):
+        raise ValueError(f"config['actuator']['rate_limit'] must be a number > 0 (inf: none), got {rate!r}")
+    q = delay / cfg["substep_dt"]
+    if abs(q - round(q)) > 1e-9:
+        raise ValueError(f"config['actuator']['delay'] must be a whole number of substeps (substep_dt = "
+                         f"{cfg['substep_dt']}), got {delay}")
+    horizon = cfg["max_episode_steps"] * cfg["control_dt"]
+    if delay >= horizon:
+        raise ValueError(f"config['actuator']['delay'] = {delay} is not shorter than the episode "
+                         f"(max_episode_steps * control_dt = {horizon:g}): no command would ever act")
+    return {"time_constant": tau, "delay": delay, "rate_limit": float(rate)}
 
 
 def _params_ranges(value, nominal: GlideParams):

@@ -21,7 +21,8 @@ from .. import _kernels
 from ..dynamics import THETA, X1, Y1, Z1, U, initial_state
 from ..guidance import GuidanceController
 from ..params import FIELDS, GlideParams, ParamsBatch
-from ..simulate import SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
+from ..simulate import NO_ACTUATOR, NO_GUSTS, SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
+from ..turbulence import node_slopes
 from ..validate import finite_real
 from ..wind import N_WIND_PARAMS, WindBatch, kernel_spec
 from . import _task_kernels as _tk
@@ -235,6 +236,28 @@ class GlideTask:
             self._noise_rngs: list = [None] * n
             self.bias = np.zeros((n, 2))
             self._meas = np.zeros((n, N_OBS), dtype=np.float32)
+        # Turbulence (config["turbulence"]): each row's gust table over the longest episode, G the
+        # gusts and M the spacing times their node slopes (the kernels' layout); no nodes: none.
+        self._turb = cfg.get("turbulence")
+        self.G, self.M, self.gh = NO_GUSTS, NO_GUSTS, 1.0
+        if self._turb:
+            self.gh = self._turb["spacing"]
+            K = int(math.ceil(cfg["max_episode_steps"] * cfg["control_dt"] / self.gh)) + 2
+            self.G = np.zeros((n, K, 3))
+            self.M = np.zeros((n, K, 3))
+        # Actuators (config["actuator"]): per row (time constant, rate limit in control units), their
+        # outputs, and the last commands a transport delay still holds (newest first).
+        act = cfg.get("actuator")
+        self._act, self._m = NO_ACTUATOR, NO_ACTUATOR
+        self._delay_steps, self._switch = 0, 0
+        if act and (act["time_constant"] > 0.0 or act["rate_limit"] < math.inf):
+            self._act = np.tile([act["time_constant"], act["rate_limit"] * cfg["control_authority"]], (n, 1))
+            self._m = np.zeros((n, 2))
+        if act and act["delay"] > 0.0:
+            q = int(round(act["delay"] / cfg["substep_dt"]))
+            self._delay_steps, self._switch = divmod(q, self.n_sub)
+        self._hist = np.zeros((n, self._delay_steps + 2, 2)) if act and act["delay"] > 0.0 else None
+        self._prev_control = np.zeros((n, 2))
 
     # --- per-row parameters and winds ----------------------------------------------------------
 
@@ -366,6 +389,17 @@ class GlideTask:
             self.set_rows(idx, params=drawn)
             theta0 = self.X[idx, THETA].copy()
             self.X[idx] = np.array([initial_state(t, gp) for t, gp in zip(theta0, drawn)]).reshape(idx.size, -1)
+        if self._turb:
+            # The episode's gusts: a child stream of its own, spawned after the one above.
+            eps = np.empty((idx.size, self.G.shape[1], 5))
+            for k, rng in enumerate(rngs):
+                _child_stream(rng).standard_normal(eps.shape[1:], out=eps[k])
+            self.G[idx] = self._turb["dryden"].tables(eps, self.gh)
+            self.M[idx] = node_slopes(self.G[idx])
+        if self._m.shape[0]:
+            self._m[idx] = 0.0
+        if self._hist is not None:
+            self._hist[idx] = 0.0
         if self.noisy or self._truth:
             _tk.observe_all(self.X, self.target, self.C, self._wind_values(), self._obs)  # the true obs
         if self.noisy:
@@ -592,6 +626,13 @@ class GlideTask:
         self._wind_objects = [src._wind_objects[i] for i in idx]
         self._winds = None
         self._all_compilable = bool(self.compilable.all())
+        if self._turb and getattr(src, "_turb", None) and src.G.shape[1] == self.G.shape[1]:
+            self.G[:] = src.G[idx]
+            self.M[:] = src.M[idx]
+        if self._m.shape[0] and getattr(src, "_m", NO_ACTUATOR).shape[0]:
+            self._m[:] = src._m[idx]
+        if self._hist is not None and getattr(src, "_hist", None) is not None and src._hist.shape == self._hist.shape:
+            self._hist[:] = src._hist[idx]
         if self.noisy and getattr(src, "noisy", False):
             # The sensors too: copies of the source rows' noise generators, biases and measurements.
             import copy
@@ -612,11 +653,24 @@ class GlideTask:
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {actions!r}")
         cfg = self.cfg
+        flown, flown_prev, switch = a, a, 0
+        if self._hist is not None:
+            # The transport delay: this interval flies the command of _delay_steps intervals ago
+            # (the one before it on its first _switch substeps).
+            self._hist[:, 1:] = self._hist[:, :-1]
+            self._hist[:, 0] = a
+            flown = np.ascontiguousarray(self._hist[:, self._delay_steps])
+            flown_prev = np.ascontiguousarray(self._hist[:, self._delay_steps + 1])
+            switch = self._switch
         if self._all_compilable:
             self._step_kernel(self.X, self.T, cfg["substep_dt"], self.n_sub, self.P, self.codes, self.wp, a,
                               self.C, cfg["theta_limit"], cfg["phi_limit"], cfg["rate_limit"], self.target,
                               self.dist, self.max_abs_theta, self.effort, self._X_out, self._T_out, self._status,
-                              self._control, self._reward, self._reason, self._obs)
+                              self._control, self._reward, self._reason, self._obs, self.G, self.M, self.gh,
+                              flown, flown_prev, self._prev_control, switch, self._act, self._m)
+        elif self._turb or self._m.shape[0] or self._hist is not None:
+            raise ValueError("turbulence and actuators fly on the compiled kernels only: give calm air or a "
+                             "built-in wind, not a custom wind callable")
         else:
             control = np.clip(a, -1.0, 1.0) * cfg["control_authority"]
             step = advance(self.X, self.T, self._params_batch(), self.winds, dt=cfg["substep_dt"],
