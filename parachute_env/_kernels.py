@@ -145,7 +145,7 @@ def gust_at(G, M, i, gh, t):
     (C1), before the first node the first value, after the last node the last value (slopes 0)."""
     K = G.shape[1]
     r = t / gh
-    if r <= 0.0:
+    if r < 0.0:
         return G[i, 0, 0], G[i, 0, 1], G[i, 0, 2], 0.0, 0.0, 0.0
     k = int(r)
     if k >= K - 1:
@@ -212,21 +212,34 @@ def rk4_step(t, x, dt, P, code, wp, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn, G, M
 
 
 @_inline
+def _actuate_axis(m, c, f, mean_factor, lim):
+    """One axis of :func:`actuate`: (output after the substep, its mean over the substep)."""
+    d = (c - m) * f
+    if d > lim:
+        return m + lim, m + 0.5 * lim
+    if d < -lim:
+        return m - lim, m - 0.5 * lim
+    return m + d, c + (m - c) * mean_factor
+
+
+@_inline
 def actuate(m0, m1, c0, c1, tau, rate, dt):
-    """The actuator's outputs after one substep of dt from (m0, m1) toward the commands (c0, c1):
-    the first-order lag of time constant tau (exact for a command held over the substep; tau = 0
-    follows the command at once), its change per substep limited to rate * dt."""
+    """The actuators over one substep of dt from outputs (m0, m1) toward the held commands (c0, c1):
+    ``(n0, n1, mean0, mean1)``, their outputs at the substep's end and their means over it. The
+    first-order lag of time constant tau is exact for a held command (m(t) = c + (m - c) e^(-t/tau),
+    mean c + (m - c) tau (1 - e^(-dt/tau)) / dt; tau = 0 follows the command at once); where that
+    change exceeds the rate limit, rate * dt, the output ramps at the limit instead (mean: the
+    mid-point)."""
     if tau > 0.0:
         f = -math.expm1(-dt / tau)
-        d0 = (c0 - m0) * f
-        d1 = (c1 - m1) * f
+        mean_factor = f * tau / dt
     else:
-        d0 = c0 - m0
-        d1 = c1 - m1
+        f = 1.0
+        mean_factor = 0.0
     lim = rate * dt
-    d0 = min(max(d0, -lim), lim)
-    d1 = min(max(d1, -lim), lim)
-    return m0 + d0, m1 + d1
+    n0, a0 = _actuate_axis(m0, c0, f, mean_factor, lim)
+    n1, a1 = _actuate_axis(m1, c1, f, mean_factor, lim)
+    return n0, n1, a0, a1
 
 
 @_inner
@@ -249,8 +262,8 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
     ``wp[i]`` (plus, where the gust table G has nodes, the gusts of its row i) under the steering
     ``control[i]`` (``control_prev[i]`` on the first ``switch`` steps: a transport delay's older
     command). With an actuator (``act`` of N rows: time constant and rate limit of row i) the
-    steering flown over each step is the mean of the actuator's output ``m_state[i]`` at the step's
-    two ends (advanced toward the command by :func:`actuate`), left in ``m_state[i]``. On return
+    steering flown over each step is the actuator's mean output over it (:func:`actuate`, from
+    ``m_state[i]``, where its output is left). On return
     ``status[i]`` is RUNNING (still airborne), LANDED (X_out, T_out interpolated at the crossing of
     z_ground), DIVERGED (non-finite or |u, v, w, p, q| > div_limit: X_out is the last good state)
     or SINGULAR (the next step would reach |theta| >= theta_limit or |phi| >= phi_limit: X_out is
@@ -284,10 +297,8 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
             if not actuated:
                 Mp, Mq = c0, c1
         if actuated:
-            # The step flies the mean of the actuator's output at its two ends (exact for a ramp).
-            n0, n1 = actuate(m0, m1, c0, c1, act[i, 0], act[i, 1], dt)
-            Mp, Mq = 0.5 * (m0 + n0), 0.5 * (m1 + n1)
-            m0, m1 = n0, n1
+            # The step flies the actuator's mean output over it.
+            m0, m1, Mp, Mq = actuate(m0, m1, c0, c1, act[i, 0], act[i, 1], dt)
         rk4_step(t, x, dt, Pi, code, wpi, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn, G, M, i, gh)
         if is_diverged(xn, div_limit):
             st = DIVERGED
@@ -544,9 +555,9 @@ def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_l
                 i = i0 + min(l, n - 1)
                 if st[l] != RUNNING and st[l] != _PADDING:
                     continue
-                n0, n1 = actuate(out[l, 0], out[l, 1], cmd[l, 0], cmd[l, 1], act[i, 0], act[i, 1], dt)
-                S[_CTL * LANES + l] = 0.5 * (out[l, 0] + n0)
-                S[(_CTL + 1) * LANES + l] = 0.5 * (out[l, 1] + n1)
+                n0, n1, a0, a1 = actuate(out[l, 0], out[l, 1], cmd[l, 0], cmd[l, 1], act[i, 0], act[i, 1], dt)
+                S[_CTL * LANES + l] = a0
+                S[(_CTL + 1) * LANES + l] = a1
                 out[l, 0], out[l, 1] = n0, n1
         _rk4_lanes(S, dt, code, mode, G, M, gh, i0, n)
         crossing = 0

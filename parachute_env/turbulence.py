@@ -300,7 +300,8 @@ class Dryden:
 class GustTable:
     """The gusts (u, v, w) of N trajectories at times t_k = k ``spacing`` (module docstring, "Gust
     tables"): ``values`` of shape (N, K, 3), K >= 2, in V0*; between nodes the cubic Hermite with
-    central-difference slopes, before t = 0 the first node, after the last node the last one held.
+    central-difference slopes (second-order one-sided at the ends), before t = 0 the first node,
+    after the last node the last one held.
 
     >>> table = GustTable(np.array([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]]), 0.5)
     >>> g, dg = table.at([0.25, 0.75])
@@ -356,7 +357,7 @@ class GustTable:
         r = t / h
         k = np.clip(np.floor(r).astype(np.int64), 0, K - 2)
         s = np.clip(r - k, 0.0, 1.0)[None, :, None]
-        before, after = r <= 0.0, r >= K - 1
+        before, after = r < 0.0, r >= K - 1
         a, b, ma, mb = V[:, k], V[:, k + 1], Mt[:, k], Mt[:, k + 1]
         s2, s3 = s * s, s * s * s
         g = (2 * s3 - 3 * s2 + 1) * a + (s3 - 2 * s2 + s) * ma + (3 * s2 - 2 * s3) * b + (s3 - s2) * mb
@@ -368,11 +369,16 @@ class GustTable:
 
 def node_slopes(values: np.ndarray) -> np.ndarray:
     """The node spacing times the node slopes of gust tables ``values`` (N, K, 3), K >= 2: central
-    differences, one-sided at the ends (what :class:`GustTable` and the kernels interpolate with)."""
+    differences, second-order one-sided at the ends (what :class:`GustTable` and the kernels
+    interpolate with)."""
     m = np.empty_like(values)
+    if values.shape[1] == 2:
+        m[:] = values[:, 1:2] - values[:, 0:1]
+        return m
     m[:, 1:-1] = 0.5 * (values[:, 2:] - values[:, :-2])
-    m[:, 0] = values[:, 1] - values[:, 0]
-    m[:, -1] = values[:, -1] - values[:, -2]
+    # second-order one-sided differences at the ends
+    m[:, 0] = 0.5 * (4.0 * values[:, 1] - 3.0 * values[:, 0] - values[:, 2])
+    m[:, -1] = 0.5 * (3.0 * values[:, -1] - 4.0 * values[:, -2] + values[:, -3])
     return m
 
 

@@ -117,8 +117,8 @@ SENSOR_GROUPS = {"attitude": 3, "air_velocity": 3, "rates": 2, "position": 2, "h
 #: of the output in action units per unit time; inf: none). The command of control step n is
 #: issued at its start and reaches the lag ``delay`` later (before the first command arrives the
 #: actuator holds 0); the lag's output moves toward it exactly for a held command, its change per
-#: substep clipped by the rate limit, and each substep flies the mean of the output at its two
-#: ends. The effort is charged on the commands. Every reset starts the actuator at 0.
+#: substep clipped by the rate limit (a ramp), and each substep flies the output's exact mean over
+#: it (:func:`parachute_env._kernels.actuate`). The effort is charged on the commands. Every reset starts the actuator at 0.
 TURBULENCE_KEYS = ("sigma", "length", "spacing")
 ACTUATOR_KEYS = ("time_constant", "delay", "rate_limit")
 #: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
