@@ -338,7 +338,7 @@ def test_bad_actuators_are_named_at_build(actuator, message):
     ({"sigma": (0.1, -0.1, 0.1), "length": (1, 1, 1)}, r"sigma\[1\]"),
     ({"sigma": (0.1, 0.1, 0.1), "length": (1, 0, 1)}, r"length\[1\]"),
     ({"sigma": (0.1, 0.1, 0.1), "length": (1, 1, float("inf"))}, r"length\[2\]"),
-    ({"sigma": (0.1, 0.1)}, "sigma"),
+    ({"sigma": (0.1, 0.1), "length": (1, 1, 1)}, "sigma must be three"),
     ({"sigma": (0.1, 0.1, 0.1)}, "needs 'length'"),
     ({"sigma": (0.1, 0.1, 0.1), "length": (1, 1, 1), "scale": 2}, "unknown keys"),
     ({"sigma": (0.1, 0.1, 0.1), "length": (1, 1, 1), "spacing": 0}, "spacing"),
