@@ -30,7 +30,7 @@ __version__ = "0.1.0"
 
 #: The registered ids: the paper's task and its presets (parachute_env.envs.presets.PRESETS).
 ENV_IDS = ("ParachuteGlide-v0", "ParachuteGlideCalm-v0", "ParachuteGlideGusty-v0", "ParachuteGlideLargeTilt-v0",
-           "ParachuteGlideUnstable-v0")
+           "ParachuteGlideUnstable-v0", "ParachuteGlideTurbulent-v0", "ParachuteGlideField-v0")
 
 
 #: The registered step limit of every id (``gym.spec(id).max_episode_steps``), equal to the default

@@ -66,6 +66,9 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
     assert list(ppo) == list(parachute_env.ENV_IDS) and list(sac) == list(parachute_env.ENV_IDS)
     for env_id in parachute_env.ENV_IDS:
         hp = ppo[env_id]
+        if env_id not in SHIPPED_POLICIES:  # no policy shipped: the v0 recipe, as a starting point
+            assert hp == ppo["ParachuteGlide-v0"] and sac[env_id] == sac["ParachuteGlide-v0"]
+            continue
         rec = json.loads((SHIPPED_POLICIES[env_id] / "train_args.json").read_text())
         if rec.get("init_policy") not in (None, "None"):
             # A policy fine-tuned on wider targets: the entry is its first stage (not shipped), the same

@@ -34,7 +34,7 @@ def zero(obs):
 
 def test_registered_ids():
     assert ALL_IDS == list(parachute_env.ENV_IDS)
-    assert parachute_env.ENV_IDS[0] == "ParachuteGlide-v0" and len(parachute_env.ENV_IDS) == 5
+    assert parachute_env.ENV_IDS[0] == "ParachuteGlide-v0" and len(parachute_env.ENV_IDS) == 7
     parachute_env.register_envs()  # idempotent
     for env_id in ALL_IDS:
         # The spec states the limit (gym.make adds a TimeLimit); the env's own default is the same.

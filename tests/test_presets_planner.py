@@ -12,6 +12,7 @@ from agents.planner import Planner
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector
 from parachute_env import GlideParams
 from parachute_env.envs import DEFAULT_CONFIG
+from parachute_env.envs.config import _same
 from parachute_env.envs.presets import PRESETS
 from parachute_env.guidance import GuidanceController
 
@@ -19,10 +20,12 @@ from parachute_env.guidance import GuidanceController
 @pytest.mark.parametrize("env_id", parachute_env.ENV_IDS)
 def test_each_preset_is_the_default_config_with_its_documented_changes(env_id):
     cfg = gym.make(env_id).unwrapped.config
-    changed = {k for k in DEFAULT_CONFIG if cfg[k] != DEFAULT_CONFIG[k]}
+    changed = {k for k in DEFAULT_CONFIG if not _same(cfg[k], DEFAULT_CONFIG[k])}
     assert changed == set(PRESETS[env_id])
     venv = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point")
-    assert venv.unwrapped.config == cfg
+    from parachute_env.envs.config import task_differences
+
+    assert venv.unwrapped.config.keys() == cfg.keys() and task_differences(venv.unwrapped.config, cfg) == []
 
 
 def test_preset_values_and_user_overrides():
@@ -130,7 +133,17 @@ def test_planner_refuses_bad_budgets_and_unbound_use():
         Planner().bind(gym.make("CartPole-v1"))
 
 
-@pytest.mark.parametrize("env_id", parachute_env.ENV_IDS)
+#: The presets without a shipped policy (the uncertain world's: trained under domain randomisation).
+UNSHIPPED = ("ParachuteGlideTurbulent-v0", "ParachuteGlideField-v0")
+
+
+def test_the_presets_without_a_shipped_policy_are_named():
+    from agents.training import SHIPPED_POLICIES
+
+    assert sorted(set(parachute_env.ENV_IDS) - set(SHIPPED_POLICIES)) == sorted(UNSHIPPED)
+
+
+@pytest.mark.parametrize("env_id", [e for e in parachute_env.ENV_IDS if e not in UNSHIPPED])
 def test_every_task_ships_a_policy_trained_on_it(env_id):
     from agents.training import SHIPPED_POLICIES, config_mismatch, load_policy
 

@@ -67,3 +67,8 @@ ParachuteGlideLargeTilt-v0:
   n_timesteps: !!float 8e6
 
 ParachuteGlideUnstable-v0: *recipe
+
+# The uncertain-world presets ship no policy yet: the v0 recipe, as a starting point.
+ParachuteGlideTurbulent-v0: *recipe
+
+ParachuteGlideField-v0: *recipe

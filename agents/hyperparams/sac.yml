@@ -39,3 +39,7 @@ ParachuteGlideGusty-v0:
 ParachuteGlideLargeTilt-v0: *setup
 
 ParachuteGlideUnstable-v0: *setup
+
+ParachuteGlideTurbulent-v0: *setup
+
+ParachuteGlideField-v0: *setup
