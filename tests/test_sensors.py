@@ -440,15 +440,22 @@ def test_estimated_columns_in_a_custom_wind():
 
 
 def test_gusts_enter_the_estimated_wind():
-    """The ground velocity includes the gust at the payload (GlideTask.gust: along the mean wind,
-    across it): the estimate along the told direction is (V_w + g_u) cos(d) - g_v sin(d), d = chi - chi_f."""
-    cfg = make_config(wind_columns="estimated", wind_forecast_error={"direction": 0.6})
+    """The ground velocity includes the gust at the payload (config["turbulence"]; along the mean
+    wind, across it): without noise the estimate along the told direction is
+    (V_w + g_u) cos(d) - g_v sin(d), d = chi - chi_f, step after step."""
+    from parachute_env.turbulence import GustTable
+    cfg = make_config(wind_columns="estimated", wind_forecast_error={"direction": 0.6},
+                      turbulence={"sigma": (0.3, 0.3, 0.2), "length": (20.0, 20.0, 10.0)})
     task = GlideTask(cfg, 4)
     task.reset(np.arange(4), [np.random.default_rng(s) for s in range(4)], [None] * 4)
-    gust = np.array([[0.2, 0.1, 0.05], [-0.3, 0.0, 0.0], [0.0, -0.4, 0.0], [0.1, 0.2, -0.1]])
-    task.gust[:] = gust
-    task._measure(np.arange(4), drift=False)
     d = task.wp[:, 4] - task.forecast[:, 5]
     assert np.abs(d).min() > 1e-3
-    expected = (task._obs[:, 12] + gust[:, 0]) * np.cos(d) - gust[:, 1] * np.sin(d)
-    np.testing.assert_allclose(task.observe()[:, 12], expected, rtol=0, atol=2e-6)
+    table = GustTable(task.G, task.gh)
+    seen = []
+    for _ in range(30):
+        obs = task.step(np.zeros((4, 2))).obs
+        g = np.array([table.at([t], rows=[i])[0][0, 0] for i, t in enumerate(task.T)])
+        expected = (task._obs[:, 12] + g[:, 0]) * np.cos(d) - g[:, 1] * np.sin(d)
+        np.testing.assert_allclose(obs[:, 12], expected, rtol=0, atol=3e-6)
+        seen.append(np.abs(g[:, :2]).max())
+    assert max(seen) > 0.05  # the gusts were there

@@ -54,10 +54,10 @@ TRUE, ESTIMATED, NONE = range(3)
 # Layout of the constants array: per-column stds (14; column 2 is psi's, 3 unused), the bias's
 # per-step stds (2), the GNSS velocity stds (2), the wind-column mode, the nominal payload offset
 # e = R1 / (1 + R1), whether noise is drawn, whether the wind values are given (not evaluated from
-# the kernel rows), the observation bounds (14 + 14), z_ground, and whether each of the N_DRAWS
+# the kernel rows), the observation bounds (14 + 14), z_ground, the gust tables' node spacing, and whether each of the N_DRAWS
 # noise inputs is drawn (1; -1: not drawn, its std is 0 and its entries of the blocks are 0).
-SIGMA, BIAS_STD, GNSS_STD, MODE, E_NOMINAL, DRAW, GIVEN_WIND, LOW, HIGH, Z_GROUND, DRAW_AT = (
-    0, 14, 16, 18, 19, 20, 21, 22, 36, 50, 51)
+SIGMA, BIAS_STD, GNSS_STD, MODE, E_NOMINAL, DRAW, GIVEN_WIND, LOW, HIGH, Z_GROUND, GUST_SPACING, DRAW_AT = (
+    0, 14, 16, 18, 19, 20, 21, 22, 36, 50, 51, 52)
 N_CONSTANTS = DRAW_AT + N_DRAWS
 #: The std (index into the constants) of each noise input of the table above.
 INPUT_STD = (SIGMA, SIGMA + 1, SIGMA + 2, SIGMA + 4, SIGMA + 5, SIGMA + 6, SIGMA + 7, SIGMA + 8, SIGMA + 9,
@@ -65,10 +65,9 @@ INPUT_STD = (SIGMA, SIGMA + 1, SIGMA + 2, SIGMA + 4, SIGMA + 5, SIGMA + 6, SIGMA
 # Layout of a parachute's float64 row data R: the position bias (2), the previous wind estimate
 # and measured height, the last shear estimate, the forecast row (code, four formula parameters,
 # direction: parachute_env.wind.kernel_row), the wind values (V_w, dV_w/ds, dV_w/dz1, dV_w/dt;
-# read where GIVEN_WIND), the gust velocity at the payload (along the wind, across it, down), the
-# cosine and sine of the forecast's direction.
-BIAS, PREV_EST, PREV_H, LAST_SHEAR, FORECAST, WIND_VALUES, GUST, FORECAST_CS = 0, 2, 3, 4, 5, 11, 15, 18
-N_ROW = 20
+# read where GIVEN_WIND), the cosine and sine of the forecast's direction.
+BIAS, PREV_EST, PREV_H, LAST_SHEAR, FORECAST, WIND_VALUES, FORECAST_CS = 0, 2, 3, 4, 5, 11, 15
+N_ROW = 17
 #: Smallest height change (L) over which successive wind estimates are differenced for the shear.
 MIN_DH = 1e-6
 
@@ -101,15 +100,17 @@ def _wind_speed(code, w0, w1, w2, w3, d, x1, y1, z1, t):
     return v[0], v[2], cw, sw
 
 
-def _measure_rows(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spent):
+def _measure_rows(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spent, G, M):
     """Measure parachutes ``rows`` into ``meas`` from their true observations ``obs`` and states
     (written out in one loop body: a call passing arrays would cost more than the arithmetic);
-    returns how many used up their block of draws (flagged in ``spent``, for :func:`refill`)."""
+    returns how many used up their block of draws (flagged in ``spent``, for :func:`refill`).
+    ``G``, ``M``: the rows' gust tables (:func:`parachute_env._kernels.gust_at`; no nodes: no gusts)."""
     n_spent = 0
     draw = Cs[DRAW] != 0.0
     mode = int(Cs[MODE])
     given = Cs[GIVEN_WIND] != 0.0
     e = Cs[E_NOMINAL]
+    gusty = G.shape[1] > 0
     for k in nb.prange(rows.size):
         i = rows[k]
         zi = i if draw else 0
@@ -175,8 +176,11 @@ def _measure_rows(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spe
             else:
                 vw, _, cw, sw = _wind_speed(codes[i], wp[i, 0], wp[i, 1], wp[i, 2], wp[i, 3], wp[i, 4], X[i, 3],
                                             X[i, 4], X[i, 5], T[i])
-            along = vw + R[i, GUST]
-            across = R[i, GUST + 1]
+            along, across = vw, 0.0
+            if gusty:
+                gu, gv, _, _, _, _ = K.gust_at(G, M, i, Cs[GUST_SPACING], T[i])
+                along += gu
+                across = gv
             gx = tx + along * cw - across * sw + Cs[GNSS_STD] * Z[zi, r, 15]
             gy = ty + along * sw + across * cw + Cs[GNSS_STD + 1] * Z[zi, r, 16]
             est = (gx - ax) * R[i, FORECAST_CS] + (gy - ay) * R[i, FORECAST_CS + 1] + n_wind

@@ -21,7 +21,8 @@ from .. import _kernels
 from ..dynamics import PSI, THETA, X1, Y1, Z1, U, initial_state
 from ..guidance import GuidanceController
 from ..params import FIELDS, GlideParams, ParamsBatch
-from ..simulate import SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
+from ..simulate import NO_ACTUATOR, NO_GUSTS, SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
+from ..turbulence import node_slopes
 from ..validate import finite_real
 from ..wind import MAX_PHASE, N_WIND_PARAMS, SHEAR as _FORECAST_SHEAR, ShearWind, WindBatch, kernel_row, kernel_spec
 from . import _sensor_kernels as _sk
@@ -253,6 +254,28 @@ class GlideTask:
         self._ranges = cfg.get("params_ranges")
         self._truth = bool(cfg.get("info_truth", False))
         self._init_sensors(cfg)
+        # Turbulence (config["turbulence"]): each row's gust table over the longest episode, G the
+        # gusts and M the spacing times their node slopes (the kernels' layout); no nodes: none.
+        self._turb = cfg.get("turbulence")
+        self.G, self.M, self.gh = NO_GUSTS, NO_GUSTS, 1.0
+        if self._turb:
+            self.gh = self._turb["spacing"]
+            K = int(math.ceil(cfg["max_episode_steps"] * cfg["control_dt"] / self.gh)) + 2
+            self.G = np.zeros((n, K, 3))
+            self.M = np.zeros((n, K, 3))
+        # Actuators (config["actuator"]): per row (time constant, rate limit in control units), their
+        # outputs, and the last commands a transport delay still holds (newest first).
+        act = cfg.get("actuator")
+        self._act, self._m = NO_ACTUATOR, NO_ACTUATOR
+        self._delay_steps, self._switch = 0, 0
+        if act and (act["time_constant"] > 0.0 or act["rate_limit"] < math.inf):
+            self._act = np.tile([act["time_constant"], act["rate_limit"] * cfg["control_authority"]], (n, 1))
+            self._m = np.zeros((n, 2))
+        if act and act["delay"] > 0.0:
+            q = int(round(act["delay"] / cfg["substep_dt"]))
+            self._delay_steps, self._switch = divmod(q, self.n_sub)
+        self._hist = np.zeros((n, self._delay_steps + 2, 2)) if act and act["delay"] > 0.0 else None
+        self._prev_control = np.zeros((n, 2))
 
     def _init_sensors(self, cfg: dict) -> None:
         """The sensor model's state (config["sensor_noise"], ["wind_columns"]) and the told forecast
@@ -280,10 +303,6 @@ class GlideTask:
         self._R[:, _sk.FORECAST:_sk.FORECAST + 6] = np.nan
         self.forecast = self._R[:, _sk.FORECAST:_sk.FORECAST + 6]
         self.bias = self._R[:, _sk.BIAS:_sk.BIAS + 2]
-        #: The gust velocity at each payload (along the mean wind, across it, down; zero without
-        #: turbulence), which the estimated wind columns' ground velocity includes: whoever flies
-        #: gusts writes it before the measurement of a reset or a step.
-        self.gust = self._R[:, _sk.GUST:_sk.GUST + 3]
         if not self.measured:
             return
         low, high = observation_bounds(cfg)
@@ -297,6 +316,7 @@ class GlideTask:
         cs[_sk.LOW:_sk.LOW + N_OBS] = low
         cs[_sk.HIGH:_sk.HIGH + N_OBS] = high
         cs[_sk.Z_GROUND] = cfg["z_ground"]
+        cs[_sk.GUST_SPACING] = cfg["turbulence"]["spacing"] if cfg.get("turbulence") else 1.0
         cs[_sk.DRAW_AT:_sk.DRAW_AT + _sk.N_DRAWS] = np.where(drawn, 1.0, -1.0)
         self._cs = cs
         self._given_wind = False
@@ -457,8 +477,19 @@ class GlideTask:
             self.set_rows(idx, params=drawn)
             theta0 = self.X[idx, THETA].copy()
             self.X[idx] = np.array([initial_state(t, gp) for t, gp in zip(theta0, drawn)]).reshape(idx.size, -1)
+        if self._turb:
+            # The episode's gusts: a child stream of its own, spawned after the one above.
+            eps = np.empty((idx.size, self.G.shape[1], 5))
+            for k, rng in enumerate(rngs):
+                _child_stream(rng, which=1).standard_normal(eps.shape[1:], out=eps[k])
+            self.G[idx] = self._turb["dryden"].tables(eps, self.gh)
+            self.M[idx] = node_slopes(self.G[idx])
+        if self._m.shape[0]:
+            self._m[idx] = 0.0
+        if self._hist is not None:
+            self._hist[idx] = 0.0
         if self.told or self._wind_mode == _sk.ESTIMATED:
-            self._tell_forecasts(idx, rngs)
+            self._tell_forecasts(idx, rngs)  # the forecast error's own child stream, spawned last
         if self.measured or self._truth:
             self._observe_rows(idx)  # the true obs
         if self.measured:
@@ -555,7 +586,7 @@ class GlideTask:
             if given:  # a custom wind (the numpy path): its values, evaluated here
                 self._R[:, _sk.WIND_VALUES:_sk.WIND_VALUES + 4] = self._wind_values()
         if self._measure_kernel(rows, drift, self._obs, self.X, self.T, self.P, self.codes, self.wp, self._R,
-                                self._Z, self._cur, self._cs, self._meas, self._spent):
+                                self._Z, self._cur, self._cs, self._meas, self._spent, self.G, self.M):
             self._refill(np.flatnonzero(self._spent))
 
     def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
@@ -716,11 +747,14 @@ class GlideTask:
         if probe is None:
             if len(self._probes) > 64:
                 self._probes.clear()
+            # The nominal world: exact sensors, no gusts, an ideal actuator, the nominal parachute.
             probe = self._probes[k] = GlideTask({**self.cfg, "target_reachable": False, "sensor_noise": None,
-                                                 "info_truth": False, "wind_columns": "true",
+                                                 "info_truth": False, "turbulence": None, "actuator": None,
+                                                 "params_ranges": None, "wind_columns": "true",
                                                  "wind_direction_range": None, "wind_forecast_error": None}, k)
             probe._guidance = GuidanceController(self.cfg)
         probe.copy_rows(self, idx)
+        probe.P[:] = self.params.as_array()  # not the rows' last episode's drawn parameters
         # The guidance law reads the wind as blowing along +x1: a row whose wind has a direction chi
         # flies its problem rotated by -chi about the vertical (the wind along +x1, the start's yaw
         # -chi), whose landing point, rotated back, is where the law aimed in the wind's frame lands.
@@ -781,6 +815,13 @@ class GlideTask:
         self._wind_objects = [src._wind_objects[i] for i in idx]
         self._winds = None
         self._all_compilable = bool(self.compilable.all())
+        if self._turb and getattr(src, "_turb", None) and src.G.shape[1] == self.G.shape[1]:
+            self.G[:] = src.G[idx]
+            self.M[:] = src.M[idx]
+        if self._m.shape[0] and getattr(src, "_m", NO_ACTUATOR).shape[0]:
+            self._m[:] = src._m[idx]
+        if self._hist is not None and getattr(src, "_hist", None) is not None and src._hist.shape == self._hist.shape:
+            self._hist[:] = src._hist[idx]
         if (self.measured or self.told) and (src.measured or src.told):
             self._R[:] = src._R[idx]  # forecasts, biases, last wind estimates
         if self.measured and src.measured:
@@ -815,11 +856,24 @@ class GlideTask:
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {actions!r}")
         cfg = self.cfg
+        flown, flown_prev, switch = a, a, 0
+        if self._hist is not None:
+            # The transport delay: this interval flies the command of _delay_steps intervals ago
+            # (the one before it on its first _switch substeps).
+            self._hist[:, 1:] = self._hist[:, :-1]
+            self._hist[:, 0] = a
+            flown = np.ascontiguousarray(self._hist[:, self._delay_steps])
+            flown_prev = np.ascontiguousarray(self._hist[:, self._delay_steps + 1])
+            switch = self._switch
         if self._all_compilable:
             self._step_kernel(self.X, self.T, cfg["substep_dt"], self.n_sub, self.P, self.codes, self.wp, a,
                               self.C, cfg["theta_limit"], cfg["phi_limit"], cfg["rate_limit"], self.target,
                               self.dist, self.max_abs_theta, self.effort, self._X_out, self._T_out, self._status,
-                              self._control, self._reward, self._reason, self._obs)
+                              self._control, self._reward, self._reason, self._obs, self.G, self.M, self.gh,
+                              flown, flown_prev, self._prev_control, switch, self._act, self._m)
+        elif self._turb or self._m.shape[0] or self._hist is not None:
+            raise ValueError("turbulence and actuators fly on the compiled kernels only: give calm air or a "
+                             "built-in wind, not a custom wind callable")
         else:
             control = np.clip(a, -1.0, 1.0) * cfg["control_authority"]
             step = advance(self.X, self.T, self._params_batch(), self.winds, dt=cfg["substep_dt"],
