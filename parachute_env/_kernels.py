@@ -97,10 +97,13 @@ LANES = 32
 # Scratch slots of a block (each LANES wide): states, stage state, next state, RK4 stages, wind
 # values, time, control, wind parameters (the formula's four), model parameters
 # (GlideParams.as_array, per lane), the wind direction's cosine and sine, the gusts' cross-wind and
-# vertical parts and their time derivatives (W_c, W_z, DW_c/Dt, DW_z/Dt).
+# vertical parts and their time derivatives (W_c, W_z, DW_c/Dt, DW_z/Dt), the gust interval.
 _X, _XT, _XN, _K1, _K2, _K3, _K4 = 0, 11, 22, 33, 44, 55, 66
-_WIND, _T, _CTL, _WP, _PP, _DIR, _GST = 77, 81, 82, 84, 88, 96, 98
-_NSLOT = 102
+_WIND, _T, _CTL, _WP, _PP, _DIR, _GST, _GC = 77, 81, 82, 84, 88, 96, 98, 102
+_NSLOT = 116
+#: Slots of a gust interval (gust_interval): its start and end times, then the cubic's four
+#: coefficients of each component.
+_NGC = 14
 _NWF = _wind.N_FORMULA_PARAMS
 
 
@@ -138,48 +141,66 @@ def wind_eval(code, wp, x1, y1, z1, t):
 
 # --- scalar layout ---------------------------------------------------------------------------------
 
-@_inline
-def gust_at(G, M, i, gh, t):
-    """Gusts (u, v, w) of trajectory i at time t and their time derivatives, from its table: node k
-    at t = k gh holds G[i, k] and gh times the node slope M[i, k]; between nodes the cubic Hermite
-    (C1), before the first node the first value, after the last node the last value (slopes 0)."""
+@_inner
+def gust_interval(G, M, i, gh, tm, c):
+    """The gusts of trajectory i on the node interval of its table holding time ``tm``, into
+    ``c`` (_NGC): the interval's start and end times, then per component the coefficients
+    (c0, c1, c2, c3) of its cubic Hermite g = c0 + c1 tau + c2 tau^2 + c3 tau^3 in tau = t - start
+    (node k at t = k gh holds G[i, k] and gh times the node slope, M[i, k]). Before the first node
+    the first value is held, after the last node the last one (the cubic a constant). Every RK4
+    step interpolates on the interval holding its midpoint (a node never falls inside a step
+    when the spacing is a whole number of steps, as in the environments)."""
     K = G.shape[1]
-    r = t / gh
-    if r < 0.0:
-        return G[i, 0, 0], G[i, 0, 1], G[i, 0, 2], 0.0, 0.0, 0.0
+    r = tm / gh
+    if r < 0.0 or r >= K - 1:
+        # A constant (finite start: tau stays finite, and the cubic's higher terms are 0).
+        k = 0 if r < 0.0 else K - 1
+        c[0] = 0.0 if r < 0.0 else k * gh
+        c[1] = 0.0 if r < 0.0 else math.inf
+        for j in range(3):
+            c[2 + 4 * j] = G[i, k, j]
+            c[3 + 4 * j] = 0.0
+            c[4 + 4 * j] = 0.0
+            c[5 + 4 * j] = 0.0
+        return
     k = int(r)
-    if k >= K - 1:
-        return G[i, K - 1, 0], G[i, K - 1, 1], G[i, K - 1, 2], 0.0, 0.0, 0.0
-    s = r - k
-    s2 = s * s
-    s3 = s2 * s
-    h00 = 2.0 * s3 - 3.0 * s2 + 1.0
-    h10 = s3 - 2.0 * s2 + s
-    h01 = 3.0 * s2 - 2.0 * s3
-    h11 = s3 - s2
-    d00 = (6.0 * s2 - 6.0 * s) / gh
-    d10 = (3.0 * s2 - 4.0 * s + 1.0) / gh
-    d11 = (3.0 * s2 - 2.0 * s) / gh
-    a = G[i, k]
-    b = G[i, k + 1]
-    ma = M[i, k]
-    mb = M[i, k + 1]
-    gu = h00 * a[0] + h10 * ma[0] + h01 * b[0] + h11 * mb[0]
-    gv = h00 * a[1] + h10 * ma[1] + h01 * b[1] + h11 * mb[1]
-    gw = h00 * a[2] + h10 * ma[2] + h01 * b[2] + h11 * mb[2]
-    du = d00 * (a[0] - b[0]) + d10 * ma[0] + d11 * mb[0]
-    dv = d00 * (a[1] - b[1]) + d10 * ma[1] + d11 * mb[1]
-    dw = d00 * (a[2] - b[2]) + d10 * ma[2] + d11 * mb[2]
+    c[0] = k * gh
+    c[1] = (k + 1) * gh
+    ih = 1.0 / gh
+    for j in range(3):
+        a = G[i, k, j]
+        b = G[i, k + 1, j]
+        ma = M[i, k, j]
+        mb = M[i, k + 1, j]
+        c[2 + 4 * j] = a
+        c[3 + 4 * j] = ma * ih
+        c[4 + 4 * j] = (3.0 * (b - a) - 2.0 * ma - mb) * (ih * ih)
+        c[5 + 4 * j] = (2.0 * (a - b) + ma + mb) * (ih * ih * ih)
+
+
+@_inline
+def gust_eval(tau, c0, c1, c2, c3):
+    """A gust component and its time derivative at tau from its cubic's coefficients."""
+    return c0 + tau * (c1 + tau * (c2 + tau * c3)), c1 + tau * (2.0 * c2 + 3.0 * c3 * tau)
+
+
+@_inline
+def gust_at(c, t):
+    """(u, v, w, du/dt, dv/dt, dw/dt) at time t from a gust interval ``c`` (gust_interval)."""
+    tau = t - c[0]
+    gu, du = gust_eval(tau, c[2], c[3], c[4], c[5])
+    gv, dv = gust_eval(tau, c[6], c[7], c[8], c[9])
+    gw, dw = gust_eval(tau, c[10], c[11], c[12], c[13])
     return gu, gv, gw, du, dv, dw
 
 
 @_inner
-def deriv(t, x, P, code, wp, cw, sw, Mp, Mq, out, G, M, gi, gh):
-    """f(t, x) of one trajectory whose wind (row ``wp``) blows along (cw, sw), with the gusts of
-    row ``gi`` of the table (G, M, gh) where G has nodes (G.shape[1] > 0)."""
-    if G.shape[1] > 0:
+def deriv(t, x, P, code, wp, cw, sw, Mp, Mq, out, gc, gusty):
+    """f(t, x) of one trajectory whose wind (row ``wp``) blows along (cw, sw), with, where
+    ``gusty``, the gusts of the gust interval ``gc`` (gust_interval)."""
+    if gusty:
         Vw, dVdx, dVdz, dVdt = _wind_at(code, x[3] * cw + x[4] * sw, x[5], t, wp[0], wp[1], wp[2], wp[3])
-        gu, gv, gw, du, dv, dw = gust_at(G, M, gi, gh, t)
+        gu, gv, gw, du, dv, dw = gust_at(gc, t)
         r = rhs(x[0], x[1], x[2], x[6], x[7], x[8], x[9], x[10], Vw + gu, dVdx, dVdz, dVdt + du, Mp, Mq,
                 P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], True, cw, sw, gv, gw, dv, dw)
     elif sw == 0.0 and cw == 1.0:  # the wind along +x1: the paper's arithmetic
@@ -195,18 +216,18 @@ def deriv(t, x, P, code, wp, cw, sw, Mp, Mq, out, G, M, gi, gh):
 
 
 @_inner
-def rk4_step(t, x, dt, P, code, wp, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn, G, M, gi, gh):
+def rk4_step(t, x, dt, P, code, wp, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn, gc, gusty):
     """One classical RK4 step from (t, x) into xn; k1 is left holding f(t, x)."""
-    deriv(t, x, P, code, wp, cw, sw, Mp, Mq, k1, G, M, gi, gh)
+    deriv(t, x, P, code, wp, cw, sw, Mp, Mq, k1, gc, gusty)
     for j in range(11):
         xt[j] = x[j] + 0.5 * dt * k1[j]
-    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k2, G, M, gi, gh)
+    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k2, gc, gusty)
     for j in range(11):
         xt[j] = x[j] + 0.5 * dt * k2[j]
-    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k3, G, M, gi, gh)
+    deriv(t + 0.5 * dt, xt, P, code, wp, cw, sw, Mp, Mq, k3, gc, gusty)
     for j in range(11):
         xt[j] = x[j] + dt * k3[j]
-    deriv(t + dt, xt, P, code, wp, cw, sw, Mp, Mq, k4, G, M, gi, gh)
+    deriv(t + dt, xt, P, code, wp, cw, sw, Mp, Mq, k4, gc, gusty)
     for j in range(11):
         xn[j] = x[j] + dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
@@ -291,7 +312,15 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
         m0, m1 = m_state[i, 0], m_state[i, 1]
     st = RUNNING
     mt = max_abs_theta[i]
+    gusty = G.shape[1] > 0
+    gc = np.empty(_NGC)
+    gc[0] = math.inf  # no interval yet
+    gc[1] = -math.inf
     for s in range(n_steps):
+        if gusty:
+            tm = t + 0.5 * dt
+            if tm < gc[0] or tm >= gc[1]:
+                gust_interval(G, M, i, gh, tm, gc)
         if s == switch:
             c0, c1 = control[i, 0], control[i, 1]
             if not actuated:
@@ -299,12 +328,12 @@ def advance_one(i, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_lim
         if actuated:
             # The step flies the actuator's mean output over it.
             m0, m1, Mp, Mq = actuate(m0, m1, c0, c1, act[i, 0], act[i, 1], dt)
-        rk4_step(t, x, dt, Pi, code, wpi, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn, G, M, i, gh)
+        rk4_step(t, x, dt, Pi, code, wpi, cw, sw, Mp, Mq, k1, k2, k3, k4, xt, xn, gc, gusty)
         if is_diverged(xn, div_limit):
             st = DIVERGED
             break
         if xn[5] >= z_ground:
-            deriv(t + dt, xn, Pi, code, wpi, cw, sw, Mp, Mq, k4, G, M, i, gh)
+            deriv(t + dt, xn, Pi, code, wpi, cw, sw, Mp, Mq, k4, gc, gusty)
             tau = crossing_fraction(x[5], k1[5], xn[5], k4[5], dt, z_ground)
             for j in range(11):
                 x[j] = hermite(x[j], k1[j], xn[j], k4[j], tau, dt)
@@ -352,9 +381,8 @@ def wind_batch(codes, wp, x1, y1, z1, t, out):
 # --- lane blocks -------------------------------------------------------------------------------------
 
 @_inline
-def _rhs_lane(S, src, l, vector):
-    """rhs of lane l of state slot src (the wind values in _WIND, the gusts' cross-wind and vertical
-    parts in _GST); ``vector`` a constant."""
+def _rhs_lane(S, src, l):
+    """rhs of lane l of state slot src (the wind values in _WIND): the paper's wind along +x1."""
     Q = _PP * LANES
     p0, p1, p2, p3 = S[Q + l], S[Q + LANES + l], S[Q + 2 * LANES + l], S[Q + 3 * LANES + l]
     p4, p5, p6, p7 = S[Q + 4 * LANES + l], S[Q + 5 * LANES + l], S[Q + 6 * LANES + l], S[Q + 7 * LANES + l]
@@ -363,7 +391,22 @@ def _rhs_lane(S, src, l, vector):
                S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
                S[(_WIND + 0) * LANES + l], S[(_WIND + 1) * LANES + l], S[(_WIND + 2) * LANES + l],
                S[(_WIND + 3) * LANES + l], S[(_CTL + 0) * LANES + l], S[(_CTL + 1) * LANES + l],
-               p0, p1, p2, p3, p4, p5, p6, p7, vector, S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l],
+               p0, p1, p2, p3, p4, p5, p6, p7)
+
+
+@_inline
+def _rhs_lane_vector(S, src, l):
+    """rhs of lane l of state slot src with the wind vector: the wind values in _WIND along the
+    lane's direction (_DIR), the gusts' cross-wind and vertical parts in _GST."""
+    Q = _PP * LANES
+    p0, p1, p2, p3 = S[Q + l], S[Q + LANES + l], S[Q + 2 * LANES + l], S[Q + 3 * LANES + l]
+    p4, p5, p6, p7 = S[Q + 4 * LANES + l], S[Q + 5 * LANES + l], S[Q + 6 * LANES + l], S[Q + 7 * LANES + l]
+    return rhs(S[(src + 0) * LANES + l], S[(src + 1) * LANES + l], S[(src + 2) * LANES + l],
+               S[(src + 6) * LANES + l], S[(src + 7) * LANES + l], S[(src + 8) * LANES + l],
+               S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
+               S[(_WIND + 0) * LANES + l], S[(_WIND + 1) * LANES + l], S[(_WIND + 2) * LANES + l],
+               S[(_WIND + 3) * LANES + l], S[(_CTL + 0) * LANES + l], S[(_CTL + 1) * LANES + l],
+               p0, p1, p2, p3, p4, p5, p6, p7, True, S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l],
                S[_GST * LANES + l], S[(_GST + 1) * LANES + l], S[(_GST + 2) * LANES + l],
                S[(_GST + 3) * LANES + l])
 
@@ -402,7 +445,13 @@ def _lane_functions(directed: bool, gusty: bool):
                 S[(_WIND + j) * LANES + l] = r[j]
         if gusty:
             for l in range(LANES):
-                gu, gv, gw, du, dv, dw = gust_at(G, M, i0 + min(l, n - 1), gh, S[_T * LANES + l] + tofs)
+                tau = S[_T * LANES + l] + tofs - S[_GC * LANES + l]
+                gu, du = gust_eval(tau, S[(_GC + 2) * LANES + l], S[(_GC + 3) * LANES + l],
+                                   S[(_GC + 4) * LANES + l], S[(_GC + 5) * LANES + l])
+                gv, dv = gust_eval(tau, S[(_GC + 6) * LANES + l], S[(_GC + 7) * LANES + l],
+                                   S[(_GC + 8) * LANES + l], S[(_GC + 9) * LANES + l])
+                gw, dw = gust_eval(tau, S[(_GC + 10) * LANES + l], S[(_GC + 11) * LANES + l],
+                                   S[(_GC + 12) * LANES + l], S[(_GC + 13) * LANES + l])
                 S[_WIND * LANES + l] += gu
                 S[(_WIND + 3) * LANES + l] += du
                 S[_GST * LANES + l] = gv
@@ -414,10 +463,16 @@ def _lane_functions(directed: bool, gusty: bool):
     def deriv_lanes(S, src, dst, tofs, code, G, M, gh, i0, n):
         """dst = f(T + tofs, src) for every lane of the block (slots of 11)."""
         wind_lanes(S, src, tofs, code, G, M, gh, i0, n)
-        for l in range(LANES):
-            r = _rhs_lane(S, src, l, directed)
-            for j in range(11):
-                S[(dst + j) * LANES + l] = r[j]
+        if directed:
+            for l in range(LANES):
+                r = _rhs_lane_vector(S, src, l)
+                for j in range(11):
+                    S[(dst + j) * LANES + l] = r[j]
+        else:
+            for l in range(LANES):
+                r = _rhs_lane(S, src, l)
+                for j in range(11):
+                    S[(dst + j) * LANES + l] = r[j]
 
     @_inner
     def rk4_lanes(S, dt, code, G, M, gh, i0, n):
@@ -489,121 +544,171 @@ def _lane_diverged(S, src, l, div_limit):
 
 @_inner
 def _zero_gusts(S):
-    for m in range(4 * LANES):
+    """No gusts in the block's gust slots, and no gust interval yet."""
+    for m in range((_GC - _GST) * LANES):
         S[_GST * LANES + m] = 0.0
+    for l in range(LANES):
+        S[_GC * LANES + l] = math.inf
+        S[(_GC + 1) * LANES + l] = -math.inf
+
+
+def _block_advance(mode_c):
+    """advance_block compiled for one kind of block (mode_c: _PLAIN, _DIRECTED or _GUSTY, a
+    constant): one copy of the lane loops per function, which LLVM optimises as well as alone (the
+    three in one function measured up to 2x slower)."""
+    rk4 = (_rk4_plain, _rk4_directed, _rk4_gusty)[mode_c]
+    deriv_l = (_deriv_plain, _deriv_directed, _deriv_gusty)[mode_c]
+
+    @_inner
+    def block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                      X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state):
+        """:func:`advance_one` for trajectories b*LANES ... b*LANES + LANES - 1 at once, in lanes.
+
+        A block whose trajectories fly in winds of different kinds runs them one by one instead."""
+        N = X.shape[0]
+        i0 = b * LANES
+        n = min(LANES, N - i0)
+        code = codes[i0]
+        for i in range(i0 + 1, i0 + n):
+            if codes[i] != code:
+                for k in range(i0, i0 + n):
+                    advance_one(k, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit,
+                                div_limit, X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act,
+                                m_state)
+                return
+        S = np.empty(_NSLOT * LANES)
+        st = np.empty(LANES, dtype=np.int64)
+        mt = np.empty(LANES)
+        actuated = act.shape[0] > 0
+        # The actuators' commands and outputs per lane (the outputs' step means go to _CTL).
+        cmd = np.empty((LANES, 2))
+        out = np.zeros((LANES, 2))
+        for l in range(LANES):
+            i = i0 + min(l, n - 1)  # padding lanes run a copy of the block's last trajectory
+            for j in range(11):
+                S[(_X + j) * LANES + l] = X[i, j]
+            for j in range(4):
+                S[(_WP + j) * LANES + l] = wp[i, j]
+            S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l] = direction_cs(wp[i])
+            for j in range(8):
+                S[(_PP + j) * LANES + l] = P[i, j]
+            S[_T * LANES + l] = T[i]
+            if switch > 0:
+                cmd[l, 0], cmd[l, 1] = control_prev[i, 0], control_prev[i, 1]
+            else:
+                cmd[l, 0], cmd[l, 1] = control[i, 0], control[i, 1]
+            S[_CTL * LANES + l] = cmd[l, 0]
+            S[(_CTL + 1) * LANES + l] = cmd[l, 1]
+            if actuated:
+                out[l, 0], out[l, 1] = m_state[i, 0], m_state[i, 1]
+            mt[l] = max_abs_theta[i]
+            st[l] = RUNNING if l < n else _PADDING
+        _zero_gusts(S)
+        running = n
+        gc = np.empty(_NGC)
+        for s in range(n_steps):
+            if running == 0:
+                break
+            if mode_c == _GUSTY:
+                for l in range(LANES):
+                    tm = S[_T * LANES + l] + 0.5 * dt
+                    if tm < S[_GC * LANES + l] or tm >= S[(_GC + 1) * LANES + l]:
+                        gust_interval(G, M, i0 + min(l, n - 1), gh, tm, gc)
+                        for j in range(_NGC):
+                            S[(_GC + j) * LANES + l] = gc[j]
+            if s == switch and switch > 0:
+                for l in range(LANES):
+                    i = i0 + min(l, n - 1)
+                    cmd[l, 0], cmd[l, 1] = control[i, 0], control[i, 1]
+                    if not actuated:
+                        S[_CTL * LANES + l] = cmd[l, 0]
+                        S[(_CTL + 1) * LANES + l] = cmd[l, 1]
+            if actuated:
+                for l in range(LANES):
+                    i = i0 + min(l, n - 1)
+                    if st[l] != RUNNING and st[l] != _PADDING:
+                        continue
+                    n0, n1, a0, a1 = actuate(out[l, 0], out[l, 1], cmd[l, 0], cmd[l, 1], act[i, 0], act[i, 1], dt)
+                    S[_CTL * LANES + l] = a0
+                    S[(_CTL + 1) * LANES + l] = a1
+                    out[l, 0], out[l, 1] = n0, n1
+            rk4(S, dt, code, G, M, gh, i0, n)
+            crossing = 0
+            for l in range(LANES):
+                if st[l] != RUNNING:
+                    continue
+                if _lane_diverged(S, _XN, l, div_limit):
+                    st[l] = DIVERGED
+                    running -= 1
+                elif S[(_XN + 5) * LANES + l] >= z_ground:
+                    st[l] = _CROSSING
+                    crossing += 1
+                elif abs(S[_XN * LANES + l]) >= theta_limit or abs(S[(_XN + 1) * LANES + l]) >= phi_limit:
+                    st[l] = SINGULAR  # keep the last state inside the attitude limits
+                    running -= 1
+                else:
+                    for j in range(11):
+                        S[(_X + j) * LANES + l] = S[(_XN + j) * LANES + l]
+                    S[_T * LANES + l] += dt
+                    mt[l] = max(mt[l], abs(S[_X * LANES + l]))
+            if crossing > 0:
+                # f(t + dt, x_next) for the Hermite interpolation (k1 still holds f(t, x)).
+                deriv_l(S, _XN, _K4, dt, code, G, M, gh, i0, n)
+                for l in range(LANES):
+                    if st[l] != _CROSSING:
+                        continue
+                    tau = crossing_fraction(S[(_X + 5) * LANES + l], S[(_K1 + 5) * LANES + l],
+                                            S[(_XN + 5) * LANES + l], S[(_K4 + 5) * LANES + l], dt, z_ground)
+                    for j in range(11):
+                        m = j * LANES + l
+                        S[_X * LANES + m] = hermite(S[_X * LANES + m], S[_K1 * LANES + m],
+                                                    S[_XN * LANES + m], S[_K4 * LANES + m], tau, dt)
+                    S[(_X + 5) * LANES + l] = z_ground
+                    S[_T * LANES + l] += tau * dt
+                    mt[l] = max(mt[l], abs(S[_X * LANES + l]))
+                    st[l] = LANDED
+                    running -= 1
+        for l in range(n):
+            i = i0 + l
+            for j in range(11):
+                X_out[i, j] = S[(_X + j) * LANES + l]
+            T_out[i] = S[_T * LANES + l]
+            status[i] = st[l]
+            max_abs_theta[i] = mt[l]
+            if actuated:
+                m_state[i, 0], m_state[i, 1] = out[l, 0], out[l, 1]
+
+    return block
+
+
+_advance_plain = _block_advance(_PLAIN)
+_advance_directed = _block_advance(_DIRECTED)
+_advance_gusty = _block_advance(_GUSTY)
 
 
 @_inner
 def advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
                   X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state):
-    """:func:`advance_one` for trajectories b*LANES ... b*LANES + LANES - 1 at once, in lanes.
+    """:func:`advance_one` for trajectories b*LANES ... b*LANES + LANES - 1 at once, in lanes (the
+    block's kind: gusty where the table has nodes, else directed where some row's wind has a
+    direction, else plain).
 
     A block whose trajectories fly in winds of different kinds runs them one by one instead."""
-    N = X.shape[0]
     i0 = b * LANES
-    n = min(LANES, N - i0)
-    code = codes[i0]
-    for i in range(i0 + 1, i0 + n):
-        if codes[i] != code:
-            for k in range(i0, i0 + n):
-                advance_one(k, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit,
-                            div_limit, X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act,
-                            m_state)
+    n = min(LANES, X.shape[0] - i0)
+    if G.shape[1] > 0:
+        _advance_gusty(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                       X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state)
+        return
+    for i in range(i0, i0 + n):
+        cw, sw = direction_cs(wp[i])
+        if sw != 0.0 or cw != 1.0:
+            _advance_directed(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit,
+                              div_limit, X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act,
+                              m_state)
             return
-    S = np.empty(_NSLOT * LANES)
-    st = np.empty(LANES, dtype=np.int64)
-    mt = np.empty(LANES)
-    actuated = act.shape[0] > 0
-    # The actuators' commands and outputs per lane (the outputs' step means go to _CTL).
-    cmd = np.empty((LANES, 2))
-    out = np.zeros((LANES, 2))
-    for l in range(LANES):
-        i = i0 + min(l, n - 1)  # padding lanes run a copy of the block's last trajectory
-        for j in range(11):
-            S[(_X + j) * LANES + l] = X[i, j]
-        for j in range(4):
-            S[(_WP + j) * LANES + l] = wp[i, j]
-        S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l] = direction_cs(wp[i])
-        for j in range(8):
-            S[(_PP + j) * LANES + l] = P[i, j]
-        S[_T * LANES + l] = T[i]
-        if switch > 0:
-            cmd[l, 0], cmd[l, 1] = control_prev[i, 0], control_prev[i, 1]
-        else:
-            cmd[l, 0], cmd[l, 1] = control[i, 0], control[i, 1]
-        S[_CTL * LANES + l] = cmd[l, 0]
-        S[(_CTL + 1) * LANES + l] = cmd[l, 1]
-        if actuated:
-            out[l, 0], out[l, 1] = m_state[i, 0], m_state[i, 1]
-        mt[l] = max_abs_theta[i]
-        st[l] = RUNNING if l < n else _PADDING
-    _zero_gusts(S)
-    running = n
-    mode = _block_mode(S, G)
-    for s in range(n_steps):
-        if running == 0:
-            break
-        if s == switch and switch > 0:
-            for l in range(LANES):
-                i = i0 + min(l, n - 1)
-                cmd[l, 0], cmd[l, 1] = control[i, 0], control[i, 1]
-                if not actuated:
-                    S[_CTL * LANES + l] = cmd[l, 0]
-                    S[(_CTL + 1) * LANES + l] = cmd[l, 1]
-        if actuated:
-            for l in range(LANES):
-                i = i0 + min(l, n - 1)
-                if st[l] != RUNNING and st[l] != _PADDING:
-                    continue
-                n0, n1, a0, a1 = actuate(out[l, 0], out[l, 1], cmd[l, 0], cmd[l, 1], act[i, 0], act[i, 1], dt)
-                S[_CTL * LANES + l] = a0
-                S[(_CTL + 1) * LANES + l] = a1
-                out[l, 0], out[l, 1] = n0, n1
-        _rk4_lanes(S, dt, code, mode, G, M, gh, i0, n)
-        crossing = 0
-        for l in range(LANES):
-            if st[l] != RUNNING:
-                continue
-            if _lane_diverged(S, _XN, l, div_limit):
-                st[l] = DIVERGED
-                running -= 1
-            elif S[(_XN + 5) * LANES + l] >= z_ground:
-                st[l] = _CROSSING
-                crossing += 1
-            elif abs(S[_XN * LANES + l]) >= theta_limit or abs(S[(_XN + 1) * LANES + l]) >= phi_limit:
-                st[l] = SINGULAR  # keep the last state inside the attitude limits
-                running -= 1
-            else:
-                for j in range(11):
-                    S[(_X + j) * LANES + l] = S[(_XN + j) * LANES + l]
-                S[_T * LANES + l] += dt
-                mt[l] = max(mt[l], abs(S[_X * LANES + l]))
-        if crossing > 0:
-            # f(t + dt, x_next) for the Hermite interpolation (k1 still holds f(t, x)).
-            _deriv_lanes(S, _XN, _K4, dt, code, mode, G, M, gh, i0, n)
-            for l in range(LANES):
-                if st[l] != _CROSSING:
-                    continue
-                tau = crossing_fraction(S[(_X + 5) * LANES + l], S[(_K1 + 5) * LANES + l],
-                                        S[(_XN + 5) * LANES + l], S[(_K4 + 5) * LANES + l], dt, z_ground)
-                for j in range(11):
-                    m = j * LANES + l
-                    S[_X * LANES + m] = hermite(S[_X * LANES + m], S[_K1 * LANES + m],
-                                                S[_XN * LANES + m], S[_K4 * LANES + m], tau, dt)
-                S[(_X + 5) * LANES + l] = z_ground
-                S[_T * LANES + l] += tau * dt
-                mt[l] = max(mt[l], abs(S[_X * LANES + l]))
-                st[l] = LANDED
-                running -= 1
-    for l in range(n):
-        i = i0 + l
-        for j in range(11):
-            X_out[i, j] = S[(_X + j) * LANES + l]
-        T_out[i] = S[_T * LANES + l]
-        status[i] = st[l]
-        max_abs_theta[i] = mt[l]
-        if actuated:
-            m_state[i, 0], m_state[i, 1] = out[l, 0], out[l, 1]
+    _advance_plain(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                   X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state)
 
 
 @nb.njit(cache=_CACHE, parallel=True, fastmath=_FASTMATH, error_model="numpy")

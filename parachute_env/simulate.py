@@ -22,6 +22,7 @@ from . import _interp, _kernels, _status
 from .dynamics import N_STATES, PHI, THETA, X1, Y1, Z1, _check_state, evaluate_wind, rhs
 from .params import GlideParams, ParamsBatch, _sequence_rows, check_params
 from .results import Result
+from .turbulence import GustTable
 from .validate import finite_real, whole_number
 from .wind import WindBatch, kernel_spec
 
@@ -182,8 +183,6 @@ def gust_arrays(gusts, n: int) -> tuple[np.ndarray, np.ndarray, float]:
     """The kernels' gust arguments (G, M, spacing) of ``gusts`` (a GustTable of n rows, or None)."""
     if gusts is None:
         return NO_GUSTS, NO_GUSTS, 1.0
-    from .turbulence import GustTable
-
     if not isinstance(gusts, GustTable):
         raise ValueError(f"gusts must be a parachute_env.turbulence.GustTable or None, got {type(gusts).__name__}")
     if gusts.n != n:

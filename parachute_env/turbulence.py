@@ -84,6 +84,7 @@ import math
 
 import numpy as np
 
+from ._kernels import dryden_tables
 from .validate import finite_real, generator
 
 __all__ = ["Dryden", "GustTable", "low_altitude_parameters", "LENGTH_SCALE_M", "SPEED_SCALE_MPS", "FOOT_M", "KNOT_MPS",
@@ -286,8 +287,6 @@ class Dryden:
         """Realisations (n, K, 3) on the uniform grid of ``spacing`` from standard normals ``eps``
         (n, K, 5) laid out as :meth:`realise` draws them (compiled; row j equals ``realise`` of a
         generator whose next draws are eps[j])."""
-        from ._kernels import dryden_tables
-
         r = np.array([spacing])
         ou = np.array([np.exp(-r / self.length[0])[0], np.sqrt(-np.expm1(-2.0 * (r / self.length[0])))[0]])
         out = np.empty(eps.shape[:2] + (3,))

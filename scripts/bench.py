@@ -16,6 +16,12 @@ descents per second for
 
 the ratios, and the peak memory of ``descend`` at ``--memory-n`` (measured in a fresh process).
 
+The uncertain world (``--only uncertain``), each beside its baseline in the same run, the two
+timed alternately (best of ``--repeats``): ``descend`` with the Turbulent preset's Dryden
+turbulence (gust tables built beforehand, and with their building counted) against ``descend``
+without; the vector env on ``ParachuteGlideField-v0`` against ``ParachuteGlide-v0`` (env-steps per
+second, ``--field-vec-n`` parachutes, resets included); the single env's step on both.
+
 Environments: the time of one ``ParachuteGlide-v0`` step (``gym.make``, zero action, resets
 included) against Gymnasium's own ``CartPole-v1`` in the same run, and the env-steps per second of
 the native vector env with ``--vec-n`` (4096) parachutes against the single env.
@@ -86,7 +92,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--memory-n", type=int, default=1_000_000, help="0 skips the memory probe")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=str, default=None, help="write the figures to this file")
-    ap.add_argument("--only", choices=["descend", "env"], default=None, help="run one part of the benchmark")
+    ap.add_argument("--only", choices=["descend", "env", "uncertain"], default=None,
+                    help="run one part of the benchmark")
+    ap.add_argument("--turbulence-n", type=int, default=20_000, help="batch for descend with and without turbulence")
+    ap.add_argument("--field-vec-n", type=int, default=512, help="parachutes in the Field-vs-v0 vector env runs")
+    ap.add_argument("--repeats", type=int, default=3, help="alternating timings per side (best kept)")
     ap.add_argument("--env-steps", type=int, default=20_000, help="single-env steps timed")
     ap.add_argument("--vec-n", type=int, default=4096, help="parachutes in the vector env")
     ap.add_argument("--vec-steps", type=int, default=300, help="vector-env steps timed")
@@ -99,10 +109,12 @@ def main(argv=None) -> dict:
     import numba
 
     out: dict = {"threads": numba.get_num_threads()}
-    if args.only != "env":
+    if args.only in (None, "descend"):
         out.update(bench_descend(args))
-    if args.only != "descend":
+    if args.only in (None, "env"):
         out["env"] = bench_env(args)
+    if args.only in (None, "uncertain"):
+        out["uncertain"] = bench_uncertain(args)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)
@@ -152,6 +164,78 @@ def bench_env(args) -> dict:
     out["vec_over_single"] = out["vec_env_steps_per_s"] / out["single_env_steps_per_s"]
     print(f"vector env, {args.vec_n} parachutes: {out['vec_env_steps_per_s']:.0f} env-steps/s against "
           f"{out['single_env_steps_per_s']:.0f} for the single env -> {out['vec_over_single']:.1f}x")
+    return out
+
+
+def _best_alternating(runs: dict, repeats: int) -> dict:
+    """Each callable's best time over ``repeats`` rounds, the callables run in turn in every round."""
+    best = {k: float("inf") for k in runs}
+    for _ in range(repeats):
+        for k, f in runs.items():
+            t = time.perf_counter()
+            f()
+            best[k] = min(best[k], time.perf_counter() - t)
+    return best
+
+
+def bench_uncertain(args) -> dict:
+    import gymnasium as gym
+
+    import parachute_env  # noqa: F401  (registers the ids)
+    from parachute_env.envs.presets import TURBULENCE
+    from parachute_env.simulate import default_max_time
+    from parachute_env.turbulence import Dryden
+
+    out: dict = {}
+    params, wind = GlideParams(), AltitudePeriodicWind()
+    n = args.turbulence_n
+    x0 = workload(n, args.seed)
+    dryden = Dryden(**TURBULENCE)
+    duration = default_max_time(x0[:, 5], Z_GROUND, params)
+    seeds = np.random.SeedSequence(args.seed).spawn(n)
+    table = dryden.gust_table(duration, seeds)
+    descend(x0[:64], params, wind, gusts=table.rows(slice(0, 64)))  # compile outside the timing
+    descend(x0[:64], params, wind)
+    t = _best_alternating({
+        "calm": lambda: descend(x0, params, wind),
+        "gusts": lambda: descend(x0, params, wind, gusts=table),
+        "table": lambda: dryden.gust_table(duration, seeds),
+    }, args.repeats)
+    out["descend_per_s"] = n / t["calm"]
+    out["descend_turbulent_per_s"] = n / t["gusts"]
+    out["descend_turbulent_with_tables_per_s"] = n / (t["gusts"] + t["table"])
+    out["descend_turbulent_ratio"] = out["descend_turbulent_per_s"] / out["descend_per_s"]
+    out["descend_turbulent_with_tables_ratio"] = out["descend_turbulent_with_tables_per_s"] / out["descend_per_s"]
+    print(f"descend N={n}: {out['descend_per_s']:.0f} descents/s without turbulence, "
+          f"{out['descend_turbulent_per_s']:.0f} with (gust tables built beforehand) -> "
+          f"{out['descend_turbulent_ratio']:.2f}; building the tables too "
+          f"{out['descend_turbulent_with_tables_per_s']:.0f} -> {out['descend_turbulent_with_tables_ratio']:.2f}")
+
+    m = args.field_vec_n
+    vecs = {e: gym.make_vec(e, num_envs=m, vectorization_mode="vector_entry_point")
+            for e in ("ParachuteGlide-v0", "ParachuteGlideField-v0")}
+    zeros = np.zeros((m, 2), dtype=np.float32)
+    for e, v in vecs.items():
+        v.reset(seed=args.seed)
+        for _ in range(20):
+            v.step(zeros)
+    t = _best_alternating({e: (lambda v=v: [v.step(zeros) for _ in range(args.vec_steps)]) for e, v in vecs.items()},
+                          args.repeats)
+    v0, field = (m * args.vec_steps / t[e] for e in vecs)
+    out.update(vec_n=m, vec_v0_env_steps_per_s=v0, vec_field_env_steps_per_s=field, vec_field_ratio=field / v0)
+    print(f"vector env, {m} parachutes (resets included): ParachuteGlide-v0 {v0:.0f} env-steps/s, "
+          f"ParachuteGlideField-v0 {field:.0f} -> {field / v0:.2f}")
+
+    singles = {e: gym.make(e) for e in vecs}
+    zero = np.zeros(2, dtype=np.float32)
+    for e, env in singles.items():
+        time_steps(env, zero, 200, args.seed)
+    k = max(args.env_steps // args.repeats, 1000)
+    t = _best_alternating({e: (lambda env=env: time_steps(env, zero, k, args.seed)) for e, env in singles.items()},
+                          args.repeats)
+    s0, s1 = (1e6 * t[e] / k for e in singles)
+    out.update(single_v0_step_us=s0, single_field_step_us=s1, single_field_ratio=s1 / s0)
+    print(f"single env step: ParachuteGlide-v0 {s0:.1f} us, ParachuteGlideField-v0 {s1:.1f} us -> {s1 / s0:.2f}x")
     return out
 
 

@@ -64,10 +64,12 @@ def test_hermite_reproduces_a_quadratic_and_its_derivative():
 
 def test_kernel_interpolation_is_the_tables():
     table = Dryden(**TURB).gust_table(30.0, range(3))
-    for t in (0.0, 0.3, 7.77, 29.9, 40.0):
+    c = np.empty(_kernels._NGC)
+    for t in (0.0, 0.3, 7.77, 29.9, 40.0, -1.0):
         g, dg = table.at([t])
         for i in range(3):
-            got = _kernels.gust_at.py_func(table.values, table.slopes, i, table.spacing, t)
+            _kernels.gust_interval.py_func(table.values, table.slopes, i, table.spacing, t, c)
+            got = _kernels.gust_at.py_func(c, t)
             np.testing.assert_allclose(got[:3], g[i, 0], atol=1e-14)
             np.testing.assert_allclose(got[3:], dg[i, 0], atol=1e-12)
 

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..params import GlideParams
+from ..turbulence import Dryden
 from ..validate import finite_real, whole_number
 from ..wind import AltitudePeriodicWind, TimePeriodicWind, kernel_spec
 from .presets import preset_config
@@ -225,8 +226,6 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
 
 def _turbulence(value):
     """config['turbulence'] validated: None, or a dict {"dryden": Dryden, "spacing": float}."""
-    from ..turbulence import Dryden
-
     if value is None:
         return None
     if isinstance(value, dict) and set(value) == {"dryden", "spacing"} and isinstance(value["dryden"], Dryden):
