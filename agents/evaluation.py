@@ -124,8 +124,10 @@ class Evaluation(Result):
 
 def is_privileged(controller) -> bool:
     """Whether ``controller`` reads the simulator's truth (an oracle: it says so with
-    ``privileged = True``, as :class:`agents.planner.Planner`, :class:`agents.predictor.PredictorCorrector`
-    and a policy that carries a predictor do) rather than only the observations and a nominal model."""
+    ``privileged = True``, as :class:`agents.planner.Planner`,
+    :class:`agents.predictor.OraclePredictorCorrector` and a policy that carries a predictor do)
+    rather than only the observations, a nominal model and its own memory (a deployable
+    controller, as the guidance and :class:`agents.predictor.PredictorCorrector`)."""
     return bool(getattr(controller, "privileged", False))
 
 
@@ -135,10 +137,12 @@ def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 1
     """Fly ``n_episodes`` episodes (one per sub-env) of the task ``env_id`` (``config``
     updating its config) under ``controller`` and collect their ends. The scorer reads each
     episode's target and wind from the vector env's public view (``targets``, ``winds``) to score
-    the landing; the controller sees only the observations, unless it is an oracle (one with a
-    ``bind`` method and ``privileged = True``, as :class:`agents.planner.Planner`), which is bound
-    to the vector env first and reads its true state. ``policy`` and ``episodes``, the old names of ``controller`` and
-    ``n_episodes``, are deprecated."""
+    the landing. The controller sees the observations; one with a ``bind`` method is bound to the
+    vector env first (an oracle, ``privileged = True``, as :class:`agents.planner.Planner`, reads
+    its true state; a deployable controller, as :class:`agents.predictor.PredictorCorrector`,
+    only its public ``config`` and ``num_envs``), and one with an ``on_reset(info)`` method is
+    handed the reset's info (where the env tells a wind forecast, ``info["wind_forecast"]``).
+    ``policy`` and ``episodes``, the old names of ``controller`` and ``n_episodes``, are deprecated."""
     episodes = whole_number("n_episodes", n_episodes, 1)
     if env_id not in parachute_env.ENV_IDS:
         raise ValueError(f"unknown env id {env_id!r}; registered: {list(parachute_env.ENV_IDS)}")
@@ -147,7 +151,9 @@ def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 1
         controller.bind(envs)
     base = envs.unwrapped
     limit = max_steps if max_steps is not None else base.max_episode_steps
-    obs, _ = envs.reset(seed=seed)
+    obs, info = envs.reset(seed=seed)
+    if hasattr(controller, "on_reset"):  # a controller that keeps memory per episode takes the reset info
+        controller.on_reset(info)
     # Only each sub-env's first episode is read: the ones its autoreset starts after it are not
     # worth the reachable-target probe (a descent of the guidance law per reset), so they go without.
     # The episodes read are unchanged for a controller whose action on a row depends on that row's own

@@ -229,7 +229,7 @@ def residual_spec(path) -> tuple[float, str, bool]:
 
 
 def policy_predictor(path) -> dict | None:
-    """The predictor-corrector settings (:class:`agents.predictor.PredictorCorrector`) whose guidance
+    """The predictor-corrector settings (:class:`agents.predictor.OraclePredictorCorrector`) whose guidance
     the policy folder ``path`` corrects, from its ``residual.json``; None without."""
     try:
         return check_predictor(_residual(path).get("predictor"))

@@ -2,16 +2,19 @@
 (:func:`stochastic.footprint.landing_footprint`, :mod:`stochastic.steered`).
 
 :func:`footprint_controller` returns the picklable :class:`stochastic.steered.ControllerFactory` of
-``"planner"`` (:class:`agents.planner.Planner`, the oracle yardstick), ``"predictor"``
-(:class:`agents.predictor.PredictorCorrector`), ``"guidance"`` (stochastic's own) or a policy
-folder (:func:`agents.training.load_policy`, run on the worker). Importing :mod:`agents` registers
-the two names and the policy-folder loader with :mod:`stochastic.steered`, so that
-``landing_footprint(controller="planner")`` (or a folder) works once ``agents`` is imported:
+``"planner"`` (:class:`agents.planner.Planner`, an oracle: the yardstick), ``"predictor"``
+(:class:`agents.predictor.PredictorCorrector`, deployable: it flies the chunk's nominal model from
+the observations), ``"oracle_predictor"`` (:class:`agents.predictor.OraclePredictorCorrector`, an
+oracle: its rollouts copy each drop's true state and drawn parameters), ``"guidance"``
+(stochastic's own, deployable) or a policy folder (:func:`agents.training.load_policy`, run on
+the worker). Importing :mod:`agents` registers the three names and the policy-folder loader with
+:mod:`stochastic.steered`, so that ``landing_footprint(controller="planner")`` (or a folder) works
+once ``agents`` is imported:
 
 >>> import agents
 >>> from stochastic.steered import controller_names
 >>> sorted(controller_names())
-['guidance', 'planner', 'predictor']
+['guidance', 'oracle_predictor', 'planner', 'predictor']
 
 This module stays light (no Stable-Baselines3 or torch until a policy is built on a worker).
 """
@@ -31,9 +34,10 @@ from stochastic.steered import (GuidanceFactory, implied_config, register_contro
 
 from .planner import Planner
 from .policy_folder import MODEL_FILE, SHIPPED_POLICIES, TARGET_KEYS, check_removed_devices, policy_task
-from .predictor import PredictorCorrector
+from .predictor import OraclePredictorCorrector, PredictorCorrector
 
-__all__ = ["PlannerFactory", "PolicyFactory", "PredictorFactory", "footprint_controller", "policy_mismatch"]
+__all__ = ["OraclePredictorFactory", "PlannerFactory", "PolicyFactory", "PredictorFactory", "footprint_controller",
+           "policy_mismatch"]
 
 
 def _child_seed(seed: np.random.SeedSequence) -> int:
@@ -55,12 +59,24 @@ class PlannerFactory:
 
 @dataclasses.dataclass(frozen=True)
 class PredictorFactory:
-    """``"predictor"``: :class:`agents.predictor.PredictorCorrector` with its default settings."""
+    """``"predictor"``: the deployable :class:`agents.predictor.PredictorCorrector` with its default
+    settings, its nominal model the chunk's config (the inputs' nominal parameters and wind)."""
 
     name: str = "predictor"
 
     def build(self, config: dict, seed: np.random.SeedSequence) -> PredictorCorrector:
         return PredictorCorrector(config)
+
+
+@dataclasses.dataclass(frozen=True)
+class OraclePredictorFactory:
+    """``"oracle_predictor"``: :class:`agents.predictor.OraclePredictorCorrector` with its default
+    settings, bound to the chunk's task (each drop's true state and parameters)."""
+
+    name: str = "oracle_predictor"
+
+    def build(self, config: dict, seed: np.random.SeedSequence) -> OraclePredictorCorrector:
+        return OraclePredictorCorrector(config)
 
 
 def policy_mismatch(path, inputs) -> list[str]:
@@ -122,12 +138,13 @@ class PolicyFactory:
             torch.set_num_threads(saved)
 
 
-_NAMED = {"guidance": GuidanceFactory, "planner": PlannerFactory, "predictor": PredictorFactory}
+_NAMED = {"guidance": GuidanceFactory, "planner": PlannerFactory, "predictor": PredictorFactory,
+          "oracle_predictor": OraclePredictorFactory}
 
 
 def footprint_controller(name_or_folder):
     """The picklable :class:`stochastic.steered.ControllerFactory` of ``name_or_folder``: "planner",
-    "predictor", "guidance", a policy folder (``str`` or ``pathlib.Path``, holding ``model.zip``) or
+    "predictor", "oracle_predictor", "guidance", a policy folder (``str`` or ``pathlib.Path``, holding ``model.zip``) or
     a task id (its shipped policy, :data:`agents.policy_folder.SHIPPED_POLICIES`); ValueError
     otherwise, or where it asks for a device this release removed."""
     if isinstance(name_or_folder, str) and name_or_folder in _NAMED:
@@ -145,10 +162,11 @@ def footprint_controller(name_or_folder):
 
 
 def register() -> None:
-    """Register ``"planner"``, ``"predictor"`` and the policy-folder loader with :mod:`stochastic.steered`
-    (``import agents`` does)."""
+    """Register ``"planner"``, ``"predictor"``, ``"oracle_predictor"`` and the policy-folder loader
+    with :mod:`stochastic.steered` (``import agents`` does)."""
     register_controller("planner", PlannerFactory())
     register_controller("predictor", PredictorFactory())
+    register_controller("oracle_predictor", OraclePredictorFactory())
     register_policy_loader(footprint_controller)
 
 

@@ -94,17 +94,34 @@ class WindIdentifier:
         wind = cfg["wind"]
         if wind is not None and not isinstance(wind, AltitudePeriodicWind):
             raise ValueError(f"WindIdentifier needs an AltitudePeriodicWind or calm air (None), got {wind!r}")
-        self.mean = 0.0 if wind is None else float(wind.mean)
+        #: The wind's mean m the law is identified about: the config's (a number), or one per
+        #: parachute once :meth:`set_mean` gave some of them another (an (n,) array).
+        self.mean = self._config_mean = 0.0 if wind is None else float(wind.mean)
         self._resize(int(n))
 
     def _resize(self, n: int) -> None:
         self.n = n
+        self.mean = self._config_mean  # a batch of another size starts from the config's mean
         self._prev = np.full((n, 3), np.nan)  # h, s, c of the last observation
         self._sxx = np.zeros(n)
         self._sxy = np.zeros(n)
         self.count = np.zeros(n, dtype=np.int64)  # intervals fitted in the current episode
         self._omega = np.zeros(n)
         self._amplitude = np.zeros(n)
+
+    def set_mean(self, rows, mean) -> None:
+        """Identify the laws of parachutes ``rows`` (indices or a mask) about the mean wind ``mean``
+        (one value, or one per row) instead of the config's: a forecast's mean, told per episode."""
+        m = np.array(np.broadcast_to(self.mean, (self.n,)), dtype=np.float64)
+        m[rows] = np.asarray(mean, dtype=np.float64)
+        if not np.all(np.isfinite(m)):
+            raise ValueError(f"the wind's mean must be finite, got {mean!r}")
+        self.mean = m
+
+    def restart(self, rows) -> None:
+        """Start the fits of parachutes ``rows`` (indices or a mask) anew at their next observation,
+        as an observation higher than the last does (a new episode told by a reset)."""
+        self._prev[rows] = np.nan
 
     @property
     def feature_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -156,7 +173,8 @@ class WindIdentifier:
         theta = np.where(known, np.arctan2(s, c / np.where(known, omega, 1.0)),
                          np.where(s >= 0.0, np.pi / 2, -np.pi / 2))
         phase = theta - np.where(known, omega, 0.0) * np.asarray(z1, dtype=float)
-        return np.stack([np.full(self.n, self.mean), self._amplitude, np.where(known, omega, 0.0), phase], axis=1)
+        mean = np.array(np.broadcast_to(self.mean, (self.n,)), dtype=np.float64)
+        return np.stack([mean, self._amplitude, np.where(known, omega, 0.0), phase], axis=1)
 
     def observe(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Take the next observation(s), one (14,) or a batch (n, 14); return what an agent with the

@@ -32,7 +32,7 @@ from parachute_env.guidance import GuidanceController
 from parachute_env.validate import finite_real
 
 from .guidance import check_guidance_gains
-from .predictor import PredictorCorrector
+from .predictor import OraclePredictorCorrector
 from .wind_id import H, WindIdentifier
 
 __all__ = ["PREDICTOR_BOUND", "PREDICTOR_KEYS", "RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector",
@@ -110,7 +110,7 @@ class _Residual:
             if mode != "aim" or not self.wind_features:
                 raise ValueError("a predictor corrects the aim point of the guidance on the identified wind: give mode "
                                  "'aim' and wind_features=True")
-            self.predictor = PredictorCorrector(config, **predictor_settings(self.predictor_spec),
+            self.predictor = OraclePredictorCorrector(config, **predictor_settings(self.predictor_spec),
                                                 **self.guidance_gains).bind(env)
 
     def _space(self, space: gym.spaces.Box) -> gym.spaces.Box:
@@ -145,7 +145,7 @@ PREDICTOR_BOUND = 50.0
 
 
 def check_predictor(spec) -> dict | None:
-    """``spec`` (None, or a dict of :class:`agents.predictor.PredictorCorrector`'s ``gain``, ``every``
+    """``spec`` (None, or a dict of :class:`agents.predictor.OraclePredictorCorrector`'s ``gain``, ``every``
     and ``max_offset``) as a plain dict; ValueError naming a bad or unknown key."""
     if spec is None:
         return None
@@ -158,7 +158,7 @@ def check_predictor(spec) -> dict | None:
     if not isinstance(inside, (bool, np.bool_)):
         raise ValueError(f"predictor: agent_in_rollouts must be true or false, got {inside!r}")
     fade = finite_real("predictor: agent_fade", spec.get("agent_fade", 0.0), nonneg=True)
-    npc = PredictorCorrector(**predictor_settings(spec))  # checks every value, naming it; defaults fill the rest
+    npc = OraclePredictorCorrector(**predictor_settings(spec))  # checks every value, naming it; defaults fill the rest
     if npc.max_offset > PREDICTOR_BOUND:
         raise ValueError(f"predictor: max_offset must be at most {PREDICTOR_BOUND} (the bound of its observation "
                          f"column), got {npc.max_offset}")
@@ -167,7 +167,7 @@ def check_predictor(spec) -> dict | None:
 
 
 def predictor_settings(spec: dict) -> dict:
-    """The :class:`agents.predictor.PredictorCorrector` arguments of a predictor spec."""
+    """The :class:`agents.predictor.OraclePredictorCorrector` arguments of a predictor spec."""
     return {k: v for k, v in spec.items() if k in ("gain", "every", "max_offset")}
 
 
@@ -189,7 +189,7 @@ def predictor_share(predictor, spec: dict, guided, actions, scale: float):
 
 def predictor_columns(predictor, seen):
     """``seen`` (one observation or a batch) with the predictor-corrector's aim offset and last
-    predicted landing error (L, earth axes; :class:`agents.predictor.PredictorCorrector`) appended,
+    predicted landing error (L, earth axes; :class:`agents.predictor.OraclePredictorCorrector`) appended,
     clipped to :data:`PREDICTOR_BOUND`."""
     rows = np.asarray(seen)[None] if np.ndim(seen) == 1 else np.asarray(seen)
     cols = np.clip(np.concatenate([predictor.offset, predictor.error], axis=1), -PREDICTOR_BOUND, PREDICTOR_BOUND)
@@ -235,7 +235,7 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         corrects (say :data:`parachute_env.guidance.TURN_AROUND_GAINS`); the default law without.
     predictor : dict, optional
         With ``wind_features`` (mode "aim"): the agent corrects the predictor-corrector
-        guidance (:class:`agents.predictor.PredictorCorrector` with these ``gain``, ``every``,
+        guidance (:class:`agents.predictor.OraclePredictorCorrector` with these ``gain``, ``every``,
         ``max_offset``) instead of the plain guidance: the aim point is moved by the predictor's
         offset, which one model rollout in the identified wind corrects at every ``every``-th step,
         plus the agent's correction. With ``agent_in_rollouts`` (the default) each rollout holds the

@@ -143,22 +143,24 @@ def test_evaluate_takes_controller_and_n_episodes_and_the_old_names_with_a_warni
 
 
 def test_oracles_say_so_in_every_result():
-    """A controller that reads the simulator's truth is an oracle: the planner, the
-    predictor-corrector and the Gusty policy (which carries a predictor) say so, and so does
-    every evaluation of them; the guidance baseline and a plain policy read only observations."""
+    """A controller that reads the simulator's truth is an oracle: the planner, the oracle
+    predictor-corrector and the Gusty policy (which carries one) say so, and so does every
+    evaluation of them; the guidance baseline, the deployable predictor-corrector and a plain
+    policy read only observations (and a nominal model)."""
     from agents.evaluation import evaluate, is_privileged
     from agents.guidance import GuidanceController
     from agents.planner import Planner
     from agents.policy_folder import SHIPPED_POLICIES
-    from agents.predictor import PredictorCorrector
+    from agents.predictor import OraclePredictorCorrector, PredictorCorrector
     from agents.training import load_policy
 
-    assert Planner.privileged and PredictorCorrector.privileged
+    assert Planner.privileged and OraclePredictorCorrector.privileged and not PredictorCorrector.privileged
     assert is_privileged(load_policy(SHIPPED_POLICIES["ParachuteGlideGusty-v0"], env_id="ParachuteGlideGusty-v0"))
     assert not is_privileged(load_policy(SHIPPED_POLICIES["ParachuteGlide-v0"]))
     cfg = gym.make("ParachuteGlide-v0").unwrapped.config
     assert not is_privileged(GuidanceController(cfg))
-    assert evaluate(PredictorCorrector(), 2, seed=61000).to_dict()["privileged"] is True
+    assert evaluate(OraclePredictorCorrector(), 2, seed=61000).to_dict()["privileged"] is True
+    assert evaluate(PredictorCorrector(), 2, seed=61000).to_dict()["privileged"] is False
     assert evaluate(GuidanceController(cfg), 2, seed=61000).to_dict()["privileged"] is False
 
 

@@ -1,4 +1,5 @@
-"""The predictor-corrector guidance (agents.predictor) and the residual that corrects it (predictor=)."""
+"""The oracle predictor-corrector guidance (agents.predictor.OraclePredictorCorrector) and the residual
+that corrects it (predictor=); the deployable one: tests/test_deployable.py."""
 
 import json
 
@@ -9,7 +10,7 @@ import torch
 
 import parachute_env  # noqa: F401
 from agents.evaluation import evaluate
-from agents.predictor import PredictorCorrector
+from agents.predictor import OraclePredictorCorrector
 from agents.training import load_policy, make_vec_env, policy_predictor, save_policy
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector, check_predictor
 from parachute_env.guidance import GuidanceController
@@ -30,7 +31,7 @@ def test_a_prediction_in_the_true_wind_is_the_flight_it_predicts():
     env lands the same guidance flown for real: the rollout is the env's own integrator."""
     n, seed = 10, 63000
     envs, _ = _vec(n, seed)
-    npc = PredictorCorrector(wind="true").bind(envs)
+    npc = OraclePredictorCorrector(wind="true").bind(envs)
     err, landed = npc.predict(np.zeros((n, 2)))
     ev = evaluate(GuidanceController(envs.unwrapped.config), n, seed, env_id=GUSTY)
     assert landed.all() and (ev.reason == "landed").all()
@@ -43,7 +44,7 @@ def test_in_the_exact_model_the_fixed_point_is_the_target():
     target: the misses end far below the plain guidance's."""
     n, seed = 30, 63100
     plain = evaluate(GuidanceController(gym.make(GUSTY).unwrapped.config), n, seed, env_id=GUSTY)
-    ev = evaluate(PredictorCorrector(wind="true"), n, seed, env_id=GUSTY)
+    ev = evaluate(OraclePredictorCorrector(wind="true"), n, seed, env_id=GUSTY)
     assert (ev.reason == "landed").all()
     assert np.median(ev.miss) < 1e-3 < np.median(plain.miss)
 
@@ -51,7 +52,7 @@ def test_in_the_exact_model_the_fixed_point_is_the_target():
 def test_the_first_correction_is_minus_gain_times_the_predicted_error_and_episodes_restart():
     n, seed, gain = 6, 63200, 0.3
     envs, obs = _vec(n, seed)
-    npc = PredictorCorrector(gain=gain, every=3).bind(envs)
+    npc = OraclePredictorCorrector(gain=gain, every=3).bind(envs)
     offsets = []
     for _ in range(5):
         npc.update(obs)
@@ -73,7 +74,7 @@ def test_the_first_correction_is_minus_gain_times_the_predicted_error_and_episod
 def _first_error(seed, n, gain):
     """The error a fresh controller predicts at its first decision (the second observation)."""
     envs, obs = _vec(n, seed)
-    npc = PredictorCorrector(gain=gain, every=3).bind(envs)
+    npc = OraclePredictorCorrector(gain=gain, every=3).bind(envs)
     npc.update(obs)
     obs, *_ = envs.step(npc.act(npc._guided))
     npc.update(obs)
@@ -82,7 +83,7 @@ def _first_error(seed, n, gain):
 
 def test_a_zero_residual_flies_the_predictor_corrector_in_both_wrappers(zero_action_misses):
     n, seed = 8, 63300
-    ev = evaluate(PredictorCorrector(), n, seed, env_id=GUSTY)
+    ev = evaluate(OraclePredictorCorrector(), n, seed, env_id=GUSTY)
     venv = ResidualGuidanceVector(_vec(n, seed)[0], 1.0, "aim", wind_features=True, predictor=SPEC)
     assert venv.single_observation_space.shape == (14 + 3 + 4,)
     np.testing.assert_array_equal(zero_action_misses(venv, seed), ev.miss)
@@ -113,7 +114,7 @@ def test_the_agent_sees_the_offset_and_the_predicted_error():
                                        ({"aim_x": 1.0}, "aim_x")])
 def test_bad_settings_are_refused_by_name(kw, match):
     with pytest.raises(ValueError, match=match):
-        PredictorCorrector(**kw)
+        OraclePredictorCorrector(**kw)
 
 
 def test_bad_predictor_specs_and_set_ups_are_refused():
@@ -124,11 +125,11 @@ def test_bad_predictor_specs_and_set_ups_are_refused():
     with pytest.raises(ValueError, match="wind_features=True"):
         ResidualGuidanceVector(_vec(2, 0)[0], 1.0, "aim", predictor=SPEC)
     with pytest.raises(RuntimeError, match="bind"):
-        PredictorCorrector().update(np.zeros((1, 14)))
+        OraclePredictorCorrector().update(np.zeros((1, 14)))
     with pytest.raises(ValueError, match="AltitudePeriodicWind"):  # a wind it cannot identify
         from parachute_env.wind import TimePeriodicWind
 
-        PredictorCorrector().bind(_vec(1, 0, "ParachuteGlide-v0", config={"wind": TimePeriodicWind()})[0])
+        OraclePredictorCorrector().bind(_vec(1, 0, "ParachuteGlide-v0", config={"wind": TimePeriodicWind()})[0])
 
 
 def _zero_residual(folder):
@@ -152,7 +153,7 @@ def test_a_saved_predictor_policy_loads_binds_and_flies_the_predictor(tmp_path):
     policy = load_policy(folder, env_id=GUSTY)
     assert hasattr(policy, "bind")
     np.testing.assert_array_equal(evaluate(policy, n, seed, env_id=GUSTY).miss,
-                                  evaluate(PredictorCorrector(), n, seed, env_id=GUSTY).miss)
+                                  evaluate(OraclePredictorCorrector(), n, seed, env_id=GUSTY).miss)
     with pytest.raises(RuntimeError, match="bind"):  # unbound, it cannot roll out
         load_policy(folder, env_id=GUSTY)(np.zeros((1, 14), np.float32))
 
@@ -164,7 +165,7 @@ def test_the_predictor_takes_back_a_constant_correction_flown_on_top():
     of the rollouts, the same extra lands off the target."""
     n, seed, extra = 20, 63600, np.array([0.4, -0.3])
 
-    class WithExtra(PredictorCorrector):
+    class WithExtra(OraclePredictorCorrector):
         def __init__(self, inside, **kw):
             super().__init__(**kw)
             self.inside = inside
@@ -175,7 +176,7 @@ def test_the_predictor_takes_back_a_constant_correction_flown_on_top():
                 self.hold(None)  # the next rollout without the extra
             return act
 
-    plain, inside, outside = PredictorCorrector(wind="true"), WithExtra(True, wind="true"), WithExtra(False, wind="true")
+    plain, inside, outside = OraclePredictorCorrector(wind="true"), WithExtra(True, wind="true"), WithExtra(False, wind="true")
     ev0, ev1, ev2 = (evaluate(c, n, seed, env_id=PAPER) for c in (plain, inside, outside))
     assert np.median(ev0.miss) < 1e-3 and np.median(ev1.miss) < 1e-3
     assert np.median(ev2.miss) > 0.2
@@ -186,7 +187,7 @@ def test_the_agent_fades_over_the_last_heights_and_the_predictor_holds_what_was_
     from agents.wrappers import predictor_share
 
     envs, obs = _vec(3, 63700)
-    npc = PredictorCorrector().bind(envs)
+    npc = OraclePredictorCorrector().bind(envs)
     guided = np.zeros((3, 14))
     guided[:, 11] = [30.0, 10.0, 0.0]  # heights
     spec = check_predictor({"agent_fade": 20.0})
@@ -217,7 +218,7 @@ def test_the_training_stack_flies_the_predictor_corrector_exactly():
             miss[i] = infos[i]["miss_distance"]
         if not np.isnan(miss).any():
             break
-    np.testing.assert_array_equal(miss, evaluate(PredictorCorrector(), n, seed, env_id=GUSTY).miss)
+    np.testing.assert_array_equal(miss, evaluate(OraclePredictorCorrector(), n, seed, env_id=GUSTY).miss)
     npc = venv.venv.venv.venv.predictor
     assert npc.decisions == npc.rollouts + starts  # one rollout per row and step but each episode's first
 
@@ -236,7 +237,7 @@ def test_a_faded_correction_is_taken_back_along_the_rollouts_fade():
     40 L, still lands on the target: the rollouts fade it as the flight does."""
     n, seed, extra = 20, 63900, np.array([0.4, -0.3])
 
-    class Faded(PredictorCorrector):
+    class Faded(OraclePredictorCorrector):
         def __call__(self, obs):
             return self.act(self.update(obs), np.tile(extra, (self._task.n, 1)), fade=40.0)
 
@@ -258,4 +259,4 @@ def test_a_predictor_policy_rebinds_to_another_config(tmp_path):
     with pytest.raises(ValueError, match="max_offset must be at most"):
         check_predictor({"max_offset": 100.0})
     with pytest.raises(ValueError, match="unknown guidance gain"):
-        PredictorCorrector(k_trun=1.0)
+        OraclePredictorCorrector(k_trun=1.0)

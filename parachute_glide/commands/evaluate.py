@@ -5,18 +5,26 @@ Each controller flies the same N episodes (sub-env i of one native vector env re
 env reset with seed + i). The controllers are "uncontrolled", "guidance" (the guidance baseline
 with its default gains), "guidance_identified" (the same law on the wind it identifies along the
 way, agents.guidance.WindIdentifiedGuidance; for altitude-periodic winds and calm air),
-"predictor_corrector" (the same law with its aim point corrected by one model rollout in the
-identified wind per control step, agents.predictor.PredictorCorrector; the same winds; knows the
-model, not the wind; --no-predictor leaves it out),
+"predictor_corrector" (deployable: the same law with its aim point corrected by one rollout per
+control step of its nominal model (the task's params and wind) from the state the observation
+gives, in the wind it identifies (the same winds; in the forecast wind for others),
+agents.predictor.PredictorCorrector),
+"oracle_predictor" (an oracle: the same algorithm with its rollouts started from the simulator's
+true state and parameters, agents.predictor.OraclePredictorCorrector; identified winds only;
+--no-predictor leaves both out),
 "guidance_turn_around" (the law with the turn-around gains
 parachute_env.guidance.TURN_AROUND_GAINS, which the calm policy corrects),
 "guidance_calibrated" (the same with its median landing offset on
 ``--calibration-episodes`` episodes from seed 0 aimed out, agents.evaluation.calibrated_controller),
-"planner" (agents.planner.Planner: knows the true model and wind, the achievable-miss yardstick),
-"planner_wind_id" (the same planner knowing the model but not the wind: it plans in the law it
-identifies from its observations, Planner(wind="identified"); for altitude-periodic winds and calm
-air; --no-planner leaves both out)
-and "policy" (the learned controller). The JSON has a top-level key per controller holding median_miss, mean_miss, cep50,
+"planner" (an oracle, agents.planner.Planner: knows the true state, model and wind, the
+achievable-miss yardstick),
+"planner_wind_id" (an oracle: the same planner reading the true state and model but not the wind:
+it plans in the law it identifies from its observations, Planner(wind="identified"); for
+altitude-periodic winds and calm air; --no-planner leaves both out)
+and "policy" (the learned controller; an oracle where it carries a predictor-corrector, as the
+Gusty task's does). In 0.1, "predictor_corrector" was the oracle that "oracle_predictor" is now.
+The JSON has a top-level key per controller holding privileged (true for an oracle, which
+reads the simulator's truth), median_miss, mean_miss, cep50,
 cep90 (about the target, in L), failure_rate, control_effort, compute_per_decision_ms (wall time
 of the controller per parachute and control step), and CEP50/CEP90 as fractions of the reach
 radius z_ground tan(alpha0). ``--plot`` writes the landing scatter relative to the target with the
@@ -104,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--allow-config-mismatch", action="store_true",
                     help="evaluate a policy on a task config other than the one it was trained on")
     ap.add_argument("--no-planner", action="store_true", help="leave out the planner (the costliest controller)")
-    ap.add_argument("--no-predictor", action="store_true", help="leave out the predictor-corrector guidance")
+    ap.add_argument("--no-predictor", action="store_true", help="leave out the predictor-corrector guidance (both rows)")
     ap.add_argument("--predictor-gain", type=float, default=None, help="the predictor-corrector's gain, in (0, 2) "
                     "(default 0.5)")
     ap.add_argument("--predictor-every", type=int, default=None,
@@ -142,7 +150,7 @@ def run(argv=None) -> dict:
     from agents.guidance import GuidanceController, WindIdentifiedGuidance
     from parachute_env.guidance import TURN_AROUND_GAINS
     from agents.planner import Planner
-    from agents.predictor import PredictorCorrector
+    from agents.predictor import OraclePredictorCorrector, PredictorCorrector
     from agents.policy_folder import SHIPPED_POLICIES
     from parachute_env.wind import AltitudePeriodicWind
 
@@ -177,9 +185,12 @@ def run(argv=None) -> dict:
                       replan_every=args.planner_replan_every)
         planner = None if args.no_planner else Planner(task_config, **search)
         identifiable = task_config["wind"] is None or isinstance(task_config["wind"], AltitudePeriodicWind)
-        predictor = None
-        if identifiable and not args.no_predictor:
-            predictor = PredictorCorrector(task_config, gain=args.predictor_gain, every=args.predictor_every)
+        predictor = oracle_predictor = None
+        if not args.no_predictor:
+            settings = dict(gain=args.predictor_gain, every=args.predictor_every)
+            predictor = PredictorCorrector(task_config, wind="identified" if identifiable else "forecast", **settings)
+            if identifiable:
+                oracle_predictor = OraclePredictorCorrector(task_config, **settings)
         planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
     except ValueError as err:
         ap.error(str(err))
@@ -218,6 +229,8 @@ def run(argv=None) -> dict:
         evals["guidance_identified"] = fly(WindIdentifiedGuidance(task_config))
     if predictor is not None:
         evals["predictor_corrector"] = fly(predictor)
+    if oracle_predictor is not None:
+        evals["oracle_predictor"] = fly(oracle_predictor)
     evals["guidance_turn_around"] = fly(GuidanceController(task_config, **TURN_AROUND_GAINS))
     if args.calibration_episodes:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)
@@ -235,6 +248,8 @@ def run(argv=None) -> dict:
             out["planner_wind_id"]["planner_rollouts_per_decision"] = planner_id.compute_per_decision()
     if predictor is not None:
         out["predictor_corrector"]["rollouts_per_decision"] = predictor.compute_per_decision()
+    if oracle_predictor is not None:
+        out["oracle_predictor"]["rollouts_per_decision"] = oracle_predictor.compute_per_decision()
     print(f"{args.env_id}, {args.n_episodes} episodes from seed {args.seed}")
     for name, s in out.items():
         label = f"{name} [oracle]" if s["privileged"] else name  # it read the simulator's truth
