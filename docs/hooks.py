@@ -41,7 +41,8 @@ CONTROLLERS = {
     "guidance_calibrated": ("guidance, calibrated", "observation"),
     "guidance_identified": ("guidance, identified wind", "observation"),
     "guidance_turn_around": ("guidance, turn-around gains", "observation"),
-    "predictor_corrector": ("predictor-corrector (`PredictorCorrector`)", "state"),
+    "predictor_corrector": ("predictor-corrector (`PredictorCorrector`)", "observation"),
+    "oracle_predictor": ("predictor-corrector, oracle (`OraclePredictorCorrector`)", "state"),
     "planner": ("planner, true wind (`Planner`)", "state"),
     "planner_wind_id": ("planner, identified wind (`Planner(wind=\"identified\")`)", "state"),
     "policy": ("shipped policy", None),
@@ -129,6 +130,8 @@ def table_task(board: dict, env_id: str) -> str:
         name, reads = CONTROLLERS.get(key, (key, None))
         if key == "policy":
             reads = "state" if env_id in STATE_POLICIES else "observation"
+        if "privileged" in s:  # what the evaluator recorded
+            reads = "state" if s["privileged"] else "observation"
         reads = {"observation": "observation", "state": "**simulator state** (oracle)"}.get(reads, "")
         lines.append(f"| {name} | {reads} | {_miss(s)} | {100 * s['success_rate']:.1f} % | "
                      f"{100 * s['failure_rate']:.1f} % | {s['control_effort']:.1f} | "

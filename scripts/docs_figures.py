@@ -51,7 +51,8 @@ OLD_KEYS = {"heuristic": "guidance", "heuristic_calibrated": "guidance_calibrate
 CONTROLLERS = [("guidance", "guidance", False), ("guidance_turn_around", "guidance, turn-around gains", False),
                ("guidance_calibrated", "guidance, calibrated", False),
                ("guidance_identified", "guidance, identified wind", False),
-               ("policy", "shipped policy", None), ("predictor_corrector", "predictor-corrector", True),
+               ("policy", "shipped policy", None), ("predictor_corrector", "predictor-corrector", False),
+               ("oracle_predictor", "predictor-corrector, oracle", True),
                ("planner_wind_id", "planner, identified wind", True), ("planner", "planner, true wind", True)]
 DEPLOYABLE = ("guidance", "guidance_calibrated", "guidance_identified", "policy")
 #: Tasks whose shipped policy carries the predictor-corrector (it reads the simulator's state).

@@ -34,7 +34,8 @@ RUNS = pathlib.Path(agents.__file__).resolve().parent / "policies" / "runs"
 NAMES = {"uncontrolled": "uncontrolled", "guidance": "guidance baseline",
          "guidance_calibrated": "baseline, calibrated",
          "guidance_identified": "baseline, identified wind",
-         "predictor_corrector": "predictor-corrector guidance (identified wind, 1 rollout per step)",
+         "predictor_corrector": "predictor-corrector guidance (identified wind, 1 rollout per step of its nominal model)",
+         "oracle_predictor": "predictor-corrector guidance, rolled out from the true state",
          "guidance_turn_around": "baseline, turn-around gains", "planner": "planner (knows the wind)",
          "planner_wind_id": "planner, identified wind",
          "policy": "shipped policy"}
