@@ -5,7 +5,9 @@
 * :mod:`agents.planner`: a model-predictive planner that knows the true model and wind, the
   achievable-miss yardstick (an oracle);
 * :mod:`agents.predictor`: the predictor-corrector guidance, the guidance's aim point corrected by
-  one model rollout per step in the identified wind;
+  one model rollout per step in the identified wind: deployable (``PredictorCorrector``, its
+  nominal model rolled out from the observation) and an oracle (``OraclePredictorCorrector``, from
+  the simulator's true state);
 * :mod:`agents.rollouts`: what the planner and the predictor-corrector share (binding, rollouts);
 * :mod:`agents.wrappers`: Gymnasium wrappers that make an action a correction of the guidance;
 * :mod:`agents.policy_folder`: reading a policy folder (its task, its residual), the shipped policies;
@@ -20,6 +22,12 @@
 * :func:`agents.load_policy` (:mod:`agents.loading`): one protocol for a controller trained by any
   client (a policy folder, an SB3 zip, an rl-zoo3 run, a CleanRL checkpoint, ``module:function``);
 * :mod:`agents.clients`: what other RL libraries need around the env (:class:`agents.clients.NumericInfo`).
+
+A controller is *deployable* (it reads only the observation, a nominal model given at
+construction and its own memory: the guidance family, ``PredictorCorrector``, a policy without a
+predictor) or an *oracle* (it reads the simulator's truth and says so, ``privileged = True``:
+``Planner``, ``OraclePredictorCorrector``, a policy that carries a predictor);
+:func:`agents.evaluation.is_privileged` tells them apart.
 
 ``agents.heuristic`` is the deprecated old name of :mod:`agents.guidance`.
 """

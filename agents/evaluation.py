@@ -202,7 +202,9 @@ def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 1
 @renamed(episodes="n_episodes")
 def calibrated_controller(n_episodes: int = 1000, seed: int = 0, config: dict | None = None,
                           env_id: str = "ParachuteGlide-v0", **gains: Any) -> GuidanceController:
-    """The guidance with its systematic landing bias calibrated out: fly ``n_episodes`` episodes of
+    """**Deployable.** The guidance with its systematic landing bias calibrated out (a
+    :class:`~parachute_env.guidance.GuidanceController`, which reads only the observation; the
+    calibration is a campaign flown beforehand): fly ``n_episodes`` episodes of
     the task ``env_id`` (``config`` updating it) from ``seed`` (training seeds, apart from the held-out ones an evaluation uses) with ``gains``,
     and aim at the target minus their median landing offset (per axis).
 

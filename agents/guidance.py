@@ -48,12 +48,13 @@ def check_guidance_gains(gains) -> dict:
 
 
 class WindIdentifiedGuidance:
-    """The guidance law reading the mean wind it predicts over the rest of the descent from the
-    altitude-periodic law it has identified so far (:class:`agents.wind_id.WindIdentifier`), in place
+    """**Deployable.** The guidance law reading the mean wind it predicts over the rest of the
+    descent from the altitude-periodic law it has identified so far (:class:`agents.wind_id.WindIdentifier`), in place
     of the wind it feels now. Stateful per parachute (a batch of another size, or an observation
     higher than the last, starts anew), so it takes every step's observations in turn.
 
-    It uses nothing a policy could not observe; in the randomised winds of
+    It reads the observations, the config's mean wind and its own memory, nothing a policy could not
+    observe; in the randomised winds of
     ``ParachuteGlideGusty-v0`` it cuts the baseline's median miss by a third and its CEP90 by 43 %
     on the held-out episodes of the README's leaderboard (the evaluator reports it as
     ``guidance_identified``).

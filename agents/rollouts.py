@@ -1,6 +1,7 @@
-"""What the controllers that read the env's state share: binding to a ParachuteGlide env and the
-closed-loop rollouts flown from its state (:class:`agents.planner.Planner`,
-:class:`agents.predictor.PredictorCorrector`)."""
+"""What the model-based controllers share: the rollout tasks they fly their models on
+(:func:`rollout_sim`: :class:`agents.planner.Planner`, both predictor-correctors of
+:mod:`agents.predictor`), and, for the oracles among them, binding to a ParachuteGlide env and the
+steps left of its episodes (:func:`bound_task`, :func:`steps_left`)."""
 
 from __future__ import annotations
 

@@ -41,11 +41,10 @@ from .policy_folder import (DEFAULT_POLICY, LEGACY_NORM_FILE, MODEL_FILE, POLICY
                             SHIPPED_POLICIES, TARGET_KEYS, check_env_id, check_members, check_normalization,
                             check_policy_record, check_removed_devices, config_mismatch, covers_targets,
                             policy_guidance_gains, policy_predictor, policy_task, read_json, residual_spec)
-from .predictor import OraclePredictorCorrector
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
-from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, check_predictor, identified, predictor_columns,
-                       predictor_settings, predictor_share, residual_action)
+from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, check_predictor, identified, make_predictor,
+                       predictor_columns, predictor_share, residual_action)
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
            "policy_guidance_gains", "policy_predictor", "residual_spec", "check_env_id", "ALGOS", "DEFAULT_POLICY",
@@ -81,8 +80,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     residual only) charges the agent's squared action per control step
     (:class:`agents.wrappers.ResidualGuidance`); ``guidance_gains`` (a residual only) overrides gains
     of the guidance it corrects; ``predictor`` (an aim residual with ``wind_features``) makes the
-    guidance corrected the predictor-corrector (:class:`agents.predictor.OraclePredictorCorrector` with
-    these settings)."""
+    guidance corrected the predictor-corrector with these settings (:mod:`agents.predictor`: the
+    oracle, or the deployable one with ``deployable``)."""
     whole_number("n_envs", n_envs, 1)
     if residual_mode not in RESIDUAL_MODES:
         raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
@@ -170,7 +169,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     :data:`parachute_env.guidance.TURN_AROUND_GAINS`); save with ``save_policy(..., guidance_gains=...)``.
 
     ``predictor``: the guidance a residual corrects is the predictor-corrector with these settings
-    (:class:`agents.predictor.OraclePredictorCorrector`); save with ``save_policy(..., predictor=...)``.
+    (:mod:`agents.predictor`: the oracle, or the deployable one with ``deployable``); save with
+    ``save_policy(..., predictor=...)``.
     """
     if not isinstance(algo, str) and hasattr(algo, "train_kwargs"):  # a recipe
         return _train_recipe(algo, {k: v for k, v in locals().items() if k != "algo"})
@@ -337,8 +337,8 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
     spaces and the observation-normalisation statistics, as numbers), ``residual.json`` (for a
     policy that flies the env bare ``{"residual_scale": 0.0}``; for a residual policy its scale and
     mode, its ``guidance_gains`` where it corrects a guidance with other gains, and ``predictor``
-    where the guidance corrected is the predictor-corrector,
-    :class:`agents.predictor.OraclePredictorCorrector`), ``train_args.json`` from ``train_args``, and the
+    where the guidance corrected is the predictor-corrector (:mod:`agents.predictor`: the oracle,
+    or the deployable one with ``deployable``), ``train_args.json`` from ``train_args``, and the
     contents of the folder ``logs`` (the evaluation log and checkpoints :func:`train` wrote there),
     which is moved in.
 
@@ -571,7 +571,7 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
     npc = None
     if predictor is not None:
         # Its config is the env's it binds to (a footprint's chunk has its own limits on steps and positions).
-        npc = OraclePredictorCorrector(None, **predictor_settings(predictor), **gains)
+        npc = make_predictor(predictor, None, gains)
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
@@ -589,12 +589,15 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
         return action
 
     if npc is not None:
-        # The predictor's rollouts start from the env's state: bind the policy to the env it flies
-        # (agents.evaluation.evaluate does), as agents.planner.Planner.
+        # The oracle predictor's rollouts start from the env's state: bind the policy to the env it
+        # flies (agents.evaluation.evaluate does), as agents.planner.Planner; the deployable one
+        # takes the env's public config as its nominal task, and the reset info's forecast.
         def bind(env):
             npc.bind(env)
             return policy
 
         policy.bind = bind
-        policy.privileged = True  # an oracle: its predictor rolls out the simulator's true state
+        policy.privileged = npc.privileged  # an oracle where its predictor rolls out the simulator's true state
+        if hasattr(npc, "on_reset"):
+            policy.on_reset = npc.on_reset
     return policy

@@ -32,12 +32,12 @@ from parachute_env.guidance import GuidanceController
 from parachute_env.validate import finite_real
 
 from .guidance import check_guidance_gains
-from .predictor import OraclePredictorCorrector
+from .predictor import OraclePredictorCorrector, PredictorCorrector
 from .wind_id import H, WindIdentifier
 
 __all__ = ["PREDICTOR_BOUND", "PREDICTOR_KEYS", "RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector",
-           "check_guidance_gains", "check_predictor", "identified", "predictor_columns", "predictor_settings",
-           "predictor_share", "residual_action"]
+           "check_guidance_gains", "check_predictor", "identified", "make_predictor", "predictor_columns",
+           "predictor_settings", "predictor_share", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
 
@@ -110,8 +110,7 @@ class _Residual:
             if mode != "aim" or not self.wind_features:
                 raise ValueError("a predictor corrects the aim point of the guidance on the identified wind: give mode "
                                  "'aim' and wind_features=True")
-            self.predictor = OraclePredictorCorrector(config, **predictor_settings(self.predictor_spec),
-                                                **self.guidance_gains).bind(env)
+            self.predictor = make_predictor(self.predictor_spec, config, self.guidance_gains).bind(env)
 
     def _space(self, space: gym.spaces.Box) -> gym.spaces.Box:
         low, high = [space.low], [space.high]
@@ -138,15 +137,18 @@ class _Residual:
 
 
 #: The keys of a residual's ``predictor`` spec (:func:`check_predictor`).
-PREDICTOR_KEYS = ("gain", "every", "max_offset", "agent_in_rollouts", "agent_fade")
+PREDICTOR_KEYS = ("gain", "every", "max_offset", "agent_in_rollouts", "agent_fade", "deployable")
 #: Bound of the predictor columns in the observation Box (L): the aim offset (at most the
 #: predictor's ``max_offset``, 20 L by default) and the predicted landing error are clipped to it.
 PREDICTOR_BOUND = 50.0
 
 
 def check_predictor(spec) -> dict | None:
-    """``spec`` (None, or a dict of :class:`agents.predictor.OraclePredictorCorrector`'s ``gain``, ``every``
-    and ``max_offset``) as a plain dict; ValueError naming a bad or unknown key."""
+    """``spec`` (None, or a dict of the predictor-corrector's ``gain``, ``every`` and ``max_offset``,
+    the agent's ``agent_in_rollouts`` and ``agent_fade``, and ``deployable``) as a plain dict;
+    ValueError naming a bad or unknown key. ``deployable`` true: the deployable
+    :class:`agents.predictor.PredictorCorrector` (kept in the dict only when true); false or
+    absent: :class:`agents.predictor.OraclePredictorCorrector`, as every policy trained before it."""
     if spec is None:
         return None
     if not isinstance(spec, dict):
@@ -158,17 +160,31 @@ def check_predictor(spec) -> dict | None:
     if not isinstance(inside, (bool, np.bool_)):
         raise ValueError(f"predictor: agent_in_rollouts must be true or false, got {inside!r}")
     fade = finite_real("predictor: agent_fade", spec.get("agent_fade", 0.0), nonneg=True)
+    deployable = spec.get("deployable", False)
+    if not isinstance(deployable, (bool, np.bool_)):
+        raise ValueError(f"predictor: deployable must be true or false, got {deployable!r}")
     npc = OraclePredictorCorrector(**predictor_settings(spec))  # checks every value, naming it; defaults fill the rest
     if npc.max_offset > PREDICTOR_BOUND:
         raise ValueError(f"predictor: max_offset must be at most {PREDICTOR_BOUND} (the bound of its observation "
                          f"column), got {npc.max_offset}")
-    return {"gain": npc.gain, "every": int(npc.every), "max_offset": npc.max_offset, "agent_in_rollouts": bool(inside),
-            "agent_fade": fade}
+    out = {"gain": npc.gain, "every": int(npc.every), "max_offset": npc.max_offset, "agent_in_rollouts": bool(inside),
+           "agent_fade": fade}
+    return {**out, "deployable": True} if deployable else out
 
 
 def predictor_settings(spec: dict) -> dict:
-    """The :class:`agents.predictor.OraclePredictorCorrector` arguments of a predictor spec."""
+    """The predictor-corrector's arguments of a predictor spec (``gain``, ``every``, ``max_offset``)."""
     return {k: v for k, v in spec.items() if k in ("gain", "every", "max_offset")}
+
+
+def make_predictor(spec: dict, config: dict | None, gains: dict | None = None):
+    """The predictor-corrector of a checked predictor ``spec`` (:func:`check_predictor`) with the
+    guidance ``gains``: the deployable :class:`agents.predictor.PredictorCorrector` (``config``
+    its nominal task; None: the public config of the env it is bound to) where ``spec["deployable"]``,
+    else the oracle :class:`agents.predictor.OraclePredictorCorrector` (``config`` the task the
+    env it binds to must have; None: that env's)."""
+    cls = PredictorCorrector if spec.get("deployable") else OraclePredictorCorrector
+    return cls(config, **predictor_settings(spec), **(gains or {}))
 
 
 def predictor_share(predictor, spec: dict, guided, actions, scale: float):
@@ -235,8 +251,10 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         corrects (say :data:`parachute_env.guidance.TURN_AROUND_GAINS`); the default law without.
     predictor : dict, optional
         With ``wind_features`` (mode "aim"): the agent corrects the predictor-corrector
-        guidance (:class:`agents.predictor.OraclePredictorCorrector` with these ``gain``, ``every``,
-        ``max_offset``) instead of the plain guidance: the aim point is moved by the predictor's
+        guidance (the oracle :class:`agents.predictor.OraclePredictorCorrector`, bound to the
+        env's task, or with ``deployable`` true the deployable
+        :class:`agents.predictor.PredictorCorrector`, on the env's public config as its nominal
+        model; with these ``gain``, ``every``, ``max_offset``) instead of the plain guidance: the aim point is moved by the predictor's
         offset, which one model rollout in the identified wind corrects at every ``every``-th step,
         plus the agent's correction. With ``agent_in_rollouts`` (the default) each rollout holds the
         agent's correction of the step before as well, so the predictor corrects the agent too (an
@@ -256,6 +274,8 @@ class ResidualGuidance(_Residual, gym.Wrapper):
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
+        if hasattr(self.predictor, "on_reset"):  # the deployable predictor takes the told forecast
+            self.predictor.on_reset(info)
         return self._observe(obs), info
 
     def step(self, action):
@@ -287,6 +307,8 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
         mask = (options or {}).get("reset_mask")
         if self._restarting is not None:
             self._restarting = self._restarting & ~np.asarray(mask, dtype=bool) if mask is not None else None
+        if hasattr(self.predictor, "on_reset"):  # the deployable predictor takes the told forecasts
+            self.predictor.on_reset(info, rows=mask)
         return self._observe(obs), info
 
     def step(self, actions):

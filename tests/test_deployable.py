@@ -292,3 +292,41 @@ def test_the_evaluator_flies_it_with_its_own_clock_and_labels_it_deployable():
     assert ev.privileged is False and (ev.reason == "landed").all()
     assert np.median(ev.miss) < 0.02 < 0.2 < np.median(plain.miss)
     assert math.isfinite(ev.to_dict()["compute_per_decision_ms"])
+
+
+def test_a_residual_on_the_deployable_predictor_is_deployable(tmp_path, zero_action_misses):
+    """``predictor={"deployable": True}``: the residual wrappers and a saved policy correct the
+    deployable predictor-corrector; a zero residual flies it exactly, the policy is no oracle and
+    flies the withheld env as the plain one. Without the key the spec is the oracle's, as before."""
+    from stable_baselines3 import PPO
+    import torch
+
+    import agents
+    from agents.training import make_vec_env, save_policy
+    from agents.wrappers import ResidualGuidanceVector, check_predictor
+
+    spec = {"gain": 0.5, "every": 1, "deployable": True}
+    assert check_predictor(spec)["deployable"] is True and "deployable" not in check_predictor({"gain": 0.5})
+    with pytest.raises(ValueError, match="deployable must be true or false"):
+        check_predictor({"deployable": "yes"})
+    n, seed = 6, 71800
+    cfg = _vec(GUSTY, 1).unwrapped.config
+    ev = evaluate(PredictorCorrector(cfg), n, seed, env_id=GUSTY)
+    venv = ResidualGuidanceVector(_vec(GUSTY, n), 1.0, "aim", wind_features=True, predictor=spec)
+    assert isinstance(venv.predictor, PredictorCorrector)
+    np.testing.assert_array_equal(zero_action_misses(venv, seed), ev.miss)
+
+    env = make_vec_env(1, 0, env_id=GUSTY, training=False, residual_scale=1.0, residual_mode="aim",
+                       wind_features=True, predictor=spec)
+    model = PPO("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [8]})
+    with torch.no_grad():
+        model.policy.action_net.weight.zero_()
+        model.policy.action_net.bias.zero_()
+    folder = save_policy(model, env, tmp_path / "dep", 1.0, "aim", wind_features=True, predictor=spec,
+                         train_args={"env_id": GUSTY, "env_config": None})
+    policy = agents.load_policy(folder, env_id=GUSTY)
+    assert not is_privileged(policy)
+    np.testing.assert_array_equal(evaluate(policy, n, seed, env_id=GUSTY).miss, ev.miss)
+    plain = _fly(agents.load_policy(folder, env_id=GUSTY), _vec(GUSTY, 3), seed, 40)
+    withheld = _fly(agents.load_policy(folder, env_id=GUSTY), Withheld(_vec(GUSTY, 3)), seed, 40)
+    np.testing.assert_array_equal(withheld, plain)

@@ -114,8 +114,8 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
                                        "--plot", str(tmp_path / "e.png"), "--curve", str(tmp_path / "c.png")])
     assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
-    assert set(saved) == {"uncontrolled", "guidance", "guidance_identified", "predictor_corrector", "guidance_turn_around",
-                          "guidance_calibrated", "planner", "planner_wind_id", "policy"}
+    assert set(saved) == {"uncontrolled", "guidance", "guidance_identified", "predictor_corrector", "oracle_predictor",
+                          "guidance_turn_around", "guidance_calibrated", "planner", "planner_wind_id", "policy"}
     assert saved == json.loads(json.dumps(out))
     # The planner flies the exact model: its plan is the flight, so it lands on the target.
     assert saved["planner"]["cep90"] < 1e-3 and saved["planner"]["failure_rate"] == 0.0
@@ -256,7 +256,9 @@ def test_evaluate_agent_by_wind_omega():
                                        "--no-policy", "--no-planner", "--env-config", '{"wind_omega_range": [0.05, 0.6]}',
                                        "--by-wind-omega", "0.05", "0.3", "0.6", "--by-wind-amplitude", "0", "0.05",
                                        "0.1", "0.2"])
-    assert set(out) == {"uncontrolled", "guidance", "guidance_identified", "predictor_corrector", "guidance_turn_around"}
+    assert set(out) == {"uncontrolled", "guidance", "guidance_identified", "predictor_corrector", "oracle_predictor",
+                        "guidance_turn_around"}
+    assert out["oracle_predictor"]["privileged"] and not out["predictor_corrector"]["privileged"]
     # Identifying the wind pays where the wind changes over the descent (omega * 60 L >> 1).
     assert out["guidance_identified"]["median_miss"] < out["guidance"]["median_miss"]
     for name in out:
