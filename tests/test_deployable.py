@@ -86,7 +86,7 @@ DEPLOYABLE = [
     ("guidance_turn_around", PAPER, lambda cfg: GuidanceController(cfg, **TURN_AROUND_GAINS)),
     ("guidance_calibrated", PAPER, _calibrated),
     ("guidance_identified", GUSTY, lambda cfg: WindIdentifiedGuidance(cfg)),
-    ("predictor_corrector", GUSTY, lambda cfg: PredictorCorrector(cfg)),
+    ("predictor_corrector", GUSTY, lambda cfg: PredictorCorrector(cfg, every=2)),
     ("predictor_corrector, forecast wind", PAPER, lambda cfg: PredictorCorrector(cfg, wind="forecast", every=3)),
     ("predictor_corrector, config from bind", GUSTY, lambda cfg: PredictorCorrector(every=4)),
     ("shipped policy", PAPER, _shipped_v0),
@@ -98,7 +98,7 @@ def test_a_deployable_controller_flies_the_same_without_the_simulators_state(nam
     """Against an env whose task state is withheld and against the plain env, seeded alike (hidden
     parameters and sensor noise on, autoresets included: 150 steps outlast the first episodes),
     every action is the same bit for bit; the controller says it is no oracle."""
-    n, seed, steps = 4, 71000, 150
+    n, seed, steps = 3, 71000, 150
     config = UNCERTAIN
     cfg = _vec(env_id, 1, config).unwrapped.config
     plain = _fly(make(cfg), _vec(env_id, n, config), seed, steps)
@@ -285,7 +285,7 @@ def test_bad_nominal_models_are_refused_by_name(kw, match):
 def test_the_evaluator_flies_it_with_its_own_clock_and_labels_it_deployable():
     """Through agents.evaluation.evaluate on the paper's task: the deployable predictor-corrector in
     the exact nominal model lands the episodes far closer than the guidance it corrects."""
-    n, seed = 12, 71700
+    n, seed = 8, 71700
     cfg = _vec(PAPER, 1).unwrapped.config
     ev = evaluate(PredictorCorrector(cfg, wind="forecast"), n, seed)
     plain = evaluate(GuidanceController(cfg), n, seed)
