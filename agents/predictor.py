@@ -148,7 +148,7 @@ class _AimCorrector:
 
     def _check_ready(self) -> None:
         if self._n is None:
-            raise RuntimeError(f"bind {self._who} to an env first: {type(self).__name__}(...).bind(env)")
+            raise RuntimeError(self._not_ready)
 
     @property
     def offset(self) -> np.ndarray:
@@ -312,6 +312,7 @@ class PredictorCorrector(_AimCorrector):
 
     privileged = False
     _winds = PREDICTOR_WINDS
+    _not_ready = "the predictor-corrector has seen no observation yet: call it (or update(obs)) first"
 
     def __new__(cls, *args, oracle: bool = False, **kwargs):
         if cls is PredictorCorrector and (oracle or kwargs.get("wind") == "true"):
@@ -402,8 +403,8 @@ class PredictorCorrector(_AimCorrector):
             if forecast.shape[1] != 1 + N_WIND_PARAMS:
                 raise ValueError(f"info['wind_forecast'] must hold rows of {1 + N_WIND_PARAMS} (code, parameters, "
                                  f"direction), got shape {np.shape(info['wind_forecast'])}")
-        if self._n is None:
-            self._start(1 if forecast is None else forecast.shape[0])
+        if self._n is None or (rows is None and forecast is not None and forecast.shape[0] not in (1, self._n)):
+            self._start(1 if forecast is None else forecast.shape[0])  # (a batch of another size starts anew)
         n = self._n
         if rows is None:
             mask = None if info is None else info.get("_wind_forecast")
@@ -512,6 +513,7 @@ class OraclePredictorCorrector(_AimCorrector):
     privileged = True
     _winds = ORACLE_PREDICTOR_WINDS
     _who = "the oracle predictor-corrector"
+    _not_ready = "bind the oracle predictor-corrector to an env first: OraclePredictorCorrector(...).bind(env)"
 
     def __init__(self, config: dict | None = None, *, gain: float = 0.5, every: int = 1, max_offset: float = 20.0,
                  wind: str = "identified", **gains) -> None:
