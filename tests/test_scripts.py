@@ -137,6 +137,7 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     (["--predictor-gain", "nan"], "gain must be finite"),
     (["--predictor-every", "0"], "every must be"),
     (["--no-predictor", "--predictor-gain", "0.5"], "leave out --no-predictor"),
+    (["--no-predictor", "--predictor-wind", "forecast"], "leave out --no-predictor"),
     (["--env-config", '{"wind": null}'], "trained on another task config: it differs in ['wind']"),
     (["--env-id", "ParachuteGlideCalm-v0", "--controller", str(ROOT / "agents/policies/runs/GustyPred-ppo-s100000")],
      "it differs in ['wind"),

@@ -115,6 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-predictor", action="store_true", help="leave out the predictor-corrector guidance (both rows)")
     ap.add_argument("--predictor-gain", type=float, default=None, help="the predictor-corrector's gain, in (0, 2) "
                     "(default 0.5)")
+    ap.add_argument("--predictor-wind", choices=("identified", "forecast"), default=None,
+                    help="what the deployable predictor-corrector's rollouts fly: the wind it identifies (default where "
+                         "the task's wind is altitude-periodic or calm) or the forecast (the task's wind; the default "
+                         "for other winds)")
     ap.add_argument("--predictor-every", type=int, default=None,
                     help="control steps between the predictor-corrector's rollouts (default 1)")
     ap.add_argument("--planner-candidates", type=int, default=32, help="planner rollouts per iteration")
@@ -163,8 +167,10 @@ def run(argv=None) -> dict:
         ap.error(f"--env-config must be a JSON object, got {cfg!r}")
     if args.n_episodes < 1:
         ap.error(f"--n-episodes must be >= 1, got {args.n_episodes}")
-    if args.no_predictor and (args.predictor_gain is not None or args.predictor_every is not None):
-        ap.error("--predictor-gain and --predictor-every set the predictor-corrector: leave out --no-predictor")
+    if args.no_predictor and (args.predictor_gain is not None or args.predictor_every is not None
+                              or args.predictor_wind is not None):
+        ap.error("--predictor-gain, --predictor-every and --predictor-wind set the predictor-corrector: leave out "
+                 "--no-predictor")
     args.predictor_gain = 0.5 if args.predictor_gain is None else args.predictor_gain
     args.predictor_every = 1 if args.predictor_every is None else args.predictor_every
     if args.calibration_episodes < 0:
@@ -188,7 +194,8 @@ def run(argv=None) -> dict:
         predictor = oracle_predictor = None
         if not args.no_predictor:
             settings = dict(gain=args.predictor_gain, every=args.predictor_every)
-            predictor = PredictorCorrector(task_config, wind="identified" if identifiable else "forecast", **settings)
+            wind = args.predictor_wind or ("identified" if identifiable else "forecast")
+            predictor = PredictorCorrector(task_config, wind=wind, **settings)
             if identifiable:
                 oracle_predictor = OraclePredictorCorrector(task_config, **settings)
         planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
