@@ -330,3 +330,24 @@ def test_a_residual_on_the_deployable_predictor_is_deployable(tmp_path, zero_act
     plain = _fly(agents.load_policy(folder, env_id=GUSTY), _vec(GUSTY, 3), seed, 40)
     withheld = _fly(agents.load_policy(folder, env_id=GUSTY), Withheld(_vec(GUSTY, 3)), seed, 40)
     np.testing.assert_array_equal(withheld, plain)
+
+
+def test_through_the_training_stack_each_row_keeps_its_own_episodes():
+    """Through make_vec_env (the SB3 adapter restarts an ended row by a partial reset, which shows
+    the rows that go on their observation again): a zero residual on the deployable predictor still
+    flies it exactly, each row's clock and corrections its own."""
+    from agents.training import make_vec_env
+
+    n, seed = 8, 71900
+    venv = make_vec_env(n, seed, env_id=GUSTY, training=False, residual_scale=1.0, residual_mode="aim",
+                        wind_features=True, predictor={"gain": 0.5, "every": 1, "deployable": True})
+    venv.reset()
+    miss = np.full(n, np.nan)
+    for _ in range(400):
+        _, _, dones, infos = venv.step(np.zeros((n, 2), np.float32))
+        for i in np.flatnonzero(dones & np.isnan(miss)):
+            miss[i] = infos[i]["miss_distance"]
+        if not np.isnan(miss).any():
+            break
+    cfg = _vec(GUSTY, 1).unwrapped.config
+    np.testing.assert_array_equal(miss, evaluate(PredictorCorrector(cfg), n, seed, env_id=GUSTY).miss)
