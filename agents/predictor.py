@@ -355,6 +355,9 @@ class PredictorCorrector(_AimCorrector):
         if self.wind == "identified":
             # Raises for a wind the identifier cannot fit (only altitude-periodic winds and calm air).
             WindIdentifier(self.config, 1)
+            if self.config.get("wind_columns") == "none":
+                raise ValueError('wind="identified" identifies the wind from the observation\'s wind columns, which '
+                                 'config["wind_columns"] = "none" leaves out: use wind="forecast"')
         spec = kernel_spec(self.config["wind"])
         self._nominal_wind = spec  # (code, params) of the forecast, None for a custom callable
         self._sims.clear()

@@ -194,9 +194,10 @@ def run(argv=None) -> dict:
         predictor = oracle_predictor = None
         if not args.no_predictor:
             settings = dict(gain=args.predictor_gain, every=args.predictor_every)
-            wind = args.predictor_wind or ("identified" if identifiable else "forecast")
+            observed = task_config.get("wind_columns", "true") != "none"  # (the identifier reads them)
+            wind = args.predictor_wind or ("identified" if identifiable and observed else "forecast")
             predictor = PredictorCorrector(task_config, wind=wind, **settings)
-            if identifiable:
+            if identifiable and observed:
                 oracle_predictor = OraclePredictorCorrector(task_config, **settings)
         planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
     except ValueError as err:
