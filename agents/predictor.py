@@ -94,8 +94,10 @@ ORACLE_PREDICTOR_WINDS = ("identified", "true")
 #: that keeps its own clock (:class:`PredictorCorrector`).
 NEW_EPISODE_RISE = 0.5
 #: The config keys of the world outside the nominal model (hidden draws, sensors, gusts, forecast
-#: errors): a deployable controller's rollouts fly without them.
-_WORLD_KEYS = ("params_ranges", "sensor_noise", "turbulence", "wind_forecast_error", "wind_direction_range")
+#: errors) and of the actuator, whose state (the lag's output, the commands a delay holds) the
+#: observation does not hold: a deployable controller's rollouts fly without them (an ideal actuator).
+_WORLD_KEYS = ("params_ranges", "sensor_noise", "turbulence", "wind_forecast_error", "wind_direction_range",
+               "actuator")
 
 
 class _NotGiven:
@@ -279,7 +281,9 @@ class PredictorCorrector(_AimCorrector):
         ``env.unwrapped.config``, which is public): its ``params`` are the nominal parachute, its
         ``wind`` the forecast, its ``z_ground``, ``control_dt``, ``substep_dt``, limits and
         ``max_episode_steps`` the task. Its hidden draws, sensor noise and gusts (``params_ranges``,
-        ``sensor_noise``, ``turbulence``, forecast errors) are not part of the model the rollouts fly.
+        ``sensor_noise``, ``turbulence``, forecast errors) are not part of the model the rollouts
+        fly, nor is its ``actuator`` (the rollouts fly an ideal one: the lag's and the delay's state
+        is not observed).
         Default: the config of the env given to :meth:`bind` (its public ``config``), or the
         default task if it is never bound.
     params : GlideParams, optional

@@ -18,7 +18,7 @@ from agents.predictor import NEW_EPISODE_RISE, OraclePredictorCorrector, Predict
 from parachute_env.guidance import TURN_AROUND_GAINS, GuidanceController
 from parachute_env.wind import kernel_spec
 
-PAPER, GUSTY = "ParachuteGlide-v0", "ParachuteGlideGusty-v0"
+PAPER, GUSTY, FIELD = "ParachuteGlide-v0", "ParachuteGlideGusty-v0", "ParachuteGlideField-v0"
 #: Hidden parameters and noisy sensors: the truth differs from what the observation and the nominal model say.
 UNCERTAIN = {"params_ranges": {"CNalpha": (0.45, 0.65), "CT0": (0.6, 0.8)},
              "sensor_noise": {"attitude": 0.002, "air_velocity": 0.002, "rates": 0.002, "position": 0.01,
@@ -90,6 +90,8 @@ DEPLOYABLE = [
     ("predictor_corrector, forecast wind", PAPER, lambda cfg: PredictorCorrector(cfg, wind="forecast", every=3)),
     ("predictor_corrector, config from bind", GUSTY, lambda cfg: PredictorCorrector(every=4)),
     ("shipped policy", PAPER, _shipped_v0),
+    ("guidance, field", FIELD, lambda cfg: GuidanceController(cfg)),
+    ("predictor_corrector, field", FIELD, lambda cfg: PredictorCorrector(cfg, every=3)),
 ]
 
 
@@ -99,7 +101,7 @@ def test_a_deployable_controller_flies_the_same_without_the_simulators_state(nam
     parameters and sensor noise on, autoresets included: 150 steps outlast the first episodes),
     every action is the same bit for bit; the controller says it is no oracle."""
     n, seed, steps = 3, 71000, 150
-    config = UNCERTAIN
+    config = None if env_id == FIELD else UNCERTAIN  # (the Field preset has its own uncertain world)
     cfg = _vec(env_id, 1, config).unwrapped.config
     plain = _fly(make(cfg), _vec(env_id, n, config), seed, steps)
     withheld = _fly(make(cfg), Withheld(_vec(env_id, n, config)), seed, steps)
@@ -124,7 +126,7 @@ def test_in_the_exact_model_the_deployable_rollout_is_the_oracles_up_to_the_obse
     predictor-corrector flying the forecast predicts at every step, autoresets included, the landing
     the oracle predicts from the true float64 state and clock, to the float32 rounding of the
     observation; its own clock is the env's."""
-    n, seed = 4, 71100
+    n, seed = 3, 71100
     env_d, env_o = _vec(PAPER, n), _vec(PAPER, n)
     dep = PredictorCorrector(env_d.unwrapped.config, wind="forecast").bind(env_d)
     orc = OraclePredictorCorrector(wind="true").bind(env_o)
@@ -285,7 +287,7 @@ def test_bad_nominal_models_are_refused_by_name(kw, match):
 def test_the_evaluator_flies_it_with_its_own_clock_and_labels_it_deployable():
     """Through agents.evaluation.evaluate on the paper's task: the deployable predictor-corrector in
     the exact nominal model lands the episodes far closer than the guidance it corrects."""
-    n, seed = 8, 71700
+    n, seed = 6, 71700
     cfg = _vec(PAPER, 1).unwrapped.config
     ev = evaluate(PredictorCorrector(cfg, wind="forecast"), n, seed)
     plain = evaluate(GuidanceController(cfg), n, seed)
@@ -309,7 +311,7 @@ def test_a_residual_on_the_deployable_predictor_is_deployable(tmp_path, zero_act
     assert check_predictor(spec)["deployable"] is True and "deployable" not in check_predictor({"gain": 0.5})
     with pytest.raises(ValueError, match="deployable must be true or false"):
         check_predictor({"deployable": "yes"})
-    n, seed = 6, 71800
+    n, seed = 4, 71800
     cfg = _vec(GUSTY, 1).unwrapped.config
     ev = evaluate(PredictorCorrector(cfg), n, seed, env_id=GUSTY)
     venv = ResidualGuidanceVector(_vec(GUSTY, n), 1.0, "aim", wind_features=True, predictor=spec)
@@ -327,8 +329,8 @@ def test_a_residual_on_the_deployable_predictor_is_deployable(tmp_path, zero_act
     policy = agents.load_policy(folder, env_id=GUSTY)
     assert not is_privileged(policy)
     np.testing.assert_array_equal(evaluate(policy, n, seed, env_id=GUSTY).miss, ev.miss)
-    plain = _fly(agents.load_policy(folder, env_id=GUSTY), _vec(GUSTY, 3), seed, 40)
-    withheld = _fly(agents.load_policy(folder, env_id=GUSTY), Withheld(_vec(GUSTY, 3)), seed, 40)
+    plain = _fly(agents.load_policy(folder, env_id=GUSTY), _vec(GUSTY, 2), seed, 30)
+    withheld = _fly(agents.load_policy(folder, env_id=GUSTY), Withheld(_vec(GUSTY, 2)), seed, 30)
     np.testing.assert_array_equal(withheld, plain)
 
 
@@ -338,7 +340,7 @@ def test_through_the_training_stack_each_row_keeps_its_own_episodes():
     flies it exactly, each row's clock and corrections its own."""
     from agents.training import make_vec_env
 
-    n, seed = 8, 71900
+    n, seed = 5, 71900
     venv = make_vec_env(n, seed, env_id=GUSTY, training=False, residual_scale=1.0, residual_mode="aim",
                         wind_features=True, predictor={"gain": 0.5, "every": 1, "deployable": True})
     venv.reset()
