@@ -2,6 +2,7 @@
 against the samples, the calm-air closed form, the documented seed protocol, and bad input."""
 
 import math
+import re
 import os
 import signal
 import subprocess
@@ -649,3 +650,120 @@ def test_streaming_with_a_given_extent_runs_no_pilot(monkeypatch):
                            controller="guidance")
     full = landing_footprint(200, seed=1, chunk_size=100, controller="guidance")
     assert fp.miss.n_landed == 200 and abs(fp.miss.cep90 - full.miss.cep90) <= fp.miss.resolution
+
+
+# --- per-drop parameter draws and turbulence --------------------------------------------------------------------
+
+DRAWN_FIELDS = {"CNalpha": 0.5, "CT0": 0.75, "CTalpha": -0.12, "alpha0": 0.4, "i": 1.1, "k": 0.9, "R1": 0.12,
+                "R2": 0.08}
+
+
+def test_fixed_parameter_ranges_equal_the_fixed_parameters():
+    """low == high draws exactly that value: the footprint is the fixed-parameter one bit for bit
+    (every field, the drop's trim alpha0 and payload offset e included), and the other inputs'
+    draws are those of the inputs without ranges."""
+    base = {"theta0": Uniform(-0.2, 0.2), "y0": Uniform(-1.0, 1.0), "wind_omega": Uniform(0.05, 0.5)}
+    ranged = FootprintInputs(params_ranges={f: (v, v) for f, v in DRAWN_FIELDS.items()}, **base)
+    fixed = FootprintInputs(params=GlideParams(**DRAWN_FIELDS), CNalpha=Fixed(DRAWN_FIELDS["CNalpha"]), **base)
+    a = landing_footprint(600, seed=4, chunk_size=250, inputs=ranged)
+    b = landing_footprint(600, seed=4, chunk_size=250, inputs=fixed)
+    _same(a, b)
+    assert a.counts["LANDED"] == 600 and ranged.resolved_max_time == fixed.resolved_max_time
+    # Ranges of no field, and no ranges at all, leave the footprint as it was.
+    _same(landing_footprint(300, seed=4, chunk_size=250, inputs=FootprintInputs(params_ranges={}, **base)),
+          landing_footprint(300, seed=4, chunk_size=250, inputs=FootprintInputs(**base)))
+
+
+def test_parameter_draws_follow_the_documented_stream_and_the_calm_glide():
+    """alpha0 and R1 drawn per drop, theta0 = 0 in calm air: every drop is its own steady glide,
+    x1f = x0 + (60 - e) tan(alpha0) with its own alpha0 and e = R1 / (1 + R1), the draws being
+    those of the chunk's parameter stream (SeedSequence child PARAMS_STREAM_KEY, fields in order)."""
+    from stochastic.footprint import PARAMS_STREAM_KEY
+
+    ranges = {"R1": (0.05, 0.2), "alpha0": (0.35, 0.5), "CT0": (0.6, 0.8)}
+    inputs = FootprintInputs(theta0=Fixed(0.0), x0=Normal(0.0, 0.5), params_ranges=ranges, **CALM)
+    fp = landing_footprint(500, seed=9, chunk_size=200, inputs=inputs)
+    assert fp.counts["LANDED"] == 500
+    x, alpha0, e = [], [], []
+    for child, size in zip(np.random.SeedSequence(9).spawn(3), (200, 200, 100)):
+        x.append(np.random.default_rng(child).normal(0.0, 0.5, size))
+        own = np.random.SeedSequence(child.entropy, spawn_key=tuple(child.spawn_key) + (PARAMS_STREAM_KEY,))
+        rng = np.random.default_rng(own)
+        r1 = rng.uniform(*ranges["R1"], size)  # FIELDS order: R1, R2, k, i, alpha0, CT0, ...
+        alpha0.append(rng.uniform(*ranges["alpha0"], size))
+        e.append(r1 / (1.0 + r1))
+    x, alpha0, e = map(np.concatenate, (x, alpha0, e))
+    np.testing.assert_allclose(fp.x, x + (60.0 - e) * np.tan(alpha0), rtol=0, atol=1e-9)
+    # The laws: alpha0 and e vary, so the landings spread far beyond the x0 offsets alone.
+    assert fp.summary.std[0] > 4 * 0.5
+    # The slowest descent sets max_time: alpha0's upper end.
+    assert inputs.resolved_max_time == default_max_time(0.0, 60.0, GlideParams(alpha0=0.5))
+
+
+def test_a_cnalpha_range_spreads_the_footprint_like_a_cnalpha_law():
+    """params_ranges['CNalpha'] = (lo, hi) and CNalpha=Uniform(lo, hi) draw the same law from
+    different streams: their footprints agree in distribution (means within 5 standard errors)."""
+    a = landing_footprint(2000, seed=2, chunk_size=1000,
+                          inputs=FootprintInputs(params_ranges={"CNalpha": (0.4, 0.7)}))
+    b = landing_footprint(2000, seed=3, chunk_size=1000, inputs=FootprintInputs(CNalpha=Uniform(0.4, 0.7)))
+    fixed = landing_footprint(2000, seed=2, chunk_size=1000)
+    se = math.sqrt((a.summary.cov[0, 0] + b.summary.cov[0, 0]) / 2000)
+    assert abs(a.summary.mean[0] - b.summary.mean[0]) < 5 * se
+    assert min(a.summary.cov[0, 0], b.summary.cov[0, 0]) > 2 * fixed.summary.cov[0, 0]
+
+
+@pytest.mark.parametrize("make, culprit", [
+    (lambda: FootprintInputs(params_ranges={"CD": (0.1, 0.2)}), "unknown field 'CD'"),
+    (lambda: FootprintInputs(params_ranges={"CT0": (0.8, 0.7)}), r"params_ranges\['CT0'\] must have low <= high"),
+    (lambda: FootprintInputs(params_ranges={"CT0": 0.7}), r"params_ranges\['CT0'\] must be a pair"),
+    (lambda: FootprintInputs(params_ranges={"CT0": (0.7, math.inf)}), r"params_ranges\['CT0'\] must be finite"),
+    (lambda: FootprintInputs(params_ranges={"alpha0": (0.2, 1.6)}), r"params_ranges\['alpha0'\].*validity.*alpha0"),
+    (lambda: FootprintInputs(params_ranges={"k": (0.0, 1.0)}), r"params_ranges\['k'\].*k must be > 0"),
+    (lambda: FootprintInputs(params_ranges={"i": (-1.0, 1.0)}), r"params_ranges\['i'\].*i must be > 0"),
+    (lambda: FootprintInputs(params_ranges={"R1": (0.1, 100.0)}, z_ground=0.5), r"params_ranges\['R1'\].*z_ground"),
+    (lambda: FootprintInputs(params_ranges=[("CT0", 0.6, 0.8)]), "params_ranges must be None or a dict"),
+    (lambda: FootprintInputs(params_ranges={"CNalpha": (0.4, 0.6)}, CNalpha=Uniform(0.4, 0.6)), "C_Nalpha has a law twice"),
+    (lambda: FootprintInputs(turbulence={"sigma": (0.1, -0.1, 0.1), "length": (10.0, 10.0, 10.0)}),
+     r"turbulence.*sigma\[1\] \(v\) must be >= 0"),
+    (lambda: FootprintInputs(turbulence={"sigma": (0.1, 0.1, 0.1), "length": (10.0, 0.0, 10.0)}),
+     r"turbulence.*length\[1\] \(v\) must be > 0"),
+    (lambda: FootprintInputs(turbulence={"sigma": (0.1, math.nan, 0.1), "length": (10.0, 10.0, 10.0)}),
+     r"turbulence.*sigma\[1\] \(v\) must be finite"),
+    (lambda: FootprintInputs(turbulence={"sigma": (0.1, 0.1, 0.1)}), "turbulence must have the keys"),
+    (lambda: FootprintInputs(turbulence={"height": 30.0, "w20": "gale"}), "w20 must be a number"),
+    (lambda: FootprintInputs(turbulence={"height": 30.0, "w20": -1.0}), "w20 must be >= 0"),
+    (lambda: FootprintInputs(turbulence={"height": 500.0, "w20": 1.0}), "height must lie in"),
+    (lambda: FootprintInputs(turbulence="light"), "turbulence must be None, a Dryden or a dict"),
+    (lambda: FootprintInputs(gust_spacing=0.0), "gust_spacing must be > 0"),
+])
+def test_bad_parameter_ranges_and_turbulence(make, culprit):
+    with pytest.raises(ValueError, match=culprit):
+        make()
+
+
+def test_parameter_draws_and_turbulence_are_for_uncontrolled_footprints():
+    with pytest.raises(ValueError, match="params_ranges.*uncontrolled footprints"):
+        landing_footprint(10, seed=0, inputs=FootprintInputs(params_ranges={"CT0": (0.6, 0.8)}),
+                          controller="guidance")
+
+
+def test_cli_parameter_ranges_and_turbulence_flags(capsys):
+    from parachute_glide.commands import footprint as cli
+
+    base = ["--n-samples", "10", "--seed", "1", "--out", "/nonexistent-dir/fp"]
+    for extra, culprit in ((["--param-range", "CD", "0", "1"], "--param-range has an unknown field 'CD'"),
+                           (["--param-range", "CT0", "0.8", "0.7"], r"--param-range\['CT0'\] must have low <= high"),
+                           (["--param-range", "CT0", "a", "0.7"], "--param-range CT0 LO HI needs two numbers"),
+                           (["--param-range", "CT0", "0.6", "0.7", "--param-range", "CT0", "0.6", "0.8"], "given twice"),
+                           (["--turbulence-sigma", "-1", "0", "0", "--turbulence-length", "1", "1", "1"],
+                            r"--turbulence-sigma/--turbulence-length: Dryden: sigma\[0\] \(u\) must be >= 0"),
+                           (["--turbulence-sigma", "1", "0", "0"], "go together"),
+                           (["--turbulence-low-altitude", "30", "gale"], "--turbulence-low-altitude: w20"),
+                           (["--param-range", "CT0", "0.6", "0.8", "--controller", "guidance"], "uncontrolled drops")):
+        with pytest.raises(SystemExit):
+            cli.parse(base + extra)
+        assert re.search(culprit, capsys.readouterr().err), extra
+    a = cli.build_parser().parse_args(["--n-samples", "10", "--seed", "1", "--param-range", "CT0", "0.6", "0.8",
+                                       "--turbulence-low-altitude", "30", "moderate"])
+    assert cli.param_ranges(a) == {"CT0": (0.6, 0.8)}
+    assert cli.turbulence_spec(a) == {"height": 30.0, "w20": "moderate"}

@@ -29,6 +29,16 @@ parachute_env.simulate (MAX_STEPS steps per descent; a histogram, or the landing
 --scheduler: ``none`` (this process, the default), ``local:K`` (a LocalCluster of K single-threaded
 worker processes started here), or the address of a running Dask scheduler, whose workers must
 have this package importable.
+
+Per-drop uncertainty of the uncontrolled drops (stochastic.footprint.FootprintInputs):
+--param-range FIELD LO HI (repeatable) draws a GlideParams field per drop, uniform on [LO, HI]
+(CNalpha, CT0, CTalpha, alpha0, i, k, R1, R2; LO == HI: that value); --turbulence-sigma SU SV SW
+with --turbulence-length LU LV LW (V0*, L), or --turbulence-low-altitude HEIGHT W20 (the handbook's
+low-altitude model at HEIGHT L, W20 in V0* or light | moderate | severe = 15 | 30 | 45 kt), fly
+every drop in its own seeded Dryden gusts (--gust-spacing, default 0.5 L):
+
+    parachute-glide footprint --n-samples 100000 --seed 1 --turbulence-low-altitude 30 moderate \
+        --param-range CT0 0.63 0.77 --param-range CNalpha 0.5 0.6
 """
 
 from __future__ import annotations
@@ -47,8 +57,8 @@ from parachute_env.wind import MAX_PHASE
 from parachute_glide._args import add_alias
 from stochastic.beta import BetaLaw
 from stochastic.footprint.ensemble import check_memory
-from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, landing_footprint, local_cluster,
-                                  plot_footprint, plot_steered)
+from stochastic.footprint import (Fixed, FootprintInputs, Normal, Uniform, check_params_ranges, check_turbulence,
+                                  landing_footprint, local_cluster, plot_footprint, plot_steered)
 
 #: The --controller values stochastic builds itself; the others come from agents (registered when it is imported).
 BUILT_IN = ("none", "guidance")
@@ -62,6 +72,42 @@ def _dist(fixed, uniform=None, normal=None):
     return Fixed(fixed)
 
 
+def param_ranges(a: argparse.Namespace) -> dict | None:
+    """The --param-range FIELD LO HI flags as {field: (lo, hi)} (None without any); ValueError naming
+    the flag for a repeated field or a bound that is not a number."""
+    if not a.param_range:
+        return None
+    out = {}
+    for field, lo, hi in a.param_range:
+        if field in out:
+            raise ValueError(f"--param-range {field} is given twice")
+        try:
+            out[field] = (float(lo), float(hi))
+        except ValueError:
+            raise ValueError(f"--param-range {field} LO HI needs two numbers, got {lo!r} {hi!r}") from None
+    return out
+
+
+def turbulence_spec(a: argparse.Namespace) -> dict | None:
+    """The turbulence flags as FootprintInputs.turbulence takes them (None without any)."""
+    if a.turbulence_low_altitude is not None:
+        height, w20 = a.turbulence_low_altitude
+        try:
+            w20 = float(w20)
+        except ValueError:
+            pass  # a name: light | moderate | severe (checked by check_turbulence)
+        try:
+            height = float(height)
+        except ValueError:
+            raise ValueError(f"--turbulence-low-altitude HEIGHT W20 needs a number HEIGHT, got {height!r}") from None
+        return {"height": height, "w20": w20}
+    if a.turbulence_sigma is None and a.turbulence_length is None:
+        return None
+    if a.turbulence_sigma is None or a.turbulence_length is None:
+        raise ValueError("--turbulence-sigma and --turbulence-length go together (or use --turbulence-low-altitude)")
+    return {"sigma": tuple(a.turbulence_sigma), "length": tuple(a.turbulence_length)}
+
+
 def build_inputs(a: argparse.Namespace) -> FootprintInputs:
     lo, hi = (math.radians(v) for v in a.theta0_deg)
     theta0 = BetaLaw(a.theta0_beta[0], a.theta0_beta[1], lo, hi) if lo != hi else Fixed(lo)
@@ -71,7 +117,8 @@ def build_inputs(a: argparse.Namespace) -> FootprintInputs:
                            wind_amplitude=_dist(a.amplitude, a.amplitude_uniform),
                            wind_omega=_dist(a.omega, a.omega_uniform), wind_phase=_dist(a.phase, a.phase_uniform),
                            CNalpha=_dist(a.cnalpha, a.cnalpha_uniform, a.cnalpha_normal), z_ground=a.z_ground,
-                           dt=a.dt, max_time=a.max_time)
+                           dt=a.dt, max_time=a.max_time, params_ranges=param_ranges(a),
+                           turbulence=turbulence_spec(a), gust_spacing=a.gust_spacing)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -104,6 +151,17 @@ def build_parser() -> argparse.ArgumentParser:
     law = p.add_mutually_exclusive_group()
     law.add_argument("--cnalpha-uniform", type=float, nargs=2, metavar=("LO", "HI"))
     law.add_argument("--cnalpha-normal", type=float, nargs=2, metavar=("MEAN", "STD"))
+    p.add_argument("--param-range", nargs=3, action="append", metavar=("FIELD", "LO", "HI"),
+                   help="draw GlideParams field FIELD per drop, uniform on [LO, HI] (repeatable)")
+    turb = p.add_mutually_exclusive_group()
+    turb.add_argument("--turbulence-sigma", type=float, nargs=3, metavar=("SU", "SV", "SW"),
+                      help="Dryden intensities (V0*), with --turbulence-length")
+    turb.add_argument("--turbulence-low-altitude", nargs=2, metavar=("HEIGHT", "W20"),
+                      help="the handbook's low-altitude Dryden model at HEIGHT (L) for the 20-ft wind W20 "
+                           "(V0*, or light | moderate | severe)")
+    p.add_argument("--turbulence-length", type=float, nargs=3, metavar=("LU", "LV", "LW"),
+                   help="Dryden scale lengths (L), with --turbulence-sigma")
+    p.add_argument("--gust-spacing", type=float, default=0.5, help="node spacing of the gust tables (L)")
     p.add_argument("--z-ground", type=float, default=60.0)
     p.add_argument("--dt", type=float, default=0.05)
     p.add_argument("--max-time", type=float)
@@ -134,6 +192,9 @@ def parse(argv=None) -> argparse.Namespace:
         check_memory(a.n_samples, a.bins, a.bins, a.streaming, names=("--n-samples", "--bins"))
         check_flags(a)
         inputs = build_inputs(a)
+        if a.controller != "none" and (a.param_range or inputs.turbulence is not None):
+            raise ValueError(f"--param-range and the turbulence flags are for uncontrolled drops (--controller none), "
+                             f"got --controller {a.controller}")
         if a.controller != "none":
             if a.controller not in BUILT_IN:
                 import agents  # noqa: F401  (registers "planner", "predictor" and policy folders with stochastic)
@@ -192,6 +253,11 @@ def check_flags(a: argparse.Namespace) -> None:
                          f"{max_time / dt:.3g} steps per descent, more than MAX_STEPS = {MAX_STEPS:.0e}{note}; "
                          "raise --dt or lower " + ("--max-time" if a.max_time is not None else "--z-ground (or give --max-time)"))
     scheduler_workers(a.scheduler)
+    nominal = GlideParams(CNalpha=finite_real("--cnalpha", a.cnalpha))
+    check_params_ranges(param_ranges(a), nominal, "--param-range")
+    flag = "--turbulence-low-altitude" if a.turbulence_low_altitude is not None else "--turbulence-sigma/--turbulence-length"
+    check_turbulence(turbulence_spec(a), flag)
+    finite_real("--gust-spacing", a.gust_spacing, positive=True)
 
 
 def output_paths(out) -> dict:
@@ -259,6 +325,8 @@ def write_csv(fp, path: Path) -> None:
             w.writerow([k, v])
         w.writerow(["hist_outside", fp.hist_outside])
         w.writerow(["controller", fp.controller])
+        w.writerow(["params_ranges", fp.inputs.ranges or "none"])
+        w.writerow(["turbulence", fp.inputs.turbulence or "none"])
         for k, v in fp.summary.to_dict().items():
             w.writerow([k, v])
         if fp.miss is not None:

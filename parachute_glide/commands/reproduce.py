@@ -1,8 +1,10 @@
 """Reproduce every result of the paper: `parachute-glide reproduce --out DIR`.
 
-Writes fig2a ... fig8c (PNG), ``results.json`` (every key number) and ``report.md`` (each result
-beside the paper's claim, and the distance of each density method from a Monte Carlo of 10^6
-draws at every plotted altitude) into DIR. ``--quick`` runs everything on small samples (a smoke
+Writes fig2a ... fig8c (PNG), fig9_turbulence (beyond the paper: the uncontrolled footprint of the
+paper's drop in Dryden turbulence of rising intensity, against the spread of the random theta0
+alone), ``results.json`` (every key number) and ``report.md`` (each result beside the paper's
+claim, and the distance of each density method from a Monte Carlo of 10^6 draws at every plotted
+altitude) into DIR. ``--quick`` runs everything on small samples (a smoke
 test, not a reproduction) wherever no flag sets the size. The paper gives no theta0 intervals and no Fig. 8 spreads; the choices
 are the options below, and the report states them.
 
@@ -29,6 +31,7 @@ from parachute_env.validate import finite_real, whole_number
 from parachute_env.wind import AltitudePeriodicWind
 from stochastic import kolmogorov_smirnov, theta_density, theta_moments, total_variation, wind_sweep
 from stochastic import group, plots, sphere
+from stochastic.footprint import plot_turbulence_spread, turbulence_spread
 
 
 class Progress:
@@ -104,10 +107,10 @@ def density_case(name, law_ab, theta0_range, params, wind, levels, args, mc_roll
 
 #: The sample sizes: flag -> (the default, the default with --quick). A flag given wins over both.
 SIZES = {"mc": (1_000_000, 20_000), "mc_moments": (50_000, 5_000), "n_theta0": (801, 201), "n_liouville": (201, 101),
-         "n_omega": (50, 8), "mc_group": (100_000, 5_000)}
+         "n_omega": (50, 8), "mc_group": (100_000, 5_000), "mc_turbulence": (10_000, 400)}
 #: The files a run writes into --out (each checked before the computation).
 FIGURES = ("fig2a", "fig2b", "fig3a", "fig3b", "fig4a", "fig4b", "fig4c", "fig7a", "fig7b", "fig7c", "fig5a", "fig5b",
-           "fig6a", "fig6b", "fig7d_sweep", "fig8a", "fig8b", "fig8c")
+           "fig6a", "fig6b", "fig7d_sweep", "fig8a", "fig8b", "fig8c", "fig9_turbulence")
 OUTPUT_FILES = tuple(f"{name}.png" for name in FIGURES) + ("results.json", "report.md")
 
 
@@ -130,6 +133,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--group-wind-scale", type=float, default=-0.23,
                     help="Fig. 8c: scale of the shear law scale (1 + 0.03 x1) (60 - z1)^0.7 (the paper prints "
                          "0.23; the default -0.23 blows against the glide, see the report)")
+    ap.add_argument("--mc-turbulence", type=int, help="drops per case of the turbulence footprints")
+    ap.add_argument("--turbulence-height", type=float, default=30.0,
+                    help="height above the ground (L) whose low-altitude Dryden intensities and scales the "
+                         "turbulence footprints take (default 30, the middle of the descent)")
     ap.add_argument("--quick", action="store_true",
                     help="small samples wherever no flag sets one (smoke test)")
     for action in ap._actions:
@@ -149,6 +156,10 @@ def run(argv=None) -> dict:
     try:  # numeric flags: an argparse message naming the flag, not a traceback midway through the run
         for flag in ("mc", "mc_moments", "n_theta0", "n_liouville", "n_omega", "mc_group"):
             whole_number("--" + flag.replace("_", "-"), getattr(args, flag), 2)
+        whole_number("--mc-turbulence", args.mc_turbulence, 3)
+        from parachute_env.turbulence import low_altitude_parameters
+
+        low_altitude_parameters(finite_real("--turbulence-height", args.turbulence_height, positive=True), 1.0)
         for flag in ("small_deg", "large_deg"):
             deg = finite_real("--" + flag.replace("_", "-"), getattr(args, flag), positive=True)
             if deg >= 89.0:
@@ -178,7 +189,7 @@ def run(argv=None) -> dict:
 
 
 def _run(args, out, outputs) -> dict:
-    progress = Progress(10)
+    progress = Progress(11)
     results: dict = {"settings": {k: (str(v) if isinstance(v, pathlib.Path) else v) for k, v in vars(args).items()}}
     figures: dict = {}
 
@@ -306,6 +317,16 @@ def _run(args, out, outputs) -> dict:
     results["group"]["paper_shear_from_z0"] = {"status": int(lit.status[0]), "t": float(lit.t_land[0])}
     progress(f"Sec. VI: group drop (Figs. 8a-c), {args.mc_group} Monte Carlo drops per case")
 
+    # Beyond the paper: the paper's drop in Dryden turbulence of rising intensity.
+    try:
+        spread = turbulence_spread(args.mc_turbulence, seed=args.seed, height=args.turbulence_height)
+    except NotImplementedError as exc:  # turbulence not in the kernels
+        results["turbulence"] = {"skipped": str(exc)}
+    else:
+        save("fig9_turbulence", plot_turbulence_spread(spread))
+        results["turbulence"] = spread.to_dict()
+    progress(f"turbulence footprints, {args.mc_turbulence} drops per case")
+
     outputs.path(out / "results.json", summary=True).write_text(json.dumps(results, indent=2, default=float))
     outputs.path(out / "report.md", summary=True).write_text(report(results, figures))
     outputs.commit()
@@ -406,8 +427,53 @@ def report(r: dict, figures: dict) -> str:
           f"{_status_phrase(g['paper_shear_from_z0']['status'])} at t = {g['paper_shear_from_z0']['t']:.1f}. "
           "Only the same law blowing against the glide gives both of the paper's claims, so that is the default "
           "here (`--group-wind-scale 0.23` runs the printed sign).", ""]
+    L += turbulence_report(r["turbulence"])
     L += ["## Figures", ""] + [f"![{k}]({v})" for k, v in figures.items()] + [""]
     return "\n".join(L)
+
+
+def turbulence_report(t: dict) -> list[str]:
+    """The report's section on the footprint in turbulence (results.json's "turbulence")."""
+    L = ["## Beyond the paper: the footprint in turbulence", ""]
+    if "skipped" in t:
+        return L + [f"Not run: {t['skipped']}.", ""]
+    rows = t["rows"]
+    alone = next(r for r in rows if r["intensity"] == "none")
+    L += [f"The paper's drop (theta0 ~ beta(2, 2) on [0, 10 deg], the Sec. V wind 1 + 0.1 sin(0.1 z1), "
+          f"C_Nalpha = 0.552, from z1 = 0 to the ground at z1 = 60), uncontrolled, {t['n_samples']} drops per case, "
+          f"in the low-altitude Dryden turbulence of MIL-F-8785C Sec. 3.7.2 for W20 = 15, 30 and 45 kt (light, "
+          f"moderate, severe), at {t['height']:g} L above the ground (L = {t['length_scale_m']:g} m, V0* = "
+          f"{t['speed_scale_mps']:g} m/s: {t['height'] * t['length_scale_m']:g} m). The descent spans 0 to "
+          f"{60 * t['length_scale_m']:g} m above the ground, inside the low-altitude model's 10 to 1000 ft, so its "
+          "intensities (sigma_w = 0.1 W20) and scales apply, not the medium/high-altitude ones; one stationary field "
+          "per drop stands for the whole descent, at the mid-descent height. Every case flies the same random "
+          "numbers (the same theta0 draws, the same gust seed per drop: the three intensities fly one gust field "
+          "scaled 1 : 2 : 3). Spreads about each case's mean landing point:", "",
+          "| case | sigma (u, v, w) [V0*] | L (u, v, w) [L] | mean x1f | std x1f | std y1f | CEP50 | CEP90 | "
+          "CEP90 / theta0 alone | failed |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        sig = "-" if r["sigma"] is None else ", ".join(f"{v:.3f}" for v in r["sigma"])
+        lng = "-" if r["length"] is None else ", ".join(f"{v:.1f}" for v in r["length"])
+        failed = r["n_samples"] - r["counts"]["LANDED"]
+        L.append(f"| {r['case']} | {sig} | {lng} | {r['mean'][0]:.2f} | {r['std'][0]:.3f} | {r['std'][1]:.3f} | "
+                 f"{r['cep50']:.3f} | {r['cep90']:.3f} | {r['cep90'] / alone['cep90']:.0f} | {failed} |")
+    turbulent = [r for r in rows if r["theta0_random"] and r["intensity"] != "none"]
+    L += [""]
+    if turbulent:
+        planar = "along x1f only (the drop is planar)" if alone["std"][1] == 0.0 else "about the mean"
+        growth = ", ".join(f"{r['intensity']} {r['cep90']:.2f} L" for r in turbulent)
+        shift = ", ".join(f"{r['mean'][0] - alone['mean'][0]:+.2f} L ({r['intensity']})" for r in turbulent)
+        pairs = [(r, next((q for q in rows if q["intensity"] == r["intensity"] and not q["theta0_random"]), None))
+                 for r in turbulent]
+        share = [q["cep90"] / r["cep90"] for r, q in pairs if q is not None]
+        L += [f"**Verdict.** The random theta0 alone spreads the landings by CEP90 {alone['cep90']:.3f} L, {planar}; "
+              f"the turbulence spreads them in both directions, CEP90 {growth}: "
+              f"{turbulent[0]['cep90'] / alone['cep90']:.0f} to {turbulent[-1]['cep90'] / alone['cep90']:.0f} times "
+              "the theta0 spread."
+              + (f" With theta0 = 0 (the turbulence alone) the CEP90 is {min(share):.2f} to {max(share):.2f} of "
+                 "that with the random theta0: the turbulence, not theta0, sets the footprint." if share else "")
+              + f" The mean landing point moves by {shift} along x1f.", ""]
+    return L
 
 
 def main(argv=None) -> int:

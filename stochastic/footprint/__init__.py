@@ -14,6 +14,16 @@ last one shorter). Chunk ``i`` draws all its inputs from ``np.random.default_rng
 ``seed``: the root SeedSequence is drawn from it), in the field order of
 :class:`FootprintInputs` (theta0, x0, y0, wind_mean, wind_amplitude, wind_omega, wind_phase, CNalpha;
 each non-fixed input draws its ``size`` values in one call; a :class:`Fixed` input draws nothing).
+Two more streams hang under each chunk's child c = ``children[i]``, built directly from its
+spawn key (``SeedSequence(c.entropy, spawn_key=c.spawn_key + (key,))``, so nothing in the first
+stream moves): the per-drop parameter draws (``FootprintInputs.params_ranges``) from
+``default_rng`` of key ``PARAMS_STREAM_KEY`` = 2**32 + 1, field by field; and, with turbulence
+(``FootprintInputs.turbulence``), the drops' own seeds, the children j = 0 .. size - 1 of key
+``GUST_STREAM_KEY`` = 2**32 + 2: drop j of chunk i flies the Dryden gusts of its seed alone, realised
+on a grid of ``gust_spacing`` over [0, max_time] (``Dryden.gust_table``, then
+``descend(..., gusts=table)``), in blocks of at most 4096 drops so that no table exceeds a few
+hundred MB. Inputs without parameter draws and turbulence give the footprints they gave before
+them, bit for bit; zero-intensity turbulence gives the calm-gust footprint (tested).
 A chunk is a pure function of (index, size, seed child, inputs), so the result is bit-identical
 whether the chunks run in this process (``client=None``, the default: a plain loop) or on any
 number of Dask workers (``client=``: one task per chunk, gathered by index).
@@ -68,7 +78,10 @@ Where things live
 * :mod:`stochastic.footprint.inputs`: the input distributions and :class:`FootprintInputs`;
 * :mod:`stochastic.footprint.ensemble`: :func:`landing_footprint`, :class:`Footprint`,
   :func:`local_cluster`;
-* :mod:`stochastic.footprint.figures`: :func:`plot_footprint`, :func:`plot_steered`;
+* :mod:`stochastic.footprint.figures`: :func:`plot_footprint`, :func:`plot_steered`,
+  :func:`plot_turbulence_spread`;
+* :mod:`stochastic.footprint.turbulent`: :func:`turbulence_spread`, the paper drop's footprint in
+  Dryden turbulence of rising intensity;
 * :mod:`stochastic.landing`: the statistics (:class:`LandingStatistics`, whose old name here,
   ``FootprintSummary``, is the same class).
 """
@@ -77,8 +90,10 @@ from ..beta import BetaLaw
 from ..landing import LandingStatistics
 from ..steered import MissSummary
 from .ensemble import PILOT_SIZE, STATUS_NAMES, Footprint, landing_footprint, local_cluster
-from .figures import plot_footprint, plot_steered
-from .inputs import Fixed, FootprintInputs, Normal, Uniform
+from .figures import plot_footprint, plot_steered, plot_turbulence_spread
+from .inputs import (GUST_STREAM_KEY, PARAM_RANGE_FIELDS, PARAMS_STREAM_KEY, W20_KT, Fixed, FootprintInputs, Normal,
+                     Uniform, check_params_ranges, check_turbulence)
+from .turbulent import SpreadRow, TurbulenceSpread, turbulence_spread
 
 #: The footprint's statistics: :class:`stochastic.landing.LandingStatistics` (the same class).
 FootprintSummary = LandingStatistics
@@ -92,6 +107,12 @@ __all__ = [
     "Footprint",
     "FootprintInputs",
     "FootprintSummary",
+    "GUST_STREAM_KEY",
+    "PARAM_RANGE_FIELDS",
+    "PARAMS_STREAM_KEY",
+    "W20_KT",
+    "check_params_ranges",
+    "check_turbulence",
     "LandingStatistics",
     "MissSummary",
     "Normal",
@@ -99,4 +120,8 @@ __all__ = [
     "landing_footprint",
     "plot_footprint",
     "plot_steered",
+    "plot_turbulence_spread",
+    "SpreadRow",
+    "TurbulenceSpread",
+    "turbulence_spread",
 ]

@@ -98,15 +98,15 @@ def _run_chunk(index: int, size: int, seed: np.random.SeedSequence, inputs: Foot
     None) or steered toward ``target`` (:func:`stochastic.steered.fly_chunk`); raw landings, or
     (``hist`` given) their histograms and moment sums. A pure function of its arguments."""
     t0 = time.perf_counter()
-    rng = np.random.default_rng(seed)
-    drawn = inputs.draw(size, rng)
     if controller is None:
+        drawn = inputs.draw_chunk(size, seed)
         d = inputs.descend(drawn)
         ok = d.ok
         x = np.where(ok, d.x_land[:, X1], np.nan)
         y = np.where(ok, d.x_land[:, Y1], np.nan)
         status = d.status.astype(np.int8)
     else:
+        drawn = inputs.draw(size, np.random.default_rng(seed))
         x, y, status = steered.fly_chunk(index, inputs, drawn, controller, target, seed)
         ok = status == Status.LANDED
     counts = np.array([np.count_nonzero(status == c) for c in _STATUS_CODES], dtype=np.int64)
@@ -407,6 +407,11 @@ def landing_footprint(n_samples: int, *, seed, client=None, chunk_size: int = 50
     nx, ny = _check_bins(bins)
     check_memory(n_samples, nx, ny, bool(streaming))
     extent = _check_extent(extent)
+    if controller is not None and (inputs.params_ranges or inputs.turbulence is not None):
+        what = " and ".join(n for n, on in (("params_ranges", inputs.params_ranges), ("turbulence", inputs.turbulence))
+                            if on is not None and on != ())
+        raise ValueError(f"inputs.{what}: per-drop parameter draws and turbulence are for uncontrolled footprints "
+                         f"(controller=None), got controller={controller!r}")
     spec_controller = steered.check_controller(controller, inputs, bool(allow_config_mismatch))
     if target is None:
         try:

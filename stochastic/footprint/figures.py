@@ -9,8 +9,9 @@ import numpy as np
 
 from .. import steered
 from .ensemble import Footprint
+from .turbulent import TurbulenceSpread
 
-__all__ = ["plot_footprint", "plot_steered"]
+__all__ = ["plot_footprint", "plot_steered", "plot_turbulence_spread"]
 
 
 # --- plot ---------------------------------------------------------------------------------------------------
@@ -93,4 +94,62 @@ def plot_steered(free: Footprint, steered_fp: Footprint, max_points: int = 20_00
     ax.set_ylabel("steered CEP90 [L]")
     ax.legend(fontsize=8)
     ax.set_title("how well the CEP90 is known", fontsize=9)
+    return fig
+
+
+def plot_turbulence_spread(res, max_points: int = 4000):
+    """The footprints of :func:`stochastic.footprint.turbulent.turbulence_spread`: left, the landing
+    points of each theta0-random case about their own mean with its CEP90 circle (the theta0-alone
+    footprint, a segment along x1f, inset at its own scale); right, CEP50, CEP90 and the standard
+    deviations of x1f and y1f against W20 (log scale), theta0 random (from W20 = 0: theta0 alone)
+    and theta0 = 0 (turbulence alone), with the theta0-alone levels. Returns a matplotlib Figure."""
+    import matplotlib.figure
+    import matplotlib.patches as mpatches
+
+    if not isinstance(res, TurbulenceSpread):
+        raise ValueError(f"res must be a TurbulenceSpread, got {type(res).__name__}")  # noqa: TRY004
+    fig = matplotlib.figure.Figure(figsize=(11.0, 4.8), layout="constrained")
+    ax, bx = fig.subplots(1, 2)
+    colors = {"none": "k", "light": "tab:blue", "moderate": "tab:orange", "severe": "tab:red"}
+    random_rows = [r for r in res.rows if r.theta0_random]
+    for r in reversed(random_rows):
+        ok = np.isfinite(r.x)
+        dx, dy = r.x[ok][:max_points] - r.mean[0], r.y[ok][:max_points] - r.mean[1]
+        ax.plot(dx, dy, ".", ms=1.5, color=colors[r.intensity], alpha=0.5,
+                label=f"{r.intensity}: CEP90 {r.cep90:.3g} L")
+        ax.add_patch(mpatches.Circle((0.0, 0.0), r.cep90, fill=False, ec=colors[r.intensity], lw=1.0, ls="--"))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x1f - mean [L]")
+    ax.set_ylabel("y1f - mean [L]")
+    ax.set_title(f"landing points about their mean ({res.n_samples} drops per case), theta0 ~ beta", fontsize=9)
+    ax.legend(fontsize=7, loc="upper right", markerscale=6)
+    calm = [r for r in random_rows if r.intensity == "none"]
+    if calm:
+        r = calm[0]
+        ins = ax.inset_axes([0.04, 0.04, 0.36, 0.2])
+        ok = np.isfinite(r.x)
+        ins.plot(r.x[ok][:max_points] - r.mean[0], r.y[ok][:max_points] - r.mean[1], ".", ms=1.5, color="k")
+        ins.set_title(f"no turbulence (theta0 alone): CEP90 {r.cep90:.3g} L", fontsize=6)
+        ins.tick_params(labelsize=6)
+    for theta0_random, ls, tag in ((True, "-", "theta0 ~ beta"), (False, ":", "theta0 = 0")):
+        # theta0 random: from W20 = 0 (theta0 alone); theta0 = 0 has no spread there (off the log scale)
+        rows = [r for r in res.rows if r.theta0_random == theta0_random]
+        if not rows:
+            continue
+        w = [r.w20_kt for r in rows]
+        for key, color, label in (("cep50", "tab:green", "CEP50"), ("cep90", "tab:red", "CEP90")):
+            bx.plot(w, [getattr(r, key) for r in rows], ls, marker="o", color=color, label=f"{label}, {tag}")
+        for k, color, label in ((0, "tab:blue", "std x1f"), (1, "tab:purple", "std y1f")):
+            bx.plot(w, [r.std[k] for r in rows], ls, marker="s", ms=4, color=color, label=f"{label}, {tag}")
+    if calm:
+        r = calm[0]
+        for value, label in ((r.cep90, "CEP90"), (r.std[0], "std x1f")):
+            bx.axhline(value, color="0.4", lw=0.8, ls="--")
+            bx.text(1.0, value, f" theta0 alone: {label} {value:.3g} L", fontsize=6, va="bottom")
+    bx.set_yscale("log")
+    bx.set_xlim(0.0, 50.0)
+    bx.set_xlabel("W20 [kt] (light 15, moderate 30, severe 45)")
+    bx.set_ylabel("spread [L]")
+    bx.set_title(f"low-altitude Dryden turbulence at {res.height:g} L above the ground", fontsize=9)
+    bx.legend(fontsize=6, loc="lower right", ncol=2)
     return fig
