@@ -767,3 +767,123 @@ def test_cli_parameter_ranges_and_turbulence_flags(capsys):
                                        "--turbulence-low-altitude", "30", "moderate"])
     assert cli.param_ranges(a) == {"CT0": (0.6, 0.8)}
     assert cli.turbulence_spec(a) == {"height": 30.0, "w20": "moderate"}
+
+
+LIGHT = {"sigma": (0.1, 0.1, 0.08), "length": (57.0, 57.0, 30.0)}
+
+
+def test_zero_intensity_turbulence_is_the_footprint_without_turbulence():
+    """sigma = 0: every drop flies an all-zero gust table, and lands where it lands without one, bit
+    for bit (with random theta0, wind and C_Nalpha; and with parameter draws)."""
+    zero = {"sigma": (0.0, 0.0, 0.0), "length": (57.0, 57.0, 30.0)}
+    base = {"theta0": Uniform(-0.2, 0.2), "wind_omega": Uniform(0.05, 0.5), "CNalpha": Uniform(0.45, 0.65)}
+    for extra in ({}, {"params_ranges": {"CT0": (0.6, 0.8), "alpha0": (0.4, 0.45)}}):
+        a = landing_footprint(300, seed=6, chunk_size=120, inputs=FootprintInputs(turbulence=zero, **base, **extra))
+        b = landing_footprint(300, seed=6, chunk_size=120, inputs=FootprintInputs(**base, **extra))
+        _same(a, b)
+        assert a.counts["LANDED"] == 300
+
+
+def test_each_drop_flies_the_gusts_of_its_own_seed(monkeypatch):
+    """Drop j of chunk i flies ``gust_table(max_time, [s_j])`` with s_j the j-th SeedSequence child of
+    the chunk seed's child GUST_STREAM_KEY: one descent checked alone against the footprint. The
+    blocks the tables are built in do not matter (a block of 7 drops gives the same landings)."""
+    from parachute_env.dynamics import Y1
+    from parachute_env.turbulence import Dryden
+    from stochastic.footprint import GUST_STREAM_KEY
+    from stochastic.footprint import inputs as inputs_module
+
+    inputs = FootprintInputs(turbulence=LIGHT, params_ranges={"CT0": (0.6, 0.8)})
+    fp = landing_footprint(150, seed=12, chunk_size=60, inputs=inputs)
+    assert fp.counts["LANDED"] == 150
+    children = np.random.SeedSequence(12).spawn(3)
+    for i, j in ((0, 0), (1, 41), (2, 29)):
+        child = children[i]
+        size = (60, 60, 30)[i]
+        rng = np.random.default_rng(child)
+        theta0 = math.radians(10.0) * rng.beta(3.0, 3.0, size)
+        own = np.random.SeedSequence(child.entropy, spawn_key=tuple(child.spawn_key) + (2**32 + 1,))
+        ct0 = np.random.default_rng(own).uniform(0.6, 0.8, size)
+        gust_parent = np.random.SeedSequence(child.entropy, spawn_key=tuple(child.spawn_key) + (GUST_STREAM_KEY,))
+        seed_j = gust_parent.spawn(size)[j]
+        p = GlideParams(CT0=ct0[j])
+        table = Dryden(**LIGHT).gust_table(inputs.resolved_max_time, [seed_j], spacing=0.5)
+        d = descend(initial_state(theta0[j:j + 1], p), p, AltitudePeriodicWind(1.0, 0.1, 0.1, 0.0),
+                    max_time=inputs.resolved_max_time, gusts=table)
+        assert d.status[0] == Status.LANDED
+        assert (fp.x[60 * i + j], fp.y[60 * i + j]) == (d.x_land[0, X1], d.x_land[0, Y1])
+    monkeypatch.setattr(inputs_module, "GUST_BLOCK", 7)
+    assert inputs.gust_block == 7
+    _same(fp, landing_footprint(150, seed=12, chunk_size=60, inputs=inputs))
+
+
+def test_a_weak_longitudinal_gust_drifts_the_landing_as_the_air_does():
+    """A weak u-only gust (sigma_u = 0.02, theta0 = 0) carries the parachute as a tracer of the air:
+    x1f - E x1f = integral of u over the descent time T = (60 - e) / cos(alpha0), whose variance for
+    the exponential autocorrelation is 2 sigma^2 L^2 (T / L - 1 + exp(-T / L)). Monte Carlo of 1000
+    drops: the standard deviation within 12 % (5 standard errors, 1 / sqrt(2 n) relative)."""
+    p = GlideParams()
+    T = (60.0 - p.e) / math.cos(p.alpha0)
+    for L in (20.0, 200.0):
+        inputs = FootprintInputs(theta0=Fixed(0.0), turbulence={"sigma": (0.02, 0.0, 0.0), "length": (L, L, L)})
+        fp = landing_footprint(1000, seed=3, inputs=inputs)
+        closed = 0.02 * L * math.sqrt(2.0 * (T / L - 1.0 + math.exp(-T / L)))
+        assert abs(fp.summary.std[0] / closed - 1.0) < 0.12, (L, fp.summary.std[0], closed)
+        np.testing.assert_array_equal(fp.y, np.zeros(1000))  # u along the wind: the drop stays planar
+
+
+def test_the_footprint_spreads_monotonically_with_the_turbulence_intensity():
+    """turbulence_spread: the random theta0 alone spreads the paper's drop along x1f only; the
+    handbook's light, moderate and severe low-altitude turbulence spread it far more, each more than
+    the last (the cases share their random numbers; margins a third of the measured ratios' excess)."""
+    from stochastic.footprint import plot_turbulence_spread, turbulence_spread
+
+    res = turbulence_spread(150, seed=1)
+    cep = {r.intensity: r.cep90 for r in res.rows if r.theta0_random}
+    std = {r.intensity: r.std for r in res.rows if r.theta0_random}
+    assert std["none"][1] == 0.0 and std["light"][1] > 1.0
+    assert cep["light"] > 20 * cep["none"]
+    assert cep["moderate"] > 1.3 * cep["light"] and cep["severe"] > 1.08 * cep["moderate"]
+    assert std["moderate"][0] > 1.3 * std["light"][0] and std["severe"][0] > 1.08 * std["moderate"][0]
+    alone = {r.intensity: r.cep90 for r in res.rows if not r.theta0_random}
+    assert set(alone) == {"light", "moderate", "severe"}
+    assert all(0.7 < alone[k] / cep[k] < 1.3 for k in alone)  # the turbulence, not theta0, sets the spread
+    assert all(sum(r.counts.values()) == 150 for r in res.rows)
+    assert len(plot_turbulence_spread(res).axes) >= 2
+    with pytest.raises(ValueError, match="intensities"):
+        turbulence_spread(10, seed=0, intensities=("gale",))
+    with pytest.raises(ValueError, match="height must lie in"):
+        turbulence_spread(10, seed=0, height=500.0)
+
+
+@pytest.mark.slow
+def test_turbulent_footprint_with_parameter_draws_on_two_workers_equals_in_process(cluster):
+    _, client = cluster
+    inputs = FootprintInputs(theta0=Uniform(-0.2, 0.2), wind_omega=Uniform(0.05, 0.5), turbulence=LIGHT,
+                             params_ranges={"CNalpha": (0.45, 0.65), "CT0": (0.6, 0.8), "alpha0": (0.4, 0.45),
+                                            "k": (0.9, 1.1)})
+    kw = {"seed": 17, "chunk_size": 130, "inputs": inputs}
+    local = landing_footprint(500, **kw)
+    remote = landing_footprint(500, client=client, **kw)
+    _same(local, remote)
+    assert len(set(remote.chunk_workers)) == 2 and local.counts["LANDED"] == 500
+    ls = landing_footprint(500, streaming=True, bins=40, **kw)
+    rs = landing_footprint(500, client=client, streaming=True, bins=40, **kw)
+    np.testing.assert_array_equal(ls.hist, rs.hist)
+    np.testing.assert_array_equal(ls.summary.cov, rs.summary.cov)
+
+
+def test_cli_flies_parameter_draws_and_turbulence(tmp_path, capsys):
+    """The flags reach the footprint: the same landings as the API with the same inputs."""
+    from parachute_glide.commands import footprint as cli
+
+    out = tmp_path / "turb"
+    fp = cli.run(["--n-samples", "60", "--seed", "3", "--chunk-size", "25", "--param-range", "CT0", "0.65", "0.75",
+                  "--turbulence-low-altitude", "30", "light", "--out", str(out), "--no-progress"])
+    api = landing_footprint(60, seed=3, chunk_size=25, inputs=FootprintInputs(
+        params_ranges={"CT0": (0.65, 0.75)}, turbulence={"height": 30.0, "w20": "light"}))
+    _same(fp, api)
+    assert fp.summary.std[1] > 0.5  # the turbulence spreads the planar drop sideways
+    csv = out.with_suffix(".csv").read_text()
+    assert "params_ranges" in csv and "Dryden(sigma=" in csv
+    capsys.readouterr()

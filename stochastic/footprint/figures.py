@@ -137,10 +137,14 @@ def plot_turbulence_spread(res, max_points: int = 4000):
         if not rows:
             continue
         w = [r.w20_kt for r in rows]
+
+        def positive(values):  # a zero spread (y1f of the planar drop) is off the log scale
+            return [v if v > 0.0 else np.nan for v in values]
+
         for key, color, label in (("cep50", "tab:green", "CEP50"), ("cep90", "tab:red", "CEP90")):
-            bx.plot(w, [getattr(r, key) for r in rows], ls, marker="o", color=color, label=f"{label}, {tag}")
+            bx.plot(w, positive([getattr(r, key) for r in rows]), ls, marker="o", color=color, label=f"{label}, {tag}")
         for k, color, label in ((0, "tab:blue", "std x1f"), (1, "tab:purple", "std y1f")):
-            bx.plot(w, [r.std[k] for r in rows], ls, marker="s", ms=4, color=color, label=f"{label}, {tag}")
+            bx.plot(w, positive([r.std[k] for r in rows]), ls, marker="s", ms=4, color=color, label=f"{label}, {tag}")
     if calm:
         r = calm[0]
         for value, label in ((r.cep90, "CEP90"), (r.std[0], "std x1f")):
