@@ -10,8 +10,9 @@ Where things live (each big part a subpackage split by role: model, statistics, 
   :mod:`stochastic.resonance`: the parachute's theta at altitude levels;
 * :mod:`stochastic.sphere` (``model``, ``statistics``, ``figures``): the falling sphere, Sec. III;
 * :mod:`stochastic.group` (``model``, ``statistics``, ``figures``): the group drop, Sec. VI;
-* :mod:`stochastic.footprint` (``inputs``, ``ensemble``, ``figures``) and :mod:`stochastic.steered`:
-  landing footprints, uncontrolled and steered;
+* :mod:`stochastic.footprint` (``inputs``, ``ensemble``, ``figures``, ``turbulent``) and
+  :mod:`stochastic.steered`: landing footprints, uncontrolled (with per-drop parameter draws and
+  Dryden turbulence) and steered;
 * :mod:`stochastic.landing`: the landing-point statistics all of them share
   (:class:`LandingStatistics`);
 * :mod:`stochastic.plots`: the figures of the parachute's densities and moments.
