@@ -1,5 +1,6 @@
 """The parachute's probability results: each method against Monte Carlo, closed forms, bad input."""
 
+import json
 import math
 
 import numpy as np
@@ -214,3 +215,26 @@ def test_theta_moments_small_budgets_report_what_ran():
     assert r.n_trajectories == 8 + 16 + 15 and r.error > 1e-5
     ok = theta_moments([10.0, 30.0], (0.0, math.radians(10)), 2, 2)
     assert ok.converged and ok.n_trajectories == ok.n_nodes == 15
+
+
+def test_reproduce_turbulence_flags_are_checked_before_computing(tmp_path, capsys):
+    from parachute_glide.commands import reproduce
+
+    for argv, culprit in ((["--mc-turbulence", "2"], "--mc-turbulence must be an integer >= 3"),
+                          (["--turbulence-height", "500"], "height must lie in"),
+                          (["--turbulence-height", "-1"], "--turbulence-height must be > 0")):
+        with pytest.raises(SystemExit):
+            reproduce.run(argv + ["--quick", "--out", str(tmp_path / "out")])
+        assert culprit in capsys.readouterr().err
+    assert not (tmp_path / "out" / "report.md").exists()
+
+
+def test_reproduce_turbulence_section_states_the_numbers():
+    from parachute_glide.commands.reproduce import turbulence_report
+    from stochastic.footprint import turbulence_spread
+
+    res = turbulence_spread(60, seed=2)
+    text = "\n".join(turbulence_report(json.loads(json.dumps(res.to_dict()))))
+    light = res.row("light")
+    assert f"{light.cep90:.3f}" in text and "CEP90 / theta0 alone" in text
+    assert f"{light.cep90 / res.row('none').cep90:.0f}" in text

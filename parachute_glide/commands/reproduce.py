@@ -318,13 +318,9 @@ def _run(args, out, outputs) -> dict:
     progress(f"Sec. VI: group drop (Figs. 8a-c), {args.mc_group} Monte Carlo drops per case")
 
     # Beyond the paper: the paper's drop in Dryden turbulence of rising intensity.
-    try:
-        spread = turbulence_spread(args.mc_turbulence, seed=args.seed, height=args.turbulence_height)
-    except NotImplementedError as exc:  # turbulence not in the kernels
-        results["turbulence"] = {"skipped": str(exc)}
-    else:
-        save("fig9_turbulence", plot_turbulence_spread(spread))
-        results["turbulence"] = spread.to_dict()
+    spread = turbulence_spread(args.mc_turbulence, seed=args.seed, height=args.turbulence_height)
+    save("fig9_turbulence", plot_turbulence_spread(spread))
+    results["turbulence"] = spread.to_dict()
     progress(f"turbulence footprints, {args.mc_turbulence} drops per case")
 
     outputs.path(out / "results.json", summary=True).write_text(json.dumps(results, indent=2, default=float))
@@ -435,8 +431,6 @@ def report(r: dict, figures: dict) -> str:
 def turbulence_report(t: dict) -> list[str]:
     """The report's section on the footprint in turbulence (results.json's "turbulence")."""
     L = ["## Beyond the paper: the footprint in turbulence", ""]
-    if "skipped" in t:
-        return L + [f"Not run: {t['skipped']}.", ""]
     rows = t["rows"]
     alone = next(r for r in rows if r["intensity"] == "none")
     L += [f"The paper's drop (theta0 ~ beta(2, 2) on [0, 10 deg], the Sec. V wind 1 + 0.1 sin(0.1 z1), "

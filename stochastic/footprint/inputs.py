@@ -254,9 +254,6 @@ def gust_descend(x0, params, wind, turbulence: Dryden, seeds, *, duration: float
     ``turbulence``, drop k in the gusts of ``seeds[k]``: the table
     ``turbulence.gust_table(duration, seeds, spacing)`` (row k = ``turbulence.realise(grid, seeds[k])``,
     on a grid covering [0, duration]) passed as ``descend(..., gusts=table)``; ``kwargs`` go to descend."""
-    if not hasattr(Dryden, "gust_table"):
-        raise NotImplementedError("gust_descend needs parachute_env.turbulence.Dryden.gust_table and "
-                                  "parachute_env.simulate.descend(..., gusts=) (turbulence in the kernels)")
     table = turbulence.gust_table(duration, seeds, spacing=spacing)
     return descend(x0, params, wind, gusts=table, **kwargs)
 
@@ -394,9 +391,6 @@ class FootprintInputs:
             check_array_bytes("FootprintInputs.gust_spacing", (self.gust_nodes, 12), itemsize=8,
                               hint=f" (the gust table of one drop over max_time = {self.resolved_max_time:g}): "
                                    "raise gust_spacing or lower max_time")
-            if not hasattr(Dryden, "gust_table"):
-                raise NotImplementedError("FootprintInputs.turbulence needs Dryden.gust_table and "
-                                          "descend(..., gusts=) (turbulence in the kernels)")
 
     @property
     def ranges(self) -> dict[str, tuple[float, float]]:
