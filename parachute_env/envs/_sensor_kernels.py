@@ -100,6 +100,25 @@ def _wind_speed(code, w0, w1, w2, w3, d, x1, y1, z1, t):
     return v[0], v[2], cw, sw
 
 
+@_inner
+def _gust(G, M, i, gh, t, j):
+    """Gust component j of row i's table at time t: the cubic Hermite through its nodes (node k at
+    t = k gh holds G[i, k] and gh times the node slope, M[i, k]), the end values held beyond them
+    (what :class:`parachute_env.turbulence.GustTable` and the kernels fly)."""
+    K = G.shape[1]
+    r = t / gh
+    if r <= 0.0:
+        return G[i, 0, j]
+    if r >= K - 1:
+        return G[i, K - 1, j]
+    k = int(r)
+    s = r - k
+    s2 = s * s
+    s3 = s2 * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * G[i, k, j] + (s3 - 2.0 * s2 + s) * M[i, k, j]
+            + (3.0 * s2 - 2.0 * s3) * G[i, k + 1, j] + (s3 - s2) * M[i, k + 1, j])
+
+
 def _measure_rows(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spent, G, M):
     """Measure parachutes ``rows`` into ``meas`` from their true observations ``obs`` and states
     (written out in one loop body: a call passing arrays would cost more than the arithmetic);
@@ -178,9 +197,8 @@ def _measure_rows(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spe
                                             X[i, 4], X[i, 5], T[i])
             along, across = vw, 0.0
             if gusty:
-                gu, gv, _, _, _, _ = K.gust_at(G, M, i, Cs[GUST_SPACING], T[i])
-                along += gu
-                across = gv
+                along += _gust(G, M, i, Cs[GUST_SPACING], T[i], 0)
+                across = _gust(G, M, i, Cs[GUST_SPACING], T[i], 1)
             gx = tx + along * cw - across * sw + Cs[GNSS_STD] * Z[zi, r, 15]
             gy = ty + along * sw + across * cw + Cs[GNSS_STD + 1] * Z[zi, r, 16]
             est = (gx - ax) * R[i, FORECAST_CS] + (gy - ay) * R[i, FORECAST_CS + 1] + n_wind
