@@ -3,11 +3,14 @@
 :class:`parachute_env.envs.task.GlideTask` measures its parachutes here after the compiled task
 kernels (:mod:`parachute_env.envs._task_kernels`) have written the true observation: one call for
 all of them (``measure_serial`` below :data:`parachute_env.simulate.SERIAL_BELOW` parachutes,
-``measure_parallel`` above; both run :func:`measure_one`, so the single env and the vector env
+``measure_parallel`` above: one loop body compiled twice, so the single env and the vector env
 measure bit for bit alike). The standard normal draws come from each parachute's own
 ``numpy.random.Generator`` (its episode's child stream) in blocks of :data:`BLOCK` measurements
-(``refill``, which draws with numba's port of numpy's own algorithm, from the same bit generator
-state), so that no Python call per parachute and step is left.
+(``refill_serial`` / ``refill_parallel``, which draw with numba's port of numpy's own algorithm,
+from the generator's bit generator state), so that no Python call per parachute and step is left;
+the values a parachute measures depend on its stream alone, not on the block size. The estimated
+wind columns read the true ground velocity from the model state: the payload's air velocity plus
+the wind and the gust at the payload (``config["turbulence"]``'s tables).
 
 The noise inputs of one measurement, :data:`N_DRAWS` of them; those of a non-zero std are drawn,
 one standard normal each, in this order (the others are 0 and draw nothing):
@@ -54,8 +57,9 @@ TRUE, ESTIMATED, NONE = range(3)
 # Layout of the constants array: per-column stds (14; column 2 is psi's, 3 unused), the bias's
 # per-step stds (2), the GNSS velocity stds (2), the wind-column mode, the nominal payload offset
 # e = R1 / (1 + R1), whether noise is drawn, whether the wind values are given (not evaluated from
-# the kernel rows), the observation bounds (14 + 14), z_ground, the gust tables' node spacing, and whether each of the N_DRAWS
-# noise inputs is drawn (1; -1: not drawn, its std is 0 and its entries of the blocks are 0).
+# the kernel rows), the observation bounds (14 + 14), z_ground, the gust tables' node spacing, and
+# whether each of the N_DRAWS noise inputs is drawn (1; -1: not drawn, its std is 0 and its entries
+# of the blocks are 0).
 SIGMA, BIAS_STD, GNSS_STD, MODE, E_NOMINAL, DRAW, GIVEN_WIND, LOW, HIGH, Z_GROUND, GUST_SPACING, DRAW_AT = (
     0, 14, 16, 18, 19, 20, 21, 22, 36, 50, 51, 52)
 N_CONSTANTS = DRAW_AT + N_DRAWS
@@ -122,7 +126,7 @@ def _gust(G, M, i, gh, t, j):
 def _measure_rows(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spent, G, M):
     """Measure parachutes ``rows`` into ``meas`` from their true observations ``obs`` and states
     (written out in one loop body: a call passing arrays would cost more than the arithmetic);
-    returns how many used up their block of draws (flagged in ``spent``, for :func:`refill`).
+    returns how many used up their block of draws (flagged in ``spent``, for ``refill_serial`` or ``refill_parallel``).
     ``G``, ``M``: the rows' gust tables (:func:`parachute_env._kernels.gust_at`; no nodes: no gusts)."""
     n_spent = 0
     draw = Cs[DRAW] != 0.0

@@ -543,7 +543,7 @@ class GlideTask:
 
     def _set_streams(self, idx: np.ndarray, streams: list) -> None:
         """Give parachutes ``idx`` their episodes' noise streams and draw their first blocks. Each
-        row keeps one generator object (the typed list that ``refill`` reads holds it), set to
+        row keeps one generator object (the typed list the refill kernels read holds it), set to
         the stream's state; a stream of another bit generator replaces it."""
         for k, i in enumerate(idx.tolist()):
             own, new = self._noise_rngs[i], streams[k]
