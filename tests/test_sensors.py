@@ -459,3 +459,14 @@ def test_gusts_enter_the_estimated_wind():
         np.testing.assert_allclose(obs[:, 12], expected, rtol=0, atol=3e-6)
         seen.append(np.abs(g[:, :2]).max())
     assert max(seen) > 0.05  # the gusts were there
+
+
+def test_serial_and_parallel_kernels_are_cached_apart():
+    """numba keys its cache on a function's qualified name: the serial and the parallel compilation
+    of one loop must not share one (a process would load the other's code, and the single env
+    would launch threads for its one parachute)."""
+    from parachute_env.envs import _sensor_kernels as sk
+    names = {k.py_func.__qualname__ for k in (sk.measure_serial, sk.measure_parallel, sk.refill_serial,
+                                              sk.refill_parallel)}
+    assert len(names) == 4
+    assert not sk.measure_serial.targetoptions.get("parallel") and sk.measure_parallel.targetoptions["parallel"]

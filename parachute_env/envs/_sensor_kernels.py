@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import sys
+import types
 
 import numba as nb
 import numpy as np
@@ -228,10 +229,19 @@ def _measure_rows(rows, drift, obs, X, T, P, codes, wp, R, Z, cur, Cs, meas, spe
     return n_spent
 
 
+def _named(func, name: str):
+    """``func`` as a function of its own name: numba keys its cache on the qualified name, so the
+    serial and the parallel compilation of one loop need two (or each would load the other's)."""
+    out = types.FunctionType(func.__code__, func.__globals__, name, func.__defaults__, func.__closure__)
+    out.__qualname__ = name
+    out.__doc__ = func.__doc__
+    return out
+
+
 #: Measure a few parachutes, one after the other (the single env).
-measure_serial = nb.njit(cache=_CACHE, error_model="numpy")(_measure_rows)
+measure_serial = nb.njit(cache=_CACHE, error_model="numpy")(_named(_measure_rows, "measure_serial"))
 #: Measure a large batch, parachutes in parallel (the same loop, the same bits).
-measure_parallel = nb.njit(cache=_CACHE, parallel=True, error_model="numpy")(_measure_rows)
+measure_parallel = nb.njit(cache=_CACHE, parallel=True, error_model="numpy")(_named(_measure_rows, "measure_parallel"))
 
 
 def _refill(gens, rows, Z, cur, spent, Cs):
@@ -250,6 +260,6 @@ def _refill(gens, rows, Z, cur, spent, Cs):
 
 
 #: Refill the blocks of a few parachutes, one after the other (the single env).
-refill_serial = nb.njit(cache=_CACHE, error_model="numpy")(_refill)
+refill_serial = nb.njit(cache=_CACHE, error_model="numpy")(_named(_refill, "refill_serial"))
 #: Refill the blocks of many parachutes in parallel (the same draws).
-refill_parallel = nb.njit(cache=_CACHE, parallel=True, error_model="numpy")(_refill)
+refill_parallel = nb.njit(cache=_CACHE, parallel=True, error_model="numpy")(_named(_refill, "refill_parallel"))
