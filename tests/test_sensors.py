@@ -15,7 +15,6 @@ from scipy import stats
 
 import parachute_env  # noqa: F401  (registers the ids)
 from parachute_env.dynamics import PSI, X1, Y1, Z1, initial_state
-from parachute_env.envs._sensor_kernels import measure_serial
 from parachute_env.envs.task import FORECAST_KEYS, INFO_KEYS, TRUTH_KEYS, GlideTask, forecast_of, make_config
 from parachute_env.simulate import descend
 from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind, forecast_wind, kernel_row
@@ -359,20 +358,33 @@ def test_vector_env_measures_as_the_single_envs_with_everything_on(mode):
     assert ends >= 2 * n
 
 
-def test_parallel_sensor_kernel_measures_as_the_serial_one():
-    """A batch of 96 (the parallel sensor kernel, refilling blocks in parallel) and the same batch
-    measured by the serial kernel: the same bits, step after step."""
+def test_parallel_sensor_kernels_measure_as_the_serial_ones():
+    """A batch measured and refilled by the parallel kernels (what a task of 2048 parachutes or
+    more uses) and the same batch by the serial ones: the same bits, step after step."""
+    from parachute_env.envs import _sensor_kernels as sk
     cfg = make_config({k: v for k, v in FIELD.items() if k != "info_truth"})
-    tasks = [GlideTask(cfg, 96) for _ in range(2)]
-    tasks[1]._serial, tasks[1]._measure_kernel = True, measure_serial
+    tasks = [GlideTask(cfg, 160) for _ in range(2)]
+    tasks[0]._measure_kernel = sk.measure_parallel
+    assert tasks[1]._measure_kernel is sk.measure_serial
     for task in tasks:
-        task.reset(np.arange(96), [np.random.default_rng(s) for s in range(96)], [None] * 96)
-    assert not tasks[0]._serial
+        task.reset(np.arange(160), [np.random.default_rng(s) for s in range(160)], [None] * 160)
     assert np.array_equal(tasks[0].observe(), tasks[1].observe())
     rng = np.random.default_rng(0)
     for _ in range(40):
-        a = rng.uniform(-1, 1, (96, 2))
+        a = rng.uniform(-1, 1, (160, 2))
         assert np.array_equal(tasks[0].step(a).obs, tasks[1].step(a).obs)
+    # the refill kernels: the same draws from copies of the same generators
+    t = tasks[0]
+    rows = np.arange(0, 160, 3)
+    out = []
+    for kernel in (sk.refill_serial, sk.refill_parallel):
+        gens = copy.deepcopy(t._noise_rngs)
+        from numba.typed import List
+        Z, cur, spent = np.zeros_like(t._Z), t._cur.copy(), np.ones(160, dtype=bool)
+        kernel(List(gens), rows, Z, cur, spent, t._cs)
+        out.append(Z)
+        assert (cur[rows] == 0).all() and not spent[rows].any() and spent[1]
+    assert np.array_equal(out[0], out[1]) and np.abs(out[0][rows]).max() > 0
 
 
 def test_copies_replay_the_sensors():

@@ -2,8 +2,8 @@
 
 :class:`parachute_env.envs.task.GlideTask` measures its parachutes here after the compiled task
 kernels (:mod:`parachute_env.envs._task_kernels`) have written the true observation: one call for
-all of them (``measure_serial`` below :data:`parachute_env.simulate.SERIAL_BELOW` parachutes,
-``measure_parallel`` above: one loop body compiled twice, so the single env and the vector env
+all of them (``measure_serial`` below :data:`PARALLEL_MEASURE_FROM` parachutes,
+``measure_parallel`` from there: one loop body compiled twice, so the single env and the vector env
 measure bit for bit alike). The standard normal draws come from each parachute's own
 ``numpy.random.Generator`` (its episode's child stream) in blocks of :data:`BLOCK` measurements
 (``refill_serial`` / ``refill_parallel``, which draw with numba's port of numpy's own algorithm,
@@ -73,6 +73,10 @@ INPUT_STD = (SIGMA, SIGMA + 1, SIGMA + 2, SIGMA + 4, SIGMA + 5, SIGMA + 6, SIGMA
 # read where GIVEN_WIND), the cosine and sine of the forecast's direction.
 BIAS, PREV_EST, PREV_H, LAST_SHEAR, FORECAST, WIND_VALUES, FORECAST_CS = 0, 2, 3, 4, 5, 11, 15
 N_ROW = 17
+#: From how many parachutes a task measures with the parallel kernel, and from how many blocks at
+#: once it refills in parallel: below, threads cost more than they save (the serial measurement
+#: takes about 20 ns a parachute, a block's draws about 1 us).
+PARALLEL_MEASURE_FROM, PARALLEL_REFILL_FROM = 2048, 128
 #: Smallest height change (L) over which successive wind estimates are differenced for the shear.
 MIN_DH = 1e-6
 

@@ -323,8 +323,7 @@ class GlideTask:
         #: The last measurement of each parachute (what reset, step and observe return).
         self._meas = np.zeros((n, N_OBS), dtype=np.float32)
         self._all_rows = np.arange(n)
-        self._serial = n < SERIAL_BELOW
-        self._measure_kernel = _sk.measure_serial if self._serial else _sk.measure_parallel
+        self._measure_kernel = _sk.measure_serial if n < _sk.PARALLEL_MEASURE_FROM else _sk.measure_parallel
         self._estimating = self._wind_mode == _sk.ESTIMATED
         self._all_streams = not self.noisy  # whether every row has its noise stream (nothing to check)
         self._spent = np.zeros(n, dtype=bool)
@@ -565,7 +564,7 @@ class GlideTask:
         return self._gen_list
 
     def _refill(self, rows: np.ndarray) -> None:
-        kernel = _sk.refill_serial if self._serial or rows.size < 8 else _sk.refill_parallel
+        kernel = _sk.refill_serial if rows.size < _sk.PARALLEL_REFILL_FROM else _sk.refill_parallel
         kernel(self._generators(), rows, self._Z, self._cur, self._spent, self._cs)
 
     def _measure(self, rows, drift: bool) -> None:
