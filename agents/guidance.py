@@ -73,3 +73,7 @@ class WindIdentifiedGuidance:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return self.guidance(self.identifier.observe(np.asarray(obs, dtype=np.float64))[1])
+
+    def on_reset(self, info: dict | None = None, rows=None) -> None:
+        """The told forecast's wind direction (:meth:`GuidanceController.on_reset`)."""
+        self.guidance.on_reset(info, rows)

@@ -418,6 +418,22 @@ def _stage_state(S, h, k):
         S[_XT * LANES + m] = S[_X * LANES + m] + h * S[k * LANES + m]
 
 
+@_inline
+def _wind_loop(S, src, tofs, code, directed):
+    """The wind values of every lane of state slot src at time T + tofs into _WIND (the lane's
+    along-wind coordinate where ``directed``)."""
+    W = _WP * LANES
+    for l in range(LANES):
+        if directed:
+            x = S[(src + 3) * LANES + l] * S[_DIR * LANES + l] + S[(src + 4) * LANES + l] * S[(_DIR + 1) * LANES + l]
+        else:
+            x = S[(src + 3) * LANES + l]
+        r = _wind_at(code, x, S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
+                     S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
+        for j in range(4):
+            S[(_WIND + j) * LANES + l] = r[j]
+
+
 def _lane_functions(directed: bool, gusty: bool):
     """The lane loops of a block, compiled with ``directed`` and ``gusty`` constants: for blocks
     whose winds all blow along +x1 (the paper's arithmetic, at x1), for blocks with a directed wind
@@ -431,18 +447,20 @@ def _lane_functions(directed: bool, gusty: bool):
         """Wind values at the payload of every lane of state slot src, time T + tofs, into _WIND
         (and the gusts' other parts into _GST).
 
-        The wind kind is the block's and its parameters are per lane; the kind's branch is the same
-        in every lane, so the compiler takes it out of the loop (one loop per kind)."""
-        W = _WP * LANES
-        for l in range(LANES):
-            if directed:
-                x = S[(src + 3) * LANES + l] * S[_DIR * LANES + l] + S[(src + 4) * LANES + l] * S[(_DIR + 1) * LANES + l]
-            else:
-                x = S[(src + 3) * LANES + l]
-            r = _wind_at(code, x, S[(src + 5) * LANES + l], S[_T * LANES + l] + tofs,
-                         S[W + l], S[W + LANES + l], S[W + 2 * LANES + l], S[W + 3 * LANES + l])
-            for j in range(4):
-                S[(_WIND + j) * LANES + l] = r[j]
+        The wind kind is the block's and its parameters are per lane: one loop per kind, each
+        compiled with its kind a constant (for the undirected loop the compiler finds that itself;
+        for the directed one it does not, and the loop with the kind's branch inside measured 2x
+        slower)."""
+        if not directed:
+            _wind_loop(S, src, tofs, code, False)
+        elif code == _wind.ALTITUDE_PERIODIC:
+            _wind_loop(S, src, tofs, _wind.ALTITUDE_PERIODIC, True)
+        elif code == _wind.TIME_PERIODIC:
+            _wind_loop(S, src, tofs, _wind.TIME_PERIODIC, True)
+        elif code == _wind.SHEAR:
+            _wind_loop(S, src, tofs, _wind.SHEAR, True)
+        else:
+            _wind_loop(S, src, tofs, _wind.CALM, True)
         if gusty:
             for l in range(LANES):
                 tau = S[_T * LANES + l] + tofs - S[_GC * LANES + l]

@@ -153,7 +153,9 @@ class GuidanceController:
     2. **Landing prediction.** Time to go ``t_go = h / V_z``; predicted wind over the rest of the
        descent ``W = V_w + dV_w/dz1 * min(h, H) / 2`` (H = ``wind_shear_horizon``; the shear law is
        periodic in height, so it is only extrapolated a little); the air-mass displacement needed to
-       land on the target is ``A = -(dx, dy) - (W, 0) t_go``. Flying the trim glide straight along A
+       land on the target is ``A = -(dx, dy) - W (cos chi_w, sin chi_w) t_go``
+       (chi_w the direction the wind blows toward, :attr:`wind_direction`: the config's wind's, or
+       a forecast's, :meth:`on_reset`; 0 is +x1). Flying the trim glide straight along A
        lands on the target exactly when ``|A| = V_h t_go``.
     3. **Guidance (where to glide).** With ``rho = |A| / (m V_h t_go)`` (m = ``reach_margin``):
        if rho >= 1 glide along A (``chi_c = atan2(A)``); if rho < 1 the canopy has reach to spare,
@@ -193,6 +195,41 @@ class GuidanceController:
         # Trim glide speed: at alpha0 the axial force carries the weight, C_T0 V^2 / 2k = g, so
         # |V| = 1 (V0* is the trim speed) and V_h = sin(alpha0).
         self.v_trim = float(np.sin(params.alpha0))
+        #: The direction the wind blows toward (rad from +x1 toward +y1), one number or one per
+        #: parachute: the observed wind speed is along it. The nominal wind's (the config's) until
+        #: :meth:`set_wind_direction` or :meth:`on_reset` tells another.
+        self.wind_direction = float(getattr(cfg["wind"], "direction", 0.0) or 0.0)
+
+    def set_wind_direction(self, direction) -> None:
+        """Fly with the wind blowing toward ``direction`` (rad; one number, or one per parachute
+        of the batches that follow)."""
+        d = np.asarray(direction, dtype=np.float64)
+        if d.ndim > 1 or not np.isfinite(d).all():
+            raise ValueError(f"wind direction must be a finite number or a 1-D array of them, got {direction!r}")
+        self.wind_direction = float(d) if d.ndim == 0 else d.copy()
+
+    def on_reset(self, info: dict | None = None, rows=None) -> None:
+        """Take the wind direction of each new episode's forecast, ``info["wind_forecast"]`` (the
+        kernel row (6,): code, four parameters, direction; one row per parachute of a vector env;
+        with a vector info's ``"_wind_forecast"`` mask, only the rows it marks), where the env
+        tells one. ``rows`` (indices or mask) restricts it further."""
+        forecast = None if info is None else info.get("wind_forecast")
+        if forecast is None:
+            return
+        f = np.asarray(forecast, dtype=np.float64)
+        d = f[..., -1]
+        if d.ndim == 0:
+            self.set_wind_direction(float(d))
+            return
+        mask = info.get("_wind_forecast")
+        mask = np.ones(d.shape[0], dtype=bool) if mask is None else np.asarray(mask, dtype=bool).reshape(d.shape[0])
+        if rows is not None:
+            keep = np.zeros(d.shape[0], dtype=bool)
+            keep[rows] = True
+            mask &= keep
+        cur = np.broadcast_to(np.asarray(self.wind_direction, dtype=np.float64), d.shape).copy()
+        cur[mask] = d[mask]
+        self.set_wind_direction(cur)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Steering action(s) for observation(s).
@@ -228,6 +265,13 @@ class GuidanceController:
         wind = vw + 0.5 * dvw * np.minimum(np.maximum(h, 0.0), G.wind_shear_horizon)
         ax = -dx - wind * t_go
         ay = -dy
+        chi_w = np.asarray(self.wind_direction)
+        if np.any(chi_w != 0.0):
+            # The wind blows toward chi_w: its drift over t_go is along (cos chi_w, sin chi_w).
+            drift = wind * t_go
+            turned = chi_w != 0.0
+            ax = np.where(turned, -dx - drift * np.cos(chi_w), ax)
+            ay = np.where(turned, -dy - drift * np.sin(chi_w), ay)
         a_norm = np.hypot(ax, ay)
         bearing = np.arctan2(ay, ax)
 

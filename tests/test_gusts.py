@@ -348,3 +348,34 @@ def test_bad_actuators_are_named_at_build(actuator, message):
 def test_bad_turbulence_is_named_at_build(turbulence, message):
     with pytest.raises(ValueError, match=message):
         gym.make("ParachuteGlide-v0", config={"turbulence": turbulence})
+
+
+# --- the guidance law in a wind from any direction ----------------------------------------------
+
+def test_the_guidance_law_is_rotation_covariant():
+    """A problem turned by beta about the vertical (psi, the offset and the wind direction) gets
+    the same body-axis commands as the unturned one."""
+    from parachute_env.guidance import GuidanceController
+
+    obs = np.random.default_rng(2).uniform(-0.3, 0.3, (50, 14))
+    psi = np.random.default_rng(3).uniform(-3, 3, 50)
+    obs[:, 2], obs[:, 3] = np.sin(psi), np.cos(psi)
+    obs[:, 4] += 0.4
+    obs[:, 6] += 0.9
+    obs[:, 9:11] *= 100.0
+    obs[:, 11] = 40.0
+    obs[:, 12] = 1.0
+    ctrl = GuidanceController()
+    base = ctrl(obs)
+    beta = 1.3
+    turned = obs.copy()
+    turned[:, 2], turned[:, 3] = np.sin(psi + beta), np.cos(psi + beta)
+    c, s = math.cos(beta), math.sin(beta)
+    turned[:, 9], turned[:, 10] = c * obs[:, 9] - s * obs[:, 10], s * obs[:, 9] + c * obs[:, 10]
+    ctrl.set_wind_direction(beta)
+    np.testing.assert_allclose(ctrl(turned), base, atol=2e-4)  # float32 actions
+    # ... and told per parachute through a reset info
+    ctrl2 = GuidanceController()
+    ctrl2.on_reset({"wind_forecast": np.tile([1.0, 1.0, 0.1, 0.1, 0.0, beta], (50, 1))})
+    np.testing.assert_array_equal(ctrl2(turned), ctrl(turned))
+    assert np.abs(GuidanceController()(turned) - base).max() > 0.05  # the direction matters

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 from typing import Any
@@ -274,6 +275,15 @@ def _actuator(value, cfg):
     return {"time_constant": tau, "delay": delay, "rate_limit": float(rate)}
 
 
+@functools.lru_cache(maxsize=256)
+def _boundary(params: GlideParams) -> float:
+    """The stability boundary of ``params`` (memoised: a config is validated again wherever it is
+    flown, and each boundary is a root search)."""
+    from ..stability import stability_boundary  # scipy: only when a C_Nalpha range is given
+
+    return stability_boundary(params)
+
+
 def _params_ranges(value, nominal: GlideParams):
     """config['params_ranges'] validated: None, or a dict field -> (low, high) floats."""
     if value is None:
@@ -301,9 +311,8 @@ def _params_ranges(value, nominal: GlideParams):
                 raise ValueError(f"config['params_ranges'][{field!r}] = {out[field]} leaves the model's "
                                  f"validity: {exc}") from None
     if "CNalpha" in out:
-        from ..stability import stability_boundary  # scipy: only when a C_Nalpha range is given
         try:
-            stable = nominal.CNalpha > stability_boundary(nominal)
+            stable = nominal.CNalpha > _boundary(nominal)
         except ValueError:
             stable = False
         if stable:
@@ -311,7 +320,7 @@ def _params_ranges(value, nominal: GlideParams):
             worst = -math.inf
             for corner in itertools.product(*(out[f] for f in others)):
                 try:
-                    worst = max(worst, stability_boundary(dataclasses.replace(nominal, **dict(zip(others, corner)))))
+                    worst = max(worst, _boundary(dataclasses.replace(nominal, **dict(zip(others, corner)))))
                 except ValueError as exc:
                     raise ValueError(f"config['params_ranges']: no stability boundary at the corner "
                                      f"{dict(zip(others, corner))} of the ranges ({exc})") from None

@@ -580,12 +580,13 @@ class GlideTask:
             if len(self._probes) > 64:
                 self._probes.clear()
             # The nominal world: exact sensors, no gusts, an ideal actuator, the nominal parachute.
-            probe = self._probes[k] = GlideTask({**self.cfg, "target_reachable": False, "sensor_noise": None,
-                                                 "info_truth": False, "turbulence": None, "actuator": None,
-                                                 "params_ranges": None}, k)
-            probe._guidance = GuidanceController(self.cfg)
+            cfg = {**self.cfg, "target_reachable": False, "sensor_noise": None, "info_truth": False,
+                   "turbulence": None, "actuator": None, "params_ranges": None}
+            probe = self._probes[k] = GlideTask(cfg, k)
+            probe._guidance = GuidanceController(cfg)
         probe.copy_rows(self, idx)
         probe.P[:] = self.params.as_array()  # not the rows' last episode's drawn parameters
+        probe._guidance.set_wind_direction(probe.wp[:, N_WIND_PARAMS - 1])  # the rows' mean winds' directions
         reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
         landed = reason == LANDED
         self.target[idx[landed]] = point[landed]
