@@ -53,6 +53,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "info_truth": False,
     "turbulence": None,
     "actuator": None,
+    "target_probe": "numpy",
 }
 #: ``config["params_ranges"]``: hidden parameters. None (default: every episode flies
 #: ``config["params"]``) or a dict ``{field: (low, high)}`` over PARAM_RANGE_FIELDS; each episode of
@@ -121,6 +122,11 @@ SENSOR_GROUPS = {"attitude": 3, "air_velocity": 3, "rates": 2, "position": 2, "h
 #: actuator holds 0); the lag's output moves toward it exactly for a held command, its change per
 #: substep clipped by the rate limit (a ramp), and each substep flies the output's exact mean over
 #: it (:func:`parachute_env._kernels.actuate`). The effort is charged on the commands. Every reset starts the actuator at 0.
+#: ``config["target_probe"]``: how ``target_reachable`` flies its probes, "numpy" (default: the
+#: guidance law step by step, the targets the Gusty preset always had) or "compiled" (the same
+#: law compiled, :mod:`parachute_env.envs._probe_kernels`: the same targets to round-off, at a
+#: small fraction of the cost; the Field preset's).
+TARGET_PROBES = ("numpy", "compiled")
 TURBULENCE_KEYS = ("sigma", "length", "spacing")
 ACTUATOR_KEYS = ("time_constant", "delay", "rate_limit")
 #: Config keys that shape only the reward: a policy or a planner may fly a config that differs in these.
@@ -220,6 +226,8 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
     steps = cfg["max_episode_steps"]
     whole_number("config['max_episode_steps']", steps, 1)
     cfg["max_episode_steps"] = int(steps)
+    if cfg["target_probe"] not in TARGET_PROBES:
+        raise ValueError(f"config['target_probe'] must be one of {TARGET_PROBES}, got {cfg['target_probe']!r}")
     cfg["turbulence"] = _turbulence(cfg["turbulence"])
     cfg["actuator"] = _actuator(cfg["actuator"], cfg)
     return cfg

@@ -90,7 +90,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "ParachuteGlideLargeTilt-v0": {"theta0_range": (0.0, math.radians(60.0))},
     "ParachuteGlideUnstable-v0": {"params": GlideParams.unstable()},
     "ParachuteGlideTurbulent-v0": {"turbulence": TURBULENCE},
-    "ParachuteGlideField-v0": {**_GUSTY_WINDS, "target_reachable": True, "turbulence": TURBULENCE,
+    "ParachuteGlideField-v0": {**_GUSTY_WINDS, "target_reachable": True, "target_probe": "compiled",
+                               "turbulence": TURBULENCE,
                                "sensor_noise": FIELD_SENSORS, "actuator": FIELD_ACTUATOR,
                                "params_ranges": FIELD_PARAMS_RANGES},
 }

@@ -586,8 +586,12 @@ class GlideTask:
             probe._guidance = GuidanceController(cfg)
         probe.copy_rows(self, idx)
         probe.P[:] = self.params.as_array()  # not the rows' last episode's drawn parameters
-        probe._guidance.set_wind_direction(probe.wp[:, N_WIND_PARAMS - 1])  # the rows' mean winds' directions
-        reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
+        chi_w = probe.wp[:, N_WIND_PARAMS - 1].copy()  # the rows' mean winds' directions
+        if self.cfg["target_probe"] == "compiled" and probe._all_compilable:
+            reason, point = probe._fly_compiled(probe._guidance, chi_w, self.cfg["max_episode_steps"])
+        else:
+            probe._guidance.set_wind_direction(chi_w)
+            reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
         landed = reason == LANDED
         self.target[idx[landed]] = point[landed]
 
@@ -615,6 +619,25 @@ class GlideTask:
         point[alive] = self.X[alive][:, [X1, Y1]]
         dist = np.hypot(*(point - self.target).T)
         return reason, point, dist, steps
+
+    def _fly_compiled(self, guidance, chi_w: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fly` of ``guidance`` (a GuidanceController) with the law compiled
+        (:func:`parachute_env.envs._probe_kernels.fly_guidance`), the wind blowing toward
+        ``chi_w`` per row: each row's end reason and horizontal position. Ideal world only (no
+        gusts, actuator or sensor noise: the probes')."""
+        from . import _probe_kernels as _pk
+
+        cfg = self.cfg
+        gains = np.array([getattr(guidance.gains, k) for k in _pk.GAIN_ORDER], dtype=np.float64)
+        reason = np.empty(self.n, dtype=np.int64)
+        point = np.empty((self.n, 2))
+        _pk.fly_guidance(self.X, self.T, cfg["substep_dt"], self.n_sub, self.P, self.codes, self.wp, self.C,
+                         cfg["theta_limit"], cfg["phi_limit"], cfg["rate_limit"], self.target, self.dist,
+                         self.max_abs_theta, self.effort, self._X_out, self._T_out, self._status, self._control,
+                         self._reward, self._reason, self._obs, int(max_steps), gains, guidance.g, guidance.v_trim,
+                         guidance.authority, np.ascontiguousarray(chi_w, dtype=np.float64), NO_GUSTS, NO_GUSTS,
+                         NO_ACTUATOR, reason, point)
+        return reason, point
 
     def copy_rows(self, src: "GlideTask", idx: np.ndarray) -> None:
         """Make this task's n parachutes copies of ``src``'s parachutes ``idx`` (len n): state,
