@@ -212,8 +212,14 @@ def bench_uncertain(args) -> dict:
           f"{out['descend_turbulent_with_tables_per_s']:.0f} -> {out['descend_turbulent_with_tables_ratio']:.2f}")
 
     m = args.field_vec_n
-    vecs = {e: gym.make_vec(e, num_envs=m, vectorization_mode="vector_entry_point")
-            for e in ("ParachuteGlide-v0", "ParachuteGlideField-v0")}
+    # The Field preset as shipped, and without its per-reset target probes (target_reachable off:
+    # targets in the disc about the wind drift point, as ParachuteGlide-v0's), and the Gusty
+    # preset, whose resets probe too (in numpy).
+    kinds = {"ParachuteGlide-v0": ("ParachuteGlide-v0", {}), "ParachuteGlideField-v0": ("ParachuteGlideField-v0", {}),
+             "Field, no probes": ("ParachuteGlideField-v0", {"target_reachable": False}),
+             "ParachuteGlideGusty-v0": ("ParachuteGlideGusty-v0", {})}
+    vecs = {k: gym.make_vec(e, num_envs=m, vectorization_mode="vector_entry_point", config=c)
+            for k, (e, c) in kinds.items()}
     zeros = np.zeros((m, 2), dtype=np.float32)
     for e, v in vecs.items():
         v.reset(seed=args.seed)
@@ -221,21 +227,24 @@ def bench_uncertain(args) -> dict:
             v.step(zeros)
     t = _best_alternating({e: (lambda v=v: [v.step(zeros) for _ in range(args.vec_steps)]) for e, v in vecs.items()},
                           args.repeats)
-    v0, field = (m * args.vec_steps / t[e] for e in vecs)
-    out.update(vec_n=m, vec_v0_env_steps_per_s=v0, vec_field_env_steps_per_s=field, vec_field_ratio=field / v0)
-    print(f"vector env, {m} parachutes (resets included): ParachuteGlide-v0 {v0:.0f} env-steps/s, "
-          f"ParachuteGlideField-v0 {field:.0f} -> {field / v0:.2f}")
+    rates = {k: m * args.vec_steps / t[k] for k in vecs}
+    v0 = rates["ParachuteGlide-v0"]
+    out.update(vec_n=m, vec_env_steps_per_s=rates, vec_field_ratio=rates["ParachuteGlideField-v0"] / v0)
+    print(f"vector env, {m} parachutes (resets included), env-steps/s and ratio to ParachuteGlide-v0: " +
+          ", ".join(f"{k} {r:.0f} ({r / v0:.2f})" for k, r in rates.items()))
 
-    singles = {e: gym.make(e) for e in vecs}
+    singles = {k: gym.make(e, config=c) for k, (e, c) in kinds.items()}
     zero = np.zeros(2, dtype=np.float32)
     for e, env in singles.items():
         time_steps(env, zero, 200, args.seed)
     k = max(args.env_steps // args.repeats, 1000)
     t = _best_alternating({e: (lambda env=env: time_steps(env, zero, k, args.seed)) for e, env in singles.items()},
                           args.repeats)
-    s0, s1 = (1e6 * t[e] / k for e in singles)
-    out.update(single_v0_step_us=s0, single_field_step_us=s1, single_field_ratio=s1 / s0)
-    print(f"single env step: ParachuteGlide-v0 {s0:.1f} us, ParachuteGlideField-v0 {s1:.1f} us -> {s1 / s0:.2f}x")
+    us = {e: 1e6 * t[e] / k for e in singles}
+    s0 = us["ParachuteGlide-v0"]
+    out.update(single_step_us=us, single_field_ratio=us["ParachuteGlideField-v0"] / s0)
+    print("single env step (resets included), us and ratio to ParachuteGlide-v0: " +
+          ", ".join(f"{e} {u:.1f} ({u / s0:.2f}x)" for e, u in us.items()))
     return out
 
 
