@@ -76,6 +76,7 @@ nav:
   - Quickstart: quickstart.md
   - The model: model.md
   - Turbulence: turbulence.md
+  - The uncertain world: uncertain.md
   - The paper's results: paper.md
   - Environments: envs/index.md
   - Steering: steering.md
