@@ -203,7 +203,7 @@ def test_the_drift_point_rotates_with_the_wind():
 
 def test_targets_are_placed_in_the_rotated_disc():
     """Drawn targets lie in the disc of radius target_radius * R around the rotated drift point,
-    and with target_reachable the guidance probe (flown in the wind's frame) moves them by its own
+    and with target_reachable the guidance probe (which knows the wind's direction) moves them by its own
     error only, as for the wind along +x1 (a probe blind to the direction would miss by many L)."""
     cfg = {"wind_direction_range": (0.5, 5.5), "info_truth": True}
     env = _vec(cfg, 64)

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 from typing import Any
@@ -53,6 +54,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
     "info_truth": False,
     "turbulence": None,
     "actuator": None,
+    "target_probe": "numpy",
     "wind_columns": "true",
     "wind_direction_range": None,
     "wind_forecast_error": None,
@@ -131,8 +133,8 @@ WIND_COLUMNS = ("true", "estimated", "none")
 #: radians: each episode's built-in wind gets a ``direction`` drawn uniformly on [low, high] from
 #: the episode's generator, after its omega, amplitude and phase (``wind_omega_range`` etc.). The
 #: target disc's centre, the drift point, rotates with the wind (the drift of the steady glide
-#: flown along the wind); the reachable-target probe flies in the wind's frame. Calm air or a
-#: custom wind: ValueError.
+#: flown along the wind); the reachable-target probe's guidance law knows the direction. Calm air
+#: or a custom wind: ValueError.
 #: ``config["wind_forecast_error"]``: None (default) or a dict of standard deviations of the
 #: errors of the forecast the controller is told, by field of the wind: ``"mean"``
 #: (V0*), ``"amplitude"`` (V0*), ``"omega"`` (1/L or 1/time), ``"phase"`` (rad) and
@@ -171,6 +173,11 @@ FORECAST_FIELDS = {"periodic": ("mean", "amplitude", "omega", "phase", "directio
 #: actuator holds 0); the lag's output moves toward it exactly for a held command, its change per
 #: substep clipped by the rate limit (a ramp), and each substep flies the output's exact mean over
 #: it (:func:`parachute_env._kernels.actuate`). The effort is charged on the commands. Every reset starts the actuator at 0.
+#: ``config["target_probe"]``: how ``target_reachable`` flies its probes, "numpy" (default: the
+#: guidance law step by step, the targets the Gusty preset always had) or "compiled" (the same
+#: law compiled, :mod:`parachute_env.envs._probe_kernels`: the same targets to round-off, at a
+#: small fraction of the cost; the Field preset's).
+TARGET_PROBES = ("numpy", "compiled")
 TURBULENCE_KEYS = ("sigma", "length", "spacing")
 ACTUATOR_KEYS = ("time_constant", "delay", "rate_limit")
 _BUILT_IN = (AltitudePeriodicWind, TimePeriodicWind, ShearWind)
@@ -278,6 +285,8 @@ def make_config(config: dict | None = None, **overrides) -> dict[str, Any]:
     steps = cfg["max_episode_steps"]
     whole_number("config['max_episode_steps']", steps, 1)
     cfg["max_episode_steps"] = int(steps)
+    if cfg["target_probe"] not in TARGET_PROBES:
+        raise ValueError(f"config['target_probe'] must be one of {TARGET_PROBES}, got {cfg['target_probe']!r}")
     cfg["turbulence"] = _turbulence(cfg["turbulence"])
     cfg["actuator"] = _actuator(cfg["actuator"], cfg)
     return cfg
@@ -333,6 +342,15 @@ def _actuator(value, cfg):
     return {"time_constant": tau, "delay": delay, "rate_limit": float(rate)}
 
 
+@functools.lru_cache(maxsize=256)
+def _boundary(params: GlideParams) -> float:
+    """The stability boundary of ``params`` (memoised: a config is validated again wherever it is
+    flown, and each boundary is a root search)."""
+    from ..stability import stability_boundary  # scipy: only when a C_Nalpha range is given
+
+    return stability_boundary(params)
+
+
 def _params_ranges(value, nominal: GlideParams):
     """config['params_ranges'] validated: None, or a dict field -> (low, high) floats."""
     if value is None:
@@ -360,9 +378,8 @@ def _params_ranges(value, nominal: GlideParams):
                 raise ValueError(f"config['params_ranges'][{field!r}] = {out[field]} leaves the model's "
                                  f"validity: {exc}") from None
     if "CNalpha" in out:
-        from ..stability import stability_boundary  # scipy: only when a C_Nalpha range is given
         try:
-            stable = nominal.CNalpha > stability_boundary(nominal)
+            stable = nominal.CNalpha > _boundary(nominal)
         except ValueError:
             stable = False
         if stable:
@@ -370,7 +387,7 @@ def _params_ranges(value, nominal: GlideParams):
             worst = -math.inf
             for corner in itertools.product(*(out[f] for f in others)):
                 try:
-                    worst = max(worst, stability_boundary(dataclasses.replace(nominal, **dict(zip(others, corner)))))
+                    worst = max(worst, _boundary(dataclasses.replace(nominal, **dict(zip(others, corner)))))
                 except ValueError as exc:
                     raise ValueError(f"config['params_ranges']: no stability boundary at the corner "
                                      f"{dict(zip(others, corner))} of the ranges ({exc})") from None

@@ -124,8 +124,8 @@ class ParachuteGlideEnv(gym.Env):
       change (at reset, the forecast's shear). ``"none"``: both columns 0.
     * ``wind_direction_range`` (default None): (low, high) radians; each episode's wind blows
       along a direction drawn uniformly from it (the built-in winds' ``direction``). The target
-      disc's drift point rotates with the wind, and the reachable-target probe flies in the wind's
-      frame.
+      disc's drift point rotates with the wind, and the reachable-target probe's guidance law
+      aims knowing the direction.
     * ``wind_forecast_error`` (default None): standard deviations ``{"mean", "amplitude",
       "omega", "phase", "direction"}`` (a shear wind: ``"scale"``, ``"x_gradient"``,
       ``"direction"``) of Gaussian errors added to the episode's true wind to make the forecast

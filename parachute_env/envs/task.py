@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .. import _kernels
-from ..dynamics import PSI, THETA, X1, Y1, Z1, U, initial_state
+from ..dynamics import THETA, X1, Y1, Z1, U, initial_state
 from ..guidance import GuidanceController
 from ..params import FIELDS, GlideParams, ParamsBatch
 from ..simulate import NO_ACTUATOR, NO_GUSTS, SERIAL_BELOW, Status, _params_rows, _WindBatch, advance, descend
@@ -747,31 +747,19 @@ class GlideTask:
             if len(self._probes) > 64:
                 self._probes.clear()
             # The nominal world: exact sensors, no gusts, an ideal actuator, the nominal parachute.
-            probe = self._probes[k] = GlideTask({**self.cfg, "target_reachable": False, "sensor_noise": None,
-                                                 "info_truth": False, "turbulence": None, "actuator": None,
-                                                 "params_ranges": None, "wind_columns": "true",
-                                                 "wind_direction_range": None, "wind_forecast_error": None}, k)
-            probe._guidance = GuidanceController(self.cfg)
+            cfg = {**self.cfg, "target_reachable": False, "sensor_noise": None, "info_truth": False,
+                   "turbulence": None, "actuator": None, "params_ranges": None, "wind_columns": "true",
+                   "wind_direction_range": None, "wind_forecast_error": None}
+            probe = self._probes[k] = GlideTask(cfg, k)
+            probe._guidance = GuidanceController(cfg)
         probe.copy_rows(self, idx)
         probe.P[:] = self.params.as_array()  # not the rows' last episode's drawn parameters
-        # The guidance law reads the wind as blowing along +x1: a row whose wind has a direction chi
-        # flies its problem rotated by -chi about the vertical (the wind along +x1, the start's yaw
-        # -chi), whose landing point, rotated back, is where the law aimed in the wind's frame lands.
-        chi = np.where(probe.compilable, probe.wp[:, N_WIND_PARAMS - 1], 0.0)
-        turned = np.flatnonzero(chi != 0.0)
-        if turned.size:
-            c, s_ = np.cos(chi[turned]), np.sin(chi[turned])
-            probe.set_rows(turned, wind=[dataclasses.replace(probe.winds[j], direction=0.0) for j in turned])
-            x, y = probe.X[turned, X1].copy(), probe.X[turned, Y1].copy()
-            probe.X[turned, X1], probe.X[turned, Y1] = c * x + s_ * y, c * y - s_ * x
-            tx, ty = probe.target[turned, 0].copy(), probe.target[turned, 1].copy()
-            probe.target[turned, 0], probe.target[turned, 1] = c * tx + s_ * ty, c * ty - s_ * tx
-            probe.X[turned, PSI] -= chi[turned]
-            probe.dist[turned] = probe._distance(turned)
-        reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
-        if turned.size:
-            px, py = point[turned, 0].copy(), point[turned, 1].copy()
-            point[turned, 0], point[turned, 1] = c * px - s_ * py, s_ * px + c * py
+        chi_w = probe.wp[:, N_WIND_PARAMS - 1].copy()  # the rows' mean winds' directions
+        if self.cfg["target_probe"] == "compiled" and probe._all_compilable:
+            reason, point = probe._fly_compiled(probe._guidance, chi_w, self.cfg["max_episode_steps"])
+        else:
+            probe._guidance.set_wind_direction(chi_w)
+            reason, point, _, _ = probe.fly(probe._guidance, self.cfg["max_episode_steps"])
         landed = reason == LANDED
         self.target[idx[landed]] = point[landed]
 
@@ -799,6 +787,25 @@ class GlideTask:
         point[alive] = self.X[alive][:, [X1, Y1]]
         dist = np.hypot(*(point - self.target).T)
         return reason, point, dist, steps
+
+    def _fly_compiled(self, guidance, chi_w: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fly` of ``guidance`` (a GuidanceController) with the law compiled
+        (:func:`parachute_env.envs._probe_kernels.fly_guidance`), the wind blowing toward
+        ``chi_w`` per row: each row's end reason and horizontal position. Ideal world only (no
+        gusts, actuator or sensor noise: the probes')."""
+        from . import _probe_kernels as _pk
+
+        cfg = self.cfg
+        gains = np.array([getattr(guidance.gains, k) for k in _pk.GAIN_ORDER], dtype=np.float64)
+        reason = np.empty(self.n, dtype=np.int64)
+        point = np.empty((self.n, 2))
+        _pk.fly_guidance(self.X, self.T, cfg["substep_dt"], self.n_sub, self.P, self.codes, self.wp, self.C,
+                         cfg["theta_limit"], cfg["phi_limit"], cfg["rate_limit"], self.target, self.dist,
+                         self.max_abs_theta, self.effort, self._X_out, self._T_out, self._status, self._control,
+                         self._reward, self._reason, self._obs, int(max_steps), gains, guidance.g, guidance.v_trim,
+                         guidance.authority, np.ascontiguousarray(chi_w, dtype=np.float64), NO_GUSTS, NO_GUSTS,
+                         NO_ACTUATOR, reason, point)
+        return reason, point
 
     def copy_rows(self, src: "GlideTask", idx: np.ndarray) -> None:
         """Make this task's n parachutes copies of ``src``'s parachutes ``idx`` (len n): state,
