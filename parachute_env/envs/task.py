@@ -25,6 +25,7 @@ from ..simulate import NO_ACTUATOR, NO_GUSTS, SERIAL_BELOW, Status, _params_rows
 from ..turbulence import node_slopes
 from ..validate import finite_real
 from ..wind import N_WIND_PARAMS, WindBatch, kernel_spec
+from . import _probe_kernels as _pk
 from . import _task_kernels as _tk
 from .config import PARAM_RANGE_FIELDS, DEFAULT_CONFIG, REWARD_KEYS, REWARD_MODES, env_config, make_config, task_differences
 from ._task_kernels import ATTITUDE, DIVERGED, LANDED, OUT_OF_BOUNDS, REASONS, RUNNING, TIME_LIMIT
@@ -625,8 +626,6 @@ class GlideTask:
         (:func:`parachute_env.envs._probe_kernels.fly_guidance`), the wind blowing toward
         ``chi_w`` per row: each row's end reason and horizontal position. Ideal world only (no
         gusts, actuator or sensor noise: the probes')."""
-        from . import _probe_kernels as _pk
-
         cfg = self.cfg
         gains = np.array([getattr(guidance.gains, k) for k in _pk.GAIN_ORDER], dtype=np.float64)
         reason = np.empty(self.n, dtype=np.int64)
