@@ -50,10 +50,16 @@ class GlideRenderer:
         side.plot(last[X1], last[Z1], "ks", ms=4)
         side.axhline(zg, color="tab:brown", lw=2)
         side.plot(target[0], zg, "rv", ms=10)
-        # Wind profile V_w(z1) at the left edge, drawn as arrows along +x1.
+        # Wind profile V_w(z1) at the left edge, drawn as arrows along +x1 (a wind with a direction
+        # chi: its x1 component, V_w cos chi, at the payload's along-wind coordinate).
         zz = np.linspace(0.0, zg, 9)
         if wind is not None:
-            V = evaluate_wind(wind, np.full(zz.shape, last[X1]), zz, np.full(zz.shape, t))[0]
+            chi = float(getattr(wind, "direction", 0.0) or 0.0) if hasattr(wind, "along") else 0.0
+            if chi:
+                s = last[X1] * np.cos(chi) + last[Y1] * np.sin(chi)
+                V = evaluate_wind(wind.along, np.full(zz.shape, s), zz, np.full(zz.shape, t))[0] * np.cos(chi)
+            else:
+                V = evaluate_wind(wind, np.full(zz.shape, last[X1]), zz, np.full(zz.shape, t))[0]
             scale = 0.08 * (hi - lo) / max(1e-9, float(np.max(np.abs(V))))
             side.quiver(np.full(zz.shape, lo + 1.0), zz, V * scale, np.zeros_like(V), angles="xy",
                         scale_units="xy", scale=1.0, color="tab:green", width=0.004)

@@ -45,11 +45,17 @@ L = 5 m, one time unit is L / V0* = 0.5 s.
   L_w = 30 L, L_u = L_v = 57 L. The handbook's intensities and scales vary with height; a gust
   table is a function of the flown distance, so the preset takes them at one height (a user who
   wants other heights gives ``config["turbulence"]`` from ``low_altitude_parameters`` at theirs).
+* **Wind and forecast** (:data:`FIELD_FORECAST_ERROR`): the Gusty preset's altitude-periodic laws,
+  blowing toward a direction drawn uniformly over the circle; the controller is told a forecast
+  whose mean is off by 0.15 V0* (1.5 m/s, the size of a numerical forecast's RMS error in
+  low-level wind speed), its direction by 15 deg, the profile's amplitude by 0.05 V0*, its
+  frequency by 0.05 and its phase by 0.5 rad (standard deviations). The observed wind columns are
+  estimates (``wind_columns: "estimated"``: GNSS ground velocity minus the measured air velocity).
 * **Sensors** (:data:`FIELD_SENSORS`): GNSS horizontal position noise 0.5 L (2.5 m, a
   single-frequency receiver's) with a drifting bias of 0.01 L per control step (a random walk, 0.1 L
-  = 0.5 m after 100 steps); barometric height 0.2 L (1 m); a MEMS attitude and heading reference,
-  pitch and roll 0.5 deg, heading 2 deg; gyro rates 0.002 per time unit (0.23 deg/s); air velocity
-  0.05 V0* (0.5 m/s).
+  = 0.5 m after 100 steps), its velocity 0.01 V0* (0.1 m/s); barometric height 0.2 L (1 m); a MEMS
+  attitude and heading reference, pitch and roll 0.5 deg, heading 2 deg; gyro rates 0.002 per time
+  unit (0.23 deg/s); air velocity 0.05 V0* (0.5 m/s).
 * **Actuator** (:data:`FIELD_ACTUATOR`): a riser servo or winch with a 0.2 s time constant (0.4),
   75 ms of transport delay (0.15: three substeps, the latency of a servo loop and its link) and
   full travel (-1 to 1) in 0.5 s (a rate limit of 2 per time unit).
@@ -73,7 +79,10 @@ TURBULENCE = {"sigma": tuple(_SIGMA.tolist()), "length": tuple(_LENGTH.tolist())
 #: The Field preset's sensor model (config["sensor_noise"]).
 FIELD_SENSORS = {"position": 0.5, "position_bias": 0.01, "height": 0.2,
                  "attitude": (math.radians(0.5), math.radians(0.5), math.radians(2.0)),
-                 "rates": 0.002, "air_velocity": 0.05}
+                 "rates": 0.002, "air_velocity": 0.05, "ground_velocity": 0.01}
+#: The Field preset's forecast errors (config["wind_forecast_error"], standard deviations).
+FIELD_FORECAST_ERROR = {"mean": 0.15, "direction": math.radians(15.0), "amplitude": 0.05, "omega": 0.05,
+                        "phase": 0.5}
 #: The Field preset's actuator (config["actuator"]).
 FIELD_ACTUATOR = {"time_constant": 0.4, "delay": 0.15, "rate_limit": 2.0}
 #: The Field preset's hidden parameters (config["params_ranges"]) about the nominal GlideParams().
@@ -91,7 +100,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "ParachuteGlideUnstable-v0": {"params": GlideParams.unstable()},
     "ParachuteGlideTurbulent-v0": {"turbulence": TURBULENCE},
     "ParachuteGlideField-v0": {**_GUSTY_WINDS, "target_reachable": True, "target_probe": "compiled",
-                               "turbulence": TURBULENCE,
+                               "wind_direction_range": (0.0, 2.0 * math.pi), "wind_forecast_error": FIELD_FORECAST_ERROR,
+                               "wind_columns": "estimated", "turbulence": TURBULENCE,
                                "sensor_noise": FIELD_SENSORS, "actuator": FIELD_ACTUATOR,
                                "params_ranges": FIELD_PARAMS_RANGES},
 }
