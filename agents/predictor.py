@@ -202,7 +202,19 @@ class _AimCorrector:
         self.hold(extra, fade)
         g = np.array(guided, dtype=np.float64, copy=True)
         g[:, 9:11] -= self._offset + self._faded(self._extra, g)  # obs[9:11] = payload - target
+        self.guidance.set_wind_direction(self._wind_directions(np.arange(g.shape[0])))
         return self.guidance(g)
+
+    def _wind_directions(self, rows: np.ndarray) -> np.ndarray:
+        """The direction each of parachutes ``rows`` believes its wind blows toward: its told
+        forecast's (the deployable controller), else the bound env's true wind's (the oracle),
+        else the config's."""
+        wp = getattr(self, "_wp", None)
+        if wp is None and getattr(self, "_task", None) is not None:
+            wp = self._task.wp
+        if wp is None or wp.shape[0] <= int(np.max(rows, initial=0)):
+            return np.full(len(rows), float(getattr(self.config.get("wind"), "direction", 0.0) or 0.0))
+        return np.asarray(wp[rows, -1], dtype=np.float64)
 
     def hold(self, extra: np.ndarray | None, fade: float = 0.0) -> None:
         """Record the aim offset ``extra`` (L, (n, 2); None: 0) flown this step on top of
@@ -242,8 +254,11 @@ class _AimCorrector:
 
     def _predict(self, rows: np.ndarray, offsets: np.ndarray, extra: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         sim, z1, left = self._rollouts(rows)
+        directions = self._wind_directions(rows)
         if self.wind == "identified":
             laws = self._identifier.laws(z1)[rows]
+            if np.any(directions != 0.0):  # the identified speed blows along the believed direction
+                laws = np.column_stack([laws, directions])
             sim.set_rows(slice(None), wind=WindBatch(ALTITUDE_PERIODIC, laws))
             mean, omega = laws[:, 0] if np.ndim(self._identifier.mean) else self._identifier.mean, laws[:, 2]
 
@@ -257,7 +272,11 @@ class _AimCorrector:
                 g[:, 9:11] -= offsets + self._faded(extra, g)
                 return self.guidance(g)
 
-        reason, point, _, steps = sim.fly(fly, left)
+        self.guidance.set_wind_direction(directions)
+        try:
+            reason, point, _, steps = sim.fly(fly, left)
+        finally:
+            self.guidance.set_wind_direction(self._wind_directions(np.arange(self._n)))
         self.rollouts += rows.size
         self.rollout_steps += steps
         return point - sim.target, reason == LANDED
