@@ -16,6 +16,7 @@ COMMANDS = {
     "evaluate": ("evaluate", "landing-miss statistics of every controller on the same seeded episodes of one task"),
     "train": ("train", "train a policy from a recipe (parachute-glide recipes lists them)"),
     "leaderboard": ("leaderboard", "every task x controller, with the seed spread of the shipped recipes' runs"),
+    "stress-test": ("stress_test", "a stress matrix: controllers by conditions (model mismatch, noise, delay, winds)"),
     "neighbours": ("neighbours", "every controller on each task and on its neighbouring configs"),
     "footprint": ("footprint", "the landing footprint of many drops, open- or closed-loop, in-process or on Dask"),
     "convert-policy": ("convert_policy", "rewrite old policy folders or checkpoints in the safe format"),

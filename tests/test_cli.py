@@ -14,7 +14,7 @@ from parachute_glide import cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-SUBCOMMANDS = ["reproduce", "evaluate", "train", "leaderboard", "neighbours", "footprint", "convert-policy", "recipes"]
+SUBCOMMANDS = ["reproduce", "evaluate", "train", "leaderboard", "stress-test", "neighbours", "footprint", "convert-policy", "recipes"]
 #: The old scripts and the subcommand each now calls.
 SHIMS = {"reproduce_paper": "reproduce", "evaluate_agent": "evaluate", "train_agent": "train",
          "leaderboard": "leaderboard", "neighbours": "neighbours", "landing_footprint": "footprint",
