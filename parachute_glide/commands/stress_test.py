@@ -284,8 +284,7 @@ def plot(out: dict, path: pathlib.Path) -> None:
     hi = np.nanmax(shown) if np.isfinite(shown).any() else 1.0
     lo = np.nanmin(shown) if np.isfinite(shown).any() else floor
     fig, ax = plt.subplots(figsize=(max(6.0, 2.5 + 0.62 * len(conds)), 1.6 + 0.5 * len(ctrls)))
-    cmap = matplotlib.colormaps["viridis"].copy()
-    cmap.set_bad("0.85")
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
     norm = LogNorm(vmin=lo, vmax=max(hi, lo * 1.01))
     im = ax.imshow(np.ma.masked_invalid(shown), cmap=cmap, norm=norm, aspect="auto")
     for i in range(len(ctrls)):
