@@ -242,6 +242,36 @@ def _build(name: str, env_id: str, calibrated, allow: bool):
     return OraclePredictorCorrector()  # binds to each cell's env: its true state and parameters
 
 
+class _NominalView:
+    """What a deployable controller's ``bind`` may read of an env (its public ``config`` and
+    ``num_envs``), with the nominal task's config in place of the condition's."""
+
+    def __init__(self, config: dict, num_envs: int) -> None:
+        self.config, self.num_envs = config, num_envs
+
+
+def bind_nominal(controller, nominal: dict):
+    """``controller`` with its ``bind`` (if any) handed the nominal config rather than the env's
+    own, where it is deployable: a controller that takes its nominal task from the env it is bound
+    to (a policy's predictor-corrector) keeps the nominal task in every condition. An oracle binds
+    to the env itself (it reads the truth, its label says so). Returns ``controller``."""
+    from agents.evaluation import is_privileged
+
+    bind = getattr(controller, "bind", None)
+    if bind is None or is_privileged(controller):
+        return controller
+
+    def nominal_bind(env):
+        bind(_NominalView(nominal, int(getattr(env, "num_envs", 1))))
+        return controller
+
+    try:
+        controller.bind = nominal_bind
+    except AttributeError:  # (a controller whose attributes are fixed)
+        raise ValueError(f"cannot bind {controller!r} to the nominal task") from None
+    return controller
+
+
 def run_cell(job: tuple) -> dict:
     """One cell: ``job = (env_id, controller name, calibrated guidance or None, allow, condition,
     override, n_episodes, seed)``; its statistics, or ``{"refused": why}`` where the controller
@@ -258,7 +288,9 @@ def run_cell(job: tuple) -> dict:
         if not (wind is None or isinstance(wind, AltitudePeriodicWind)):
             return {"refused": f"the oracle predictor-corrector identifies only altitude-periodic winds and calm air, "
                                f"not {wind!r}"}
-    controller = _build(name, env_id, calibrated, allow)
+    import gymnasium as gym
+
+    controller = bind_nominal(_build(name, env_id, calibrated, allow), gym.make(env_id).unwrapped.config)
     s = evaluate(controller, n, seed=seed, config=override, env_id=env_id).to_dict()
     return {k: s[k] for k in ("median_miss", "cep90", "failure_rate")}
 
