@@ -315,21 +315,21 @@ def plot(out: dict, path: pathlib.Path) -> None:
     shown = np.where(np.isfinite(m), np.maximum(m, floor), np.nan)
     hi = np.nanmax(shown) if np.isfinite(shown).any() else 1.0
     lo = np.nanmin(shown) if np.isfinite(shown).any() else floor
-    fig, ax = plt.subplots(figsize=(max(6.0, 2.5 + 0.62 * len(conds)), 1.6 + 0.5 * len(ctrls)))
+    fig, ax = plt.subplots(figsize=(max(6.0, 2.5 + 0.45 * len(conds)), 2.2 + 0.45 * len(ctrls)))
     cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.85")
     norm = LogNorm(vmin=lo, vmax=max(hi, lo * 1.01))
     im = ax.imshow(np.ma.masked_invalid(shown), cmap=cmap, norm=norm, aspect="auto")
     for i in range(len(ctrls)):
         for j in range(len(conds)):
             if np.isfinite(m[i, j]):
-                ax.text(j, i, f"{m[i, j]:.2f}", ha="center", va="center", fontsize=7,
+                ax.text(j, i, f"{m[i, j]:.2f}", ha="center", va="center", fontsize=6.5,
                         color="k" if norm(shown[i, j]) > 0.6 else "w")
             else:
                 ax.text(j, i, "refused", ha="center", va="center", fontsize=6, color="k")
     ax.set_xticks(range(len(conds)), conds, rotation=60, ha="right", fontsize=8)
     labels = [f"{c} [oracle]" if out["controllers"][c]["privileged"] else c for c in ctrls]
     ax.set_yticks(range(len(ctrls)), labels, fontsize=8)
-    fig.colorbar(im, ax=ax, label="median miss [L]")
+    fig.colorbar(im, ax=ax, label="median miss [L]", fraction=0.03, pad=0.01)
     ax.set_title(f"{out['env_id']}: median miss, {out['n_episodes']} episodes from seed {out['seed']}", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
