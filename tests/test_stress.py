@@ -148,5 +148,30 @@ def test_a_deployable_controller_binds_to_the_nominal_task():
     envs.close()
 
 
+def test_refused_cells_say_why_in_the_json(tmp_path):
+    """Calm air has no wind mean to scale (the condition's refusal, for every controller); the
+    oracle predictor-corrector identifies no time-periodic wind (the controller's)."""
+    out = stress_test.run(["--env-id", "ParachuteGlideCalm-v0", "--controller", "oracle_predictor", "--n-episodes",
+                           "2", "--seed", str(SEED), "--conditions", "wind_mean_+30pct", "time_periodic",
+                           "--workers", "1", "--json", str(tmp_path / "r.json")])
+    assert json.loads((tmp_path / "r.json").read_text()) == out
+    cells = out["controllers"]["oracle_predictor"]["cells"]
+    assert "no mean to scale" in cells["wind_mean_+30pct"]["refused"]
+    assert "identifies only altitude-periodic winds" in cells["time_periodic"]["refused"]
+    assert out["controllers"]["oracle_predictor"]["privileged"] is True
+    assert out["conditions"]["wind_mean_+30pct"] is None
+
+
+def test_allow_config_mismatch_flies_a_policy_of_another_task(monkeypatch):
+    def ran(*a, **k):
+        raise RuntimeError("a cell ran")
+
+    monkeypatch.setattr(stress_test, "run_cell", ran)
+    with pytest.raises(RuntimeError, match="a cell ran"):
+        stress_test.run(["--env-id", "ParachuteGlideCalm-v0", "--controller",
+                         str(ROOT / "agents/policies/runs/GustyPred-ppo-s100000"), "--allow-config-mismatch",
+                         "--n-episodes", "2", "--seed", str(SEED), "--conditions", "nominal", "--workers", "1"])
+
+
 def test_the_command_is_registered():
     assert cli.command_module("stress-test") is stress_test
