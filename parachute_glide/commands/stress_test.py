@@ -181,7 +181,8 @@ def check_condition(env_id: str, override: dict) -> None:
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="parachute-glide stress-test", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--env-id", default="ParachuteGlide-v0", help=f"the task, one of {', '.join(parachute_env.ENV_IDS)}")
+    ap.add_argument("--env-id", default="ParachuteGlide-v0",
+                    help=f"the task, one of {', '.join(parachute_env.ENV_IDS)}")
     ap.add_argument("--controller", action="append", default=None, metavar="NAME_OR_SPEC",
                     help=f"a controller (repeat for more): one of {', '.join(NAMED_CONTROLLERS)}, or a policy spec "
                          "agents.load_policy takes (a task id, a policy folder, ...)")
