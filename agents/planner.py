@@ -64,8 +64,11 @@ from .wind_id import WindIdentifier, read_law_ahead
 
 __all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS"]
 
-#: What the planner's rollouts fly: the episode's true wind, or the one it identified.
-WIND_MODES = ("true", "identified")
+#: What the planner's rollouts fly: the episode's true wind (with the episode's own future gusts,
+#: where it has turbulence: the clairvoyant yardstick), the wind it identified, or the forecast
+#: the controllers are told, without gusts (the informed yardstick: true state and parameters,
+#: the forecast's wind).
+WIND_MODES = ("true", "identified", "forecast")
 #: What the guidance of a plan reads as the wind (the ``guidance_wind`` argument).
 GUIDANCE_WINDS = ("felt", "identified")
 
@@ -103,9 +106,12 @@ class Planner:
         Added to the miss of a rollout that ends without landing (L).
     seed : int >= 0, numpy.random.SeedSequence or numpy.random.Generator
         Seed of the planner's own sampling generator (:func:`parachute_env.validate.generator`).
-    wind : {"true", "identified"}
-        Plan in the episode's true wind (the yardstick) or in the wind identified from the
-        observations (see the module).
+    wind : {"true", "identified", "forecast"}
+        Plan in the episode's true wind, its future gusts included where the task has turbulence
+        (the clairvoyant yardstick, ``oracle_clairvoyant``), in the wind identified from the
+        observations (see the module), or in the forecast the env tells the controllers
+        (``info["wind_forecast"]``; the true mean wind where none is told) without gusts (the
+        informed yardstick, ``oracle_informed``). Every mode reads the true state and parameters.
     guidance_wind : {"felt", "identified"}
         What the guidance flown toward each aim point reads as the wind: the wind felt now (the
         baseline's own input), or (with ``wind="identified"``) the identified mean wind ahead, as
@@ -243,8 +249,17 @@ class Planner:
         self._age += 1
         if self.guidance_wind == "identified":
             o = self._identifier.guidance_obs(o, self._features)
+        self.guidance.set_wind_direction(self._believed_directions())
         act = self._fly(o, self._plan)
         return act[0] if single else act
+
+    def _believed_directions(self) -> np.ndarray:
+        """The wind direction each parachute's guidance flies with: the told forecast's in the
+        informed mode, else the true wind's."""
+        task = self._task
+        if self.wind == "forecast" and getattr(task, "told", False):
+            return task.forecast[:, -1].copy()
+        return task.wp[:, -1].copy()
 
     @property
     def plan(self) -> np.ndarray:
@@ -326,6 +341,8 @@ class Planner:
         return self._fly(read_law_ahead(obs, self._identifier.mean, omega), offsets)
 
     def _sim(self, n: int) -> GlideTask:
+        if self.wind == "forecast":  # the informed planner: no gusts in its rollouts
+            return rollout_sim(self._sims, {**self.config, "turbulence": None}, n)
         return rollout_sim(self._sims, self.config, n)
 
     def _decide(self, rows: np.ndarray, iterations: int, K: int) -> None:
@@ -386,6 +403,10 @@ class Planner:
         sim.copy_rows(task, src)
         if self._laws is not None:  # plan in the identified wind, not the episode's
             sim.set_rows(slice(None), wind=WindBatch(ALTITUDE_PERIODIC, self._laws[src]))
+        elif self.wind == "forecast" and getattr(task, "told", False):
+            told = task.forecast[src]
+            sim.set_rows(slice(None), wind=WindBatch(told[:, 0].astype(np.int64), told[:, 1:]))
+        self.guidance.set_wind_direction(sim.wp[:, -1])
         if self.guidance_wind == "identified":
             omega = self._laws[src, 2]
             reason, point, dist, steps = sim.fly(lambda obs: self._fly_law(obs, offsets, omega), max_steps)

@@ -379,3 +379,27 @@ def test_the_guidance_law_is_rotation_covariant():
     ctrl2.on_reset({"wind_forecast": np.tile([1.0, 1.0, 0.1, 0.1, 0.0, beta], (50, 1))})
     np.testing.assert_array_equal(ctrl2(turned), ctrl(turned))
     assert np.abs(GuidanceController()(turned) - base).max() > 0.05  # the direction matters
+
+
+# --- the two oracle yardsticks ------------------------------------------------------------------
+
+def test_the_clairvoyant_planner_sees_the_gusts_and_the_informed_one_does_not():
+    from agents.planner import Planner
+
+    kw = dict(candidates=4, iterations=1, first_iterations=1, first_candidates=4)
+    # Without turbulence or a told forecast the informed planner is the planner itself.
+    env = gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    obs, _ = env.reset(seed=11)
+    a = Planner(**kw).bind(env)(obs)
+    b = Planner(wind="forecast", **kw).bind(env)(obs)
+    np.testing.assert_array_equal(a, b)
+    # With turbulence the clairvoyant rollouts replay the episode's gust tables, the informed not.
+    env = gym.make_vec("ParachuteGlide-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                       config={"turbulence": TURB})
+    obs, _ = env.reset(seed=11)
+    clair, informed = Planner(**kw).bind(env), Planner(wind="forecast", **kw).bind(env)
+    clair(obs), informed(obs)
+    task = env.unwrapped._task
+    (sim_c,), (sim_i,) = clair._sims.values(), informed._sims.values()
+    assert sim_c._turb and np.array_equal(sim_c.G[:1], task.G[:1])
+    assert not sim_i._turb and sim_i.G.shape[1] == 0

@@ -16,8 +16,11 @@ true state and parameters, agents.predictor.OraclePredictorCorrector; identified
 parachute_env.guidance.TURN_AROUND_GAINS, which the calm policy corrects),
 "guidance_calibrated" (the same with its median landing offset on
 ``--calibration-episodes`` episodes from seed 0 aimed out, agents.evaluation.calibrated_controller),
-"planner" (an oracle, agents.planner.Planner: knows the true state, model and wind, the
-achievable-miss yardstick),
+"planner" (an oracle, agents.planner.Planner: knows the true state, model and wind, and in a
+task with turbulence the episode's future gusts: the clairvoyant, achievable-miss yardstick),
+"oracle_informed" (an oracle, only in a task with turbulence or a told forecast: the same planner
+with the true state and model but planning in the told forecast wind without gusts,
+Planner(wind="forecast"); between the two, what knowing the gusts is worth),
 "planner_wind_id" (an oracle: the same planner reading the true state and model but not the wind:
 it plans in the law it identifies from its observations, Planner(wind="identified"); for
 altitude-periodic winds and calm air; --no-planner leaves both out)
@@ -200,6 +203,9 @@ def run(argv=None) -> dict:
             if identifiable and observed:
                 oracle_predictor = OraclePredictorCorrector(task_config, **settings)
         planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
+        uncertain_wind = bool(task_config.get("turbulence")) or task_config.get("wind_forecast_error") is not None \
+            or task_config.get("wind_direction_range") is not None
+        informed = Planner(task_config, wind="forecast", **search) if planner is not None and uncertain_wind else None
     except ValueError as err:
         ap.error(str(err))
     policy = None
@@ -247,6 +253,8 @@ def run(argv=None) -> dict:
         evals["planner"] = fly(planner)
         if identifiable:
             evals["planner_wind_id"] = fly(planner_id)
+        if informed is not None:
+            evals["oracle_informed"] = fly(informed)
     if policy is not None:
         evals["policy"] = fly(policy)
     out = {name: ev.to_dict() for name, ev in evals.items()}
@@ -254,6 +262,8 @@ def run(argv=None) -> dict:
         out["planner"]["planner_rollouts_per_decision"] = planner.compute_per_decision()
         if "planner_wind_id" in out:
             out["planner_wind_id"]["planner_rollouts_per_decision"] = planner_id.compute_per_decision()
+        if "oracle_informed" in out:
+            out["oracle_informed"]["planner_rollouts_per_decision"] = informed.compute_per_decision()
     if predictor is not None:
         out["predictor_corrector"]["rollouts_per_decision"] = predictor.compute_per_decision()
     if oracle_predictor is not None:
