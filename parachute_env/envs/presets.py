@@ -20,16 +20,15 @@ id                              what differs from ``ParachuteGlide-v0``
                                 part of the usual target disc cannot be reached
 ``ParachuteGlideLargeTilt-v0``  the paper's large perturbations: theta0 in [0, 60 deg]
 ``ParachuteGlideUnstable-v0``   the paper's unstable parachute, C_Nalpha = 0.152
-``ParachuteGlideTurbulent-v0``  the paper's wind plus Dryden turbulence (:data:`TURBULENCE`),
-                                a new frozen realisation per episode; ideal sensors and
-                                actuators
+``ParachuteGlideTurbulent-v0``  the paper's wind plus Dryden turbulence (``TURBULENCE``), a
+                                new frozen realisation per episode; ideal sensors and actuators
 ``ParachuteGlideField-v0``      the uncertain world at once: the Gusty preset's wind laws
-                                blowing from a random direction, told to the controller as a
+                                blowing toward a random direction, told to the controller as a
                                 forecast with errors; the turbulence of the Turbulent preset;
-                                the sensors of :data:`FIELD_SENSORS`; the actuator of
-                                :data:`FIELD_ACTUATOR`; hidden parameters
-                                (:data:`FIELD_PARAMS_RANGES`); targets placed where the
-                                guidance law lands, as in the Gusty preset
+                                the sensors of ``FIELD_SENSORS``; the actuator of
+                                ``FIELD_ACTUATOR``; hidden parameters
+                                (``FIELD_PARAMS_RANGES``); targets placed where the guidance
+                                law lands, as in the Gusty preset
 ==============================  ============================================================
 
 Where the uncertain world's magnitudes come from
