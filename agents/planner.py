@@ -41,10 +41,10 @@ offsets): it is a candidate at every decision and the start of an episode's firs
 Use it on a vector env (or a single env) by binding it, then call it like any batched policy:
 
 >>> import gymnasium as gym, parachute_env
->>> from agents.planner import Planner
+>>> from agents.planner import OraclePlanner
 >>> envs = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point")
 >>> obs, _ = envs.reset(seed=0)
->>> planner = Planner(candidates=8, iterations=1, first_iterations=1).bind(envs)
+>>> planner = OraclePlanner(candidates=8, iterations=1, first_iterations=1).bind(envs)
 >>> planner(obs).shape
 (2, 2)
 """
@@ -62,7 +62,7 @@ from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 from .rollouts import bound_task, rollout_sim, steps_left
 from .wind_id import WindIdentifier, read_law_ahead
 
-__all__ = ["Planner", "WIND_MODES", "GUIDANCE_WINDS"]
+__all__ = ["OraclePlanner", "Planner", "WIND_MODES", "GUIDANCE_WINDS"]
 
 #: What the planner's rollouts fly: the episode's true wind (with the episode's own future gusts,
 #: where it has turbulence: the clairvoyant yardstick), the wind it identified, or the forecast
@@ -73,7 +73,7 @@ WIND_MODES = ("true", "identified", "forecast")
 GUIDANCE_WINDS = ("felt", "identified")
 
 
-class Planner:
+class OraclePlanner:
     """**Oracle.** Cross-entropy model-predictive control over the guidance baseline's aim point.
     It binds to the env it flies and rolls out that env's true state (``privileged = True``): a
     yardstick of what can be achieved, not a deployable controller; every table labels it so.
@@ -187,7 +187,7 @@ class Planner:
 
     # --- binding ---------------------------------------------------------------------------------
 
-    def bind(self, env) -> "Planner":
+    def bind(self, env) -> "OraclePlanner":
         """Read the true state, wind and target from ``env`` (a ParachuteGlide vector env or single
         env, wrapped or not) at every call. Returns self."""
         base, task = bound_task(env, self._given, "the planner")
@@ -424,3 +424,7 @@ class Planner:
         d = max(self.decisions, 1)
         return {"rollouts": self.rollouts / d, "control_steps": self.rollout_steps / d,
                 "rk4_steps": self.rollout_steps * self.n_sub / d}
+
+
+#: :class:`OraclePlanner` under the name it had before it was named an oracle (the same class).
+Planner = OraclePlanner

@@ -32,7 +32,7 @@ from parachute_env.envs.task import REWARD_KEYS, make_config, task_differences
 from stochastic.steered import (GuidanceFactory, implied_config, register_controller,
                                 register_policy_loader)
 
-from .planner import Planner
+from .planner import OraclePlanner as Planner
 from .policy_folder import MODEL_FILE, SHIPPED_POLICIES, TARGET_KEYS, check_removed_devices, policy_task
 from .predictor import OraclePredictorCorrector, PredictorCorrector
 

@@ -16,7 +16,7 @@ true state and parameters, agents.predictor.OraclePredictorCorrector; identified
 parachute_env.guidance.TURN_AROUND_GAINS, which the calm policy corrects),
 "guidance_calibrated" (the same with its median landing offset on
 ``--calibration-episodes`` episodes from seed 0 aimed out, agents.evaluation.calibrated_controller),
-"planner" (an oracle, agents.planner.Planner: knows the true state, model and wind, and in a
+"planner" (an oracle, agents.planner.OraclePlanner: knows the true state, model and wind, and in a
 task with turbulence the episode's future gusts: the clairvoyant, achievable-miss yardstick),
 "oracle_informed" (an oracle, only in a task with turbulence or a told forecast: the same planner
 with the true state and model but planning in the told forecast wind without gusts,
@@ -156,7 +156,7 @@ def run(argv=None) -> dict:
     from agents.evaluation import calibrated_controller, evaluate, zero_policy
     from agents.guidance import GuidanceController, WindIdentifiedGuidance
     from parachute_env.guidance import TURN_AROUND_GAINS
-    from agents.planner import Planner
+    from agents.planner import OraclePlanner as Planner
     from agents.predictor import OraclePredictorCorrector, PredictorCorrector
     from agents.policy_folder import SHIPPED_POLICIES
     from parachute_env.wind import AltitudePeriodicWind

@@ -108,7 +108,7 @@ def run(argv=None) -> dict:
 
     from agents.evaluation import NEIGHBOURS, calibrated_controller, evaluate
     from agents.guidance import GuidanceController
-    from agents.planner import Planner
+    from agents.planner import OraclePlanner as Planner
     from agents.predictor import PredictorCorrector
     from agents.training import load_policy
     from parachute_env.guidance import TURN_AROUND_GAINS
