@@ -274,12 +274,16 @@ class _AimCorrector:
 
         self.guidance.set_wind_direction(directions)
         try:
-            reason, point, _, steps = sim.fly(fly, left)
+            reason, point, _, steps = sim.fly(self._flight(sim, fly), left)
         finally:
             self.guidance.set_wind_direction(self._wind_directions(np.arange(self._n)))
         self.rollouts += rows.size
         self.rollout_steps += steps
         return point - sim.target, reason == LANDED
+
+    def _flight(self, sim: GlideTask, fly):
+        """What a rollout on ``sim`` flies: the guidance ``fly(obs) -> actions`` (a subclass may wrap it)."""
+        return fly
 
     def compute_per_decision(self) -> dict:
         """Average rollouts to the ground and their control steps per per-parachute control step so far."""
@@ -478,22 +482,32 @@ class PredictorCorrector(_AimCorrector):
         self._last = o.copy()
         return new, moved
 
+    def _rollout_task(self, k: int) -> GlideTask:
+        """The task of ``k`` parachutes the rollouts fly on (the nominal model)."""
+        return rollout_sim(self._sims, self.config, k)
+
+    def _start_states(self, rows: np.ndarray) -> np.ndarray:
+        """The 11-states (k, 11) the rollouts of parachutes ``rows`` start from: their last
+        observations read as states, the target at the origin."""
+        r = self._last[rows]
+        X = np.empty((rows.size, 11))
+        X[:, THETA] = r[:, 0]
+        X[:, PHI] = r[:, 1]
+        X[:, PSI] = np.arctan2(r[:, 2], r[:, 3])
+        X[:, X1] = r[:, 9]  # the target at the origin
+        X[:, Y1] = r[:, 10]
+        X[:, Z1] = self.config["z_ground"] - r[:, 11]
+        X[:, U:] = r[:, 4:9]
+        return X
+
     def _rollouts(self, rows: np.ndarray) -> tuple[GlideTask, np.ndarray, int]:
         """The rollout task of parachutes ``rows``, started from their last observations, in their
         forecasts (the identified laws replace them with ``wind="identified"``); z1 of all parachutes;
         the control steps the rollouts may take."""
         cfg, o = self.config, self._last
         k = rows.size
-        sim = rollout_sim(self._sims, cfg, k)
-        r = o[rows]
-        X = np.empty((k, 11))
-        X[:, THETA] = r[:, 0]
-        X[:, PHI] = r[:, 1]
-        X[:, PSI] = np.arctan2(r[:, 2], r[:, 3])
-        X[:, X1] = r[:, 9]  # the target at the origin
-        X[:, Y1] = r[:, 10]
-        X[:, Z1] = cfg["z_ground"] - r[:, 11]
-        X[:, U:] = r[:, 4:9]
+        sim = self._rollout_task(k)
+        X = self._start_states(rows)
         sim.X[:] = X
         sim.T[:] = self._steps[rows] * cfg["control_dt"]
         sim.target[:] = 0.0
