@@ -154,12 +154,10 @@ def run(argv=None) -> dict:
     args = ap.parse_args(argv)
     # Imported here, not above: `parachute-glide evaluate --help` loads no torch.
     from agents.evaluation import calibrated_controller, evaluate, zero_policy
-    from agents.guidance import GuidanceController, WindIdentifiedGuidance
-    from parachute_env.guidance import TURN_AROUND_GAINS
     from agents.planner import OraclePlanner as Planner
-    from agents.predictor import OraclePredictorCorrector, PredictorCorrector
     from agents.policy_folder import SHIPPED_POLICIES
-    from parachute_env.wind import AltitudePeriodicWind
+
+    from ._controllers import identifiable as wind_identifiable, identifies_wind, named_controller
 
     if args.by_target_bearing and not all(0.0 <= e <= 180.0 for e in args.by_target_bearing):
         ap.error(f"--by-target-bearing edges must lie in [0, 180] degrees, got {args.by_target_bearing}")
@@ -193,15 +191,14 @@ def run(argv=None) -> dict:
         search = dict(candidates=args.planner_candidates, iterations=args.planner_iterations,
                       replan_every=args.planner_replan_every)
         planner = None if args.no_planner else Planner(task_config, **search)
-        identifiable = task_config["wind"] is None or isinstance(task_config["wind"], AltitudePeriodicWind)
+        identifiable = wind_identifiable(task_config)
         predictor = oracle_predictor = None
         if not args.no_predictor:
             settings = dict(gain=args.predictor_gain, every=args.predictor_every)
-            observed = task_config.get("wind_columns", "true") != "none"  # (the identifier reads them)
-            wind = args.predictor_wind or ("identified" if identifiable and observed else "forecast")
-            predictor = PredictorCorrector(task_config, wind=wind, **settings)
-            if identifiable and observed:
-                oracle_predictor = OraclePredictorCorrector(task_config, **settings)
+            predictor = named_controller("predictor_corrector", task_config, predictor_wind=args.predictor_wind,
+                                         **settings)
+            if identifies_wind(task_config):
+                oracle_predictor = named_controller("oracle_predictor", task_config, **settings)
         planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
         uncertain_wind = bool(task_config.get("turbulence")) or task_config.get("wind_forecast_error") is not None \
             or task_config.get("wind_direction_range") is not None
@@ -238,14 +235,14 @@ def run(argv=None) -> dict:
     def fly(controller):  # every controller on the same episodes
         return evaluate(controller, args.n_episodes, seed=args.seed, config=cfg, env_id=args.env_id)
 
-    evals = {"uncontrolled": fly(zero_policy), "guidance": fly(GuidanceController(task_config))}
+    evals = {"uncontrolled": fly(zero_policy), "guidance": fly(named_controller("guidance", task_config))}
     if identifiable:
-        evals["guidance_identified"] = fly(WindIdentifiedGuidance(task_config))
+        evals["guidance_identified"] = fly(named_controller("guidance_identified", task_config))
     if predictor is not None:
         evals["predictor_corrector"] = fly(predictor)
     if oracle_predictor is not None:
         evals["oracle_predictor"] = fly(oracle_predictor)
-    evals["guidance_turn_around"] = fly(GuidanceController(task_config, **TURN_AROUND_GAINS))
+    evals["guidance_turn_around"] = fly(named_controller("guidance_turn_around", task_config))
     if args.calibration_episodes:
         calibrated = calibrated_controller(args.calibration_episodes, seed=0, config=cfg, env_id=args.env_id)
         evals["guidance_calibrated"] = fly(calibrated)

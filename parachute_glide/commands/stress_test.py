@@ -221,26 +221,11 @@ def _build(name: str, env_id: str, calibrated, allow: bool):
         return calibrated
     if name not in NAMED_CONTROLLERS:
         return _load_policy(name, env_id, allow)
-    nominal = gym.make(env_id).unwrapped.config
-    if name == "guidance":
-        from agents.guidance import GuidanceController
+    from ._controllers import named_controller
 
-        return GuidanceController(nominal)
-    if name == "guidance_identified":
-        from agents.guidance import WindIdentifiedGuidance
-
-        return WindIdentifiedGuidance(nominal)
-    from parachute_env.wind import AltitudePeriodicWind
-
-    if name == "predictor_corrector":
-        from agents.predictor import PredictorCorrector
-
-        identifiable = nominal["wind"] is None or isinstance(nominal["wind"], AltitudePeriodicWind)
-        observed = nominal.get("wind_columns", "true") != "none"
-        return PredictorCorrector(nominal, wind="identified" if identifiable and observed else "forecast")
-    from agents.predictor import OraclePredictorCorrector
-
-    return OraclePredictorCorrector()  # binds to each cell's env: its true state and parameters
+    if name == "oracle_predictor":
+        return named_controller(name, None)  # binds to each cell's env: its true state and parameters
+    return named_controller(name, gym.make(env_id).unwrapped.config)
 
 
 class _NominalView:
@@ -283,10 +268,12 @@ def run_cell(job: tuple) -> dict:
     if name == "oracle_predictor":
         from parachute_env.envs.config import make_config
         from parachute_env.envs.presets import preset_config
-        from parachute_env.wind import AltitudePeriodicWind
 
-        wind = make_config(preset_config(env_id, override))["wind"]
-        if not (wind is None or isinstance(wind, AltitudePeriodicWind)):
+        from ._controllers import identifiable
+
+        cfg = make_config(preset_config(env_id, override))
+        wind = cfg["wind"]
+        if not identifiable(cfg):
             return {"refused": f"the oracle predictor-corrector identifies only altitude-periodic winds and calm air, "
                                f"not {wind!r}"}
     import gymnasium as gym

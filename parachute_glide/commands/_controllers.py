@@ -1,0 +1,70 @@
+"""The controllers the commands build by name from a task config (evaluate's rows, stress-test's
+named controllers): one builder, so that a name flies the same controller in every command.
+
+Everything is imported inside the functions: a command's ``--help`` loads no torch.
+"""
+
+from __future__ import annotations
+
+#: The names :func:`named_controller` builds; True for an oracle.
+NAMED = {"guidance": False, "guidance_turn_around": False, "guidance_identified": False,
+         "predictor_corrector": False, "oracle_predictor": True}
+
+
+def identifiable(config: dict) -> bool:
+    """Whether the wind of the task ``config`` is one the wind identifier fits: an altitude-periodic
+    wind or calm air."""
+    from parachute_env.wind import AltitudePeriodicWind
+
+    return config["wind"] is None or isinstance(config["wind"], AltitudePeriodicWind)
+
+
+def identifies_wind(config: dict) -> bool:
+    """Whether a controller on the task ``config`` can identify its wind: an identifiable wind
+    (:func:`identifiable`) and wind columns in the observation (the identifier reads them)."""
+    return identifiable(config) and config.get("wind_columns", "true") != "none"
+
+
+def named_controller(name: str, config: dict | None, *, gain: float = 0.5, every: int = 1,
+                     predictor_wind: str | None = None):
+    """The controller ``name`` (one of :data:`NAMED`) on the task ``config``.
+
+    Parameters
+    ----------
+    name : str
+        ``"guidance"`` (the guidance law with its default gains), ``"guidance_turn_around"`` (with
+        parachute_env.guidance.TURN_AROUND_GAINS), ``"guidance_identified"``
+        (agents.guidance.WindIdentifiedGuidance), ``"predictor_corrector"`` (deployable,
+        agents.predictor.PredictorCorrector) or ``"oracle_predictor"``
+        (agents.predictor.OraclePredictorCorrector).
+    config : dict or None
+        The task's validated config (``env.unwrapped.config``); None only for
+        ``"oracle_predictor"``, which then binds to each env it flies (its true state and parameters).
+    gain, every : float, int
+        The predictor-correctors' gain and control steps between rollouts.
+    predictor_wind : {"identified", "forecast"}, optional
+        What the deployable predictor-corrector's rollouts fly; default the wind it identifies where
+        it can (:func:`identifies_wind`), else the forecast.
+    """
+    if name not in NAMED:
+        raise KeyError(name)
+    if name == "oracle_predictor":
+        from agents.predictor import OraclePredictorCorrector
+
+        return OraclePredictorCorrector(config, gain=gain, every=every)
+    if name == "predictor_corrector":
+        from agents.predictor import PredictorCorrector
+
+        wind = predictor_wind or ("identified" if identifies_wind(config) else "forecast")
+        return PredictorCorrector(config, wind=wind, gain=gain, every=every)
+    if name == "guidance_identified":
+        from agents.guidance import WindIdentifiedGuidance
+
+        return WindIdentifiedGuidance(config)
+    from agents.guidance import GuidanceController
+
+    if name == "guidance_turn_around":
+        from parachute_env.guidance import TURN_AROUND_GAINS
+
+        return GuidanceController(config, **TURN_AROUND_GAINS)
+    return GuidanceController(config)
