@@ -138,6 +138,13 @@ class _AimCorrector:
         self.rollout_steps = 0  # their control steps
         self.decisions = 0  # per-parachute control steps flown so far
 
+    def _fly(self, config: dict) -> None:
+        """Fly and roll out the task ``config``: the guidance law on it with the gains, and rollout
+        tasks built anew."""
+        self.config = config
+        self.guidance = GuidanceController(config, **self.gains)
+        self._sims.clear()
+
     def _memory(self, n: int) -> None:
         """Fresh per-parachute memory for ``n`` parachutes."""
         self._n = n
@@ -372,9 +379,8 @@ class PredictorCorrector(_AimCorrector):
             if key in cfg:
                 cfg[key] = None
         cfg.update(info_truth=False, target_reachable=False)
-        self.config = make_config(cfg)
+        self._fly(make_config(cfg))
         self.params = self.config["params"]
-        self.guidance = GuidanceController(self.config, **self.gains)
         if self.wind == "identified":
             # Raises for a wind the identifier cannot fit (only altitude-periodic winds and calm air).
             WindIdentifier(self.config, 1)
@@ -383,7 +389,6 @@ class PredictorCorrector(_AimCorrector):
                                  'config["wind_columns"] = "none" leaves out: use wind="forecast"')
         spec = kernel_spec(self.config["wind"])
         self._nominal_wind = spec  # (code, params) of the forecast, None for a custom callable
-        self._sims.clear()
         self._n = None
 
     def bind(self, env) -> "PredictorCorrector":
@@ -553,9 +558,7 @@ class OraclePredictorCorrector(_AimCorrector):
         vector env or single env, wrapped or not) at every call. Returns self."""
         base, task = bound_task(env, self._given, self._who)
         if self._task is None or self._task.cfg is not base.config:
-            self.config = dict(base.config)
-            self.guidance = GuidanceController(self.config, **self.gains)
-            self._sims.clear()
+            self._fly(dict(base.config))
         if self.wind == "identified":
             # Raises for a wind the identifier cannot fit (only altitude-periodic winds and calm air).
             self._identifier = WindIdentifier(self.config, task.n)
