@@ -72,8 +72,13 @@ DEFAULT_BIAS_NOISE = 1e-3
 DEFAULT_MAX_OFFSET = 60.0
 #: Extra transport delays (control steps, on top of the nominal actuator's) the controller identifies among.
 DEFAULT_DELAYS = (0, 1, 2)
+#: Weight of the measurement against the model's one-step prediction in the attitude, velocity, rate
+#: and height estimates (1: the measurements as they come; tuning seeds).
+DEFAULT_BLEND = 0.3
+#: The observation columns blended so: theta, phi, sin/cos psi, u, v, w, p, q, the height.
+_BLENDED = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 11])
 #: Floors of the measurement stds (L, V0*) where the sensor model says exact: the filter stays regular.
-_POS_FLOOR, _WIND_FLOOR = 0.02, 0.01
+_POS_FLOOR, _WIND_FLOOR = 0.25, 0.02
 #: Prior std of the wind's departure from the forecast at an episode's first observation (V0*).
 _BIAS_PRIOR = 0.5
 
@@ -213,12 +218,19 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         actuator's delay (with its lag and rate limit); ``(0,)`` or None: the nominal delay only.
     delay_memory : float
         Forgetting factor in (0, 1) of the delay candidates' squared rate errors.
+    blend : float
+        Weight in (0, 1] of each measurement of attitude, velocities, rates and height against the
+        nominal model's prediction of it from the last estimate under the command sent (a fixed-gain
+        observer; 1 takes the measurements as they come).
     """
 
     def __init__(self, config: dict | None = None, *, params: GlideParams | None = None, forecast=_NOT_GIVEN,
                  gain: float = 0.5, every: int = 1, max_offset: float = DEFAULT_MAX_OFFSET,
                  bias_noise: float = DEFAULT_BIAS_NOISE, delays=DEFAULT_DELAYS, delay_memory: float = 0.9,
-                 **gains) -> None:
+                 blend: float = DEFAULT_BLEND, **gains) -> None:
+        self.blend = finite_real("blend", blend, positive=True)
+        if self.blend > 1.0:
+            raise ValueError(f"blend must lie in (0, 1] (1: the measurements as they come), got {blend}")
         self.bias_noise = finite_real("bias_noise", bias_noise, nonneg=True)
         self.delay_memory = finite_real("delay_memory", delay_memory, positive=True)
         if self.delay_memory >= 1.0:
@@ -270,6 +282,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         self._prev_act = np.zeros((n, 2))
         self._est = np.full((n, 14), np.nan)  # the estimated observation (filtered position, identified wind)
         self._predicted_rates = np.full((len(self._candidates), n, 2), np.nan)
+        self._prior = np.full((n, 14), np.nan)  # the model's prediction of each parachute's next observation
         self._active = 0
 
     def _groups(self, rows: np.ndarray):
@@ -299,6 +312,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             self._score[:, r] = 0.0
             self._which[r] = 0
             self._predicted_rates[:, r] = np.nan
+            self._prior[r] = np.nan
         go = moved & ~new
         if go.any():
             r = np.flatnonzero(go)
@@ -314,6 +328,16 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         # The identified law: what the rollouts and the guidance fly (its direction included).
         self._codes, self._wp = identified_rows(self._fc_codes, self._fc_wp, self._kf.departure)
         est = o.copy()
+        if go.any() and self.blend < 1.0:
+            # The attitude, velocities, rates and height: the model's prediction from the last
+            # estimate under the command sent, moved toward the measurement by the blend.
+            r = np.flatnonzero(go & np.isfinite(self._prior[:, 0]))
+            cols = _BLENDED
+            est[np.ix_(r, cols)] = self._prior[np.ix_(r, cols)] + self.blend * (o[np.ix_(r, cols)]
+                                                                              - self._prior[np.ix_(r, cols)])
+            norm = np.hypot(est[r, 2], est[r, 3])
+            est[r, 2] /= norm
+            est[r, 3] /= norm
         est[:, 9:11] = self._kf.position
         vec = fwind + self._kf.departure
         est[:, 12] = vec[:, 0] * np.cos(self._wp[:, -1]) + vec[:, 1] * np.sin(self._wp[:, -1])
@@ -379,7 +403,10 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             rep.T[:] = T
             rep.target[:] = 0.0
             rep.set_rows(slice(None), wind=WindBatch(self._codes, self._wp))
-            self._predicted_rates[c] = rep.step(a).obs[:, 7:9]
+            obs = rep.step(a).obs
+            self._predicted_rates[c] = obs[:, 7:9]
+            mine = self._which == c
+            self._prior[mine] = obs[mine]
         self._prev_act[:] = a
 
     # --- rollouts ---------------------------------------------------------------------------------

@@ -598,6 +598,13 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
 
         policy.bind = bind
         policy.privileged = npc.privileged  # an oracle where its predictor rolls out the simulator's true state
+    def on_reset(info=None, rows=None):
+        """Take the told forecasts of a reset (the wind directions the guidance flies, the
+        deployable predictor's forecasts)."""
+        if guidance is not None:
+            guidance.on_reset(info, rows)
         if hasattr(npc, "on_reset"):
-            policy.on_reset = npc.on_reset
+            npc.on_reset(info, rows)
+
+    policy.on_reset = on_reset
     return policy

@@ -274,6 +274,7 @@ class ResidualGuidance(_Residual, gym.Wrapper):
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
+        self.guidance.on_reset(info)  # the wind direction of a told forecast
         if hasattr(self.predictor, "on_reset"):  # the deployable predictor takes the told forecast
             self.predictor.on_reset(info)
         return self._observe(obs), info
@@ -292,6 +293,7 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
         super().__init__(env)
         self._setup(env, scale, mode, wind_features, env.num_envs, residual_cost, guidance_gains, predictor)
         self._restarting = None  # the sub-envs whose next step is a NEXT_STEP restart
+        self._ended = None  # the sub-envs whose episode ended on the last step
         if self.wind_features:
             self.single_observation_space = self._space(env.single_observation_space)
             self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
@@ -307,6 +309,7 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
         mask = (options or {}).get("reset_mask")
         if self._restarting is not None:
             self._restarting = self._restarting & ~np.asarray(mask, dtype=bool) if mask is not None else None
+        self.guidance.on_reset(info, rows=mask)  # the wind directions of told forecasts
         if hasattr(self.predictor, "on_reset"):  # the deployable predictor takes the told forecasts
             self.predictor.on_reset(info, rows=mask)
         return self._observe(obs), info
@@ -314,6 +317,17 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     def step(self, actions):
         obs, reward, terminated, truncated, info = _residual_step(self, actions, (self.num_envs, 2), "actions",
                                                                   observe=False)
+        if self._ended is not None and self._ended.any() and self.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP:
+            # This step restarted the episodes that ended on the last: take their told forecasts.
+            self.guidance.on_reset(info, rows=self._ended)
+            if hasattr(self.predictor, "on_reset"):
+                self.predictor.on_reset(info, rows=self._ended)
+        self._ended = np.asarray(terminated | truncated, dtype=bool)
+        if self.autoreset_mode != gym.vector.AutoresetMode.NEXT_STEP and self._ended.any():
+            self.guidance.on_reset(info, rows=self._ended)  # a same-step restart: its forecast is in this info
+            if hasattr(self.predictor, "on_reset"):
+                self.predictor.on_reset(info, rows=self._ended)
+            self._ended = None
         if self.wind_features and "final_obs" in info:
             # SAME_STEP autoreset: the episodes that ended leave their last observation in the info.
             # It gets the identified columns of the episode it ends, taken before the restart is seen

@@ -14,6 +14,7 @@ import parachute_env  # noqa: F401
 from agents.evaluation import calibrated_controller, evaluate, is_privileged
 from agents.guidance import WindIdentifiedGuidance
 from agents.policy_folder import SHIPPED_POLICIES
+from agents.estimation import EstimatingPredictorCorrector
 from agents.predictor import NEW_EPISODE_RISE, OraclePredictorCorrector, PredictorCorrector
 from parachute_env.guidance import TURN_AROUND_GAINS, GuidanceController
 from parachute_env.wind import kernel_spec
@@ -92,6 +93,8 @@ DEPLOYABLE = [
     ("shipped policy", PAPER, _shipped_v0),
     ("guidance, field", FIELD, lambda cfg: GuidanceController(cfg)),
     ("predictor_corrector, field", FIELD, lambda cfg: PredictorCorrector(cfg, every=3)),
+    ("predictor_estimating, field", FIELD, lambda cfg: EstimatingPredictorCorrector(cfg, every=3)),
+    ("predictor_estimating, paper", PAPER, lambda cfg: EstimatingPredictorCorrector(cfg, every=4)),
 ]
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 #: The names :func:`named_controller` builds; True for an oracle.
 NAMED = {"guidance": False, "guidance_turn_around": False, "guidance_identified": False,
-         "predictor_corrector": False, "oracle_predictor": True}
+         "predictor_corrector": False, "predictor_estimating": False, "oracle_predictor": True}
 
 
 def identifiable(config: dict) -> bool:
@@ -35,7 +35,9 @@ def named_controller(name: str, config: dict | None, *, gain: float = 0.5, every
         ``"guidance"`` (the guidance law with its default gains), ``"guidance_turn_around"`` (with
         parachute_env.guidance.TURN_AROUND_GAINS), ``"guidance_identified"``
         (agents.guidance.WindIdentifiedGuidance), ``"predictor_corrector"`` (deployable,
-        agents.predictor.PredictorCorrector) or ``"oracle_predictor"``
+        agents.predictor.PredictorCorrector), ``"predictor_estimating"`` (deployable,
+        agents.estimation.EstimatingPredictorCorrector: the same on a Kalman filter of position
+        and wind, with actuator-delay compensation) or ``"oracle_predictor"``
         (agents.predictor.OraclePredictorCorrector).
     config : dict or None
         The task's validated config (``env.unwrapped.config``); None only for
@@ -52,6 +54,10 @@ def named_controller(name: str, config: dict | None, *, gain: float = 0.5, every
         from agents.predictor import OraclePredictorCorrector
 
         return OraclePredictorCorrector(config, gain=gain, every=every)
+    if name == "predictor_estimating":
+        from agents.estimation import EstimatingPredictorCorrector
+
+        return EstimatingPredictorCorrector(config, gain=gain, every=every)
     if name == "predictor_corrector":
         from agents.predictor import PredictorCorrector
 
