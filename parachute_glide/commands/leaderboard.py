@@ -34,10 +34,13 @@ RUNS = pathlib.Path(agents.__file__).resolve().parent / "policies" / "runs"
 NAMES = {"uncontrolled": "uncontrolled", "guidance": "guidance baseline",
          "guidance_calibrated": "baseline, calibrated",
          "guidance_identified": "baseline, identified wind",
-         "predictor_corrector": "predictor-corrector guidance (identified wind, 1 rollout per step of its nominal model)",
+         "predictor_corrector": "predictor-corrector guidance (1 rollout per step of its nominal model)",
+         "predictor_estimating": "predictor-corrector on a position and wind Kalman filter, delay-compensated",
          "oracle_predictor": "predictor-corrector guidance, rolled out from the true state",
-         "guidance_turn_around": "baseline, turn-around gains", "planner": "planner (knows the wind)",
-         "planner_wind_id": "planner, identified wind",
+         "guidance_turn_around": "baseline, turn-around gains",
+         "planner": "clairvoyant planner (true state, model, wind and gusts)",
+         "oracle_informed": "informed planner (true state and model, the forecast wind)",
+         "planner_wind_id": "planner, identified wind (true state and model)",
          "policy": "shipped policy"}
 
 #: The run families of the shipped recipes (a run folder is FAMILY-ALGO-sSEED): family -> recipe.
@@ -75,23 +78,29 @@ def seed_group(folders, env_id: str, n_episodes: int, seed: int, config: dict | 
     it; ValueError for a run trained for another task, :func:`agents.training.config_mismatch`;
     with ``other_targets`` a run whose task differs only in where targets are drawn, TARGET_KEYS, is
     flown: the neighbours of parachute-glide neighbours move the target draw on purpose):
-    each run's median miss, CEP90, success and failure rates and control effort, and the
+    each run's median miss, CEP90, success and failure rates and control effort, whether any run
+    is an oracle (``privileged``: a policy whose predictor rolls out the true state), and the
     interquartile mean of the medians and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci)."""
     from agents.evaluation import evaluate
     from agents.stats import iqm_ci
     from agents.training import TARGET_KEYS, config_mismatch, load_policy
 
+    from agents.evaluation import is_privileged
+
     per_run = []
+    privileged = False
     for folder in folders:
         differ = [k for k in config_mismatch(folder, env_id, config) if not (other_targets and k in TARGET_KEYS)]
         if differ:
             raise ValueError(f"run {folder} was trained for another task than {env_id} with {config or {}} (it differs "
                              f"in {differ}): give the --env-config it was trained on")
-        s = evaluate(load_policy(folder, config=config, env_id=env_id), n_episodes, seed=seed, config=config,
-                     env_id=env_id).to_dict()
+        policy = load_policy(folder, config=config, env_id=env_id)
+        privileged |= is_privileged(policy)
+        s = evaluate(policy, n_episodes, seed=seed, config=config, env_id=env_id).to_dict()
         per_run.append({"run": folder.name, **{k: s[k] for k in ("median_miss", "cep90", "success_rate",
                                                                    "failure_rate", "control_effort")}})
-    return {"runs": per_run, "median_miss_iqm_ci": iqm_ci([r["median_miss"] for r in per_run]),
+    return {"runs": per_run, "privileged": bool(privileged),
+            "median_miss_iqm_ci": iqm_ci([r["median_miss"] for r in per_run]),
             "cep90_iqm_ci": iqm_ci([r["cep90"] for r in per_run])}
 
 
@@ -175,24 +184,30 @@ def main(argv=None) -> int:
 
 
 def markdown(board: dict, args) -> str:
-    lines = [f"Held-out episodes {args.seed}-{args.seed + args.n_episodes - 1} of each task "
-             f"(`parachute-glide leaderboard --n-episodes {args.n_episodes} --seed {args.seed}`).", "",
-             "| task | controller | median miss | CEP90 | within 0.5 L | failures | control effort | compute per decision |",
-             "|---|---|---|---|---|---|---|---|"]
+    """The board as Markdown: per task, the deployable controllers (and the training-seed spreads)
+    in one table, the oracles, which read the simulator's truth, in another."""
+    head = ["| task | controller | median miss | CEP90 | within 0.5 L | failures | control effort | compute per decision |",
+            "|---|---|---|---|---|---|---|---|"]
+    deployable, oracles = list(head), list(head)
     for env_id, entry in board.items():
         for key, s in entry["controllers"].items():
-            label = NAMES.get(key, key) + (" (oracle: reads the simulator's state)" if s.get("privileged") else "")
-            lines.append(f"| {env_id} | {label} | {s['median_miss']:.3f} L | {s['cep90']:.3f} L | "
-                         f"{100 * s['success_rate']:.1f} % | {100 * s['failure_rate']:.1f} % | {s['control_effort']:.1f} | "
-                         f"{s['compute_per_decision_ms']:.3f} ms |")
+            rows = oracles if s.get("privileged") else deployable
+            rows.append(f"| {env_id} | {NAMES.get(key, key)} | {s['median_miss']:.3f} L | {s['cep90']:.3f} L | "
+                        f"{100 * s['success_rate']:.1f} % | {100 * s['failure_rate']:.1f} % | {s['control_effort']:.1f} | "
+                        f"{s['compute_per_decision_ms']:.3f} ms |")
         for algo, agg in entry["seeds"].items():
             m, c = agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
             fail = np.mean([r["failure_rate"] for r in agg["runs"]])
             succ = np.mean([r["success_rate"] for r in agg["runs"]])
             eff = np.mean([r["control_effort"] for r in agg["runs"]])
-            label = f"recipe {algo}"
-            lines.append(f"| {env_id} | {label}, IQM of {len(agg['runs'])} training seeds [95 % CI] | "
-                         f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] L | {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | "
-                         f"{100 * succ:.1f} % | {100 * fail:.1f} % | {eff:.1f} | |")
-    return "\n".join(lines) + "\n"
+            rows = oracles if agg.get("privileged") else deployable
+            rows.append(f"| {env_id} | recipe {algo}, IQM of {len(agg['runs'])} training seeds [95 % CI] | "
+                        f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] L | {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] L | "
+                        f"{100 * succ:.1f} % | {100 * fail:.1f} % | {eff:.1f} | |")
+    return "\n".join([f"Held-out episodes {args.seed}-{args.seed + args.n_episodes - 1} of each task "
+                      f"(`parachute-glide leaderboard --n-episodes {args.n_episodes} --seed {args.seed}`).", "",
+                      "**Deployable controllers** (they read the observation, a nominal model and their own memory):",
+                      "", *deployable, "",
+                      "**Oracles** (they read the simulator's true state, parameters or future wind: yardsticks, "
+                      "not controllers):", "", *oracles]) + "\n"
 
