@@ -42,8 +42,12 @@ CONTROLLERS = {
     "guidance_identified": ("guidance, identified wind", "observation"),
     "guidance_turn_around": ("guidance, turn-around gains", "observation"),
     "predictor_corrector": ("predictor-corrector (`PredictorCorrector`)", "observation"),
+    "predictor_estimating": ("predictor-corrector on estimates, delay-compensated (`EstimatingPredictorCorrector`)",
+                             "observation"),
     "oracle_predictor": ("predictor-corrector, oracle (`OraclePredictorCorrector`)", "state"),
-    "planner": ("planner, true wind (`Planner`)", "state"),
+    "planner": ("clairvoyant planner: true state, model, wind and gusts (`OraclePlanner`)", "state"),
+    "oracle_informed": ("informed planner: true state and model, the forecast wind (`OraclePlanner(wind=\"forecast\")`)",
+                        "state"),
     "planner_wind_id": ("planner, identified wind (`Planner(wind=\"identified\")`)", "state"),
     "policy": ("shipped policy", None),
 }
@@ -124,14 +128,16 @@ def table_task(board: dict, env_id: str) -> str:
     entry = board.get(env_id)
     if not entry:
         return f"*(no row for {env_id} in `docs/data/leaderboard.json`)*"
-    lines = ["| controller | reads | median miss / CEP90 (L) | within 0.5 L | failures | control effort | ms per decision |",
-             "|---|---|---|---|---|---|---|"]
+    head = ["| controller | reads | median miss / CEP90 (L) | within 0.5 L | failures | control effort | ms per decision |",
+            "|---|---|---|---|---|---|---|"]
+    deployable, oracles = [], []
     for key, s in entry["controllers"].items():
         name, reads = CONTROLLERS.get(key, (key, None))
         if key == "policy":
             reads = "state" if env_id in STATE_POLICIES else "observation"
         if "privileged" in s:  # what the evaluator recorded
             reads = "state" if s["privileged"] else "observation"
+        lines = oracles if reads == "state" else deployable
         reads = {"observation": "observation", "state": "**simulator state** (oracle)"}.get(reads, "")
         lines.append(f"| {name} | {reads} | {_miss(s)} | {100 * s['success_rate']:.1f} % | "
                      f"{100 * s['failure_rate']:.1f} % | {s['control_effort']:.1f} | "
@@ -142,11 +148,16 @@ def table_task(board: dict, env_id: str) -> str:
         label = GROUPS.get(algo, algo)
         rates = [r["success_rate"] for r in runs if "success_rate" in r]
         succ = f"{100 * sum(rates) / len(rates):.1f} %" if rates else ""
-        reads = "**simulator state** (oracle)" if ("predictor" in algo or "pred" in algo) else "observation"
+        oracle = agg["privileged"] if "privileged" in agg else ("predictor" in algo or "pred" in algo)
+        lines = oracles if oracle else deployable
+        reads = "**simulator state** (oracle)" if oracle else "observation"
         lines.append(f"| {label}, IQM of {len(runs) or 5} training seeds [95 % CI] | {reads} | "
                      f"{m[0]:.3f} [{m[1]:.3f}, {m[2]:.3f}] / {c[0]:.3f} [{c[1]:.3f}, {c[2]:.3f}] | "
                      f"{succ} | | | |")
-    return "\n".join(lines)
+    out = ["Deployable controllers:", "", *head, *deployable]
+    if oracles:
+        out += ["", "Oracles (yardsticks that read the simulator's truth):", "", *head, *oracles]
+    return "\n".join(out)
 
 
 def table_headline(board: dict) -> str:

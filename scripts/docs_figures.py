@@ -52,14 +52,17 @@ CONTROLLERS = [("guidance", "guidance", False), ("guidance_turn_around", "guidan
                ("guidance_calibrated", "guidance, calibrated", False),
                ("guidance_identified", "guidance, identified wind", False),
                ("policy", "shipped policy", None), ("predictor_corrector", "predictor-corrector", False),
+               ("predictor_estimating", "predictor-corrector on estimates", False),
                ("oracle_predictor", "predictor-corrector, oracle", True),
-               ("planner_wind_id", "planner, identified wind", True), ("planner", "planner, true wind", True)]
-DEPLOYABLE = ("guidance", "guidance_calibrated", "guidance_identified", "policy")
+               ("planner_wind_id", "planner, identified wind", True), ("oracle_informed", "planner, forecast wind", True),
+               ("planner", "planner, clairvoyant", True)]
+DEPLOYABLE = ("guidance", "guidance_calibrated", "guidance_identified", "predictor_estimating", "policy")
 #: Tasks whose shipped policy carries the predictor-corrector (it reads the simulator's state).
 STATE_POLICIES = {"ParachuteGlideGusty-v0"}
 SHORT = {"ParachuteGlide-v0": "paper's wind", "ParachuteGlideCalm-v0": "calm air",
          "ParachuteGlideGusty-v0": "random winds", "ParachuteGlideLargeTilt-v0": "large tilt",
-         "ParachuteGlideUnstable-v0": "unstable"}
+         "ParachuteGlideUnstable-v0": "unstable", "ParachuteGlideTurbulent-v0": "turbulence",
+         "ParachuteGlideField-v0": "field"}
 FLOOR = 1e-3  # misses are drawn on a log axis; a 0.000 L miss sits on this floor
 
 
@@ -98,14 +101,15 @@ def _bars(ax, board, keys, stat, title, floor=FLOOR):
 
 def headline_markdown(board: dict) -> str:
     """The README's results table (median / CEP90 in L of the deployable controllers)."""
-    lines = ["| task | guidance | guidance, calibrated | guidance, identified wind | shipped policy |",
-             "|---|---|---|---|---|"]
+    lines = ["| task | guidance | guidance, calibrated | guidance, identified wind | predictor-corrector on estimates "
+             "| shipped policy |",
+             "|---|---|---|---|---|---|"]
     for env_id, entry in board.items():
         cells = []
         for key in DEPLOYABLE:
             s = entry["controllers"].get(key)
             if s is None:
-                cells.append("")
+                cells.append("(none shipped)" if key == "policy" else "")
             elif key == "policy" and (env_id in STATE_POLICIES or s.get("privileged")):
                 cells.append("(reads the simulator's state)")
             else:
