@@ -77,6 +77,18 @@ DEFAULT_DELAYS = (0, 1, 2)
 DEFAULT_BLEND = 0.3
 #: The observation columns blended so: theta, phi, sin/cos psi, u, v, w, p, q, the height.
 _BLENDED = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 11])
+#: Forgetting factor per control step of the trim identification (the running mean of the measured
+#: angle of attack; None: fly the nominal alpha0).
+DEFAULT_TRIM_MEMORY = 0.97
+#: The steady glide the trim identification samples: body rates below this (rad/time) and the
+#: last command below this (of full travel) on both axes (tuning seeds).
+_TRIM_RATES, _TRIM_ACTION = 0.03, 0.3
+#: Departures of the measured trim from the nominal one (rad) smaller than this are not taken.
+_TRIM_DEADBAND = 0.01
+#: Weight, in observations, of the nominal alpha0 at an episode's start.
+_TRIM_PRIOR = 10.0
+#: Column of alpha0 in the kernels' parameter rows (GlideParams' field order).
+_ALPHA0 = list(GlideParams.__dataclass_fields__).index("alpha0")
 #: Floors of the measurement stds (L, V0*) where the sensor model says exact: the filter stays regular.
 _POS_FLOOR, _WIND_FLOOR = 0.25, 0.02
 #: Prior std of the wind's departure from the forecast at an episode's first observation (V0*).
@@ -218,6 +230,11 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         actuator's delay (with its lag and rate limit); ``(0,)`` or None: the nominal delay only.
     delay_memory : float
         Forgetting factor in (0, 1) of the delay candidates' squared rate errors.
+    trim_memory : float or None
+        Forgetting factor in (0, 1) per control step of the trim identification: alpha0 is the
+        running mean of the measured angle of attack atan2(hypot(u, v), w) (the canopy glides at its
+        trim), starting from the nominal alpha0 with the weight of 10 observations; the rollouts,
+        predictions and guidance fly it. None: the nominal alpha0.
     blend : float
         Weight in (0, 1] of each measurement of attitude, velocities, rates and height against the
         nominal model's prediction of it from the last estimate under the command sent (a fixed-gain
@@ -227,7 +244,12 @@ class EstimatingPredictorCorrector(PredictorCorrector):
     def __init__(self, config: dict | None = None, *, params: GlideParams | None = None, forecast=_NOT_GIVEN,
                  gain: float = 0.5, every: int = 1, max_offset: float = DEFAULT_MAX_OFFSET,
                  bias_noise: float = DEFAULT_BIAS_NOISE, delays=DEFAULT_DELAYS, delay_memory: float = 0.9,
-                 blend: float = DEFAULT_BLEND, **gains) -> None:
+                 blend: float = DEFAULT_BLEND, trim_memory: float | None = DEFAULT_TRIM_MEMORY, **gains) -> None:
+        if trim_memory is not None:
+            trim_memory = finite_real("trim_memory", trim_memory, positive=True)
+            if trim_memory >= 1.0:
+                raise ValueError(f"trim_memory must lie in (0, 1) (or be None: fly the nominal alpha0), got {trim_memory}")
+        self.trim_memory = trim_memory
         self.blend = finite_real("blend", blend, positive=True)
         if self.blend > 1.0:
             raise ValueError(f"blend must lie in (0, 1] (1: the measurements as they come), got {blend}")
@@ -283,6 +305,10 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         self._est = np.full((n, 14), np.nan)  # the estimated observation (filtered position, identified wind)
         self._predicted_rates = np.full((len(self._candidates), n, 2), np.nan)
         self._prior = np.full((n, 14), np.nan)  # the model's prediction of each parachute's next observation
+        a0 = float(self.params.alpha0)
+        self._trim_sum = np.full(n, _TRIM_PRIOR * a0)
+        self._trim_w = np.full(n, _TRIM_PRIOR)
+        self.alpha0 = np.full(n, a0)  # the identified trim of each parachute
         self._active = 0
 
     def _groups(self, rows: np.ndarray):
@@ -313,6 +339,8 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             self._which[r] = 0
             self._predicted_rates[:, r] = np.nan
             self._prior[r] = np.nan
+            self._trim_sum[r] = _TRIM_PRIOR * float(self.params.alpha0)
+            self._trim_w[r] = _TRIM_PRIOR
         go = moved & ~new
         if go.any():
             r = np.flatnonzero(go)
@@ -321,6 +349,16 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             if self._wind_std is not None:
                 meas = o[r, 12] - (fwind[r, 0] * np.cos(d) + fwind[r, 1] * np.sin(d))
             self._kf.step(r, o[r, 9:11], air[r], fwind[r], meas, d)
+            if self.trim_memory is not None:
+                # Only a steady glide shows the trim: the canopy neither swinging nor steered hard.
+                calm = r[(np.hypot(o[r, 7], o[r, 8]) < _TRIM_RATES) & (np.abs(self._prev_act[r]).max(axis=1) < _TRIM_ACTION)]
+                lam = self.trim_memory
+                self._trim_sum[calm] = lam * self._trim_sum[calm] + np.arctan2(np.hypot(o[calm, 4], o[calm, 5]),
+                                                                               o[calm, 6])
+                self._trim_w[calm] = lam * self._trim_w[calm] + 1.0
+                # A departure from the nominal trim within the deadband is the steering's, not the trim's.
+                dev = self._trim_sum[calm] / self._trim_w[calm] - float(self.params.alpha0)
+                self.alpha0[calm] = float(self.params.alpha0) + np.sign(dev) * np.maximum(np.abs(dev) - _TRIM_DEADBAND, 0.0)
             if len(self._replays) > 1:
                 err = np.sum((self._predicted_rates[:, r] - o[r, 7:9]) ** 2, axis=-1) / self._rate_std ** 2
                 self._score[:, r] = self.delay_memory * self._score[:, r] + np.nan_to_num(err, nan=0.0)
@@ -375,6 +413,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         sim.T[:] = self._steps[rows] * self.config["control_dt"]
         sim.target[:] = 0.0
         sim.set_rows(slice(None), wind=WindBatch(self._codes[rows], self._wp[rows]))
+        sim.P[:, _ALPHA0] = self.alpha0[rows]
         _copy_actuator(sim, np.arange(rows.size), self._replays[c], rows)
         for _ in range(h):
             obs = sim.step(self._prev_act[rows]).obs
@@ -389,6 +428,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         return sim
 
     def act(self, guided: np.ndarray, extra: np.ndarray | None = None, fade: float = 0.0) -> np.ndarray:
+        self.guidance.v_trim = np.sin(self.alpha0)  # the guidance's reach at the identified trim
         a = super().act(guided, extra, fade)
         self._record(np.asarray(a, dtype=np.float64).reshape(self._n, 2))
         return a
@@ -403,6 +443,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             rep.T[:] = T
             rep.target[:] = 0.0
             rep.set_rows(slice(None), wind=WindBatch(self._codes, self._wp))
+            rep.P[:, _ALPHA0] = self.alpha0
             obs = rep.step(a).obs
             self._predicted_rates[c] = obs[:, 7:9]
             mine = self._which == c
@@ -416,6 +457,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         landed = np.zeros(rows.size, dtype=bool)
         for c, sel in self._groups(rows):
             self._active = c
+            self.guidance.v_trim = np.sin(self.alpha0[rows[sel]])
             err[sel], landed[sel] = super()._predict(rows[sel], offsets[sel], extra[sel])
         return err, landed
 
@@ -424,6 +466,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
 
     def _rollouts(self, rows: np.ndarray):
         sim, z1, left = super()._rollouts(rows)
+        sim.P[:, _ALPHA0] = self.alpha0[rows]
         _copy_actuator(sim, np.arange(rows.size), self._replays[self._active], rows)
         self._rollout_prev = self._prev_act[rows].copy()
         return sim, z1, left
