@@ -291,8 +291,8 @@ class Dryden:
         ou = np.array([np.exp(-r / self.length[0])[0], np.sqrt(-np.expm1(-2.0 * (r / self.length[0])))[0]])
         out = np.empty(eps.shape[:2] + (3,))
         dryden_tables(np.ascontiguousarray(eps, dtype=np.float64), np.array(self.sigma), ou,
-                      _second_order_coefficients(r / self.length[1]), _second_order_coefficients(r / self.length[2]),
-                      out)
+                      _second_order_coefficients(r / self.length[1]).ravel(),
+                      _second_order_coefficients(r / self.length[2]).ravel(), out)
         return out
 
 
@@ -382,10 +382,13 @@ def node_slopes(values: np.ndarray) -> np.ndarray:
 
 
 def _second_order_coefficients(r: np.ndarray) -> np.ndarray:
-    """(E, r, c11, c21, c22) of the second-order recursion at one step r (shape (1,)): the numbers
-    :func:`_second_order` computes for that step."""
+    """(E, r, c11, c21, c22) of the second-order recursion at steps r (shape (n,)), shape (5, n):
+    the numbers :func:`_second_order` steps with (E = exp(-r), the Cholesky factor c of
+    I - Phi Phi^T)."""
     E = np.exp(-r)
     E2 = E * E
+    # I - Phi Phi^T = [[1 - E2 (1 + 2r + 2r^2), 2 r^2 E2], [2 r^2 E2, 1 - E2 (1 - 2r + 2r^2)]], the
+    # diagonal written with expm1 against the cancellation at small r.
     om = -np.expm1(-2.0 * r)
     q11 = np.maximum(om - E2 * (2.0 * r + 2.0 * r * r), 0.0)
     q22 = np.maximum(om + E2 * (2.0 * r - 2.0 * r * r), 0.0)
@@ -393,7 +396,7 @@ def _second_order_coefficients(r: np.ndarray) -> np.ndarray:
     c11 = np.sqrt(q11)
     c21 = np.divide(q12, c11, out=np.zeros_like(q12), where=c11 > 0.0)
     c22 = np.sqrt(np.maximum(q22 - c21 * c21, 0.0))
-    return np.array([E[0], r[0], c11[0], c21[0], c22[0]])
+    return np.array([E, r, c11, c21, c22])
 
 
 def _ou(r: np.ndarray, eps: np.ndarray) -> np.ndarray:
@@ -419,17 +422,7 @@ def _ou(r: np.ndarray, eps: np.ndarray) -> np.ndarray:
 def _second_order(r: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> np.ndarray:
     """Unit-variance samples of the Dryden lateral/vertical form at steps r = h / L: the normalised
     state recursion of the module docstring, output (z1 + sqrt(3) z2) / 2."""
-    E = np.exp(-r)
-    E2 = E * E
-    # I - Phi Phi^T = [[1 - E2 (1 + 2r + 2r^2), 2 r^2 E2], [2 r^2 E2, 1 - E2 (1 - 2r + 2r^2)]], the
-    # diagonal written with expm1 against the cancellation at small r.
-    om = -np.expm1(-2.0 * r)
-    q11 = np.maximum(om - E2 * (2.0 * r + 2.0 * r * r), 0.0)
-    q22 = np.maximum(om + E2 * (2.0 * r - 2.0 * r * r), 0.0)
-    q12 = 2.0 * r * r * E2
-    c11 = np.sqrt(q11)
-    c21 = np.divide(q12, c11, out=np.zeros_like(q12), where=c11 > 0.0)
-    c22 = np.sqrt(np.maximum(q22 - c21 * c21, 0.0))
+    E, _, c11, c21, c22 = _second_order_coefficients(r)
     if e1.ndim == 2:
         y = np.empty(e1.shape)
         z1, z2 = e1[0], e2[0]
