@@ -381,8 +381,10 @@ def wind_batch(codes, wp, x1, y1, z1, t, out):
 # --- lane blocks -------------------------------------------------------------------------------------
 
 @_inline
-def _rhs_lane(S, src, l):
-    """rhs of lane l of state slot src (the wind values in _WIND): the paper's wind along +x1."""
+def _rhs_lane(S, src, l, vector):
+    """rhs of lane l of state slot src (the wind values in _WIND); ``vector`` a constant: false,
+    the paper's wind along +x1; true, the wind vector: the wind values along the lane's direction
+    (_DIR), the gusts' cross-wind and vertical parts in _GST (the slots rhs reads only then)."""
     Q = _PP * LANES
     p0, p1, p2, p3 = S[Q + l], S[Q + LANES + l], S[Q + 2 * LANES + l], S[Q + 3 * LANES + l]
     p4, p5, p6, p7 = S[Q + 4 * LANES + l], S[Q + 5 * LANES + l], S[Q + 6 * LANES + l], S[Q + 7 * LANES + l]
@@ -391,22 +393,7 @@ def _rhs_lane(S, src, l):
                S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
                S[(_WIND + 0) * LANES + l], S[(_WIND + 1) * LANES + l], S[(_WIND + 2) * LANES + l],
                S[(_WIND + 3) * LANES + l], S[(_CTL + 0) * LANES + l], S[(_CTL + 1) * LANES + l],
-               p0, p1, p2, p3, p4, p5, p6, p7)
-
-
-@_inline
-def _rhs_lane_vector(S, src, l):
-    """rhs of lane l of state slot src with the wind vector: the wind values in _WIND along the
-    lane's direction (_DIR), the gusts' cross-wind and vertical parts in _GST."""
-    Q = _PP * LANES
-    p0, p1, p2, p3 = S[Q + l], S[Q + LANES + l], S[Q + 2 * LANES + l], S[Q + 3 * LANES + l]
-    p4, p5, p6, p7 = S[Q + 4 * LANES + l], S[Q + 5 * LANES + l], S[Q + 6 * LANES + l], S[Q + 7 * LANES + l]
-    return rhs(S[(src + 0) * LANES + l], S[(src + 1) * LANES + l], S[(src + 2) * LANES + l],
-               S[(src + 6) * LANES + l], S[(src + 7) * LANES + l], S[(src + 8) * LANES + l],
-               S[(src + 9) * LANES + l], S[(src + 10) * LANES + l],
-               S[(_WIND + 0) * LANES + l], S[(_WIND + 1) * LANES + l], S[(_WIND + 2) * LANES + l],
-               S[(_WIND + 3) * LANES + l], S[(_CTL + 0) * LANES + l], S[(_CTL + 1) * LANES + l],
-               p0, p1, p2, p3, p4, p5, p6, p7, True, S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l],
+               p0, p1, p2, p3, p4, p5, p6, p7, vector, S[_DIR * LANES + l], S[(_DIR + 1) * LANES + l],
                S[_GST * LANES + l], S[(_GST + 1) * LANES + l], S[(_GST + 2) * LANES + l],
                S[(_GST + 3) * LANES + l])
 
@@ -481,16 +468,10 @@ def _lane_functions(directed: bool, gusty: bool):
     def deriv_lanes(S, src, dst, tofs, code, G, M, gh, i0, n):
         """dst = f(T + tofs, src) for every lane of the block (slots of 11)."""
         wind_lanes(S, src, tofs, code, G, M, gh, i0, n)
-        if directed:
-            for l in range(LANES):
-                r = _rhs_lane_vector(S, src, l)
-                for j in range(11):
-                    S[(dst + j) * LANES + l] = r[j]
-        else:
-            for l in range(LANES):
-                r = _rhs_lane(S, src, l)
-                for j in range(11):
-                    S[(dst + j) * LANES + l] = r[j]
+        for l in range(LANES):
+            r = _rhs_lane(S, src, l, directed)
+            for j in range(11):
+                S[(dst + j) * LANES + l] = r[j]
 
     @_inner
     def rk4_lanes(S, dt, code, G, M, gh, i0, n):
