@@ -175,18 +175,24 @@ def test_train_resolves_the_recipe_and_its_run_options(monkeypatch, tmp_path):
     assert seen["command"].startswith("parachute-glide train --recipe v0-wide")
 
 
-def test_a_reader_that_goes_away_is_not_a_traceback():
-    """`parachute-glide recipes | grep -q NAME` (grep leaves at the first match): the writer's
-    BrokenPipeError ends the command with 141, as a Unix tool ends on SIGPIPE, not a traceback."""
+def _recipes_raising(error: str) -> subprocess.CompletedProcess:
+    """`parachute-glide recipes` run in a fresh interpreter (cli.main) with the command's main
+    raising ``error`` (a Python expression)."""
     code = ("import sys\n"
             "from parachute_glide import cli\n"
             "mod = cli.command_module('recipes')\n"
             "def main(argv):\n"
-            "    raise BrokenPipeError(32, 'Broken pipe')\n"
+            f"    raise {error}\n"
             "mod.main = main\n"
             "sys.exit(cli.main(['recipes']))\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def test_a_reader_that_goes_away_is_not_a_traceback():
+    """`parachute-glide recipes | grep -q NAME` (grep leaves at the first match): the writer's
+    BrokenPipeError ends the command with 141, as a Unix tool ends on SIGPIPE, not a traceback."""
+    r = _recipes_raising("BrokenPipeError(32, 'Broken pipe')")
     assert r.returncode == 141 and "Traceback" not in r.stderr, r.stderr
 
 
@@ -200,14 +206,6 @@ def test_a_deprecated_flag_warns_where_a_user_sees_it():
 
 def test_a_missing_extra_is_named_not_a_traceback():
     """A core-only install (``pip install .``): a subcommand that needs an extra says which."""
-    code = ("import sys\n"
-            "from parachute_glide import cli\n"
-            "mod = cli.command_module('recipes')\n"
-            "def main(argv):\n"
-            "    raise ModuleNotFoundError(\"No module named 'yaml'\", name='yaml')\n"
-            "mod.main = main\n"
-            "sys.exit(cli.main(['recipes']))\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    r = _recipes_raising("ModuleNotFoundError(\"No module named 'yaml'\", name='yaml')")
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     assert "pip install 'parachute-glide[rl]'" in r.stderr

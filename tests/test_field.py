@@ -24,45 +24,18 @@ COLUMN_STD = {0: 0.01, 1: 0.02, 4: 0.02, 5: 0.02, 6: 0.02, 7: 0.005, 8: 0.01, 9:
               12: 0.05, 13: 0.01}
 
 
-def _vec(config, n, **kw):
-    return gym.make_vec("ParachuteGlide-v0", num_envs=n, vectorization_mode="vector_entry_point", config=config, **kw)
+from _helpers import assert_flies_the_pins, fly_in_lockstep, vec_env as _vec
 
 
 # --- 1. default configs unchanged ---------------------------------------------------------------
 
-# Recorded on main at e0a30e3, before the keys existed: ParachuteGlide-v0, reset(seed=12345), 40
-# steps of actions uniform on [-1, 1]^2 from default_rng(7); the observations at reset and after
-# steps 10 and 40, the rewards of steps 1, 10 and 40, the distance after step 40.
-PINNED_OBS = [
-    [0.06824158132076263, 0.0, 0.0, 1.0, 0.3598347008228302, 0.0, 0.9330160617828369, 0.0, 0.0,
-     -62.00208282470703, -7.590822696685791, 59.9093017578125, 1.0009069442749023, 0.009999589063227177],
-    [-0.008231431245803833, -0.006125367246568203, -1.862239878391847e-05, 1.0, 0.37653031945228577,
-     0.005929517559707165, 0.9102639555931091, 0.011213965713977814, -0.00944371148943901, -54.948848724365234,
-     -7.54763126373291, 55.368072509765625, 1.0446807146072388, 0.008946304209530354],
-    [0.17221292853355408, 0.025335825979709625, -0.03665918484330177, 0.9993278384208679, -0.15976093709468842,
-     -0.39868658781051636, 0.9452207684516907, 0.07595651596784592, -0.013865474611520767, -34.01932144165039,
-     -9.848763465881348, 41.42095947265625, 1.0959067344665527, -0.0028317938558757305]]
-PINNED_REWARDS = [0.018287994818999363, 0.01482231364489843, 0.011593836044412307]
-PINNED_DISTANCE = 35.416274495188226
+# The pins (PINNED_OBS, PINNED_REWARDS, PINNED_DISTANCE) are in tests/_helpers.py.
 
 
 @pytest.mark.parametrize("config", [None, {"params_ranges": None, "sensor_noise": None, "info_truth": False},
                                     {"sensor_noise": {}}, {"params_ranges": {}}])
 def test_default_config_bit_identical(config):
-    env = gym.make("ParachuteGlide-v0", config=config)
-    obs, info = env.reset(seed=12345)
-    assert tuple(info) == INFO_KEYS
-    rng = np.random.default_rng(7)
-    seen, rewards = [obs], []
-    for t in range(40):
-        obs, r, _, _, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        if t in (9, 39):
-            seen.append(obs)
-        rewards.append(r)
-    assert tuple(info) == INFO_KEYS
-    assert np.array_equal(np.array(seen), np.array(PINNED_OBS, dtype=np.float32))
-    assert [rewards[0], rewards[9], rewards[39]] == PINNED_REWARDS
-    assert float(info["distance"]) == PINNED_DISTANCE
+    assert_flies_the_pins(gym.make("ParachuteGlide-v0", config=config))
 
 
 def test_new_draws_leave_the_start_draws_unchanged():
@@ -204,34 +177,14 @@ def test_vector_env_measures_as_the_single_envs(mode):
     as the single env reset with seed s + i, step for step, across autoresets."""
     config = {"params_ranges": RANGES, "sensor_noise": {**NOISE, "position_bias": 0.02}, "info_truth": True}
     n = 3
-    venv = _vec(config, n, autoreset_mode=mode)
-    envs = [gym.make("ParachuteGlide-v0", config=config) for _ in range(n)]
-    vobs, vinfo = venv.reset(seed=20)
-    for i, env in enumerate(envs):
-        obs, info = env.reset(seed=20 + i)
-        assert np.array_equal(obs, vobs[i])
+
+    def at_reset(i, info, vinfo):
         assert np.array_equal(info["true_params"], vinfo["true_params"][i])
-    rng = np.random.default_rng(1)
-    done, ends = [False] * n, 0
-    for _ in range(320):
-        a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-        vobs, vrew, vterm, vtrunc, vinfo = venv.step(a)
-        for i, env in enumerate(envs):
-            if done[i] and mode == "NextStep":
-                obs, _ = env.reset()
-                rew, term, trunc = 0.0, False, False
-            else:
-                obs, rew, term, trunc, info = env.step(a[i])
-                assert np.array_equal(info["true_state"], (vinfo["final_info"] if (term or trunc) and
-                                                           mode == "SameStep" else vinfo)["true_state"][i])
-                if term or trunc:
-                    ends += 1
-                    if mode == "SameStep":
-                        assert np.array_equal(obs, vinfo["final_obs"][i])
-                        obs, _ = env.reset()
-            done[i] = term or trunc
-            assert np.array_equal(obs, vobs[i])
-            assert rew == vrew[i]
+
+    def at_step(i, info, src):
+        assert np.array_equal(info["true_state"], src["true_state"][i])
+
+    ends = fly_in_lockstep(config, n, mode, 20, 320, at_reset=at_reset, at_step=at_step)
     assert ends >= n  # every sub-env went through an autoreset
 
 

@@ -19,15 +19,11 @@ from parachute_env.envs.task import FORECAST_KEYS, INFO_KEYS, TRUTH_KEYS, GlideT
 from parachute_env.simulate import descend
 from parachute_env.wind import AltitudePeriodicWind, ShearWind, TimePeriodicWind, forecast_wind, kernel_row
 
-from test_field import PINNED_DISTANCE, PINNED_OBS, PINNED_REWARDS
+from _helpers import assert_flies_the_pins, fly_in_lockstep, vec_env as _vec
 
 FULL_NOISE = {"attitude": (0.01, 0.02, 0.03), "air_velocity": 0.02, "rates": (0.005, 0.01), "position": (0.3, 0.5),
               "height": 0.2, "wind": (0.05, 0.01), "position_bias": 0.02, "ground_velocity": (0.04, 0.06)}
 ERRORS = {"mean": 0.1, "amplitude": 0.05, "omega": 0.02, "phase": 0.3, "direction": 0.2}
-
-
-def _vec(config, n, **kw):
-    return gym.make_vec("ParachuteGlide-v0", num_envs=n, vectorization_mode="vector_entry_point", config=config, **kw)
 
 
 def _rot(beta, x, y):
@@ -38,22 +34,10 @@ def _rot(beta, x, y):
 # --- 1. defaults unchanged -------------------------------------------------------------------------
 
 def test_default_values_of_the_new_keys_are_bit_identical():
-    """The pins of tests/test_field.py (recorded before any of these keys existed)."""
+    """The pins of tests/_helpers.py (recorded before any of these keys existed)."""
     env = gym.make("ParachuteGlide-v0", config={"wind_columns": "true", "wind_direction_range": None,
                                                 "wind_forecast_error": None})
-    obs, info = env.reset(seed=12345)
-    assert tuple(info) == INFO_KEYS
-    rng = np.random.default_rng(7)
-    seen, rewards = [obs], []
-    for t in range(40):
-        obs, r, _, _, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        if t in (9, 39):
-            seen.append(obs)
-        rewards.append(r)
-    assert tuple(info) == INFO_KEYS
-    assert np.array_equal(np.array(seen), np.array(PINNED_OBS, dtype=np.float32))
-    assert [rewards[0], rewards[9], rewards[39]] == PINNED_REWARDS
-    assert float(info["distance"]) == PINNED_DISTANCE
+    assert_flies_the_pins(env)
     assert np.array_equal(env.observation_space.low, gym.make("ParachuteGlide-v0").observation_space.low)
 
 
@@ -326,35 +310,15 @@ def test_vector_env_measures_as_the_single_envs_with_everything_on(mode):
     as the single env reset with seed s + i, bit for bit, across autoresets and blocks of draws."""
     n = 3
     cfg = {**FIELD, "max_episode_steps": 50}
-    venv = _vec(cfg, n, autoreset_mode=mode)
-    envs = [gym.make("ParachuteGlide-v0", config=cfg) for _ in range(n)]
-    vobs, vinfo = venv.reset(seed=40)
-    for i, env in enumerate(envs):
-        obs, info = env.reset(seed=40 + i)
-        assert np.array_equal(obs, vobs[i])
+
+    def forecast(i, info, vinfo):  # (at a "SameStep" end, vinfo is the final info)
         assert np.array_equal(info["wind_forecast"], vinfo["wind_forecast"][i])
-    rng = np.random.default_rng(1)
-    done, ends = [False] * n, 0
-    for _ in range(130):
-        a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-        vobs, vrew, vterm, vtrunc, vinfo = venv.step(a)
-        for i, env in enumerate(envs):
-            if done[i] and mode == "NextStep":
-                obs, info = env.reset()
-                rew, done[i] = 0.0, False
-            else:
-                obs, rew, term, trunc, info = env.step(a[i])
-                if term or trunc:
-                    ends += 1
-                    if mode == "SameStep":
-                        assert np.array_equal(obs, vinfo["final_obs"][i])
-                        assert np.array_equal(info["wind_forecast"], vinfo["final_info"]["wind_forecast"][i])
-                        obs, info = env.reset()
-                done[i] = term or trunc
-            assert np.array_equal(obs, vobs[i])
-            assert rew == vrew[i]
-            assert np.array_equal(info["wind_forecast"], vinfo["wind_forecast"][i])
-            assert np.array_equal(info["true_obs"], vinfo["true_obs"][i])
+
+    def after(i, info, vinfo):
+        forecast(i, info, vinfo)
+        assert np.array_equal(info["true_obs"], vinfo["true_obs"][i])
+
+    ends = fly_in_lockstep(cfg, n, mode, 40, 130, at_reset=forecast, at_step=forecast, after=after)
     assert ends >= 2 * n
 
 
