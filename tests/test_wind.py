@@ -217,6 +217,16 @@ def _rotate(x, chi):
     return y
 
 
+def _assert_the_rotated_landing(ref, rot, chi):
+    """Descents ``rot`` of the problem ``ref`` rotated by ``chi`` about the vertical: every one
+    landed, at the same times, in the rotated landing states."""
+    from parachute_env.simulate import Status
+
+    assert (ref.status == Status.LANDED).all() and (rot.status == Status.LANDED).all()
+    np.testing.assert_allclose(rot.t_land, ref.t_land, rtol=1e-11)
+    np.testing.assert_allclose(rot.x_land, _rotate(ref.x_land, chi), rtol=1e-9, atol=1e-9)
+
+
 def _lateral_starts():
     from parachute_env.dynamics import initial_state
 
@@ -241,14 +251,12 @@ def test_rotated_problem_gives_the_rotated_trajectory_numba(wind, chi):
     state (positions rotated, heading + chi, body quantities unchanged) and the landing time the same."""
     import dataclasses
 
-    from parachute_env.simulate import Status, descend
+    from parachute_env.simulate import descend
 
     x0 = _lateral_starts()
     ref = descend(x0, None, wind, backend="numba")
     rot = descend(_rotate(x0, chi), None, dataclasses.replace(wind, direction=chi), backend="numba")
-    assert (ref.status == Status.LANDED).all() and (rot.status == Status.LANDED).all()
-    np.testing.assert_allclose(rot.t_land, ref.t_land, rtol=1e-11)
-    np.testing.assert_allclose(rot.x_land, _rotate(ref.x_land, chi), rtol=1e-9, atol=1e-9)
+    _assert_the_rotated_landing(ref, rot, chi)
     # Not the unrotated wind: the check has teeth (the wind drifts the parachute tens of L).
     wrong = descend(_rotate(x0, chi), None, wind, backend="numba")
     assert np.max(np.abs(wrong.x_land[:, 3:5] - rot.x_land[:, 3:5])) > 1.0
@@ -333,7 +341,7 @@ def test_undirected_rows_in_a_block_with_a_directed_wind_keep_their_bits():
 def test_rotated_problem_in_the_lane_blocks():
     """The rotated problem through the lane-block kernels (a batch above simulate.SERIAL_BELOW;
     the tests above, with 3 trajectories, fly the one-at-a-time kernel)."""
-    from parachute_env.simulate import SERIAL_BELOW, Status, descend
+    from parachute_env.simulate import SERIAL_BELOW, descend
 
     x0 = np.tile(_lateral_starts(), (30, 1))
     x0[:, 0] += np.linspace(0.0, 0.05, len(x0))
@@ -342,6 +350,4 @@ def test_rotated_problem_in_the_lane_blocks():
     ref = descend(x0, None, wind, backend="numba")
     rot = descend(_rotate(x0, chi), None, AltitudePeriodicWind(omega=0.4817, amplitude=0.2, direction=chi),
                   backend="numba")
-    assert (ref.status == Status.LANDED).all() and (rot.status == Status.LANDED).all()
-    np.testing.assert_allclose(rot.t_land, ref.t_land, rtol=1e-11)
-    np.testing.assert_allclose(rot.x_land, _rotate(ref.x_land, chi), rtol=1e-9, atol=1e-9)
+    _assert_the_rotated_landing(ref, rot, chi)
