@@ -246,79 +246,104 @@ class GuidanceController:
         o = np.asarray(obs, dtype=np.float64)
         if o.shape[-1:] != (14,) or o.ndim not in (1, 2):
             raise ValueError(f"obs must have shape (14,) or (N, 14), got {o.shape}")
-        G = self.gains
-        th, ph, sp, cp, u, v, w, p, q, dx, dy, h, vw, dvw = np.moveaxis(o, -1, 0)
-        dx, dy = dx - G.aim_x, dy - G.aim_y  # offset from the aim point
-        # obs carries sin psi and cos psi, not psi
-        l11, l12, l13, l21, l22, l23, l31, l32, l33 = direction_cosines(np.sin(th), np.cos(th), np.sin(ph),
-                                                                        np.cos(ph), sp, cp)
-
-        # 1. Air velocity in earth axes.
-        vx = l11 * u + l21 * v + l31 * w
-        vy = l12 * u + l22 * v + l32 * w
-        vz = l13 * u + l23 * v + l33 * w
-        vh = np.hypot(vx, vy)
-        chi = np.arctan2(vy, vx)
-
-        # 2. Landing prediction. The descent rate is floored so t_go stays finite in a wild swing.
-        t_go = np.maximum(h, 0.0) / np.maximum(vz, 0.3)
-        wind = vw + 0.5 * dvw * np.minimum(np.maximum(h, 0.0), G.wind_shear_horizon)
-        ax = -dx - wind * t_go
-        ay = -dy
-        chi_w = np.asarray(self.wind_direction)
-        if np.any(chi_w != 0.0):
-            # The wind blows toward chi_w: its drift over t_go is along (cos chi_w, sin chi_w).
-            drift = wind * t_go
-            turned = chi_w != 0.0
-            ax = np.where(turned, -dx - drift * np.cos(chi_w), ax)
-            ay = np.where(turned, -dy - drift * np.sin(chi_w), ay)
-        a_norm = np.hypot(ax, ay)
-        bearing = np.arctan2(ay, ax)
-
-        # 3. Guidance: spend the reach that is left so the arc ends on the target.
-        reach = G.reach_margin * self.v_trim * t_go
-        rho = np.clip(a_norm / np.maximum(reach, 1e-9), 0.0, 1.0)
-        offset = np.arccos(rho)
-        side = np.where(_wrap(chi - bearing) >= 0.0, 1.0, -1.0)
-        chi_c = bearing + side * offset
-
-        # 4. Turn loop -> desired horizontal acceleration -> canopy tilt (bank-to-turn).
-        err = _wrap(chi_c - chi)
-        omega = (G.k_chi + G.k_tgo / np.maximum(t_go, 1.0)) * err
-        if G.k_turn:
-            turn = G.k_turn * (err - np.clip(err, -G.turn_error, G.turn_error))
-            if G.turn_rate_gate > 0.0:
-                turn = np.where(np.hypot(p, q) < G.turn_rate_gate, turn, 0.0)
-            omega = omega + turn
-        omega = np.clip(omega, -G.turn_rate_max, G.turn_rate_max)
-        a_lat = self.v_trim * omega
-        a_lon = G.k_speed * (self.v_trim - vh)
-        cx, sx = np.cos(chi), np.sin(chi)
-        tx = (a_lon * cx - a_lat * sx) / self.g
-        ty = (a_lon * sx + a_lat * cx) / self.g
-        tilt = np.hypot(tx, ty)
-        scale = np.minimum(1.0, G.tilt_max / np.maximum(tilt, 1e-12))
-        tx, ty = tx * scale, ty * scale
-
-        # 5. Attitude loop. Body z points from the canopy to the payload (down); leaning the canopy
-        # toward +tau means body z, seen from the payload, points up-and-toward -tau... i.e. the
-        # desired body z in earth axes is (-tau_x, -tau_y, 1) normalised.
-        zn = np.sqrt(1.0 + tx * tx + ty * ty)
-        zdx, zdy, zdz = -tx / zn, -ty / zn, 1.0 / zn
-        ex = l32 * zdz - l33 * zdy
-        ey = l33 * zdx - l31 * zdz
-        ez = l31 * zdy - l32 * zdx
-        ebx = l11 * ex + l12 * ey + l13 * ez
-        eby = l21 * ex + l22 * ey + l23 * ez
-        mp = G.k_att * ebx - G.k_rate * p
-        mq = G.k_att * eby - G.k_rate * q
-
-        # 6. Saturation.
+        gains = tuple(getattr(self.gains, k) for k in GAIN_ORDER)
+        mp, mq = guidance_law(*np.moveaxis(o, -1, 0), np.asarray(self.wind_direction), gains, self.g, self.v_trim)
+        # 6. Saturation (steps 1-5: guidance_law).
         act = np.stack([mp, mq], axis=-1) / self.authority
         act = np.clip(np.nan_to_num(act, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
         return act.astype(np.float32)
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
+#: The order of the gains in :func:`guidance_law`'s ``gains`` (GuidanceGains' fields).
+GAIN_ORDER = ("k_att", "k_rate", "k_chi", "k_tgo", "k_turn", "turn_error", "turn_rate_gate", "turn_rate_max",
+              "tilt_max", "k_speed", "wind_shear_horizon", "reach_margin", "aim_x", "aim_y")
+
+
+def _op(func, n: int):
+    """One of the law's elementwise operations: ``func`` (numpy's) of ``n`` arguments, as a
+    function of its own, which the compiled target probes (parachute_env.envs._probe_kernels)
+    overload with its scalar form on floats (math's functions, min, max, a conditional): so one
+    source of the law serves both."""
+    return {1: lambda a: func(a), 2: lambda a, b: func(a, b), 3: lambda a, b, c: func(a, b, c)}[n]
+
+
+_sin, _cos, _arccos, _sqrt, _any = (_op(f, 1) for f in (np.sin, np.cos, np.arccos, np.sqrt, np.any))
+_hypot, _atan2, _maximum, _minimum = (_op(f, 2) for f in (np.hypot, np.arctan2, np.maximum, np.minimum))
+_clip, _select = _op(np.clip, 3), _op(np.where, 3)
+
+
+def guidance_law(th, ph, sp, cp, u, v, w, p, q, dx, dy, h, vw, dvw, chi_w, gains, g, v_trim):
+    """The moments (Mp, Mq) the guidance law commands, elementwise: the observation's columns
+    (numpy arrays of one shape, or, compiled, floats), the wind direction chi_w (rad), the gains
+    in :data:`GAIN_ORDER`, the law's g and trim glide speed. :meth:`GuidanceController.__call__`
+    saturates them into actions; compiled, the target probes of
+    :mod:`parachute_env.envs._probe_kernels` fly it."""
+    k_att, k_rate, k_chi, k_tgo, k_turn = gains[0], gains[1], gains[2], gains[3], gains[4]
+    turn_error, turn_rate_gate, turn_rate_max, tilt_max, k_speed = gains[5], gains[6], gains[7], gains[8], gains[9]
+    shear_h, reach_margin, aim_x, aim_y = gains[10], gains[11], gains[12], gains[13]
+    dx, dy = dx - aim_x, dy - aim_y  # offset from the aim point
+    # obs carries sin psi and cos psi, not psi
+    l11, l12, l13, l21, l22, l23, l31, l32, l33 = direction_cosines(_sin(th), _cos(th), _sin(ph), _cos(ph), sp, cp)
+
+    # 1. Air velocity in earth axes.
+    vx = l11 * u + l21 * v + l31 * w
+    vy = l12 * u + l22 * v + l32 * w
+    vz = l13 * u + l23 * v + l33 * w
+    vh = _hypot(vx, vy)
+    chi = _atan2(vy, vx)
+
+    # 2. Landing prediction. The descent rate is floored so t_go stays finite in a wild swing.
+    t_go = _maximum(h, 0.0) / _maximum(vz, 0.3)
+    wind = vw + 0.5 * dvw * _minimum(_maximum(h, 0.0), shear_h)
+    ax = -dx - wind * t_go
+    ay = -dy
+    if _any(chi_w != 0.0):
+        # The wind blows toward chi_w: its drift over t_go is along (cos chi_w, sin chi_w).
+        drift = wind * t_go
+        turned = chi_w != 0.0
+        ax = _select(turned, -dx - drift * _cos(chi_w), ax)
+        ay = _select(turned, -dy - drift * _sin(chi_w), ay)
+    a_norm = _hypot(ax, ay)
+    bearing = _atan2(ay, ax)
+
+    # 3. Guidance: spend the reach that is left so the arc ends on the target.
+    reach = reach_margin * v_trim * t_go
+    rho = _clip(a_norm / _maximum(reach, 1e-9), 0.0, 1.0)
+    offset = _arccos(rho)
+    side = _select(_wrap(chi - bearing) >= 0.0, 1.0, -1.0)
+    chi_c = bearing + side * offset
+
+    # 4. Turn loop -> desired horizontal acceleration -> canopy tilt (bank-to-turn).
+    err = _wrap(chi_c - chi)
+    omega = (k_chi + k_tgo / _maximum(t_go, 1.0)) * err
+    if k_turn:
+        turn = k_turn * (err - _clip(err, -turn_error, turn_error))
+        if turn_rate_gate > 0.0:
+            turn = _select(_hypot(p, q) < turn_rate_gate, turn, 0.0)
+        omega = omega + turn
+    omega = _clip(omega, -turn_rate_max, turn_rate_max)
+    a_lat = v_trim * omega
+    a_lon = k_speed * (v_trim - vh)
+    cx, sx = _cos(chi), _sin(chi)
+    tx = (a_lon * cx - a_lat * sx) / g
+    ty = (a_lon * sx + a_lat * cx) / g
+    tilt = _hypot(tx, ty)
+    scale = _minimum(1.0, tilt_max / _maximum(tilt, 1e-12))
+    tx, ty = tx * scale, ty * scale
+
+    # 5. Attitude loop. Body z points from the canopy to the payload (down); leaning the canopy
+    # toward +tau means body z, seen from the payload, points up-and-toward -tau... i.e. the
+    # desired body z in earth axes is (-tau_x, -tau_y, 1) normalised.
+    zn = _sqrt(1.0 + tx * tx + ty * ty)
+    zdx, zdy, zdz = -tx / zn, -ty / zn, 1.0 / zn
+    ex = l32 * zdz - l33 * zdy
+    ey = l33 * zdx - l31 * zdz
+    ez = l31 * zdy - l32 * zdx
+    ebx = l11 * ex + l12 * ey + l13 * ez
+    eby = l21 * ex + l22 * ey + l23 * ez
+    return k_att * ebx - k_rate * p, k_att * eby - k_rate * q
+
+
+def _wrap(a):
     """Angle wrapped to [-pi, pi)."""
     return (a + np.pi) % (2.0 * np.pi) - np.pi
