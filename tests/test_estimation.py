@@ -88,9 +88,10 @@ def _vec(config, n=6):
 def test_the_smith_predictor_predicts_the_state_its_command_meets():
     """A declared delay of one control step: the observation the controller steers on at step k is
     its model's prediction of the observation at step k + 1, which the env then shows (the exact
-    model; only the float32 rounding of the observations and the filtered position differ)."""
+    model, its trim not identified; only the float32 rounding of the observations and the filtered
+    position differ)."""
     envs = _vec(DELAY_1)
-    ctl = EstimatingPredictorCorrector(envs.unwrapped.config, delays=(0,))
+    ctl = EstimatingPredictorCorrector(envs.unwrapped.config, delays=(0,), trim_memory=None)  # the exact model
     obs, info = envs.reset(seed=list(range(60000, 60006)))
     ctl.on_reset(info)
     predicted = None
@@ -138,3 +139,23 @@ def test_an_undeclared_delay_is_identified_and_flown_out():
 def test_bad_settings_are_refused_by_name(kwargs, culprit):
     with pytest.raises(ValueError, match=culprit):
         EstimatingPredictorCorrector(**kwargs)
+
+
+def test_the_trim_is_identified_from_the_angle_of_attack():
+    """The env's parachutes trim at alpha0 = 22.5 deg, the model's at 25 deg: mid-descent every
+    identified alpha0 lies nearer the truth than the model's, the median within 0.015 rad of it
+    (the deadband is 0.01); with the model's own parachute every one stays within 0.015 of it."""
+    nominal = _vec(None).unwrapped.config
+    true = 0.9 * nominal["params"].alpha0
+    for config, expected in (({"params_ranges": {"alpha0": (true, true)}}, true), (None, nominal["params"].alpha0)):
+        envs = _vec(config, 8)
+        ctl = EstimatingPredictorCorrector(nominal)
+        obs, info = envs.reset(seed=list(range(60200, 60208)))
+        ctl.on_reset(info)
+        for _ in range(80):
+            obs, *_ = envs.step(ctl(obs))
+        err = np.abs(ctl.alpha0 - expected)
+        if expected == nominal["params"].alpha0:
+            assert np.all(err < 0.015), ctl.alpha0
+        else:
+            assert np.all(err < np.abs(ctl.alpha0 - nominal["params"].alpha0)) and np.median(err) < 0.015, ctl.alpha0
