@@ -52,7 +52,7 @@ import math
 
 import numpy as np
 
-from parachute_env.dynamics import PHI, PSI, THETA, X1, Y1, Z1, U, direction_cosines
+from parachute_env.dynamics import direction_cosines
 from parachute_env.envs.task import GlideTask, _sensor_columns, make_config
 from parachute_env.params import GlideParams
 from parachute_env.validate import finite_real, whole_number

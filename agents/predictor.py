@@ -375,6 +375,7 @@ class PredictorCorrector(_AimCorrector):
     def _model(self, cfg: dict) -> None:
         """Build the nominal model (the rollouts' config, the guidance, the identifier's mean) of ``cfg``."""
         cfg = dict(cfg)
+        columns = cfg.get("wind_columns", "true")  # what the observations hold
         if self._params is not None:
             cfg["params"] = self._params
         if self._forecast_given:
@@ -382,13 +383,14 @@ class PredictorCorrector(_AimCorrector):
         for key in _WORLD_KEYS:
             if key in cfg:
                 cfg[key] = None
-        cfg.update(info_truth=False, target_reachable=False)
+        # A rollout reads its own model's wind exactly: the true columns, whatever the sensors estimate.
+        cfg.update(info_truth=False, target_reachable=False, wind_columns="true")
         self._fly(make_config(cfg))
         self.params = self.config["params"]
         if self.wind == "identified":
             # Raises for a wind the identifier cannot fit (only altitude-periodic winds and calm air).
             WindIdentifier(self.config, 1)
-            if self.config.get("wind_columns") == "none":
+            if columns == "none":
                 raise ValueError('wind="identified" identifies the wind from the observation\'s wind columns, which '
                                  'config["wind_columns"] = "none" leaves out: use wind="forecast"')
         spec = kernel_spec(self.config["wind"])
