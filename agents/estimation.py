@@ -18,8 +18,9 @@ with ``a`` the payload's air velocity in earth axes (the air data (u + q e, v - 
 the measured attitude, as the estimated wind column forms it), ``F`` the forecast wind vector at the
 measured height and ``w`` a random walk of variance ``bias_noise * dt`` per step. It measures the
 position (the GNSS fix: std the sensor model's position std and its bias's walk) and, where the
-observation has wind columns, the wind along the forecast's direction (column 12 minus the
-forecast's speed there: ``d_f . b``, std that of the air data and GNSS velocity). The filter is
+observation has wind columns, the wind: with estimated columns column 12 is the wind along the
+forecast's direction, ``d_f . (F + b)`` (std that of the air data and GNSS velocity); with the true
+columns it is the wind's speed along its own direction, ``|F + b|`` (an extended-Kalman update). The filter is
 linear and exact for its model; a drifting position bias and a hidden parameter enter only as
 what they are to it (noise, a slowly changing b). The wind the rollouts then fly is the forecast
 profile about the **identified mean wind vector** ``M = m_f d_f + b`` (speed ``|M|``, direction
@@ -66,7 +67,7 @@ __all__ = ["WindKalman", "EstimatingPredictorCorrector", "DEFAULT_BIAS_NOISE", "
 #: Variance per time unit of the random walk of the wind's departure from the forecast (V0*^2 / time):
 #: chosen on the tuning seeds 45000-45199 of ``ParachuteGlideField-v0``
 #: (``python experiments/tune_estimator.py``).
-DEFAULT_BIAS_NOISE = 1e-3
+DEFAULT_BIAS_NOISE = 1e-5
 #: Largest aim offset per earth axis (L): the wind's forecast error of the Field preset moves the
 #: landing by tens of L, which the plain predictor-corrector's 20 L clip cannot aim out (tuning seeds).
 DEFAULT_MAX_OFFSET = 60.0
@@ -132,10 +133,12 @@ class WindKalman:
         self._fwind[rows] = fwind
 
     def step(self, rows: np.ndarray, pos: np.ndarray, air: np.ndarray, fwind: np.ndarray,
-             wind_meas: np.ndarray | None, direction: np.ndarray) -> None:
+             wind_meas: np.ndarray | None, direction: np.ndarray, speed: bool = False) -> None:
         """One control interval of parachutes ``rows``: predict with the air velocity and forecast
         wind at both ends, then update with the position fix ``pos`` and (where given) the measured
-        departure of the wind along ``direction`` (rad) from the forecast, ``wind_meas`` (k,)."""
+        wind ``wind_meas`` (k,): its component along ``direction`` (rad), or with ``speed`` its
+        speed (the observation's true wind column, the speed along the wind's own direction: an
+        extended-Kalman update, linearised at the estimate)."""
         dt = self.dt
         s, P = self.s[rows], self.P[rows]
         s[:, :2] += dt * (0.5 * (self._air[rows] + air) + 0.5 * (self._fwind[rows] + fwind) + s[:, 2:])
@@ -151,11 +154,20 @@ class WindKalman:
         P = P - K @ P[:, :2, :]
         if wind_meas is not None and self.r_wind is not None:
             h = np.zeros((len(rows), 4))
-            h[:, 2], h[:, 3] = np.cos(direction), np.sin(direction)
+            if speed:
+                w = fwind + s[:, 2:]
+                norm = np.hypot(w[:, 0], w[:, 1])
+                safe = np.where(norm > 1e-9, norm, 1.0)
+                h[:, 2] = np.where(norm > 1e-9, w[:, 0] / safe, np.cos(direction))
+                h[:, 3] = np.where(norm > 1e-9, w[:, 1] / safe, np.sin(direction))
+                predicted = norm
+            else:
+                h[:, 2], h[:, 3] = np.cos(direction), np.sin(direction)
+                predicted = fwind[:, 0] * h[:, 2] + fwind[:, 1] * h[:, 3] + np.einsum("ki,ki->k", h, s)
             Ph = np.einsum("kij,kj->ki", P, h)
             S1 = np.einsum("ki,ki->k", h, Ph) + self.r_wind
             K1 = Ph / S1[:, None]
-            s += K1 * (wind_meas - np.einsum("ki,ki->k", h, s))[:, None]
+            s += K1 * (wind_meas - predicted)[:, None]
             P = P - K1[:, :, None] * Ph[:, None, :]
         self.s[rows], self.P[rows] = s, 0.5 * (P + np.transpose(P, (0, 2, 1)))
         self._air[rows] = air
@@ -282,6 +294,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         sigma, bias_std, gnss = _sensor_columns(src.get("sensor_noise"))
         mode = src.get("wind_columns", "true")
         self._pos_std = float(np.hypot(max(sigma[9], sigma[10]), 3.0 * max(bias_std.max(), 0.0)))
+        self._wind_speed = mode == "true"  # the true column is the wind's speed, along its own direction
         if mode == "none":
             self._wind_std = None
         elif mode == "estimated":
@@ -345,10 +358,8 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         if go.any():
             r = np.flatnonzero(go)
             d = self._fc_wp[r, -1]
-            meas = None
-            if self._wind_std is not None:
-                meas = o[r, 12] - (fwind[r, 0] * np.cos(d) + fwind[r, 1] * np.sin(d))
-            self._kf.step(r, o[r, 9:11], air[r], fwind[r], meas, d)
+            meas = None if self._wind_std is None else o[r, 12]
+            self._kf.step(r, o[r, 9:11], air[r], fwind[r], meas, d, speed=self._wind_speed)
             if self.trim_memory is not None:
                 # Only a steady glide shows the trim: the canopy neither swinging nor steered hard.
                 calm = r[(np.hypot(o[r, 7], o[r, 8]) < _TRIM_RATES) & (np.abs(self._prev_act[r]).max(axis=1) < _TRIM_ACTION)]

@@ -59,7 +59,7 @@ def test_the_wind_measurement_along_the_forecast_pins_that_component_only():
     rows = np.arange(n)
     kf.start(rows, meas[0], air, fwind)
     for m in meas[1:]:
-        kf.step(rows, m, air, fwind, np.full(n, 0.2), np.zeros(n))
+        kf.step(rows, m, air, fwind, np.full(n, 1.2), np.zeros(n))  # the forecast 1 plus the departure 0.2
     np.testing.assert_allclose(kf.departure[:, 0], 0.2, atol=1e-3)
     assert np.std(kf.departure[:, 1] - b[:, 1]) > 0.05
 
