@@ -720,6 +720,17 @@ def advance(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi
                       X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state)
 
 
+@_jit
+def advance_lanes(X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                  X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state):
+    """:func:`advance` on the calling thread, its blocks one after the other: for a few
+    trajectories (from a handful up to a block or two) one block of lanes costs less than the
+    scalar integrator over each (the same bits), and waking the thread pool more than either."""
+    for b in range((X.shape[0] + LANES - 1) // LANES):
+        advance_block(b, X, T, dt, n_steps, z_ground, P, codes, wp, control, theta_limit, phi_limit, div_limit,
+                      X_out, T_out, status, max_abs_theta, G, M, gh, control_prev, switch, act, m_state)
+
+
 @nb.njit(cache=_CACHE, parallel=True, fastmath=_FASTMATH, error_model="numpy")
 def integrate(X0, t0, dt, n_steps, record_every, P, code, wp, div_limit, out, diverged):
     """Fixed-step RK4 from X0 for n_steps (one wind ``code``, ``wp`` for all), writing every

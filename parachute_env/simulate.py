@@ -24,7 +24,7 @@ from .params import GlideParams, ParamsBatch, _sequence_rows, check_params
 from .results import Result
 from .turbulence import GustTable
 from .validate import finite_real, whole_number
-from .wind import WindBatch, kernel_spec
+from .wind import N_FORMULA_PARAMS, WindBatch, kernel_spec
 
 __all__ = ["Status", "Outcomes", "Descent", "LevelCrossings", "IntegrateResult", "AdvanceResult", "integrate", "descend", "advance", "cross_levels",
            "cross_levels_field", "model_field", "check_levels", "default_max_time", "DEFAULT_THETA_LIMIT",
@@ -53,13 +53,22 @@ MAX_TRAJECTORIES = 10**7
 #: Batches smaller than this run on the calling thread: for a handful of trajectories, waking the
 #: thread pool costs more than the integration (measured: 8 ms against 0.6 ms for one descent).
 SERIAL_BELOW = 64
+#: Of the batches below SERIAL_BELOW, those from this size on run in lane blocks on the calling
+#: thread (:func:`parachute_env._kernels.advance_lanes`) where the lanes give the scalar
+#: integrator's bits: no steering, no gusts, every wind along +x1 (the drift descents of the envs'
+#: starts). One block of 32 lanes costs about three scalar descents (measured: 2.3 ms for 7
+#: trajectories against 4.6 ms one by one, 3.0 ms for 32 against 23 ms).
+LANES_FROM = 4
 #: The default max_time is this many straight-glide descent times (:func:`default_max_time`).
 MAX_TIME_FACTOR = 5.0
 
 
-def batch_kernel(n: int):
-    """The compiled advance kernel for a batch of n trajectories (serial or parallel)."""
-    return _kernels.advance_serial if n < SERIAL_BELOW else _kernels.advance
+def batch_kernel(n: int, plain: bool = False):
+    """The compiled advance kernel for a batch of n trajectories (serial or parallel); ``plain``:
+    unsteered, without gusts, every wind along +x1 (LANES_FROM)."""
+    if n >= SERIAL_BELOW:
+        return _kernels.advance
+    return _kernels.advance_lanes if plain and n >= LANES_FROM else _kernels.advance_serial
 
 
 # Every code of parachute_env._status, the one definition the compiled kernels read too.
@@ -547,7 +556,8 @@ def advance(x, t, params: GlideParams | None = None, wind=None, *, dt: float = 0
     if kind == "numba":
         X_out, T_out = np.empty_like(X), np.empty(N)
         status = np.empty(N, dtype=np.int8)
-        batch_kernel(N)(X, T, dt, n_steps, float(z_ground), P, winds.codes, winds.params, control,
+        plain = G.shape[1] == 0 and not control.any() and not winds.params[:, N_FORMULA_PARAMS:].any()
+        batch_kernel(N, plain)(X, T, dt, n_steps, float(z_ground), P, winds.codes, winds.params, control,
                          float(theta_limit), float(phi_limit), float(divergence_limit), X_out, T_out, status, mat,
                          G, M, gh, control, 0, NO_ACTUATOR, NO_ACTUATOR)
     else:
