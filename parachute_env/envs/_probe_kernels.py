@@ -117,3 +117,37 @@ def fly_guidance(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_
     for i in range(n):
         if alive[i]:
             end_point[i, 0], end_point[i, 1] = X[i, 3], X[i, 4]
+
+
+@_jit
+def _fly_row(i, X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
+             max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
+             gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point, actions):
+    """:func:`fly_guidance` of row i alone: each step the row's part of ``step_all_serial``."""
+    end_reason[i] = TK.RUNNING
+    w = K.wind_eval(codes[i], wp[i], X[i, 3], X[i, 4], X[i, 5], T[i])
+    TK.observe_one(i, X, target, C, w[0], w[2], obs)
+    for _ in range(max_steps):
+        actions[i, 0], actions[i, 1] = guidance_action(obs[i], gains, g, v_trim, authority, chi_w[i])
+        a0, a1 = TK._clipped(i, actions)
+        TK._controls(i, actions, C, control)
+        K.advance_one(i, X, T, dt, n_sub, C[TK.Z_GROUND], P, codes, wp, control, theta_limit, phi_limit, rate_limit,
+                      X_out, T_out, status, max_abs_theta, G, M, 1.0, control, 0, A, A)
+        TK._commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason, obs)
+        if reason[i] != TK.RUNNING:
+            end_reason[i] = reason[i]
+            break
+    end_point[i, 0], end_point[i, 1] = X[i, 3], X[i, 4]
+
+
+@nb.njit(cache=_CACHE, parallel=True, error_model="numpy")
+def fly_guidance_rows(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
+                      max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
+                      gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point):
+    """:func:`fly_guidance` (the same arguments and results, bit for bit) with the rows flown in
+    parallel, each to its own end: every row's arithmetic is the serial kernel's."""
+    actions = np.zeros((X.shape[0], 2))
+    for i in nb.prange(X.shape[0]):
+        _fly_row(i, X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
+                 max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
+                 gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point, actions)
