@@ -51,6 +51,9 @@ MAX_DRAWS = 1000
 #: row: TRIAL_REFUSED ** MAX_DRAWS is 2e-46 per parachute at the bound, and a config whose true
 #: refusal rate is 0.97, which 64 trials would put above the bound but for a 4-sigma chance, 6e-14).
 TRIAL_STARTS, TRIAL_REFUSED = 64, 0.9
+#: Starts drawn ahead (:meth:`GlideTask._look_ahead`): about this many per batch, and at most this
+#: many episodes ahead of one parachute.
+AHEAD_ROWS, AHEAD_DEPTH = 32, 32
 #: :meth:`GlideTask.set_rows`' default: leave that part of the rows as it is.
 _KEEP = object()
 #: A row of ``GlideTask._wind_objects`` whose wind was given as a WindBatch: its object is rebuilt
@@ -245,6 +248,18 @@ class GlideTask:
         self.C[_tk.H_BOUND] = high[11]
         self._drift_cache: dict = {}
         self._probes: dict[int, GlideTask] = {}
+        # Starts drawn ahead (_look_ahead): where a reset's drift descent cannot be cached (a wind
+        # drawn per episode) and its probes, if any, are compiled (their bits do not depend on the
+        # batch they fly in). Per row: the queue of its next starts, and the generator it was last
+        # reset with.
+        randomised = any(cfg.get(k) is not None for k in ("wind_omega_range", "wind_amplitude_range",
+                                                             "wind_phase_range", "wind_direction_range"))
+        self._ahead = randomised and not (cfg["target_reachable"] and cfg["target_probe"] != "compiled")
+        self._queue: dict[int, list] = {}
+        self._row_rngs: list = [None] * n
+        self._seen = np.zeros(n, dtype=bool)
+        self._scratch: dict[int, GlideTask] = {}
+        self._chain_rngs: list = []
         #: With ``target_reachable``, whether a start probes its target's reachability (one descent
         #: of the guidance law per reset). A caller that reads only the first episode of each
         #: parachute (:func:`agents.evaluation.evaluate`) turns it off after the first reset: the
@@ -345,6 +360,8 @@ class GlideTask:
         state = self.__dict__.copy()
         if "_gen_list" in state:
             state["_gen_list"] = None
+        # Starts drawn ahead are a cache: a copy draws its own.
+        state.update(_queue={}, _row_rngs=[None] * self.n, _scratch={}, _chain_rngs=[])
         return state
 
     # --- per-row parameters and winds ----------------------------------------------------------
@@ -455,7 +472,15 @@ class GlideTask:
             if unknown:
                 raise ValueError(f"unknown reset options {sorted(unknown)}; known: theta0, wind, target")
         todo = np.arange(idx.size)
+        ahead = self._ahead and all(opts is None for opts in options)
+        if ahead:
+            todo = self._take_ahead(idx, rngs)
+            # Drawn ahead once a row comes back for another episode without a start in its queue
+            # (not for a task reset once, whose later starts might never be flown).
+            again = bool(self._seen[idx[todo]].any())
         for _ in range(MAX_DRAWS):
+            if not todo.size:
+                break
             refused, cause = self._start(idx[todo], [rngs[k] for k in todo], [options[k] for k in todo])
             if not refused.any():
                 break
@@ -497,6 +522,93 @@ class GlideTask:
             if self.noisy:
                 self._set_streams(idx, streams)
             self._measure(idx, drift=False)
+        if ahead:
+            for k, i in enumerate(idx.tolist()):
+                self._row_rngs[i] = rngs[k]
+            self._seen[idx] = True
+            if again:
+                self._look_ahead()
+
+    # --- starts drawn ahead ----------------------------------------------------------------------
+
+    def _take_ahead(self, idx: np.ndarray, rngs: list) -> np.ndarray:
+        """Start the rows of ``idx`` whose next start was drawn ahead (:meth:`_look_ahead`) from
+        their generator in its present state, as :meth:`_start` would (the generator left where
+        those draws leave it); the positions in ``idx`` of the others, still to draw."""
+        take, rest, entries = [], [], []
+        for k, i in enumerate(idx.tolist()):
+            q = self._queue.get(i)
+            e = q[0] if q else None
+            if (e is not None and e[0] is rngs[k] and e[1] == self.probe_targets
+                    and type(rngs[k].bit_generator) is np.random.PCG64 and rngs[k].bit_generator.state == e[2]):
+                q.pop(0)
+                take.append(i)
+                entries.append(e)
+            else:
+                if q:
+                    q.clear()
+                rest.append(k)
+        if take:
+            rows = np.array(take)
+            winds = [e[4] for e in entries]
+            if self._ranges:
+                self.set_rows(rows, params=self.params, wind=winds)
+            else:
+                self.set_rows(rows, wind=winds)
+            self.X[rows] = np.array([e[5] for e in entries])
+            self.T[rows] = 0.0
+            self.max_abs_theta[rows] = [e[6] for e in entries]
+            self.effort[rows] = 0.0
+            self.target[rows] = np.array([e[7] for e in entries])
+            self.dist[rows] = [e[8] for e in entries]
+            for k, e in zip(take, entries):
+                e[0].bit_generator.state = e[3]
+        return np.array(rest, dtype=np.int64)
+
+    def _look_ahead(self) -> None:
+        """Draw the next starts of every row whose queue is empty and whose generator is known (a
+        PCG64), up to AHEAD_DEPTH episodes ahead of each (about AHEAD_ROWS in all), in one
+        :meth:`_start` of a scratch task: on copies of the generators, so that the rows' own are
+        untouched until a reset takes the start, in the state the draws began from
+        (:meth:`_take_ahead`). A chain of starts of one row ends before its first refused one."""
+        rows = [i for i in range(self.n) if not self._queue.get(i) and self._row_rngs[i] is not None
+                and type(self._row_rngs[i].bit_generator) is np.random.PCG64]
+        if not rows:
+            return
+        depth = max(1, min(AHEAD_DEPTH, -(-AHEAD_ROWS // len(rows))))
+        m = len(rows) * depth
+        scratch = self._scratch.get(m)
+        if scratch is None:
+            if len(self._scratch) > 8:
+                self._scratch.clear()
+            scratch = self._scratch[m] = GlideTask(self.cfg, m)
+            scratch._ahead = False
+            scratch._drift_cache = self._drift_cache
+        scratch.probe_targets = self.probe_targets
+        while len(self._chain_rngs) < len(rows):
+            self._chain_rngs.append(np.random.Generator(np.random.PCG64(0)))
+        chain, starts = [], []
+        for r, i in enumerate(rows):
+            g = self._chain_rngs[r]
+            g.bit_generator.state = start = self._row_rngs[i].bit_generator.state
+            chain += [g] * depth
+            starts.append(start)
+        states: list = []
+        try:
+            refused, _ = scratch._start(np.arange(m), chain, [None] * m, record=states)
+        except Exception:  # the reset itself will say why
+            self._ahead = False
+            return
+        for r, i in enumerate(rows):
+            q = self._queue.setdefault(i, [])
+            before = starts[r]
+            for d in range(depth):
+                j = r * depth + d
+                if refused[j]:
+                    break
+                q.append((self._row_rngs[i], scratch.probe_targets, before, states[j], scratch._wind_objects[j],
+                          scratch.X[j].copy(), scratch.max_abs_theta[j], scratch.target[j].copy(), scratch.dist[j]))
+                before = states[j]
 
     def _observe_rows(self, idx: np.ndarray) -> None:
         """The true observations of parachutes ``idx`` into ``_obs`` (all of them: observe_all)."""
@@ -589,9 +701,10 @@ class GlideTask:
                                 self._Z, self._cur, self._cs, self._meas, self._spent, self.G, self.M):
             self._refill(np.flatnonzero(self._spent))
 
-    def _start(self, idx: np.ndarray, rngs: list, options: list) -> tuple[np.ndarray, str]:
+    def _start(self, idx: np.ndarray, rngs: list, options: list, record: list | None = None) -> tuple[np.ndarray, str]:
         """One draw of the starts of parachutes ``idx``: which rows the rules refused for a drawn
-        value (to draw again), and why. A refusal of a value no redraw changes raises."""
+        value (to draw again), and why. A refusal of a value no redraw changes raises. ``record``:
+        a list that gets the state of each row's generator after its draws."""
         lo, hi = self.cfg["theta0_range"]
         a, b = self.cfg["beta_a"], self.cfg["beta_b"]
         theta0 = np.empty(idx.size)
@@ -626,6 +739,8 @@ class GlideTask:
                 polar[k] = (self.cfg["target_radius"] * self.reach * (u if self.cfg["target_density"] == "radius"
                                                                       else math.sqrt(u)),
                             2.0 * math.pi * rng.uniform())
+            if record is not None:
+                record.append(rng.bit_generator.state)
         if self._ranges:  # the start is drawn and checked (targets probed) with the nominal parachute
             self.set_rows(idx, params=self.params, wind=winds)
         else:
