@@ -249,12 +249,15 @@ class GlideTask:
         self._drift_cache: dict = {}
         self._probes: dict[int, GlideTask] = {}
         # Starts drawn ahead (_look_ahead): where a reset's drift descent cannot be cached (a wind
-        # drawn per episode) and its probes, if any, are compiled (their bits do not depend on the
-        # batch they fly in). Per row: the queue of its next starts, and the generator it was last
+        # drawn per episode). Per row: the queue of its next starts, and the generator it was last
         # reset with.
         randomised = any(cfg.get(k) is not None for k in ("wind_omega_range", "wind_amplitude_range",
                                                              "wind_phase_range", "wind_direction_range"))
-        self._ahead = randomised and not (cfg["target_reachable"] and cfg["target_probe"] != "compiled")
+        self._ahead = randomised
+        #: Probes flown step by step (config["target_probe"] "numpy") fly on the step kernel of their
+        #: batch's size: those drawn ahead on the serial one, taken by resets that would fly theirs on it.
+        self._numpy_probes = cfg["target_reachable"] and cfg["target_probe"] == "numpy"
+        self._serial_probes = False
         self._queue: dict[int, list] = {}
         self._row_rngs: list = [None] * n
         self._seen = np.zeros(n, dtype=bool)
@@ -472,7 +475,8 @@ class GlideTask:
             if unknown:
                 raise ValueError(f"unknown reset options {sorted(unknown)}; known: theta0, wind, target")
         todo = np.arange(idx.size)
-        ahead = self._ahead and all(opts is None for opts in options)
+        ahead = (self._ahead and all(opts is None for opts in options)
+                 and not (self._numpy_probes and idx.size >= SERIAL_BELOW))
         if ahead:
             todo = self._take_ahead(idx, rngs)
             # Drawn ahead once a row comes back for another episode without a start in its queue
@@ -583,6 +587,7 @@ class GlideTask:
                 self._scratch.clear()
             scratch = self._scratch[m] = GlideTask(self.cfg, m)
             scratch._ahead = False
+            scratch._serial_probes = True
             scratch._drift_cache = self._drift_cache
         scratch.probe_targets = self.probe_targets
         while len(self._chain_rngs) < len(rows):
@@ -868,6 +873,8 @@ class GlideTask:
                    "wind_direction_range": None, "wind_forecast_error": None}
             probe = self._probes[k] = GlideTask(cfg, k)
             probe._guidance = GuidanceController(cfg)
+            if self._serial_probes:
+                probe._step_kernel = _tk.step_all_serial
         probe.copy_rows(self, idx)
         probe.P[:] = self.params.as_array()  # not the rows' last episode's drawn parameters
         chi_w = probe.wp[:, N_WIND_PARAMS - 1].copy()  # the rows' mean winds' directions
