@@ -80,6 +80,7 @@ in feet: 0.000823 h_ft = 0.000823 (LENGTH_SCALE_M / 0.3048) h_L. The handbook's 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -287,13 +288,20 @@ class Dryden:
         """Realisations (n, K, 3) on the uniform grid of ``spacing`` from standard normals ``eps``
         (n, K, 5) laid out as :meth:`realise` draws them (compiled; row j equals ``realise`` of a
         generator whose next draws are eps[j])."""
-        r = np.array([spacing])
-        ou = np.array([np.exp(-r / self.length[0])[0], np.sqrt(-np.expm1(-2.0 * (r / self.length[0])))[0]])
+        sigma, ou, second_v, second_w = _table_coefficients(float(spacing), self.sigma, self.length)
         out = np.empty(eps.shape[:2] + (3,))
-        dryden_tables(np.ascontiguousarray(eps, dtype=np.float64), np.array(self.sigma), ou,
-                      _second_order_coefficients(r / self.length[1]).ravel(),
-                      _second_order_coefficients(r / self.length[2]).ravel(), out)
+        dryden_tables(np.ascontiguousarray(eps, dtype=np.float64), sigma, ou, second_v, second_w, out)
         return out
+
+
+@functools.lru_cache(maxsize=256)
+def _table_coefficients(spacing: float, sigma: tuple, length: tuple) -> tuple:
+    """The recursions' coefficients of :meth:`Dryden.tables` at one grid ``spacing`` (the same for
+    every table of one model: computed once; the kernel reads the arrays, never writes them)."""
+    r = np.array([spacing])
+    ou = np.array([np.exp(-r / length[0])[0], np.sqrt(-np.expm1(-2.0 * (r / length[0])))[0]])
+    return (np.array(sigma), ou, _second_order_coefficients(r / length[1]).ravel(),
+            _second_order_coefficients(r / length[2]).ravel())
 
 
 class GustTable:

@@ -260,7 +260,9 @@ class GlideTask:
         self._serial_probes = False
         self._queue: dict[int, list] = {}
         self._row_rngs: list = [None] * n
-        self._seen = np.zeros(n, dtype=bool)
+        self._resets = np.zeros(n, dtype=np.int64)  # resets of each row (with starts drawn ahead)
+        self._queued = np.zeros(n, dtype=np.int64)  # starts in each row's queue
+        self._eligible = np.zeros(n, dtype=bool)  # whether its generator is a PCG64 (one to copy)
         self._scratch: dict[int, GlideTask] = {}
         self._chain_rngs: list = []
         #: With ``target_reachable``, whether a start probes its target's reachability (one descent
@@ -364,7 +366,8 @@ class GlideTask:
         if "_gen_list" in state:
             state["_gen_list"] = None
         # Starts drawn ahead are a cache: a copy draws its own.
-        state.update(_queue={}, _row_rngs=[None] * self.n, _scratch={}, _chain_rngs=[])
+        state.update(_queue={}, _row_rngs=[None] * self.n, _scratch={}, _chain_rngs=[],
+                     _queued=np.zeros(self.n, dtype=np.int64), _eligible=np.zeros(self.n, dtype=bool))
         return state
 
     # --- per-row parameters and winds ----------------------------------------------------------
@@ -481,7 +484,7 @@ class GlideTask:
             todo = self._take_ahead(idx, rngs)
             # Drawn ahead once a row comes back for another episode without a start in its queue
             # (not for a task reset once, whose later starts might never be flown).
-            again = bool(self._seen[idx[todo]].any())
+            again = bool(self._resets[idx[todo]].any())
         for _ in range(MAX_DRAWS):
             if not todo.size:
                 break
@@ -529,8 +532,12 @@ class GlideTask:
         if ahead:
             for k, i in enumerate(idx.tolist()):
                 self._row_rngs[i] = rngs[k]
-            self._seen[idx] = True
-            if again:
+                self._eligible[i] = type(rngs[k].bit_generator) is np.random.PCG64
+            self._resets[idx] += 1
+            # ... and before a row that has come back needs one: once AHEAD_ROWS of them (all, if
+            # fewer) have none left.
+            back = (self._resets > 1) & self._eligible
+            if again or (back & (self._queued == 0)).sum() >= min(AHEAD_ROWS, back.sum()) > 0:
                 self._look_ahead()
 
     # --- starts drawn ahead ----------------------------------------------------------------------
@@ -546,11 +553,13 @@ class GlideTask:
             if (e is not None and e[0] is rngs[k] and e[1] == self.probe_targets
                     and type(rngs[k].bit_generator) is np.random.PCG64 and rngs[k].bit_generator.state == e[2]):
                 q.pop(0)
+                self._queued[i] -= 1
                 take.append(i)
                 entries.append(e)
             else:
                 if q:
                     q.clear()
+                    self._queued[i] = 0
                 rest.append(k)
         if take:
             rows = np.array(take)
@@ -575,8 +584,7 @@ class GlideTask:
         :meth:`_start` of a scratch task: on copies of the generators, so that the rows' own are
         untouched until a reset takes the start, in the state the draws began from
         (:meth:`_take_ahead`). A chain of starts of one row ends before its first refused one."""
-        rows = [i for i in range(self.n) if not self._queue.get(i) and self._row_rngs[i] is not None
-                and type(self._row_rngs[i].bit_generator) is np.random.PCG64]
+        rows = np.flatnonzero(self._eligible & (self._queued == 0)).tolist()
         if not rows:
             return
         depth = max(1, min(AHEAD_DEPTH, -(-AHEAD_ROWS // len(rows))))
@@ -614,6 +622,7 @@ class GlideTask:
                 q.append((self._row_rngs[i], scratch.probe_targets, before, states[j], scratch._wind_objects[j],
                           scratch.X[j].copy(), scratch.max_abs_theta[j], scratch.target[j].copy(), scratch.dist[j]))
                 before = states[j]
+            self._queued[i] = len(q)
 
     def _observe_rows(self, idx: np.ndarray) -> None:
         """The true observations of parachutes ``idx`` into ``_obs`` (all of them: observe_all)."""
