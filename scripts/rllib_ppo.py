@@ -34,6 +34,7 @@ import pathlib
 import time
 
 import gymnasium as gym
+import numpy as np
 
 import parachute_env
 from parachute_env.validate import finite_real, whole_number
@@ -78,6 +79,8 @@ def parse_args(argv=None):
     ap.add_argument("--residual-scale", type=float, default=1.0)
     ap.add_argument("--effort-cost", type=float, default=0.001)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sample-timeout", type=float, default=600.0,
+                    help="seconds RLlib waits for an env runner's samples (the first include its kernels' load)")
     ap.add_argument("--save", type=pathlib.Path, default=None)
     ap.add_argument("--no-sb3-baseline", action="store_true",
                     help="leave out the SB3 stack's run of the same steps (its env-steps/s, printed beside RLlib's)")
@@ -163,19 +166,26 @@ def main(argv=None) -> dict:
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
     from ray.tune.registry import register_env
 
+    # Compile the env's kernels here, once, into the numba cache the env runners then load from: a
+    # cold compile in every runner at once can outlast RLlib's wait for the first samples.
+    env_config = {"env_id": args.env_id, "effort_cost": args.effort_cost, "residual_scale": args.residual_scale}
+    warm = make_env({**env_config, "num_envs": args.num_envs_per_env_runner})
+    warm.reset(seed=args.seed)
+    warm.step(np.zeros(warm.action_space.shape, np.float32))
+    warm.close()
     if args.address is None:
         ray.init(num_cpus=args.num_cpus, include_dashboard=False, log_to_driver=False)
     else:
         ray.init(address=args.address, log_to_driver=False)
     try:
         register_env(ENV_NAME, make_env)
-        env_config = {"env_id": args.env_id, "effort_cost": args.effort_cost, "residual_scale": args.residual_scale}
         config = (PPOConfig()
                   .environment(ENV_NAME, env_config=env_config)
                   .env_runners(num_env_runners=args.num_env_runners,
                                num_envs_per_env_runner=args.num_envs_per_env_runner,
                                rollout_fragment_length=args.rollout_fragment_length,
-                               gym_env_vectorize_mode="vector_entry_point")
+                               gym_env_vectorize_mode="vector_entry_point",
+                               sample_timeout_s=args.sample_timeout)
                   .training(train_batch_size_per_learner=args.train_batch_size, minibatch_size=args.minibatch_size,
                             num_epochs=args.num_epochs, lr=args.lr, gamma=args.gamma)
                   .rl_module(model_config=DefaultModelConfig(fcnet_hiddens=[args.hidden, args.hidden],
