@@ -394,12 +394,8 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         self._est = est
         return new, moved
 
-    def _start_states(self, rows: np.ndarray) -> np.ndarray:
-        last, self._last = self._last, self._est
-        try:
-            return super()._start_states(rows)
-        finally:
-            self._last = last
+    def _state_obs(self) -> np.ndarray:
+        return self._est  # the estimates: filtered position, observed attitude and rates, identified wind
 
     def update(self, obs: np.ndarray) -> np.ndarray:
         """Filter this step's observations (shape (n, 14)), correct the offsets of those due (their

@@ -493,10 +493,14 @@ class PredictorCorrector(_AimCorrector):
         """The task of ``k`` parachutes the rollouts fly on (the nominal model)."""
         return rollout_sim(self._sims, self.config, k)
 
+    def _state_obs(self) -> np.ndarray:
+        """What the parachutes' states are read from: their last observations (n, 14)."""
+        return self._last
+
     def _start_states(self, rows: np.ndarray) -> np.ndarray:
         """The 11-states (k, 11) the rollouts of parachutes ``rows`` start from: their last
-        observations read as states, the target at the origin."""
-        r = self._last[rows]
+        observations read as states (:meth:`_state_obs`), the target at the origin."""
+        r = self._state_obs()[rows]
         X = np.empty((rows.size, 11))
         X[:, THETA] = r[:, 0]
         X[:, PHI] = r[:, 1]

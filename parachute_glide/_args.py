@@ -75,3 +75,20 @@ def check_outputs(parser, files: dict, *, plots=(), create_parent: bool = False)
             parser.error(f"{seen[key]} and {flag} name the same file {target}")
         seen[key] = flag
     return out
+
+
+def write_outputs(json_path, data, others=()) -> None:
+    """Write a command's outputs, every file whole (:class:`parachute_env._outputs.OutputSet`: all or
+    none): each ``(path, write)`` of ``others`` whose path is given (``write(path)`` writes the file),
+    then ``data`` as JSON to ``json_path`` if given, last."""
+    import json
+
+    from parachute_env._outputs import OutputSet
+
+    with OutputSet() as outputs:
+        for path, write in others:
+            if path:
+                write(outputs.path(path))
+        if json_path:
+            outputs.path(json_path, summary=True).write_text(json.dumps(data, indent=2))
+        outputs.commit()

@@ -59,8 +59,7 @@ import numpy as np
 import gymnasium as gym
 
 import parachute_env
-from parachute_env._outputs import OutputSet
-from parachute_glide._args import add_alias, check_outputs
+from parachute_glide._args import add_alias, check_outputs, write_outputs
 
 
 def plot(evals: dict, path: pathlib.Path) -> None:
@@ -293,14 +292,9 @@ def run(argv=None) -> dict:
     if args.by_target_distance or args.by_target_bearing:
         distance, bearing, radial = target_polar(args.env_id, cfg, args.n_episodes, args.seed, direction=True)
         by_target(evals, out, distance, bearing, radial, args.by_target_distance, args.by_target_bearing)
-    with OutputSet() as outputs:  # every file whole, --json last
-        if args.plot:
-            plot(evals, outputs.path(args.plot))
-        if args.curve and policy is not None:
-            curve(pathlib.Path(args.controller) / "evaluations.npz", outputs.path(args.curve))
-        if args.json:
-            outputs.path(args.json, summary=True).write_text(json.dumps(out, indent=2))
-        outputs.commit()
+    write_outputs(args.json, out, [(args.plot, lambda path: plot(evals, path)),
+                                   (args.curve if policy is not None else None,
+                                    lambda path: curve(pathlib.Path(args.controller) / "evaluations.npz", path))])
     return out
 
 

@@ -26,8 +26,7 @@ import numpy as np
 
 import agents
 import parachute_env
-from parachute_env._outputs import OutputSet
-from parachute_glide._args import add_alias, check_outputs
+from parachute_glide._args import add_alias, check_outputs, write_outputs
 
 #: The shipped training runs (the seed spread of the shipped recipes).
 RUNS = pathlib.Path(agents.__file__).resolve().parent / "policies" / "runs"
@@ -169,12 +168,7 @@ def run(argv=None) -> dict:
             per_run, med, c90 = agg["runs"], agg["median_miss_iqm_ci"], agg["cep90_iqm_ci"]
             print(f"{env_id} {algo}: {len(per_run)} runs, IQM median miss {med[0]:.3f} L [{med[1]:.3f}, {med[2]:.3f}], "
                   f"IQM CEP90 {c90[0]:.3f} [{c90[1]:.3f}, {c90[2]:.3f}]")
-    with OutputSet() as outputs:  # both files whole, --json last
-        if args.markdown:
-            outputs.path(args.markdown).write_text(markdown(board, args))
-        if args.json:
-            outputs.path(args.json, summary=True).write_text(json.dumps(board, indent=2))
-        outputs.commit()
+    write_outputs(args.json, board, [(args.markdown, lambda path: path.write_text(markdown(board, args)))])
     return board
 
 

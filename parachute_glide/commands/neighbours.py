@@ -36,12 +36,10 @@ Seeds: 0-999 calibrate; evaluate from ``--seed`` on, apart from them and from th
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 
 import parachute_env
-from parachute_env._outputs import OutputSet
-from parachute_glide._args import add_alias, check_outputs
+from parachute_glide._args import add_alias, check_outputs, write_outputs
 from parachute_glide.commands import leaderboard as board_mod
 
 #: The planner's search for the reach check (a lean search: 4 x 1 after a first 32 x 8).
@@ -165,12 +163,7 @@ def run(argv=None) -> dict:
                       f"[{med[1]:.3f}, {med[2]:.3f}], IQM CEP90 {c90[0]:.3f} L [{c90[1]:.3f}, {c90[2]:.3f}]", flush=True)
             board.setdefault(env_id, {})[name] = rows
         board[env_id]["policy_folder"] = str(policies.get(env_id))
-    with OutputSet() as outputs:  # both files whole, --json last
-        if args.markdown:
-            outputs.path(args.markdown).write_text(markdown(board))
-        if args.json:
-            outputs.path(args.json, summary=True).write_text(json.dumps(board, indent=2))
-        outputs.commit()
+    write_outputs(args.json, board, [(args.markdown, lambda path: path.write_text(markdown(board)))])
     return board
 
 

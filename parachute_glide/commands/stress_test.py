@@ -69,7 +69,6 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import dataclasses
-import json
 import math
 import multiprocessing
 import os
@@ -78,8 +77,7 @@ import pathlib
 import numpy as np
 
 import parachute_env
-from parachute_env._outputs import OutputSet
-from parachute_glide._args import add_alias, check_outputs
+from parachute_glide._args import add_alias, check_outputs, write_outputs
 
 #: The controllers given by name (the rest are policy specs); True for an oracle.
 NAMED_CONTROLLERS = {"guidance": False, "guidance_calibrated": False, "guidance_identified": False,
@@ -429,12 +427,7 @@ def run(argv=None) -> dict:
             else:
                 print(f"  {cond:>18}: {cell['median_miss']:7.3f} / {cell['cep90']:7.3f} "
                       f"({100 * cell['failure_rate']:.1f} %)")
-    with OutputSet() as outputs:  # every file whole, --json last
-        if args.plot:
-            plot(out, outputs.path(args.plot))
-        if args.json:
-            outputs.path(args.json, summary=True).write_text(json.dumps(out, indent=2))
-        outputs.commit()
+    write_outputs(args.json, out, [(args.plot, lambda path: plot(out, path))])
     return out
 
 
