@@ -61,7 +61,7 @@ from parachute_env.wind import ALTITUDE_PERIODIC, CALM, SHEAR, TIME_PERIODIC, Wi
 
 from .predictor import _NOT_GIVEN, PredictorCorrector
 
-__all__ = ["WindKalman", "EstimatingPredictorCorrector", "DEFAULT_BIAS_NOISE", "DEFAULT_MAX_OFFSET", "DEFAULT_DELAYS",
+__all__ = ["WindKalman", "WindEstimate", "EstimatingPredictorCorrector", "DEFAULT_BIAS_NOISE", "DEFAULT_MAX_OFFSET", "DEFAULT_DELAYS",
            "air_velocity_earth", "identified_rows"]
 
 #: Variance per time unit of the random walk of the wind's departure from the forecast (V0*^2 / time):
@@ -183,6 +183,94 @@ class WindKalman:
         return self.s[:, 2:]
 
 
+def filter_stds(cfg: dict) -> tuple[float, float | None, bool]:
+    """(position std, wind-column std or None without wind columns, whether the wind column is the
+    wind's speed) of the nominal task ``cfg``'s sensor model, for :class:`WindKalman`: the GNSS
+    noise with three steps of its bias's walk; the estimated column's noise is the air data's and
+    the GNSS velocity's with its own; the true column is the wind's speed along its own direction."""
+    sigma, bias_std, gnss = _sensor_columns(cfg.get("sensor_noise"))
+    mode = cfg.get("wind_columns", "true")
+    pos_std = float(np.hypot(max(sigma[9], sigma[10]), 3.0 * max(bias_std.max(), 0.0)))
+    if mode == "none":
+        wind_std = None
+    elif mode == "estimated":
+        wind_std = float(np.sqrt(max(sigma[4], sigma[5]) ** 2 + gnss.max() ** 2 + sigma[12] ** 2))
+    else:
+        wind_std = float(sigma[12])
+    return pos_std, wind_std, mode == "true"
+
+
+class WindEstimate:
+    """The wind's departure from the told forecast, estimated from the observations alone by a
+    :class:`WindKalman` per parachute: what a learned policy reads where its observation shows the
+    wind only along the forecast's direction (``ParachuteGlideField-v0``'s estimated columns). No
+    model of the parachute enters: the filter integrates the measured air velocity, rotated to
+    earth axes by the measured attitude, plus the forecast wind, and compares it with the GNSS fixes.
+
+    ``config``: the nominal task (its sensor model sets the filter's measurement stds, its wind the
+    forecast where a reset tells none); ``n``: parachutes. :meth:`restart` at each reset (with its
+    ``info``, whose ``"wind_forecast"`` rows are the told forecasts), :meth:`observe` at each
+    control step; a parachute whose height rises starts anew without it."""
+
+    def __init__(self, config: dict | None, n: int, bias_noise: float = DEFAULT_BIAS_NOISE) -> None:
+        from .predictor import NEW_EPISODE_RISE
+        from parachute_env.wind import kernel_spec
+
+        cfg = make_config(config)
+        self.n = whole_number("n", n, 1)
+        pos_std, wind_std, self._speed = filter_stds(cfg)
+        self._dt, self._zg, self._rise = float(cfg["control_dt"]), float(cfg["z_ground"]), NEW_EPISODE_RISE
+        self._e = float(cfg["params"].e)
+        self._kf = WindKalman(self.n, self._dt, pos_std, wind_std, bias_noise, self._e)
+        spec = kernel_spec(cfg["wind"])
+        self._nominal = spec if spec is not None else (CALM, np.zeros(5))
+        self._codes = np.full(self.n, self._nominal[0], dtype=np.int64)
+        self._wp = np.tile(np.asarray(self._nominal[1], dtype=np.float64), (self.n, 1))
+        self._new = np.ones(self.n, dtype=bool)
+        self._steps = np.zeros(self.n, dtype=np.int64)
+        self._height = np.full(self.n, np.nan)
+
+    def restart(self, info: dict | None = None, rows=None) -> None:
+        """New episodes for the parachutes ``rows`` (default: those a vector info's
+        ``"_wind_forecast"`` marks, else all), each flying the forecast its reset ``info`` tells
+        (else the nominal one)."""
+        mask = np.ones(self.n, dtype=bool)
+        if info is not None and info.get("_wind_forecast") is not None:
+            mask = np.asarray(info["_wind_forecast"], dtype=bool).reshape(self.n)
+        if rows is not None:
+            keep = np.zeros(self.n, dtype=bool)
+            keep[rows] = True
+            mask &= keep
+        self._new |= mask
+        self._codes[mask], self._wp[mask] = self._nominal[0], self._nominal[1]
+        forecast = None if info is None else info.get("wind_forecast")
+        if forecast is not None:
+            f = np.asarray(forecast, dtype=np.float64).reshape(-1, 6)
+            f = np.broadcast_to(f, (self.n, 6)) if f.shape[0] == 1 else f
+            self._codes[mask], self._wp[mask] = f[mask, 0].astype(np.int64), f[mask, 1:]
+
+    def observe(self, obs: np.ndarray) -> np.ndarray:
+        """Take this control step's observations (n, 14); return the estimated departure of the
+        wind from the forecast (n, 2), earth axes, V0*."""
+        o = np.asarray(obs, dtype=np.float64).reshape(self.n, -1)
+        self._new |= o[:, 11] > self._height + self._rise
+        self._height = o[:, 11].copy()
+        self._steps[self._new] = 0
+        self._steps[~self._new] += 1  # the clock: control steps since the episode's first observation
+        z1 = self._zg - o[:, 11]
+        air = air_velocity_earth(o, self._e)
+        fwind = _forecast_vectors(self._codes, self._wp, o[:, 9:11], z1, self._steps * self._dt)
+        new = np.flatnonzero(self._new)
+        go = np.flatnonzero(~self._new)
+        if new.size:
+            self._kf.start(new, o[new, 9:11], air[new], fwind[new])
+        if go.size:
+            meas = None if self._kf.r_wind is None else o[go, 12]
+            self._kf.step(go, o[go, 9:11], air[go], fwind[go], meas, self._wp[go, -1], speed=self._speed)
+        self._new[:] = False
+        return self._kf.departure.copy()
+
+
 def _law(codes: np.ndarray, wp: np.ndarray, xy: np.ndarray, z1: np.ndarray, t: np.ndarray):
     """(V_w, dV_w/dz1) of the kernel rows (codes, wp) at horizontal positions ``xy`` (n, 2), z1, t: a
     directed law reads the along-wind coordinate x1 cos d + y1 sin d where an undirected one reads x1."""
@@ -291,16 +379,8 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             ideal = act["time_constant"] == 0.0 and act["delay"] == 0.0 and act["rate_limit"] == math.inf
             c = dict(self.config, actuator=None if ideal else act)
             self._candidates.append(make_config(c))
-        sigma, bias_std, gnss = _sensor_columns(src.get("sensor_noise"))
-        mode = src.get("wind_columns", "true")
-        self._pos_std = float(np.hypot(max(sigma[9], sigma[10]), 3.0 * max(bias_std.max(), 0.0)))
-        self._wind_speed = mode == "true"  # the true column is the wind's speed, along its own direction
-        if mode == "none":
-            self._wind_std = None
-        elif mode == "estimated":
-            self._wind_std = float(np.sqrt(max(sigma[4], sigma[5]) ** 2 + gnss.max() ** 2 + sigma[12] ** 2))
-        else:
-            self._wind_std = float(sigma[12])
+        sigma = _sensor_columns(src.get("sensor_noise"))[0]
+        self._pos_std, self._wind_std, self._wind_speed = filter_stds(src)
         self._rate_std = float(max(sigma[7], sigma[8], 1e-3))
         self._e = self.config["params"].e
 

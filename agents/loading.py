@@ -233,9 +233,11 @@ def _wrapper_spec(value, where) -> dict:
 
 
 def _residual_from_kwargs(kwargs: dict, where) -> dict:
-    """ResidualGuidance's kwargs (scale, mode, wind_features, guidance_gains, predictor) as a
+    """ResidualGuidance's kwargs (scale, mode, wind_features, guidance_gains, predictor, frame,
+    wind_estimate) as a
     residual record; ValueError naming an unknown key."""
-    known = {"scale", "mode", "wind_features", "guidance_gains", "predictor", *_TRAINING_ONLY}
+    known = {"scale", "mode", "wind_features", "guidance_gains", "predictor", "frame", "wind_estimate",
+             *_TRAINING_ONLY}
     unknown = sorted(set(kwargs) - known)
     if unknown:
         raise ValueError(f"{where}: {WRAPPER} kwargs {unknown} unknown (known: {sorted(known)})")
@@ -245,6 +247,10 @@ def _residual_from_kwargs(kwargs: dict, where) -> dict:
         spec["guidance_gains"] = kwargs["guidance_gains"]
     if kwargs.get("predictor") is not None:
         spec["predictor"] = kwargs["predictor"]
+    if kwargs.get("frame", "earth") != "earth":
+        spec["frame"] = kwargs["frame"]
+    if kwargs.get("wind_estimate", False):
+        spec["wind_estimate"] = kwargs["wind_estimate"]
     return check_residual_record(spec, where)
 
 
@@ -326,11 +332,13 @@ def _residual_env(residual: dict, env_id: str, config, where):
     kw = {"scale": scale, "mode": residual.get("residual_mode", "action") if scale else "action",
           "wind_features": bool(residual.get("wind_features", False)) if scale else False,
           "guidance_gains": residual.get("guidance_gains") or {},
-          "predictor": check_predictor(residual.get("predictor"))}
+          "predictor": check_predictor(residual.get("predictor")),
+          "frame": residual.get("frame", "earth") if scale else "earth",
+          "wind_estimate": bool(residual.get("wind_estimate", False)) if scale else False}
     try:
         env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=kw["mode"],
                            wind_features=kw["wind_features"], guidance_gains=kw["guidance_gains"],
-                           predictor=kw["predictor"])
+                           predictor=kw["predictor"], frame=kw["frame"], wind_estimate=kw["wind_estimate"])
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
     return env, env.get_attr("config")[0], kw

@@ -19,12 +19,13 @@ from parachute_env.envs.presets import preset_config
 from parachute_env.envs.task import REWARD_KEYS, make_config, task_differences
 
 from .guidance import check_guidance_gains
-from .wrappers import RESIDUAL_MODES, check_predictor
+from .wrappers import FRAMES, RESIDUAL_MODES, check_predictor, check_residual_setup
 
 __all__ = ["DEFAULT_POLICY", "SHIPPED_POLICIES", "MODEL_FILE", "POLICY_FILE", "RESIDUAL_FILE", "TARGET_KEYS",
            "REMOVED_DEVICES", "NORMALIZATION_KEYS", "check_env_id", "check_members", "check_normalization",
            "check_policy_record", "check_removed_devices", "check_residual_record", "config_mismatch", "covers_targets",
-           "policy_guidance_gains", "policy_predictor", "policy_task", "read_json", "residual_spec", "task_mismatch"]
+           "policy_frame", "policy_guidance_gains", "policy_predictor", "policy_task", "policy_wind_estimate", "read_json",
+           "residual_spec", "task_mismatch"]
 
 MODEL_FILE, POLICY_FILE, RESIDUAL_FILE = "model.zip", "policy.json", "residual.json"
 #: The pickle of SB3's VecNormalize that older policy folders hold instead of POLICY_FILE: trusted-only.
@@ -102,7 +103,8 @@ def _residual(path) -> dict:
 def check_residual_record(spec: dict, where) -> dict:
     """``spec`` (a residual.json) if its fields are of the right kind: ``residual_scale`` a finite
     real number >= 0 (0: the policy flies the env bare), ``residual_mode`` one of RESIDUAL_MODES,
-    ``wind_features`` true or false; else a ValueError naming ``where`` and the field."""
+    ``wind_features`` true or false, ``frame`` (absent: "earth") one of FRAMES and
+    ``wind_estimate`` true or false, a residual's, the predictor's set-up one the wrappers fly; else a ValueError naming ``where`` and the field."""
     if "residual_scale" not in spec:
         raise ValueError(f"{where}: no residual_scale field (L per unit action; 0 for a policy that flies the env bare)")
     scale = spec["residual_scale"]
@@ -113,6 +115,22 @@ def check_residual_record(spec: dict, where) -> dict:
         raise ValueError(f"{where}: residual_mode must be one of {RESIDUAL_MODES}, got {mode!r}")
     if not isinstance(spec.get("wind_features", False), bool):
         raise ValueError(f"{where}: wind_features must be true or false, got {spec['wind_features']!r}")
+    frame = spec.get("frame", "earth")
+    if frame not in FRAMES:
+        raise ValueError(f"{where}: frame must be one of {FRAMES}, got {frame!r}")
+    if frame != "earth" and not spec["residual_scale"]:
+        raise ValueError(f"{where}: frame {frame!r} is the axes of a residual agent; this one flies the env bare")
+    estimate = spec.get("wind_estimate", False)
+    if not isinstance(estimate, bool):
+        raise ValueError(f"{where}: wind_estimate must be true or false, got {estimate!r}")
+    if estimate and not spec["residual_scale"]:
+        raise ValueError(f"{where}: wind_estimate is the columns of a residual agent; this one flies the env bare")
+    if spec["residual_scale"] and spec.get("predictor") is not None:
+        try:
+            check_residual_setup(mode, bool(spec.get("wind_features", False)), check_predictor(spec["predictor"]),
+                                 frame, estimate)
+        except ValueError as err:
+            raise ValueError(f"{where}: {err}") from None
     return spec
 
 
@@ -235,6 +253,18 @@ def policy_predictor(path) -> dict | None:
         return check_predictor(_residual(path).get("predictor"))
     except ValueError as err:
         raise ValueError(f"{pathlib.Path(path) / 'residual.json'}: {err}") from None
+
+
+def policy_frame(path) -> str:
+    """The axes the residual agent of the policy folder ``path`` sees and aims in
+    (:data:`agents.wrappers.FRAMES`), from its ``residual.json``; "earth" without the field."""
+    return _residual(path).get("frame", "earth")
+
+
+def policy_wind_estimate(path) -> bool:
+    """Whether the residual agent of the policy folder ``path`` sees the filtered wind departure
+    (:class:`agents.estimation.WindEstimate`), from its ``residual.json``; False without the field."""
+    return bool(_residual(path).get("wind_estimate", False))
 
 
 def policy_guidance_gains(path) -> dict:

@@ -40,11 +40,12 @@ from .guidance import check_guidance_gains
 from .policy_folder import (DEFAULT_POLICY, LEGACY_NORM_FILE, MODEL_FILE, POLICY_ENTRIES, POLICY_FILE, RESIDUAL_FILE,
                             SHIPPED_POLICIES, TARGET_KEYS, check_env_id, check_members, check_normalization,
                             check_policy_record, check_removed_devices, config_mismatch, covers_targets,
-                            policy_guidance_gains, policy_predictor, policy_task, read_json, residual_spec)
+                            policy_frame, policy_guidance_gains, policy_predictor, policy_task,
+                            policy_wind_estimate, read_json, residual_spec)
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
-from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, check_predictor, identified, make_predictor,
-                       predictor_columns, predictor_share, residual_action)
+from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, _turn_predictor_columns, check_frame, check_predictor,
+                       check_residual_setup, earth_aim, estimate_columns, estimating_action, forecast_frame, identified, make_predictor, predictor_columns, predictor_share, residual_action)
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
            "policy_guidance_gains", "policy_predictor", "residual_spec", "check_env_id", "ALGOS", "DEFAULT_POLICY",
@@ -68,7 +69,8 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
                  training: bool = True, norm_reward: bool = True, residual_scale: float = 0.0,
                  residual_mode: str = "action", reward: str = "env", reward_effort_cost: float = 0.0,
                  gamma: float = 0.99, wind_features: bool = False, residual_cost: float = 0.0,
-                 guidance_gains: dict | None = None, predictor: dict | None = None):
+                 guidance_gains: dict | None = None, predictor: dict | None = None, frame: str = "earth",
+                 wind_estimate: bool = False):
     """The SB3 training stack over ``n_envs`` batched parachutes, seeded (sub-env i: seed + i).
     ``residual_scale`` > 0 makes the agent's action a correction of the guidance baseline
     (``residual_mode`` "action": of its moments; "aim": of its aim point, in L); ``reward``
@@ -81,7 +83,9 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     (:class:`agents.wrappers.ResidualGuidance`); ``guidance_gains`` (a residual only) overrides gains
     of the guidance it corrects; ``predictor`` (an aim residual with ``wind_features``) makes the
     guidance corrected the predictor-corrector with these settings (:mod:`agents.predictor`: the
-    oracle, or the deployable one with ``deployable``)."""
+    oracle, or the deployable one with ``deployable``); ``frame`` (a residual only) the axes the
+    agent sees and aims in (:data:`agents.wrappers.FRAMES`); ``wind_estimate`` (a residual only)
+    gives the agent the filtered wind departure (:class:`agents.estimation.WindEstimate`)."""
     whole_number("n_envs", n_envs, 1)
     if residual_mode not in RESIDUAL_MODES:
         raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
@@ -101,13 +105,16 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     if gains and not residual_scale:
         raise ValueError("guidance_gains needs a residual policy (residual_scale > 0)")
     spec = check_predictor(predictor)
-    if spec is not None and (not wind_features or residual_mode != "aim"):
-        raise ValueError("predictor needs an aim residual reading the identified wind (residual_mode 'aim', "
-                         "wind_features)")
+    check_residual_setup(residual_mode, wind_features, spec, frame, wind_estimate)
+    if check_frame(frame) != "earth" and not residual_scale:
+        raise ValueError(f"frame {frame!r} needs a residual policy (residual_scale > 0)")
+    if wind_estimate and not residual_scale:
+        raise ValueError("wind_estimate needs a residual policy (residual_scale > 0)")
     venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
     if residual_scale:
         venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
-                                      residual_cost=residual_cost, guidance_gains=gains, predictor=spec)
+                                      residual_cost=residual_cost, guidance_gains=gains, predictor=spec, frame=frame,
+                                      wind_estimate=wind_estimate)
     env = NativeVecEnvAdapter(venv)
     env.seed(int(seed))
     return VecNormalize(VecMonitor(env), norm_obs=True, norm_reward=norm_reward and training, training=training,
@@ -141,7 +148,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
           tensorboard: str | None = None, progress_bar: bool = False, verbose: int = 0, residual_scale: float = 0.0,
           residual_mode: str = "action", reward: str = "env", reward_effort_cost: float = 0.0,
           wind_features: bool = False, init_policy=None, residual_cost: float = 0.0,
-          guidance_gains: dict | None = None, predictor: dict | None = None):
+          guidance_gains: dict | None = None, predictor: dict | None = None, frame: str = "earth",
+          wind_estimate: bool = False):
     """Train a PPO or SAC policy; returns (model, training VecNormalize).
 
     ``train(recipe, seed=S, out_dir=D)``: ``algo`` may be a recipe (:class:`agents.recipes.Recipe`,
@@ -171,6 +179,10 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     ``predictor``: the guidance a residual corrects is the predictor-corrector with these settings
     (:mod:`agents.predictor`: the oracle, or the deployable one with ``deployable``); save with
     ``save_policy(..., predictor=...)``.
+
+    ``frame``: the axes a residual agent sees and aims in (:data:`agents.wrappers.FRAMES`; save
+    with ``save_policy(..., frame=...)``); ``wind_estimate``: the agent sees the filtered wind
+    departure (:class:`agents.estimation.WindEstimate`; ``save_policy(..., wind_estimate=True)``).
     """
     if not isinstance(algo, str) and hasattr(algo, "train_kwargs"):  # a recipe
         return _train_recipe(algo, {k: v for k, v in locals().items() if k != "algo"})
@@ -179,7 +191,8 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     whole_number("total_timesteps", total_timesteps, 1)
     stack = dict(env_id=env_id, residual_scale=residual_scale, residual_mode=residual_mode, reward=reward,
                  reward_effort_cost=reward_effort_cost, gamma=(hyperparams or {}).get("gamma", 0.99),
-                 wind_features=wind_features, guidance_gains=guidance_gains, predictor=predictor)
+                 wind_features=wind_features, guidance_gains=guidance_gains, predictor=predictor, frame=frame,
+                 wind_estimate=wind_estimate)
     # The evaluation env below is built without residual_cost: it reports the task's own return.
     env = make_vec_env(n_envs, seed, config, residual_cost=residual_cost, **stack)
     cls = PPO if algo == "ppo" else SAC
@@ -188,7 +201,7 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     if init_policy is not None:
         _start_from(model, env, init_policy, algo, residual_scale, residual_mode, wind_features,
                     (kwargs.get("policy_kwargs") or {}).get("log_std_init"), check_guidance_gains(guidance_gains),
-                    check_predictor(predictor))
+                    check_predictor(predictor), frame, wind_estimate)
     callbacks = []
     out = pathlib.Path(out_dir) if out_dir is not None else None
     if eval_freq:
@@ -223,7 +236,8 @@ def _normalizer(stats: dict, shape: tuple, where) -> Callable[[np.ndarray], np.n
 
 
 def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_features, log_std_init,
-                guidance_gains: dict | None = None, predictor: dict | None = None) -> None:
+                guidance_gains: dict | None = None, predictor: dict | None = None, frame: str = "earth",
+                wind_estimate: bool = False) -> None:
     """Load the weights and observation statistics of the policy folder ``path`` into ``model`` and
     ``env`` (see :func:`train`'s ``init_policy``); ValueError naming what does not fit."""
     path = pathlib.Path(path)
@@ -244,6 +258,10 @@ def _start_from(model, env, path, algo, residual_scale, residual_mode, wind_feat
     if policy_predictor(path) != predictor:  # its predictor columns, and the aim it corrects, would differ
         raise ValueError(f"init_policy {path} corrects the predictor-corrector {policy_predictor(path)}, this run "
                          f"{predictor} (--predictor)")
+    if policy_frame(path) != frame:
+        raise ValueError(f"init_policy {path} sees and aims in the {policy_frame(path)!r} frame, this run {frame!r}")
+    if policy_wind_estimate(path) != bool(wind_estimate):
+        raise ValueError(f"init_policy {path} has wind_estimate {policy_wind_estimate(path)}, this run {wind_estimate}")
     start = _load_model_safely(path / MODEL_FILE, record)
     if start.observation_space != model.observation_space or start.action_space != model.action_space:
         raise ValueError(f"init_policy {path} has spaces {start.observation_space}, {start.action_space}; "
@@ -332,13 +350,16 @@ def replace_folder(staging, path) -> pathlib.Path:
 
 def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode: str = "action", *,
                 logs=None, train_args: dict | None = None, wind_features: bool = False,
-                guidance_gains: dict | None = None, predictor: dict | None = None) -> pathlib.Path:
+                guidance_gains: dict | None = None, predictor: dict | None = None,
+                frame: str = "earth", wind_estimate: bool = False) -> pathlib.Path:
     """Write the policy folder ``path`` whole: ``model.zip``, ``policy.json`` (the algorithm, the
     spaces and the observation-normalisation statistics, as numbers), ``residual.json`` (for a
     policy that flies the env bare ``{"residual_scale": 0.0}``; for a residual policy its scale and
     mode, its ``guidance_gains`` where it corrects a guidance with other gains, and ``predictor``
     where the guidance corrected is the predictor-corrector (:mod:`agents.predictor`: the oracle,
-    or the deployable one with ``deployable``), ``train_args.json`` from ``train_args``, and the
+    or the deployable one with ``deployable``), ``frame`` where the agent sees and aims in the told
+    forecast's axes (absent: the earth's), ``wind_estimate`` where it sees the filtered wind
+    departure, ``train_args.json`` from ``train_args``, and the
     contents of the folder ``logs`` (the evaluation log and checkpoints :func:`train` wrote there),
     which is moved in.
 
@@ -352,9 +373,13 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
         if residual_mode not in RESIDUAL_MODES:
             raise ValueError(f"residual_mode must be one of {RESIDUAL_MODES}, got {residual_mode!r}")
     spec_predictor = check_predictor(predictor)
-    if spec_predictor is not None and (not residual_scale or residual_mode != "aim" or not wind_features):
-        raise ValueError("predictor: the predictor-corrector's guidance is corrected by an aim residual with "
-                         "wind_features")
+    if spec_predictor is not None and not residual_scale:
+        raise ValueError("predictor: the predictor-corrector's guidance is corrected by a residual agent")
+    check_residual_setup(residual_mode, wind_features, spec_predictor, frame, wind_estimate)
+    if check_frame(frame) != "earth" and not residual_scale:
+        raise ValueError(f"frame {frame!r}: the axes a residual agent sees and aims in; this policy flies the env bare")
+    if wind_estimate and not residual_scale:
+        raise ValueError("wind_estimate: a residual agent's columns; this policy flies the env bare")
     record = policy_record(model, vecnorm)
     staging = staging_folder(path)
     try:
@@ -374,6 +399,10 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
                 spec["guidance_gains"] = gains
             if spec_predictor is not None:
                 spec["predictor"] = spec_predictor
+            if frame != "earth":
+                spec["frame"] = frame
+            if wind_estimate:
+                spec["wind_estimate"] = True
         (staging / RESIDUAL_FILE).write_text(json.dumps(spec))
         if train_args is not None:
             (staging / "train_args.json").write_text(json.dumps(train_args, indent=2))
@@ -524,6 +553,8 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     check_removed_devices(path)
     scale, mode, wind_features = residual_spec(path)  # refused before any model where it cannot be told
     gains = policy_guidance_gains(path)
+    frame = policy_frame(path)
+    estimate = policy_wind_estimate(path)
     predictor = policy_predictor(path)
     if (path / POLICY_FILE).is_file():
         record = check_policy_record(read_json(path / POLICY_FILE, "the policy record"), path / POLICY_FILE, ALGOS)
@@ -534,7 +565,8 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     else:
         raise FileNotFoundError(f"policy folder {path} has no {POLICY_FILE}: train one with parachute-glide train")
     env = make_vec_env(1, 0, config, env_id=env_id, training=False, residual_scale=scale, residual_mode=mode,
-                       wind_features=wind_features, guidance_gains=gains, predictor=predictor)
+                       wind_features=wind_features, guidance_gains=gains, predictor=predictor, frame=frame,
+                       wind_estimate=estimate)
     if model.observation_space != env.observation_space or model.action_space != env.action_space:
         raise ValueError(f"the policy in {path} was trained for observations {model.observation_space} and "
                          f"actions {model.action_space}; this env has {env.observation_space} and "
@@ -549,21 +581,31 @@ def load_policy(path, config: dict | None = None, env_id: str = "ParachuteGlide-
     env.close()
     return residual_controller(lambda x: model.predict(x, deterministic=True)[0], normalize, task_config,
                                scale=scale, mode=mode, wind_features=wind_features, guidance_gains=gains,
-                               predictor=predictor)
+                               predictor=predictor, frame=frame, wind_estimate=estimate)
 
 
 def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Callable[[np.ndarray], np.ndarray],
                         task_config: dict, *, scale: float = 0.0, mode: str = "action", wind_features: bool = False,
-                        guidance_gains: dict | None = None, predictor: dict | None = None
-                        ) -> Callable[[np.ndarray], np.ndarray]:
+                        guidance_gains: dict | None = None, predictor: dict | None = None, frame: str = "earth",
+                        wind_estimate: bool = False) -> Callable[[np.ndarray], np.ndarray]:
     """The batched controller ``obs (N, 14) -> env actions (N, 2)`` of a trained network ``act``
     (normalised agent observations -> the agent's actions, deterministic) flown as it was trained:
     the agent's observations as :class:`agents.wrappers.ResidualGuidance` with these settings made
     them (the identified wind's columns, the predictor's), normalised by ``normalize``, and its
     actions turned into the env's (a correction of the guidance of ``task_config`` with
     ``guidance_gains`` when ``scale`` > 0; the env's action itself at 0). Whatever library trained
-    ``act``, it flies through here (:func:`agents.load_policy`)."""
+    ``act``, it flies through here (:func:`agents.load_policy`). ``frame`` "forecast": the agent
+    sees and aims in the axes of the told wind direction (:func:`agents.wrappers.forecast_frame`),
+    which ``policy.on_reset(info)`` takes at each reset as the guidance does; ``wind_estimate``:
+    the agent's observation ends with the filtered wind departure
+    (:class:`agents.estimation.WindEstimate`, restarted by ``policy.on_reset``)."""
     gains = guidance_gains or {}
+    estimating = bool(predictor is not None and predictor.get("estimating"))
+    if check_frame(frame) != "earth" and (not scale or (predictor is not None and not estimating)):
+        raise ValueError(f"frame {frame!r} needs a residual policy without a predictor (but the estimating one)")
+    if wind_estimate and (not scale or (predictor is not None and not estimating)):
+        raise ValueError("wind_estimate needs a residual policy without a predictor (but the estimating one)")
+    estimate = {"filter": None, "told": None}  # made at the first batch (its size), restarted at resets
     identifier = guidance = None
     if scale:
         guidance = GuidanceController(task_config, **gains)
@@ -579,9 +621,28 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
         seen, guided = (obs, obs) if identifier is None else identified(identifier, obs)
         offset = None
         if npc is not None:
-            npc.update(obs)
+            ahead = npc.update(obs)
+            if estimating:
+                guided = ahead  # the field controller's estimates, predicted to where the command acts
             seen, offset = predictor_columns(npc, seen), npc.offset
+            if frame == "forecast":
+                seen = _turn_predictor_columns(seen, guidance.wind_direction)
+        if wind_estimate:
+            if estimate["filter"] is None or estimate["filter"].n != len(obs):
+                from .estimation import WindEstimate
+
+                estimate["filter"] = WindEstimate(task_config, len(obs))
+                if estimate["told"] is not None and np.shape(estimate["told"].get("wind_forecast"))[:1] == (len(obs),):
+                    estimate["filter"].restart(estimate["told"])
+            seen = estimate_columns(estimate["filter"], obs, seen, guidance.wind_direction, frame)
+        if frame == "forecast":
+            seen = forecast_frame(seen, guidance.wind_direction)
         action = np.asarray(act(normalize(seen)), dtype=np.float32)
+        if estimating:  # the field controller's aim, corrected (and held in its rollouts)
+            return estimating_action(npc, predictor, guided, action, scale, frame, guidance.wind_direction, False)
+        if frame == "forecast" and mode == "aim":  # aimed in the told wind's axes
+            offset = earth_aim(np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0), guidance.wind_direction) * scale
+            return residual_action(guidance, guided, np.zeros_like(offset), scale, mode, offset)
         if npc is not None:  # the correction flown on top of the predictor (and held in its next rollout)
             action = predictor_share(npc, predictor, guided, action, scale)
         if scale:
@@ -603,6 +664,11 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
         deployable predictor's forecasts)."""
         if guidance is not None:
             guidance.on_reset(info, rows)
+        if wind_estimate:
+            if estimate["filter"] is None:
+                estimate["told"] = info  # taken when the first batch makes the filter
+            else:
+                estimate["filter"].restart(info, rows)
         if hasattr(npc, "on_reset"):
             npc.on_reset(info, rows)
 

@@ -9,7 +9,16 @@ native vector env. The agent's action ``a`` in [-1, 1]^2 becomes the env's actio
   ``scale * a`` L along the earth axes x1, y1 (a correction of its aim point);
 * mode ``"action"``: ``clip(guidance(obs) + scale * a, -1, 1)`` (a correction of its moments).
 
-A zero action flies the guidance baseline exactly, and a constant one is a calibration. The
+A zero action flies the guidance baseline exactly, and a constant one is a calibration. With
+``frame="forecast"`` the agent sees its heading and its position from the target in the axes of
+the wind direction it was told (the forecast's, ``info["wind_forecast"]``; x1 downwind), and its
+aim correction is along those axes: on a task whose wind blows toward a random direction
+(``ParachuteGlideField-v0``) one network then serves every direction. On a task without a told
+direction (the wind along +x1) the two frames are the same, bit for bit. With
+``wind_estimate=True`` the agent's observation gains two columns: the wind's departure from the
+told forecast as a Kalman filter of the observations estimates it
+(:class:`agents.estimation.WindEstimate`; in the agent's frame, V0*), which a memoryless network
+could not form from one observation. The
 observation, reward and ``info`` are the env's. With the landing objective of the shipped policies
 (``config={"reward": "landing", "effort_cost": 0.001, "failure_penalty": 10.0}``, the env's own
 reward mode; see the env's docstring) any client trains on the same objective:
@@ -35,11 +44,64 @@ from .guidance import check_guidance_gains
 from .predictor import OraclePredictorCorrector, PredictorCorrector
 from .wind_id import H, WindIdentifier
 
-__all__ = ["PREDICTOR_BOUND", "PREDICTOR_KEYS", "RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector",
-           "check_guidance_gains", "check_predictor", "identified", "make_predictor", "predictor_columns",
-           "predictor_settings", "predictor_share", "residual_action"]
+__all__ = ["ESTIMATE_BOUND", "FRAMES", "PREDICTOR_BOUND", "PREDICTOR_KEYS", "RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector",
+           "check_frame", "check_guidance_gains", "check_predictor", "check_residual_setup", "earth_aim", "forecast_frame", "identified",
+           "make_predictor", "predictor_columns", "predictor_settings", "predictor_share", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
+#: The axes a residual agent sees and aims in: the earth's (x1, y1) or the told forecast's (x1
+#: along the wind direction it was told, :func:`forecast_frame`).
+FRAMES = ("earth", "forecast")
+#: The observation columns the forecast frame turns: (sin psi, cos psi) and the position from the target.
+_HEADING, _POSITION = (2, 3), (9, 10)
+#: Bound of the wind-estimate columns (V0*; the estimates are clipped to it).
+ESTIMATE_BOUND = 5.0
+
+
+def check_frame(frame) -> str:
+    """``frame`` if it is one of :data:`FRAMES`, else a ValueError naming it."""
+    if not isinstance(frame, str) or frame not in FRAMES:
+        raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
+    return frame
+
+
+def _turn(direction, rows: int | None):
+    d = np.asarray(direction, dtype=np.float64)
+    if d.ndim == 1 and rows is None:
+        raise ValueError("one observation takes one wind direction")
+    c, s = np.cos(d), np.sin(d)
+    return (c[:, None], s[:, None]) if d.ndim == 1 else (c, s)
+
+
+def forecast_frame(obs, direction):
+    """The observation(s) ``obs`` ((14 + k,) or (N, 14 + k)) in the axes of the told wind
+    ``direction`` (rad, toward which it blows; one, or one per row): the heading psi becomes
+    psi - direction (its sine and cosine, columns 2 and 3) and the position from the target
+    (columns 9 and 10) is turned by -direction; the other columns are as they came. Direction 0
+    gives ``obs`` back bit for bit."""
+    o = np.asarray(obs)
+    x = np.array(o, dtype=np.float64, copy=True)
+    rows = x.reshape(-1, x.shape[-1])
+    c, s = _turn(direction, rows.shape[0] if x.ndim == 2 else None)
+    c, s = (np.ravel(c), np.ravel(s)) if x.ndim == 2 else (c, s)
+    sp, cp = rows[:, _HEADING[0]].copy(), rows[:, _HEADING[1]].copy()
+    px, py = rows[:, _POSITION[0]].copy(), rows[:, _POSITION[1]].copy()
+    rows[:, _HEADING[0]] = sp * c - cp * s
+    rows[:, _HEADING[1]] = cp * c + sp * s
+    rows[:, _POSITION[0]] = px * c + py * s
+    rows[:, _POSITION[1]] = py * c - px * s
+    return x.astype(o.dtype, copy=False)
+
+
+def earth_aim(actions, direction):
+    """Aim corrections ``actions`` ((2,) or (N, 2)) given in the told wind's axes
+    (:func:`forecast_frame`), turned back to the earth's x1, y1."""
+    a = np.asarray(actions, dtype=np.float64)
+    rows = a.reshape(-1, 2)
+    c, s = _turn(direction, rows.shape[0] if a.ndim == 2 else None)
+    c, s = (np.ravel(c), np.ravel(s)) if a.ndim == 2 else (c, s)
+    out = np.stack([rows[:, 0] * c - rows[:, 1] * s, rows[:, 0] * s + rows[:, 1] * c], axis=1)
+    return out.reshape(a.shape)
 
 
 def residual_action(guidance, obs: np.ndarray, actions: np.ndarray, scale: float, mode: str,
@@ -67,12 +129,22 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
     if wrapper._obs is None:
         raise RuntimeError("step() called before reset()")
     a = check_actions(actions, shape, name)
-    offset = None
-    flown = a
-    if wrapper.predictor is not None:  # the predictor-corrector's aim offset, under the agent's correction
-        offset = wrapper.predictor.offset[0] if wrapper._single else wrapper.predictor.offset
-        flown = predictor_share(wrapper.predictor, wrapper.predictor_spec, wrapper._obs, a, wrapper.scale)
-    out = wrapper.env.step(residual_action(wrapper.guidance, wrapper._obs, flown, wrapper.scale, wrapper.mode, offset))
+    if getattr(wrapper, "estimating", False):  # the field controller's aim, corrected
+        env_action = estimating_action(wrapper.predictor, wrapper.predictor_spec, wrapper._obs, a, wrapper.scale,
+                                       wrapper.frame, wrapper.guidance.wind_direction, wrapper._single)
+    elif wrapper.frame == "forecast" and wrapper.mode == "aim":
+        # the agent aims in the told wind's axes: its correction, clipped there, turned to the earth's
+        aim = earth_aim(np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0), wrapper.guidance.wind_direction)
+        env_action = residual_action(wrapper.guidance, wrapper._obs, np.zeros_like(aim), wrapper.scale, wrapper.mode,
+                                     wrapper.scale * aim)
+    else:
+        offset = None
+        flown = a
+        if wrapper.predictor is not None:  # the predictor-corrector's aim offset, under the agent's correction
+            offset = wrapper.predictor.offset[0] if wrapper._single else wrapper.predictor.offset
+            flown = predictor_share(wrapper.predictor, wrapper.predictor_spec, wrapper._obs, a, wrapper.scale)
+        env_action = residual_action(wrapper.guidance, wrapper._obs, flown, wrapper.scale, wrapper.mode, offset)
+    out = wrapper.env.step(env_action)
     reward = out[1]
     if wrapper.residual_cost:
         # The agent's own correction costs: where the return hardly depends on it, zero (the guidance) wins.
@@ -93,8 +165,13 @@ class _Residual:
     """What both wrappers share: the guidance, the optional wind identification, the observation."""
 
     def _setup(self, env, scale, mode, wind_features: bool, n: int | None, residual_cost: float = 0.0,
-               guidance_gains: dict | None = None, predictor: dict | None = None) -> None:
+               guidance_gains: dict | None = None, predictor: dict | None = None, frame: str = "earth",
+               wind_estimate: bool = False) -> None:
         self.scale = _check(scale, mode)
+        self.frame = check_frame(frame)
+        if not isinstance(wind_estimate, (bool, np.bool_)):
+            raise ValueError(f"wind_estimate must be true or false, got {wind_estimate!r}")
+        self.wind_estimate = bool(wind_estimate)
         self.residual_cost = finite_real("residual_cost", residual_cost, nonneg=True)
         self.mode = mode
         config = env.unwrapped.config
@@ -104,12 +181,16 @@ class _Residual:
         self.identifier = WindIdentifier(config, 1 if n is None else n) if self.wind_features else None
         self._obs = None  # what the guidance reads
         self._single = n is None
+        self.estimate = None
+        if self.wind_estimate:
+            from .estimation import WindEstimate
+
+            self.estimate = WindEstimate(config, 1 if n is None else n)
         self.predictor_spec = check_predictor(predictor)
         self.predictor = None
+        self.estimating = bool(self.predictor_spec and self.predictor_spec.get("estimating"))
         if self.predictor_spec is not None:
-            if mode != "aim" or not self.wind_features:
-                raise ValueError("a predictor corrects the aim point of the guidance on the identified wind: give mode "
-                                 "'aim' and wind_features=True")
+            check_residual_setup(mode, self.wind_features, self.predictor_spec, self.frame, self.wind_estimate)
             self.predictor = make_predictor(self.predictor_spec, config, self.guidance_gains).bind(env)
 
     def _space(self, space: gym.spaces.Box) -> gym.spaces.Box:
@@ -121,9 +202,17 @@ class _Residual:
         if self.predictor is not None:
             low.append(np.full(4, -PREDICTOR_BOUND, space.dtype))
             high.append(np.full(4, PREDICTOR_BOUND, space.dtype))
-        if len(low) == 1:
+        if self.wind_estimate:
+            low.append(np.full(2, -ESTIMATE_BOUND, space.dtype))
+            high.append(np.full(2, ESTIMATE_BOUND, space.dtype))
+        if len(low) == 1 and self.frame == "earth":
             return space
-        return gym.spaces.Box(np.concatenate(low), np.concatenate(high), dtype=space.dtype)
+        low, high = np.concatenate(low), np.concatenate(high)
+        if self.frame == "forecast":  # a position turned may reach sqrt(2) times a bound of the earth's axes
+            for k in _POSITION:
+                high[k] = np.float32(high[k] * np.sqrt(2.0))
+                low[k] = -high[k]
+        return gym.spaces.Box(low, high, dtype=space.dtype)
 
     def _observe(self, obs):
         if not self.wind_features:
@@ -131,13 +220,21 @@ class _Residual:
         else:
             seen, self._obs = identified(self.identifier, obs)
         if self.predictor is not None:
-            self.predictor.update(obs)
+            guided = self.predictor.update(obs)
+            if self.estimating:
+                self._obs = guided  # the field controller's estimates, predicted to where the command acts
             seen = predictor_columns(self.predictor, seen)
+            if self.frame == "forecast":
+                seen = _turn_predictor_columns(seen, self.guidance.wind_direction)
+        if self.estimate is not None:
+            seen = estimate_columns(self.estimate, obs, seen, self.guidance.wind_direction, self.frame)
+        if self.frame == "forecast":
+            seen = forecast_frame(seen, self.guidance.wind_direction)
         return seen
 
 
 #: The keys of a residual's ``predictor`` spec (:func:`check_predictor`).
-PREDICTOR_KEYS = ("gain", "every", "max_offset", "agent_in_rollouts", "agent_fade", "deployable")
+PREDICTOR_KEYS = ("gain", "every", "max_offset", "agent_in_rollouts", "agent_fade", "deployable", "estimating")
 #: Bound of the predictor columns in the observation Box (L): the aim offset (at most the
 #: predictor's ``max_offset``, 20 L by default) and the predicted landing error are clipped to it.
 PREDICTOR_BOUND = 50.0
@@ -163,13 +260,43 @@ def check_predictor(spec) -> dict | None:
     deployable = spec.get("deployable", False)
     if not isinstance(deployable, (bool, np.bool_)):
         raise ValueError(f"predictor: deployable must be true or false, got {deployable!r}")
+    estimating = spec.get("estimating", False)
+    if not isinstance(estimating, (bool, np.bool_)):
+        raise ValueError(f"predictor: estimating must be true or false, got {estimating!r}")
+    if estimating and not deployable:
+        raise ValueError("predictor: estimating (the field controller, agents.estimation) is deployable: give "
+                         "deployable true with it")
     npc = OraclePredictorCorrector(**predictor_settings(spec))  # checks every value, naming it; defaults fill the rest
     if npc.max_offset > PREDICTOR_BOUND:
         raise ValueError(f"predictor: max_offset must be at most {PREDICTOR_BOUND} (the bound of its observation "
                          f"column), got {npc.max_offset}")
     out = {"gain": npc.gain, "every": int(npc.every), "max_offset": npc.max_offset, "agent_in_rollouts": bool(inside),
            "agent_fade": fade}
+    if estimating:
+        return {**out, "deployable": True, "estimating": True}
     return {**out, "deployable": True} if deployable else out
+
+
+def check_residual_setup(mode: str, wind_features: bool, predictor: dict | None, frame: str = "earth",
+                         wind_estimate: bool = False) -> None:
+    """Refuse (ValueError, naming it) a residual set-up the wrappers cannot fly: a predictor
+    corrects an aim (mode "aim"); the predictor-corrector reads the identified wind
+    (``wind_features``) in the earth's axes (frame "earth", no ``wind_estimate``); the field
+    controller (``predictor["estimating"]``) identifies its wind itself (no ``wind_features``)."""
+    check_frame(frame)
+    if predictor is None:
+        return
+    if predictor.get("estimating"):
+        if mode != "aim" or wind_features:
+            raise ValueError("predictor: the field controller (estimating) identifies the wind itself: give residual "
+                             "mode 'aim' and wind_features false")
+        return
+    if mode != "aim" or not wind_features:
+        raise ValueError("predictor: the predictor-corrector's guidance is corrected by an aim residual with "
+                         "wind_features (mode 'aim', wind_features true)")
+    if frame != "earth" or wind_estimate:
+        raise ValueError("predictor: the predictor-corrector's aim offsets are in the earth's axes: give frame 'earth' "
+                         "and no wind_estimate with it (the estimating one takes both)")
 
 
 def predictor_settings(spec: dict) -> dict:
@@ -183,8 +310,26 @@ def make_predictor(spec: dict, config: dict | None, gains: dict | None = None):
     its nominal task; None: the public config of the env it is bound to) where ``spec["deployable"]``,
     else the oracle :class:`agents.predictor.OraclePredictorCorrector` (``config`` the task the
     env it binds to must have; None: that env's)."""
+    if spec.get("estimating"):
+        from .estimation import EstimatingPredictorCorrector
+
+        return EstimatingPredictorCorrector(config, **predictor_settings(spec), **(gains or {}))
     cls = PredictorCorrector if spec.get("deployable") else OraclePredictorCorrector
     return cls(config, **predictor_settings(spec), **(gains or {}))
+
+
+def estimating_action(predictor, spec: dict, guided, actions, scale: float, frame: str, direction, single: bool):
+    """The env action(s) of the field controller (:class:`agents.estimation.EstimatingPredictorCorrector`)
+    whose aim an agent's ``actions`` correct: ``scale`` times the clipped actions (turned from the
+    told wind's axes with ``frame`` "forecast") as the controller's extra aim, faded over
+    ``spec["agent_fade"]`` L and held in its rollouts (:meth:`agents.predictor.PredictorCorrector.act`,
+    which also keeps its actuator replay)."""
+    a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0).reshape(-1, 2)
+    if frame == "forecast":
+        a = earth_aim(a, direction if np.ndim(direction) else float(direction))
+    out = predictor.act(np.asarray(guided, dtype=np.float64).reshape(a.shape[0], -1), scale * a, spec["agent_fade"])
+    out = np.asarray(out, dtype=np.float32)
+    return out[0] if single else out
 
 
 def predictor_share(predictor, spec: dict, guided, actions, scale: float):
@@ -210,6 +355,31 @@ def predictor_columns(predictor, seen):
     rows = np.asarray(seen)[None] if np.ndim(seen) == 1 else np.asarray(seen)
     cols = np.clip(np.concatenate([predictor.offset, predictor.error], axis=1), -PREDICTOR_BOUND, PREDICTOR_BOUND)
     out = np.concatenate([rows, cols.astype(rows.dtype)], axis=1)
+    return out[0] if np.ndim(seen) == 1 else out
+
+
+def _turn_predictor_columns(seen, direction):
+    """``seen`` whose last four columns are the predictor's (offset, error; earth axes) with both
+    pairs turned by -``direction`` (the forecast frame)."""
+    out = np.array(seen, copy=True)
+    rows = out.reshape(-1, out.shape[-1])
+    d = -np.asarray(direction, dtype=np.float64)
+    for k in (-4, -2):
+        rows[:, k:k + 2 if k + 2 else None] = earth_aim(rows[:, k:k + 2 if k + 2 else None].astype(np.float64),
+                                                        d if out.ndim == 2 else float(d))
+    return out
+
+
+def estimate_columns(estimate, obs, seen, direction, frame: str):
+    """``seen`` (one observation or a batch) with the wind estimate's two columns appended: the
+    departure :class:`agents.estimation.WindEstimate` estimates from the env's ``obs`` (it takes
+    them as this step's), in the earth's axes or turned by -``direction`` (``frame`` "forecast"),
+    clipped to :data:`ESTIMATE_BOUND`."""
+    rows = np.asarray(seen)[None] if np.ndim(seen) == 1 else np.asarray(seen)
+    b = estimate.observe(np.asarray(obs).reshape(rows.shape[0], -1))
+    if frame == "forecast":
+        b = earth_aim(b, -np.asarray(direction, dtype=np.float64))
+    out = np.concatenate([rows, np.clip(b, -ESTIMATE_BOUND, ESTIMATE_BOUND).astype(rows.dtype)], axis=1)
     return out[0] if np.ndim(seen) == 1 else out
 
 
@@ -264,17 +434,30 @@ class ResidualGuidance(_Residual, gym.Wrapper):
         error (four columns after the identifier's). ``agent_fade`` = H > 0 fades the agent's
         correction over the last H L of height (times min(1, h / H)), where the predictor could
         not take it back. A zero action flies the predictor-corrector exactly.
+    frame : str
+        ``"earth"`` (the default) or ``"forecast"``: the agent sees its heading and position, and
+        aims, in the axes of the wind direction it was told (:func:`forecast_frame`; the Box of
+        the two position columns grows by sqrt(2)). Not with a predictor.
+    wind_estimate : bool
+        Append the wind's departure from the told forecast as :class:`agents.estimation.WindEstimate`
+        estimates it from the observations (two columns, in the agent's frame, V0*, clipped to
+        :data:`ESTIMATE_BOUND`). Not with a predictor; the vector wrapper flies it under the
+        NEXT_STEP autoreset only.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False, *,
-                 residual_cost: float = 0.0, guidance_gains: dict | None = None, predictor: dict | None = None):
+                 residual_cost: float = 0.0, guidance_gains: dict | None = None, predictor: dict | None = None,
+                 frame: str = "earth", wind_estimate: bool = False):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, None, residual_cost, guidance_gains, predictor)
+        self._setup(env, scale, mode, wind_features, None, residual_cost, guidance_gains, predictor, frame,
+                    wind_estimate)
         self.observation_space = self._space(env.observation_space)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         self.guidance.on_reset(info)  # the wind direction of a told forecast
+        if self.estimate is not None:
+            self.estimate.restart(info)
         if hasattr(self.predictor, "on_reset"):  # the deployable predictor takes the told forecast
             self.predictor.on_reset(info)
         return self._observe(obs), info
@@ -289,12 +472,17 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
     env, whatever the guidance makes of it."""
 
     def __init__(self, env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False, *,
-                 residual_cost: float = 0.0, guidance_gains: dict | None = None, predictor: dict | None = None):
+                 residual_cost: float = 0.0, guidance_gains: dict | None = None, predictor: dict | None = None,
+                 frame: str = "earth", wind_estimate: bool = False):
         super().__init__(env)
-        self._setup(env, scale, mode, wind_features, env.num_envs, residual_cost, guidance_gains, predictor)
+        self._setup(env, scale, mode, wind_features, env.num_envs, residual_cost, guidance_gains, predictor, frame,
+                    wind_estimate)
+        if self.wind_estimate and self.autoreset_mode != gym.vector.AutoresetMode.NEXT_STEP:
+            raise ValueError("wind_estimate filters each episode's observations in turn: fly it under the NEXT_STEP "
+                             "autoreset (the native vector env's default)")
         self._restarting = None  # the sub-envs whose next step is a NEXT_STEP restart
         self._ended = None  # the sub-envs whose episode ended on the last step
-        if self.wind_features:
+        if self.wind_features or self.frame != "earth" or self.wind_estimate:
             self.single_observation_space = self._space(env.single_observation_space)
             self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, env.num_envs)
 
@@ -310,16 +498,21 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
         if self._restarting is not None:
             self._restarting = self._restarting & ~np.asarray(mask, dtype=bool) if mask is not None else None
         self.guidance.on_reset(info, rows=mask)  # the wind directions of told forecasts
+        if self.estimate is not None:
+            self.estimate.restart(info, rows=mask)
         if hasattr(self.predictor, "on_reset"):  # the deployable predictor takes the told forecasts
             self.predictor.on_reset(info, rows=mask)
         return self._observe(obs), info
 
     def step(self, actions):
+        told = np.array(self.guidance.wind_direction, dtype=np.float64, copy=True)  # before any restart takes its own
         obs, reward, terminated, truncated, info = _residual_step(self, actions, (self.num_envs, 2), "actions",
                                                                   observe=False)
         if self._ended is not None and self._ended.any() and self.autoreset_mode == gym.vector.AutoresetMode.NEXT_STEP:
             # This step restarted the episodes that ended on the last: take their told forecasts.
             self.guidance.on_reset(info, rows=self._ended)
+            if self.estimate is not None:
+                self.estimate.restart(info, rows=self._ended)
             if hasattr(self.predictor, "on_reset"):
                 self.predictor.on_reset(info, rows=self._ended)
         self._ended = np.asarray(terminated | truncated, dtype=bool)
@@ -328,14 +521,16 @@ class ResidualGuidanceVector(_Residual, VectorWrapper):
             if hasattr(self.predictor, "on_reset"):
                 self.predictor.on_reset(info, rows=self._ended)
             self._ended = None
-        if self.wind_features and "final_obs" in info:
+        if (self.wind_features or self.frame != "earth") and "final_obs" in info:
             # SAME_STEP autoreset: the episodes that ended leave their last observation in the info.
             # It gets the identified columns of the episode it ends, taken before the restart is seen
             # (the other rows see their observation twice: a zero interval, which adds nothing).
             ended = np.asarray(info["_final_obs"], dtype=bool)
             last = np.array(obs, copy=True)
             last[ended] = np.stack(list(info["final_obs"][ended]))
-            seen = identified(self.identifier, last)[0]
+            seen = identified(self.identifier, last)[0] if self.wind_features else last
+            if self.frame == "forecast":  # in the axes of the forecast of the episode it ends
+                seen = forecast_frame(seen, told)
             if self.predictor is not None:
                 # The predictor's columns as the agent saw them on the episode's last step: its
                 # rollouts run from the env's state, which has restarted.

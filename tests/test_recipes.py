@@ -156,7 +156,7 @@ def _recorded_train_kwargs(rec: dict) -> dict:
                 reward_effort_cost=float(rec["reward_effort_cost"]),
                 wind_features=str(rec.get("wind_features")) == "True", init_policy=given("init_policy"),
                 residual_cost=float(rec.get("residual_cost", 0.0)), guidance_gains=rec.get("guidance_gains") or None,
-                predictor=predictor)
+                predictor=predictor, frame="earth", wind_estimate=False)  # (the two keys came later: their defaults)
 
 
 @pytest.mark.parametrize("name, folder, steps", SHIPPED, ids=[f"{n}:{f.name}" for n, f, _ in SHIPPED])

@@ -23,7 +23,7 @@ File format (every key but ``name`` optional; the defaults are those of :class:`
     init: v0                        # fine-tunes the v0 recipe's run at the same seed
     reward: {kind: landing, effort_cost: 0.001}                # kind: env | landing
     residual: {scale: 1.0, mode: aim, wind_features: false, guidance_gains: null,
-               predictor: null, residual_cost: 0.0}
+               predictor: null, residual_cost: 0.0, frame: earth, wind_estimate: false}
     hyperparams: {learning_rate: 3.0e-4, gamma: 0.999, batch_size: 4096, n_steps: 256, n_epochs: 10}
     lr_schedule: constant           # constant | linear (learning_rate falls to 0 at the last step)
     policy_kwargs: {log_std_init: -2.5}                        # net_arch, log_std_init
@@ -40,7 +40,7 @@ from typing import Any, Mapping
 
 import parachute_env
 
-from ..wrappers import check_guidance_gains, check_predictor  # gymnasium and numpy, no torch
+from ..wrappers import FRAMES, check_guidance_gains, check_predictor, check_residual_setup  # gymnasium and numpy, no torch
 
 __all__ = ["Recipe", "Reward", "Residual", "RecipeError", "RECIPES", "RECIPE_DIR", "load_recipe", "recipe_path",
            "train_recipe"]
@@ -48,7 +48,8 @@ __all__ = ["Recipe", "Reward", "Residual", "RecipeError", "RECIPES", "RECIPE_DIR
 #: The folder of the shipped recipe files (package data).
 RECIPE_DIR = pathlib.Path(__file__).resolve().parent
 #: The shipped recipes, in the order they are listed.
-RECIPES = ("v0", "v0-wide", "calm-turn", "gusty-pred", "largetilt", "unstable", "unstable-wide")
+RECIPES = ("v0", "v0-wide", "calm-turn", "gusty-pred", "largetilt", "unstable", "unstable-wide", "field", "field-sac",
+           "field-residual")
 
 ALGOS = ("ppo", "sac")
 REWARD_KINDS = ("env", "landing")
@@ -132,7 +133,10 @@ class Residual:
     ``wind_features``: the guidance reads, and the agent sees, the identified wind;
     ``guidance_gains``: overrides of the gains of the guidance corrected; ``predictor``: the
     predictor-corrector's settings when it is the guidance corrected; ``residual_cost``: the
-    training reward's charge per unit of the agent's squared action per step."""
+    training reward's charge per unit of the agent's squared action per step; ``frame``: the axes
+    the agent sees and aims in (``earth``, or ``forecast``: the told wind direction's,
+    :func:`agents.wrappers.forecast_frame`); ``wind_estimate``: the agent sees the filtered wind
+    departure (:class:`agents.estimation.WindEstimate`)."""
 
     scale: float = 0.0
     mode: str = "action"
@@ -140,6 +144,8 @@ class Residual:
     guidance_gains: dict | None = None
     predictor: dict | None = None
     residual_cost: float = 0.0
+    frame: str = "earth"
+    wind_estimate: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -266,7 +272,7 @@ class Recipe:
                     reward_effort_cost=self.reward.effort_cost, wind_features=res.wind_features,
                     init_policy=init_policy, residual_cost=res.residual_cost,
                     guidance_gains=None if not res.guidance_gains else dict(res.guidance_gains),
-                    predictor=predictor)
+                    predictor=predictor, frame=res.frame, wind_estimate=res.wind_estimate)
 
 
 def check_recipe(r: Recipe) -> None:
@@ -301,10 +307,14 @@ def check_recipe(r: Recipe) -> None:
     if not res.scale:
         for key, value in (("mode", res.mode != "action"), ("wind_features", res.wind_features),
                            ("residual_cost", res.residual_cost), ("guidance_gains", res.guidance_gains),
-                           ("predictor", res.predictor is not None)):
+                           ("predictor", res.predictor is not None), ("frame", res.frame != "earth"),
+                           ("wind_estimate", res.wind_estimate)):
             if value:
                 _fail(where, f"residual.{key} needs residual.scale > 0")
 
+    _choice(where, "residual.frame", res.frame, FRAMES)
+    if not isinstance(res.wind_estimate, bool):
+        _fail(where, f"residual.wind_estimate must be true or false, got {res.wind_estimate!r}")
     try:
         check_guidance_gains(None if res.guidance_gains is None else dict(res.guidance_gains))
     except ValueError as err:
@@ -312,10 +322,15 @@ def check_recipe(r: Recipe) -> None:
     if res.predictor is not None:
         if not isinstance(res.predictor, Mapping):
             _fail(where, f"residual.predictor must be a mapping of its settings or null, got {res.predictor!r}")
-        if not res.wind_features or res.mode != "aim":
-            _fail(where, "residual.predictor needs residual.wind_features and residual.mode aim")
         try:
-            check_predictor(dict(res.predictor))
+            spec = check_predictor(dict(res.predictor))
+        except ValueError as err:
+            _fail(where, f"residual.{err}")
+        if not spec.get("estimating") and (not res.wind_features or res.mode != "aim"):
+            _fail(where, "residual.predictor needs residual.wind_features and residual.mode aim (the field "
+                         "controller's, estimating, needs mode aim alone)")
+        try:
+            check_residual_setup(res.mode, res.wind_features, spec, res.frame, res.wind_estimate)
         except ValueError as err:
             _fail(where, f"residual.{err}")
     allowed = HYPERPARAMS[r.algo]
@@ -433,7 +448,7 @@ def train_recipe(recipe, *, seed: int, out_dir, command: str | None = None, **ru
         res = recipe.residual
         save_policy(model, vecnorm, out_dir, residual_scale=res.scale, residual_mode=res.mode, logs=logs,
                     train_args=record, wind_features=res.wind_features, guidance_gains=kwargs["guidance_gains"],
-                    predictor=kwargs["predictor"])
+                    predictor=kwargs["predictor"], frame=res.frame, wind_estimate=res.wind_estimate)
     finally:
         shutil.rmtree(logs, ignore_errors=True)
     return model, out_dir
