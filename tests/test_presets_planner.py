@@ -133,8 +133,8 @@ def test_planner_refuses_bad_budgets_and_unbound_use():
         Planner().bind(gym.make("CartPole-v1"))
 
 
-#: The presets without a shipped policy (the uncertain world's: trained under domain randomisation).
-UNSHIPPED = ("ParachuteGlideTurbulent-v0", "ParachuteGlideField-v0")
+#: The presets without a shipped policy (the Turbulent task's: the Field policy is its neighbour).
+UNSHIPPED = ("ParachuteGlideTurbulent-v0",)
 
 
 def test_the_presets_without_a_shipped_policy_are_named():

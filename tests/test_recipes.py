@@ -14,7 +14,8 @@ POLICIES = ROOT / "agents" / "policies"
 #: The family of a run folder (FAMILY-ppo-sSEED) -> the recipe that trains it; LargeTilt's seed runs
 #: are the largetilt recipe at 4 million steps (the shipped ppo-largetilt is the recipe itself).
 FAMILY_RECIPES = {"v0": "v0", "v0Wide": "v0-wide", "CalmTurn": "calm-turn", "GustyPred": "gusty-pred",
-                  "LargeTilt": "largetilt", "Unstable": "unstable", "UnstableWide": "unstable-wide"}
+                  "LargeTilt": "largetilt", "Unstable": "unstable", "UnstableWide": "unstable-wide",
+                  "FieldResidual": "field-residual"}
 FAMILY_STEPS = {"LargeTilt": 4_000_000}
 #: The run family each fine-tuning recipe starts from.
 INIT_FAMILIES = {"v0": "v0", "unstable": "Unstable"}
@@ -164,8 +165,16 @@ def test_each_shipped_policy_is_what_its_recipe_trains(name, folder, steps):
     """Apart from the seed and the folders (out, init_policy: run options), a shipped policy's
     train_args.json records exactly the train() keywords of its recipe."""
     rec = json.loads((folder / "train_args.json").read_text())
-    expected = _recorded_train_kwargs(rec)
     recipe = load_recipe(name)
+    if "recipe_fields" in rec:  # a run of train_recipe: its keywords and the recipe, as it recorded them
+        assert rec["recipe"] == name and rec["recipe_fields"] == json.loads(json.dumps(recipe.to_dict()))
+        got = recipe.train_kwargs(seed=int(rec["seed"]), progress_bar=rec["progress_bar"])
+        for key, value in got.items():
+            if key not in ("out_dir", "config"):
+                assert rec[key] == json.loads(json.dumps(value)), key
+        assert rec["env_config"] == got["config"]
+        return
+    expected = _recorded_train_kwargs(rec)
     if steps is not None:
         recipe = recipe.override({"total_timesteps": steps})
     init = expected["init_policy"]
@@ -178,7 +187,7 @@ def test_each_shipped_policy_is_what_its_recipe_trains(name, folder, steps):
         assert got[key] == expected[key], key
     assert folder.name.startswith({"v0-wide": "v0Wide", "calm-turn": "CalmTurn", "gusty-pred": "GustyPred",
                                    "largetilt": "", "unstable-wide": "UnstableWide", "v0": "v0",
-                                   "unstable": "Unstable"}[name])
+                                   "unstable": "Unstable", "field-residual": "FieldResidual"}[name])
 
 
 def test_every_shipped_policy_has_its_recipe():

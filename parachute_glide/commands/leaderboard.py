@@ -44,7 +44,7 @@ NAMES = {"uncontrolled": "uncontrolled", "guidance": "guidance baseline",
 
 #: The run families of the shipped recipes (a run folder is FAMILY-ALGO-sSEED): family -> recipe.
 RUN_FAMILIES = {"v0Wide": "v0-wide", "CalmTurn": "calm-turn", "GustyPred": "gusty-pred", "LargeTilt": "largetilt",
-                "UnstableWide": "unstable-wide"}
+                "UnstableWide": "unstable-wide", "FieldResidual": "field-residual"}
 
 
 def run_family(folder: pathlib.Path, record: dict) -> str:
