@@ -326,17 +326,19 @@ def test_evaluate_agent_by_target_bearing():
 
 
 def test_leaderboard_aggregates_training_seeds(tmp_path):
-    """Every run folder of a task is evaluated on the same episodes, and the IQM of their median
-    misses is the mean of the middle half (here: of three identical copies, the run itself)."""
+    """Every run folder of a task is evaluated on the same episodes (repeated --runs folders pooled),
+    and the IQM of their median misses is the mean of the middle half (here: of three identical
+    copies, the run itself)."""
     import shutil
 
     from agents.training import DEFAULT_POLICY
 
-    runs = tmp_path / "runs"
+    runs, more = tmp_path / "runs", tmp_path / "more"  # two folders pooled: two runs and one
     for k in range(3):
-        shutil.copytree(DEFAULT_POLICY, runs / f"v0Wide-ppo-s{k}")
+        shutil.copytree(DEFAULT_POLICY, (runs if k < 2 else more) / f"v0Wide-ppo-s{k}")
     out = load("leaderboard").main(["--env-ids", "ParachuteGlide-v0", "--n-episodes", "4", "--seed", "5000",
                                     "--calibration-episodes", "8", "--no-planner", "--runs", str(runs),
+                                    "--runs", str(more),
                                     "--markdown", str(tmp_path / "board.md"), "--json", str(tmp_path / "b.json")])
     entry = out["ParachuteGlide-v0"]
     agg = entry["seeds"]["v0-wide"]  # the runs of the v0-wide recipe

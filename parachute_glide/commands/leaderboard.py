@@ -7,7 +7,9 @@ For each id of parachute_env.ENV_IDS (or ``--env-ids``), ``parachute-glide evalu
 uncontrolled parachute, the guidance baseline and its variants, the calibrated baseline (seeds
 0-999), the planner and the task's shipped policy on episodes ``--seed`` .. ``--seed + n_episodes - 1``.
 Then every training run under ``--runs`` (folders holding model.zip and a train_args.json that
-names the task: by default the five seed runs of each shipped recipe in ``agents/policies/runs``) is
+names the task: by default the five seed runs of each shipped recipe in ``agents/policies/runs``;
+repeat ``--runs`` to pool folders, say with the Field preset's unshipped PPO and SAC runs in
+``experiments/field-runs`` of the repository) is
 evaluated on the same episodes, and each (task, recipe) gets the interquartile mean of its runs'
 median misses and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci). ``--env-config JSON``
 flies every task with those config overrides (say a slice of the Gusty winds,
@@ -110,8 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_alias(ap, "--episodes", "--n-episodes", dest="n_episodes", type=int)
     ap.add_argument("--seed", type=int, default=50000)
     ap.add_argument("--env-ids", nargs="+", default=list(parachute_env.ENV_IDS))
-    ap.add_argument("--runs", type=pathlib.Path, default=None,
-                    help="a folder of training runs (default: the shipped recipes' seed runs)")
+    ap.add_argument("--runs", type=pathlib.Path, action="append", default=None,
+                    help="a folder of training runs; repeat it to pool several (default: the shipped recipes' seed "
+                         "runs)")
     ap.add_argument("--no-planner", action="store_true")
     ap.add_argument("--calibration-episodes", type=int, default=1000)
     ap.add_argument("--env-config", type=json.loads, default=None,
@@ -136,13 +139,19 @@ def run(argv=None) -> dict:
     unknown = [e for e in args.env_ids if e not in parachute_env.ENV_IDS]
     if unknown:
         ap.error(f"unknown env ids {unknown}; registered: {list(parachute_env.ENV_IDS)}")
-    if args.runs is not None and not args.runs.is_dir():
-        ap.error(f"--runs {args.runs}: no such folder")
+    for folder in args.runs or ():
+        if not folder.is_dir():
+            ap.error(f"--runs {folder}: no such folder")
     check_outputs(ap, {"--json": args.json, "--markdown": args.markdown})
-    runs = RUNS if args.runs is None else args.runs
-    groups = seed_runs(runs, set(RUN_FAMILIES.values()) if args.runs is None else None) if runs.is_dir() else {}
-    if args.runs is not None and not groups:
-        ap.error(f"--runs {args.runs}: no training runs there (folders holding model.zip and train_args.json)")
+    groups: dict = {}
+    if args.runs is None:
+        groups = seed_runs(RUNS, set(RUN_FAMILIES.values())) if RUNS.is_dir() else {}
+    for folder in args.runs or ():
+        found = seed_runs(folder)
+        if not found:
+            ap.error(f"--runs {folder}: no training runs there (folders holding model.zip and train_args.json)")
+        for key, folders in found.items():
+            groups.setdefault(key, []).extend(folders)
     board: dict = {}
     for env_id in args.env_ids:
         cli = ["--env-id", env_id, "--n-episodes", str(args.n_episodes), "--seed", str(args.seed),
