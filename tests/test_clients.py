@@ -60,6 +60,24 @@ def _py(text: str):
     return eval(text, {"dict": dict})  # noqa: S307  (our own file's entries)
 
 
+def _check_zoo_entry(hp: dict, recipe: dict, env_id: str) -> None:
+    """The rl-zoo3 entry ``hp`` trains what the recorded recipe fields of a shipped run trained."""
+    assert recipe["env_id"] == env_id and recipe["algo"] == "ppo" and recipe["env_config"] is None
+    h = recipe["hyperparams"]
+    assert (hp["n_envs"], hp["n_timesteps"], hp["n_steps"], hp["batch_size"], hp["n_epochs"]) == (
+        recipe["n_envs"], recipe["total_timesteps"], h["n_steps"], h["batch_size"], h["n_epochs"])
+    assert (hp["gamma"], hp["learning_rate"]) == (h["gamma"], h["learning_rate"])
+    assert _py(hp["policy_kwargs"]) == recipe["policy_kwargs"]
+    (wrapper, kwargs), = hp["env_wrapper"][0].items()
+    assert wrapper == "agents.wrappers.ResidualGuidance"
+    res = recipe["residual"]
+    defaults = {"wind_features": False, "guidance_gains": None, "predictor": None, "residual_cost": 0.0,
+                "frame": "earth", "wind_estimate": False}
+    assert kwargs == {k: v for k, v in res.items() if k not in defaults or v != defaults[k]}
+    assert recipe["reward"]["kind"] == "landing"
+    assert hp["env_kwargs"] == {"config": landing_config(recipe["reward"]["effort_cost"])}
+
+
 def test_zoo_hyperparams_are_the_shipped_recipe():
     yaml = client("yaml")
     ppo, sac = (yaml.safe_load(conf_file(a).read_text()) for a in ("ppo", "sac"))
@@ -70,6 +88,21 @@ def test_zoo_hyperparams_are_the_shipped_recipe():
             assert hp == ppo["ParachuteGlide-v0"] and sac[env_id] == sac["ParachuteGlide-v0"]
             continue
         rec = json.loads((SHIPPED_POLICIES[env_id] / "train_args.json").read_text())
+        if "recipe_fields" in rec:  # a run of `parachute-glide train --recipe`: the recipe it records
+            _check_zoo_entry(hp, rec["recipe_fields"], env_id)
+            if env_id == "ParachuteGlideField-v0":  # the SAC entry: the field-sac recipe
+                from agents.recipes import load_recipe
+
+                r = load_recipe("field-sac")
+                s = sac[env_id]
+                assert (s["n_envs"], s["n_timesteps"]) == (r.n_envs, r.total_timesteps)
+                assert {k: s[k] for k in r.hyperparams} == r.hyperparams
+                assert _py(s["policy_kwargs"]) == r.policy_kwargs
+                (_, s_kwargs), = s["env_wrapper"][0].items()
+                assert s_kwargs == {"scale": r.residual.scale, "mode": r.residual.mode, "frame": r.residual.frame,
+                                    "wind_estimate": r.residual.wind_estimate,
+                                    "residual_cost": r.residual.residual_cost}
+            continue
         if rec.get("init_policy") not in (None, "None"):
             # A policy fine-tuned on wider targets: the entry is its first stage (not shipped), the same
             # recipe on the default targets with the first stage's spread.

@@ -68,7 +68,24 @@ ParachuteGlideLargeTilt-v0:
 
 ParachuteGlideUnstable-v0: *recipe
 
-# The uncertain-world presets ship no policy yet: the v0 recipe, as a starting point.
+# The Turbulent preset ships no policy: the v0 recipe, as a starting point.
 ParachuteGlideTurbulent-v0: *recipe
 
-ParachuteGlideField-v0: *recipe
+# The shipped Field policy (recipe field-residual): a 5 L aim residual, in the told wind's axes with
+# the filtered wind departure, on the field controller (agents.estimation.EstimatingPredictorCorrector
+# on the env's public config: deployable) whose own aim is planned by one rollout at release;
+# 256 parachutes per rollout, 1 million steps, a spread of e^-2.5 and a cost (0.1) on the residual.
+ParachuteGlideField-v0:
+  <<: *recipe
+  n_envs: 256
+  n_timesteps: !!float 1e6
+  batch_size: 8192
+  policy_kwargs: "dict(log_std_init=-2.5)"
+  env_wrapper:
+    - agents.wrappers.ResidualGuidance:
+        scale: 5.0
+        mode: aim
+        frame: forecast
+        wind_estimate: true
+        residual_cost: 0.1
+        predictor: {gain: 0.5, every: 1000000, max_offset: 50.0, deployable: true, estimating: true}

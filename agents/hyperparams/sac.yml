@@ -42,4 +42,22 @@ ParachuteGlideUnstable-v0: *setup
 
 ParachuteGlideTurbulent-v0: *setup
 
-ParachuteGlideField-v0: *setup
+# The Field preset's SAC comparison (recipe field-sac, not shipped): a 10 L aim residual on the
+# guidance baseline in the told wind's axes with the filtered wind departure, 32 parachutes, 4
+# gradient steps per step, 8-step returns, a spread of e^-1.5.
+ParachuteGlideField-v0:
+  <<: *setup
+  n_envs: 32
+  batch_size: 256
+  buffer_size: 300000
+  learning_rate: !!float 3e-4
+  train_freq: 1
+  gradient_steps: 4
+  policy_kwargs: "dict(log_std_init=-1.5)"
+  env_wrapper:
+    - agents.wrappers.ResidualGuidance:
+        scale: 10.0
+        mode: aim
+        frame: forecast
+        wind_estimate: true
+        residual_cost: 0.002
