@@ -90,9 +90,11 @@ PREDICTOR_WINDS = ("identified", "forecast")
 #: What the rollouts of an :class:`OraclePredictorCorrector` fly: the wind it identifies, or the episode's own.
 ORACLE_PREDICTOR_WINDS = ("identified", "true")
 #: A parachute whose observed height rises by more than this (L) over one control step has started a
-#: new episode (a parachute descends; every reset puts it back at the drop height), for a controller
-#: that keeps its own clock (:class:`PredictorCorrector`).
-NEW_EPISODE_RISE = 0.5
+#: new episode (a parachute descends; every reset puts it back at the drop height, 60 L in every
+#: preset), for a controller that keeps its own clock (:class:`PredictorCorrector`). Far above what
+#: height noise can fake between two readings: at the 0.5 L this was, the stress matrix's 1 % noise
+#: (0.3 L of height) restarted the controllers in mid-flight, its estimates taken afresh.
+NEW_EPISODE_RISE = 10.0
 #: The config keys of the world outside the nominal model (hidden draws, sensors, gusts, forecast
 #: errors) and of the actuator, whose state (the lag's output, the commands a delay holds) the
 #: observation does not hold: a deployable controller's rollouts fly without them (an ideal actuator).

@@ -265,6 +265,25 @@ def test_a_climb_beyond_the_rise_is_a_new_episode_and_a_repeated_observation_no_
     assert not np.array_equal(npc.offset[1], 0.0) and np.any(offset[1] != 0.0)
 
 
+def test_height_noise_does_not_restart_a_flight():
+    """A noisy barometer (0.9 L, the stress matrix's 3 %: successive readings rise by more than
+    0.5 L at every few steps) is no new episode: without a reset signal the controllers' clocks
+    count every step of the flight (a false restart would take the estimates afresh)."""
+    cfg = {"sensor_noise": {"height": 0.9}}
+    for make in (lambda c: PredictorCorrector(c, wind="forecast"), EstimatingPredictorCorrector):
+        envs = _vec(PAPER, 4, cfg)
+        npc = make(gym.make(PAPER).unwrapped.config)
+        obs, _ = envs.reset(seed=71700)
+        heights = [obs[:, 11].copy()]
+        for k in range(40):
+            obs, _, term, trunc, _ = envs.step(npc(obs))
+            assert not (term | trunc).any()
+            heights.append(obs[:, 11].copy())
+        npc(obs)
+        assert npc._steps.tolist() == [40] * 4
+        assert (np.diff(heights, axis=0) > 0.5).any()  # the old threshold would have restarted them
+
+
 def test_the_old_spelling_of_the_oracle_warns_and_builds_it():
     for kw in ({"oracle": True}, {"wind": "true"}):
         with pytest.warns(DeprecationWarning, match="OraclePredictorCorrector"):
