@@ -92,7 +92,7 @@ def _bars(ax, board, keys, stat, title, floor=FLOOR):
                 b.set_edgecolor("white")
     ax.set_yscale("log")
     ax.set_ylim(floor * 0.8, None)
-    ax.set_xticks(np.arange(len(tasks)), [SHORT.get(t, t) for t in tasks])
+    ax.set_xticks(np.arange(len(tasks)), [SHORT.get(t, t) for t in tasks], rotation=20, ha="right", fontsize=8)
     ax.set_ylabel(f"{'median miss' if stat == 'median_miss' else 'CEP90'} [L]")
     ax.axhline(0.5, color="k", lw=0.6, ls=":")
     ax.set_title(title, fontsize=10)
@@ -133,7 +133,7 @@ def headline_chart(board: dict, out: pathlib.Path) -> pathlib.Path:
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8)
     fig.suptitle("Deployable controllers (they read only the observation); dotted line: 0.5 L. "
-                 "The random-wind policy carries the simulator and is left out.", fontsize=9)
+                 "The random-wind policy carries the simulator and is left out; the turbulence task ships none.", fontsize=9)
     path = out / "headline.png"
     fig.savefig(path, dpi=110)
     return path
