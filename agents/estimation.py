@@ -57,9 +57,9 @@ from parachute_env.dynamics import direction_cosines
 from parachute_env.envs.task import GlideTask, _sensor_columns, make_config
 from parachute_env.params import GlideParams
 from parachute_env.validate import finite_real, whole_number
-from parachute_env.wind import ALTITUDE_PERIODIC, CALM, SHEAR, TIME_PERIODIC, WindBatch
+from parachute_env.wind import ALTITUDE_PERIODIC, CALM, SHEAR, TIME_PERIODIC, WindBatch, kernel_spec
 
-from .predictor import _NOT_GIVEN, PredictorCorrector
+from .predictor import _NOT_GIVEN, NEW_EPISODE_RISE, PredictorCorrector
 
 __all__ = ["WindKalman", "WindEstimate", "EstimatingPredictorCorrector", "DEFAULT_BIAS_NOISE", "DEFAULT_MAX_OFFSET", "DEFAULT_DELAYS",
            "air_velocity_earth", "identified_rows"]
@@ -213,9 +213,6 @@ class WindEstimate:
     control step; a parachute whose height rises starts anew without it."""
 
     def __init__(self, config: dict | None, n: int, bias_noise: float = DEFAULT_BIAS_NOISE) -> None:
-        from .predictor import NEW_EPISODE_RISE
-        from parachute_env.wind import kernel_spec
-
         cfg = make_config(config)
         self.n = whole_number("n", n, 1)
         pos_std, wind_std, self._speed = filter_stds(cfg)

@@ -93,7 +93,9 @@ ORACLE_PREDICTOR_WINDS = ("identified", "true")
 #: new episode (a parachute descends; every reset puts it back at the drop height, 60 L in every
 #: preset), for a controller that keeps its own clock (:class:`PredictorCorrector`). Far above what
 #: height noise can fake between two readings: at the 0.5 L this was, the stress matrix's 1 % noise
-#: (0.3 L of height) restarted the controllers in mid-flight, its estimates taken afresh.
+#: (0.3 L of height) restarted the controllers in mid-flight, its estimates taken afresh. A reset
+#: after an episode cut short in its first 10 L of descent needs :meth:`on_reset` (which
+#: agents.evaluation and the wrappers call at every reset).
 NEW_EPISODE_RISE = 10.0
 #: The config keys of the world outside the nominal model (hidden draws, sensors, gusts, forecast
 #: errors) and of the actuator, whose state (the lag's output, the commands a delay holds) the

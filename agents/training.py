@@ -36,6 +36,7 @@ from parachute_env.envs.task import REWARD_KEYS
 from parachute_env.guidance import GuidanceController
 from parachute_env.validate import finite_real, renamed, whole_number
 
+from .estimation import WindEstimate
 from .guidance import check_guidance_gains
 from .policy_folder import (DEFAULT_POLICY, LEGACY_NORM_FILE, MODEL_FILE, POLICY_ENTRIES, POLICY_FILE, RESIDUAL_FILE,
                             SHIPPED_POLICIES, TARGET_KEYS, check_env_id, check_members, check_normalization,
@@ -629,8 +630,6 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
                 seen = _turn_predictor_columns(seen, guidance.wind_direction)
         if wind_estimate:
             if estimate["filter"] is None or estimate["filter"].n != len(obs):
-                from .estimation import WindEstimate
-
                 estimate["filter"] = WindEstimate(task_config, len(obs))
                 if estimate["told"] is not None and np.shape(estimate["told"].get("wind_forecast"))[:1] == (len(obs),):
                     estimate["filter"].restart(estimate["told"])

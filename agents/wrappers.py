@@ -40,6 +40,7 @@ from parachute_env.envs.task import check_actions
 from parachute_env.guidance import GuidanceController
 from parachute_env.validate import finite_real
 
+from .estimation import EstimatingPredictorCorrector, WindEstimate
 from .guidance import check_guidance_gains
 from .predictor import OraclePredictorCorrector, PredictorCorrector
 from .wind_id import H, WindIdentifier
@@ -183,8 +184,6 @@ class _Residual:
         self._single = n is None
         self.estimate = None
         if self.wind_estimate:
-            from .estimation import WindEstimate
-
             self.estimate = WindEstimate(config, 1 if n is None else n)
         self.predictor_spec = check_predictor(predictor)
         self.predictor = None
@@ -292,8 +291,9 @@ def check_residual_setup(mode: str, wind_features: bool, predictor: dict | None,
                              "mode 'aim' and wind_features false")
         return
     if mode != "aim" or not wind_features:
-        raise ValueError("predictor: the predictor-corrector's guidance is corrected by an aim residual with "
-                         "wind_features (mode 'aim', wind_features true)")
+        raise ValueError("predictor: the predictor-corrector's guidance is corrected by an aim residual that "
+                         f"reads the identified wind: give mode='aim' and wind_features=True (got mode={mode!r}, "
+                         f"wind_features={bool(wind_features)})")
     if frame != "earth" or wind_estimate:
         raise ValueError("predictor: the predictor-corrector's aim offsets are in the earth's axes: give frame 'earth' "
                          "and no wind_estimate with it (the estimating one takes both)")
@@ -311,8 +311,6 @@ def make_predictor(spec: dict, config: dict | None, gains: dict | None = None):
     else the oracle :class:`agents.predictor.OraclePredictorCorrector` (``config`` the task the
     env it binds to must have; None: that env's)."""
     if spec.get("estimating"):
-        from .estimation import EstimatingPredictorCorrector
-
         return EstimatingPredictorCorrector(config, **predictor_settings(spec), **(gains or {}))
     cls = PredictorCorrector if spec.get("deployable") else OraclePredictorCorrector
     return cls(config, **predictor_settings(spec), **(gains or {}))

@@ -282,6 +282,18 @@ def test_height_noise_does_not_restart_a_flight():
         npc(obs)
         assert npc._steps.tolist() == [40] * 4
         assert (np.diff(heights, axis=0) > 0.5).any()  # the old threshold would have restarted them
+    # The wind estimate a residual agent reads keeps its clock the same way.
+    from agents.estimation import WindEstimate
+
+    envs = _vec(PAPER, 4, cfg)
+    est = WindEstimate(gym.make(PAPER).unwrapped.config, 4)
+    obs, info = envs.reset(seed=71700)
+    est.restart(info)
+    for _ in range(40):
+        est.observe(obs)
+        obs, *_ = envs.step(np.zeros((4, 2)))
+    est.observe(obs)
+    assert est._steps.tolist() == [40] * 4
 
 
 def test_the_old_spelling_of_the_oracle_warns_and_builds_it():

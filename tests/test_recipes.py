@@ -160,6 +160,11 @@ def _recorded_train_kwargs(rec: dict) -> dict:
                 predictor=predictor, frame="earth", wind_estimate=False)  # (the two keys came later: their defaults)
 
 
+#: The folder name of each recipe's runs starts so (FAMILY-ALGO-sSEED).
+FOLDER_PREFIX = {"v0-wide": "v0Wide", "calm-turn": "CalmTurn", "gusty-pred": "GustyPred", "largetilt": "",
+                 "unstable-wide": "UnstableWide", "v0": "v0", "unstable": "Unstable", "field-residual": "FieldResidual"}
+
+
 @pytest.mark.parametrize("name, folder, steps", SHIPPED, ids=[f"{n}:{f.name}" for n, f, _ in SHIPPED])
 def test_each_shipped_policy_is_what_its_recipe_trains(name, folder, steps):
     """Apart from the seed and the folders (out, init_policy: run options), a shipped policy's
@@ -173,6 +178,7 @@ def test_each_shipped_policy_is_what_its_recipe_trains(name, folder, steps):
             if key not in ("out_dir", "config"):
                 assert rec[key] == json.loads(json.dumps(value)), key
         assert rec["env_config"] == got["config"]
+        assert folder.name.startswith(FOLDER_PREFIX[name])
         return
     expected = _recorded_train_kwargs(rec)
     if steps is not None:
@@ -185,9 +191,7 @@ def test_each_shipped_policy_is_what_its_recipe_trains(name, folder, steps):
     assert list(got) == list(expected)
     for key in expected:
         assert got[key] == expected[key], key
-    assert folder.name.startswith({"v0-wide": "v0Wide", "calm-turn": "CalmTurn", "gusty-pred": "GustyPred",
-                                   "largetilt": "", "unstable-wide": "UnstableWide", "v0": "v0",
-                                   "unstable": "Unstable", "field-residual": "FieldResidual"}[name])
+    assert folder.name.startswith(FOLDER_PREFIX[name])
 
 
 def test_every_shipped_policy_has_its_recipe():

@@ -338,7 +338,7 @@ def test_leaderboard_aggregates_training_seeds(tmp_path):
         shutil.copytree(DEFAULT_POLICY, (runs if k < 2 else more) / f"v0Wide-ppo-s{k}")
     out = load("leaderboard").main(["--env-ids", "ParachuteGlide-v0", "--n-episodes", "4", "--seed", "5000",
                                     "--calibration-episodes", "8", "--no-planner", "--runs", str(runs),
-                                    "--runs", str(more),
+                                    "--runs", str(more), "--runs", str(runs),  # a folder twice: once
                                     "--markdown", str(tmp_path / "board.md"), "--json", str(tmp_path / "b.json")])
     entry = out["ParachuteGlide-v0"]
     agg = entry["seeds"]["v0-wide"]  # the runs of the v0-wide recipe

@@ -1,6 +1,7 @@
 # rl-zoo3 hyperparameters (python -m rl_zoo3.train --algo sac --gym-packages parachute_env --conf-file THIS_FILE)
 # for every registered id (parachute_env.ENV_IDS): a SAC set-up tuned on the calm preset only and still
-# behind the guidance baseline there: a starting point, not a recipe. The task is the PPO file's: the
+# behind the guidance baseline there: a starting point, not a recipe (but for ParachuteGlideField-v0,
+# which holds the field-sac recipe). The task is the PPO file's: the
 # aim-point residual (env_wrapper, here 0.3 L per unit with a residual cost; on the Gusty task reading
 # the identified wind), the landing objective (env_kwargs) and VecNormalize of observations and rewards
 # (normalize); the rest keeps Stable-Baselines3's SAC defaults but for the entries below.

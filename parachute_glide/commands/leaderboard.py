@@ -151,7 +151,8 @@ def run(argv=None) -> dict:
         if not found:
             ap.error(f"--runs {folder}: no training runs there (folders holding model.zip and train_args.json)")
         for key, folders in found.items():
-            groups.setdefault(key, []).extend(folders)
+            have = {f.resolve() for f in groups.get(key, [])}  # a folder given twice counts once
+            groups.setdefault(key, []).extend(f for f in folders if f.resolve() not in have)
     board: dict = {}
     for env_id in args.env_ids:
         cli = ["--env-id", env_id, "--n-episodes", str(args.n_episodes), "--seed", str(args.seed),
