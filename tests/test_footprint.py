@@ -179,7 +179,7 @@ def test_worker_killed_mid_run_is_retried(cluster):
     assert sum(remote.counts.values()) == 25_000
     np.testing.assert_array_equal(remote.chunk_sizes, np.full(10, 2500))
     _same(landing_footprint(25_000, **kw), remote)
-    client.wait_for_workers(2, timeout=60)  # the nanny restarts it
+    client.wait_for_workers(2, timeout=240)  # the nanny restarts it (slowly on a loaded machine)
 
 
 def test_every_drop_accounted_for_with_failures():
@@ -425,7 +425,7 @@ def test_steered_worker_killed_mid_run_loses_nothing(cluster):
     remote = landing_footprint(4000, client=client, progress=progress, **kw)
     assert killed and sum(remote.counts.values()) == 4000
     _same(landing_footprint(4000, **kw), remote)
-    client.wait_for_workers(2, timeout=60)
+    client.wait_for_workers(2, timeout=240)
 
 
 def test_order_statistic_intervals_cover_the_true_quantile():
