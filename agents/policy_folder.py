@@ -121,19 +121,16 @@ def check_residual_record(spec: dict, where) -> dict:
     frame = spec.get("frame", "earth")
     if frame not in FRAMES:
         raise ValueError(f"{where}: frame must be one of {FRAMES}, got {frame!r}")
-    if frame != "earth" and not spec["residual_scale"]:
-        raise ValueError(f"{where}: frame {frame!r} is the axes of a residual agent; this one flies the env bare")
     estimate = spec.get("wind_estimate", False)
     if not isinstance(estimate, bool):
         raise ValueError(f"{where}: wind_estimate must be true or false, got {estimate!r}")
-    if estimate and not spec["residual_scale"]:
-        raise ValueError(f"{where}: wind_estimate is the columns of a residual agent; this one flies the env bare")
-    if spec["residual_scale"] and spec.get("predictor") is not None:
-        try:
-            check_residual_setup(mode, bool(spec.get("wind_features", False)), check_predictor(spec["predictor"]),
-                                 frame, estimate)
-        except ValueError as err:
-            raise ValueError(f"{where}: {err}") from None
+    predictor = spec.get("predictor") if spec["residual_scale"] else None
+    try:
+        check_residual_setup(mode, bool(spec.get("wind_features", False)),
+                             None if predictor is None else check_predictor(predictor), frame, estimate,
+                             spec["residual_scale"])
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
     return spec
 
 

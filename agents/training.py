@@ -45,8 +45,9 @@ from .policy_folder import (DEFAULT_POLICY, LEGACY_NORM_FILE, MODEL_FILE, POLICY
                             policy_wind_estimate, read_json, residual_spec)
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
-from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, _turn_predictor_columns, check_frame, check_predictor,
-                       check_residual_setup, earth_aim, estimate_columns, estimating_action, forecast_frame, identified, make_predictor, predictor_columns, predictor_share, residual_action)
+from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, _turn_predictor_columns, check_predictor,
+                       check_residual_setup, estimate_columns, estimating_action, forecast_aim_action, forecast_frame,
+                       identified, make_predictor, predictor_columns, predictor_share, residual_action)
 
 __all__ = ["make_vec_env", "train", "save_policy", "load_policy", "policy_task", "config_mismatch", "landing_config",
            "policy_guidance_gains", "policy_predictor", "residual_spec", "check_env_id", "ALGOS", "DEFAULT_POLICY",
@@ -106,11 +107,7 @@ def make_vec_env(n_envs: int, seed: int, config: dict | None = None, *, env_id: 
     if gains and not residual_scale:
         raise ValueError("guidance_gains needs a residual policy (residual_scale > 0)")
     spec = check_predictor(predictor)
-    check_residual_setup(residual_mode, wind_features, spec, frame, wind_estimate)
-    if check_frame(frame) != "earth" and not residual_scale:
-        raise ValueError(f"frame {frame!r} needs a residual policy (residual_scale > 0)")
-    if wind_estimate and not residual_scale:
-        raise ValueError("wind_estimate needs a residual policy (residual_scale > 0)")
+    check_residual_setup(residual_mode, wind_features, spec, frame, wind_estimate, residual_scale)
     venv = gym.make_vec(env_id, num_envs=int(n_envs), vectorization_mode="vector_entry_point", config=cfg)
     if residual_scale:
         venv = ResidualGuidanceVector(venv, residual_scale, residual_mode, wind_features=wind_features,
@@ -376,11 +373,7 @@ def save_policy(model, vecnorm, path, residual_scale: float = 0.0, residual_mode
     spec_predictor = check_predictor(predictor)
     if spec_predictor is not None and not residual_scale:
         raise ValueError("predictor: the predictor-corrector's guidance is corrected by a residual agent")
-    check_residual_setup(residual_mode, wind_features, spec_predictor, frame, wind_estimate)
-    if check_frame(frame) != "earth" and not residual_scale:
-        raise ValueError(f"frame {frame!r}: the axes a residual agent sees and aims in; this policy flies the env bare")
-    if wind_estimate and not residual_scale:
-        raise ValueError("wind_estimate: a residual agent's columns; this policy flies the env bare")
+    check_residual_setup(residual_mode, wind_features, spec_predictor, frame, wind_estimate, residual_scale)
     record = policy_record(model, vecnorm)
     staging = staging_folder(path)
     try:
@@ -602,10 +595,7 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
     (:class:`agents.estimation.WindEstimate`, restarted by ``policy.on_reset``)."""
     gains = guidance_gains or {}
     estimating = bool(predictor is not None and predictor.get("estimating"))
-    if check_frame(frame) != "earth" and (not scale or (predictor is not None and not estimating)):
-        raise ValueError(f"frame {frame!r} needs a residual policy without a predictor (but the estimating one)")
-    if wind_estimate and (not scale or (predictor is not None and not estimating)):
-        raise ValueError("wind_estimate needs a residual policy without a predictor (but the estimating one)")
+    check_residual_setup(mode, wind_features, predictor if scale else None, frame, wind_estimate, scale)
     estimate = {"filter": None, "told": None}  # made at the first batch (its size), restarted at resets
     identifier = guidance = None
     if scale:
@@ -640,8 +630,7 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
         if estimating:  # the field controller's aim, corrected (and held in its rollouts)
             return estimating_action(npc, predictor, guided, action, scale, frame, guidance.wind_direction, False)
         if frame == "forecast" and mode == "aim":  # aimed in the told wind's axes
-            offset = earth_aim(np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0), guidance.wind_direction) * scale
-            return residual_action(guidance, guided, np.zeros_like(offset), scale, mode, offset)
+            return forecast_aim_action(guidance, guided, action, scale, mode)
         if npc is not None:  # the correction flown on top of the predictor (and held in its next rollout)
             action = predictor_share(npc, predictor, guided, action, scale)
         if scale:

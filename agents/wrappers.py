@@ -46,7 +46,8 @@ from .predictor import OraclePredictorCorrector, PredictorCorrector
 from .wind_id import H, WindIdentifier
 
 __all__ = ["ESTIMATE_BOUND", "FRAMES", "PREDICTOR_BOUND", "PREDICTOR_KEYS", "RESIDUAL_MODES", "ResidualGuidance", "ResidualGuidanceVector",
-           "check_frame", "check_guidance_gains", "check_predictor", "check_residual_setup", "earth_aim", "forecast_frame", "identified",
+           "check_frame", "check_guidance_gains", "check_predictor", "check_residual_setup", "earth_aim", "forecast_aim_action",
+           "forecast_frame", "identified",
            "make_predictor", "predictor_columns", "predictor_settings", "predictor_share", "residual_action"]
 
 RESIDUAL_MODES = ("action", "aim")
@@ -85,13 +86,15 @@ def forecast_frame(obs, direction):
     rows = x.reshape(-1, x.shape[-1])
     c, s = _turn(direction, rows.shape[0] if x.ndim == 2 else None)
     c, s = (np.ravel(c), np.ravel(s)) if x.ndim == 2 else (c, s)
-    sp, cp = rows[:, _HEADING[0]].copy(), rows[:, _HEADING[1]].copy()
-    px, py = rows[:, _POSITION[0]].copy(), rows[:, _POSITION[1]].copy()
-    rows[:, _HEADING[0]] = sp * c - cp * s
-    rows[:, _HEADING[1]] = cp * c + sp * s
-    rows[:, _POSITION[0]] = px * c + py * s
-    rows[:, _POSITION[1]] = py * c - px * s
+    # both turned by -direction: the heading's unit vector (cos psi, sin psi) and the position
+    rows[:, _HEADING[1]], rows[:, _HEADING[0]] = _rotate(rows[:, _HEADING[1]], rows[:, _HEADING[0]], c, -s)
+    rows[:, _POSITION[0]], rows[:, _POSITION[1]] = _rotate(rows[:, _POSITION[0]], rows[:, _POSITION[1]], c, -s)
     return x.astype(o.dtype, copy=False)
+
+
+def _rotate(x, y, c, s):
+    """(x, y) turned by the angle whose cosine and sine are ``c``, ``s``."""
+    return x * c - y * s, x * s + y * c
 
 
 def earth_aim(actions, direction):
@@ -101,7 +104,7 @@ def earth_aim(actions, direction):
     rows = a.reshape(-1, 2)
     c, s = _turn(direction, rows.shape[0] if a.ndim == 2 else None)
     c, s = (np.ravel(c), np.ravel(s)) if a.ndim == 2 else (c, s)
-    out = np.stack([rows[:, 0] * c - rows[:, 1] * s, rows[:, 0] * s + rows[:, 1] * c], axis=1)
+    out = np.stack(_rotate(rows[:, 0], rows[:, 1], c, s), axis=1)
     return out.reshape(a.shape)
 
 
@@ -134,10 +137,7 @@ def _residual_step(wrapper, actions, shape: tuple, name: str, observe: bool = Tr
         env_action = estimating_action(wrapper.predictor, wrapper.predictor_spec, wrapper._obs, a, wrapper.scale,
                                        wrapper.frame, wrapper.guidance.wind_direction, wrapper._single)
     elif wrapper.frame == "forecast" and wrapper.mode == "aim":
-        # the agent aims in the told wind's axes: its correction, clipped there, turned to the earth's
-        aim = earth_aim(np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0), wrapper.guidance.wind_direction)
-        env_action = residual_action(wrapper.guidance, wrapper._obs, np.zeros_like(aim), wrapper.scale, wrapper.mode,
-                                     wrapper.scale * aim)
+        env_action = forecast_aim_action(wrapper.guidance, wrapper._obs, a, wrapper.scale, wrapper.mode)
     else:
         offset = None
         flown = a
@@ -277,12 +277,20 @@ def check_predictor(spec) -> dict | None:
 
 
 def check_residual_setup(mode: str, wind_features: bool, predictor: dict | None, frame: str = "earth",
-                         wind_estimate: bool = False) -> None:
-    """Refuse (ValueError, naming it) a residual set-up the wrappers cannot fly: a predictor
-    corrects an aim (mode "aim"); the predictor-corrector reads the identified wind
+                         wind_estimate: bool = False, scale: float | None = None) -> None:
+    """Refuse (ValueError, naming it) a residual set-up the wrappers cannot fly: a frame other than
+    the earth's and ``wind_estimate`` belong to a residual agent (``scale`` > 0, where given); a
+    predictor corrects an aim (mode "aim"); the predictor-corrector reads the identified wind
     (``wind_features``) in the earth's axes (frame "earth", no ``wind_estimate``); the field
     controller (``predictor["estimating"]``) identifies its wind itself (no ``wind_features``)."""
     check_frame(frame)
+    if scale is not None and not scale:
+        if frame != "earth":
+            raise ValueError(f"frame {frame!r} is the axes a residual agent sees and aims in (residual_scale > 0); "
+                             "this policy flies the env bare")
+        if wind_estimate:
+            raise ValueError("wind_estimate is the columns of a residual agent (residual_scale > 0); this policy "
+                             "flies the env bare")
     if predictor is None:
         return
     if predictor.get("estimating"):
@@ -314,6 +322,14 @@ def make_predictor(spec: dict, config: dict | None, gains: dict | None = None):
         return EstimatingPredictorCorrector(config, **predictor_settings(spec), **(gains or {}))
     cls = PredictorCorrector if spec.get("deployable") else OraclePredictorCorrector
     return cls(config, **predictor_settings(spec), **(gains or {}))
+
+
+def forecast_aim_action(guidance, guided, actions, scale: float, mode: str):
+    """The guidance's action(s) for ``guided`` with an agent's aim correction ``actions`` given in the
+    told wind's axes (frame "forecast"): clipped there, turned to the earth's (:func:`earth_aim`,
+    the guidance's wind direction) and times ``scale`` L, as the aim offset of :func:`residual_action`."""
+    aim = earth_aim(np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0), guidance.wind_direction)
+    return residual_action(guidance, guided, np.zeros_like(aim), scale, mode, scale * aim)
 
 
 def estimating_action(predictor, spec: dict, guided, actions, scale: float, frame: str, direction, single: bool):
@@ -435,12 +451,13 @@ class ResidualGuidance(_Residual, gym.Wrapper):
     frame : str
         ``"earth"`` (the default) or ``"forecast"``: the agent sees its heading and position, and
         aims, in the axes of the wind direction it was told (:func:`forecast_frame`; the Box of
-        the two position columns grows by sqrt(2)). Not with a predictor.
+        the two position columns grows by sqrt(2)). Not with the plain predictor-corrector (the
+        estimating one, ``predictor["estimating"]``, takes it).
     wind_estimate : bool
         Append the wind's departure from the told forecast as :class:`agents.estimation.WindEstimate`
         estimates it from the observations (two columns, in the agent's frame, V0*, clipped to
-        :data:`ESTIMATE_BOUND`). Not with a predictor; the vector wrapper flies it under the
-        NEXT_STEP autoreset only.
+        :data:`ESTIMATE_BOUND`). Not with the plain predictor-corrector (the estimating one takes
+        it); the vector wrapper flies it under the NEXT_STEP autoreset only.
     """
 
     def __init__(self, env: gym.Env, scale: float = 1.0, mode: str = "aim", wind_features: bool = False, *,
