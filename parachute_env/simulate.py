@@ -57,7 +57,8 @@ SERIAL_BELOW = 64
 #: thread (:func:`parachute_env._kernels.advance_lanes`) where the lanes give the scalar
 #: integrator's bits: no steering, no gusts, every wind along +x1 (the drift descents of the envs'
 #: starts). One block of 32 lanes costs about three scalar descents (measured: 2.3 ms for 7
-#: trajectories against 4.6 ms one by one, 3.0 ms for 32 against 23 ms).
+#: trajectories against 4.6 ms one by one, 3.0 ms for 32 against 23 ms); from two blocks on, the
+#: blocks run in parallel (4.2 ms for 37 descents against 6.9 ms on the calling thread).
 LANES_FROM = 4
 #: The default max_time is this many straight-glide descent times (:func:`default_max_time`).
 MAX_TIME_FACTOR = 5.0
@@ -66,8 +67,8 @@ MAX_TIME_FACTOR = 5.0
 def batch_kernel(n: int, plain: bool = False):
     """The compiled advance kernel for a batch of n trajectories (serial or parallel); ``plain``:
     unsteered, without gusts, every wind along +x1 (LANES_FROM)."""
-    if n >= SERIAL_BELOW:
-        return _kernels.advance
+    if n >= SERIAL_BELOW or (plain and n > _kernels.LANES):
+        return _kernels.advance  # (two blocks or more of plain lanes: in parallel, the same bits)
     return _kernels.advance_lanes if plain and n >= LANES_FROM else _kernels.advance_serial
 
 

@@ -20,7 +20,9 @@ The uncertain world (``--only uncertain``), each beside its baseline in the same
 timed alternately (best of ``--repeats``): ``descend`` with the Turbulent preset's Dryden
 turbulence (gust tables built beforehand, and with their building counted) against ``descend``
 without; the vector env on ``ParachuteGlideField-v0`` against ``ParachuteGlide-v0`` (env-steps per
-second, ``--field-vec-n`` parachutes, resets included); the single env's step on both.
+second, ``--field-vec-n`` parachutes, resets included); the single env's step on both. With
+``--field-breakdown``, the vector env also on the Field preset with its parts taken away one after
+another (probes and per-episode winds, hidden parameters, sensors, actuator, turbulence).
 
 Environments: the time of one ``ParachuteGlide-v0`` step (``gym.make``, zero action, resets
 included) against Gymnasium's own ``CartPole-v1`` in the same run, and the env-steps per second of
@@ -96,6 +98,8 @@ def main(argv=None) -> dict:
                     help="run one part of the benchmark")
     ap.add_argument("--turbulence-n", type=int, default=20_000, help="batch for descend with and without turbulence")
     ap.add_argument("--field-vec-n", type=int, default=512, help="parachutes in the Field-vs-v0 vector env runs")
+    ap.add_argument("--field-breakdown", action="store_true",
+                    help="also time the Field preset's vector env with its parts taken away one after another")
     ap.add_argument("--repeats", type=int, default=3, help="alternating timings per side (best kept)")
     ap.add_argument("--env-steps", type=int, default=20_000, help="single-env steps timed")
     ap.add_argument("--vec-n", type=int, default=4096, help="parachutes in the vector env")
@@ -178,6 +182,21 @@ def _best_alternating(runs: dict, repeats: int) -> dict:
     return best
 
 
+#: ``--field-breakdown``: the Field preset with its parts taken away one after another (each entry
+#: takes away what the one before it did, and one part more): where its env-steps go.
+_FIXED_WIND = {"target_reachable": False, "wind_omega_range": None, "wind_amplitude_range": None,
+               "wind_phase_range": None, "wind_direction_range": None, "wind_forecast_error": None}
+FIELD_BREAKDOWN = {
+    "Field, no probes, one wind": _FIXED_WIND,
+    "... and no hidden parameters": {**_FIXED_WIND, "params_ranges": None},
+    "... and no sensor noise": {**_FIXED_WIND, "params_ranges": None, "sensor_noise": None, "wind_columns": "true"},
+    "... and no actuator": {**_FIXED_WIND, "params_ranges": None, "sensor_noise": None, "wind_columns": "true",
+                            "actuator": None},
+    "... and no turbulence (v0)": {**_FIXED_WIND, "params_ranges": None, "sensor_noise": None,
+                                   "wind_columns": "true", "actuator": None, "turbulence": None},
+}
+
+
 def bench_uncertain(args) -> dict:
     import gymnasium as gym
 
@@ -218,6 +237,9 @@ def bench_uncertain(args) -> dict:
     kinds = {"ParachuteGlide-v0": ("ParachuteGlide-v0", {}), "ParachuteGlideField-v0": ("ParachuteGlideField-v0", {}),
              "Field, no probes": ("ParachuteGlideField-v0", {"target_reachable": False}),
              "ParachuteGlideGusty-v0": ("ParachuteGlideGusty-v0", {})}
+    base = dict(kinds)
+    if args.field_breakdown:
+        kinds.update({k: ("ParachuteGlideField-v0", c) for k, c in FIELD_BREAKDOWN.items()})
     vecs = {k: gym.make_vec(e, num_envs=m, vectorization_mode="vector_entry_point", config=c)
             for k, (e, c) in kinds.items()}
     zeros = np.zeros((m, 2), dtype=np.float32)
@@ -233,7 +255,7 @@ def bench_uncertain(args) -> dict:
     print(f"vector env, {m} parachutes (resets included), env-steps/s and ratio to ParachuteGlide-v0: " +
           ", ".join(f"{k} {r:.0f} ({r / v0:.2f})" for k, r in rates.items()))
 
-    singles = {k: gym.make(e, config=c) for k, (e, c) in kinds.items()}
+    singles = {k: gym.make(e, config=c) for k, (e, c) in base.items()}
     zero = np.zeros(2, dtype=np.float32)
     for e, env in singles.items():
         time_steps(env, zero, 200, args.seed)

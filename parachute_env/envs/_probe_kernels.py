@@ -11,8 +11,11 @@ the episode itself. Here the law is compiled: :func:`guidance_action` is
 evaluates on arrays, compiled for one observation (every operation in the same order; its
 elementary operations are overloaded below with their scalar forms, the platform's libm rather
 than numpy's, so the actions agree to round-off: ``tests/test_gusts.py`` checks the two against
-each other, and the targets they place), and :func:`fly_guidance` flies it with the task's own
-compiled step (:func:`parachute_env.envs._task_kernels.step_all_serial`).
+each other, and the targets they place), and :func:`fly_guidance_blocks` flies it with the task's
+own compiled step in lanes (:func:`parachute_env._kernels.advance_block`, the vector env's), blocks
+of rows in parallel. A row's bits do not depend on the other rows of its batch, so a target is the
+same whether the single env, the vector env or a batch drawn ahead probed it; they differ from the
+serial integrator's (:func:`fly_guidance`, the reference) in the last bits of a fused multiply-add.
 """
 
 from __future__ import annotations
@@ -119,35 +122,46 @@ def fly_guidance(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_
             end_point[i, 0], end_point[i, 1] = X[i, 3], X[i, 4]
 
 
-@_jit
-def _fly_row(i, X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
-             max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
-             gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point, actions):
-    """:func:`fly_guidance` of row i alone: each step the row's part of ``step_all_serial``."""
-    end_reason[i] = TK.RUNNING
-    w = K.wind_eval(codes[i], wp[i], X[i, 3], X[i, 4], X[i, 5], T[i])
-    TK.observe_one(i, X, target, C, w[0], w[2], obs)
-    for _ in range(max_steps):
-        actions[i, 0], actions[i, 1] = guidance_action(obs[i], gains, g, v_trim, authority, chi_w[i])
-        a0, a1 = TK._clipped(i, actions)
-        TK._controls(i, actions, C, control)
-        K.advance_one(i, X, T, dt, n_sub, C[TK.Z_GROUND], P, codes, wp, control, theta_limit, phi_limit, rate_limit,
-                      X_out, T_out, status, max_abs_theta, G, M, 1.0, control, 0, A, A)
-        TK._commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward, reason, obs)
-        if reason[i] != TK.RUNNING:
-            end_reason[i] = reason[i]
-            break
-    end_point[i, 0], end_point[i, 1] = X[i, 3], X[i, 4]
-
-
 @nb.njit(cache=_CACHE, parallel=True, error_model="numpy")
-def fly_guidance_rows(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
-                      max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
-                      gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point):
-    """:func:`fly_guidance` (the same arguments and results, bit for bit) with the rows flown in
-    parallel, each to its own end: every row's arithmetic is the serial kernel's."""
-    actions = np.zeros((X.shape[0], 2))
-    for i in nb.prange(X.shape[0]):
-        _fly_row(i, X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
-                 max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
-                 gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point, actions)
+def fly_guidance_blocks(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
+                        max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
+                        gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point):
+    """:func:`fly_guidance` (the same arguments and results) with the physics of each block of
+    ``LANES`` rows in lanes (:func:`parachute_env._kernels.advance_block`), blocks in parallel:
+    about three times faster. Each row's bits are its own, whatever the other rows of the batch
+    (lanes do not mix); against the serial integrator a fused multiply-add may round the last bit
+    otherwise (positions agree to about 1e-10 L). A row that has ended keeps its state: its lane
+    flies on to the block's end, its results unread."""
+    n = X.shape[0]
+    actions = np.zeros((n, 2))
+    for b in nb.prange((n + K.LANES - 1) // K.LANES):
+        i0 = b * K.LANES
+        i1 = min(n, i0 + K.LANES)
+        alive = np.ones(i1 - i0, dtype=np.bool_)
+        for i in range(i0, i1):
+            end_reason[i] = TK.RUNNING
+            w = K.wind_eval(codes[i], wp[i], X[i, 3], X[i, 4], X[i, 5], T[i])
+            TK.observe_one(i, X, target, C, w[0], w[2], obs)
+        left = i1 - i0
+        for _ in range(max_steps):
+            for i in range(i0, i1):
+                if alive[i - i0]:
+                    actions[i, 0], actions[i, 1] = guidance_action(obs[i], gains, g, v_trim, authority, chi_w[i])
+                    TK._controls(i, actions, C, control)
+            K.advance_block(b, X, T, dt, n_sub, C[TK.Z_GROUND], P, codes, wp, control, theta_limit, phi_limit,
+                            rate_limit, X_out, T_out, status, max_abs_theta, G, M, 1.0, control, 0, A, A)
+            for i in range(i0, i1):
+                if alive[i - i0]:
+                    a0, a1 = TK._clipped(i, actions)
+                    TK._commit(i, a0, a1, X, T, codes, wp, C, target, dist, effort, X_out, T_out, status, reward,
+                               reason, obs)
+                    if reason[i] != TK.RUNNING:
+                        alive[i - i0] = False
+                        left -= 1
+                        end_reason[i] = reason[i]
+                        end_point[i, 0], end_point[i, 1] = X[i, 3], X[i, 4]
+            if left == 0:
+                break
+        for i in range(i0, i1):
+            if alive[i - i0]:
+                end_point[i, 0], end_point[i, 1] = X[i, 3], X[i, 4]

@@ -922,21 +922,21 @@ class GlideTask:
 
     def _fly_compiled(self, guidance, chi_w: np.ndarray, max_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`fly` of ``guidance`` (a GuidanceController) with the law compiled
-        (:func:`parachute_env.envs._probe_kernels.fly_guidance`), the wind blowing toward
+        (:func:`parachute_env.envs._probe_kernels.fly_guidance_blocks`), the wind blowing toward
         ``chi_w`` per row: each row's end reason and horizontal position. Ideal world only (no
         gusts, actuator or sensor noise: the probes')."""
         cfg = self.cfg
         gains = np.array([getattr(guidance.gains, k) for k in _pk.GAIN_ORDER], dtype=np.float64)
         reason = np.empty(self.n, dtype=np.int64)
         point = np.empty((self.n, 2))
-        # Two or more probes fly in parallel, each row to its own end (the serial kernel's bits).
-        fly = _pk.fly_guidance if self.n < 2 else _pk.fly_guidance_rows
-        fly(self.X, self.T, cfg["substep_dt"], self.n_sub, self.P, self.codes, self.wp, self.C,
-            cfg["theta_limit"], cfg["phi_limit"], cfg["rate_limit"], self.target, self.dist,
-            self.max_abs_theta, self.effort, self._X_out, self._T_out, self._status, self._control,
-            self._reward, self._reason, self._obs, int(max_steps), gains, guidance.g, guidance.v_trim,
-            guidance.authority, np.ascontiguousarray(chi_w, dtype=np.float64), NO_GUSTS, NO_GUSTS,
-            NO_ACTUATOR, reason, point)
+        # In lanes, blocks in parallel: one probe alone too, so that a target has the same bits
+        # whichever batch probed it (the single env's, the vector env's, one drawn ahead).
+        _pk.fly_guidance_blocks(
+            self.X, self.T, cfg["substep_dt"], self.n_sub, self.P, self.codes, self.wp, self.C, cfg["theta_limit"],
+            cfg["phi_limit"], cfg["rate_limit"], self.target, self.dist, self.max_abs_theta, self.effort, self._X_out,
+            self._T_out, self._status, self._control, self._reward, self._reason, self._obs, int(max_steps), gains,
+            guidance.g, guidance.v_trim, guidance.authority, np.ascontiguousarray(chi_w, dtype=np.float64),
+            NO_GUSTS, NO_GUSTS, NO_ACTUATOR, reason, point)
         return reason, point
 
     def copy_rows(self, src: "GlideTask", idx: np.ndarray) -> None:
