@@ -33,6 +33,7 @@ same for numpy arrays and for scalars, so that one source serves numpy and the n
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -124,6 +125,13 @@ def _finite(cls_name: str, **values: float) -> tuple[float, ...]:
     return out
 
 
+@functools.cache
+def _field_names(cls) -> tuple[str, ...]:
+    """The dataclass fields of a built-in wind class, in order (looked up once per class: a wind
+    is built for every episode of a preset that draws its wind)."""
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
 class _FormulaWind:
     """What the built-in winds share: a frozen dataclass whose fields are, in order, the parameters
     of its formula ``_formula(x1, z1, t, *fields)``, and whose kernel code is ``_code``.
@@ -136,18 +144,18 @@ class _FormulaWind:
 
     def _values(self) -> tuple[float, ...]:
         """Every field, the formula's and then the direction: the kernels' row."""
-        return tuple(getattr(self, f.name) for f in dataclasses.fields(self))
+        return tuple(getattr(self, name) for name in _field_names(type(self)))
 
     def _formula_values(self) -> tuple[float, ...]:
         return self._values()[:N_FORMULA_PARAMS]
 
     def __repr__(self) -> str:
         # The direction is shown only where it is not 0: a wind along +x1 reads as it always did.
-        shown = [f.name for f in dataclasses.fields(self) if f.name != "direction" or self.direction != 0.0]
+        shown = [n for n in _field_names(type(self)) if n != "direction" or self.direction != 0.0]
         return f"{type(self).__name__}({', '.join(f'{n}={getattr(self, n)!r}' for n in shown)})"
 
     def __post_init__(self) -> None:
-        names = [f.name for f in dataclasses.fields(self)]
+        names = _field_names(type(self))
         values = _finite(type(self).__name__, **{name: getattr(self, name) for name in names})
         for name, value in zip(names, values):
             object.__setattr__(self, name, value)
