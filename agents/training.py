@@ -594,6 +594,7 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
     the agent's observation ends with the filtered wind departure
     (:class:`agents.estimation.WindEstimate`, restarted by ``policy.on_reset``)."""
     gains = guidance_gains or {}
+    predictor = check_predictor(predictor)  # its defaults filled in, as the training wrapper's
     estimating = bool(predictor is not None and predictor.get("estimating"))
     check_residual_setup(mode, wind_features, predictor if scale else None, frame, wind_estimate, scale)
     estimate = {"filter": None, "told": None}  # made at the first batch (its size), restarted at resets

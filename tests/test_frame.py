@@ -186,3 +186,38 @@ def test_a_policy_reading_the_wind_estimate_sees_what_it_trained_on(tmp_path):
     assert restarts >= 2 and np.abs(seen[:, 14:]).max() > 0  # the columns carry the estimate
     with pytest.raises(ValueError, match="wind_estimate"):
         save_policy(model, vecnorm, tmp_path / "q", wind_estimate=True)
+
+
+def test_the_shipped_field_recipes_agent_flies_loaded_as_in_training():
+    """The observation pipeline a loaded policy flies (agents.training.residual_controller) is the
+    training wrapper's (ResidualGuidanceVector) for the shipped Field policy's set-up (the field
+    controller's predictor, the told wind's axes, the wind estimate): the same agent observations
+    and, under the same agent actions, the same flights, across restarts."""
+    from agents.recipes import load_recipe
+
+    res = load_recipe("field-residual").residual
+    kw = dict(scale=res.scale, mode=res.mode, predictor=res.predictor, frame=res.frame, wind_estimate=res.wind_estimate)
+    n = 4
+    wrapped = ResidualGuidanceVector(gym.make_vec(FIELD, num_envs=n, vectorization_mode="vector_entry_point"), **kw)
+    raw = gym.make_vec(FIELD, num_envs=n, vectorization_mode="vector_entry_point")
+    agent = np.array([[0.4, -0.3], [-0.2, 0.1], [0.0, 0.5], [0.3, 0.3]], np.float32)  # a fixed residual
+    seen_by = []
+    flown = residual_controller(lambda x: (seen_by.append(np.array(x)), agent)[1], lambda x: x, raw.config,
+                                **kw).bind(raw)  # (as agents.evaluation.evaluate binds it: the nominal task)
+    seen, info_w = wrapped.reset(seed=11)
+    obs, info = raw.reset(seed=11)
+    flown.on_reset(info)
+    restarts, ended = 0, np.zeros(n, bool)
+    for _ in range(260):
+        actions = flown(obs)
+        np.testing.assert_allclose(seen_by[-1], seen, rtol=1e-6, atol=1e-6)
+        seen, _, te_w, tr_w, info_w = wrapped.step(agent)
+        obs, _, te, tr, info = raw.step(actions)
+        np.testing.assert_array_equal(te, te_w)  # the same flights
+        np.testing.assert_allclose(info["distance"], info_w["distance"], rtol=0, atol=1e-6)
+        if ended.any():
+            flown.on_reset(info, rows=ended)
+            restarts += 1
+        ended = np.asarray(te | tr)
+    assert restarts >= 2
+    assert np.abs(seen[:, 14:]).max() > 0 and np.abs(agent).max() > 0  # the estimate and the residual act
