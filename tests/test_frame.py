@@ -196,7 +196,8 @@ def test_the_shipped_field_recipes_agent_flies_loaded_as_in_training():
     from agents.recipes import load_recipe
 
     res = load_recipe("field-residual").residual
-    kw = dict(scale=res.scale, mode=res.mode, predictor=res.predictor, frame=res.frame, wind_estimate=res.wind_estimate)
+    kw = {"scale": res.scale, "mode": res.mode, "predictor": res.predictor, "frame": res.frame,
+          "wind_estimate": res.wind_estimate}
     n = 4
     wrapped = ResidualGuidanceVector(gym.make_vec(FIELD, num_envs=n, vectorization_mode="vector_entry_point"), **kw)
     raw = gym.make_vec(FIELD, num_envs=n, vectorization_mode="vector_entry_point")
@@ -211,7 +212,7 @@ def test_the_shipped_field_recipes_agent_flies_loaded_as_in_training():
     for _ in range(260):
         actions = flown(obs)
         np.testing.assert_allclose(seen_by[-1], seen, rtol=1e-6, atol=1e-6)
-        seen, _, te_w, tr_w, info_w = wrapped.step(agent)
+        seen, _, te_w, _, info_w = wrapped.step(agent)
         obs, _, te, tr, info = raw.step(actions)
         np.testing.assert_array_equal(te, te_w)  # the same flights
         np.testing.assert_allclose(info["distance"], info_w["distance"], rtol=0, atol=1e-6)
