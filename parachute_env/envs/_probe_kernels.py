@@ -129,7 +129,8 @@ def fly_guidance_blocks(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit
     """:func:`fly_guidance` (the same arguments and results) with the physics of each block of
     ``LANES`` rows in lanes (:func:`parachute_env._kernels.advance_block`), blocks in parallel:
     about three times faster. Each row's bits are its own, whatever the other rows of the batch
-    (lanes do not mix); against the serial integrator a fused multiply-add may round the last bit
+    (lanes do not mix; a block whose rows fly winds of different kinds flies them one by one, as
+    advance_block does); against the serial integrator a fused multiply-add may round the last bit
     otherwise (positions agree to about 1e-10 L). A row that has ended keeps its state: its lane
     flies on to the block's end, its results unread."""
     n = X.shape[0]
