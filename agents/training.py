@@ -17,6 +17,7 @@ import pickle
 import pathlib
 import shutil
 import tempfile
+import types
 import zipfile
 from typing import Any, Callable
 
@@ -606,6 +607,10 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
     if predictor is not None:
         # Its config is the env's it binds to (a footprint's chunk has its own limits on steps and positions).
         npc = make_predictor(predictor, None, gains)
+        if not npc.privileged:
+            # Flown unbound (a loop of one's own), its nominal task is the policy's: bound to it here.
+            # bind(env) takes the env's public config instead (a footprint chunk's own limits).
+            npc.bind(types.SimpleNamespace(config=task_config, num_envs=1))
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)

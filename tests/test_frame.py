@@ -222,3 +222,20 @@ def test_the_shipped_field_recipes_agent_flies_loaded_as_in_training():
         ended = np.asarray(te | tr)
     assert restarts >= 2
     assert np.abs(seen[:, 14:]).max() > 0 and np.abs(agent).max() > 0  # the estimate and the residual act
+
+
+def test_the_shipped_field_policy_flown_unbound_takes_its_own_task():
+    """A loaded policy with a deployable predictor flown in a loop of one's own (never bound to an
+    env) rolls out the task it was loaded for, not the default one: the same actions as bound."""
+    import agents
+
+    envs = gym.make_vec(FIELD, num_envs=3, vectorization_mode="vector_entry_point")
+    bound, unbound = (agents.load_policy(FIELD, env_id=FIELD) for _ in range(2))
+    bound.bind(envs)
+    obs, info = envs.reset(seed=5)
+    for p in (bound, unbound):
+        p.on_reset(info)
+    for _ in range(40):
+        a = bound(obs)
+        np.testing.assert_array_equal(unbound(obs), a)
+        obs, *_ = envs.step(a)
