@@ -58,7 +58,7 @@ SERIAL_BELOW = 64
 #: integrator's bits: no steering, no gusts, every wind along +x1 (the drift descents of the envs'
 #: starts). One block of 32 lanes costs about three scalar descents (measured: 2.3 ms for 7
 #: trajectories against 4.6 ms one by one, 3.0 ms for 32 against 23 ms); from two blocks on, the
-#: blocks run in parallel (4.2 ms for 37 descents against 6.9 ms on the calling thread).
+#: blocks run in parallel.
 LANES_FROM = 4
 #: The default max_time is this many straight-glide descent times (:func:`default_max_time`).
 MAX_TIME_FACTOR = 5.0

@@ -127,12 +127,12 @@ def fly_guidance_blocks(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit
                         max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
                         gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point):
     """:func:`fly_guidance` (the same arguments and results) with the physics of each block of
-    ``LANES`` rows in lanes (:func:`parachute_env._kernels.advance_block`), blocks in parallel:
-    about three times faster. Each row's bits are its own, whatever the other rows of the batch
-    (lanes do not mix; a block whose rows fly winds of different kinds flies them one by one, as
-    advance_block does); against the serial integrator a fused multiply-add may round the last bit
-    otherwise (positions agree to about 1e-10 L). A row that has ended keeps its state: its lane
-    flies on to the block's end, its results unread."""
+    ``LANES`` rows in lanes (:func:`parachute_env._kernels.advance_block`), blocks in parallel.
+    Each row's bits are its own, whatever the other rows of the batch (lanes do not mix; a block
+    whose rows fly winds of different kinds flies them one by one, as advance_block does); against
+    the serial integrator a fused multiply-add may round the last bit otherwise (the landings agree
+    within 1e-8 L: tests/test_probes.py). A row that has ended keeps its state: its lane flies on to
+    the block's end, its results unread."""
     n = X.shape[0]
     actions = np.zeros((n, 2))
     for b in nb.prange((n + K.LANES - 1) // K.LANES):
