@@ -43,3 +43,12 @@ def bound_task(env, config: dict | None, who: str):
         if differ:
             raise ValueError(f"{who}'s config differs from the env's in {differ}")
     return base, task
+
+
+class NominalView:
+    """What a deployable controller's ``bind`` may read of an env, its public ``config`` and
+    ``num_envs``, standing in for an env: binds a controller to a nominal task of one's choosing
+    (the stress matrix's nominal task in every condition; a loaded policy's own task)."""
+
+    def __init__(self, config: dict, num_envs: int = 1) -> None:
+        self.config, self.num_envs = config, num_envs

@@ -17,7 +17,6 @@ import pickle
 import pathlib
 import shutil
 import tempfile
-import types
 import zipfile
 from typing import Any, Callable
 
@@ -44,6 +43,7 @@ from .policy_folder import (DEFAULT_POLICY, LEGACY_NORM_FILE, MODEL_FILE, POLICY
                             check_policy_record, check_removed_devices, config_mismatch, covers_targets,
                             policy_frame, policy_guidance_gains, policy_predictor, policy_task,
                             policy_wind_estimate, read_json, residual_spec)
+from .rollouts import NominalView
 from .vec_adapter import NativeVecEnvAdapter
 from .wind_id import WindIdentifier
 from .wrappers import (RESIDUAL_MODES, ResidualGuidanceVector, _turn_predictor_columns, check_predictor,
@@ -610,7 +610,7 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
         if not npc.privileged:
             # Flown unbound (a loop of one's own), its nominal task is the policy's: bound to it here.
             # bind(env) takes the env's public config instead (a footprint chunk's own limits).
-            npc.bind(types.SimpleNamespace(config=task_config, num_envs=1))
+            npc.bind(NominalView(task_config))
 
     def policy(obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)

@@ -3,7 +3,7 @@
 On ``ParachuteGlide-v0`` with the stress matrix's ``noise_1pct`` (every sensor group at 1 % of its
 scale, undeclared: the controller is built from the nominal task), the field controller
 (agents.estimation.EstimatingPredictorCorrector) is flown with parts of what it estimates replaced by
-the simulator's truth (``info_truth``), one part more per row:
+the simulator's truth (the oracle binds to the env it flies), one part more per row:
 
 * ``state``: its estimated observation (attitude, velocities, rates, height from the observer;
   position from the Kalman filter) is the true observation;
@@ -26,10 +26,11 @@ from __future__ import annotations
 import argparse
 
 import gymnasium as gym
-import numpy as np
 
 import parachute_env  # noqa: F401
 from agents.estimation import EstimatingPredictorCorrector, identified_rows
+from agents.evaluation import evaluate
+from agents.rollouts import bound_task
 from parachute_glide.commands.stress_test import condition_override
 
 ENV_ID = "ParachuteGlide-v0"
@@ -38,13 +39,17 @@ ROWS = ((), ("state",), ("state", "wind"), ("state", "wind", "trim"), ("state", 
 
 class TruthFed(EstimatingPredictorCorrector):
     """**Oracle** (a diagnostic): the field controller with the parts ``given`` of its estimate
-    replaced by the truth set in :attr:`truth` (the true observations, (n, 14)) before each call."""
+    replaced by the truth: the true observations of the env it is bound to, read at every call."""
 
     privileged = True
 
     def __init__(self, config, given=(), **kw):
-        self.given, self.truth = tuple(given), None
+        self.given, self._truth_task = tuple(given), None
         super().__init__(config, **kw)
+
+    def bind(self, env):
+        self._truth_task = bound_task(env, None, "TruthFed")[1]
+        return super().bind(env)  # the nominal task stays the one given at construction
 
     def _episodes(self, o):
         new, moved = super()._episodes(o)
@@ -52,7 +57,7 @@ class TruthFed(EstimatingPredictorCorrector):
             self._kf.s[:, 2:] = 0.0
             self._codes, self._wp = identified_rows(self._fc_codes, self._fc_wp, self._kf.departure)
         if "state" in self.given:
-            self._est[:] = self.truth
+            self._est[:] = self._truth_task._obs  # the noise-free observation of this step
         return new, moved
 
 
@@ -63,24 +68,9 @@ def fly(given, n: int, seed: int) -> tuple[float, float]:
         kw["trim_memory"] = None
     if "delay" in given:
         kw["delays"] = (0,)
-    ctrl = TruthFed(nominal, given, **kw)
-    cfg = {**condition_override("noise_1pct", nominal), "info_truth": True}
-    envs = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", config=cfg)
-    obs, info = envs.reset(seed=seed)
-    ctrl.on_reset(info)
-    ctrl.truth = np.asarray(info["true_obs"], dtype=np.float64)
-    done, miss = np.zeros(n, bool), np.full(n, np.nan)
-    for _ in range(nominal["max_episode_steps"]):
-        obs, _, term, trunc, info = envs.step(np.asarray(ctrl(obs), dtype=np.float32))
-        ctrl.truth = np.asarray(info["true_obs"], dtype=np.float64)
-        end = (term | trunc) & ~done
-        miss[end] = info["miss_distance"][end]
-        done |= end
-        if done.all():
-            break
-    if not done.all():
-        raise RuntimeError(f"{int((~done).sum())} episodes did not end")
-    return float(np.median(miss)), float(np.percentile(miss, 90))
+    s = evaluate(TruthFed(nominal, given, **kw), n, seed=seed, env_id=ENV_ID,
+                 config=condition_override("noise_1pct", nominal)).to_dict()
+    return s["median_miss"], s["cep90"]
 
 
 def main(argv=None) -> int:

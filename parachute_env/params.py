@@ -86,14 +86,10 @@ class GlideParams:
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:  # (the eight fields, in order; no pseudo-fields)
             object.__setattr__(self, name, finite_real(name, getattr(self, name)))
-        # The ranges of _range_error, on floats (a GlideParams is built for every episode of a
-        # preset with hidden parameters); its message where one is out.
-        if not (self.k > 0.0 and self.i > 0.0 and self.R1 >= 0.0 and self.R2 >= 0.0
-                and 0.0 < self.alpha0 < math.pi / 2):
-            for name in ("k", "i", "R1", "R2", "alpha0"):
-                error = _range_error(name, getattr(self, name))
-                if error:
-                    raise ValueError(error)
+        for name in ("k", "i", "R1", "R2", "alpha0"):
+            error = _range_error(name, getattr(self, name))
+            if error:
+                raise ValueError(error)
 
     @classmethod
     def stable(cls, **changes: float) -> "GlideParams":

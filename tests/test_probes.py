@@ -54,10 +54,12 @@ def test_target_probe_is_checked():
         gym.make("ParachuteGlide-v0", config={"target_probe": "fast"})
 
 
-def _probe_flights(rows_of, kernel):
-    """End reasons and points of ``kernel`` flying the guidance law from the starts of a Field
-    vector env's first 40 episodes (the probe task its reset used), for the batches ``rows_of``."""
-    from parachute_env.envs.task import NO_ACTUATOR, NO_GUSTS, GlideTask
+def _probe_flights(rows_of, compiled=True):
+    """End reasons and points of the guidance law flown from the starts of a Field vector env's
+    first 40 episodes on a probe task (the one its reset uses), for the batches ``rows_of``: with
+    the compiled probe (fly_guidance_blocks) or stepped in numpy (GlideTask.fly, the law's numpy
+    form on the serial step kernel: the "numpy" probes)."""
+    from parachute_env.envs.task import GlideTask, probe_config
 
     envs = gym.make_vec("ParachuteGlideField-v0", num_envs=40, vectorization_mode="vector_entry_point",
                         config={"target_reachable": False})
@@ -65,33 +67,29 @@ def _probe_flights(rows_of, kernel):
     src = envs.unwrapped._task if hasattr(envs, "unwrapped") else envs._task
     out = []
     for rows in rows_of:
-        probe = GlideTask({**src.cfg, "sensor_noise": None, "turbulence": None, "actuator": None, "params_ranges": None,
-                           "wind_columns": "true", "wind_direction_range": None, "wind_forecast_error": None},
-                          len(rows))
+        probe = GlideTask(probe_config(src.cfg), len(rows))
         probe.copy_rows(src, np.asarray(rows))
         ctrl = GuidanceController(probe.cfg)
-        g = np.array([getattr(ctrl.gains, k) for k in pk.GAIN_ORDER])
-        reason, point = np.empty(probe.n, dtype=np.int64), np.empty((probe.n, 2))
         chi = probe.wp[:, -1].copy()
-        kernel(probe.X, probe.T, probe.cfg["substep_dt"], probe.n_sub, probe.P, probe.codes, probe.wp, probe.C,
-               probe.cfg["theta_limit"], probe.cfg["phi_limit"], probe.cfg["rate_limit"], probe.target, probe.dist,
-               probe.max_abs_theta, probe.effort, probe._X_out, probe._T_out, probe._status, probe._control,
-               probe._reward, probe._reason, probe._obs, 400, g, ctrl.g, ctrl.v_trim, ctrl.authority, chi,
-               NO_GUSTS, NO_GUSTS, NO_ACTUATOR, reason, point)
-        out.append((reason, point))
+        if compiled:
+            out.append(probe._fly_compiled(ctrl, chi, 400))
+        else:
+            ctrl.set_wind_direction(chi)
+            out.append(probe.fly(ctrl, 400)[:2])
     return out
 
 
-def test_lane_probes_are_the_serial_probes_and_do_not_depend_on_their_batch():
-    """The probes fly in lanes (fly_guidance_blocks): each row lands where the serial reference
-    (fly_guidance) lands, to the last bits of a fused multiply-add, and a row's bits are the same
-    alone, in a batch of 40 and in a batch of 7 (the single env, the vector env, a batch drawn ahead)."""
-    (r_all, p_all), = _probe_flights([range(40)], pk.fly_guidance)
-    (b_all, q_all), *singles = _probe_flights([range(40), [5], [33], range(11, 18)], pk.fly_guidance_blocks)
+def test_lane_probes_land_as_the_numpy_probes_and_do_not_depend_on_their_batch():
+    """The compiled probes fly in lanes (fly_guidance_blocks): each row lands where the law stepped
+    in numpy lands (to the law's float32 round-off, as the Gusty preset's targets), and a row's bits
+    are the same alone, in a batch of 40 and in a batch of 7 (the single env, the vector env, a
+    batch drawn ahead)."""
+    (r_all, p_all), = _probe_flights([range(40)], compiled=False)
+    (b_all, q_all), *parts = _probe_flights([range(40), [5], [33], range(11, 18)])
     np.testing.assert_array_equal(b_all, r_all)
     assert (r_all == 0).all()  # every probe landed
-    np.testing.assert_allclose(q_all, p_all, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(q_all, p_all, rtol=0, atol=1e-3)
     assert np.abs(p_all - p_all.mean(axis=0)).max() > 1.0  # the probes land apart (the comparison can fail)
-    for rows, (reason, point) in zip([[5], [33], range(11, 18)], singles):
+    for rows, (reason, point) in zip([[5], [33], range(11, 18)], parts):
         np.testing.assert_array_equal(point, q_all[list(rows)])
         np.testing.assert_array_equal(reason, b_all[list(rows)])

@@ -14,8 +14,7 @@ than numpy's, so the actions agree to round-off: ``tests/test_gusts.py`` checks 
 each other, and the targets they place), and :func:`fly_guidance_blocks` flies it with the task's
 own compiled step in lanes (:func:`parachute_env._kernels.advance_block`, the vector env's), blocks
 of rows in parallel. A row's bits do not depend on the other rows of its batch, so a target is the
-same whether the single env, the vector env or a batch drawn ahead probed it; they differ from the
-serial integrator's (:func:`fly_guidance`, the reference) in the last bits of a fused multiply-add.
+same whether the single env, the vector env or a batch drawn ahead probed it.
 """
 
 from __future__ import annotations
@@ -86,53 +85,19 @@ def guidance_action(o, gains, g, v_trim, authority, chi_w):
     return out[0], out[1]
 
 
-@_jit
-def fly_guidance(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
-                 max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
-                 gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point):
-    """Fly the guidance law (aimed at each row's target) on every row of a task's arrays until its
-    episode ends, at most ``max_steps`` control steps (GlideTask.fly with the compiled law): each
-    row's end reason (RUNNING if it did not end) and horizontal position into ``end_reason`` and
-    ``end_point``. The arrays are the task's (GlideTask.step's arguments); G, M and A are the
-    kernels' "no gusts" and "no actuator"."""
-    n = X.shape[0]
-    alive = np.ones(n, dtype=np.bool_)
-    actions = np.zeros((n, 2))
-    for i in range(n):
-        end_reason[i] = TK.RUNNING
-        w = K.wind_eval(codes[i], wp[i], X[i, 3], X[i, 4], X[i, 5], T[i])
-        TK.observe_one(i, X, target, C, w[0], w[2], obs)
-    left = n
-    for _ in range(max_steps):
-        for i in range(n):
-            actions[i, 0], actions[i, 1] = guidance_action(obs[i], gains, g, v_trim, authority, chi_w[i])
-        TK.step_all_serial(X, T, dt, n_sub, P, codes, wp, actions, C, theta_limit, phi_limit, rate_limit, target,
-                           dist, max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs,
-                           G, M, 1.0, actions, actions, control, 0, A, A)
-        for i in range(n):
-            if alive[i] and reason[i] != TK.RUNNING:
-                alive[i] = False
-                left -= 1
-                end_reason[i] = reason[i]
-                end_point[i, 0], end_point[i, 1] = X[i, 3], X[i, 4]
-        if left == 0:
-            break
-    for i in range(n):
-        if alive[i]:
-            end_point[i, 0], end_point[i, 1] = X[i, 3], X[i, 4]
-
-
 @nb.njit(cache=_CACHE, parallel=True, error_model="numpy")
 def fly_guidance_blocks(X, T, dt, n_sub, P, codes, wp, C, theta_limit, phi_limit, rate_limit, target, dist,
                         max_abs_theta, effort, X_out, T_out, status, control, reward, reason, obs, max_steps,
                         gains, g, v_trim, authority, chi_w, G, M, A, end_reason, end_point):
-    """:func:`fly_guidance` (the same arguments and results) with the physics of each block of
-    ``LANES`` rows in lanes (:func:`parachute_env._kernels.advance_block`), blocks in parallel.
+    """Fly the guidance law (aimed at each row's target) on every row of a task's arrays until its
+    episode ends, at most ``max_steps`` control steps (GlideTask.fly with the compiled law): each
+    row's end reason (RUNNING if it did not end) and horizontal position into ``end_reason`` and
+    ``end_point``. The arrays are the task's (GlideTask.step's arguments); G, M and A are the
+    kernels' "no gusts" and "no actuator". The physics of each block of ``LANES`` rows runs in
+    lanes (:func:`parachute_env._kernels.advance_block`, the vector env's), blocks in parallel.
     Each row's bits are its own, whatever the other rows of the batch (lanes do not mix; a block
-    whose rows fly winds of different kinds flies them one by one, as advance_block does); against
-    the serial integrator a fused multiply-add may round the last bit otherwise (the landings agree
-    within 1e-8 L: tests/test_probes.py). A row that has ended keeps its state: its lane flies on to
-    the block's end, its results unread."""
+    whose rows fly winds of different kinds flies them one by one, as advance_block does). A row
+    that has ended keeps its state: its lane flies on to the block's end, its results unread."""
     n = X.shape[0]
     actions = np.zeros((n, 2))
     for b in nb.prange((n + K.LANES - 1) // K.LANES):

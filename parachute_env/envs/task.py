@@ -73,6 +73,15 @@ TRUTH_KEYS = ("true_params", "true_state", "true_obs", "true_wind")
 _FORECAST_COLUMNS = {"mean": 1, "amplitude": 2, "omega": 3, "phase": 4, "scale": 1, "x_gradient": 2, "direction": 5}
 
 
+def probe_config(cfg: dict) -> dict:
+    """The config the target probes of task config ``cfg`` fly: the nominal world (exact sensors,
+    no gusts, an ideal actuator, the nominal parachute, the wind along its row's direction), no
+    probes of its own."""
+    return {**cfg, "target_reachable": False, "sensor_noise": None, "info_truth": False, "turbulence": None,
+            "actuator": None, "params_ranges": None, "wind_columns": "true", "wind_direction_range": None,
+            "wind_forecast_error": None}
+
+
 def _child_stream(rng: np.random.Generator, which: int = 0) -> np.random.Generator:
     """A generator of its own for an episode's sensor noise, spawned from the episode's generator
     without drawing from it (its start draws are unchanged): each reset spawns the next child. A
@@ -876,10 +885,7 @@ class GlideTask:
         if probe is None:
             if len(self._probes) > 64:
                 self._probes.clear()
-            # The nominal world: exact sensors, no gusts, an ideal actuator, the nominal parachute.
-            cfg = {**self.cfg, "target_reachable": False, "sensor_noise": None, "info_truth": False,
-                   "turbulence": None, "actuator": None, "params_ranges": None, "wind_columns": "true",
-                   "wind_direction_range": None, "wind_forecast_error": None}
+            cfg = probe_config(self.cfg)
             probe = self._probes[k] = GlideTask(cfg, k)
             probe._guidance = GuidanceController(cfg)
             if self._serial_probes:

@@ -229,27 +229,20 @@ def _build(name: str, env_id: str, calibrated, allow: bool):
     return named_controller(name, gym.make(env_id).unwrapped.config)
 
 
-class _NominalView:
-    """What a deployable controller's ``bind`` may read of an env (its public ``config`` and
-    ``num_envs``), with the nominal task's config in place of the condition's."""
-
-    def __init__(self, config: dict, num_envs: int) -> None:
-        self.config, self.num_envs = config, num_envs
-
-
 def bind_nominal(controller, nominal: dict):
     """``controller`` with its ``bind`` (if any) handed the nominal config rather than the env's
     own, where it is deployable: a controller that takes its nominal task from the env it is bound
     to (a policy's predictor-corrector) keeps the nominal task in every condition. An oracle binds
     to the env itself (it reads the truth, its label says so). Returns ``controller``."""
     from agents.evaluation import is_privileged
+    from agents.rollouts import NominalView
 
     bind = getattr(controller, "bind", None)
     if bind is None or is_privileged(controller):
         return controller
 
     def nominal_bind(env):
-        bind(_NominalView(nominal, int(getattr(env, "num_envs", 1))))
+        bind(NominalView(nominal, int(getattr(env, "num_envs", 1))))
         return controller
 
     try:
