@@ -49,6 +49,19 @@ def cluster():
         yield c, client
 
 
+@pytest.fixture
+def own_cluster():
+    """A cluster of two workers for one test alone: a worker killed on it may stay dead (the
+    nanny's restart can lose a race and close the nanny for good, dask/distributed#7312), which
+    must not leave the module's shared cluster one worker short for the tests after it."""
+    pytest.importorskip("distributed")
+    from stochastic.footprint import local_cluster
+
+    c, client = local_cluster(2, cores=4)
+    with c, client:
+        yield c, client
+
+
 @pytest.mark.slow
 def test_local_cluster_workers_share_the_cores(cluster):
     _, client = cluster
@@ -153,10 +166,10 @@ def test_chunk_size_changes_the_samples_not_the_law():
 # --- nothing lost ------------------------------------------------------------------------------------------
 
 @pytest.mark.slow
-def test_worker_killed_mid_run_is_retried(cluster):
+def test_worker_killed_mid_run_is_retried(own_cluster):
     """SIGKILL a worker while it runs chunks: Dask reruns them elsewhere; the counts still sum to
     n_samples and every number equals the in-process run."""
-    _c, client = cluster
+    _c, client = own_cluster
     pids = client.run(os.getpid)
     killed = {}
 
@@ -179,7 +192,6 @@ def test_worker_killed_mid_run_is_retried(cluster):
     assert sum(remote.counts.values()) == 25_000
     np.testing.assert_array_equal(remote.chunk_sizes, np.full(10, 2500))
     _same(landing_footprint(25_000, **kw), remote)
-    client.wait_for_workers(2, timeout=240)  # the nanny restarts it (slowly on a loaded machine)
 
 
 def test_every_drop_accounted_for_with_failures():
@@ -407,8 +419,8 @@ def test_steered_footprint_in_process_equals_two_workers_and_streaming(cluster):
 
 
 @pytest.mark.slow
-def test_steered_worker_killed_mid_run_loses_nothing(cluster):
-    _c, client = cluster
+def test_steered_worker_killed_mid_run_loses_nothing(own_cluster):
+    _c, client = own_cluster
     pids = client.run(os.getpid)
     killed = {}
 
@@ -425,7 +437,6 @@ def test_steered_worker_killed_mid_run_loses_nothing(cluster):
     remote = landing_footprint(4000, client=client, progress=progress, **kw)
     assert killed and sum(remote.counts.values()) == 4000
     _same(landing_footprint(4000, **kw), remote)
-    client.wait_for_workers(2, timeout=240)
 
 
 def test_order_statistic_intervals_cover_the_true_quantile():
