@@ -336,17 +336,25 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         Weight in (0, 1] of each measurement of attitude, velocities, rates and height against the
         nominal model's prediction of it from the last estimate under the command sent (a fixed-gain
         observer; 1 takes the measurements as they come).
+    filtered_inputs : bool
+        The wind filter's air velocity and the trim identification read the observer's estimates of
+        attitude, velocities and rates rather than the measurements as they come (default False:
+        the measurements; ``experiments/adaptive_observer.py`` measures both).
     """
 
     def __init__(self, config: dict | None = None, *, params: GlideParams | None = None, forecast=_NOT_GIVEN,
                  gain: float = 0.5, every: int = 1, max_offset: float = DEFAULT_MAX_OFFSET,
                  bias_noise: float = DEFAULT_BIAS_NOISE, delays=DEFAULT_DELAYS, delay_memory: float = 0.9,
-                 blend: float = DEFAULT_BLEND, trim_memory: float | None = DEFAULT_TRIM_MEMORY, **gains) -> None:
+                 blend: float = DEFAULT_BLEND, trim_memory: float | None = DEFAULT_TRIM_MEMORY,
+                 filtered_inputs: bool = False, **gains) -> None:
         if trim_memory is not None:
             trim_memory = finite_real("trim_memory", trim_memory, positive=True)
             if trim_memory >= 1.0:
                 raise ValueError(f"trim_memory must lie in (0, 1) (or be None: fly the nominal alpha0), got {trim_memory}")
         self.trim_memory = trim_memory
+        if not isinstance(filtered_inputs, (bool, np.bool_)):
+            raise ValueError(f"filtered_inputs must be a bool, got {filtered_inputs!r}")
+        self.filtered_inputs = bool(filtered_inputs)
         self.blend = finite_real("blend", blend, positive=True)
         if self.blend > 1.0:
             raise ValueError(f"blend must lie in (0, 1] (1: the measurements as they come), got {blend}")
@@ -417,7 +425,22 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         cfg = self.config
         z1 = cfg["z_ground"] - o[:, 11]
         t = self._steps * cfg["control_dt"]
-        air = air_velocity_earth(o, self._e)
+        go = moved & ~new
+        est = o.copy()
+        if go.any() and self.blend < 1.0:
+            # The attitude, velocities, rates and height: the model's prediction from the last
+            # estimate under the command sent, moved toward the measurement by the observer's gain.
+            r = np.flatnonzero(go & np.isfinite(self._prior[:, 0]))
+            cols = _BLENDED
+            innovation = o[np.ix_(r, cols)] - self._prior[np.ix_(r, cols)]
+            est[np.ix_(r, cols)] = self._prior[np.ix_(r, cols)] + self._observer_gain(r, innovation) * innovation
+            norm = np.hypot(est[r, 2], est[r, 3])
+            est[r, 2] /= norm
+            est[r, 3] /= norm
+        # What the wind filter and the trim identification read: the measurements as they come, or
+        # (filtered_inputs) the observer's estimates of attitude, velocities and rates.
+        src = est if self.filtered_inputs else o
+        air = air_velocity_earth(src, self._e)
         fwind = _forecast_vectors(self._fc_codes, self._fc_wp, o[:, 9:11], z1, t)
         if new.any():
             r = np.flatnonzero(new)
@@ -431,7 +454,6 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             self._prior[r] = np.nan
             self._trim_sum[r] = _TRIM_PRIOR * float(self.params.alpha0)
             self._trim_w[r] = _TRIM_PRIOR
-        go = moved & ~new
         if go.any():
             r = np.flatnonzero(go)
             d = self._fc_wp[r, -1]
@@ -439,10 +461,11 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             self._kf.step(r, o[r, 9:11], air[r], fwind[r], meas, d, speed=self._wind_speed)
             if self.trim_memory is not None:
                 # Only a steady glide shows the trim: the canopy neither swinging nor steered hard.
-                calm = r[(np.hypot(o[r, 7], o[r, 8]) < _TRIM_RATES) & (np.abs(self._prev_act[r]).max(axis=1) < _TRIM_ACTION)]
+                calm = r[(np.hypot(src[r, 7], src[r, 8]) < _TRIM_RATES)
+                         & (np.abs(self._prev_act[r]).max(axis=1) < _TRIM_ACTION)]
                 lam = self.trim_memory
-                self._trim_sum[calm] = lam * self._trim_sum[calm] + np.arctan2(np.hypot(o[calm, 4], o[calm, 5]),
-                                                                               o[calm, 6])
+                self._trim_sum[calm] = lam * self._trim_sum[calm] + np.arctan2(np.hypot(src[calm, 4], src[calm, 5]),
+                                                                               src[calm, 6])
                 self._trim_w[calm] = lam * self._trim_w[calm] + 1.0
                 # A departure from the nominal trim within the deadband is the steering's, not the trim's.
                 dev = self._trim_sum[calm] / self._trim_w[calm] - float(self.params.alpha0)
@@ -453,23 +476,18 @@ class EstimatingPredictorCorrector(PredictorCorrector):
                 self._which[r] = np.argmin(self._score[:, r], axis=0)
         # The identified law: what the rollouts and the guidance fly (its direction included).
         self._codes, self._wp = identified_rows(self._fc_codes, self._fc_wp, self._kf.departure)
-        est = o.copy()
-        if go.any() and self.blend < 1.0:
-            # The attitude, velocities, rates and height: the model's prediction from the last
-            # estimate under the command sent, moved toward the measurement by the blend.
-            r = np.flatnonzero(go & np.isfinite(self._prior[:, 0]))
-            cols = _BLENDED
-            est[np.ix_(r, cols)] = self._prior[np.ix_(r, cols)] + self.blend * (o[np.ix_(r, cols)]
-                                                                              - self._prior[np.ix_(r, cols)])
-            norm = np.hypot(est[r, 2], est[r, 3])
-            est[r, 2] /= norm
-            est[r, 3] /= norm
         est[:, 9:11] = self._kf.position
         vec = fwind + self._kf.departure
         est[:, 12] = vec[:, 0] * np.cos(self._wp[:, -1]) + vec[:, 1] * np.sin(self._wp[:, -1])
         est[:, 13] = _law(self._codes, self._wp, est[:, 9:11], z1, t)[1]
         self._est = est
         return new, moved
+
+    def _observer_gain(self, rows: np.ndarray, innovation: np.ndarray):
+        """The observer's weight of each measurement of the blended columns (_BLENDED) against the
+        model's prediction, for parachutes ``rows`` whose innovations (measurement minus prediction,
+        shape (len(rows), len(_BLENDED))) are given: the fixed ``blend``."""
+        return self.blend
 
     def _state_obs(self) -> np.ndarray:
         return self._est  # the estimates: filtered position, observed attitude and rates, identified wind

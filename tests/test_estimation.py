@@ -135,7 +135,7 @@ def test_an_undeclared_delay_is_identified_and_flown_out():
 
 @pytest.mark.parametrize("kwargs, culprit", [({"bias_noise": -1.0}, "bias_noise"), ({"delay_memory": 1.0}, "delay_memory"),
                                              ({"delays": (0, 0)}, "delays"), ({"delays": (-1,)}, "delays"),
-                                             ({"max_offset": 0.0}, "max_offset")])
+                                             ({"max_offset": 0.0}, "max_offset"), ({"filtered_inputs": 1}, "filtered_inputs")])
 def test_bad_settings_are_refused_by_name(kwargs, culprit):
     with pytest.raises(ValueError, match=culprit):
         EstimatingPredictorCorrector(**kwargs)
@@ -161,3 +161,24 @@ def test_the_trim_is_identified_from_the_angle_of_attack():
         else:
             assert np.median(err) < 0.015, ctl.alpha0
             assert abs(ctl.alpha0.mean() - expected) < abs(ctl.alpha0.mean() - nominal["params"].alpha0), ctl.alpha0
+
+
+def test_filtered_inputs_read_the_observer_where_it_filters_and_the_measurements_where_it_does_not():
+    """``filtered_inputs``: the wind filter and the trim identification read the observer's
+    estimates. With the observer's weight at 1 (the estimates are the measurements) the commands are
+    those without it, bit for bit; with 0.3 under observation noise they differ."""
+    noisy = {"sensor_noise": {"attitude": 0.01, "air_velocity": 0.01}}
+
+    def commands(**kw):
+        envs = _vec(noisy)
+        ctl = EstimatingPredictorCorrector(_vec(None).unwrapped.config, **kw)
+        obs, info = envs.reset(seed=list(range(60300, 60306)))
+        ctl.on_reset(info)
+        out = []
+        for _ in range(30):
+            out.append(np.asarray(ctl(obs), dtype=np.float64))
+            obs, *_ = envs.step(out[-1])
+        return np.array(out)
+
+    np.testing.assert_array_equal(commands(blend=1.0, filtered_inputs=True), commands(blend=1.0))
+    assert np.abs(commands(filtered_inputs=True) - commands()).max() > 1e-6
