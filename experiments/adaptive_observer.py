@@ -17,7 +17,9 @@ white noise (Var v = R) have
 where P is the prediction's error variance. Running means of nu^2 and of nu_t nu_(t-1) (forgetting
 factor ``memory``) give R = (1 - K) C0 - C1, P = C0 - R and Q = P (1 - (1 - K)^2) - K^2 R; the gain
 is then the steady Kalman gain of that random walk, K* = P*/(P* + R), P* = (Q + sqrt(Q^2 + 4 Q R))/2,
-held within [``k_min``, 1]. Noise makes the innovations anticorrelated (R > 0, the gain falls); a
+held within [``k_min``, ``k_max``] (the estimate takes the gain as the one its innovations came
+from; it changes slowly). With ``blend=1`` the field controller runs no observer, and nothing is
+adapted. Noise makes the innovations anticorrelated (R > 0, the gain falls); a
 wrong model makes them correlated (R ~ 0, the gain rises toward 1: the measurements are trusted).
 
 Median miss / CEP90 in L on ParachuteGlide-v0 under stress conditions (built from the nominal task,
@@ -27,7 +29,9 @@ from the reported 50000-50199, the calibration 0-999 and the training 100000-104
     python experiments/adaptive_observer.py             # about ten minutes on 2 cores
 
 The adaptive gains start at the fixed gain 0.3 and never exceed it (``--k-start``, ``--k-max``):
-where the innovations show no measurement noise the observer is the fixed one, bit for bit;
+where the innovations show no measurement noise the observer is the fixed one (the noise-free
+cells below equal the fixed row's to every printed digit; that row is, digit for digit,
+observer_tradeoff.py's blend 0.3 row, measured before the observer's gain became a method);
 ``filtered inputs`` is EstimatingPredictorCorrector(filtered_inputs=True). It printed:
 
 | observer | nominal | noise_1pct | alpha0_-10pct | delay_1 | Field |
@@ -39,6 +43,8 @@ where the innovations show no measurement noise the observer is the fixed one, b
 
 The noise estimate takes a quarter off the 1 % noise miss and leaves every noise-free condition as
 it was; it is still three times the stress matrix's noise target (1.5 x 0.015 + 0.05 = 0.073 L).
+A fixed weight of 0.1 does about as well at 1 % noise (observer_tradeoff.py: 0.209 / 0.391) but
+loses the delay's tail (``delay_1`` CEP90 0.070 -> 0.192); the adaptive one keeps it.
 Filtered inputs pull the trim identification toward the model's prediction (alpha0 off: 0.095 ->
 0.124 L). On the Field preset the filtered inputs lower the median (3.275 -> 2.802 L) and raise the
 CEP90 (7.664 -> 7.790), the noise estimate the same by less; 100 tuning episodes, no interval
@@ -55,7 +61,7 @@ import gymnasium as gym
 import numpy as np
 
 import parachute_env  # noqa: F401
-from agents.estimation import EstimatingPredictorCorrector
+from agents.estimation import _BLENDED, DEFAULT_BLEND, EstimatingPredictorCorrector
 from agents.evaluation import evaluate
 from parachute_glide.commands.stress_test import bind_nominal, condition_override
 
@@ -66,15 +72,15 @@ class AdaptiveObserver(EstimatingPredictorCorrector):
     """**Deployable.** The field controller with the observer's gains identified online from the
     innovations' variance and lag-one covariance (see the module)."""
 
-    def __init__(self, config=None, *, memory: float = 0.95, k_min: float = 0.05, k_start: float = 1.0,
-                 k_max: float = 1.0, warmup: float = 10.0, **kw):
+    def __init__(self, config=None, *, memory: float = 0.98, k_min: float = 0.05, k_start: float = DEFAULT_BLEND,
+                 k_max: float = DEFAULT_BLEND, warmup: float = 10.0, **kw):
         self.memory, self.k_min, self.k_start, self.warmup = float(memory), float(k_min), float(k_start), float(warmup)
         self.k_max = float(k_max)
         super().__init__(config, **kw)
 
     def _start(self, n: int) -> None:
         super()._start(n)
-        m = 10  # len(agents.estimation._BLENDED)
+        m = len(_BLENDED)
         self._c0, self._c1, self._w = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, 1))
         self._count = np.zeros(n)
         self._nu = np.full((n, m), np.nan)
@@ -91,7 +97,7 @@ class AdaptiveObserver(EstimatingPredictorCorrector):
         return new, moved
 
     def _observer_gain(self, rows, innovation):
-        k = self._gain[rows].copy()  # the gain this step's innovations came from (and stay with)
+        k = self._gain[rows].copy()  # the gain this step applies (the estimate below takes it for the last one's)
         prev = self._nu[rows]
         ok = np.isfinite(prev[:, :1])
         lam = self.memory
@@ -124,8 +130,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=45000)
     ap.add_argument("--memories", type=float, nargs="+", default=[0.98])
     ap.add_argument("--k-min", type=float, default=0.05)
-    ap.add_argument("--k-start", type=float, default=0.3, help="the gain before the innovations say more")
-    ap.add_argument("--k-max", type=float, default=0.3, help="the largest gain (0.3: the fixed gain is the most)")
+    ap.add_argument("--k-start", type=float, default=DEFAULT_BLEND, help="the gain before the innovations say more")
+    ap.add_argument("--k-max", type=float, default=DEFAULT_BLEND, help="the largest gain (default: the fixed one)")
     ap.add_argument("--only-adaptive", action="store_true", help="leave out the fixed-gain rows")
     ap.add_argument("--no-field", action="store_true", help="leave out the Field preset's column")
     ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), help="stress conditions on ParachuteGlide-v0")

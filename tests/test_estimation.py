@@ -163,15 +163,31 @@ def test_the_trim_is_identified_from_the_angle_of_attack():
             assert abs(ctl.alpha0.mean() - expected) < abs(ctl.alpha0.mean() - nominal["params"].alpha0), ctl.alpha0
 
 
-def test_filtered_inputs_read_the_observer_where_it_filters_and_the_measurements_where_it_does_not():
-    """``filtered_inputs``: the wind filter and the trim identification read the observer's
-    estimates. With the observer's weight at 1 (the estimates are the measurements) the commands are
-    those without it, bit for bit; with 0.3 under observation noise they differ."""
+class _ArrayGain(EstimatingPredictorCorrector):
+    """The fixed observer weight handed back as one weight per parachute and column."""
+
+    def _observer_gain(self, rows, innovation):
+        return np.full_like(innovation, self.blend)
+
+
+class _UnitGain(EstimatingPredictorCorrector):
+    """An observer that takes every measurement as it comes (a weight of 1), through the method."""
+
+    def _observer_gain(self, rows, innovation):
+        return np.ones_like(innovation)
+
+
+def test_the_observer_gain_is_the_one_the_estimates_take_and_filtered_inputs_read_them():
+    """The observer's gain is one method: a weight per parachute and column equal to the fixed one
+    gives the same commands bit for bit, and one of 1 those of ``blend=1`` (no observer: the
+    measurements as they come) to round-off;
+    ``filtered_inputs`` (the wind filter and the trim identification on the observer's estimates)
+    changes the commands under observation noise."""
     noisy = {"sensor_noise": {"attitude": 0.01, "air_velocity": 0.01}}
 
-    def commands(**kw):
+    def commands(cls=EstimatingPredictorCorrector, **kw):
         envs = _vec(noisy)
-        ctl = EstimatingPredictorCorrector(_vec(None).unwrapped.config, **kw)
+        ctl = cls(_vec(None).unwrapped.config, **kw)
         obs, info = envs.reset(seed=list(range(60300, 60306)))
         ctl.on_reset(info)
         out = []
@@ -180,5 +196,9 @@ def test_filtered_inputs_read_the_observer_where_it_filters_and_the_measurements
             obs, *_ = envs.step(out[-1])
         return np.array(out)
 
-    np.testing.assert_array_equal(commands(blend=1.0, filtered_inputs=True), commands(blend=1.0))
-    assert np.abs(commands(filtered_inputs=True) - commands()).max() > 1e-6
+    fixed = commands()
+    np.testing.assert_array_equal(commands(_ArrayGain), fixed)
+    raw = commands(blend=1.0)
+    assert np.abs(raw - fixed).max() > 1e-3
+    np.testing.assert_allclose(commands(_UnitGain), raw, rtol=0, atol=1e-5)  # float32 commands
+    assert np.abs(commands(filtered_inputs=True) - fixed).max() > 1e-6

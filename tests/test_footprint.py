@@ -51,9 +51,9 @@ def cluster():
 
 @pytest.fixture
 def own_cluster():
-    """A cluster of two workers for one test alone: a worker killed on it may stay dead (the
-    nanny's restart can lose a race and close the nanny for good, dask/distributed#7312), which
-    must not leave the module's shared cluster one worker short for the tests after it."""
+    """A cluster of two workers for one test alone: a worker killed on it may stay dead (its
+    nanny restarted it and then closed for good once, likely the race of dask/distributed#7312),
+    which must not leave the module's shared cluster one worker short for the tests after it."""
     pytest.importorskip("distributed")
     from stochastic.footprint import local_cluster
 
