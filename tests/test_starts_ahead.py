@@ -81,3 +81,23 @@ def test_vector_env_starts_drawn_ahead_are_the_starts(env_id, n, toggle_at, no_a
     assert none == 0 and queued > 0
     assert len(ahead) == len(plain)
     assert all(np.array_equal(a, b) for a, b in zip(ahead, plain))
+
+
+def test_the_starts_do_not_depend_on_the_thread_count():
+    """The Field preset's vector env, its starts drawn ahead and its probes and steps on numba's
+    pool: every flight is the same bit for bit with one thread as with all of them (blocks of
+    lanes do not mix, whichever thread flies them)."""
+    import numba
+
+    threads = numba.get_num_threads()
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has one thread")
+    many, queued_many = _fly_vector("ParachuteGlideField-v0", 96, 300)  # 3 blocks: the parallel kernels
+    numba.set_num_threads(1)
+    try:
+        one, queued_one = _fly_vector("ParachuteGlideField-v0", 96, 300)
+    finally:
+        numba.set_num_threads(threads)
+    assert queued_many > 0 and queued_one > 0
+    assert len(many) == len(one)
+    assert all(np.array_equal(a, b) for a, b in zip(many, one))
