@@ -26,7 +26,7 @@
 A controller is *deployable* (it reads only the observation, a nominal model given at
 construction and its own memory: the guidance family, ``PredictorCorrector``, a policy without a
 predictor) or an *oracle* (it reads the simulator's truth and says so, ``privileged = True``:
-``Planner``, ``OraclePredictorCorrector``, a policy that carries a predictor);
+``OraclePlanner``, ``OraclePredictorCorrector``, a policy that carries a predictor);
 :func:`agents.evaluation.is_privileged` tells them apart.
 
 ``agents.heuristic`` is the deprecated old name of :mod:`agents.guidance`.

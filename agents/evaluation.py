@@ -124,7 +124,7 @@ class Evaluation(Result):
 
 def is_privileged(controller) -> bool:
     """Whether ``controller`` reads the simulator's truth (an oracle: it says so with
-    ``privileged = True``, as :class:`agents.planner.Planner`,
+    ``privileged = True``, as :class:`agents.planner.OraclePlanner`,
     :class:`agents.predictor.OraclePredictorCorrector` and a policy that carries a predictor do)
     rather than only the observations, a nominal model and its own memory (a deployable
     controller, as the guidance and :class:`agents.predictor.PredictorCorrector`)."""
@@ -138,7 +138,7 @@ def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 1
     updating its config) under ``controller`` and collect their ends. The scorer reads each
     episode's target and wind from the vector env's public view (``targets``, ``winds``) to score
     the landing. The controller sees the observations; one with a ``bind`` method is bound to the
-    vector env first (an oracle, ``privileged = True``, as :class:`agents.planner.Planner`, reads
+    vector env first (an oracle, ``privileged = True``, as :class:`agents.planner.OraclePlanner`, reads
     its true state; a deployable controller, as :class:`agents.predictor.PredictorCorrector`,
     only its public ``config`` and ``num_envs``), and one with an ``on_reset(info)`` method is
     handed the reset's info (where the env tells a wind forecast, ``info["wind_forecast"]``).
@@ -157,7 +157,7 @@ def evaluate(controller: Callable[[np.ndarray], np.ndarray], n_episodes: int = 1
     # Only each sub-env's first episode is read: the ones its autoreset starts after it are not
     # worth the reachable-target probe (a descent of the guidance law per reset), so they go without.
     # The episodes read are unchanged for a controller whose action on a row depends on that row's own
-    # observations; a bound Planner couples rows (one rng, groups that decide together), so with
+    # observations; a bound OraclePlanner couples rows (one rng, groups that decide together), so with
     # it a sub-env that ends a second episode while another flies its first could be planned for
     # differently (the evaluator on 100 Gusty episodes, the planners included, gave the
     # same figures with the probe and without).

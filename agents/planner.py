@@ -1,6 +1,6 @@
 """A model-predictive planner that knows the true model and wind: the achievable-miss yardstick.
 
-:class:`Planner` is not a product controller (a real parachute does not know its wind profile); it
+:class:`OraclePlanner` is not a product controller (a real parachute does not know its wind profile); it
 answers, for any task of the benchmark, "how close can this parachute land from this start in this
 wind, with this control authority?". A learned or classical controller is judged against it.
 
@@ -27,7 +27,7 @@ for each parachute:
 Compute per decision: ``candidates * iterations`` closed-loop rollouts over the steps left to the
 ground (``first_candidates * first_iterations`` at an episode's first decision), each step ``control_dt /
 substep_dt`` RK4 steps of the 11-state model (defaults: 32 x 3 rollouts, 32 x 8 at the first,
-re-planned every 4 control steps; :meth:`Planner.compute_per_decision` counts them).
+re-planned every 4 control steps; :meth:`OraclePlanner.compute_per_decision` counts them).
 
 ``wind="identified"`` makes it a controller a real parachute could fly: it knows the model but not
 the wind, and plans in the altitude-periodic law it has identified from its own observations so far
@@ -215,7 +215,7 @@ class OraclePlanner:
         episodes, which the vector env has already restarted)."""
         task = self._task
         if task is None:
-            raise RuntimeError("bind the planner to an env first: Planner(...).bind(env)")
+            raise RuntimeError("bind the planner to an env first: OraclePlanner(...).bind(env)")
         o = np.asarray(obs, dtype=np.float64)
         single = o.ndim == 1
         o = o.reshape(task.n, -1)
@@ -292,7 +292,7 @@ class OraclePlanner:
         offset can then err along that direction at no cost in landing."""
         task = self._task
         if task is None:
-            raise RuntimeError("bind the planner to an env first: Planner(...).bind(env)")
+            raise RuntimeError("bind the planner to an env first: OraclePlanner(...).bind(env)")
         delta = finite_real("delta", delta, positive=True)
         rows = np.arange(task.n) if rows is None else np.arange(task.n)[rows]
         n = rows.size

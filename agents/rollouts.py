@@ -1,5 +1,5 @@
 """What the model-based controllers share: the rollout tasks they fly their models on
-(:func:`rollout_sim`: :class:`agents.planner.Planner`, both predictor-correctors of
+(:func:`rollout_sim`: :class:`agents.planner.OraclePlanner`, both predictor-correctors of
 :mod:`agents.predictor`), and, for the oracles among them, binding to a ParachuteGlide env and the
 steps left of its episodes (:func:`bound_task`, :func:`steps_left`)."""
 

@@ -2,7 +2,7 @@
 (:func:`stochastic.footprint.landing_footprint`, :mod:`stochastic.steered`).
 
 :func:`footprint_controller` returns the picklable :class:`stochastic.steered.ControllerFactory` of
-``"planner"`` (:class:`agents.planner.Planner`, an oracle: the yardstick), ``"predictor"``
+``"planner"`` (:class:`agents.planner.OraclePlanner`, an oracle: the yardstick), ``"predictor"``
 (:class:`agents.predictor.PredictorCorrector`, deployable: it flies the chunk's nominal model from
 the observations), ``"oracle_predictor"`` (:class:`agents.predictor.OraclePredictorCorrector`, an
 oracle: its rollouts copy each drop's true state and drawn parameters), ``"guidance"``
@@ -32,7 +32,7 @@ from parachute_env.envs.task import REWARD_KEYS, make_config, task_differences
 from stochastic.steered import (GuidanceFactory, implied_config, register_controller,
                                 register_policy_loader)
 
-from .planner import OraclePlanner as Planner
+from .planner import OraclePlanner
 from .policy_folder import MODEL_FILE, SHIPPED_POLICIES, TARGET_KEYS, check_removed_devices, policy_task
 from .predictor import OraclePredictorCorrector, PredictorCorrector
 
@@ -49,12 +49,12 @@ def _child_seed(seed: np.random.SeedSequence) -> int:
 
 @dataclasses.dataclass(frozen=True)
 class PlannerFactory:
-    """``"planner"``: :class:`agents.planner.Planner` with its default search, seeded per chunk."""
+    """``"planner"``: :class:`agents.planner.OraclePlanner` with its default search, seeded per chunk."""
 
     name: str = "planner"
 
-    def build(self, config: dict, seed: np.random.SeedSequence) -> Planner:
-        return Planner(config, seed=_child_seed(seed))
+    def build(self, config: dict, seed: np.random.SeedSequence) -> OraclePlanner:
+        return OraclePlanner(config, seed=_child_seed(seed))
 
 
 @dataclasses.dataclass(frozen=True)

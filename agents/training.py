@@ -645,7 +645,7 @@ def residual_controller(act: Callable[[np.ndarray], np.ndarray], normalize: Call
 
     if npc is not None:
         # The oracle predictor's rollouts start from the env's state: bind the policy to the env it
-        # flies (agents.evaluation.evaluate does), as agents.planner.Planner; the deployable one
+        # flies (agents.evaluation.evaluate does), as agents.planner.OraclePlanner; the deployable one
         # takes the env's public config as its nominal task, and the reset info's forecast.
         def bind(env):
             npc.bind(env)

@@ -24,9 +24,9 @@ parachute_env.guidance.TURN_AROUND_GAINS, which the calm policy corrects),
 task with turbulence the episode's future gusts: the clairvoyant, achievable-miss yardstick),
 "oracle_informed" (an oracle, only in a task with turbulence or a told forecast: the same planner
 with the true state and model but planning in the told forecast wind without gusts,
-Planner(wind="forecast"); between the two, what knowing the gusts is worth),
+OraclePlanner(wind="forecast"); between the two, what knowing the gusts is worth),
 "planner_wind_id" (an oracle: the same planner reading the true state and model but not the wind:
-it plans in the law it identifies from its observations, Planner(wind="identified"); for
+it plans in the law it identifies from its observations, OraclePlanner(wind="identified"); for
 altitude-periodic winds and calm air; --no-planner leaves both out)
 and "policy" (the learned controller; an oracle where it carries a predictor-corrector, as the
 Gusty task's does). In 0.1, "predictor_corrector" was the oracle that "oracle_predictor" is now.
@@ -157,7 +157,7 @@ def run(argv=None) -> dict:
     args = ap.parse_args(argv)
     # Imported here, not above: `parachute-glide evaluate --help` loads no torch.
     from agents.evaluation import calibrated_controller, evaluate, zero_policy
-    from agents.planner import OraclePlanner as Planner
+    from agents.planner import OraclePlanner
     from agents.policy_folder import SHIPPED_POLICIES
 
     from ._controllers import identifiable as wind_identifiable, identifies_wind, named_controller
@@ -193,7 +193,7 @@ def run(argv=None) -> dict:
         task_config = gym.make(args.env_id, config=cfg).unwrapped.config
         search = dict(candidates=args.planner_candidates, iterations=args.planner_iterations,
                       replan_every=args.planner_replan_every)
-        planner = None if args.no_planner else Planner(task_config, **search)
+        planner = None if args.no_planner else OraclePlanner(task_config, **search)
         identifiable = wind_identifiable(task_config)
         predictor = oracle_predictor = estimating = None
         if not args.no_predictor:
@@ -203,10 +203,10 @@ def run(argv=None) -> dict:
             estimating = named_controller("predictor_estimating", task_config, **settings)
             if identifies_wind(task_config):
                 oracle_predictor = named_controller("oracle_predictor", task_config, **settings)
-        planner_id = None if args.no_planner else Planner(task_config, wind="identified", **search)
+        planner_id = None if args.no_planner else OraclePlanner(task_config, wind="identified", **search)
         uncertain_wind = bool(task_config.get("turbulence")) or task_config.get("wind_forecast_error") is not None \
             or task_config.get("wind_direction_range") is not None
-        informed = Planner(task_config, wind="forecast", **search) if planner is not None and uncertain_wind else None
+        informed = OraclePlanner(task_config, wind="forecast", **search) if planner is not None and uncertain_wind else None
     except ValueError as err:
         ap.error(str(err))
     policy = None

@@ -106,7 +106,7 @@ def run(argv=None) -> dict:
 
     from agents.evaluation import NEIGHBOURS, calibrated_controller, evaluate
     from agents.guidance import GuidanceController
-    from agents.planner import OraclePlanner as Planner
+    from agents.planner import OraclePlanner
     from agents.predictor import PredictorCorrector
     from agents.training import load_policy
     from parachute_env.guidance import TURN_AROUND_GAINS
@@ -138,7 +138,7 @@ def run(argv=None) -> dict:
                            "guidance_calibrated": GuidanceController(full, aim_x=aim[0], aim_y=aim[1]),
                            "guidance_turn_around": GuidanceController(full, **TURN_AROUND_GAINS)}
             if not args.no_planner:
-                controllers["planner"] = Planner(full, **REACH_SEARCH)
+                controllers["planner"] = OraclePlanner(full, **REACH_SEARCH)
             if full["wind"] is None or isinstance(full["wind"], AltitudePeriodicWind):
                 controllers["predictor_corrector"] = PredictorCorrector(full)
             if env_id in policies:
