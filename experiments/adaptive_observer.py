@@ -63,9 +63,7 @@ import numpy as np
 import parachute_env  # noqa: F401
 from agents.estimation import _BLENDED, DEFAULT_BLEND, EstimatingPredictorCorrector
 from agents.evaluation import evaluate
-from parachute_glide.commands.stress_test import bind_nominal, condition_override
-
-CONDITIONS = ("nominal", "noise_1pct", "alpha0_-10pct", "delay_1")
+from observer_tradeoff import CONDITIONS, stress_cells  # (this folder: run as python experiments/...)
 
 
 class AdaptiveObserver(EstimatingPredictorCorrector):
@@ -81,7 +79,7 @@ class AdaptiveObserver(EstimatingPredictorCorrector):
     def _start(self, n: int) -> None:
         super()._start(n)
         m = len(_BLENDED)
-        self._c0, self._c1, self._w = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, 1))
+        self._c0, self._c1 = np.zeros((n, m)), np.zeros((n, m))
         self._count = np.zeros(n)
         self._nu = np.full((n, m), np.nan)
         self._gain = np.full((n, m), self.k_start)
@@ -90,7 +88,7 @@ class AdaptiveObserver(EstimatingPredictorCorrector):
         new, moved = super()._episodes(o)
         r = np.flatnonzero(new)
         if r.size:
-            self._c0[r] = self._c1[r] = self._w[r] = 0.0
+            self._c0[r] = self._c1[r] = 0.0
             self._count[r] = 0
             self._nu[r] = np.nan
             self._gain[r] = self.k_start
@@ -99,21 +97,19 @@ class AdaptiveObserver(EstimatingPredictorCorrector):
     def _observer_gain(self, rows, innovation):
         k = self._gain[rows].copy()  # the gain this step applies (the estimate below takes it for the last one's)
         prev = self._nu[rows]
-        ok = np.isfinite(prev[:, :1])
         lam = self.memory
-        upd = np.flatnonzero(ok[:, 0])
+        upd = np.flatnonzero(np.isfinite(prev[:, 0]))
         if upd.size:
             i = rows[upd]
             nu, nu0 = innovation[upd], prev[upd]
             self._c0[i] = lam * self._c0[i] + (1.0 - lam) * nu * nu
             self._c1[i] = lam * self._c1[i] + (1.0 - lam) * nu * nu0
-            self._w[i] = lam * self._w[i] + (1.0 - lam)
             self._count[i] += 1
             ready = self._count[i] >= self.warmup
             if ready.any():
                 j = i[ready]
-                c0 = self._c0[j] / self._w[j]
-                c1 = self._c1[j] / self._w[j]
+                # The running moments, not debiased: the gain does not depend on their common scale.
+                c0, c1 = self._c0[j], self._c1[j]
                 kj = self._gain[j]
                 R = np.maximum((1.0 - kj) * c0 - c1, 0.0)
                 P = np.maximum(c0 - R, 1e-30)
@@ -151,12 +147,7 @@ def main(argv=None) -> int:
                                                                   filtered_inputs=f))
                  for m in args.memories]
     for label, make in rows:
-        cells = []
-        for cond in args.conditions:
-            ctrl = bind_nominal(make(nominal), nominal)
-            s = evaluate(ctrl, args.n_episodes, seed=args.seed, env_id="ParachuteGlide-v0",
-                         config=condition_override(cond, nominal)).to_dict()
-            cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")
+        cells = stress_cells(make, nominal, args.conditions, args.n_episodes, args.seed)
         if not args.no_field:
             s = evaluate(make(field), args.n_episodes, seed=args.seed, env_id="ParachuteGlideField-v0").to_dict()
             cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")

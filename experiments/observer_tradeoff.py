@@ -29,6 +29,17 @@ ENV_ID = "ParachuteGlide-v0"
 CONDITIONS = ("nominal", "noise_1pct", "alpha0_-10pct", "delay_1")
 
 
+def stress_cells(make, nominal: dict, conditions, n_episodes: int, seed: int) -> list[str]:
+    """"median / CEP90" of the controller ``make(nominal)`` built afresh in each stress condition
+    on ENV_ID (bound to the nominal task, as the stress matrix binds it), condition by condition."""
+    cells = []
+    for cond in conditions:
+        controller = bind_nominal(make(nominal), nominal)
+        s = evaluate(controller, n_episodes, seed=seed, env_id=ENV_ID, config=condition_override(cond, nominal)).to_dict()
+        cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")
+    return cells
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n-episodes", type=int, default=100)
@@ -38,12 +49,8 @@ def main(argv=None) -> int:
     nominal = gym.make(ENV_ID).unwrapped.config
     print("| blend | " + " | ".join(CONDITIONS) + " |\n|---|" + "---|" * len(CONDITIONS))
     for blend in args.blends:
-        cells = []
-        for cond in CONDITIONS:
-            controller = bind_nominal(EstimatingPredictorCorrector(nominal, blend=blend), nominal)
-            s = evaluate(controller, args.n_episodes, seed=args.seed, env_id=ENV_ID,
-                         config=condition_override(cond, nominal)).to_dict()
-            cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")
+        cells = stress_cells(lambda cfg, b=blend: EstimatingPredictorCorrector(cfg, blend=b), nominal, CONDITIONS,
+                             args.n_episodes, args.seed)
         print(f"| {blend:g} | " + " | ".join(cells) + " |", flush=True)
     return 0
 

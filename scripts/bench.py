@@ -186,15 +186,13 @@ def _best_alternating(runs: dict, repeats: int) -> dict:
 #: takes away what the one before it did, and one part more): where its env-steps go.
 _FIXED_WIND = {"target_reachable": False, "wind_omega_range": None, "wind_amplitude_range": None,
                "wind_phase_range": None, "wind_direction_range": None, "wind_forecast_error": None}
-FIELD_BREAKDOWN = {
-    "Field, no probes, one wind": _FIXED_WIND,
-    "... and no hidden parameters": {**_FIXED_WIND, "params_ranges": None},
-    "... and no sensor noise": {**_FIXED_WIND, "params_ranges": None, "sensor_noise": None, "wind_columns": "true"},
-    "... and no actuator": {**_FIXED_WIND, "params_ranges": None, "sensor_noise": None, "wind_columns": "true",
-                            "actuator": None},
-    "... and no turbulence (v0)": {**_FIXED_WIND, "params_ranges": None, "sensor_noise": None,
-                                   "wind_columns": "true", "actuator": None, "turbulence": None},
-}
+_TAKEN_AWAY = (("Field, no probes, one wind", _FIXED_WIND), ("... and no hidden parameters", {"params_ranges": None}),
+               ("... and no sensor noise", {"sensor_noise": None, "wind_columns": "true"}),
+               ("... and no actuator", {"actuator": None}), ("... and no turbulence (v0)", {"turbulence": None}))
+FIELD_BREAKDOWN: dict = {}
+_taken: dict = {}
+for _name, _part in _TAKEN_AWAY:
+    _taken = FIELD_BREAKDOWN[_name] = {**_taken, **_part}
 
 
 def bench_uncertain(args) -> dict:
