@@ -422,6 +422,30 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         # A forecast told at reset stands in _codes/_wp until this step turns it into the identified law.
         self._fc_codes[restart], self._fc_wp[restart] = self._codes[restart], self._wp[restart]
         new, moved = super()._episodes(o)
+        if new.any():
+            r = np.flatnonzero(new)
+            for rep in self._replays:
+                _clear_actuator(rep, r)
+            self._prev_act[r] = 0.0
+            self._score[:, r] = 0.0
+            self._which[r] = 0
+            self._predicted_rates[:, r] = np.nan
+            self._prior[r] = np.nan
+        go = moved & ~new
+        if go.any() and len(self._replays) > 1:
+            r = np.flatnonzero(go)
+            err = np.sum((self._predicted_rates[:, r] - o[r, 7:9]) ** 2, axis=-1) / self._rate_std ** 2
+            self._score[:, r] = self.delay_memory * self._score[:, r] + np.nan_to_num(err, nan=0.0)
+            self._which[r] = np.argmin(self._score[:, r], axis=0)
+        self._est = self._estimate(o, new, moved)
+        return new, moved
+
+    def _estimate(self, o: np.ndarray, new: np.ndarray, moved: np.ndarray) -> np.ndarray:
+        """This step's estimated observation (n, 14) from the observations ``o`` (n, 14) of the
+        parachutes that ``moved`` (``new``: their episodes' first): the observer's attitude,
+        velocities, rates and height, the filtered position, the identified wind (setting the
+        identified law ``_codes``/``_wp``, the filter's departure and the identified trim
+        ``alpha0``). A subclass may replace the estimator whole."""
         cfg = self.config
         z1 = cfg["z_ground"] - o[:, 11]
         t = self._steps * cfg["control_dt"]
@@ -445,13 +469,6 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         if new.any():
             r = np.flatnonzero(new)
             self._kf.start(r, o[r, 9:11], air[r], fwind[r])
-            for rep in self._replays:
-                _clear_actuator(rep, r)
-            self._prev_act[r] = 0.0
-            self._score[:, r] = 0.0
-            self._which[r] = 0
-            self._predicted_rates[:, r] = np.nan
-            self._prior[r] = np.nan
             self._trim_sum[r] = _TRIM_PRIOR * float(self.params.alpha0)
             self._trim_w[r] = _TRIM_PRIOR
         if go.any():
@@ -470,18 +487,13 @@ class EstimatingPredictorCorrector(PredictorCorrector):
                 # A departure from the nominal trim within the deadband is the steering's, not the trim's.
                 dev = self._trim_sum[calm] / self._trim_w[calm] - float(self.params.alpha0)
                 self.alpha0[calm] = float(self.params.alpha0) + np.sign(dev) * np.maximum(np.abs(dev) - _TRIM_DEADBAND, 0.0)
-            if len(self._replays) > 1:
-                err = np.sum((self._predicted_rates[:, r] - o[r, 7:9]) ** 2, axis=-1) / self._rate_std ** 2
-                self._score[:, r] = self.delay_memory * self._score[:, r] + np.nan_to_num(err, nan=0.0)
-                self._which[r] = np.argmin(self._score[:, r], axis=0)
         # The identified law: what the rollouts and the guidance fly (its direction included).
         self._codes, self._wp = identified_rows(self._fc_codes, self._fc_wp, self._kf.departure)
         est[:, 9:11] = self._kf.position
         vec = fwind + self._kf.departure
         est[:, 12] = vec[:, 0] * np.cos(self._wp[:, -1]) + vec[:, 1] * np.sin(self._wp[:, -1])
         est[:, 13] = _law(self._codes, self._wp, est[:, 9:11], z1, t)[1]
-        self._est = est
-        return new, moved
+        return est
 
     def _observer_gain(self, rows: np.ndarray, innovation: np.ndarray):
         """The observer's weight of each measurement of the blended columns (_BLENDED) against the
