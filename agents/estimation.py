@@ -527,11 +527,16 @@ class EstimatingPredictorCorrector(PredictorCorrector):
         sim.T[:] = self._steps[rows] * self.config["control_dt"]
         sim.target[:] = 0.0
         sim.set_rows(slice(None), wind=WindBatch(self._codes[rows], self._wp[rows]))
-        sim.P[:, _ALPHA0] = self.alpha0[rows]
+        self._fly_identified(sim, rows)
         _copy_actuator(sim, np.arange(rows.size), self._replays[c], rows)
         for _ in range(h):
             obs = sim.step(self._prev_act[rows]).obs
         return obs.astype(np.float64)
+
+    def _fly_identified(self, sim: GlideTask, rows: np.ndarray) -> None:
+        """Give the model rows of ``sim`` (one per parachute of ``rows``) the parameters identified
+        for those parachutes: the trim ``alpha0`` (a subclass that identifies more sets more)."""
+        sim.P[:, _ALPHA0] = self.alpha0[rows]
 
     def _scratch_task(self, key, cfg: dict, k: int) -> GlideTask:
         sim = self._scratch.get(key)
@@ -557,7 +562,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
             rep.T[:] = T
             rep.target[:] = 0.0
             rep.set_rows(slice(None), wind=WindBatch(self._codes, self._wp))
-            rep.P[:, _ALPHA0] = self.alpha0
+            self._fly_identified(rep, np.arange(self._n))
             obs = rep.step(a).obs
             self._predicted_rates[c] = obs[:, 7:9]
             mine = self._which == c
@@ -580,7 +585,7 @@ class EstimatingPredictorCorrector(PredictorCorrector):
 
     def _rollouts(self, rows: np.ndarray):
         sim, z1, left = super()._rollouts(rows)
-        sim.P[:, _ALPHA0] = self.alpha0[rows]
+        self._fly_identified(sim, rows)
         _copy_actuator(sim, np.arange(rows.size), self._replays[self._active], rows)
         self._rollout_prev = self._prev_act[rows].copy()
         return sim, z1, left

@@ -15,6 +15,7 @@ from agents.evaluation import calibrated_controller, evaluate, is_privileged
 from agents.guidance import WindIdentifiedGuidance
 from agents.policy_folder import SHIPPED_POLICIES
 from agents.estimation import EstimatingPredictorCorrector
+from agents.kalman import EKFPredictorCorrector
 from agents.predictor import NEW_EPISODE_RISE, OraclePredictorCorrector, PredictorCorrector
 from parachute_env.guidance import TURN_AROUND_GAINS, GuidanceController
 from parachute_env.wind import kernel_spec
@@ -95,6 +96,8 @@ DEPLOYABLE = [
     ("predictor_corrector, field", FIELD, lambda cfg: PredictorCorrector(cfg, every=3)),
     ("predictor_estimating, field", FIELD, lambda cfg: EstimatingPredictorCorrector(cfg, every=3)),
     ("predictor_estimating, paper", PAPER, lambda cfg: EstimatingPredictorCorrector(cfg, every=4)),
+    ("predictor_ekf, field", FIELD, lambda cfg: EKFPredictorCorrector(cfg, every=3)),
+    ("predictor_ekf, paper", PAPER, lambda cfg: EKFPredictorCorrector(cfg, every=4)),
 ]
 
 

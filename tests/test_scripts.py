@@ -115,14 +115,14 @@ def test_evaluate_agent_baseline_beats_uncontrolled(tmp_path):
     assert (tmp_path / "c.png").stat().st_size > 5000
     saved = json.loads((tmp_path / "e.json").read_text())
     assert set(saved) == {"uncontrolled", "guidance", "guidance_identified", "predictor_corrector",
-                          "predictor_estimating", "oracle_predictor",
+                          "predictor_estimating", "predictor_ekf", "oracle_predictor",
                           "guidance_turn_around", "guidance_calibrated", "planner", "planner_wind_id", "policy"}
     assert saved == json.loads(json.dumps(out))
     # The planner flies the exact model: its plan is the flight, so it lands on the target.
     assert saved["planner"]["cep90"] < 1e-3 and saved["planner"]["failure_rate"] == 0.0
     assert saved["planner"]["compute_per_decision_ms"] > saved["guidance"]["compute_per_decision_ms"]
     for name in ("guidance", "guidance_identified", "guidance_turn_around", "guidance_calibrated",
-                 "predictor_estimating", "planner", "planner_wind_id", "policy"):
+                 "predictor_estimating", "predictor_ekf", "planner", "planner_wind_id", "policy"):
         for key in ("median_miss", "mean_miss", "cep50", "cep90", "failure_rate", "control_effort"):
             assert key in saved[name]
         # Both steer: at most half the uncontrolled parachute's median miss, and no more failures.
@@ -259,7 +259,7 @@ def test_evaluate_agent_by_wind_omega():
                                        "--by-wind-omega", "0.05", "0.3", "0.6", "--by-wind-amplitude", "0", "0.05",
                                        "0.1", "0.2"])
     assert set(out) == {"uncontrolled", "guidance", "guidance_identified", "predictor_corrector",
-                        "predictor_estimating", "oracle_predictor", "guidance_turn_around"}
+                        "predictor_estimating", "predictor_ekf", "oracle_predictor", "guidance_turn_around"}
     assert out["oracle_predictor"]["privileged"] and not out["predictor_corrector"]["privileged"]
     # Identifying the wind pays where the wind changes over the descent (omega * 60 L >> 1).
     assert out["guidance_identified"]["median_miss"] < out["guidance"]["median_miss"]

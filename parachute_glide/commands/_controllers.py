@@ -8,7 +8,8 @@ from __future__ import annotations
 
 #: The names :func:`named_controller` builds; True for an oracle.
 NAMED = {"guidance": False, "guidance_turn_around": False, "guidance_identified": False,
-         "predictor_corrector": False, "predictor_estimating": False, "oracle_predictor": True}
+         "predictor_corrector": False, "predictor_estimating": False, "predictor_ekf": False,
+         "oracle_predictor": True}
 
 
 def identifiable(config: dict) -> bool:
@@ -37,7 +38,9 @@ def named_controller(name: str, config: dict | None, *, gain: float = 0.5, every
         (agents.guidance.WindIdentifiedGuidance), ``"predictor_corrector"`` (deployable,
         agents.predictor.PredictorCorrector), ``"predictor_estimating"`` (deployable,
         agents.estimation.EstimatingPredictorCorrector: the same on a Kalman filter of position
-        and wind, with actuator-delay compensation) or ``"oracle_predictor"``
+        and wind, with actuator-delay compensation), ``"predictor_ekf"`` (deployable,
+        agents.kalman.EKFPredictorCorrector: the same on one extended Kalman filter of the state,
+        the wind and six model parameters) or ``"oracle_predictor"``
         (agents.predictor.OraclePredictorCorrector).
     config : dict or None
         The task's validated config (``env.unwrapped.config``); None only for
@@ -54,6 +57,10 @@ def named_controller(name: str, config: dict | None, *, gain: float = 0.5, every
         from agents.predictor import OraclePredictorCorrector
 
         return OraclePredictorCorrector(config, gain=gain, every=every)
+    if name == "predictor_ekf":
+        from agents.kalman import EKFPredictorCorrector
+
+        return EKFPredictorCorrector(config, gain=gain, every=every)
     if name == "predictor_estimating":
         from agents.estimation import EstimatingPredictorCorrector
 

@@ -13,9 +13,11 @@ agents.predictor.PredictorCorrector),
 departure from the forecast, its rollouts in the forecast profile about the identified mean wind
 vector, flying a Smith predictor of the nominal actuator and identifying an unknown actuation delay
 of 0-2 control steps, agents.estimation.EstimatingPredictorCorrector: the field controller),
+"predictor_ekf" (deployable: the same with one extended Kalman filter of the state, the wind's
+departure and six model parameters as its estimator, agents.kalman.EKFPredictorCorrector),
 "oracle_predictor" (an oracle: the same algorithm with its rollouts started from the simulator's
 true state and parameters, agents.predictor.OraclePredictorCorrector; identified winds only;
---no-predictor leaves the three out),
+--no-predictor leaves the four out),
 "guidance_turn_around" (the law with the turn-around gains
 parachute_env.guidance.TURN_AROUND_GAINS, which the calm policy corrects),
 "guidance_calibrated" (the same with its median landing offset on
@@ -118,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--allow-config-mismatch", action="store_true",
                     help="evaluate a policy on a task config other than the one it was trained on")
     ap.add_argument("--no-planner", action="store_true", help="leave out the planner (the costliest controller)")
-    ap.add_argument("--no-predictor", action="store_true", help="leave out the predictor-corrector guidance (all three rows)")
+    ap.add_argument("--no-predictor", action="store_true", help="leave out the predictor-corrector guidance (all four rows)")
     ap.add_argument("--predictor-gain", type=float, default=None, help="the predictor-corrector's gain, in (0, 2) "
                     "(default 0.5)")
     ap.add_argument("--predictor-wind", choices=("identified", "forecast"), default=None,
@@ -195,12 +197,13 @@ def run(argv=None) -> dict:
                       replan_every=args.planner_replan_every)
         planner = None if args.no_planner else OraclePlanner(task_config, **search)
         identifiable = wind_identifiable(task_config)
-        predictor = oracle_predictor = estimating = None
+        predictor = oracle_predictor = estimating = ekf = None
         if not args.no_predictor:
             settings = dict(gain=args.predictor_gain, every=args.predictor_every)
             predictor = named_controller("predictor_corrector", task_config, predictor_wind=args.predictor_wind,
                                          **settings)
             estimating = named_controller("predictor_estimating", task_config, **settings)
+            ekf = named_controller("predictor_ekf", task_config, **settings)
             if identifies_wind(task_config):
                 oracle_predictor = named_controller("oracle_predictor", task_config, **settings)
         planner_id = None if args.no_planner else OraclePlanner(task_config, wind="identified", **search)
@@ -246,6 +249,8 @@ def run(argv=None) -> dict:
         evals["predictor_corrector"] = fly(predictor)
     if estimating is not None:
         evals["predictor_estimating"] = fly(estimating)
+    if ekf is not None:
+        evals["predictor_ekf"] = fly(ekf)
     if oracle_predictor is not None:
         evals["oracle_predictor"] = fly(oracle_predictor)
     evals["guidance_turn_around"] = fly(named_controller("guidance_turn_around", task_config))

@@ -17,6 +17,8 @@ nominal wind is altitude-periodic or calm, else in the forecast, as ``parachute-
 builds it), ``predictor_estimating`` (deployable, agents.estimation.EstimatingPredictorCorrector:
 the same on a Kalman filter of position and wind, flying a Smith predictor of the nominal actuator
 and identifying an actuation delay of 0-2 control steps the nominal task does not declare),
+``predictor_ekf`` (deployable, agents.kalman.EKFPredictorCorrector: the same with one extended
+Kalman filter of the state, the wind's departure and six model parameters as its estimator),
 ``oracle_predictor`` (an oracle: agents.predictor.OraclePredictorCorrector, bound to
 each cell's env, so it reads the true state and parameters; refused in a cell whose wind it cannot
 identify), or any policy spec agents.load_policy takes (a task id: its shipped policy; a policy
@@ -81,7 +83,8 @@ from parachute_glide._args import add_alias, check_outputs, write_outputs
 
 #: The controllers given by name (the rest are policy specs); True for an oracle.
 NAMED_CONTROLLERS = {"guidance": False, "guidance_calibrated": False, "guidance_identified": False,
-                     "predictor_corrector": False, "predictor_estimating": False, "oracle_predictor": True}
+                     "predictor_corrector": False, "predictor_estimating": False, "predictor_ekf": False,
+                     "oracle_predictor": True}
 
 #: The model-mismatch parameters (GlideParams fields) and their relative offsets.
 MISMATCH_FIELDS = ("CNalpha", "CT0", "alpha0", "i")
