@@ -8,6 +8,10 @@
   one model rollout per step in the identified wind: deployable (``PredictorCorrector``, its
   nominal model rolled out from the observation) and an oracle (``OraclePredictorCorrector``, from
   the simulator's true state);
+* :mod:`agents.estimation`: the field controller, the predictor-corrector on a position and wind
+  Kalman filter, delay-compensated (``EstimatingPredictorCorrector``);
+* :mod:`agents.kalman`: the predictor-corrector on one extended Kalman filter over the state, the
+  wind and six model parameters (``EKFPredictorCorrector``);
 * :mod:`agents.rollouts`: what the planner and the predictor-corrector share (binding, rollouts);
 * :mod:`agents.wrappers`: Gymnasium wrappers that make an action a correction of the guidance;
 * :mod:`agents.policy_folder`: reading a policy folder (its task, its residual), the shipped policies;
@@ -24,8 +28,8 @@
 * :mod:`agents.clients`: what other RL libraries need around the env (:class:`agents.clients.NumericInfo`).
 
 A controller is *deployable* (it reads only the observation, a nominal model given at
-construction and its own memory: the guidance family, ``PredictorCorrector``, a policy without a
-predictor) or an *oracle* (it reads the simulator's truth and says so, ``privileged = True``:
+construction and its own memory: the guidance family, ``PredictorCorrector``,
+``EstimatingPredictorCorrector``, ``EKFPredictorCorrector``, a policy without a predictor) or an *oracle* (it reads the simulator's truth and says so, ``privileged = True``:
 ``OraclePlanner``, ``OraclePredictorCorrector``, a policy that carries a predictor);
 :func:`agents.evaluation.is_privileged` tells them apart.
 
@@ -37,7 +41,7 @@ import importlib as _importlib
 from . import steering  # registers the footprint controllers with stochastic.steered (light: no torch)
 
 #: The submodules (imported on first use: ``agents.training`` loads Stable-Baselines3 and torch).
-__all__ = ["guidance", "wind_id", "planner", "predictor", "rollouts", "wrappers", "policy_folder", "training",
+__all__ = ["guidance", "wind_id", "planner", "predictor", "estimation", "kalman", "rollouts", "wrappers", "policy_folder", "training",
            "vec_adapter", "evaluation", "steering", "stats", "recipes", "loading", "clients", "load_policy",
            "policy_format"]
 #: Functions re-exported from a submodule, imported on first use (agents.loading loads torch).
