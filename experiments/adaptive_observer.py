@@ -62,8 +62,7 @@ import numpy as np
 
 import parachute_env  # noqa: F401
 from agents.estimation import _BLENDED, DEFAULT_BLEND, EstimatingPredictorCorrector
-from agents.evaluation import evaluate
-from observer_tradeoff import CONDITIONS, stress_cells  # (this folder: run as python experiments/...)
+from observer_tradeoff import CONDITIONS, print_rows  # (this folder: run as python experiments/...)
 
 
 class AdaptiveObserver(EstimatingPredictorCorrector):
@@ -146,12 +145,7 @@ def main(argv=None) -> int:
                                                                   k_max=args.k_max,
                                                                   filtered_inputs=f))
                  for m in args.memories]
-    for label, make in rows:
-        cells = stress_cells(make, nominal, args.conditions, args.n_episodes, args.seed)
-        if not args.no_field:
-            s = evaluate(make(field), args.n_episodes, seed=args.seed, env_id="ParachuteGlideField-v0").to_dict()
-            cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")
-        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
+    print_rows(rows, nominal, args.conditions, args.n_episodes, args.seed, None if args.no_field else field)
     return 0
 
 

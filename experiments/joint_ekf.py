@@ -57,10 +57,9 @@ import gymnasium as gym
 
 import parachute_env  # noqa: F401
 from agents.estimation import _ALPHA0, EstimatingPredictorCorrector, identified_rows
-from agents.evaluation import evaluate
 from agents.kalman import _PARAMS, IDENTIFIED, Q_B, EKFPredictorCorrector
 from agents.rollouts import bound_task
-from observer_tradeoff import stress_cells  # (this folder: run as python experiments/...)
+from observer_tradeoff import print_rows, stress_cells  # (this folder: run as python experiments/...)
 
 CONDITIONS = ("nominal", "noise_1pct", "noise_3pct", "noise_field", "alpha0_-10pct", "alpha0_+20pct", "CT0_-20pct",
               "CNalpha_-20pct", "delay_1", "delay_2", "wind_mean_+30pct", "time_periodic", "turbulence", "crosswind")
@@ -130,12 +129,7 @@ def main(argv=None) -> int:
     rows.append((f"joint EKF ({tail})", lambda cfg: EKFPredictorCorrector(cfg, **settings)))
     cols = tuple(args.conditions) + (() if args.no_field else ("Field",))
     print("| estimator | " + " | ".join(cols) + " |\n|---|" + "---|" * len(cols))
-    for label, make in rows:
-        cells = stress_cells(make, nominal, args.conditions, args.n_episodes, args.seed)
-        if not args.no_field:
-            s = evaluate(make(field), args.n_episodes, seed=args.seed, env_id="ParachuteGlideField-v0").to_dict()
-            cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")
-        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
+    print_rows(rows, nominal, args.conditions, args.n_episodes, args.seed, None if args.no_field else field)
     return 0
 
 

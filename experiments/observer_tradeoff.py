@@ -40,6 +40,17 @@ def stress_cells(make, nominal: dict, conditions, n_episodes: int, seed: int) ->
     return cells
 
 
+def print_rows(rows, nominal: dict, conditions, n_episodes: int, seed: int, field: dict | None) -> None:
+    """One markdown row per ``(label, make)`` of ``rows``: :func:`stress_cells` of ``make`` and, given
+    the Field preset's config ``field``, the median / CEP90 there of ``make(field)``."""
+    for label, make in rows:
+        cells = stress_cells(make, nominal, conditions, n_episodes, seed)
+        if field is not None:
+            s = evaluate(make(field), n_episodes, seed=seed, env_id="ParachuteGlideField-v0").to_dict()
+            cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")
+        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n-episodes", type=int, default=100)

@@ -72,10 +72,9 @@ import numpy as np
 
 import parachute_env  # noqa: F401
 from agents.estimation import EstimatingPredictorCorrector
-from agents.evaluation import evaluate
 from parachute_env.dynamics import direction_cosines
 from parachute_env.envs.task import _sensor_columns, make_config
-from observer_tradeoff import stress_cells  # (this folder: run as python experiments/...)
+from observer_tradeoff import print_rows  # (this folder: run as python experiments/...)
 
 CONDITIONS = ("nominal", "noise_1pct", "noise_3pct", "noise_field", "alpha0_-10pct", "delay_1", "turbulence")
 
@@ -170,12 +169,7 @@ def main(argv=None) -> int:
         rows = [("kinematic, (h, W_z), adaptive observer", lambda cfg: AdaptiveKinematic(cfg, vertical_wind=True, **floors))]
     cols = tuple(args.conditions) + (() if args.no_field else ("Field",))
     print("| height estimate | " + " | ".join(cols) + " |\n|---|" + "---|" * len(cols))
-    for label, make in rows:
-        cells = stress_cells(make, nominal, args.conditions, args.n_episodes, args.seed)
-        if not args.no_field:
-            s = evaluate(make(field), args.n_episodes, seed=args.seed, env_id="ParachuteGlideField-v0").to_dict()
-            cells.append(f"{s['median_miss']:.3f} / {s['cep90']:.3f}")
-        print(f"| {label} | " + " | ".join(cells) + " |", flush=True)
+    print_rows(rows, nominal, args.conditions, args.n_episodes, args.seed, None if args.no_field else field)
     return 0
 
 
