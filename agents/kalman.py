@@ -34,16 +34,17 @@ and the GNSS velocity), each at least a floor (:data:`FLOORS`). Process noise pe
 their prior std is the declared range's (uniform) where the nominal task declares
 ``params_ranges``, else 2 deg for alpha0 and 10 % of the nominal value for the others. Where the
 nominal task declares turbulence, its Dryden intensities and scales add their share (``gust_noise``):
-2 sigma_u^2 / L_u per time unit to the departure's walk, a Gauss-Markov gust's increment
-2 sigma^2 dt / L to each air-velocity component and the gust's displacement (dt sigma)^2 to the
-position and the height. Where nothing is declared, the parameters and the wind's departure are
+2 sigma_u^2 / L_u per time unit to the departure's walk, the largest component's Gauss-Markov
+increment max(2 sigma^2 / L) dt to each air-velocity component, and the gust's displacement
+(dt sigma)^2 to the position and the height. The identified mass ratio, inertia and trim are held
+where the model is defined (:data:`POSITIVE`: positive; alpha0 below 90 deg). Where nothing is declared, the parameters and the wind's departure are
 constants to it: it averages them over the whole flight.
 
 What it is good for, and what not (tuning episodes, ``python experiments/joint_ekf.py``): where the
 model's form is right and only its constants are off (the trim, C_T0, C_Nalpha, an undeclared delay,
-the wind's mean) it identifies them and lands as the oracle does; observation noise costs it about
-half of what it costs the field controller; on the Field preset (which declares its turbulence) it
-lands closer. A wind that varies in time or a crosswind the nominal task does not announce, and
+the wind's mean) it identifies them and lands as the oracle does; it takes a quarter to a half off
+the field controller's miss under observation noise; on the Field preset (which declares its
+turbulence) it lands closer. A wind that varies in time or a crosswind the nominal task does not announce, and
 turbulence it is not told of, it follows worse than the field controller, whose observer trusts the
 measurements more.
 
@@ -63,11 +64,11 @@ from parachute_env.params import FIELDS
 from parachute_env.validate import finite_real
 from parachute_env.wind import WindBatch
 
-from .estimation import (EstimatingPredictorCorrector, _clear_actuator, _forecast_vectors, _law, filter_stds,
-                         identified_rows)
+from .estimation import (_BIAS_PRIOR, EstimatingPredictorCorrector, _clear_actuator, _forecast_vectors, _law,
+                         filter_stds, identified_rows)
 from .predictor import _NOT_GIVEN
 
-__all__ = ["EKFPredictorCorrector", "IDENTIFIED", "FLOORS", "Q_STATE", "Q_B", "Q_PARAM"]
+__all__ = ["EKFPredictorCorrector", "IDENTIFIED", "FLOORS", "Q_STATE", "Q_B", "Q_PARAM", "POSITIVE"]
 
 #: The model parameters identified by default: the six ``ParachuteGlideField-v0`` hides.
 IDENTIFIED = ("CNalpha", "CT0", "CTalpha", "alpha0", "i", "k")
@@ -75,13 +76,18 @@ IDENTIFIED = ("CNalpha", "CT0", "CTalpha", "alpha0", "i", "k")
 #: (rad), air velocity (V0*), rates (rad per time unit), position and height (L), wind column (V0*).
 FLOORS = {"attitude": 0.005, "air": 0.005, "rates": 0.0005, "position": 0.1, "height": 0.1, "wind": 0.01}
 #: Process noise stds per control step of the states (the nominal model's own error): attitude
-#: (rad), velocities (V0*), rates, position and z1 (L). Chosen on the tuning seeds 45000-45199.
+#: (rad), velocities (V0*), rates, position and z1 (L). Chosen on the tuning seeds 45000-45099.
 Q_STATE = {"attitude": 1e-4, "velocity": 2e-4, "rates": 1e-4, "position": 1e-4, "z1": 1e-4}
 #: Default random-walk variance per time unit of the wind's departure where no turbulence is declared
 #: (V0*^2 per time unit: a constant, all but).
 Q_B = 1e-8
 #: The identified parameters' random-walk std per control step, relative to their nominal values.
 Q_PARAM = 2.3e-6
+#: The parameters that must stay positive for the model to be defined (the mass ratio, the
+#: inertia, the trim, the lengths): an identified one is held at or above this fraction of its
+#: nominal value (a filter that diverged would otherwise hand the model a negative inertia), the
+#: trim also below 90 deg. The aerodynamic coefficients are left free.
+POSITIVE, POSITIVE_FLOOR = ("R1", "R2", "k", "i", "alpha0"), 1e-3
 #: Where the parameters start in the filter's state (after the 11 states and the departure).
 _B, _PARAMS = 11, 13
 #: The measurement rows: theta, phi, psi, u, v, w, p, q, x1, y1, height, wind column.
@@ -129,6 +135,10 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         if not isinstance(gust_noise, (bool, np.bool_)):
             raise ValueError(f"gust_noise must be a bool, got {gust_noise!r}")
         self.gust_noise = bool(gust_noise)
+        ignored = sorted(set(kw) & {"blend", "trim_memory", "filtered_inputs", "bias_noise"})
+        if ignored:
+            raise ValueError(f"{ignored}: settings of the field controller's separate estimators, which "
+                             "EKFPredictorCorrector replaces (its noise: FLOORS, Q_STATE, q_b, Q_PARAM)")
         super().__init__(config, params=params, forecast=forecast, **kw)
 
     # --- the nominal model's noise ------------------------------------------------------------------
@@ -212,7 +222,7 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
             p0[U:U + 5] = r[3:8]
             p0[[X1, Y1]] = r[8:10]
             p0[Z1] = r[10]
-            p0[_B:_B + 2] = 0.5 ** 2
+            p0[_B:_B + 2] = _BIAS_PRIOR ** 2
             p0[_PARAMS:] = self._p0 ** 2
             self._zP[first] = np.diag(p0)
         if go.size:
@@ -221,7 +231,7 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
                 rows = go[which == c]
                 self._step_filter(int(c), rows, o[rows])
         est = o.copy()
-        r = np.flatnonzero(moved)
+        r = np.flatnonzero(np.isfinite(self._z[:, 0]))  # every parachute with an estimate (moved or not)
         z = self._z[r]
         est[r, 0], est[r, 1] = z[:, THETA], z[:, PHI]
         est[r, 2], est[r, 3] = np.sin(z[:, PSI]), np.cos(z[:, PSI])
@@ -242,11 +252,22 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
 
     def _fly_identified(self, sim, rows: np.ndarray) -> None:
         super()._fly_identified(sim, rows)
-        z = self._z[rows, _PARAMS:]
-        ok = np.isfinite(z).all(axis=1)
+        z = np.nan_to_num(self._z[rows, _PARAMS:], nan=0.0)  # no estimate yet: the nominal value
         for j, (name, col) in enumerate(zip(self.identify, self._cols)):
             if name != "alpha0":
-                sim.P[ok, col] = float(getattr(self.params, name)) + z[ok, j]
+                sim.P[:, col] = float(getattr(self.params, name)) + z[:, j]
+
+    def _bounded(self, z: np.ndarray) -> np.ndarray:
+        """``z`` with the identified parameters of :data:`POSITIVE` held where the model is defined."""
+        nominal = self.params.as_array()[self._cols]
+        value = nominal + z[:, _PARAMS:]
+        positive = np.array([name in POSITIVE for name in self.identify], dtype=bool)
+        lo = np.where(positive, POSITIVE_FLOOR * nominal, -np.inf)
+        hi = np.where(np.array([name == "alpha0" for name in self.identify], dtype=bool), 0.5 * math.pi - 1e-3, np.inf)
+        out = (value < lo) | (value > hi)
+        if out.any():  # (only there: adding and taking away the nominal value would round the rest)
+            z[:, _PARAMS:] = np.where(out, np.clip(value, lo, hi) - nominal, z[:, _PARAMS:])
+        return z
 
     def _measured_state(self, o: np.ndarray) -> np.ndarray:
         """The filter's state read from first observations ``o`` (k, 14): no departure, the nominal parameters."""
@@ -303,8 +324,9 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
             if self._wind_speed:  # the wind's speed along its own direction, linearised at the estimate
                 norm = np.hypot(w[:, 0], w[:, 1])
                 safe = np.where(norm > 1e-9, norm, 1.0)
-                H[:, 11, _B] = np.where(norm > 1e-9, w[:, 0] / safe, 1.0)
-                H[:, 11, _B + 1] = np.where(norm > 1e-9, w[:, 1] / safe, 0.0)
+                d = self._fc_wp[rows, -1]
+                H[:, 11, _B] = np.where(norm > 1e-9, w[:, 0] / safe, np.cos(d))
+                H[:, 11, _B + 1] = np.where(norm > 1e-9, w[:, 1] / safe, np.sin(d))
                 pred[:, 11] = norm
             else:  # its component along the forecast's direction
                 d = self._fc_wp[rows, -1]
@@ -317,6 +339,7 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         H, nu = H[:, use], nu[:, use]
         Ht = np.transpose(H, (0, 2, 1))
         K = P @ Ht @ np.linalg.inv(H @ P @ Ht + np.diag(self._r[use]))
-        self._z[rows] = zp + np.einsum("kij,kj->ki", K, nu)
+        z = zp + np.einsum("kij,kj->ki", K, nu)
+        self._z[rows] = self._bounded(z)
         P = (np.eye(nz) - K @ H) @ P
         self._zP[rows] = 0.5 * (P + np.transpose(P, (0, 2, 1)))

@@ -3,8 +3,8 @@
 The field controller (agents.estimation.EstimatingPredictorCorrector) estimates the height as it does
 attitude, velocities and rates: the nominal model's one-step prediction moved toward each barometer
 reading by the fixed weight ``blend`` (0.3). experiments/noise_attribution.py shows that of the
-stress matrix's 1 % noise groups, the height's (0.3 L) costs the most on its own: 0.271 L median,
-more than all groups together. With the model exact, a fixed weight k = 0.3 makes the estimate an
+stress matrix's 1 % noise groups, the height's (0.3 L) costs the most on its own: on that script's
+40 episodes 0.271 L median, as much as all groups together (0.267). With the model exact, a fixed weight k = 0.3 makes the estimate an
 exponential mean of the readings that keeps sqrt(k / (2 - k)) = 0.42 of their noise; a smaller
 weight follows a wrong model (experiments/observer_tradeoff.py).
 
@@ -116,9 +116,9 @@ class KinematicHeight(EstimatingPredictorCorrector):
         self._hP = np.zeros((n, 2, 2))
         self._vz = np.zeros(n)  # the last step's air-relative dz1/dt
 
-    def _episodes(self, o):
-        new, moved = super()._episodes(o)
-        est, dt = self._est, self.config["control_dt"]
+    def _estimate(self, o, new, moved):
+        est = super()._estimate(o, new, moved)
+        dt = self.config["control_dt"]
         psi = np.arctan2(est[:, 2], est[:, 3])
         vz = vertical_air_speed(o, est[:, 0], est[:, 1], psi, self._e)
         first = np.flatnonzero(new | (moved & ~np.isfinite(self._h[:, 0])))
@@ -140,7 +140,7 @@ class KinematicHeight(EstimatingPredictorCorrector):
             self._hP[go] = P - K[:, :, None] * P[:, 0, None, :]
         self._vz[moved] = vz[moved]
         est[moved, 11] = self._h[moved, 0]
-        return new, moved
+        return est
 
 
 def main(argv=None) -> int:

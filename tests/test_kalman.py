@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 import parachute_env  # noqa: F401
+from agents.estimation import EstimatingPredictorCorrector
 from agents.evaluation import evaluate, is_privileged
 from agents.kalman import IDENTIFIED, EKFPredictorCorrector
-from parachute_glide.commands.stress_test import bind_nominal
+from parachute_env.params import FIELDS
+from parachute_glide.commands.stress_test import bind_nominal, condition_override
 
 NOMINAL = gym.make("ParachuteGlide-v0").unwrapped.config
 P = NOMINAL["params"]
@@ -17,10 +19,10 @@ P = NOMINAL["params"]
 MISMATCH = {"alpha0": (0.9 * P.alpha0,) * 2, "CT0": (0.8 * P.CT0,) * 2}
 
 
-def test_it_identifies_a_trim_it_was_not_told_and_tracks_the_true_state():
+def test_it_identifies_a_trim_it_was_not_told():
     """Built from the nominal task (alpha0 25 deg), flying parachutes whose alpha0 is 22.5 deg (and
-    C_T0 20 % low): after 40 control steps its identified alpha0 is within 1e-3 rad of the truth
-    (it starts 0.044 rad off) and its estimated observation within 1e-3 of the true one."""
+    C_T0 20 % low), noise-free: after 40 control steps its identified alpha0 is within 1e-3 rad of
+    the truth the env flies (info_truth), which it started 0.044 rad from."""
     env = gym.make_vec("ParachuteGlide-v0", num_envs=4, vectorization_mode="vector_entry_point",
                        config={"params_ranges": MISMATCH, "info_truth": True})
     controller = EKFPredictorCorrector(NOMINAL)
@@ -31,21 +33,45 @@ def test_it_identifies_a_trim_it_was_not_told_and_tracks_the_true_state():
         obs, _, terminated, truncated, info = env.step(controller(obs))
         assert not (terminated | truncated).any()
     controller(obs)
-    alpha0 = controller.identified["alpha0"]
-    np.testing.assert_allclose(info["true_params"][:, 4], 0.9 * P.alpha0)  # (the column of alpha0)
-    assert np.abs(alpha0 - 0.9 * P.alpha0).max() < 1e-3
-    assert abs(float(P.alpha0) - 0.9 * P.alpha0) > 0.04
-    assert np.abs(controller._est[:, :12] - info["true_obs"][:, :12]).max() < 1e-3
+    true_alpha0 = info["true_params"][:, FIELDS.index("alpha0")]
+    assert np.abs(controller.identified["alpha0"] - true_alpha0).max() < 1e-3
+
+
+def test_under_noise_its_estimate_is_closer_to_the_truth_than_the_measurements():
+    """With the stress matrix's 1 % sensor noise (undeclared: the filter assumes its floors), over
+    control steps 20-59 of 8 parachutes its estimated attitude, air velocity, position and height
+    lie closer to the true observation than the measurements do: RMS error at most half the
+    measurements' in every column (a filter that passed the measurements through would score 1)."""
+    noise = condition_override("noise_1pct", NOMINAL)["sensor_noise"]
+    env = gym.make_vec("ParachuteGlide-v0", num_envs=8, vectorization_mode="vector_entry_point",
+                       config={"params_ranges": MISMATCH, "info_truth": True, "sensor_noise": noise})
+    controller = EKFPredictorCorrector(NOMINAL)
+    obs, info = env.reset(seed=71100)
+    controller.on_reset(info)
+    cols = [0, 1, 4, 5, 6, 9, 10, 11]  # theta, phi, u, v, w, dx, dy, height
+    est_err, meas_err = [], []
+    for t in range(60):
+        action = controller(obs)
+        if t >= 20:
+            est_err.append(controller._est[:, cols] - info["true_obs"][:, cols])
+            meas_err.append(obs[:, cols] - info["true_obs"][:, cols])
+        obs, _, terminated, truncated, info = env.step(action)
+        assert not (terminated | truncated).any()
+    rms = lambda e: np.sqrt(np.mean(np.concatenate(e) ** 2, axis=0))  # noqa: E731
+    assert np.all(rms(est_err) < 0.5 * rms(meas_err)), rms(est_err) / rms(meas_err)
 
 
 def test_it_lands_a_mismatched_parachute_where_the_field_controller_misses():
-    """Alpha0 10 % and C_T0 20 % off, noise-free: the filter identifies what the rollouts need and
-    lands within 0.05 L at the median of 8 episodes (the field controller, whose trim estimate is a
-    running mean and which identifies no C_T0, misses by 0.42 L on these episodes)."""
+    """Alpha0 10 % and C_T0 20 % off, noise-free, 8 episodes: the filter identifies what the
+    rollouts need and lands within 0.05 L at the median; the field controller, whose trim estimate
+    is a running mean and which identifies no C_T0, misses by more than 0.2 L on the same episodes."""
     s = evaluate(bind_nominal(EKFPredictorCorrector(NOMINAL), NOMINAL), 8, seed=71200,
                  config={"params_ranges": MISMATCH}).to_dict()
     assert s["median_miss"] < 0.05 and s["failure_rate"] == 0.0
     assert s["compute_per_decision_ms"] > 0.0
+    field = evaluate(bind_nominal(EstimatingPredictorCorrector(NOMINAL), NOMINAL), 8, seed=71200,
+                     config={"params_ranges": MISMATCH}).to_dict()
+    assert field["median_miss"] > 0.2
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -54,6 +80,7 @@ def test_it_lands_a_mismatched_parachute_where_the_field_controller_misses():
     ({"q_b": -1.0}, "q_b"),
     ({"eps": 0.0}, "eps"),
     ({"gust_noise": "yes"}, "gust_noise must be a bool"),
+    ({"blend": 0.5}, r"\['blend'\]: settings of the field controller's separate estimators"),
 ])
 def test_bad_settings_are_named(kwargs, message):
     with pytest.raises(ValueError, match=message):
