@@ -181,6 +181,13 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         nominal = self.params.as_array()[self._cols]
         q[_PARAMS:] = (Q_PARAM * np.abs(nominal)) ** 2
         self._q = np.diag(q)
+        # The measurement matrix's constant rows (the wind column's depend on the estimate).
+        self._H = np.zeros((_N_MEAS, self.nz))
+        for i, j in enumerate((THETA, PHI, PSI, U, U + 1, U + 2, U + 3, U + 4, X1, Y1)):
+            self._H[i, j] = 1.0
+        self._H[10, Z1] = -1.0
+        free = np.array([name != "alpha0" for name in self.identify], dtype=bool)
+        self._free_cols, self._free_idx = self._cols[free], np.flatnonzero(free)  # set by _fly_identified
         ranges = src.get("params_ranges") or {}
         self._p0 = np.array([(ranges[name][1] - ranges[name][0]) / math.sqrt(12.0) if name in ranges
                              else (math.radians(2.0) if name == "alpha0" else 0.1 * abs(v))
@@ -253,9 +260,7 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
     def _fly_identified(self, sim, rows: np.ndarray) -> None:
         super()._fly_identified(sim, rows)
         z = np.nan_to_num(self._z[rows, _PARAMS:], nan=0.0)  # no estimate yet: the nominal value
-        for j, (name, col) in enumerate(zip(self.identify, self._cols)):
-            if name != "alpha0":
-                sim.P[:, col] = float(getattr(self.params, name)) + z[:, j]
+        sim.P[:, self._free_cols] = self.params.as_array()[self._free_cols] + z[:, self._free_idx]
 
     def _bounded(self, z: np.ndarray) -> np.ndarray:
         """``z`` with the identified parameters of :data:`POSITIVE` held where the model is defined."""
@@ -310,10 +315,7 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         F[:, :11, :] = np.transpose((Xn[:, 1:, :] - Xn[:, :1, :]) / self.eps, (0, 2, 1))
         F[:, 11:, 11:] = np.eye(nz - 11)
         P = F @ self._zP[rows] @ np.transpose(F, (0, 2, 1)) + self._q
-        H = np.zeros((k, _N_MEAS, nz))
-        for i, j in enumerate((THETA, PHI, PSI, U, U + 1, U + 2, U + 3, U + 4, X1, Y1)):
-            H[:, i, j] = 1.0
-        H[:, 10, Z1] = -1.0
+        H = np.repeat(self._H[None], k, axis=0)
         pred = np.column_stack([zp[:, [THETA, PHI, PSI]], zp[:, U:11], zp[:, [X1, Y1]], cfg["z_ground"] - zp[:, Z1],
                                 np.zeros(k)])
         meas = np.column_stack([o[:, 0:2], np.arctan2(o[:, 2], o[:, 3]), o[:, 4:12], o[:, 12]])
