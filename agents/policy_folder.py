@@ -52,9 +52,9 @@ SHIPPED_POLICIES = {
     "ParachuteGlideGusty-v0": _POLICIES / "runs" / "GustyPred-ppo-s100000",
     "ParachuteGlideLargeTilt-v0": _POLICIES / "ppo-largetilt",
     "ParachuteGlideUnstable-v0": _POLICIES / "runs" / "UnstableWide-ppo-s100000",
-    # A residual on the field controller (predictor estimating, agents.estimation), in the told
-    # wind's axes with the filtered wind departure: deployable (observation, nominal model, memory).
-    "ParachuteGlideField-v0": _POLICIES / "runs" / "FieldResidual-ppo-s100000",
+    # A residual on the joint filter's predictor-corrector (predictor ekf, agents.kalman), in the
+    # told wind's axes with the filtered wind departure: deployable (observation, nominal model, memory).
+    "ParachuteGlideField-v0": _POLICIES / "runs" / "FieldEKFResidual-ppo-s100000",
 }
 
 #: The config keys that say only where an episode's target is drawn (config_mismatch).

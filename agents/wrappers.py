@@ -42,6 +42,7 @@ from parachute_env.validate import finite_real
 
 from .estimation import EstimatingPredictorCorrector, WindEstimate
 from .guidance import check_guidance_gains
+from .kalman import EKFPredictorCorrector
 from .predictor import OraclePredictorCorrector, PredictorCorrector
 from .wind_id import H, WindIdentifier
 
@@ -233,7 +234,7 @@ class _Residual:
 
 
 #: The keys of a residual's ``predictor`` spec (:func:`check_predictor`).
-PREDICTOR_KEYS = ("gain", "every", "max_offset", "agent_in_rollouts", "agent_fade", "deployable", "estimating")
+PREDICTOR_KEYS = ("gain", "every", "max_offset", "agent_in_rollouts", "agent_fade", "deployable", "estimating", "ekf")
 #: Bound of the predictor columns in the observation Box (L): the aim offset (at most the
 #: predictor's ``max_offset``, 20 L by default) and the predicted landing error are clipped to it.
 PREDICTOR_BOUND = 50.0
@@ -241,10 +242,13 @@ PREDICTOR_BOUND = 50.0
 
 def check_predictor(spec) -> dict | None:
     """``spec`` (None, or a dict of the predictor-corrector's ``gain``, ``every`` and ``max_offset``,
-    the agent's ``agent_in_rollouts`` and ``agent_fade``, and ``deployable``) as a plain dict;
-    ValueError naming a bad or unknown key. ``deployable`` true: the deployable
-    :class:`agents.predictor.PredictorCorrector` (kept in the dict only when true); false or
-    absent: :class:`agents.predictor.OraclePredictorCorrector`, as every policy trained before it."""
+    the agent's ``agent_in_rollouts`` and ``agent_fade``, ``deployable``, ``estimating`` and
+    ``ekf``) as a plain dict; ValueError naming a bad or unknown key. ``deployable`` true: the
+    deployable :class:`agents.predictor.PredictorCorrector` (kept in the dict only when true);
+    false or absent: :class:`agents.predictor.OraclePredictorCorrector`, as every policy trained
+    before it. ``estimating`` true (with ``deployable``): the field controller,
+    :class:`agents.estimation.EstimatingPredictorCorrector`; ``ekf`` true as well: the joint
+    filter's, :class:`agents.kalman.EKFPredictorCorrector` (each kept only when true)."""
     if spec is None:
         return None
     if not isinstance(spec, dict):
@@ -265,12 +269,20 @@ def check_predictor(spec) -> dict | None:
     if estimating and not deployable:
         raise ValueError("predictor: estimating (the field controller, agents.estimation) is deployable: give "
                          "deployable true with it")
+    ekf = spec.get("ekf", False)
+    if not isinstance(ekf, (bool, np.bool_)):
+        raise ValueError(f"predictor: ekf must be true or false, got {ekf!r}")
+    if ekf and not estimating:
+        raise ValueError("predictor: ekf (the joint filter's predictor-corrector, agents.kalman) is an estimating "
+                         "controller: give estimating true and deployable true with it")
     npc = OraclePredictorCorrector(**predictor_settings(spec))  # checks every value, naming it; defaults fill the rest
     if npc.max_offset > PREDICTOR_BOUND:
         raise ValueError(f"predictor: max_offset must be at most {PREDICTOR_BOUND} (the bound of its observation "
                          f"column), got {npc.max_offset}")
     out = {"gain": npc.gain, "every": int(npc.every), "max_offset": npc.max_offset, "agent_in_rollouts": bool(inside),
            "agent_fade": fade}
+    if ekf:
+        return {**out, "deployable": True, "estimating": True, "ekf": True}
     if estimating:
         return {**out, "deployable": True, "estimating": True}
     return {**out, "deployable": True} if deployable else out
@@ -317,7 +329,10 @@ def make_predictor(spec: dict, config: dict | None, gains: dict | None = None):
     guidance ``gains``: the deployable :class:`agents.predictor.PredictorCorrector` (``config``
     its nominal task; None: the public config of the env it is bound to) where ``spec["deployable"]``,
     else the oracle :class:`agents.predictor.OraclePredictorCorrector` (``config`` the task the
-    env it binds to must have; None: that env's)."""
+    env it binds to must have; None: that env's); ``spec["estimating"]``: the field controller
+    (``spec["ekf"]``: the joint filter's)."""
+    if spec.get("ekf"):
+        return EKFPredictorCorrector(config, **predictor_settings(spec), **(gains or {}))
     if spec.get("estimating"):
         return EstimatingPredictorCorrector(config, **predictor_settings(spec), **(gains or {}))
     cls = PredictorCorrector if spec.get("deployable") else OraclePredictorCorrector

@@ -62,7 +62,8 @@ GROUPS = {"ppo": "PPO", "ppo+targets": "PPO fine-tuned on wide targets", "ppo+ga
           "v0": "recipe `v0`", "v0-wide": "recipe `v0-wide`", "calm-turn": "recipe `calm-turn`",
           "gusty-pred": "recipe `gusty-pred`", "largetilt": "recipe `largetilt`", "unstable": "recipe `unstable`",
           "unstable-wide": "recipe `unstable-wide`", "field": "recipe `field` (PPO)", "field-sac": "recipe `field-sac` (SAC)",
-          "field-residual": "recipe `field-residual` (PPO on the field controller)"}
+          "field-residual": "recipe `field-residual` (PPO on the field controller)",
+          "field-ekf-residual": "recipe `field-ekf-residual` (PPO on the joint filter's predictor-corrector)"}
 
 _nav_envs: list = []
 _nav_api: list = []

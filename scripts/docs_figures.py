@@ -53,10 +53,12 @@ CONTROLLERS = [("guidance", "guidance", False), ("guidance_turn_around", "guidan
                ("guidance_identified", "guidance, identified wind", False),
                ("policy", "shipped policy", None), ("predictor_corrector", "predictor-corrector", False),
                ("predictor_estimating", "predictor-corrector on estimates", False),
+               ("predictor_ekf", "predictor-corrector on one joint filter", False),
                ("oracle_predictor", "predictor-corrector, oracle", True),
                ("planner_wind_id", "planner, identified wind", True), ("oracle_informed", "planner, forecast wind", True),
                ("planner", "planner, clairvoyant", True)]
-DEPLOYABLE = ("guidance", "guidance_calibrated", "guidance_identified", "predictor_estimating", "policy")
+DEPLOYABLE = ("guidance", "guidance_calibrated", "guidance_identified", "predictor_estimating", "predictor_ekf",
+              "policy")
 #: Tasks whose shipped policy carries the predictor-corrector (it reads the simulator's state).
 STATE_POLICIES = {"ParachuteGlideGusty-v0"}
 SHORT = {"ParachuteGlide-v0": "paper's wind", "ParachuteGlideCalm-v0": "calm air",
@@ -102,8 +104,8 @@ def _bars(ax, board, keys, stat, title, floor=FLOOR):
 def headline_markdown(board: dict) -> str:
     """The README's results table (median / CEP90 in L of the deployable controllers)."""
     lines = ["| task | guidance | guidance, calibrated | guidance, identified wind | predictor-corrector on estimates "
-             "| shipped policy |",
-             "|---|---|---|---|---|---|"]
+             "| predictor-corrector on one joint filter | shipped policy |",
+             "|---|---|---|---|---|---|---|"]
     for env_id, entry in board.items():
         cells = []
         for key in DEPLOYABLE:

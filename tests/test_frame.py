@@ -188,14 +188,15 @@ def test_a_policy_reading_the_wind_estimate_sees_what_it_trained_on(tmp_path):
         save_policy(model, vecnorm, tmp_path / "q", wind_estimate=True)
 
 
-def test_the_shipped_field_recipes_agent_flies_loaded_as_in_training():
+@pytest.mark.parametrize("recipe", ["field-residual", "field-ekf-residual"])
+def test_the_field_recipes_agents_fly_loaded_as_in_training(recipe):
     """The observation pipeline a loaded policy flies (agents.training.residual_controller) is the
-    training wrapper's (ResidualGuidanceVector) for the shipped Field policy's set-up (the field
-    controller's predictor, the told wind's axes, the wind estimate): the same agent observations
-    and, under the same agent actions, the same flights, across restarts."""
+    training wrapper's (ResidualGuidanceVector) for the Field residual recipes' set-ups (the field
+    controller's predictor or the joint filter's, the told wind's axes, the wind estimate): the
+    same agent observations and, under the same agent actions, the same flights, across restarts."""
     from agents.recipes import load_recipe
 
-    res = load_recipe("field-residual").residual
+    res = load_recipe(recipe).residual
     kw = {"scale": res.scale, "mode": res.mode, "predictor": res.predictor, "frame": res.frame,
           "wind_estimate": res.wind_estimate}
     n = 4

@@ -85,3 +85,24 @@ def test_it_lands_a_mismatched_parachute_where_the_field_controller_misses():
 def test_bad_settings_are_named(kwargs, message):
     with pytest.raises(ValueError, match=message):
         EKFPredictorCorrector(NOMINAL, **kwargs)
+
+
+def test_a_zero_residual_on_it_flies_it_in_the_vector_wrapper(zero_action_misses):
+    """A residual wrapper whose predictor spec names the joint filter (``ekf``) flies, under zero
+    agent actions, the very landings of EKFPredictorCorrector with the same settings on the same
+    Field episodes; the spec names a bad ``ekf`` value and one without ``estimating``."""
+    from agents.wrappers import ResidualGuidanceVector, check_predictor
+
+    n, seed, field = 4, 71500, "ParachuteGlideField-v0"
+    spec = {"gain": 0.5, "every": 5, "max_offset": 50.0, "deployable": True, "estimating": True, "ekf": True}
+    venv = ResidualGuidanceVector(gym.make_vec(field, num_envs=n, vectorization_mode="vector_entry_point"), 5.0,
+                                  "aim", predictor=spec, frame="forecast", wind_estimate=True)
+    assert type(venv.predictor) is EKFPredictorCorrector and venv.predictor.every == 5
+    cfg = gym.make(field).unwrapped.config
+    ev = evaluate(EKFPredictorCorrector(cfg, every=5), n, seed, env_id=field)
+    np.testing.assert_array_equal(zero_action_misses(venv, seed), ev.miss)
+    assert check_predictor(spec)["ekf"] is True and "ekf" not in check_predictor({**spec, "ekf": False})
+    with pytest.raises(ValueError, match="ekf must be true or false"):
+        check_predictor({**spec, "ekf": "yes"})
+    with pytest.raises(ValueError, match="give estimating true"):
+        check_predictor({**spec, "estimating": False})

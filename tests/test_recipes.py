@@ -15,7 +15,7 @@ POLICIES = ROOT / "agents" / "policies"
 #: are the largetilt recipe at 4 million steps (the shipped ppo-largetilt is the recipe itself).
 FAMILY_RECIPES = {"v0": "v0", "v0Wide": "v0-wide", "CalmTurn": "calm-turn", "GustyPred": "gusty-pred",
                   "LargeTilt": "largetilt", "Unstable": "unstable", "UnstableWide": "unstable-wide",
-                  "FieldResidual": "field-residual"}
+                  "FieldResidual": "field-residual", "FieldEKFResidual": "field-ekf-residual"}
 FAMILY_STEPS = {"LargeTilt": 4_000_000}
 #: The run family each fine-tuning recipe starts from.
 INIT_FAMILIES = {"v0": "v0", "unstable": "Unstable"}
@@ -24,8 +24,10 @@ INIT_FAMILIES = {"v0": "v0", "unstable": "Unstable"}
 def _folders():
     out = [("largetilt", POLICIES / "ppo-largetilt", None)]
     for family, recipe in FAMILY_RECIPES.items():
-        for folder in sorted((POLICIES / "runs").glob(f"{family}-ppo-s*")):
-            out.append((recipe, folder, FAMILY_STEPS.get(family)))
+        # the shipped recipes' runs, and those of a recipe the package no longer ships (outside it)
+        for runs in (POLICIES / "runs", ROOT / "experiments" / "field-runs"):
+            for folder in sorted(runs.glob(f"{family}-ppo-s*")):
+                out.append((recipe, folder, FAMILY_STEPS.get(family)))
     return out
 
 
@@ -162,7 +164,8 @@ def _recorded_train_kwargs(rec: dict) -> dict:
 
 #: The folder name of each recipe's runs starts so (FAMILY-ALGO-sSEED).
 FOLDER_PREFIX = {"v0-wide": "v0Wide", "calm-turn": "CalmTurn", "gusty-pred": "GustyPred", "largetilt": "",
-                 "unstable-wide": "UnstableWide", "v0": "v0", "unstable": "Unstable", "field-residual": "FieldResidual"}
+                 "unstable-wide": "UnstableWide", "v0": "v0", "unstable": "Unstable", "field-residual": "FieldResidual",
+                 "field-ekf-residual": "FieldEKFResidual"}
 
 
 @pytest.mark.parametrize("name, folder, steps", SHIPPED, ids=[f"{n}:{f.name}" for n, f, _ in SHIPPED])

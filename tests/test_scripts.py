@@ -426,7 +426,7 @@ def test_leaderboard_default_runs_are_the_shipped_recipes_five_seeds():
     assert {k: len(v) for k, v in groups.items()} == {
         ("ParachuteGlide-v0", "v0-wide"): 5, ("ParachuteGlideCalm-v0", "calm-turn"): 5,
         ("ParachuteGlideGusty-v0", "gusty-pred"): 5, ("ParachuteGlideLargeTilt-v0", "largetilt"): 5,
-        ("ParachuteGlideUnstable-v0", "unstable-wide"): 5, ("ParachuteGlideField-v0", "field-residual"): 5}
+        ("ParachuteGlideUnstable-v0", "unstable-wide"): 5, ("ParachuteGlideField-v0", "field-ekf-residual"): 5}
 
 
 # --- outputs appear whole or not at all -------------------------------------------------------------

@@ -71,9 +71,10 @@ ParachuteGlideUnstable-v0: *recipe
 # The Turbulent preset ships no policy: the v0 recipe, as a starting point.
 ParachuteGlideTurbulent-v0: *recipe
 
-# The shipped Field policy (recipe field-residual): a 5 L aim residual, in the told wind's axes with
-# the filtered wind departure, on the field controller (agents.estimation.EstimatingPredictorCorrector
-# on the env's public config: deployable) whose own aim is planned by one rollout at release;
+# The shipped Field policy (recipe field-ekf-residual): a 5 L aim residual, in the told wind's axes
+# with the filtered wind departure, on the joint filter's predictor-corrector
+# (agents.kalman.EKFPredictorCorrector on the env's public config: deployable) planning a rollout
+# every fifth control step;
 # 256 parachutes per rollout, 1 million steps, a spread of e^-2.5 and a cost (0.1) on the residual.
 ParachuteGlideField-v0:
   <<: *recipe
@@ -88,4 +89,4 @@ ParachuteGlideField-v0:
         frame: forecast
         wind_estimate: true
         residual_cost: 0.1
-        predictor: {gain: 0.5, every: 1000000, max_offset: 50.0, deployable: true, estimating: true}
+        predictor: {gain: 0.5, every: 5, max_offset: 50.0, deployable: true, estimating: true, ekf: true}

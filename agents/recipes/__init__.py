@@ -49,7 +49,7 @@ __all__ = ["Recipe", "Reward", "Residual", "RecipeError", "RECIPES", "RECIPE_DIR
 RECIPE_DIR = pathlib.Path(__file__).resolve().parent
 #: The shipped recipes, in the order they are listed.
 RECIPES = ("v0", "v0-wide", "calm-turn", "gusty-pred", "largetilt", "unstable", "unstable-wide", "field", "field-sac",
-           "field-residual")
+           "field-residual", "field-ekf-residual")
 
 ALGOS = ("ppo", "sac")
 REWARD_KINDS = ("env", "landing")

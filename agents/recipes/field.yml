@@ -3,7 +3,7 @@
 # seeing and aiming in the told wind's axes and reading a Kalman estimate of the wind's departure from
 # the forecast: observation only (its filter has no model of the parachute), no model rollouts. PPO.
 name: field
-description: "An aim residual on the guidance baseline across the Field preset's randomised world, in the told wind's axes, PPO (not shipped: the Field task ships field-residual)."
+description: "An aim residual on the guidance baseline across the Field preset's randomised world, in the told wind's axes, PPO (not shipped: the Field task ships field-ekf-residual)."
 env_id: ParachuteGlideField-v0
 total_timesteps: 2000000
 algo: ppo

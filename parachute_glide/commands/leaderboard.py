@@ -47,7 +47,8 @@ NAMES = {"uncontrolled": "uncontrolled", "guidance": "guidance baseline",
 
 #: The run families of the shipped recipes (a run folder is FAMILY-ALGO-sSEED): family -> recipe.
 RUN_FAMILIES = {"v0Wide": "v0-wide", "CalmTurn": "calm-turn", "GustyPred": "gusty-pred", "LargeTilt": "largetilt",
-                "UnstableWide": "unstable-wide", "FieldResidual": "field-residual"}
+                "UnstableWide": "unstable-wide", "FieldResidual": "field-residual",
+                "FieldEKFResidual": "field-ekf-residual"}
 
 
 def run_family(folder: pathlib.Path, record: dict) -> str:
