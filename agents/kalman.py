@@ -36,9 +36,19 @@ their prior std is the declared range's (uniform) where the nominal task declare
 nominal task declares turbulence, its Dryden intensities and scales add their share (``gust_noise``):
 2 sigma_u^2 / L_u per time unit to the departure's walk, the largest component's Gauss-Markov
 increment max(2 sigma^2 / L) dt to each air-velocity component, and the gust's displacement
-(dt sigma)^2 to the position and the height. The identified mass ratio, inertia and trim are held
+(dt sigma)^2 to the position and the height. Where the nominal task draws each episode's wind from
+declared altitude-periodic laws and does not tell it (``wind_amplitude_range`` and
+``wind_omega_range`` without a forecast, the Gusty task), the departure is a difference of two
+sinusoids, and walks as a Gauss-Markov departure of their variance at the faster one's rate:
+(A_max^2 + A_nominal^2) omega_max per time unit more. The identified mass ratio, inertia and trim are held
 where the model is defined (:data:`POSITIVE`: positive; alpha0 below 90 deg). Where nothing is declared, the parameters and the wind's departure are
 constants to it: it averages them over the whole flight.
+
+**Divergence.** A filter whose estimate is not finite, or one of whose identified parameters lies
+more than :data:`DIVERGED` times its nominal magnitude from it, has lost its parachute: it restarts
+from that parachute's observation with the nominal parameters and the prior covariance, and the
+restart is counted (``filter_restarts``). On the held-out episodes of every task but the Gusty one
+it never happens.
 
 What it is good for, and what not (tuning episodes, ``python experiments/joint_ekf.py``): where the
 model's form is right and only its constants are off (the trim, C_T0, C_Nalpha, an undeclared delay,
@@ -46,7 +56,8 @@ the wind's mean) it identifies them and lands as the oracle does; it takes a qua
 the field controller's miss under observation noise; on the Field preset (which declares its
 turbulence) it lands closer. A wind that varies in time or a crosswind the nominal task does not announce, and
 turbulence it is not told of, it follows worse than the field controller, whose observer trusts the
-measurements more.
+measurements more; so it does winds drawn per episode and not told (the Gusty task), where the
+field controller's identifier of the altitude-periodic law leads.
 
 Compute per decision: the field controller's (its rollout, predictor and delay replays) plus one
 batched model step of (14 + m) rows per parachute and a few (13 + m)-square matrix products.
@@ -68,7 +79,7 @@ from .estimation import (_BIAS_PRIOR, EstimatingPredictorCorrector, _clear_actua
                          filter_stds, identified_rows)
 from .predictor import _NOT_GIVEN
 
-__all__ = ["EKFPredictorCorrector", "IDENTIFIED", "FLOORS", "Q_STATE", "Q_B", "Q_PARAM", "POSITIVE"]
+__all__ = ["EKFPredictorCorrector", "IDENTIFIED", "FLOORS", "Q_STATE", "Q_B", "Q_PARAM", "POSITIVE", "DIVERGED"]
 
 #: The model parameters identified by default: the six ``ParachuteGlideField-v0`` hides.
 IDENTIFIED = ("CNalpha", "CT0", "CTalpha", "alpha0", "i", "k")
@@ -88,6 +99,10 @@ Q_PARAM = 2.3e-6
 #: nominal value (a filter that diverged would otherwise hand the model a negative inertia), the
 #: trim also below 90 deg. The aerodynamic coefficients are left free.
 POSITIVE, POSITIVE_FLOOR = ("R1", "R2", "k", "i", "alpha0"), 1e-3
+#: A filter whose identified parameter moved farther than this many times its nominal value's
+#: magnitude from it, or whose estimate is not finite, has diverged: it restarts from the
+#: parachute's observation, with the nominal parameters (counted in ``filter_restarts``).
+DIVERGED = 3.0
 #: Where the parameters start in the filter's state (after the 11 states and the departure).
 _B, _PARAMS = 11, 13
 #: The measurement rows: theta, phi, psi, u, v, w, p, q, x1, y1, height, wind column.
@@ -117,6 +132,13 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         height), not only the departure's walk.
     eps : float
         The Jacobian's forward-difference step.
+
+    Attributes
+    ----------
+    filter_restarts : int
+        How many times a parachute's filter diverged (an estimate not finite, or an identified
+        parameter more than :data:`DIVERGED` times its nominal magnitude from it) and restarted
+        from its observation with the nominal parameters, over every episode flown.
     """
 
     def __init__(self, config: dict | None = None, *, params=None, forecast=_NOT_GIVEN, identify=IDENTIFIED,
@@ -135,6 +157,8 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         if not isinstance(gust_noise, (bool, np.bool_)):
             raise ValueError(f"gust_noise must be a bool, got {gust_noise!r}")
         self.gust_noise = bool(gust_noise)
+        #: How many times a parachute's filter diverged and restarted (:data:`DIVERGED`), all episodes.
+        self.filter_restarts = 0
         ignored = sorted(set(kw) & {"blend", "trim_memory", "filtered_inputs", "bias_noise"})
         if ignored:
             raise ValueError(f"{ignored}: settings of the field controller's separate estimators, which "
@@ -177,6 +201,16 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
                 q[U:U + 3] += 2.0 * float(np.max(np.asarray(d.sigma) ** 2 / np.asarray(d.length))) * dt
                 q[[X1, Y1]] += (dt * su) ** 2
                 q[Z1] += (dt * sw) ** 2
+        told = src.get("wind_forecast_error") is not None or src.get("wind_direction_range") is not None
+        amplitudes, omegas = src.get("wind_amplitude_range"), src.get("wind_omega_range")
+        if not told and amplitudes is not None and omegas is not None:
+            # Each episode's wind is drawn from the declared altitude-periodic laws and not told:
+            # its departure from the nominal wind is a difference of two sinusoids, walked as a
+            # Gauss-Markov departure of their variance at the faster one's rate (a sink rate of at
+            # most the airspeed, 1).
+            w0 = src["wind"]
+            qb += (max(amplitudes) ** 2 + getattr(w0, "amplitude", 0.0) ** 2) * max(max(omegas),
+                                                                                  getattr(w0, "omega", 0.0))
         q[_B:_B + 2] = qb * dt
         nominal = self.params.as_array()[self._cols]
         q[_PARAMS:] = (Q_PARAM * np.abs(nominal)) ** 2
@@ -222,21 +256,19 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         first = np.flatnonzero(new | (moved & ~np.isfinite(self._z[:, 0])))
         go = np.flatnonzero(moved & ~new & np.isfinite(self._z[:, 0]))
         if first.size:
-            self._z[first] = self._measured_state(o[first])
-            r = self._r
-            p0 = np.zeros(self.nz)
-            p0[[THETA, PHI, PSI]] = r[0:3]
-            p0[U:U + 5] = r[3:8]
-            p0[[X1, Y1]] = r[8:10]
-            p0[Z1] = r[10]
-            p0[_B:_B + 2] = _BIAS_PRIOR ** 2
-            p0[_PARAMS:] = self._p0 ** 2
-            self._zP[first] = np.diag(p0)
+            self._initialise(first, o[first])
         if go.size:
             which = self._which[go]
             for c in np.unique(which):
                 rows = go[which == c]
                 self._step_filter(int(c), rows, o[rows])
+            nominal = self.params.as_array()[self._cols]
+            z = self._z[go]
+            diverged = go[~(np.isfinite(z).all(axis=1)
+                            & (np.abs(z[:, _PARAMS:]) <= DIVERGED * np.abs(nominal)).all(axis=1))]
+            if diverged.size:
+                self.filter_restarts += diverged.size
+                self._initialise(diverged, o[diverged])
         est = o.copy()
         r = np.flatnonzero(np.isfinite(self._z[:, 0]))  # every parachute with an estimate (moved or not)
         z = self._z[r]
@@ -273,6 +305,20 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         if out.any():  # (only there: adding and taking away the nominal value would round the rest)
             z[:, _PARAMS:] = np.where(out, np.clip(value, lo, hi) - nominal, z[:, _PARAMS:])
         return z
+
+    def _initialise(self, rows: np.ndarray, o: np.ndarray) -> None:
+        """Start the filters of parachutes ``rows`` from their observations ``o``: the measured
+        state, no departure, the nominal parameters, the prior covariance."""
+        self._z[rows] = self._measured_state(o)
+        r = self._r
+        p0 = np.zeros(self.nz)
+        p0[[THETA, PHI, PSI]] = r[0:3]
+        p0[U:U + 5] = r[3:8]
+        p0[[X1, Y1]] = r[8:10]
+        p0[Z1] = r[10]
+        p0[_B:_B + 2] = _BIAS_PRIOR ** 2
+        p0[_PARAMS:] = self._p0 ** 2
+        self._zP[rows] = np.diag(p0)
 
     def _measured_state(self, o: np.ndarray) -> np.ndarray:
         """The filter's state read from first observations ``o`` (k, 14): no departure, the nominal parameters."""

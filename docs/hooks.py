@@ -44,6 +44,8 @@ CONTROLLERS = {
     "predictor_corrector": ("predictor-corrector (`PredictorCorrector`)", "observation"),
     "predictor_estimating": ("predictor-corrector on estimates, delay-compensated (`EstimatingPredictorCorrector`)",
                              "observation"),
+    "predictor_ekf": ("predictor-corrector on one joint filter of state, wind and parameters (`EKFPredictorCorrector`)",
+                      "observation"),
     "oracle_predictor": ("predictor-corrector, oracle (`OraclePredictorCorrector`)", "state"),
     "planner": ("clairvoyant planner: true state, model, wind and gusts (`OraclePlanner`)", "state"),
     "oracle_informed": ("informed planner: true state and model, the forecast wind (`OraclePlanner(wind=\"forecast\")`)",

@@ -106,3 +106,53 @@ def test_a_zero_residual_on_it_flies_it_in_the_vector_wrapper(zero_action_misses
         check_predictor({**spec, "ekf": "yes"})
     with pytest.raises(ValueError, match="give estimating true"):
         check_predictor({**spec, "estimating": False})
+
+
+def test_a_diverged_filter_restarts_and_is_counted(monkeypatch):
+    """On the Gusty task (each episode's wind drawn from declared laws, never told) a filter can
+    lose the parachute: without the restart some identified parameter leaves the box of DIVERGED
+    times its nominal magnitude; with it, after every decision every estimate is finite and inside
+    that box, and each restart is counted."""
+    import agents.kalman as kalman
+
+    gusty = "ParachuteGlideGusty-v0"
+    cfg = gym.make(gusty).unwrapped.config
+    nominal = np.array([getattr(cfg["params"], f) for f in IDENTIFIED])
+
+    def fly(check):
+        env = gym.make_vec(gusty, num_envs=16, vectorization_mode="vector_entry_point")
+        controller = EKFPredictorCorrector(cfg)
+        obs, info = env.reset(seed=71616)
+        controller.on_reset(info)
+        done, worst = np.zeros(16, bool), 0.0
+        for _ in range(400):
+            actions = controller(obs)
+            value = np.column_stack([controller.identified[f] for f in IDENTIFIED])[~done]
+            if check:
+                assert np.isfinite(controller._z[~done]).all()
+            worst = max(worst, float(np.nanmax(np.abs(value - nominal) / np.abs(nominal))))
+            obs, _, terminated, truncated, _ = env.step(actions)
+            done |= terminated | truncated
+            if done.all():
+                break
+        return controller.filter_restarts, worst
+
+    box = kalman.DIVERGED
+    restarts, worst = fly(True)
+    assert restarts > 0 and worst <= box
+    monkeypatch.setattr(kalman, "DIVERGED", np.inf)
+    restarts, worst = fly(False)
+    assert restarts == 0 and worst > box
+
+
+def test_winds_drawn_and_not_told_walk_the_departure_at_their_declared_rate():
+    """The wind's departure walks at Q_B per time unit where the nominal task declares nothing
+    (the paper's task), and on the Gusty task, whose episodes draw A sin(omega z1 + phase) with
+    A up to 0.3 and omega up to 0.6 against a nominal 0.1 sin(0.1 z1), also at (0.3^2 + 0.1^2) x 0.6."""
+    from agents.kalman import Q_B
+
+    dt = NOMINAL["control_dt"]
+    assert EKFPredictorCorrector(NOMINAL)._q[11, 11] == pytest.approx(Q_B * dt, rel=1e-12)
+    gusty = gym.make("ParachuteGlideGusty-v0").unwrapped.config
+    q = EKFPredictorCorrector(gusty)._q
+    assert q[11, 11] == q[12, 12] == pytest.approx((Q_B + (0.3 ** 2 + 0.1 ** 2) * 0.6) * dt, rel=1e-12)
