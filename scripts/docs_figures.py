@@ -134,7 +134,7 @@ def headline_chart(board: dict, out: pathlib.Path) -> pathlib.Path:
                                      "50000-50199", floor=0.01)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8)
-    fig.suptitle("Deployable controllers (they read the observation and a nominal model); dotted line: 0.5 L. "
+    fig.suptitle("Deployable controllers (they read the observation and a nominal model); dotted line: 0.5 L.\n"
                  "The random-wind policy carries the simulator and is left out; the turbulence task ships none.", fontsize=9)
     path = out / "headline.png"
     fig.savefig(path, dpi=110)
