@@ -100,8 +100,9 @@ Q_PARAM = 2.3e-6
 #: trim also below 90 deg. The aerodynamic coefficients are left free.
 POSITIVE, POSITIVE_FLOOR = ("R1", "R2", "k", "i", "alpha0"), 1e-3
 #: A filter whose identified parameter moved farther than this many times its nominal value's
-#: magnitude from it, or whose estimate is not finite, has diverged: it restarts from the
-#: parachute's observation, with the nominal parameters (counted in ``filter_restarts``).
+#: magnitude from it (or its prior std, where that is larger: a nominal value of 0), or whose
+#: estimate is not finite, has diverged: it restarts from the parachute's observation, with the
+#: nominal parameters (counted in ``filter_restarts``).
 DIVERGED = 3.0
 #: Where the parameters start in the filter's state (after the 11 states and the departure).
 _B, _PARAMS = 11, 13
@@ -262,10 +263,10 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
             for c in np.unique(which):
                 rows = go[which == c]
                 self._step_filter(int(c), rows, o[rows])
-            nominal = self.params.as_array()[self._cols]
+            # (a parameter whose nominal value is 0: on the scale of its prior std instead)
+            scale = np.maximum(np.abs(self.params.as_array()[self._cols]), self._p0)
             z = self._z[go]
-            diverged = go[~(np.isfinite(z).all(axis=1)
-                            & (np.abs(z[:, _PARAMS:]) <= DIVERGED * np.abs(nominal)).all(axis=1))]
+            diverged = go[~(np.isfinite(z).all(axis=1) & (np.abs(z[:, _PARAMS:]) <= DIVERGED * scale).all(axis=1))]
             if diverged.size:
                 self.filter_restarts += diverged.size
                 self._initialise(diverged, o[diverged])

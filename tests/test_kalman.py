@@ -156,3 +156,22 @@ def test_winds_drawn_and_not_told_walk_the_departure_at_their_declared_rate():
     gusty = gym.make("ParachuteGlideGusty-v0").unwrapped.config
     q = EKFPredictorCorrector(gusty)._q
     assert q[11, 11] == q[12, 12] == pytest.approx((Q_B + (0.3 ** 2 + 0.1 ** 2) * 0.6) * dt, rel=1e-12)
+
+
+def test_a_parameter_whose_nominal_value_is_zero_is_judged_on_its_prior():
+    """Told C_Talpha = 0 and that it lies in [-0.2, 0.2], flying the paper's parachute (-0.1)
+    noise-free: its estimate moves toward -0.1 and the filter never counts it as diverged (on the
+    scale of its nominal value, 0, every move would be)."""
+    from parachute_env.params import GlideParams
+
+    cfg = {"params": GlideParams(CTalpha=0.0), "params_ranges": {"CTalpha": (-0.2, 0.2)}}
+    env = gym.make_vec("ParachuteGlide-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                       config={"params_ranges": {"CTalpha": (-0.1, -0.1)}})
+    controller = EKFPredictorCorrector(gym.make("ParachuteGlide-v0", config=cfg).unwrapped.config)
+    obs, info = env.reset(seed=71700)
+    controller.on_reset(info)
+    for _ in range(60):
+        obs, *_ = env.step(controller(obs))
+    controller(obs)
+    assert controller.filter_restarts == 0
+    assert np.all(controller.identified["CTalpha"] < -0.01)
