@@ -45,10 +45,11 @@ where the model is defined (:data:`POSITIVE`: positive; alpha0 below 90 deg). Wh
 constants to it: it averages them over the whole flight.
 
 **Divergence.** A filter whose estimate is not finite, or one of whose identified parameters lies
-more than :data:`DIVERGED` times its nominal magnitude from it, has lost its parachute: it restarts
-from that parachute's observation with the nominal parameters and the prior covariance, and the
-restart is counted (``filter_restarts``). On the held-out episodes of every task but the Gusty one
-it never happens.
+more than :data:`DIVERGED` times its nominal magnitude (or its prior std, where larger) from it or
+left where the model is defined (:data:`POSITIVE`), has lost its parachute: it restarts from that
+parachute's observation with the nominal parameters and the prior covariance, and the restart is
+counted (``filter_restarts``; ``python experiments/filter_restarts.py`` counts them on every task's
+held-out episodes and in the stress matrix's cells).
 
 What it is good for, and what not (tuning episodes, ``python experiments/joint_ekf.py``): where the
 model's form is right and only its constants are off (the trim, C_T0, C_Nalpha, an undeclared delay,
@@ -56,8 +57,9 @@ the wind's mean) it identifies them and lands as the oracle does; it takes a qua
 the field controller's miss under observation noise; on the Field preset (which declares its
 turbulence) it lands closer. A wind that varies in time or a crosswind the nominal task does not announce, and
 turbulence it is not told of, it follows worse than the field controller, whose observer trusts the
-measurements more; so it does winds drawn per episode and not told (the Gusty task), where the
-field controller's identifier of the altitude-periodic law leads.
+measurements more; so it does winds drawn per episode and not told (the Gusty task, the
+leaderboard's Gusty block), where the field controller's identifier of the altitude-periodic law
+leads.
 
 Compute per decision: the field controller's (its rollout, predictor and delay replays) plus one
 batched model step of (14 + m) rows per parachute and a few (13 + m)-square matrix products.
@@ -100,9 +102,10 @@ Q_PARAM = 2.3e-6
 #: trim also below 90 deg. The aerodynamic coefficients are left free.
 POSITIVE, POSITIVE_FLOOR = ("R1", "R2", "k", "i", "alpha0"), 1e-3
 #: A filter whose identified parameter moved farther than this many times its nominal value's
-#: magnitude from it (or its prior std, where that is larger: a nominal value of 0), or whose
-#: estimate is not finite, has diverged: it restarts from the parachute's observation, with the
-#: nominal parameters (counted in ``filter_restarts``).
+#: magnitude from it (or its prior std, where that is larger: a nominal value of 0), or left
+#: where the model is defined (:data:`POSITIVE`), or whose estimate is not finite, has diverged:
+#: it restarts from the parachute's observation, with the nominal parameters (counted in
+#: ``filter_restarts``).
 DIVERGED = 3.0
 #: Where the parameters start in the filter's state (after the 11 states and the departure).
 _B, _PARAMS = 11, 13
@@ -137,9 +140,10 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
     Attributes
     ----------
     filter_restarts : int
-        How many times a parachute's filter diverged (an estimate not finite, or an identified
-        parameter more than :data:`DIVERGED` times its nominal magnitude from it) and restarted
-        from its observation with the nominal parameters, over every episode flown.
+        How many times a parachute's filter diverged (an estimate not finite, an identified
+        parameter more than :data:`DIVERGED` times its nominal magnitude or prior std from it, or
+        one held where the model is defined) and restarted from its observation with the nominal
+        parameters, over every episode flown.
     """
 
     def __init__(self, config: dict | None = None, *, params=None, forecast=_NOT_GIVEN, identify=IDENTIFIED,
@@ -235,6 +239,7 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         self._z = np.full((n, self.nz), np.nan)
         self._zP = np.zeros((n, self.nz, self.nz))
         self._before = None  # the replays' actuator states before the last command sent
+        self._held = np.zeros(n, dtype=bool)  # whose last update had a parameter to hold (_bounded)
 
     def _record(self, a: np.ndarray) -> None:
         self._before = [(rep._m.copy() if rep._m.shape[0] else None, None if rep._hist is None else rep._hist.copy(),
@@ -266,7 +271,8 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
             # (a parameter whose nominal value is 0: on the scale of its prior std instead)
             scale = np.maximum(np.abs(self.params.as_array()[self._cols]), self._p0)
             z = self._z[go]
-            diverged = go[~(np.isfinite(z).all(axis=1) & (np.abs(z[:, _PARAMS:]) <= DIVERGED * scale).all(axis=1))]
+            diverged = go[self._held[go] | ~(np.isfinite(z).all(axis=1)
+                                              & (np.abs(z[:, _PARAMS:]) <= DIVERGED * scale).all(axis=1))]
             if diverged.size:
                 self.filter_restarts += diverged.size
                 self._initialise(diverged, o[diverged])
@@ -295,8 +301,9 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         z = np.nan_to_num(self._z[rows, _PARAMS:], nan=0.0)  # no estimate yet: the nominal value
         sim.P[:, self._free_cols] = self.params.as_array()[self._free_cols] + z[:, self._free_idx]
 
-    def _bounded(self, z: np.ndarray) -> np.ndarray:
-        """``z`` with the identified parameters of :data:`POSITIVE` held where the model is defined."""
+    def _bounded(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``z`` with the identified parameters of :data:`POSITIVE` held where the model is defined,
+        and which rows had one to hold (a filter that diverged)."""
         nominal = self.params.as_array()[self._cols]
         value = nominal + z[:, _PARAMS:]
         positive = np.array([name in POSITIVE for name in self.identify], dtype=bool)
@@ -305,7 +312,7 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         out = (value < lo) | (value > hi)
         if out.any():  # (only there: adding and taking away the nominal value would round the rest)
             z[:, _PARAMS:] = np.where(out, np.clip(value, lo, hi) - nominal, z[:, _PARAMS:])
-        return z
+        return z, out.any(axis=1)
 
     def _initialise(self, rows: np.ndarray, o: np.ndarray) -> None:
         """Start the filters of parachutes ``rows`` from their observations ``o``: the measured
@@ -389,6 +396,6 @@ class EKFPredictorCorrector(EstimatingPredictorCorrector):
         Ht = np.transpose(H, (0, 2, 1))
         K = P @ Ht @ np.linalg.inv(H @ P @ Ht + np.diag(self._r[use]))
         z = zp + np.einsum("kij,kj->ki", K, nu)
-        self._z[rows] = self._bounded(z)
+        self._z[rows], self._held[rows] = self._bounded(z)
         P = (np.eye(nz) - K @ H) @ P
         self._zP[rows] = 0.5 * (P + np.transpose(P, (0, 2, 1)))

@@ -22,7 +22,7 @@ It printed:
 Planning at release only (1000000: one rollout per episode, the ``field-residual`` recipe's set-up)
 costs the joint filter 0.86 L of median against a rollout per step; every fifth step costs it
 0.17 L at a third of the compute. ``field-ekf-residual`` plans every fifth step (its 1M steps
-train in 680-1150 s on a shared 2-core machine, two runs at a time). Wall times are a rough guide.
+train in 678-1140 s on a shared 2-core machine, two runs at a time). Wall times are a rough guide.
 """
 
 from __future__ import annotations

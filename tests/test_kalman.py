@@ -110,9 +110,10 @@ def test_a_zero_residual_on_it_flies_it_in_the_vector_wrapper(zero_action_misses
 
 def test_a_diverged_filter_restarts_and_is_counted(monkeypatch):
     """On the Gusty task (each episode's wind drawn from declared laws, never told) a filter can
-    lose the parachute: without the restart some identified parameter leaves the box of DIVERGED
-    times its nominal magnitude; with it, after every decision every estimate is finite and inside
-    that box, and each restart is counted."""
+    lose the parachute: without the box some identified parameter leaves it (DIVERGED times its
+    nominal magnitude), and only the parameters held where the model is defined restart it; with
+    it, after every decision every estimate is finite and inside the box, and each restart is
+    counted."""
     import agents.kalman as kalman
 
     gusty = "ParachuteGlideGusty-v0"
@@ -140,9 +141,9 @@ def test_a_diverged_filter_restarts_and_is_counted(monkeypatch):
     box = kalman.DIVERGED
     restarts, worst = fly(True)
     assert restarts > 0 and worst <= box
-    monkeypatch.setattr(kalman, "DIVERGED", np.inf)
-    restarts, worst = fly(False)
-    assert restarts == 0 and worst > box
+    monkeypatch.setattr(kalman, "DIVERGED", np.inf)  # the box off: only a held parameter restarts
+    held, worst = fly(False)
+    assert worst > box and 0 < held < restarts
 
 
 def test_winds_drawn_and_not_told_walk_the_departure_at_their_declared_rate():

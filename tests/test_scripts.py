@@ -6,6 +6,7 @@ import importlib
 import importlib.util
 import json
 import pathlib
+import re
 import sys
 
 import numpy as np
@@ -404,6 +405,34 @@ def test_neighbours_refuses_bad_input(capsys, args, message):
     with pytest.raises(SystemExit):
         load("neighbours").main(args)
     assert message in capsys.readouterr().err
+
+
+def test_leaderboard_update_reruns_only_the_tasks_named(tmp_path, capsys):
+    """--update FILE --env-ids ID recomputes ID's block and keeps the file's other blocks as they
+    were, in its order; a file of another episode count, or not a board, is refused before any
+    compute."""
+    common = ["--n-episodes", "4", "--seed", "5000", "--calibration-episodes", "8", "--no-planner", "--runs",
+              str(tmp_path / "runs")]
+    (tmp_path / "runs" / "a").mkdir(parents=True)  # a run of another task: no seed rows here
+    (tmp_path / "runs" / "a" / "model.zip").write_bytes(b"")
+    (tmp_path / "runs" / "a" / "train_args.json").write_text(json.dumps({"env_id": "ParachuteGlide-v0"}))
+    kept = {"controllers": {"guidance": {"episodes": 4, "median_miss": -1.0}}, "seeds": {}}
+    board = tmp_path / "board.json"
+    board.write_text(json.dumps({"ParachuteGlide-v0": kept, "ParachuteGlideCalm-v0": {
+        "controllers": {"guidance": {"episodes": 4, "median_miss": -2.0}}, "seeds": {}}}))
+    out = load("leaderboard").main(["--env-ids", "ParachuteGlideCalm-v0", *common, "--update", str(board)])
+    merged = json.loads(board.read_text())
+    assert list(merged) == ["ParachuteGlide-v0", "ParachuteGlideCalm-v0"] and list(out) == list(merged)
+    assert merged["ParachuteGlide-v0"] == kept
+    calm = merged["ParachuteGlideCalm-v0"]["controllers"]
+    assert calm["guidance"]["median_miss"] >= 0.0 and calm["guidance"]["episodes"] == 4
+    assert {"guidance_calibrated", "predictor_ekf", "policy"} <= set(calm)
+    for bad, why in ((["--n-episodes", "5"], r"flew \[4\] episodes"), ([], "not a board")):
+        if why == "not a board":
+            board.write_text(json.dumps({"ParachuteGlide-v0": [1, 2]}))
+        with pytest.raises(SystemExit):
+            load("leaderboard").main(["--env-ids", "ParachuteGlideCalm-v0", *common, *bad, "--update", str(board)])
+        assert re.search(why, capsys.readouterr().err)
 
 
 def test_leaderboard_groups_runs_by_recipe(tmp_path):

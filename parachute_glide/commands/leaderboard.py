@@ -15,6 +15,11 @@ median misses and CEP90s with 95 % bootstrap intervals (agents.stats.iqm_ci). ``
 flies every task with those config overrides (say a slice of the Gusty winds,
 ``'{"wind_amplitude_range": [0.0, 0.1]}'``): the runs must have been trained on it (checked), and
 the shipped policy's row is left out where it was not.
+
+``--update FILE`` reruns only the tasks of ``--env-ids`` into an existing board (a ``--json`` of
+this command with the same ``--n-episodes``, ``--seed`` and ``--runs``: after a change that moves
+one task's figures alone), keeping FILE's other tasks in its order, and writes the whole board
+to ``--json`` (default FILE).
 """
 
 from __future__ import annotations
@@ -124,7 +129,29 @@ def build_parser() -> argparse.ArgumentParser:
                          "been trained on it: each is checked)")
     ap.add_argument("--json", type=pathlib.Path)
     ap.add_argument("--markdown", type=pathlib.Path)
+    ap.add_argument("--update", type=pathlib.Path, default=None,
+                    help="an existing board JSON: rerun only --env-ids into it (the rest kept), written to --json "
+                         "(default: this file)")
     return ap
+
+
+def read_board(ap, path: pathlib.Path, n_episodes: int) -> dict:
+    """The board of ``--update`` ``path``: {env id: {"controllers", "seeds"}}, its every
+    controller flown on ``n_episodes`` episodes; else an argparse error naming it."""
+    try:
+        board = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        ap.error(f"--update {path}: not a readable board JSON ({exc})")
+    if not isinstance(board, dict) or not all(
+            isinstance(v, dict) and isinstance(v.get("controllers"), dict) for v in board.values()):
+        ap.error(f"--update {path}: not a board of this command ({{env id: {{\"controllers\": ...}}}})")
+    unknown = [e for e in board if e not in parachute_env.ENV_IDS]
+    if unknown:
+        ap.error(f"--update {path}: unknown env ids {unknown}")
+    other = sorted({s.get("episodes") for v in board.values() for s in v["controllers"].values()} - {n_episodes})
+    if other:
+        ap.error(f"--update {path}: its controllers flew {other} episodes, not --n-episodes {n_episodes}")
+    return board
 
 
 def run(argv=None) -> dict:
@@ -144,6 +171,10 @@ def run(argv=None) -> dict:
     for folder in args.runs or ():
         if not folder.is_dir():
             ap.error(f"--runs {folder}: no such folder")
+    board: dict = {}
+    if args.update is not None:
+        board = read_board(ap, args.update, args.n_episodes)
+        args.json = args.json or args.update
     check_outputs(ap, {"--json": args.json, "--markdown": args.markdown})
     groups: dict = {}
     if args.runs is None:
@@ -155,7 +186,6 @@ def run(argv=None) -> dict:
         for key, folders in found.items():
             have = {f.resolve() for f in groups.get(key, [])}  # a folder given twice counts once
             groups.setdefault(key, []).extend(f for f in folders if f.resolve() not in have)
-    board: dict = {}
     for env_id in args.env_ids:
         cli = ["--env-id", env_id, "--n-episodes", str(args.n_episodes), "--seed", str(args.seed),
                "--calibration-episodes", str(args.calibration_episodes)]
