@@ -15,7 +15,7 @@ It printed:
 | estimator | nominal | noise_1pct | noise_3pct | noise_field | alpha0_-10pct | alpha0_+20pct | CT0_-20pct | CNalpha_-20pct | delay_1 | delay_2 | wind_mean_+30pct | time_periodic | turbulence | crosswind | Field |
 |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|
 | field controller | 0.015 / 0.071 | 0.292 / 0.519 | 0.543 / 1.287 | 0.476 / 0.985 | 0.095 / 0.142 | 0.059 / 0.109 | 0.446 / 0.858 | 0.084 / 0.201 | 0.019 / 0.070 | 0.019 / 0.098 | 0.019 / 0.208 | 0.715 / 1.349 | 2.841 / 6.119 | 0.749 / 2.688 | 3.275 / 7.664 |
-| joint EKF (q_b 1e-08) | 0.000 / 0.000 | 0.141 / 0.284 | 0.251 / 0.491 | 0.342 / 0.803 | 0.001 / 0.004 | 0.004 / 0.032 | 0.005 / 0.163 | 0.003 / 0.009 | 0.000 / 0.000 | 0.000 / 0.000 | 0.000 / 0.002 | 2.118 / 5.895 | 3.877 / 7.855 | 2.645 / 4.980 | 2.574 / 7.568 |
+| joint EKF (q_b 1e-08) | 0.000 / 0.000 | 0.141 / 0.284 | 0.251 / 0.491 | 0.336 / 0.803 | 0.001 / 0.004 | 0.004 / 0.032 | 0.005 / 0.163 | 0.003 / 0.009 | 0.000 / 0.000 | 0.000 / 0.000 | 0.000 / 0.002 | 2.118 / 5.596 | 3.877 / 7.405 | 2.645 / 4.980 | 2.574 / 7.568 |
 
 Its first design, the trim alone among its parameters and declared turbulence in the departure's
 walk only (``--only-ekf --identify alpha0 --no-gust-noise``): C_T0 and C_Nalpha off cost it, and on
