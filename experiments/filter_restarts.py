@@ -70,6 +70,13 @@ from parachute_glide.commands.stress_test import CONDITIONS, bind_nominal, condi
 STRESS_ENV = "ParachuteGlide-v0"
 
 
+def row(label: str, controller: EKFPredictorCorrector, n: int, seed: int, env_id: str, **kw) -> str:
+    """One table row: ``controller``'s median / CEP90 on ``n`` episodes of ``env_id`` from ``seed``
+    (``kw``: agents.evaluation.evaluate's, say a stress condition's ``config``) and its restarts."""
+    s = evaluate(controller, n, seed=seed, env_id=env_id, **kw).to_dict()
+    return f"| {label} | {n} | {s['median_miss']:.3f} / {s['cep90']:.3f} | {controller.filter_restarts} |"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=50000)
@@ -80,18 +87,15 @@ def main(argv=None) -> int:
         warnings.simplefilter("ignore", RuntimeWarning)  # (a diverging filter's overflow, before its restart)
         for env_id in parachute_env.ENV_IDS:
             controller = EKFPredictorCorrector(gym.make(env_id).unwrapped.config)
-            s = evaluate(controller, 200, seed=args.seed, env_id=env_id).to_dict()
-            print(f"| `{env_id}` | 200 | {s['median_miss']:.3f} / {s['cep90']:.3f} | {controller.filter_restarts} |",
-                  flush=True)
+            print(row(f"`{env_id}`", controller, 200, args.seed, env_id), flush=True)
         if args.no_stress:
             return 0
         nominal = gym.make(STRESS_ENV).unwrapped.config
         for cond in CONDITIONS:
             controller = EKFPredictorCorrector(nominal)
-            s = evaluate(bind_nominal(controller, nominal), 100, seed=args.seed, env_id=STRESS_ENV,
-                         config=condition_override(cond, nominal)).to_dict()
-            print(f"| `{STRESS_ENV}`, `{cond}` | 100 | {s['median_miss']:.3f} / {s['cep90']:.3f} | "
-                  f"{controller.filter_restarts} |", flush=True)
+            bind_nominal(controller, nominal)
+            print(row(f"`{STRESS_ENV}`, `{cond}`", controller, 100, args.seed, STRESS_ENV,
+                      config=condition_override(cond, nominal)), flush=True)
     return 0
 
 
