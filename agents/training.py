@@ -16,6 +16,7 @@ import os
 import pickle
 import pathlib
 import shutil
+import sys
 import tempfile
 import zipfile
 from typing import Any, Callable
@@ -26,6 +27,7 @@ import torch
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
 from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.logger import HumanOutputFormat, Logger
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
@@ -197,6 +199,10 @@ def train(algo: str = "ppo", total_timesteps: int = 200_000, *, n_envs: int = 64
     cls = PPO if algo == "ppo" else SAC
     kwargs = dict(hyperparams or {})
     model = cls("MlpPolicy", env, seed=seed, device="cpu", tensorboard_log=tensorboard, verbose=verbose, **kwargs)
+    if tensorboard is None:
+        # Without a log folder SB3's default logger makes an empty one per run ($SB3_LOGDIR, else
+        # the temp dir's SB3-<date>): log what verbose asks for to stdout, and write nothing.
+        model.set_logger(Logger(folder=None, output_formats=[HumanOutputFormat(sys.stdout)] if verbose else []))
     if init_policy is not None:
         _start_from(model, env, init_policy, algo, residual_scale, residual_mode, wind_features,
                     (kwargs.get("policy_kwargs") or {}).get("log_std_init"), check_guidance_gains(guidance_gains),

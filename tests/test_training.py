@@ -175,6 +175,20 @@ def tiny_policies():
     return [train("ppo", 128, n_envs=2, seed=s, hyperparams=_TINY) for s in (11, 12)]
 
 
+def test_training_without_a_log_folder_writes_none(tmp_path, monkeypatch):
+    """Without SB3_LOGDIR, SB3's default logger would make an empty SB3-<date> folder per run in
+    the temp dir."""
+    import tempfile
+
+    logs = tmp_path / "tmp"
+    logs.mkdir()
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    monkeypatch.setattr(tempfile, "tempdir", str(logs))
+    model, _ = train("ppo", 64, n_envs=2, seed=13, hyperparams=_TINY)
+    assert model.num_timesteps >= 64
+    assert not list(logs.glob("SB3-*"))
+
+
 def _obs(n=64, seed=0):
     obs = np.random.default_rng(seed).uniform(-2, 2, (n, 14)).astype(np.float32)
     obs[:, 11] = 30.0
