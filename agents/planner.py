@@ -62,7 +62,7 @@ from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 from .rollouts import bound_task, rollout_sim, steps_left
 from .wind_id import WindIdentifier, read_law_ahead
 
-__all__ = ["OraclePlanner", "Planner", "WIND_MODES", "GUIDANCE_WINDS"]
+__all__ = ["OraclePlanner", "WIND_MODES", "GUIDANCE_WINDS"]
 
 #: What the planner's rollouts fly: the episode's true wind (with the episode's own future gusts,
 #: where it has turbulence: the clairvoyant yardstick), the wind it identified, or the forecast
@@ -426,5 +426,13 @@ class OraclePlanner:
                 "rk4_steps": self.rollout_steps * self.n_sub / d}
 
 
-#: :class:`OraclePlanner` under the name it had before it was named an oracle (the same class).
-Planner = OraclePlanner
+def __getattr__(name: str):
+    """``Planner``: :class:`OraclePlanner` under the name it had before it was named an oracle
+    (deprecated in 0.2.0, kept through the next release with a DeprecationWarning)."""
+    if name == "Planner":
+        import warnings
+
+        warnings.warn("agents.planner.Planner is deprecated: it is an oracle, named OraclePlanner",
+                      DeprecationWarning, stacklevel=2)
+        return OraclePlanner
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -8,7 +8,7 @@ Controllers
 * ``None``: nobody (the uncontrolled ensemble of :func:`parachute_env.simulate.descend`, unchanged);
 * ``"guidance"``: the guidance baseline, :class:`parachute_env.guidance.GuidanceController` (built in);
 * a name registered with :func:`register_controller`: importing :mod:`agents` registers
-  ``"planner"`` (:class:`agents.planner.Planner`, the oracle yardstick: it knows the true model and
+  ``"planner"`` (:class:`agents.planner.OraclePlanner`, the oracle yardstick: it knows the true model and
   wind; costly, about 100 closed-loop rollouts per decision) and ``"predictor"``
   (:class:`agents.predictor.PredictorCorrector`, the guidance with its aim point corrected by one
   model rollout per step in the wind it identifies; altitude-periodic winds and calm air);

@@ -118,7 +118,7 @@ def test_a_deployable_controller_flies_the_same_without_the_simulators_state(nam
 
 def test_an_oracle_cannot_fly_the_withheld_env_and_says_so():
     """The proxy really withholds: the oracles bind to the task, which it does not show."""
-    from agents.planner import Planner
+    from agents.planner import OraclePlanner as Planner
 
     env = Withheld(_vec(PAPER, 2))
     for oracle in (OraclePredictorCorrector(), Planner(candidates=2, iterations=1, first_iterations=1)):

@@ -149,7 +149,7 @@ def test_oracles_say_so_in_every_result():
     policy read only observations (and a nominal model)."""
     from agents.evaluation import evaluate, is_privileged
     from agents.guidance import GuidanceController
-    from agents.planner import Planner
+    from agents.planner import OraclePlanner as Planner
     from agents.policy_folder import SHIPPED_POLICIES
     from agents.predictor import OraclePredictorCorrector, PredictorCorrector
     from agents.training import load_policy
@@ -173,3 +173,13 @@ def test_the_scorer_reads_the_public_view_of_the_vector_env():
     assert np.all(base.targets != 0.0) and len(base.winds) == 3
     base.probe_targets = False
     assert base.probe_targets is False
+
+
+def test_the_planners_old_name_is_the_oracle_with_a_deprecation_warning():
+    import agents.planner as planner
+
+    with pytest.warns(DeprecationWarning, match="OraclePlanner"):
+        old = planner.Planner
+    assert old is planner.OraclePlanner
+    with pytest.raises(AttributeError, match="no attribute 'Planer'"):
+        planner.Planer  # noqa: B018

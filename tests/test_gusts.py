@@ -384,7 +384,7 @@ def test_the_guidance_law_is_rotation_covariant():
 # --- the two oracle yardsticks ------------------------------------------------------------------
 
 def test_the_clairvoyant_planner_sees_the_gusts_and_the_informed_one_does_not():
-    from agents.planner import Planner
+    from agents.planner import OraclePlanner as Planner
 
     kw = dict(candidates=4, iterations=1, first_iterations=1, first_candidates=4)
     # Without turbulence or a told forecast the informed planner is the planner itself.

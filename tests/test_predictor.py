@@ -246,7 +246,7 @@ def test_a_faded_correction_is_taken_back_along_the_rollouts_fade():
 
 
 def test_a_predictor_policy_rebinds_to_another_config(tmp_path):
-    from agents.planner import Planner
+    from agents.planner import OraclePlanner as Planner
 
     folder = _zero_residual(tmp_path / "p")
     policy = load_policy(folder, env_id=GUSTY)

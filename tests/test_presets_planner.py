@@ -8,7 +8,7 @@ import pytest
 
 import parachute_env
 from agents.evaluation import evaluate
-from agents.planner import Planner
+from agents.planner import OraclePlanner as Planner
 from agents.wrappers import ResidualGuidance, ResidualGuidanceVector
 from parachute_env import GlideParams
 from parachute_env.envs import DEFAULT_CONFIG

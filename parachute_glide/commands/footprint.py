@@ -8,7 +8,7 @@
     parachute-glide footprint --n-samples 100000 --seed 1 --controller ParachuteGlide-v0   # its shipped policy
 
 --controller steers every drop (stochastic.steered): ``none`` (the default), ``guidance``,
-``planner`` (agents.planner.Planner, an oracle: it reads the true state and wind), ``predictor``
+``planner`` (agents.planner.OraclePlanner, an oracle: it reads the true state and wind), ``predictor``
 (agents.predictor.PredictorCorrector), or a policy folder; misses are measured from --target X Y (default: the nominal drift
 point, the centre of the region a steered parachute can reach) and printed as CEP50, CEP90 and the
 99th percentile with 95 % order-statistic intervals. --compare also flies the same drops
