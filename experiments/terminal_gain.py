@@ -1,0 +1,128 @@
+"""Where the joint filter's 1 % noise miss comes from: not its estimate, the guidance's terminal turn gain.
+
+On ``ParachuteGlide-v0`` with the stress matrix's ``noise_1pct`` (every sensor group at 1 % of its
+scale, undeclared: the controller is built from the nominal task), the joint filter
+(agents.kalman.EKFPredictorCorrector) lands at 0.149 / 0.273 L on 200 tuning episodes, where the
+noise target for a controller whose noise-free median is 0.000 is 0.050 L. Two measurements here,
+on the tuning episodes 45000-45199 (disjoint from the reported 50000-50199, the calibration 0-999
+and the training seeds 100000-104999):
+
+    python experiments/terminal_gain.py             # about fifteen minutes on 2 cores
+
+**1. The estimate at touchdown** (printed first: the first 20 episodes, an oracle diagnostic that
+reads the simulator's noise-free observation beside the filter's). It printed: position error at
+the last decision median 0.019 L (max 0.061), height error median 0.026 L (max 0.060); landing miss
+median 0.169 L (max 0.589). The filter knows where it is to a few hundredths of an L when it lands
+tenths of an L off: the miss is made after the estimate, by the flight.
+
+**2. The terminal turn gain.** The guidance law turns the glide at (k_chi + k_tgo / t_go) times
+the heading error, and its default k_tgo = 5 was chosen on noise-free flights. Late in the descent
+(t_go small) it turns hard on what are small errors of the estimated position, the turns spend the
+reach that is left, and the predictor-corrector's rollouts from a state a hundredth of an L off
+predict landings tenths of an L apart: the aim chases them. The same filter with a gentler
+k_tgo (``EKFPredictorCorrector(config, k_tgo=...)``), median / CEP90 in L per stress cell of ``ParachuteGlide-v0`` or task (100 episodes a
+cell, 200 for ``noise_1pct``). It printed (the default's row from ``--gains 5``, the others from
+``--gains 3.25 3``):
+
+| k_tgo | noise_1pct | noise_3pct | nominal | wide_targets | turbulence | crosswind | time_periodic | Gusty | Field |
+|---|---|---|---|---|---|---|---|---|---|
+| 5 (the default) | 0.149 / 0.273 | 0.251 / 0.491 | 0.000 / 0.000 | 0.000 / 0.314 | 3.877 / 7.405 | 2.645 / 4.980 | 2.118 / 5.596 | 1.260 / 4.933 | 2.574 / 7.568 |
+| 3.25 | 0.051 / 0.109 | 0.194 / 0.478 | 0.000 / 0.000 | 0.000 / 3.372 | 3.839 / 7.069 | 3.040 / 5.989 | 1.435 / 3.246 | 1.845 / 5.316 | 3.147 / 7.768 |
+| 3 | 0.051 / 0.118 | 0.211 / 0.503 | 0.000 / 0.000 | 0.000 / 3.950 | 3.961 / 7.044 | 3.211 / 6.076 | 1.806 / 5.655 | 2.047 / 7.053 | 2.943 / 8.078 |
+
+The gentler gain takes the 1 % noise miss to a third (0.149 -> 0.051 L), 3 % noise and the
+time-periodic wind down too, and costs where a late turn is needed: wide targets (CEP90 0.314 ->
+3.372 L), a crosswind, the Gusty task's drawn winds and the Field preset (2.574 -> 3.147). No
+single k_tgo is best: the default stays 5. Scratch runs (not kept) of other gains (2.5 to 4), a lower
+turn-rate limit, freezing the aim below a height, a reach margin below 1 and a turn gain growing
+with the heading error found nothing clearly better at 1 % noise.
+
+On the reported episodes, after the choice (``--seed 50000 --gains 5 3.25 --only noise_1pct
+nominal``, 200 episodes each): k_tgo 5 lands ``noise_1pct`` at 0.153 / 0.299 L, k_tgo 3.25 at 0.051
+/ 0.135, both ``nominal`` at 0.000 / 0.000: the gentle gain sits at the noise target (1.5 x 0.000 +
+0.050 L) without meeting it.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import numpy as np
+
+import parachute_env  # noqa: F401
+from agents.evaluation import evaluate
+from agents.kalman import EKFPredictorCorrector
+from agents.rollouts import bound_task
+from parachute_glide.commands.stress_test import condition_override
+
+#: The gentler terminal turn gains compared with the default 5.
+GAINS = (5.0, 3.25, 3.0)
+#: The cells: (task, stress condition or "nominal", episodes).
+CELLS = (("ParachuteGlide-v0", "noise_1pct", 200), ("ParachuteGlide-v0", "noise_3pct", 100),
+         ("ParachuteGlide-v0", "nominal", 100), ("ParachuteGlide-v0", "wide_targets", 100),
+         ("ParachuteGlide-v0", "turbulence", 100), ("ParachuteGlide-v0", "crosswind", 100),
+         ("ParachuteGlide-v0", "time_periodic", 100), ("ParachuteGlideGusty-v0", "nominal", 100),
+         ("ParachuteGlideField-v0", "nominal", 100))
+
+
+def _column(env_id: str, condition: str) -> str:
+    """A cell's column name: the stress condition on ParachuteGlide-v0, else the task's short name."""
+    return condition if condition != "nominal" else (env_id.replace("ParachuteGlide", "").replace("-v0", "") or "nominal")
+
+
+def cell(env_id: str, condition: str, n: int, k_tgo: float, seed: int) -> str:
+    nominal = gym.make(env_id).unwrapped.config
+    override = {} if condition == "nominal" else condition_override(condition, nominal)
+    s = evaluate(EKFPredictorCorrector(nominal, k_tgo=k_tgo), n, seed=seed, env_id=env_id, config=override).to_dict()
+    return f"{s['median_miss']:.3f} / {s['cep90']:.3f}"
+
+
+def trace(n: int, seed: int) -> None:
+    """The filter's position and height errors at its last decision against the landing miss."""
+    env_id = "ParachuteGlide-v0"
+    nominal = gym.make(env_id).unwrapped.config
+    override = condition_override("noise_1pct", nominal)
+    env = gym.make(env_id, config=override)
+    ctl = EKFPredictorCorrector(nominal)
+    ctl.bind(env)
+    truth = bound_task(env, None, "terminal_gain")[1]  # the oracle's side: the noise-free observation
+    pos, height, miss = [], [], []
+    for ep in range(n):
+        obs, info = env.reset(seed=seed + ep)
+        ctl.on_reset(info)
+        while True:
+            a = ctl(obs[None])[0]
+            err = ctl._est[0, 9:12] - truth._obs[0, 9:12]
+            obs, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+        pos.append(float(np.hypot(err[0], err[1])))
+        height.append(abs(float(err[2])))
+        miss.append(float(info["miss_distance"]))
+    print(f"{n} episodes from {seed}, noise_1pct, the joint filter at its last decision: position error "
+          f"median {np.median(pos):.3f} L (max {max(pos):.3f}), height error median {np.median(height):.3f} L "
+          f"(max {max(height):.3f}); landing miss median {np.median(miss):.3f} L (max {max(miss):.3f})")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seed", type=int, default=45000)
+    ap.add_argument("--trace", action="store_true", help="only the estimate-at-touchdown diagnostic")
+    ap.add_argument("--gains", type=float, nargs="+", default=list(GAINS))
+    ap.add_argument("--only", nargs="+", metavar="COLUMN", help="only these columns (the table's names)")
+    args = ap.parse_args(argv)
+    trace(20, args.seed)
+    if args.trace:
+        return 0
+    cells = [c for c in CELLS if args.only is None or _column(*c[:2]) in args.only]
+    print("| k_tgo | " + " | ".join(_column(e, c) for e, c, _ in cells) + " |")
+    print("|---" * (len(cells) + 1) + "|")
+    for k in args.gains:
+        row = [cell(e, c, n, k, args.seed) for e, c, n in cells]
+        print(f"| {k:g}{' (the default)' if k == 5.0 else ''} | " + " | ".join(row) + " |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
