@@ -56,6 +56,26 @@ def test_cells_are_evaluate_on_the_nominal_and_the_overridden_task(serial):
         assert cells[cond] == {k: s[k] for k in ("median_miss", "cep90", "failure_rate")}
 
 
+def test_a_named_controller_flies_the_guidance_gains_its_spec_gives():
+    """``NAME:GAIN=VALUE`` is the named controller built with those guidance gains over its own:
+    the cell is evaluate of GuidanceController(nominal, k_tgo=3), which lands elsewhere than the
+    default law; the spec is the JSON's key, and a deployable one stays deployable."""
+    import gymnasium as gym
+
+    from agents.evaluation import evaluate
+    from agents.guidance import GuidanceController
+
+    out = stress_test.run(["--controller", "guidance", "--controller", "guidance:k_tgo=3,turn_rate_max=0.3",
+                           "--n-episodes", "8", "--seed", str(SEED), "--conditions", "nominal", "--workers", "1"])
+    assert list(out["controllers"]) == ["guidance", "guidance:k_tgo=3,turn_rate_max=0.3"]
+    rec = out["controllers"]["guidance:k_tgo=3,turn_rate_max=0.3"]
+    assert rec["privileged"] is False
+    nominal = gym.make("ParachuteGlide-v0").unwrapped.config
+    s = evaluate(GuidanceController(nominal, k_tgo=3.0, turn_rate_max=0.3), 8, seed=SEED).to_dict()
+    assert rec["cells"]["nominal"] == {k: s[k] for k in ("median_miss", "cep90", "failure_rate")}
+    assert rec["cells"]["nominal"]["median_miss"] != out["controllers"]["guidance"]["cells"]["nominal"]["median_miss"]
+
+
 def test_one_step_of_delay_makes_the_guidance_worse(serial):
     cells = serial[0]["controllers"]["guidance"]["cells"]
     assert cells["delay_1"]["median_miss"] > 2.0 * cells["nominal"]["median_miss"]
@@ -117,6 +137,12 @@ def test_a_condition_the_config_refuses_is_reported_refused():
     (["--controller", "guidance", "--plot", "/tmp/s.xyz"], "'.xyz' is not an image format"),
     (["--controller", "guidance", "--workers", "0"], "--workers must be >= 1"),
     ([], "give at least one --controller"),
+    (["--controller", "predictor_ekf:k_tog=3"], "--controller predictor_ekf:k_tog=3: unknown guidance gain(s) ['k_tog']"),
+    (["--controller", "guidance:k_tgo=fast"], "the gain k_tgo must be a number, got 'fast'"),
+    (["--controller", "guidance:k_tgo=inf"], "guidance gain k_tgo must be finite, got inf"),
+    (["--controller", "guidance:k_tgo"], "'k_tgo' is not GAIN=VALUE"),
+    (["--controller", "guidance:k_tgo=3,k_tgo=4"], "the gain k_tgo is given twice"),
+    (["--controller", "guidance_calibrated:k_tgo=3"], "guidance_calibrated takes no gains"),
 ])
 def test_bad_input_is_a_named_error_before_any_compute(capsys, monkeypatch, args, message):
     def never(*a, **k):

@@ -26,8 +26,37 @@ def identifies_wind(config: dict) -> bool:
     return identifiable(config) and config.get("wind_columns", "true") != "none"
 
 
+def parse_spec(spec: str) -> tuple[str, dict]:
+    """A named controller's spec, ``NAME`` or ``NAME:GAIN=VALUE[,GAIN=VALUE...]`` (guidance gains,
+    :class:`parachute_env.guidance.GuidanceGains` fields, over the controller's own), as ``(NAME,
+    {GAIN: VALUE})``; a spec whose part before ``:`` is not in :data:`NAMED` is returned whole
+    (a policy spec). ValueError naming a malformed, repeated, unknown or bad gain.
+
+    >>> parse_spec("predictor_ekf:k_tgo=3.25")
+    ('predictor_ekf', {'k_tgo': 3.25})
+    """
+    name, sep, rest = spec.partition(":")
+    if not sep or name not in NAMED:
+        return spec, {}
+    gains: dict = {}
+    for item in rest.split(","):
+        key, eq, value = (part.strip() for part in item.partition("="))
+        if not eq or not key:
+            raise ValueError(f"{spec!r}: {item!r} is not GAIN=VALUE (a GuidanceGains field and a number)")
+        if key in gains:
+            raise ValueError(f"{spec!r}: the gain {key} is given twice")
+        try:
+            gains[key] = float(value)
+        except ValueError:
+            raise ValueError(f"{spec!r}: the gain {key} must be a number, got {value!r}") from None
+    from agents.guidance import check_guidance_gains
+
+    check_guidance_gains(gains)  # unknown, misspelt, the aim point, not finite, out of range: by name
+    return name, gains
+
+
 def named_controller(name: str, config: dict | None, *, gain: float = 0.5, every: int = 1,
-                     predictor_wind: str | None = None):
+                     predictor_wind: str | None = None, gains: dict | None = None):
     """The controller ``name`` (one of :data:`NAMED`) on the task ``config``.
 
     Parameters
@@ -50,34 +79,38 @@ def named_controller(name: str, config: dict | None, *, gain: float = 0.5, every
     predictor_wind : {"identified", "forecast"}, optional
         What the deployable predictor-corrector's rollouts fly; default the wind it identifies where
         it can (:func:`identifies_wind`), else the forecast.
+    gains : dict, optional
+        Guidance gains (GuidanceGains fields) the controller's guidance law flies, over its own
+        (``guidance_turn_around``: over TURN_AROUND_GAINS); see :func:`parse_spec`.
     """
+    g = dict(gains or {})
     if name not in NAMED:
         raise KeyError(name)
     if name == "oracle_predictor":
         from agents.predictor import OraclePredictorCorrector
 
-        return OraclePredictorCorrector(config, gain=gain, every=every)
+        return OraclePredictorCorrector(config, gain=gain, every=every, **g)
     if name == "predictor_ekf":
         from agents.kalman import EKFPredictorCorrector
 
-        return EKFPredictorCorrector(config, gain=gain, every=every)
+        return EKFPredictorCorrector(config, gain=gain, every=every, **g)
     if name == "predictor_estimating":
         from agents.estimation import EstimatingPredictorCorrector
 
-        return EstimatingPredictorCorrector(config, gain=gain, every=every)
+        return EstimatingPredictorCorrector(config, gain=gain, every=every, **g)
     if name == "predictor_corrector":
         from agents.predictor import PredictorCorrector
 
         wind = predictor_wind or ("identified" if identifies_wind(config) else "forecast")
-        return PredictorCorrector(config, wind=wind, gain=gain, every=every)
+        return PredictorCorrector(config, wind=wind, gain=gain, every=every, **g)
     if name == "guidance_identified":
         from agents.guidance import WindIdentifiedGuidance
 
-        return WindIdentifiedGuidance(config)
+        return WindIdentifiedGuidance(config, **g)
     from agents.guidance import GuidanceController
 
     if name == "guidance_turn_around":
         from parachute_env.guidance import TURN_AROUND_GAINS
 
-        return GuidanceController(config, **TURN_AROUND_GAINS)
-    return GuidanceController(config)
+        return GuidanceController(config, **{**TURN_AROUND_GAINS, **g})
+    return GuidanceController(config, **g)

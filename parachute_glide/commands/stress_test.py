@@ -23,7 +23,11 @@ Kalman filter of the state, the wind's departure and six model parameters as its
 each cell's env, so it reads the true state and parameters; refused in a cell whose wind it cannot
 identify), or any policy spec agents.load_policy takes (a task id: its shipped policy; a policy
 folder; an SB3 zip; ...). A policy folder trained on another task config than the nominal one is
-refused unless ``--allow-config-mismatch``.
+refused unless ``--allow-config-mismatch``. A named controller but ``guidance_calibrated`` takes
+guidance gains (parachute_env.guidance.GuidanceGains fields) over its own as
+``NAME:GAIN=VALUE[,GAIN=VALUE...]``, e.g. ``predictor_ekf:k_tgo=3.25`` (the joint filter with a
+gentler terminal turn gain); the spec is its key in the JSON, and an unknown or bad gain is an error
+before any compute.
 
 Conditions (``--conditions NAME ...`` runs a subset; default all), the override of the task's
 config (``cfg``: the nominal task's validated config):
@@ -188,8 +192,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--env-id", default="ParachuteGlide-v0",
                     help=f"the task, one of {', '.join(parachute_env.ENV_IDS)}")
     ap.add_argument("--controller", action="append", default=None, metavar="NAME_OR_SPEC",
-                    help=f"a controller (repeat for more): one of {', '.join(NAMED_CONTROLLERS)}, or a policy spec "
-                         "agents.load_policy takes (a task id, a policy folder, ...)")
+                    help=f"a controller (repeat for more): one of {', '.join(NAMED_CONTROLLERS)} (but "
+                         "guidance_calibrated with guidance gains over its own: NAME:GAIN=VALUE,..., e.g. "
+                         "predictor_ekf:k_tgo=3.25), or a policy spec agents.load_policy takes (a task id, a "
+                         "policy folder, ...)")
     ap.add_argument("--n-episodes", type=int, default=100, help="episodes each cell flies")
     add_alias(ap, "--episodes", "--n-episodes", dest="n_episodes", type=int)
     ap.add_argument("--seed", type=int, default=1000)
@@ -218,18 +224,20 @@ def _load_policy(spec: str, env_id: str, allow: bool):
 
 
 def _build(name: str, env_id: str, calibrated, allow: bool):
-    """The controller ``name`` built from the nominal task (``calibrated``: the calibrated guidance)."""
+    """The controller ``name`` (a name, a name with guidance gains, ``NAME:GAIN=VALUE,...``, or a
+    policy spec) built from the nominal task (``calibrated``: the calibrated guidance)."""
     import gymnasium as gym
+
+    from ._controllers import named_controller, parse_spec
 
     if name == "guidance_calibrated":
         return calibrated
-    if name not in NAMED_CONTROLLERS:
+    base, gains = parse_spec(name)
+    if base not in NAMED_CONTROLLERS:
         return _load_policy(name, env_id, allow)
-    from ._controllers import named_controller
-
-    if name == "oracle_predictor":
-        return named_controller(name, None)  # binds to each cell's env: its true state and parameters
-    return named_controller(name, gym.make(env_id).unwrapped.config)
+    if base == "oracle_predictor":  # binds to each cell's env: its true state and parameters
+        return named_controller(base, None, gains=gains)
+    return named_controller(base, gym.make(env_id).unwrapped.config, gains=gains)
 
 
 def bind_nominal(controller, nominal: dict):
@@ -262,7 +270,7 @@ def run_cell(job: tuple) -> dict:
     from agents.evaluation import evaluate
 
     env_id, name, calibrated, allow, cond, override, n, seed = job
-    if name == "oracle_predictor":
+    if name.partition(":")[0] == "oracle_predictor":
         from parachute_env.envs.config import make_config
         from parachute_env.envs.presets import preset_config
 
@@ -355,11 +363,20 @@ def run(argv=None) -> dict:
 
     from agents.evaluation import is_privileged
 
+    from ._controllers import parse_spec
+
     nominal = gym.make(args.env_id).unwrapped.config
-    privileged = {}
+    privileged, bases = {}, {}
     for name in args.controller:
-        if name in NAMED_CONTROLLERS:
-            privileged[name] = NAMED_CONTROLLERS[name]
+        if name.partition(":")[0] == "guidance_calibrated" and name != "guidance_calibrated":
+            ap.error(f"--controller {name}: guidance_calibrated takes no gains (it is calibrated with its own); "
+                     "give guidance:GAIN=VALUE,... for the uncalibrated law")
+        try:
+            bases[name] = parse_spec(name)[0]
+        except ValueError as err:
+            ap.error(f"--controller {name}: {err}")
+        if bases[name] in NAMED_CONTROLLERS:
+            privileged[name] = NAMED_CONTROLLERS[bases[name]]
             continue
         import agents
         from agents.loading import policy_folder_of
@@ -383,13 +400,12 @@ def run(argv=None) -> dict:
             check_condition(args.env_id, overrides[cond])
         except Refused as err:
             refused[cond] = str(err)
-    if "predictor_corrector" in args.controller or "guidance_identified" in args.controller:
-        try:
-            for name in ("predictor_corrector", "guidance_identified"):
-                if name in args.controller:
-                    _build(name, args.env_id, None, False)
-        except ValueError as err:
-            ap.error(f"--controller {name}: {err}")
+    try:  # controllers whose construction may refuse the task (or a gain): before any compute
+        for name in args.controller:
+            if bases[name] in ("predictor_corrector", "guidance_identified") or bases[name] != name:
+                _build(name, args.env_id, None, False)
+    except ValueError as err:
+        ap.error(f"--controller {name}: {err}")
 
     calibrated = None
     if "guidance_calibrated" in args.controller:
