@@ -172,3 +172,19 @@ def test_realise_many_is_realise_per_seed_bit_for_bit():
         D.realise_many(xi, [1, -2])
     with pytest.raises(ValueError, match=r"realise_many: distance must be non-decreasing"):
         D.realise_many([1.0, 0.0], [1])
+
+
+@pytest.mark.parametrize("K", [2, 3, 4, 9, 200])
+def test_node_slopes_are_exact_on_quadratics(K):
+    """The tables' node slopes (node spacing times dg/dt at each node, what the kernels interpolate
+    with) are second-order differences: exact on a quadratic in the node index, on a line for K = 2."""
+    from parachute_env.turbulence import node_slopes
+
+    rng = np.random.default_rng(K)
+    k = np.arange(K, dtype=float)
+    a, b, c = rng.standard_normal((3, 4, 1, 3))
+    if K == 2:
+        a = 0.0 * a
+    values = a * k[None, :, None] ** 2 + b * k[None, :, None] + c
+    np.testing.assert_allclose(node_slopes(values), 2.0 * a * k[None, :, None] + b, rtol=0,
+                               atol=1e-14 * K * np.abs(values).max())
