@@ -40,7 +40,9 @@ with the heading error found nothing clearly better at 1 % noise.
 On the reported episodes, after the choice (``--seed 50000 --gains 5 3.25 --only noise_1pct
 nominal``, 200 episodes each): k_tgo 5 lands ``noise_1pct`` at 0.153 / 0.299 L, k_tgo 3.25 at 0.051
 / 0.135, both ``nominal`` at 0.000 / 0.000: the gentle gain sits at the noise target (1.5 x 0.000 +
-0.050 L) without meeting it.
+0.050 L) without meeting it. With ``--ci`` (the median's 95 % bootstrap interval, ``--seed 50000
+--gains 5 3.25 --only noise_1pct --ci``): 0.1530 [0.1348, 0.1764] and 0.0514 [0.0467, 0.0577] L,
+the target inside the gentle gain's interval.
 """
 
 from __future__ import annotations
@@ -71,11 +73,19 @@ def _column(env_id: str, condition: str) -> str:
     return condition if condition != "nominal" else (env_id.replace("ParachuteGlide", "").replace("-v0", "") or "nominal")
 
 
-def cell(env_id: str, condition: str, n: int, k_tgo: float, seed: int) -> str:
+def cell(env_id: str, condition: str, n: int, k_tgo: float, seed: int, ci: bool = False) -> str:
+    """Median / CEP90 of the joint filter at ``k_tgo`` in one cell; with ``ci``, the median to four
+    places with its 95 % bootstrap interval (10,000 resamples of the landed misses, seeded)."""
     nominal = gym.make(env_id).unwrapped.config
     override = {} if condition == "nominal" else condition_override(condition, nominal)
-    s = evaluate(EKFPredictorCorrector(nominal, k_tgo=k_tgo), n, seed=seed, env_id=env_id, config=override).to_dict()
-    return f"{s['median_miss']:.3f} / {s['cep90']:.3f}"
+    ev = evaluate(EKFPredictorCorrector(nominal, k_tgo=k_tgo), n, seed=seed, env_id=env_id, config=override)
+    s = ev.to_dict()
+    if not ci:
+        return f"{s['median_miss']:.3f} / {s['cep90']:.3f}"
+    m = ev.miss[ev.landed]
+    boot = np.median(m[np.random.default_rng(0).integers(0, m.size, (10_000, m.size))], axis=1)
+    lo, hi = np.quantile(boot, [0.025, 0.975])
+    return f"{s['median_miss']:.4f} [{lo:.4f}, {hi:.4f}] / {s['cep90']:.3f}"
 
 
 def trace(n: int, seed: int) -> None:
@@ -111,6 +121,7 @@ def main(argv=None) -> int:
     ap.add_argument("--trace", action="store_true", help="only the estimate-at-touchdown diagnostic")
     ap.add_argument("--gains", type=float, nargs="+", default=list(GAINS))
     ap.add_argument("--only", nargs="+", metavar="COLUMN", help="only these columns (the table's names)")
+    ap.add_argument("--ci", action="store_true", help="medians with their 95 %% bootstrap intervals")
     args = ap.parse_args(argv)
     trace(20, args.seed)
     if args.trace:
@@ -119,7 +130,7 @@ def main(argv=None) -> int:
     print("| k_tgo | " + " | ".join(_column(e, c) for e, c, _ in cells) + " |")
     print("|---" * (len(cells) + 1) + "|")
     for k in args.gains:
-        row = [cell(e, c, n, k, args.seed) for e, c, n in cells]
+        row = [cell(e, c, n, k, args.seed, args.ci) for e, c, n in cells]
         print(f"| {k:g}{' (the default)' if k == 5.0 else ''} | " + " | ".join(row) + " |", flush=True)
     return 0
 
