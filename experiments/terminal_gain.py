@@ -17,9 +17,8 @@ tenths of an L off: the miss is made after the estimate, by the flight.
 
 **2. The terminal turn gain.** The guidance law turns the glide at (k_chi + k_tgo / t_go) times
 the heading error, and its default k_tgo = 5 was chosen on noise-free flights. Late in the descent
-(t_go small) it turns hard on what are small errors of the estimated position, the turns spend the
-reach that is left, and the predictor-corrector's rollouts from a state a hundredth of an L off
-predict landings tenths of an L apart: the aim chases them. The same filter with a gentler
+(t_go small) it turns hard on what are small errors of the estimated position and spends the reach
+that would take them out. The same filter with a gentler
 k_tgo (``EKFPredictorCorrector(config, k_tgo=...)``), median / CEP90 in L per stress cell of ``ParachuteGlide-v0`` or task (100 episodes a
 cell, 200 for ``noise_1pct``). It printed (the default's row from ``--gains 5``, the others from
 ``--gains 3.25 3``):
