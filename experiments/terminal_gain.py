@@ -15,11 +15,11 @@ the last decision median 0.019 L (max 0.061), height error median 0.026 L (max 0
 median 0.169 L (max 0.589). The filter knows where it is to a few hundredths of an L when it lands
 tenths of an L off: the miss is made after the estimate, by the flight.
 
-**2. The terminal turn gain.** The guidance law turns the glide at (k_chi + k_tgo / t_go) times
-the heading error, and its default k_tgo = 5 was chosen on noise-free flights. Late in the descent
-(t_go small) it turns hard on what are small errors of the estimated position and spends the reach
-that would take them out. The same filter with a gentler
-k_tgo (``EKFPredictorCorrector(config, k_tgo=...)``), median / CEP90 in L per stress cell of ``ParachuteGlide-v0`` or task (100 episodes a
+**2. The terminal turn gain.** The guidance law turns the glide at (k_chi + k_tgo / t_go) times the
+heading error, and its default k_tgo = 5 was chosen on noise-free flights. Late in the descent (t_go
+small) it turns hard on what are small errors of the estimated position and spends the reach that
+would take them out. The same filter with a gentler k_tgo (``EKFPredictorCorrector(config,
+k_tgo=...)``), median / CEP90 in L per stress cell of ``ParachuteGlide-v0`` or task (100 episodes a
 cell, 200 for ``noise_1pct``). It printed (the default's row from ``--gains 5``, the others from
 ``--gains 3.25 3``):
 
