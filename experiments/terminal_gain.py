@@ -42,6 +42,27 @@ nominal``, 200 episodes each): k_tgo 5 lands ``noise_1pct`` at 0.153 / 0.299 L, 
 0.050 L) without meeting it. With ``--ci`` (the median's 95 % bootstrap interval, ``--seed 50000
 --gains 5 3.25 --only noise_1pct --ci``): 0.1530 [0.1348, 0.1764] and 0.0514 [0.0467, 0.0577] L,
 the target inside the gentle gain's interval.
+
+**3. A schedule, tried and not adopted** (``--schedule``; ``--seed 50000`` for the reported
+episodes): :class:`NoiseScheduled` flies the default gain until its noise test has seen an episode's
+first 12 measured positions, and 3.25 from then on where the RMS of their second differences exceeds
+0.05 L (chosen on tuning episodes between what a parachute's own motion gives over those steps on
+the noise-free tasks and stress cells and what 1 % position noise gives) and the nominal task
+declares no turbulence. Where the test never fires it is the joint filter bit for
+bit (the nominal and turbulence cells: identical episodes). It printed, median / CEP90 in L, 100
+episodes a cell:
+
+| cell | joint filter, tuning | noise-scheduled, tuning | joint filter, reported | noise-scheduled, reported |
+|---|---|---|---|---|
+| nominal | 0.000 / 0.000 | 0.000 / 0.000 | 0.000 / 0.000 | 0.000 / 0.000 |
+| noise_1pct | 0.141 / 0.284 | 0.051 / 0.108 | 0.175 / 0.305 | 0.052 / 0.113 |
+| noise_3pct | 0.251 / 0.491 | 0.197 / 0.469 | 0.261 / 0.582 | 0.190 / 0.783 |
+| noise_field | 0.336 / 0.803 | 0.328 / 1.071 | 0.386 / 0.969 | 0.344 / 2.393 |
+| turbulence | 3.877 / 7.405 | 3.877 / 7.405 | 2.791 / 6.481 | 2.791 / 6.481 |
+
+It takes the 1 % cell to 0.052 L (the target 0.050) and every noisy median down, and lengthens the
+tail where the noise is heavier (the Field sensors' 0.5 L GNSS: CEP90 0.969 -> 2.393 L on the
+reported episodes), so the joint filter does not adopt it.
 """
 
 from __future__ import annotations
@@ -55,6 +76,7 @@ import parachute_env  # noqa: F401
 from agents.evaluation import evaluate
 from agents.kalman import EKFPredictorCorrector
 from agents.rollouts import bound_task
+from parachute_env.guidance import GAIN_ORDER, guidance_law
 from parachute_glide.commands.stress_test import condition_override
 
 #: The gentler terminal turn gains compared with the default 5.
@@ -65,6 +87,115 @@ CELLS = (("ParachuteGlide-v0", "noise_1pct", 200), ("ParachuteGlide-v0", "noise_
          ("ParachuteGlide-v0", "turbulence", 100), ("ParachuteGlide-v0", "crosswind", 100),
          ("ParachuteGlide-v0", "time_periodic", 100), ("ParachuteGlideGusty-v0", "nominal", 100),
          ("ParachuteGlideField-v0", "nominal", 100))
+
+
+#: The noise test of :class:`NoiseScheduled`: the RMS of the second differences of the measured
+#: position (L) over an episode's first TEST_STEPS observations above THRESHOLD.
+TEST_STEPS, THRESHOLD = 12, 0.05
+
+
+class _RowGainGuidance:
+    """The guidance law of ``inner`` (a GuidanceController) with ``k_tgo`` one per parachute
+    (``rows_k``, or None: the inner law as it is): what GuidanceController.__call__ does, the gain
+    swapped."""
+
+    def __init__(self, inner):
+        self.inner, self.rows_k = inner, None
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def __setattr__(self, name, value):
+        if name in ("inner", "rows_k"):
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self.inner, name, value)
+
+    def __call__(self, obs):
+        if self.rows_k is None:
+            return self.inner(obs)
+        g = self.inner
+        o = np.asarray(obs, dtype=np.float64)
+        gains = tuple(getattr(g.gains, k) for k in GAIN_ORDER)
+        gains = gains[:3] + (np.asarray(self.rows_k, dtype=np.float64),) + gains[4:]
+        mp, mq = guidance_law(*np.moveaxis(o, -1, 0), np.asarray(g.wind_direction), gains, g.g, g.v_trim)
+        act = np.stack([mp, mq], axis=-1) / g.authority
+        return np.clip(np.nan_to_num(act, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0).astype(np.float32)
+
+
+class NoiseScheduled(EKFPredictorCorrector):
+    """**Deployable** (a design tried, not the product's): the joint filter whose guidance flies
+    ``noisy_k_tgo`` for the rest of an episode once its first TEST_STEPS measured positions jitter
+    (the RMS of their second differences) above THRESHOLD, where the nominal task declares no
+    turbulence; the default k_tgo otherwise (bit for bit the joint filter where the test never fires)."""
+
+    def __init__(self, config, noisy_k_tgo: float = 3.25, **kw):
+        self.noisy_k_tgo = float(noisy_k_tgo)
+        super().__init__(config, **kw)
+        self.guidance = _RowGainGuidance(self.guidance)
+
+    def _model(self, cfg):
+        super()._model(cfg)
+        self._schedule = not cfg.get("turbulence")
+
+    def _start(self, n):
+        super()._start(n)
+        self._pos3, self._n_pos = np.zeros((n, 3, 2)), np.zeros(n, dtype=np.int64)
+        self._d2, self.noisy = np.zeros(n), np.zeros(n, dtype=bool)
+
+    def _estimate(self, o, new, moved):
+        fresh = np.flatnonzero(new)
+        self._n_pos[fresh], self._d2[fresh], self.noisy[fresh] = 0, 0.0, False
+        rows = np.flatnonzero(moved & (self._n_pos < TEST_STEPS))
+        if self._schedule and rows.size:
+            last = self._pos3[rows]
+            last[:, :2] = last[:, 1:].copy()
+            last[:, 2] = o[rows, 9:11]
+            self._pos3[rows] = last
+            self._n_pos[rows] += 1
+            full = self._n_pos[rows] >= 3
+            d = last[full, 2] - 2.0 * last[full, 1] + last[full, 0]
+            self._d2[rows[full]] += (d * d).sum(axis=1)
+            done = rows[self._n_pos[rows] == TEST_STEPS]
+            self.noisy[done] = np.sqrt(self._d2[done] / (2.0 * (TEST_STEPS - 2))) > THRESHOLD
+        return super()._estimate(o, new, moved)
+
+    def _rows_k(self, rows):
+        if not self.noisy[rows].any():
+            return None
+        return np.where(self.noisy[rows], self.noisy_k_tgo, self.guidance.inner.gains.k_tgo)
+
+    def act(self, guided, extra=None, fade=0.0):
+        self.guidance.rows_k = self._rows_k(np.arange(self._n))
+        try:
+            return super().act(guided, extra, fade)
+        finally:
+            self.guidance.rows_k = None
+
+    def _rollouts(self, rows):
+        self.guidance.rows_k = self._rows_k(rows)  # a rollout flies the gain its parachute flies
+        return super()._rollouts(rows)
+
+    def _predict(self, rows, offsets, extra):
+        try:
+            return super()._predict(rows, offsets, extra)
+        finally:
+            self.guidance.rows_k = None
+
+
+def schedule(seed: int) -> None:
+    """The noise-scheduled joint filter against the joint filter, ParachuteGlide-v0's noise cells
+    and the nominal one (100 episodes from ``seed``)."""
+    nominal = gym.make("ParachuteGlide-v0").unwrapped.config
+    print("| cell | joint filter | noise-scheduled | identical episodes |")
+    print("|---|---|---|---|")
+    for cond in ("nominal", "noise_1pct", "noise_3pct", "noise_field", "turbulence"):
+        override = {} if cond == "nominal" else condition_override(cond, nominal)
+        a = evaluate(EKFPredictorCorrector(nominal), 100, seed=seed, config=override)
+        b = evaluate(NoiseScheduled(nominal), 100, seed=seed, config=override)
+        sa, sb = a.to_dict(), b.to_dict()
+        print(f"| {cond} | {sa['median_miss']:.3f} / {sa['cep90']:.3f} | {sb['median_miss']:.3f} / {sb['cep90']:.3f} | "
+              f"{'yes' if np.array_equal(a.miss, b.miss) else 'no'} |", flush=True)
 
 
 def _column(env_id: str, condition: str) -> str:
@@ -121,7 +252,11 @@ def main(argv=None) -> int:
     ap.add_argument("--gains", type=float, nargs="+", default=list(GAINS))
     ap.add_argument("--only", nargs="+", metavar="COLUMN", help="only these columns (the table's names)")
     ap.add_argument("--ci", action="store_true", help="medians with their 95 %% bootstrap intervals")
+    ap.add_argument("--schedule", action="store_true", help="only the noise-scheduled design against the joint filter")
     args = ap.parse_args(argv)
+    if args.schedule:
+        schedule(args.seed)
+        return 0
     trace(20, args.seed)
     if args.trace:
         return 0
