@@ -62,7 +62,7 @@ from parachute_env.wind import ALTITUDE_PERIODIC, WindBatch
 from .rollouts import bound_task, rollout_sim, steps_left
 from .wind_id import WindIdentifier, read_law_ahead
 
-__all__ = ["OraclePlanner", "WIND_MODES", "GUIDANCE_WINDS"]
+__all__ = ["OraclePlanner", "Planner", "WIND_MODES", "GUIDANCE_WINDS"]  # Planner: deprecated (__getattr__)
 
 #: What the planner's rollouts fly: the episode's true wind (with the episode's own future gusts,
 #: where it has turbulence: the clairvoyant yardstick), the wind it identified, or the forecast

@@ -50,7 +50,7 @@ CONTROLLERS = {
     "planner": ("clairvoyant planner: true state, model, wind and gusts (`OraclePlanner`)", "state"),
     "oracle_informed": ("informed planner: true state and model, the forecast wind (`OraclePlanner(wind=\"forecast\")`)",
                         "state"),
-    "planner_wind_id": ("planner, identified wind (`Planner(wind=\"identified\")`)", "state"),
+    "planner_wind_id": ("planner, identified wind (`OraclePlanner(wind=\"identified\")`)", "state"),
     "policy": ("shipped policy", None),
 }
 OLD_KEYS = {"heuristic": "guidance", "heuristic_calibrated": "guidance_calibrated",

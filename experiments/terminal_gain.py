@@ -37,7 +37,7 @@ turn-rate limit, freezing the aim below a height, a reach margin below 1 and a t
 with the heading error found nothing clearly better at 1 % noise.
 
 On the reported episodes, after the choice (``--seed 50000 --gains 5 3.25 --only noise_1pct
-nominal``, 200 episodes each): k_tgo 5 lands ``noise_1pct`` at 0.153 / 0.299 L, k_tgo 3.25 at 0.051
+nominal``, 200 episodes for ``noise_1pct``, 100 for ``nominal``): k_tgo 5 lands ``noise_1pct`` at 0.153 / 0.299 L, k_tgo 3.25 at 0.051
 / 0.135, both ``nominal`` at 0.000 / 0.000: the gentle gain sits at the noise target (1.5 x 0.000 +
 0.050 L) without meeting it. With ``--ci`` (the median's 95 % bootstrap interval, ``--seed 50000
 --gains 5 3.25 --only noise_1pct --ci``): 0.1530 [0.1348, 0.1764] and 0.0514 [0.0467, 0.0577] L,

@@ -265,7 +265,7 @@ def _make_controller(spec, cfg: dict, seed: np.random.SeedSequence):
 
 
 class _Bound:
-    """What Planner.bind reads: an env with ``_task`` and ``config``."""
+    """What OraclePlanner.bind reads: an env with ``_task`` and ``config``."""
 
     def __init__(self, task):
         self._task = task

@@ -183,3 +183,5 @@ def test_the_planners_old_name_is_the_oracle_with_a_deprecation_warning():
     assert old is planner.OraclePlanner
     with pytest.raises(AttributeError, match="no attribute 'Planer'"):
         planner.Planer  # noqa: B018
+    with pytest.warns(DeprecationWarning, match="OraclePlanner"):
+        exec("from agents.planner import *", {})

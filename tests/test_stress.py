@@ -76,6 +76,28 @@ def test_a_named_controller_flies_the_guidance_gains_its_spec_gives():
     assert rec["cells"]["nominal"]["median_miss"] != out["controllers"]["guidance"]["cells"]["nominal"]["median_miss"]
 
 
+@pytest.mark.parametrize("spec", ["predictor_ekf:k_tgo=3.25", "predictor_estimating:k_tgo=3.25",
+                                  "predictor_corrector:k_tgo=3.25", "guidance_identified:k_tgo=3.25",
+                                  "oracle_predictor:k_tgo=3.25"])
+def test_every_named_controller_takes_the_gains_of_its_spec(spec):
+    def k_tgo(controller):  # the predictor-correctors keep their non-default gains (the oracle builds its law at bind)
+        gains = getattr(controller, "gains", None)
+        return gains.get("k_tgo", 5.0) if isinstance(gains, dict) else controller.guidance.gains.k_tgo
+
+    assert k_tgo(stress_test._build(spec, "ParachuteGlide-v0", None, False)) == 3.25
+    assert k_tgo(stress_test._build(spec.split(":")[0], "ParachuteGlide-v0", None, False)) == 5.0
+
+
+def test_a_module_function_or_an_existing_path_is_still_a_policy_spec(tmp_path, monkeypatch):
+    from parachute_glide.commands._controllers import parse_spec
+
+    assert parse_spec("guidance:build") == ("guidance:build", {})
+    folder = tmp_path / "guidance:k_tgo=3"
+    folder.mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert parse_spec("guidance:k_tgo=3") == ("guidance:k_tgo=3", {})
+
+
 def test_one_step_of_delay_makes_the_guidance_worse(serial):
     cells = serial[0]["controllers"]["guidance"]["cells"]
     assert cells["delay_1"]["median_miss"] > 2.0 * cells["nominal"]["median_miss"]
@@ -140,7 +162,9 @@ def test_a_condition_the_config_refuses_is_reported_refused():
     (["--controller", "predictor_ekf:k_tog=3"], "--controller predictor_ekf:k_tog=3: unknown guidance gain(s) ['k_tog']"),
     (["--controller", "guidance:k_tgo=fast"], "the gain k_tgo must be a number, got 'fast'"),
     (["--controller", "guidance:k_tgo=inf"], "guidance gain k_tgo must be finite, got inf"),
-    (["--controller", "guidance:k_tgo"], "'k_tgo' is not GAIN=VALUE"),
+    (["--controller", "guidance:k_tgo"], "--controller guidance:k_tgo: not one of guidance"),
+    (["--controller", "guidance:k_tgo=3,=4"], "'=4' is not GAIN=VALUE"),
+    (["--controller", "guidance", "--controller", "guidance:k_tgo=5.0"], "flies the same controller as --controller guidance"),
     (["--controller", "guidance:k_tgo=3,k_tgo=4"], "the gain k_tgo is given twice"),
     (["--controller", "guidance_calibrated:k_tgo=3"], "guidance_calibrated takes no gains"),
 ])

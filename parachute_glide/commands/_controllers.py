@@ -26,17 +26,22 @@ def identifies_wind(config: dict) -> bool:
     return identifiable(config) and config.get("wind_columns", "true") != "none"
 
 
-def parse_spec(spec: str) -> tuple[str, dict]:
+def parse_spec(spec: str, names=None) -> tuple[str, dict]:
     """A named controller's spec, ``NAME`` or ``NAME:GAIN=VALUE[,GAIN=VALUE...]`` (guidance gains,
     :class:`parachute_env.guidance.GuidanceGains` fields, over the controller's own), as ``(NAME,
-    {GAIN: VALUE})``; a spec whose part before ``:`` is not in :data:`NAMED` is returned whole
-    (a policy spec). ValueError naming a malformed, repeated, unknown or bad gain.
+    {GAIN: VALUE})``, NAME one of ``names`` (default :data:`NAMED`). Any other spec is returned
+    whole, a policy spec: one whose part before ``:`` is not a name, one without ``=`` after it (a
+    ``module:function``), an existing path. ValueError naming a malformed, repeated, unknown or bad gain.
 
     >>> parse_spec("predictor_ekf:k_tgo=3.25")
     ('predictor_ekf', {'k_tgo': 3.25})
+    >>> parse_spec("guidance:build")
+    ('guidance:build', {})
     """
+    import pathlib
+
     name, sep, rest = spec.partition(":")
-    if not sep or name not in NAMED:
+    if not sep or name not in (NAMED if names is None else names) or "=" not in rest or pathlib.Path(spec).exists():
         return spec, {}
     gains: dict = {}
     for item in rest.split(","):

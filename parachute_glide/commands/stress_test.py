@@ -192,8 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--env-id", default="ParachuteGlide-v0",
                     help=f"the task, one of {', '.join(parachute_env.ENV_IDS)}")
     ap.add_argument("--controller", action="append", default=None, metavar="NAME_OR_SPEC",
-                    help=f"a controller (repeat for more): one of {', '.join(NAMED_CONTROLLERS)} (but "
-                         "guidance_calibrated with guidance gains over its own: NAME:GAIN=VALUE,..., e.g. "
+                    help=f"a controller (repeat for more): one of {', '.join(NAMED_CONTROLLERS)}, any of these "
+                         "except guidance_calibrated also as NAME:GAIN=VALUE,... (guidance gains over its own, e.g. "
                          "predictor_ekf:k_tgo=3.25), or a policy spec agents.load_policy takes (a task id, a "
                          "policy folder, ...)")
     ap.add_argument("--n-episodes", type=int, default=100, help="episodes each cell flies")
@@ -232,7 +232,7 @@ def _build(name: str, env_id: str, calibrated, allow: bool):
 
     if name == "guidance_calibrated":
         return calibrated
-    base, gains = parse_spec(name)
+    base, gains = parse_spec(name, NAMED_CONTROLLERS)
     if base not in NAMED_CONTROLLERS:
         return _load_policy(name, env_id, allow)
     if base == "oracle_predictor":  # binds to each cell's env: its true state and parameters
@@ -366,16 +366,22 @@ def run(argv=None) -> dict:
     from ._controllers import parse_spec
 
     nominal = gym.make(args.env_id).unwrapped.config
-    privileged, bases = {}, {}
+    privileged, bases, flown = {}, {}, {}
     for name in args.controller:
         if name.partition(":")[0] == "guidance_calibrated" and name != "guidance_calibrated":
             ap.error(f"--controller {name}: guidance_calibrated takes no gains (it is calibrated with its own); "
                      "give guidance:GAIN=VALUE,... for the uncalibrated law")
         try:
-            bases[name] = parse_spec(name)[0]
+            bases[name], gains = parse_spec(name, NAMED_CONTROLLERS)
         except ValueError as err:
             ap.error(f"--controller {name}: {err}")
         if bases[name] in NAMED_CONTROLLERS:
+            from agents.guidance import check_guidance_gains
+
+            key = (bases[name], tuple(check_guidance_gains(gains).items()))  # a gain at its default is the default
+            if key in flown:
+                ap.error(f"--controller {name} flies the same controller as --controller {flown[key]}")
+            flown[key] = name
             privileged[name] = NAMED_CONTROLLERS[bases[name]]
             continue
         import agents
