@@ -32,7 +32,9 @@ def test_every_name_in_all_resolves(name):
     module = importlib.import_module(name)
     assert module.__all__, f"{name}.__all__ is empty"
     assert len(set(module.__all__)) == len(module.__all__), f"{name}.__all__ repeats a name"
-    missing = [n for n in module.__all__ if getattr(module, n, None) is None]
+    with warnings.catch_warnings():  # a deprecated name resolves too (with its warning, tested where it is)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        missing = [n for n in module.__all__ if getattr(module, n, None) is None]
     assert missing == []
 
 
