@@ -68,6 +68,8 @@ reported episodes), so the joint filter does not adopt it.
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import types
 
 import gymnasium as gym
 import numpy as np
@@ -76,7 +78,6 @@ import parachute_env  # noqa: F401
 from agents.evaluation import evaluate
 from agents.kalman import EKFPredictorCorrector
 from agents.rollouts import bound_task
-from parachute_env.guidance import GAIN_ORDER, guidance_law
 from parachute_glide.commands.stress_test import condition_override
 
 #: The gentler terminal turn gains compared with the default 5.
@@ -95,9 +96,8 @@ TEST_STEPS, THRESHOLD = 12, 0.05
 
 
 class _RowGainGuidance:
-    """The guidance law of ``inner`` (a GuidanceController) with ``k_tgo`` one per parachute
-    (``rows_k``, or None: the inner law as it is): what GuidanceController.__call__ does, the gain
-    swapped."""
+    """The guidance ``inner`` (a GuidanceController) flying ``k_tgo`` one per parachute (``rows_k``;
+    None: its own gains): its own call, with its gains read from a copy whose k_tgo is that array."""
 
     def __init__(self, inner):
         self.inner, self.rows_k = inner, None
@@ -114,13 +114,12 @@ class _RowGainGuidance:
     def __call__(self, obs):
         if self.rows_k is None:
             return self.inner(obs)
-        g = self.inner
-        o = np.asarray(obs, dtype=np.float64)
-        gains = tuple(getattr(g.gains, k) for k in GAIN_ORDER)
-        gains = gains[:3] + (np.asarray(self.rows_k, dtype=np.float64),) + gains[4:]
-        mp, mq = guidance_law(*np.moveaxis(o, -1, 0), np.asarray(g.wind_direction), gains, g.g, g.v_trim)
-        act = np.stack([mp, mq], axis=-1) / g.authority
-        return np.clip(np.nan_to_num(act, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0).astype(np.float32)
+        own = self.inner.gains
+        self.inner.gains = types.SimpleNamespace(**{**dataclasses.asdict(own), "k_tgo": np.asarray(self.rows_k, float)})
+        try:
+            return self.inner(obs)
+        finally:
+            self.inner.gains = own
 
 
 class NoiseScheduled(EKFPredictorCorrector):

@@ -6,7 +6,6 @@ import importlib
 import importlib.util
 import json
 import pathlib
-import re
 import sys
 
 import numpy as np
@@ -427,12 +426,14 @@ def test_leaderboard_update_reruns_only_the_tasks_named(tmp_path, capsys):
     calm = merged["ParachuteGlideCalm-v0"]["controllers"]
     assert calm["guidance"]["median_miss"] >= 0.0 and calm["guidance"]["episodes"] == 4
     assert {"guidance_calibrated", "predictor_ekf", "policy"} <= set(calm)
-    for bad, why in ((["--n-episodes", "5"], r"flew \[4\] episodes"), ([], "not a board")):
-        if why == "not a board":
-            board.write_text(json.dumps({"ParachuteGlide-v0": [1, 2]}))
-        with pytest.raises(SystemExit):
-            load("leaderboard").main(["--env-ids", "ParachuteGlideCalm-v0", *common, *bad, "--update", str(board)])
-        assert re.search(why, capsys.readouterr().err)
+    with pytest.raises(SystemExit):  # the board's controllers flew 4 episodes
+        load("leaderboard").main(["--env-ids", "ParachuteGlideCalm-v0", *common, "--n-episodes", "5",
+                                  "--update", str(board)])
+    assert "flew [4] episodes" in capsys.readouterr().err
+    board.write_text(json.dumps({"ParachuteGlide-v0": [1, 2]}))
+    with pytest.raises(SystemExit):
+        load("leaderboard").main(["--env-ids", "ParachuteGlideCalm-v0", *common, "--update", str(board)])
+    assert "not a board" in capsys.readouterr().err
 
 
 def test_leaderboard_groups_runs_by_recipe(tmp_path):
